@@ -1,0 +1,236 @@
+# SPDX-License-Identifier: GPL-3.0-or-later
+"""Type stub and reference of ``_marey``, marey's C core as a CPython module.
+
+Conventions (the same as csrc/marey.h): double precision; quaternions (w, x, y, z); radians;
+3x3 matrices given and returned as 3 rows, 4x4 as 4 rows (mathutils' layout: row-major, acting
+on column vectors); Euler orders mean what they mean in mathutils ('XYZ' is Rz*Ry*Rx).
+
+Scalar functions take any sequence of floats and return tuples. Batch functions take
+C-contiguous float64 buffers (``array('d')``, ``memoryview``, numpy arrays) whose length must be a
+multiple of the per-element size, write into an optional ``out`` buffer (or a new ``array('d')``)
+and release the GIL around their loops.
+
+Bad input raises ``TypeError`` (wrong types) or ``ValueError`` (wrong values: NaN, zero-length,
+wrong sizes, unknown order, singular system); every message starts with the function's name,
+e.g. ``"slerp(): q0 must have 4 components"``. Never a crash.
+
+Contract: this stub is the agreement between the C core, the add-on and the tests. Change a
+signature here first, then in the code.
+"""
+from typing import Any, Optional, Sequence, Tuple, Union
+from array import array
+
+Vec3 = Tuple[float, float, float]
+Quat = Tuple[float, float, float, float]          # (w, x, y, z)
+Mat3 = Tuple[Vec3, Vec3, Vec3]                     # 3 rows
+Mat4 = Tuple[Tuple[float, float, float, float], ...]  # 4 rows
+Buffer = Any                                        # C-contiguous float64 buffer
+
+EULER_ORDERS: Tuple[str, ...]  # the 12 orders: 6 Tait-Bryan then 6 proper
+
+__version__: str
+
+# --- quaternions -------------------------------------------------------------------------
+def quat_mul(a: Sequence[float], b: Sequence[float]) -> Quat: ...
+def quat_conjugate(q: Sequence[float]) -> Quat: ...
+def quat_inverse(q: Sequence[float]) -> Quat: ...        # q* / |q|^2; ValueError for zero q
+def quat_norm(q: Sequence[float]) -> float: ...
+def quat_dot(a: Sequence[float], b: Sequence[float]) -> float: ...
+def quat_normalize(q: Sequence[float]) -> Quat: ...      # ValueError for a zero quaternion
+def quat_rotate(q: Sequence[float], v: Sequence[float]) -> Vec3: ...  # q must be unit
+def quat_to_matrix(q: Sequence[float]) -> Mat3: ...      # q must be unit
+def matrix_to_quat(m: Sequence[Sequence[float]]) -> Quat: ...  # m a rotation; w >= 0
+def quat_exp(q: Sequence[float]) -> Quat: ...            # q = [0, v] (w ignored? no: general exp)
+def quat_log(q: Sequence[float]) -> Quat: ...            # unit q -> [0, theta*n]
+def quat_pow(q: Sequence[float], t: float) -> Quat: ...  # exp(t log q), unit q
+def quat_angle(a: Sequence[float], b: Sequence[float]) -> float: ...  # geodesic angle in [0, pi]
+
+# --- axis-angle and the exponential map -------------------------------------------------
+def axis_angle_to_quat(axis: Sequence[float], angle: float) -> Quat: ...  # axis normalized; zero axis -> ValueError
+def quat_to_axis_angle(q: Sequence[float]) -> Tuple[Vec3, float]: ...   # angle in [0, pi]; identity -> ((1,0,0), 0)? see docs
+def axis_angle_to_matrix(axis: Sequence[float], angle: float) -> Mat3: ...
+def matrix_to_axis_angle(m: Sequence[Sequence[float]]) -> Tuple[Vec3, float]: ...
+def rotvec_to_matrix(v: Sequence[float]) -> Mat3: ...    # exp([v]x), v = theta*n
+def matrix_to_rotvec(m: Sequence[Sequence[float]]) -> Vec3: ...  # log, |v| in [0, pi]
+def rotvec_to_quat(v: Sequence[float]) -> Quat: ...
+def quat_to_rotvec(q: Sequence[float]) -> Vec3: ...
+def rodrigues(axis: Sequence[float], angle: float, v: Sequence[float]) -> Vec3: ...
+
+# --- Euler angles (12 orders) -----------------------------------------------------------
+def euler_to_matrix(angles: Sequence[float], order: str = "XYZ") -> Mat3: ...
+def matrix_to_euler(m: Sequence[Sequence[float]], order: str = "XYZ",
+                    compat: Optional[Sequence[float]] = None) -> Vec3: ...
+def euler_to_quat(angles: Sequence[float], order: str = "XYZ") -> Quat: ...
+def quat_to_euler(q: Sequence[float], order: str = "XYZ",
+                  compat: Optional[Sequence[float]] = None) -> Vec3: ...
+# Same as matrix_to_euler, plus whether the matrix is in gimbal lock for that order (the middle
+# angle at +-pi/2 for Tait-Bryan, 0 or pi for proper orders, within MR_GIMBAL_EPS): there the first
+# and last angles are not unique and only their sum (or difference) is determined.
+def matrix_to_euler_info(m: Sequence[Sequence[float]], order: str = "XYZ",
+                         compat: Optional[Sequence[float]] = None) -> Tuple[Vec3, bool]: ...
+def euler_compatible(angles: Sequence[float], order: str, compat: Sequence[float]) -> Vec3: ...
+
+# --- interpolation ---------------------------------------------------------------------
+def lerp(a: Sequence[float], b: Sequence[float], t: float) -> Tuple[float, ...]: ...
+def nlerp(q0: Sequence[float], q1: Sequence[float], t: float, shortest: bool = True) -> Quat: ...
+def slerp(q0: Sequence[float], q1: Sequence[float], t: float, shortest: bool = True) -> Quat: ...
+def slerp_pow(q0: Sequence[float], q1: Sequence[float], t: float, shortest: bool = True) -> Quat: ...  # (q1 q0^-1)^t q0
+def squad(q0: Sequence[float], a: Sequence[float], b: Sequence[float], q1: Sequence[float], t: float) -> Quat: ...
+def squad_control(q_prev: Sequence[float], q: Sequence[float], q_next: Sequence[float]) -> Quat: ...
+def hermite(p0: float, m0: float, p1: float, m1: float, u: float) -> float: ...
+def hermite_derivative(p0: float, m0: float, p1: float, m1: float, u: float) -> float: ...
+# Four constraints (u_i, derivative order 0..3, value) -> (a0, a1, a2, a3) of p(u) = sum a_n u^n.
+# A singular set (e.g. two value constraints at the same u) raises ValueError.
+def cubic_from_constraints(constraints: Sequence[Tuple[float, int, float]]) -> Tuple[float, float, float, float]: ...
+# Tangents for keyed values: 'finite' (one-sided at the ends), 'catmull_rom', 'cardinal' (tension).
+def tangents(times: Sequence[float], values: Sequence[float], kind: str = "catmull_rom",
+             tension: float = 0.0) -> Tuple[float, ...]: ...
+# A Hermite segment as Bezier control points (Blender handles: p0 + m0*dt/3, p1 - m1*dt/3):
+# returns ((t0, p0), (t0+dt/3, p0+m0*dt/3), (t1-dt/3, p1-m1*dt/3), (t1, p1)).
+def hermite_to_bezier(t0: float, p0: float, m0: float, t1: float, p1: float, m1: float) -> Tuple[Tuple[float, float], ...]: ...
+
+# --- batches (buffers of float64) --------------------------------------------------------
+def slerp_batch(q0: Buffer, q1: Buffer, t: Buffer, out: Optional[Buffer] = None) -> Buffer: ...   # n*4, n*4, n -> n*4
+def euler_to_quat_batch(angles: Buffer, order: str = "XYZ", out: Optional[Buffer] = None) -> Buffer: ...  # n*3 -> n*4
+def quat_to_euler_batch(q: Buffer, order: str = "XYZ", out: Optional[Buffer] = None,
+                        compat: Optional[Sequence[float]] = None) -> Buffer: ...  # n*4 -> n*3, each element compatible with the previous
+def quat_to_matrix_batch(q: Buffer, out: Optional[Buffer] = None) -> Buffer: ...  # n*4 -> n*9
+def matrix_to_quat_batch(m: Buffer, out: Optional[Buffer] = None) -> Buffer: ...  # n*9 -> n*4
+# Keyed tracks evaluated at many times: Hermite with the given tangent kind.
+def track_eval(times: Buffer, values: Buffer, at: Buffer, kind: str = "catmull_rom",
+               tension: float = 0.0, out: Optional[Buffer] = None) -> Buffer: ...
+# Quaternion track (keys n*4 at times n) through a C1 quaternion spline (squad with Catmull-Rom-like
+# controls) evaluated at `at`.
+def quat_track_eval(times: Buffer, quats: Buffer, at: Buffer, out: Optional[Buffer] = None) -> Buffer: ...
+# Make n*4 quaternions sign-continuous in place-or-out: q_i -> -q_i whenever q_i . q_{i-1} < 0.
+def quat_make_continuous(q: Buffer, out: Optional[Buffer] = None) -> Buffer: ...
+# Euler track (n*3) -> n*4 sign-continuous quaternions, and back as compatible Euler (no 2*pi jumps).
+def euler_track_to_quat(angles: Buffer, order: str = "XYZ", out: Optional[Buffer] = None) -> Buffer: ...
+def quat_track_to_euler(q: Buffer, order: str = "XYZ", out: Optional[Buffer] = None,
+                        compat: Optional[Sequence[float]] = None) -> Buffer: ...
+
+
+# =========================================================================================
+# Skeletons, FK and IK (issue #3). Blender's conventions throughout.
+# =========================================================================================
+# A *pose* is the basis of every bone, as Blender stores it on pose bones, packed as
+# n_bones x 10 float64: location (3), rotation quaternion (4, w x y z), scale (3).
+# Bones in other rotation modes are converted to quaternions by the caller (add-on) first.
+# All positions, matrices and targets are in *armature space* (the object's local space), like
+# pose_bone.matrix and bone.matrix_local; the add-on converts world-space targets.
+
+POSE_STRIDE: int      # 10
+TARGET_STRIDE: int    # 10: position (3), orientation quaternion (4), pole position (3)
+STATS_STRIDE: int     # 4: converged (0/1), iterations, position error, orientation error (rad)
+
+SOLVERS: Tuple[str, ...]   # ('pinv', 'dls', 'sdls', 'transpose', 'ccd')
+INHERIT_SCALE: Tuple[str, ...]  # ('FULL', 'FIX_SHEAR', 'ALIGNED', 'AVERAGE', 'NONE', 'NONE_LEGACY')
+
+
+class SolveResult:
+    pose: array              # n_bones * 10, the solved basis of every bone
+    converged: bool
+    iterations: int
+    position_error: float    # max over goals of |tip - target| (armature units)
+    orientation_error: float # max over goals with rotation of the angle to the target (rad)
+    goal_errors: Tuple[Tuple[float, float], ...]  # per goal (position, orientation)
+
+
+class Skeleton:
+    """A bone tree built once from arrays and solved many times. Allocates nothing per solve.
+
+    parents:   n ints, -1 for roots; every parent index is smaller than its child's.
+    rest:      n*16 float64: each bone's rest matrix in armature space, row-major 4x4
+               (Blender's bone.matrix_local). Must be rigid (orthonormal 3x3, no scale).
+    lengths:   n floats > 0: bone lengths; the tail is head + length * the bone's local Y.
+               A zero-length bone is a ValueError (Blender cannot have one either).
+    connected, inherit_rotation, local_location: n bools (Blender's use_connect,
+               use_inherit_rotation, use_local_location); defaults False, True, True.
+    inherit_scale: n names from INHERIT_SCALE (Blender's inherit_scale); default 'FULL'.
+    names:     optional n strings, used in error messages.
+
+    Every bone starts as a 'fixed' joint; set_joint() makes it solvable.
+    """
+    n_bones: int
+    n_dofs: int
+
+    def __init__(self, parents: Sequence[int], rest: Buffer, lengths: Sequence[float], *,
+                 connected: Optional[Sequence[bool]] = None,
+                 inherit_rotation: Optional[Sequence[bool]] = None,
+                 inherit_scale: Optional[Sequence[str]] = None,
+                 local_location: Optional[Sequence[bool]] = None,
+                 names: Optional[Sequence[str]] = None) -> None: ...
+
+    # kind: 'spherical' (3 rotational DOFs: small local rotations about the bone's own X, Y, Z,
+    #        applied to its basis quaternion; any axis lockable, Blender's lock_ik_x/y/z),
+    #       'revolute' (1 DOF: rotation about `axis`, in the bone's local frame),
+    #       'prismatic' (1 DOF: translation along `axis`, bone-local; written to location),
+    #       'fixed' (no DOF).
+    # limits: for spherical, ((xmin, xmax) or None, (ymin, ymax) or None, (zmin, zmax) or None),
+    #         radians, Blender's model (limit_model='blender': X and Z limit the swing, as an
+    #         ellipse when both are set; Y limits the twist) or per-DOF boxes on the bone's
+    #         rotation angles relative to rest (limit_model='box'). For revolute/prismatic a single
+    #         (min, max). min > max is a ValueError.
+    # stiffness: per DOF in [0, 1) (Blender's ik_stiffness_x/y/z), a weight: 0 moves freely.
+    # stretch: in [0, 1] (Blender's ik_stretch): adds a prismatic DOF scaling the bone along Y
+    #          (written to scale, Blender-style), 0 = none.
+    def set_joint(self, bone: int, kind: str = "spherical", *, axis: Sequence[float] = (0.0, 0.0, 1.0),
+                  lock: Sequence[bool] = (False, False, False),
+                  limits: Any = None, limit_model: str = "blender",
+                  stiffness: Sequence[float] = (0.0, 0.0, 0.0), stretch: float = 0.0) -> None: ...
+
+    # DOF layout: one tuple per DOF (bone, kind, local axis index or -1), in Jacobian column order.
+    def dofs(self) -> Tuple[Tuple[int, str, int], ...]: ...
+
+    # A pose with every bone at rest (location 0, quaternion identity, scale 1).
+    def rest_pose(self) -> array: ...
+
+    # FK: each bone's pose matrix in armature space (Blender's pose_bone.matrix), n*16,
+    # for one pose (n*10). heads/tails: n*3 each.
+    def fk(self, pose: Buffer, out: Optional[Buffer] = None) -> Buffer: ...
+    def tails(self, pose: Buffer, out: Optional[Buffer] = None) -> Buffer: ...
+    def heads(self, pose: Buffer, out: Optional[Buffer] = None) -> Buffer: ...
+    # Batch FK: poses N*n*10 -> N*n*16.
+    def fk_batch(self, poses: Buffer, out: Optional[Buffer] = None) -> Buffer: ...
+
+    # Analytic Jacobian of the effectors (bone indices; the tail if tail else the head) with
+    # respect to every DOF, rows 3 per effector (positions) or 6 (position then orientation,
+    # angular velocity in armature space) if orientation; returned row-major, rows x n_dofs.
+    # DOFs are local rotations applied on the right of the current basis: basis' = basis * exp(d)
+    # (see dofs()); prismatic DOFs move along their axis.
+    def jacobian(self, pose: Buffer, effectors: Sequence[int], *, tail: bool = True,
+                 orientation: bool = False, out: Optional[Buffer] = None) -> Buffer: ...
+
+    # Goals: a sequence of dicts, fixed for a solve or a batch of frames:
+    #   bone (int, required), tail (bool, True: the tail reaches the target, else the head),
+    #   chain (int, 0 = up to the root, else that many bones from `bone` up, as Blender's
+    #   chain_count), weight (float, 1), rotation (bool, False: also match the orientation),
+    #   orient_weight (float, 1), pole (bool, False), pole_angle (float rad, 0),
+    #   stretch (bool, True: honour the bones' stretch), influence (float, 1).
+    # Only DOFs of bones in some goal's chain move. Chains that share bones are solved together.
+    # targets: G*10 float64 per frame: position (3), orientation quaternion (4), pole position (3),
+    # armature space; unused parts are ignored (but must be finite).
+    #
+    # method: one of SOLVERS. prefer: None / 'none', 'rest', or a pose buffer (n*10): the
+    # secondary task pulls towards it in the null space (h = J+ E + (J+ J - I) C) with
+    # prefer_weight. restarts: random restarts within the DOFs' limits while not converged
+    # (seeded, deterministic). Unreachable targets give the closest reachable pose, converged False.
+    def solve(self, goals: Sequence[dict], targets: Buffer, pose: Optional[Buffer] = None, *,
+              method: str = "sdls", tol: float = 1e-5, max_iter: int = 100,
+              prefer: Any = None, prefer_weight: float = 0.1,
+              restarts: int = 0, seed: int = 0) -> SolveResult: ...
+
+    # N frames in one call, GIL released, nothing allocated per frame. targets N*G*10.
+    # base: n*10 or N*n*10: the pose of every bone at each frame (bones outside the chains keep
+    # it; chain bones use it as the first frame's starting guess). Frame k starts from frame k-1's
+    # solution (warm start). prefer: as solve(), plus 'previous' (the previous frame's solution,
+    # temporal coherence). out: N*n*4 local rotation quaternions (basis, sign-continuous in time);
+    # out_pose: optional N*n*10 full poses (locations and scales included, for prismatic and
+    # stretch DOFs); stats: optional N*4 (converged, iterations, position error, orientation error).
+    # Returns a dict: {'frames', 'converged', 'max_position_error', 'max_orientation_error',
+    # 'mean_iterations'}.
+    def solve_frames(self, goals: Sequence[dict], targets: Buffer, base: Buffer,
+                     out: Optional[Buffer] = None, *, out_pose: Optional[Buffer] = None,
+                     stats: Optional[Buffer] = None, method: str = "sdls", tol: float = 1e-5,
+                     max_iter: int = 100, prefer: Any = "previous",
+                     prefer_weight: float = 0.1) -> dict: ...

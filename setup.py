@@ -1,0 +1,50 @@
+# SPDX-License-Identifier: GPL-3.0-or-later
+"""Build marey's C core as the stable-ABI CPython extension ``_marey``, placed inside ``addon/``.
+
+    /usr/bin/python3 setup.py build_ext --inplace
+
+One ``_marey.abi3.so`` (Py_LIMITED_API 3.11) loads in every Blender whose Python is 3.11 or newer,
+and in plain Python 3 with ``addon/`` on ``sys.path``.
+"""
+import os
+import sys
+
+from setuptools import Extension, setup
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+
+# The core (pure C) and the binding (module.c, the only file that includes Python.h).
+CORE_SOURCES = [
+    "csrc/status.c",
+    "csrc/rotation.c",
+    "csrc/interp.c",
+]
+SOURCES = CORE_SOURCES + ["csrc/module.c"]
+
+if sys.platform == "win32":
+    extra_compile_args = ["/O2"]
+else:
+    # -ffp-contract=off: fused multiply-adds would make results depend on the compiler's
+    # choice of instructions; the tests compare against oracles at tight tolerances.
+    extra_compile_args = ["-std=c11", "-O2", "-Wall", "-Wextra", "-ffp-contract=off",
+                          "-fvisibility=hidden"]
+
+marey = Extension(
+    "addon._marey",
+    sources=SOURCES,
+    include_dirs=["csrc"],
+    define_macros=[("Py_LIMITED_API", "0x030B0000")],
+    py_limited_api=True,
+    extra_compile_args=extra_compile_args,
+    libraries=[] if sys.platform == "win32" else ["m"],
+)
+
+setup(
+    name="marey",
+    version="0.1.0",
+    description="Exact, stable and fast kinematic animation for Blender: a C core and an add-on",
+    license="GPL-3.0-or-later",
+    ext_modules=[marey],
+    packages=[],
+    zip_safe=False,
+)
