@@ -125,6 +125,8 @@ STATS_STRIDE: int     # 4: converged (0/1), iterations, position error, orientat
 
 SOLVERS: Tuple[str, ...]   # ('pinv', 'dls', 'sdls', 'transpose', 'ccd')
 INHERIT_SCALE: Tuple[str, ...]  # ('FULL', 'FIX_SHEAR', 'ALIGNED', 'AVERAGE', 'NONE', 'NONE_LEGACY')
+JOINT_KINDS: Tuple[str, ...]    # ('fixed', 'spherical', 'revolute', 'prismatic')   [added by SKB]
+LIMIT_MODELS: Tuple[str, ...]   # ('blender', 'box')                                [added by SKB]
 
 
 class SolveResult:
@@ -134,6 +136,8 @@ class SolveResult:
     position_error: float    # max over goals of |tip - target| (armature units)
     orientation_error: float # max over goals with rotation of the angle to the target (rad)
     goal_errors: Tuple[Tuple[float, float], ...]  # per goal (position, orientation)
+    attempts: int            # 1 + random restarts used                              [added by SKB]
+    # Read-only; made only by Skeleton.solve() (calling SolveResult() is a TypeError).
 
 
 class Skeleton:
@@ -150,9 +154,23 @@ class Skeleton:
     names:     optional n strings, used in error messages.
 
     Every bone starts as a 'fixed' joint; set_joint() makes it solvable.
+
+    Errors: parents not before children, zero/negative/NaN lengths, a non-rigid or non-finite
+    rest matrix, wrong counts, unknown inherit_scale names -> ValueError "Skeleton(): ...";
+    wrong types -> TypeError. Messages name the bone (and its name when `names` is given).
+
+    Workspaces [SKB]: solve()/solve_frames() take the goals as dicts every call; the binding
+    parses them and keeps the IK workspace (mr_ik) of the last 4 distinct goal sets, keyed on the
+    goals' content, so repeated solves with the same goals allocate nothing in the core.
+    set_joint() drops the cached workspaces.
+
+    Threads [SKB]: solve_frames() and fk_batch() release the GIL. While a solve_frames() runs,
+    solve()/solve_frames()/set_joint()/fk()... on the same Skeleton from another thread raise
+    RuntimeError (use one Skeleton per thread); set_joint() also refuses during an fk_batch().
     """
     n_bones: int
     n_dofs: int
+    names: Optional[Tuple[str, ...]]   # as given to the constructor, or None       [added by SKB]
 
     def __init__(self, parents: Sequence[int], rest: Buffer, lengths: Sequence[float], *,
                  connected: Optional[Sequence[bool]] = None,
@@ -180,6 +198,7 @@ class Skeleton:
                   stiffness: Sequence[float] = (0.0, 0.0, 0.0), stretch: float = 0.0) -> None: ...
 
     # DOF layout: one tuple per DOF (bone, kind, local axis index or -1), in Jacobian column order.
+    # kind is 'spherical' (axis 0..2), 'revolute' / 'prismatic' (axis -1) or 'stretch' (axis 3).
     def dofs(self) -> Tuple[Tuple[int, str, int], ...]: ...
 
     # A pose with every bone at rest (location 0, quaternion identity, scale 1).
@@ -215,10 +234,17 @@ class Skeleton:
     # secondary task pulls towards it in the null space (h = J+ E + (J+ J - I) C) with
     # prefer_weight. restarts: random restarts within the DOFs' limits while not converged
     # (seeded, deterministic). Unreachable targets give the closest reachable pose, converged False.
+    # [SKB] pose=None starts from the rest pose. prefer='previous' in solve() pulls towards the
+    # starting pose. tol_orient: convergence of orientation goals (rad; 0 = same as tol).
+    # time_cap: seconds after which no further restart starts (0 = none).
+    # Goal errors: a missing 'bone', an unknown key (ValueError naming it: "Skeleton.solve():
+    # goal 1: unknown key 'bnoe'"), bone out of range, weight <= 0, influence outside [0, 1],
+    # a chain with no free DOF -> ValueError; a goal that is not a dict -> TypeError.
     def solve(self, goals: Sequence[dict], targets: Buffer, pose: Optional[Buffer] = None, *,
               method: str = "sdls", tol: float = 1e-5, max_iter: int = 100,
               prefer: Any = None, prefer_weight: float = 0.1,
-              restarts: int = 0, seed: int = 0) -> SolveResult: ...
+              restarts: int = 0, seed: int = 0, tol_orient: float = 0.0,
+              time_cap: float = 0.0) -> SolveResult: ...
 
     # N frames in one call, GIL released, nothing allocated per frame. targets N*G*10.
     # base: n*10 or N*n*10: the pose of every bone at each frame (bones outside the chains keep
@@ -228,9 +254,11 @@ class Skeleton:
     # out_pose: optional N*n*10 full poses (locations and scales included, for prismatic and
     # stretch DOFs); stats: optional N*4 (converged, iterations, position error, orientation error).
     # Returns a dict: {'frames', 'converged', 'max_position_error', 'max_orientation_error',
-    # 'mean_iterations'}.
+    # 'mean_iterations', 'out'}. [SKB] 'converged' is the NUMBER of frames that converged (an
+    # int; all converged when it equals 'frames'); 'out' is the out buffer (the new array('d')
+    # when out was None). No output may overlap an input or another output (ValueError).
     def solve_frames(self, goals: Sequence[dict], targets: Buffer, base: Buffer,
                      out: Optional[Buffer] = None, *, out_pose: Optional[Buffer] = None,
                      stats: Optional[Buffer] = None, method: str = "sdls", tol: float = 1e-5,
                      max_iter: int = 100, prefer: Any = "previous",
-                     prefer_weight: float = 0.1) -> dict: ...
+                     prefer_weight: float = 0.1, tol_orient: float = 0.0) -> dict: ...

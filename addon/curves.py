@@ -1,0 +1,523 @@
+# SPDX-License-Identifier: GPL-3.0-or-later
+"""Arrays to F-curves and back: bulk writes, channel ownership, continuity.
+
+The one place where marey writes animation. Its promise is "nothing lost": a bake or a rebake
+writes only the channels and frames it owns and keeps everything else of the user's action as it
+was (other bones, location / scale / custom-property curves, keys outside the written range with
+their handles, interpolation and easing, F-curve modifiers and settings). Re-writing a range
+replaces exactly the keys inside that range.
+
+Writes are bulk (``keyframe_points.add(n)`` + ``foreach_set``), as Blender's own importers do;
+the math (sign continuity, Euler compatibility, conversions) comes from ``_marey``. Everything here
+edits data through RNA only, so it works inside an operator with the UNDO flag (the operator's undo
+push restores the action).
+
+Blender stores keyframe frames and values in float32: whatever is written comes back rounded to
+float32 (about 6e-8 relative), which the callers' continuity checks must allow for.
+
+Conventions: frames are floats; values are flat sequences (``array('d')`` or any sequence of
+floats), row i = frame i; quaternions (w, x, y, z). Blender's axis-angle channel stores
+(angle, x, y, z), index 0 being the angle.
+"""
+import math
+from array import array
+
+import bpy
+
+from . import _marey
+
+__all__ = (
+    "FRAME_EPS", "EULER_ORDERS", "ROTATION_MODES",
+    "bone_path", "rotation_prop", "ensure_action", "channel_fcurves", "replace_keys",
+    "read_keys", "key_frames", "rotation_anchor", "write_bone_rotation", "read_bone_rotation", "snapshot",
+)
+
+# Two keys closer than this (in frames) are "at the same frame". Blender uses the same threshold
+# (BEZT_BINARYSEARCH_THRESH, 0.01) when it decides whether an inserted key replaces an existing
+# one; it is far above float32's rounding of frame numbers (ulp 0.002 at frame 16384) and far below
+# any sensible sub-frame step.
+FRAME_EPS = 0.01
+
+# Blender's pose-bone Euler orders (Tait-Bryan only; the proper orders do not exist as modes).
+EULER_ORDERS = ("XYZ", "XZY", "YXZ", "YZX", "ZXY", "ZYX")
+ROTATION_MODES = ("QUATERNION",) + EULER_ORDERS + ("AXIS_ANGLE",)
+
+# Below this |v| (sine of half the angle) an axis-angle's axis is undefined numerically; the
+# conversion then keeps the previous frame's axis (any axis is right for a zero angle). 1e-9 is a
+# rotation of 2e-9 rad, far below float32 storage resolution.
+AXIS_EPS = 1e-9
+
+# Keyframe attributes copied by snapshot(): everything a user can set on a key.
+_KEY_ATTRS = ("co", "handle_left", "handle_right", "handle_left_type", "handle_right_type",
+              "interpolation", "easing", "back", "amplitude", "period", "type")
+# F-curve settings compared by snapshot().
+_FCURVE_ATTRS = ("extrapolation", "mute", "hide", "lock", "auto_smoothing", "color_mode")
+
+
+def _fname(func):
+    return func + "(): "
+
+
+# --------------------------------------------------------------------------------------------
+# Paths and channels
+# --------------------------------------------------------------------------------------------
+
+def bone_path(bone_name, prop):
+    """RNA path of a pose bone's property: 'pose.bones["name"].rotation_quaternion' (escaped)."""
+    if not isinstance(bone_name, str) or not isinstance(prop, str):
+        raise TypeError(_fname("bone_path") + "bone_name and prop must be strings")
+    if not bone_name:
+        raise ValueError(_fname("bone_path") + "bone_name is empty")
+    return 'pose.bones["%s"].%s' % (bpy.utils.escape_identifier(bone_name), prop)
+
+
+def rotation_prop(mode):
+    """The pose-bone property and channel count that store a rotation mode."""
+    if mode == "QUATERNION":
+        return ("rotation_quaternion", 4)
+    if mode == "AXIS_ANGLE":
+        return ("rotation_axis_angle", 4)
+    if mode in EULER_ORDERS:
+        return ("rotation_euler", 3)
+    raise ValueError(_fname("rotation_prop") + "unknown rotation mode %r (expected one of %s)"
+                     % (mode, ", ".join(ROTATION_MODES)))
+
+
+def ensure_action(obj):
+    """The object's action, creating its animation data and an '<name>Action' if needed."""
+    if obj is None:
+        raise ValueError(_fname("ensure_action") + "no object")
+    ad = obj.animation_data
+    if ad is None:
+        ad = obj.animation_data_create()
+    if ad.action is None:
+        ad.action = bpy.data.actions.new(obj.name + "Action")
+    return ad.action
+
+
+def channel_fcurves(action, data_path, count, group=None, create=True):
+    """F-curves of data_path for indices 0..count-1; None where missing and not create.
+
+    New curves go into the action group `group` (created if absent), as keyframing does; an
+    existing curve is returned as it is, wherever its group is.
+    """
+    if action is None:
+        raise ValueError(_fname("channel_fcurves") + "no action")
+    if not isinstance(count, int) or count < 1:
+        raise ValueError(_fname("channel_fcurves") + "count must be a positive int, got %r" % (count,))
+    out = []
+    for i in range(count):
+        fc = action.fcurves.find(data_path, index=i)
+        if fc is None and create:
+            if group:
+                fc = action.fcurves.new(data_path, index=i, action_group=group)
+            else:
+                fc = action.fcurves.new(data_path, index=i)
+        out.append(fc)
+    return out
+
+
+# --------------------------------------------------------------------------------------------
+# Bulk key I/O
+# --------------------------------------------------------------------------------------------
+
+def _enum_value(prop_name, identifier):
+    """The integer foreach_set expects for an enum item of Keyframe.<prop_name>."""
+    items = bpy.types.Keyframe.bl_rna.properties[prop_name].enum_items
+    if identifier not in items:
+        raise ValueError("replace_keys(): unknown %s %r (expected one of %s)"
+                         % (prop_name, identifier, ", ".join(i.identifier for i in items)))
+    return items[identifier].value
+
+
+def read_keys(fcurve):
+    """All keys of an F-curve as two arrays: frames and values (float32 values widened)."""
+    kp = fcurve.keyframe_points
+    n = len(kp)
+    co = array("f", bytes(8 * n))
+    if n:
+        kp.foreach_get("co", co)
+    return array("d", co[0::2]), array("d", co[1::2])
+
+
+def key_frames(fcurves, frame_range=None):
+    """Sorted union of the key frames of several F-curves (None entries skipped), merged within
+    FRAME_EPS, optionally only those inside frame_range (inclusive)."""
+    frames = []
+    for fc in fcurves:
+        if fc is not None:
+            frames.extend(read_keys(fc)[0])
+    frames.sort()
+    out = []
+    for f in frames:
+        if out and f - out[-1] < FRAME_EPS:
+            continue
+        if frame_range is not None and not (frame_range[0] - FRAME_EPS <= f <= frame_range[1] + FRAME_EPS):
+            continue
+        out.append(f)
+    return out
+
+
+def _check_finite(func, name, values):
+    for v in values:
+        if not math.isfinite(v):
+            raise ValueError(_fname(func) + "%s contains NaN or infinity" % name)
+
+
+def _frames_and_range(func, frames, frame_range):
+    frames = array("d", frames)
+    _check_finite(func, "frames", frames)
+    for a, b in zip(frames, frames[1:]):
+        if not b - a >= FRAME_EPS:
+            raise ValueError(_fname(func) + "frames must be strictly increasing (by at least "
+                             "FRAME_EPS = %g), got %r then %r" % (FRAME_EPS, a, b))
+    if frame_range is None:
+        if not frames:
+            raise ValueError(_fname(func) + "no frames and no frame_range")
+        lo, hi = frames[0], frames[-1]
+    else:
+        try:
+            lo, hi = (float(x) for x in frame_range)
+        except (TypeError, ValueError):
+            raise TypeError(_fname(func) + "frame_range must be two numbers, got %r" % (frame_range,))
+        if not (math.isfinite(lo) and math.isfinite(hi)) or lo > hi:
+            raise ValueError(_fname(func) + "frame_range must be finite with start <= end, got %r"
+                             % (frame_range,))
+        if frames and (frames[0] < lo - FRAME_EPS or frames[-1] > hi + FRAME_EPS):
+            raise ValueError(_fname(func) + "frames [%g, %g] fall outside frame_range [%g, %g]"
+                             % (frames[0], frames[-1], lo, hi))
+    return frames, lo, hi
+
+
+def _replace_one(fc, frames, column, lo, hi, ipo_value):
+    """Delete fc's keys inside [lo, hi] (within FRAME_EPS), insert (frames, column), and restore
+    the handles of every kept key (see replace_keys)."""
+    kp = fc.keyframe_points
+    n_old = len(kp)
+    co = array("f", bytes(8 * n_old))
+    hl = array("f", bytes(8 * n_old))
+    hr = array("f", bytes(8 * n_old))
+    if n_old:
+        kp.foreach_get("co", co)
+        kp.foreach_get("handle_left", hl)
+        kp.foreach_get("handle_right", hr)
+    inside = [i for i in range(n_old) if lo - FRAME_EPS <= co[2 * i] <= hi + FRAME_EPS]
+    # Remove back to front so the indices still to remove stay valid; fast=True skips Blender's
+    # handle recalculation per removal (one update() at the end does it once).
+    for i in reversed(inside):
+        kp.remove(kp[i], fast=True)
+    # In frame order (Blender's own order after the sort below, even if the curve was unsorted).
+    kept = sorted((i for i in range(n_old) if not (lo - FRAME_EPS <= co[2 * i] <= hi + FRAME_EPS)),
+                  key=lambda i: co[2 * i])
+    n_new = len(frames)
+    if n_new:
+        base = len(kp)
+        kp.add(n_new)
+        # foreach_set works on the whole collection: read the kept keys back, append the new.
+        allco = array("f", bytes(8 * (base + n_new)))
+        kp.foreach_get("co", allco)
+        allco[2 * base::2] = array("f", frames)
+        allco[2 * base + 1::2] = array("f", column)
+        kp.foreach_set("co", allco)
+        ipo = array("i", bytes(4 * (base + n_new)))
+        kp.foreach_get("interpolation", ipo)
+        ipo[base:] = array("i", [ipo_value]) * n_new
+        kp.foreach_set("interpolation", ipo)
+    # Sorts the keys by frame and recalculates auto handles (the new keys' and their neighbours').
+    fc.update()
+    # Kept keys get their handles back exactly: a key outside the range keeps its shape even when
+    # Blender's auto-handle recalculation would have moved it because a neighbour changed. After
+    # the sort, the kept keys are the ones before the range, then the new keys, then the rest.
+    if kept:
+        m = len(kp)
+        nhl = array("f", bytes(8 * m))
+        nhr = array("f", bytes(8 * m))
+        kp.foreach_get("handle_left", nhl)
+        kp.foreach_get("handle_right", nhr)
+        n_before = sum(1 for i in kept if co[2 * i] < lo)
+        for rank, i in enumerate(kept):
+            dst = rank if rank < n_before else rank + n_new
+            nhl[2 * dst:2 * dst + 2] = hl[2 * i:2 * i + 2]
+            nhr[2 * dst:2 * dst + 2] = hr[2 * i:2 * i + 2]
+        kp.foreach_set("handle_left", nhl)
+        kp.foreach_set("handle_right", nhr)
+
+
+def replace_keys(fcurves, frames, values, count, frame_range=None, interpolation="LINEAR"):
+    """Replace the keys of a channel group inside a frame range, in bulk.
+
+    For each F-curve i (i < count): delete its keys whose frame lies inside frame_range
+    (inclusive, within FRAME_EPS; default [min(frames), max(frames)]), then insert one key per
+    frame with value values[k*count + i] and the given interpolation. Keys outside the range are
+    kept exactly as they were: frame, value, handle types and positions, interpolation, easing,
+    elastic/back settings and key type. (Blender's auto-handle recalculation after the insert is
+    undone for them; the new keys get Blender's auto-clamped handles.)
+
+    frames must be strictly increasing and inside frame_range; values flat, len = n*count, finite.
+    Frames and values are stored by Blender as float32. An empty `frames` with a frame_range just
+    deletes the range.
+    """
+    func = "replace_keys"
+    if not isinstance(count, int) or count < 1:
+        raise ValueError(_fname(func) + "count must be a positive int, got %r" % (count,))
+    fcurves = list(fcurves)
+    if len(fcurves) != count or any(fc is None for fc in fcurves):
+        raise ValueError(_fname(func) + "need %d F-curves (none missing), got %d"
+                         % (count, len(fcurves)))
+    frames, lo, hi = _frames_and_range(func, frames, frame_range)
+    try:
+        values = array("d", values)
+    except TypeError:
+        raise TypeError(_fname(func) + "values must be a flat sequence of floats")
+    n = len(frames)
+    if len(values) != n * count:
+        raise ValueError(_fname(func) + "values has %d entries, expected %d frames x %d = %d"
+                         % (len(values), n, count, n * count))
+    _check_finite(func, "values", values)
+    ipo_value = _enum_value("interpolation", interpolation)
+    for i, fc in enumerate(fcurves):
+        _replace_one(fc, frames, values[i::count], lo, hi, ipo_value)
+
+
+# --------------------------------------------------------------------------------------------
+# Rotation conversions (all math through _marey)
+# --------------------------------------------------------------------------------------------
+
+def _normalized_quats(q):
+    """n*4 -> n*4 unit quaternions, as Blender normalizes a bone's quaternion before use; a zero
+    quaternion reads as the identity, as in Blender's normalize_qt."""
+    out = array("d", q)
+    for k in range(0, len(out), 4):
+        try:
+            out[k:k + 4] = array("d", _marey.quat_normalize(out[k:k + 4]))
+        except ValueError:
+            out[k:k + 4] = array("d", (1.0, 0.0, 0.0, 0.0))
+    return out
+
+
+def _axis_angle_to_quats(aa):
+    """n*4 Blender axis-angle (angle, x, y, z) -> n*4 quaternions; a zero axis is the identity,
+    as in Blender's axis_angle_to_quat."""
+    out = array("d", bytes(8 * len(aa)))
+    for k in range(0, len(aa), 4):
+        try:
+            out[k:k + 4] = array("d", _marey.axis_angle_to_quat(aa[k + 1:k + 4], aa[k]))
+        except ValueError:
+            out[k:k + 4] = array("d", (1.0, 0.0, 0.0, 0.0))
+    return out
+
+
+def _quats_to_axis_angle(q, seed=None):
+    """n*4 sign-continuous unit quaternions -> n*4 Blender axis-angle (angle, x, y, z), continuous.
+
+    (theta, n), (-theta, -n) and (theta +- 2pi, n) are the same rotation; each frame takes the
+    representative closest (4-D distance) to the previous frame's, so the curves have no jumps.
+    """
+    out = array("d", bytes(8 * len(q)))
+    prev = tuple(seed) if seed is not None else None
+    for k in range(0, len(q), 4):
+        axis, angle = _marey.quat_to_axis_angle(q[k:k + 4])
+        if prev is not None and math.sqrt(1.0 - min(1.0, q[k] * q[k])) < AXIS_EPS:
+            axis = prev[1:4]  # zero rotation: any axis; keep the previous one
+        cands = []
+        for sgn in (1.0, -1.0):
+            a0 = sgn * angle
+            ax = tuple(sgn * c for c in axis)
+            base = a0
+            if prev is not None:
+                base = a0 + 2.0 * math.pi * round((prev[0] - a0) / (2.0 * math.pi))
+            cands.append((base,) + ax)
+        if prev is None:
+            best = cands[0]
+        else:
+            best = min(cands, key=lambda c: sum((c[j] - prev[j]) ** 2 for j in range(4)))
+        out[k:k + 4] = array("d", best)
+        prev = best
+    return out
+
+
+def _to_quats(values, mode):
+    """Flat channel values of `mode` -> n*4 sign-continuous unit quaternions."""
+    if mode == "QUATERNION":
+        q = _normalized_quats(values)
+    elif mode == "AXIS_ANGLE":
+        q = _axis_angle_to_quats(values)
+    else:
+        return _marey.euler_track_to_quat(array("d", values), mode)
+    return _marey.quat_make_continuous(q)
+
+
+# --------------------------------------------------------------------------------------------
+# Bone rotations
+# --------------------------------------------------------------------------------------------
+
+def _pose_bone(obj, bone_name, func):
+    if obj is None or obj.type != "ARMATURE":
+        raise ValueError(_fname(func) + "%r is not an armature object" % (getattr(obj, "name", obj),))
+    pb = obj.pose.bones.get(bone_name)
+    if pb is None:
+        raise ValueError(_fname(func) + "armature %r has no bone %r" % (obj.name, bone_name))
+    return pb
+
+
+def _current_value(pb, mode):
+    prop, _count = rotation_prop(mode)
+    return tuple(getattr(pb, prop))
+
+
+def _channel_values(obj, pb, mode, frames):
+    """Evaluate the bone's `mode` rotation curves at frames (flat n*count); missing curves read as
+    the pose bone's current value. fcurve.evaluate() includes the curve's modifiers, like Blender."""
+    prop, count = rotation_prop(mode)
+    action = obj.animation_data.action if obj.animation_data else None
+    fcs = channel_fcurves(action, bone_path(pb.name, prop), count, create=False) if action else [None] * count
+    current = _current_value(pb, mode)
+    n = len(frames)
+    out = array("d", bytes(8 * n * count))
+    for i, fc in enumerate(fcs):
+        if fc is None:
+            for k in range(n):
+                out[k * count + i] = current[i]
+        else:
+            ev = fc.evaluate
+            for k in range(n):
+                out[k * count + i] = ev(frames[k])
+    return out
+
+
+def _anchor(obj, pb, mode, lo, frames):  # noqa: D401 (see rotation_anchor)
+    """The bone's `mode` rotation value to stay continuous with when writing from frame `lo` on:
+    its curves evaluated at their last key before lo; else (no key before) at the first written
+    frame if curves exist; else None."""
+    prop, count = rotation_prop(mode)
+    action = obj.animation_data.action if obj.animation_data else None
+    if action is None:
+        return None
+    fcs = channel_fcurves(action, bone_path(pb.name, prop), count, create=False)
+    if all(fc is None for fc in fcs):
+        return None
+    before = [f for f in key_frames(fcs) if f < lo - FRAME_EPS]
+    at = before[-1] if before else (frames[0] if len(frames) else lo)
+    return _channel_values(obj, pb, mode, [at])
+
+
+def rotation_anchor(obj, bone_name, mode, frame_start, frames=()):
+    """The value (flat, `mode`'s channels) that write_bone_rotation keeps continuity with when it
+    writes from frame_start on, or None (see _anchor)."""
+    pb = _pose_bone(obj, bone_name, "rotation_anchor")
+    rotation_prop(mode)
+    return _anchor(obj, pb, mode, float(frame_start), array("d", frames))
+
+
+def write_bone_rotation(obj, bone_name, frames, quats, frame_range=None, mode=None,
+                        interpolation="LINEAR"):
+    """Write a bone's rotation track (the bake's one entry point).
+
+    quats: flat n*4 (w, x, y, z) at frames. mode None or 'QUATERNION': rotation_quaternion curves
+    (group = bone name), sign-continuous with each other and with the bone's last quaternion key
+    before the range (no flip across the range start); the bone's rotation_mode becomes
+    'QUATERNION' if it was not (its old curves stay in the action, untouched). mode an Euler order
+    or 'AXIS_ANGLE': converted with _marey (compatible Euler frame by frame, seeded from the key
+    before the range, or continuous axis-angle) and written to that mode's curves; the bone's
+    rotation_mode is set to `mode` if it differs.
+
+    Keys of those curves inside frame_range (default [frames[0], frames[-1]]) are replaced; all
+    else is kept (see replace_keys). Returns {'data_path', 'keys', 'switched_mode', 'mode'}.
+    """
+    func = "write_bone_rotation"
+    pb = _pose_bone(obj, bone_name, func)
+    mode = "QUATERNION" if mode is None else mode
+    if mode not in ROTATION_MODES:
+        raise ValueError(_fname(func) + "unknown rotation mode %r (expected one of %s)"
+                         % (mode, ", ".join(ROTATION_MODES)))
+    frames, lo, hi = _frames_and_range(func, frames, frame_range)
+    try:
+        q = array("d", quats)
+    except TypeError:
+        raise TypeError(_fname(func) + "quats must be a flat sequence of floats")
+    n = len(frames)
+    if len(q) != 4 * n:
+        raise ValueError(_fname(func) + "quats has %d entries, expected 4 x %d frames" % (len(q), n))
+    _check_finite(func, "quats", q)
+    for k in range(0, len(q), 4):
+        norm = _marey.quat_norm(q[k:k + 4])
+        if abs(norm - 1.0) > 1e-5:  # MR_UNIT_EPS of marey.h: the same "unit" everywhere
+            raise ValueError(_fname(func) + "quaternion %d is not unit (|q| = %g)" % (k // 4, norm))
+
+    prop, count = rotation_prop(mode)
+    anchor = _anchor(obj, pb, mode, lo, frames) if n else None
+    if n == 0:
+        values = q
+    elif mode == "QUATERNION":
+        # Prepend the anchor so the whole block takes the sign closest to it, then drop it.
+        seeded = (_normalized_quats(anchor) if anchor is not None else array("d")) + q
+        values = _marey.quat_make_continuous(seeded)[len(seeded) - 4 * n:]
+    elif mode == "AXIS_ANGLE":
+        qc = _marey.quat_make_continuous(q)
+        if anchor is not None:
+            # Continue the quaternion sign of the anchor too, so the angle does not jump by 2pi.
+            aq = _axis_angle_to_quats(anchor)
+            if _marey.quat_dot(aq, qc[0:4]) < 0.0:
+                qc = array("d", (-x for x in qc))
+        values = _quats_to_axis_angle(qc, seed=anchor)
+    else:
+        compat = tuple(anchor) if anchor is not None else tuple(pb.rotation_euler)
+        values = _marey.quat_track_to_euler(q, mode, compat=compat)
+
+    action = ensure_action(obj)
+    path = bone_path(bone_name, prop)
+    fcs = channel_fcurves(action, path, count, group=bone_name, create=True)
+    replace_keys(fcs, frames, values, count, frame_range=(lo, hi), interpolation=interpolation)
+    switched = pb.rotation_mode != mode
+    if switched:
+        pb.rotation_mode = mode
+    return {"data_path": path, "keys": n, "switched_mode": switched, "mode": mode}
+
+
+def read_bone_rotation(obj, bone_name, frames, mode=None):
+    """The bone's rotation curves of `mode` (default: its rotation_mode) evaluated at frames, as
+    flat n*4 sign-continuous unit quaternions (w, x, y, z); a missing channel reads as the pose
+    bone's current value of that channel."""
+    func = "read_bone_rotation"
+    pb = _pose_bone(obj, bone_name, func)
+    mode = pb.rotation_mode if mode is None else mode
+    if mode not in ROTATION_MODES:
+        raise ValueError(_fname(func) + "unknown rotation mode %r" % (mode,))
+    frames = array("d", frames)
+    _check_finite(func, "frames", frames)
+    if not frames:
+        return array("d")
+    return _to_quats(_channel_values(obj, pb, mode, frames), mode)
+
+
+# --------------------------------------------------------------------------------------------
+# Snapshots (tests: "nothing else changed")
+# --------------------------------------------------------------------------------------------
+
+def _plain(v):
+    if isinstance(v, (str, int, float, bool)) or v is None:
+        return v
+    try:
+        return tuple(v)
+    except TypeError:
+        return v
+
+
+def snapshot(action):
+    """Every F-curve of the action: {(data_path, index): {'group', settings..., 'modifiers',
+    'keys': [per key a dict of _KEY_ATTRS]}}. Values as Blender stores them (float32 widened),
+    so two snapshots compare exactly with ==."""
+    out = {}
+    if action is None:
+        return out
+    for fc in action.fcurves:
+        entry = {"group": fc.group.name if fc.group else None}
+        for a in _FCURVE_ATTRS:
+            entry[a] = _plain(getattr(fc, a))
+        entry["modifiers"] = [
+            (m.type, m.mute, m.active, m.influence, m.use_influence, m.use_restricted_range,
+             m.frame_start, m.frame_end)
+            for m in fc.modifiers]
+        entry["keys"] = [{a: _plain(getattr(k, a)) for a in _KEY_ATTRS} for k in fc.keyframe_points]
+        out[(fc.data_path, fc.array_index)] = entry
+    return out

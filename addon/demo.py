@@ -1,0 +1,276 @@
+# SPDX-License-Identifier: GPL-3.0-or-later
+"""marey's headless demo, the README's main job.
+
+    blender -b --factory-startup --python addon/demo.py -- [--out DIR]
+
+Sections (one function each, called from main(); later sections, such as the IK bake, are added
+the same way):
+
+1. gimbal: an XYZ Euler track that passes through Y = 90 degrees, keyed the naive way (each frame
+   converted on its own, as a plain bake or an importer does), so X and Z flip by 180 degrees
+   where Y crosses 90. marey rebakes it flip-free as quaternion curves
+   (_marey.euler_track_to_quat: sign-continuous) and as compatible Euler curves
+   (_marey.quat_track_to_euler). For each version the demo prints the largest change of a curve
+   between keys and the largest rotation between samples 1/10 frame apart, as Blender
+   interpolates the curves.
+2. slerp: two keyed orientations 150 degrees apart, in-betweened by slerp and by lerp
+   (component-wise, then normalized: what linear quaternion F-curves give); prints the min and
+   max angular speed of each: slerp's is constant, lerp's is not.
+
+Everything it makes is saved to DIR/marey_demo.blend (default: out/ in the repository, created).
+It needs nothing outside the repository and exits 0 on success, 1 on any error.
+"""
+import argparse
+import math
+import os
+import sys
+import time
+import traceback
+from array import array
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+REPO = os.path.dirname(HERE)
+if HERE not in sys.path:
+    sys.path.insert(0, HERE)
+
+import bpy  # noqa: E402
+
+import _marey  # noqa: E402
+
+DEG = math.pi / 180.0
+SUBSTEPS = 10  # samples per frame when measuring what Blender's curve interpolation produces
+
+
+def parse_args(argv):
+    args = argv[argv.index("--") + 1:] if "--" in argv else []
+    p = argparse.ArgumentParser(prog="blender -b --factory-startup --python addon/demo.py --",
+                                description="marey's headless demo")
+    p.add_argument("--out", default=os.path.join(REPO, "out"),
+                   help="output folder for marey_demo.blend (default: out/ in the repository)")
+    return p.parse_args(args)
+
+
+def say(section, text):
+    print(f"[{section}] {text}", flush=True)
+
+
+# ---------------------------------------------------------------------------------------------
+# Helpers: bulk F-curve writes and reads
+# ---------------------------------------------------------------------------------------------
+
+def key_channels(obj, data_path, frames, values, width, group):
+    """Key `width` channels of obj.data_path at `frames` from flat `values` (len(frames) * width)
+    in bulk: keyframe_points.add + foreach_set (new points get Blender's default Bezier
+    interpolation with auto-clamped handles, recomputed by fcurve.update())."""
+    action = obj.animation_data.action if obj.animation_data and obj.animation_data.action else None
+    if action is None:
+        obj.animation_data_create()
+        action = bpy.data.actions.new(f"{obj.name}Action")
+        obj.animation_data.action = action
+    n = len(frames)
+    for index in range(width):
+        fc = action.fcurves.find(data_path, index=index)
+        if fc is None:
+            fc = action.fcurves.new(data_path, index=index, action_group=group)
+        fc.keyframe_points.add(n)
+        co = array("f", [0.0] * (2 * n))
+        co[0::2] = array("f", frames)
+        co[1::2] = array("f", values[index::width])
+        fc.keyframe_points.foreach_set("co", co)
+        fc.update()
+    return action
+
+
+def sample_channels(obj, data_path, width, frame_start, frame_end, substeps):
+    """Evaluate the channels' F-curves (Blender's own interpolation) every 1/substeps frame."""
+    action = obj.animation_data.action
+    curves = [action.fcurves.find(data_path, index=i) for i in range(width)]
+    count = (frame_end - frame_start) * substeps + 1
+    out = array("d", bytes(8 * width * count))
+    for s in range(count):
+        frame = frame_start + s / substeps
+        for i, fc in enumerate(curves):
+            out[width * s + i] = fc.evaluate(frame)
+    return out
+
+
+def max_step_angle(quats):
+    """Largest rotation angle between consecutive quaternions of a flat n*4 buffer (any norm)."""
+    worst = 0.0
+    prev = None
+    for i in range(0, len(quats), 4):
+        q = _marey.quat_normalize(quats[i:i + 4])
+        if prev is not None:
+            worst = max(worst, _marey.quat_angle(prev, q))
+        prev = q
+    return worst
+
+
+def max_key_change(values, width):
+    """Largest change of any one channel between consecutive keys (flat n*width buffer)."""
+    return max(abs(values[i] - values[i - width]) for i in range(width, len(values)))
+
+
+# ---------------------------------------------------------------------------------------------
+# Section 1: an Euler track through gimbal lock, rebaked flip-free
+# ---------------------------------------------------------------------------------------------
+
+def naive_euler_track(frames):
+    """The motion: X and Z turn slowly while Y sweeps from 30 to 150 degrees, through 90. Each
+    frame is converted to XYZ Euler on its own (no compatibility with the previous frame), the
+    way a plain per-frame bake stores it: past Y = 90 the plain conversion answers with the
+    other triple of the same rotation, (x + 180, 180 - y, z + 180) wrapped, so X and Z flip."""
+    angles = array("d")
+    n = len(frames)
+    for k in range(n):
+        u = k / (n - 1)
+        intended = (20 * DEG * math.sin(2 * math.pi * u), (30 + 120 * u) * DEG, 40 * DEG * u)
+        m = _marey.euler_to_matrix(intended, "XYZ")
+        angles.extend(_marey.matrix_to_euler(m, "XYZ"))
+    return angles
+
+
+def section_gimbal(scene, report):
+    frame_start, frame_end = 1, 97
+    frames = list(range(frame_start, frame_end + 1))
+    euler = naive_euler_track(frames)
+
+    src = bpy.data.objects.new("GimbalEulerNaive", None)
+    src.empty_display_type = "ARROWS"
+    src.rotation_mode = "XYZ"
+    scene.collection.objects.link(src)
+    key_channels(src, "rotation_euler", frames, euler, 3, "Object Transforms")
+
+    t0 = time.perf_counter()
+    quats = _marey.euler_track_to_quat(euler, "XYZ")            # n*4, sign-continuous
+    compat = _marey.quat_track_to_euler(quats, "XYZ")           # n*3, no flips, no 2 pi jumps
+    t_rebake = time.perf_counter() - t0
+
+    dst_q = bpy.data.objects.new("GimbalQuatMarey", None)
+    dst_q.empty_display_type = "ARROWS"
+    dst_q.rotation_mode = "QUATERNION"
+    dst_q.location.x = 3.0
+    scene.collection.objects.link(dst_q)
+    key_channels(dst_q, "rotation_quaternion", frames, quats, 4, "Object Transforms")
+
+    dst_e = bpy.data.objects.new("GimbalEulerMarey", None)
+    dst_e.empty_display_type = "ARROWS"
+    dst_e.rotation_mode = "XYZ"
+    dst_e.location.x = 6.0
+    scene.collection.objects.link(dst_e)
+    key_channels(dst_e, "rotation_euler", frames, compat, 3, "Object Transforms")
+
+    # What Blender plays back: the curves sampled between the keys, as rotations.
+    s_naive = _marey.euler_to_quat_batch(
+        sample_channels(src, "rotation_euler", 3, frame_start, frame_end, SUBSTEPS), "XYZ")
+    s_quat = sample_channels(dst_q, "rotation_quaternion", 4, frame_start, frame_end, SUBSTEPS)
+    s_compat = _marey.euler_to_quat_batch(
+        sample_channels(dst_e, "rotation_euler", 3, frame_start, frame_end, SUBSTEPS), "XYZ")
+
+    y = euler[1::3]
+    say("gimbal", f"XYZ Euler track, frames {frame_start}-{frame_end}: intended Y sweeps 30 -> 150 deg; "
+                  f"naive keys reach Y max {max(y) / DEG:.2f} deg then fold back")
+    rows = [
+        ("naive Euler keys", max_key_change(euler, 3), max_step_angle(s_naive)),
+        ("marey quaternion", max_key_change(quats, 4), max_step_angle(s_quat)),
+        ("marey compat Euler", max_key_change(compat, 3), max_step_angle(s_compat)),
+    ]
+    for name, key_change, step in rows:
+        unit = "" if "quaternion" in name else " deg"
+        kc = f"{key_change:.4f}" if "quaternion" in name else f"{key_change / DEG:.2f}"
+        say("gimbal", f"{name:<20} max curve change between keys {kc}{unit:<4}  "
+                      f"max rotation between 1/{SUBSTEPS}-frame samples {step / DEG:8.3f} deg")
+    say("gimbal", f"rebaked {len(frames)} frames in {1e3 * t_rebake:.3f} ms "
+                  f"(euler_track_to_quat + quat_track_to_euler)")
+    report["gimbal_naive_max_step_deg"] = rows[0][2] / DEG
+    report["gimbal_quat_max_step_deg"] = rows[1][2] / DEG
+    report["gimbal_compat_max_step_deg"] = rows[2][2] / DEG
+    if not rows[1][2] < rows[0][2] / 10 or not rows[2][2] < rows[0][2] / 10:
+        raise RuntimeError("demo: the rebaked tracks still jump (see the lines above)")
+
+
+# ---------------------------------------------------------------------------------------------
+# Section 2: slerp's constant angular speed against lerp's
+# ---------------------------------------------------------------------------------------------
+
+def angular_speeds(quats, dt):
+    """Angle between consecutive samples divided by the parameter step."""
+    speeds = []
+    prev = None
+    for i in range(0, len(quats), 4):
+        q = _marey.quat_normalize(quats[i:i + 4])
+        if prev is not None:
+            speeds.append(_marey.quat_angle(prev, q) / dt)
+        prev = q
+    return speeds
+
+
+def section_slerp(scene, report):
+    q0 = _marey.axis_angle_to_quat((0.0, 0.0, 1.0), 0.0)
+    q1 = _marey.axis_angle_to_quat((1.0, 1.0, 0.0), 150 * DEG)
+    angle = _marey.quat_angle(q0, q1)
+    samples = 101
+    dt = 1.0 / (samples - 1)
+    t = array("d", [i * dt for i in range(samples)])
+    a = array("d", q0) * samples
+    b = array("d", q1) * samples
+    slerped = _marey.slerp_batch(a, b, t)
+    lerped = array("d")
+    for ti in t:
+        lerped.extend(_marey.nlerp(q0, q1, ti))
+
+    v_slerp = angular_speeds(slerped, dt)
+    v_lerp = angular_speeds(lerped, dt)
+    say("slerp", f"two orientations {angle / DEG:.1f} deg apart, {samples} samples of t in [0, 1]")
+    say("slerp", f"slerp angular speed min {min(v_slerp) / DEG:8.3f}  max {max(v_slerp) / DEG:8.3f} deg per unit t "
+                 f"(constant: the angle, {angle / DEG:.3f})")
+    say("slerp", f"lerp  angular speed min {min(v_lerp) / DEG:8.3f}  max {max(v_lerp) / DEG:8.3f} deg per unit t "
+                 f"(normalized lerp: fast in the middle, slow at the ends)")
+    report["slerp_speed_spread"] = (max(v_slerp) - min(v_slerp)) / angle
+    report["lerp_speed_spread"] = (max(v_lerp) - min(v_lerp)) / angle
+
+    frames = list(range(1, samples + 1))
+    for name, quats, x in (("SlerpMarey", slerped, 0.0), ("LerpNormalized", lerped, 3.0)):
+        obj = bpy.data.objects.new(name, None)
+        obj.empty_display_type = "ARROWS"
+        obj.rotation_mode = "QUATERNION"
+        obj.location = (x, -4.0, 0.0)
+        scene.collection.objects.link(obj)
+        key_channels(obj, "rotation_quaternion", frames, quats, 4, "Object Transforms")
+    if report["slerp_speed_spread"] > 1e-6:
+        raise RuntimeError("demo: slerp's angular speed is not constant")
+
+
+# ---------------------------------------------------------------------------------------------
+
+SECTIONS = [
+    ("gimbal", section_gimbal),
+    ("slerp", section_slerp),
+]
+
+
+def main(argv=None):
+    opts = parse_args(sys.argv if argv is None else argv)
+    t0 = time.perf_counter()
+    print(f"marey demo: _marey {_marey.__version__} from {_marey.__file__}; Blender {bpy.app.version_string}")
+    bpy.ops.wm.read_homefile(use_empty=True, use_factory_startup=True)
+    scene = bpy.context.scene
+    scene.frame_start, scene.frame_end = 1, 101
+    report = {}
+    for name, section in SECTIONS:
+        section(scene, report)
+    os.makedirs(opts.out, exist_ok=True)
+    path = os.path.join(os.path.abspath(opts.out), "marey_demo.blend")
+    bpy.ops.wm.save_as_mainfile(filepath=path, check_existing=False)
+    print(f"marey demo: saved {path}; done in {time.perf_counter() - t0:.2f} s")
+    return 0
+
+
+if __name__ == "__main__":
+    try:
+        code = main()
+    except Exception:  # a demo failure must show as a non-zero exit status, not Blender's 0
+        traceback.print_exc()
+        code = 1
+    sys.stdout.flush()
+    sys.exit(code)

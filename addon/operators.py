@@ -1,0 +1,476 @@
+# SPDX-License-Identifier: GPL-3.0-or-later
+"""marey's IK operators: marey.solve_ik, marey.bake_ik, marey.compare_ik.
+
+Thin: they read the rig (rig.py) and the goals (goals.py), call the core (_marey) once, and write
+through curves.py. Every failure is reported (self.report ERROR, CANCELLED) with nothing changed:
+all checks and all sampling happen before the first write.
+
+A setting not given explicitly to an operator comes from the scene's settings (scene.marey,
+props.py), so the panel, the redo panel and scripts agree.
+"""
+import json
+import math
+import time
+from array import array
+
+import bpy
+from bpy.props import BoolProperty, IntProperty, StringProperty
+
+from . import props
+
+# Scene custom properties where the last run's numbers are kept for scripts, tests and the CLI
+# (JSON strings: ID properties cannot hold nested dicts of floats portably across versions).
+BAKE_RESULT_PROP = "marey_bake_last"
+COMPARE_RESULT_PROP = "marey_compare_last"
+
+_PREFER = {"PREVIOUS": "previous", "REST": "rest", "NONE": None}
+
+
+def _armature_problem(context):
+    """None if the context has an armature to work on, else why not (for poll and execute)."""
+    obj = context.active_object
+    if obj is None:
+        return "no active object: select an armature"
+    if obj.type != 'ARMATURE':
+        return "active object '%s' is a %s, not an armature" % (obj.name, obj.type.lower())
+    if obj.mode == 'EDIT':
+        return "armature '%s' is in edit mode" % obj.name
+    return None
+
+
+def goal_props():
+    """Explicit goal (instead of the rig's IK constraints): a chain reaching an object or bone."""
+    return {
+        "goal_bone": StringProperty(name="Bone", description="Explicit goal: the chain's tip bone "
+                                    "(empty: use the armature's IK constraints)", default=""),
+        "goal_chain": IntProperty(name="Chain Length", description="Explicit goal: bones in the "
+                                  "chain (0: up to the root)", default=2, min=0, max=255),
+        "goal_target": StringProperty(name="Target", description="Explicit goal: target object",
+                                      default=""),
+        "goal_subtarget": StringProperty(name="Target Bone", description="Explicit goal: a bone of "
+                                         "the target armature", default=""),
+    }
+
+
+class _MareyIK:
+    bl_options = {'REGISTER', 'UNDO'}
+
+    # Settings copied from scene.marey when not given explicitly (see _apply_scene_defaults).
+    _scene_settings = ()
+
+    @classmethod
+    def poll(cls, context):
+        problem = _armature_problem(context)
+        if problem is not None:
+            cls.poll_message_set(problem[0].upper() + problem[1:])
+            return False
+        return True
+
+    def execute(self, context):
+        try:
+            problem = _armature_problem(context)
+            if problem is not None:
+                raise ValueError(problem)
+            self._apply_scene_defaults(context)
+            return self._run(context)
+        except (ValueError, TypeError, KeyError, OverflowError) as err:
+            # RigError, GoalError and the core's ValueError / TypeError: an input problem.
+            self.report({'ERROR'}, "%s: %s" % (self.bl_idname, err))
+        except Exception as err:  # never a traceback in the UI; the message says what failed
+            self.report({'ERROR'}, "%s failed: %s: %s" % (self.bl_idname, type(err).__name__, err))
+        return {'CANCELLED'}
+
+    def _apply_scene_defaults(self, context):
+        settings = getattr(context.scene, "marey", None)
+        if settings is None:
+            return
+        for name in self._scene_settings:
+            if not self.properties.is_property_set(name):
+                setattr(self, name, getattr(settings, name))
+        if "frame_start" in self._scene_settings and settings.use_scene_range:
+            scene = context.scene
+            if not self.properties.is_property_set("frame_start"):
+                self.frame_start = scene.frame_start
+            if not self.properties.is_property_set("frame_end"):
+                self.frame_end = scene.frame_end
+
+    # --- the shared front half: rig, goals, skeleton ---------------------------------------
+    def _prepare(self, context):
+        from . import goals as G
+        from . import rig as R
+        obj = context.active_object
+        rig = R.Rig(obj)
+        if self.goal_bone:
+            target = bpy.data.objects.get(self.goal_target) if self.goal_target else None
+            if self.goal_target and target is None:
+                raise G.GoalError("goal on bone '%s': no object named '%s'"
+                                  % (self.goal_bone, self.goal_target))
+            goal_list = [G.explicit_goal(rig, self.goal_bone, self.goal_chain, target,
+                                         self.goal_subtarget)]
+        else:
+            goal_list = G.constraint_goals(rig)
+        G.check_goals(rig, goal_list)
+        skel = rig.skeleton()
+        stretch = G.stretch_bones(goal_list)
+        R.set_chain_joints(skel, rig, G.chain_bones(goal_list), stretch)
+        moving = sorted({d[0] for d in skel.dofs()})
+        stretched = [i for i in moving if i in set(stretch) and rig.pose_bone(i).ik_stretch > 0.0]
+        chain_length = max(g.length for g in goal_list)
+        return rig, goal_list, skel, moving, stretched, chain_length
+
+    def _solver_kwargs(self, chain_length):
+        return {"method": self.solver, "tol": self.tolerance * chain_length,
+                "max_iter": self.max_iterations}
+
+
+class MAREY_OT_solve_ik(_MareyIK, bpy.types.Operator):
+    """Solve the active armature's IK goals at the current frame and set the chain bones' rotations"""
+    bl_idname = "marey.solve_ik"
+    bl_label = "Solve IK"
+
+    _scene_settings = ("solver", "tolerance", "max_iterations", "prefer", "keep_mode",
+                       "insert_keys", "mute_constraints")
+
+    solver: props.solver_prop()
+    tolerance: props.tolerance_prop()
+    max_iterations: props.max_iterations_prop()
+    prefer: props.prefer_prop()
+    keep_mode: BoolProperty(name="Keep Rotation Mode", default=True,
+                            description="Write each bone's rotation in its own mode")
+    insert_keys: BoolProperty(name="Insert Keys", default=False,
+                              description="Key the solved rotations at the current frame")
+    mute_constraints: props.mute_constraints_prop()
+    __annotations__.update(goal_props())
+
+    def _run(self, context):
+        from . import goals as G
+        from . import rig as R
+        rig, goal_list, skel, moving, stretched, length = self._prepare(context)
+        targets, base = G.sample_current(rig, goal_list)
+        prefer = _PREFER[self.prefer]
+        if prefer == "previous":
+            prefer = base  # one frame: "previous" is the pose the user had
+        t0 = time.perf_counter()
+        result = skel.solve([g.as_dict() for g in goal_list], targets, base, prefer=prefer,
+                            **self._solver_kwargs(length))
+        dt = time.perf_counter() - t0
+        frame = context.scene.frame_current if self.insert_keys else None
+        R.write_pose(rig, result.pose, moving, keep_mode=self.keep_mode, key_frame=frame,
+                     write_scale=stretched)
+        if self.mute_constraints:
+            _mute_goal_constraints(rig.obj, goal_list)
+        context.view_layer.update()
+        self.report({'INFO'}, "Solved %d bone(s) in %.3f ms: %s, error %.3g (%.2g of the chain)"
+                    % (len(moving), dt * 1e3, "converged" if result.converged else "NOT converged",
+                       result.position_error, result.position_error / length))
+        return {'FINISHED'}
+
+
+def _mute_goal_constraints(obj, goal_list):
+    """Mute the goals' IK constraints so the written pose shows; remember which ones marey muted
+    (goals.MUTED_PROP) so later bakes still use them as goals."""
+    from . import goals as G
+    keys = set(obj.get(G.MUTED_PROP, ()))
+    for g in goal_list:
+        if g.constraint is not None and not g.constraint.mute:
+            g.constraint.mute = True
+            keys.add(G.constraint_key(g.owner, g.constraint))
+    obj[G.MUTED_PROP] = sorted(keys)
+
+
+class _RangeOp(_MareyIK):
+    def _frames(self):
+        from . import goals as G
+        return G.frame_list(self.frame_start, self.frame_end, self.step)
+
+
+def _bone_quats(out, n, i, count):
+    """Bone i's quaternions over `count` frames from an N*n*4 buffer: one strided copy each."""
+    q = array('d', bytes(8 * 4 * count))
+    for c in range(4):
+        q[c::4] = out[i * 4 + c::n * 4]
+    return q
+
+
+class MAREY_OT_bake_ik(_RangeOp, bpy.types.Operator):
+    """Sample every IK goal over the frame range, solve all frames in one call to marey's core and
+    write rotation F-curves for every solved bone"""
+    bl_idname = "marey.bake_ik"
+    bl_label = "Bake IK"
+
+    _scene_settings = ("frame_start", "frame_end", "step", "solver", "tolerance", "max_iterations",
+                       "prefer", "mute_constraints", "keep_mode")
+
+    frame_start: props.frame_start_prop()
+    frame_end: props.frame_end_prop()
+    step: props.step_prop()
+    solver: props.solver_prop()
+    tolerance: props.tolerance_prop()
+    max_iterations: props.max_iterations_prop()
+    prefer: props.prefer_prop()
+    mute_constraints: props.mute_constraints_prop()
+    keep_mode: props.keep_mode_prop()
+    __annotations__.update(goal_props())
+
+    def _run(self, context):
+        from . import curves
+        from . import goals as G
+        from .rig import POSE_STRIDE
+        scene = context.scene
+        rig, goal_list, skel, moving, stretched, length = self._prepare(context)
+        frames = self._frames()
+        N, n = len(frames), rig.n
+        wm = context.window_manager
+        wm.progress_begin(0, N + len(moving))
+        try:
+            t0 = time.perf_counter()
+            targets, base = G.sample(scene, rig, goal_list, frames, progress=wm.progress_update)
+            t1 = time.perf_counter()
+            out = array('d', bytes(8 * N * n * 4))
+            stats = array('d', bytes(8 * N * 4))
+            out_pose = array('d', bytes(8 * N * n * POSE_STRIDE)) if stretched else None
+            info = skel.solve_frames([g.as_dict() for g in goal_list], targets, base, out,
+                                     out_pose=out_pose, stats=stats, prefer=_PREFER[self.prefer],
+                                     **self._solver_kwargs(length))
+            t2 = time.perf_counter()
+            frame_range = (float(self.frame_start), float(self.frame_end))
+            for k, i in enumerate(moving):
+                pb = rig.pose_bone(i)
+                mode = pb.rotation_mode if self.keep_mode and pb.rotation_mode != 'QUATERNION' else None
+                curves.write_bone_rotation(rig.obj, pb.name, frames, _bone_quats(out, n, i, N),
+                                           frame_range=frame_range, mode=mode)
+                if i in stretched:
+                    _write_scale(curves, rig.obj, pb.name, frames, out_pose, n, i, frame_range)
+                wm.progress_update(N + k + 1)
+            t3 = time.perf_counter()
+        finally:
+            wm.progress_end()
+        if self.mute_constraints:
+            _mute_goal_constraints(rig.obj, goal_list)
+        scene.frame_set(scene.frame_current)
+        converged = sum(1 for f in range(N) if stats[4 * f] != 0.0)
+        summary = {
+            "armature": rig.obj.name, "frames": N, "frame_start": self.frame_start,
+            "frame_end": self.frame_end, "step": self.step, "bones": [rig.names[i] for i in moving],
+            "goals": len(goal_list), "solver": self.solver, "chain_length": length,
+            "converged_frames": converged,
+            "max_position_error": float(info.get("max_position_error", math.nan)),
+            "max_orientation_error": float(info.get("max_orientation_error", math.nan)),
+            "mean_iterations": float(info.get("mean_iterations", math.nan)),
+            "seconds": {"sample": t1 - t0, "solve": t2 - t1, "write": t3 - t2, "total": t3 - t0},
+        }
+        scene[BAKE_RESULT_PROP] = json.dumps(summary)
+        self.report({'INFO'} if converged == N else {'WARNING'},
+                    "Baked %d frame(s) of %d bone(s) in %.3f s (sample %.3f, solve %.3f, write %.3f); "
+                    "converged %d/%d, max error %.3g (%.2g of the chain)"
+                    % (N, len(moving), t3 - t0, t1 - t0, t2 - t1, t3 - t2, converged, N,
+                       summary["max_position_error"], summary["max_position_error"] / length))
+        return {'FINISHED'}
+
+
+def _write_scale(curves, obj, name, frames, out_pose, n, i, frame_range):
+    """Scale keys of a stretched bone (Blender's IK stretch writes scale) from the full poses."""
+    from .rig import POSE_STRIDE
+    N = len(frames)
+    values = array('d', bytes(8 * 3 * N))
+    for c in range(3):
+        values[c::3] = out_pose[i * POSE_STRIDE + 7 + c::n * POSE_STRIDE]
+    action = curves.ensure_action(obj)
+    fcurves = curves.channel_fcurves(action, curves.bone_path(name, "scale"), 3, group=name)
+    curves.replace_keys(fcurves, frames, values, 3, frame_range=frame_range)
+
+
+class MAREY_OT_compare_ik(_RangeOp, bpy.types.Operator):
+    """Compare Blender's own IK constraints with marey's solver on the same goals, frame by frame:
+    tip errors, the angle between the two solutions, and the time of each"""
+    bl_idname = "marey.compare_ik"
+    bl_label = "Compare IK"
+
+    _scene_settings = ("frame_start", "frame_end", "step", "solver", "tolerance", "max_iterations",
+                       "prefer", "csv_path")
+
+    frame_start: props.frame_start_prop()
+    frame_end: props.frame_end_prop()
+    step: props.step_prop()
+    solver: props.solver_prop()
+    tolerance: props.tolerance_prop()
+    max_iterations: props.max_iterations_prop()
+    prefer: props.prefer_prop()
+    csv_path: StringProperty(name="CSV", description="Write per-frame results to this file "
+                             "(empty: none)", subtype='FILE_PATH', default="")
+    __annotations__.update(goal_props())
+
+    def _run(self, context):
+        rig, goal_list, skel, moving, stretched, length = self._prepare(context)
+        if not all(g.constraint is not None for g in goal_list):
+            raise ValueError("comparing needs the rig's own IK constraints (Blender solves those); "
+                             "leave the explicit goal empty")
+        result = compare_run(context.scene, rig, goal_list, skel, moving, self._frames(),
+                             self._solver_kwargs(length), _PREFER[self.prefer], length,
+                             context.window_manager)
+        path = bpy.path.abspath(self.csv_path) if self.csv_path else ""
+        if path:
+            write_compare_csv(path, result)
+            result["summary"]["csv"] = path
+        context.scene[COMPARE_RESULT_PROP] = json.dumps(result)
+        self.report({'INFO'}, compare_summary_line(result["summary"]))
+        return {'FINISHED'}
+
+
+# --- compare_ik's measurement (bpy-side bookkeeping; the numbers come from Blender and _marey) --
+
+# Where marey's tips come from in compare_ik, stated in every result.
+MAREY_TIPS_FROM = ("marey's FK (Skeleton.fk_batch) of marey's solution; FK exactness against "
+                   "Blender's pose_bone.matrix is tested in tests/blender/test_rig_fk.py")
+
+CSV_COLUMNS = ("frame", "blender_ms", "blender_ms_without_ik", "marey_ms", "blender_tip_error",
+               "marey_tip_error", "angle_deg")
+
+
+def _rotation_of(m16, k):
+    """The rotation (unit quaternion) of the k-th row-major 4x4 in a buffer, scale removed."""
+    o = 16 * k
+    cols = []
+    for c in range(3):
+        v = (m16[o + c], m16[o + 4 + c], m16[o + 8 + c])
+        norm = math.sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2])
+        cols.append(tuple(x / norm for x in v))
+    rows = [[cols[c][r] for c in range(3)] for r in range(3)]
+    return _marey_mod().matrix_to_quat(rows)
+
+
+def _marey_mod():
+    from . import _marey
+    return _marey
+
+
+def compare_run(scene, rig, goal_list, skel, moving, frames, solver_kwargs, prefer, chain_length,
+                wm=None):
+    """Blender's IK frame by frame against marey's solve of the same goals.
+
+    1. marey: sample the goals with the IK constraints muted (the frame_set times of this pass are
+       Blender's cost without IK), one solve_frames call (its time / N is marey's per frame), and
+       the tips from marey's FK of the solution.
+    2. Blender: the goals' constraints live, frame_set per frame (timed), tips and chain-bone
+       rotations read from the pose bones.
+    Returns {"summary": {...}, "per_frame": {column: [values]}}."""
+    from . import goals as G
+    from .rig import POSE_STRIDE
+    _marey = _marey_mod()
+    N, n, NG = len(frames), rig.n, len(goal_list)
+    if wm is not None:
+        wm.progress_begin(0, 2 * N)
+    try:
+        muted_times = []
+        targets, base = G.sample(scene, rig, goal_list, frames, times=muted_times,
+                                 progress=(wm.progress_update if wm is not None else None))
+        out = array('d', bytes(8 * N * n * 4))
+        out_pose = array('d', bytes(8 * N * n * POSE_STRIDE))
+        stats = array('d', bytes(8 * N * 4))
+        t0 = time.perf_counter()
+        skel.solve_frames([g.as_dict() for g in goal_list], targets, base, out, out_pose=out_pose,
+                          stats=stats, prefer=prefer, **solver_kwargs)
+        marey_s = time.perf_counter() - t0
+        fk = skel.fk_batch(out_pose)
+
+        blender_times, blender_tips, blender_rots = [], [], []
+        obj = rig.obj
+        old_frame, old_sub = scene.frame_current, scene.frame_subframe
+        try:
+            with G.unmuted([g.constraint for g in goal_list]):
+                for k, f in enumerate(frames):
+                    fi = int(math.floor(f))
+                    t1 = time.perf_counter()
+                    scene.frame_set(fi, subframe=f - fi)
+                    blender_times.append(time.perf_counter() - t1)
+                    blender_tips.append([tuple(obj.pose.bones[rig.names[g.tip]].tail)
+                                         for g in goal_list])
+                    blender_rots.append([tuple(obj.pose.bones[rig.names[i]].matrix.to_quaternion())
+                                         for i in moving])
+                    if wm is not None:
+                        wm.progress_update(N + k + 1)
+        finally:
+            scene.frame_set(old_frame, subframe=old_sub)
+    finally:
+        if wm is not None:
+            wm.progress_end()
+
+    per = {c: [] for c in CSV_COLUMNS}
+    for k, f in enumerate(frames):
+        err_b = err_m = 0.0
+        for j, g in enumerate(goal_list):
+            o = (k * NG + j) * G.TARGET_STRIDE
+            target = targets[o:o + 3]
+            b = g.tip
+            m = (k * n + b) * 16
+            L = rig.lengths[b]
+            tip_m = (fk[m + 3] + L * fk[m + 1], fk[m + 7] + L * fk[m + 5], fk[m + 11] + L * fk[m + 9])
+            err_m = max(err_m, math.dist(tip_m, target))
+            err_b = max(err_b, math.dist(blender_tips[k][j], target))
+        angle = 0.0
+        for j, i in enumerate(moving):
+            angle = max(angle, _marey.quat_angle(blender_rots[k][j], _rotation_of(fk, k * n + i)))
+        per["frame"].append(f)
+        per["blender_ms"].append(blender_times[k] * 1e3)
+        per["blender_ms_without_ik"].append(muted_times[k] * 1e3)
+        per["marey_ms"].append(marey_s / N * 1e3)
+        per["blender_tip_error"].append(err_b)
+        per["marey_tip_error"].append(err_m)
+        per["angle_deg"].append(math.degrees(angle))
+
+    def mean(xs):
+        return sum(xs) / len(xs)
+
+    blender_ms = mean(per["blender_ms"])
+    without_ms = mean(per["blender_ms_without_ik"])
+    marey_ms = marey_s / N * 1e3
+    summary = {
+        "armature": rig.obj.name, "frames": N, "frame_start": frames[0], "frame_end": frames[-1],
+        "goals": NG, "bones": len(moving), "chain_length": chain_length,
+        "solver": solver_kwargs.get("method"), "marey_tips_from": MAREY_TIPS_FROM,
+        "blender": {
+            "ms_per_frame": blender_ms, "ms_per_frame_without_ik": without_ms,
+            "ik_ms_per_frame": blender_ms - without_ms,
+            "max_tip_error": max(per["blender_tip_error"]),
+            "mean_tip_error": mean(per["blender_tip_error"]),
+        },
+        "marey": {
+            "ms_per_frame": marey_ms,
+            "max_tip_error": max(per["marey_tip_error"]),
+            "mean_tip_error": mean(per["marey_tip_error"]),
+            "converged_frames": sum(1 for k in range(N) if stats[4 * k] != 0.0),
+        },
+        "max_angle_deg": max(per["angle_deg"]), "mean_angle_deg": mean(per["angle_deg"]),
+    }
+    return {"summary": summary, "per_frame": per}
+
+
+def write_compare_csv(path, result):
+    import csv
+    per = result["per_frame"]
+    with open(path, "w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow(CSV_COLUMNS)
+        for k in range(len(per["frame"])):
+            w.writerow([repr(per[c][k]) for c in CSV_COLUMNS])
+
+
+def compare_summary_line(s):
+    b, m = s["blender"], s["marey"]
+    return ("Compared %d frame(s): Blender %.3f ms/frame (IK %.3f), tip error max %.3g; marey "
+            "%.4f ms/frame, tip error max %.3g; solutions differ by at most %.3g deg"
+            % (s["frames"], b["ms_per_frame"], b["ik_ms_per_frame"], b["max_tip_error"],
+               m["ms_per_frame"], m["max_tip_error"], s["max_angle_deg"]))
+
+
+classes = (MAREY_OT_solve_ik, MAREY_OT_bake_ik, MAREY_OT_compare_ik)
+
+
+def register():
+    for cls in classes:
+        bpy.utils.register_class(cls)
+
+
+def unregister():
+    for cls in reversed(classes):
+        bpy.utils.unregister_class(cls)

@@ -1,0 +1,294 @@
+# SPDX-License-Identifier: GPL-3.0-or-later
+"""Armature -> plain arrays -> _marey.Skeleton, and pose buffers in and out of pose bones.
+
+Everything here reads or writes bpy data; the math (rotation conversions, FK, IK) is _marey's.
+
+Bone order. The skeleton's order is a depth-first walk of the armature's bone tree (parents
+before children, as _marey.Skeleton requires). Pose bones are read in bulk with foreach_get in
+pose.bones' own order; `Rig.pose_index[i]` is the pose.bones position of skeleton bone i, and
+every per-bone copy between the two orders is a strided slice (one C loop over all frames).
+
+Pose buffers are _marey's: n_bones x 10 float64 per frame (location 3, quaternion w x y z 4,
+scale 3), the bone's basis exactly as Blender builds it in BKE_pchan_to_mat4:
+  - QUATERNION: rotation_quaternion normalized; a zero quaternion becomes (0, 1, 0, 0), as
+    Blender's normalize_qt does (so FK agrees with Blender even there);
+  - Euler orders: rotation_euler in that order;
+  - AXIS_ANGLE: rotation_axis_angle = (angle, x, y, z); a zero axis is the identity, as in
+    Blender's axis_angle_to_mat3.
+"""
+import math
+from array import array
+
+from . import _marey
+
+POSE_STRIDE = 10
+
+ROTATION_MODES = ("QUATERNION", "XYZ", "XZY", "YXZ", "YZX", "ZXY", "ZYX", "AXIS_ANGLE")
+EULER_MODES = ("XYZ", "XZY", "YXZ", "YZX", "ZXY", "ZYX")
+
+
+class RigError(ValueError):
+    """A rig that cannot be read (message ready for an operator report)."""
+
+
+class Rig:
+    """An armature object's bone tree as arrays, in skeleton order (parents first).
+
+    names, parents, lengths, connected, inherit_rotation, inherit_scale, local_location, modes:
+    per bone lists; rest: n*16 float64 (bone.matrix_local, row-major, re-orthonormalized in
+    double); index: name -> skeleton index; pose_index: skeleton index -> pose.bones index;
+    size: the diagonal of the bounding box of every rest head and tail (the rig's scale, for
+    tolerances).
+    """
+
+    def __init__(self, obj):
+        if obj is None or obj.type != 'ARMATURE':
+            kind = "nothing" if obj is None else "a %s" % obj.type.lower()
+            raise RigError("the active object is %s, not an armature" % kind)
+        if obj.mode == 'EDIT':
+            raise RigError("armature '%s' is in edit mode: leave it first" % obj.name)
+        arm = obj.data
+        if len(arm.bones) == 0:
+            raise RigError("armature '%s' has no bones" % obj.name)
+        self.obj = obj
+        order = []
+        stack = [b for b in reversed(arm.bones) if b.parent is None]
+        while stack:
+            bone = stack.pop()
+            order.append(bone)
+            stack.extend(reversed(bone.children))
+        self.names = [b.name for b in order]
+        self.index = {name: i for i, name in enumerate(self.names)}
+        self.n = len(order)
+        pose_names = [pb.name for pb in obj.pose.bones]
+        pose_pos = {name: p for p, name in enumerate(pose_names)}
+        if len(pose_names) != self.n or any(name not in pose_pos for name in self.names):
+            raise RigError("armature '%s': pose bones and bones differ (the pose needs a rebuild)"
+                           % obj.name)
+        self.pose_index = [pose_pos[name] for name in self.names]
+        self.parents = [self.index[b.parent.name] if b.parent else -1 for b in order]
+        self.lengths = [b.length for b in order]
+        self.connected = [bool(b.use_connect) for b in order]
+        self.inherit_rotation = [bool(b.use_inherit_rotation) for b in order]
+        self.inherit_scale = [b.inherit_scale for b in order]
+        self.local_location = [bool(b.use_local_location) for b in order]
+        pose_bones = obj.pose.bones
+        self.modes = [pose_bones[name].rotation_mode for name in self.names]
+        self.rest = array('d')
+        lo = [math.inf] * 3
+        hi = [-math.inf] * 3
+        for b in order:
+            m = b.matrix_local
+            rows = [[float(m[r][c]) for c in range(4)] for r in range(4)]
+            rot = _marey.quat_to_matrix(_marey.matrix_to_quat([row[:3] for row in rows[:3]]))
+            for r in range(3):
+                self.rest.extend(rot[r])
+                self.rest.append(rows[r][3])
+            self.rest.extend((0.0, 0.0, 0.0, 1.0))
+            for p in (b.head_local, b.tail_local):
+                for k in range(3):
+                    lo[k] = min(lo[k], p[k])
+                    hi[k] = max(hi[k], p[k])
+        self.size = math.sqrt(sum((hi[k] - lo[k]) ** 2 for k in range(3)))
+        if not self.size > 0.0:
+            self.size = max(self.lengths)
+
+    def skeleton(self):
+        """A new _marey.Skeleton with every bone fixed (see set_chain_joints)."""
+        return _marey.Skeleton(self.parents, self.rest, self.lengths,
+                               connected=self.connected,
+                               inherit_rotation=self.inherit_rotation,
+                               inherit_scale=self.inherit_scale,
+                               local_location=self.local_location,
+                               names=self.names)
+
+    def chain(self, tip, count):
+        """Skeleton indices of `count` bones from `tip` up (0: up to the root), tip first."""
+        bones = []
+        i = tip
+        while i >= 0:
+            bones.append(i)
+            if count and len(bones) == count:
+                break
+            i = self.parents[i]
+        return bones
+
+    def pose_bone(self, i):
+        return self.obj.pose.bones[self.names[i]]
+
+
+def set_chain_joints(skel, rig, bones, stretch_bones=()):
+    """Make `bones` (skeleton indices) solvable with their Blender IK settings.
+
+    Each is a spherical joint with lock_ik_x/y/z, use_ik_limit_* with ik_min_*/ik_max_* (Blender's
+    limit model), ik_stiffness_*, and ik_stretch when the bone is in `stretch_bones` (a chain whose
+    constraint has use_stretch). A bone with all three axes locked and no stretch stays fixed.
+    """
+    stretch_bones = set(stretch_bones)
+    for i in sorted(set(bones)):
+        pb = rig.pose_bone(i)
+        lock = (bool(pb.lock_ik_x), bool(pb.lock_ik_y), bool(pb.lock_ik_z))
+        stretch = float(pb.ik_stretch) if i in stretch_bones else 0.0
+        if all(lock) and stretch == 0.0:
+            continue
+        limits = (
+            (float(pb.ik_min_x), float(pb.ik_max_x)) if pb.use_ik_limit_x else None,
+            (float(pb.ik_min_y), float(pb.ik_max_y)) if pb.use_ik_limit_y else None,
+            (float(pb.ik_min_z), float(pb.ik_max_z)) if pb.use_ik_limit_z else None,
+        )
+        if all(lim is None for lim in limits):
+            limits = None
+        stiffness = (float(pb.ik_stiffness_x), float(pb.ik_stiffness_y), float(pb.ik_stiffness_z))
+        skel.set_joint(i, "spherical", lock=lock, limits=limits, limit_model="blender",
+                       stiffness=stiffness, stretch=stretch)
+
+
+class PoseReader:
+    """Reads the pose bones' basis (every rotation mode) once per call to sample(), in bulk, and
+    assembles all samples into one N*n*10 pose buffer (poses())."""
+
+    def __init__(self, rig):
+        self.rig = rig
+        n = rig.n
+        self._frame = {
+            "location": array('f', bytes(4 * 3 * n)),
+            "rotation_quaternion": array('f', bytes(4 * 4 * n)),
+            "rotation_euler": array('f', bytes(4 * 3 * n)),
+            "rotation_axis_angle": array('f', bytes(4 * 4 * n)),
+            "scale": array('f', bytes(4 * 3 * n)),
+        }
+        self._all = {key: array('f') for key in self._frame}
+        self.count = 0
+
+    def sample(self):
+        bones = self.rig.obj.pose.bones
+        for key, buf in self._frame.items():
+            bones.foreach_get(key, buf)
+            self._all[key].extend(buf)
+        self.count += 1
+
+    def poses(self):
+        """All samples as one float64 buffer, count * n * 10, in skeleton order."""
+        return assemble_poses(self.rig, self.count,
+                              *(array('d', self._all[key]) for key in
+                                ("location", "rotation_quaternion", "rotation_euler",
+                                 "rotation_axis_angle", "scale")))
+
+
+def _normalized_quats(w, x, y, z):
+    """Four equal-length component sequences -> (w, x, y, z) arrays of unit quaternions, with
+    Blender's zero rule (normalize_qt: a zero quaternion becomes (0, 1, 0, 0))."""
+    ow, ox, oy, oz = array('d'), array('d'), array('d'), array('d')
+    for a, b, c, d in zip(w, x, y, z):
+        norm = math.sqrt(a * a + b * b + c * c + d * d)
+        if norm == 0.0:
+            a, b, c, d, norm = 0.0, 1.0, 0.0, 0.0, 1.0
+        ow.append(a / norm)
+        ox.append(b / norm)
+        oy.append(c / norm)
+        oz.append(d / norm)
+    return ow, ox, oy, oz
+
+
+def assemble_poses(rig, count, loc, quat, euler, axis_angle, scale):
+    """Per-frame pose.bones-ordered float64 channel buffers -> count*n*10 skeleton-ordered poses,
+    every rotation converted to a unit quaternion by the bone's rotation mode."""
+    n = rig.n
+    stride = n * POSE_STRIDE
+    out = array('d', bytes(8 * count * stride))
+    if count == 0:
+        return out
+    for i, p in enumerate(rig.pose_index):
+        base = i * POSE_STRIDE
+        for c in range(3):
+            out[base + c::stride] = loc[p * 3 + c::n * 3]
+            out[base + 7 + c::stride] = scale[p * 3 + c::n * 3]
+    by_mode = {}
+    for i, mode in enumerate(rig.modes):
+        by_mode.setdefault(mode, []).append(i)
+    for mode, bones in by_mode.items():
+        if mode == "QUATERNION":
+            for i in bones:
+                p = rig.pose_index[i]
+                comps = _normalized_quats(*(quat[p * 4 + c::n * 4] for c in range(4)))
+                for c in range(4):
+                    out[i * POSE_STRIDE + 3 + c::stride] = comps[c]
+        elif mode in EULER_MODES:
+            k = len(bones)
+            angles = array('d', bytes(8 * count * k * 3))
+            for j, i in enumerate(bones):
+                p = rig.pose_index[i]
+                for c in range(3):
+                    angles[j * 3 + c::k * 3] = euler[p * 3 + c::n * 3]
+            quats = _marey.euler_to_quat_batch(angles, mode)
+            for j, i in enumerate(bones):
+                for c in range(4):
+                    out[i * POSE_STRIDE + 3 + c::stride] = quats[j * 4 + c::k * 4]
+        elif mode == "AXIS_ANGLE":
+            for i in bones:
+                p = rig.pose_index[i]
+                for f in range(count):
+                    o = (f * n + p) * 4
+                    angle, axis = axis_angle[o], axis_angle[o + 1:o + 4]
+                    if axis[0] == 0.0 and axis[1] == 0.0 and axis[2] == 0.0:
+                        q = (1.0, 0.0, 0.0, 0.0)  # Blender: a zero axis is no rotation
+                    else:
+                        q = _marey.axis_angle_to_quat(axis, angle)
+                    d = f * stride + i * POSE_STRIDE + 3
+                    out[d:d + 4] = array('d', q)
+        else:
+            raise RigError("bone '%s' has an unknown rotation mode %r" % (rig.names[bones[0]], mode))
+    return out
+
+
+def read_pose(rig):
+    """The current basis of every bone: one n*10 pose buffer."""
+    reader = PoseReader(rig)
+    reader.sample()
+    return reader.poses()
+
+
+def quat_in_mode(q, mode, pb=None):
+    """A unit quaternion as the value of the `mode` rotation property of a pose bone.
+
+    Euler: compatible with the bone's current Euler (no 2*pi jumps); quaternion: the sign closest
+    to the bone's current value; axis-angle: (angle, x, y, z). Returns (data path name, values).
+    """
+    if mode == "QUATERNION":
+        if pb is not None and _marey.quat_dot(q, tuple(pb.rotation_quaternion)) < 0.0:
+            q = tuple(-v for v in q)
+        return "rotation_quaternion", tuple(q)
+    if mode in EULER_MODES:
+        compat = tuple(pb.rotation_euler) if pb is not None else None
+        return "rotation_euler", tuple(_marey.quat_to_euler(q, mode, compat=compat))
+    if mode == "AXIS_ANGLE":
+        axis, angle = _marey.quat_to_axis_angle(q)
+        return "rotation_axis_angle", (angle,) + tuple(axis)
+    raise RigError("unknown rotation mode %r" % (mode,))
+
+
+def write_pose(rig, pose, bones, keep_mode=True, key_frame=None, write_scale=()):
+    """Set the rotations of `bones` (skeleton indices) from a pose buffer (n*10).
+
+    keep_mode: write each bone's rotation in its own mode; else switch it to QUATERNION first.
+    key_frame: a frame to key the written channels at (None: no keys). write_scale: bones whose
+    scale is also written (stretched bones). Returns the list of (bone name, data path) written.
+    """
+    written = []
+    for i in bones:
+        pb = rig.pose_bone(i)
+        o = i * POSE_STRIDE
+        q = tuple(pose[o + 3:o + 7])
+        mode = pb.rotation_mode if keep_mode else "QUATERNION"
+        if pb.rotation_mode != mode:
+            pb.rotation_mode = mode
+        prop, value = quat_in_mode(q, mode, pb)
+        setattr(pb, prop, value)
+        written.append((pb.name, prop))
+        if i in write_scale:
+            pb.scale = tuple(pose[o + 7:o + 10])
+            written.append((pb.name, "scale"))
+    if key_frame is not None:
+        for name, prop in written:
+            rig.obj.pose.bones[name].keyframe_insert(prop, frame=key_frame, group=name)
+    return written

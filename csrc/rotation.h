@@ -1,0 +1,455 @@
+/* SPDX-License-Identifier: GPL-3.0-or-later */
+/*
+ * rotation.h -- quaternions, 3x3 rotation matrices, axis-angle and the exponential map, Euler
+ * angles in all 12 orders, quaternion exp/log/pow, lerp/nlerp/slerp/squad, and batch loops.
+ *
+ * Conventions (marey.h): double; quat (w, x, y, z); radians; mat3 double[9] row-major acting on
+ * column vectors (m[3*r + c]); Euler orders as mathutils ('XYZ' = Rz*Ry*Rx, angles in letter
+ * order). Names: mr_<type>_<verb>(inputs..., outputs...), outputs last (cglm's grammar).
+ * static inline helpers cannot fail and check nothing (suffix _unchecked where a checked twin
+ * exists); everything else returns an mr_status and writes its outputs only on MR_OK.
+ * Outputs may alias inputs everywhere (every function reads all inputs before writing).
+ *
+ * Table of contents
+ *   constants            MR_NORM_TINY, MR_ORTHO_EPS, MR_GIMBAL_EPS, MR_SLERP_EPS, MR_SMALL_ANGLE,
+ *                        MR_ERR_NOT_ROTATION
+ *   vec3 / mat3 inline   mr_vec3_dot, mr_vec3_cross, mr_vec3_norm, mr_mat3_identity, mr_mat3_mul,
+ *                        mr_mat3_transpose, mr_mat3_mul_vec3
+ *   quaternion inline    mr_quat_identity, mr_quat_mul, mr_quat_conjugate, mr_quat_dot,
+ *                        mr_quat_norm, mr_quat_rotate_unchecked, mr_quat_to_mat3_unchecked
+ *   quaternion checked   mr_quat_check_unit, mr_quat_normalize, mr_quat_inverse, mr_quat_rotate,
+ *                        mr_quat_angle, mr_quat_to_mat3, mr_mat3_check_rotation, mr_mat3_to_quat
+ *   axis-angle, exp map  mr_axis_angle_rotate (Rodrigues), mr_axis_angle_to_mat3,
+ *                        mr_axis_angle_to_quat, mr_quat_to_axis_angle, mr_mat3_to_axis_angle,
+ *                        mr_rotvec_to_mat3, mr_mat3_to_rotvec, mr_rotvec_to_quat, mr_quat_to_rotvec
+ *   quaternion exp/log   mr_quat_exp, mr_quat_log, mr_quat_pow
+ *   Euler angles         mr_euler_order, mr_euler_order_parse, mr_euler_order_name,
+ *                        mr_euler_order_is_proper, mr_euler_to_mat3, mr_euler_to_quat,
+ *                        mr_mat3_to_euler, mr_quat_to_euler, mr_euler_compatible
+ *   interpolation        mr_lerp, mr_slerp_weights (inline), mr_nlerp, mr_slerp, mr_slerp_pow,
+ *                        mr_squad_control, mr_squad
+ *   batches              mr_slerp_n, mr_euler_to_quat_n, mr_quat_to_euler_n, mr_quat_to_mat3_n,
+ *                        mr_mat3_to_quat_n, mr_quat_make_continuous_n, mr_euler_track_to_quat_n,
+ *                        mr_quat_track_to_euler_n
+ *
+ * Python mapping (addon/_marey.pyi): quat_mul -> mr_quat_mul, quat_to_matrix -> mr_quat_to_mat3,
+ * matrix_to_quat -> mr_mat3_to_quat, rodrigues -> mr_axis_angle_rotate, matrix_to_euler(_info) ->
+ * mr_mat3_to_euler, euler_compatible -> mr_euler_compatible, slerp_batch -> mr_slerp_n,
+ * <name>_batch -> mr_<name>_n, euler_track_to_quat -> mr_euler_track_to_quat_n, etc.
+ */
+#ifndef MAREY_ROTATION_H
+#define MAREY_ROTATION_H
+
+#include <math.h>
+#include <stddef.h>
+
+#include "marey.h"
+
+#ifdef __cplusplus
+extern "C" {
+#endif
+
+/* ---------------------------------------------------------------------------------------------
+ * Constants
+ * ------------------------------------------------------------------------------------------- */
+
+/* A quaternion or vector whose norm is below this is "zero" (MR_ERR_ZERO): components below
+ * ~1e-154 square to below DBL_MIN and the computed norm loses accuracy (denormals) or underflows
+ * to 0; 1e-100 keeps every accepted square >= 1e-200, so the norm of an accepted value is exact
+ * to the last bits, and no real rotation data is anywhere near it. */
+#define MR_NORM_TINY 1e-100
+
+/* A matrix is a rotation when every entry of M^T M - I is within this of 0 and det M > 0. The same
+ * reasoning as MR_UNIT_EPS: matrices that went through Blender's float storage pass, sheared or
+ * scaled matrices (errors >= 1e-4 in practice) do not. */
+#define MR_ORTHO_EPS 1e-5
+
+/* Gimbal lock: the middle Euler angle within this (radians) of +-pi/2 (Tait-Bryan) or of 0 / pi
+ * (proper), measured as |cos(middle)| (resp. |sin(middle)|) < MR_GIMBAL_EPS. There only the sum
+ * (or difference) of the first and last angles is determined. Kept small because inside the band
+ * the deterministic split moves the matrix by up to ~MR_GIMBAL_EPS; outside it the conversion is
+ * exact to rounding (the last angle is derived from the first, so their noise cancels). */
+#define MR_GIMBAL_EPS 1e-9
+
+/* Slerp falls back to normalized lerp when the angle between the endpoints is below this:
+ * sin(W) ~ W there, and the slerp weights sin((1-t)W)/sin W ~ (1-t) agree with lerp's to
+ * ~W^2/6 ~ 1.7e-13, below the rounding of the weights themselves. (Blender's interp_dot_slerp
+ * uses the same fallback in single precision.) */
+#define MR_SLERP_EPS 1e-6
+
+/* Below this angle the exp/log maps use Taylor series for sin(x)/x, (1-cos x)/x^2 and
+ * x/sin(x): with x < 1e-4 the first neglected terms (x^4/120 etc.) are < 1e-18, below double
+ * rounding, while the closed forms lose ~eps/x^2 ~ 1e-8 relative accuracy to cancellation. */
+#define MR_SMALL_ANGLE 1e-4
+
+/* "Not a rotation matrix" (not finite is MR_ERR_NONFINITE). marey.h has no dedicated status
+ * yet; this alias keeps one name in the code so the lead can add MR_ERR_NOT_ROTATION to marey.h
+ * later and delete this line. */
+#define MR_ERR_NOT_ROTATION MR_ERR_NOT_UNIT
+
+/* ---------------------------------------------------------------------------------------------
+ * vec3 and mat3 helpers (cannot fail, check nothing)
+ * ------------------------------------------------------------------------------------------- */
+
+static inline double mr_vec3_dot(const double a[3], const double b[3])
+{
+    return a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
+}
+
+/* out = a x b; out may alias a or b. */
+static inline void mr_vec3_cross(const double a[3], const double b[3], double out[3])
+{
+    double x = a[1] * b[2] - a[2] * b[1];
+    double y = a[2] * b[0] - a[0] * b[2];
+    double z = a[0] * b[1] - a[1] * b[0];
+    out[0] = x; out[1] = y; out[2] = z;
+}
+
+static inline double mr_vec3_norm(const double a[3])
+{
+    return sqrt(mr_vec3_dot(a, a));
+}
+
+static inline void mr_mat3_identity(double out[9])
+{
+    for (int i = 0; i < 9; i++)
+        out[i] = (i % 4 == 0) ? 1.0 : 0.0;
+}
+
+/* out = a * b; out may alias a or b. */
+static inline void mr_mat3_mul(const double a[9], const double b[9], double out[9])
+{
+    double r[9];
+    for (int i = 0; i < 3; i++)
+        for (int j = 0; j < 3; j++)
+            r[3 * i + j] = a[3 * i] * b[j] + a[3 * i + 1] * b[3 + j] + a[3 * i + 2] * b[6 + j];
+    for (int i = 0; i < 9; i++)
+        out[i] = r[i];
+}
+
+/* out = m^T; out may alias m. */
+static inline void mr_mat3_transpose(const double m[9], double out[9])
+{
+    double r[9] = {m[0], m[3], m[6], m[1], m[4], m[7], m[2], m[5], m[8]};
+    for (int i = 0; i < 9; i++)
+        out[i] = r[i];
+}
+
+/* out = m v; out may alias v. */
+static inline void mr_mat3_mul_vec3(const double m[9], const double v[3], double out[3])
+{
+    double x = m[0] * v[0] + m[1] * v[1] + m[2] * v[2];
+    double y = m[3] * v[0] + m[4] * v[1] + m[5] * v[2];
+    double z = m[6] * v[0] + m[7] * v[1] + m[8] * v[2];
+    out[0] = x; out[1] = y; out[2] = z;
+}
+
+/* ---------------------------------------------------------------------------------------------
+ * Quaternion helpers (cannot fail, check nothing)
+ * ------------------------------------------------------------------------------------------- */
+
+static inline void mr_quat_identity(double out[4])
+{
+    out[0] = 1.0; out[1] = 0.0; out[2] = 0.0; out[3] = 0.0;
+}
+
+/* out = a b = [sa sb - va.vb, sa vb + sb va + va x vb] (a applied after b as rotations);
+ * out may alias a or b. */
+static inline void mr_quat_mul(const double a[4], const double b[4], double out[4])
+{
+    double w = a[0] * b[0] - a[1] * b[1] - a[2] * b[2] - a[3] * b[3];
+    double x = a[0] * b[1] + a[1] * b[0] + a[2] * b[3] - a[3] * b[2];
+    double y = a[0] * b[2] - a[1] * b[3] + a[2] * b[0] + a[3] * b[1];
+    double z = a[0] * b[3] + a[1] * b[2] - a[2] * b[1] + a[3] * b[0];
+    out[0] = w; out[1] = x; out[2] = y; out[3] = z;
+}
+
+/* out = q* = [w, -v]. */
+static inline void mr_quat_conjugate(const double q[4], double out[4])
+{
+    out[0] = q[0]; out[1] = -q[1]; out[2] = -q[2]; out[3] = -q[3];
+}
+
+static inline double mr_quat_dot(const double a[4], const double b[4])
+{
+    return a[0] * b[0] + a[1] * b[1] + a[2] * b[2] + a[3] * b[3];
+}
+
+static inline double mr_quat_norm(const double q[4])
+{
+    return sqrt(mr_quat_dot(q, q));
+}
+
+/* out = q v q^-1 for a unit q, as v + 2w (u x v) + 2 u x (u x v) with u = vec(q) (15 mul,
+ * cheaper than two products). Out may alias v. */
+static inline void mr_quat_rotate_unchecked(const double q[4], const double v[3], double out[3])
+{
+    const double u[3] = {q[1], q[2], q[3]};
+    double t[3], s[3];
+    mr_vec3_cross(u, v, t);
+    t[0] *= 2.0; t[1] *= 2.0; t[2] *= 2.0;
+    mr_vec3_cross(u, t, s);
+    out[0] = v[0] + q[0] * t[0] + s[0];
+    out[1] = v[1] + q[0] * t[1] + s[1];
+    out[2] = v[2] + q[0] * t[2] + s[2];
+}
+
+/* The rotation matrix of a nonzero q (scaled by 2/|q|^2, so a slightly non-unit q still gives
+ * an orthonormal matrix to first order). */
+static inline void mr_quat_to_mat3_unchecked(const double q[4], double m[9])
+{
+    double s = 2.0 / mr_quat_dot(q, q);
+    double w = q[0], x = q[1], y = q[2], z = q[3];
+    double xx = s * x * x, yy = s * y * y, zz = s * z * z;
+    double xy = s * x * y, xz = s * x * z, yz = s * y * z;
+    double wx = s * w * x, wy = s * w * y, wz = s * w * z;
+    m[0] = 1.0 - yy - zz; m[1] = xy - wz;       m[2] = xz + wy;
+    m[3] = xy + wz;       m[4] = 1.0 - xx - zz; m[5] = yz - wx;
+    m[6] = xz - wy;       m[7] = yz + wx;       m[8] = 1.0 - xx - yy;
+}
+
+/* ---------------------------------------------------------------------------------------------
+ * Quaternions and matrices, checked
+ * ------------------------------------------------------------------------------------------- */
+
+/* MR_OK if q is finite and | |q| - 1 | <= MR_UNIT_EPS; MR_ERR_ARG (NULL), MR_ERR_NONFINITE,
+ * MR_ERR_NOT_UNIT otherwise. */
+mr_status mr_quat_check_unit(const double q[4]);
+
+/* out = q/|q|. MR_ERR_ZERO when |q| < MR_NORM_TINY. */
+mr_status mr_quat_normalize(const double q[4], double out[4]);
+
+/* out = q* / |q|^2 (any nonzero q). MR_ERR_ZERO when |q| < MR_NORM_TINY. */
+mr_status mr_quat_inverse(const double q[4], double out[4]);
+
+/* out = q v q^-1, q unit (checked). */
+mr_status mr_quat_rotate(const double q[4], const double v[3], double out[3]);
+
+/* The geodesic angle between the rotations of unit a and b, in [0, pi] (q and -q are the same
+ * rotation): 2 atan2(|vec(a* b)|, |w(a* b)|), accurate near 0 and near pi. */
+mr_status mr_quat_angle(const double a[4], const double b[4], double *angle);
+
+/* The rotation matrix of a unit q (checked). */
+mr_status mr_quat_to_mat3(const double q[4], double m[9]);
+
+/* MR_OK if m is finite, orthonormal within MR_ORTHO_EPS and det m > 0; MR_ERR_NONFINITE or
+ * MR_ERR_NOT_ROTATION otherwise (MR_ERR_ARG for NULL). */
+mr_status mr_mat3_check_rotation(const double m[9]);
+
+/* The unit quaternion of a rotation matrix (checked), with w >= 0 (for w == 0 the first nonzero
+ * of x, y, z is positive). Shepperd's method: the largest of 4w^2, 4x^2, 4y^2, 4z^2 (from the
+ * trace and the diagonal) is computed by a square root, the other three from off-diagonal sums
+ * divided by it, so no square root of a small, cancelled number is ever taken (exact near 180
+ * degrees). */
+mr_status mr_mat3_to_quat(const double m[9], double q[4]);
+
+/* ---------------------------------------------------------------------------------------------
+ * Axis-angle and the exponential map. An axis need not be unit (it is normalized; a zero axis
+ * is MR_ERR_ZERO). A rotation vector ("rotvec") is theta*n (any length; the zero vector is the
+ * identity).
+ * ------------------------------------------------------------------------------------------- */
+
+/* Rodrigues: out = cos(a) v + sin(a) n x v + (1 - cos(a)) (n.v) n, n = axis/|axis|. */
+mr_status mr_axis_angle_rotate(const double axis[3], double angle, const double v[3],
+                               double out[3]);
+
+/* m = cos(a) I + sin(a) [n]x + (1 - cos(a)) n n^T. */
+mr_status mr_axis_angle_to_mat3(const double axis[3], double angle, double m[9]);
+
+/* q = [cos(a/2), sin(a/2) n]. */
+mr_status mr_axis_angle_to_quat(const double axis[3], double angle, double q[4]);
+
+/* Unit q (checked) -> unit axis and angle in [0, pi] (q and -q give the same answer). For the
+ * identity (angle 0) the axis is (0, 1, 0), as Blender's quat_to_axis_angle. */
+mr_status mr_quat_to_axis_angle(const double q[4], double axis[3], double *angle);
+
+/* Rotation matrix (checked) -> unit axis and angle in [0, pi]; identity -> (0, 1, 0), 0. At
+ * angle pi the axis comes from the symmetric part (n n^T = (M + I)/2, largest diagonal column),
+ * its sign chosen so its first nonzero component is positive. */
+mr_status mr_mat3_to_axis_angle(const double m[9], double axis[3], double *angle);
+
+/* m = exp([v]x): Rodrigues with theta = |v|, sin(theta)/theta and (1-cos theta)/theta^2 by
+ * Taylor series below MR_SMALL_ANGLE. Only MR_ERR_NONFINITE / MR_ERR_ARG. */
+mr_status mr_rotvec_to_mat3(const double v[3], double m[9]);
+
+/* The log of a rotation matrix (checked): v = theta n with theta in [0, pi]; at theta = pi the
+ * sign convention of mr_mat3_to_axis_angle. */
+mr_status mr_mat3_to_rotvec(const double m[9], double v[3]);
+
+/* q = [cos(|v|/2), sin(|v|/2) v/|v|] (Taylor series near 0). */
+mr_status mr_rotvec_to_quat(const double v[3], double q[4]);
+
+/* Unit q (checked) -> theta n with theta in [0, pi] (the shorter of q and -q). */
+mr_status mr_quat_to_rotvec(const double q[4], double v[3]);
+
+/* ---------------------------------------------------------------------------------------------
+ * Quaternion exp, log, pow
+ * ------------------------------------------------------------------------------------------- */
+
+/* exp([w, v]) = e^w [cos|v|, sin|v| v/|v|] for any finite q (sin|v|/|v| by Taylor series near
+ * 0). MR_ERR_RANGE if e^w overflows. */
+mr_status mr_quat_exp(const double q[4], double out[4]);
+
+/* log of a unit q (checked) = [0, phi n] with q = [cos phi, sin phi n], phi = atan2(|v|, w) in
+ * [0, pi] (phi is the HALF rotation angle; q and -q have different logs). For v = 0 and w = -1
+ * (phi = pi, no axis) the axis is (1, 0, 0). */
+mr_status mr_quat_log(const double q[4], double out[4]);
+
+/* q^t = exp(t log q) for a unit q (checked), any finite t. */
+mr_status mr_quat_pow(const double q[4], double t, double out[4]);
+
+/* ---------------------------------------------------------------------------------------------
+ * Euler angles, 12 orders. Angles (a, b, c) are given in the order of the letters; the rotation
+ * about the first letter is applied first: 'XYZ' (a, b, c) = Rz(c) Ry(b) Rx(a); proper orders the
+ * same: 'ZYZ' (a, b, c) = Rz(c) Ry(b) Rz(a).
+ * ------------------------------------------------------------------------------------------- */
+
+/* Same order (and, Tait-Bryan, same meaning) as Blender's eRotationModes XYZ..ZYX (1..6) minus
+ * one, and as _marey.EULER_ORDERS. */
+typedef enum mr_euler_order {
+    MR_EULER_XYZ = 0, MR_EULER_XZY, MR_EULER_YXZ, MR_EULER_YZX, MR_EULER_ZXY, MR_EULER_ZYX,
+    MR_EULER_XYX, MR_EULER_XZX, MR_EULER_YXY, MR_EULER_YZY, MR_EULER_ZXZ, MR_EULER_ZYZ,
+    MR_EULER_COUNT
+} mr_euler_order;
+
+/* "XYZ" ... "ZYZ" (exactly three upper-case letters, as mathutils) -> order; MR_ERR_ARG for
+ * NULL or an unknown name. */
+mr_status mr_euler_order_parse(const char *name, mr_euler_order *order);
+
+/* The 3-letter name of an order; NULL for a value outside the enum. */
+const char *mr_euler_order_name(mr_euler_order order);
+
+/* 1 for the six proper orders (first letter == last letter), 0 for Tait-Bryan. */
+static inline int mr_euler_order_is_proper(mr_euler_order order)
+{
+    return order >= MR_EULER_XYX && order < MR_EULER_COUNT;
+}
+
+/* The rotation matrix of Euler angles e in an order. */
+mr_status mr_euler_to_mat3(const double e[3], mr_euler_order order, double m[9]);
+
+/* The unit quaternion of Euler angles, directly from the half-angle sines and cosines
+ * (q = q_c q_b q_a expanded, no matrix). Same sign as mathutils' Euler.to_quaternion(). */
+mr_status mr_euler_to_quat(const double e[3], mr_euler_order order, double q[4]);
+
+/* Euler angles of a rotation matrix (checked). Without compat (NULL): a, c in (-pi, pi], and b
+ * in [-pi/2, pi/2] (Tait-Bryan) or [0, pi] (proper). With compat (a previous triple): among all
+ * triples giving the same rotation (the two branches (a, b, c) and (a+pi, pi-b, c+pi)
+ * (Tait-Bryan) or (a+pi, -b, c+pi) (proper), each angle shifted by multiples of 2 pi) the one
+ * closest to compat (sum of squared differences), as mathutils' to_euler(order, compat).
+ * gimbal (may be NULL) is set to 1 in gimbal lock (see MR_GIMBAL_EPS), else 0. In lock, without
+ * compat the last angle c is 0 and the first carries the whole sum/difference (as Blender);
+ * with compat the determined combination is split evenly between a and c from compat's values
+ * (the closest triple). */
+mr_status mr_mat3_to_euler(const double m[9], mr_euler_order order, const double compat[3],
+                           double e[3], int *gimbal);
+
+/* The same from a unit quaternion (checked). */
+mr_status mr_quat_to_euler(const double q[4], mr_euler_order order, const double compat[3],
+                           double e[3], int *gimbal);
+
+/* Among all triples giving the same rotation as e (both branches, 2 pi shifts) the one closest
+ * to compat. (mathutils' Euler.make_compatible only shifts by 2 pi; this also switches branch.) */
+mr_status mr_euler_compatible(const double e[3], mr_euler_order order, const double compat[3],
+                              double out[3]);
+
+/* ---------------------------------------------------------------------------------------------
+ * Interpolation. Unit quaternion inputs are checked (MR_UNIT_EPS). "shortest" (nonzero) flips
+ * q1 to -q1 when q0.q1 < 0, so the path is the short way round (the default everywhere).
+ * ------------------------------------------------------------------------------------------- */
+
+/* out = (1-t) a + t b for n-vectors (n >= 1); MR_ERR_NONFINITE on NaN. */
+mr_status mr_lerp(const double *a, const double *b, size_t n, double t, double *out);
+
+/* The slerp weights (w0, w1) for cos W = c (c in [-1, 1], clamped) at t:
+ * w0 = sin((1-t)W)/sin W, w1 = sin(tW)/sin W; below MR_SLERP_EPS (|W| tiny) the lerp weights
+ * (1-t, t). The caller normalizes the lerp fallback (as Blender's interp_dot_slerp). W is the
+ * angle between the two quaternions (half the rotation angle). */
+static inline void mr_slerp_weights(double c, double t, double w[2])
+{
+    if (c > 1.0)
+        c = 1.0;
+    if (c < -1.0)
+        c = -1.0;
+    double s = sqrt((1.0 - c) * (1.0 + c)); /* sin W, accurate near both ends */
+    if (s < MR_SLERP_EPS) {
+        /* LERP: endpoints (nearly) equal; slerp's weights tend to lerp's. (c ~ -1, endpoints
+         * opposite, is a 0/0 the caller avoids with shortest; lerp weights keep it finite.) */
+        w[0] = 1.0 - t;
+        w[1] = t;
+        return;
+    }
+    double omega = atan2(s, c);
+    w[0] = sin((1.0 - t) * omega) / s;
+    w[1] = sin(t * omega) / s;
+}
+
+/* Normalized lerp of unit q0, q1. MR_ERR_ZERO if the lerp passes through 0 (q1 = -q0, t = 1/2,
+ * shortest off). */
+mr_status mr_nlerp(const double q0[4], const double q1[4], double t, int shortest, double out[4]);
+
+/* (sin((1-t)W) q0 + sin(tW) q1) / sin W, W = angle between q0 and q1 (after the shortest flip),
+ * lerp + normalize below MR_SLERP_EPS. Any finite t (extrapolates outside [0, 1]). Without
+ * shortest, q1 = -q0 (W = pi, no unique great circle) is MR_ERR_RANGE. */
+mr_status mr_slerp(const double q0[4], const double q1[4], double t, int shortest, double out[4]);
+
+/* The same curve as (q1 q0^-1)^t q0 through mr_quat_pow (the seed's first form). */
+mr_status mr_slerp_pow(const double q0[4], const double q1[4], double t, int shortest,
+                       double out[4]);
+
+/* Squad's inner control point at q: s = q exp(-(log(q^-1 q_next) + log(q^-1 q_prev))/4), with
+ * q_prev and q_next first flipped to the hemisphere of q. */
+mr_status mr_squad_control(const double q_prev[4], const double q[4], const double q_next[4],
+                           double out[4]);
+
+/* squad(q0, a, b, q1, t) = slerp(slerp(q0, q1, t), slerp(a, b, t), 2t(1-t)), each slerp WITHOUT
+ * the shortest flip (the caller has made the four sign-consistent). */
+mr_status mr_squad(const double q0[4], const double a[4], const double b[4], const double q1[4],
+                   double t, double out[4]);
+
+/* ---------------------------------------------------------------------------------------------
+ * Batch loops (for the binding, which releases the GIL around them). Every one validates the
+ * whole input before writing any output; on failure it returns the status of the first bad
+ * element and, if bad_index is not NULL, stores that element's index there (n on success).
+ * n = 0 is valid and does nothing. Arrays are packed: quats n*4, Euler n*3, matrices n*9,
+ * scalars n. out may be the input array itself where sizes match (in place).
+ * ------------------------------------------------------------------------------------------- */
+
+/* out[i] = slerp(q0[i], q1[i], t[i]), shortest way. */
+mr_status mr_slerp_n(const double *q0, const double *q1, const double *t, size_t n, double *out,
+                     size_t *bad_index);
+
+/* n Euler triples -> n quaternions (each as mr_euler_to_quat; not made sign-continuous). */
+mr_status mr_euler_to_quat_n(const double *e, mr_euler_order order, size_t n, double *out,
+                             size_t *bad_index);
+
+/* n unit quaternions -> n Euler triples, element 0 compatible with compat (or plain if NULL),
+ * element i compatible with element i-1's result. */
+mr_status mr_quat_to_euler_n(const double *q, mr_euler_order order, const double compat[3],
+                             size_t n, double *out, size_t *bad_index);
+
+/* n unit quaternions -> n row-major matrices. */
+mr_status mr_quat_to_mat3_n(const double *q, size_t n, double *out, size_t *bad_index);
+
+/* n rotation matrices -> n quaternions (w >= 0, not sign-continuous). */
+mr_status mr_mat3_to_quat_n(const double *m, size_t n, double *out, size_t *bad_index);
+
+/* out[0] = q[0]; out[i] = -q[i] when q[i] . out[i-1] < 0, else q[i]. Inputs must be finite and
+ * nonzero (MR_NORM_TINY); unit-ness is not required. In place allowed. */
+mr_status mr_quat_make_continuous_n(const double *q, size_t n, double *out, size_t *bad_index);
+
+/* A Euler track -> sign-continuous unit quaternions (mr_euler_to_quat then make_continuous). */
+mr_status mr_euler_track_to_quat_n(const double *e, mr_euler_order order, size_t n, double *out,
+                                   size_t *bad_index);
+
+/* A quaternion track -> a Euler track without 2 pi jumps or branch flips: frame 0 compatible
+ * with compat (plain if NULL), frame i with frame i-1 (the same as mr_quat_to_euler_n; named for
+ * the track use). */
+mr_status mr_quat_track_to_euler_n(const double *q, mr_euler_order order, const double compat[3],
+                                   size_t n, double *out, size_t *bad_index);
+
+#ifdef __cplusplus
+}
+#endif
+
+#endif /* MAREY_ROTATION_H */

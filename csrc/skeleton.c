@@ -1,0 +1,1063 @@
+/* SPDX-License-Identifier: GPL-3.0-or-later */
+/*
+ * skeleton.c -- bone tree, Blender-exact FK, joint DOFs and analytic Jacobians (see skeleton.h).
+ *
+ * Storage: 4x4 matrices row-major acting on column vectors (m[4*r + c]); the translation is column 3.
+ * Blender stores float[4][4] column-major (mat[col][row]), so Blender's mat[i] (axis i) is our
+ * column i, and Blender's "normalize_m4" / "mat4_to_size" / "rescale_m4" act on our columns.
+ *
+ * ---- FK, as Blender 3.4 computes pose_bone.matrix (BKE_pose_where_is_bone) -------------------------
+ * chan  = T(loc) * R(normalize(q)) * S(scale)          BKE_pchan_to_mat4; loc ignored if connected
+ * offs  = parent.rest^-1 * rest (root: rest)          BKE_bone_offset_matrix_get builds the same
+ *         matrix from bone_mat, head and the parent's length along Y; arm_mat = parent.arm_mat *
+ *         offs, so offs = parent.arm_mat^-1 * arm_mat exactly. We invert the stored rest (a true
+ *         3x3 inverse, so float-stored rests that are orthonormal only to ~1e-7 stay exact).
+ * BKE_bone_parent_transform_calc_from_matrices gives (rotscale, loc_mat, post_scale), applied by
+ * BKE_bone_parent_transform_apply:
+ *         pose.3x3 = rotscale.3x3 * chan.3x3 * diag(post_scale)
+ *         pose.t   = loc_mat * chan.t            (a point: loc_mat.3x3 * loc + loc_mat.t)
+ * With P the parent's pose matrix, O = offs:
+ *   root:                    rotscale = O; loc_mat = O, or [I | O.t] with NO_LOCAL_LOCATION.
+ *   FULL, inherit rotation:  rotscale = P * O                        (the plain chain rule)
+ *   otherwise T is built from P (inherit rotation) or from parent.rest (hinge) and
+ *                            rotscale = T * O, by mode:
+ *     inherit rotation, FULL / FIX_SHEAR: T = P (keep scale and shear)
+ *                       NONE / AVERAGE:   T = orthogonalize_stable(P, axis Y, normalize)
+ *                       ALIGNED:          T = orthogonalize_stable(P, Y, keep volume), then its
+ *                                         column lengths move to post_scale and T is normalized
+ *                       NONE_LEGACY:      T = P with normalized columns (shear kept: "bad legacy")
+ *     hinge (no inherit rotation): T = parent.rest, and
+ *                       FULL:      columns scaled by P's column lengths (shear ignored)
+ *                       FIX_SHEAR: columns scaled by P's column lengths corrected to P's volume
+ *                       ALIGNED:   post_scale = those volume-corrected lengths
+ *                       NONE / AVERAGE / NONE_LEGACY: unscaled
+ *     AVERAGE (either branch): T *= cbrt(|det P|)
+ *     FIX_SHEAR (either branch): rotscale = orthogonalize_stable(T * O, Y, keep volume)
+ *   loc_mat: NO_LOCAL_LOCATION: [P.3x3 | P * O.t] (location along the parent's posed axes);
+ *            otherwise P * O (the bone's own rest axes under the full parent matrix, even when the
+ *            rotation or scale is not inherited).
+ * So every case is pose.3x3 = A * R * S * diag(post), pose.t = h + L * loc, with A = rotscale.3x3,
+ * h = P * O.t (the head when loc = 0), L = loc_mat.3x3; bone_frame() computes (A, post, L, h).
+ * orthogonalize_stable reproduces Blender's thresholds (it only straightens the two secondary axes
+ * when their angle is sheared by more than MR_ORTHO_MIN_COS), since skipping or not skipping that
+ * step changes the result by up to ~1e-4 of the bone's size.
+ *
+ * ---- DOFs and Jacobians ---------------------------------------------------------------------------
+ * A rotational DOF right-multiplies R by exp(d [e]x) (e the local axis), so
+ *   d pose.3x3 = A R [e]x S P d = (G [e]x G^-1) pose.3x3 d,   G = A R = pose.3x3 * (S P)^-1,
+ * and pose.t is unchanged: every point of the bone moves by dp = M (p - o) d, M = G [e]x G^-1,
+ * o = the head. A fully inheriting child (P_c = P * stuff) carries the same field. When G is a
+ * similarity (G = g Q with Q a rotation: no non-uniform scale inherited), M = [Q e]x, the rigid
+ * rotation w x (p - o) with w = G e / |G e|. A rigid motion of a parent moves its child rigidly in
+ * every inherit mode (orthogonalize, normalize, column lengths and determinants are all invariant
+ * or equivariant under a rotation applied on the left), except that a hinge child's 3x3 ignores it:
+ * below the first hinge on the path, everything translates with the hinge's head.
+ * Prismatic: loc += axis d moves pose.t by L axis d and nothing else: the column is L axis.
+ * Stretch: scale *= f (uniform, so pose.3x3 *= f: the bone's points scale about o), children that
+ * inherit scale divide it out again (FULL, FIX_SHEAR, ALIGNED, AVERAGE all make the child's 3x3
+ * homogeneous of degree 1 in the parent's 3x3, NONE and NONE_LEGACY of degree 0): the children's
+ * 3x3 stay, their heads move by (f - 1)(h_c - o). Hence the column (p - o) on the bone itself and
+ * (h_c - o) below its child c, and nothing on the orientation rows.
+ */
+#include "skeleton.h"
+
+#include <float.h>
+#include <math.h>
+#include <stdlib.h>
+#include <string.h>
+
+/* Blender's orthogonalize_stable() corrects the angle between the two secondary axes only when
+ * |cos| is above 1e-4 and below 1 - FLT_EPSILON (degenerate); the same thresholds here. */
+#define MR_ORTHO_MIN_COS 1e-4
+#define MR_ORTHO_MAX_COS (1.0 - (double)FLT_EPSILON)
+/* Blender's normalize_v3 treats vectors shorter than this as zero (it returns 0 and a zero vector). */
+#define MR_NORMALIZE_TINY 1e-35
+/* A DOF's frame G counts as a similarity (rigid rotation formula exact) when its columns' squared
+ * lengths agree and their dot products vanish within this, relative to the squared length. Float
+ * storage of rest matrices leaves ~1e-7; a real non-uniform scale is far above 1e-6. The formula's
+ * own error is of the same order as the tolerance, far below what the solvers can notice. */
+#define MR_SIMILARITY_EPS 1e-6
+
+/* pi to double precision (M_PI is not in strict C11). */
+#define MR_SK_PI 3.14159265358979323846
+
+struct mr_skel {
+    size_t n;
+    int *parent;
+    int *depth;             /* root = 0 */
+    double *rest;           /* n*16 */
+    double *offs;           /* n*12: 3x4 of parent.rest^-1 * rest (root: rest) */
+    double *length;
+    unsigned *flags;
+    int *inherit;
+    unsigned char *fast;    /* FULL, inherits rotation, local location: rotscale = loc_mat = P*O */
+    size_t *child_start;    /* n+1, CSR of direct children */
+    size_t *child;          /* n */
+    mr_joint_def *joint;
+    size_t *first_dof;
+    size_t *n_dof_bone;
+    mr_dof *dofs;           /* capacity 4n */
+    size_t n_dofs;
+};
+
+/* ---- small math (static, self-contained) -------------------------------------------------------- */
+
+static inline void m3_mul(const double a[9], const double b[9], double out[9])
+{
+    double r[9];
+    for (int i = 0; i < 3; i++)
+        for (int j = 0; j < 3; j++)
+            r[3 * i + j] = a[3 * i] * b[j] + a[3 * i + 1] * b[3 + j] + a[3 * i + 2] * b[6 + j];
+    memcpy(out, r, sizeof r);
+}
+
+static inline void m3_vec(const double m[9], const double v[3], double out[3])
+{
+    double r0 = m[0] * v[0] + m[1] * v[1] + m[2] * v[2];
+    double r1 = m[3] * v[0] + m[4] * v[1] + m[5] * v[2];
+    double r2 = m[6] * v[0] + m[7] * v[1] + m[8] * v[2];
+    out[0] = r0;
+    out[1] = r1;
+    out[2] = r2;
+}
+
+static inline void m4_to_m3(const double *m, double out[9])
+{
+    for (int r = 0; r < 3; r++)
+        for (int c = 0; c < 3; c++) out[3 * r + c] = m[4 * r + c];
+}
+
+static inline double dot3(const double a[3], const double b[3])
+{
+    return a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
+}
+
+static inline void cross3(const double a[3], const double b[3], double out[3])
+{
+    double x = a[1] * b[2] - a[2] * b[1];
+    double y = a[2] * b[0] - a[0] * b[2];
+    double z = a[0] * b[1] - a[1] * b[0];
+    out[0] = x;
+    out[1] = y;
+    out[2] = z;
+}
+
+static inline double det3(const double m[9])
+{
+    return m[0] * (m[4] * m[8] - m[5] * m[7]) - m[1] * (m[3] * m[8] - m[5] * m[6]) +
+           m[2] * (m[3] * m[7] - m[4] * m[6]);
+}
+
+/* Inverse by cofactors; returns 0 for a singular matrix. */
+static int m3_inv(const double m[9], double out[9])
+{
+    double d = det3(m);
+    if (d == 0.0 || !isfinite(d)) return 0;
+    double id = 1.0 / d;
+    double r[9] = {
+        (m[4] * m[8] - m[5] * m[7]) * id, (m[2] * m[7] - m[1] * m[8]) * id,
+        (m[1] * m[5] - m[2] * m[4]) * id, (m[5] * m[6] - m[3] * m[8]) * id,
+        (m[0] * m[8] - m[2] * m[6]) * id, (m[2] * m[3] - m[0] * m[5]) * id,
+        (m[3] * m[7] - m[4] * m[6]) * id, (m[1] * m[6] - m[0] * m[7]) * id,
+        (m[0] * m[4] - m[1] * m[3]) * id,
+    };
+    memcpy(out, r, sizeof r);
+    return 1;
+}
+
+static inline void col_get(const double m[9], int c, double v[3])
+{
+    v[0] = m[c];
+    v[1] = m[3 + c];
+    v[2] = m[6 + c];
+}
+
+static inline void col_set(double m[9], int c, const double v[3])
+{
+    m[c] = v[0];
+    m[3 + c] = v[1];
+    m[6 + c] = v[2];
+}
+
+static inline double col_len(const double m[9], int c)
+{
+    return sqrt(m[c] * m[c] + m[3 + c] * m[3 + c] + m[6 + c] * m[6 + c]);
+}
+
+static inline void col_scale(double m[9], int c, double f)
+{
+    m[c] *= f;
+    m[3 + c] *= f;
+    m[6 + c] *= f;
+}
+
+/* Blender's normalize_v3_v3: the length, and a zero vector for (near) zero input. */
+static double normalize3(const double v[3], double out[3])
+{
+    double d = dot3(v, v);
+    if (d > MR_NORMALIZE_TINY) {
+        d = sqrt(d);
+        out[0] = v[0] / d;
+        out[1] = v[1] / d;
+        out[2] = v[2] / d;
+        return d;
+    }
+    out[0] = out[1] = out[2] = 0.0;
+    return 0.0;
+}
+
+/* Unit quaternion (w, x, y, z) -> rotation matrix. */
+static inline void quat_to_m3(const double *q, double m[9])
+{
+    double w = q[0], x = q[1], y = q[2], z = q[3];
+    double xx = 2 * x * x, yy = 2 * y * y, zz = 2 * z * z;
+    double xy = 2 * x * y, xz = 2 * x * z, yz = 2 * y * z;
+    double wx = 2 * w * x, wy = 2 * w * y, wz = 2 * w * z;
+    m[0] = 1 - yy - zz;
+    m[1] = xy - wz;
+    m[2] = xz + wy;
+    m[3] = xy + wz;
+    m[4] = 1 - xx - zz;
+    m[5] = yz - wx;
+    m[6] = xz - wy;
+    m[7] = yz + wx;
+    m[8] = 1 - xx - yy;
+}
+
+/* Blender's normalize_qt_qt: q / |q|, identity for a zero quaternion. */
+static inline void quat_normalized(const double *q, double out[4])
+{
+    double d = q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3];
+    if (d > 0.0) {
+        d = 1.0 / sqrt(d);
+        out[0] = q[0] * d;
+        out[1] = q[1] * d;
+        out[2] = q[2] * d;
+        out[3] = q[3] * d;
+    } else {
+        out[0] = 1.0;
+        out[1] = out[2] = out[3] = 0.0;
+    }
+}
+
+static inline void quat_mul(const double *a, const double *b, double out[4])
+{
+    double w = a[0] * b[0] - a[1] * b[1] - a[2] * b[2] - a[3] * b[3];
+    double x = a[0] * b[1] + a[1] * b[0] + a[2] * b[3] - a[3] * b[2];
+    double y = a[0] * b[2] - a[1] * b[3] + a[2] * b[0] + a[3] * b[1];
+    double z = a[0] * b[3] + a[1] * b[2] - a[2] * b[1] + a[3] * b[0];
+    out[0] = w;
+    out[1] = x;
+    out[2] = y;
+    out[3] = z;
+}
+
+/* exp of the rotation vector v: (cos(t/2), sin(t/2) v/t), t = |v|; near 0 sin(t/2)/t by its series
+ * 1/2 - t^2/48 (the next term, t^4/3840, is below double rounding for t < 1e-4). */
+#define MR_EXP_SERIES_BELOW 1e-4
+static void rotvec_to_quat(const double v[3], double q[4])
+{
+    double t = sqrt(dot3(v, v));
+    double s, c;
+    if (t < MR_EXP_SERIES_BELOW) {
+        s = 0.5 - t * t / 48.0;
+        c = 1.0 - t * t / 8.0;
+    } else {
+        s = sin(0.5 * t) / t;
+        c = cos(0.5 * t);
+    }
+    q[0] = c;
+    q[1] = s * v[0];
+    q[2] = s * v[1];
+    q[3] = s * v[2];
+}
+
+/* Blender's orthogonalize_stable(v1, v2, v3, normalize): v1 the primary axis. */
+static void orthogonalize_stable(double v1[3], double v2[3], double v3[3], int normalize)
+{
+    double len_sq_v1 = dot3(v1, v1);
+    if (len_sq_v1 > 0.0) {
+        /* Project the secondary axes onto v1's normal plane: keeps the determinant. */
+        double f2 = dot3(v2, v1) / len_sq_v1, f3 = dot3(v3, v1) / len_sq_v1;
+        for (int i = 0; i < 3; i++) {
+            v2[i] -= v1[i] * f2;
+            v3[i] -= v1[i] * f3;
+        }
+        if (normalize) {
+            double inv = 1.0 / sqrt(len_sq_v1);
+            for (int i = 0; i < 3; i++) v1[i] *= inv;
+        }
+    }
+    double n2[3], n3[3], tmp[3];
+    double len2 = normalize3(v2, n2);
+    double len3 = normalize3(v3, n3);
+    double cos_angle = dot3(n2, n3);
+    double abs_cos = fabs(cos_angle);
+    if (abs_cos > MR_ORTHO_MIN_COS && abs_cos < MR_ORTHO_MAX_COS) {
+        /* Turn v2 by half the correction (so both axes move by the same angle), then make v3
+         * orthogonal to it in their common plane. */
+        double angle = acos(cos_angle);
+        double target = angle + (0.5 * MR_SK_PI - angle) / 2;
+        for (int i = 0; i < 3; i++) n2[i] -= n3[i] * cos_angle;
+        double l = sqrt(dot3(n2, n2));
+        double fs = sin(target) / l, fc = cos(target);
+        for (int i = 0; i < 3; i++) n2[i] = n2[i] * fs + n3[i] * fc;
+        cross3(n2, n3, tmp);
+        cross3(tmp, n2, n3);
+        normalize3(n3, n3);
+        if (!normalize) {
+            /* Re-apply the lengths, scaled so the area len2 * len3 * sin(angle) is kept. */
+            double sf = sqrt(sin(angle));
+            for (int i = 0; i < 3; i++) {
+                v2[i] = n2[i] * len2 * sf;
+                v3[i] = n3[i] * len3 * sf;
+            }
+        }
+    }
+    if (normalize) {
+        memcpy(v2, n2, sizeof n2);
+        memcpy(v3, n3, sizeof n3);
+    }
+}
+
+/* orthogonalize_m4_stable(M, axis = 1 (Y), normalize) on our column layout. */
+static void orthogonalize_y(double m[9], int normalize)
+{
+    double x[3], y[3], z[3];
+    col_get(m, 0, x);
+    col_get(m, 1, y);
+    col_get(m, 2, z);
+    orthogonalize_stable(y, x, z, normalize);
+    col_set(m, 0, x);
+    col_set(m, 1, y);
+    col_set(m, 2, z);
+}
+
+/* mat4_to_size_fix_shear: column lengths, rescaled so their product is |det|. */
+static void size_fix_shear(const double m[9], double size[3])
+{
+    size[0] = col_len(m, 0);
+    size[1] = col_len(m, 1);
+    size[2] = col_len(m, 2);
+    double volume = size[0] * size[1] * size[2];
+    if (volume != 0.0) {
+        double f = cbrt(fabs(det3(m) / volume));
+        size[0] *= f;
+        size[1] *= f;
+        size[2] *= f;
+    }
+}
+
+/* The parent transform of bone b (see the top of this file): pose.3x3 = A R S diag(post),
+ * pose.t = h + L loc. mats holds the pose matrices of b's ancestors. */
+static void bone_frame(const mr_skel *s, size_t b, const double *mats, double A[9], double post[3],
+                       double L[9], double h[3])
+{
+    const double *o = s->offs + 12 * b;
+    double O3[9] = {o[0], o[1], o[2], o[4], o[5], o[6], o[8], o[9], o[10]};
+    double Ot[3] = {o[3], o[7], o[11]};
+    unsigned fl = s->flags[b];
+    int mode = s->inherit[b];
+    int p = s->parent[b];
+    post[0] = post[1] = post[2] = 1.0;
+    if (p < 0) {
+        memcpy(A, O3, sizeof O3);
+        memcpy(h, Ot, sizeof Ot);
+        if (fl & MR_BONE_NO_LOCAL_LOCATION) {
+            static const double I[9] = {1, 0, 0, 0, 1, 0, 0, 0, 1};
+            memcpy(L, I, sizeof I);
+        } else {
+            memcpy(L, O3, sizeof O3);
+        }
+        return;
+    }
+    const double *P = mats + 16 * (size_t)p;
+    double P3[9];
+    m4_to_m3(P, P3);
+    m3_vec(P3, Ot, h);
+    h[0] += P[3];
+    h[1] += P[7];
+    h[2] += P[11];
+    int hinge = (fl & MR_BONE_NO_INHERIT_ROT) != 0;
+    if (fl & MR_BONE_NO_LOCAL_LOCATION)
+        memcpy(L, P3, sizeof P3);
+    else
+        m3_mul(P3, O3, L);
+    if (!hinge && mode == MR_INHERIT_FULL) {
+        m3_mul(P3, O3, A);
+        return;
+    }
+    double T[9], sz[3];
+    if (!hinge) {
+        memcpy(T, P3, sizeof P3);
+        switch (mode) {
+        case MR_INHERIT_NONE:
+        case MR_INHERIT_AVERAGE:
+            orthogonalize_y(T, 1);
+            break;
+        case MR_INHERIT_ALIGNED:
+            orthogonalize_y(T, 0);
+            for (int c = 0; c < 3; c++) {
+                double v[3];
+                col_get(T, c, v);
+                post[c] = normalize3(v, v);
+                col_set(T, c, v);
+            }
+            break;
+        case MR_INHERIT_NONE_LEGACY:
+            for (int c = 0; c < 3; c++) {
+                double v[3];
+                col_get(T, c, v);
+                normalize3(v, v);
+                col_set(T, c, v);
+            }
+            break;
+        default: /* FIX_SHEAR keeps scale and shear here */
+            break;
+        }
+    } else {
+        m4_to_m3(s->rest + 16 * (size_t)p, T);
+        switch (mode) {
+        case MR_INHERIT_FULL:
+            for (int c = 0; c < 3; c++) col_scale(T, c, col_len(P3, c));
+            break;
+        case MR_INHERIT_FIX_SHEAR:
+            size_fix_shear(P3, sz);
+            for (int c = 0; c < 3; c++) col_scale(T, c, sz[c]);
+            break;
+        case MR_INHERIT_ALIGNED:
+            size_fix_shear(P3, post);
+            break;
+        default: /* NONE, AVERAGE, NONE_LEGACY: unscaled */
+            break;
+        }
+    }
+    if (mode == MR_INHERIT_AVERAGE) {
+        double f = cbrt(fabs(det3(P3)));
+        for (int i = 0; i < 9; i++) T[i] *= f;
+    }
+    m3_mul(T, O3, A);
+    if (mode == MR_INHERIT_FIX_SHEAR) orthogonalize_y(A, 0);
+}
+
+/* ---- creation and accessors ------------------------------------------------------------------- */
+
+static int finite_n(const double *v, size_t n)
+{
+    for (size_t i = 0; i < n; i++)
+        if (!isfinite(v[i])) return 0;
+    return 1;
+}
+
+static void set_bad(size_t *bad, size_t i)
+{
+    if (bad) *bad = i;
+}
+
+/* A rest matrix must be a proper rigid transform: R^T R = I and det R = 1 within MR_RIGID_EPS, last
+ * row (0, 0, 0, 1). */
+static int is_rigid(const double *m)
+{
+    double R[9];
+    m4_to_m3(m, R);
+    for (int i = 0; i < 3; i++)
+        for (int j = 0; j <= i; j++) {
+            double d = R[i] * R[j] + R[3 + i] * R[3 + j] + R[6 + i] * R[6 + j];
+            if (fabs(d - (i == j ? 1.0 : 0.0)) > MR_RIGID_EPS) return 0;
+        }
+    if (fabs(det3(R) - 1.0) > MR_RIGID_EPS) return 0;
+    if (fabs(m[12]) > MR_RIGID_EPS || fabs(m[13]) > MR_RIGID_EPS || fabs(m[14]) > MR_RIGID_EPS ||
+        fabs(m[15] - 1.0) > MR_RIGID_EPS)
+        return 0;
+    return 1;
+}
+
+mr_joint_def mr_joint_def_default(void)
+{
+    mr_joint_def j;
+    memset(&j, 0, sizeof j);
+    j.kind = MR_JOINT_SPHERICAL;
+    j.axis[2] = 1.0;
+    j.limit_model = MR_LIMIT_BLENDER;
+    for (int i = 0; i < 3; i++) {
+        j.limit_min[i] = -MR_SK_PI;
+        j.limit_max[i] = MR_SK_PI;
+    }
+    return j;
+}
+
+static void rebuild_dofs(mr_skel *s)
+{
+    size_t k = 0;
+    for (size_t b = 0; b < s->n; b++) {
+        const mr_joint_def *j = &s->joint[b];
+        s->first_dof[b] = k;
+        mr_dof d;
+        d.bone = (int)b;
+        switch (j->kind) {
+        case MR_JOINT_SPHERICAL:
+            for (int a = 0; a < 3; a++) {
+                if (j->lock[a]) continue;
+                d.kind = MR_JOINT_SPHERICAL;
+                d.axis = a;
+                d.stiffness = j->stiffness[a];
+                s->dofs[k++] = d;
+            }
+            break;
+        case MR_JOINT_REVOLUTE:
+        case MR_JOINT_PRISMATIC:
+            d.kind = j->kind;
+            d.axis = -1;
+            d.stiffness = j->stiffness[0];
+            s->dofs[k++] = d;
+            break;
+        default:
+            break;
+        }
+        if (j->stretch > 0.0) {
+            d.kind = MR_DOF_STRETCH;
+            d.axis = 3;
+            d.stiffness = 1.0 - j->stretch * j->stretch;
+            s->dofs[k++] = d;
+        }
+        s->n_dof_bone[b] = k - s->first_dof[b];
+    }
+    s->n_dofs = k;
+}
+
+void mr_skel_destroy(mr_skel *s)
+{
+    if (!s) return;
+    free(s->parent);
+    free(s->depth);
+    free(s->rest);
+    free(s->offs);
+    free(s->length);
+    free(s->flags);
+    free(s->inherit);
+    free(s->fast);
+    free(s->child_start);
+    free(s->child);
+    free(s->joint);
+    free(s->first_dof);
+    free(s->n_dof_bone);
+    free(s->dofs);
+    free(s);
+}
+
+mr_status mr_skel_create(const mr_skel_def *def, mr_skel **out, size_t *bad_bone)
+{
+    set_bad(bad_bone, (size_t)-1);
+    if (!def || !out || !def->parents || !def->rest || !def->lengths || def->n_bones == 0)
+        return MR_ERR_ARG;
+    size_t n = def->n_bones;
+    if (n > (size_t)0x7fffffff) return MR_ERR_ARG; /* bone indices are ints */
+    for (size_t i = 0; i < n; i++) {
+        int p = def->parents[i];
+        if (p < -1 || (p >= 0 && (size_t)p >= i)) {
+            set_bad(bad_bone, i);
+            return MR_ERR_TOPOLOGY;
+        }
+        if (!finite_n(def->rest + 16 * i, 16) || !isfinite(def->lengths[i])) {
+            set_bad(bad_bone, i);
+            return MR_ERR_NONFINITE;
+        }
+        if (def->lengths[i] == 0.0) {
+            set_bad(bad_bone, i);
+            return MR_ERR_ZERO;
+        }
+        if (def->lengths[i] < 0.0) {
+            set_bad(bad_bone, i);
+            return MR_ERR_RANGE;
+        }
+        if (!is_rigid(def->rest + 16 * i)) {
+            set_bad(bad_bone, i);
+            return MR_ERR_NOT_UNIT;
+        }
+        if (def->flags && (def->flags[i] & ~(unsigned)MR_BONE_FLAGS_ALL)) {
+            set_bad(bad_bone, i);
+            return MR_ERR_ARG;
+        }
+        if (def->inherit_scale &&
+            (def->inherit_scale[i] < 0 || def->inherit_scale[i] >= MR_INHERIT_COUNT)) {
+            set_bad(bad_bone, i);
+            return MR_ERR_ARG;
+        }
+    }
+    mr_skel *s = calloc(1, sizeof *s);
+    if (!s) return MR_ERR_NOMEM;
+    s->n = n;
+    s->parent = malloc(n * sizeof *s->parent);
+    s->depth = malloc(n * sizeof *s->depth);
+    s->rest = malloc(16 * n * sizeof *s->rest);
+    s->offs = malloc(12 * n * sizeof *s->offs);
+    s->length = malloc(n * sizeof *s->length);
+    s->flags = malloc(n * sizeof *s->flags);
+    s->inherit = malloc(n * sizeof *s->inherit);
+    s->fast = malloc(n);
+    s->child_start = calloc(n + 1, sizeof *s->child_start);
+    s->child = malloc(n * sizeof *s->child);
+    s->joint = malloc(n * sizeof *s->joint);
+    s->first_dof = malloc(n * sizeof *s->first_dof);
+    s->n_dof_bone = malloc(n * sizeof *s->n_dof_bone);
+    s->dofs = malloc(4 * n * sizeof *s->dofs);
+    if (!s->parent || !s->depth || !s->rest || !s->offs || !s->length || !s->flags || !s->inherit ||
+        !s->fast || !s->child_start || !s->child || !s->joint || !s->first_dof || !s->n_dof_bone ||
+        !s->dofs) {
+        mr_skel_destroy(s);
+        return MR_ERR_NOMEM;
+    }
+    memcpy(s->rest, def->rest, 16 * n * sizeof(double));
+    memcpy(s->length, def->lengths, n * sizeof(double));
+    mr_joint_def fixed = mr_joint_def_default();
+    fixed.kind = MR_JOINT_FIXED;
+    for (size_t i = 0; i < n; i++) {
+        int p = def->parents[i];
+        s->parent[i] = p;
+        s->depth[i] = p < 0 ? 0 : s->depth[p] + 1;
+        s->flags[i] = def->flags ? def->flags[i] : 0u;
+        s->inherit[i] = def->inherit_scale ? def->inherit_scale[i] : MR_INHERIT_FULL;
+        s->fast[i] = p >= 0 && s->inherit[i] == MR_INHERIT_FULL &&
+                     !(s->flags[i] & (MR_BONE_NO_INHERIT_ROT | MR_BONE_NO_LOCAL_LOCATION));
+        s->joint[i] = fixed;
+        /* offs = parent.rest^-1 * rest (root: rest), 3x4. */
+        const double *r = s->rest + 16 * i;
+        double *o = s->offs + 12 * i;
+        if (p < 0) {
+            memcpy(o, r, 12 * sizeof(double));
+        } else {
+            const double *pr = s->rest + 16 * (size_t)p;
+            double P3[9], Pi[9], R3[9], O3[9], d[3], Ot[3];
+            m4_to_m3(pr, P3);
+            m4_to_m3(r, R3);
+            m3_inv(P3, Pi); /* cannot fail: pr passed is_rigid */
+            m3_mul(Pi, R3, O3);
+            d[0] = r[3] - pr[3];
+            d[1] = r[7] - pr[7];
+            d[2] = r[11] - pr[11];
+            m3_vec(Pi, d, Ot);
+            for (int row = 0; row < 3; row++) {
+                o[4 * row] = O3[3 * row];
+                o[4 * row + 1] = O3[3 * row + 1];
+                o[4 * row + 2] = O3[3 * row + 2];
+                o[4 * row + 3] = Ot[row];
+            }
+        }
+    }
+    /* Children in CSR form, in index order. */
+    for (size_t i = 0; i < n; i++)
+        if (s->parent[i] >= 0) s->child_start[s->parent[i] + 1]++;
+    for (size_t i = 0; i < n; i++) s->child_start[i + 1] += s->child_start[i];
+    {
+        size_t *fill = s->first_dof; /* borrowed as scratch; rebuilt by rebuild_dofs below */
+        for (size_t i = 0; i < n; i++) fill[i] = s->child_start[i];
+        for (size_t i = 0; i < n; i++)
+            if (s->parent[i] >= 0) s->child[fill[s->parent[i]]++] = i;
+    }
+    rebuild_dofs(s);
+    *out = s;
+    return MR_OK;
+}
+
+mr_status mr_skel_set_joint(mr_skel *s, size_t bone, const mr_joint_def *j)
+{
+    if (!s || !j || bone >= s->n) return MR_ERR_ARG;
+    if (j->kind < 0 || j->kind >= MR_JOINT_KIND_COUNT) return MR_ERR_ARG;
+    if (j->limit_model < 0 || j->limit_model >= MR_LIMIT_MODEL_COUNT) return MR_ERR_ARG;
+    if (!finite_n(j->axis, 3) || !finite_n(j->limit_min, 3) || !finite_n(j->limit_max, 3) ||
+        !finite_n(j->stiffness, 3) || !isfinite(j->stretch))
+        return MR_ERR_NONFINITE;
+    mr_joint_def c = *j;
+    if (c.kind == MR_JOINT_REVOLUTE || c.kind == MR_JOINT_PRISMATIC) {
+        double l = sqrt(dot3(c.axis, c.axis));
+        if (!(l > 0.0)) return MR_ERR_ZERO;
+        for (int i = 0; i < 3; i++) c.axis[i] /= l;
+    }
+    for (int i = 0; i < 3; i++) {
+        if (c.use_limit[i] && c.limit_min[i] > c.limit_max[i]) return MR_ERR_RANGE;
+        if (c.stiffness[i] < 0.0 || c.stiffness[i] >= 1.0) return MR_ERR_RANGE;
+        c.lock[i] = c.lock[i] ? 1 : 0;
+        c.use_limit[i] = c.use_limit[i] ? 1 : 0;
+    }
+    if (c.stretch < 0.0 || c.stretch > 1.0) return MR_ERR_RANGE;
+    /* Blender ignores a connected bone's location, so a prismatic DOF there could never move it. */
+    if (c.kind == MR_JOINT_PRISMATIC && (s->flags[bone] & MR_BONE_CONNECTED)) return MR_ERR_ARG;
+    s->joint[bone] = c;
+    rebuild_dofs(s);
+    return MR_OK;
+}
+
+size_t mr_skel_bone_count(const mr_skel *s) { return s ? s->n : 0; }
+size_t mr_skel_dof_count(const mr_skel *s) { return s ? s->n_dofs : 0; }
+int mr_skel_parent(const mr_skel *s, size_t bone) { return s->parent[bone]; }
+double mr_skel_length(const mr_skel *s, size_t bone) { return s->length[bone]; }
+const double *mr_skel_rest(const mr_skel *s, size_t bone) { return s->rest + 16 * bone; }
+unsigned mr_skel_flags(const mr_skel *s, size_t bone) { return s->flags[bone]; }
+int mr_skel_inherit_scale(const mr_skel *s, size_t bone) { return s->inherit[bone]; }
+const mr_dof *mr_skel_dofs(const mr_skel *s) { return s->dofs; }
+const mr_joint_def *mr_skel_joint(const mr_skel *s, size_t bone) { return &s->joint[bone]; }
+size_t mr_skel_bone_first_dof(const mr_skel *s, size_t bone) { return s->first_dof[bone]; }
+size_t mr_skel_bone_dof_count(const mr_skel *s, size_t bone) { return s->n_dof_bone[bone]; }
+
+/* ---- poses and FK ------------------------------------------------------------------------------ */
+
+mr_status mr_skel_check_pose(const mr_skel *s, const double *pose, size_t *bad_bone)
+{
+    set_bad(bad_bone, (size_t)-1);
+    if (!s || !pose) return MR_ERR_ARG;
+    for (size_t b = 0; b < s->n; b++) {
+        const double *v = pose + MR_POSE_STRIDE * b;
+        if (!finite_n(v, MR_POSE_STRIDE)) {
+            set_bad(bad_bone, b);
+            return MR_ERR_NONFINITE;
+        }
+        double qn = sqrt(v[3] * v[3] + v[4] * v[4] + v[5] * v[5] + v[6] * v[6]);
+        if (qn == 0.0) {
+            set_bad(bad_bone, b);
+            return MR_ERR_ZERO;
+        }
+        if (fabs(qn - 1.0) > MR_UNIT_EPS) {
+            set_bad(bad_bone, b);
+            return MR_ERR_NOT_UNIT;
+        }
+        if (fabs(v[7]) < MR_SCALE_MIN || fabs(v[8]) < MR_SCALE_MIN || fabs(v[9]) < MR_SCALE_MIN) {
+            set_bad(bad_bone, b);
+            return MR_ERR_ZERO;
+        }
+    }
+    return MR_OK;
+}
+
+void mr_skel_fk_unchecked(const mr_skel *s, const double *pose, double *mats)
+{
+    for (size_t b = 0; b < s->n; b++) {
+        const double *v = pose + MR_POSE_STRIDE * b;
+        double *M = mats + 16 * b;
+        double q[4], R[9];
+        quat_normalized(v + 3, q);
+        quat_to_m3(q, R);
+        int connected = (s->flags[b] & MR_BONE_CONNECTED) != 0;
+        if (s->fast[b]) {
+            /* The usual case: pose = P * O * chan (FULL inheritance, local location). */
+            const double *P = mats + 16 * (size_t)s->parent[b];
+            const double *o = s->offs + 12 * b;
+            double A[9];
+            for (int r = 0; r < 3; r++) {
+                const double p0 = P[4 * r], p1 = P[4 * r + 1], p2 = P[4 * r + 2];
+                A[3 * r] = p0 * o[0] + p1 * o[4] + p2 * o[8];
+                A[3 * r + 1] = p0 * o[1] + p1 * o[5] + p2 * o[9];
+                A[3 * r + 2] = p0 * o[2] + p1 * o[6] + p2 * o[10];
+                M[4 * r + 3] = p0 * o[3] + p1 * o[7] + p2 * o[11] + P[4 * r + 3];
+            }
+            const double sx = v[7], sy = v[8], sz = v[9];
+            double l0 = 0, l1 = 0, l2 = 0;
+            if (!connected) {
+                l0 = v[0];
+                l1 = v[1];
+                l2 = v[2];
+            }
+            for (int r = 0; r < 3; r++) {
+                const double a0 = A[3 * r], a1 = A[3 * r + 1], a2 = A[3 * r + 2];
+                M[4 * r] = (a0 * R[0] + a1 * R[3] + a2 * R[6]) * sx;
+                M[4 * r + 1] = (a0 * R[1] + a1 * R[4] + a2 * R[7]) * sy;
+                M[4 * r + 2] = (a0 * R[2] + a1 * R[5] + a2 * R[8]) * sz;
+                M[4 * r + 3] += a0 * l0 + a1 * l1 + a2 * l2;
+            }
+        } else {
+            double A[9], post[3], L[9], h[3], RS[9], B[9], t[3];
+            bone_frame(s, b, mats, A, post, L, h);
+            for (int r = 0; r < 3; r++) {
+                RS[3 * r] = R[3 * r] * v[7] * post[0];
+                RS[3 * r + 1] = R[3 * r + 1] * v[8] * post[1];
+                RS[3 * r + 2] = R[3 * r + 2] * v[9] * post[2];
+            }
+            m3_mul(A, RS, B);
+            if (connected) {
+                t[0] = t[1] = t[2] = 0.0;
+            } else {
+                m3_vec(L, v, t);
+            }
+            for (int r = 0; r < 3; r++) {
+                M[4 * r] = B[3 * r];
+                M[4 * r + 1] = B[3 * r + 1];
+                M[4 * r + 2] = B[3 * r + 2];
+                M[4 * r + 3] = h[r] + t[r];
+            }
+        }
+        M[12] = M[13] = M[14] = 0.0;
+        M[15] = 1.0;
+    }
+}
+
+mr_status mr_skel_fk(const mr_skel *s, const double *pose, double *mats)
+{
+    if (!s || !pose || !mats) return MR_ERR_ARG;
+    mr_status st = mr_skel_check_pose(s, pose, NULL);
+    if (st) return st;
+    mr_skel_fk_unchecked(s, pose, mats);
+    return MR_OK;
+}
+
+mr_status mr_skel_fk_batch(const mr_skel *s, size_t n_poses, const double *poses, double *mats)
+{
+    if (!s || (n_poses && (!poses || !mats))) return MR_ERR_ARG;
+    for (size_t k = 0; k < n_poses; k++) {
+        mr_status st = mr_skel_check_pose(s, poses + k * s->n * MR_POSE_STRIDE, NULL);
+        if (st) return st;
+    }
+    for (size_t k = 0; k < n_poses; k++)
+        mr_skel_fk_unchecked(s, poses + k * s->n * MR_POSE_STRIDE, mats + k * s->n * 16);
+    return MR_OK;
+}
+
+void mr_skel_point(const double *mats, size_t bone, const double local[3], double out[3])
+{
+    const double *M = mats + 16 * bone;
+    double x = M[0] * local[0] + M[1] * local[1] + M[2] * local[2] + M[3];
+    double y = M[4] * local[0] + M[5] * local[1] + M[6] * local[2] + M[7];
+    double z = M[8] * local[0] + M[9] * local[1] + M[10] * local[2] + M[11];
+    out[0] = x;
+    out[1] = y;
+    out[2] = z;
+}
+
+/* ---- DOF steps ---------------------------------------------------------------------------------- */
+
+static inline int scale_compensated(int mode)
+{
+    return mode == MR_INHERIT_FULL || mode == MR_INHERIT_FIX_SHEAR || mode == MR_INHERIT_ALIGNED ||
+           mode == MR_INHERIT_AVERAGE;
+}
+
+static void rotate_basis(double *v, const double r[4])
+{
+    double q[4];
+    quat_mul(v + 3, r, q);
+    quat_normalized(q, v + 3);
+}
+
+void mr_skel_apply_step(const mr_skel *s, double *pose, size_t n_cols, const size_t *cols,
+                        const double *delta)
+{
+    size_t k = 0;
+    while (k < n_cols) {
+        const mr_dof *d = &s->dofs[cols ? cols[k] : k];
+        size_t b = (size_t)d->bone;
+        double *v = pose + MR_POSE_STRIDE * b;
+        const mr_joint_def *j = &s->joint[b];
+        switch (d->kind) {
+        case MR_JOINT_SPHERICAL: {
+            /* One rotation vector from this bone's consecutive spherical columns. */
+            double rv[3] = {0, 0, 0}, r[4];
+            rv[d->axis] += delta[k];
+            while (k + 1 < n_cols) {
+                const mr_dof *e = &s->dofs[cols ? cols[k + 1] : k + 1];
+                if (e->bone != d->bone || e->kind != MR_JOINT_SPHERICAL) break;
+                k++;
+                rv[e->axis] += delta[k];
+            }
+            rotvec_to_quat(rv, r);
+            rotate_basis(v, r);
+            break;
+        }
+        case MR_JOINT_REVOLUTE: {
+            double rv[3] = {j->axis[0] * delta[k], j->axis[1] * delta[k], j->axis[2] * delta[k]}, r[4];
+            rotvec_to_quat(rv, r);
+            rotate_basis(v, r);
+            break;
+        }
+        case MR_JOINT_PRISMATIC:
+            for (int i = 0; i < 3; i++) v[i] += j->axis[i] * delta[k];
+            break;
+        case MR_DOF_STRETCH: {
+            double f = 1.0 + delta[k];
+            if (f < MR_STRETCH_MIN_FACTOR) f = MR_STRETCH_MIN_FACTOR;
+            v[7] *= f;
+            v[8] *= f;
+            v[9] *= f;
+            for (size_t c = s->child_start[b]; c < s->child_start[b + 1]; c++) {
+                size_t ch = s->child[c];
+                if (!scale_compensated(s->inherit[ch])) continue;
+                double *w = pose + MR_POSE_STRIDE * ch;
+                w[7] /= f;
+                w[8] /= f;
+                w[9] /= f;
+            }
+            break;
+        }
+        default:
+            break;
+        }
+        k++;
+    }
+}
+
+/* ---- Jacobian ---------------------------------------------------------------------------------- */
+
+enum { GEN_RIGID, GEN_LINEAR, GEN_TRANS, GEN_SCALE };
+
+typedef struct gen {
+    int type;
+    double w[3];   /* rigid: unit axis; trans: direction */
+    double M[9];   /* linear field */
+    double o[3];   /* head of the DOF's bone */
+} gen;
+
+/* The rotation frame G = pose.3x3 * (S post)^-1 of bone b. */
+static void rotation_frame(const mr_skel *s, size_t b, const double *pose, const double *mats,
+                           double G[9])
+{
+    const double *v = pose + MR_POSE_STRIDE * b;
+    const double *M = mats + 16 * b;
+    double post[3] = {1, 1, 1};
+    if (s->inherit[b] == MR_INHERIT_ALIGNED && s->parent[b] >= 0) {
+        double A[9], L[9], h[3];
+        bone_frame(s, b, mats, A, post, L, h);
+    }
+    for (int c = 0; c < 3; c++) {
+        double f = 1.0 / (v[7 + c] * post[c]);
+        G[c] = M[c] * f;
+        G[3 + c] = M[4 + c] * f;
+        G[6 + c] = M[8 + c] * f;
+    }
+}
+
+static void make_gen(const mr_skel *s, const mr_dof *d, const double *pose, const double *mats,
+                     gen *g)
+{
+    size_t b = (size_t)d->bone;
+    const double *Mb = mats + 16 * b;
+    g->o[0] = Mb[3];
+    g->o[1] = Mb[7];
+    g->o[2] = Mb[11];
+    if (d->kind == MR_DOF_STRETCH) {
+        g->type = GEN_SCALE;
+        return;
+    }
+    if (d->kind == MR_JOINT_PRISMATIC) {
+        double A[9], post[3], L[9], h[3];
+        bone_frame(s, b, mats, A, post, L, h);
+        m3_vec(L, s->joint[b].axis, g->w);
+        g->type = GEN_TRANS;
+        return;
+    }
+    double e[3] = {0, 0, 0}, G[9];
+    if (d->kind == MR_JOINT_SPHERICAL)
+        e[d->axis] = 1.0;
+    else
+        memcpy(e, s->joint[b].axis, sizeof e);
+    rotation_frame(s, b, pose, mats, G);
+    double c0[3], c1[3], c2[3];
+    col_get(G, 0, c0);
+    col_get(G, 1, c1);
+    col_get(G, 2, c2);
+    double n0 = dot3(c0, c0), n1 = dot3(c1, c1), n2 = dot3(c2, c2);
+    double tol = MR_SIMILARITY_EPS * n0;
+    if (fabs(n1 - n0) <= tol && fabs(n2 - n0) <= tol && fabs(dot3(c0, c1)) <= tol &&
+        fabs(dot3(c0, c2)) <= tol && fabs(dot3(c1, c2)) <= tol) {
+        double ge[3];
+        m3_vec(G, e, ge);
+        double l = sqrt(dot3(ge, ge));
+        g->w[0] = ge[0] / l;
+        g->w[1] = ge[1] / l;
+        g->w[2] = ge[2] / l;
+        g->type = GEN_RIGID;
+        return;
+    }
+    /* M = G [e]x G^-1: the exact linear velocity field of the rotation in armature space. */
+    double Gi[9], E[9] = {0, -e[2], e[1], e[2], 0, -e[0], -e[1], e[0], 0}, T[9];
+    m3_inv(G, Gi); /* G is regular: a checked pose has non-zero scales */
+    m3_mul(G, E, T);
+    m3_mul(T, Gi, g->M);
+    g->type = GEN_LINEAR;
+}
+
+size_t mr_skel_jacobian(const mr_skel *s, const double *pose, const double *mats, size_t n_eff,
+                        const size_t *eff_bone, const double *eff_local,
+                        const unsigned char *orient, size_t n_cols, const size_t *cols, double *J)
+{
+    size_t rows = 0;
+    for (size_t e = 0; e < n_eff; e++) rows += (orient && orient[e]) ? 6 : 3;
+    memset(J, 0, rows * n_cols * sizeof(double));
+    gen g;
+    memset(&g, 0, sizeof g);
+    int g_bone = -1, g_kind = -1, g_axis = -2;
+    for (size_t k = 0; k < n_cols; k++) {
+        const mr_dof *d = &s->dofs[cols ? cols[k] : k];
+        int a = d->bone;
+        if (a != g_bone || d->kind != g_kind || d->axis != g_axis) {
+            make_gen(s, d, pose, mats, &g);
+            g_bone = a;
+            g_kind = d->kind;
+            g_axis = d->axis;
+        }
+        size_t r = 0;
+        for (size_t e = 0; e < n_eff; r += (orient && orient[e]) ? 6 : 3, e++) {
+            int b = (int)eff_bone[e];
+            /* Walk up from the effector's bone to a's depth: is a an ancestor (or b itself)?
+             * Remember the highest hinge strictly below a, and the child of a on the path. */
+            int c = b, cut = -1, below = -1;
+            while (c >= 0 && s->depth[c] > s->depth[a]) {
+                if (s->flags[c] & MR_BONE_NO_INHERIT_ROT) cut = c;
+                below = c;
+                c = s->parent[c];
+            }
+            if (c != a) continue;
+            double p[3], dp[3], om[3] = {0, 0, 0};
+            const double *ref;
+            switch (g.type) {
+            case GEN_TRANS:
+                memcpy(dp, g.w, sizeof dp);
+                break;
+            case GEN_SCALE:
+                if (below < 0) {
+                    mr_skel_point(mats, (size_t)b, eff_local + 3 * e, p);
+                    ref = p;
+                } else {
+                    ref = mats + 16 * (size_t)below; /* its head: translation column */
+                    p[0] = ref[3];
+                    p[1] = ref[7];
+                    p[2] = ref[11];
+                    ref = p;
+                }
+                dp[0] = ref[0] - g.o[0];
+                dp[1] = ref[1] - g.o[1];
+                dp[2] = ref[2] - g.o[2];
+                break;
+            default: {
+                if (cut >= 0) {
+                    const double *H = mats + 16 * (size_t)cut;
+                    p[0] = H[3];
+                    p[1] = H[7];
+                    p[2] = H[11];
+                } else {
+                    mr_skel_point(mats, (size_t)b, eff_local + 3 * e, p);
+                }
+                double rel[3] = {p[0] - g.o[0], p[1] - g.o[1], p[2] - g.o[2]};
+                if (g.type == GEN_RIGID) {
+                    cross3(g.w, rel, dp);
+                    if (cut < 0) memcpy(om, g.w, sizeof om);
+                } else {
+                    m3_vec(g.M, rel, dp);
+                    if (cut < 0) {
+                        /* Angular velocity of the field: the skew part of M. */
+                        om[0] = 0.5 * (g.M[7] - g.M[5]);
+                        om[1] = 0.5 * (g.M[2] - g.M[6]);
+                        om[2] = 0.5 * (g.M[3] - g.M[1]);
+                    }
+                }
+                break;
+            }
+            }
+            J[(r + 0) * n_cols + k] = dp[0];
+            J[(r + 1) * n_cols + k] = dp[1];
+            J[(r + 2) * n_cols + k] = dp[2];
+            if (orient && orient[e]) {
+                J[(r + 3) * n_cols + k] = om[0];
+                J[(r + 4) * n_cols + k] = om[1];
+                J[(r + 5) * n_cols + k] = om[2];
+            }
+        }
+    }
+    return rows;
+}

@@ -1,0 +1,62 @@
+# SPDX-License-Identifier: GPL-3.0-or-later
+"""The one runner of marey's Blender test layer: pytest inside Blender.
+
+    blender -b --factory-startup --python tests/blender/run.py -- [pytest args]
+
+Everything after ``--`` goes to ``pytest.main``. The runner puts the repository root and
+``addon/`` on ``sys.path`` (so ``import _marey`` and ``import tests...`` work; the add-on
+itself is enabled as the package ``marey`` by tests/blender/conftest.py's fixture) and exits
+Blender with pytest's exit code.
+
+Why ``sys.exit`` and not only ``--python-exit-code``: Blender turns an uncaught exception in a
+``--python`` script into exit code 0 unless ``--python-exit-code N`` is given, but a
+``SystemExit`` raised by the script does end the process with its code (checked with Blender
+3.4: ``sys.exit(3)`` gives status 3). So every path below ends in ``sys.exit(code)``, an
+internal error included (code 3, pytest's INTERNAL_ERROR), and the command line needs no extra
+flag. pytest's exit code 5 (no tests collected) is passed through unchanged: tests/run_all.sh
+treats it as a failure.
+"""
+import os
+import sys
+import traceback
+
+# pytest's ExitCode.INTERNAL_ERROR, used when the runner itself cannot start pytest.
+EXIT_INTERNAL_ERROR = 3
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+REPO = os.path.dirname(os.path.dirname(HERE))
+ADDON = os.path.join(REPO, "addon")
+
+
+def pytest_args(argv):
+    """The arguments after the first ``--`` (Blender's own options come before it)."""
+    if "--" in argv:
+        return argv[argv.index("--") + 1:]
+    return []
+
+
+def main():
+    for path in (ADDON, REPO):
+        if path not in sys.path:
+            sys.path.insert(0, path)
+    args = pytest_args(sys.argv)
+    if not args:
+        args = [HERE]
+    try:
+        import pytest
+    except ImportError:
+        print("tests/blender/run.py: pytest is not importable from Blender's Python "
+              f"({sys.version.split()[0]}); install python3-pytest", file=sys.stderr)
+        return EXIT_INTERNAL_ERROR
+    try:
+        return int(pytest.main(args))
+    except BaseException:  # a crash inside pytest must still give a non-zero exit status
+        traceback.print_exc()
+        return EXIT_INTERNAL_ERROR
+
+
+if __name__ == "__main__":
+    code = main()
+    sys.stdout.flush()
+    sys.stderr.flush()
+    sys.exit(code)

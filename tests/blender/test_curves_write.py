@@ -1,0 +1,415 @@
+# SPDX-License-Identifier: GPL-3.0-or-later
+"""addon/curves.py inside Blender: bulk writes own exactly their channels and range ("nothing lost").
+
+Oracles: Blender itself (its stored keys, its own evaluation of the pose after frame_set) and
+mathutils; never curves.py's own reading of what it wrote.
+"""
+import importlib
+import math
+import time
+from array import array
+
+import bpy
+import pytest
+from mathutils import Euler, Quaternion
+
+# A rotation stored by Blender passes through float32 (keys) and float32 pose math (Euler ->
+# matrix -> quaternion in mathutils): about 6 roundings of ~6e-8 each on unit quantities, and the
+# angle of a rotation error d is ~2|d|. 2e-6 rad is ~16 float32 ulps: clear of that, far below any
+# real mistake (a wrong sign, order or frame is >1e-3).
+F32_ANGLE = 2e-6
+
+
+def f32_angle(stored):
+    """F32_ANGLE plus the float32 rounding of stored angle-valued channels: rounding an angle a
+    moves the rotation by at most |a| 2^-24 about one axis; summed over the channels, with 2x
+    margin. (Compatible Euler and axis-angle curves are not wrapped, so |a| can exceed 2pi.)"""
+    return F32_ANGLE + sum(abs(a) for a in stored) * 2.0 ** -23
+
+
+@pytest.fixture
+def curves(marey_addon):
+    return importlib.import_module(marey_addon.__name__ + ".curves")
+
+
+def qangle(a, b):
+    """Angle (rad) between rotations a and b (w, x, y, z), in double precision and robust near
+    zero: 2 atan2(|vec(a* b)|, |a . b|)."""
+    aw, ax, ay, az = (float(c) for c in a)
+    bw, bx, by, bz = (float(c) for c in b)
+    w = aw * bw + ax * bx + ay * by + az * bz
+    vx = aw * bx - bw * ax - (ay * bz - az * by)
+    vy = aw * by - bw * ay - (az * bx - ax * bz)
+    vz = aw * bz - bw * az - (ax * by - ay * bx)
+    return 2.0 * math.atan2(math.sqrt(vx * vx + vy * vy + vz * vz), abs(w))
+
+
+def make_rig(names=("A", "B")):
+    """An armature with a chain of bones, in pose mode-independent object data."""
+    arm = bpy.data.armatures.new("Rig")
+    obj = bpy.data.objects.new("Rig", arm)
+    bpy.context.scene.collection.objects.link(obj)
+    bpy.context.view_layer.objects.active = obj
+    bpy.ops.object.mode_set(mode="EDIT")
+    parent = None
+    for i, n in enumerate(names):
+        eb = arm.edit_bones.new(n)
+        eb.head = (0.0, 0.0, float(i))
+        eb.tail = (0.0, 0.0, float(i + 1))
+        eb.roll = 0.3 * i
+        eb.parent = parent
+        parent = eb
+    bpy.ops.object.mode_set(mode="OBJECT")
+    return obj
+
+
+def random_quats(rng, n):
+    out = array("d")
+    for _ in range(n):
+        q = Quaternion([rng.gauss(0, 1) for _ in range(4)]).normalized()
+        out.extend(q)
+    return out
+
+
+def smooth_quats(n, speed=0.07, axis=(0.3, 1.0, -0.2)):
+    out = array("d")
+    for k in range(n):
+        out.extend(Quaternion(axis, speed * k) @ Quaternion((1, 0, 0), 0.4))
+    return out
+
+
+def user_animation(obj):
+    """Keys a user might have: bezier location with custom handles and easing, scale, a custom
+    property, another bone's Euler rotation, and quaternion keys on A with mixed interpolation,
+    handle types and a modifier. Returns the action."""
+    a, b = obj.pose.bones["A"], obj.pose.bones["B"]
+    obj["weight"] = 0.0
+    for f in range(0, 101, 10):
+        a.location = (0.01 * f, math.sin(f), 0.0)
+        a.keyframe_insert("location", frame=f)
+        a.scale = (1.0 + 0.001 * f, 1.0, 1.0)
+        a.keyframe_insert("scale", frame=f)
+        obj["weight"] = f * 0.5
+        obj.keyframe_insert('["weight"]', frame=f)
+        b.rotation_mode = "ZXY"
+        b.rotation_euler = (0.01 * f, -0.02 * f, 0.03 * f)
+        b.keyframe_insert("rotation_euler", frame=f)
+        a.rotation_quaternion = Quaternion((1.0, 0.2, 0.0), 0.02 * f)
+        a.keyframe_insert("rotation_quaternion", frame=f)
+    act = obj.animation_data.action
+    for fc in act.fcurves:
+        for i, kp in enumerate(fc.keyframe_points):
+            kp.interpolation = ("BEZIER", "LINEAR", "CONSTANT", "ELASTIC")[i % 4]
+            kp.easing = ("AUTO", "EASE_IN", "EASE_OUT", "EASE_IN_OUT")[i % 4]
+            if i % 3 == 1:
+                kp.handle_left_type = "FREE"
+                kp.handle_right_type = "FREE"
+                kp.handle_left = (kp.co[0] - 2.0, kp.co[1] + 0.5)
+                kp.handle_right = (kp.co[0] + 3.0, kp.co[1] - 0.25)
+            elif i % 3 == 2:
+                kp.handle_left_type = "VECTOR"
+                kp.handle_right_type = "VECTOR"
+    rot_w = act.fcurves.find('pose.bones["A"].rotation_quaternion', index=0)
+    mod = rot_w.modifiers.new("NOISE")
+    mod.strength = 0.0  # present (must survive) but neutral for the evaluation checks
+    for fc in act.fcurves:
+        fc.update()
+    return act
+
+
+def inside(key, lo, hi, eps):
+    return lo - eps <= key["co"][0] <= hi + eps
+
+
+def test_write_replaces_only_its_channels_and_range(clean_scene, curves):
+    obj = make_rig()
+    act = user_animation(obj)
+    before = curves.snapshot(act)
+    frames = array("d", range(20, 61))
+    quats = smooth_quats(len(frames))
+    info = curves.write_bone_rotation(obj, "A", frames, quats)
+    assert info["keys"] == 41 and not info["switched_mode"]
+    after = curves.snapshot(act)
+    assert set(after) == set(before)
+    path = 'pose.bones["A"].rotation_quaternion'
+    for key, entry in before.items():
+        if key[0] != path:
+            assert after[key] == entry, key
+            continue
+        old_out = [k for k in entry["keys"] if not inside(k, 20, 60, curves.FRAME_EPS)]
+        new_out = [k for k in after[key]["keys"] if not inside(k, 20, 60, curves.FRAME_EPS)]
+        assert new_out == old_out, key  # co, handles, types, interpolation, easing: all kept
+        assert after[key]["modifiers"] == entry["modifiers"]
+        new_in = [k for k in after[key]["keys"] if inside(k, 20, 60, curves.FRAME_EPS)]
+        assert [k["co"][0] for k in new_in] == list(frames)
+        want = array("f", quats[key[1]::4])  # float32, as Blender stores it
+        assert [k["co"][1] for k in new_in] == list(want)
+        assert {k["interpolation"] for k in new_in} == {"LINEAR"}
+        assert after[key]["group"] == entry["group"]  # an existing curve stays where the user put it
+
+
+def test_rebaking_a_range_replaces_exactly_the_keys_of_that_range(clean_scene, curves):
+    obj = make_rig()
+    act = user_animation(obj)
+    curves.write_bone_rotation(obj, "A", array("d", range(20, 61)), smooth_quats(41))
+    second = array("d", range(30, 51, 5))
+    curves.write_bone_rotation(obj, "A", second, smooth_quats(5, speed=0.3))
+    fc = act.fcurves.find('pose.bones["A"].rotation_quaternion', index=1)
+    frames = [k.co[0] for k in fc.keyframe_points]
+    expect = ([0.0, 10.0] + list(range(20, 30)) + list(second) + list(range(51, 61))
+              + [70.0, 80.0, 90.0, 100.0])
+    assert frames == [float(f) for f in expect]
+
+
+def test_explicit_range_deletes_keys_without_new_frame(clean_scene, curves):
+    obj = make_rig()
+    act = user_animation(obj)
+    curves.write_bone_rotation(obj, "A", array("d", [35.0]), smooth_quats(1), frame_range=(25, 65))
+    fc = act.fcurves.find('pose.bones["A"].rotation_quaternion', index=0)
+    assert [k.co[0] for k in fc.keyframe_points] == [0.0, 10.0, 20.0, 35.0, 70.0, 80.0, 90.0, 100.0]
+
+
+def test_quaternion_curves_are_sign_continuous_with_the_key_before_the_range(clean_scene, curves):
+    obj = make_rig()
+    act = user_animation(obj)
+    pb = obj.pose.bones["A"]
+    # The bone's last key before frame 20 is at frame 10; give the new block the opposite sign
+    # of the nearby rotation and flip every other element inside it.
+    bpy.context.scene.frame_set(10)
+    q10 = Quaternion(pb.rotation_quaternion)
+    quats = array("d")
+    for k in range(11):
+        q = Quaternion((0.0, 0.0, 1.0), 0.05 * k) @ q10
+        quats.extend(-q if k % 2 == 0 else q)
+    curves.write_bone_rotation(obj, "A", array("d", range(20, 31)), quats)
+    fcs = [act.fcurves.find('pose.bones["A"].rotation_quaternion', index=i) for i in range(4)]
+    keys = [[fc.keyframe_points[j].co[1] for fc in fcs] for j in range(len(fcs[0].keyframe_points))]
+    frames = [k.co[0] for k in fcs[0].keyframe_points]
+    start = frames.index(10.0)
+    for j in range(start, len(keys) - 1):
+        if frames[j + 1] > 30.0:
+            break
+        dot = sum(x * y for x, y in zip(keys[j], keys[j + 1]))
+        assert dot > 0.0, (frames[j], frames[j + 1], dot)
+    # and each written key is still the asked rotation (sign aside)
+    for j, f in enumerate(frames):
+        if 20.0 <= f <= 30.0:
+            k = int(f) - 20
+            assert qangle(keys[j], quats[4 * k:4 * k + 4]) < F32_ANGLE
+
+
+def test_switching_to_quaternion_keeps_the_old_euler_curves(clean_scene, curves):
+    obj = make_rig()
+    act = user_animation(obj)
+    before = curves.snapshot(act)
+    info = curves.write_bone_rotation(obj, "B", array("d", range(0, 11)), smooth_quats(11))
+    assert info["switched_mode"] and obj.pose.bones["B"].rotation_mode == "QUATERNION"
+    after = curves.snapshot(act)
+    for key, entry in before.items():
+        assert after[key] == entry, key  # the ZXY curves included
+    for i in range(4):
+        assert after[('pose.bones["B"].rotation_quaternion', i)]["group"] == "B"  # new curves: grouped
+    # Blender's own evaluation now follows the new curves.
+    pb = obj.pose.bones["B"]
+    q = smooth_quats(11)
+    for f in range(0, 11):
+        bpy.context.scene.frame_set(f)
+        assert qangle(pb.matrix_basis.to_quaternion(), q[4 * f:4 * f + 4]) < F32_ANGLE
+
+
+@pytest.mark.parametrize("order", ["XYZ", "XZY", "YXZ", "YZX", "ZXY", "ZYX"])
+def test_euler_mode_is_compatible_and_evaluates_to_the_quaternions(clean_scene, curves, order):
+    obj = make_rig()
+    # About X through 180 degrees and on: plain to_euler would jump by 2pi; and a pass through
+    # the order's gimbal lock (middle axis at 90 degrees).
+    mid = order[1]
+    axis = {"X": (1, 0, 0), "Y": (0, 1, 0), "Z": (0, 0, 1)}[mid]
+    quats = array("d")
+    n = 120
+    for k in range(n):
+        quats.extend(Quaternion(axis, 0.03 * k) @ Quaternion((0.2, 0.5, 0.7), 0.04 * k))
+    frames = array("d", range(n))
+    curves.write_bone_rotation(obj, "A", frames, quats, mode=order)
+    pb = obj.pose.bones["A"]
+    assert pb.rotation_mode == order
+    fcs = [obj.animation_data.action.fcurves.find('pose.bones["A"].rotation_euler', index=i)
+           for i in range(3)]
+    vals = [[fc.keyframe_points[j].co[1] for fc in fcs] for j in range(n)]
+    true_step = max(qangle(quats[4 * k:4 * k + 4], quats[4 * k + 4:4 * k + 8]) for k in range(n - 1))
+    for j in range(n - 1):
+        # No 2pi jumps, no gimbal flips: angles change by little more than the rotation does
+        # (near gimbal lock the outer angles may move faster, never by ~pi).
+        assert max(abs(a - b) for a, b in zip(vals[j], vals[j + 1])) < 1.0, j
+    for f in range(n):
+        bpy.context.scene.frame_set(f)
+        got = pb.matrix_basis.to_quaternion()
+        assert qangle(got, quats[4 * f:4 * f + 4]) < f32_angle(vals[f]), f
+        # mathutils as a second oracle of the stored triple's meaning
+        assert qangle(Euler(vals[f], order).to_quaternion(), quats[4 * f:4 * f + 4]) < f32_angle(vals[f])
+    assert true_step < 0.1
+
+
+def test_axis_angle_mode_is_continuous(clean_scene, curves):
+    obj = make_rig()
+    quats = smooth_quats(100, speed=0.1)  # passes through 180 degrees
+    curves.write_bone_rotation(obj, "A", array("d", range(100)), quats, mode="AXIS_ANGLE")
+    pb = obj.pose.bones["A"]
+    fcs = [obj.animation_data.action.fcurves.find('pose.bones["A"].rotation_axis_angle', index=i)
+           for i in range(4)]
+    vals = [[fc.keyframe_points[j].co[1] for fc in fcs] for j in range(100)]
+    # The rotation turns 0.1 rad per frame; a flip of the representation ((theta, n) to
+    # (2pi - theta, -n) or (-theta, -n)) would move some channel by ~2.
+    for j in range(99):
+        assert max(abs(a - b) for a, b in zip(vals[j], vals[j + 1])) < 1.0, j
+    assert max(v[0] for v in vals) > math.pi  # the angle went through 180 degrees unwrapped
+    for f in range(0, 100, 7):
+        bpy.context.scene.frame_set(f)
+        assert qangle(pb.matrix_basis.to_quaternion(), quats[4 * f:4 * f + 4]) < f32_angle(vals[f][:1])
+
+
+@pytest.mark.parametrize("mode", ["QUATERNION", "XYZ", "XZY", "YXZ", "YZX", "ZXY", "ZYX", "AXIS_ANGLE"])
+def test_read_bone_rotation_matches_blender_evaluation(clean_scene, curves, rng, mode):
+    obj = make_rig()
+    pb = obj.pose.bones["A"]
+    pb.rotation_mode = mode
+    for f in range(0, 50, 7):
+        if mode == "QUATERNION":
+            pb.rotation_quaternion = [rng.uniform(-1, 1) for _ in range(4)]  # not unit: Blender normalizes
+            pb.keyframe_insert("rotation_quaternion", frame=f)
+        elif mode == "AXIS_ANGLE":
+            pb.rotation_axis_angle = [rng.uniform(-4, 4)] + [rng.uniform(-1, 1) for _ in range(3)]
+            pb.keyframe_insert("rotation_axis_angle", frame=f)
+        else:
+            pb.rotation_euler = [rng.uniform(-4, 4) for _ in range(3)]
+            pb.keyframe_insert("rotation_euler", frame=f)
+    frames = [rng.uniform(-5, 55) for _ in range(60)]
+    got = curves.read_bone_rotation(obj, "A", frames)
+    assert len(got) == 4 * len(frames)
+    for k, f in enumerate(frames):
+        bpy.context.scene.frame_set(int(math.floor(f)), subframe=f - math.floor(f))
+        want = pb.matrix_basis.to_quaternion()
+        assert qangle(got[4 * k:4 * k + 4], want) < F32_ANGLE, (mode, f)
+    for k in range(len(frames) - 1):  # sign-continuous in the order asked
+        assert sum(got[4 * k + i] * got[4 * k + 4 + i] for i in range(4)) >= 0.0
+
+
+def test_missing_channels_read_as_the_current_value(clean_scene, curves):
+    obj = make_rig()
+    pb = obj.pose.bones["A"]
+    pb.rotation_mode = "XYZ"
+    pb.rotation_euler = (0.1, 0.2, 0.3)
+    pb.keyframe_insert("rotation_euler", index=1, frame=1)
+    pb.rotation_euler = (0.4, 0.9, 0.6)  # X and Z have no curve: these values are read
+    got = curves.read_bone_rotation(obj, "A", [1.0])
+    assert qangle(got, Euler((0.4, 0.2, 0.6), "XYZ").to_quaternion()) < F32_ANGLE
+
+
+def test_replace_keys_restores_neighbour_handles_and_keeps_modifiers(clean_scene, curves):
+    act = bpy.data.actions.new("A")
+    fc = act.fcurves.new("foo", index=0)
+    for f, v in ((0, 0.0), (10, 1.0), (20, -1.0), (30, 2.0)):
+        fc.keyframe_points.insert(f, v)  # auto-clamped handles
+    fc.modifiers.new("CYCLES")
+    fc.update()
+    before = curves.snapshot(act)
+    curves.replace_keys([fc], [14.0, 15.0, 16.0], [5.0, 6.0, 7.0], 1)
+    after = curves.snapshot(act)[("foo", 0)]
+    keep = [k for k in before[("foo", 0)]["keys"] if k["co"][0] in (0.0, 10.0, 20.0, 30.0)]
+    assert [k for k in after["keys"] if k["co"][0] in (0.0, 10.0, 20.0, 30.0)] == keep
+    assert [k["co"][0] for k in after["keys"]] == [0.0, 10.0, 14.0, 15.0, 16.0, 20.0, 30.0]
+    assert after["modifiers"] == before[("foo", 0)]["modifiers"]
+
+
+def test_channel_fcurves_creates_grouped_curves_only_when_asked(clean_scene, curves):
+    act = bpy.data.actions.new("A")
+    assert curves.channel_fcurves(act, "location", 3, create=False) == [None, None, None]
+    fcs = curves.channel_fcurves(act, 'pose.bones["x"].location', 3, group="x")
+    assert [fc.array_index for fc in fcs] == [0, 1, 2]
+    assert all(fc.group.name == "x" for fc in fcs)
+    again = curves.channel_fcurves(act, 'pose.bones["x"].location', 3, group="x")
+    assert [a == b for a, b in zip(fcs, again)] == [True, True, True] and len(act.fcurves) == 3
+
+
+def test_bone_path_escapes_the_name(curves):
+    path = curves.bone_path('a "quoted" \\ bone', "rotation_quaternion")
+    assert path == 'pose.bones["a \\"quoted\\" \\\\ bone"].rotation_quaternion'
+
+def test_bone_path_resolves_in_blender(clean_scene, curves):
+    path = curves.bone_path('a "quoted" \\ bone', "rotation_quaternion")
+    obj = make_rig(('a "quoted" \\ bone',))
+    assert obj.path_resolve(path)[0] == obj.pose.bones[0].rotation_quaternion[0]
+
+
+def test_rotation_prop_and_ensure_action(clean_scene, curves):
+    assert curves.rotation_prop("QUATERNION") == ("rotation_quaternion", 4)
+    assert curves.rotation_prop("ZXY") == ("rotation_euler", 3)
+    assert curves.rotation_prop("AXIS_ANGLE") == ("rotation_axis_angle", 4)
+    obj = make_rig()
+    act = curves.ensure_action(obj)
+    assert act.name == "RigAction" and obj.animation_data.action == act
+    assert curves.ensure_action(obj) == act
+
+
+def test_bad_input_raises_with_the_function_name(clean_scene, curves):
+    obj = make_rig()
+    fr = array("d", range(3))
+    q = smooth_quats(3)
+    cases = [
+        (lambda: curves.write_bone_rotation(obj, "nope", fr, q), "write_bone_rotation(): "),
+        (lambda: curves.write_bone_rotation(obj, "A", fr, q[:-1]), "write_bone_rotation(): "),
+        (lambda: curves.write_bone_rotation(obj, "A", fr, array("d", [float("nan")] * 12)), "write_bone_rotation(): "),
+        (lambda: curves.write_bone_rotation(obj, "A", fr, array("d", [0.0] * 12)), "write_bone_rotation(): "),
+        (lambda: curves.write_bone_rotation(obj, "A", [0.0, 0.0, 1.0], q), "write_bone_rotation(): "),
+        (lambda: curves.write_bone_rotation(obj, "A", [2.0, 1.0, 0.0], q), "write_bone_rotation(): "),
+        (lambda: curves.write_bone_rotation(obj, "A", fr, q, frame_range=(1, 2)), "write_bone_rotation(): "),
+        (lambda: curves.write_bone_rotation(obj, "A", fr, q, frame_range=(2, 1)), "write_bone_rotation(): "),
+        (lambda: curves.write_bone_rotation(obj, "A", fr, q, mode="QUAT"), "write_bone_rotation(): "),
+        (lambda: curves.write_bone_rotation(None, "A", fr, q), "write_bone_rotation(): "),
+        (lambda: curves.read_bone_rotation(obj, "A", [float("inf")]), "read_bone_rotation(): "),
+        (lambda: curves.rotation_prop("ZYZ"), "rotation_prop(): "),
+        (lambda: curves.replace_keys([], [1.0], [1.0], 1), "replace_keys(): "),
+        (lambda: curves.channel_fcurves(None, "x", 1), "channel_fcurves(): "),
+        (lambda: curves.bone_path("", "x"), "bone_path(): "),
+    ]
+    for call, prefix in cases:
+        with pytest.raises((ValueError, TypeError)) as exc:
+            call()
+        assert str(exc.value).startswith(prefix), str(exc.value)
+    # and none of them left anything behind
+    assert obj.animation_data is None or obj.animation_data.action is None or \
+        len(obj.animation_data.action.fcurves) == 0
+
+
+def test_replace_keys_bad_interpolation_and_shapes(clean_scene, curves):
+    act = bpy.data.actions.new("A")
+    fcs = curves.channel_fcurves(act, "location", 3)
+    with pytest.raises(ValueError, match=r"^replace_keys\(\): unknown interpolation"):
+        curves.replace_keys(fcs, [1.0], [1.0, 2.0, 3.0], 3, interpolation="SMOOTH")
+    with pytest.raises(ValueError, match=r"^replace_keys\(\): values has 2 entries"):
+        curves.replace_keys(fcs, [1.0], [1.0, 2.0], 3)
+    with pytest.raises(ValueError, match=r"^replace_keys\(\): need 3 F-curves"):
+        curves.replace_keys(fcs[:2], [1.0], [1.0, 2.0, 3.0], 3)
+    assert all(len(fc.keyframe_points) == 0 for fc in fcs)
+
+
+def test_bulk_write_and_replace_of_10000_keys_is_fast(clean_scene, curves):
+    act = bpy.data.actions.new("A")
+    fcs = curves.channel_fcurves(act, "location", 3)
+    n = 10000
+    frames = array("d", range(n))
+    vals = array("d", (math.sin(0.001 * i) for i in range(3 * n)))
+    t0 = time.perf_counter()
+    curves.replace_keys(fcs, frames, vals, 3)
+    t1 = time.perf_counter()
+    curves.replace_keys(fcs, frames[2000:8000], vals[6000:24000], 3)  # 6000 of 10000 replaced
+    t2 = time.perf_counter()
+    print("\n10000 keys x 3 curves: write %.1f ms, replace 6000 x 3 in place %.1f ms"
+          % (1e3 * (t1 - t0), 1e3 * (t2 - t1)))
+    assert all(len(fc.keyframe_points) == n for fc in fcs)
+    got = array("f", bytes(8 * n))
+    fcs[2].keyframe_points.foreach_get("co", got)
+    assert list(got[1::2]) == list(array("f", vals[2::3]))
+    # A per-key Python loop (keyframe_points.insert) takes ~1 s here for 30000 keys; the bulk
+    # path measured ~30 ms. 1 s leaves room for a loaded machine and still catches a regression
+    # to per-key inserts.
+    assert t2 - t0 < 1.0

@@ -1,0 +1,256 @@
+# SPDX-License-Identifier: GPL-3.0-or-later
+"""marey.rebake_rotation as an operator: what it owns, what it leaves, how it fails, undo.
+
+Oracles: Blender's evaluation of the pose (frame_set, pose_bone.matrix_basis) and its stored
+keys; mathutils for conversions.
+"""
+import importlib
+import math
+
+import bpy
+import pytest
+from mathutils import Quaternion
+
+# See test_curves_write.F32_ANGLE (float32 keys and pose math) plus stored angles up to ~5 rad here.
+F32_ANGLE = 4e-6
+
+
+def qangle(a, b):
+    aw, ax, ay, az = (float(c) for c in a)
+    bw, bx, by, bz = (float(c) for c in b)
+    w = aw * bw + ax * bx + ay * by + az * bz
+    vx = aw * bx - bw * ax - (ay * bz - az * by)
+    vy = aw * by - bw * ay - (az * bx - ax * bz)
+    vz = aw * bz - bw * az - (ax * by - ay * bx)
+    return 2.0 * math.atan2(math.sqrt(vx * vx + vy * vy + vz * vz), abs(w))
+
+
+@pytest.fixture
+def mods(marey_addon):
+    name = marey_addon.__name__
+    return (importlib.import_module(name + ".curves"), importlib.import_module(name + ".rebake"))
+
+
+def make_rig(scene, modes=("XYZ", "ZXY", "AXIS_ANGLE", "QUATERNION")):
+    """A chain of bones, one per rotation mode, each keyed every 5 frames on 0..40, plus location,
+    scale and an object custom property."""
+    arm = bpy.data.armatures.new("Rig")
+    obj = bpy.data.objects.new("Rig", arm)
+    scene.collection.objects.link(obj)
+    bpy.context.view_layer.objects.active = obj
+    obj.select_set(True)
+    bpy.ops.object.mode_set(mode="EDIT")
+    parent = None
+    for i, m in enumerate(modes):
+        eb = arm.edit_bones.new("b%d" % i)
+        eb.head = (0.0, 0.0, float(i))
+        eb.tail = (0.0, 0.2, float(i + 1))
+        eb.parent = parent
+        parent = eb
+    bpy.ops.object.mode_set(mode="POSE")
+    obj["p"] = 0.0
+    for i, m in enumerate(modes):
+        pb = obj.pose.bones["b%d" % i]
+        pb.rotation_mode = m
+        for f in range(0, 41, 5):
+            q = Quaternion((0.3, 1.0, 0.2 * i), 0.35 * f / 5 + i) @ Quaternion((1, 0, 0), 0.5)
+            if m == "QUATERNION":
+                pb.rotation_quaternion = q if f % 10 else -q  # sign flips in the source
+                pb.keyframe_insert("rotation_quaternion", frame=f)
+            elif m == "AXIS_ANGLE":
+                axis, ang = q.to_axis_angle()
+                pb.rotation_axis_angle = (ang, *axis)
+                pb.keyframe_insert("rotation_axis_angle", frame=f)
+            else:
+                pb.rotation_euler = q.to_euler(m)  # no compat: 2pi jumps in the source
+                pb.keyframe_insert("rotation_euler", frame=f)
+            pb.location = (0.1 * f, 0.0, -0.05 * f)
+            pb.keyframe_insert("location", frame=f)
+            pb.scale = (1.0, 1.0 + 0.01 * f, 1.0)
+            pb.keyframe_insert("scale", frame=f)
+        obj["p"] = 1.0 * i
+        obj.keyframe_insert('["p"]', frame=3 * i)
+    return obj
+
+
+def pose_quats(obj, frames):
+    out = {}
+    for f in frames:
+        bpy.context.scene.frame_set(f)
+        out[f] = {pb.name: pb.matrix_basis.to_quaternion() for pb in obj.pose.bones}
+    return out
+
+
+KEY_FRAMES = list(range(0, 41, 5))
+
+
+def select_all(obj):
+    for b in obj.data.bones:
+        b.select = True
+
+
+@pytest.mark.parametrize("target", ["QUATERNION", "XYZ", "YZX"])
+@pytest.mark.parametrize("resample", ["KEYS", "FRAMES"])
+def test_every_source_mode_converts_and_keeps_key_rotations(clean_scene, mods, target, resample):
+    curves, rebake = mods
+    obj = make_rig(clean_scene)
+    select_all(obj)
+    want = pose_quats(obj, KEY_FRAMES)
+    before = curves.snapshot(obj.animation_data.action)
+    assert bpy.ops.marey.rebake_rotation(target_mode=target, resample=resample) == {"FINISHED"}
+    assert {pb.rotation_mode for pb in obj.pose.bones} == {target}
+    got = pose_quats(obj, KEY_FRAMES)
+    for f in KEY_FRAMES:
+        for name, q in want[f].items():
+            assert qangle(got[f][name], q) < F32_ANGLE, (f, name)
+    after = curves.snapshot(obj.animation_data.action)
+    prop = "rotation_quaternion" if target == "QUATERNION" else "rotation_euler"
+    for key, entry in before.items():
+        if key[0].endswith("." + prop) and any(key[0] == curves.bone_path(pb.name, prop) for pb in obj.pose.bones
+                                              if pb.rotation_mode == target):
+            continue  # a target curve: rewritten (the Euler bones' own curves when target is their order)
+        assert after[key] == entry, key
+    for pb in obj.pose.bones:
+        n = len(obj.animation_data.action.fcurves.find(curves.bone_path(pb.name, prop), index=0).keyframe_points)
+        assert n == (len(KEY_FRAMES) if resample == "KEYS" else 41), pb.name
+    for r in rebake.LAST_RESULTS:
+        assert r["source_keys"] == len(KEY_FRAMES)
+
+
+def test_quaternion_target_is_sign_continuous(clean_scene, mods):
+    curves, _ = mods
+    obj = make_rig(clean_scene)
+    select_all(obj)
+    assert bpy.ops.marey.rebake_rotation(target_mode="QUATERNION", resample="FRAMES") == {"FINISHED"}
+    act = obj.animation_data.action
+    for pb in obj.pose.bones:
+        fcs = [act.fcurves.find(curves.bone_path(pb.name, "rotation_quaternion"), index=i) for i in range(4)]
+        keys = [[fc.keyframe_points[k].co[1] for fc in fcs] for k in range(len(fcs[0].keyframe_points))]
+        for a, b in zip(keys, keys[1:]):
+            assert sum(x * y for x, y in zip(a, b)) > 0.0, pb.name
+
+
+def test_selected_bones_only_by_default(clean_scene, mods):
+    curves, _ = mods
+    obj = make_rig(clean_scene)
+    for b in obj.data.bones:
+        b.select = b.name == "b1"
+    before = curves.snapshot(obj.animation_data.action)
+    assert bpy.ops.marey.rebake_rotation(target_mode="QUATERNION") == {"FINISHED"}
+    assert [pb.rotation_mode for pb in obj.pose.bones] == ["XYZ", "QUATERNION", "AXIS_ANGLE", "QUATERNION"]
+    after = curves.snapshot(obj.animation_data.action)
+    new = set(after) - set(before)
+    assert new == {(curves.bone_path("b1", "rotation_quaternion"), i) for i in range(4)}
+    for key, entry in before.items():
+        assert after[key] == entry
+
+
+def test_all_animated_and_bone_names(clean_scene, mods):
+    obj = make_rig(clean_scene)
+    for b in obj.data.bones:
+        b.select = False
+    assert bpy.ops.marey.rebake_rotation(bones="ANIMATED", target_mode="ZYX") == {"FINISHED"}
+    assert {pb.rotation_mode for pb in obj.pose.bones} == {"ZYX"}
+    assert bpy.ops.marey.rebake_rotation(bone_names="b0, b2", target_mode="QUATERNION") == {"FINISHED"}
+    assert [pb.rotation_mode for pb in obj.pose.bones] == ["QUATERNION", "ZYX", "QUATERNION", "ZYX"]
+
+
+def test_partial_range_of_the_same_curves_keeps_keys_outside(clean_scene, mods):
+    curves, _ = mods
+    obj = make_rig(clean_scene, modes=("XYZ",))
+    act = obj.animation_data.action
+    before = curves.snapshot(act)
+    want = pose_quats(obj, KEY_FRAMES)
+    assert bpy.ops.marey.rebake_rotation(bone_names="b0", target_mode="XYZ", use_key_range=False,
+                                         frame_start=10, frame_end=30, resample="FRAMES") == {"FINISHED"}
+    after = curves.snapshot(act)
+    path = curves.bone_path("b0", "rotation_euler")
+    for key, entry in before.items():
+        if key[0] == path:
+            out_old = [k for k in entry["keys"] if not 10 <= k["co"][0] <= 30]
+            out_new = [k for k in after[key]["keys"] if not 10 <= k["co"][0] <= 30]
+            assert out_new == out_old
+            assert [k["co"][0] for k in after[key]["keys"] if 10 <= k["co"][0] <= 30] == \
+                [float(f) for f in range(10, 31)]
+        else:
+            assert after[key] == entry
+    got = pose_quats(obj, KEY_FRAMES)
+    for f in KEY_FRAMES:
+        assert qangle(got[f]["b0"], want[f]["b0"]) < F32_ANGLE, f
+
+
+def cancelled(call):
+    """Run an operator expected to report an error: from Python, Blender raises the ERROR report
+    as RuntimeError; returns its message."""
+    with pytest.raises(RuntimeError) as exc:
+        call()
+    return str(exc.value)
+
+
+def test_errors_cancel_and_change_nothing(clean_scene, mods):
+    curves, _ = mods
+    obj = make_rig(clean_scene)
+    act = obj.animation_data.action
+    before = curves.snapshot(act)
+    modes = [pb.rotation_mode for pb in obj.pose.bones]
+    msgs = [
+        cancelled(lambda: bpy.ops.marey.rebake_rotation(bone_names="b0, nope")),
+        # a mode change on part of the key range would change the motion outside it
+        cancelled(lambda: bpy.ops.marey.rebake_rotation(bone_names="b1, b0", target_mode="QUATERNION",
+                                                        use_key_range=False, frame_start=10, frame_end=20)),
+        cancelled(lambda: bpy.ops.marey.rebake_rotation(bone_names="b0", use_key_range=False,
+                                                        frame_start=50, frame_end=60)),
+        cancelled(lambda: bpy.ops.marey.rebake_rotation(armature="nothing")),
+    ]
+    for b in obj.data.bones:
+        b.select = False
+    msgs.append(cancelled(lambda: bpy.ops.marey.rebake_rotation()))  # nothing selected
+    for m in msgs:
+        assert "rebake_rotation" in m, m
+    assert "nope" in msgs[0] and "outside" in msgs[1]
+    assert curves.snapshot(act) == before
+    assert [pb.rotation_mode for pb in obj.pose.bones] == modes
+
+
+def test_poll_explains_itself(clean_scene, mods):
+    assert not bpy.ops.marey.rebake_rotation.poll()  # empty scene
+    mesh = bpy.data.objects.new("M", bpy.data.meshes.new("M"))
+    clean_scene.collection.objects.link(mesh)
+    bpy.context.view_layer.objects.active = mesh
+    assert not bpy.ops.marey.rebake_rotation.poll()
+    arm = bpy.data.objects.new("A", bpy.data.armatures.new("A"))
+    clean_scene.collection.objects.link(arm)
+    bpy.context.view_layer.objects.active = arm
+    assert not bpy.ops.marey.rebake_rotation.poll()  # no action
+    with pytest.raises(RuntimeError, match="poll"):
+        bpy.ops.marey.rebake_rotation()
+
+
+def test_undo_restores_the_action(clean_scene, mods):
+    curves, _ = mods
+    obj = make_rig(clean_scene)
+    select_all(obj)
+    bpy.ops.object.mode_set(mode="OBJECT")
+    before = curves.snapshot(obj.animation_data.action)
+    modes = [pb.rotation_mode for pb in obj.pose.bones]
+    bpy.ops.ed.undo_push(message="before rebake")
+    assert bpy.ops.marey.rebake_rotation(bones="ANIMATED", target_mode="QUATERNION", resample="FRAMES") == {"FINISHED"}
+    assert curves.snapshot(bpy.data.objects["Rig"].animation_data.action) != before
+    bpy.ops.ed.undo()
+    obj = bpy.data.objects["Rig"]  # undo reloads the data: old Python references are stale
+    assert curves.snapshot(obj.animation_data.action) == before
+    assert [pb.rotation_mode for pb in obj.pose.bones] == modes
+
+
+def test_slerp_tolerance_is_reported_and_validated(clean_scene, mods):
+    _, rebake = mods
+    obj = make_rig(clean_scene, modes=("QUATERNION",))
+    with pytest.raises(rebake.RebakeError, match=r"^rebake_rotation\(\): resample 'SLERP' writes LINEAR"):
+        rebake.rebake_bones(obj, ["b0"], "QUATERNION", "SLERP", interpolation="BEZIER")
+    with pytest.raises(rebake.RebakeError, match=r"^rebake_rotation\(\): tolerance"):
+        rebake.rebake_bones(obj, ["b0"], "QUATERNION", "SLERP", tolerance=float("nan"))
+    with pytest.raises(rebake.RebakeError, match=r"^rebake_rotation\(\): unknown target"):
+        rebake.rebake_bones(obj, ["b0"], "ZYZ")
+    res = rebake.rebake_bones(obj, ["b0"], "QUATERNION", "SLERP", tolerance=math.radians(0.05))
+    assert res[0]["max_error"] <= math.radians(0.05) and res[0]["unmet"] == 0
+    assert res[0]["keys"] > len(KEY_FRAMES)

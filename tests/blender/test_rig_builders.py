@@ -1,0 +1,172 @@
+# SPDX-License-Identifier: GPL-3.0-or-later
+"""Rig builders shared by marey's Blender tests (rig, bake, compare), and tests of the builders.
+
+The builders make armatures through Blender's own edit-bone API, so every matrix the tests use
+as an oracle is Blender's. Imported by the other test files as `test_rig_builders` (pytest puts
+this folder on sys.path: it has no __init__.py).
+"""
+import math
+
+import bpy
+from mathutils import Matrix, Vector
+
+INHERIT_SCALE_MODES = ('FULL', 'FIX_SHEAR', 'ALIGNED', 'AVERAGE', 'NONE', 'NONE_LEGACY')
+ROTATION_MODES = ('QUATERNION', 'XYZ', 'XZY', 'YXZ', 'YZX', 'ZXY', 'ZYX', 'AXIS_ANGLE')
+
+
+def new_armature(name="Rig", location=(0.0, 0.0, 0.0)):
+    """An empty armature object linked to the scene, active and selected, in object mode."""
+    arm = bpy.data.armatures.new(name)
+    obj = bpy.data.objects.new(name, arm)
+    bpy.context.scene.collection.objects.link(obj)
+    obj.location = location
+    bpy.context.view_layer.objects.active = obj
+    obj.select_set(True)
+    return obj
+
+
+def edit_bones(obj, specs):
+    """Add bones in edit mode. specs: dicts with name, head, tail, and optional roll, parent
+    (name), connect, inherit_rotation, inherit_scale, local_location."""
+    bpy.context.view_layer.objects.active = obj
+    bpy.ops.object.mode_set(mode='EDIT')
+    ebs = obj.data.edit_bones
+    for s in specs:
+        eb = ebs.new(s["name"])
+        eb.head = s["head"]
+        eb.tail = s["tail"]
+        eb.roll = s.get("roll", 0.0)
+        if s.get("parent"):
+            eb.parent = ebs[s["parent"]]
+            eb.use_connect = s.get("connect", False)
+        eb.use_inherit_rotation = s.get("inherit_rotation", True)
+        eb.inherit_scale = s.get("inherit_scale", 'FULL')
+        eb.use_local_location = s.get("local_location", True)
+    bpy.ops.object.mode_set(mode='OBJECT')
+    return obj
+
+
+def chain_rig(n=3, length=1.0, name="Chain", direction=(0.0, 0.0, 1.0), bend=0.15,
+              location=(0.0, 0.0, 0.0)):
+    """A connected chain of n bones of `length` each, slightly bent (alternating in X) so that
+    Blender's IK has a preferred bending direction."""
+    obj = new_armature(name, location)
+    d = Vector(direction).normalized()
+    side = Vector((1.0, 0.0, 0.0)) if abs(d.x) < 0.9 else Vector((0.0, 1.0, 0.0))
+    specs, head = [], Vector((0.0, 0.0, 0.0))
+    for i in range(n):
+        step = (d + side * (bend if i % 2 == 0 else -bend)).normalized() * length
+        tail = head + step
+        specs.append({"name": "b%02d" % i, "head": head.copy(), "tail": tail.copy(),
+                      "parent": "b%02d" % (i - 1) if i else None, "connect": i > 0})
+        head = tail
+    return edit_bones(obj, specs)
+
+
+def random_rig(rng, n, name="Random", p_connect=0.4):
+    """A random tree of n bones: random heads, directions, lengths, rolls, parents, every
+    inherit-scale mode and flag."""
+    obj = new_armature(name)
+    specs = []
+    for i in range(n):
+        parent = None
+        if i and rng.random() < 0.85:
+            parent = specs[rng.randrange(len(specs))] if rng.random() < 0.4 else specs[-1]
+        connect = parent is not None and rng.random() < p_connect
+        head = Vector(parent["tail"]) if connect else Vector([rng.uniform(-1, 1) for _ in range(3)])
+        direction = Vector([rng.gauss(0, 1) for _ in range(3)]).normalized()
+        tail = head + direction * rng.uniform(0.2, 1.0)
+        specs.append({
+            "name": "bone.%02d" % i, "head": head, "tail": tail, "roll": rng.uniform(-math.pi, math.pi),
+            "parent": parent["name"] if parent else None, "connect": connect,
+            "inherit_rotation": rng.random() < 0.75,
+            "inherit_scale": rng.choice(INHERIT_SCALE_MODES),
+            "local_location": rng.random() < 0.6,
+        })
+    return edit_bones(obj, specs)
+
+
+def random_rotation_value(rng, mode):
+    if mode == 'QUATERNION':
+        # deliberately not normalized: Blender normalizes when it builds the matrix
+        return [rng.gauss(0, 1) for _ in range(4)]
+    if mode == 'AXIS_ANGLE':
+        return [rng.uniform(-math.pi, math.pi)] + [rng.gauss(0, 1) for _ in range(3)]
+    return [rng.uniform(-math.pi, math.pi) for _ in range(3)]
+
+
+def set_rotation(pb, mode, value):
+    pb.rotation_mode = mode
+    if mode == 'QUATERNION':
+        pb.rotation_quaternion = value
+    elif mode == 'AXIS_ANGLE':
+        pb.rotation_axis_angle = value
+    else:
+        pb.rotation_euler = value
+
+
+def random_pose(rng, obj, scale_range=(0.7, 1.3), modes=ROTATION_MODES):
+    """Every pose bone: a random rotation mode and value, a random location and a random
+    non-uniform scale."""
+    for pb in obj.pose.bones:
+        mode = rng.choice(modes)
+        set_rotation(pb, mode, random_rotation_value(rng, mode))
+        pb.location = [rng.uniform(-0.5, 0.5) for _ in range(3)]
+        pb.scale = [rng.uniform(*scale_range) for _ in range(3)]
+    bpy.context.view_layer.update()
+
+
+def add_empty(name, location=(0.0, 0.0, 0.0)):
+    empty = bpy.data.objects.new(name, None)
+    bpy.context.scene.collection.objects.link(empty)
+    empty.location = location
+    return empty
+
+
+def add_ik(obj, bone, target, chain_count, subtarget="", **options):
+    """An IK constraint on `bone` reaching `target` (with `options` set on the constraint)."""
+    con = obj.pose.bones[bone].constraints.new('IK')
+    con.target = target
+    if subtarget:
+        con.subtarget = subtarget
+    con.chain_count = chain_count
+    for key, value in options.items():
+        setattr(con, key, value)
+    return con
+
+
+def key_location(obj, frames_and_locations):
+    """Key an object's location at the given frames (Bezier, Blender's default)."""
+    for frame, loc in frames_and_locations:
+        obj.location = loc
+        obj.keyframe_insert("location", frame=frame)
+
+
+def armature_space(rig_obj, world_point):
+    return rig_obj.matrix_world.inverted() @ Vector(world_point)
+
+
+# ---------------------------------------------------------------------------------------------
+# Tests of the builders themselves (they must build what the other tests assume).
+
+
+def test_chain_rig_is_connected_with_the_given_lengths(clean_scene):
+    obj = chain_rig(4, length=0.5)
+    bones = obj.data.bones
+    assert [b.name for b in bones] == ["b00", "b01", "b02", "b03"]
+    for i, b in enumerate(bones):
+        assert abs(b.length - 0.5) < 1e-6
+        if i:
+            assert b.use_connect and b.parent.name == "b%02d" % (i - 1)
+            assert (b.head_local - b.parent.tail_local).length < 1e-6
+
+
+def test_random_rig_has_parents_before_children_and_mixed_flags(clean_scene, rng):
+    obj = random_rig(rng, 12)
+    names = [b.name for b in obj.data.bones]
+    assert len(names) == 12
+    modes = {b.inherit_scale for b in obj.data.bones}
+    assert len(modes) >= 2
+    for b in obj.data.bones:
+        if b.use_connect:
+            assert (b.head_local - b.parent.tail_local).length < 1e-5
