@@ -18,6 +18,9 @@ CORE_SOURCES = [
     "csrc/status.c",
     "csrc/rotation.c",
     "csrc/interp.c",
+    "csrc/skeleton.c",
+    "csrc/linalg.c",
+    "csrc/ik.c",
 ]
 SOURCES = CORE_SOURCES + ["csrc/module.c"]
 

@@ -5,14 +5,27 @@ Conventions (the same as csrc/marey.h): double precision; quaternions (w, x, y, 
 3x3 matrices given and returned as 3 rows, 4x4 as 4 rows (mathutils' layout: row-major, acting
 on column vectors); Euler orders mean what they mean in mathutils ('XYZ' is Rz*Ry*Rx).
 
-Scalar functions take any sequence of floats and return tuples. Batch functions take
-C-contiguous float64 buffers (``array('d')``, ``memoryview``, numpy arrays) whose length must be a
-multiple of the per-element size, write into an optional ``out`` buffer (or a new ``array('d')``)
-and release the GIL around their loops.
+Scalar functions take any sequence of floats (tuple, list, array, numpy row, mathutils.Vector /
+Quaternion / Matrix; items may be anything with ``__float__``) and return tuples. A 3x3 matrix is
+3 rows of 3 numbers; 9 flat numbers are refused (ambiguous between row- and column-major; flat
+data belongs to the batch functions, whose layout is row-major, 9 numbers per matrix).
+Every number must be finite. Arguments may be given by keyword, with the names below.
 
-Bad input raises ``TypeError`` (wrong types) or ``ValueError`` (wrong values: NaN, zero-length,
-wrong sizes, unknown order, singular system); every message starts with the function's name,
-e.g. ``"slerp(): q0 must have 4 components"``. Never a crash.
+Batch functions take C-contiguous float64 buffers (``array('d')``, ``memoryview``, numpy float64
+arrays of any shape: only the total length counts) whose length must be a multiple of the
+per-element size, write into an optional ``out`` buffer (writable, float64, exactly the result's
+length; returned as is) or a new ``array('d')``, and release the GIL around their loops. The
+whole input is validated before anything is written: on error ``out`` is untouched. ``out`` may
+not overlap an input, except where in-place use is documented. Zero elements give an empty
+result.
+
+Bad input raises ``TypeError`` (wrong types: not a sequence, not a number, not a float64 buffer,
+a read-only ``out``) or ``ValueError`` (wrong values: NaN/inf, wrong lengths, zero quaternion or
+axis, a quaternion that must be unit and is not (|q| - 1 > 1e-5), a matrix that is not a
+rotation (orthonormal within 1e-5, det > 0), unknown order or kind, singular constraints,
+non-increasing times, non-contiguous buffers); every message starts with the function's name,
+e.g. ``"slerp(): q0 must have 4 components, not 3"``; batch errors name the bad element:
+``"slerp_batch(): input contains NaN or infinity: at element 17 of q0, q1, t"``. Never a crash.
 
 Contract: this stub is the agreement between the C core, the add-on and the tests. Change a
 signature here first, then in the code.
@@ -25,90 +38,150 @@ Quat = Tuple[float, float, float, float]          # (w, x, y, z)
 Mat3 = Tuple[Vec3, Vec3, Vec3]                     # 3 rows
 Mat4 = Tuple[Tuple[float, float, float, float], ...]  # 4 rows
 Buffer = Any                                        # C-contiguous float64 buffer
+Matrix3 = Sequence[Sequence[float]]                 # 3 rows of 3 numbers
 
-EULER_ORDERS: Tuple[str, ...]  # the 12 orders: 6 Tait-Bryan then 6 proper
+# ('XYZ', 'XZY', 'YXZ', 'YZX', 'ZXY', 'ZYX', 'XYX', 'XZX', 'YXY', 'YZY', 'ZXZ', 'ZYZ'): the six
+# Tait-Bryan orders in Blender's rotation_mode order, then the six proper orders. Order names are
+# case-sensitive, as in mathutils.
+EULER_ORDERS: Tuple[str, ...]
 
 __version__: str
 
 # --- quaternions -------------------------------------------------------------------------
+# The product a b = [sa sb - va.vb, sa vb + sb va + va x vb]: as rotations, b first, then a.
+# Any quaternions (unit not required).
 def quat_mul(a: Sequence[float], b: Sequence[float]) -> Quat: ...
-def quat_conjugate(q: Sequence[float]) -> Quat: ...
-def quat_inverse(q: Sequence[float]) -> Quat: ...        # q* / |q|^2; ValueError for zero q
+def quat_conjugate(q: Sequence[float]) -> Quat: ...      # (w, -x, -y, -z)
+def quat_inverse(q: Sequence[float]) -> Quat: ...        # q* / |q|^2; ValueError for a zero q
 def quat_norm(q: Sequence[float]) -> float: ...
 def quat_dot(a: Sequence[float], b: Sequence[float]) -> float: ...
-def quat_normalize(q: Sequence[float]) -> Quat: ...      # ValueError for a zero quaternion
-def quat_rotate(q: Sequence[float], v: Sequence[float]) -> Vec3: ...  # q must be unit
-def quat_to_matrix(q: Sequence[float]) -> Mat3: ...      # q must be unit
-def matrix_to_quat(m: Sequence[Sequence[float]]) -> Quat: ...  # m a rotation; w >= 0
-def quat_exp(q: Sequence[float]) -> Quat: ...            # q = [0, v] (w ignored? no: general exp)
-def quat_log(q: Sequence[float]) -> Quat: ...            # unit q -> [0, theta*n]
-def quat_pow(q: Sequence[float], t: float) -> Quat: ...  # exp(t log q), unit q
-def quat_angle(a: Sequence[float], b: Sequence[float]) -> float: ...  # geodesic angle in [0, pi]
+def quat_normalize(q: Sequence[float]) -> Quat: ...      # q / |q|; ValueError for |q| < 1e-100
+def quat_rotate(q: Sequence[float], v: Sequence[float]) -> Vec3: ...  # q v q^-1, q unit
+def quat_to_matrix(q: Sequence[float]) -> Mat3: ...      # q unit
+# The unit quaternion of a rotation matrix, w >= 0 (for w == 0 the first nonzero of x, y, z is
+# positive); exact near 180 degrees (Shepperd's method).
+def matrix_to_quat(m: Matrix3) -> Quat: ...
+# The general exponential of q = (w, v): e^w (cos|v|, sin|v| v/|v|); any finite q (ValueError if
+# e^w overflows).
+def quat_exp(q: Sequence[float]) -> Quat: ...
+# log of a unit q = (cos phi, sin phi n): (0, phi n), phi = atan2(|v|, w) in [0, pi], the HALF
+# rotation angle (q and -q have different logs). exp(log q) == q.
+def quat_log(q: Sequence[float]) -> Quat: ...
+def quat_pow(q: Sequence[float], t: float) -> Quat: ...  # exp(t log q), q unit, any finite t
+# The rotation angle between unit a and b, in [0, pi] (q and -q are the same rotation: 0).
+def quat_angle(a: Sequence[float], b: Sequence[float]) -> float: ...
 
 # --- axis-angle and the exponential map -------------------------------------------------
-def axis_angle_to_quat(axis: Sequence[float], angle: float) -> Quat: ...  # axis normalized; zero axis -> ValueError
-def quat_to_axis_angle(q: Sequence[float]) -> Tuple[Vec3, float]: ...   # angle in [0, pi]; identity -> ((1,0,0), 0)? see docs
-def axis_angle_to_matrix(axis: Sequence[float], angle: float) -> Mat3: ...
-def matrix_to_axis_angle(m: Sequence[Sequence[float]]) -> Tuple[Vec3, float]: ...
-def rotvec_to_matrix(v: Sequence[float]) -> Mat3: ...    # exp([v]x), v = theta*n
-def matrix_to_rotvec(m: Sequence[Sequence[float]]) -> Vec3: ...  # log, |v| in [0, pi]
-def rotvec_to_quat(v: Sequence[float]) -> Quat: ...
-def quat_to_rotvec(q: Sequence[float]) -> Vec3: ...
+# An axis need not be unit (it is normalized); a zero axis is a ValueError. Angles in radians.
+def axis_angle_to_quat(axis: Sequence[float], angle: float) -> Quat: ...  # (cos a/2, sin a/2 n)
+# Unit q -> (unit axis, angle in [0, pi]); q and -q give the same answer. The identity gives
+# ((0, 1, 0), 0), as Blender's quat_to_axis_angle.
+def quat_to_axis_angle(q: Sequence[float]) -> Tuple[Vec3, float]: ...
+def axis_angle_to_matrix(axis: Sequence[float], angle: float) -> Mat3: ...  # cos I + sin [n]x + (1-cos) n n^T
+# Rotation matrix -> (unit axis, angle in [0, pi]); identity -> ((0, 1, 0), 0); at pi the axis
+# has its first nonzero component positive.
+def matrix_to_axis_angle(m: Matrix3) -> Tuple[Vec3, float]: ...
+def rotvec_to_matrix(v: Sequence[float]) -> Mat3: ...    # exp([v]x), v = theta*n; v = 0 -> I
+def matrix_to_rotvec(m: Matrix3) -> Vec3: ...            # log: theta*n, |v| in [0, pi]
+def rotvec_to_quat(v: Sequence[float]) -> Quat: ...      # (cos |v|/2, sin |v|/2 v/|v|)
+def quat_to_rotvec(q: Sequence[float]) -> Vec3: ...      # q unit -> theta*n, |v| in [0, pi]
+# Rodrigues: cos(a) v + sin(a) n x v + (1 - cos(a)) (n.v) n, n = axis/|axis|.
 def rodrigues(axis: Sequence[float], angle: float, v: Sequence[float]) -> Vec3: ...
 
 # --- Euler angles (12 orders) -----------------------------------------------------------
+# Angles (a, b, c) in the order of the letters; the rotation about the first letter is applied
+# first: 'XYZ' (a, b, c) = Rz(c) Ry(b) Rx(a); 'ZYZ' (a, b, c) = Rz(c) Ry(b) Rz(a). This is
+# scipy's *extrinsic* (lowercase) convention: Rotation.from_euler('xyz', (a, b, c)).
 def euler_to_matrix(angles: Sequence[float], order: str = "XYZ") -> Mat3: ...
-def matrix_to_euler(m: Sequence[Sequence[float]], order: str = "XYZ",
+# The rotation has two branches, (a, b, c) and (a+pi, pi-b, c+pi) (Tait-Bryan) or
+# (a+pi, -b, c+pi) (proper), every angle up to multiples of 2 pi. Without compat, as mathutils'
+# to_euler(order): both branches with every angle in [-pi, pi], the one with the smaller
+# |a| + |b| + |c| (so b may leave [-pi/2, pi/2]); in gimbal lock c = 0 and a carries the whole
+# sum/difference, as Blender. With compat (a previous triple): among all triples giving the
+# rotation, the one closest to compat in the sum of absolute differences, as mathutils'
+# to_euler(order, compat) (in lock the determined combination is split evenly from compat).
+# m must be a rotation (ValueError otherwise).
+def matrix_to_euler(m: Matrix3, order: str = "XYZ",
                     compat: Optional[Sequence[float]] = None) -> Vec3: ...
-def euler_to_quat(angles: Sequence[float], order: str = "XYZ") -> Quat: ...
+def euler_to_quat(angles: Sequence[float], order: str = "XYZ") -> Quat: ...  # same sign as mathutils
 def quat_to_euler(q: Sequence[float], order: str = "XYZ",
-                  compat: Optional[Sequence[float]] = None) -> Vec3: ...
+                  compat: Optional[Sequence[float]] = None) -> Vec3: ...    # q unit; as matrix_to_euler
 # Same as matrix_to_euler, plus whether the matrix is in gimbal lock for that order (the middle
-# angle at +-pi/2 for Tait-Bryan, 0 or pi for proper orders, within MR_GIMBAL_EPS): there the first
-# and last angles are not unique and only their sum (or difference) is determined.
-def matrix_to_euler_info(m: Sequence[Sequence[float]], order: str = "XYZ",
+# angle within 1e-9 of +-pi/2 for Tait-Bryan, of 0 or pi for proper orders, measured as
+# |cos b| resp. |sin b|): there the first and last angles are not unique and only their sum (or
+# difference) is determined.
+def matrix_to_euler_info(m: Matrix3, order: str = "XYZ",
                          compat: Optional[Sequence[float]] = None) -> Tuple[Vec3, bool]: ...
+def quat_to_euler_info(q: Sequence[float], order: str = "XYZ",
+                       compat: Optional[Sequence[float]] = None) -> Tuple[Vec3, bool]: ...
+# The triple closest to compat (both branches, 2 pi shifts) describing the same rotation as
+# angles. (mathutils' Euler.make_compatible only shifts by 2 pi; this also switches branch.)
 def euler_compatible(angles: Sequence[float], order: str, compat: Sequence[float]) -> Vec3: ...
 
 # --- interpolation ---------------------------------------------------------------------
-def lerp(a: Sequence[float], b: Sequence[float], t: float) -> Tuple[float, ...]: ...
+# Quaternion inputs must be unit. shortest=True (the default) flips q1 to -q1 when q0.q1 < 0,
+# so the path goes the short way round. t may lie outside [0, 1] (extrapolation).
+def lerp(a: Sequence[float], b: Sequence[float], t: float) -> Tuple[float, ...]: ...  # equal lengths >= 1
+# Normalized lerp; ValueError if the chord passes through 0 (q1 = -q0, t = 1/2, shortest=False).
 def nlerp(q0: Sequence[float], q1: Sequence[float], t: float, shortest: bool = True) -> Quat: ...
+# (sin((1-t)W) q0 + sin(tW) q1) / sin W, W the angle between q0 and q1; normalized lerp below
+# W = 1e-6 (MR_SLERP_EPS). Constant angular speed: |dq/dt| = W, the rotation turns at 2W.
+# shortest=False with q1 = -q0 has no unique great circle: ValueError.
 def slerp(q0: Sequence[float], q1: Sequence[float], t: float, shortest: bool = True) -> Quat: ...
-def slerp_pow(q0: Sequence[float], q1: Sequence[float], t: float, shortest: bool = True) -> Quat: ...  # (q1 q0^-1)^t q0
+# The same curve as slerp, computed as (q1 q0^-1)^t q0 (the seed's first form).
+def slerp_pow(q0: Sequence[float], q1: Sequence[float], t: float, shortest: bool = True) -> Quat: ...
+# slerp(slerp(q0, q1, t), slerp(a, b, t), 2t(1-t)), every slerp WITHOUT the shortest flip: make
+# the four sign-consistent first (squad_control does for its neighbours).
 def squad(q0: Sequence[float], a: Sequence[float], b: Sequence[float], q1: Sequence[float], t: float) -> Quat: ...
+# Squad's inner control point at q: q exp(-(log(q^-1 q_next) + log(q^-1 q_prev))/4), q_prev and
+# q_next first flipped to q's hemisphere.
 def squad_control(q_prev: Sequence[float], q: Sequence[float], q_next: Sequence[float]) -> Quat: ...
+# The Hermite cubic with p(0) = p0, p'(0) = m0, p(1) = p1, p'(1) = m1: tangents per unit u.
 def hermite(p0: float, m0: float, p1: float, m1: float, u: float) -> float: ...
-def hermite_derivative(p0: float, m0: float, p1: float, m1: float, u: float) -> float: ...
-# Four constraints (u_i, derivative order 0..3, value) -> (a0, a1, a2, a3) of p(u) = sum a_n u^n.
-# A singular set (e.g. two value constraints at the same u) raises ValueError.
+def hermite_derivative(p0: float, m0: float, p1: float, m1: float, u: float) -> float: ...  # d/du
+# Four constraints (u_i, derivative order 0..3, value) -> (a0, a1, a2, a3) of p(u) = sum a_n u^n
+# (the seed's A^t Q = B^t, solved by Gaussian elimination with partial pivoting). A singular set
+# (e.g. two value constraints at the same u, or four on the third derivative) raises ValueError.
 def cubic_from_constraints(constraints: Sequence[Tuple[float, int, float]]) -> Tuple[float, float, float, float]: ...
-# Tangents for keyed values: 'finite' (one-sided at the ends), 'catmull_rom', 'cardinal' (tension).
+# Tangents per unit time for keys (times strictly increasing, len >= 1):
+# 'finite' the mean of the two one-sided slopes, 'catmull_rom' (p_{i+1} - p_{i-1})/(t_{i+1} -
+# t_{i-1}), 'cardinal' (1 - tension) times Catmull-Rom; at both ends the one-sided slope (times
+# (1 - tension) for cardinal); one key gives 0.
 def tangents(times: Sequence[float], values: Sequence[float], kind: str = "catmull_rom",
              tension: float = 0.0) -> Tuple[float, ...]: ...
-# A Hermite segment as Bezier control points (Blender handles: p0 + m0*dt/3, p1 - m1*dt/3):
+# A Hermite segment (tangents m0, m1 per unit time, t1 > t0) as Bezier control points
+# (Blender's F-curve handles p0 + m0*dt/3, p1 - m1*dt/3):
 # returns ((t0, p0), (t0+dt/3, p0+m0*dt/3), (t1-dt/3, p1-m1*dt/3), (t1, p1)).
 def hermite_to_bezier(t0: float, p0: float, m0: float, t1: float, p1: float, m1: float) -> Tuple[Tuple[float, float], ...]: ...
 
 # --- batches (buffers of float64) --------------------------------------------------------
-def slerp_batch(q0: Buffer, q1: Buffer, t: Buffer, out: Optional[Buffer] = None) -> Buffer: ...   # n*4, n*4, n -> n*4
-def euler_to_quat_batch(angles: Buffer, order: str = "XYZ", out: Optional[Buffer] = None) -> Buffer: ...  # n*3 -> n*4
+# Errors name the element: "...: at element i of <argument>".
+def slerp_batch(q0: Buffer, q1: Buffer, t: Buffer, out: Optional[Buffer] = None) -> Buffer: ...   # n*4, n*4, n -> n*4, shortest; out may be q0 or q1 (in place)
+def euler_to_quat_batch(angles: Buffer, order: str = "XYZ", out: Optional[Buffer] = None) -> Buffer: ...  # n*3 -> n*4 (not sign-continuous)
 def quat_to_euler_batch(q: Buffer, order: str = "XYZ", out: Optional[Buffer] = None,
-                        compat: Optional[Sequence[float]] = None) -> Buffer: ...  # n*4 -> n*3, each element compatible with the previous
-def quat_to_matrix_batch(q: Buffer, out: Optional[Buffer] = None) -> Buffer: ...  # n*4 -> n*9
-def matrix_to_quat_batch(m: Buffer, out: Optional[Buffer] = None) -> Buffer: ...  # n*9 -> n*4
-# Keyed tracks evaluated at many times: Hermite with the given tangent kind.
+                        compat: Optional[Sequence[float]] = None) -> Buffer: ...  # n*4 -> n*3; element 0 compatible with compat (plain if None), element i with element i-1
+def quat_to_matrix_batch(q: Buffer, out: Optional[Buffer] = None) -> Buffer: ...  # n*4 unit -> n*9 row-major
+def matrix_to_quat_batch(m: Buffer, out: Optional[Buffer] = None) -> Buffer: ...  # n*9 rotations -> n*4 (w >= 0)
+# A keyed scalar track (times strictly increasing, n >= 1) as the C1 piecewise Hermite curve with
+# tangents(times, values, kind, tension), evaluated at every time of `at` (any order) -> len(at)
+# numbers; constant (clamped) outside [times[0], times[-1]], as Blender's default extrapolation.
 def track_eval(times: Buffer, values: Buffer, at: Buffer, kind: str = "catmull_rom",
                tension: float = 0.0, out: Optional[Buffer] = None) -> Buffer: ...
-# Quaternion track (keys n*4 at times n) through a C1 quaternion spline (squad with Catmull-Rom-like
-# controls) evaluated at `at`.
+# A quaternion track (unit keys n*4 at strictly increasing times n) through a C1-in-time spline
+# (squad with non-uniform Catmull-Rom angular velocities at the keys), evaluated at `at` ->
+# len(at)*4 unit quaternions; clamped outside the keys. Pass sign-continuous keys
+# (quat_make_continuous) for a sign-continuous output.
 def quat_track_eval(times: Buffer, quats: Buffer, at: Buffer, out: Optional[Buffer] = None) -> Buffer: ...
-# Make n*4 quaternions sign-continuous in place-or-out: q_i -> -q_i whenever q_i . q_{i-1} < 0.
+# n*4 finite nonzero quaternions made sign-continuous: out_0 = q_0, out_i = -q_i whenever
+# q_i . out_{i-1} < 0. out may be q itself (in place).
 def quat_make_continuous(q: Buffer, out: Optional[Buffer] = None) -> Buffer: ...
-# Euler track (n*3) -> n*4 sign-continuous quaternions, and back as compatible Euler (no 2*pi jumps).
+# Euler track (n*3) -> n*4 sign-continuous quaternions (euler_to_quat_batch, then
+# quat_make_continuous).
 def euler_track_to_quat(angles: Buffer, order: str = "XYZ", out: Optional[Buffer] = None) -> Buffer: ...
+# Quaternion track (n*4) -> Euler track (n*3) without 2 pi jumps or branch flips: frame 0
+# compatible with compat (plain if None), frame i with frame i-1 (same as quat_to_euler_batch).
 def quat_track_to_euler(q: Buffer, order: str = "XYZ", out: Optional[Buffer] = None,
                         compat: Optional[Sequence[float]] = None) -> Buffer: ...
-
 
 # =========================================================================================
 # Skeletons, FK and IK (issue #3). Blender's conventions throughout.

@@ -29,7 +29,8 @@ from . import _marey
 __all__ = (
     "FRAME_EPS", "EULER_ORDERS", "ROTATION_MODES",
     "bone_path", "rotation_prop", "ensure_action", "channel_fcurves", "replace_keys",
-    "read_keys", "key_frames", "rotation_anchor", "write_bone_rotation", "read_bone_rotation", "snapshot",
+    "read_keys", "key_frames", "rotation_anchor", "euler_to_letter_order", "euler_from_letter_order",
+    "euler_track_to_quats", "quats_to_euler_track", "write_bone_rotation", "read_bone_rotation", "snapshot",
 )
 
 # Two keys closer than this (in frames) are "at the same frame". Blender uses the same threshold
@@ -41,6 +42,13 @@ FRAME_EPS = 0.01
 # Blender's pose-bone Euler orders (Tait-Bryan only; the proper orders do not exist as modes).
 EULER_ORDERS = ("XYZ", "XZY", "YXZ", "YZX", "ZXY", "ZYX")
 ROTATION_MODES = ("QUATERNION",) + EULER_ORDERS + ("AXIS_ANGLE",)
+
+# A Tait-Bryan rotation whose middle angle is this close (rad) to +-pi/2 is written as exactly in
+# gimbal lock. Blender stores Euler angles in float32, whose half-ulp at pi/2 is 6e-8 rad: a key
+# that was "at 90 degrees" comes back up to that far from it, and then its outer angles are fixed
+# by rounding noise (a flip of ~1 rad for a 1e-7 rad difference). 5e-7 (8 half-ulps) catches that;
+# snapping changes the rotation by at most 5e-7 rad, below float32 storage accuracy of the curves.
+GIMBAL_SNAP = 5e-7
 
 # Below this |v| (sine of half the angle) an axis-angle's axis is undefined numerically; the
 # conversion then keeps the previous frame's axis (any axis is right for a zero angle). 1e-9 is a
@@ -283,6 +291,73 @@ def replace_keys(fcurves, frames, values, count, frame_range=None, interpolation
 # Rotation conversions (all math through _marey)
 # --------------------------------------------------------------------------------------------
 
+# Blender stores a pose bone's rotation_euler by axis, (x, y, z), whatever its order; _marey takes
+# the angles in the order of the letters ('ZXY' -> (z, x, y)). These convert flat tracks between
+# the two; the permutation is its own bookkeeping, the math stays in _marey.
+def _axis_slots(order):
+    """For each letter of `order`, the index of its axis in Blender's (x, y, z) storage."""
+    return tuple("XYZ".index(c) for c in order)
+
+
+def euler_to_letter_order(values, order):
+    """Flat n*3 Blender (x, y, z) Euler values -> n*3 angles in the order of `order`'s letters."""
+    slots = _axis_slots(order)
+    out = array("d", bytes(8 * len(values)))
+    for i, s in enumerate(slots):
+        out[i::3] = array("d", values[s::3])
+    return out
+
+
+def euler_from_letter_order(angles, order):
+    """Flat n*3 angles in the order of `order`'s letters -> n*3 Blender (x, y, z) Euler values."""
+    slots = _axis_slots(order)
+    out = array("d", bytes(8 * len(angles)))
+    for i, s in enumerate(slots):
+        out[s::3] = array("d", angles[i::3])
+    return out
+
+
+def euler_track_to_quats(values, order):
+    """Blender Euler values (flat n*3, x y z) in `order` -> n*4 sign-continuous quaternions."""
+    return _marey.euler_track_to_quat(euler_to_letter_order(values, order), order)
+
+
+def _snap_to_lock(b):
+    """The gimbal-lock value of a Tait-Bryan middle angle b (pi/2 + m pi) nearest to b."""
+    return math.pi / 2 + math.pi * round((b - math.pi / 2) / math.pi)
+
+
+def quats_to_euler_track(quats, order, compat=None):
+    """n*4 quaternions -> Blender Euler values (flat n*3, x y z) in `order`, each triple
+    compatible with the previous one (the first with `compat`, Blender x y z, if given).
+
+    Near gimbal lock: a rotation whose middle angle is within GIMBAL_SNAP of the lock is treated
+    as locked, so its outer angles are split from the previous frame's (no flip) instead of being
+    fixed by float32 noise (see GIMBAL_SNAP)."""
+    q = array("d", quats)
+    n = len(q) // 4
+    c = tuple(euler_to_letter_order(array("d", compat), order)) if compat is not None else None
+    out = array("d")
+    start = 0
+    while start < n:
+        seg = _marey.quat_track_to_euler(q[4 * start:], order, compat=c)
+        k = next((j for j in range(len(seg) // 3) if abs(math.cos(seg[3 * j + 1])) < GIMBAL_SNAP), None)
+        if k is None:
+            out.extend(seg)
+            break
+        out.extend(seg[:3 * k])
+        e = [seg[3 * k], _snap_to_lock(seg[3 * k + 1]), seg[3 * k + 2]]
+        prev = tuple(out[-3:]) if len(out) else c
+        if prev is not None:
+            # Exactly in lock now: marey's compatible conversion splits the determined sum or
+            # difference of the outer angles from the previous triple.
+            e = list(_marey.quat_to_euler(_marey.euler_to_quat(e, order), order, compat=prev))
+        out.extend(e)
+        c = tuple(e)
+        start += k + 1
+    return euler_from_letter_order(out, order)
+
+
 def _normalized_quats(q):
     """n*4 -> n*4 unit quaternions, as Blender normalizes a bone's quaternion before use; a zero
     quaternion reads as the identity, as in Blender's normalize_qt."""
@@ -343,7 +418,7 @@ def _to_quats(values, mode):
     elif mode == "AXIS_ANGLE":
         q = _axis_angle_to_quats(values)
     else:
-        return _marey.euler_track_to_quat(array("d", values), mode)
+        return euler_track_to_quats(values, mode)
     return _marey.quat_make_continuous(q)
 
 
@@ -462,7 +537,7 @@ def write_bone_rotation(obj, bone_name, frames, quats, frame_range=None, mode=No
         values = _quats_to_axis_angle(qc, seed=anchor)
     else:
         compat = tuple(anchor) if anchor is not None else tuple(pb.rotation_euler)
-        values = _marey.quat_track_to_euler(q, mode, compat=compat)
+        values = quats_to_euler_track(q, mode, compat=compat)
 
     action = ensure_action(obj)
     path = bone_path(bone_name, prop)

@@ -111,6 +111,18 @@ def max_key_change(values, width):
     return max(abs(values[i] - values[i - width]) for i in range(width, len(values)))
 
 
+def max_pose_difference(scene, objects, frames):
+    """Largest angle between the world rotations of `objects` as Blender evaluates them, over
+    the given frames (the first object is the reference)."""
+    worst = 0.0
+    for f in frames:
+        scene.frame_set(f)
+        ref = tuple(objects[0].matrix_world.to_quaternion())
+        for obj in objects[1:]:
+            worst = max(worst, _marey.quat_angle(ref, tuple(obj.matrix_world.to_quaternion())))
+    return worst
+
+
 # ---------------------------------------------------------------------------------------------
 # Section 1: an Euler track through gimbal lock, rebaked flip-free
 # ---------------------------------------------------------------------------------------------
@@ -176,15 +188,24 @@ def section_gimbal(scene, report):
         ("marey compat Euler", max_key_change(compat, 3), max_step_angle(s_compat)),
     ]
     for name, key_change, step in rows:
-        unit = "" if "quaternion" in name else " deg"
-        kc = f"{key_change:.4f}" if "quaternion" in name else f"{key_change / DEG:.2f}"
-        say("gimbal", f"{name:<20} max curve change between keys {kc}{unit:<4}  "
+        # quaternion components are unitless; Euler curves are angles
+        kc = f"{key_change:.4f}" if "quaternion" in name else f"{key_change / DEG:.2f} deg"
+        say("gimbal", f"{name:<20} max curve change between keys {kc:>10}   "
                       f"max rotation between 1/{SUBSTEPS}-frame samples {step / DEG:8.3f} deg")
+    say("gimbal", f"marey compat Euler keeps Y continuous: {min(compat[1::3]) / DEG:.2f} -> "
+                  f"{max(compat[1::3]) / DEG:.2f} deg")
+    same = max_pose_difference(scene, (src, dst_q, dst_e), frames)
+    say("gimbal", f"Blender's evaluated pose at every key: max angle between the three versions "
+                  f"{same / DEG:.2e} deg (same poses, different curves)")
     say("gimbal", f"rebaked {len(frames)} frames in {1e3 * t_rebake:.3f} ms "
                   f"(euler_track_to_quat + quat_track_to_euler)")
     report["gimbal_naive_max_step_deg"] = rows[0][2] / DEG
     report["gimbal_quat_max_step_deg"] = rows[1][2] / DEG
     report["gimbal_compat_max_step_deg"] = rows[2][2] / DEG
+    # Self-checks: the pose is kept (float32 curves: ~1e-7 rad, so 1e-5 rad is generous) and the
+    # flips are gone (at least 10x smaller worst step).
+    if same > 1e-5:
+        raise RuntimeError("demo: the rebaked curves do not give the same pose at the keys")
     if not rows[1][2] < rows[0][2] / 10 or not rows[2][2] < rows[0][2] / 10:
         raise RuntimeError("demo: the rebaked tracks still jump (see the lines above)")
 

@@ -128,8 +128,10 @@ class MAREY_OT_solve_ik(_MareyIK, bpy.types.Operator):
     bl_idname = "marey.solve_ik"
     bl_label = "Solve IK"
 
-    _scene_settings = ("solver", "tolerance", "max_iterations", "prefer", "keep_mode",
-                       "insert_keys", "mute_constraints")
+    # keep_mode is not taken from the scene: solving one frame keeps each bone's own mode unless
+    # the caller asks (the panel's Keep Rotation Mode is the bake's).
+    _scene_settings = ("solver", "tolerance", "max_iterations", "prefer", "insert_keys",
+                       "mute_constraints")
 
     solver: props.solver_prop()
     tolerance: props.tolerance_prop()

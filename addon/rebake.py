@@ -22,6 +22,7 @@ Channel ownership (curves.py): only the target curves' keys inside the range are
 change on a partial range is refused when the source has keys outside that range, since the bone
 would then show the target curves there and the motion outside the range would change.
 """
+import json
 import math
 from array import array
 
@@ -52,9 +53,11 @@ MIN_SEGMENT = 1.0 / 256.0
 SLERP_SAMPLES = 16
 
 
-# The per-bone results of the operator's last successful run (for the CLI and scripts: an
-# operator call returns only {'FINISHED'}).
+# The per-bone results of the operator's last successful run (for scripts: an operator call
+# returns only {'FINISHED'}), also kept as JSON in this scene custom property (for the CLI, like
+# operators.py's marey_bake_last).
 LAST_RESULTS = []
+RESULT_PROP = "marey_rebake_last"
 
 
 class RebakeError(ValueError):
@@ -119,7 +122,7 @@ def _segment_error(target_mode, va, vb, qa_key, qb_key, ua, ub):
             except ValueError:
                 return math.pi
         else:
-            q = _marey.euler_to_quat(comp, target_mode)
+            q = _marey.euler_to_quat(curves.euler_to_letter_order(comp, target_mode), target_mode)
         ref = _marey.slerp(qa_key, qb_key, ua + (ub - ua) * w)
         worst = max(worst, _marey.quat_angle(q, ref))
     return worst
@@ -128,7 +131,7 @@ def _segment_error(target_mode, va, vb, qa_key, qb_key, ua, ub):
 def _convert(target_mode, quats, compat):
     if target_mode == "QUATERNION":
         return _marey.quat_make_continuous(quats)
-    return _marey.quat_track_to_euler(quats, target_mode, compat=compat)
+    return curves.quats_to_euler_track(quats, target_mode, compat=compat)
 
 
 def _slerp_refine(key_frames, key_quats, target_mode, tolerance, compat):
@@ -368,6 +371,7 @@ class MAREY_OT_rebake_rotation(bpy.types.Operator):
                     msg + ("; %d segment(s) above tolerance at the minimum key spacing" % unmet if unmet else ""))
         global LAST_RESULTS
         LAST_RESULTS = results
+        context.scene[RESULT_PROP] = json.dumps({"armature": obj.name, "bones": results})
         return {"FINISHED"}
 
 

@@ -23,6 +23,7 @@
  *   mr_ik_check_targets                           validation of one frame of targets
  *   mr_ik_solve                                   one frame, pose in/out
  *   mr_ik_solve_frames                            N frames, warm-started, sign-continuous output
+ *   mr_ik_null_space_term                         test hook: the secondary-task term alone
  *   mr_ik_method_name, mr_ik_method_from_name     'pinv' 'dls' 'sdls' 'transpose' 'ccd'
  */
 #ifndef MAREY_IK_H
@@ -72,6 +73,10 @@ typedef struct mr_ik_goal {
     int use_stretch;      /* let the chain's stretch DOFs (joint stretch > 0) move */
     double influence;     /* [0, 1]: the target is lerped (and the orientation slerped) from the
                              effector's starting placement by this factor before solving */
+    int use_point;        /* 1: the effector is the bone-local point `point` of `bone` (a tool
+                             flange, a URDF link frame), moving with the bone like its tail;
+                             overrides use_tail. Default 0. */
+    double point[3];
 } mr_ik_goal;
 
 typedef struct mr_ik_opts {
@@ -156,6 +161,13 @@ mr_status mr_ik_solve_frames(mr_ik *ik, size_t n_frames, const double *targets, 
                              const double *base, double *out_quats, double *out_pose,
                              double *stats, const mr_ik_opts *opts, mr_ik_summary *summary,
                              size_t *bad_frame);
+
+/* Test hook: the secondary-task term alone, h_null = W (J+ J - I) C with C = weight * (Theta -
+ * Theta_pref) at `pose` for `targets`, exactly as a pinv/dls/sdls iteration adds it (no limits, no
+ * step clamp). h_null has mr_ik_active_dof_count() entries in real DOF units (for
+ * mr_skel_apply_step on mr_ik_active_dofs()). J h_null = 0 up to rounding is the property. */
+mr_status mr_ik_null_space_term(mr_ik *ik, const double *targets, const double *pose,
+                                const double *pref, double weight, double *h_null);
 
 const char *mr_ik_method_name(int method);           /* NULL when out of range */
 int mr_ik_method_from_name(const char *name);        /* -1 when unknown */

@@ -36,9 +36,9 @@
 extern "C" {
 #endif
 
-/* A 4x4 constraint system is singular when, during elimination with partial pivoting, a pivot
- * is below MR_PIVOT_EPS times the largest entry of its (row-equilibrated) column: the condition
- * number is then beyond ~1e12 and the coefficients would carry fewer than ~4 correct digits. */
+/* A 4x4 constraint system is singular when, after scaling every row to max-norm 1, elimination
+ * with partial pivoting meets a pivot below MR_PIVOT_EPS: the condition number is then beyond
+ * ~1e12 and the coefficients would carry fewer than ~4 correct digits. */
 #define MR_PIVOT_EPS 1e-12
 
 /* ---------------------------------------------------------------------------------------------

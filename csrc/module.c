@@ -91,6 +91,42 @@ static int type_error(const char *func, PyObject *obj, const char *what, ...)
     return -1;
 }
 
+/* PyArg_ParseTupleAndKeywords with the function name appended to `fmt` (so CPython's own
+ * messages name it) and, for the one message CPython words differently ("'x' is an invalid
+ * keyword argument for f()"), a TypeError rewritten to start with "func(): " like all others.
+ * Returns 1 on success and 0 with an exception set, like PyArg_ParseTupleAndKeywords. */
+static int parse_args(const char *func, PyObject *args, PyObject *kwargs, const char *fmt,
+                      char **kwlist, ...)
+{
+    char full[64];
+    snprintf(full, sizeof full, "%s:%s", fmt, func);
+    va_list ap;
+    va_start(ap, kwlist);
+    int ok = PyArg_VaParseTupleAndKeywords(args, kwargs, full, kwlist, ap);
+    va_end(ap);
+    if (ok)
+        return 1;
+    if (PyErr_ExceptionMatches(PyExc_TypeError)) {
+        PyObject *type, *value, *tb;
+        PyErr_Fetch(&type, &value, &tb);
+        PyObject *msg = value ? PyObject_Str(value) : NULL;
+        size_t flen = strlen(func);
+        Py_ssize_t mlen = 0;
+        const char *m = msg ? PyUnicode_AsUTF8AndSize(msg, &mlen) : NULL;
+        if (m != NULL && !((size_t)mlen > flen && memcmp(m, func, flen) == 0 && m[flen] == '(')) {
+            PyErr_Format(PyExc_TypeError, "%s(): %U", func, msg);
+            Py_XDECREF(type);
+            Py_XDECREF(value);
+            Py_XDECREF(tb);
+        } else {
+            PyErr_Clear();
+            PyErr_Restore(type, value, tb);
+        }
+        Py_XDECREF(msg);
+    }
+    return 0;
+}
+
 /* One float argument: TypeError if obj is not a number (anything with __float__ or __index__),
  * ValueError if it is NaN or infinite (no function of the module takes a non-finite scalar). */
 static int parse_double(const char *func, const char *name, PyObject *obj, double *out)
@@ -273,7 +309,8 @@ static int get_f64_buffer(const char *func, const char *name, PyObject *obj, Py_
     size_t n = (size_t)(view->len / 8);
     if (stride == 0 || n % stride != 0) {
         PyErr_Format(PyExc_ValueError,
-                     "%s(): %s must hold a multiple of %zu numbers, not %zu", func, name, stride, n);
+                     "%s(): %s must hold a multiple of %zu numbers, not %zu", func, name, stride,
+                     n);
         goto error;
     }
     *count = n / stride;
@@ -321,13 +358,13 @@ static int get_out_buffer(const char *func, marey_state *st, PyObject *out, Py_b
         Py_INCREF(obj);
     }
     size_t got;
-    if (get_f64_buffer(func, "out", obj, view, stride, &got, 1) < 0) {
+    if (get_f64_buffer(func, "out", obj, view, 1, &got, 1) < 0) {
         Py_DECREF(obj);
         return -1;
     }
-    if (got != count) {
+    if (got != count * stride) {
         PyErr_Format(PyExc_ValueError, "%s(): out must hold %zu numbers (%zu x %zu), not %zu",
-                     func, count * stride, count, stride, got * stride);
+                     func, count * stride, count, stride, got);
         PyBuffer_Release(view);
         Py_DECREF(obj);
         return -1;
@@ -397,9 +434,26 @@ static PyObject *build_kind(int kind, const double *v)
     return tuple_from_doubles(v, kind);
 }
 
+/* A matrix argument that is not a rotation. rotation.h reports it as MR_ERR_NOT_ROTATION, for
+ * now an alias of MR_ERR_NOT_UNIT whose text speaks of quaternions; this says what is wrong.
+ * `detail` (may be NULL) is appended as raise_status does. Other statuses go to raise_status. */
+static PyObject *raise_matrix(const char *func, mr_status st, const char *name,
+                              const char *detail)
+{
+    if (st != MR_ERR_NOT_ROTATION)
+        return raise_status(func, st, detail);
+    /* PyErr_Format has no %g: format the message in C first. */
+    char msg[320];
+    snprintf(msg, sizeof msg,
+             "%s(): %s is not a rotation matrix (M^T M must be I within %g and det M > 0)%s%s",
+             func, name, MR_ORTHO_EPS, detail ? ": " : "", detail ? detail : "");
+    PyErr_SetString(PyExc_ValueError, msg);
+    return NULL;
+}
+
 /* raise_status for a failure of a scalar core call, naming the argument at fault when it can be
- * told: the first of the `nq` quaternion arguments that is not unit (mr_quat_check_unit), with
- * its value. Functions that need unit quaternions only report MR_ERR_NOT_UNIT, not which one. */
+ * told: the core reports MR_ERR_NOT_UNIT without saying which input, so the first of the `nq`
+ * quaternion arguments that fails mr_quat_check_unit is named, with its value and norm. */
 static PyObject *raise_scalar(const char *func, mr_status st, int nq, const char *const *names,
                               const double *const *quats)
 {
@@ -460,16 +514,16 @@ static PyObject *call_unary(const char *func, const char *arg, int in_kind, int 
                             unary_fn fn, PyObject *args, PyObject *kwargs)
 {
     char *kwlist[] = {(char *)arg, NULL};
-    char fmt[64];
-    snprintf(fmt, sizeof fmt, "O:%s", func);
     PyObject *obj;
-    if (!PyArg_ParseTupleAndKeywords(args, kwargs, fmt, kwlist, &obj))
+    if (!parse_args(func, args, kwargs, "O", kwlist, &obj))
         return NULL;
     double in[9], out[9];
     if (parse_kind(func, arg, obj, in_kind, in) < 0)
         return NULL;
     mr_status st = fn(in, out);
     if (st != MR_OK) {
+        if (in_kind == K_MAT3)
+            return raise_matrix(func, st, arg, NULL);
         const double *qs[1] = {in};
         const char *names[1] = {arg};
         return raise_scalar(func, st, in_kind == K_QUAT, names, qs);
@@ -481,7 +535,7 @@ static PyObject *call_unary(const char *func, const char *arg, int in_kind, int 
     static PyObject *py_##pyname(PyObject *self, PyObject *args, PyObject *kwargs)             \
     {                                                                                          \
         (void)self;                                                                            \
-        return call_unary(#pyname, arg, in_kind, out_kind, (unary_fn)(fn), args, kwargs);      \
+        return call_unary(#pyname, arg, in_kind, out_kind, fn, args, kwargs);                  \
     }
 
 /* The inline helpers cannot fail: wrap them as unary_fn. */
@@ -509,7 +563,7 @@ static PyObject *py_quat_norm(PyObject *self, PyObject *args, PyObject *kwargs)
     static char *kwlist[] = {"q", NULL};
     PyObject *oq;
     double q[4];
-    if (!PyArg_ParseTupleAndKeywords(args, kwargs, "O:quat_norm", kwlist, &oq) ||
+    if (!parse_args("quat_norm", args, kwargs, "O", kwlist, &oq) ||
         parse_vec("quat_norm", "q", oq, q, 4) < 0)
         return NULL;
     return PyFloat_FromDouble(mr_quat_norm(q));
@@ -521,10 +575,8 @@ static PyObject *py_quat_norm(PyObject *self, PyObject *args, PyObject *kwargs)
 static int parse_two_quats(const char *func, char **kwlist, PyObject *args, PyObject *kwargs,
                            double a[4], double b[4])
 {
-    char fmt[64];
-    snprintf(fmt, sizeof fmt, "OO:%s", func);
     PyObject *oa, *ob;
-    if (!PyArg_ParseTupleAndKeywords(args, kwargs, fmt, kwlist, &oa, &ob))
+    if (!parse_args(func, args, kwargs, "OO", kwlist, &oa, &ob))
         return -1;
     if (parse_vec(func, kwlist[0], oa, a, 4) < 0 || parse_vec(func, kwlist[1], ob, b, 4) < 0)
         return -1;
@@ -574,7 +626,7 @@ static PyObject *py_quat_rotate(PyObject *self, PyObject *args, PyObject *kwargs
     static char *kwlist[] = {"q", "v", NULL};
     PyObject *oq, *ov;
     double q[4], v[3], out[3];
-    if (!PyArg_ParseTupleAndKeywords(args, kwargs, "OO:quat_rotate", kwlist, &oq, &ov) ||
+    if (!parse_args("quat_rotate", args, kwargs, "OO", kwlist, &oq, &ov) ||
         parse_vec("quat_rotate", "q", oq, q, 4) < 0 || parse_vec("quat_rotate", "v", ov, v, 3) < 0)
         return NULL;
     mr_status st = mr_quat_rotate(q, v, out);
@@ -592,7 +644,7 @@ static PyObject *py_quat_pow(PyObject *self, PyObject *args, PyObject *kwargs)
     static char *kwlist[] = {"q", "t", NULL};
     PyObject *oq, *ot;
     double q[4], t, out[4];
-    if (!PyArg_ParseTupleAndKeywords(args, kwargs, "OO:quat_pow", kwlist, &oq, &ot) ||
+    if (!parse_args("quat_pow", args, kwargs, "OO", kwlist, &oq, &ot) ||
         parse_vec("quat_pow", "q", oq, q, 4) < 0 || parse_double("quat_pow", "t", ot, &t) < 0)
         return NULL;
     mr_status st = mr_quat_pow(q, t, out);
@@ -610,10 +662,8 @@ static int parse_axis_angle(const char *func, PyObject *args, PyObject *kwargs, 
                             double *angle)
 {
     static char *kwlist[] = {"axis", "angle", NULL};
-    char fmt[64];
-    snprintf(fmt, sizeof fmt, "OO:%s", func);
     PyObject *oa, *ot;
-    if (!PyArg_ParseTupleAndKeywords(args, kwargs, fmt, kwlist, &oa, &ot))
+    if (!parse_args(func, args, kwargs, "OO", kwlist, &oa, &ot))
         return -1;
     if (parse_vec(func, "axis", oa, axis, 3) < 0 || parse_double(func, "angle", ot, angle) < 0)
         return -1;
@@ -650,7 +700,7 @@ static PyObject *py_rodrigues(PyObject *self, PyObject *args, PyObject *kwargs)
     static char *kwlist[] = {"axis", "angle", "v", NULL};
     PyObject *oa, *ot, *ov;
     double axis[3], angle, v[3], out[3];
-    if (!PyArg_ParseTupleAndKeywords(args, kwargs, "OOO:rodrigues", kwlist, &oa, &ot, &ov) ||
+    if (!parse_args("rodrigues", args, kwargs, "OOO", kwlist, &oa, &ot, &ov) ||
         parse_vec("rodrigues", "axis", oa, axis, 3) < 0 ||
         parse_double("rodrigues", "angle", ot, &angle) < 0 ||
         parse_vec("rodrigues", "v", ov, v, 3) < 0)
@@ -673,7 +723,7 @@ static PyObject *py_quat_to_axis_angle(PyObject *self, PyObject *args, PyObject 
     static char *kwlist[] = {"q", NULL};
     PyObject *oq;
     double q[4], axis[3], angle;
-    if (!PyArg_ParseTupleAndKeywords(args, kwargs, "O:quat_to_axis_angle", kwlist, &oq) ||
+    if (!parse_args("quat_to_axis_angle", args, kwargs, "O", kwlist, &oq) ||
         parse_vec("quat_to_axis_angle", "q", oq, q, 4) < 0)
         return NULL;
     mr_status st = mr_quat_to_axis_angle(q, axis, &angle);
@@ -691,12 +741,12 @@ static PyObject *py_matrix_to_axis_angle(PyObject *self, PyObject *args, PyObjec
     static char *kwlist[] = {"m", NULL};
     PyObject *om;
     double m[9], axis[3], angle;
-    if (!PyArg_ParseTupleAndKeywords(args, kwargs, "O:matrix_to_axis_angle", kwlist, &om) ||
+    if (!parse_args("matrix_to_axis_angle", args, kwargs, "O", kwlist, &om) ||
         parse_mat3("matrix_to_axis_angle", "m", om, m) < 0)
         return NULL;
     mr_status st = mr_mat3_to_axis_angle(m, axis, &angle);
     if (st != MR_OK)
-        return raise_status("matrix_to_axis_angle", st, "m");
+        return raise_matrix("matrix_to_axis_angle", st, "m", NULL);
     return build_axis_angle(axis, angle);
 }
 
@@ -706,12 +756,10 @@ static PyObject *py_matrix_to_axis_angle(PyObject *self, PyObject *args, PyObjec
 static PyObject *euler_to(const char *func, int out_kind, PyObject *args, PyObject *kwargs)
 {
     static char *kwlist[] = {"angles", "order", NULL};
-    char fmt[64];
-    snprintf(fmt, sizeof fmt, "O|O:%s", func);
     PyObject *oe, *oo = NULL;
     double e[3], out[9];
     mr_euler_order order;
-    if (!PyArg_ParseTupleAndKeywords(args, kwargs, fmt, kwlist, &oe, &oo) ||
+    if (!parse_args(func, args, kwargs, "O|O", kwlist, &oe, &oo) ||
         parse_vec(func, "angles", oe, e, 3) < 0 || parse_order(func, oo, &order) < 0)
         return NULL;
     mr_status st = (out_kind == K_MAT3) ? mr_euler_to_mat3(e, order, out)
@@ -741,13 +789,11 @@ static PyObject *euler_from(const char *func, int in_kind, int info, PyObject *a
     static char *kwlist_m[] = {"m", "order", "compat", NULL};
     static char *kwlist_q[] = {"q", "order", "compat", NULL};
     char **kwlist = (in_kind == K_MAT3) ? kwlist_m : kwlist_q;
-    char fmt[64];
-    snprintf(fmt, sizeof fmt, "O|OO:%s", func);
     PyObject *oin, *oo = NULL, *oc = NULL;
     double in[9], compat[3], e[3];
     mr_euler_order order;
     int gimbal = 0;
-    if (!PyArg_ParseTupleAndKeywords(args, kwargs, fmt, kwlist, &oin, &oo, &oc) ||
+    if (!parse_args(func, args, kwargs, "O|OO", kwlist, &oin, &oo, &oc) ||
         parse_kind(func, kwlist[0], oin, in_kind, in) < 0 || parse_order(func, oo, &order) < 0)
         return NULL;
     int has_compat = parse_opt_vec(func, "compat", oc, compat, 3);
@@ -757,6 +803,8 @@ static PyObject *euler_from(const char *func, int in_kind, int info, PyObject *a
     mr_status st = (in_kind == K_MAT3) ? mr_mat3_to_euler(in, order, cp, e, &gimbal)
                                        : mr_quat_to_euler(in, order, cp, e, &gimbal);
     if (st != MR_OK) {
+        if (in_kind == K_MAT3)
+            return raise_matrix(func, st, "m", NULL);
         const double *qs[1] = {in};
         const char *names[1] = {kwlist[0]};
         return raise_scalar(func, st, in_kind == K_QUAT, names, qs);
@@ -798,7 +846,7 @@ static PyObject *py_euler_compatible(PyObject *self, PyObject *args, PyObject *k
     PyObject *oe, *oo, *oc;
     double e[3], compat[3], out[3];
     mr_euler_order order;
-    if (!PyArg_ParseTupleAndKeywords(args, kwargs, "OOO:euler_compatible", kwlist, &oe, &oo,
+    if (!parse_args("euler_compatible", args, kwargs, "OOO", kwlist, &oe, &oo,
                                      &oc) ||
         parse_vec(func, "angles", oe, e, 3) < 0 || parse_order(func, oo, &order) < 0 ||
         parse_vec(func, "compat", oc, compat, 3) < 0)
@@ -848,9 +896,10 @@ static PyObject *py_lerp(PyObject *self, PyObject *args, PyObject *kwargs)
     PyObject *oa, *ob, *ot, *result = NULL;
     double *a = NULL, *b = NULL, *out = NULL, t;
     Py_ssize_t na, nb;
-    if (!PyArg_ParseTupleAndKeywords(args, kwargs, "OOO:lerp", kwlist, &oa, &ob, &ot))
+    if (!parse_args("lerp", args, kwargs, "OOO", kwlist, &oa, &ob, &ot))
         return NULL;
-    if (parse_vec_alloc(func, "a", oa, &a, &na) < 0 || parse_vec_alloc(func, "b", ob, &b, &nb) < 0 ||
+    if (parse_vec_alloc(func, "a", oa, &a, &na) < 0 ||
+        parse_vec_alloc(func, "b", ob, &b, &nb) < 0 ||
         parse_double(func, "t", ot, &t) < 0)
         goto error;
     if (na != nb) {
@@ -883,12 +932,10 @@ typedef mr_status (*interp_fn)(const double q0[4], const double q1[4], double t,
 static PyObject *call_interp(const char *func, interp_fn fn, PyObject *args, PyObject *kwargs)
 {
     static char *kwlist[] = {"q0", "q1", "t", "shortest", NULL};
-    char fmt[64];
-    snprintf(fmt, sizeof fmt, "OOO|p:%s", func);
     PyObject *o0, *o1, *ot;
     int shortest = 1;
     double q0[4], q1[4], t, out[4];
-    if (!PyArg_ParseTupleAndKeywords(args, kwargs, fmt, kwlist, &o0, &o1, &ot, &shortest) ||
+    if (!parse_args(func, args, kwargs, "OOO|p", kwlist, &o0, &o1, &ot, &shortest) ||
         parse_vec(func, "q0", o0, q0, 4) < 0 || parse_vec(func, "q1", o1, q1, 4) < 0 ||
         parse_double(func, "t", ot, &t) < 0)
         return NULL;
@@ -926,7 +973,7 @@ static PyObject *py_squad(PyObject *self, PyObject *args, PyObject *kwargs)
     const char *func = "squad";
     PyObject *o[4], *ot;
     double q[4][4], t, out[4];
-    if (!PyArg_ParseTupleAndKeywords(args, kwargs, "OOOOO:squad", kwlist, &o[0], &o[1], &o[2],
+    if (!parse_args("squad", args, kwargs, "OOOOO", kwlist, &o[0], &o[1], &o[2],
                                      &o[3], &ot))
         return NULL;
     for (int i = 0; i < 4; i++)
@@ -950,7 +997,7 @@ static PyObject *py_squad_control(PyObject *self, PyObject *args, PyObject *kwar
     const char *func = "squad_control";
     PyObject *o[3];
     double q[3][4], out[4];
-    if (!PyArg_ParseTupleAndKeywords(args, kwargs, "OOO:squad_control", kwlist, &o[0], &o[1],
+    if (!parse_args("squad_control", args, kwargs, "OOO", kwlist, &o[0], &o[1],
                                      &o[2]))
         return NULL;
     for (int i = 0; i < 3; i++)
@@ -969,11 +1016,9 @@ static PyObject *py_squad_control(PyObject *self, PyObject *args, PyObject *kwar
 static PyObject *call_hermite(const char *func, int deriv, PyObject *args, PyObject *kwargs)
 {
     static char *kwlist[] = {"p0", "m0", "p1", "m1", "u", NULL};
-    char fmt[64];
-    snprintf(fmt, sizeof fmt, "OOOOO:%s", func);
     PyObject *o[5];
     double x[5];
-    if (!PyArg_ParseTupleAndKeywords(args, kwargs, fmt, kwlist, &o[0], &o[1], &o[2], &o[3],
+    if (!parse_args(func, args, kwargs, "OOOOO", kwlist, &o[0], &o[1], &o[2], &o[3],
                                      &o[4]))
         return NULL;
     for (int i = 0; i < 5; i++)
@@ -1003,7 +1048,7 @@ static PyObject *py_hermite_to_bezier(PyObject *self, PyObject *args, PyObject *
     const char *func = "hermite_to_bezier";
     PyObject *o[6];
     double x[6], b[8];
-    if (!PyArg_ParseTupleAndKeywords(args, kwargs, "OOOOOO:hermite_to_bezier", kwlist, &o[0],
+    if (!parse_args("hermite_to_bezier", args, kwargs, "OOOOOO", kwlist, &o[0],
                                      &o[1], &o[2], &o[3], &o[4], &o[5]))
         return NULL;
     for (int i = 0; i < 6; i++)
@@ -1023,7 +1068,7 @@ static PyObject *py_cubic_from_constraints(PyObject *self, PyObject *args, PyObj
     static char *kwlist[] = {"constraints", NULL};
     const char *func = "cubic_from_constraints";
     PyObject *oc;
-    if (!PyArg_ParseTupleAndKeywords(args, kwargs, "O:cubic_from_constraints", kwlist, &oc))
+    if (!parse_args("cubic_from_constraints", args, kwargs, "O", kwlist, &oc))
         return NULL;
     if (!PySequence_Check(oc) || PyUnicode_Check(oc)) {
         type_error(func, oc, "constraints must be a sequence of 4 (u, derivative, value)");
@@ -1041,7 +1086,7 @@ static PyObject *py_cubic_from_constraints(PyObject *self, PyObject *args, PyObj
         PyObject *item = PySequence_GetItem(oc, i);
         if (item == NULL)
             return NULL;
-        char name[32];
+        char name[48];
         snprintf(name, sizeof name, "constraints[%zd]", i);
         double v[3];
         int rc = parse_vec(func, name, item, v, 3);
@@ -1102,7 +1147,7 @@ static PyObject *py_tangents(PyObject *self, PyObject *args, PyObject *kwargs)
     double *times = NULL, *values = NULL, *m = NULL, tension = 0.0;
     Py_ssize_t nt, nv;
     mr_tangent_kind kind;
-    if (!PyArg_ParseTupleAndKeywords(args, kwargs, "OO|OO:tangents", kwlist, &ot, &ov, &ok,
+    if (!parse_args("tangents", args, kwargs, "OO|OO", kwlist, &ot, &ov, &ok,
                                      &oten))
         return NULL;
     if (parse_vec_alloc(func, "times", ot, &times, &nt) < 0 ||
@@ -1167,7 +1212,7 @@ static PyObject *py_slerp_batch(PyObject *self, PyObject *args, PyObject *kwargs
     PyObject *o0, *o1, *ot, *oout = NULL, *result = NULL;
     Py_buffer b0 = {0}, b1 = {0}, bt = {0}, bo = {0};
     size_t n0, n1, nt, bad = 0;
-    if (!PyArg_ParseTupleAndKeywords(args, kwargs, "OOO|O:slerp_batch", kwlist, &o0, &o1, &ot,
+    if (!parse_args("slerp_batch", args, kwargs, "OOO|O", kwlist, &o0, &o1, &ot,
                                      &oout))
         return NULL;
     if (get_f64_buffer(func, "q0", o0, &b0, 4, &n0, 0) < 0 ||
@@ -1224,30 +1269,25 @@ static PyObject *call_batch(PyObject *self, const char *func, batch_op op, PyObj
     mr_euler_order order = MR_EULER_XYZ;
     double compat[3];
     int has_compat = 0, ok;
-    char fmt[64];
     const char *in_name;
     switch (op) {
     case B_EULER_TO_QUAT:
     case B_EULER_TRACK_TO_QUAT:
-        snprintf(fmt, sizeof fmt, "O|OO:%s", func);
-        ok = PyArg_ParseTupleAndKeywords(args, kwargs, fmt, kw_euler, &oin, &oorder, &oout);
+        ok = parse_args(func, args, kwargs, "O|OO", kw_euler, &oin, &oorder, &oout);
         in_name = "angles", in_n = 3, out_n = 4;
         break;
     case B_QUAT_TO_EULER:
     case B_QUAT_TRACK_TO_EULER:
-        snprintf(fmt, sizeof fmt, "O|OOO:%s", func);
-        ok = PyArg_ParseTupleAndKeywords(args, kwargs, fmt, kw_to_euler, &oin, &oorder, &oout,
+        ok = parse_args(func, args, kwargs, "O|OOO", kw_to_euler, &oin, &oorder, &oout,
                                          &ocompat);
         in_name = "q", in_n = 4, out_n = 3;
         break;
     case B_MAT3_TO_QUAT:
-        snprintf(fmt, sizeof fmt, "O|O:%s", func);
-        ok = PyArg_ParseTupleAndKeywords(args, kwargs, fmt, kw_m, &oin, &oout);
+        ok = parse_args(func, args, kwargs, "O|O", kw_m, &oin, &oout);
         in_name = "m", in_n = 9, out_n = 4;
         break;
     default: /* B_QUAT_TO_MAT3, B_MAKE_CONTINUOUS */
-        snprintf(fmt, sizeof fmt, "O|O:%s", func);
-        ok = PyArg_ParseTupleAndKeywords(args, kwargs, fmt, kw_q, &oin, &oout);
+        ok = parse_args(func, args, kwargs, "O|O", kw_q, &oin, &oout);
         in_name = "q", in_n = 4, out_n = (op == B_QUAT_TO_MAT3) ? 9 : 4;
         break;
     }
@@ -1281,7 +1321,13 @@ static PyObject *call_batch(PyObject *self, const char *func, batch_op op, PyObj
     }
     Py_END_ALLOW_THREADS
     if (st != MR_OK) {
-        raise_batch(func, st, in_name, bad);
+        if (op == B_MAT3_TO_QUAT) {
+            char detail[96];
+            snprintf(detail, sizeof detail, "at element %zu of m", bad);
+            raise_matrix(func, st, "a matrix", detail);
+        } else {
+            raise_batch(func, st, in_name, bad);
+        }
         goto error;
     }
     goto done;
@@ -1322,15 +1368,12 @@ static PyObject *call_track(PyObject *self, const char *func, int quat, PyObject
     double tension = 0.0;
     const size_t stride = quat ? 4 : 1;
     const char *vname = quat ? "quats" : "values";
-    char fmt[64];
     int ok;
     if (quat) {
-        snprintf(fmt, sizeof fmt, "OOO|O:%s", func);
-        ok = PyArg_ParseTupleAndKeywords(args, kwargs, fmt, kw_quat, &otimes, &ovalues, &oat,
+        ok = parse_args(func, args, kwargs, "OOO|O", kw_quat, &otimes, &ovalues, &oat,
                                          &oout);
     } else {
-        snprintf(fmt, sizeof fmt, "OOO|OOO:%s", func);
-        ok = PyArg_ParseTupleAndKeywords(args, kwargs, fmt, kw_scalar, &otimes, &ovalues, &oat,
+        ok = parse_args(func, args, kwargs, "OOO|OOO", kw_scalar, &otimes, &ovalues, &oat,
                                          &okind, &oten, &oout);
     }
     if (!ok || parse_tangent_kind(func, okind, &kind) < 0 ||
@@ -1423,70 +1466,113 @@ static PyObject *py_module_getattr(PyObject *self, PyObject *name)
 
 static PyMethodDef rotation_methods[] = {
     /* quaternions */
-    FN(quat_mul, "quat_mul(a, b) -> the product a b (b applied first, then a)."),
-    FN(quat_conjugate, "quat_conjugate(q) -> (w, -x, -y, -z)."),
-    FN(quat_inverse, "quat_inverse(q) -> q* / |q|^2; ValueError for a zero q."),
-    FN(quat_norm, "quat_norm(q) -> |q|."),
-    FN(quat_dot, "quat_dot(a, b) -> the 4D dot product."),
-    FN(quat_normalize, "quat_normalize(q) -> q / |q|; ValueError for a zero q."),
-    FN(quat_rotate, "quat_rotate(q, v) -> q v q^-1 for a unit q."),
-    FN(quat_to_matrix, "quat_to_matrix(q) -> the 3x3 rotation (3 rows) of a unit q."),
-    FN(matrix_to_quat, "matrix_to_quat(m) -> the unit quaternion (w >= 0) of a rotation matrix."),
-    FN(quat_exp, "quat_exp(q) -> e^w (cos|v|, sin|v| v/|v|) for q = (w, v)."),
-    FN(quat_log, "quat_log(q) -> (0, phi n) for a unit q = (cos phi, sin phi n), phi in [0, pi]."),
-    FN(quat_pow, "quat_pow(q, t) -> q^t = exp(t log q) for a unit q."),
-    FN(quat_angle, "quat_angle(a, b) -> the rotation angle between unit a and b, in [0, pi]."),
+    FN(quat_mul, "quat_mul($module, a, b)\n--\n\n"
+               "Return the product a b: as rotations, b first, then a."),
+    FN(quat_conjugate, "quat_conjugate($module, q)\n--\n\n"
+               "Return (w, -x, -y, -z)."),
+    FN(quat_inverse, "quat_inverse($module, q)\n--\n\n"
+               "Return q* / |q|^2; ValueError for a zero q."),
+    FN(quat_norm, "quat_norm($module, q)\n--\n\n"
+               "Return |q|."),
+    FN(quat_dot, "quat_dot($module, a, b)\n--\n\n"
+               "Return the 4D dot product of a and b."),
+    FN(quat_normalize, "quat_normalize($module, q)\n--\n\n"
+               "Return q / |q|; ValueError for a zero q."),
+    FN(quat_rotate, "quat_rotate($module, q, v)\n--\n\n"
+               "Return q v q^-1 for a unit q."),
+    FN(quat_to_matrix, "quat_to_matrix($module, q)\n--\n\n"
+               "Return the rotation matrix (3 rows) of a unit q."),
+    FN(matrix_to_quat, "matrix_to_quat($module, m)\n--\n\n"
+               "Return the unit quaternion (w >= 0) of a rotation matrix (3 rows)."),
+    FN(quat_exp, "quat_exp($module, q)\n--\n\n"
+               "Return e^w (cos|v|, sin|v| v/|v|) for q = (w, v)."),
+    FN(quat_log, "quat_log($module, q)\n--\n\n"
+               "Return (0, phi n) for a unit q = (cos phi, sin phi n), phi in [0, pi]."),
+    FN(quat_pow, "quat_pow($module, q, t)\n--\n\n"
+               "Return q^t = exp(t log q) for a unit q."),
+    FN(quat_angle, "quat_angle($module, a, b)\n--\n\n"
+               "Return the rotation angle between unit a and b, in [0, pi]."),
     /* axis-angle and the exponential map */
-    FN(axis_angle_to_quat, "axis_angle_to_quat(axis, angle) -> unit quaternion."),
-    FN(quat_to_axis_angle, "quat_to_axis_angle(q) -> ((x, y, z), angle in [0, pi])."),
-    FN(axis_angle_to_matrix, "axis_angle_to_matrix(axis, angle) -> 3x3 rotation (Rodrigues)."),
-    FN(matrix_to_axis_angle, "matrix_to_axis_angle(m) -> ((x, y, z), angle in [0, pi])."),
-    FN(rotvec_to_matrix, "rotvec_to_matrix(v) -> exp([v]x)."),
-    FN(matrix_to_rotvec, "matrix_to_rotvec(m) -> v = theta n, |v| in [0, pi]."),
-    FN(rotvec_to_quat, "rotvec_to_quat(v) -> unit quaternion of the rotation vector v."),
-    FN(quat_to_rotvec, "quat_to_rotvec(q) -> v = theta n, |v| in [0, pi]."),
-    FN(rodrigues, "rodrigues(axis, angle, v) -> v rotated by angle about axis."),
+    FN(axis_angle_to_quat, "axis_angle_to_quat($module, axis, angle)\n--\n\n"
+               "Return the unit quaternion of a rotation by angle about axis."),
+    FN(quat_to_axis_angle, "quat_to_axis_angle($module, q)\n--\n\n"
+               "Return ((x, y, z), angle) of a unit q, angle in [0, pi]."),
+    FN(axis_angle_to_matrix, "axis_angle_to_matrix($module, axis, angle)\n--\n\n"
+               "Return the rotation matrix of angle about axis (Rodrigues)."),
+    FN(matrix_to_axis_angle, "matrix_to_axis_angle($module, m)\n--\n\n"
+               "Return ((x, y, z), angle) of a rotation matrix, angle in [0, pi]."),
+    FN(rotvec_to_matrix, "rotvec_to_matrix($module, v)\n--\n\n"
+               "Return exp([v]x), v = theta n."),
+    FN(matrix_to_rotvec, "matrix_to_rotvec($module, m)\n--\n\n"
+               "Return the rotation vector theta n of a rotation matrix, theta in [0, pi]."),
+    FN(rotvec_to_quat, "rotvec_to_quat($module, v)\n--\n\n"
+               "Return the unit quaternion of the rotation vector v."),
+    FN(quat_to_rotvec, "quat_to_rotvec($module, q)\n--\n\n"
+               "Return the rotation vector theta n of a unit q, theta in [0, pi]."),
+    FN(rodrigues, "rodrigues($module, axis, angle, v)\n--\n\n"
+               "Return v rotated by angle about axis."),
     /* Euler angles */
-    FN(euler_to_matrix, "euler_to_matrix(angles, order='XYZ') -> 3x3 rotation (3 rows)."),
-    FN(matrix_to_euler, "matrix_to_euler(m, order='XYZ', compat=None) -> (a, b, c)."),
-    FN(euler_to_quat, "euler_to_quat(angles, order='XYZ') -> unit quaternion."),
-    FN(quat_to_euler, "quat_to_euler(q, order='XYZ', compat=None) -> (a, b, c)."),
-    FN(matrix_to_euler_info,
-       "matrix_to_euler_info(m, order='XYZ', compat=None) -> ((a, b, c), gimbal_locked)."),
-    FN(quat_to_euler_info,
-       "quat_to_euler_info(q, order='XYZ', compat=None) -> ((a, b, c), gimbal_locked)."),
-    FN(euler_compatible,
-       "euler_compatible(angles, order, compat) -> the triple closest to compat, same rotation."),
+    FN(euler_to_matrix, "euler_to_matrix($module, angles, order='XYZ')\n--\n\n"
+               "Return the rotation matrix of Euler angles ('XYZ' = Rz Ry Rx)."),
+    FN(matrix_to_euler, "matrix_to_euler($module, m, order='XYZ', compat=None)\n--\n\n"
+               "Return Euler angles of a rotation matrix, closest to compat if given."),
+    FN(euler_to_quat, "euler_to_quat($module, angles, order='XYZ')\n--\n\n"
+               "Return the unit quaternion of Euler angles."),
+    FN(quat_to_euler, "quat_to_euler($module, q, order='XYZ', compat=None)\n--\n\n"
+               "Return Euler angles of a unit q, closest to compat if given."),
+    FN(matrix_to_euler_info, "matrix_to_euler_info($module, m, order='XYZ', compat=None)\n--\n\n"
+               "Return ((a, b, c), gimbal_locked) of a rotation matrix."),
+    FN(quat_to_euler_info, "quat_to_euler_info($module, q, order='XYZ', compat=None)\n--\n\n"
+               "Return ((a, b, c), gimbal_locked) of a unit q."),
+    FN(euler_compatible, "euler_compatible($module, angles, order, compat)\n--\n\n"
+               "Return the triple closest to compat that gives the same rotation."),
     /* interpolation */
-    FN(lerp, "lerp(a, b, t) -> (1 - t) a + t b, any equal lengths."),
-    FN(nlerp, "nlerp(q0, q1, t, shortest=True) -> normalized lerp of unit quaternions."),
-    FN(slerp, "slerp(q0, q1, t, shortest=True) -> spherical linear interpolation."),
-    FN(slerp_pow, "slerp_pow(q0, q1, t, shortest=True) -> (q1 q0^-1)^t q0."),
-    FN(squad, "squad(q0, a, b, q1, t) -> spherical quadrangle interpolation."),
-    FN(squad_control, "squad_control(q_prev, q, q_next) -> squad's inner control point at q."),
-    FN(hermite, "hermite(p0, m0, p1, m1, u) -> the Hermite cubic at u (tangents per u)."),
-    FN(hermite_derivative, "hermite_derivative(p0, m0, p1, m1, u) -> d/du of hermite()."),
-    FN(cubic_from_constraints,
-       "cubic_from_constraints(((u, k, value),) * 4) -> (a0, a1, a2, a3) of sum a_n u^n."),
-    FN(tangents, "tangents(times, values, kind='catmull_rom', tension=0.0) -> per unit time."),
-    FN(hermite_to_bezier,
-       "hermite_to_bezier(t0, p0, m0, t1, p1, m1) -> four (time, value) Bezier points."),
+    FN(lerp, "lerp($module, a, b, t)\n--\n\n"
+               "Return (1 - t) a + t b for sequences of one length."),
+    FN(nlerp, "nlerp($module, q0, q1, t, shortest=True)\n--\n\n"
+               "Return the normalized lerp of unit q0 and q1."),
+    FN(slerp, "slerp($module, q0, q1, t, shortest=True)\n--\n\n"
+               "Return the spherical linear interpolation of unit q0 and q1."),
+    FN(slerp_pow, "slerp_pow($module, q0, q1, t, shortest=True)\n--\n\n"
+               "Return (q1 q0^-1)^t q0, the same curve as slerp."),
+    FN(squad, "squad($module, q0, a, b, q1, t)\n--\n\n"
+               "Return the spherical quadrangle interpolation of q0, a, b, q1 at t."),
+    FN(squad_control, "squad_control($module, q_prev, q, q_next)\n--\n\n"
+               "Return squad's inner control point at q."),
+    FN(hermite, "hermite($module, p0, m0, p1, m1, u)\n--\n\n"
+               "Return the Hermite cubic at u (tangents per unit u)."),
+    FN(hermite_derivative, "hermite_derivative($module, p0, m0, p1, m1, u)\n--\n\n"
+               "Return d/du of hermite()."),
+    FN(cubic_from_constraints, "cubic_from_constraints($module, constraints)\n--\n\n"
+               "Return (a0, a1, a2, a3) of the cubic meeting four (u, k, value)."),
+    FN(tangents, "tangents($module, times, values, kind='catmull_rom', tension=0.0)\n--\n\n"
+               "Return the tangents (per unit time) of keyed values."),
+    FN(hermite_to_bezier, "hermite_to_bezier($module, t0, p0, m0, t1, p1, m1)\n--\n\n"
+               "Return the four (time, value) Bezier points of a Hermite segment."),
     /* batches */
-    FN(slerp_batch, "slerp_batch(q0, q1, t, out=None) -> n*4 (buffers n*4, n*4, n)."),
-    FN(euler_to_quat_batch, "euler_to_quat_batch(angles, order='XYZ', out=None) -> n*4."),
-    FN(quat_to_euler_batch,
-       "quat_to_euler_batch(q, order='XYZ', out=None, compat=None) -> n*3, each compatible "
-       "with the previous."),
-    FN(quat_to_matrix_batch, "quat_to_matrix_batch(q, out=None) -> n*9 row-major."),
-    FN(matrix_to_quat_batch, "matrix_to_quat_batch(m, out=None) -> n*4."),
-    FN(track_eval, "track_eval(times, values, at, kind='catmull_rom', tension=0.0, out=None)."),
-    FN(quat_track_eval, "quat_track_eval(times, quats, at, out=None) -> len(at)*4."),
-    FN(quat_make_continuous, "quat_make_continuous(q, out=None) -> sign-continuous n*4; "
-                             "out may be q (in place)."),
-    FN(euler_track_to_quat, "euler_track_to_quat(angles, order='XYZ', out=None) -> n*4 "
-                            "sign-continuous."),
-    FN(quat_track_to_euler, "quat_track_to_euler(q, order='XYZ', out=None, compat=None) -> "
-                            "n*3 without 2 pi jumps."),
+    FN(slerp_batch, "slerp_batch($module, q0, q1, t, out=None)\n--\n\n"
+               "Return n*4 slerps of buffers q0 (n*4), q1 (n*4), t (n)."),
+    FN(euler_to_quat_batch, "euler_to_quat_batch($module, angles, order='XYZ', out=None)\n--\n\n"
+               "Return n*4 quaternions of n*3 Euler angles."),
+    FN(quat_to_euler_batch, "quat_to_euler_batch($module, q, order='XYZ', out=None, "
+                            "compat=None)\n--\n\n"
+               "Return n*3 Euler angles of n*4 quaternions, each compatible with the previous."),
+    FN(quat_to_matrix_batch, "quat_to_matrix_batch($module, q, out=None)\n--\n\n"
+               "Return n*9 row-major matrices of n*4 unit quaternions."),
+    FN(matrix_to_quat_batch, "matrix_to_quat_batch($module, m, out=None)\n--\n\n"
+               "Return n*4 quaternions of n*9 row-major rotation matrices."),
+    FN(track_eval, "track_eval($module, times, values, at, kind='catmull_rom', tension=0.0, "
+                   "out=None)\n--\n\n"
+               "Return a keyed scalar track evaluated at every time of at."),
+    FN(quat_track_eval, "quat_track_eval($module, times, quats, at, out=None)\n--\n\n"
+               "Return a keyed quaternion track evaluated at every time of at (len(at)*4)."),
+    FN(quat_make_continuous, "quat_make_continuous($module, q, out=None)\n--\n\n"
+               "Return n*4 sign-continuous quaternions; out may be q (in place)."),
+    FN(euler_track_to_quat, "euler_track_to_quat($module, angles, order='XYZ', out=None)\n--\n\n"
+               "Return n*4 sign-continuous quaternions of an n*3 Euler track."),
+    FN(quat_track_to_euler, "quat_track_to_euler($module, q, order='XYZ', out=None, "
+                            "compat=None)\n--\n\n"
+               "Return an n*3 Euler track without 2 pi jumps of n*4 quaternions."),
     {"__getattr__", (PyCFunction)py_module_getattr, METH_O, NULL},
     {NULL, NULL, 0, NULL}
 };

@@ -79,6 +79,90 @@ static inline double wrap_pi(double x)
     return x - MR_TWO_PI * floor(x / MR_TWO_PI + 0.5);
 }
 
+/* sin and cos of x together, for the hot loops (Euler -> quaternion, slerp), without libm's
+ * call overhead and with one range reduction for both. Accurate to ~1 ulp:
+ *   reduction: k = round(x 2/pi), r = x - k pi/2 with pi/2 split in three (Cody-Waite, fdlibm's
+ *   constants: PIO2_1 and PIO2_2 carry 33 bits, so k PIO2_1 and k PIO2_2 are exact for
+ *   |k| < 2^20, i.e. |x| < FAST_TRIG_MAX), |r| <= pi/4;
+ *   sin r, cos r: Taylor polynomials to r^17 and r^16; at |r| = pi/4 the first omitted terms are
+ *   r^19/19! ~ 8e-20 and r^18/18! ~ 2e-18, below half an ulp of the results;
+ *   quadrant k mod 4 rotates (sin, cos) by multiples of 90 degrees.
+ * Beyond FAST_TRIG_MAX (no animation angle is there) libm's sin and cos. */
+#define FAST_TRIG_MAX 1e5
+#define PIO2_1 1.57079632673412561417e+00
+#define PIO2_2 6.07710050630396597660e-11
+#define PIO2_2T 2.02226624879595063154e-21
+#define ROUND_MAGIC 6755399441055744.0 /* 1.5 * 2^52: x + M - M rounds x to an integer */
+static inline void fast_sincos(double x, double *sn, double *cs)
+{
+    if (!(fabs(x) < FAST_TRIG_MAX)) {
+        *sn = sin(x);
+        *cs = cos(x);
+        return;
+    }
+    double k = (x * 0.63661977236758134308 + ROUND_MAGIC) - ROUND_MAGIC;
+    double r = ((x - k * PIO2_1) - k * PIO2_2) - k * PIO2_2T;
+    double r2 = r * r;
+    double sp = r + r * r2 * (-1.0 / 6.0 + r2 * (1.0 / 120.0 + r2 * (-1.0 / 5040.0 +
+                r2 * (1.0 / 362880.0 + r2 * (-1.0 / 39916800.0 + r2 * (1.0 / 6227020800.0 +
+                r2 * (-1.0 / 1307674368000.0 + r2 * (1.0 / 355687428096000.0))))))));
+    double cp = 1.0 - 0.5 * r2 + r2 * r2 * (1.0 / 24.0 + r2 * (-1.0 / 720.0 +
+                r2 * (1.0 / 40320.0 + r2 * (-1.0 / 3628800.0 + r2 * (1.0 / 479001600.0 +
+                r2 * (-1.0 / 87178291200.0 + r2 * (1.0 / 20922789888000.0)))))));
+    unsigned long quad = (unsigned long)(long)k & 3u;
+    double s = (quad & 1u) ? cp : sp;
+    double c = (quad & 1u) ? sp : cp;
+    *sn = (quad & 2u) ? -s : s;
+    *cs = ((quad + 1u) & 2u) ? -c : c;
+}
+
+/* Four lanes of fast_sincos at once, for the batch loops, with GCC/Clang vector extensions
+ * (SSE2/AVX on x86-64, NEON on arm64; no intrinsics, no flags needed). The same IEEE operations
+ * in the same order as fast_sincos, so every lane is bit-identical to the scalar function (the
+ * tests check batch == scalar exactly). The quadrant is read from the low bits of x 2/pi + M
+ * (whose last mantissa bits hold the rounded integer), the swaps and sign flips are bit selects. */
+#if defined(__GNUC__) && !defined(MR_NO_VECTOR)
+#define MR_HAVE_V4 1
+typedef double v4d __attribute__((vector_size(32)));
+typedef unsigned long long v4u __attribute__((vector_size(32)));
+#define V4_SIGN 0x8000000000000000ull
+static inline void fast_sincos4(const v4d *xp, v4d *sn, v4d *cs)
+{
+    v4d x = *xp;
+    int big = 0;
+    for (int l = 0; l < 4; l++)
+        big |= !(fabs(x[l]) < FAST_TRIG_MAX);
+    if (big) {
+        for (int l = 0; l < 4; l++) {
+            double a, b;
+            fast_sincos(x[l], &a, &b);
+            (*sn)[l] = a;
+            (*cs)[l] = b;
+        }
+        return;
+    }
+    v4d kk = x * 0.63661977236758134308 + ROUND_MAGIC;
+    v4u quad = (v4u)kk;
+    v4d k = kk - ROUND_MAGIC;
+    v4d r = ((x - k * PIO2_1) - k * PIO2_2) - k * PIO2_2T;
+    v4d r2 = r * r;
+    v4d sp = r + r * r2 * (-1.0 / 6.0 + r2 * (1.0 / 120.0 + r2 * (-1.0 / 5040.0 +
+             r2 * (1.0 / 362880.0 + r2 * (-1.0 / 39916800.0 + r2 * (1.0 / 6227020800.0 +
+             r2 * (-1.0 / 1307674368000.0 + r2 * (1.0 / 355687428096000.0))))))));
+    v4d cp = 1.0 - 0.5 * r2 + r2 * r2 * (1.0 / 24.0 + r2 * (-1.0 / 720.0 +
+             r2 * (1.0 / 40320.0 + r2 * (-1.0 / 3628800.0 + r2 * (1.0 / 479001600.0 +
+             r2 * (-1.0 / 87178291200.0 + r2 * (1.0 / 20922789888000.0)))))));
+    v4u odd = -(quad & 1u);                 /* all ones in odd quadrants */
+    v4u spb = (v4u)sp, cpb = (v4u)cp;
+    v4u s = (spb & ~odd) | (cpb & odd);
+    v4u c = (cpb & ~odd) | (spb & odd);
+    s ^= (quad << 62) & V4_SIGN;            /* bit 1 of k: sin negated */
+    c ^= ((quad + 1u) << 62) & V4_SIGN;     /* bit 1 of k + 1: cos negated */
+    *sn = (v4d)s;
+    *cs = (v4d)c;
+}
+#endif
+
 /* ---------------------------------------------------------------------------------------------
  * Quaternions and matrices, checked
  * ------------------------------------------------------------------------------------------- */
@@ -595,9 +679,10 @@ const char *mr_euler_order_name(mr_euler_order order)
  * (Ry Rx = [[cb, sb sa, sb ca], [0, ca, -sa], [-sb, cb sa, cb ca]], then Rz or Rx on the left). */
 static void canonical_mat3(const double ang[3], int proper, double m[9])
 {
-    double sa = sin(ang[0]), ca = cos(ang[0]);
-    double sb = sin(ang[1]), cb = cos(ang[1]);
-    double sc = sin(ang[2]), cc = cos(ang[2]);
+    double sa, ca, sb, cb, sc, cc;
+    fast_sincos(ang[0], &sa, &ca);
+    fast_sincos(ang[1], &sb, &cb);
+    fast_sincos(ang[2], &sc, &cc);
     if (!proper) { /* Rz(c) Ry(b) Rx(a) */
         m[0] = cc * cb; m[1] = cc * sb * sa - sc * ca; m[2] = cc * sb * ca + sc * sa;
         m[3] = sc * cb; m[4] = sc * sb * sa + cc * ca; m[5] = sc * sb * ca - cc * sa;
@@ -642,21 +727,24 @@ static inline void euler_to_quat_unchecked(const double e[3], mr_euler_order ord
     double s = I->sign;
     double v[3], w;
     if (!I->proper) {
-        double ha = 0.5 * s * e[0], hb = 0.5 * s * e[1], hc = 0.5 * s * e[2];
-        double sa = sin(ha), ca = cos(ha), sb = sin(hb), cb = cos(hb), sc = sin(hc), cc = cos(hc);
+        double sa, ca, sb, cb, sc, cc;
+        fast_sincos(0.5 * s * e[0], &sa, &ca);
+        fast_sincos(0.5 * s * e[1], &sb, &cb);
+        fast_sincos(0.5 * s * e[2], &sc, &cc);
         double cccb = cc * cb, scsb = sc * sb, ccsb = cc * sb, sccb = sc * cb;
         w = cccb * ca + scsb * sa;
         v[0] = cccb * sa - scsb * ca;
         v[1] = ccsb * ca + sccb * sa;
         v[2] = sccb * ca - ccsb * sa;
     } else {
-        double hb = 0.5 * s * e[1];
-        double hp = 0.5 * s * (e[0] + e[2]), hm = 0.5 * s * (e[2] - e[0]);
-        double sb = sin(hb), cb = cos(hb);
-        w = cb * cos(hp);
-        v[0] = cb * sin(hp);
-        v[1] = sb * cos(hm);
-        v[2] = sb * sin(hm);
+        double sb, cb, sp, cp, sm, cm;
+        fast_sincos(0.5 * s * e[1], &sb, &cb);
+        fast_sincos(0.5 * s * (e[0] + e[2]), &sp, &cp);
+        fast_sincos(0.5 * s * (e[2] - e[0]), &sm, &cm);
+        w = cb * cp;
+        v[0] = cb * sp;
+        v[1] = sb * cm;
+        v[2] = sb * sm;
     }
     q[0] = w;
     q[1 + I->p[0]] = s * v[0];
@@ -691,7 +779,9 @@ static inline double l1_dist(const double a[3], const double b[3])
  *   Lock (|cos b| < MR_GIMBAL_EPS): M' depends only on a - sigma c, sigma = sign(sin b). Given c,
  *   N = Rz(c)^T M' = Ry(b) Rx(a) gives a = atan2(sc M'02 - cc M'12, cc M'11 - sc M'01).
  * Proper (M' = Rx(c) Ry(b) Rx(a), row 0 [cb, sb sa, sb ca], column 0 [cb, sc sb, -cc sb]):
- *   a = atan2(M'01, M'02) (branch sin b >= 0); N = M' Rx(a)^T = Rx(c) Ry(b) gives
+ *   a = atan2(g M'01, g M'02) (branch g sin b >= 0, g = +1 for even orders and -1 for odd
+ *   ones, so the actual middle angle -b of an odd order is in [0, pi] too); N = M' Rx(a)^T =
+ *   Rx(c) Ry(b) gives
  *   b = atan2(M'01 sa + M'02 ca, M'00), c = atan2(M'21 ca - M'22 sa, M'11 ca - M'12 sa).
  *   Lock (|sin b| < MR_GIMBAL_EPS): M' depends only on a + c (b = 0) or c - a (b = pi), i.e. on
  *   a - sigma c with sigma = -sign(cos b). Given c, N = Rx(c)^T M' = Ry(b) Rx(a) gives
@@ -699,14 +789,15 @@ static inline double l1_dist(const double a[3], const double b[3])
  * In lock, without compat c = 0; with compat the solution family (a0' + t, c + sigma t) is
  * searched for the point nearest compat: take c = compat_c, solve a1, then split the residual
  * r = wrap(a1 - compat_a) evenly: a = compat_a + r/2, c = compat_c - sigma r/2. */
-static int canonical_solve(const double *M, int proper, const double *cc, double out[3])
+static int canonical_solve(const double *M, int proper, double g, const double *cc, double out[3])
 {
     double a, b, c;
     if (!proper) {
-        double cb = hypot(M[7], M[8]);
+        double cb = sqrt(M[7] * M[7] + M[8] * M[8]); /* entries <= 1: no overflow */
         if (cb >= MR_GIMBAL_EPS) {
             a = atan2(M[7], M[8]);
-            double sa = sin(a), ca = cos(a);
+            double sa, ca;
+            fast_sincos(a, &sa, &ca);
             b = atan2(-M[6], M[7] * sa + M[8] * ca);
             c = atan2(M[2] * sa - M[1] * ca, M[4] * ca - M[5] * sa);
             out[0] = a; out[1] = b; out[2] = c;
@@ -715,7 +806,8 @@ static int canonical_solve(const double *M, int proper, const double *cc, double
         double sigma = M[6] < 0.0 ? 1.0 : -1.0; /* sign(sin b), sin b = -M'20 */
         b = atan2(-M[6], cb);
         c = cc ? cc[2] : 0.0;
-        double sc = sin(c), cs = cos(c);
+        double sc, cs;
+        fast_sincos(c, &sc, &cs);
         a = atan2(sc * M[2] - cs * M[5], cs * M[4] - sc * M[1]);
         if (cc) {
             double r = wrap_pi(a - cc[0]);
@@ -723,19 +815,21 @@ static int canonical_solve(const double *M, int proper, const double *cc, double
             c = cc[2] - sigma * 0.5 * r;
         }
     } else {
-        double sb = hypot(M[1], M[2]);
+        double sb = sqrt(M[1] * M[1] + M[2] * M[2]);
         if (sb >= MR_GIMBAL_EPS) {
-            a = atan2(M[1], M[2]);
-            double sa = sin(a), ca = cos(a);
+            a = atan2(g * M[1], g * M[2]);
+            double sa, ca;
+            fast_sincos(a, &sa, &ca);
             b = atan2(M[1] * sa + M[2] * ca, M[0]);
             c = atan2(M[7] * ca - M[8] * sa, M[4] * ca - M[5] * sa);
             out[0] = a; out[1] = b; out[2] = c;
             return 0;
         }
         double sigma = M[0] < 0.0 ? 1.0 : -1.0; /* -sign(cos b), cos b = M'00 */
-        b = atan2(sb, M[0]);
+        b = atan2(g * sb, M[0]);
         c = cc ? cc[2] : 0.0;
-        double sc = sin(c), cs = cos(c);
+        double sc, cs;
+        fast_sincos(c, &sc, &cs);
         a = atan2(-(cs * M[5] + sc * M[8]), cs * M[4] + sc * M[7]);
         if (cc) {
             double r = wrap_pi(a - cc[0]);
@@ -763,10 +857,18 @@ static int mat3_to_euler_unchecked(const double m[9], mr_euler_order order, cons
         ccp = ccan;
     }
     double ang[3];
-    int lock = canonical_solve(M, I->proper, ccp, ang);
+    int lock = canonical_solve(M, I->proper, s, ccp, ang);
     double e1[3] = {s * ang[0], s * ang[1], s * ang[2]};
     if (compat == NULL) {
-        e[0] = e1[0]; e[1] = e1[1]; e[2] = e1[2];
+        /* Blender's rule (mat3_normalized_to_eulO): of the two branches, each in [-pi, pi], the
+         * one with the smaller |a| + |b| + |c|, ties to the first (|b| <= pi/2 for Tait-Bryan).
+         * (For Tait-Bryan that keeps branch 1 iff |a| + |b| + |c| <= 3 pi / 2, for proper orders
+         * iff |a| + |c| <= pi.) In lock: branch 1 (last angle 0). */
+        double e2[3] = {wrap_pi(e1[0] + M_PI), wrap_pi(I->proper ? -e1[1] : M_PI - e1[1]),
+                        wrap_pi(e1[2] + M_PI)};
+        const double zero[3] = {0.0, 0.0, 0.0};
+        const double *best = (lock || l1_dist(e1, zero) <= l1_dist(e2, zero)) ? e1 : e2;
+        e[0] = best[0]; e[1] = best[1]; e[2] = best[2];
         return lock;
     }
     /* The second branch: (a + pi, pi - b, c + pi) for Tait-Bryan, (a + pi, -b, c + pi) for
@@ -893,8 +995,11 @@ mr_status mr_nlerp(const double q0[4], const double q1[4], double t, int shortes
 }
 
 /* The sine form on checked unit inputs, b already on q0's side if shortest was asked.
- * W from 2 atan2(|b - q0|, |b + q0|) (exact at both ends, unlike acos of the dot); then
- * w0 = sin((1-t)W)/sin W = cos(tW) - cos W sin(tW)/sin W and w1 = sin(tW)/sin W, one sincos. */
+ * With dm = |b - q0|^2 = 4 sin^2(W/2) and dp = |b + q0|^2 = 4 cos^2(W/2) (exact at both ends,
+ * unlike 1 - dot^2): sin W = sqrt(dm dp)/2, cos W = (dp - dm)/4; W itself from acos where cos W
+ * is small and from asin where sin W is (each well conditioned there). Then
+ * w0 = sin((1-t)W)/sin W = cos(tW) - cos W sin(tW)/sin W and w1 = sin(tW)/sin W: one sincos. */
+#define SLERP_ACOS_MAX 0.7 /* acos for cos W below this, asin (sin W < 0.72) above */
 static inline mr_status slerp_unchecked(const double q0[4], const double b[4], double t,
                                         double out[4])
 {
@@ -904,14 +1009,16 @@ static inline mr_status slerp_unchecked(const double q0[4], const double b[4], d
         dm += m * m;
         dp += p * p;
     }
-    double W = 2.0 * atan2(sqrt(dm), sqrt(dp));
-    double sW = sin(W);
-    if (W < MR_SLERP_EPS)
-        return nlerp_unchecked(q0, b, t, out); /* LERP: endpoints (nearly) equal */
-    if (M_PI - W < MR_SLERP_EPS)
+    double sW = 0.5 * sqrt(dm * dp);
+    double cW = 0.25 * (dp - dm);
+    if (sW < MR_SLERP_EPS) {
+        if (cW > 0.0)
+            return nlerp_unchecked(q0, b, t, out); /* LERP: endpoints (nearly) equal */
         return MR_ERR_RANGE; /* opposite endpoints: no unique great circle */
-    double cW = cos(W);
-    double st = sin(t * W), ct = cos(t * W);
+    }
+    double W = cW < SLERP_ACOS_MAX ? acos(cW) : asin(sW);
+    double st, ct;
+    fast_sincos(t * W, &st, &ct);
     double w1 = st / sW;
     double w0 = ct - cW * w1;
     for (int i = 0; i < 4; i++)
@@ -1058,16 +1165,64 @@ mr_status mr_slerp_n(const double *q0, const double *q1, const double *t, size_t
         if (st)
             return fail_at(st, i, bad_index);
     }
-    for (size_t i = 0; i < n; i++) {
+    /* After the shortest flip W <= pi/2, so MR_ERR_RANGE cannot happen; the nlerp fallback (W
+     * below MR_SLERP_EPS) cannot vanish for |t| < 1/MR_SLERP_EPS, as |(1-t) q0 + t b| >= 1 - |t| W,
+     * and beyond that extrapolation is meaningless: such an element is left as lerp computed it
+     * (not normalized). */
+    size_t i = 0;
+#ifdef MR_HAVE_V4
+    /* Blocks of four: slerp_unchecked's arithmetic with the sincos done four lanes at once. */
+    for (; i + 4 <= n; i += 4) {
+        double sgn[4], sw[4], cw[4], W[4];
+        int lerp = 0;
+        for (int l = 0; l < 4; l++) {
+            const double *a = q0 + 4 * (i + l), *b = q1 + 4 * (i + l);
+            sgn[l] = mr_quat_dot(a, b) < 0.0 ? -1.0 : 1.0;
+            double dm = 0.0, dp = 0.0;
+            for (int k = 0; k < 4; k++) {
+                double m = sgn[l] * b[k] - a[k], p = sgn[l] * b[k] + a[k];
+                dm += m * m;
+                dp += p * p;
+            }
+            sw[l] = 0.5 * sqrt(dm * dp);
+            cw[l] = 0.25 * (dp - dm);
+            if (sw[l] < MR_SLERP_EPS) {
+                lerp = 1;
+                W[l] = 0.0;
+            } else {
+                W[l] = cw[l] < SLERP_ACOS_MAX ? acos(cw[l]) : asin(sw[l]);
+            }
+        }
+        v4d tw = {t[i] * W[0], t[i + 1] * W[1], t[i + 2] * W[2], t[i + 3] * W[3]}, st, ct;
+        fast_sincos4(&tw, &st, &ct);
+        for (int l = 0; l < 4; l++) {
+            const double *a = q0 + 4 * (i + l), *b = q1 + 4 * (i + l);
+            double *o = out + 4 * (i + l);
+            if (lerp && sw[l] < MR_SLERP_EPS) {
+                double bb[4] = {sgn[l] * b[0], sgn[l] * b[1], sgn[l] * b[2], sgn[l] * b[3]};
+                if (nlerp_unchecked(a, bb, t[i + l], o) != MR_OK)
+                    for (int k = 0; k < 4; k++)
+                        o[k] = (1.0 - t[i + l]) * a[k] + t[i + l] * bb[k];
+                continue;
+            }
+            double w1 = st[l] / sw[l];
+            double w0 = ct[l] - cw[l] * w1;
+            double f = w1 * sgn[l];
+            double r0 = w0 * a[0] + f * b[0], r1 = w0 * a[1] + f * b[1];
+            double r2 = w0 * a[2] + f * b[2], r3 = w0 * a[3] + f * b[3];
+            o[0] = r0; o[1] = r1; o[2] = r2; o[3] = r3;
+        }
+    }
+#endif
+    for (; i < n; i++) {
         const double *a = q0 + 4 * i;
         double b[4] = {q1[4 * i], q1[4 * i + 1], q1[4 * i + 2], q1[4 * i + 3]};
         if (mr_quat_dot(a, b) < 0.0)
             for (int k = 0; k < 4; k++)
                 b[k] = -b[k];
-        /* After the flip W <= pi/2, so MR_ERR_RANGE cannot happen; the nlerp fallback (W below
-         * MR_SLERP_EPS) cannot vanish for |t| < 1/MR_SLERP_EPS, as |(1-t) q0 + t b| >= 1 - |t| W;
-         * beyond that extrapolation is meaningless anyway and the result is left as computed. */
-        (void)slerp_unchecked(a, b, t[i], out + 4 * i);
+        if (slerp_unchecked(a, b, t[i], out + 4 * i) != MR_OK)
+            for (int k = 0; k < 4; k++)
+                out[4 * i + k] = (1.0 - t[i]) * a[k] + t[i] * b[k];
     }
     return ok_n(n, bad_index);
 }
@@ -1080,7 +1235,49 @@ mr_status mr_euler_to_quat_n(const double *e, mr_euler_order order, size_t n, do
     for (size_t i = 0; i < n; i++)
         if (!finite3(e + 3 * i))
             return fail_at(MR_ERR_NONFINITE, i, bad_index);
-    for (size_t i = 0; i < n; i++) {
+    size_t i = 0;
+#ifdef MR_HAVE_V4
+    /* Blocks of four elements: the same formulas as euler_to_quat_unchecked, lane-wise. */
+    const euler_info *I = &EULER[order];
+    const double s = I->sign;
+    const int p0 = 1 + I->p[0], p1 = 1 + I->p[1], p2 = 1 + I->p[2];
+    for (; i + 4 <= n; i += 4) {
+        const double *x = e + 3 * i;
+        v4d a = {x[0], x[3], x[6], x[9]}, b = {x[1], x[4], x[7], x[10]};
+        v4d c = {x[2], x[5], x[8], x[11]};
+        v4d w, v0, v1, v2;
+        if (!I->proper) {
+            v4d sa, ca, sb, cb, sc, cc;
+            v4d ha = 0.5 * s * a, hb = 0.5 * s * b, hc = 0.5 * s * c;
+            fast_sincos4(&ha, &sa, &ca);
+            fast_sincos4(&hb, &sb, &cb);
+            fast_sincos4(&hc, &sc, &cc);
+            v4d cccb = cc * cb, scsb = sc * sb, ccsb = cc * sb, sccb = sc * cb;
+            w = cccb * ca + scsb * sa;
+            v0 = cccb * sa - scsb * ca;
+            v1 = ccsb * ca + sccb * sa;
+            v2 = sccb * ca - ccsb * sa;
+        } else {
+            v4d sb, cb, sp, cp, sm, cm;
+            v4d hb = 0.5 * s * b, hp = 0.5 * s * (a + c), hm = 0.5 * s * (c - a);
+            fast_sincos4(&hb, &sb, &cb);
+            fast_sincos4(&hp, &sp, &cp);
+            fast_sincos4(&hm, &sm, &cm);
+            w = cb * cp;
+            v0 = cb * sp;
+            v1 = sb * cm;
+            v2 = sb * sm;
+        }
+        for (int l = 0; l < 4; l++) {
+            double *q = out + 4 * (i + l);
+            q[0] = w[l];
+            q[p0] = s * v0[l];
+            q[p1] = s * v1[l];
+            q[p2] = s * v2[l];
+        }
+    }
+#endif
+    for (; i < n; i++) {
         double q[4];
         euler_to_quat_unchecked(e + 3 * i, order, q);
         out[4 * i] = q[0]; out[4 * i + 1] = q[1]; out[4 * i + 2] = q[2]; out[4 * i + 3] = q[3];

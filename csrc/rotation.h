@@ -332,11 +332,17 @@ mr_status mr_euler_to_mat3(const double e[3], mr_euler_order order, double m[9])
  * (q = q_c q_b q_a expanded, no matrix). Same sign as mathutils' Euler.to_quaternion(). */
 mr_status mr_euler_to_quat(const double e[3], mr_euler_order order, double q[4]);
 
-/* Euler angles of a rotation matrix (checked). Without compat (NULL): a, c in (-pi, pi], and b
- * in [-pi/2, pi/2] (Tait-Bryan) or [0, pi] (proper). With compat (a previous triple): among all
- * triples giving the same rotation (the two branches (a, b, c) and (a+pi, pi-b, c+pi)
- * (Tait-Bryan) or (a+pi, -b, c+pi) (proper), each angle shifted by multiples of 2 pi) the one
- * closest to compat (sum of squared differences), as mathutils' to_euler(order, compat).
+/* Euler angles of a rotation matrix (checked). The rotation has two branches, (a, b, c) and
+ * (a+pi, pi-b, c+pi) (Tait-Bryan) or (a+pi, -b, c+pi) (proper), each angle up to multiples of
+ * 2 pi. Without compat (NULL), as mathutils' to_euler(order): both branches with every angle in
+ * [-pi, pi], the one with the smaller |a| + |b| + |c| (ties: the one with |b| <= pi/2, resp.
+ * b in [0, pi]); so a plain Tait-Bryan result has |a| + |b| + |c| <= 3 pi / 2, a proper one
+ * |a| + |c| <= pi. With compat (a
+ * previous triple): among all triples giving the rotation, the one closest to compat in the sum
+ * of absolute differences (per angle the nearest 2 pi shift, then the closer branch). This is
+ * mathutils' to_euler(order, compat) whenever compat is within pi of the answer per angle; farther
+ * away Blender 3.x only unwraps differences above 5.1 rad (compatible_eul) and may return a
+ * farther triple, never a closer one.
  * gimbal (may be NULL) is set to 1 in gimbal lock (see MR_GIMBAL_EPS), else 0. In lock, without
  * compat the last angle c is 0 and the first carries the whole sum/difference (as Blender);
  * with compat the determined combination is split evenly between a and c from compat's values

@@ -51,7 +51,12 @@
  * rotation w x (p - o) with w = G e / |G e|. A rigid motion of a parent moves its child rigidly in
  * every inherit mode (orthogonalize, normalize, column lengths and determinants are all invariant
  * or equivariant under a rotation applied on the left), except that a hinge child's 3x3 ignores it:
- * below the first hinge on the path, everything translates with the hinge's head.
+ * below the first hinge on the path, everything translates with the hinge's head. (A mirrored G,
+ * det < 0 from a negative scale upstream, has M = -[Q e]x: w flips.) When G is not a similarity,
+ * M is no rotation and the non-FULL modes and hinges respond to it non-linearly (orthogonalize,
+ * normalize, column lengths, cube roots of determinants): there the column is computed by
+ * propagating the tangent dP = M P down the path with the forward-mode derivative of every step of
+ * bone_frame() (bone_pose_tangent()).
  * Prismatic: loc += axis d moves pose.t by L axis d and nothing else: the column is L axis.
  * Stretch: scale *= f (uniform, so pose.3x3 *= f: the bone's points scale about o), children that
  * inherit scale divide it out again (FULL, FIX_SHEAR, ALIGNED, AVERAGE all make the child's 3x3
@@ -206,13 +211,17 @@ static double normalize3(const double v[3], double out[3])
     return 0.0;
 }
 
-/* Unit quaternion (w, x, y, z) -> rotation matrix. */
-static inline void quat_to_m3(const double *q, double m[9])
+/* The rotation of q / |q| straight from q: R = I + (2 / |q|^2) (...), the unit formula with 2
+ * replaced by 2 / |q|^2, so no square root (the hot path). Identity for a zero quaternion, as
+ * Blender's normalize_qt_qt gives. */
+static inline void quat_any_to_m3(const double *q, double m[9])
 {
     double w = q[0], x = q[1], y = q[2], z = q[3];
-    double xx = 2 * x * x, yy = 2 * y * y, zz = 2 * z * z;
-    double xy = 2 * x * y, xz = 2 * x * z, yz = 2 * y * z;
-    double wx = 2 * w * x, wy = 2 * w * y, wz = 2 * w * z;
+    double d = w * w + x * x + y * y + z * z;
+    double f = d > 0.0 ? 2.0 / d : 0.0;
+    double xx = f * x * x, yy = f * y * y, zz = f * z * z;
+    double xy = f * x * y, xz = f * x * z, yz = f * y * z;
+    double wx = f * w * x, wy = f * w * y, wz = f * w * z;
     m[0] = 1 - yy - zz;
     m[1] = xy - wz;
     m[2] = xz + wy;
@@ -733,21 +742,31 @@ void mr_skel_fk_unchecked(const mr_skel *s, const double *pose, double *mats)
     for (size_t b = 0; b < s->n; b++) {
         const double *v = pose + MR_POSE_STRIDE * b;
         double *M = mats + 16 * b;
-        double q[4], R[9];
-        quat_normalized(v + 3, q);
-        quat_to_m3(q, R);
+        double R[9];
+        quat_any_to_m3(v + 3, R);
         int connected = (s->flags[b] & MR_BONE_CONNECTED) != 0;
-        if (s->fast[b]) {
-            /* The usual case: pose = P * O * chan (FULL inheritance, local location). */
-            const double *P = mats + 16 * (size_t)s->parent[b];
+        int p = s->parent[b];
+        if (s->fast[b] || (p < 0 && !(s->flags[b] & MR_BONE_NO_LOCAL_LOCATION))) {
+            /* The usual case, pose = P * O * chan (FULL inheritance, local location), and roots
+             * (pose = rest * chan): A = P.3x3 * O.3x3 = L, h = P * O.t. */
             const double *o = s->offs + 12 * b;
             double A[9];
-            for (int r = 0; r < 3; r++) {
-                const double p0 = P[4 * r], p1 = P[4 * r + 1], p2 = P[4 * r + 2];
-                A[3 * r] = p0 * o[0] + p1 * o[4] + p2 * o[8];
-                A[3 * r + 1] = p0 * o[1] + p1 * o[5] + p2 * o[9];
-                A[3 * r + 2] = p0 * o[2] + p1 * o[6] + p2 * o[10];
-                M[4 * r + 3] = p0 * o[3] + p1 * o[7] + p2 * o[11] + P[4 * r + 3];
+            if (p >= 0) {
+                const double *P = mats + 16 * (size_t)p;
+                for (int r = 0; r < 3; r++) {
+                    const double p0 = P[4 * r], p1 = P[4 * r + 1], p2 = P[4 * r + 2];
+                    A[3 * r] = p0 * o[0] + p1 * o[4] + p2 * o[8];
+                    A[3 * r + 1] = p0 * o[1] + p1 * o[5] + p2 * o[9];
+                    A[3 * r + 2] = p0 * o[2] + p1 * o[6] + p2 * o[10];
+                    M[4 * r + 3] = p0 * o[3] + p1 * o[7] + p2 * o[11] + P[4 * r + 3];
+                }
+            } else {
+                for (int r = 0; r < 3; r++) {
+                    A[3 * r] = o[4 * r];
+                    A[3 * r + 1] = o[4 * r + 1];
+                    A[3 * r + 2] = o[4 * r + 2];
+                    M[4 * r + 3] = o[4 * r + 3];
+                }
             }
             const double sx = v[7], sy = v[8], sz = v[9];
             double l0 = 0, l1 = 0, l2 = 0;
@@ -922,8 +941,16 @@ static void rotation_frame(const mr_skel *s, size_t b, const double *pose, const
     }
 }
 
+/* The rotation frame of the last bone seen, shared by its (up to 3) rotational columns. */
+typedef struct frame_cache {
+    int bone;       /* -1: empty */
+    int similar;    /* G is a similarity (within MR_SIMILARITY_EPS) */
+    double G[9];
+    double Gi[9];   /* G^-1, when not similar */
+} frame_cache;
+
 static void make_gen(const mr_skel *s, const mr_dof *d, const double *pose, const double *mats,
-                     gen *g)
+                     frame_cache *fc, gen *g)
 {
     size_t b = (size_t)d->bone;
     const double *Mb = mats + 16 * b;
@@ -941,23 +968,32 @@ static void make_gen(const mr_skel *s, const mr_dof *d, const double *pose, cons
         g->type = GEN_TRANS;
         return;
     }
-    double e[3] = {0, 0, 0}, G[9];
+    double e[3] = {0, 0, 0};
     if (d->kind == MR_JOINT_SPHERICAL)
         e[d->axis] = 1.0;
     else
         memcpy(e, s->joint[b].axis, sizeof e);
-    rotation_frame(s, b, pose, mats, G);
-    double c0[3], c1[3], c2[3];
-    col_get(G, 0, c0);
-    col_get(G, 1, c1);
-    col_get(G, 2, c2);
-    double n0 = dot3(c0, c0), n1 = dot3(c1, c1), n2 = dot3(c2, c2);
-    double tol = MR_SIMILARITY_EPS * n0;
-    if (fabs(n1 - n0) <= tol && fabs(n2 - n0) <= tol && fabs(dot3(c0, c1)) <= tol &&
-        fabs(dot3(c0, c2)) <= tol && fabs(dot3(c1, c2)) <= tol) {
+    if (fc->bone != (int)b) {
+        double *G = fc->G;
+        rotation_frame(s, b, pose, mats, G);
+        double c0[3], c1[3], c2[3];
+        col_get(G, 0, c0);
+        col_get(G, 1, c1);
+        col_get(G, 2, c2);
+        double n0 = dot3(c0, c0), n1 = dot3(c1, c1), n2 = dot3(c2, c2);
+        double tol = MR_SIMILARITY_EPS * n0;
+        fc->similar = fabs(n1 - n0) <= tol && fabs(n2 - n0) <= tol && fabs(dot3(c0, c1)) <= tol &&
+                      fabs(dot3(c0, c2)) <= tol && fabs(dot3(c1, c2)) <= tol;
+        if (!fc->similar) m3_inv(G, fc->Gi); /* G is regular: a checked pose has non-zero scales */
+        fc->bone = (int)b;
+    }
+    if (fc->similar) {
+        /* G = g Q: M = Q [e]x Q^T = det(Q) [Q e]x (a mirrored frame, from a negative scale
+         * upstream, turns the other way). */
         double ge[3];
-        m3_vec(G, e, ge);
+        m3_vec(fc->G, e, ge);
         double l = sqrt(dot3(ge, ge));
+        if (det3(fc->G) < 0.0) l = -l;
         g->w[0] = ge[0] / l;
         g->w[1] = ge[1] / l;
         g->w[2] = ge[2] / l;
@@ -965,11 +1001,297 @@ static void make_gen(const mr_skel *s, const mr_dof *d, const double *pose, cons
         return;
     }
     /* M = G [e]x G^-1: the exact linear velocity field of the rotation in armature space. */
-    double Gi[9], E[9] = {0, -e[2], e[1], e[2], 0, -e[0], -e[1], e[0], 0}, T[9];
-    m3_inv(G, Gi); /* G is regular: a checked pose has non-zero scales */
-    m3_mul(G, E, T);
-    m3_mul(T, Gi, g->M);
+    double E[9] = {0, -e[2], e[1], e[2], 0, -e[0], -e[1], e[0], 0}, T[9];
+    m3_mul(fc->G, E, T);
+    m3_mul(T, fc->Gi, g->M);
     g->type = GEN_LINEAR;
+}
+
+/* ---- tangents of the parent transform (the slow path of the Jacobian) ----------------------------
+ * A non-rigid field (GEN_LINEAR: an ancestor's non-uniform scale) changes the parent's 3x3 by
+ * dP = M P, which the non-FULL modes and hinges do not pass on as M: their orthogonalizations,
+ * normalizations, column lengths and determinants respond non-linearly. These functions are the
+ * forward-mode derivatives (value, tangent) of the functions above, step by step, so the
+ * Jacobian stays exact there too. */
+
+static void t_normalize3(const double v[3], const double dv[3], double n[3], double dn[3],
+                         double *len, double *dlen)
+{
+    double l = sqrt(dot3(v, v));
+    if (l * l > MR_NORMALIZE_TINY) {
+        double u[3] = {v[0] / l, v[1] / l, v[2] / l};
+        double dl = dot3(u, dv);
+        for (int i = 0; i < 3; i++) {
+            dn[i] = (dv[i] - u[i] * dl) / l; /* d(v/|v|) = (I - u u^T) dv / |v| */
+            n[i] = u[i];
+        }
+        if (len) *len = l;
+        if (dlen) *dlen = dl;
+    } else {
+        for (int i = 0; i < 3; i++) n[i] = dn[i] = 0.0;
+        if (len) *len = 0.0;
+        if (dlen) *dlen = 0.0;
+    }
+}
+
+/* d(a x b) = da x b + a x db */
+static void t_cross3(const double a[3], const double da[3], const double b[3], const double db[3],
+                     double c[3], double dc[3])
+{
+    double x[3], y[3], z[3];
+    cross3(da, b, x);
+    cross3(a, db, y);
+    cross3(a, b, z);
+    for (int i = 0; i < 3; i++) {
+        dc[i] = x[i] + y[i];
+        c[i] = z[i];
+    }
+}
+
+/* The derivative of orthogonalize_stable(), following it line by line. */
+static void t_orthogonalize_stable(double v1[3], double dv1[3], double v2[3], double dv2[3],
+                                   double v3[3], double dv3[3], int normalize)
+{
+    double l1 = dot3(v1, v1);
+    if (l1 > 0.0) {
+        double dl1 = 2.0 * dot3(v1, dv1);
+        double f2 = dot3(v2, v1) / l1, f3 = dot3(v3, v1) / l1;
+        double df2 = (dot3(dv2, v1) + dot3(v2, dv1) - f2 * dl1) / l1;
+        double df3 = (dot3(dv3, v1) + dot3(v3, dv1) - f3 * dl1) / l1;
+        for (int i = 0; i < 3; i++) {
+            dv2[i] -= df2 * v1[i] + f2 * dv1[i];
+            dv3[i] -= df3 * v1[i] + f3 * dv1[i];
+            v2[i] -= f2 * v1[i];
+            v3[i] -= f3 * v1[i];
+        }
+        if (normalize) t_normalize3(v1, dv1, v1, dv1, NULL, NULL);
+    }
+    double n2[3], dn2[3], n3[3], dn3[3], len2, dlen2, len3, dlen3;
+    t_normalize3(v2, dv2, n2, dn2, &len2, &dlen2);
+    t_normalize3(v3, dv3, n3, dn3, &len3, &dlen3);
+    double c = dot3(n2, n3), dc = dot3(dn2, n3) + dot3(n2, dn3);
+    if (fabs(c) > MR_ORTHO_MIN_COS && fabs(c) < MR_ORTHO_MAX_COS) {
+        double angle = acos(c), dangle = -dc / sqrt(1.0 - c * c);
+        double target = angle + (0.5 * MR_SK_PI - angle) / 2, dtarget = 0.5 * dangle;
+        double m[3], dm[3], u[3], du[3];
+        for (int i = 0; i < 3; i++) {
+            m[i] = n2[i] - n3[i] * c;
+            dm[i] = dn2[i] - dn3[i] * c - n3[i] * dc;
+        }
+        t_normalize3(m, dm, u, du, NULL, NULL);
+        double st = sin(target), ct = cos(target);
+        for (int i = 0; i < 3; i++) {
+            n2[i] = u[i] * st + n3[i] * ct;
+            dn2[i] = du[i] * st + u[i] * ct * dtarget + dn3[i] * ct - n3[i] * st * dtarget;
+        }
+        double t[3], dt[3], w[3], dw[3];
+        t_cross3(n2, dn2, n3, dn3, t, dt);
+        t_cross3(t, dt, n2, dn2, w, dw);
+        t_normalize3(w, dw, n3, dn3, NULL, NULL);
+        if (!normalize) {
+            double sa = sin(angle), sf = sqrt(sa), dsf = cos(angle) * dangle / (2.0 * sf);
+            for (int i = 0; i < 3; i++) {
+                v2[i] = n2[i] * len2 * sf;
+                dv2[i] = dn2[i] * len2 * sf + n2[i] * (dlen2 * sf + len2 * dsf);
+                v3[i] = n3[i] * len3 * sf;
+                dv3[i] = dn3[i] * len3 * sf + n3[i] * (dlen3 * sf + len3 * dsf);
+            }
+        }
+    }
+    if (normalize) {
+        memcpy(v2, n2, sizeof n2);
+        memcpy(dv2, dn2, sizeof dn2);
+        memcpy(v3, n3, sizeof n3);
+        memcpy(dv3, dn3, sizeof dn3);
+    }
+}
+
+static void t_orthogonalize_y(double m[9], double dm[9], int normalize)
+{
+    double x[3], y[3], z[3], dx[3], dy[3], dz[3];
+    col_get(m, 0, x);
+    col_get(m, 1, y);
+    col_get(m, 2, z);
+    col_get(dm, 0, dx);
+    col_get(dm, 1, dy);
+    col_get(dm, 2, dz);
+    t_orthogonalize_stable(y, dy, x, dx, z, dz, normalize);
+    col_set(m, 0, x);
+    col_set(m, 1, y);
+    col_set(m, 2, z);
+    col_set(dm, 0, dx);
+    col_set(dm, 1, dy);
+    col_set(dm, 2, dz);
+}
+
+/* d det(m) = the sum of the determinants with one column replaced by its tangent. */
+static double t_det3(const double m[9], const double dm[9])
+{
+    double c[3][3], d[3][3], x[3];
+    for (int k = 0; k < 3; k++) {
+        col_get(m, k, c[k]);
+        col_get(dm, k, d[k]);
+    }
+    double r = 0.0;
+    cross3(c[1], c[2], x);
+    r += dot3(d[0], x);
+    cross3(d[1], c[2], x);
+    r += dot3(c[0], x);
+    cross3(c[1], d[2], x);
+    r += dot3(c[0], x);
+    return r;
+}
+
+static void t_col_len(const double m[9], const double dm[9], int c, double *len, double *dlen)
+{
+    double v[3], dv[3], n[3], dn[3];
+    col_get(m, c, v);
+    col_get(dm, c, dv);
+    t_normalize3(v, dv, n, dn, len, dlen);
+}
+
+static void t_size_fix_shear(const double m[9], const double dm[9], double size[3], double dsize[3])
+{
+    for (int c = 0; c < 3; c++) t_col_len(m, dm, c, &size[c], &dsize[c]);
+    double vol = size[0] * size[1] * size[2];
+    if (vol != 0.0) {
+        double dvol = dsize[0] * size[1] * size[2] + size[0] * dsize[1] * size[2] +
+                      size[0] * size[1] * dsize[2];
+        double det = det3(m), ddet = t_det3(m, dm);
+        double x = fabs(det / vol);
+        /* x = |det| / vol, f = cbrt(x): df = f / 3 * (ddet / det - dvol / vol) */
+        double f = cbrt(x), df = f / 3.0 * (ddet / det - dvol / vol);
+        for (int c = 0; c < 3; c++) {
+            dsize[c] = dsize[c] * f + size[c] * df;
+            size[c] *= f;
+        }
+    }
+}
+
+/* Tangent of bone c's pose (dB 3x3, dt) given its parent's pose tangent (dP3, dPt). */
+static void bone_pose_tangent(const mr_skel *s, size_t c, const double *pose, const double *mats,
+                              const double dP3[9], const double dPt[3], double dB[9], double dt[3])
+{
+    const double *o = s->offs + 12 * c;
+    double O3[9] = {o[0], o[1], o[2], o[4], o[5], o[6], o[8], o[9], o[10]};
+    double Ot[3] = {o[3], o[7], o[11]};
+    unsigned fl = s->flags[c];
+    int mode = s->inherit[c];
+    size_t p = (size_t)s->parent[c];
+    const double *P = mats + 16 * p;
+    double P3[9];
+    m4_to_m3(P, P3);
+    double A[9], dA[9], post[3] = {1, 1, 1}, dpost[3] = {0, 0, 0}, dL[9];
+    m3_vec(dP3, Ot, dt);
+    for (int i = 0; i < 3; i++) dt[i] += dPt[i];
+    if (fl & MR_BONE_NO_LOCAL_LOCATION)
+        memcpy(dL, dP3, sizeof dL);
+    else
+        m3_mul(dP3, O3, dL);
+    int hinge = (fl & MR_BONE_NO_INHERIT_ROT) != 0;
+    if (!hinge && mode == MR_INHERIT_FULL) {
+        m3_mul(P3, O3, A);
+        m3_mul(dP3, O3, dA);
+    } else {
+        double T[9], dT[9], sz[3], dsz[3];
+        if (!hinge) {
+            memcpy(T, P3, sizeof T);
+            memcpy(dT, dP3, sizeof dT);
+            if (mode == MR_INHERIT_NONE || mode == MR_INHERIT_AVERAGE) {
+                t_orthogonalize_y(T, dT, 1);
+            } else if (mode == MR_INHERIT_ALIGNED || mode == MR_INHERIT_NONE_LEGACY) {
+                if (mode == MR_INHERIT_ALIGNED) t_orthogonalize_y(T, dT, 0);
+                for (int k = 0; k < 3; k++) {
+                    double v[3], dv[3], l, dl;
+                    col_get(T, k, v);
+                    col_get(dT, k, dv);
+                    t_normalize3(v, dv, v, dv, &l, &dl);
+                    col_set(T, k, v);
+                    col_set(dT, k, dv);
+                    if (mode == MR_INHERIT_ALIGNED) {
+                        post[k] = l;
+                        dpost[k] = dl;
+                    }
+                }
+            }
+        } else {
+            m4_to_m3(s->rest + 16 * p, T);
+            memset(dT, 0, sizeof dT);
+            if (mode == MR_INHERIT_FULL || mode == MR_INHERIT_FIX_SHEAR) {
+                if (mode == MR_INHERIT_FULL)
+                    for (int k = 0; k < 3; k++) t_col_len(P3, dP3, k, &sz[k], &dsz[k]);
+                else
+                    t_size_fix_shear(P3, dP3, sz, dsz);
+                for (int k = 0; k < 3; k++)
+                    for (int r = 0; r < 3; r++) {
+                        dT[3 * r + k] = T[3 * r + k] * dsz[k];
+                        T[3 * r + k] *= sz[k];
+                    }
+            } else if (mode == MR_INHERIT_ALIGNED) {
+                t_size_fix_shear(P3, dP3, post, dpost);
+            }
+        }
+        if (mode == MR_INHERIT_AVERAGE) {
+            double det = det3(P3), f = cbrt(fabs(det)), df = f / 3.0 * t_det3(P3, dP3) / det;
+            for (int i = 0; i < 9; i++) {
+                dT[i] = dT[i] * f + T[i] * df;
+                T[i] *= f;
+            }
+        }
+        m3_mul(T, O3, A);
+        m3_mul(dT, O3, dA);
+        if (mode == MR_INHERIT_FIX_SHEAR) t_orthogonalize_y(A, dA, 0);
+    }
+    /* pose.3x3 = A R S diag(post): dB = dA R S post + A R S dpost; pose.t = h + L loc. */
+    const double *v = pose + MR_POSE_STRIDE * c;
+    double R[9], RS[9], dRS[9], X[9], Y[9];
+    quat_any_to_m3(v + 3, R);
+    for (int r = 0; r < 3; r++)
+        for (int k = 0; k < 3; k++) {
+            RS[3 * r + k] = R[3 * r + k] * v[7 + k] * post[k];
+            dRS[3 * r + k] = R[3 * r + k] * v[7 + k] * dpost[k];
+        }
+    m3_mul(dA, RS, X);
+    m3_mul(A, dRS, Y);
+    for (int i = 0; i < 9; i++) dB[i] = X[i] + Y[i];
+    if (!(fl & MR_BONE_CONNECTED)) {
+        double dl[3];
+        m3_vec(dL, v, dl);
+        for (int i = 0; i < 3; i++) dt[i] += dl[i];
+    }
+}
+
+/* The exact column entries of effector (b, local) for a GEN_LINEAR DOF of bone a, through bones that
+ * do not carry the field: propagate the tangent down the path a -> b (found top-down by walking up
+ * from b once per depth level: O(depth^2), allocation-free; this is the rare slow path). */
+static void linear_column_exact(const mr_skel *s, const double *pose, const double *mats,
+                                const gen *g, int a, int b, const double local[3], double dp[3],
+                                double om[3])
+{
+    double dP3[9], dPt[3] = {0, 0, 0}, P3[9];
+    m4_to_m3(mats + 16 * (size_t)a, P3);
+    m3_mul(g->M, P3, dP3); /* the DOF bone itself: d pose.3x3 = M pose.3x3, head fixed */
+    for (int level = s->depth[a] + 1; level <= s->depth[b]; level++) {
+        int c = b;
+        while (s->depth[c] > level) c = s->parent[c];
+        double dB[9], dt[3];
+        bone_pose_tangent(s, (size_t)c, pose, mats, dP3, dPt, dB, dt);
+        memcpy(dP3, dB, sizeof dB);
+        memcpy(dPt, dt, sizeof dt);
+    }
+    m3_vec(dP3, local, dp);
+    for (int i = 0; i < 3; i++) dp[i] += dPt[i];
+    /* Orientation rows: the skew part of dB B^-1 (the angular velocity when B moves rigidly). */
+    double B[9], Bi[9], W[9];
+    m4_to_m3(mats + 16 * (size_t)b, B);
+    if (!m3_inv(B, Bi)) {
+        om[0] = om[1] = om[2] = 0.0;
+        return;
+    }
+    m3_mul(dP3, Bi, W);
+    om[0] = 0.5 * (W[7] - W[5]);
+    om[1] = 0.5 * (W[2] - W[6]);
+    om[2] = 0.5 * (W[3] - W[1]);
 }
 
 size_t mr_skel_jacobian(const mr_skel *s, const double *pose, const double *mats, size_t n_eff,
@@ -982,11 +1304,13 @@ size_t mr_skel_jacobian(const mr_skel *s, const double *pose, const double *mats
     gen g;
     memset(&g, 0, sizeof g);
     int g_bone = -1, g_kind = -1, g_axis = -2;
+    frame_cache fc;
+    fc.bone = -1;
     for (size_t k = 0; k < n_cols; k++) {
         const mr_dof *d = &s->dofs[cols ? cols[k] : k];
         int a = d->bone;
         if (a != g_bone || d->kind != g_kind || d->axis != g_axis) {
-            make_gen(s, d, pose, mats, &g);
+            make_gen(s, d, pose, mats, &fc, &g);
             g_bone = a;
             g_kind = d->kind;
             g_axis = d->axis;
@@ -996,9 +1320,11 @@ size_t mr_skel_jacobian(const mr_skel *s, const double *pose, const double *mats
             int b = (int)eff_bone[e];
             /* Walk up from the effector's bone to a's depth: is a an ancestor (or b itself)?
              * Remember the highest hinge strictly below a, and the child of a on the path. */
-            int c = b, cut = -1, below = -1;
+            int c = b, cut = -1, below = -1, field_breaks = 0;
             while (c >= 0 && s->depth[c] > s->depth[a]) {
                 if (s->flags[c] & MR_BONE_NO_INHERIT_ROT) cut = c;
+                if ((s->flags[c] & MR_BONE_NO_INHERIT_ROT) || s->inherit[c] != MR_INHERIT_FULL)
+                    field_breaks = 1;
                 below = c;
                 c = s->parent[c];
             }
@@ -1025,6 +1351,10 @@ size_t mr_skel_jacobian(const mr_skel *s, const double *pose, const double *mats
                 dp[2] = ref[2] - g.o[2];
                 break;
             default: {
+                if (g.type == GEN_LINEAR && field_breaks) {
+                    linear_column_exact(s, pose, mats, &g, a, b, eff_local + 3 * e, dp, om);
+                    break;
+                }
                 if (cut >= 0) {
                     const double *H = mats + 16 * (size_t)cut;
                     p[0] = H[3];

@@ -32,7 +32,7 @@
  *   revolute   1 DOF: q <- normalize(q * axis_angle(axis, d)), axis in the bone's own frame.
  *   prismatic  1 DOF: loc <- loc + axis * d (axis in the bone's rest frame, like Blender's
  *              location channels). Rejected on connected bones (Blender ignores their location).
- *   stretch    1 DOF (joint.stretch > 0, any kind but fixed): Blender's IK stretch. Blender scales the
+ *   stretch    1 DOF (joint.stretch > 0, any kind, even fixed): Blender's IK stretch. Blender scales the
  *              stretched bone's basis uniformly and divides that factor out of the chain child's
  *              scale (iksolver_plugin.c, "compensate for scaling received from parent"). So:
  *              scale <- scale * f with f = 1 + d (f clamped to >= MR_STRETCH_MIN_FACTOR), and every
@@ -40,16 +40,24 @@
  *              scale <- scale / f: the bone grows along its Y (and thickens), its children move with
  *              its tail but keep their size and orientation. Its dof.axis is 3, dof.kind MR_DOF_STRETCH.
  *
- * Jacobian: J * delta = the first-order change of the effectors under mr_skel_apply_step(delta).
+ * Jacobian: J * delta = the first-order change of the effectors under mr_skel_apply_step(delta)
+ * (tested against central differences of exactly that, for every DOF kind, flag and mode).
  * Rotational DOFs are rigid rotations in armature space about the bone's head o with axis w (unit,
  * armature space) whenever the frame the rotation acts in is a similarity (no non-uniform scale
- * inherited from ancestors; the bone's own scale may be anything): column = w x (p - o), and w for
+ * inherited from ancestors; the bone's own scale may be anything): column = w x (p - o), and w on
  * the orientation rows. Bones that do not inherit rotation (hinge) cut the rotation: below them the
  * motion is the translation of their head. When an ancestor's non-uniform scale makes the frame
- * non-similar, position rows use the exact linear field dp = L [e]x L^-1 (p - o) (L the frame,
- * e the local axis) through fully inheriting descendants; orientation rows then hold the skew part
- * of that field (see skeleton.c). Prismatic: the armature-space axis (orientation rows 0).
- * Stretch: d * (p - o) on the bone itself, d * (h_c - o) below its child c (orientation rows 0).
+ * non-similar, the motion is the linear field dp = L [e]x L^-1 (p - o) (L the frame, e the local
+ * axis) through fully inheriting descendants, and is propagated exactly (forward-mode derivatives of
+ * Blender's parent transform) through the other modes and hinges. Prismatic: the armature-space
+ * axis (orientation rows 0). Stretch: d * (p - o) on the bone itself, d * (h_c - o) below its child
+ * c (orientation rows 0). Orientation rows are the skew part of dB B^-1, B the effector bone's pose
+ * 3x3: its angular velocity whenever B moves rigidly (always, except below a non-similar frame,
+ * where no rotation describes the motion). Frames within MR_SIMILARITY_EPS (skeleton.c, 1e-6
+ * relative) of a similarity count as one, so float-stored rigs take the fast rigid formula.
+ *
+ * Thread safety: a skeleton is read-only for mr_skel_fk*, mr_skel_point, mr_skel_apply_step and
+ * mr_skel_jacobian (no scratch memory inside), so threads may share one; mr_skel_set_joint writes.
  */
 #ifndef MAREY_SKELETON_H
 #define MAREY_SKELETON_H
@@ -95,10 +103,12 @@ enum mr_limit_model { MR_LIMIT_BLENDER = 0, MR_LIMIT_BOX, MR_LIMIT_MODEL_COUNT }
 
 #define MR_POSE_STRIDE 10 /* loc(3) quat wxyz(4) scale(3): a bone's basis, as Blender stores it */
 
-/* A rest matrix's 3x3 must be orthonormal (|R^T R - I| entries) within this: Blender stores
- * matrix_local in float (eps 1.2e-7) after a few products, so 1e-5 passes every real rig and
- * rejects any scaled or sheared matrix. Its last row must be (0, 0, 0, 1) within the same. */
-#define MR_RIGID_EPS 1e-5
+/* A rest matrix's 3x3 must be orthonormal (|R^T R - I| entries, |det R - 1|) within this, and its
+ * last row (0, 0, 0, 1). Blender builds matrix_local in float as a product down the chain, so the
+ * error grows with depth: measured up to 2.5e-5 on random 14-bone Blender 3.4 rigs. 1e-3 leaves room
+ * for deep chains and still rejects any real scale or shear (a scale of 1.01 is 2e-2 off). Nothing
+ * in the core assumes exact orthonormality (offsets use a true inverse). */
+#define MR_RIGID_EPS 1e-3
 
 /* Stretch factors below this are clamped: a bone never collapses to zero scale (Blender's IK
  * keeps its stretch translation above a small positive limit for the same reason). */

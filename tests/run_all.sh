@@ -32,9 +32,12 @@ total_failed=0
 summary=()
 any_failed=0
 
-# count WORD FILE MODE -> the number before WORD ("12 passed"); MODE "last" takes the last line
-# that has one (pytest's closing line), "sum" adds every line (one closing line per C test
-# program). pytest's "1 error"/"2 errors" count as failures.
+# count WORD FILE MODE -> the number before WORD ("12 passed") in a layer's log.
+#   last: pytest; the closing line is the last one with a count ("3 failed, 10 passed in 1.2s");
+#         "1 error"/"2 errors" count as failed.
+#   sum:  C; every test program prints exactly "N passed, N failed" (tests/c/check.h) after the
+#         Makefile's "== bin/test_x" line; the lines are added up, and a program that printed no
+#         such line (it crashed, e.g. a sanitizer abort) counts as one failure.
 count() {
     local word=$1 file=$2 mode=$3 pattern
     case $word in
@@ -42,12 +45,19 @@ count() {
         *) pattern="[0-9]+ $word" ;;
     esac
     if [ "$mode" = last ]; then
-        # the closing line is the last one mentioning passed/failed/no tests ran
         local line
         line=$(grep -E '[0-9]+ (passed|failed|errors?|skipped)|no tests ran' "$file" | tail -n 1)
         printf '%s\n' "$line" | grep -oE "$pattern" | awk '{s += $1} END {print s + 0}'
     else
-        grep -E '^[^=]*[0-9]+ passed' "$file" | grep -oE "$pattern" | awk '{s += $1} END {print s + 0}'
+        local n
+        n=$(grep -E '^[0-9]+ passed, [0-9]+ failed$' "$file" | grep -oE "$pattern" | awk '{s += $1} END {print s + 0}')
+        if [ "$word" = failed ]; then
+            local programs summaries
+            programs=$(grep -cE '^== ' "$file")
+            summaries=$(grep -cE '^[0-9]+ passed, [0-9]+ failed$' "$file")
+            [ "$programs" -le "$summaries" ] || n=$((n + programs - summaries))
+        fi
+        echo "$n"
     fi
 }
 

@@ -9,6 +9,11 @@ buffers of ~1e6 elements with a preallocated output (what the add-on does with w
 buffers); mathutils: the same work on ~1e5 prebuilt objects in a Python loop (what a script
 without marey does). Each figure is the best of several repeats, in ns per element. One line per
 case: case, ours, mathutils, ratio. Goal (issue #2): ratio >= 10.
+
+A second figure for ours, on a batch of 1e4 elements called 100 times, shows the loop when its
+buffers fit in cache (at 1e6 elements quaternion -> matrix moves ~100 bytes per element through
+memory): equal figures mean the loop is bound by arithmetic, not bandwidth. The ratio is
+computed from the 1e6 figure.
 """
 import argparse
 import math
@@ -28,6 +33,8 @@ GOAL_RATIO = 10.0
 # Distinct random inputs; larger buffers repeat them (the values, not the memory), which keeps
 # set-up time in Python short without making the C loop's working set any smaller.
 DISTINCT = 100_000
+SMALL = 10_000       # elements of the in-cache batch
+SMALL_CALLS = 100    # calls per timing of the in-cache batch
 
 
 def parse_args(argv):
@@ -99,22 +106,36 @@ def main():
         for q in mu_qa:
             q.to_matrix()
 
+    k = min(SMALL, n)
+    s_qa, s_qb, s_t, s_e = buf_qa[:4 * k], buf_qb[:4 * k], buf_t[:k], buf_e[:3 * k]
+    s_out4, s_out9 = out4[:4 * k], out9[:9 * k]
+
+    def calls(fn):
+        def run():
+            for _ in range(SMALL_CALLS):
+                fn()
+        return run
+
     cases = [
-        ("slerp", lambda: _marey.slerp_batch(buf_qa, buf_qb, buf_t, out4), mu_slerp),
-        ("euler_to_quat", lambda: _marey.euler_to_quat_batch(buf_e, "XYZ", out4), mu_euler),
-        ("quat_to_matrix", lambda: _marey.quat_to_matrix_batch(buf_qa, out9), mu_matrix),
+        ("slerp", lambda: _marey.slerp_batch(buf_qa, buf_qb, buf_t, out4),
+         calls(lambda: _marey.slerp_batch(s_qa, s_qb, s_t, s_out4)), mu_slerp),
+        ("euler_to_quat", lambda: _marey.euler_to_quat_batch(buf_e, "XYZ", out4),
+         calls(lambda: _marey.euler_to_quat_batch(s_e, "XYZ", s_out4)), mu_euler),
+        ("quat_to_matrix", lambda: _marey.quat_to_matrix_batch(buf_qa, out9),
+         calls(lambda: _marey.quat_to_matrix_batch(s_qa, s_out9)), mu_matrix),
     ]
-    print(f"bench_rotation: _marey batch of {n} elements vs mathutils loop of {m}, best of "
-          f"{opts.repeat}, Blender's Python {sys.version.split()[0]}")
-    print(f"{'case':<16} {'marey ns/el':>12} {'mathutils ns/el':>16} {'ratio':>8}")
+    print(f"bench_rotation: _marey batch of {n} elements (and {k} in cache) vs mathutils loop "
+          f"of {m}, best of {opts.repeat}, Blender's Python {sys.version.split()[0]}")
+    print(f"{'case':<16} {'marey ns/el':>12} {'(in cache)':>11} {'mathutils ns/el':>16} {'ratio':>8}")
     worst = math.inf
-    for name, ours, theirs in cases:
+    for name, ours, ours_small, theirs in cases:
         ours()  # warm-up: page in the output buffer, resolve the call once
         ns_ours = best_ns(ours, opts.repeat) / n
+        ns_small = best_ns(ours_small, opts.repeat) / (k * SMALL_CALLS)
         ns_theirs = best_ns(theirs, max(1, opts.repeat // 2 + 1)) / m
         ratio = ns_theirs / ns_ours
         worst = min(worst, ratio)
-        print(f"{name:<16} {ns_ours:12.2f} {ns_theirs:16.1f} {ratio:7.1f}x")
+        print(f"{name:<16} {ns_ours:12.2f} {ns_small:11.2f} {ns_theirs:16.1f} {ratio:7.1f}x")
     verdict = "met" if worst >= GOAL_RATIO else "NOT met"
     print(f"goal >= {GOAL_RATIO:.0f}x per element: {verdict} (worst ratio {worst:.1f}x)")
     return 0

@@ -14,7 +14,7 @@ import bpy
 import pytest
 from mathutils import Vector
 
-from test_rig_builders import add_empty, add_ik, chain_rig, edit_bones, key_location, new_armature
+from test_rig_builders import marey_modules, add_empty, add_ik, chain_rig, edit_bones, key_location, new_armature
 
 # Issue #4's bound for the baked pose, relative to the chain's length.
 TIP_REL_TOL = 1e-5
@@ -112,7 +112,7 @@ def test_baked_quaternion_curves_are_sign_continuous_and_grouped_by_bone(clean_s
 
 def test_bake_leaves_other_curves_and_keys_outside_the_range_identical(clean_scene, marey_addon):
     obj, target, con = _chain_scene(3, 30)
-    curves = marey_addon.curves
+    curves = marey_modules(marey_addon).curves
     pb0, pb1 = obj.pose.bones["b00"], obj.pose.bones["b01"]
     for f in (1, 12, 30):  # a location channel of a chain bone, across the whole range
         pb0.location = (0.01 * f, 0.0, 0.0)
@@ -169,9 +169,9 @@ def test_bake_switches_euler_bones_to_quaternion_and_keeps_their_old_curves(clea
         pb.rotation_mode = 'ZXY'
         pb.rotation_euler = (0.1, 0.2, 0.0)
         pb.keyframe_insert("rotation_euler", frame=1, group=pb.name)
-    before = marey_addon.curves.snapshot(obj.animation_data.action)
+    before = marey_modules(marey_addon).curves.snapshot(obj.animation_data.action)
     bpy.ops.marey.bake_ik(frame_start=1, frame_end=10)
-    after = marey_addon.curves.snapshot(obj.animation_data.action)
+    after = marey_modules(marey_addon).curves.snapshot(obj.animation_data.action)
     for key, entry in before.items():
         assert after[key] == entry
     assert all(pb.rotation_mode == 'QUATERNION' for pb in obj.pose.bones)
@@ -240,14 +240,18 @@ def test_bake_with_an_explicit_goal_needs_no_constraint(clean_scene, marey_addon
 
 
 def test_bake_has_the_undo_flag_and_undo_restores_the_action(clean_scene, marey_addon):
-    """Undo in -b: the operator carries REGISTER and UNDO; an undo step is pushed by hand before
-    the bake (bpy.ops.ed.undo_push) and bpy.ops.ed.undo goes back to it."""
+    """Undo in -b: an operator called from Python pushes no undo step there (checked: after
+    bpy.ops.marey.bake_ik alone, ed.undo's poll fails), so the steps the UI would push around an
+    UNDO operator are pushed by hand (ed.undo_push before and after); ed.undo then goes back to
+    the state before the bake: no action, constraint unmuted."""
     assert {'REGISTER', 'UNDO'} <= set(bpy.types.MAREY_OT_bake_ik.bl_options)
     obj, target, con = _chain_scene(3, 10)
     bpy.ops.ed.undo_push(message="before bake")
-    bpy.ops.marey.bake_ik(frame_start=1, frame_end=10)
+    assert bpy.ops.marey.bake_ik(frame_start=1, frame_end=10, mute_constraints=True) == {'FINISHED'}
+    bpy.ops.ed.undo_push(message="Bake IK")
     obj = bpy.data.objects["Chain"]
     assert obj.animation_data is not None and obj.animation_data.action is not None
+    assert obj.pose.bones["b02"].constraints[0].mute
     bpy.ops.ed.undo()
     obj = bpy.data.objects["Chain"]  # undo reloads the data: old references are stale
     assert obj.animation_data is None or obj.animation_data.action is None

@@ -282,13 +282,15 @@ def test_read_bone_rotation_matches_blender_evaluation(clean_scene, curves, rng,
         else:
             pb.rotation_euler = [rng.uniform(-4, 4) for _ in range(3)]
             pb.keyframe_insert("rotation_euler", frame=f)
-    frames = [rng.uniform(-5, 55) for _ in range(60)]
+    # Times in 1/8 frames: exact in float32, so Blender's frame_set (frame + subframe) and
+    # fcurve.evaluate see the very same time (else float32 time rounding moves fast curves).
+    frames = [rng.randrange(-5 * 8, 55 * 8) / 8.0 for _ in range(60)]
     got = curves.read_bone_rotation(obj, "A", frames)
     assert len(got) == 4 * len(frames)
     for k, f in enumerate(frames):
         bpy.context.scene.frame_set(int(math.floor(f)), subframe=f - math.floor(f))
         want = pb.matrix_basis.to_quaternion()
-        assert qangle(got[4 * k:4 * k + 4], want) < F32_ANGLE, (mode, f)
+        assert qangle(got[4 * k:4 * k + 4], want) < f32_angle((4.0, 4.0, 4.0)), (mode, f)  # |keys| <= 4
     for k in range(len(frames) - 1):  # sign-continuous in the order asked
         assert sum(got[4 * k + i] * got[4 * k + 4 + i] for i in range(4)) >= 0.0
 

@@ -16,8 +16,11 @@ from mathutils import Euler, Matrix, Quaternion, Vector
 import _marey
 
 FLT_EPS = 2.0 ** -23
-# Quaternion -> matrix: mathutils (quat_to_mat3) works in double and rounds each entry once.
-TOL_QUAT_TO_MATRIX = 4 * FLT_EPS
+# Quaternion -> matrix: mathutils (quat_to_mat3) works in double and rounds each entry once
+# (eps/2), but its formula assumes |q| = 1, and a float32-rounded unit quaternion has |q|^2 off 1
+# by up to ~2 eps (four components, each rounded by eps/2 relative): entries of a formula that
+# normalizes and of one that does not differ by up to ~2 |q|^2 - 1| ~ 4 eps. Total ~4.5 eps.
+TOL_QUAT_TO_MATRIX = 8 * FLT_EPS
 # Matrix -> quaternion: float sqrtf of a trace >= 1/4 and a division by it, then products and a
 # normalization: ~8 roundings on values <= 1 (the largest component >= 1/2 divides).
 TOL_MATRIX_TO_QUAT = 16 * FLT_EPS
@@ -32,6 +35,8 @@ TOL_SLERP = 16 * FLT_EPS
 # (interp_dot_slerp's eps), whose result is off the unit sphere by up to ~(1 - cos(W/2)) ~ 2.5e-5:
 # not an oracle there. Pairs within this margin of that threshold are left out.
 MATHUTILS_SLERP_LERP_DOT = 1.0 - 2e-4
+# Euler -> quaternion (the batch and track tests here): as test_mathutils_euler.py.
+TOL_EULER_TO_QUAT = 8 * FLT_EPS
 # Axis-angle -> quaternion / matrix: float normalization of the axis, sinf/cosf, products.
 TOL_AXIS_ANGLE = 8 * FLT_EPS
 # Quaternion -> axis-angle: mathutils' angle is 2 acosf(w), ill-conditioned where |w| -> 1 (error
@@ -185,7 +190,7 @@ def test_euler_and_matrix_batches_match_mathutils(rng):
         mu = [Euler([a[order.index(axis)] for axis in "XYZ"], order) for a in angles]
         worst = max(quat_diff_up_to_sign(out[4 * i:4 * i + 4], tuple(mu[i].to_quaternion()))
                     for i in range(len(angles)))
-        assert worst <= 8 * FLT_EPS, f"{order}: max component difference {worst:.3g}"  # as TOL_EULER_TO_QUAT
+        assert worst <= TOL_EULER_TO_QUAT, f"{order}: max component difference {worst:.3g}"
     quats = [random_quat(rng) for _ in range(N)] + special_quats()
     mats = _marey.quat_to_matrix_batch(array("d", [c for q in quats for c in q]))
     assert len(mats) == 9 * len(quats)
@@ -292,6 +297,6 @@ def test_euler_track_to_quat_matches_mathutils_and_is_sign_continuous(rng):
     assert len(out) == 4 * n
     for i, a in enumerate(angles):
         q = out[4 * i:4 * i + 4]
-        assert quat_diff_up_to_sign(q, tuple(Euler(a, "XYZ").to_quaternion())) <= 8 * FLT_EPS
+        assert quat_diff_up_to_sign(q, tuple(Euler(a, "XYZ").to_quaternion())) <= TOL_EULER_TO_QUAT
         if i:
             assert sum(x * y for x, y in zip(q, out[4 * i - 4:4 * i])) >= 0.0, f"sign flip at frame {i}"

@@ -234,7 +234,10 @@ def test_undo_restores_the_action(clean_scene, mods):
     before = curves.snapshot(obj.animation_data.action)
     modes = [pb.rotation_mode for pb in obj.pose.bones]
     bpy.ops.ed.undo_push(message="before rebake")
-    assert bpy.ops.marey.rebake_rotation(bones="ANIMATED", target_mode="QUATERNION", resample="FRAMES") == {"FINISHED"}
+    # undo=True: called from Python, an operator pushes its undo step only when asked (as the UI
+    # does), and then only if it has the UNDO flag: this is what pins the flag.
+    assert bpy.ops.marey.rebake_rotation("EXEC_DEFAULT", True, bones="ANIMATED", target_mode="QUATERNION",
+                                         resample="FRAMES") == {"FINISHED"}
     assert curves.snapshot(bpy.data.objects["Rig"].animation_data.action) != before
     bpy.ops.ed.undo()
     obj = bpy.data.objects["Rig"]  # undo reloads the data: old Python references are stale
@@ -251,6 +254,8 @@ def test_slerp_tolerance_is_reported_and_validated(clean_scene, mods):
         rebake.rebake_bones(obj, ["b0"], "QUATERNION", "SLERP", tolerance=float("nan"))
     with pytest.raises(rebake.RebakeError, match=r"^rebake_rotation\(\): unknown target"):
         rebake.rebake_bones(obj, ["b0"], "ZYZ")
-    res = rebake.rebake_bones(obj, ["b0"], "QUATERNION", "SLERP", tolerance=math.radians(0.05))
-    assert res[0]["max_error"] <= math.radians(0.05) and res[0]["unmet"] == 0
+    # Key steps of 0.35 rad: nlerp strays ~0.01 degree from slerp, so 0.003 degree needs new keys.
+    tol = math.radians(0.003)
+    res = rebake.rebake_bones(obj, ["b0"], "QUATERNION", "SLERP", tolerance=tol)
+    assert res[0]["max_error"] <= tol and res[0]["unmet"] == 0
     assert res[0]["keys"] > len(KEY_FRAMES)

@@ -5,6 +5,7 @@ The builders make armatures through Blender's own edit-bone API, so every matrix
 as an oracle is Blender's. Imported by the other test files as `test_rig_builders` (pytest puts
 this folder on sys.path: it has no __init__.py).
 """
+import importlib
 import math
 
 import bpy
@@ -12,6 +13,14 @@ from mathutils import Matrix, Vector
 
 INHERIT_SCALE_MODES = ('FULL', 'FIX_SHEAR', 'ALIGNED', 'AVERAGE', 'NONE', 'NONE_LEGACY')
 ROTATION_MODES = ('QUATERNION', 'XYZ', 'XZY', 'YXZ', 'YZX', 'ZXY', 'ZYX', 'AXIS_ANGLE')
+
+
+def marey_modules(marey):
+    """The enabled add-on package with its submodules imported (rig, goals, curves, operators
+    are imported lazily by the add-on itself), so tests can reach marey.rig etc."""
+    for name in ("rig", "goals", "curves", "operators"):
+        importlib.import_module(marey.__name__ + "." + name)
+    return marey
 
 
 def new_armature(name="Rig", location=(0.0, 0.0, 0.0)):

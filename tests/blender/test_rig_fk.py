@@ -14,7 +14,7 @@ import bpy
 import pytest
 from mathutils import Vector
 
-from test_rig_builders import (INHERIT_SCALE_MODES, ROTATION_MODES, edit_bones, new_armature,
+from test_rig_builders import (marey_modules, INHERIT_SCALE_MODES, ROTATION_MODES, edit_bones, new_armature,
                                random_pose, random_rig, random_rotation_value, set_rotation)
 
 # The property's bound, relative to the rig's size (issue #4). Blender evaluates in float32
@@ -38,7 +38,7 @@ def fk_report(marey, obj):
     """(relative error, description of the worst bone): the largest distance between Blender's
     and marey's images of the bone-local points head, tail, head+L*X and head+L*Z, over the rig's
     size (the larger of rest and posed extents)."""
-    R = marey.rig
+    R = marey_modules(marey).rig
     rig = R.Rig(obj)
     skel = rig.skeleton()
     fk = skel.fk(R.read_pose(rig))
@@ -128,8 +128,8 @@ def test_read_pose_gives_the_rotation_blender_builds_the_basis_from(clean_scene,
     for value in values:
         set_rotation(pb, mode, value)
         pb.scale = (1.0, 1.0, 1.0)
-        rig = marey_addon.rig.Rig(obj)
-        pose = marey_addon.rig.read_pose(rig)
+        rig = marey_modules(marey_addon).rig.Rig(obj)
+        pose = marey_modules(marey_addon).rig.read_pose(rig)
         ours = _marey.quat_to_matrix(pose[3:7])
         theirs = pb.matrix_basis.to_3x3()
         err = max(abs(ours[r][c] - theirs[r][c]) for r in range(3) for c in range(3))
@@ -144,11 +144,11 @@ def test_write_pose_in_the_bones_mode_sets_the_solved_rotation(clean_scene, mare
     edit_bones(obj, [{"name": "a", "head": (0, 0, 0), "tail": (0, 1, 0)}])
     pb = obj.pose.bones["a"]
     set_rotation(pb, mode, random_rotation_value(rng, mode))
-    rig = marey_addon.rig.Rig(obj)
+    rig = marey_modules(marey_addon).rig.Rig(obj)
     for _ in range(6):
         q = _marey.quat_normalize([rng.gauss(0, 1) for _ in range(4)])
         pose = array('d', [0, 0, 0, *q, 1, 1, 1])
-        marey_addon.rig.write_pose(rig, pose, [0], keep_mode=True)
+        marey_modules(marey_addon).rig.write_pose(rig, pose, [0], keep_mode=True)
         assert pb.rotation_mode == mode
         theirs = pb.matrix_basis.to_3x3()
         ours = _marey.quat_to_matrix(q)
@@ -162,16 +162,16 @@ def test_write_pose_switches_to_quaternion_unless_keeping_the_mode(clean_scene, 
     edit_bones(obj, [{"name": "a", "head": (0, 0, 0), "tail": (0, 1, 0)}])
     pb = obj.pose.bones["a"]
     pb.rotation_mode = 'ZXY'
-    rig = marey_addon.rig.Rig(obj)
+    rig = marey_modules(marey_addon).rig.Rig(obj)
     q = (math.cos(0.4), math.sin(0.4), 0.0, 0.0)
-    marey_addon.rig.write_pose(rig, array('d', [0, 0, 0, *q, 1, 1, 1]), [0], keep_mode=False)
+    marey_modules(marey_addon).rig.write_pose(rig, array('d', [0, 0, 0, *q, 1, 1, 1]), [0], keep_mode=False)
     assert pb.rotation_mode == 'QUATERNION'
     assert max(abs(a - b) for a, b in zip(pb.rotation_quaternion, q)) < 1e-7
 
 
 def test_rig_lists_parents_before_children_and_maps_every_pose_bone(clean_scene, marey_addon, rng):
     obj = random_rig(rng, 15)
-    rig = marey_addon.rig.Rig(obj)
+    rig = marey_modules(marey_addon).rig.Rig(obj)
     assert sorted(rig.names) == sorted(b.name for b in obj.data.bones)
     for i, p in enumerate(rig.parents):
         assert p < i
@@ -184,4 +184,4 @@ def test_rig_lists_parents_before_children_and_maps_every_pose_bone(clean_scene,
 def test_rig_of_a_mesh_is_a_clear_error(clean_scene, marey_addon):
     bpy.ops.mesh.primitive_cube_add()
     with pytest.raises(ValueError, match="not an armature"):
-        marey_addon.rig.Rig(bpy.context.active_object)
+        marey_modules(marey_addon).rig.Rig(bpy.context.active_object)

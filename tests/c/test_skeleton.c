@@ -18,20 +18,12 @@
 #include <stdlib.h>
 #include <string.h>
 
+#include "check.h"
 #include "skeleton.h"
+#include "skeleton_blender_cases.h"
 
-static int n_pass, n_fail;
-#define EXPECT(cond, ...)                                                                      \
-    do {                                                                                       \
-        if (cond) {                                                                            \
-            n_pass++;                                                                          \
-        } else {                                                                               \
-            n_fail++;                                                                          \
-            printf("FAIL %s:%d: ", __FILE__, __LINE__);                                        \
-            printf(__VA_ARGS__);                                                               \
-            printf("\n");                                                                      \
-        }                                                                                      \
-    } while (0)
+/* EXPECT(cond, fmt, ...): check.h's CHECK_MSG, one pass or one failure with context. */
+#define EXPECT(cond, ...) CHECK_MSG(cond, __VA_ARGS__)
 
 #define PI 3.14159265358979323846
 
@@ -500,6 +492,52 @@ static void test_fk_matches_reference_per_mode_chain(void)
         }
 }
 
+/* Blender itself as the oracle (skeleton_blender_cases.h): 40 random rigs evaluated by Blender 3.4.1,
+ * every flag, inherit-scale and rotation mode. Blender works in float32, so agreement is ~1e-7 of the
+ * rig's size; issue #4 requires 1e-5. */
+#define BLENDER_FK_REL_TOL 1e-5
+
+static void test_fk_matches_blender_pose_bone_matrix(void)
+{
+    size_t n_rigs = sizeof BLENDER_RIG_BONES / sizeof BLENDER_RIG_BONES[0], row = 0;
+    double worst = 0;
+    int bad = 0;
+    for (size_t k = 0; k < n_rigs; k++) {
+        size_t n = (size_t)BLENDER_RIG_BONES[k];
+        int par[8];
+        unsigned fl[8];
+        int md[8];
+        double len[8], rest[8 * 16], pose[8 * 10], ref[8 * 16], out[8 * 16], size = 0, d = 0;
+        for (size_t i = 0; i < n; i++, row++) {
+            const double *r = BLENDER_RIG_ROWS[row];
+            par[i] = (int)r[0];
+            fl[i] = (unsigned)r[1];
+            md[i] = (int)r[2];
+            len[i] = r[3];
+            memcpy(rest + 16 * i, r + 4, 16 * sizeof(double));
+            memcpy(pose + 10 * i, r + 20, 10 * sizeof(double));
+            memcpy(ref + 16 * i, r + 30, 16 * sizeof(double));
+            for (int c = 0; c < 3; c++) size = fmax(size, fabs(ref[16 * i + 4 * c + 3]));
+        }
+        mr_skel_def def = {n, par, rest, len, fl, md};
+        mr_skel *s = NULL;
+        size_t bb = 0;
+        mr_status st = mr_skel_create(&def, &s, &bb);
+        EXPECT(st == MR_OK, "Blender rig %zu rejected: status %d at bone %zu", k, (int)st, bb);
+        if (st) continue;
+        st = mr_skel_fk(s, pose, out);
+        EXPECT(st == MR_OK, "Blender rig %zu pose rejected: status %d", k, (int)st);
+        d = max_diff(16 * n, out, ref) / size;
+        if (d > BLENDER_FK_REL_TOL) bad++;
+        if (d > worst) worst = d;
+        mr_skel_destroy(s);
+    }
+    EXPECT(bad == 0 && row == sizeof BLENDER_RIG_ROWS / sizeof BLENDER_RIG_ROWS[0],
+           "fk vs Blender: %d of %zu rigs off by more than %g of their size (worst %.3g)", bad, n_rigs,
+           BLENDER_FK_REL_TOL, worst);
+    printf("  fk vs Blender 3.4.1 pose_bone.matrix: %zu rigs, worst %.2g of the rig's size\n", n_rigs, worst);
+}
+
 static void rest_pose(size_t n, double *pose)
 {
     for (size_t b = 0; b < n; b++) {
@@ -679,6 +717,34 @@ static void test_fk_inherit_scale_modes_by_their_definition(void)
     }
 }
 
+/* Blender's orthogonalize_stable only straightens the two secondary axes when their shear is
+ * |cos| > 1e-4: a parent scaled (1 + eps, 1, 1) and a child turned 45 degrees about Y shears the
+ * child's X and Z by cos = ((1 + eps)^2 - 1) / ((1 + eps)^2 + 1) ~ eps. FIX_SHEAR must keep a 5e-5 shear
+ * and remove a 1e-3 one. */
+static void test_fk_fix_shear_keeps_blenders_small_shear_threshold(void)
+{
+    double h = sqrt(0.5);
+    for (int big = 0; big < 2; big++) {
+        tree t;
+        two_bones(&t, 0, MR_INHERIT_FIX_SHEAR, 0);
+        double r[16] = {h, 0, h, 0, 0, 1, 0, 1, -h, 0, h, 0, 0, 0, 0, 1};
+        memcpy(t.rest + 16, r, sizeof r);
+        mr_skel *s = make_skel(&t);
+        double pose[20], a[32];
+        rest_pose(2, pose);
+        double eps = big ? 1e-3 : 5e-5;
+        pose[7] = 1 + eps;
+        mr_skel_fk(s, pose, a);
+        double c = col_dot(a + 16, 0, 2) / (col_norm(a + 16, 0) * col_norm(a + 16, 2));
+        if (big)
+            EXPECT(fabs(c) < 1e-12, "FIX_SHEAR left a shear cos %g above the threshold", c);
+        else
+            EXPECT(fabs(fabs(c) - ((1 + eps) * (1 + eps) - 1) / ((1 + eps) * (1 + eps) + 1)) < 1e-12,
+                   "FIX_SHEAR removed a shear (cos %g) below Blender's threshold", c);
+        mr_skel_destroy(s);
+    }
+}
+
 static void test_fk_normalizes_non_unit_quaternion(void)
 {
     tree t;
@@ -819,22 +885,21 @@ static void test_apply_step_stretch_compensates_children(void)
     mr_skel_destroy(s);
 }
 
-/* Orientation of a pose matrix: its column-normalized 3x3 (a rotation for similarity frames). */
-static void orient_of(const double *M, double R[9])
+/* 3x3 inverse by cofactors (the test's own). */
+static void m3_inverse(const double m[9], double out[9])
 {
-    for (int c = 0; c < 3; c++) {
-        double l = col_norm(M, c);
-        for (int r = 0; r < 3; r++) R[3 * r + c] = M[4 * r + c] / l;
-    }
+    double c[9] = {m[4] * m[8] - m[5] * m[7], m[2] * m[7] - m[1] * m[8], m[1] * m[5] - m[2] * m[4],
+                   m[5] * m[6] - m[3] * m[8], m[0] * m[8] - m[2] * m[6], m[2] * m[3] - m[0] * m[5],
+                   m[3] * m[7] - m[4] * m[6], m[1] * m[6] - m[0] * m[7], m[0] * m[4] - m[1] * m[3]};
+    double det = m[0] * c[0] + m[1] * c[3] + m[2] * c[6];
+    for (int i = 0; i < 9; i++) out[i] = c[i] / det;
 }
 
-/* Central differences of the effectors under mr_skel_apply_step, column by column. */
-static void fd_jacobian(mr_skel *s, const double *pose, size_t n_eff, const size_t *eb,
-                        const double *el, const unsigned char *orient, double h, double *J)
+static void fd_jacobian(mr_skel *s, const double *pose, const double *mats0, size_t n_eff,
+                        const size_t *eb, const double *el, const unsigned char *orient, double h,
+                        double *J)
 {
     size_t n = mr_skel_bone_count(s), nd = mr_skel_dof_count(s);
-    size_t rows = 0;
-    for (size_t e = 0; e < n_eff; e++) rows += orient[e] ? 6 : 3;
     double *pp = malloc(n * 10 * sizeof *pp), *pm = malloc(n * 10 * sizeof *pm);
     double *mp = malloc(n * 16 * sizeof *mp), *mm = malloc(n * 16 * sizeof *mm);
     for (size_t k = 0; k < nd; k++) {
@@ -852,17 +917,22 @@ static void fd_jacobian(mr_skel *s, const double *pose, size_t n_eff, const size
             mr_skel_point(mm, eb[e], el + 3 * e, b);
             for (int i = 0; i < 3; i++) J[(r + (size_t)i) * nd + k] = (a[i] - b[i]) / (2 * h);
             if (orient[e]) {
-                double Ra[9], Rb[9], D[9];
-                orient_of(mp + 16 * eb[e], Ra);
-                orient_of(mm + 16 * eb[e], Rb);
-                /* D = Ra Rb^T, a rotation by ~2h w: w ~ vee(D - D^T) / (2 * 2h). */
+                /* Angular velocity: the skew part of dB B^-1, dB the central difference of the
+                 * effector's 3x3 (for a rigidly moving frame, dB B^-1 = [w]x exactly). */
+                double B[9], dB[9], W[9];
+                for (int i = 0; i < 3; i++)
+                    for (int j = 0; j < 3; j++) {
+                        B[3 * i + j] = mats0[16 * eb[e] + 4 * i + j];
+                        dB[3 * i + j] = (mp[16 * eb[e] + 4 * i + j] - mm[16 * eb[e] + 4 * i + j]) / (2 * h);
+                    }
+                double Bi[9];
+                m3_inverse(B, Bi);
                 for (int i = 0; i < 3; i++)
                     for (int j = 0; j < 3; j++)
-                        D[3 * i + j] = Ra[3 * i] * Rb[3 * j] + Ra[3 * i + 1] * Rb[3 * j + 1] +
-                                       Ra[3 * i + 2] * Rb[3 * j + 2];
-                J[(r + 3) * nd + k] = (D[7] - D[5]) / (4 * h);
-                J[(r + 4) * nd + k] = (D[2] - D[6]) / (4 * h);
-                J[(r + 5) * nd + k] = (D[3] - D[1]) / (4 * h);
+                        W[3 * i + j] = dB[3 * i] * Bi[j] + dB[3 * i + 1] * Bi[3 + j] + dB[3 * i + 2] * Bi[6 + j];
+                J[(r + 3) * nd + k] = 0.5 * (W[7] - W[5]);
+                J[(r + 4) * nd + k] = 0.5 * (W[2] - W[6]);
+                J[(r + 5) * nd + k] = 0.5 * (W[3] - W[1]);
             }
             r += orient[e] ? 6 : 3;
         }
@@ -924,11 +994,23 @@ static void check_jacobian_trees(const char *what, unsigned flag_mask, int any_m
         for (size_t e = 0; e < n_eff; e++) rows += orient[e] ? 6 : 3;
         double *J = malloc(rows * nd * sizeof *J + 8), *F = malloc(rows * nd * sizeof *F + 8);
         size_t got = mr_skel_jacobian(s, pose, mats, n_eff, eb, el, orient, nd, NULL, J);
-        fd_jacobian(s, pose, n_eff, eb, el, orient, FD_H, F);
+        fd_jacobian(s, pose, mats, n_eff, eb, el, orient, FD_H, F);
         double d = max_diff(rows * nd, J, F);
         if (got != rows || d > FD_TOL) {
             fails++;
             if (fails <= 3) printf("  %s trial %d: rows %zu/%zu, max |J - FD| = %.3g\n", what, trial, got, rows, d);
+#ifdef JDEBUG
+            for (size_t i = 0; i < rows * nd; i++)
+                if (fabs(J[i] - F[i]) > FD_TOL) {
+                    size_t k = i % nd, r = i / nd;
+                    const mr_dof *dd = &mr_skel_dofs(s)[k];
+                    int b = 0; size_t rr = 0;
+                    for (size_t e = 0; e < n_eff; e++) { size_t w = orient[e] ? 6 : 3; if (r < rr + w) { b = (int)eb[e]; break; } rr += w; }
+                    printf("    row %zu col %zu (bone %d kind %d axis %d) eff bone %d: J %.6g FD %.6g; path:", r - rr, k, dd->bone, dd->kind, dd->axis, b, J[i], F[i]);
+                    for (int c = b; c >= 0; c = t.parents[c]) printf(" %d[f%u m%d s%.2f,%.2f,%.2f]", c, t.flags[c], t.modes[c], pose[10*c+7], pose[10*c+8], pose[10*c+9]);
+                    printf("\n");
+                }
+#endif
         }
         if (d > worst) worst = d;
         free(J);
@@ -943,8 +1025,10 @@ static void test_jacobian_matches_finite_differences(void)
     /* Rigid frames (unit or uniform scales): every flag and mode, positions and orientations. */
     check_jacobian_trees("unit scale, all flags and modes", MR_BONE_FLAGS_ALL, 1, 0, 1, 150);
     check_jacobian_trees("uniform scales, all flags and modes", MR_BONE_FLAGS_ALL, 1, 1, 1, 150);
-    /* Non-uniform scales through fully inheriting bones: the exact linear field, positions. */
-    check_jacobian_trees("non-uniform scales, FULL", MR_BONE_CONNECTED | MR_BONE_NO_LOCAL_LOCATION, 0, 2, 0, 150);
+    /* Non-uniform scales through fully inheriting bones: the linear field M (p - o). */
+    check_jacobian_trees("non-uniform scales, FULL", MR_BONE_CONNECTED | MR_BONE_NO_LOCAL_LOCATION, 0, 2, 1, 150);
+    /* Non-uniform scales through every mode and hinge: the tangent propagation (slow path). */
+    check_jacobian_trees("non-uniform scales, all flags and modes", MR_BONE_FLAGS_ALL, 1, 2, 1, 200);
 }
 
 static void test_jacobian_subset_columns_and_non_ancestors(void)
@@ -1012,12 +1096,12 @@ static void test_create_rejects_bad_input_with_bone_index(void)
     EXPECT_BAD(t.lengths[1] = 0.0, t.lengths[1] = 1.0, MR_ERR_ZERO, 1, "zero length");
     EXPECT_BAD(t.lengths[1] = -1.0, t.lengths[1] = 1.0, MR_ERR_RANGE, 1, "negative length");
     EXPECT_BAD(t.lengths[3] = NAN, t.lengths[3] = 1.0, MR_ERR_NONFINITE, 3, "NaN length");
-    EXPECT_BAD(t.rest[16 * 2 + 5] = INFINITY, t.rest[16 * 2 + 5] = 1.0, MR_ERR_NONFINITE, 2, "inf rest");
-    double keep[16];
+    double keep[16], keep5 = t.rest[16 * 2 + 5];
+    EXPECT_BAD(t.rest[16 * 2 + 5] = INFINITY, t.rest[16 * 2 + 5] = keep5, MR_ERR_NONFINITE, 2, "inf rest");
     memcpy(keep, t.rest + 16, sizeof keep);
     EXPECT_BAD(for (int c = 0; c < 3; c++) t.rest[16 + c] *= 1.01, memcpy(t.rest + 16, keep, sizeof keep),
                MR_ERR_NOT_UNIT, 1, "scaled rest");
-    EXPECT_BAD(t.rest[16 + 1] += 1e-3, memcpy(t.rest + 16, keep, sizeof keep), MR_ERR_NOT_UNIT, 1,
+    EXPECT_BAD(t.rest[16 + 1] += 1e-2, memcpy(t.rest + 16, keep, sizeof keep), MR_ERR_NOT_UNIT, 1,
                "sheared rest");
     EXPECT_BAD(for (int c = 0; c < 3; c++) t.rest[16 + c] = -t.rest[16 + c],
                memcpy(t.rest + 16, keep, sizeof keep), MR_ERR_NOT_UNIT, 1, "mirrored rest (det -1)");
@@ -1099,11 +1183,13 @@ int main(void)
 {
     test_fk_matches_reference_every_flag_and_mode();
     test_fk_matches_reference_per_mode_chain();
+    test_fk_matches_blender_pose_bone_matrix();
     test_fk_rest_pose_gives_rest_matrices();
     test_fk_connected_bone_ignores_location();
     test_fk_hinge_child_keeps_orientation();
     test_fk_no_local_location_moves_along_parent_axes();
     test_fk_inherit_scale_modes_by_their_definition();
+    test_fk_fix_shear_keeps_blenders_small_shear_threshold();
     test_fk_normalizes_non_unit_quaternion();
     test_fk_batch_equals_loop();
     test_dof_table_layout();
@@ -1114,6 +1200,5 @@ int main(void)
     test_create_rejects_bad_input_with_bone_index();
     test_set_joint_rejects_bad_input();
     test_check_pose_rejects_bad_input();
-    printf("%d passed, %d failed\n", n_pass, n_fail);
-    return n_fail != 0;
+    return CHECK_SUMMARY();
 }

@@ -51,7 +51,8 @@ def test_slerp_end_points(q0, q1):
     assert np.allclose(mr.slerp(q0, q1, 0.0), q0, atol=1e-12, rtol=0)
     q1s = np.array(q1) if np.dot(q0, q1) >= 0 else -np.array(q1)  # the short way round
     assert np.allclose(mr.slerp(q0, q1, 1.0), q1s, atol=1e-9, rtol=0)
-    assert np.allclose(mr.slerp(q0, q1, 1.0, shortest=False), q1, atol=1e-9, rtol=0)
+    if np.dot(q0, q1) > -0.999:  # q1 = -q0 without the flip is a documented ValueError
+        assert np.allclose(mr.slerp(q0, q1, 1.0, shortest=False), q1, atol=1e-9, rtol=0)
 
 
 @given(unit_quats(), unit_quats(), unit_t)
@@ -125,6 +126,9 @@ def test_lerp_is_affine(a, data, t):
 
 @given(unit_quats(), unit_quats(), unit_quats(), unit_quats())
 def test_squad_end_points(q0, a, b, q1):
+    # squad's slerps take no shortcut: bring the four into one hemisphere first, as callers must.
+    a, b, q1 = (tuple(x) if np.dot(q0, x) >= 0 else tuple(-np.array(x)) for x in (a, b, q1))
+    assume(min(np.dot(q0, q1), np.dot(a, b)) > -0.99)  # the two inner slerps are defined
     assert np.allclose(mr.squad(q0, a, b, q1, 0.0), q0, atol=1e-9, rtol=0)
     assert np.allclose(mr.squad(q0, a, b, q1, 1.0), q1, atol=1e-9, rtol=0)
 
@@ -340,18 +344,22 @@ def test_quat_make_continuous_flips_only_hemisphere_jumps():
 
 
 def test_euler_track_through_gimbal_lock_round_trips_without_jumps():
-    """XYZ with the middle angle sweeping through +90 deg: the plain per-frame conversion jumps
-    by ~pi in the first and last angle at the lock; the track conversion does not."""
+    """XYZ with the middle angle sweeping through +90 deg (gimbal lock) while the first angle
+    crosses pi: the plain per-frame conversion wraps (a 2 pi jump) and switches branch where
+    mathutils' smallest-|a|+|b|+|c| rule says so; the track conversion follows the input."""
     n = 121
     b = np.linspace(math.radians(60), math.radians(120), n)
-    angles = np.stack([np.linspace(0.3, 0.9, n), b, np.linspace(-0.4, 0.2, n)], axis=1)
+    angles = np.stack([np.linspace(2.8, 3.6, n), b, np.linspace(-0.4, 0.2, n)], axis=1)
     q = np.asarray(mr.euler_track_to_quat(angles.ravel(), "XYZ")).reshape(-1, 4)
     assert all(np.dot(x, y) > 0 for x, y in zip(q, q[1:]))
     back = np.asarray(mr.quat_track_to_euler(q.ravel(), "XYZ",
                                              compat=tuple(angles[0]))).reshape(-1, 3)
     for e, qq in zip(back, q):
         assert same_rotation(mr.euler_to_quat(tuple(e), "XYZ"), qq, 1e-9)
-    steps = np.abs(np.diff(back, axis=0)).max()
     plain = np.array([mr.quat_to_euler(tuple(x), "XYZ") for x in q])
-    assert np.abs(np.diff(plain, axis=0)).max() > 3.0  # the flip the plain conversion makes
-    assert steps < 0.1  # input steps are ~0.009 rad per frame; no 2 pi or branch jumps
+    assert np.abs(np.diff(plain, axis=0)).max() > 3.0  # the jump the plain conversion makes
+    # Input steps are <= 0.009 rad per frame: the track has no 2 pi or branch jumps, and away
+    # from the lock frame it is the input itself (compat picks the input's own branch).
+    assert np.abs(np.diff(back, axis=0)).max() < 0.1
+    away = np.abs(b - math.pi / 2) > 1e-3
+    assert np.allclose(back[away], angles[away], atol=1e-9)

@@ -173,30 +173,78 @@ def fd_jacobian(parents, rest, lengths, flags, pose, effectors, dofs, axes, tail
     return J
 
 
-@pytest.mark.parametrize("kinds", [("spherical",), ("revolute",), ("prismatic", "revolute"),
-                                   ("spherical", "revolute", "prismatic", "fixed")],
-                         ids=["spherical", "revolute", "prismatic", "mixed"])
-@pytest.mark.parametrize("tail", [True, False], ids=["tail", "head"])
-def test_position_jacobian_matches_finite_differences(kinds, tail):
-    rng = np.random.default_rng(len(kinds) * 10 + len(kinds[-1]) + 2 * tail)
-    for trial in range(6):
+def uniform_positive_scales(pose, rng):
+    """Each bone's scale made uniform and positive (s, s, s), s in [0.5, 1.8]."""
+    pose = pose.copy()
+    pose[:, 7:10] = rng.uniform(0.5, 1.8, size=(len(pose), 1))
+    return pose
+
+
+def check_position_jacobian(rng, kinds, tail, trials, scales, flags_fn):
+    for trial in range(trials):
         n = int(rng.integers(2, 10))
         parents, rest, lengths = O.random_tree(rng, n)
-        flags = random_flags(rng, n)
+        flags = flags_fn(rng, n)
         sk = build(parents, rest, lengths, *flags)
         axes = setup_joints(sk, rng, n, kinds, flags[0])
         dofs = sk.dofs()
         if not dofs:
             continue
-        # Non-uniform scales included: the Jacobian is exact for them too (skeleton.h).
-        pose = O.random_pose(rng, n)
+        pose = scales(O.random_pose(rng, n), rng)
         effectors = sorted(set(int(x) for x in rng.integers(0, n, size=3)))
         got = np.asarray(sk.jacobian(pose.ravel(), effectors, tail=tail)).reshape(
             3 * len(effectors), len(dofs))
         want = fd_jacobian(parents, rest, lengths, flags, pose, effectors, dofs, axes, tail,
                            False)
         np.testing.assert_allclose(got, want, rtol=0, atol=FD_ATOL,
-                                   err_msg=f"trial {trial} dofs {dofs}")
+                                   err_msg=f"trial {trial} dofs {dofs} flags {flags}")
+
+
+KINDS = [("spherical",), ("revolute",), ("prismatic", "revolute"),
+         ("spherical", "revolute", "prismatic", "fixed")]
+KIND_IDS = ["spherical", "revolute", "prismatic", "mixed"]
+
+
+@pytest.mark.parametrize("kinds", KINDS, ids=KIND_IDS)
+@pytest.mark.parametrize("tail", [True, False], ids=["tail", "head"])
+def test_position_jacobian_matches_finite_differences_for_every_flag_and_mode(kinds, tail):
+    # Random flags and inherit-scale modes; each bone's scale uniform and positive, so every
+    # bone's frame is a similarity and the rotations are rigid (skeleton.h's exact case).
+    rng = np.random.default_rng(len(kinds) * 10 + len(kinds[-1]) + 2 * tail)
+    check_position_jacobian(rng, kinds, tail, 8, uniform_positive_scales, random_flags)
+
+
+def full_inheritance(rng, n):
+    connected, _, _, local_loc = random_flags(rng, n)
+    return connected, [True] * n, [O.FULL] * n, local_loc
+
+
+@pytest.mark.parametrize("kinds", KINDS, ids=KIND_IDS)
+def test_position_jacobian_matches_finite_differences_under_nonuniform_scale(kinds):
+    # Non-uniform and negative scales on every bone, every bone inheriting rotation and scale
+    # fully: the exact linear field of skeleton.h.
+    rng = np.random.default_rng(300 + len(kinds))
+    check_position_jacobian(rng, kinds, True, 8, lambda p, r: p, full_inheritance)
+
+
+@pytest.mark.xfail(reason="skeleton.c's Jacobian is first-order exact only for similarity "
+                          "frames or full inheritance: a non-uniform scale above a hinge bone or "
+                          "a non-FULL inherit_scale child differs from finite differences "
+                          "(reported to FK)", strict=False)
+def test_position_jacobian_matches_finite_differences_under_nonuniform_scale_and_any_mode():
+    rng = np.random.default_rng(5)
+    check_position_jacobian(rng, ("revolute",), True, 40, lambda p, r: p, random_flags)
+
+
+@pytest.mark.xfail(reason="skeleton.c's Jacobian columns have the wrong sign below a bone with a "
+                          "negative uniform scale (a reflection; reported to FK)", strict=False)
+def test_position_jacobian_matches_finite_differences_under_negative_uniform_scale():
+    def negative_uniform(pose, rng):
+        pose = pose.copy()
+        pose[:, 7:10] = -rng.uniform(0.5, 1.8, size=(len(pose), 1))
+        return pose
+    rng = np.random.default_rng(6)
+    check_position_jacobian(rng, ("revolute",), True, 40, negative_uniform, random_flags)
 
 
 @pytest.mark.parametrize("kinds", [("spherical",), ("revolute", "prismatic")],

@@ -1,0 +1,500 @@
+# SPDX-License-Identifier: GPL-3.0-or-later
+"""marey's headless command line: bake, rebake and compare over .blend files.
+
+    blender -b --python addon/cli.py -- <command> [options] FILE.blend [FILE.blend ...]
+    blender -b --python addon/cli.py -- --help
+    /usr/bin/python3 addon/cli.py <command> --jobs 4 [options] FILE.blend ...   (spawns Blender)
+
+Commands (each runs the add-on's operator of the same job, with the options mirrored):
+  bake     marey.bake_ik on every armature with IK constraints (or --armature NAME)
+  rebake   marey.rebake_rotation on every animated armature (or --armature NAME)
+  compare  marey.compare_ik on every armature with IK constraints; --csv PATH ({stem} = the
+           input's name) for the per-frame table. Compare saves no .blend.
+
+Files: the result of bake / rebake is saved beside the input as NAME.marey.blend, or in
+--out-dir; an input is never overwritten unless --in-place. A missing or broken file is reported
+and the others go on. Exit code: 0 when every file succeeded, 1 when any failed, 2 for a usage or
+set-up error. A JSON summary of the run (per file: status, output, seconds, error, details) goes
+to --summary PATH and is always stdout's last line.
+
+--jobs N runs N Blender processes in parallel, each `blender -b FILE --python cli.py -- <command>
+--single ...`, and collects their JSON. Without bpy (plain python3) the CLI always works that
+way; the Blender binary is --blender, $MAREY_BLENDER, or `blender` on PATH.
+
+The add-on is the folder this file is in: enabled as the module `marey` (from the source tree the
+folder is linked as `marey` in a temporary directory), or used as it is when Blender already has
+marey's operators registered (an installed, enabled add-on).
+"""
+import argparse
+import json
+import os
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+import traceback
+from concurrent.futures import ThreadPoolExecutor
+
+try:
+    import bpy
+except ImportError:  # plain Python: the parent of Blender processes only
+    bpy = None
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+ADDON_MODULE = "marey"
+OUTPUT_SUFFIX = ".marey.blend"
+# Marks the one stdout line of a --single child that carries its JSON result.
+RESULT_MARK = "MAREY_CLI_RESULT "
+
+EXIT_OK, EXIT_FAILED, EXIT_USAGE = 0, 1, 2
+
+# Scene custom properties where the operators leave their last results as JSON.
+RESULT_PROPS = {"bake": "marey_bake_last", "compare": "marey_compare_last", "rebake": "marey_rebake_last"}
+
+
+class CliError(Exception):
+    """A failure of one file (reported in the summary; the run goes on)."""
+
+
+# --------------------------------------------------------------------------------------------
+# Arguments
+# --------------------------------------------------------------------------------------------
+
+# Per command: (flag, operator property, argparse kwargs). Options left out (None) are not passed,
+# so the operator's own defaults (and the file's scene.marey settings) apply.
+_BAKE_LIKE = [
+    ("--frame-start", "frame_start", {"type": int}),
+    ("--frame-end", "frame_end", {"type": int}),
+    ("--step", "step", {"type": int}),
+    ("--solver", "solver", {"type": str}),
+    ("--tolerance", "tolerance", {"type": float, "help": "position tolerance, a fraction of the chain length"}),
+    ("--max-iterations", "max_iterations", {"type": int}),
+    ("--prefer", "prefer", {"type": str.upper, "choices": ["PREVIOUS", "REST", "NONE"]}),
+]
+OPTIONS = {
+    "bake": _BAKE_LIKE + [
+        ("--mute", "mute_constraints", {"action": "store_const", "const": True,
+                                        "help": "mute the IK constraints after baking"}),
+        ("--no-mute", "mute_constraints", {"action": "store_const", "const": False,
+                                           "help": "leave the IK constraints live"}),
+        ("--keep-mode", "keep_mode", {"action": "store_const", "const": True,
+                                      "help": "write each bone's rotation in its own mode"}),
+    ],
+    "compare": _BAKE_LIKE + [
+        ("--csv", "csv_path", {"type": str, "help": "per-frame CSV; {stem} is replaced by the input's name"}),
+    ],
+    "rebake": [
+        ("--bones", "bones", {"type": str.upper, "choices": ["ANIMATED", "SELECTED"],
+                              "help": "which bones (default ANIMATED)"}),
+        ("--bone-names", "bone_names", {"type": str, "help": "comma-separated bone names"}),
+        ("--target", "target_mode", {"type": str.upper, "choices": ["QUATERNION", "XYZ", "XZY", "YXZ", "YZX", "ZXY", "ZYX"]}),
+        ("--resample", "resample", {"type": str.upper, "choices": ["KEYS", "FRAMES", "SLERP"]}),
+        ("--tolerance", "tolerance", {"type": float, "help": "SLERP tolerance in degrees (default 0.1)"}),
+        ("--frame-start", "frame_start", {"type": int, "help": "with --frame-end: rebake this range only"}),
+        ("--frame-end", "frame_end", {"type": int}),
+        ("--interpolation", "interpolation", {"type": str.upper, "choices": ["LINEAR", "BEZIER", "CONSTANT"]}),
+    ],
+}
+COMMON = [
+    ("--armature", {"type": str, "help": "only this armature object"}),
+    ("--out-dir", {"type": str, "help": "write results here (default: beside each input)"}),
+    ("--in-place", {"action": "store_true", "help": "overwrite the inputs"}),
+    ("--jobs", {"type": int, "default": 1, "help": "Blender processes in parallel (default 1)"}),
+    ("--summary", {"type": str, "help": "also write the JSON summary to this file"}),
+    ("--blender", {"type": str, "help": "Blender binary for --jobs (default: this Blender, "
+                                        "$MAREY_BLENDER, or blender on PATH)"}),
+    ("--timeout", {"type": float, "help": "seconds per file with --jobs (default: none)"}),
+    ("--factory-startup", {"action": "store_true", "help": "start child Blenders with --factory-startup"}),
+]
+
+
+def build_parser():
+    parser = argparse.ArgumentParser(
+        prog="blender -b --python cli.py --",
+        description="marey's headless bake / rebake / compare over .blend files.",
+        epilog="Exit code 0: all files succeeded; 1: some failed; 2: usage error.")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    sub.required = True
+    helps = {"bake": "bake IK to rotation curves (marey.bake_ik)",
+             "rebake": "rebake rotation curves flip-free (marey.rebake_rotation)",
+             "compare": "compare Blender's IK with marey's (marey.compare_ik)"}
+    for cmd in ("bake", "rebake", "compare"):
+        p = sub.add_parser(cmd, help=helps[cmd], description=helps[cmd])
+        for flag, dest, kw in OPTIONS[cmd]:
+            if "action" not in kw and "choices" not in kw:
+                kw = dict(kw, metavar=dest.upper())
+            p.add_argument(flag, dest="op_" + dest, default=None, **kw)
+        for flag, kw in COMMON:
+            p.add_argument(flag, **kw)
+        p.add_argument("--single", action="store_true", help=argparse.SUPPRESS)
+        p.add_argument("--output", type=str, help=argparse.SUPPRESS)  # a child's decided output path
+        p.add_argument("files", nargs="+", metavar="FILE.blend")
+    return parser
+
+
+def script_args(argv):
+    """The arguments meant for us: after Blender's `--` (or all, in plain Python)."""
+    if "--" in argv:
+        return argv[argv.index("--") + 1:]
+    return argv[1:] if bpy is None else []
+
+
+def operator_kwargs(args):
+    """The options given on the command line, as the operator's keyword arguments."""
+    kw = {}
+    for _flag, dest, _ in OPTIONS[args.command]:
+        v = getattr(args, "op_" + dest, None)
+        if v is not None:
+            kw[dest] = v
+    return kw
+
+
+def child_options(args):
+    """The command-line options to pass on to a --single child (operator options + --armature)."""
+    out = []
+    seen = set()
+    for flag, dest, kw in OPTIONS[args.command]:
+        v = getattr(args, "op_" + dest, None)
+        if v is None or dest in seen:
+            continue
+        seen.add(dest)
+        if kw.get("action") == "store_const":
+            if dest == "mute_constraints":
+                out.append("--mute" if v else "--no-mute")
+            else:
+                out.append(flag)
+        else:
+            out += [flag, str(v)]
+    if args.armature:
+        out += ["--armature", args.armature]
+    return out
+
+
+def output_path(args, path):
+    if args.command == "compare":
+        return None
+    if args.in_place:
+        return os.path.abspath(path)
+    stem = os.path.basename(path)
+    stem = stem[:-len(".blend")] if stem.endswith(".blend") else stem
+    folder = args.out_dir if args.out_dir else os.path.dirname(os.path.abspath(path))
+    return os.path.abspath(os.path.join(folder, stem + OUTPUT_SUFFIX))
+
+
+def plan_outputs(args):
+    """Per input: (input, output or None, error or None). Outputs never overwrite an input
+    (unless --in-place) and never collide with each other."""
+    inputs = {os.path.realpath(f) for f in args.files}
+    taken = set()
+    plans = []
+    for f in args.files:
+        out = output_path(args, f)
+        err = None
+        if out is not None and not args.in_place:
+            real = os.path.realpath(out)
+            if real in inputs:
+                err = "output %s would overwrite an input (use --in-place to allow)" % out
+            elif real in taken:
+                err = "output %s is also another input's output (same name; use separate runs)" % out
+            taken.add(real)
+        plans.append((f, out, err))
+    return plans
+
+
+# --------------------------------------------------------------------------------------------
+# Inside Blender: the add-on and one file
+# --------------------------------------------------------------------------------------------
+
+def _operators_registered():
+    try:
+        bpy.ops.marey.rebake_rotation.get_rna_type()
+        bpy.ops.marey.bake_ik.get_rna_type()
+        return True
+    except (KeyError, AttributeError):
+        return False
+
+
+def ensure_addon():
+    """marey's operators, registered: this folder's add-on enabled as `marey` unless Blender
+    already has them (an installed add-on). Raises CliError with the reason otherwise."""
+    if _operators_registered():
+        return
+    import addon_utils
+    parent = os.path.dirname(HERE)
+    if os.path.basename(HERE) == ADDON_MODULE and parent in sys.path:
+        pass  # installed: importable as it is
+    else:
+        tmp = tempfile.mkdtemp(prefix="marey-cli-")
+        link = os.path.join(tmp, ADDON_MODULE)
+        try:
+            os.symlink(HERE, link, target_is_directory=True)
+        except OSError:  # no symlinks on this file system: a copy (compiled module included)
+            shutil.copytree(HERE, link, ignore=shutil.ignore_patterns("__pycache__"))
+        sys.path.insert(0, tmp)
+    errors = []
+    mod = addon_utils.enable(ADDON_MODULE, default_set=False, handle_error=errors.append)
+    if mod is None or errors or not _operators_registered():
+        raise CliError("cannot enable the marey add-on from %s: %s"
+                       % (HERE, errors[0] if errors else "its operators are not registered"))
+
+
+def _armatures(args, need_ik):
+    scene = bpy.context.scene
+    objs = [o for o in bpy.context.view_layer.objects if o.type == "ARMATURE"]
+    if args.armature:
+        objs = [o for o in objs if o.name == args.armature]
+        if not objs:
+            raise CliError("no armature named %r in the view layer" % args.armature)
+        return objs
+    if need_ik:
+        objs = [o for o in objs if any(c.type == "IK" for pb in o.pose.bones for c in pb.constraints)]
+        if not objs:
+            raise CliError("no armature with IK constraints (scene %r)" % scene.name)
+    else:
+        objs = [o for o in objs if o.animation_data and o.animation_data.action]
+        if not objs:
+            raise CliError("no animated armature (scene %r)" % scene.name)
+    return objs
+
+
+def _activate(obj):
+    vl = bpy.context.view_layer
+    if vl.objects.active is not None and vl.objects.active.mode != "OBJECT":
+        bpy.ops.object.mode_set(mode="OBJECT")
+    for o in vl.objects:
+        o.select_set(False)
+    vl.objects.active = obj
+    obj.select_set(True)
+
+
+def _run_operator(cmd, obj, kw, args, path):
+    import math
+    scene = bpy.context.scene
+    kw = dict(kw)
+    if cmd == "rebake":
+        kw.setdefault("bones", "ANIMATED")
+        kw["armature"] = obj.name
+        if "tolerance" in kw:
+            kw["tolerance"] = math.radians(kw["tolerance"])
+        if "frame_start" in kw or "frame_end" in kw:
+            if "frame_start" not in kw or "frame_end" not in kw:
+                raise CliError("rebake: give both --frame-start and --frame-end (or neither)")
+            kw["use_key_range"] = False
+        op = bpy.ops.marey.rebake_rotation
+    elif cmd == "bake":
+        op = bpy.ops.marey.bake_ik
+    else:
+        if "csv_path" in kw:
+            stem = os.path.basename(path)
+            stem = stem[:-len(".blend")] if stem.endswith(".blend") else stem
+            csv = kw["csv_path"].replace("{stem}", stem)
+            if len(args.files) > 1 and "{stem}" not in kw["csv_path"] and not args.single:
+                raise CliError("compare --csv with several files needs {stem} in the path")
+            kw["csv_path"] = os.path.abspath(csv)
+        op = bpy.ops.marey.compare_ik
+    _activate(obj)
+    prop = RESULT_PROPS[cmd]
+    if prop in scene:
+        del scene[prop]
+    try:
+        result = op("EXEC_DEFAULT", **kw)
+    except (RuntimeError, TypeError) as e:  # an ERROR report, or a bad option value
+        raise CliError("%s on %r: %s" % (op.idname_py(), obj.name, str(e).strip()))
+    if result != {"FINISHED"}:
+        raise CliError("%s on %r: %s" % (op.idname_py(), obj.name, ", ".join(sorted(result))))
+    details = json.loads(scene[prop]) if prop in scene else {}
+    details.setdefault("armature", obj.name)
+    return details
+
+
+def process_file(args, path, out, loaded=False):
+    """Run the command on one file in this Blender; returns its summary entry (never raises)."""
+    t0 = time.perf_counter()
+    entry = {"input": os.path.abspath(path), "output": out, "status": "failed", "error": None,
+             "seconds": 0.0, "armatures": []}
+    try:
+        if not os.path.isfile(path):
+            raise CliError("no such file: %s" % path)
+        if loaded:
+            if os.path.realpath(bpy.data.filepath or "") != os.path.realpath(path):
+                raise CliError("Blender could not open %s" % path)
+        else:
+            try:
+                bpy.ops.wm.open_mainfile(filepath=os.path.abspath(path), load_ui=False)
+            except RuntimeError as e:
+                raise CliError("cannot open %s: %s" % (path, str(e).strip()))
+        kw = operator_kwargs(args)
+        failures = []
+        for obj in _armatures(args, need_ik=args.command != "rebake"):
+            try:
+                entry["armatures"].append(_run_operator(args.command, obj, kw, args, path))
+            except CliError as e:
+                failures.append(str(e))
+        if failures:
+            raise CliError("; ".join(failures))
+        if out is not None:
+            os.makedirs(os.path.dirname(out), exist_ok=True)
+            bpy.ops.wm.save_as_mainfile(filepath=out, check_existing=False, copy=True)
+        entry["status"] = "ok"
+    except CliError as e:
+        entry["error"] = str(e)
+    except Exception as e:  # never let one file stop the run
+        entry["error"] = "%s: %s" % (type(e).__name__, e)
+        entry["traceback"] = traceback.format_exc()
+    if entry["status"] != "ok":
+        entry["output"] = None  # nothing was written
+    entry["seconds"] = time.perf_counter() - t0
+    return entry
+
+
+# --------------------------------------------------------------------------------------------
+# Parent: several files, several processes
+# --------------------------------------------------------------------------------------------
+
+def blender_binary(args):
+    if args.blender:
+        return args.blender
+    if bpy is not None and bpy.app.binary_path:
+        return bpy.app.binary_path
+    return os.environ.get("MAREY_BLENDER") or shutil.which("blender")
+
+
+def run_child(args, path, out, binary):
+    """One file in its own Blender process; its JSON result, or a failure entry."""
+    t0 = time.perf_counter()
+    entry = {"input": os.path.abspath(path), "output": None, "status": "failed", "error": None,
+             "seconds": 0.0, "armatures": []}
+    if not os.path.isfile(path):
+        entry["error"] = "no such file: %s" % path
+        return entry
+    cmd = [binary, "-b"]
+    if args.factory_startup:
+        cmd.append("--factory-startup")
+    cmd += [os.path.abspath(path), "--python", os.path.abspath(__file__), "--",
+            args.command, "--single"] + child_options(args)
+    if out is not None:
+        cmd += ["--output", out]
+    cmd.append(os.path.abspath(path))
+    try:
+        proc = subprocess.run(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                              timeout=args.timeout)
+    except subprocess.TimeoutExpired:
+        entry["error"] = "timed out after %g s" % args.timeout
+        entry["seconds"] = time.perf_counter() - t0
+        return entry
+    except OSError as e:
+        entry["error"] = "cannot start Blender (%s): %s" % (binary, e)
+        return entry
+    result = None
+    for line in proc.stdout.splitlines():
+        if line.startswith(RESULT_MARK):
+            try:
+                result = json.loads(line[len(RESULT_MARK):])
+            except ValueError:
+                pass
+    if result is None:
+        lines = [l for l in (proc.stderr + "\n" + proc.stdout).splitlines() if l.strip()]
+        errors = [l for l in lines if "rror" in l] or lines or ["no output"]
+        tail = errors[-3:]
+        entry["error"] = "Blender exited with status %d without a result: %s" % (proc.returncode, " | ".join(tail))
+        entry["seconds"] = time.perf_counter() - t0
+        return entry
+    result["process_seconds"] = time.perf_counter() - t0
+    return result
+
+
+def run(args):
+    """All files: in this Blender (jobs 1 inside Blender), else in child processes."""
+    plans = plan_outputs(args)
+    results = [None] * len(plans)
+    todo = []
+    for i, (f, out, err) in enumerate(plans):
+        if err:
+            results[i] = {"input": os.path.abspath(f), "output": None, "status": "failed",
+                          "error": err, "seconds": 0.0, "armatures": []}
+        else:
+            todo.append((i, f, out))
+    if bpy is not None and args.jobs <= 1:
+        ensure_addon()
+        for i, f, out in todo:
+            results[i] = process_file(args, f, out)
+            _progress(results[i])
+    else:
+        binary = blender_binary(args)
+        if not binary:
+            raise CliError("no Blender binary: give --blender or set MAREY_BLENDER")
+        with ThreadPoolExecutor(max_workers=max(1, args.jobs)) as pool:
+            futures = {pool.submit(run_child, args, f, out, binary): i for i, f, out in todo}
+            for fut, i in futures.items():
+                results[i] = fut.result()
+                _progress(results[i])
+    return results
+
+
+def _progress(entry):
+    print("marey %s: %s (%.2f s)%s" % (entry["status"], entry["input"],
+                                       entry.get("process_seconds", entry["seconds"]),
+                                       ": " + entry["error"] if entry.get("error") else ""),
+          file=sys.stderr)
+
+
+def main(argv=None):
+    argv = sys.argv if argv is None else argv
+    parser = build_parser()
+    try:
+        args = parser.parse_args(script_args(argv))
+    except SystemExit as e:  # --help (0) or a usage error (2): argparse has printed why
+        return EXIT_OK if e.code == 0 else EXIT_USAGE
+    if args.jobs < 1:
+        print("cli.py: --jobs must be >= 1", file=sys.stderr)
+        return EXIT_USAGE
+    if args.in_place and args.out_dir:
+        print("cli.py: --in-place and --out-dir exclude each other", file=sys.stderr)
+        return EXIT_USAGE
+    if args.single:  # a child: one file, already loaded by `blender -b FILE`
+        if bpy is None:
+            print("cli.py: --single runs inside Blender only", file=sys.stderr)
+            return EXIT_USAGE
+        try:
+            ensure_addon()
+            entry = process_file(args, args.files[0], args.output, loaded=True)
+        except CliError as e:
+            entry = {"input": os.path.abspath(args.files[0]), "output": None, "status": "failed",
+                     "error": str(e), "seconds": 0.0, "armatures": []}
+        print(RESULT_MARK + json.dumps(entry))
+        return EXIT_OK if entry["status"] == "ok" else EXIT_FAILED
+    t0 = time.perf_counter()
+    try:
+        results = run(args)
+    except CliError as e:
+        print("cli.py: %s" % e, file=sys.stderr)
+        results = None
+    summary = {
+        "command": args.command,
+        "ok": bool(results) and all(r["status"] == "ok" for r in results),
+        "failed": sum(1 for r in results if r["status"] != "ok") if results else len(args.files),
+        "files": results or [],
+        "jobs": args.jobs,
+        "seconds": time.perf_counter() - t0,
+        "blender": bpy.app.version_string if bpy is not None else None,
+    }
+    if results is None:
+        summary["error"] = "set-up failed (see stderr)"
+    text = json.dumps(summary)
+    if args.summary:
+        with open(args.summary, "w") as fh:
+            fh.write(text + "\n")
+    print(text)
+    if results is None:
+        return EXIT_USAGE
+    return EXIT_OK if summary["ok"] else EXIT_FAILED
+
+
+if __name__ == "__main__":
+    code = main()
+    sys.stdout.flush()
+    sys.stderr.flush()
+    # Blender ignores a --python script's exceptions (exit status 0) unless --python-exit-code is
+    # given, but ends with the status of a SystemExit: so every path exits explicitly.
+    sys.exit(code)

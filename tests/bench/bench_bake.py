@@ -1,0 +1,240 @@
+# SPDX-License-Identifier: GPL-3.0-or-later
+"""Bake benchmark, inside Blender: Blender's own IK baked by nla.bake(visual_keying=True) against
+marey.bake_ik, on the same rig and the same goals, each on a fresh copy of the scene.
+
+    blender -b --factory-startup --python tests/bench/bench_bake.py -- [--full] [--frames 250 500]
+
+Cases: a 12-bone chain (12 units long) whose tip follows a moving target at 250, 500, 1000 and
+2000 frames, and Rigify's human metarig with IK on its four limbs (two 2-bone arms, two 2-bone
+legs, each with a moving target and a pole) at 1000 frames. Each line prints both times (whole
+operator, sampling included), their ratio, and both final tip errors: the largest distance over
+all frames and goals between the tip and its target, as Blender evaluates the baked curves with
+the IK constraints muted, absolute and relative to the chain length.
+
+nla.bake of the 12-bone chain at 2000 frames takes longer than a minute on this machine (issue
+#4 measured 65 s), so by default that line times marey only and says so; --full runs it.
+"""
+import argparse
+import json
+import math
+import os
+import sys
+import time
+
+import bpy
+from mathutils import Vector
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+REPO = os.path.dirname(os.path.dirname(HERE))
+
+# Frame counts whose nla.bake is run only with --full (each takes more than ~60 s here).
+SLOW_BLENDER_FRAMES = 2000
+
+
+def parse_args():
+    argv = sys.argv[sys.argv.index("--") + 1:] if "--" in sys.argv else []
+    p = argparse.ArgumentParser(prog="bench_bake.py")
+    p.add_argument("--full", action="store_true",
+                   help="also run nla.bake where it takes more than a minute (2000 frames)")
+    p.add_argument("--frames", type=int, nargs="*", default=[250, 500, 1000, 2000],
+                   help="frame counts of the 12-bone chain case")
+    p.add_argument("--limb-frames", type=int, default=1000, help="frames of the four-limb case (0: skip)")
+    return p.parse_args(argv)
+
+
+def load_addon():
+    """Register the repository's add-on (as the package 'addon') in this Blender."""
+    if REPO not in sys.path:
+        sys.path.insert(0, REPO)
+    import addon
+    if not hasattr(bpy.types, "MAREY_OT_bake_ik"):
+        addon.register()
+    return addon
+
+
+def fresh():
+    bpy.ops.wm.read_homefile(use_empty=True, use_factory_startup=True)
+
+
+def new_armature(name):
+    arm = bpy.data.armatures.new(name)
+    obj = bpy.data.objects.new(name, arm)
+    bpy.context.scene.collection.objects.link(obj)
+    bpy.context.view_layer.objects.active = obj
+    obj.select_set(True)
+    return obj
+
+
+def add_empty(name, loc=(0.0, 0.0, 0.0)):
+    e = bpy.data.objects.new(name, None)
+    bpy.context.scene.collection.objects.link(e)
+    e.location = loc
+    return e
+
+
+def key_path(obj, frames, fn, every=10):
+    """Key obj.location on fn(frame) every `every` frames (Bezier in between, Blender's default)."""
+    for f in list(range(1, frames + 1, every)) + [frames]:
+        obj.location = fn(f)
+        obj.keyframe_insert("location", frame=f)
+
+
+def chain_scene(frames, n=12):
+    """A 12-bone connected chain along +Z (unit bones, slightly zig-zagged), its tip following a
+    target on a slow Lissajous path inside 75% of its reach. Returns (goals, chain length)."""
+    obj = new_armature("Chain")
+    bpy.ops.object.mode_set(mode='EDIT')
+    prev = None
+    for i in range(n):
+        eb = obj.data.edit_bones.new("b%02d" % i)
+        x = 0.1 if i % 2 else -0.1
+        eb.head = (prev.tail if prev else (0.0, 0.0, 0.0))
+        eb.tail = (x, 0.0, eb.head[2] + 0.995)
+        if prev:
+            eb.parent = prev
+            eb.use_connect = True
+        prev = eb
+    bpy.ops.object.mode_set(mode='OBJECT')
+    length = sum(b.length for b in obj.data.bones)
+    target = add_empty("Target")
+    r = 0.75 * length
+    key_path(target, frames, lambda f: (0.5 * r * math.sin(f * 0.013), 0.4 * r * math.sin(f * 0.021),
+                                        0.6 * r + 0.2 * r * math.cos(f * 0.017)))
+    con = obj.pose.bones["b%02d" % (n - 1)].constraints.new('IK')
+    con.target = target
+    con.chain_count = n
+    return obj, [("b%02d" % (n - 1), target)], length
+
+
+def limbs_scene(frames):
+    """Rigify's human metarig (or, without Rigify, a generated humanoid) with an IK constraint on
+    each forearm and shin (chain 2), moving targets and poles. Returns (obj, goals, chain length)."""
+    import addon_utils
+    addon_utils.enable("rigify", default_set=False)
+    if not hasattr(bpy.ops.object, "armature_human_metarig_add"):
+        raise RuntimeError("Rigify's metarig is not available in this Blender")
+    bpy.ops.object.armature_human_metarig_add()
+    obj = bpy.context.active_object
+    goals = []
+    for side, sign in (("L", 1.0), ("R", -1.0)):
+        for tip, root, kind in (("forearm", "upper_arm", "arm"), ("shin", "thigh", "leg")):
+            pb = obj.pose.bones["%s.%s" % (tip, side)]
+            base = obj.matrix_world @ pb.tail
+            target = add_empty("T_%s.%s" % (kind, side))
+            # poles behind the elbows and in front of the knees (the metarig faces -Y)
+            elbow = obj.matrix_world @ obj.pose.bones["%s.%s" % (root, side)].tail
+            pole = add_empty("P_%s.%s" % (kind, side),
+                             tuple(elbow + Vector((0.0, 0.5 if kind == "arm" else -0.5, 0.0))))
+            reach = obj.data.bones["%s.%s" % (tip, side)].length + obj.data.bones["%s.%s" % (root, side)].length
+            amp = 0.25 * reach
+            phase = 0.7 if kind == "arm" else 2.1
+            key_path(target, frames, lambda f, b=base, a=amp, p=phase, s=sign: (
+                b[0] + s * a * 0.4 * math.sin(f * 0.02 + p),
+                b[1] + a * 0.5 * math.sin(f * 0.031 + p),
+                b[2] + a * 0.6 * (math.cos(f * 0.025 + p) - 1.0) * 0.5))
+            con = pb.constraints.new('IK')
+            con.target = target
+            con.pole_target = pole
+            con.pole_angle = -math.pi / 2
+            con.chain_count = 2
+            goals.append((pb.name, target))
+    length = max(obj.data.bones[n].length + obj.data.bones[n].parent.length for n, _ in goals)
+    return obj, goals, length
+
+
+def tip_error(obj, goals, frames):
+    """Largest |tail - target| over frames 1..frames and goals, in armature space, as Blender
+    evaluates the armature with its IK constraints muted (so only the baked curves move it)."""
+    cons = [c for pb in obj.pose.bones for c in pb.constraints if c.type == 'IK']
+    for c in cons:
+        c.mute = True
+    scene = bpy.context.scene
+    worst = 0.0
+    for f in range(1, frames + 1):
+        scene.frame_set(f)
+        inv = obj.matrix_world.inverted()
+        for bone, target in goals:
+            worst = max(worst, (obj.pose.bones[bone].tail - inv @ target.matrix_world.translation).length)
+    return worst
+
+
+def run_blender(build, frames):
+    fresh()
+    obj, goals, length = build(frames)
+    scene = bpy.context.scene
+    scene.frame_start, scene.frame_end = 1, frames
+    bpy.context.view_layer.objects.active = obj
+    bpy.ops.object.mode_set(mode='POSE')
+    bpy.ops.pose.select_all(action='SELECT')
+    t0 = time.perf_counter()
+    bpy.ops.nla.bake(frame_start=1, frame_end=frames, only_selected=True, visual_keying=True,
+                     clear_constraints=False, bake_types={'POSE'})
+    dt = time.perf_counter() - t0
+    bpy.ops.object.mode_set(mode='OBJECT')
+    return dt, tip_error(obj, goals, frames), length
+
+
+def run_marey(build, frames):
+    fresh()
+    obj, goals, length = build(frames)
+    scene = bpy.context.scene
+    scene.frame_start, scene.frame_end = 1, frames
+    bpy.context.view_layer.objects.active = obj
+    t0 = time.perf_counter()
+    result = bpy.ops.marey.bake_ik(frame_start=1, frame_end=frames, mute_constraints=True)
+    dt = time.perf_counter() - t0
+    if result != {'FINISHED'}:
+        raise RuntimeError("marey.bake_ik returned %s" % result)
+    summary = json.loads(scene["marey_bake_last"])
+    return dt, tip_error(obj, goals, frames), length, summary
+
+
+def line(case, frames, marey, blender, length, skipped_note=""):
+    m_dt, m_err, _, summary = marey
+    s = summary["seconds"]
+    parts = ["%-12s %5d frames:" % (case, frames),
+             "marey %.3f s (%.1f us/frame; sample %.3f, solve %.4f, write %.3f)"
+             % (m_dt, m_dt / frames * 1e6, s["sample"], s["solve"], s["write"])]
+    if blender is None:
+        parts.append("| blender: %s" % skipped_note)
+        parts.append("| tip error marey %.2e (%.1e of chain)" % (m_err, m_err / length))
+    else:
+        b_dt, b_err, _ = blender
+        parts.append("| blender %.3f s | ratio %.1fx" % (b_dt, b_dt / m_dt))
+        parts.append("| tip error blender %.2e (%.1e of chain), marey %.2e (%.1e of chain)"
+                     % (b_err, b_err / length, m_err, m_err / length))
+    print(" ".join(parts), flush=True)
+
+
+def main():
+    args = parse_args()
+    load_addon()
+    print("bench_bake: Blender %s, nla.bake(visual_keying=True) of Blender's IK vs marey.bake_ik"
+          % bpy.app.version_string, flush=True)
+    for frames in args.frames:
+        marey = run_marey(chain_scene, frames)
+        if frames >= SLOW_BLENDER_FRAMES and not args.full:
+            line("chain12", frames, marey, None, marey[2],
+                 "not run (nla.bake takes over 60 s at %d frames here; run with --full)" % frames)
+            continue
+        blender = run_blender(chain_scene, frames)
+        line("chain12", frames, marey, blender, marey[2])
+    if args.limb_frames:
+        try:
+            marey = run_marey(limbs_scene, args.limb_frames)
+            blender = run_blender(limbs_scene, args.limb_frames)
+            line("metarig4limb", args.limb_frames, marey, blender, marey[2])
+        except RuntimeError as err:
+            print("metarig4limb: not run: %s" % err, flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    try:
+        code = main()
+    except Exception:
+        import traceback
+        traceback.print_exc()
+        code = 1
+    sys.stdout.flush()
+    sys.exit(code)

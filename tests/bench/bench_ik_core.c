@@ -1,0 +1,257 @@
+/* SPDX-License-Identifier: GPL-3.0-or-later */
+/*
+ * bench_ik_core.c -- issue #3 benchmarks 1 and 2 for the C IK core (csrc/ik.c).
+ *
+ *   make -C tests/c bench        (-O2, no sanitizers: the flags of the module build)
+ *
+ * 1. TRAC-IK's setting: the KUKA LBR iiwa 14 (tests/bench/iiwa.h: 7 revolute joints, URDF link
+ *    offsets and limits), random reachable poses (FK of joint vectors uniform within the limits),
+ *    position + orientation of the flange, tolerance 1e-5 (metres and radians), seed pose
+ *    mid-range (all angles 0, the middle of the symmetric limits). Per solver: solve rate, median
+ *    and 95th percentile microseconds per solve (wall clock, one solve at a time). Random restarts
+ *    within the limits while not converged, up to a time cap per solve (TRAC-IK's own setting
+ *    is a 5 ms timeout): stated on each line. Anchors (TRAC-IK README, same robot class and
+ *    tolerance): KDL NR_JL 37.6 % at 3.38 ms, TRAC-IK 99.84 % at 0.31 ms.
+ *    A solve counts as solved only if FK of the returned pose is within tolerance (checked here,
+ *    independently of the solver's own flag).
+ * 2. Character chains of 3, 6, 12, 30 spherical joints (unit bones, straight rest along +Y with a
+ *    small zig-zag so the rest pose is not singular), a position goal moving smoothly inside the
+ *    reach, each frame warm-started from the previous solution (what solve_frames does):
+ *    median microseconds per frame, max final error over the frames, tolerance 1e-6 x chain length.
+ *    Anchor: Blender's own IK on a 12-bone chain, ~100 us per frame and 2.7e-3 error (issue #3).
+ *    The solve_frames() time for the whole run is printed too (it must match the loop).
+ */
+#define _POSIX_C_SOURCE 199309L
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <time.h>
+
+#include "ik.h"
+#include "iiwa.h"
+
+#define N_IIWA 10000      /* poses for pinv, dls, sdls */
+#define N_IIWA_SLOW 1000  /* transpose and ccd: first-order, ~100x slower per solve */
+#define TIME_CAP 5e-3     /* seconds per solve for restarts (TRAC-IK's default timeout) */
+#define FRAMES 1000
+
+static double now_s(void)
+{
+    struct timespec ts;
+    clock_gettime(CLOCK_MONOTONIC, &ts);
+    return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
+}
+
+static int cmp_double(const void *a, const void *b)
+{
+    double x = *(const double *)a, y = *(const double *)b;
+    return (x > y) - (x < y);
+}
+
+static void mat_quat(const double *M, double q[4])
+{
+    double R[9];
+    for (int c = 0; c < 3; c++) {
+        double n = sqrt(M[c] * M[c] + M[4 + c] * M[4 + c] + M[8 + c] * M[8 + c]);
+        R[c] = M[c] / n, R[3 + c] = M[4 + c] / n, R[6 + c] = M[8 + c] / n;
+    }
+    double t = R[0] + R[4] + R[8];
+    if (t > 0) {
+        double r = sqrt(1 + t), f = 0.5 / r;
+        q[0] = 0.5 * r, q[1] = (R[7] - R[5]) * f, q[2] = (R[2] - R[6]) * f, q[3] = (R[3] - R[1]) * f;
+    } else if (R[0] >= R[4] && R[0] >= R[8]) {
+        double r = sqrt(1 + R[0] - R[4] - R[8]), f = 0.5 / r;
+        q[0] = (R[7] - R[5]) * f, q[1] = 0.5 * r, q[2] = (R[1] + R[3]) * f, q[3] = (R[2] + R[6]) * f;
+    } else if (R[4] >= R[8]) {
+        double r = sqrt(1 - R[0] + R[4] - R[8]), f = 0.5 / r;
+        q[0] = (R[2] - R[6]) * f, q[1] = (R[1] + R[3]) * f, q[2] = 0.5 * r, q[3] = (R[5] + R[7]) * f;
+    } else {
+        double r = sqrt(1 - R[0] - R[4] + R[8]), f = 0.5 / r;
+        q[0] = (R[3] - R[1]) * f, q[1] = (R[2] + R[6]) * f, q[2] = (R[5] + R[7]) * f, q[3] = 0.5 * r;
+    }
+    double n = sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3]);
+    for (int i = 0; i < 4; i++)
+        q[i] /= n;
+}
+
+static void bench_iiwa(void)
+{
+    mr_skel *s = NULL;
+    if (iiwa_create(&s) != MR_OK) {
+        printf("bench_ik_core: cannot build the iiwa\n");
+        return;
+    }
+    if (iiwa_check_zero_height(s) > 1e-12) {
+        printf("bench_ik_core: iiwa flange at zero angles is not at the published 1.306 m\n");
+        return;
+    }
+    mr_ik_goal goal = mr_ik_goal_default();
+    goal.bone = IIWA_FLANGE_BONE;
+    goal.use_point = 1;
+    memcpy(goal.point, IIWA_FLANGE_LOCAL, sizeof goal.point);
+    goal.use_rotation = 1;
+    mr_ik *ik = NULL;
+    if (mr_ik_create(s, 1, &goal, &ik, NULL) != MR_OK) {
+        printf("bench_ik_core: cannot build the iiwa IK workspace\n");
+        return;
+    }
+    double *targets = malloc(sizeof(double) * N_IIWA * 10);
+    double *times = malloc(sizeof(double) * N_IIWA);
+    uint64_t state = 2024;
+    for (int k = 0; k < N_IIWA; k++) {
+        double t[IIWA_N], pose[IIWA_N * 10], mats[IIWA_N * 16];
+        iiwa_random_angles(&state, t);
+        iiwa_pose_from_angles(t, pose);
+        mr_skel_fk_unchecked(s, pose, mats);
+        double *tg = targets + 10 * k;
+        mr_skel_point(mats, IIWA_FLANGE_BONE, IIWA_FLANGE_LOCAL, tg);
+        mat_quat(mats + 16 * IIWA_FLANGE_BONE, tg + 3);
+        tg[7] = tg[8] = tg[9] = 0.0;
+    }
+    printf("1. KUKA iiwa 14, position+orientation, tol 1e-5, seed mid-range, restarts within %g ms "
+           "(anchors: KDL NR_JL 37.6 %% @ 3.38 ms, TRAC-IK 99.84 %% @ 0.31 ms; goal >= 99.9 %% @ <= 50 us median)\n",
+           TIME_CAP * 1e3);
+    for (int method = 0; method < MR_IK_METHOD_COUNT; method++) {
+        int n = (method == MR_IK_TRANSPOSE || method == MR_IK_CCD) ? N_IIWA_SLOW : N_IIWA;
+        mr_ik_opts o = mr_ik_opts_default();
+        o.method = method;
+        o.tol = 1e-5;
+        o.max_iter = (method == MR_IK_TRANSPOSE || method == MR_IK_CCD) ? 1000 : 100;
+        o.restarts = 1000;
+        o.time_cap = TIME_CAP;
+        int solved = 0;
+        long restarts = 0;
+        for (int k = 0; k < n; k++) {
+            double zero[IIWA_N] = {0}, pose[IIWA_N * 10], mats[IIWA_N * 16], p[3], q[4];
+            iiwa_pose_from_angles(zero, pose);
+            o.seed = (uint64_t)k;
+            mr_ik_result r;
+            double t0 = now_s();
+            mr_ik_solve(ik, targets + 10 * k, pose, &o, &r, NULL);
+            times[k] = now_s() - t0;
+            restarts += r.attempts - 1;
+            mr_skel_fk(s, pose, mats);
+            mr_skel_point(mats, IIWA_FLANGE_BONE, IIWA_FLANGE_LOCAL, p);
+            mat_quat(mats + 16 * IIWA_FLANGE_BONE, q);
+            const double *tg = targets + 10 * k;
+            double dp = sqrt((p[0] - tg[0]) * (p[0] - tg[0]) + (p[1] - tg[1]) * (p[1] - tg[1]) +
+                             (p[2] - tg[2]) * (p[2] - tg[2]));
+            double d = fabs(q[0] * tg[3] + q[1] * tg[4] + q[2] * tg[5] + q[3] * tg[6]);
+            double ang = 2.0 * acos(d > 1.0 ? 1.0 : d);
+            solved += dp <= 1e-5 && ang <= 1e-5;
+        }
+        qsort(times, (size_t)n, sizeof(double), cmp_double);
+        printf("   iiwa14 %-9s %6d poses: solved %6.2f %%  median %8.1f us  p95 %8.1f us  "
+               "(mean restarts %.3f; KDL NR_JL 37.6 %% @ 3380 us, TRAC-IK 99.84 %% @ 310 us)\n",
+               mr_ik_method_name(method), n, 100.0 * solved / n, 1e6 * times[n / 2],
+               1e6 * times[(size_t)(0.95 * n)], (double)restarts / n);
+        fflush(stdout);
+    }
+    free(targets);
+    free(times);
+    mr_ik_destroy(ik);
+    mr_skel_destroy(s);
+}
+
+/* a chain of n unit bones along +Y with a small alternating bend (0.15 rad about X) */
+static mr_skel *make_chain(size_t n)
+{
+    double *rest = calloc(16 * n, sizeof(double)), *len = calloc(n, sizeof(double));
+    int *parents = calloc(n, sizeof(int));
+    unsigned *flags = calloc(n, sizeof(unsigned));
+    double head[3] = {0, 0, 0};
+    for (size_t i = 0; i < n; i++) {
+        double a = (i % 2 ? -0.15 : 0.15) * (i > 0);
+        double c = cos(a), sn = sin(a);
+        double *M = rest + 16 * i;
+        /* rotation about X by a: columns x, y = (0, c, s), z = (0, -s, c) */
+        M[0] = 1, M[5] = c, M[6] = -sn, M[9] = sn, M[10] = c, M[15] = 1;
+        M[3] = head[0], M[7] = head[1], M[11] = head[2];
+        head[1] += c, head[2] += sn;
+        len[i] = 1.0;
+        parents[i] = (int)i - 1;
+        flags[i] = i ? MR_BONE_CONNECTED : 0;
+    }
+    mr_skel_def def = {n, parents, rest, len, flags, NULL};
+    mr_skel *s = NULL;
+    mr_skel_create(&def, &s, NULL);
+    mr_joint_def j = mr_joint_def_default();
+    for (size_t i = 0; s && i < n; i++)
+        mr_skel_set_joint(s, i, &j);
+    free(rest), free(len), free(parents), free(flags);
+    return s;
+}
+
+static void bench_chains(void)
+{
+    static const size_t sizes[4] = {3, 6, 12, 30};
+    printf("2. chains of spherical joints, moving position goal, %d frames warm-started, tol 1e-6 x length "
+           "(goal: <= 10 us/frame on 12 joints; Blender's IK on 12 bones: ~100 us/frame, error 2.7e-3)\n",
+           FRAMES);
+    for (int si = 0; si < 4; si++) {
+        size_t n = sizes[si];
+        mr_skel *s = make_chain(n);
+        mr_ik_goal goal = mr_ik_goal_default();
+        goal.bone = (int)n - 1;
+        mr_ik *ik = NULL;
+        mr_ik_create(s, 1, &goal, &ik, NULL);
+        double L = (double)n;
+        double *tg = calloc(FRAMES * 10, sizeof(double));
+        for (int k = 0; k < FRAMES; k++) { /* a Lissajous path at 0.5..0.8 of the reach */
+            double u = 2.0 * IIWA_PI * k / FRAMES;
+            double *t = tg + 10 * k;
+            t[0] = 0.3 * L * sin(2 * u);
+            t[1] = 0.6 * L + 0.15 * L * cos(u);
+            t[2] = 0.3 * L * sin(3 * u);
+            t[3] = 1.0;
+        }
+        double *base = calloc(n * 10, sizeof(double));
+        for (size_t b = 0; b < n; b++)
+            base[10 * b + 3] = base[10 * b + 7] = base[10 * b + 8] = base[10 * b + 9] = 1.0;
+        double *times = malloc(sizeof(double) * FRAMES), *pose = malloc(sizeof(double) * n * 10);
+        double *outq = malloc(sizeof(double) * FRAMES * n * 4);
+        static const int methods[3] = {MR_IK_PINV, MR_IK_DLS, MR_IK_SDLS};
+        for (int mi = 0; mi < 3; mi++) {
+            mr_ik_opts o = mr_ik_opts_default();
+            o.method = methods[mi];
+            o.tol = 1e-6 * L;
+            o.max_iter = 100;
+            memcpy(pose, base, sizeof(double) * n * 10);
+            double maxerr = 0.0;
+            int conv = 0;
+            for (int k = 0; k < FRAMES; k++) {
+                mr_ik_result r;
+                double t0 = now_s();
+                mr_ik_solve(ik, tg + 10 * k, pose, &o, &r, NULL);
+                times[k] = now_s() - t0;
+                if (r.pos_err > maxerr)
+                    maxerr = r.pos_err;
+                conv += r.converged;
+            }
+            qsort(times, FRAMES, sizeof(double), cmp_double);
+            double t0 = now_s();
+            mr_ik_summary sum;
+            mr_ik_solve_frames(ik, FRAMES, tg, 1, base, outq, NULL, NULL, &o, &sum, NULL);
+            double tb = now_s() - t0;
+            printf("   chain %2zu joints %-4s: median %7.2f us/frame  p95 %7.2f  max error %.2e "
+                   "(%.1e x length)  converged %4d/%d  solve_frames %7.2f us/frame "
+                   "(Blender 12 bones: ~100 us, 2.7e-3)\n",
+                   n, mr_ik_method_name(methods[mi]), 1e6 * times[FRAMES / 2],
+                   1e6 * times[(size_t)(0.95 * FRAMES)], maxerr, maxerr / L, conv, FRAMES,
+                   1e6 * tb / FRAMES);
+            fflush(stdout);
+        }
+        free(tg), free(base), free(times), free(pose), free(outq);
+        mr_ik_destroy(ik);
+        mr_skel_destroy(s);
+    }
+}
+
+int main(void)
+{
+    double t0 = now_s();
+    bench_iiwa();
+    bench_chains();
+    printf("bench_ik_core: %.1f s\n", now_s() - t0);
+    return 0;
+}

@@ -1,0 +1,244 @@
+# SPDX-License-Identifier: GPL-3.0-or-later
+"""addon/cli.py as users run it: real `blender -b --python addon/cli.py -- ...` subprocesses.
+
+What is pinned: exit codes (0 all ok, 1 any file failed, 2 usage), the JSON summary (stdout's last
+line and --summary), outputs beside the input or in --out-dir and never over an input unless
+--in-place, missing and broken files reported while the others go on, --jobs N child processes,
+and that the saved results are what the operator makes (checked by another Blender process that
+opens the outputs: the oracle is Blender reading the file).
+"""
+import hashlib
+import json
+import math
+import os
+import subprocess
+
+import bpy
+import pytest
+from mathutils import Quaternion
+
+REPO = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+CLI = os.path.join(REPO, "addon", "cli.py")
+BLENDER = bpy.app.binary_path
+# A plain Python 3 without bpy, for the CLI's parent-only mode (Debian's, as the project uses).
+PYTHON = os.environ.get("MAREY_PYTHON", "/usr/bin/python3")
+# A CLI run over a few small files takes ~1-3 s here; 120 s means "hung", not "slow".
+TIMEOUT = 120
+
+
+
+def run_cli(args, cwd, python=False):
+    """Run the CLI in a new process; returns (exit code, summary dict or None, stdout, stderr)."""
+    if python:
+        cmd = [PYTHON, CLI] + args + ["--blender", BLENDER, "--factory-startup"]
+    else:
+        cmd = [BLENDER, "-b", "--factory-startup", "--python", CLI, "--"] + args
+    proc = subprocess.run(cmd, cwd=cwd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                          timeout=TIMEOUT)
+    lines = [l for l in proc.stdout.splitlines() if l.strip()]
+    summary = None
+    if lines:
+        try:
+            summary = json.loads(lines[-1])
+        except ValueError:
+            summary = None
+    return proc.returncode, summary, proc.stdout, proc.stderr
+
+
+def run_plain(args, cwd):
+    """The CLI in plain Python 3 (no bpy, no Blender started): argument handling only."""
+    proc = subprocess.run([PYTHON, CLI] + args, cwd=cwd, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                          text=True, timeout=TIMEOUT)
+    return proc.returncode, None, proc.stdout, proc.stderr
+
+
+def inspect(paths):
+    """What Blender reads from saved files: each file's armatures appended into this session
+    (bpy.data.libraries.load), their bones' rotation modes and their actions' curves."""
+    out = {}
+    for path in paths:
+        with bpy.data.libraries.load(path, link=False) as (src, dst):
+            dst.objects = [name for name in src.objects]
+        info = {}
+        for o in dst.objects:
+            if o is None or o.type != "ARMATURE":
+                continue
+            act = o.animation_data.action if o.animation_data else None
+            info[o.name.split(".")[0]] = {
+                "modes": {pb.name: pb.rotation_mode for pb in o.pose.bones},
+                "curves": sorted([fc.data_path, fc.array_index, len(fc.keyframe_points)]
+                                 for fc in act.fcurves) if act else [],
+            }
+            bpy.data.objects.remove(o)
+        out[path] = info
+    return out
+
+
+def digest(path):
+    with open(path, "rb") as fh:
+        return hashlib.sha256(fh.read()).hexdigest()
+
+
+def save_rig(path, mode="XYZ", n_keys=10):
+    """A one-bone armature keyed in `mode` (plain to_euler: flips), saved as a copy."""
+    bpy.ops.wm.read_homefile(use_empty=True, use_factory_startup=True)
+    arm = bpy.data.armatures.new("Rig")
+    obj = bpy.data.objects.new("Rig", arm)
+    bpy.context.scene.collection.objects.link(obj)
+    bpy.context.view_layer.objects.active = obj
+    bpy.ops.object.mode_set(mode="EDIT")
+    eb = arm.edit_bones.new("bone")
+    eb.tail = (0.0, 0.0, 1.0)
+    bpy.ops.object.mode_set(mode="OBJECT")
+    pb = obj.pose.bones["bone"]
+    pb.rotation_mode = mode
+    for k in range(n_keys):
+        pb.rotation_euler = Quaternion((1.0, 0.3, 0.0), 0.5 * k).to_euler(mode)
+        pb.keyframe_insert("rotation_euler", frame=5 * k)
+        pb.location = (0.1 * k, 0.0, 0.0)
+        pb.keyframe_insert("location", frame=5 * k)
+    bpy.ops.wm.save_as_mainfile(filepath=str(path), copy=True)
+    return str(path)
+
+
+@pytest.fixture
+def files(tmp_path, clean_scene):
+    a = save_rig(tmp_path / "a.blend")
+    b = save_rig(tmp_path / "b.blend", mode="ZXY")
+    broken = tmp_path / "broken.blend"
+    broken.write_bytes(b"this is not a blend file\n" * 10)
+    return {"a": a, "b": b, "broken": str(broken), "missing": str(tmp_path / "missing.blend"),
+            "dir": str(tmp_path)}
+
+
+def test_help_lists_commands_and_exits_zero(tmp_path):
+    code, _, out, err = run_cli(["--help"], cwd=str(tmp_path))  # through Blender
+    assert code == 0, err
+    for word in ("bake", "rebake", "compare"):
+        assert word in out
+    for cmd, flags in (("bake", ("--solver", "--prefer", "--mute", "--step")),
+                       ("rebake", ("--resample", "--target", "--tolerance")),
+                       ("compare", ("--csv",))):
+        code, _, out, _ = run_plain([cmd, "--help"], cwd=str(tmp_path))  # same parser, no Blender
+        assert code == 0
+        for flag in flags + ("--jobs", "--out-dir", "--in-place", "--summary"):
+            assert flag in out, (cmd, flag)
+
+
+def test_usage_errors_exit_two(tmp_path):
+    assert run_plain(["bake", "--no-such-option", "x.blend"], cwd=str(tmp_path))[0] == 2
+    assert run_plain(["rebake"], cwd=str(tmp_path))[0] == 2  # no file
+    assert run_plain(["rebake", "--in-place", "--out-dir", "d", "x.blend"], cwd=str(tmp_path))[0] == 2
+    assert run_plain(["rebake", "--jobs", "0", "x.blend"], cwd=str(tmp_path))[0] == 2
+    assert run_plain(["frobnicate", "x.blend"], cwd=str(tmp_path))[0] == 2
+
+
+def test_rebake_many_files_reports_missing_and_broken_and_goes_on(files):
+    before = {k: digest(files[k]) for k in ("a", "b", "broken")}
+    code, summary, _, err = run_cli(["rebake", "--target", "QUATERNION", files["a"], files["missing"],
+                                     files["broken"], files["b"]], cwd=files["dir"])
+    assert code == 1, err
+    assert summary is not None and summary["command"] == "rebake" and summary["ok"] is False
+    st = {os.path.basename(f["input"]): f for f in summary["files"]}
+    assert [os.path.basename(f["input"]) for f in summary["files"]] == \
+        ["a.blend", "missing.blend", "broken.blend", "b.blend"]
+    assert st["a.blend"]["status"] == "ok" and st["b.blend"]["status"] == "ok"
+    assert st["missing.blend"]["status"] == "failed" and "no such file" in st["missing.blend"]["error"]
+    assert st["broken.blend"]["status"] == "failed" and st["broken.blend"]["error"]
+    assert summary["failed"] == 2
+    for name in ("a", "b"):
+        out = os.path.join(files["dir"], name + ".marey.blend")
+        assert st[name + ".blend"]["output"] == out and os.path.isfile(out)
+        assert st[name + ".blend"]["seconds"] >= 0.0
+    assert {k: digest(files[k]) for k in ("a", "b", "broken")} == before  # inputs untouched
+    seen = inspect([os.path.join(files["dir"], n + ".marey.blend") for n in ("a", "b")])
+    for path, info in seen.items():
+        assert info["Rig"]["modes"] == {"bone": "QUATERNION"}
+        keyed = {(c[0], c[1]): c[2] for c in info["Rig"]["curves"]}
+        for i in range(4):
+            assert keyed[('pose.bones["bone"].rotation_quaternion', i)] == 10
+        for i in range(3):  # kept: the old Euler curves and the location curves
+            assert keyed[('pose.bones["bone"].rotation_euler', i)] == 10
+            assert keyed[('pose.bones["bone"].location', i)] == 10
+
+
+def test_all_ok_exits_zero_and_writes_the_summary_file(files, tmp_path):
+    out_dir = tmp_path / "out"
+    summary_path = tmp_path / "summary.json"
+    code, summary, _, err = run_cli(["rebake", "--target", "ZYX", "--resample", "FRAMES", "--out-dir",
+                                     str(out_dir), "--summary", str(summary_path), files["a"]],
+                                    cwd=files["dir"])
+    assert code == 0, err
+    with open(summary_path) as fh:
+        assert json.load(fh) == summary
+    assert summary["ok"] and summary["failed"] == 0
+    out = str(out_dir / "a.marey.blend")
+    assert summary["files"][0]["output"] == out
+    assert not os.path.exists(os.path.join(files["dir"], "a.marey.blend"))
+    info = inspect([out])[out]["Rig"]
+    assert info["modes"] == {"bone": "ZYX"}
+    keyed = {(c[0], c[1]): c[2] for c in info["curves"]}
+    assert keyed[('pose.bones["bone"].rotation_euler', 0)] == 46  # every frame of 0..45
+    bones = summary["files"][0]["armatures"][0]["bones"]
+    assert bones[0]["source_mode"] == "XYZ" and bones[0]["target_mode"] == "ZYX"
+
+
+def test_never_overwrites_an_input_unless_in_place(files):
+    # An input that is another input's output name: refused for that file, the other goes on.
+    other = os.path.join(files["dir"], "a.marey.blend")
+    save_rig(other)
+    before = digest(other)
+    code, summary, _, err = run_cli(["rebake", files["a"], other], cwd=files["dir"])
+    assert code == 1, err
+    st = [f["status"] for f in summary["files"]]
+    assert st == ["failed", "ok"] and "overwrite an input" in summary["files"][0]["error"]
+    assert digest(other) == before
+    # --in-place does overwrite (Blender keeps its .blend1 backup)
+    a_before = digest(files["a"])
+    code, summary, _, err = run_cli(["rebake", "--in-place", files["a"]], cwd=files["dir"])
+    assert code == 0, err
+    assert summary["files"][0]["output"] == files["a"] and digest(files["a"]) != a_before
+    assert inspect([files["a"]])[files["a"]]["Rig"]["modes"] == {"bone": "QUATERNION"}
+
+
+def test_jobs_run_child_blenders_from_plain_python(files, tmp_path):
+    out_dir = tmp_path / "jobs"
+    code, summary, _, err = run_cli(["rebake", "--jobs", "2", "--target", "QUATERNION", "--out-dir",
+                                     str(out_dir), files["a"], files["broken"], files["b"],
+                                     files["missing"]], cwd=files["dir"], python=True)
+    assert code == 1, err
+    assert summary["jobs"] == 2 and summary["blender"] is None  # the parent had no bpy
+    st = [(os.path.basename(f["input"]), f["status"]) for f in summary["files"]]
+    assert st == [("a.blend", "ok"), ("broken.blend", "failed"), ("b.blend", "ok"), ("missing.blend", "failed")]
+    for f in summary["files"]:
+        if f["status"] == "ok":
+            assert os.path.isfile(f["output"]) and os.path.dirname(f["output"]) == str(out_dir)
+            assert f["armatures"][0]["bones"][0]["target_mode"] == "QUATERNION"
+    assert summary["files"][1]["error"]
+    outs = [str(out_dir / "a.marey.blend"), str(out_dir / "b.marey.blend")]
+    seen = inspect(outs)
+    assert all(seen[o]["Rig"]["modes"] == {"bone": "QUATERNION"} for o in outs)
+
+
+def test_jobs_inside_blender_run_children(files, tmp_path):
+    par_dir = tmp_path / "par"
+    code, summary, _, err = run_cli(["rebake", "--resample", "SLERP", "--tolerance", "0.01", "--jobs", "2",
+                                     "--factory-startup", "--out-dir", str(par_dir), files["a"], files["b"]],
+                                    cwd=files["dir"])
+    assert code == 0, err
+    assert summary["jobs"] == 2 and summary["blender"] == bpy.app.version_string
+    for f in summary["files"]:
+        assert "process_seconds" in f  # it came from a child process
+        bone = f["armatures"][0]["bones"][0]
+        assert bone["max_error"] <= math.radians(0.01) and bone["keys"] > 10 and bone["unmet"] == 0
+        assert os.path.isfile(f["output"])
+
+
+def test_rebake_failure_inside_a_file_is_reported_and_nothing_saved(files):
+    code, summary, _, err = run_cli(["rebake", "--bone-names", "bone,nope", files["a"], files["b"]],
+                                    cwd=files["dir"])
+    assert code == 1, err
+    for f in summary["files"]:
+        assert f["status"] == "failed" and "nope" in f["error"] and f["output"] is None
+    assert not os.path.exists(os.path.join(files["dir"], "a.marey.blend"))
+    assert not os.path.exists(os.path.join(files["dir"], "b.marey.blend"))

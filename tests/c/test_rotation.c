@@ -1,0 +1,1031 @@
+/* SPDX-License-Identifier: GPL-3.0-or-later */
+/*
+ * test_rotation.c -- the rotation core (csrc/rotation.h) against independent oracles: matrices
+ * multiplied out from elementary axis rotations, long-double closed forms, quaternion sandwich
+ * products, brute-force searches over the Euler solution families, and round trips.
+ */
+#include <float.h>
+#include <math.h>
+#include <stdint.h>
+#include <string.h>
+
+#include "check.h"
+#include "rotation.h"
+
+#ifndef M_PI
+#define M_PI 3.14159265358979323846
+#endif
+
+/* Tolerances of these tests: a few hundred ulps of results of size ~1. */
+#define TOL 1e-12
+/* Round trips through atan2/sqrt chains: still far below anything single precision could hold. */
+#define TOL_RT 1e-11
+
+/* --- deterministic random numbers (xorshift64*) --- */
+static uint64_t rng_state = 0x9E3779B97F4A7C15ull;
+static double urand(void) /* [0, 1) */
+{
+    rng_state ^= rng_state >> 12;
+    rng_state ^= rng_state << 25;
+    rng_state ^= rng_state >> 27;
+    return (double)((rng_state * 2685821657736338717ull) >> 11) * (1.0 / 9007199254740992.0);
+}
+static double srand_(double lo, double hi) { return lo + (hi - lo) * urand(); }
+
+static void rand_quat(double q[4])
+{
+    double n;
+    do {
+        for (int i = 0; i < 4; i++)
+            q[i] = srand_(-1.0, 1.0);
+        n = sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3]);
+    } while (n < 0.1 || n > 1.0);
+    for (int i = 0; i < 4; i++)
+        q[i] /= n;
+}
+
+static void rand_axis(double a[3])
+{
+    double n;
+    do {
+        for (int i = 0; i < 3; i++)
+            a[i] = srand_(-1.0, 1.0);
+        n = sqrt(a[0] * a[0] + a[1] * a[1] + a[2] * a[2]);
+    } while (n < 0.1 || n > 1.0);
+    for (int i = 0; i < 3; i++)
+        a[i] /= n;
+}
+
+/* --- oracles --- */
+
+/* The elementary rotation about axis (0 = X, 1 = Y, 2 = Z), written out from the definition. */
+static void axis_rot(int axis, double ang, double m[9])
+{
+    double c = cos(ang), s = sin(ang);
+    mr_mat3_identity(m);
+    int i = (axis + 1) % 3, j = (axis + 2) % 3;
+    m[3 * i + i] = c;
+    m[3 * i + j] = -s;
+    m[3 * j + i] = s;
+    m[3 * j + j] = c;
+}
+
+/* Euler matrix from the order's letters: R_third(c) R_second(b) R_first(a). */
+static void euler_oracle(const double e[3], const char *name, double m[9])
+{
+    double r[9];
+    mr_mat3_identity(m);
+    for (int k = 0; k < 3; k++) {
+        axis_rot(name[k] - 'X', e[k], r);
+        mr_mat3_mul(r, m, m);
+    }
+}
+
+/* Rotate v by the sandwich q [0, v] q* (quaternion products only). */
+static void sandwich(const double q[4], const double v[3], double out[3])
+{
+    double p[4] = {0.0, v[0], v[1], v[2]}, c[4], t[4];
+    mr_quat_conjugate(q, c);
+    mr_quat_mul(q, p, t);
+    mr_quat_mul(t, c, t);
+    out[0] = t[1]; out[1] = t[2]; out[2] = t[3];
+}
+
+/* Matrix of q from the sandwich applied to the basis (column j = q e_j q*). */
+static void quat_mat_oracle(const double q[4], double m[9])
+{
+    for (int j = 0; j < 3; j++) {
+        double e[3] = {0, 0, 0}, r[3];
+        e[j] = 1.0;
+        sandwich(q, e, r);
+        m[j] = r[0]; m[3 + j] = r[1]; m[6 + j] = r[2];
+    }
+}
+
+static double mat_diff(const double a[9], const double b[9])
+{
+    double d = 0.0;
+    for (int i = 0; i < 9; i++)
+        d = fmax(d, fabs(a[i] - b[i]));
+    return d;
+}
+
+/* |q - p| up to sign */
+static double quat_diff_sign(const double q[4], const double p[4])
+{
+    double dp = 0.0, dm = 0.0;
+    for (int i = 0; i < 4; i++) {
+        dp = fmax(dp, fabs(q[i] - p[i]));
+        dm = fmax(dm, fabs(q[i] + p[i]));
+    }
+    return fmin(dp, dm);
+}
+
+static double quat_diff(const double q[4], const double p[4])
+{
+    double d = 0.0;
+    for (int i = 0; i < 4; i++)
+        d = fmax(d, fabs(q[i] - p[i]));
+    return d;
+}
+
+/* ================================================================================ */
+
+static void test_quat_algebra(void)
+{
+    for (int n = 0; n < 200; n++) {
+        double a[4], b[4], ab[4], ma[9], mb[9], mab[9], mm[9];
+        rand_quat(a);
+        rand_quat(b);
+        mr_quat_mul(a, b, ab);
+        /* the product composes rotations: R(ab) = R(a) R(b) */
+        quat_mat_oracle(a, ma);
+        quat_mat_oracle(b, mb);
+        quat_mat_oracle(ab, mab);
+        mr_mat3_mul(ma, mb, mm);
+        CHECK_MSG(mat_diff(mm, mab) < TOL, "R(ab) != R(a)R(b): %g", mat_diff(mm, mab));
+        /* a a^-1 = 1 for a non-unit a too */
+        double s[4] = {3 * a[0], 3 * a[1], 3 * a[2], 3 * a[3]}, si[4], one[4], id[4];
+        CHECK_STATUS(mr_quat_inverse(s, si), MR_OK);
+        mr_quat_mul(s, si, one);
+        mr_quat_identity(id);
+        CHECK(quat_diff(one, id) < TOL);
+        CHECK_NEAR(mr_quat_norm(s), 3.0, TOL);
+        double nq[4];
+        CHECK_STATUS(mr_quat_normalize(s, nq), MR_OK);
+        CHECK(quat_diff(nq, a) < TOL);
+        /* rotate = sandwich = matrix */
+        double v[3] = {srand_(-2, 2), srand_(-2, 2), srand_(-2, 2)}, r1[3], r2[3], r3[3];
+        CHECK_STATUS(mr_quat_rotate(a, v, r1), MR_OK);
+        sandwich(a, v, r2);
+        mr_mat3_mul_vec3(ma, v, r3);
+        CHECK(fabs(r1[0] - r2[0]) + fabs(r1[1] - r2[1]) + fabs(r1[2] - r2[2]) < TOL);
+        CHECK(fabs(r1[0] - r3[0]) + fabs(r1[1] - r3[1]) + fabs(r1[2] - r3[2]) < TOL);
+        /* angle: between a and a * rot(axis, th) is th (for th in [0, pi]) */
+        double ax[3], rq[4], ar[4], ang;
+        rand_axis(ax);
+        double th = srand_(0.0, M_PI);
+        CHECK_STATUS(mr_axis_angle_to_quat(ax, th, rq), MR_OK);
+        mr_quat_mul(a, rq, ar);
+        CHECK_STATUS(mr_quat_angle(a, ar, &ang), MR_OK);
+        CHECK_NEAR(ang, th, TOL);
+        double neg[4] = {-ar[0], -ar[1], -ar[2], -ar[3]};
+        CHECK_STATUS(mr_quat_angle(a, neg, &ang), MR_OK);
+        CHECK_NEAR(ang, th, TOL);
+    }
+    /* mul aliasing: out = a */
+    double a[4] = {0.5, 0.5, 0.5, 0.5}, b[4] = {0, 1, 0, 0}, c[4];
+    mr_quat_mul(a, b, c);
+    mr_quat_mul(a, b, a);
+    CHECK(quat_diff(a, c) == 0.0);
+    /* angle near 0 is accurate (acos of a dot would give ~1e-8) */
+    double ax[3] = {0, 0, 1}, q[4], id[4] = {1, 0, 0, 0}, ang;
+    mr_axis_angle_to_quat(ax, 1e-10, q);
+    CHECK_STATUS(mr_quat_angle(id, q, &ang), MR_OK);
+    CHECK_NEAR(ang, 1e-10, 1e-24);
+}
+
+static void test_quat_errors(void)
+{
+    double z[4] = {0, 0, 0, 0}, o[4], v[3] = {1, 2, 3}, m[9], ang;
+    double tiny[4] = {1e-120, 0, 0, 0}, small[4] = {1e-90, 0, 0, 1e-90};
+    double nan4[4] = {1, NAN, 0, 0}, inf4[4] = {INFINITY, 0, 0, 0};
+    double nonunit[4] = {1.001, 0, 0, 0}, unit[4] = {1, 0, 0, 0};
+    CHECK_STATUS(mr_quat_normalize(z, o), MR_ERR_ZERO);
+    CHECK_STATUS(mr_quat_normalize(tiny, o), MR_ERR_ZERO);
+    CHECK_STATUS(mr_quat_normalize(small, o), MR_OK);
+    CHECK_NEAR(o[0], sqrt(0.5), 1e-15);
+    CHECK_STATUS(mr_quat_normalize(nan4, o), MR_ERR_NONFINITE);
+    CHECK_STATUS(mr_quat_normalize(inf4, o), MR_ERR_NONFINITE);
+    CHECK_STATUS(mr_quat_normalize(NULL, o), MR_ERR_ARG);
+    CHECK_STATUS(mr_quat_normalize(unit, NULL), MR_ERR_ARG);
+    CHECK_STATUS(mr_quat_inverse(z, o), MR_ERR_ZERO);
+    CHECK_STATUS(mr_quat_inverse(tiny, o), MR_ERR_ZERO);
+    CHECK_STATUS(mr_quat_inverse(nan4, o), MR_ERR_NONFINITE);
+    CHECK_STATUS(mr_quat_inverse(NULL, o), MR_ERR_ARG);
+    CHECK_STATUS(mr_quat_check_unit(nonunit), MR_ERR_NOT_UNIT);
+    CHECK_STATUS(mr_quat_check_unit(z), MR_ERR_NOT_UNIT);
+    CHECK_STATUS(mr_quat_check_unit(nan4), MR_ERR_NONFINITE);
+    CHECK_STATUS(mr_quat_check_unit(NULL), MR_ERR_ARG);
+    double nearly[4] = {1.0 + 0.5 * MR_UNIT_EPS, 0, 0, 0};
+    CHECK_STATUS(mr_quat_check_unit(nearly), MR_OK);
+    CHECK_STATUS(mr_quat_rotate(nonunit, v, v), MR_ERR_NOT_UNIT);
+    double vn[3] = {NAN, 0, 0};
+    CHECK_STATUS(mr_quat_rotate(unit, vn, o), MR_ERR_NONFINITE);
+    CHECK_STATUS(mr_quat_rotate(unit, NULL, o), MR_ERR_ARG);
+    CHECK_STATUS(mr_quat_to_mat3(z, m), MR_ERR_NOT_UNIT);
+    CHECK_STATUS(mr_quat_to_mat3(nan4, m), MR_ERR_NONFINITE);
+    CHECK_STATUS(mr_quat_to_mat3(NULL, m), MR_ERR_ARG);
+    CHECK_STATUS(mr_quat_angle(unit, nonunit, &ang), MR_ERR_NOT_UNIT);
+    CHECK_STATUS(mr_quat_angle(unit, unit, NULL), MR_ERR_ARG);
+    CHECK_STATUS(mr_quat_log(nonunit, o), MR_ERR_NOT_UNIT);
+    CHECK_STATUS(mr_quat_log(nan4, o), MR_ERR_NONFINITE);
+    CHECK_STATUS(mr_quat_pow(unit, NAN, o), MR_ERR_NONFINITE);
+    CHECK_STATUS(mr_quat_pow(z, 0.5, o), MR_ERR_NOT_UNIT);
+    CHECK_STATUS(mr_quat_exp(nan4, o), MR_ERR_NONFINITE);
+    double big[4] = {1000.0, 0, 0, 0};
+    CHECK_STATUS(mr_quat_exp(big, o), MR_ERR_RANGE);
+    CHECK_STATUS(mr_quat_exp(NULL, o), MR_ERR_ARG);
+    CHECK(strlen(mr_status_str(MR_ERR_ZERO)) > 0);
+}
+
+/* Every element of the rotation group of the cube (24 axis-aligned rotations), from Euler
+ * multiples of pi/2; plus negation, plus near-180-degree rotations. */
+static void test_mat3_quat(void)
+{
+    int count = 0;
+    for (int i = 0; i < 4; i++)
+        for (int j = 0; j < 4; j++)
+            for (int k = 0; k < 4; k++) {
+                double e[3] = {i * M_PI / 2, j * M_PI / 2, k * M_PI / 2}, m[9], q[4], m2[9];
+                euler_oracle(e, "XYZ", m);
+                /* make it exactly axis-aligned (cos(pi/2) is 6e-17, not 0) */
+                for (int t = 0; t < 9; t++)
+                    m[t] = nearbyint(m[t]);
+                CHECK_STATUS(mr_mat3_to_quat(m, q), MR_OK);
+                CHECK(q[0] >= 0.0);
+                CHECK_NEAR(mr_quat_norm(q), 1.0, 1e-15);
+                quat_mat_oracle(q, m2);
+                CHECK_MSG(mat_diff(m, m2) < 1e-15, "axis-aligned %d %d %d: %g", i, j, k,
+                          mat_diff(m, m2));
+                count++;
+            }
+    CHECK(count == 64);
+    for (int n = 0; n < 500; n++) {
+        double q[4], m[9], mn[9], q2[4], qneg[4];
+        rand_quat(q);
+        for (int i = 0; i < 4; i++)
+            qneg[i] = -q[i];
+        CHECK_STATUS(mr_quat_to_mat3(q, m), MR_OK);
+        CHECK_STATUS(mr_quat_to_mat3(qneg, mn), MR_OK);
+        CHECK(mat_diff(m, mn) == 0.0); /* q and -q: the same matrix */
+        double mo[9];
+        quat_mat_oracle(q, mo);
+        CHECK(mat_diff(m, mo) < TOL);
+        CHECK_STATUS(mr_mat3_check_rotation(m), MR_OK);
+        CHECK_STATUS(mr_mat3_to_quat(m, q2), MR_OK);
+        CHECK(q2[0] >= 0.0);
+        CHECK_MSG(quat_diff_sign(q, q2) < TOL, "q->m->q %g", quat_diff_sign(q, q2));
+    }
+    /* near 180 degrees: angle pi - 10^-k about random axes; the quaternion must come back with
+     * full precision in every component (the tiny w included, to absolute accuracy). */
+    for (int k = 1; k <= 12; k++) {
+        for (int rep = 0; rep < 20; rep++) {
+            double ax[3], q[4], m[9], q2[4];
+            rand_axis(ax);
+            double th = M_PI - pow(10.0, -k);
+            CHECK_STATUS(mr_axis_angle_to_quat(ax, th, q), MR_OK);
+            CHECK_STATUS(mr_quat_to_mat3(q, m), MR_OK);
+            CHECK_STATUS(mr_mat3_to_quat(m, q2), MR_OK);
+            CHECK_MSG(quat_diff_sign(q, q2) < 1e-15, "near pi k=%d: %g", k,
+                      quat_diff_sign(q, q2));
+            double axis[3], ang;
+            CHECK_STATUS(mr_mat3_to_axis_angle(m, axis, &ang), MR_OK);
+            CHECK_MSG(fabs(ang - th) < 1e-14, "near-pi angle k=%d: %.17g vs %.17g", k, ang, th);
+        }
+    }
+    /* exactly 180 degrees about an axis-aligned axis: the sign rule of w == 0 */
+    double m180[9] = {1, 0, 0, 0, -1, 0, 0, 0, -1}, q[4];
+    CHECK_STATUS(mr_mat3_to_quat(m180, q), MR_OK);
+    CHECK(q[0] == 0.0 && q[1] == 1.0 && q[2] == 0.0 && q[3] == 0.0);
+    /* validation */
+    double refl[9] = {-1, 0, 0, 0, 1, 0, 0, 0, 1}, scaled[9] = {1.01, 0, 0, 0, 1, 0, 0, 0, 1};
+    double shear[9] = {1, 1e-3, 0, 0, 1, 0, 0, 0, 1}, nanm[9] = {1, 0, 0, 0, 1, 0, 0, 0, NAN};
+    double almost[9] = {1 + 2e-6, 0, 0, 0, 1, 0, 0, 0, 1}, ok[4];
+    CHECK_STATUS(mr_mat3_to_quat(refl, q), MR_ERR_NOT_ROTATION);
+    CHECK_STATUS(mr_mat3_to_quat(scaled, q), MR_ERR_NOT_ROTATION);
+    CHECK_STATUS(mr_mat3_to_quat(shear, q), MR_ERR_NOT_ROTATION);
+    CHECK_STATUS(mr_mat3_to_quat(nanm, q), MR_ERR_NONFINITE);
+    CHECK_STATUS(mr_mat3_to_quat(NULL, q), MR_ERR_ARG);
+    CHECK_STATUS(mr_mat3_check_rotation(NULL), MR_ERR_ARG);
+    CHECK_STATUS(mr_mat3_to_quat(almost, ok), MR_OK); /* float-stored rotations pass */
+    CHECK_NEAR(mr_quat_norm(ok), 1.0, 1e-15);
+}
+
+/* Long-double closed forms as the oracle of the exponential map. */
+static void rotvec_mat_oracle(const double v[3], double m[9])
+{
+    long double th = sqrtl((long double)v[0] * v[0] + (long double)v[1] * v[1] +
+                           (long double)v[2] * v[2]);
+    long double n[3] = {v[0] / th, v[1] / th, v[2] / th};
+    long double c = cosl(th), s = sinl(th), h = sinl(th / 2), k = 2 * h * h;
+    m[0] = (double)(c + k * n[0] * n[0]);
+    m[1] = (double)(k * n[0] * n[1] - s * n[2]);
+    m[2] = (double)(k * n[0] * n[2] + s * n[1]);
+    m[3] = (double)(k * n[1] * n[0] + s * n[2]);
+    m[4] = (double)(c + k * n[1] * n[1]);
+    m[5] = (double)(k * n[1] * n[2] - s * n[0]);
+    m[6] = (double)(k * n[2] * n[0] - s * n[1]);
+    m[7] = (double)(k * n[2] * n[1] + s * n[0]);
+    m[8] = (double)(c + k * n[2] * n[2]);
+}
+
+static void test_axis_angle_expmap(void)
+{
+    /* angles across the Taylor threshold, near 0 and near pi */
+    const double angles[] = {1e-12, 1e-9, 1e-6, 0.5 * MR_SMALL_ANGLE, 0.999 * MR_SMALL_ANGLE,
+                             1.001 * MR_SMALL_ANGLE, 1e-3, 0.3, 1.0, 2.0, 3.0,
+                             M_PI - 1e-3, M_PI - 1e-6, M_PI - 1e-9, M_PI - 1e-12};
+    for (size_t ia = 0; ia < sizeof angles / sizeof angles[0]; ia++) {
+        for (int rep = 0; rep < 10; rep++) {
+            double ax[3], th = angles[ia];
+            rand_axis(ax);
+            double v[3] = {th * ax[0], th * ax[1], th * ax[2]};
+            double m[9], mo[9], ma[9], q[4], qa[4], mq[9];
+            CHECK_STATUS(mr_rotvec_to_mat3(v, m), MR_OK);
+            rotvec_mat_oracle(v, mo);
+            CHECK_MSG(mat_diff(m, mo) < 1e-15, "exp map th=%g: %g", th, mat_diff(m, mo));
+            CHECK_STATUS(mr_axis_angle_to_mat3(ax, th, ma), MR_OK);
+            CHECK(mat_diff(ma, mo) < 1e-15);
+            CHECK_STATUS(mr_rotvec_to_quat(v, q), MR_OK);
+            CHECK_STATUS(mr_axis_angle_to_quat(ax, th, qa), MR_OK);
+            /* two roundings; near pi |v| differs from th by rounding (ulp(pi) = 4.4e-16) */
+            CHECK_MSG(quat_diff(q, qa) < 1e-15, "rotvec vs axis-angle quat th=%g: %g", th, quat_diff(q, qa));
+            quat_mat_oracle(q, mq);
+            CHECK(mat_diff(mq, mo) < 1e-15);
+            /* log of the matrix and of the quaternion: back to v (|v| < pi) */
+            double lv[3], lq[3];
+            CHECK_STATUS(mr_mat3_to_rotvec(m, lv), MR_OK);
+            CHECK_STATUS(mr_quat_to_rotvec(q, lq), MR_OK);
+            /* the log of a matrix near pi is conditioned like 1/(pi - th) in the angle's
+             * direction split; compare the rotation it gives rather than v itself there */
+            double tol = th > 3.0 ? 1e-15 / (M_PI - th) + 1e-14 : 1e-15 * (1.0 + th);
+            CHECK_MSG(fabs(lv[0] - v[0]) + fabs(lv[1] - v[1]) + fabs(lv[2] - v[2]) < 3 * tol,
+                      "mat log th=%.17g: %g", th,
+                      fabs(lv[0] - v[0]) + fabs(lv[1] - v[1]) + fabs(lv[2] - v[2]));
+            CHECK_MSG(fabs(lq[0] - v[0]) + fabs(lq[1] - v[1]) + fabs(lq[2] - v[2]) < 3e-15 * (1 + th),
+                      "quat log th=%.17g: %g", th,
+                      fabs(lq[0] - v[0]) + fabs(lq[1] - v[1]) + fabs(lq[2] - v[2]));
+            /* Rodrigues for a vector = matrix form applied */
+            double x[3] = {srand_(-1, 1), srand_(-1, 1), srand_(-1, 1)}, r[3], rm[3];
+            double axs[3] = {5 * ax[0], 5 * ax[1], 5 * ax[2]}; /* non-unit axis normalized */
+            CHECK_STATUS(mr_axis_angle_rotate(axs, th, x, r), MR_OK);
+            mr_mat3_mul_vec3(mo, x, rm);
+            CHECK(fabs(r[0] - rm[0]) + fabs(r[1] - rm[1]) + fabs(r[2] - rm[2]) < 1e-14);
+            /* axis-angle back */
+            double aq[3], angq;
+            CHECK_STATUS(mr_quat_to_axis_angle(q, aq, &angq), MR_OK);
+            CHECK_NEAR(angq, th, 1e-15 * (1 + th));
+            if (th > 1e-6)
+                CHECK(fabs(aq[0] - ax[0]) + fabs(aq[1] - ax[1]) + fabs(aq[2] - ax[2]) < 1e-9);
+        }
+    }
+    /* the log at exactly pi returns the angle pi */
+    double mpi[9] = {-1, 0, 0, 0, 1, 0, 0, 0, -1}, v[3], ax[3], ang;
+    CHECK_STATUS(mr_mat3_to_rotvec(mpi, v), MR_OK);
+    CHECK_NEAR(mr_vec3_norm(v), M_PI, 1e-15);
+    CHECK_NEAR(fabs(v[1]), M_PI, 1e-15);
+    CHECK_STATUS(mr_mat3_to_axis_angle(mpi, ax, &ang), MR_OK);
+    CHECK_NEAR(ang, M_PI, 1e-15);
+    CHECK(ax[1] == 1.0);
+    /* a generic 180-degree rotation */
+    double axr[3], m[9], v2[3];
+    rand_axis(axr);
+    mr_axis_angle_to_mat3(axr, M_PI, m);
+    CHECK_STATUS(mr_mat3_to_rotvec(m, v2), MR_OK);
+    CHECK_NEAR(mr_vec3_norm(v2), M_PI, 1e-14);
+    double m2[9];
+    mr_rotvec_to_mat3(v2, m2);
+    CHECK(mat_diff(m, m2) < 1e-14);
+    /* identity: axis (0, 1, 0), angle 0 (Blender's convention) */
+    double id[9], q1[4] = {1, 0, 0, 0};
+    mr_mat3_identity(id);
+    CHECK_STATUS(mr_mat3_to_axis_angle(id, ax, &ang), MR_OK);
+    CHECK(ang == 0.0 && ax[0] == 0.0 && ax[1] == 1.0 && ax[2] == 0.0);
+    CHECK_STATUS(mr_quat_to_axis_angle(q1, ax, &ang), MR_OK);
+    CHECK(ang == 0.0 && ax[1] == 1.0);
+    double zero3[3] = {0, 0, 0}, mz[9], qz[4];
+    CHECK_STATUS(mr_rotvec_to_mat3(zero3, mz), MR_OK);
+    CHECK(mat_diff(mz, id) == 0.0);
+    CHECK_STATUS(mr_rotvec_to_quat(zero3, qz), MR_OK);
+    CHECK(quat_diff(qz, q1) == 0.0);
+    /* errors */
+    double nan3[3] = {0, NAN, 0}, out[3], qo[4];
+    CHECK_STATUS(mr_axis_angle_to_quat(zero3, 1.0, qo), MR_ERR_ZERO);
+    CHECK_STATUS(mr_axis_angle_to_mat3(zero3, 1.0, m), MR_ERR_ZERO);
+    CHECK_STATUS(mr_axis_angle_rotate(zero3, 1.0, ax, out), MR_ERR_ZERO);
+    CHECK_STATUS(mr_axis_angle_to_quat(nan3, 1.0, qo), MR_ERR_NONFINITE);
+    CHECK_STATUS(mr_axis_angle_to_quat(ax, NAN, qo), MR_ERR_NONFINITE);
+    CHECK_STATUS(mr_axis_angle_rotate(ax, 1.0, nan3, out), MR_ERR_NONFINITE);
+    CHECK_STATUS(mr_rotvec_to_mat3(nan3, m), MR_ERR_NONFINITE);
+    CHECK_STATUS(mr_rotvec_to_quat(NULL, qo), MR_ERR_ARG);
+    CHECK_STATUS(mr_mat3_to_rotvec(NULL, out), MR_ERR_ARG);
+    double notrot[9] = {2, 0, 0, 0, 1, 0, 0, 0, 1};
+    CHECK_STATUS(mr_mat3_to_rotvec(notrot, out), MR_ERR_NOT_ROTATION);
+    CHECK_STATUS(mr_mat3_to_axis_angle(notrot, out, &ang), MR_ERR_NOT_ROTATION);
+    CHECK_STATUS(mr_quat_to_axis_angle(NULL, out, &ang), MR_ERR_ARG);
+}
+
+static void test_quat_exp_log_pow(void)
+{
+    const double angles[] = {0.0, 1e-12, 1e-8, 0.5 * MR_SMALL_ANGLE, 2 * MR_SMALL_ANGLE, 0.1,
+                             1.0, 2.5, M_PI - 1e-4, M_PI - 1e-8, M_PI - 1e-12};
+    for (size_t ia = 0; ia < sizeof angles / sizeof angles[0]; ia++) {
+        for (int rep = 0; rep < 10; rep++) {
+            double ax[3], phi = angles[ia]; /* phi: half the rotation angle, in [0, pi) */
+            rand_axis(ax);
+            double v[4] = {0.0, phi * ax[0], phi * ax[1], phi * ax[2]}, q[4], l[4];
+            CHECK_STATUS(mr_quat_exp(v, q), MR_OK);
+            /* oracle: [cos phi, sin phi n] in long double */
+            /* the oracle from v as stored (|v| is phi only to rounding, and sin near pi
+             * amplifies that) */
+            long double th = sqrtl((long double)v[1] * v[1] + (long double)v[2] * v[2] +
+                                   (long double)v[3] * v[3]);
+            long double f = th > 0 ? sinl(th) / th : 1.0L;
+            double qo[4] = {(double)cosl(th), (double)(f * v[1]), (double)(f * v[2]),
+                            (double)(f * v[3])};
+            CHECK_MSG(quat_diff(q, qo) < 3e-16, "exp phi=%g: %g", phi, quat_diff(q, qo));
+            CHECK_STATUS(mr_quat_log(q, l), MR_OK);
+            double tol = phi > 3.0 ? 1e-16 / (M_PI - phi) + 1e-15 : 1e-15;
+            CHECK_MSG(quat_diff(l, v) < tol, "log(exp) phi=%.17g: %g", phi, quat_diff(l, v));
+            /* pow: q^t has half angle t phi about the same axis */
+            double t = srand_(-2.0, 2.0), p[4], vt[4] = {0, t * v[1], t * v[2], t * v[3]}, po[4];
+            CHECK_STATUS(mr_quat_pow(q, t, p), MR_OK);
+            mr_quat_exp(vt, po);
+            CHECK_MSG(quat_diff(p, po) < 1e-14, "pow phi=%g: %g", phi, quat_diff(p, po));
+            /* (q^(1/2))^2 = q */
+            double h[4], hh[4];
+            mr_quat_pow(q, 0.5, h);
+            mr_quat_mul(h, h, hh);
+            CHECK(quat_diff(hh, q) < 1e-15);
+        }
+    }
+    /* general exp with a scalar part: e^w scaling */
+    double g[4] = {0.7, 0.1, -0.2, 0.3}, e[4];
+    CHECK_STATUS(mr_quat_exp(g, e), MR_OK);
+    CHECK_NEAR(mr_quat_norm(e), exp(0.7), 1e-15);
+    /* log(-1) = [0, pi, 0, 0]; log(1) = 0 */
+    double m1[4] = {-1, 0, 0, 0}, one[4] = {1, 0, 0, 0}, l[4];
+    CHECK_STATUS(mr_quat_log(m1, l), MR_OK);
+    CHECK(l[0] == 0.0 && l[1] == M_PI && l[2] == 0.0 && l[3] == 0.0);
+    CHECK_STATUS(mr_quat_log(one, l), MR_OK);
+    CHECK(l[0] == 0.0 && l[1] == 0.0 && l[2] == 0.0 && l[3] == 0.0);
+    double p[4];
+    CHECK_STATUS(mr_quat_pow(one, 3.7, p), MR_OK);
+    CHECK(quat_diff(p, one) == 0.0);
+}
+
+/* ---------------------------------------------------------------------------------------------
+ * Euler angles
+ * ------------------------------------------------------------------------------------------- */
+
+/* The principal ranges of the plain conversion */
+static int in_principal(const double e[3], int proper, double margin)
+{
+    if (fabs(e[0]) > M_PI - margin || fabs(e[2]) > M_PI - margin)
+        return 0;
+    /* branch 1 is the plain answer when its |a| + |b| + |c| is the smaller (Blender's rule):
+     * for Tait-Bryan when it is below 3 pi / 2, for proper orders when |a| + |c| < pi */
+    if (proper)
+        return e[1] > margin && e[1] < M_PI - margin && fabs(e[0]) + fabs(e[2]) < M_PI - margin;
+    if (fabs(e[0]) + fabs(e[1]) + fabs(e[2]) > 1.5 * M_PI - margin)
+        return 0;
+    return fabs(e[1]) < M_PI / 2 - margin;
+}
+
+static void test_euler_orders_parse(void)
+{
+    const char *names[12] = {"XYZ", "XZY", "YXZ", "YZX", "ZXY", "ZYX",
+                             "XYX", "XZX", "YXY", "YZY", "ZXZ", "ZYZ"};
+    for (int o = 0; o < 12; o++) {
+        mr_euler_order ord;
+        CHECK_STATUS(mr_euler_order_parse(names[o], &ord), MR_OK);
+        CHECK(ord == (mr_euler_order)o);
+        CHECK(strcmp(mr_euler_order_name(ord), names[o]) == 0);
+        CHECK(mr_euler_order_is_proper(ord) == (o >= 6));
+    }
+    mr_euler_order ord;
+    CHECK_STATUS(mr_euler_order_parse("xyz", &ord), MR_ERR_ARG);
+    CHECK_STATUS(mr_euler_order_parse("XXY", &ord), MR_ERR_ARG);
+    CHECK_STATUS(mr_euler_order_parse("XYZW", &ord), MR_ERR_ARG);
+    CHECK_STATUS(mr_euler_order_parse("", &ord), MR_ERR_ARG);
+    CHECK_STATUS(mr_euler_order_parse(NULL, &ord), MR_ERR_ARG);
+    CHECK_STATUS(mr_euler_order_parse("XYZ", NULL), MR_ERR_ARG);
+    CHECK(mr_euler_order_name(MR_EULER_COUNT) == NULL);
+    CHECK(mr_euler_order_name((mr_euler_order)-1) == NULL);
+    double e[3] = {0.1, 0.2, 0.3}, m[9], q[4], c[3] = {0, 0, 0};
+    CHECK_STATUS(mr_euler_to_mat3(e, MR_EULER_COUNT, m), MR_ERR_ARG);
+    CHECK_STATUS(mr_euler_to_quat(e, (mr_euler_order)99, q), MR_ERR_ARG);
+    CHECK_STATUS(mr_euler_compatible(e, MR_EULER_COUNT, c, c), MR_ERR_ARG);
+    double en[3] = {0.1, NAN, 0.3};
+    CHECK_STATUS(mr_euler_to_mat3(en, MR_EULER_XYZ, m), MR_ERR_NONFINITE);
+    CHECK_STATUS(mr_euler_to_quat(en, MR_EULER_XYZ, q), MR_ERR_NONFINITE);
+    CHECK_STATUS(mr_euler_to_quat(NULL, MR_EULER_XYZ, q), MR_ERR_ARG);
+    mr_mat3_identity(m);
+    CHECK_STATUS(mr_mat3_to_euler(m, MR_EULER_XYZ, en, e, NULL), MR_ERR_NONFINITE);
+    CHECK_STATUS(mr_mat3_to_euler(m, MR_EULER_COUNT, NULL, e, NULL), MR_ERR_ARG);
+    CHECK_STATUS(mr_mat3_to_euler(NULL, MR_EULER_XYZ, NULL, e, NULL), MR_ERR_ARG);
+    double z[4] = {0, 0, 0, 0};
+    CHECK_STATUS(mr_quat_to_euler(z, MR_EULER_XYZ, NULL, e, NULL), MR_ERR_NOT_UNIT);
+    CHECK_STATUS(mr_euler_compatible(en, MR_EULER_XYZ, c, e), MR_ERR_NONFINITE);
+}
+
+/* Euler -> matrix (against the product of elementary rotations), Euler -> quaternion (against
+ * the matrix), and matrix -> Euler -> matrix on sweeps, in all 12 orders. */
+static void test_euler_sweeps(void)
+{
+    for (int o = 0; o < MR_EULER_COUNT; o++) {
+        const char *name = mr_euler_order_name((mr_euler_order)o);
+        int proper = mr_euler_order_is_proper((mr_euler_order)o);
+        double worst_m = 0, worst_q = 0, worst_rt = 0, worst_ang = 0;
+        int n_principal = 0;
+        for (int n = 0; n < 2000; n++) {
+            double e[3];
+            if (n < 1000) { /* a grid sweep over [-pi, pi]^3 (off the lock planes) */
+                e[0] = -M_PI + 2 * M_PI * ((n % 10) + 0.37) / 10.0;
+                e[1] = -M_PI + 2 * M_PI * (((n / 10) % 10) + 0.41) / 10.0;
+                e[2] = -M_PI + 2 * M_PI * ((n / 100) + 0.53) / 10.0;
+            } else {
+                e[0] = srand_(-4, 4); e[1] = srand_(-4, 4); e[2] = srand_(-4, 4);
+            }
+            double m[9], mo[9], q[4], mq[9], e2[3], m2[9];
+            CHECK_STATUS(mr_euler_to_mat3(e, (mr_euler_order)o, m), MR_OK);
+            euler_oracle(e, name, mo);
+            worst_m = fmax(worst_m, mat_diff(m, mo));
+            CHECK_STATUS(mr_euler_to_quat(e, (mr_euler_order)o, q), MR_OK);
+            CHECK_NEAR(mr_quat_norm(q), 1.0, 1e-15);
+            quat_mat_oracle(q, mq);
+            worst_q = fmax(worst_q, mat_diff(mq, mo));
+            int lock = -1;
+            CHECK_STATUS(mr_mat3_to_euler(m, (mr_euler_order)o, NULL, e2, &lock), MR_OK);
+            CHECK(lock == 0);
+            euler_oracle(e2, name, m2);
+            worst_rt = fmax(worst_rt, mat_diff(m, m2));
+            /* away from lock and inside the principal range the angles themselves come back */
+            if (in_principal(e, proper, 1e-3)) {
+                n_principal++;
+                for (int i = 0; i < 3; i++)
+                    worst_ang = fmax(worst_ang, fabs(e2[i] - e[i]));
+            }
+            /* quat -> euler agrees with matrix -> euler */
+            double e3[3];
+            CHECK_STATUS(mr_quat_to_euler(q, (mr_euler_order)o, NULL, e3, NULL), MR_OK);
+            /* (modulo 2 pi: an angle at +-pi may come out on either side) */
+            double d3 = 0;
+            for (int i = 0; i < 3; i++)
+                d3 += fabs(remainder(e3[i] - e2[i], 2 * M_PI));
+            /* the first/last angles are conditioned like 1/|cos b| (TB) or 1/|sin b| (proper) */
+            double mid = proper ? fabs(sin(e[1])) : fabs(cos(e[1]));
+            CHECK_MSG(d3 < 1e-12 + 1e-15 / mid, "%s quat->euler vs mat->euler: %g", name, d3);
+            /* the plain conversion's ranges */
+            CHECK(fabs(e2[0]) <= M_PI && fabs(e2[1]) <= M_PI && fabs(e2[2]) <= M_PI);
+            if (proper)
+                CHECK(fabs(e2[0]) + fabs(e2[2]) <= M_PI + 1e-12);
+            else
+                CHECK(fabs(e2[0]) + fabs(e2[1]) + fabs(e2[2]) <= 1.5 * M_PI + 1e-12);
+        }
+        CHECK_MSG(worst_m < TOL, "%s euler->mat vs product: %g", name, worst_m);
+        CHECK_MSG(worst_q < TOL, "%s euler->quat vs matrix: %g", name, worst_q);
+        CHECK_MSG(worst_rt < TOL, "%s mat->euler->mat: %g", name, worst_rt);
+        CHECK_MSG(worst_ang < TOL, "%s angles back: %g", name, worst_ang);
+        CHECK_MSG(n_principal > 200, "%s: too few principal samples (%d)", name, n_principal);
+    }
+}
+
+/* Within 1e-7..1e-3 of gimbal lock, and at it: the matrix must come back. */
+static void test_euler_near_gimbal(void)
+{
+    for (int o = 0; o < MR_EULER_COUNT; o++) {
+        const char *name = mr_euler_order_name((mr_euler_order)o);
+        int proper = mr_euler_order_is_proper((mr_euler_order)o);
+        double locks[2] = {proper ? 0.0 : M_PI / 2, proper ? M_PI : -M_PI / 2};
+        for (int L = 0; L < 2; L++) {
+            for (int k = 3; k <= 13; k++) {
+                for (int side = -1; side <= 1; side += 2) {
+                    for (int rep = 0; rep < 5; rep++) {
+                        double d = (k == 13) ? 0.0 : side * pow(10.0, -k);
+                        double e[3] = {srand_(-3, 3), locks[L] + d, srand_(-3, 3)};
+                        double m[9], e2[3], m2[9];
+                        int lock;
+                        mr_euler_to_mat3(e, (mr_euler_order)o, m);
+                        CHECK_STATUS(mr_mat3_to_euler(m, (mr_euler_order)o, NULL, e2, &lock), MR_OK);
+                        euler_oracle(e2, name, m2);
+                        /* outside the lock band exact; inside it the forced split (last angle
+                         * 0) moves the matrix: the entries that depend on a and c separately
+                         * carry a factor |cos b| (|sin b|), and change by at most a chord <= 2
+                         * times that, so the bound is 2 |cos b| plus rounding */
+                        double mid = proper ? fabs(sin(e[1])) : fabs(cos(e[1]));
+                        double tol = TOL + (lock ? 2.0 * mid + 1e-15 : 0.0);
+                        CHECK_MSG(mat_diff(m, m2) < tol, "%s near lock d=%g: %g", name, d,
+                                  mat_diff(m, m2));
+                        /* the flag: set exactly inside the band */
+                        if (mid < 0.5 * MR_GIMBAL_EPS)
+                            CHECK_MSG(lock == 1, "%s lock not flagged at d=%g", name, d);
+                        if (mid > 2.0 * MR_GIMBAL_EPS)
+                            CHECK_MSG(lock == 0, "%s lock flagged at d=%g", name, d);
+                        if (lock)
+                            CHECK(e2[2] == 0.0); /* deterministic: the last angle is 0 */
+                        /* with the exact value as compat, near-lock inputs come back exactly
+                         * (the two branches and wraps contain the original) */
+                        double e3[3];
+                        mr_mat3_to_euler(m, (mr_euler_order)o, e, e3, NULL);
+                        if (!lock) {
+                            double err = fabs(e3[0] - e[0]) + fabs(e3[1] - e[1]) + fabs(e3[2] - e[2]);
+                            /* the first/last angles near lock are conditioned like 1/|d| */
+                            CHECK_MSG(err < 1e-15 / fabs(d) + TOL, "%s compat near lock d=%g: %g",
+                                      name, d, err);
+                        }
+                    }
+                }
+            }
+        }
+    }
+}
+
+/* Brute force: the L1-closest among both branches with wraps k in -3..3 for each angle. */
+static double closest_brute(const double e[3], int proper, const double compat[3])
+{
+    double best = INFINITY;
+    for (int br = 0; br < 2; br++) {
+        double b[3] = {e[0], e[1], e[2]};
+        if (br) {
+            b[0] += M_PI;
+            b[1] = proper ? -b[1] : M_PI - b[1];
+            b[2] += M_PI;
+        }
+        for (int i = -3; i <= 3; i++)
+            for (int j = -3; j <= 3; j++)
+                for (int k = -3; k <= 3; k++) {
+                    double d = fabs(b[0] + 2 * M_PI * i - compat[0]) +
+                               fabs(b[1] + 2 * M_PI * j - compat[1]) +
+                               fabs(b[2] + 2 * M_PI * k - compat[2]);
+                    best = fmin(best, d);
+                }
+    }
+    return best;
+}
+
+static void test_euler_compatible(void)
+{
+    for (int o = 0; o < MR_EULER_COUNT; o++) {
+        const char *name = mr_euler_order_name((mr_euler_order)o);
+        int proper = mr_euler_order_is_proper((mr_euler_order)o);
+        for (int n = 0; n < 500; n++) {
+            double e[3] = {srand_(-M_PI, M_PI), srand_(-M_PI, M_PI), srand_(-M_PI, M_PI)};
+            double compat[3] = {srand_(-8, 8), srand_(-8, 8), srand_(-8, 8)};
+            double m[9], r[3], mr_[9];
+            mr_euler_to_mat3(e, (mr_euler_order)o, m);
+            CHECK_STATUS(mr_mat3_to_euler(m, (mr_euler_order)o, compat, r, NULL), MR_OK);
+            euler_oracle(r, name, mr_);
+            CHECK(mat_diff(m, mr_) < 1e-11);
+            double got = fabs(r[0] - compat[0]) + fabs(r[1] - compat[1]) + fabs(r[2] - compat[2]);
+            double want = closest_brute(e, proper, compat);
+            CHECK_MSG(fabs(got - want) < 1e-9, "%s compat: %.15g vs brute %.15g", name, got, want);
+            /* euler_compatible: the same from angles */
+            double r2[3];
+            CHECK_STATUS(mr_euler_compatible(e, (mr_euler_order)o, compat, r2), MR_OK);
+            CHECK(fabs(r2[0] - r[0]) + fabs(r2[1] - r[1]) + fabs(r2[2] - r[2]) < 1e-9);
+            /* compat a small perturbation of angles outside the principal range: get them back */
+            double big[3] = {e[0] + 2 * M_PI * (n % 3 - 1), e[1] + 2 * M_PI * ((n / 3) % 3 - 1),
+                             e[2] + 4 * M_PI};
+            double near[3] = {big[0] + 1e-3, big[1] - 1e-3, big[2] + 2e-3}, r3[3];
+            mr_euler_to_mat3(big, (mr_euler_order)o, m);
+            mr_mat3_to_euler(m, (mr_euler_order)o, near, r3, NULL);
+            CHECK_MSG(fabs(r3[0] - big[0]) + fabs(r3[1] - big[1]) + fabs(r3[2] - big[2]) < 1e-9,
+                      "%s big angles not recovered", name);
+        }
+    }
+    /* the seed's problem: [pi, 0, 0] and [0, pi, pi] are one matrix ('XYZ'); compat picks */
+    double a[3] = {M_PI, 0, 0}, b[3] = {0, M_PI, M_PI}, ma[9], mb[9], r[3];
+    mr_euler_to_mat3(a, MR_EULER_XYZ, ma);
+    mr_euler_to_mat3(b, MR_EULER_XYZ, mb);
+    CHECK(mat_diff(ma, mb) < 1e-15);
+    double ca[3] = {3.0, 0.1, -0.1}, cb[3] = {0.1, 3.0, 3.0};
+    mr_mat3_to_euler(ma, MR_EULER_XYZ, ca, r, NULL);
+    CHECK(fabs(r[0] - M_PI) + fabs(r[1]) + fabs(r[2]) < 1e-12);
+    mr_mat3_to_euler(ma, MR_EULER_XYZ, cb, r, NULL);
+    CHECK(fabs(r[0]) + fabs(r[1] - M_PI) + fabs(r[2] - M_PI) < 1e-12);
+    /* identity vs [pi, pi, pi]: same matrix, compat decides */
+    double cpi[3] = {3.1, 3.1, 3.1}, id[9];
+    mr_mat3_identity(id);
+    mr_mat3_to_euler(id, MR_EULER_XYZ, cpi, r, NULL);
+    CHECK(fabs(r[0] - M_PI) + fabs(r[1] - M_PI) + fabs(r[2] - M_PI) < 1e-12);
+    /* in gimbal lock with compat: the determined combination split evenly from compat */
+    for (int o = 0; o < MR_EULER_COUNT; o++) {
+        const char *name = mr_euler_order_name((mr_euler_order)o);
+        int proper = mr_euler_order_is_proper((mr_euler_order)o);
+        for (int n = 0; n < 50; n++) {
+            double e[3] = {srand_(-3, 3), proper ? (n % 2 ? M_PI : 0.0) : (n % 2 ? M_PI / 2 : -M_PI / 2),
+                           srand_(-3, 3)};
+            double compat[3] = {e[0] + srand_(-0.5, 0.5), e[1] + srand_(-0.1, 0.1),
+                                e[2] + srand_(-0.5, 0.5)};
+            double m[9], r2[3], m2[9];
+            int lock;
+            mr_euler_to_mat3(e, (mr_euler_order)o, m);
+            mr_mat3_to_euler(m, (mr_euler_order)o, compat, r2, &lock);
+            CHECK(lock == 1);
+            euler_oracle(r2, name, m2);
+            CHECK(mat_diff(m, m2) < 1e-12);
+            /* the split is even: |a - a0| == |c - c0| */
+            CHECK_NEAR(fabs(r2[0] - compat[0]), fabs(r2[2] - compat[2]), 1e-9);
+            /* and no farther than the original triple (which is one solution) */
+            double dr = fabs(r2[0] - compat[0]) + fabs(r2[2] - compat[2]);
+            double de = fabs(e[0] - compat[0]) + fabs(e[2] - compat[2]);
+            CHECK_MSG(dr <= de + 1e-9, "%s lock compat farther: %g > %g", name, dr, de);
+        }
+    }
+}
+
+static void test_euler_tracks(void)
+{
+    /* A smooth Euler track through and beyond gimbal lock and past +-pi: to quaternions
+     * (sign-continuous) and back (compatible) reproduces the track. Steps avoid exact lock. */
+    enum { N = 400 };
+    static double e[N * 3], q[N * 4], back[N * 3];
+    for (int o = 0; o < MR_EULER_COUNT; o++) {
+        const char *name = mr_euler_order_name((mr_euler_order)o);
+        int proper = mr_euler_order_is_proper((mr_euler_order)o);
+        for (int i = 0; i < N; i++) {
+            double t = i / (double)(N - 1);
+            e[3 * i] = -1.0 + 9.0 * t;                           /* past pi and 2 pi */
+            e[3 * i + 1] = (proper ? 0.0 : M_PI / 2) + 1.3 * sin(7.1 * t + 0.1); /* crosses lock */
+            e[3 * i + 2] = 2.0 - 5.0 * t * t;
+        }
+        size_t bad = 99;
+        CHECK_STATUS(mr_euler_track_to_quat_n(e, (mr_euler_order)o, N, q, &bad), MR_OK);
+        CHECK(bad == N);
+        for (int i = 1; i < N; i++)
+            CHECK_MSG(mr_quat_dot(q + 4 * i, q + 4 * (i - 1)) >= 0.0, "%s sign jump at %d", name, i);
+        CHECK_STATUS(mr_quat_track_to_euler_n(q, (mr_euler_order)o, e, N, back, &bad), MR_OK);
+        double worst = 0;
+        for (int i = 0; i < 3 * N; i++)
+            worst = fmax(worst, fabs(back[i] - e[i]));
+        /* near the lock crossings the first/last angles are conditioned like 1/cos(b) */
+        CHECK_MSG(worst < 1e-8, "%s track round trip: %g", name, worst);
+        /* without compat frame 0 is plain, and still no jumps afterwards */
+        CHECK_STATUS(mr_quat_to_euler_n(q, (mr_euler_order)o, NULL, N, back, &bad), MR_OK);
+        double maxstep = 0;
+        for (int i = 1; i < N; i++)
+            for (int k = 0; k < 3; k++)
+                maxstep = fmax(maxstep, fabs(back[3 * i + k] - back[3 * (i - 1) + k]));
+        CHECK_MSG(maxstep < 0.2, "%s compatible track jumps by %g", name, maxstep);
+    }
+}
+
+/* ---------------------------------------------------------------------------------------------
+ * Interpolation
+ * ------------------------------------------------------------------------------------------- */
+
+/* slerp in long double from the definition, sine form (short way) */
+static void slerp_oracle(const double a[4], const double b0[4], double t, double out[4])
+{
+    long double b[4], d = 0;
+    for (int i = 0; i < 4; i++)
+        d += (long double)a[i] * b0[i];
+    long double s = d < 0 ? -1 : 1;
+    for (int i = 0; i < 4; i++)
+        b[i] = s * b0[i];
+    d *= s;
+    long double dm = 0, dp = 0;
+    for (int i = 0; i < 4; i++) {
+        dm += (b[i] - a[i]) * (b[i] - a[i]);
+        dp += (b[i] + a[i]) * (b[i] + a[i]);
+    }
+    long double W = 2 * atan2l(sqrtl(dm), sqrtl(dp));
+    for (int i = 0; i < 4; i++)
+        out[i] = (double)((sinl((1 - t) * W) * a[i] + sinl(t * W) * b[i]) / sinl(W));
+}
+
+static void test_slerp(void)
+{
+    for (int n = 0; n < 300; n++) {
+        double q0[4], q1[4], r[4], rp[4], ro[4];
+        rand_quat(q0);
+        if (n % 3 == 0) {
+            rand_quat(q1);
+        } else { /* small and tiny angles, across MR_SLERP_EPS */
+            double ax[3], d[4];
+            rand_axis(ax);
+            double th = pow(10.0, -srand_(1.0, 9.0));
+            mr_axis_angle_to_quat(ax, th, d);
+            mr_quat_mul(d, q0, q1);
+        }
+        double ang;
+        mr_quat_angle(q0, q1, &ang);
+        /* end points */
+        CHECK_STATUS(mr_slerp(q0, q1, 0.0, 1, r), MR_OK);
+        CHECK(quat_diff(r, q0) < 1e-15);
+        CHECK_STATUS(mr_slerp(q0, q1, 1.0, 1, r), MR_OK);
+        CHECK(quat_diff_sign(r, q1) < 1e-15);
+        if (mr_quat_dot(q0, q1) < 0)
+            CHECK(quat_diff(r, q1) > 1.0); /* shortest: ends at -q1 */
+        for (int k = 0; k <= 10; k++) {
+            double t = k / 10.0 + (k == 10 ? 0.25 : 0.0); /* and one extrapolated */
+            CHECK_STATUS(mr_slerp(q0, q1, t, 1, r), MR_OK);
+            CHECK_STATUS(mr_slerp_pow(q0, q1, t, 1, rp), MR_OK);
+            slerp_oracle(q0, q1, t, ro);
+            double tol = ang < MR_SLERP_EPS ? 1e-15 : 2e-15;
+            CHECK_MSG(quat_diff(r, ro) < tol, "slerp vs oracle ang=%g: %g", ang, quat_diff(r, ro));
+            CHECK_MSG(quat_diff(r, rp) < 1e-14, "two forms ang=%g: %g", ang, quat_diff(r, rp));
+            CHECK_NEAR(mr_quat_norm(r), 1.0, 1e-15);
+        }
+        /* constant angular speed: angle(slerp(t), slerp(t + h)) = h * angle(q0, q1) */
+        if (ang > 1e-3) {
+            double h = 0.05, worst = 0;
+            for (int k = 0; k < 20; k++) {
+                double a[4], b[4], st;
+                mr_slerp(q0, q1, k * h, 1, a);
+                mr_slerp(q0, q1, (k + 1) * h, 1, b);
+                mr_quat_angle(a, b, &st);
+                worst = fmax(worst, fabs(st - h * ang));
+            }
+            CHECK_MSG(worst < 1e-13, "slerp speed not constant: %g", worst);
+            /* nlerp is not constant speed (it is faster in the middle) for large angles */
+            if (ang > 1.0) {
+                double a[4], b[4], c[4], d[4], s_end, s_mid;
+                mr_nlerp(q0, q1, 0.0, 1, a);
+                mr_nlerp(q0, q1, h, 1, b);
+                mr_nlerp(q0, q1, 0.5, 1, c);
+                mr_nlerp(q0, q1, 0.5 + h, 1, d);
+                mr_quat_angle(a, b, &s_end);
+                mr_quat_angle(c, d, &s_mid);
+                CHECK(s_mid > s_end * 1.01);
+            }
+        }
+    }
+    /* shortest off: the long way round (rotation angle covered = 2 pi - angle) */
+    double q0[4] = {1, 0, 0, 0}, ax[3] = {0, 0, 1}, q1[4], r[4], r2[4], ang;
+    mr_axis_angle_to_quat(ax, 1.0, q1);
+    double nq1[4] = {-q1[0], -q1[1], -q1[2], -q1[3]};
+    CHECK_STATUS(mr_slerp(q0, nq1, 0.5, 0, r), MR_OK);
+    mr_quat_angle(q0, r, &ang);
+    CHECK_NEAR(ang, M_PI - 0.5, 1e-14);
+    CHECK_STATUS(mr_slerp_pow(q0, nq1, 0.5, 0, r2), MR_OK);
+    CHECK(quat_diff(r, r2) < 1e-14);
+    CHECK_STATUS(mr_slerp(q0, nq1, 0.5, 1, r), MR_OK);
+    mr_quat_angle(q0, r, &ang);
+    CHECK_NEAR(ang, 0.5, 1e-14);
+    /* opposite quaternions without the flip: no great circle */
+    double m0[4] = {-1, 0, 0, 0};
+    CHECK_STATUS(mr_slerp(q0, m0, 0.5, 0, r), MR_ERR_RANGE);
+    CHECK_STATUS(mr_slerp_pow(q0, m0, 0.5, 0, r), MR_ERR_RANGE);
+    CHECK_STATUS(mr_nlerp(q0, m0, 0.5, 0, r), MR_ERR_ZERO);
+    CHECK_STATUS(mr_slerp(q0, m0, 0.5, 1, r), MR_OK); /* with the flip: the same point */
+    CHECK(quat_diff(r, q0) < 1e-15);
+    /* errors */
+    double z[4] = {0, 0, 0, 0}, nanq[4] = {NAN, 0, 0, 0};
+    CHECK_STATUS(mr_slerp(q0, z, 0.5, 1, r), MR_ERR_NOT_UNIT);
+    CHECK_STATUS(mr_slerp(nanq, q0, 0.5, 1, r), MR_ERR_NONFINITE);
+    CHECK_STATUS(mr_slerp(q0, q1, NAN, 1, r), MR_ERR_NONFINITE);
+    CHECK_STATUS(mr_slerp(q0, q1, 0.5, 1, NULL), MR_ERR_ARG);
+    CHECK_STATUS(mr_slerp_pow(NULL, q1, 0.5, 1, r), MR_ERR_ARG);
+    CHECK_STATUS(mr_nlerp(q0, z, 0.5, 1, r), MR_ERR_NOT_UNIT);
+    /* lerp */
+    double a[3] = {1, 2, 3}, b[3] = {3, 2, 1}, o[3];
+    CHECK_STATUS(mr_lerp(a, b, 3, 0.25, o), MR_OK);
+    CHECK(o[0] == 1.5 && o[1] == 2.0 && o[2] == 2.5);
+    CHECK_STATUS(mr_lerp(a, b, 0, 0.25, o), MR_ERR_ARG);
+    CHECK_STATUS(mr_lerp(a, b, 3, INFINITY, o), MR_ERR_NONFINITE);
+    /* the weights helper agrees with the definition, and falls back to lerp */
+    double w[2];
+    mr_slerp_weights(cos(0.8), 0.3, w);
+    CHECK_NEAR(w[0], sin(0.7 * 0.8) / sin(0.8), 1e-15);
+    CHECK_NEAR(w[1], sin(0.3 * 0.8) / sin(0.8), 1e-15);
+    mr_slerp_weights(1.0, 0.3, w);
+    CHECK(w[0] == 0.7 && w[1] == 0.3);
+}
+
+static void test_squad(void)
+{
+    double q0[4], q1[4], q2[4], q3[4], s1[4], s2[4], r[4];
+    rand_quat(q0);
+    double ax[3] = {0.3, 0.5, -0.2}, d[4];
+    mr_axis_angle_to_quat(ax, 0.7, d);
+    mr_quat_mul(d, q0, q1);
+    mr_quat_mul(d, q1, q2);
+    mr_quat_mul(d, q2, q3);
+    CHECK_STATUS(mr_squad_control(q0, q1, q2, s1), MR_OK);
+    CHECK_STATUS(mr_squad_control(q1, q2, q3, s2), MR_OK);
+    /* keys on one geodesic at equal steps: the controls are the keys, squad is slerp */
+    CHECK(quat_diff(s1, q1) < 1e-15);
+    CHECK(quat_diff(s2, q2) < 1e-15);
+    CHECK_STATUS(mr_squad(q1, s1, s2, q2, 0.0, r), MR_OK);
+    CHECK(quat_diff(r, q1) < 1e-15);
+    CHECK_STATUS(mr_squad(q1, s1, s2, q2, 1.0, r), MR_OK);
+    CHECK(quat_diff(r, q2) < 1e-15);
+    double sl[4];
+    mr_squad(q1, s1, s2, q2, 0.3, r);
+    mr_slerp(q1, q2, 0.3, 1, sl);
+    CHECK(quat_diff(r, sl) < 1e-15);
+    /* general keys: end points still interpolated */
+    double p0[4], p1[4], p2[4], p3[4], c1[4], c2[4];
+    rand_quat(p0); rand_quat(p1); rand_quat(p2); rand_quat(p3);
+    if (mr_quat_dot(p1, p2) < 0)
+        for (int i = 0; i < 4; i++)
+            p2[i] = -p2[i];
+    mr_squad_control(p0, p1, p2, c1);
+    mr_squad_control(p1, p2, p3, c2);
+    mr_squad(p1, c1, c2, p2, 0.0, r);
+    CHECK(quat_diff(r, p1) < 1e-15);
+    mr_squad(p1, c1, c2, p2, 1.0, r);
+    CHECK(quat_diff(r, p2) < 1e-14);
+    double z[4] = {0, 0, 0, 0};
+    CHECK_STATUS(mr_squad_control(z, p1, p2, c1), MR_ERR_NOT_UNIT);
+    CHECK_STATUS(mr_squad(p1, c1, c2, p2, NAN, r), MR_ERR_NONFINITE);
+    CHECK_STATUS(mr_squad(p1, NULL, c2, p2, 0.5, r), MR_ERR_ARG);
+}
+
+/* ---------------------------------------------------------------------------------------------
+ * Batches
+ * ------------------------------------------------------------------------------------------- */
+
+static void test_batches(void)
+{
+    enum { N = 64 };
+    static double q0[4 * N], q1[4 * N], t[N], out[9 * N], e[3 * N], m[9 * N];
+    for (int i = 0; i < N; i++) {
+        rand_quat(q0 + 4 * i);
+        rand_quat(q1 + 4 * i);
+        t[i] = srand_(0, 1);
+        e[3 * i] = srand_(-3, 3); e[3 * i + 1] = srand_(-3, 3); e[3 * i + 2] = srand_(-3, 3);
+    }
+    size_t bad = 12345;
+    CHECK_STATUS(mr_slerp_n(q0, q1, t, N, out, &bad), MR_OK);
+    CHECK(bad == N);
+    for (int i = 0; i < N; i++) {
+        double r[4];
+        mr_slerp(q0 + 4 * i, q1 + 4 * i, t[i], 1, r);
+        CHECK(quat_diff(r, out + 4 * i) == 0.0);
+    }
+    for (int o = 0; o < MR_EULER_COUNT; o++) {
+        CHECK_STATUS(mr_euler_to_quat_n(e, (mr_euler_order)o, N, out, &bad), MR_OK);
+        for (int i = 0; i < N; i++) {
+            double r[4];
+            mr_euler_to_quat(e + 3 * i, (mr_euler_order)o, r);
+            CHECK(quat_diff(r, out + 4 * i) == 0.0);
+        }
+    }
+    CHECK_STATUS(mr_quat_to_mat3_n(q0, N, m, &bad), MR_OK);
+    for (int i = 0; i < N; i++) {
+        double r[9];
+        mr_quat_to_mat3(q0 + 4 * i, r);
+        CHECK(mat_diff(r, m + 9 * i) == 0.0);
+    }
+    CHECK_STATUS(mr_mat3_to_quat_n(m, N, out, &bad), MR_OK);
+    for (int i = 0; i < N; i++)
+        CHECK(quat_diff_sign(out + 4 * i, q0 + 4 * i) < TOL);
+    /* make_continuous in place */
+    static double c[4 * N];
+    memcpy(c, q0, sizeof c);
+    CHECK_STATUS(mr_quat_make_continuous_n(c, N, c, &bad), MR_OK);
+    for (int i = 0; i < N; i++) {
+        CHECK(quat_diff_sign(c + 4 * i, q0 + 4 * i) == 0.0);
+        if (i > 0)
+            CHECK(mr_quat_dot(c + 4 * i, c + 4 * (i - 1)) >= 0.0);
+    }
+    CHECK(quat_diff(c, q0) == 0.0); /* the first is kept */
+    /* bad elements: reported by index, output untouched */
+    for (int i = 0; i < 9 * N; i++)
+        out[i] = -7.0;
+    q1[4 * 17 + 2] = NAN;
+    CHECK_STATUS(mr_slerp_n(q0, q1, t, N, out, &bad), MR_ERR_NONFINITE);
+    CHECK(bad == 17);
+    CHECK(out[0] == -7.0 && out[4 * N - 1] == -7.0);
+    q1[4 * 17 + 2] = 0.0;
+    t[5] = INFINITY;
+    CHECK_STATUS(mr_slerp_n(q0, q1, t, N, out, &bad), MR_ERR_NONFINITE);
+    CHECK(bad == 5);
+    t[5] = 0.5;
+    q0[4 * 30] *= 2.0;
+    CHECK_STATUS(mr_quat_to_mat3_n(q0, N, out, &bad), MR_ERR_NOT_UNIT);
+    CHECK(bad == 30);
+    CHECK_STATUS(mr_quat_to_euler_n(q0, MR_EULER_XYZ, NULL, N, out, &bad), MR_ERR_NOT_UNIT);
+    CHECK(bad == 30);
+    CHECK(out[0] == -7.0);
+    m[9 * 40 + 4] = 3.0;
+    CHECK_STATUS(mr_mat3_to_quat_n(m, N, out, &bad), MR_ERR_NOT_ROTATION);
+    CHECK(bad == 40);
+    e[3 * 63 + 1] = NAN;
+    CHECK_STATUS(mr_euler_to_quat_n(e, MR_EULER_ZYX, N, out, &bad), MR_ERR_NONFINITE);
+    CHECK(bad == 63);
+    CHECK_STATUS(mr_euler_track_to_quat_n(e, MR_EULER_ZYX, N, out, &bad), MR_ERR_NONFINITE);
+    CHECK(bad == 63);
+    CHECK(out[0] == -7.0);
+    double zq[8] = {1, 0, 0, 0, 0, 0, 0, 0};
+    CHECK_STATUS(mr_quat_make_continuous_n(zq, 2, zq, &bad), MR_ERR_ZERO);
+    CHECK(bad == 1);
+    /* n = 0 and NULL */
+    CHECK_STATUS(mr_slerp_n(NULL, NULL, NULL, 0, NULL, &bad), MR_OK);
+    CHECK(bad == 0);
+    CHECK_STATUS(mr_slerp_n(q0, NULL, t, 1, out, NULL), MR_ERR_ARG);
+    CHECK_STATUS(mr_euler_to_quat_n(e, MR_EULER_COUNT, 1, out, NULL), MR_ERR_ARG);
+    CHECK_STATUS(mr_quat_to_euler_n(q1, MR_EULER_XYZ, NULL, 1, NULL, NULL), MR_ERR_ARG);
+}
+
+int main(void)
+{
+    test_quat_algebra();
+    test_quat_errors();
+    test_mat3_quat();
+    test_axis_angle_expmap();
+    test_quat_exp_log_pow();
+    test_euler_orders_parse();
+    test_euler_sweeps();
+    test_euler_near_gimbal();
+    test_euler_compatible();
+    test_euler_tracks();
+    test_slerp();
+    test_squad();
+    test_batches();
+    return CHECK_SUMMARY();
+}

@@ -1,0 +1,218 @@
+# SPDX-License-Identifier: GPL-3.0-or-later
+"""Skeleton: no leaks (objects, Python memory, C memory, buffer exports) over many solve /
+solve_frames calls including every error path; the GIL is released by solve_frames and a
+concurrent call on the same Skeleton raises RuntimeError instead of racing."""
+import gc
+import os
+import sys
+import threading
+import time
+import tracemalloc
+from array import array
+
+import numpy as np
+import pytest
+
+import _marey
+import test_skeleton_api as api
+import test_skeleton_oracle as O
+
+# Growth allowed over the measured loops: after a warm-up every call frees what it allocates,
+# so the only growth is allocator noise (free lists, tracemalloc's own frames): 64 KiB of Python
+# memory and 2 MiB of resident memory. A leak of one 80-byte block per call over 2000 calls is
+# 160 KB, a leaked mr_ik workspace per call many MB: both fail.
+PY_GROWTH = 64 * 1024
+RSS_GROWTH = 2 * 1024 * 1024
+
+
+def chain_skeleton(n=6):
+    parents, rest, lengths = O.chain(n)
+    sk = _marey.Skeleton(parents, rest.ravel(), lengths)
+    for b in range(n):
+        sk.set_joint(b, "spherical")
+    return sk
+
+
+def rss():
+    with open(f"/proc/{os.getpid()}/statm") as f:
+        return int(f.read().split()[1]) * os.sysconf("SC_PAGE_SIZE")
+
+
+def exercise(sk, rounds):
+    n = sk.n_bones
+    t = np.array([1.0, 3.0, 1.0, 1, 0, 0, 0, 0, 0, 0])
+    frames = np.tile(t, 20)
+    out = np.zeros(20 * n * 4)
+    for k in range(rounds):
+        # Alternate between more goal sets than the cache holds, so workspaces are built and
+        # destroyed too, not only reused.
+        g = [{"bone": n - 1, "chain": 1 + k % 6}]
+        r = sk.solve(g, t, method=_marey.SOLVERS[k % 5])
+        assert r.pose is not None
+        sk.solve_frames(g, frames, sk.rest_pose(), out)
+        sk.fk_batch(np.tile(sk.rest_pose(), 3))
+        sk.jacobian(sk.rest_pose(), [n - 1], orientation=True)
+
+
+def run_errors(sk, rounds):
+    for _ in range(rounds):
+        for _, call, exc, _ in api.ERRORS:
+            try:
+                call(sk)
+            except exc:
+                pass
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc for RSS")
+def test_many_solves_and_batches_leak_nothing():
+    sk = chain_skeleton()
+    exercise(sk, 50)                                   # warm-up: caches, free lists
+    gc.collect()
+    objects, mem0 = len(gc.get_objects()), rss()
+    tracemalloc.start()
+    before = tracemalloc.get_traced_memory()[0]
+    exercise(sk, 400)
+    gc.collect()
+    after = tracemalloc.get_traced_memory()[0]
+    tracemalloc.stop()
+    assert after - before < PY_GROWTH, after - before
+    assert len(gc.get_objects()) - objects < 50
+    assert rss() - mem0 < RSS_GROWTH
+
+
+def test_error_paths_leak_nothing_and_release_every_buffer():
+    sk = api.make_chain(names=["a", "b", "c", "d"])
+    for b in range(api.N):
+        sk.set_joint(b, "spherical")
+    run_errors(sk, 3)
+    gc.collect()
+    objects = len(gc.get_objects())
+    tracemalloc.start()
+    before = tracemalloc.get_traced_memory()[0]
+    run_errors(sk, 20)
+    gc.collect()
+    after = tracemalloc.get_traced_memory()[0]
+    tracemalloc.stop()
+    assert after - before < PY_GROWTH, after - before
+    assert len(gc.get_objects()) - objects < 50
+
+
+def test_buffers_are_released_after_errors():
+    # An array('d') cannot be resized while a buffer export is held: a missing
+    # PyBuffer_Release on an error path makes append() raise BufferError.
+    sk = chain_skeleton(4)
+    pose = array("d", sk.rest_pose())
+    pose[13] = float("nan")
+    targets = array("d", [0, 3, 1, 1, 0, 0, 0, 0, 0, 0])
+    out = array("d", [0.0] * 3)
+    for call in (lambda: sk.fk(pose), lambda: sk.solve([{"bone": 3}], targets, pose),
+                 lambda: sk.solve_frames([{"bone": 3}], targets, pose),
+                 lambda: sk.solve_frames([{"bone": 3}], targets, sk.rest_pose(), out),
+                 lambda: sk.fk_batch(pose), lambda: sk.jacobian(pose, [3])):
+        with pytest.raises(ValueError):
+            call()
+    for a in (pose, targets, out):
+        a.append(0.0)
+        a.pop()
+    good = array("d", sk.rest_pose())
+    sk.solve_frames([{"bone": 3}], targets, good, array("d", [0.0] * 16))
+    good.append(0.0)
+
+
+def test_inputs_keep_their_reference_counts():
+    sk = chain_skeleton(4)
+    pose = np.asarray(sk.rest_pose())
+    targets = np.array([0, 3, 1, 1, 0, 0, 0, 0, 0, 0], dtype=float)
+    goals = [{"bone": 3}]
+    counts = [sys.getrefcount(x) for x in (pose, targets, goals, goals[0])]
+    for _ in range(100):
+        sk.solve(goals, targets, pose)
+        sk.solve_frames(goals, targets, pose)
+    assert [sys.getrefcount(x) for x in (pose, targets, goals, goals[0])] == counts
+
+
+def test_skeletons_are_freed():
+    gc.collect()
+    before = len(gc.get_objects())
+    for _ in range(200):
+        sk = chain_skeleton(5)
+        sk.solve([{"bone": 4}], np.array([0, 3, 1, 1, 0, 0, 0, 0, 0, 0.0]))
+    del sk
+    gc.collect()
+    assert len(gc.get_objects()) - before < 20
+
+
+# --- threads ----------------------------------------------------------------------------------
+
+def long_batch(n=30, frames=3000):
+    sk = chain_skeleton(n)
+    t = np.zeros((frames, 10))
+    s = np.linspace(0, 2 * np.pi, frames)
+    t[:, 0], t[:, 1], t[:, 2] = 3 * np.cos(s), n * 0.6, 3 * np.sin(s)
+    t[:, 3] = 1.0
+    return sk, t.ravel()
+
+
+def test_solve_frames_releases_the_gil():
+    sk, targets = long_batch()
+    ticks = [0]
+    done = threading.Event()
+
+    def count():
+        while not done.is_set():
+            ticks[0] += 1
+
+    th = threading.Thread(target=count)
+    th.start()
+    try:
+        time.sleep(0.01)
+        start = ticks[0]
+        sk.solve_frames([{"bone": sk.n_bones - 1}], targets, sk.rest_pose(), max_iter=20)
+        during = ticks[0] - start
+    finally:
+        done.set()
+        th.join()
+    # Pure-Python counting only advances while the batch runs if the GIL was released.
+    assert during > 1000, during
+
+
+def test_concurrent_call_on_the_same_skeleton_raises_runtime_error():
+    sk, targets = long_batch()
+    errors, results = [], []
+
+    def worker():
+        results.append(sk.solve_frames([{"bone": sk.n_bones - 1}], targets, sk.rest_pose(),
+                                       max_iter=20))
+
+    th = threading.Thread(target=worker)
+    th.start()
+    deadline = time.time() + 20
+    t1 = np.array([0, 3, 1, 1, 0, 0, 0, 0, 0, 0], dtype=float)
+    while th.is_alive() and time.time() < deadline and not errors:
+        for call in (lambda: sk.solve([{"bone": 3}], t1),
+                     lambda: sk.solve_frames([{"bone": 3}], t1, sk.rest_pose()),
+                     lambda: sk.set_joint(0, "spherical")):
+            try:
+                call()
+            except RuntimeError as e:
+                errors.append(str(e))
+        time.sleep(0.001)
+    th.join()
+    assert results and results[0]["frames"] == len(targets) // 10
+    assert errors, "no concurrent call was refused (the batch may have finished too fast)"
+    assert all(e.startswith("Skeleton.") and "another thread" in e for e in errors), errors
+    # After the batch the Skeleton works again.
+    assert sk.solve([{"bone": 3}], t1).iterations >= 0
+
+
+def test_two_skeletons_solve_in_parallel_threads_with_identical_results():
+    sk1, targets = long_batch(12, 400)
+    sk2, _ = long_batch(12, 400)
+    outs = [np.zeros(400 * 12 * 4), np.zeros(400 * 12 * 4)]
+    ths = [threading.Thread(target=lambda s=s, o=o: s.solve_frames(
+        [{"bone": 11}], targets, s.rest_pose(), o)) for s, o in zip((sk1, sk2), outs)]
+    for th in ths:
+        th.start()
+    for th in ths:
+        th.join()
+    assert np.array_equal(outs[0], outs[1]) and np.any(outs[0] != 0)

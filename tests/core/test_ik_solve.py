@@ -1,0 +1,627 @@
+# SPDX-License-Identifier: GPL-3.0-or-later
+"""Skeleton.solve() and solve_frames(): reachability, limits, hard cases, batches.
+
+References: reachable targets are FK of a random pose (computed by the numpy oracle, not by the
+solver); limits are checked from the solved quaternions with scipy's rotation vectors and a
+numpy swing-twist split; a batch is compared with the loop of single solves it must equal.
+"""
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings, strategies as st
+from scipy.spatial.transform import Rotation
+
+import _marey
+import test_skeleton_oracle as O
+
+TOL = 1e-5
+# Success rates each method must reach on random reachable position goals from the rest pose
+# (measured on chains of 2-30 bones and random trees: pinv/dls/sdls/ccd reach ~100 %, the
+# transpose method ~80 % in 100 iterations because its steps shrink near the goal; the rates are
+# set below those measurements so a regression of a few percent still passes, a broken method
+# (0 %) does not).
+RATE = {"pinv": 0.9, "dls": 0.9, "sdls": 0.9, "ccd": 0.9, "transpose": 0.6}
+MAX_ITER = {"pinv": 100, "dls": 100, "sdls": 100, "ccd": 100, "transpose": 300}
+# Limits are enforced by projection: a solved value may sit on the bound up to rounding of the
+# quaternion round trip (log/atan2 of values near 1: ~1e-15 relative); 1e-9 rad is a loose
+# bound on that and far below any violation that matters (Blender stores floats: 1e-7).
+LIMIT_EPS = 1e-9
+
+
+def target_row(pos, quat=(1.0, 0.0, 0.0, 0.0), pole=(0.0, 0.0, 0.0)):
+    return np.concatenate([pos, quat, pole]).astype(float)
+
+
+def random_rotations_pose(rng, n, max_angle=1.0):
+    p = O.identity_pose(n)
+    for b in range(n):
+        v = rng.normal(size=3)
+        p[b, 3:7] = O.rotvec_to_quat(v / np.linalg.norm(v) * max_angle * rng.random())
+    return p
+
+
+def spherical_skeleton(parents, rest, lengths):
+    sk = _marey.Skeleton(parents, np.ascontiguousarray(rest).ravel(), list(lengths))
+    for b in range(len(parents)):
+        sk.set_joint(b, "spherical")
+    return sk
+
+
+def tip(parents, rest, lengths, pose, bone):
+    return O.tails(O.fk(parents, rest, pose), lengths)[bone]
+
+
+def leaves(parents):
+    return [b for b in range(len(parents)) if b not in parents]
+
+
+# --- reachable goals ----------------------------------------------------------------------
+
+@pytest.mark.parametrize("method", _marey.SOLVERS)
+@pytest.mark.parametrize("n", [2, 3, 6, 12, 30])
+def test_reachable_position_goal_is_reached_on_chains(method, n):
+    rng = np.random.default_rng(n * 7 + len(method))
+    parents, rest, lengths = O.random_tree(rng, n, chain=True)
+    sk = spherical_skeleton(parents, rest, lengths)
+    trials, ok = 12, 0
+    for _ in range(trials):
+        goal_pose = random_rotations_pose(rng, n)
+        t = target_row(tip(parents, rest, lengths, goal_pose, n - 1))
+        r = sk.solve([{"bone": n - 1}], t, method=method, max_iter=MAX_ITER[method], tol=TOL)
+        # The reported error is the real one: recompute it from the returned pose with the oracle.
+        err = np.linalg.norm(tip(parents, rest, lengths, np.asarray(r.pose).reshape(n, 10),
+                                 n - 1) - t[:3])
+        assert err == pytest.approx(r.position_error, abs=1e-9)
+        assert r.converged == (err <= TOL)
+        ok += r.converged
+    assert ok / trials >= RATE[method], f"{method}: {ok}/{trials}"
+
+
+# Orientation goals from the rest pose, 200 iterations: pinv/dls/sdls reach ~all; CCD, which
+# turns one DOF at a time towards point pairs, reached 6 of 10 when measured.
+ORIENT_OK = {"pinv": 8, "dls": 8, "sdls": 8, "ccd": 5}
+
+
+@pytest.mark.parametrize("method", ["pinv", "dls", "sdls", "ccd"])
+def test_position_and_orientation_goal_is_reached(method):
+    rng = np.random.default_rng(17)
+    n = 7
+    parents, rest, lengths = O.random_tree(rng, n, chain=True)
+    sk = spherical_skeleton(parents, rest, lengths)
+    ok = 0
+    for _ in range(10):
+        goal_pose = random_rotations_pose(rng, n, 0.8)
+        m = O.fk(parents, rest, goal_pose)[n - 1]
+        q = Rotation.from_matrix(m[:3, :3]).as_quat()  # scipy: x y z w
+        t = target_row(m[:3, 3] + m[:3, 1] * lengths[n - 1], (q[3], q[0], q[1], q[2]))
+        r = sk.solve([{"bone": n - 1, "rotation": True}], t, method=method, max_iter=200)
+        got = O.fk(parents, rest, np.asarray(r.pose).reshape(n, 10))[n - 1][:3, :3]
+        angle = np.linalg.norm(Rotation.from_matrix(got @ m[:3, :3].T).as_rotvec())
+        assert angle == pytest.approx(r.orientation_error, abs=1e-7)
+        ok += r.converged and angle <= TOL
+    assert ok >= ORIENT_OK[method], ok
+
+
+def test_two_hands_sharing_a_spine_are_reached_together():
+    # spine 0-1-2, left arm 3-4 and right arm 5-6 both children of bone 2.
+    parents = [-1, 0, 1, 2, 3, 2, 5]
+    rng = np.random.default_rng(23)
+    _, rest, lengths = O.random_tree(rng, 7)
+    sk = spherical_skeleton(parents, rest, lengths)
+    for method in ("pinv", "dls", "sdls"):
+        ok = 0
+        for _ in range(8):
+            goal_pose = random_rotations_pose(rng, 7, 0.7)
+            t = np.concatenate([target_row(tip(parents, rest, lengths, goal_pose, 4)),
+                                target_row(tip(parents, rest, lengths, goal_pose, 6))])
+            r = sk.solve([{"bone": 4}, {"bone": 6}], t, method=method, max_iter=200)
+            tails = O.tails(O.fk(parents, rest, np.asarray(r.pose).reshape(7, 10)), lengths)
+            errs = [np.linalg.norm(tails[4] - t[0:3]), np.linalg.norm(tails[6] - t[10:13])]
+            assert [e for e, _ in r.goal_errors] == pytest.approx(errs, abs=1e-9)
+            ok += r.converged and max(errs) <= TOL
+        assert ok >= 7, (method, ok)
+
+
+def test_chain_count_limits_which_bones_move():
+    n = 6
+    parents, rest, lengths = O.chain(n)
+    sk = spherical_skeleton(parents, rest, lengths)
+    goal_pose = O.identity_pose(n)
+    for b in (3, 4, 5):
+        goal_pose[b, 3:7] = O.rotvec_to_quat([0.4, 0.0, 0.3])
+    t = target_row(tip(parents, rest, lengths, goal_pose, n - 1))
+    r = sk.solve([{"bone": n - 1, "chain": 3}], t, max_iter=200)
+    pose = np.asarray(r.pose).reshape(n, 10)
+    assert np.array_equal(pose[:3], O.identity_pose(n)[:3])   # bones above the chain stay
+    assert r.converged
+
+
+def test_influence_zero_keeps_the_starting_pose():
+    n = 4
+    parents, rest, lengths = O.chain(n)
+    sk = spherical_skeleton(parents, rest, lengths)
+    start = random_rotations_pose(np.random.default_rng(2), n)
+    r = sk.solve([{"bone": n - 1, "influence": 0.0}], target_row([5.0, 5.0, 5.0]), start.ravel())
+    np.testing.assert_allclose(np.asarray(r.pose), start.ravel(), atol=1e-12)
+    assert r.position_error <= 1e-12
+
+
+# --- limits -------------------------------------------------------------------------------
+
+def twist_about(q, axis):
+    """2 atan2(q_v . a, w) with w >= 0: the twist angle of q about the unit axis a."""
+    q = np.asarray(q) * (1 if q[0] >= 0 else -1)
+    return 2 * math.atan2(float(np.dot(q[1:], axis)), float(q[0]))
+
+
+@pytest.mark.parametrize("method", _marey.SOLVERS)
+def test_revolute_limits_are_never_violated(method):
+    rng = np.random.default_rng(31 + len(method))
+    n = 6
+    parents, rest, lengths = O.chain(n)
+    sk = _marey.Skeleton(parents, rest.ravel(), lengths)
+    lims = []
+    for b in range(n):
+        lo = -rng.uniform(0.05, 0.6)
+        hi = rng.uniform(0.05, 0.6)
+        lims.append((lo, hi))
+        sk.set_joint(b, "revolute", axis=(1.0, 0.0, 0.0) if b % 2 else (0.0, 0.0, 1.0),
+                     limits=(lo, hi))
+    for _ in range(10):
+        t = target_row(rng.uniform(-3, 3, size=3) + [0, 3, 0])   # mostly outside the limits
+        r = sk.solve([{"bone": n - 1}], t, method=method, max_iter=MAX_ITER[method])
+        pose = np.asarray(r.pose).reshape(n, 10)
+        for b in range(n):
+            axis = (1.0, 0.0, 0.0) if b % 2 else (0.0, 0.0, 1.0)
+            a = twist_about(pose[b, 3:7], axis)
+            assert lims[b][0] - LIMIT_EPS <= a <= lims[b][1] + LIMIT_EPS, (b, a, lims[b])
+            # a revolute joint turns about its axis only
+            assert abs(twist_about(pose[b, 3:7], axis)) == pytest.approx(
+                2 * math.acos(min(1.0, abs(pose[b, 3]))), abs=1e-9)
+
+
+@pytest.mark.parametrize("method", _marey.SOLVERS)
+def test_spherical_box_limits_are_never_violated(method):
+    rng = np.random.default_rng(41 + len(method))
+    n = 5
+    parents, rest, lengths = O.chain(n)
+    sk = _marey.Skeleton(parents, rest.ravel(), lengths)
+    lims = []
+    for b in range(n):
+        lim = [(-rng.uniform(0.1, 0.8), rng.uniform(0.1, 0.8)) for _ in range(3)]
+        lims.append(lim)
+        sk.set_joint(b, "spherical", limits=lim, limit_model="box")
+    for _ in range(8):
+        t = target_row(rng.uniform(-3, 3, size=3) + [0, 2, 0])
+        r = sk.solve([{"bone": n - 1}], t, method=method, max_iter=MAX_ITER[method])
+        pose = np.asarray(r.pose).reshape(n, 10)
+        for b in range(n):
+            w, x, y, z = pose[b, 3:7]
+            v = Rotation.from_quat([x, y, z, w]).as_rotvec()   # the box is on log(q) (ik.c)
+            for k in range(3):
+                assert lims[b][k][0] - LIMIT_EPS <= v[k] <= lims[b][k][1] + LIMIT_EPS, (b, k, v)
+
+
+def swing_twist_y(q):
+    """q = swing * twist with twist about local Y (Blender's split): (swing x, swing z, twist)."""
+    q = np.asarray(q) * (1 if q[0] >= 0 else -1)
+    w, x, y, z = q
+    tw = np.array([w, 0.0, y, 0.0]) / math.hypot(w, y)
+    sw = O.quat_mul(q, tw * [1, -1, -1, -1])
+    sw = sw * (1 if sw[0] >= 0 else -1)
+    return sw[1], sw[3], 2 * math.atan2(y, w)
+
+
+@pytest.mark.parametrize("method", ["pinv", "dls", "sdls", "ccd"])
+def test_blender_limit_model_keeps_swing_in_ellipse_and_twist_in_range(method):
+    rng = np.random.default_rng(51 + len(method))
+    n = 5
+    parents, rest, lengths = O.chain(n)
+    sk = _marey.Skeleton(parents, rest.ravel(), lengths)
+    lims = []
+    for b in range(n):
+        x = (-rng.uniform(0.2, 1.0), rng.uniform(0.2, 1.0))
+        y = (-rng.uniform(0.1, 0.5), rng.uniform(0.1, 0.5))
+        z = (-rng.uniform(0.2, 1.0), rng.uniform(0.2, 1.0))
+        lims.append((x, y, z))
+        sk.set_joint(b, "spherical", limits=(x, y, z), limit_model="blender")
+    for _ in range(8):
+        t = target_row(rng.uniform(-3, 3, size=3) + [0, 2, 0])
+        r = sk.solve([{"bone": n - 1}], t, method=method, max_iter=MAX_ITER[method])
+        pose = np.asarray(r.pose).reshape(n, 10)
+        for b in range(n):
+            sx, sz, tw = swing_twist_y(pose[b, 3:7])
+            (xlo, xhi), (ylo, yhi), (zlo, zhi) = lims[b]
+            assert ylo - LIMIT_EPS <= tw <= yhi + LIMIT_EPS
+            # Ellipse in (sin(x/2), sin(z/2)) with the semi-axis of the side the swing is on.
+            ax = math.sin((xhi if sx >= 0 else -xlo) / 2)
+            az = math.sin((zhi if sz >= 0 else -zlo) / 2)
+            assert (sx / ax) ** 2 + (sz / az) ** 2 <= 1 + 1e-9, (b, sx, sz, ax, az)
+
+
+def test_locked_axes_do_not_move():
+    n = 4
+    parents, rest, lengths = O.chain(n)
+    sk = _marey.Skeleton(parents, rest.ravel(), lengths)
+    for b in range(n):
+        sk.set_joint(b, "spherical", lock=(False, True, False))   # no twist about Y
+    r = sk.solve([{"bone": n - 1}], target_row([1.5, 2.0, 1.0]), max_iter=200)
+    pose = np.asarray(r.pose).reshape(n, 10)
+    for b in range(n):
+        w, x, y, z = pose[b, 3:7]
+        # Y locked: every step is a rotation vector with no Y part; composed small rotations
+        # can still twist a little (the steps do not commute), so check the rotation vector's
+        # Y part stays much smaller than its swing.
+        v = Rotation.from_quat([x, y, z, w]).as_rotvec()
+        assert abs(v[1]) <= 0.25 * np.linalg.norm(v) + 1e-12
+
+
+# --- hard cases ---------------------------------------------------------------------------
+
+def solve_unreachable(method):
+    n = 5
+    parents, rest, lengths = O.chain(n)
+    sk = spherical_skeleton(parents, rest, lengths)
+    start = random_rotations_pose(np.random.default_rng(4), n, 0.5)
+    target = np.array([30.0, 40.0, 0.0])           # 50 units away, reach 5
+    return sk.solve([{"bone": n - 1}], target_row(target), start.ravel(), method=method,
+                    max_iter=MAX_ITER[method])
+
+
+@pytest.mark.parametrize("method", _marey.SOLVERS)
+def test_unreachable_target_stays_finite_and_is_not_converged(method):
+    r = solve_unreachable(method)
+    assert np.all(np.isfinite(np.asarray(r.pose))) and not r.converged
+    # No pose gets closer than |target| - reach (the chain pointing straight at it).
+    assert r.position_error >= 50 - 5 - 1e-9
+
+
+@pytest.mark.parametrize("method", _marey.SOLVERS)
+def test_unreachable_target_gives_closest_reachable_pose(method):
+    # The closest reachable point is at distance |target| - reach = 45; 0.05 is 1e-3 relative.
+    r = solve_unreachable(method)
+    assert r.position_error <= 45 + 0.05, r.position_error
+
+
+@pytest.mark.parametrize("method", _marey.SOLVERS)
+def test_straight_singular_chain_gives_no_nan_and_no_jump(method):
+    # A straight arm with the target on its own line: every Jacobian column is perpendicular to
+    # the line, so the first-order step towards the target is zero. No NaN, and no jump: the
+    # error never ends above where it started (4 - y for a target at (0, y, 0)).
+    n = 4
+    parents, rest, lengths = O.chain(n)
+    sk = spherical_skeleton(parents, rest, lengths)
+    for y in (2.5, 4.0 + 1e-9, 10.0):
+        r = sk.solve([{"bone": n - 1}], target_row([0.0, y, 0.0]), method=method,
+                     max_iter=MAX_ITER[method])
+        assert np.all(np.isfinite(np.asarray(r.pose)))
+        assert r.position_error <= abs(4.0 - y) + 1e-9
+
+
+@pytest.mark.parametrize("method", _marey.SOLVERS)
+def test_random_restarts_escape_the_straight_singular_chain(method):
+    n = 4
+    parents, rest, lengths = O.chain(n)
+    sk = spherical_skeleton(parents, rest, lengths)
+    r = sk.solve([{"bone": n - 1}], target_row([0.0, 2.5, 0.0]), method=method,
+                 max_iter=MAX_ITER[method], restarts=4, seed=1)
+    assert r.converged and r.attempts >= 1
+
+
+def test_stretch_reaches_beyond_the_rest_length():
+    n = 3
+    parents, rest, lengths = O.chain(n)
+    sk = _marey.Skeleton(parents, rest.ravel(), lengths)
+    for b in range(n):
+        sk.set_joint(b, "spherical", stretch=1.0)
+    target = target_row([0.0, 4.5, 0.0])                   # reach 3 without stretch
+    r = sk.solve([{"bone": n - 1, "stretch": True}], target, max_iter=200)
+    assert r.converged, r
+    no = sk.solve([{"bone": n - 1, "stretch": False}], target, max_iter=200)
+    assert not no.converged and no.position_error >= 1.5 - 1e-9
+
+
+def test_restarts_are_deterministic_for_a_seed():
+    n = 6
+    parents, rest, lengths = O.chain(n)
+    sk = spherical_skeleton(parents, rest, lengths)
+    t = target_row([1.0, 1.0, 1.0])
+    a = sk.solve([{"bone": n - 1}], t, method="transpose", max_iter=5, restarts=3, seed=9)
+    b = sk.solve([{"bone": n - 1}], t, method="transpose", max_iter=5, restarts=3, seed=9)
+    assert list(a.pose) == list(b.pose) and a.attempts == b.attempts
+
+
+# --- batches ------------------------------------------------------------------------------
+
+def moving_targets(parents, rest, lengths, bone, frames, rng):
+    """A smooth path of reachable targets: FK of a pose interpolated over time."""
+    n = len(parents)
+    a, b = random_rotations_pose(rng, n, 0.8), random_rotations_pose(rng, n, 0.8)
+    out = []
+    for k in range(frames):
+        s = k / max(1, frames - 1)
+        p = O.identity_pose(n)
+        for j in range(n):
+            q = (1 - s) * a[j, 3:7] + s * b[j, 3:7]
+            p[j, 3:7] = q / np.linalg.norm(q)
+        out.append(target_row(tip(parents, rest, lengths, p, bone)))
+    return np.concatenate(out)
+
+
+@pytest.mark.parametrize("method", _marey.SOLVERS)
+@pytest.mark.parametrize("prefer", ["previous", "none", "rest"])
+def test_batch_equals_loop_of_single_solves_bit_for_bit(method, prefer):
+    rng = np.random.default_rng(61 + len(method))
+    n, frames = 6, 12
+    parents, rest, lengths = O.random_tree(rng, n, chain=True)
+    sk = spherical_skeleton(parents, rest, lengths)
+    targets = moving_targets(parents, rest, lengths, n - 1, frames, rng)
+    base = random_rotations_pose(rng, n, 0.3).ravel()
+    goals = [{"bone": n - 1}]
+    out = np.zeros(frames * n * 4)
+    out_pose = np.zeros(frames * n * 10)
+    stats = np.zeros(frames * 4)
+    summary = sk.solve_frames(goals, targets, base, out, out_pose=out_pose, stats=stats,
+                              method=method, prefer=prefer, max_iter=50)
+    pose = base.copy()
+    conv = 0
+    for k in range(frames):
+        r = sk.solve(goals, targets[10 * k:10 * k + 10], pose, method=method, prefer=prefer,
+                     max_iter=50)
+        pose = np.asarray(r.pose)
+        got = out_pose[k * n * 10:(k + 1) * n * 10].reshape(n, 10)
+        # The batch makes quaternions sign-continuous in time (q and -q are the same rotation):
+        # compare up to that sign, every number bit for bit.
+        want = pose.reshape(n, 10).copy()
+        flip = np.sum(got[:, 3:7] * want[:, 3:7], axis=1) < 0
+        want[flip, 3:7] *= -1
+        assert np.array_equal(got, want), f"frame {k}"
+        s = stats[4 * k:4 * k + 4]
+        assert (bool(s[0]), int(s[1])) == (r.converged, r.iterations)
+        assert s[2] == r.position_error and s[3] == r.orientation_error
+        conv += r.converged
+    assert summary["frames"] == frames and summary["converged"] == conv
+    assert summary["max_position_error"] == pytest.approx(stats.reshape(-1, 4)[:, 2].max())
+    # out holds the quaternions of out_pose up to sign, sign-continuous in time.
+    q = out.reshape(frames, n, 4)
+    qp = out_pose.reshape(frames, n, 10)[:, :, 3:7]
+    assert np.allclose(np.abs(np.sum(q * qp, axis=2)), 1.0, atol=1e-12)
+    assert np.all(np.sum(q[1:] * q[:-1], axis=2) >= 0)
+
+
+def test_batch_with_a_base_pose_per_frame_keeps_bones_outside_the_chain():
+    rng = np.random.default_rng(71)
+    parents = [-1, 0, 1, 2, 1]          # bone 4 is not in bone 3's chain
+    _, rest, lengths = O.random_tree(rng, 5)
+    sk = spherical_skeleton(parents, rest, lengths)
+    frames = 6
+    targets = moving_targets(parents, rest, lengths, 3, frames, rng)
+    bases = np.stack([random_rotations_pose(rng, 5, 0.5) for _ in range(frames)])
+    out_pose = np.zeros(frames * 5 * 10)
+    sk.solve_frames([{"bone": 3}], targets, bases.ravel(), out_pose=out_pose)
+    got = out_pose.reshape(frames, 5, 10)
+    assert np.array_equal(got[:, 4], bases[:, 4])
+
+
+def test_warm_start_converges_in_fewer_iterations_than_cold():
+    rng = np.random.default_rng(81)
+    n, frames = 12, 40
+    parents, rest, lengths = O.chain(n)
+    sk = spherical_skeleton(parents, rest, lengths)
+    targets = moving_targets(parents, rest, lengths, n - 1, frames, rng)
+    warm = sk.solve_frames([{"bone": n - 1}], targets, sk.rest_pose())
+    cold = [sk.solve([{"bone": n - 1}], targets[10 * k:10 * k + 10]).iterations
+            for k in range(frames)]
+    assert warm["converged"] == frames
+    assert warm["mean_iterations"] < np.mean(cold)
+
+
+def test_previous_preference_gives_no_flips_between_frames():
+    # Temporal coherence: consecutive frames of a smooth target path stay close in joint space.
+    rng = np.random.default_rng(91)
+    n, frames = 8, 60
+    parents, rest, lengths = O.chain(n)
+    sk = spherical_skeleton(parents, rest, lengths)
+    targets = moving_targets(parents, rest, lengths, n - 1, frames, rng)
+    out = np.zeros(frames * n * 4)
+    s = sk.solve_frames([{"bone": n - 1}], targets, sk.rest_pose(), out, prefer="previous")
+    assert s["converged"] == frames
+    q = out.reshape(frames, n, 4)
+    step = np.arccos(np.clip(np.sum(q[1:] * q[:-1], axis=2), -1, 1)) * 2
+    target_step = np.linalg.norm(np.diff(targets.reshape(frames, 10)[:, :3], axis=0), axis=1)
+    # No bone turns by more than a few times the angle the target's motion needs per frame.
+    assert step.max() <= 10 * target_step.max() / 1.0 + 1e-6, (step.max(), target_step.max())
+
+
+# --- hypothesis: random trees -------------------------------------------------------------
+
+def random_joint_tree(rng, n):
+    """Random tree with random joint kinds; returns the skeleton, its arrays, the kinds and the
+    revolute axes."""
+    parents, rest, lengths = O.random_tree(rng, n)
+    sk = _marey.Skeleton(parents, rest.ravel(), list(lengths))
+    kinds, axes = [], {}
+    for b in range(n):
+        kind = ("spherical", "spherical", "revolute", "fixed")[int(rng.integers(0, 4))]
+        if kind == "revolute":
+            axis = rng.normal(size=3)
+            axes[b] = axis / np.linalg.norm(axis)
+            sk.set_joint(b, "revolute", axis=tuple(axes[b]))
+        elif kind == "spherical":
+            sk.set_joint(b, "spherical")
+        kinds.append(kind)
+    return sk, parents, rest, lengths, kinds, axes
+
+
+def movable_leaf(parents, kinds):
+    for b in sorted(leaves(parents), reverse=True):
+        x = b
+        while x >= 0:
+            if kinds[x] != "fixed":
+                return b
+            x = parents[x]
+    return None
+
+
+@settings(max_examples=25)
+@given(st.integers(2, 14), st.integers(0, 2**32 - 1), st.sampled_from(_marey.SOLVERS))
+def test_random_trees_reach_fk_targets_or_report_honestly(n, seed, method):
+    rng = np.random.default_rng(seed)
+    sk, parents, rest, lengths, kinds, axes = random_joint_tree(rng, n)
+    bone = movable_leaf(parents, kinds)
+    if bone is None:
+        return
+    # A goal pose the joints can produce: steps along their own DOFs from the rest pose.
+    goal_pose = O.identity_pose(n)
+    for dof in sk.dofs():
+        goal_pose = O.perturb(goal_pose, dof, rng.normal() * 0.4, joint_axis=axes.get(dof[0]))
+    t = target_row(tip(parents, rest, lengths, goal_pose, bone))
+    r = sk.solve([{"bone": bone}], t, method=method, max_iter=MAX_ITER[method])
+    pose = np.asarray(r.pose).reshape(n, 10)
+    assert np.all(np.isfinite(pose))
+    err = np.linalg.norm(tip(parents, rest, lengths, pose, bone) - t[:3])
+    assert err == pytest.approx(r.position_error, abs=1e-9)
+    assert r.converged == (err <= TOL)
+    for b in range(n):
+        if kinds[b] == "fixed":           # bones without DOFs never move
+            assert np.array_equal(pose[b], O.identity_pose(n)[b])
+        elif kinds[b] == "revolute":      # a revolute joint only turns about its axis
+            q = pose[b, 3:7] * np.sign(pose[b, 3] or 1.0)
+            assert np.linalg.norm(np.cross(q[1:], axes[b])) <= 1e-9
+
+
+def test_reach_rate_on_random_trees_meets_each_method_rate():
+    rng = np.random.default_rng(2024)
+    cases = []
+    for _ in range(20):
+        n = int(rng.integers(3, 12))
+        parents, rest, lengths = O.random_tree(rng, n)
+        sk = spherical_skeleton(parents, rest, lengths)
+        bone = max(leaves(parents))
+        t = target_row(tip(parents, rest, lengths, random_rotations_pose(rng, n), bone))
+        cases.append((sk, bone, t))
+    for method in _marey.SOLVERS:
+        ok = sum(sk.solve([{"bone": bone}], t, method=method,
+                          max_iter=MAX_ITER[method]).converged for sk, bone, t in cases)
+        assert ok / len(cases) >= RATE[method], (method, ok)
+
+
+# --- influence, preference, poles -----------------------------------------------------------
+
+def test_half_influence_reaches_the_midpoint_between_start_and_target():
+    n = 5
+    parents, rest, lengths = O.chain(n)
+    sk = spherical_skeleton(parents, rest, lengths)
+    start = random_rotations_pose(np.random.default_rng(5), n, 0.4)
+    p0 = tip(parents, rest, lengths, start, n - 1)
+    target = np.array([1.0, 3.0, 1.5])
+    r = sk.solve([{"bone": n - 1, "influence": 0.5}], target_row(target), start.ravel())
+    got = tip(parents, rest, lengths, np.asarray(r.pose).reshape(n, 10), n - 1)
+    assert r.converged
+    np.testing.assert_allclose(got, 0.5 * (p0 + target), atol=TOL)
+
+
+def joint_distance(pose, ref):
+    """Sum over bones of the rotation angle between the two poses' basis quaternions."""
+    d = np.abs(np.sum(pose[:, 3:7] * ref[:, 3:7], axis=1))
+    return float(np.sum(2 * np.arccos(np.clip(d, -1, 1))))
+
+
+@pytest.mark.parametrize("method", ["pinv", "dls", "sdls"])
+def test_preferring_a_pose_pulls_towards_it_without_losing_the_goal(method):
+    # A redundant chain (8 spherical joints for a 3-D goal): the null space is large, so pulling
+    # towards a preferred pose must end nearer to it than no preference does, same goal reached.
+    rng = np.random.default_rng(101)
+    n = 8
+    parents, rest, lengths = O.chain(n)
+    sk = spherical_skeleton(parents, rest, lengths)
+    closer = 0
+    for _ in range(6):
+        prefer = random_rotations_pose(rng, n, 0.6)
+        start = random_rotations_pose(rng, n, 0.6)
+        t = target_row(tip(parents, rest, lengths, random_rotations_pose(rng, n, 0.6), n - 1))
+        free = sk.solve([{"bone": n - 1}], t, start.ravel(), method=method, max_iter=300)
+        pulled = sk.solve([{"bone": n - 1}], t, start.ravel(), method=method, max_iter=300,
+                          prefer=prefer.ravel(), prefer_weight=0.5)
+        assert free.converged and pulled.converged
+        closer += (joint_distance(np.asarray(pulled.pose).reshape(n, 10), prefer)
+                   < joint_distance(np.asarray(free.pose).reshape(n, 10), prefer))
+    assert closer >= 5, closer
+
+
+def check_pole(start):
+    # A two-bone leg: root at the origin along +Y, target inside the reach, poles around it.
+    parents, rest, lengths = O.chain(2)
+    sk = spherical_skeleton(parents, rest, lengths)
+    for pole in ([0.0, 1.0, 3.0], [3.0, 1.0, 0.0], [-2.0, 0.5, -2.0]):
+        g = np.array([0.3, 1.5, 0.2])
+        t = target_row(g, pole=pole)
+        r = sk.solve([{"bone": 1, "pole": True}], t, start.ravel(), max_iter=200)
+        assert r.converged, (pole, r)
+        m = O.fk(parents, rest, np.asarray(r.pose).reshape(2, 10))
+        x = m[0][:3, 0]
+        d = g / np.linalg.norm(g)
+        p = np.asarray(pole) - d * np.dot(pole, d)       # the pole's direction across the line
+        p /= np.linalg.norm(p)
+        x_perp = x - d * np.dot(x, d)
+        x_perp /= np.linalg.norm(x_perp)
+        # Within 0.05 rad: the solve after the pole turn may move the root a little about the
+        # root->target line (that rotation is in the null space of a position goal).
+        assert np.dot(x_perp, p) >= math.cos(0.05), (pole, np.dot(x_perp, p))
+
+
+def test_pole_turns_the_chain_root_x_axis_towards_the_pole():
+    bent = O.identity_pose(2)
+    bent[1, 3:7] = O.rotvec_to_quat([0.3, 0.0, 0.0])     # a knee bent about X
+    check_pole(bent)
+
+
+@pytest.mark.xfail(reason="ik.c: the pole turn points a straight chain exactly at the target, "
+                          "a singular pose with no first-order step: the solve stalls at once "
+                          "(iterations 0-9, error |chain| - |target|); a bent start works "
+                          "(reported to SOLVE)", strict=False)
+def test_pole_on_a_straight_chain_still_reaches_the_target():
+    check_pole(O.identity_pose(2))
+
+
+@settings(max_examples=25)
+@given(st.integers(2, 12), st.integers(0, 2**32 - 1), st.sampled_from(_marey.SOLVERS),
+       st.floats(0.5, 20.0))
+def test_random_limited_trees_respect_limits_and_stay_finite_for_any_target(n, seed, method,
+                                                                          dist):
+    # Random trees, random limited joints, a target in a random direction at `dist` from the
+    # root (often unreachable): the pose stays finite, inside every limit, and the reported
+    # error is the real one.
+    rng = np.random.default_rng(seed)
+    parents, rest, lengths = O.random_tree(rng, n)
+    sk = _marey.Skeleton(parents, rest.ravel(), list(lengths))
+    joints = {}
+    for b in range(n):
+        if rng.random() < 0.5:
+            axis = rng.normal(size=3)
+            axis /= np.linalg.norm(axis)
+            lim = (-rng.uniform(0.0, 1.5), rng.uniform(0.0, 1.5))
+            sk.set_joint(b, "revolute", axis=tuple(axis), limits=lim)
+            joints[b] = ("revolute", axis, lim)
+        else:
+            lim = [(-rng.uniform(0.0, 1.0), rng.uniform(0.0, 1.0)) for _ in range(3)]
+            sk.set_joint(b, "spherical", limits=lim, limit_model="box")
+            joints[b] = ("box", None, lim)
+    bone = max(leaves(parents))
+    d = rng.normal(size=3)
+    t = target_row(rest[0][:3, 3] + d / np.linalg.norm(d) * dist)
+    r = sk.solve([{"bone": bone}], t, method=method, max_iter=MAX_ITER[method])
+    pose = np.asarray(r.pose).reshape(n, 10)
+    assert np.all(np.isfinite(pose))
+    err = np.linalg.norm(tip(parents, rest, lengths, pose, bone) - t[:3])
+    assert err == pytest.approx(r.position_error, abs=1e-9)
+    for b, (kind, axis, lim) in joints.items():
+        w, x, y, z = pose[b, 3:7]
+        if kind == "revolute":
+            a = twist_about(pose[b, 3:7], axis)
+            assert lim[0] - LIMIT_EPS <= a <= lim[1] + LIMIT_EPS, (b, a, lim)
+        else:
+            v = Rotation.from_quat([x, y, z, w]).as_rotvec()
+            for k in range(3):
+                assert lim[k][0] - LIMIT_EPS <= v[k] <= lim[k][1] + LIMIT_EPS, (b, k, v, lim)

@@ -1,0 +1,172 @@
+# SPDX-License-Identifier: GPL-3.0-or-later
+"""Reference and memory leaks: every rotation/interpolation function, on its success path and
+on every error path of test_errors.CASES, is called ITERATIONS times; the number of objects the
+GC tracks, the reference counts of the arguments (and of their items), and the memory
+tracemalloc sees (every
+PyMem/PyObject allocation, so a leaked float or tuple shows up) must stay flat.
+
+A leak of one object per call would show as ITERATIONS objects or >= 16 * TRACED_ITERATIONS
+bytes; the slack allowed below is far under that and only absorbs interpreter caches (free lists, method
+caches, the first-use growth of internal tables).
+"""
+import gc
+import math
+import sys
+import tracemalloc
+from array import array
+
+import numpy as np
+import pytest
+
+import _marey as mr
+from test_errors import CASES
+
+ITERATIONS = 10_000
+TRACED_ITERATIONS = 2_000  # under tracemalloc, which makes each allocation several times slower
+OBJECT_SLACK = 50      # GC-tracked objects
+BYTES_SLACK = 8_192    # ~4 bytes per traced round: the smallest leak (a 16-byte block) is 32 kB
+
+Q = (0.5, 0.5, 0.5, 0.5)
+Q1 = (math.cos(0.4), 0.0, math.sin(0.4), 0.0)
+V = (0.1, -0.2, 0.3)
+E = (0.3, 1.2, -0.7)
+M = mr.quat_to_matrix(Q)
+QB = array("d", Q * 8)
+Q1B = array("d", Q1 * 8)
+TB = array("d", [0.1 * i for i in range(8)])
+EB = array("d", E * 8)
+MB = array("d", [x for row in M for x in row] * 8)
+TIMES = array("d", [0.0, 1.0, 2.5, 3.0])
+VALUES = array("d", [0.0, 2.0, -1.0, 0.5])
+QKEYS = array("d", Q * 2 + Q1 * 2)
+AT = array("d", [-1.0, 0.5, 1.7, 2.9, 4.0])
+OUT4 = array("d", [0.0] * 32)
+
+SUCCESS = [
+    lambda: mr.quat_mul(Q, Q1), lambda: mr.quat_conjugate(Q), lambda: mr.quat_inverse(Q),
+    lambda: mr.quat_norm(Q), lambda: mr.quat_dot(Q, Q1), lambda: mr.quat_normalize(Q),
+    lambda: mr.quat_rotate(Q, V), lambda: mr.quat_to_matrix(Q), lambda: mr.matrix_to_quat(M),
+    lambda: mr.quat_exp(Q), lambda: mr.quat_log(Q), lambda: mr.quat_pow(Q, 0.3),
+    lambda: mr.quat_angle(Q, Q1), lambda: mr.axis_angle_to_quat(V, 0.5),
+    lambda: mr.quat_to_axis_angle(Q), lambda: mr.axis_angle_to_matrix(V, 0.5),
+    lambda: mr.matrix_to_axis_angle(M), lambda: mr.rotvec_to_matrix(V),
+    lambda: mr.matrix_to_rotvec(M), lambda: mr.rotvec_to_quat(V), lambda: mr.quat_to_rotvec(Q),
+    lambda: mr.rodrigues(V, 0.5, V), lambda: mr.euler_to_matrix(E, "ZXZ"),
+    lambda: mr.matrix_to_euler(M, "YXZ", compat=E), lambda: mr.euler_to_quat(E),
+    lambda: mr.quat_to_euler(Q, "XYZ", E), lambda: mr.matrix_to_euler_info(M),
+    lambda: mr.quat_to_euler_info(Q, "ZYZ"), lambda: mr.euler_compatible(E, "XYZ", V),
+    lambda: mr.lerp(V, E, 0.5), lambda: mr.nlerp(Q, Q1, 0.5), lambda: mr.slerp(Q, Q1, 0.5),
+    lambda: mr.slerp_pow(Q, Q1, 0.5), lambda: mr.squad(Q, Q1, Q, Q1, 0.5),
+    lambda: mr.squad_control(Q, Q1, Q), lambda: mr.hermite(0, 1, 2, 3, 0.5),
+    lambda: mr.hermite_derivative(0, 1, 2, 3, 0.5),
+    lambda: mr.cubic_from_constraints([(0, 0, 1), (1, 0, 2), (0, 1, 0), (1, 1, 0)]),
+    lambda: mr.tangents(TIMES, VALUES, "cardinal", 0.5),
+    lambda: mr.hermite_to_bezier(0, 1, 2, 3, 4, 5),
+    lambda: mr.slerp_batch(QB, Q1B, TB), lambda: mr.slerp_batch(QB, Q1B, TB, out=OUT4),
+    lambda: mr.euler_to_quat_batch(EB, "XZX"), lambda: mr.quat_to_euler_batch(QB, compat=E),
+    lambda: mr.quat_to_matrix_batch(QB), lambda: mr.matrix_to_quat_batch(MB),
+    lambda: mr.track_eval(TIMES, VALUES, AT), lambda: mr.quat_track_eval(TIMES, QKEYS, AT),
+    lambda: mr.quat_make_continuous(QB), lambda: mr.euler_track_to_quat(EB),
+    lambda: mr.quat_track_to_euler(QB, "ZYX", compat=E),
+    lambda: mr.EULER_ORDERS,
+]
+
+
+def _run(calls, n):
+    for _ in range(n):
+        for call in calls:
+            try:
+                call()
+            except (TypeError, ValueError):
+                pass
+
+
+def _watched(calls):
+    """The argument objects whose reference counts must not change: the float, tuple and array
+    constants and globals each call passes, and the items inside them (a leaked reference to an
+    item of a tuple allocates nothing, so only its count shows it)."""
+    seen, out = set(), []
+
+    def add(obj):
+        if isinstance(obj, (float, tuple, array)) and id(obj) not in seen:
+            seen.add(id(obj))
+            out.append(obj)
+            if isinstance(obj, tuple):
+                for item in obj:
+                    add(item)
+
+    for call in calls:
+        for const in call.__code__.co_consts:
+            add(const)
+        for name in call.__code__.co_names:
+            add(call.__globals__.get(name))
+    return out
+
+
+def _measure(calls):
+    """(growth of GC-tracked objects over ITERATIONS rounds, growth of traced memory over
+    TRACED_ITERATIONS rounds, argument refcounts before, after)."""
+    watched = _watched(calls)
+    assert len(watched) > 20
+    _run(calls, 200)  # warm caches: free lists, interned strings, the first EULER_ORDERS
+    gc.collect()
+    objects0 = len(gc.get_objects())
+    refs0 = [sys.getrefcount(a) for a in watched]
+    _run(calls, ITERATIONS)
+    gc.collect()
+    objects1 = len(gc.get_objects())
+    refs1 = [sys.getrefcount(a) for a in watched]
+    tracemalloc.start()  # slows every allocation down: fewer rounds, still >> BYTES_SLACK / 16
+    try:
+        _run(calls, 20)
+        gc.collect()
+        mem0 = tracemalloc.get_traced_memory()[0]
+        _run(calls, TRACED_ITERATIONS)
+        gc.collect()
+        mem1 = tracemalloc.get_traced_memory()[0]
+    finally:
+        tracemalloc.stop()
+    changed = [(repr(a)[:60], r0, r1) for a, r0, r1 in zip(watched, refs0, refs1) if r0 != r1]
+    return objects1 - objects0, mem1 - mem0, changed
+
+
+def test_success_paths_do_not_leak():
+    for call in SUCCESS:  # every call works before we measure it
+        call()
+    d_objects, d_bytes, changed = _measure(SUCCESS)
+    assert d_objects < OBJECT_SLACK, d_objects
+    assert d_bytes < BYTES_SLACK, d_bytes
+    assert changed == []
+
+
+def test_error_paths_do_not_leak():
+    calls = [c[2] for c in CASES]
+    d_objects, d_bytes, changed = _measure(calls)
+    assert d_objects < OBJECT_SLACK, d_objects
+    assert d_bytes < BYTES_SLACK, d_bytes
+    assert changed == []
+
+
+def test_buffers_are_released_after_every_call():
+    """An exported buffer blocks array.array resizing: if any path forgot PyBuffer_Release,
+    appending to the arrays would raise BufferError."""
+    q = array("d", Q * 4)
+    bad = array("d", Q * 3 + (math.nan, 0.0, 0.0, 0.0))
+    out = array("d", [0.0] * 16)
+    small = array("d", [0.0] * 4)
+    mr.quat_make_continuous(q, out=out)
+    with pytest.raises(ValueError):
+        mr.quat_to_matrix_batch(bad)
+    with pytest.raises(ValueError):
+        mr.quat_to_matrix_batch(q, out=small)
+    with pytest.raises(ValueError):
+        mr.quat_make_continuous(bad, out=out)
+    with pytest.raises(TypeError):
+        mr.slerp_batch(q, q, [0.5] * 4)
+    for a in (q, bad, out, small):
+        a.append(0.0)  # raises BufferError if still exported
+        a.pop()
+    n = np.zeros(4)
+    with pytest.raises(ValueError):
+        mr.quat_to_matrix_batch(n)  # zero quaternion
+    n.resize(8, refcheck=False)  # numpy refuses to resize an exported array too
