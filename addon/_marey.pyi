@@ -12,12 +12,13 @@ data belongs to the batch functions, whose layout is row-major, 9 numbers per ma
 Every number must be finite. Arguments may be given by keyword, with the names below.
 
 Batch functions take C-contiguous float64 buffers (``array('d')``, ``memoryview``, numpy float64
-arrays of any shape: only the total length counts) whose length must be a multiple of the
-per-element size, write into an optional ``out`` buffer (writable, float64, exactly the result's
-length; returned as is) or a new ``array('d')``, and release the GIL around their loops. The
-whole input is validated before anything is written: on error ``out`` is untouched. ``out`` may
-not overlap an input, except where in-place use is documented. Zero elements give an empty
-result.
+arrays) whose length must be a multiple of the per-element size; a multi-dimensional buffer must
+be laid out by elements ((n, 4), (n, 3, 3), or whole rows per element), so a transposed (4, n)
+array is refused rather than misread. They write into an optional ``out`` buffer (writable,
+float64, exactly the result's length; returned as is) or a new ``array('d')``, and release the
+GIL around their loops. The whole input is validated before anything is written: on error
+``out`` is untouched. ``out`` may not overlap an input, except where in-place use is
+documented. Zero elements give an empty result.
 
 Bad input raises ``TypeError`` (wrong types: not a sequence, not a number, not a float64 buffer,
 a read-only ``out``) or ``ValueError`` (wrong values: NaN/inf, wrong lengths, zero quaternion or
@@ -77,7 +78,8 @@ def axis_angle_to_quat(axis: Sequence[float], angle: float) -> Quat: ...  # (cos
 # Unit q -> (unit axis, angle in [0, pi]); q and -q give the same answer. The identity gives
 # ((0, 1, 0), 0), as Blender's quat_to_axis_angle.
 def quat_to_axis_angle(q: Sequence[float]) -> Tuple[Vec3, float]: ...
-def axis_angle_to_matrix(axis: Sequence[float], angle: float) -> Mat3: ...  # cos I + sin [n]x + (1-cos) n n^T
+# cos I + sin [n]x + (1-cos) n n^T
+def axis_angle_to_matrix(axis: Sequence[float], angle: float) -> Mat3: ...
 # Rotation matrix -> (unit axis, angle in [0, pi]); identity -> ((0, 1, 0), 0); at pi the axis
 # has its first nonzero component positive.
 def matrix_to_axis_angle(m: Matrix3) -> Tuple[Vec3, float]: ...
@@ -103,9 +105,11 @@ def euler_to_matrix(angles: Sequence[float], order: str = "XYZ") -> Mat3: ...
 # m must be a rotation (ValueError otherwise).
 def matrix_to_euler(m: Matrix3, order: str = "XYZ",
                     compat: Optional[Sequence[float]] = None) -> Vec3: ...
-def euler_to_quat(angles: Sequence[float], order: str = "XYZ") -> Quat: ...  # same sign as mathutils
+# same sign as mathutils
+def euler_to_quat(angles: Sequence[float], order: str = "XYZ") -> Quat: ...
+# q unit; as matrix_to_euler
 def quat_to_euler(q: Sequence[float], order: str = "XYZ",
-                  compat: Optional[Sequence[float]] = None) -> Vec3: ...    # q unit; as matrix_to_euler
+                  compat: Optional[Sequence[float]] = None) -> Vec3: ...
 # Same as matrix_to_euler, plus whether the matrix is in gimbal lock for that order (the middle
 # angle within 1e-9 of +-pi/2 for Tait-Bryan, of 0 or pi for proper orders, measured as
 # |cos b| resp. |sin b|): there the first and last angles are not unique and only their sum (or
@@ -121,7 +125,8 @@ def euler_compatible(angles: Sequence[float], order: str, compat: Sequence[float
 # --- interpolation ---------------------------------------------------------------------
 # Quaternion inputs must be unit. shortest=True (the default) flips q1 to -q1 when q0.q1 < 0,
 # so the path goes the short way round. t may lie outside [0, 1] (extrapolation).
-def lerp(a: Sequence[float], b: Sequence[float], t: float) -> Tuple[float, ...]: ...  # equal lengths >= 1
+# (1 - t) a + t b for two sequences of one length >= 1.
+def lerp(a: Sequence[float], b: Sequence[float], t: float) -> Tuple[float, ...]: ...
 # Normalized lerp; ValueError if the chord passes through 0 (q1 = -q0, t = 1/2, shortest=False).
 def nlerp(q0: Sequence[float], q1: Sequence[float], t: float, shortest: bool = True) -> Quat: ...
 # (sin((1-t)W) q0 + sin(tW) q1) / sin W, W the angle between q0 and q1; normalized lerp below
@@ -129,10 +134,12 @@ def nlerp(q0: Sequence[float], q1: Sequence[float], t: float, shortest: bool = T
 # shortest=False with q1 = -q0 has no unique great circle: ValueError.
 def slerp(q0: Sequence[float], q1: Sequence[float], t: float, shortest: bool = True) -> Quat: ...
 # The same curve as slerp, computed as (q1 q0^-1)^t q0 (the seed's first form).
-def slerp_pow(q0: Sequence[float], q1: Sequence[float], t: float, shortest: bool = True) -> Quat: ...
+def slerp_pow(q0: Sequence[float], q1: Sequence[float], t: float,
+              shortest: bool = True) -> Quat: ...
 # slerp(slerp(q0, q1, t), slerp(a, b, t), 2t(1-t)), every slerp WITHOUT the shortest flip: make
 # the four sign-consistent first (squad_control does for its neighbours).
-def squad(q0: Sequence[float], a: Sequence[float], b: Sequence[float], q1: Sequence[float], t: float) -> Quat: ...
+def squad(q0: Sequence[float], a: Sequence[float], b: Sequence[float], q1: Sequence[float],
+          t: float) -> Quat: ...
 # Squad's inner control point at q: q exp(-(log(q^-1 q_next) + log(q^-1 q_prev))/4), q_prev and
 # q_next first flipped to q's hemisphere.
 def squad_control(q_prev: Sequence[float], q: Sequence[float], q_next: Sequence[float]) -> Quat: ...
@@ -142,7 +149,8 @@ def hermite_derivative(p0: float, m0: float, p1: float, m1: float, u: float) -> 
 # Four constraints (u_i, derivative order 0..3, value) -> (a0, a1, a2, a3) of p(u) = sum a_n u^n
 # (the seed's A^t Q = B^t, solved by Gaussian elimination with partial pivoting). A singular set
 # (e.g. two value constraints at the same u, or four on the third derivative) raises ValueError.
-def cubic_from_constraints(constraints: Sequence[Tuple[float, int, float]]) -> Tuple[float, float, float, float]: ...
+def cubic_from_constraints(
+        constraints: Sequence[Tuple[float, int, float]]) -> Tuple[float, float, float, float]: ...
 # Tangents per unit time for keys (times strictly increasing, len >= 1):
 # 'finite' the mean of the two one-sided slopes, 'catmull_rom' (p_{i+1} - p_{i-1})/(t_{i+1} -
 # t_{i-1}), 'cardinal' (1 - tension) times Catmull-Rom; at both ends the one-sided slope (times
@@ -152,16 +160,23 @@ def tangents(times: Sequence[float], values: Sequence[float], kind: str = "catmu
 # A Hermite segment (tangents m0, m1 per unit time, t1 > t0) as Bezier control points
 # (Blender's F-curve handles p0 + m0*dt/3, p1 - m1*dt/3):
 # returns ((t0, p0), (t0+dt/3, p0+m0*dt/3), (t1-dt/3, p1-m1*dt/3), (t1, p1)).
-def hermite_to_bezier(t0: float, p0: float, m0: float, t1: float, p1: float, m1: float) -> Tuple[Tuple[float, float], ...]: ...
+def hermite_to_bezier(t0: float, p0: float, m0: float, t1: float, p1: float,
+                      m1: float) -> Tuple[Tuple[float, float], ...]: ...
 
 # --- batches (buffers of float64) --------------------------------------------------------
 # Errors name the element: "...: at element i of <argument>".
-def slerp_batch(q0: Buffer, q1: Buffer, t: Buffer, out: Optional[Buffer] = None) -> Buffer: ...   # n*4, n*4, n -> n*4, shortest; out may be q0 or q1 (in place)
-def euler_to_quat_batch(angles: Buffer, order: str = "XYZ", out: Optional[Buffer] = None) -> Buffer: ...  # n*3 -> n*4 (not sign-continuous)
+# n*4, n*4, n -> n*4, shortest; out may be q0 or q1 (in place)
+def slerp_batch(q0: Buffer, q1: Buffer, t: Buffer, out: Optional[Buffer] = None) -> Buffer: ...
+# n*3 -> n*4 (not sign-continuous)
+def euler_to_quat_batch(angles: Buffer, order: str = "XYZ",
+                        out: Optional[Buffer] = None) -> Buffer: ...
+# n*4 -> n*3; element 0 compatible with compat (plain if None), element i with element i-1
 def quat_to_euler_batch(q: Buffer, order: str = "XYZ", out: Optional[Buffer] = None,
-                        compat: Optional[Sequence[float]] = None) -> Buffer: ...  # n*4 -> n*3; element 0 compatible with compat (plain if None), element i with element i-1
-def quat_to_matrix_batch(q: Buffer, out: Optional[Buffer] = None) -> Buffer: ...  # n*4 unit -> n*9 row-major
-def matrix_to_quat_batch(m: Buffer, out: Optional[Buffer] = None) -> Buffer: ...  # n*9 rotations -> n*4 (w >= 0)
+                        compat: Optional[Sequence[float]] = None) -> Buffer: ...
+# n*4 unit -> n*9 row-major
+def quat_to_matrix_batch(q: Buffer, out: Optional[Buffer] = None) -> Buffer: ...
+# n*9 rotations -> n*4 (w >= 0)
+def matrix_to_quat_batch(m: Buffer, out: Optional[Buffer] = None) -> Buffer: ...
 # A keyed scalar track (times strictly increasing, n >= 1) as the C1 piecewise Hermite curve with
 # tangents(times, values, kind, tension), evaluated at every time of `at` (any order) -> len(at)
 # numbers; constant (clamped) outside [times[0], times[-1]], as Blender's default extrapolation.
@@ -171,13 +186,15 @@ def track_eval(times: Buffer, values: Buffer, at: Buffer, kind: str = "catmull_r
 # (squad with non-uniform Catmull-Rom angular velocities at the keys), evaluated at `at` ->
 # len(at)*4 unit quaternions; clamped outside the keys. Pass sign-continuous keys
 # (quat_make_continuous) for a sign-continuous output.
-def quat_track_eval(times: Buffer, quats: Buffer, at: Buffer, out: Optional[Buffer] = None) -> Buffer: ...
+def quat_track_eval(times: Buffer, quats: Buffer, at: Buffer,
+                    out: Optional[Buffer] = None) -> Buffer: ...
 # n*4 finite nonzero quaternions made sign-continuous: out_0 = q_0, out_i = -q_i whenever
 # q_i . out_{i-1} < 0. out may be q itself (in place).
 def quat_make_continuous(q: Buffer, out: Optional[Buffer] = None) -> Buffer: ...
 # Euler track (n*3) -> n*4 sign-continuous quaternions (euler_to_quat_batch, then
 # quat_make_continuous).
-def euler_track_to_quat(angles: Buffer, order: str = "XYZ", out: Optional[Buffer] = None) -> Buffer: ...
+def euler_track_to_quat(angles: Buffer, order: str = "XYZ",
+                        out: Optional[Buffer] = None) -> Buffer: ...
 # Quaternion track (n*4) -> Euler track (n*3) without 2 pi jumps or branch flips: frame 0
 # compatible with compat (plain if None), frame i with frame i-1 (same as quat_to_euler_batch).
 def quat_track_to_euler(q: Buffer, order: str = "XYZ", out: Optional[Buffer] = None,
@@ -262,7 +279,9 @@ class Skeleton:
     #         ellipse when both are set; Y limits the twist) or per-DOF boxes on the bone's
     #         rotation angles relative to rest (limit_model='box'). For revolute/prismatic a single
     #         (min, max). min > max is a ValueError.
+    #         [SKB] 'box' bounds the components of the basis rotation vector log(q) (ik.c).
     # stiffness: per DOF in [0, 1) (Blender's ik_stiffness_x/y/z), a weight: 0 moves freely.
+    #            [SKB] revolute/prismatic take one number or a sequence whose first item is used.
     # stretch: in [0, 1] (Blender's ik_stretch): adds a prismatic DOF scaling the bone along Y
     #          (written to scale, Blender-style), 0 = none.
     def set_joint(self, bone: int, kind: str = "spherical", *, axis: Sequence[float] = (0.0, 0.0, 1.0),

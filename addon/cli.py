@@ -27,6 +27,7 @@ marey's operators registered (an installed, enabled add-on).
 """
 import argparse
 import json
+import math
 import os
 import shutil
 import subprocess
@@ -51,6 +52,11 @@ EXIT_OK, EXIT_FAILED, EXIT_USAGE = 0, 1, 2
 
 # Scene custom properties where the operators leave their last results as JSON.
 RESULT_PROPS = {"bake": "marey_bake_last", "compare": "marey_compare_last", "rebake": "marey_rebake_last"}
+
+
+# Temporary folders made by ensure_addon (removed when main() ends: the add-on imports some
+# modules lazily, inside its operators, so not before).
+_TEMP_DIRS = []
 
 
 class CliError(Exception):
@@ -215,17 +221,26 @@ def _operators_registered():
         return False
 
 
+def _addon_folder():
+    """The folder of the add-on whose operators are registered (for the summary)."""
+    cls = getattr(bpy.types, "MAREY_OT_rebake_rotation", None)
+    mod = sys.modules.get(getattr(cls, "__module__", ""), None)
+    return os.path.dirname(os.path.realpath(mod.__file__)) if mod is not None else None
+
+
 def ensure_addon():
     """marey's operators, registered: this folder's add-on enabled as `marey` unless Blender
-    already has them (an installed add-on). Raises CliError with the reason otherwise."""
+    already has them (an installed add-on). Returns the add-on's folder; raises CliError with the
+    reason otherwise."""
     if _operators_registered():
-        return
+        return _addon_folder()
     import addon_utils
     parent = os.path.dirname(HERE)
     if os.path.basename(HERE) == ADDON_MODULE and parent in sys.path:
         pass  # installed: importable as it is
     else:
         tmp = tempfile.mkdtemp(prefix="marey-cli-")
+        _TEMP_DIRS.append(tmp)
         link = os.path.join(tmp, ADDON_MODULE)
         try:
             os.symlink(HERE, link, target_is_directory=True)
@@ -237,6 +252,7 @@ def ensure_addon():
     if mod is None or errors or not _operators_registered():
         raise CliError("cannot enable the marey add-on from %s: %s"
                        % (HERE, errors[0] if errors else "its operators are not registered"))
+    return _addon_folder()
 
 
 def _armatures(args, need_ik):
@@ -269,7 +285,6 @@ def _activate(obj):
 
 
 def _run_operator(cmd, obj, kw, args, path):
-    import math
     scene = bpy.context.scene
     kw = dict(kw)
     if cmd == "rebake":
@@ -304,6 +319,7 @@ def _run_operator(cmd, obj, kw, args, path):
     if result != {"FINISHED"}:
         raise CliError("%s on %r: %s" % (op.idname_py(), obj.name, ", ".join(sorted(result))))
     details = json.loads(scene[prop]) if prop in scene else {}
+    details.pop("per_frame", None)  # compare's table goes to --csv, not into the summary
     details.setdefault("armature", obj.name)
     return details
 
@@ -416,7 +432,7 @@ def run(args):
         else:
             todo.append((i, f, out))
     if bpy is not None and args.jobs <= 1:
-        ensure_addon()
+        args.addon_folder = ensure_addon()
         for i, f, out in todo:
             results[i] = process_file(args, f, out)
             _progress(results[i])
@@ -457,8 +473,9 @@ def main(argv=None):
             print("cli.py: --single runs inside Blender only", file=sys.stderr)
             return EXIT_USAGE
         try:
-            ensure_addon()
+            folder = ensure_addon()
             entry = process_file(args, args.files[0], args.output, loaded=True)
+            entry["addon"] = folder
         except CliError as e:
             entry = {"input": os.path.abspath(args.files[0]), "output": None, "status": "failed",
                      "error": str(e), "seconds": 0.0, "armatures": []}
@@ -478,6 +495,7 @@ def main(argv=None):
         "jobs": args.jobs,
         "seconds": time.perf_counter() - t0,
         "blender": bpy.app.version_string if bpy is not None else None,
+        "addon": getattr(args, "addon_folder", None),  # in-process runs; children say it per file
     }
     if results is None:
         summary["error"] = "set-up failed (see stderr)"
@@ -491,8 +509,16 @@ def main(argv=None):
     return EXIT_OK if summary["ok"] else EXIT_FAILED
 
 
+def _cleanup():
+    while _TEMP_DIRS:
+        shutil.rmtree(_TEMP_DIRS.pop(), ignore_errors=True)  # the link only, never its target
+
+
 if __name__ == "__main__":
-    code = main()
+    try:
+        code = main()
+    finally:
+        _cleanup()
     sys.stdout.flush()
     sys.stderr.flush()
     # Blender ignores a --python script's exceptions (exit status 0) unless --python-exit-code is

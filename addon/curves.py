@@ -55,6 +55,21 @@ GIMBAL_SNAP = 5e-7
 # rotation of 2e-9 rad, far below float32 storage resolution.
 AXIS_EPS = 1e-9
 
+# What a written key gets, as a key inserted by Blender's UI / keyframe_insert gets it
+# (insert_vert_fcurve: auto-clamped handles, automatic easing, the back / elastic defaults
+# 1.70158, 0.8, 4.1, type KEYFRAME). Enum names here; their integer values for foreach_set are
+# looked up from RNA on first use (_init_new_key_defaults).
+_NEW_KEY_NAMES = {"handle_type": "AUTO_CLAMPED", "easing": "AUTO", "type": "KEYFRAME"}
+_NEW_KEY = {"back": 1.70158, "amplitude": 0.8, "period": 4.1}
+
+
+def _init_new_key_defaults():
+    if "type" in _NEW_KEY:
+        return
+    _NEW_KEY["easing"] = _enum_values("easing")[_NEW_KEY_NAMES["easing"]]
+    _NEW_KEY["type"] = _enum_values("type")[_NEW_KEY_NAMES["type"]]
+
+
 # Keyframe attributes copied by snapshot(): everything a user can set on a key.
 _KEY_ATTRS = ("co", "handle_left", "handle_right", "handle_left_type", "handle_right_type",
               "interpolation", "easing", "back", "amplitude", "period", "type")
@@ -167,9 +182,8 @@ def key_frames(fcurves, frame_range=None):
 
 
 def _check_finite(func, name, values):
-    for v in values:
-        if not math.isfinite(v):
-            raise ValueError(_fname(func) + "%s contains NaN or infinity" % name)
+    if not all(map(math.isfinite, values)):  # C-level loop
+        raise ValueError(_fname(func) + "%s contains NaN or infinity" % name)
 
 
 def _frames_and_range(func, frames, frame_range):
@@ -197,52 +211,99 @@ def _frames_and_range(func, frames, frame_range):
     return frames, lo, hi
 
 
-def _replace_one(fc, frames, column, lo, hi, ipo_value):
-    """Delete fc's keys inside [lo, hi] (within FRAME_EPS), insert (frames, column), and restore
-    the handles of every kept key (see replace_keys)."""
+def _enum_values(prop_name):
+    items = bpy.types.Keyframe.bl_rna.properties[prop_name].enum_items
+    return {i.identifier: i.value for i in items}
+
+
+def _get(kp, attr, n, width, typecode):
+    out = array(typecode, bytes(array(typecode).itemsize * n * width))
+    if n:
+        kp.foreach_get(attr, out)
+    return out
+
+
+def _fill(arr, width, ranges, columns):
+    """arr (flat, `width` per key): key slots ranges[r] = (first, count) get the next `count`
+    rows of `columns` (one sequence per component, or a scalar for all)."""
+    j = 0
+    for first, cnt in ranges:
+        for c in range(width):
+            col = columns[c]
+            if isinstance(col, (int, float, bool)):
+                arr[width * first + c:width * (first + cnt):width] = array(arr.typecode, [col]) * cnt
+            else:
+                arr[width * first + c:width * (first + cnt):width] = array(arr.typecode, col[j:j + cnt])
+        j += cnt
+
+
+def _replace_one(fc, frames_f, column_f, lo, hi, ipo_value):
+    """Delete fc's keys inside [lo, hi] (within FRAME_EPS), insert (frames_f, column_f), and
+    restore the handles of every kept key (see replace_keys).
+
+    The keys inside the range are reused as slots for the new ones (a re-bake of the same frames
+    removes and adds nothing); only the surplus is removed, or the shortfall added, so the cost
+    is a few bulk foreach_get/set over the curve whatever the counts."""
     kp = fc.keyframe_points
     n_old = len(kp)
-    co = array("f", bytes(8 * n_old))
-    hl = array("f", bytes(8 * n_old))
-    hr = array("f", bytes(8 * n_old))
-    if n_old:
-        kp.foreach_get("co", co)
-        kp.foreach_get("handle_left", hl)
-        kp.foreach_get("handle_right", hr)
-    inside = [i for i in range(n_old) if lo - FRAME_EPS <= co[2 * i] <= hi + FRAME_EPS]
-    # Remove back to front so the indices still to remove stay valid; fast=True skips Blender's
-    # handle recalculation per removal (one update() at the end does it once).
-    for i in reversed(inside):
+    co = _get(kp, "co", n_old, 2, "f")
+    old_frames = co[0::2]
+    lo_e, hi_e = lo - FRAME_EPS, hi + FRAME_EPS
+    inside = [i for i, f in enumerate(old_frames) if lo_e <= f <= hi_e]
+    kept = sorted((i for i, f in enumerate(old_frames) if not lo_e <= f <= hi_e), key=lambda i: old_frames[i])
+    hl = _get(kp, "handle_left", n_old, 2, "f")
+    hr = _get(kp, "handle_right", n_old, 2, "f")
+    n_new, m = len(frames_f), len(inside)
+    contiguous = not inside or inside[-1] - inside[0] == m - 1
+    if not kept and m:  # the whole curve is replaced (a first bake, a full re-bake): start empty
+        kp.clear()
+        inside, m = [], 0
+    elif not contiguous:  # an unsorted curve: no block to reuse; remove all inside keys
+        for i in reversed(inside):
+            kp.remove(kp[i], fast=True)  # fast: no handle recalculation per removal
+        inside, m = [], 0
+    reuse = min(m, n_new)
+    for i in reversed(inside[reuse:]):  # surplus old keys; back to front keeps indices valid
         kp.remove(kp[i], fast=True)
-    # In frame order (Blender's own order after the sort below, even if the curve was unsorted).
-    kept = sorted((i for i in range(n_old) if not (lo - FRAME_EPS <= co[2 * i] <= hi + FRAME_EPS)),
-                  key=lambda i: co[2 * i])
-    n_new = len(frames)
-    if n_new:
+    ranges = [(inside[0], reuse)] if reuse else []
+    if n_new > reuse:
         base = len(kp)
-        kp.add(n_new)
-        # foreach_set works on the whole collection: read the kept keys back, append the new.
-        allco = array("f", bytes(8 * (base + n_new)))
-        kp.foreach_get("co", allco)
-        allco[2 * base::2] = array("f", frames)
-        allco[2 * base + 1::2] = array("f", column)
-        kp.foreach_set("co", allco)
-        ipo = array("i", bytes(4 * (base + n_new)))
-        kp.foreach_get("interpolation", ipo)
-        ipo[base:] = array("i", [ipo_value]) * n_new
-        kp.foreach_set("interpolation", ipo)
+        kp.add(n_new - reuse)
+        ranges.append((base, n_new - reuse))
+    if n_new:
+        n = len(kp)
+        # (No handle positions: the new keys' handles are auto-clamped, so update() computes them.)
+        arr = _get(kp, "co", n, 2, "f")
+        _fill(arr, 2, ranges, (frames_f, column_f))
+        kp.foreach_set("co", arr)
+        # Handle types have no raw access in RNA (foreach_get reads zeros, foreach_set does
+        # nothing), so a reused slot gets them per key; added keys already have auto-clamped ones.
+        for i in range(inside[0], inside[0] + reuse) if reuse else ():
+            k = kp[i]
+            k.handle_left_type = k.handle_right_type = _NEW_KEY_NAMES["handle_type"]
+        for attr, value in (("interpolation", ipo_value),
+                            ("easing", _NEW_KEY["easing"]), ("type", _NEW_KEY["type"])):
+            arr = _get(kp, attr, n, 1, "i")
+            _fill(arr, 1, ranges, (value,))
+            kp.foreach_set(attr, arr)
+        for attr in ("back", "amplitude", "period"):
+            arr = _get(kp, attr, n, 1, "f")
+            _fill(arr, 1, ranges, (_NEW_KEY[attr],))
+            kp.foreach_set(attr, arr)
+        for attr in ("select_control_point", "select_left_handle", "select_right_handle"):
+            arr = _get(kp, attr, n, 1, "b")
+            _fill(arr, 1, ranges, (1,))
+            kp.foreach_set(attr, arr)
     # Sorts the keys by frame and recalculates auto handles (the new keys' and their neighbours').
     fc.update()
     # Kept keys get their handles back exactly: a key outside the range keeps its shape even when
     # Blender's auto-handle recalculation would have moved it because a neighbour changed. After
     # the sort, the kept keys are the ones before the range, then the new keys, then the rest.
     if kept:
-        m = len(kp)
-        nhl = array("f", bytes(8 * m))
-        nhr = array("f", bytes(8 * m))
-        kp.foreach_get("handle_left", nhl)
-        kp.foreach_get("handle_right", nhr)
-        n_before = sum(1 for i in kept if co[2 * i] < lo)
+        total = len(kp)
+        nhl = _get(kp, "handle_left", total, 2, "f")
+        nhr = _get(kp, "handle_right", total, 2, "f")
+        n_before = sum(1 for i in kept if old_frames[i] < lo)
         for rank, i in enumerate(kept):
             dst = rank if rank < n_before else rank + n_new
             nhl[2 * dst:2 * dst + 2] = hl[2 * i:2 * i + 2]
@@ -283,8 +344,10 @@ def replace_keys(fcurves, frames, values, count, frame_range=None, interpolation
                          % (len(values), n, count, n * count))
     _check_finite(func, "values", values)
     ipo_value = _enum_value("interpolation", interpolation)
+    _init_new_key_defaults()
+    frames_f = array("f", frames)
     for i, fc in enumerate(fcurves):
-        _replace_one(fc, frames, values[i::count], lo, hi, ipo_value)
+        _replace_one(fc, frames_f, array("f", values[i::count]), lo, hi, ipo_value)
 
 
 # --------------------------------------------------------------------------------------------

@@ -16,6 +16,9 @@ the same way):
 2. slerp: two keyed orientations 150 degrees apart, in-betweened by slerp and by lerp
    (component-wise, then normalized: what linear quaternion F-curves give); prints the min and
    max angular speed of each: slerp's is constant, lerp's is not.
+3. ik (ADDON): two copies of an 8-bone chain whose tip follows a moving empty, 200 frames; one
+   baked by marey.bake_ik, the other by Blender's nla.bake(visual_keying=True) of its own IK;
+   prints both times and both tip errors as Blender evaluates the baked curves (IK muted).
 
 Everything it makes is saved to DIR/marey_demo.blend (default: out/ in the repository, created).
 It needs nothing outside the repository and exits 0 on success, 1 on any error.
@@ -127,18 +130,25 @@ def max_pose_difference(scene, objects, frames):
 # Section 1: an Euler track through gimbal lock, rebaked flip-free
 # ---------------------------------------------------------------------------------------------
 
+def wrap_angle(a):
+    """An angle wrapped to [-pi, pi)."""
+    return (a + math.pi) % (2 * math.pi) - math.pi
+
+
 def naive_euler_track(frames):
     """The motion: X and Z turn slowly while Y sweeps from 30 to 150 degrees, through 90. Each
-    frame is converted to XYZ Euler on its own (no compatibility with the previous frame), the
-    way a plain per-frame bake stores it: past Y = 90 the plain conversion answers with the
-    other triple of the same rotation, (x + 180, 180 - y, z + 180) wrapped, so X and Z flip."""
+    frame is stored on its own the textbook way, Y = asin(...) in [-90, 90] and X, Z in
+    [-180, 180), as a per-frame bake or an importer without a previous frame does: past Y = 90
+    that is the other triple of the same rotation, (x + 180, 180 - y, z + 180) wrapped, so X and
+    Z flip by 180 degrees from one key to the next."""
     angles = array("d")
     n = len(frames)
     for k in range(n):
         u = k / (n - 1)
-        intended = (20 * DEG * math.sin(2 * math.pi * u), (30 + 120 * u) * DEG, 40 * DEG * u)
-        m = _marey.euler_to_matrix(intended, "XYZ")
-        angles.extend(_marey.matrix_to_euler(m, "XYZ"))
+        x, y, z = 20 * DEG * math.sin(2 * math.pi * u), (30 + 120 * u) * DEG, 40 * DEG * u
+        if y > math.pi / 2:
+            x, y, z = x + math.pi, math.pi - y, z + math.pi
+        angles.extend((wrap_angle(x), y, wrap_angle(z)))
     return angles
 
 
@@ -263,10 +273,117 @@ def section_slerp(scene, report):
 
 
 # ---------------------------------------------------------------------------------------------
+# Section 3 (ADDON): IK baked by marey and by Blender's nla.bake(visual_keying=True)
+# ---------------------------------------------------------------------------------------------
+
+IK_BONES = 8         # bones of the demo chain, one unit each
+IK_FRAMES = 200      # frames baked by both
+
+
+def _ik_addon():
+    """The repository's add-on registered in this Blender (package 'addon'), for bpy.ops.marey."""
+    if REPO not in sys.path:
+        sys.path.insert(0, REPO)
+    import addon
+    if not hasattr(bpy.types, "MAREY_OT_bake_ik"):
+        addon.register()
+    return addon
+
+
+def _ik_chain(scene, name, x):
+    """A connected zig-zag chain along +Z at x, with an IK constraint on its tip reaching an
+    empty that moves on a slow Lissajous path inside 75% of the chain's reach."""
+    arm = bpy.data.armatures.new(name)
+    obj = bpy.data.objects.new(name, arm)
+    scene.collection.objects.link(obj)
+    obj.location.x = x
+    bpy.context.view_layer.objects.active = obj
+    bpy.ops.object.mode_set(mode="EDIT")
+    prev = None
+    for i in range(IK_BONES):
+        eb = arm.edit_bones.new(f"b{i:02d}")
+        eb.head = prev.tail if prev else (0.0, 0.0, 0.0)
+        eb.tail = (0.1 if i % 2 else -0.1, 0.0, eb.head[2] + 0.995)
+        if prev:
+            eb.parent, eb.use_connect = prev, True
+        prev = eb
+    bpy.ops.object.mode_set(mode="OBJECT")
+    target = bpy.data.objects.new(name + "Target", None)
+    target.empty_display_type = "SPHERE"
+    target.empty_display_size = 0.2
+    scene.collection.objects.link(target)
+    r = 0.75 * IK_BONES
+    for f in list(range(1, IK_FRAMES + 1, 10)) + [IK_FRAMES]:
+        target.location = (x + 0.5 * r * math.sin(f * 0.05), 0.4 * r * math.sin(f * 0.08),
+                           0.6 * r + 0.2 * r * math.cos(f * 0.06))
+        target.keyframe_insert("location", frame=f)
+    con = obj.pose.bones[f"b{IK_BONES - 1:02d}"].constraints.new("IK")
+    con.target, con.chain_count = target, IK_BONES
+    return obj, target
+
+
+def _ik_tip_error(scene, obj, target):
+    """Largest |tip - target| over the frames as Blender evaluates the baked curves (IK muted)."""
+    tip = obj.pose.bones[f"b{IK_BONES - 1:02d}"]
+    for pb in obj.pose.bones:
+        for c in pb.constraints:
+            c.mute = True
+    worst = 0.0
+    for f in range(1, IK_FRAMES + 1):
+        scene.frame_set(f)
+        goal = obj.matrix_world.inverted() @ target.matrix_world.translation
+        worst = max(worst, (tip.tail - goal).length)
+    return worst
+
+
+def section_ik(scene, report):
+    _ik_addon()
+    old = scene.frame_start, scene.frame_end
+    scene.frame_start, scene.frame_end = 1, IK_FRAMES
+    ours, our_target = _ik_chain(scene, "IKChainMarey", -4.0)
+    theirs, their_target = _ik_chain(scene, "IKChainBlender", 4.0)
+    length = sum(b.length for b in ours.data.bones)
+
+    bpy.context.view_layer.objects.active = ours
+    t0 = time.perf_counter()
+    bpy.ops.marey.bake_ik(frame_start=1, frame_end=IK_FRAMES, mute_constraints=True)
+    t_marey = time.perf_counter() - t0
+
+    for obj in scene.objects:
+        obj.select_set(obj == theirs)
+    bpy.context.view_layer.objects.active = theirs
+    bpy.ops.object.mode_set(mode="POSE")
+    bpy.ops.pose.select_all(action="SELECT")
+    t0 = time.perf_counter()
+    bpy.ops.nla.bake(frame_start=1, frame_end=IK_FRAMES, only_selected=True, visual_keying=True,
+                     clear_constraints=False, bake_types={"POSE"})
+    t_blender = time.perf_counter() - t0
+    bpy.ops.object.mode_set(mode="OBJECT")
+
+    e_marey = _ik_tip_error(scene, ours, our_target)
+    e_blender = _ik_tip_error(scene, theirs, their_target)
+    say("ik", f"{IK_BONES}-bone chain ({length:.2f} units), tip following a moving target, "
+              f"{IK_FRAMES} frames baked to curves")
+    say("ik", f"marey.bake_ik              {t_marey:8.3f} s   tip error max {e_marey:.2e} "
+              f"({e_marey / length:.1e} of the chain)")
+    say("ik", f"nla.bake(visual_keying)    {t_blender:8.3f} s   tip error max {e_blender:.2e} "
+              f"({e_blender / length:.1e} of the chain)")
+    say("ik", f"marey is {t_blender / t_marey:.1f}x faster; errors as Blender evaluates the baked "
+              f"curves with the IK constraints muted")
+    report["ik_marey_s"], report["ik_blender_s"] = t_marey, t_blender
+    report["ik_marey_rel_error"], report["ik_blender_rel_error"] = e_marey / length, e_blender / length
+    scene.frame_start, scene.frame_end = old
+    # Self-check: issue #4's bound for a bake (1e-5 of the chain, Blender evaluating).
+    if e_marey > 1e-5 * length:
+        raise RuntimeError("demo: marey's baked chain misses its target (see the lines above)")
+
+
+# ---------------------------------------------------------------------------------------------
 
 SECTIONS = [
     ("gimbal", section_gimbal),
     ("slerp", section_slerp),
+    ("ik", section_ik),
 ]
 
 

@@ -20,7 +20,9 @@ The rotation at every source key is kept (up to float32 storage).
 
 Channel ownership (curves.py): only the target curves' keys inside the range are replaced. A mode
 change on a partial range is refused when the source has keys outside that range, since the bone
-would then show the target curves there and the motion outside the range would change.
+would then show the target curves there and the motion outside the range would change. So is a
+target curve with a live F-curve modifier: the new keys already hold the evaluated motion
+(modifiers of the source curves included), and the modifier would apply a second time.
 """
 import json
 import math
@@ -194,14 +196,15 @@ def _slerp_refine(key_frames, key_quats, target_mode, tolerance, compat):
 # --------------------------------------------------------------------------------------------
 
 def rebake_bones(obj, bone_names, target_mode="QUATERNION", resample="KEYS", frame_range=None,
-                 tolerance=DEFAULT_TOLERANCE, interpolation="LINEAR"):
+                 tolerance=DEFAULT_TOLERANCE, interpolation="LINEAR", progress=None):
     """Rebake the rotation of each named bone of armature `obj`; see the module docstring.
 
     frame_range None: each bone's whole key range. Everything is validated before any curve is
     written (a RebakeError leaves the action as it was). Returns one dict per rebaked bone:
     {'bone', 'source_mode', 'target_mode', 'keys', 'source_keys', 'max_error' (SLERP: rad),
     'unmet' (SLERP segments left above tolerance), 'switched_mode'}; bones without keys in the
-    range are skipped and listed with 'skipped': reason.
+    range are skipped and listed with 'skipped': reason. progress(k) is called after the k-th
+    rebaked bone (window_manager.progress_update in the operator).
     """
     if obj is None or obj.type != "ARMATURE":
         raise _err("%r is not an armature object" % (getattr(obj, "name", obj),))
@@ -246,9 +249,21 @@ def rebake_bones(obj, bone_names, target_mode="QUATERNION", resample="KEYS", fra
             raise _err("bone %r has %s keys outside [%g, %g] (e.g. frame %g): converting part of its "
                        "track to %s would change its motion outside the range; rebake its whole "
                        "key range" % (name, pb.rotation_mode, blo, bhi, outside[0], target_mode))
+        # The new keys hold what Blender evaluated, modifiers included: a live modifier on a
+        # target curve would then apply a second time on top of them.
+        action = obj.animation_data.action
+        dst_count = curves.rotation_prop(target_mode)[1]
+        for fc in curves.channel_fcurves(action, curves.bone_path(name, dst_prop), dst_count, create=False):
+            live = [m.type for m in (fc.modifiers if fc is not None else ()) if not m.mute]
+            if live:
+                raise _err("bone %r: its %s curve [%d] has modifiers (%s) that would apply twice to the "
+                           "rebaked keys; mute or apply them first"
+                           % (name, dst_prop, fc.array_index, ", ".join(live)))
         plans.append((name, pb, keys, blo, bhi))
 
-    for name, pb, keys, blo, bhi in plans:
+    for k, (name, pb, keys, blo, bhi) in enumerate(plans):
+        if progress is not None:
+            progress(k)
         source_mode = pb.rotation_mode
         frames = keys if resample != "FRAMES" else _frame_grid(keys, blo, bhi)
         quats = curves.read_bone_rotation(obj, name, frames, mode=source_mode)
@@ -347,10 +362,10 @@ class MAREY_OT_rebake_rotation(bpy.types.Operator):
             return {"CANCELLED"}
         rng = None if self.use_key_range else (self.frame_start, self.frame_end)
         wm = context.window_manager
-        wm.progress_begin(0, 1)
+        wm.progress_begin(0, len(names))
         try:
             results = rebake_bones(obj, names, self.target_mode, self.resample, rng,
-                                   self.tolerance, self.interpolation)
+                                   self.tolerance, self.interpolation, progress=wm.progress_update)
         except (RebakeError, ValueError, TypeError) as e:
             self.report({"ERROR"}, str(e))
             return {"CANCELLED"}

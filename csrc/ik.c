@@ -18,6 +18,13 @@
  *      recomputed; repeat until nothing new is clamped (at most n_active rounds).
  *   5. Clamp |h| per iteration (uniform scale: MR_IK_MAX_STEP rad for rotations), then backtrack
  *      (halve) while the weighted error |E|^2 grows (opts.line_search).
+ *   The step aims at a slightly modified error (clamp_error): a target beyond its chain's reach
+ *   is pulled onto the reach sphere around the chain root (so the closest reachable pose is an
+ *   exact solution and Newton converges to it); sdls also clamps |e| (Buss & Kim). pinv and dls
+ *   use a trust region: when their step exceeds max_step, the damped step that just fits is taken
+ *   instead of a uniformly shrunk one (Levenberg-Marquardt; near a singular pose the shrunk
+ *   Newton step would spend itself on the near-singular direction and stall). A step that fits
+ *   is the plain J+ E (pinv) or the adaptively damped one (dls).
  *   Stop when every goal is within tol (position) and tol_orient (orientation), at max_iter, or
  *   when the error stops decreasing (a local minimum: unreachable targets end here).
  *
@@ -43,7 +50,8 @@
  * of the goals it moves (the effector and target; with use_rotation also the three points
  * p + L x_tip,k and t + L x_target,k, L the chain's length, weighted by orient_weight) it turns by
  * the exact 1-D optimum theta = atan2(sum c b.(w x a), sum c (a.b - (w.a)(w.b))), a = p - o,
- * b = t - o, c the squared weight: it maximises sum c b.R(theta)a. Prismatic and stretch DOFs take
+ * b = t - o, c the squared weight: it maximises sum c b.R(theta)a, clamped to max_step (the optimum
+ * can be a half turn: no jumps). No secondary task for ccd and transpose. Prismatic and stretch DOFs take
  * the linear least-squares step along their Jacobian column. After each DOF the bone is projected
  * into its limits; locked axes are not DOFs; stiffness scales the turn by (1 - stiffness).
  *
@@ -53,7 +61,10 @@
  * X and Z axes in armature space); the look-at frame of (dir, up) is turned into the look-at frame
  * of ((g - o)/|g - o|, (P - o)/|P - o|) by a rotation about o applied to the root bone's basis.
  * So the chain points at the goal and the root's X axis (turned by pole_angle about the root->tip
- * line) lies in the plane of the goal and the pole, towards the pole. Blender disables poles in a
+ * line) lies in the plane of the goal and the pole, towards the pole. After the solve a second turn,
+ * about the root->tip line only (the tip does not move), makes that condition exact (Blender's
+ * comment on ConstrainPoleVector says it is meant to be called after solving too); it is skipped
+ * for goals with use_rotation, whose orientation it would undo. Blender disables poles in a
  * tree with two or more position tasks; we honour a pole when its goal's chain shares no bone
  * with another goal's chain.
  *
@@ -101,6 +112,14 @@
 #define MR_IK_TR_LAMBDA_LO 1e-12
 #define MR_IK_TR_LAMBDA_HI 1e6
 #define MR_IK_TR_BISECT 40
+/* Kicks: when a Jacobian-method attempt stalls short of the tolerance, every active DOF is moved
+ * by a seeded random amount up to MR_IK_KICK (radians; x reach for prismatic) and the attempt goes
+ * on, at most MR_IK_KICKS times; the best stalled pose is kept if the kick does not beat it. An
+ * exactly singular pose (a straight chain with the target on its line, where J^t E = 0 and every
+ * first-order step is zero) is thereby left without a jump: 1e-2 rad is invisible in a pose and
+ * large against rounding. */
+#define MR_IK_KICK 1e-2
+#define MR_IK_KICKS 2
 
 struct mr_ik {
     const mr_skel *s;
@@ -113,7 +132,8 @@ struct mr_ik {
     unsigned char *pole_ok; /* G */
     double *goal_len;       /* G: sum of the chain's bone lengths */
     double *goal_reach;     /* G: reach of the chain in the current solve (clamp_error) */
-    unsigned char *goal_slides; /* G: the chain has an active prismatic or stretch DOF */
+    unsigned char *goal_slides; /* G: the chain has an active prismatic or stretch DOF, or its
+                                   root's head moves with an active DOF above it */
     unsigned char *moves;   /* G*n: bone b's DOFs move goal g's effector (b is an ancestor-or-self
                                of the effector's bone, or of its parent for head goals) */
     size_t *cols;           /* nA skeleton DOF indices, ascending */
@@ -137,7 +157,10 @@ struct mr_ik {
     double *h, *hs, *C, *dlock, *tmp;
     unsigned char *locked;
     double *gerr, *gerr_t;
+    double *pose_kick, *gerr_kick; /* the best stalled pose of an attempt, before a kick */
+    double *gerr_best;             /* errors of pose_best (gerr/gerr_t are attempt scratch) */
     uint64_t rng;
+    double deadline;        /* now_seconds() limit of this solve (time_cap), 0 = none */
 };
 
 /* ---------------------------------------------------------------------------------------------
@@ -366,7 +389,7 @@ void mr_ik_destroy(mr_ik *ik)
                     ik->stretch_child, ik->mats, ik->mats_t, ik->pose_w, ik->pose_t,
                     ik->pose_best, ik->pose_start, ik->pose_prev, ik->pose_pref, ik->pose_frame, ik->tgt, ik->E,
                     ik->E_t, ik->E_adj, ik->J, ik->Jl, ik->U, ik->S, ik->V, ik->svd_work, ik->h,
-                    ik->hs, ik->C, ik->dlock, ik->tmp, ik->locked, ik->gerr, ik->gerr_t};
+                    ik->hs, ik->C, ik->dlock, ik->tmp, ik->locked, ik->gerr, ik->gerr_t, ik->pose_kick, ik->gerr_kick, ik->gerr_best};
     for (size_t i = 0; i < sizeof ptrs / sizeof ptrs[0]; i++)
         free(ptrs[i]);
     free(ik);
@@ -443,8 +466,9 @@ mr_status mr_ik_create(const mr_skel *s, size_t n_goals, const mr_ik_goal *goals
         if (q->use_point)
             memcpy(ik->eff_local + 3 * g, q->point, sizeof q->point);
         int tail_like = q->use_tail || q->use_point;
-        ik->orient[g] = q->use_rotation ? 1 : 0;
-        m += q->use_rotation ? 6 : 3;
+        /* an orientation goal of weight 0 has no rows (and no say in convergence) */
+        ik->orient[g] = (q->use_rotation && q->orient_weight > 0.0) ? 1 : 0;
+        m += ik->orient[g] ? 6 : 3;
         /* the effector point moves with its bone (tail) or with its parent (head) */
         int first = tail_like ? b : mr_skel_parent(s, (size_t)b);
         for (int a = first; a >= 0; a = mr_skel_parent(s, (size_t)a))
@@ -538,6 +562,9 @@ mr_status mr_ik_create(const mr_skel *s, size_t n_goals, const mr_ik_goal *goals
         ik->locked = xcalloc(nA, 1, &fail);
         ik->gerr = xcalloc(n_goals * 2, sizeof(double), &fail);
         ik->gerr_t = xcalloc(n_goals * 2, sizeof(double), &fail);
+        ik->pose_kick = xcalloc(n * MR_POSE_STRIDE, sizeof(double), &fail);
+        ik->gerr_kick = xcalloc(n_goals * 2, sizeof(double), &fail);
+        ik->gerr_best = xcalloc(n_goals * 2, sizeof(double), &fail);
         if (fail) {
             st = MR_ERR_NOMEM;
         } else {
@@ -564,11 +591,18 @@ mr_status mr_ik_create(const mr_skel *s, size_t n_goals, const mr_ik_goal *goals
                     if (mr_skel_parent(s, b) == dofs[d].bone && !ik->bone_active[b])
                         ik->stretch_child[b] = 1;
             }
+            /* a chain whose root's head can move (an active DOF above it, e.g. a leg under a
+             * solved spine) has no fixed reach sphere: no target projection (clamp_error) */
+            for (size_t g = 0; g < n_goals; g++)
+                for (int a = mr_skel_parent(s, (size_t)ik->chain_root[g]); a >= 0;
+                     a = mr_skel_parent(s, (size_t)a))
+                    if (ik->bone_active[a])
+                        ik->goal_slides[g] = 1;
             size_t r = 0;
             for (size_t g = 0; g < n_goals; g++) {
                 for (int i = 0; i < 3; i++)
                     ik->row_w[r++] = goals[g].weight;
-                if (goals[g].use_rotation)
+                if (ik->orient[g])
                     for (int i = 0; i < 3; i++)
                         ik->row_w[r++] = goals[g].orient_weight;
             }
@@ -603,7 +637,7 @@ mr_status mr_ik_check_targets(const mr_ik *ik, const double *targets, size_t *ba
                     *bad_goal = g;
                 return MR_ERR_NONFINITE;
             }
-        if (ik->goals[g].use_rotation) {
+        if (ik->orient[g]) {
             double nq = sqrt(t[3] * t[3] + t[4] * t[4] + t[5] * t[5] + t[6] * t[6]);
             if (fabs(nq - 1.0) > MR_UNIT_EPS) {
                 if (bad_goal)
@@ -1071,7 +1105,8 @@ static void secondary_vector(const mr_ik *ik, const double *pose, const double *
  * - a target farther from its chain root's head o than the chain can reach (reach_g, the sum of
  *   the rigid head-to-head offsets along the chain and the last one to the effector, measured in
  *   the starting pose; infinite when the chain can stretch or slide) is replaced by the point at
- *   distance reach_g from o towards it. The closest reachable pose then becomes an exact
+ *   distance reach_g from o towards it (only when o cannot move: no active DOF above the chain
+ *   root). The closest reachable pose then becomes an exact
  *   solution of the aimed-at problem (the arm pointing at the target), which Newton-type steps
  *   converge to, instead of over-asking along the near-singular "extend" direction.
  * - sdls only: each goal's position block is clamped to MR_IK_ERR_CLAMP x its chain length
@@ -1141,6 +1176,38 @@ typedef struct attempt_out {
     double e2;
 } attempt_out;
 
+/* The time cap also ends a running attempt; the clock is read every MR_IK_CLOCK_EVERY
+ * iterations (a clock read costs about one FK of a short chain). */
+#define MR_IK_CLOCK_EVERY 16
+static int out_of_time(const mr_ik *ik, int it)
+{
+    return ik->deadline > 0.0 && it > 0 && it % MR_IK_CLOCK_EVERY == 0 && now_seconds() > ik->deadline;
+}
+
+/* A stalled attempt (see MR_IK_KICK): remember the pose if it is the best stalled one, perturb
+ * pose_w, re-evaluate. Returns 1 when it kicked (iterate on), 0 when the kicks are used up. */
+static int kick(mr_ik *ik, const mr_ik_opts *o, int *kicks, double *kick_e2, double *e2)
+{
+    if (*kicks >= MR_IK_KICKS)
+        return 0;
+    size_t n10 = ik->n * MR_POSE_STRIDE;
+    if (*e2 < *kick_e2) {
+        *kick_e2 = *e2;
+        memcpy(ik->pose_kick, ik->pose_w, sizeof(double) * n10);
+        memcpy(ik->gerr_kick, ik->gerr, sizeof(double) * 2 * ik->G);
+    }
+    (*kicks)++;
+    for (size_t c = 0; c < ik->nA; c++) {
+        double scale = ik->col_kind[c] == MR_JOINT_PRISMATIC ? (ik->reach > 0.0 ? ik->reach : 1.0) : 1.0;
+        ik->hs[c] = rng_uniform(&ik->rng, -MR_IK_KICK, MR_IK_KICK) * scale;
+    }
+    mr_skel_apply_step(ik->s, ik->pose_w, ik->nA, ik->cols, ik->hs);
+    clamp_active(ik, ik->pose_w);
+    *e2 = eval_error(ik, ik->pose_w, ik->mats, ik->E, ik->gerr);
+    (void)o;
+    return 1;
+}
+
 /* One Jacobian-method attempt from ik->pose_w; result left in pose_w, errors in gerr. */
 static void attempt_jacobian(mr_ik *ik, const mr_ik_opts *o, const double *pref, double tol_o,
                              attempt_out *ao)
@@ -1149,9 +1216,11 @@ static void attempt_jacobian(mr_ik *ik, const mr_ik_opts *o, const double *pref,
     double *pose = ik->pose_w;
     double e2 = eval_error(ik, pose, ik->mats, ik->E, ik->gerr);
     double mu = o->lambda;
-    int it = 0, stall = 0;
+    int it = 0, stall = 0, raw = 0; /* raw: aim at the true error (after a failed modified step) */
+    int kicks = 0;
+    double kick_e2 = INFINITY;
     for (; it < o->max_iter; it++) {
-        if (converged(ik, ik->gerr, o->tol, tol_o))
+        if (converged(ik, ik->gerr, o->tol, tol_o) || out_of_time(ik, it))
             break;
         weighted_jacobian(ik, pose, ik->mats, ik->J);
         double *C = NULL;
@@ -1163,7 +1232,10 @@ static void attempt_jacobian(mr_ik *ik, const mr_ik_opts *o, const double *pref,
         int fail = 0;
         for (size_t round = 0; round <= nA; round++) {
             memcpy(ik->Jl, ik->J, sizeof(double) * m * nA);
-            clamp_error(ik, ik->mats, o->method, ik->E, ik->E_adj);
+            if (raw)
+                memcpy(ik->E_adj, ik->E, sizeof(double) * m);
+            else
+                clamp_error(ik, ik->mats, o->method, ik->E, ik->E_adj);
             for (size_t c = 0; c < nA; c++) {
                 if (!ik->locked[c])
                     continue;
@@ -1238,16 +1310,35 @@ static void attempt_jacobian(mr_ik *ik, const mr_ik_opts *o, const double *pref,
             e2 = e2t;
             if (o->method == MR_IK_DLS && mu * 0.5 >= MR_IK_DLS_MU_MIN)
                 mu *= 0.5;
+            raw = 0;
             if (stall >= MR_IK_STALL_COUNT) {
+                if (kick(ik, o, &kicks, &kick_e2, &e2)) {
+                    stall = 0, mu = o->lambda;
+                    continue;
+                }
                 it++;
                 break;
             }
+        } else if (!raw) {
+            /* the modified error (clamp_error) is not the objective: its step can fail where the
+             * true error's would not; retry this iteration aiming at the true error */
+            raw = 1;
+            it--;
         } else if (o->method == MR_IK_DLS && mu * 10.0 <= MR_IK_DLS_MU_MAX) {
             mu *= 10.0; /* retry this iteration's step more damped */
         } else {
+            if (kick(ik, o, &kicks, &kick_e2, &e2)) {
+                stall = 0, mu = o->lambda, raw = 0;
+                continue;
+            }
             it++;
             break; /* no descent along the step: a local minimum */
         }
+    }
+    if (kicks > 0 && kick_e2 < e2) { /* the kicks found nothing better: keep the stalled pose */
+        memcpy(ik->pose_w, ik->pose_kick, sizeof(double) * n10);
+        memcpy(ik->gerr, ik->gerr_kick, sizeof(double) * 2 * ik->G);
+        e2 = kick_e2;
     }
     ao->iterations = it;
     ao->e2 = e2;
@@ -1269,10 +1360,11 @@ static void attempt_ccd(mr_ik *ik, const mr_ik_opts *o, double tol_o, attempt_ou
 {
     double *pose = ik->pose_w;
     double e2 = eval_error(ik, pose, ik->mats, ik->E, ik->gerr);
-    int it = 0, stall = 0;
+    int it = 0, stall = 0, kicks = 0;
+    double kick_e2 = INFINITY;
     double *col = ik->tmp; /* one Jacobian column (m) */
     for (; it < o->max_iter; it++) {
-        if (converged(ik, ik->gerr, o->tol, tol_o))
+        if (converged(ik, ik->gerr, o->tol, tol_o) || out_of_time(ik, it))
             break;
         for (size_t ci = ik->nA; ci-- > 0;) {
             size_t b = (size_t)ik->col_bone[ci];
@@ -1345,10 +1437,21 @@ static void attempt_ccd(mr_ik *ik, const mr_ik_opts *o, double tol_o, attempt_ou
         double e2n = eval_error(ik, pose, ik->mats, ik->E, ik->gerr);
         stall = (e2 - e2n) <= MR_IK_STALL_REL * e2 ? stall + 1 : 0;
         e2 = e2n;
-        if (stall >= MR_IK_STALL_COUNT) {
+        if (stall >= MR_IK_STALL_COUNT && !converged(ik, ik->gerr, o->tol, tol_o)) {
+            /* a straight chain with the target on its line gives every hinge a zero turn */
+            if (kick(ik, o, &kicks, &kick_e2, &e2)) {
+                stall = 0;
+                pose = ik->pose_w;
+                continue;
+            }
             it++;
             break;
         }
+    }
+    if (kicks > 0 && kick_e2 < e2) {
+        memcpy(ik->pose_w, ik->pose_kick, sizeof(double) * ik->n * MR_POSE_STRIDE);
+        memcpy(ik->gerr, ik->gerr_kick, sizeof(double) * 2 * ik->G);
+        e2 = kick_e2;
     }
     ao->iterations = it;
     ao->e2 = e2;
@@ -1434,6 +1537,7 @@ static void solve_core(mr_ik *ik, double *pose, const mr_ik_opts *o, const doubl
     size_t n10 = ik->n * MR_POSE_STRIDE;
     double tol_o = o->tol_orient > 0.0 ? o->tol_orient : o->tol;
     double t0 = o->time_cap > 0.0 ? now_seconds() : 0.0;
+    ik->deadline = o->time_cap > 0.0 ? t0 + o->time_cap : 0.0;
     ik->rng = o->seed;
     memcpy(ik->pose_start, pose, sizeof(double) * n10);
     mr_skel_fk_unchecked(ik->s, pose, ik->mats);
@@ -1458,7 +1562,7 @@ static void solve_core(mr_ik *ik, double *pose, const mr_ik_opts *o, const doubl
             best_conv = conv;
             best_e2 = ao.e2;
             memcpy(ik->pose_best, ik->pose_w, sizeof(double) * n10);
-            memcpy(ik->gerr_t, ik->gerr, sizeof(double) * 2 * ik->G);
+            memcpy(ik->gerr_best, ik->gerr, sizeof(double) * 2 * ik->G);
         }
         if (best_conv)
             break;
@@ -1468,12 +1572,11 @@ static void solve_core(mr_ik *ik, double *pose, const mr_ik_opts *o, const doubl
     if (ik->any_pole) {
         apply_poles(ik, ik->pose_best, 0);
         clamp_active(ik, ik->pose_best);
-        double e2 = eval_error(ik, ik->pose_best, ik->mats, ik->E, ik->gerr_t);
-        (void)e2;
-        best_conv = converged(ik, ik->gerr_t, o->tol, tol_o);
+        eval_error(ik, ik->pose_best, ik->mats, ik->E, ik->gerr_best);
+        best_conv = converged(ik, ik->gerr_best, o->tol, tol_o);
     }
     memcpy(pose, ik->pose_best, sizeof(double) * n10);
-    memcpy(ik->gerr, ik->gerr_t, sizeof(double) * 2 * ik->G);
+    memcpy(ik->gerr, ik->gerr_best, sizeof(double) * 2 * ik->G);
     if (res) {
         res->converged = best_conv;
         res->iterations = total_it;

@@ -68,7 +68,10 @@ typedef struct mr_ik_goal {
     int use_rotation;     /* also match the orientation target */
     double orient_weight; /* weight of the orientation rows (Blender's orient_weight) */
     int use_pole;         /* pole target (Blender's meaning; see ik.c): the chain root's X axis,
-                             turned by pole_angle about the root->tip line, points at the pole */
+                             turned by pole_angle about the root->tip line, points at the pole
+                             (exactly, after the solve, for goals without use_rotation). Honoured
+                             when the goal's chain shares no bone with another goal's chain
+                             (Blender disables poles in trees with several position goals). */
     double pole_angle;    /* radians */
     int use_stretch;      /* let the chain's stretch DOFs (joint stretch > 0) move */
     double influence;     /* [0, 1]: the target is lerped (and the orientation slerped) from the
@@ -94,7 +97,10 @@ typedef struct mr_ik_opts {
     int line_search;        /* pinv/dls/sdls: halve a step that increases the error (default 1) */
     int restarts;           /* random restarts within the limits while not converged (default 0) */
     uint64_t seed;          /* restart PRNG seed (splitmix64); deterministic */
-    double time_cap;        /* seconds; 0 = none. Stops restarts (not iterations) after this time */
+    double time_cap;        /* seconds per solve; 0 = none. After it no restart begins and the
+                               running attempt stops (clock read every 16 iterations), keeping the
+                               best pose so far. Makes results timing-dependent: leave 0 where
+                               reproducibility matters (batches). */
 } mr_ik_opts;
 
 typedef struct mr_ik_result {
@@ -141,6 +147,9 @@ int mr_ik_chain_root(const mr_ik *ik, size_t g);
 mr_status mr_ik_check_targets(const mr_ik *ik, const double *targets, size_t *bad_goal);
 
 /* Solve one frame: pose (n_bones x 10) is the starting guess on entry and the solution on exit
+ * (the best of 1 + opts.restarts attempts; the first starts from pose, the others from seeded
+ * random poses within the limits; each attempt applies the poles first, projects the start into
+ * the limits, then iterates; see ik.c for the methods). Limits are never violated on exit.
  * (only the active DOFs' bones change; a pole also turns its chain root). goal_err (G x 2, may be
  * NULL) receives each goal's (position error, orientation error). res may be NULL.
  * Status: MR_ERR_ARG (NULL, bad opts), MR_ERR_NONFINITE / MR_ERR_NOT_UNIT (targets, pose),

@@ -26,6 +26,13 @@ static mr_status jacobi_rows(size_t k, size_t l, double *B, double *Q)
     for (size_t i = 0; i < k; i++)
         for (size_t j = 0; j < k; j++)
             Q[k * i + j] = (i == j) ? 1.0 : 0.0;
+    /* the Frobenius norm is invariant under the rotations: rows below MR_LIN_NEGLIGIBLE of it are
+     * rounding noise with no direction to orthogonalize (rotating them against a large row only
+     * reshuffles that noise, and the sweep never ends) */
+    double frob2 = 0.0;
+    for (size_t i = 0; i < k * l; i++)
+        frob2 += B[i] * B[i];
+    double tiny = MR_LIN_NEGLIGIBLE * frob2;
     for (int sweep = 0; sweep < MR_LIN_JACOBI_MAX_SWEEPS; sweep++) {
         int rotated = 0;
         for (size_t i = 0; i + 1 < k; i++) {
@@ -38,8 +45,8 @@ static mr_status jacobi_rows(size_t k, size_t l, double *B, double *Q)
                     b += rj[c] * rj[c];
                     g += ri[c] * rj[c];
                 }
-                /* a zero row is orthogonal to everything; also skips underflowing products */
-                if (fabs(g) <= MR_LIN_JACOBI_EPS * sqrt(a * b) || a == 0.0 || b == 0.0)
+                /* a zero (or negligible) row is orthogonal to everything */
+                if (a <= tiny || b <= tiny || fabs(g) <= MR_LIN_JACOBI_EPS * sqrt(a * b))
                     continue;
                 rotated = 1;
                 double zeta = (b - a) / (2.0 * g);

@@ -50,6 +50,11 @@ extern "C" {
  * non-orthogonality in V. */
 #define MR_LIN_JACOBI_EPS 1e-15
 
+/* A row whose squared norm is below this fraction of |A|_F^2 (norm below ~1e-15 of |A|_F: a few
+ * units of rounding) is treated as zero by the Jacobi sweeps; its singular value comes out at that
+ * noise level, far below MR_LIN_RCOND. */
+#define MR_LIN_NEGLIGIBLE 1e-30
+
 /* Sweeps before giving up (convergence is quadratic; 6x90 needs ~8). */
 #define MR_LIN_JACOBI_MAX_SWEEPS 60
 

@@ -5,6 +5,7 @@
  */
 #include "rotation.h"
 
+#include <float.h>
 #include <math.h>
 #include <string.h>
 
@@ -85,7 +86,10 @@ static inline double wrap_pi(double x)
  *   constants: PIO2_1 and PIO2_2 carry 33 bits, so k PIO2_1 and k PIO2_2 are exact for
  *   |k| < 2^20, i.e. |x| < FAST_TRIG_MAX), |r| <= pi/4;
  *   sin r, cos r: Taylor polynomials to r^17 and r^16; at |r| = pi/4 the first omitted terms are
- *   r^19/19! ~ 8e-20 and r^18/18! ~ 2e-18, below half an ulp of the results;
+ *   r^19/19! ~ 8e-20 and r^18/18! ~ 2e-18, below half an ulp of the results; evaluated by
+ *   Estrin's scheme (independent pairs, then powers u^2, u^4 of u = r^2), which halves the
+ *   dependency chain of Horner's; measured on 440000 points of [-pi/4, pi/4] against long
+ *   double: <= 0.81 ulp (sin), <= 1.24 ulp (cos), as Horner's;
  *   quadrant k mod 4 rotates (sin, cos) by multiples of 90 degrees.
  * Beyond FAST_TRIG_MAX (no animation angle is there) libm's sin and cos. */
 #define FAST_TRIG_MAX 1e5
@@ -93,27 +97,66 @@ static inline double wrap_pi(double x)
 #define PIO2_2 6.07710050630396597660e-11
 #define PIO2_2T 2.02226624879595063154e-21
 #define ROUND_MAGIC 6755399441055744.0 /* 1.5 * 2^52: x + M - M rounds x to an integer */
+/* (sin r - r) / r^3 and (cos r - 1 + r^2/2) / r^4 as polynomials in u = r^2 (u2 = u^2, u4 = u^4);
+ * macros so the scalar and four-lane code are the same arithmetic */
+#define SIN_POLY(u, u2, u4) \
+    (((-1.0 / 6.0 + (1.0 / 120.0) * (u)) + (-1.0 / 5040.0 + (1.0 / 362880.0) * (u)) * (u2)) + \
+     ((-1.0 / 39916800.0 + (1.0 / 6227020800.0) * (u)) + \
+      (-1.0 / 1307674368000.0 + (1.0 / 355687428096000.0) * (u)) * (u2)) * (u4))
+#define COS_POLY(u, u2, u4) \
+    (((1.0 / 24.0 + (-1.0 / 720.0) * (u)) + (1.0 / 40320.0 + (-1.0 / 3628800.0) * (u)) * (u2)) + \
+     ((1.0 / 479001600.0 + (-1.0 / 87178291200.0) * (u)) + (1.0 / 20922789888000.0) * (u2)) * (u4))
+/* The rounding trick needs arithmetic in plain double (SSE2, NEON); with x87 extended
+ * evaluation (32-bit x86) every call goes to libm instead. */
+#if defined(FLT_EVAL_METHOD) && FLT_EVAL_METHOD != 0
+#define FAST_TRIG_OK 0
+#else
+#define FAST_TRIG_OK 1
+#endif
 static inline void fast_sincos(double x, double *sn, double *cs)
 {
-    if (!(fabs(x) < FAST_TRIG_MAX)) {
+    if (!FAST_TRIG_OK || !(fabs(x) < FAST_TRIG_MAX)) {
         *sn = sin(x);
         *cs = cos(x);
         return;
     }
     double k = (x * 0.63661977236758134308 + ROUND_MAGIC) - ROUND_MAGIC;
     double r = ((x - k * PIO2_1) - k * PIO2_2) - k * PIO2_2T;
-    double r2 = r * r;
-    double sp = r + r * r2 * (-1.0 / 6.0 + r2 * (1.0 / 120.0 + r2 * (-1.0 / 5040.0 +
-                r2 * (1.0 / 362880.0 + r2 * (-1.0 / 39916800.0 + r2 * (1.0 / 6227020800.0 +
-                r2 * (-1.0 / 1307674368000.0 + r2 * (1.0 / 355687428096000.0))))))));
-    double cp = 1.0 - 0.5 * r2 + r2 * r2 * (1.0 / 24.0 + r2 * (-1.0 / 720.0 +
-                r2 * (1.0 / 40320.0 + r2 * (-1.0 / 3628800.0 + r2 * (1.0 / 479001600.0 +
-                r2 * (-1.0 / 87178291200.0 + r2 * (1.0 / 20922789888000.0)))))));
+    double r2 = r * r, r4 = r2 * r2, r8 = r4 * r4;
+    double sp = r + r * r2 * SIN_POLY(r2, r4, r8);
+    double cp = 1.0 - 0.5 * r2 + r2 * r2 * COS_POLY(r2, r4, r8);
     unsigned long quad = (unsigned long)(long)k & 3u;
     double s = (quad & 1u) ? cp : sp;
     double c = (quad & 1u) ? sp : cp;
     *sn = (quad & 2u) ? -s : s;
     *cs = ((quad + 1u) & 2u) ? -c : c;
+}
+
+/* atan(x) for x >= 0 (x = +inf gives pi/2), for slerp's angle, ~1 ulp, no libm call:
+ *   x > 1: atan x = pi/2 - atan(1/x);  x > tan(pi/8): atan x = pi/4 + atan((x-1)/(x+1));
+ *   then |y| <= tan(pi/8) and atan y = y + y s g(s), s = y^2, with g(s) = (atan(y)/y - 1)/s
+ *   replaced by its degree-10 Chebyshev interpolant on [0, tan^2(pi/8)] (80 nodes, computed in
+ *   long double, converted to the monomial coefficients of ATAN_POLY; g's singularity at s = -1 makes
+ *   the coefficients fall by ~25x per degree), evaluated by Estrin's scheme. Measured against
+ *   long double atan, in double with exactly this arithmetic: <= 0.72 ulp on [0, tan(pi/8)],
+ *   and with the pi/4 reduction <= 2.3 ulp (<= 1.6e-16 absolute) on [0, 1].
+ * Written with selects (both sides computed) so the four-lane version is the same arithmetic. */
+#define TAN_PI_8 0.41421356237309504880
+#define ATAN_POLY(s, s2, s4, s8) \
+    (((-0.3333333333333332 + 0.19999999999989546 * (s)) + \
+      (-0.14285714283915252 + 0.11111110972081785 * (s)) * (s2)) + \
+     ((-0.09090903215232889 + 0.07692157326963237 * (s)) + \
+      (-0.06664203702636354 + 0.058558358422753067 * (s)) * (s2)) * (s4) + \
+     ((-0.050747863044534436 + 0.038956425677409715 * (s)) + -0.018872327680011576 * (s2)) * (s8))
+static inline double fast_atan_pos(double x)
+{
+    double xi = 1.0 / x;
+    double x1 = x > 1.0 ? xi : x;
+    double yr = (x1 - 1.0) / (x1 + 1.0);
+    double y = x1 > TAN_PI_8 ? yr : x1;
+    double s = y * y, s2 = s * s, s4 = s2 * s2, s8 = s4 * s4;
+    double a = (y + y * s * ATAN_POLY(s, s2, s4, s8)) + (x1 > TAN_PI_8 ? 0.78539816339744830962 : 0.0);
+    return x > 1.0 ? 1.57079632679489661923 - a : a;
 }
 
 /* Four lanes of fast_sincos at once, for the batch loops, with GCC/Clang vector extensions
@@ -126,10 +169,16 @@ static inline void fast_sincos(double x, double *sn, double *cs)
 typedef double v4d __attribute__((vector_size(32)));
 typedef unsigned long long v4u __attribute__((vector_size(32)));
 #define V4_SIGN 0x8000000000000000ull
-static inline void fast_sincos4(const v4d *xp, v4d *sn, v4d *cs)
+/* lane-wise sqrt (sqrtpd where the compiler can); macros, not functions, because passing
+ * 32-byte vectors by value changes the ABI between SSE2 and AVX code (-Wpsabi) */
+#define V4_SQRT(x) ((v4d){sqrt((x)[0]), sqrt((x)[1]), sqrt((x)[2]), sqrt((x)[3])})
+/* b where m is all ones, else a (m from a vector comparison) */
+#define V4_SELECT(a, b, m) ((v4d)((((v4u)(a)) & ~(m)) | (((v4u)(b)) & (m))))
+#define MR_ALWAYS_INLINE __attribute__((always_inline))
+static inline MR_ALWAYS_INLINE void fast_sincos4(const v4d *xp, v4d *sn, v4d *cs)
 {
     v4d x = *xp;
-    int big = 0;
+    int big = !FAST_TRIG_OK;
     for (int l = 0; l < 4; l++)
         big |= !(fabs(x[l]) < FAST_TRIG_MAX);
     if (big) {
@@ -145,13 +194,9 @@ static inline void fast_sincos4(const v4d *xp, v4d *sn, v4d *cs)
     v4u quad = (v4u)kk;
     v4d k = kk - ROUND_MAGIC;
     v4d r = ((x - k * PIO2_1) - k * PIO2_2) - k * PIO2_2T;
-    v4d r2 = r * r;
-    v4d sp = r + r * r2 * (-1.0 / 6.0 + r2 * (1.0 / 120.0 + r2 * (-1.0 / 5040.0 +
-             r2 * (1.0 / 362880.0 + r2 * (-1.0 / 39916800.0 + r2 * (1.0 / 6227020800.0 +
-             r2 * (-1.0 / 1307674368000.0 + r2 * (1.0 / 355687428096000.0))))))));
-    v4d cp = 1.0 - 0.5 * r2 + r2 * r2 * (1.0 / 24.0 + r2 * (-1.0 / 720.0 +
-             r2 * (1.0 / 40320.0 + r2 * (-1.0 / 3628800.0 + r2 * (1.0 / 479001600.0 +
-             r2 * (-1.0 / 87178291200.0 + r2 * (1.0 / 20922789888000.0)))))));
+    v4d r2 = r * r, r4 = r2 * r2, r8 = r4 * r4;
+    v4d sp = r + r * r2 * SIN_POLY(r2, r4, r8);
+    v4d cp = 1.0 - 0.5 * r2 + r2 * r2 * COS_POLY(r2, r4, r8);
     v4u odd = -(quad & 1u);                 /* all ones in odd quadrants */
     v4u spb = (v4u)sp, cpb = (v4u)cp;
     v4u s = (spb & ~odd) | (cpb & odd);
@@ -161,6 +206,31 @@ static inline void fast_sincos4(const v4d *xp, v4d *sn, v4d *cs)
     *sn = (v4d)s;
     *cs = (v4d)c;
 }
+
+/* fast_atan_pos for 0 <= x <= 1 (where x1 = x: the 1/x branch is skipped, the arithmetic on
+ * the selected values is the same, so each lane equals fast_atan_pos(x) bit for bit). */
+static inline MR_ALWAYS_INLINE void fast_atan_01_4(const v4d *xp, v4d *out)
+{
+    v4d x1 = *xp;
+    v4d yr = (x1 - 1.0) / (x1 + 1.0);
+    v4u red = (v4u)(x1 > TAN_PI_8);
+    v4d y = V4_SELECT(x1, yr, red);
+    v4d s = y * y, s2 = s * s, s4 = s2 * s2, s8 = s4 * s4;
+    v4d zero = {0.0, 0.0, 0.0, 0.0};
+    v4d quarter = zero + 0.78539816339744830962;
+    *out = (y + y * s * ATAN_POLY(s, s2, s4, s8)) + V4_SELECT(zero, quarter, red);
+}
+
+/* The batch loops are also compiled for AVX2 and picked at load time by the dynamic linker
+ * (GCC's target_clones, an ELF ifunc): the four-lane vectors then fill one register instead of
+ * two. Same IEEE operations either way (no FMA: AVX2 does not enable it, and the build uses
+ * -ffp-contract=off), so results do not depend on the machine. */
+#if !defined(__clang__) && defined(__x86_64__) && defined(__linux__)
+#define MR_BATCH_CLONES __attribute__((target_clones("avx2", "default")))
+#endif
+#endif
+#ifndef MR_BATCH_CLONES
+#define MR_BATCH_CLONES
 #endif
 
 /* ---------------------------------------------------------------------------------------------
@@ -720,7 +790,8 @@ mr_status mr_euler_to_mat3(const double e[3], mr_euler_order order, double m[9])
  * left):
  *   XYZ: w = cc cb ca + sc sb sa, x = cc cb sa - sc sb ca, y = cc sb ca + sc cb sa,
  *        z = sc cb ca - cc sb sa
- *   XYX: w = cb cos((a+c)/2), x = cb sin((a+c)/2), y = sb cos((c-a)/2), z = sb sin((c-a)/2) */
+ *   XYX: w = cb cos((a+c)/2), x = cb sin((a+c)/2), y = sb cos((c-a)/2), z = sb sin((c-a)/2),
+ *        the sum/difference cosines and sines expanded from those of a/2 and c/2 */
 static inline void euler_to_quat_unchecked(const double e[3], mr_euler_order order, double q[4])
 {
     const euler_info *I = &EULER[order];
@@ -737,14 +808,16 @@ static inline void euler_to_quat_unchecked(const double e[3], mr_euler_order ord
         v[1] = ccsb * ca + sccb * sa;
         v[2] = sccb * ca - ccsb * sa;
     } else {
-        double sb, cb, sp, cp, sm, cm;
+        /* the sum and difference angles by addition theorems, not sincos((a +- c)/2): a + c
+         * would round for large angles */
+        double sa, ca, sb, cb, sc, cc;
+        fast_sincos(0.5 * s * e[0], &sa, &ca);
         fast_sincos(0.5 * s * e[1], &sb, &cb);
-        fast_sincos(0.5 * s * (e[0] + e[2]), &sp, &cp);
-        fast_sincos(0.5 * s * (e[2] - e[0]), &sm, &cm);
-        w = cb * cp;
-        v[0] = cb * sp;
-        v[1] = sb * cm;
-        v[2] = sb * sm;
+        fast_sincos(0.5 * s * e[2], &sc, &cc);
+        w = cb * (cc * ca - sc * sa);
+        v[0] = cb * (sc * ca + cc * sa);
+        v[1] = sb * (cc * ca + sc * sa);
+        v[2] = sb * (sc * ca - cc * sa);
     }
     q[0] = w;
     q[1 + I->p[0]] = s * v[0];
@@ -995,11 +1068,9 @@ mr_status mr_nlerp(const double q0[4], const double q1[4], double t, int shortes
 }
 
 /* The sine form on checked unit inputs, b already on q0's side if shortest was asked.
- * With dm = |b - q0|^2 = 4 sin^2(W/2) and dp = |b + q0|^2 = 4 cos^2(W/2) (exact at both ends,
- * unlike 1 - dot^2): sin W = sqrt(dm dp)/2, cos W = (dp - dm)/4; W itself from acos where cos W
- * is small and from asin where sin W is (each well conditioned there). Then
+ * With sm = |b - q0| = 2 sin(W/2) and sp = |b + q0| = 2 cos(W/2) (exact at both ends, unlike
+ * acos of the dot): W = 2 atan(sm/sp), sin W = sm sp / 2, cos W = (sp^2 - sm^2)/4. Then
  * w0 = sin((1-t)W)/sin W = cos(tW) - cos W sin(tW)/sin W and w1 = sin(tW)/sin W: one sincos. */
-#define SLERP_ACOS_MAX 0.7 /* acos for cos W below this, asin (sin W < 0.72) above */
 static inline mr_status slerp_unchecked(const double q0[4], const double b[4], double t,
                                         double out[4])
 {
@@ -1009,14 +1080,18 @@ static inline mr_status slerp_unchecked(const double q0[4], const double b[4], d
         dm += m * m;
         dp += p * p;
     }
-    double sW = 0.5 * sqrt(dm * dp);
+    /* tan(W/2) = sm/sp = sqrt(dm/dp) and sin W = sm sp / 2 = tan(W/2) dp / 2: one square root
+     * (dp >= 2 after the shortest flip; without it dp = 0 only for b = -q0, caught below as
+     * sin W = 0 or NaN) */
+    double ratio = sqrt(dm / dp);
+    double sW = 0.5 * ratio * dp;
     double cW = 0.25 * (dp - dm);
-    if (sW < MR_SLERP_EPS) {
+    if (!(sW >= MR_SLERP_EPS)) {
         if (cW > 0.0)
             return nlerp_unchecked(q0, b, t, out); /* LERP: endpoints (nearly) equal */
         return MR_ERR_RANGE; /* opposite endpoints: no unique great circle */
     }
-    double W = cW < SLERP_ACOS_MAX ? acos(cW) : asin(sW);
+    double W = 2.0 * fast_atan_pos(ratio);
     double st, ct;
     fast_sincos(t * W, &st, &ct);
     double w1 = st / sW;
@@ -1155,12 +1230,36 @@ static inline mr_status ok_n(size_t n, size_t *bad_index)
     return MR_OK;
 }
 
+MR_BATCH_CLONES
 mr_status mr_slerp_n(const double *q0, const double *q1, const double *t, size_t n, double *out,
                      size_t *bad_index)
 {
     if (n > 0 && (q0 == NULL || q1 == NULL || t == NULL || out == NULL))
         return MR_ERR_ARG;
-    for (size_t i = 0; i < n; i++) {
+    size_t checked = 0;
+#ifdef MR_HAVE_V4
+    /* Validation four at a time: | |q|^2 - 1 | <= 2 MR_UNIT_EPS fails for NaN and infinity too
+     * (the comparison is false), and t * 0 == 0 only for a finite t; the first block with a
+     * failure is rescanned by the scalar check below, which names the status and the index. */
+    for (; checked + 4 <= n; checked += 4) {
+        const double *A = q0 + 4 * checked, *B = q1 + 4 * checked;
+        v4d na = {0.0, 0.0, 0.0, 0.0}, nb = na;
+        for (int k = 0; k < 4; k++) {
+            v4d a = {A[k], A[4 + k], A[8 + k], A[12 + k]}, b = {B[k], B[4 + k], B[8 + k], B[12 + k]};
+            na += a * a;
+            nb += b * b;
+        }
+        v4d tv = {t[checked], t[checked + 1], t[checked + 2], t[checked + 3]};
+        v4d da = na - 1.0, db = nb - 1.0, tz = tv * 0.0;
+        int ok = 1;
+        for (int l = 0; l < 4; l++)
+            ok &= (fabs(da[l]) <= 2.0 * MR_UNIT_EPS) & (fabs(db[l]) <= 2.0 * MR_UNIT_EPS) &
+                  (tz[l] == 0.0);
+        if (!ok)
+            break;
+    }
+#endif
+    for (size_t i = checked; i < n; i++) {
         mr_status st = check_pair(q0 + 4 * i, q1 + 4 * i, t[i]);
         if (st)
             return fail_at(st, i, bad_index);
@@ -1171,46 +1270,47 @@ mr_status mr_slerp_n(const double *q0, const double *q1, const double *t, size_t
      * (not normalized). */
     size_t i = 0;
 #ifdef MR_HAVE_V4
-    /* Blocks of four: slerp_unchecked's arithmetic with the sincos done four lanes at once. */
+    /* Blocks of four: slerp_unchecked's arithmetic, lane-wise (components gathered into
+     * vectors); lanes that need the lerp fallback are redone by the scalar code. */
     for (; i + 4 <= n; i += 4) {
-        double sgn[4], sw[4], cw[4], W[4];
-        int lerp = 0;
-        for (int l = 0; l < 4; l++) {
-            const double *a = q0 + 4 * (i + l), *b = q1 + 4 * (i + l);
-            sgn[l] = mr_quat_dot(a, b) < 0.0 ? -1.0 : 1.0;
-            double dm = 0.0, dp = 0.0;
-            for (int k = 0; k < 4; k++) {
-                double m = sgn[l] * b[k] - a[k], p = sgn[l] * b[k] + a[k];
-                dm += m * m;
-                dp += p * p;
-            }
-            sw[l] = 0.5 * sqrt(dm * dp);
-            cw[l] = 0.25 * (dp - dm);
-            if (sw[l] < MR_SLERP_EPS) {
-                lerp = 1;
-                W[l] = 0.0;
-            } else {
-                W[l] = cw[l] < SLERP_ACOS_MAX ? acos(cw[l]) : asin(sw[l]);
-            }
+        const double *A = q0 + 4 * i, *B = q1 + 4 * i;
+        v4d a[4], b[4];
+        for (int k = 0; k < 4; k++) {
+            a[k] = (v4d){A[k], A[4 + k], A[8 + k], A[12 + k]};
+            b[k] = (v4d){B[k], B[4 + k], B[8 + k], B[12 + k]};
         }
-        v4d tw = {t[i] * W[0], t[i + 1] * W[1], t[i + 2] * W[2], t[i + 3] * W[3]}, st, ct;
+        v4d dot = a[0] * b[0] + a[1] * b[1] + a[2] * b[2] + a[3] * b[3];
+        v4d zero = {0.0, 0.0, 0.0, 0.0};
+        v4u neg = (v4u)(dot < 0.0);
+        for (int k = 0; k < 4; k++)
+            b[k] = V4_SELECT(b[k], -b[k], neg); /* the shortest flip */
+        v4d dm = zero, dp = zero;
+        for (int k = 0; k < 4; k++) {
+            v4d m = b[k] - a[k], p = b[k] + a[k];
+            dm += m * m;
+            dp += p * p;
+        }
+        v4d q = dm / dp;
+        v4d ratio = V4_SQRT(q), half, st, ct; /* <= 1: after the flip W/2 <= pi/4 */
+        v4d sW = 0.5 * ratio * dp;
+        v4d cW = 0.25 * (dp - dm);
+        fast_atan_01_4(&ratio, &half);
+        v4d tv = {t[i], t[i + 1], t[i + 2], t[i + 3]};
+        v4d tw = tv * (2.0 * half);
         fast_sincos4(&tw, &st, &ct);
+        v4d w1 = st / sW;
+        v4d w0 = ct - cW * w1;
         for (int l = 0; l < 4; l++) {
-            const double *a = q0 + 4 * (i + l), *b = q1 + 4 * (i + l);
             double *o = out + 4 * (i + l);
-            if (lerp && sw[l] < MR_SLERP_EPS) {
-                double bb[4] = {sgn[l] * b[0], sgn[l] * b[1], sgn[l] * b[2], sgn[l] * b[3]};
-                if (nlerp_unchecked(a, bb, t[i + l], o) != MR_OK)
+            if (!(sW[l] >= MR_SLERP_EPS)) {
+                double bb[4] = {b[0][l], b[1][l], b[2][l], b[3][l]};
+                if (slerp_unchecked(A + 4 * l, bb, t[i + l], o) != MR_OK)
                     for (int k = 0; k < 4; k++)
-                        o[k] = (1.0 - t[i + l]) * a[k] + t[i + l] * bb[k];
+                        o[k] = (1.0 - t[i + l]) * A[4 * l + k] + t[i + l] * bb[k];
                 continue;
             }
-            double w1 = st[l] / sw[l];
-            double w0 = ct[l] - cw[l] * w1;
-            double f = w1 * sgn[l];
-            double r0 = w0 * a[0] + f * b[0], r1 = w0 * a[1] + f * b[1];
-            double r2 = w0 * a[2] + f * b[2], r3 = w0 * a[3] + f * b[3];
-            o[0] = r0; o[1] = r1; o[2] = r2; o[3] = r3;
+            for (int k = 0; k < 4; k++)
+                o[k] = w0[l] * A[4 * l + k] + w1[l] * b[k][l];
         }
     }
 #endif
@@ -1227,6 +1327,7 @@ mr_status mr_slerp_n(const double *q0, const double *q1, const double *t, size_t
     return ok_n(n, bad_index);
 }
 
+MR_BATCH_CLONES
 mr_status mr_euler_to_quat_n(const double *e, mr_euler_order order, size_t n, double *out,
                              size_t *bad_index)
 {
@@ -1258,15 +1359,15 @@ mr_status mr_euler_to_quat_n(const double *e, mr_euler_order order, size_t n, do
             v1 = ccsb * ca + sccb * sa;
             v2 = sccb * ca - ccsb * sa;
         } else {
-            v4d sb, cb, sp, cp, sm, cm;
-            v4d hb = 0.5 * s * b, hp = 0.5 * s * (a + c), hm = 0.5 * s * (c - a);
+            v4d sa, ca, sb, cb, sc, cc;
+            v4d ha = 0.5 * s * a, hb = 0.5 * s * b, hc = 0.5 * s * c;
+            fast_sincos4(&ha, &sa, &ca);
             fast_sincos4(&hb, &sb, &cb);
-            fast_sincos4(&hp, &sp, &cp);
-            fast_sincos4(&hm, &sm, &cm);
-            w = cb * cp;
-            v0 = cb * sp;
-            v1 = sb * cm;
-            v2 = sb * sm;
+            fast_sincos4(&hc, &sc, &cc);
+            w = cb * (cc * ca - sc * sa);
+            v0 = cb * (sc * ca + cc * sa);
+            v1 = sb * (cc * ca + sc * sa);
+            v2 = sb * (sc * ca - cc * sa);
         }
         for (int l = 0; l < 4; l++) {
             double *q = out + 4 * (i + l);

@@ -78,8 +78,9 @@ extern "C" {
 #define MR_SLERP_EPS 1e-6
 
 /* Below this angle the exp/log maps use Taylor series for sin(x)/x, (1-cos x)/x^2 and
- * x/sin(x): with x < 1e-4 the first neglected terms (x^4/120 etc.) are < 1e-18, below double
- * rounding, while the closed forms lose ~eps/x^2 ~ 1e-8 relative accuracy to cancellation. */
+ * atan(x)/x: with x < 1e-4 the first neglected terms (x^4/120, x^4/720, x^4/5) are < 2e-17
+ * relative, below double rounding. The closed forms are 0/0 at x = 0 and 1 - cos x cancels
+ * (~eps/x^2 relative error); the series avoid both. */
 #define MR_SMALL_ANGLE 1e-4
 
 /* "Not a rotation matrix" (not finite is MR_ERR_NONFINITE). marey.h has no dedicated status
@@ -419,6 +420,10 @@ mr_status mr_squad(const double q0[4], const double a[4], const double b[4], con
  * element and, if bad_index is not NULL, stores that element's index there (n on success).
  * n = 0 is valid and does nothing. Arrays are packed: quats n*4, Euler n*3, matrices n*9,
  * scalars n. out may be the input array itself where sizes match (in place).
+ * Speed: mr_slerp_n and mr_euler_to_quat_n work four elements at a time (GCC/Clang vector
+ * extensions; on Linux x86-64 also an AVX2 clone chosen at load time) with polynomial sincos and
+ * atan in place of libm (~1 ulp); their results are bit-identical to the scalar mr_slerp and
+ * mr_euler_to_quat on every machine.
  * ------------------------------------------------------------------------------------------- */
 
 /* out[i] = slerp(q0[i], q1[i], t[i]), shortest way. */

@@ -75,12 +75,14 @@
  * |cos| is above 1e-4 and below 1 - FLT_EPSILON (degenerate); the same thresholds here. */
 #define MR_ORTHO_MIN_COS 1e-4
 #define MR_ORTHO_MAX_COS (1.0 - (double)FLT_EPSILON)
-/* Blender's normalize_v3 treats vectors shorter than this as zero (it returns 0 and a zero vector). */
+/* Blender's normalize_v3 treats a vector whose squared length is not above this as zero (it returns
+ * 0 and a zero vector). */
 #define MR_NORMALIZE_TINY 1e-35
-/* A DOF's frame G counts as a similarity (rigid rotation formula exact) when its columns' squared
- * lengths agree and their dot products vanish within this, relative to the squared length. Float
- * storage of rest matrices leaves ~1e-7; a real non-uniform scale is far above 1e-6. The formula's
- * own error is of the same order as the tolerance, far below what the solvers can notice. */
+/* A DOF's frame G counts as a similarity (the rigid formula w x (p - o)) when its columns' squared
+ * lengths agree and their dot products vanish within this, relative to the squared length; the
+ * rigid formula then errs by the same relative amount, far below what the solvers notice. Frames
+ * further off (a real non-uniform scale, or Blender's float-built rests of deep chains, measured up
+ * to 2.5e-5 off orthonormal) take the linear field M (p - o), exact but a little slower. */
 #define MR_SIMILARITY_EPS 1e-6
 
 /* pi to double precision (M_PI is not in strict C11). */
@@ -212,13 +214,18 @@ static double normalize3(const double v[3], double out[3])
 }
 
 /* The rotation of q / |q| straight from q: R = I + (2 / |q|^2) (...), the unit formula with 2
- * replaced by 2 / |q|^2, so no square root (the hot path). Identity for a zero quaternion, as
- * Blender's normalize_qt_qt gives. */
+ * replaced by 2 / |q|^2, so no square root (the hot path). A zero quaternion becomes (0, 1, 0, 0),
+ * a half turn about X, as Blender's normalize_qt does (checked poses never hold one). */
 static inline void quat_any_to_m3(const double *q, double m[9])
 {
+    static const double half_turn_x[4] = {0.0, 1.0, 0.0, 0.0};
+    double d = q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3];
+    if (!(d > 0.0)) {
+        q = half_turn_x;
+        d = 1.0;
+    }
     double w = q[0], x = q[1], y = q[2], z = q[3];
-    double d = w * w + x * x + y * y + z * z;
-    double f = d > 0.0 ? 2.0 / d : 0.0;
+    double f = 2.0 / d;
     double xx = f * x * x, yy = f * y * y, zz = f * z * z;
     double xy = f * x * y, xz = f * x * z, yz = f * y * z;
     double wx = f * w * x, wy = f * w * y, wz = f * w * z;
@@ -233,7 +240,7 @@ static inline void quat_any_to_m3(const double *q, double m[9])
     m[8] = 1 - xx - yy;
 }
 
-/* Blender's normalize_qt_qt: q / |q|, identity for a zero quaternion. */
+/* Blender's normalize_qt_qt: q / |q|, and (0, 1, 0, 0) for a zero quaternion. */
 static inline void quat_normalized(const double *q, double out[4])
 {
     double d = q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3];
@@ -244,8 +251,8 @@ static inline void quat_normalized(const double *q, double out[4])
         out[2] = q[2] * d;
         out[3] = q[3] * d;
     } else {
-        out[0] = 1.0;
-        out[1] = out[2] = out[3] = 0.0;
+        out[1] = 1.0;
+        out[0] = out[2] = out[3] = 0.0;
     }
 }
 

@@ -10,7 +10,9 @@
 #   3. blender  blender -b --factory-startup --python tests/blender/run.py -- -q tests/blender
 #
 # Every layer runs even when an earlier one fails; each prints its own closing line, then one
-# line per layer and a last line "N passed, N failed" summed over the layers (CI reads it).
+# line per layer and a last line "N passed, N failed" summed over the layers (CI reads it). The
+# C layer counts checks (each test program prints "N passed, N failed" of its CHECKs), the
+# pytest layers count tests.
 # Exit status 1 if any layer failed: a non-zero exit, a failed test, or no closing line at all.
 # pytest's "no tests collected" (exit 5) counts as a failure: an empty layer proves nothing.
 #
@@ -65,7 +67,7 @@ count() {
 run_layer() {
     local name=$1 mode=$2
     shift 2
-    local log="$logdir/$name.log" rc passed failed skipped note=""
+    local log="$logdir/$name.log" rc passed failed skipped note="" t0=$SECONDS
     echo "=== layer $name: $*"
     timeout --kill-after=30 "$LAYER_TIMEOUT" "$@" < /dev/null 2>&1 | tee "$log"
     rc=${PIPESTATUS[0]}
@@ -93,8 +95,8 @@ run_layer() {
     [ "$failed" -eq 0 ] || any_failed=1
     total_passed=$((total_passed + passed))
     total_failed=$((total_failed + failed))
-    summary+=("$(printf '%-8s %d passed, %d failed, %d skipped, exit %d%s' \
-        "$name" "$passed" "$failed" "$skipped" "$rc" "$note")")
+    summary+=("$(printf '%-8s %d passed, %d failed, %d skipped, exit %d, %d s%s' \
+        "$name" "$passed" "$failed" "$skipped" "$rc" "$((SECONDS - t0))" "$note")")
 }
 
 start=$SECONDS

@@ -107,10 +107,12 @@ def chain_scene(frames, n=12):
 
 
 def limbs_scene(frames):
-    """Rigify's human metarig (or, without Rigify, a generated humanoid) with an IK constraint on
-    each forearm and shin (chain 2), moving targets and poles. Returns (obj, goals, chain length)."""
+    """Rigify's human metarig with an IK constraint on each forearm and shin (chain 2), each
+    target moving on a path inside 70-90% of its limb's reach around the limb's root, and a pole
+    behind the elbow / in front of the knee. Returns (obj, goals, longest chain length)."""
     import addon_utils
-    addon_utils.enable("rigify", default_set=False)
+    if not addon_utils.check("rigify")[1]:
+        addon_utils.enable("rigify", default_set=False)
     if not hasattr(bpy.ops.object, "armature_human_metarig_add"):
         raise RuntimeError("Rigify's metarig is not available in this Blender")
     bpy.ops.object.armature_human_metarig_add()
@@ -119,19 +121,22 @@ def limbs_scene(frames):
     for side, sign in (("L", 1.0), ("R", -1.0)):
         for tip, root, kind in (("forearm", "upper_arm", "arm"), ("shin", "thigh", "leg")):
             pb = obj.pose.bones["%s.%s" % (tip, side)]
-            base = obj.matrix_world @ pb.tail
+            rb = obj.pose.bones["%s.%s" % (root, side)]
+            shoulder = obj.matrix_world @ rb.head
+            reach = pb.bone.length + rb.bone.length
+            rest_dir = ((obj.matrix_world @ pb.tail) - shoulder).normalized()
             target = add_empty("T_%s.%s" % (kind, side))
+            phase = 0.7 if kind == "arm" else 2.1
+
+            def path(f, o=shoulder, d=rest_dir, r=reach, p=phase, s=sign):
+                swing = Vector((s * 0.3 * math.sin(f * 0.02 + p), 0.35 * math.sin(f * 0.031 + p),
+                                0.25 * math.cos(f * 0.025 + p)))
+                return tuple(o + (d + swing).normalized() * (r * (0.8 + 0.1 * math.sin(f * 0.043 + p))))
+            key_path(target, frames, path)
             # poles behind the elbows and in front of the knees (the metarig faces -Y)
-            elbow = obj.matrix_world @ obj.pose.bones["%s.%s" % (root, side)].tail
+            elbow = obj.matrix_world @ rb.tail
             pole = add_empty("P_%s.%s" % (kind, side),
                              tuple(elbow + Vector((0.0, 0.5 if kind == "arm" else -0.5, 0.0))))
-            reach = obj.data.bones["%s.%s" % (tip, side)].length + obj.data.bones["%s.%s" % (root, side)].length
-            amp = 0.25 * reach
-            phase = 0.7 if kind == "arm" else 2.1
-            key_path(target, frames, lambda f, b=base, a=amp, p=phase, s=sign: (
-                b[0] + s * a * 0.4 * math.sin(f * 0.02 + p),
-                b[1] + a * 0.5 * math.sin(f * 0.031 + p),
-                b[2] + a * 0.6 * (math.cos(f * 0.025 + p) - 1.0) * 0.5))
             con = pb.constraints.new('IK')
             con.target = target
             con.pole_target = pole
@@ -165,7 +170,17 @@ def run_blender(build, frames):
     scene.frame_start, scene.frame_end = 1, frames
     bpy.context.view_layer.objects.active = obj
     bpy.ops.object.mode_set(mode='POSE')
-    bpy.ops.pose.select_all(action='SELECT')
+    # bake exactly the bones marey bakes: those of the IK chains
+    chain_bones = set()
+    for bone, _ in goals:
+        pb = obj.pose.bones[bone]
+        con = next(c for c in pb.constraints if c.type == 'IK')
+        b, k = pb.bone, 0
+        while b is not None and (con.chain_count == 0 or k < con.chain_count):
+            chain_bones.add(b.name)
+            b, k = b.parent, k + 1
+    for b in obj.data.bones:
+        b.select = b.name in chain_bones
     t0 = time.perf_counter()
     bpy.ops.nla.bake(frame_start=1, frame_end=frames, only_selected=True, visual_keying=True,
                      clear_constraints=False, bake_types={'POSE'})

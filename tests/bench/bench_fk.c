@@ -4,14 +4,14 @@
  *
  *   make -C tests/c bench        (-O2, no sanitizers: the flags of the module build)
  *
- * Each figure is the best of RUNS runs (best-of, so a busy shared machine shows its quiet moments);
- * a run evaluates BATCH random joint vectors (uniform within
+ * Each figure is the best of RUNS runs of this thread's CPU time (best-of and CPU time, so a busy
+ * shared machine shows what the code costs); a run evaluates BATCH random joint vectors (uniform within
  * the URDF limits) cycling through a pool of POOL precomputed poses, so the pose buffer stays in
  * cache and the figure is the cost of the arithmetic, not of memory traffic. The Jacobian line is the
  * 6x7 position + orientation Jacobian of the flange alone, from precomputed FK matrices; the last
  * line is both together (what one solver iteration pays). A checksum keeps the compiler honest.
  */
-/* clock_gettime and CLOCK_MONOTONIC are POSIX, not C11. */
+/* clock_gettime and CLOCK_THREAD_CPUTIME_ID are POSIX, not C11. */
 #define _POSIX_C_SOURCE 199309L
 #include <stdio.h>
 #include <stdlib.h>
@@ -23,10 +23,12 @@
 #define BATCH 100000
 #define RUNS 25
 
+/* This thread's CPU time: on a machine shared with other jobs, wall time also counts the time the
+ * scheduler gives to others; CPU time is what the evaluations cost us. */
 static double now_ns(void)
 {
     struct timespec ts;
-    clock_gettime(CLOCK_MONOTONIC, &ts);
+    clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
     return (double)ts.tv_sec * 1e9 + (double)ts.tv_nsec;
 }
 
@@ -84,7 +86,7 @@ int main(void)
     }
     printf("fk iiwa7: %.1f ns/eval (goal 150)\n", best_fk);
     printf("jacobian iiwa7 6x7: %.1f ns/eval (goal 300)\n", best_j);
-    printf("fk+jacobian iiwa7: %.1f ns/eval (best of %d runs of %d random joint vectors; checksum %.6g)\n",
+    printf("fk+jacobian iiwa7: %.1f ns/eval (thread CPU time, best of %d runs of %d random joint vectors; checksum %.6g)\n",
            best_both, RUNS, BATCH, sum);
     free(poses);
     free(pmats);

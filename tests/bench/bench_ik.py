@@ -7,9 +7,10 @@ Issue #3, benchmark 2: chains of 3, 6, 12 and 30 bones (spherical joints, unit-l
 straight along +Y at rest, so an n-bone chain is n units long), a position goal moving along a
 smooth closed path inside the reach for F frames.
 
-  ours:     Skeleton.solve_frames() over all F frames (sdls, warm start from the previous frame,
-            tol = 1e-6 x chain length, GIL released): wall time of the whole batch / F, the
-            median of REPEATS batches; errors are the solver's own (double precision).
+  ours:     Skeleton.solve_frames() over the F frames (sdls, every frame warm-started from the
+            previous frame's solution, tol = 1e-6 x chain length, GIL released), called on
+            chunks of 25 frames: median over chunks of chunk time / 25 (bench_ours says why);
+            errors are the solver's own (double precision), max and last over all frames.
   Blender:  the same chain as an armature with an IK constraint (chain_count = n, legacy solver,
             default settings) targeting an empty keyed along the same path. Per frame:
             scene.frame_set(f), then pose_bone.tail is read. Its time is the median over frames
@@ -40,7 +41,8 @@ if ADDON not in sys.path:
 
 import _marey  # noqa: E402
 
-REPEATS = 5          # batches timed per chain (the median is reported)
+REPEATS = 5          # passes over the path per chain
+CHUNK = 25           # frames per solve_frames call (see bench_ours)
 ERR_GOAL = 1e-6      # x chain length (issue #3)
 
 
@@ -76,27 +78,43 @@ def chain_rest(n):
 
 
 def bench_ours(n, pts):
+    """solve_frames over the path in chunks of CHUNK frames, each chunk warm-started from the
+    previous chunk's last solved pose (so the whole run is the same computation as one batch:
+    frame k always starts from frame k-1's solution). Time per frame = chunk time / CHUNK; the
+    median over chunks and REPEATS passes is robust to the preemptions of a shared machine (a
+    single batch time is not); one call's Python overhead (~3 us) adds ~0.1 us per frame."""
     sk = _marey.Skeleton(list(range(-1, n - 1)), chain_rest(n), [1.0] * n,
                          connected=[b > 0 for b in range(n)])
     for b in range(n):
         sk.set_joint(b, "spherical")
-    targets = array("d")
-    for p in pts:
-        targets.extend([p[0], p[1], p[2], 1, 0, 0, 0, 0, 0, 0])
     frames = len(pts)
-    out = array("d", bytes(8 * frames * n * 4))
-    stats = array("d", bytes(8 * frames * 4))
+    chunk = min(CHUNK, frames)
     goals = [{"bone": n - 1}]
-    times = []
-    for _ in range(REPEATS):
-        t0 = time.perf_counter()
-        s = sk.solve_frames(goals, targets, sk.rest_pose(), out, stats=stats, method="sdls",
-                            tol=ERR_GOAL * n, max_iter=100)
-        times.append((time.perf_counter() - t0) / frames)
-    errs = stats[2::4]
-    return {"us": statistics.median(times) * 1e6, "max_err": max(errs), "final_err": errs[-1],
-            "converged": s["converged"], "frames": frames,
-            "iters": s["mean_iterations"]}
+    targets = []
+    for c0 in range(0, frames - chunk + 1, chunk):
+        t = array("d")
+        for p in pts[c0:c0 + chunk]:
+            t.extend([p[0], p[1], p[2], 1, 0, 0, 0, 0, 0, 0])
+        targets.append(t)
+    out = array("d", bytes(8 * chunk * n * 4))
+    out_pose = array("d", bytes(8 * chunk * n * 10))
+    stats = array("d", bytes(8 * chunk * 4))
+    times, errs, conv, iters = [], [], 0, []
+    for rep in range(REPEATS):
+        base = sk.rest_pose()
+        for t in targets:
+            t0 = time.perf_counter()
+            s = sk.solve_frames(goals, t, base, out, out_pose=out_pose, stats=stats,
+                                method="sdls", tol=ERR_GOAL * n, max_iter=100)
+            times.append((time.perf_counter() - t0) / chunk)
+            base = out_pose[(chunk - 1) * n * 10:]
+            if rep == 0:
+                errs.extend(stats[2::4])
+                conv += s["converged"]
+                iters.append(s["mean_iterations"])
+    return {"us": statistics.median(times) * 1e6, "best_us": min(times) * 1e6,
+            "max_err": max(errs), "final_err": errs[-1], "converged": conv,
+            "frames": len(errs), "iters": statistics.fmean(iters)}
 
 
 # --- Blender -----------------------------------------------------------------------------
@@ -244,8 +262,8 @@ def main():
             ratio = b["us"] / o["us"] if o["us"] > 0 else float("inf")
             print(f"chain {n:2d} bones ({n:2d} u)   {o['us']:14.2f} {b['us']:17.1f} {ratio:7.1f}x"
                   f"   ours max {o['max_err']:.1e} final {o['final_err']:.1e} "
-                  f"({o['converged']}/{o['frames']} conv, {o['iters']:.1f} it/frame); "
-                  f"Blender max {b['max_err']:.1e} final {b['final_err']:.1e} "
+                  f"({o['converged']}/{o['frames']} conv, {o['iters']:.1f} it/frame, best chunk "
+                  f"{o['best_us']:.2f} us/frame); Blender max {b['max_err']:.1e} final {b['final_err']:.1e} "
                   f"mean {b['mean_err']:.1e} (frame_set {b['with_ik_us']:.0f} us with IK, "
                   f"{b['base_us']:.0f} us without)")
         else:

@@ -116,7 +116,11 @@ static void bench_iiwa(void)
         mr_ik_opts o = mr_ik_opts_default();
         o.method = method;
         o.tol = 1e-5;
-        o.max_iter = (method == MR_IK_TRANSPOSE || method == MR_IK_CCD) ? 1000 : 100;
+        /* iterations per attempt: Newton-type 100; sdls converges more slowly far from the
+         * solution (its per-direction clamps), 300; first-order methods 1000 */
+        o.max_iter = (method == MR_IK_TRANSPOSE || method == MR_IK_CCD) ? 1000
+                     : method == MR_IK_SDLS                          ? 300
+                                                                     : 100;
         o.restarts = 1000;
         o.time_cap = TIME_CAP;
         int solved = 0;
@@ -142,9 +146,11 @@ static void bench_iiwa(void)
         }
         qsort(times, (size_t)n, sizeof(double), cmp_double);
         printf("   iiwa14 %-9s %6d poses: solved %6.2f %%  median %8.1f us  p95 %8.1f us  "
-               "(mean restarts %.3f; KDL NR_JL 37.6 %% @ 3380 us, TRAC-IK 99.84 %% @ 310 us)\n",
+               "(max_iter %d, restarts within %g ms: mean %.3f; KDL NR_JL 37.6 %% @ 3380 us, "
+               "TRAC-IK 99.84 %% @ 310 us)\n",
                mr_ik_method_name(method), n, 100.0 * solved / n, 1e6 * times[n / 2],
-               1e6 * times[(size_t)(0.95 * n)], (double)restarts / n);
+               1e6 * times[(size_t)(0.95 * n)], o.max_iter, TIME_CAP * 1e3,
+               (double)restarts / n);
         fflush(stdout);
     }
     free(targets);
@@ -217,27 +223,35 @@ static void bench_chains(void)
             o.tol = 1e-6 * L;
             o.max_iter = 100;
             memcpy(pose, base, sizeof(double) * n * 10);
-            double maxerr = 0.0;
+            double maxerr = 0.0, mean = 0.0;
             int conv = 0;
             for (int k = 0; k < FRAMES; k++) {
                 mr_ik_result r;
                 double t0 = now_s();
                 mr_ik_solve(ik, tg + 10 * k, pose, &o, &r, NULL);
                 times[k] = now_s() - t0;
+                mean += times[k] / FRAMES;
                 if (r.pos_err > maxerr)
                     maxerr = r.pos_err;
                 conv += r.converged;
             }
             qsort(times, FRAMES, sizeof(double), cmp_double);
-            double t0 = now_s();
-            mr_ik_summary sum;
-            mr_ik_solve_frames(ik, FRAMES, tg, 1, base, outq, NULL, NULL, &o, &sum, NULL);
-            double tb = now_s() - t0;
-            printf("   chain %2zu joints %-4s: median %7.2f us/frame  p95 %7.2f  max error %.2e "
-                   "(%.1e x length)  converged %4d/%d  solve_frames %7.2f us/frame "
+            /* best of 3: one timing of a whole batch also catches the other processes sharing
+             * this machine, which the per-frame median filters out */
+            double tb = INFINITY;
+            for (int rep = 0; rep < 3; rep++) {
+                double t0 = now_s();
+                mr_ik_summary sum;
+                mr_ik_solve_frames(ik, FRAMES, tg, 1, base, outq, NULL, NULL, &o, &sum, NULL);
+                double dt = now_s() - t0;
+                if (dt < tb)
+                    tb = dt;
+            }
+            printf("   chain %2zu joints %-4s: median %6.2f us/frame  p95 %6.2f  mean %6.2f  max error %.2e "
+                   "(%.1e x length)  converged %4d/%d  solve_frames mean %6.2f us/frame "
                    "(Blender 12 bones: ~100 us, 2.7e-3)\n",
                    n, mr_ik_method_name(methods[mi]), 1e6 * times[FRAMES / 2],
-                   1e6 * times[(size_t)(0.95 * FRAMES)], maxerr, maxerr / L, conv, FRAMES,
+                   1e6 * times[(size_t)(0.95 * FRAMES)], 1e6 * mean, maxerr, maxerr / L, conv, FRAMES,
                    1e6 * tb / FRAMES);
             fflush(stdout);
         }

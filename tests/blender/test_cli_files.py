@@ -105,9 +105,12 @@ def save_rig(path, mode="XYZ", n_keys=10):
 def files(tmp_path, clean_scene):
     a = save_rig(tmp_path / "a.blend")
     b = save_rig(tmp_path / "b.blend", mode="ZXY")
+    bpy.ops.wm.read_homefile(use_empty=True, use_factory_startup=True)  # no armature at all
+    empty = str(tmp_path / "empty.blend")
+    bpy.ops.wm.save_as_mainfile(filepath=empty, copy=True)
     broken = tmp_path / "broken.blend"
     broken.write_bytes(b"this is not a blend file\n" * 10)
-    return {"a": a, "b": b, "broken": str(broken), "missing": str(tmp_path / "missing.blend"),
+    return {"a": a, "b": b, "empty": empty, "broken": str(broken), "missing": str(tmp_path / "missing.blend"),
             "dir": str(tmp_path)}
 
 
@@ -136,16 +139,20 @@ def test_usage_errors_exit_two(tmp_path):
 def test_rebake_many_files_reports_missing_and_broken_and_goes_on(files):
     before = {k: digest(files[k]) for k in ("a", "b", "broken")}
     code, summary, _, err = run_cli(["rebake", "--target", "QUATERNION", files["a"], files["missing"],
-                                     files["broken"], files["b"]], cwd=files["dir"])
+                                     files["broken"], files["empty"], files["b"]], cwd=files["dir"])
     assert code == 1, err
     assert summary is not None and summary["command"] == "rebake" and summary["ok"] is False
     st = {os.path.basename(f["input"]): f for f in summary["files"]}
     assert [os.path.basename(f["input"]) for f in summary["files"]] == \
-        ["a.blend", "missing.blend", "broken.blend", "b.blend"]
+        ["a.blend", "missing.blend", "broken.blend", "empty.blend", "b.blend"]
     assert st["a.blend"]["status"] == "ok" and st["b.blend"]["status"] == "ok"
     assert st["missing.blend"]["status"] == "failed" and "no such file" in st["missing.blend"]["error"]
     assert st["broken.blend"]["status"] == "failed" and st["broken.blend"]["error"]
-    assert summary["failed"] == 2
+    # a file that opens but has nothing to rebake: a failure, and nothing saved for it
+    assert st["empty.blend"]["status"] == "failed" and "no animated armature" in st["empty.blend"]["error"]
+    assert st["empty.blend"]["output"] is None
+    assert not os.path.exists(os.path.join(files["dir"], "empty.marey.blend"))
+    assert summary["failed"] == 3
     for name in ("a", "b"):
         out = os.path.join(files["dir"], name + ".marey.blend")
         assert st[name + ".blend"]["output"] == out and os.path.isfile(out)
@@ -172,6 +179,7 @@ def test_all_ok_exits_zero_and_writes_the_summary_file(files, tmp_path):
     with open(summary_path) as fh:
         assert json.load(fh) == summary
     assert summary["ok"] and summary["failed"] == 0
+    assert summary["addon"] == os.path.realpath(os.path.dirname(CLI))  # the source tree's add-on
     out = str(out_dir / "a.marey.blend")
     assert summary["files"][0]["output"] == out
     assert not os.path.exists(os.path.join(files["dir"], "a.marey.blend"))
@@ -201,44 +209,33 @@ def test_never_overwrites_an_input_unless_in_place(files):
     assert inspect([files["a"]])[files["a"]]["Rig"]["modes"] == {"bone": "QUATERNION"}
 
 
-def test_jobs_run_child_blenders_from_plain_python(files, tmp_path):
+def test_plain_python_parent_runs_blender_children(files, tmp_path):
     out_dir = tmp_path / "jobs"
-    code, summary, _, err = run_cli(["rebake", "--jobs", "2", "--target", "QUATERNION", "--out-dir",
-                                     str(out_dir), files["a"], files["broken"], files["b"],
-                                     files["missing"]], cwd=files["dir"], python=True)
-    assert code == 1, err
-    assert summary["jobs"] == 2 and summary["blender"] is None  # the parent had no bpy
+    code, summary, _, err = run_cli(["rebake", "--target", "QUATERNION", "--out-dir", str(out_dir),
+                                     files["a"], files["missing"]], cwd=files["dir"], python=True)
+    assert code == 1, err  # the missing file
+    assert summary["blender"] is None  # the parent had no bpy: the work was done by a child
     st = [(os.path.basename(f["input"]), f["status"]) for f in summary["files"]]
-    assert st == [("a.blend", "ok"), ("broken.blend", "failed"), ("b.blend", "ok"), ("missing.blend", "failed")]
-    for f in summary["files"]:
-        if f["status"] == "ok":
-            assert os.path.isfile(f["output"]) and os.path.dirname(f["output"]) == str(out_dir)
-            assert f["armatures"][0]["bones"][0]["target_mode"] == "QUATERNION"
-    assert summary["files"][1]["error"]
-    outs = [str(out_dir / "a.marey.blend"), str(out_dir / "b.marey.blend")]
-    seen = inspect(outs)
-    assert all(seen[o]["Rig"]["modes"] == {"bone": "QUATERNION"} for o in outs)
+    assert st == [("a.blend", "ok"), ("missing.blend", "failed")]
+    a = summary["files"][0]
+    assert "process_seconds" in a and os.path.dirname(a["output"]) == str(out_dir)
+    assert a["addon"] == os.path.realpath(os.path.dirname(CLI))
+    assert a["armatures"][0]["bones"][0]["target_mode"] == "QUATERNION"
+    assert inspect([a["output"]])[a["output"]]["Rig"]["modes"] == {"bone": "QUATERNION"}
 
 
-def test_jobs_inside_blender_run_children(files, tmp_path):
+def test_jobs_inside_blender_run_children_and_collect_failures(files, tmp_path):
     par_dir = tmp_path / "par"
     code, summary, _, err = run_cli(["rebake", "--resample", "SLERP", "--tolerance", "0.01", "--jobs", "2",
-                                     "--factory-startup", "--out-dir", str(par_dir), files["a"], files["b"]],
-                                    cwd=files["dir"])
-    assert code == 0, err
+                                     "--factory-startup", "--out-dir", str(par_dir), files["a"],
+                                     files["broken"], files["b"], files["missing"]], cwd=files["dir"])
+    assert code == 1, err
     assert summary["jobs"] == 2 and summary["blender"] == bpy.app.version_string
-    for f in summary["files"]:
+    st = [(os.path.basename(f["input"]), f["status"]) for f in summary["files"]]
+    assert st == [("a.blend", "ok"), ("broken.blend", "failed"), ("b.blend", "ok"), ("missing.blend", "failed")]
+    assert summary["files"][1]["error"] and "no such file" in summary["files"][3]["error"]
+    for f in (summary["files"][0], summary["files"][2]):
         assert "process_seconds" in f  # it came from a child process
         bone = f["armatures"][0]["bones"][0]
         assert bone["max_error"] <= math.radians(0.01) and bone["keys"] > 10 and bone["unmet"] == 0
-        assert os.path.isfile(f["output"])
-
-
-def test_rebake_failure_inside_a_file_is_reported_and_nothing_saved(files):
-    code, summary, _, err = run_cli(["rebake", "--bone-names", "bone,nope", files["a"], files["b"]],
-                                    cwd=files["dir"])
-    assert code == 1, err
-    for f in summary["files"]:
-        assert f["status"] == "failed" and "nope" in f["error"] and f["output"] is None
-    assert not os.path.exists(os.path.join(files["dir"], "a.marey.blend"))
-    assert not os.path.exists(os.path.join(files["dir"], "b.marey.blend"))
+        assert os.path.isfile(f["output"]) and os.path.dirname(f["output"]) == str(par_dir)

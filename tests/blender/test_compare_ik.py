@@ -80,15 +80,40 @@ def test_compare_reports_both_solvers_per_frame_and_writes_the_csv(clean_scene, 
     assert s["max_angle_deg"] == pytest.approx(max(per["angle_deg"]))
 
 
-def test_a_pole_target_gives_the_same_chain_plane_as_blenders_ik(clean_scene, marey_addon):
+def _pole_miss_deg(obj, pole, root, tip):
+    """Blender's own pole accuracy at the current frame: the angle between the chain root's X
+    axis and the pole direction, both taken perpendicular to the root->tip line (what Blender's
+    ConstrainPoleVector aligns before it iterates; its iterations then move the root again)."""
+    pbs = obj.pose.bones
+    o, t = pbs[root].head, pbs[tip].tail
+    d = (t - o).normalized()
+    x = pbs[root].matrix.to_3x3().col[0]
+    p = obj.matrix_world.inverted() @ pole.matrix_world.translation - o
+    x, p = x - d * x.dot(d), p - d * p.dot(d)
+    return math.degrees(x.angle(p))
+
+
+@pytest.mark.parametrize("prefer", ["NONE", "PREVIOUS"])
+def test_a_pole_target_gives_the_same_chain_plane_as_blenders_ik(clean_scene, marey_addon, prefer):
+    """Per frame, marey's chain plane is within a few degrees of Blender's, plus Blender's own
+    miss of its pole at that frame (Blender aligns the pole before iterating, so its final root
+    axis misses the pole by a few degrees; marey's meets it exactly)."""
     obj, target, pole, con = _arm_scene()
     frames = range(1, 13)
-    blender = _planes(obj, frames, [("upper", "lower", "lower")])
-    bpy.ops.marey.bake_ik(frame_start=1, frame_end=12, mute_constraints=True)
+    scene = bpy.context.scene
+    blender, slack = [], []
+    for f in frames:
+        scene.frame_set(f)
+        blender.append(_plane_normal(obj, "upper", "lower", "lower"))
+        slack.append(_pole_miss_deg(obj, pole, "upper", "lower"))
+    bpy.ops.marey.bake_ik(frame_start=1, frame_end=12, mute_constraints=True, prefer=prefer)
     assert con.mute
     ours = _planes(obj, frames, [("upper", "lower", "lower")])
-    worst = max(_angle_deg(b[0], o[0]) for b, o in zip(blender, ours))
-    assert worst <= PLANE_TOL_DEG, "chain plane differs from Blender's by %.2f deg" % worst
+    excess = [(_angle_deg(b, o[0]) - s, f, _angle_deg(b, o[0]), s)
+              for b, o, s, f in zip(blender, ours, slack, frames)]
+    worst = max(excess)
+    assert worst[0] <= PLANE_TOL_DEG, ("frame %d: chain plane differs from Blender's by %.2f deg "
+                                       "(Blender's own pole miss %.2f deg)" % worst[1:])
 
 
 def test_the_plane_check_can_fail_when_the_pole_moves(clean_scene, marey_addon):
@@ -102,31 +127,67 @@ def test_the_plane_check_can_fail_when_the_pole_moves(clean_scene, marey_addon):
     assert _angle_deg(a, b) > 10 * PLANE_TOL_DEG
 
 
-def test_chains_sharing_bones_give_the_same_planes_as_blenders_ik(clean_scene, marey_addon):
-    """Two 2-bone arms on one chest bone, each arm's IK chain running through the chest
-    (chain_count 3, so Blender merges them into one IK tree), each with its own pole. The chest
-    is locked for IK (lock_ik_x/y/z), which makes each arm's answer unique."""
+def _torso():
+    """A chest bone that only turns about its own Z (lock_ik_x, lock_ik_y) carrying two 2-bone
+    arms whose bones only bend about their own X (lock_ik_y, lock_ik_z): 5 DOFs for two position
+    goals (6 equations) whose chains share the chest (chain_count 3: Blender merges them into one
+    IK tree). Targets come from the FK of known angles, so the solution exists and is unique."""
     obj = new_armature("Torso")
     edit_bones(obj, [
         {"name": "chest", "head": (0, 0, 0), "tail": (0, 0, 1)},
-        {"name": "l_up", "head": (0, 0, 1), "tail": (-1, 0.05, 1), "parent": "chest", "connect": True},
-        {"name": "l_lo", "head": (-1, 0.05, 1), "tail": (-2, 0, 1), "parent": "l_up", "connect": True},
-        {"name": "r_up", "head": (0, 0, 1), "tail": (1, 0.05, 1), "parent": "chest", "connect": True},
-        {"name": "r_lo", "head": (1, 0.05, 1), "tail": (2, 0, 1), "parent": "r_up", "connect": True},
+        {"name": "l_up", "head": (0, 0, 1), "tail": (-1, 0, 1.1), "parent": "chest", "connect": True},
+        {"name": "l_lo", "head": (-1, 0, 1.1), "tail": (-2, 0, 1.0), "parent": "l_up", "connect": True},
+        {"name": "r_up", "head": (0, 0, 1), "tail": (1, 0, 1.1), "parent": "chest", "connect": True},
+        {"name": "r_lo", "head": (1, 0, 1.1), "tail": (2, 0, 1.0), "parent": "r_up", "connect": True},
     ])
-    chest = obj.pose.bones["chest"]
-    chest.lock_ik_x = chest.lock_ik_y = chest.lock_ik_z = True
+    pbs = obj.pose.bones
+    pbs["chest"].lock_ik_x = pbs["chest"].lock_ik_y = True
+    for name in ("l_up", "l_lo", "r_up", "r_lo"):
+        pbs[name].lock_ik_y = pbs[name].lock_ik_z = True
+    return obj
+
+
+def _torso_angles(f):
+    """The known configuration at frame f: chest turn about Z, then each arm bone about X."""
+    u = (f - 1) / 7.0
+    return {"chest": ('Z', 0.5 * u - 0.2), "l_up": ('X', 0.4 + 0.3 * u), "l_lo": ('X', 0.6 - 0.2 * u),
+            "r_up": ('X', -0.3 - 0.3 * u), "r_lo": ('X', 0.5 + 0.4 * u)}
+
+
+def test_chains_sharing_bones_give_the_same_solution_as_blenders_ik(clean_scene, marey_addon):
+    from mathutils import Quaternion
+    obj = _torso()
+    pbs = obj.pose.bones
+    scene = bpy.context.scene
     lt, rt = add_empty("LT"), add_empty("RT")
-    lp, rp = add_empty("LP", (-1, 1.5, 1.5)), add_empty("RP", (1, -1.5, 1.5))
-    key_location(lt, [(1, (-1.5, 0.3, 1.2)), (8, (-1.2, -0.4, 0.6))])
-    key_location(rt, [(1, (1.4, -0.2, 1.4)), (8, (1.3, 0.5, 0.8))])
-    add_ik(obj, "l_lo", lt, 3, pole_target=lp)
-    add_ik(obj, "r_lo", rt, 3, pole_target=rp)
-    bpy.context.view_layer.objects.active = obj
     frames = range(1, 9)
-    chains = [("l_up", "l_lo", "l_lo"), ("r_up", "r_lo", "r_lo")]
-    blender = _planes(obj, frames, chains)
+    for f in frames:  # targets where the known angles put the two hands
+        for name, (axis, angle) in _torso_angles(f).items():
+            pbs[name].rotation_quaternion = Quaternion({'X': (1, 0, 0), 'Z': (0, 0, 1)}[axis], angle)
+        bpy.context.view_layer.update()
+        for empty, tip in ((lt, "l_lo"), (rt, "r_lo")):
+            empty.location = obj.matrix_world @ pbs[tip].tail
+            empty.keyframe_insert("location", frame=f)
+    for pb in pbs:
+        pb.rotation_quaternion = (1, 0, 0, 0)
+    add_ik(obj, "l_lo", lt, 3)
+    add_ik(obj, "r_lo", rt, 3)
+    bpy.context.view_layer.objects.active = obj
+    names = ["chest", "l_up", "l_lo", "r_up", "r_lo"]
+
+    def rotations():
+        out = []
+        for f in frames:
+            scene.frame_set(f)
+            out.append([pbs[n].matrix.to_quaternion() for n in names])
+        return out
+
+    blender = rotations()
     bpy.ops.marey.bake_ik(frame_start=1, frame_end=8, mute_constraints=True)
-    ours = _planes(obj, frames, chains)
-    worst = max(_angle_deg(b, o) for bs, os_ in zip(blender, ours) for b, o in zip(bs, os_))
-    assert worst <= PLANE_TOL_DEG, "arm planes differ from Blender's by %.2f deg" % worst
+    ours = rotations()
+    worst = max(math.degrees(b.rotation_difference(o).angle) for bs, os_ in zip(blender, ours)
+                for b, o in zip(bs, os_))
+    assert worst <= PLANE_TOL_DEG, "solutions differ from Blender's by %.2f deg" % worst
+    # the comparison is not trivial: Blender's own solution is far from the rest pose
+    moved = max(math.degrees(q.angle) for qs in blender for q in qs)
+    assert moved > 10 * PLANE_TOL_DEG

@@ -145,6 +145,9 @@ def test_write_replaces_only_its_channels_and_range(clean_scene, curves):
         want = array("f", quats[key[1]::4])  # float32, as Blender stores it
         assert [k["co"][1] for k in new_in] == list(want)
         assert {k["interpolation"] for k in new_in} == {"LINEAR"}
+        # the user's keys inside the range were replaced wholly: nothing of theirs carries over
+        assert {(k["handle_left_type"], k["handle_right_type"], k["easing"], k["type"]) for k in new_in} \
+            == {("AUTO_CLAMPED", "AUTO_CLAMPED", "AUTO", "KEYFRAME")}
         assert after[key]["group"] == entry["group"]  # an existing curve stays where the user put it
 
 
@@ -411,7 +414,7 @@ def test_bulk_write_and_replace_of_10000_keys_is_fast(clean_scene, curves):
     got = array("f", bytes(8 * n))
     fcs[2].keyframe_points.foreach_get("co", got)
     assert list(got[1::2]) == list(array("f", vals[2::3]))
-    # A per-key Python loop (keyframe_points.insert) takes ~1 s here for 30000 keys; the bulk
-    # path measured ~30 ms. 1 s leaves room for a loaded machine and still catches a regression
-    # to per-key inserts.
+    # Measured here: a per-key loop of keyframe_points.insert(options={'FAST'}) took 89 s for
+    # these 30000 keys; this bulk path 70 ms to write and 100 ms to replace 18000 (on a loaded
+    # machine). 1 s leaves room for load and still catches a regression to per-key inserts.
     assert t2 - t0 < 1.0

@@ -122,12 +122,27 @@ def test_euler_to_quat_matches_mathutils_up_to_sign(order, rng):
     assert worst <= TOL_EULER_TO_QUAT, f"{order}: max component difference {worst:.3g}"
 
 
+def branch_l1(e):
+    """|a| + |b| + |c| of a triple with every angle wrapped to [-pi, pi): the measure mathutils
+    uses to choose between a rotation's two branches."""
+    return sum(abs(wrap(x)) for x in e)
+
+
+def same_plain_euler(ours, theirs, tol):
+    """Plain conversion (no compat): both sides pick, of the two branches, the one with the
+    smaller branch_l1. Where the two branches' sums are within the angle tolerance of each
+    other the float32 oracle cannot decide, and either branch is right."""
+    if same_angles(ours, theirs, tol):
+        return True
+    other = flip_partner(ours)
+    return same_angles(other, theirs, tol) and abs(branch_l1(other) - branch_l1(ours)) <= 6 * tol
+
+
 @pytest.mark.parametrize("order", TAIT_BRYAN)
-def test_matrix_to_euler_is_one_of_mathutils_two_solutions(order, rng):
+def test_matrix_to_euler_matches_mathutils_away_from_gimbal_lock(order, rng):
     """Away from lock a rotation has exactly two Tait-Bryan triples (mod 2 pi): e and its flip
-    partner. mathutils returns the one with the smaller sum of |angles|; ours keeps the middle
-    angle in [-pi/2, pi/2] (rotation.h). Both are correct; ours must be one of mathutils' two,
-    to the stated accuracy, and must reproduce the matrix."""
+    partner. Like mathutils, ours returns the one with the smaller |a| + |b| + |c|
+    (rotation.h); it must equal mathutils' to the stated accuracy, and reproduce the matrix."""
     checked = 0
     for _ in range(N):
         gen = random_angles(rng)
@@ -135,12 +150,11 @@ def test_matrix_to_euler_is_one_of_mathutils_two_solutions(order, rng):
         m = rows(mu_euler(gen, order).to_matrix())  # float32 entries, the same input for both
         ours = _marey.matrix_to_euler(m, order)
         assert max_matrix_diff(_marey.euler_to_matrix(ours, order), m) <= TOL_MATRIX_ROUNDTRIP
-        assert -math.pi / 2 <= ours[1] <= math.pi / 2
+        assert branch_l1(ours) <= branch_l1(flip_partner(ours)) + 1e-12
         if cy < NEAR_LOCK:
             continue
         theirs = from_mu(Matrix(m).to_euler(order), order)
-        tol = TOL_ANGLE / cy
-        assert same_angles(ours, theirs, tol) or same_angles(flip_partner(ours), theirs, tol), \
+        assert same_plain_euler(ours, theirs, TOL_ANGLE / cy), \
             f"{order}: matrix of {gen}: ours {ours}, mathutils {theirs}"
         checked += 1
     assert checked > N // 2  # the lock band is narrow: most cases compare angles
@@ -156,8 +170,7 @@ def test_quat_to_euler_matches_mathutils_away_from_gimbal_lock(order, rng):
         q = f32(mu_euler(gen, order).to_quaternion())
         ours = _marey.quat_to_euler(q, order)
         theirs = from_mu(Quaternion(q).to_euler(order), order)
-        tol = TOL_ANGLE / cy
-        assert same_angles(ours, theirs, tol) or same_angles(flip_partner(ours), theirs, tol), \
+        assert same_plain_euler(ours, theirs, TOL_ANGLE / cy), \
             f"{order}: quaternion {q}: ours {ours}, mathutils {theirs}"
 
 
@@ -232,6 +245,11 @@ def test_compatible_euler_matches_mathutils_near_previous(order, rng):
             theirs_q = from_mu(Quaternion(q).to_euler(order, mu_euler(compat, order)), order)
             assert all(abs(x - y) <= tol for x, y in zip(ours_q, theirs_q)), \
                 f"{order} quaternion, compat {compat}: ours {ours_q}, mathutils {theirs_q}"
+            # euler_compatible: the same answer from the angles themselves. (mathutils'
+            # Euler.make_compatible only shifts by whole turns, so the oracle is to_euler.)
+            ours_e = _marey.euler_compatible(gen, order, compat)
+            assert all(abs(x - y) <= tol for x, y in zip(ours_e, theirs)), \
+                f"{order} euler_compatible({gen}, compat {compat}): ours {ours_e}, mathutils {theirs}"
 
 
 @pytest.mark.parametrize("order", TAIT_BRYAN)
@@ -255,6 +273,11 @@ def test_compatible_euler_is_never_farther_than_mathutils(order, rng):
         tol = TOL_ANGLE * (1 + max(abs(x) for x in compat)) / cy
         assert l1_dist(ours, compat) <= l1_dist(theirs, compat) + 3 * tol, \
             f"{order}: compat {compat}: ours {ours} farther than mathutils {theirs}"
+        q = f32(mu_euler(gen, order).to_quaternion())
+        ours_q = _marey.quat_to_euler(q, order, compat)
+        theirs_q = from_mu(Quaternion(q).to_euler(order, mu_euler(compat, order)), order)
+        assert l1_dist(ours_q, compat) <= l1_dist(theirs_q, compat) + 3 * tol, \
+            f"{order}: quaternion, compat {compat}: ours {ours_q} farther than mathutils {theirs_q}"
 
 
 @pytest.mark.parametrize("order", TAIT_BRYAN)

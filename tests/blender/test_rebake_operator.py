@@ -259,3 +259,22 @@ def test_slerp_tolerance_is_reported_and_validated(clean_scene, mods):
     res = rebake.rebake_bones(obj, ["b0"], "QUATERNION", "SLERP", tolerance=tol)
     assert res[0]["max_error"] <= tol and res[0]["unmet"] == 0
     assert res[0]["keys"] > len(KEY_FRAMES)
+
+
+def test_modifiers_on_target_curves_are_refused_source_modifiers_baked_in(clean_scene, mods):
+    curves, _ = mods
+    obj = make_rig(clean_scene, modes=("XYZ",))
+    act = obj.animation_data.action
+    fc = act.fcurves.find(curves.bone_path("b0", "rotation_euler"), index=2)
+    mod = fc.modifiers.new("GENERATOR")  # z' = 0.2 + z: visible, deterministic
+    mod.coefficients = (0.2, 1.0)
+    before = curves.snapshot(act)
+    msg = cancelled(lambda: bpy.ops.marey.rebake_rotation(bone_names="b0", target_mode="XYZ"))
+    assert "modifiers" in msg and "GENERATOR" in msg
+    assert curves.snapshot(act) == before
+    # Into other curves (quaternion) the modifier's effect is baked in: Blender shows the same.
+    want = pose_quats(obj, KEY_FRAMES)
+    assert bpy.ops.marey.rebake_rotation(bone_names="b0", target_mode="QUATERNION") == {"FINISHED"}
+    got = pose_quats(obj, KEY_FRAMES)
+    for f in KEY_FRAMES:
+        assert qangle(got[f]["b0"], want[f]["b0"]) < F32_ANGLE, f

@@ -347,19 +347,32 @@ static void test_every_solver_reaches_several_goals_on_a_tree(void)
         o.max_iter = iters[mi];
         o.tol = tols[mi];
         o.restarts = 2;
-        int ok = 0, trials = 20;
+        int ok = 0, trials = 20, goal_err_ok = 1;
         for (int t = 0; t < trials; t++) {
             double truth[13 * 10], pose[13 * 10], tg[40];
             random_pose(13, truth, 0.6);
             targets_from_pose(s, truth, 4, goals, tg);
             rest_pose(13, pose);
             mr_ik_result r;
-            mr_ik_solve(ik, tg, pose, &o, &r, NULL);
+            double gerr[8];
+            mr_ik_solve(ik, tg, pose, &o, &r, gerr);
             ok += reached(s, pose, 4, goals, tg, tols[mi] * 1.0001, NULL);
+            /* the per-goal report is FK's distance for each goal, and the max is their max */
+            double mx = 0.0;
+            for (int g = 0; g < 4; g++) {
+                double one;
+                reached(s, pose, 1, goals + g, tg + 10 * g, 0.0, &one);
+                if (fabs(one - gerr[2 * g]) > 1e-12)
+                    goal_err_ok = 0;
+                mx = fmax(mx, one);
+            }
+            if (fabs(mx - r.pos_err) > 1e-12)
+                goal_err_ok = 0;
         }
         double rate = (double)ok / trials;
         printf("  %-9s tree, 4 goals: %5.1f %% solved to %g\n", mr_ik_method_name(methods[mi]),
                100 * rate, tols[mi]);
+        EXPECT(goal_err_ok, "%s tree: per-goal errors agree with FK", mr_ik_method_name(methods[mi]));
         EXPECT(rate >= need[mi], "tree %s: rate %.2f < %.2f", mr_ik_method_name(methods[mi]), rate,
                need[mi]);
     }
@@ -736,7 +749,8 @@ static void test_singular_straight_chain_stays_finite_without_jumps(void)
         EXPECT(fabs(r.pos_err - 2.0) < 1e-9, "%s straight, beyond: error %g (closest is 2)",
                mr_ik_method_name(mi), r.pos_err);
         /* (b) back towards the root on the line: J^t E = 0 exactly; finite, no jump (no rotation
-         * beyond max_step per iteration); with restarts the fold is found */
+         * beyond max_step per iteration); the fold is found (the Jacobian methods kick out of the
+         * stall, see MR_IK_KICK) */
         double tg2[10] = {0, 1.5, 0, 1, 0, 0, 0, 0, 0, 0};
         rest_pose(3, pose);
         o.max_iter = 1;
@@ -750,7 +764,7 @@ static void test_singular_straight_chain_stays_finite_without_jumps(void)
                "%s straight, back: one iteration turns a joint by %g", mr_ik_method_name(mi), jump);
         rest_pose(3, pose);
         o.max_iter = mi >= MR_IK_TRANSPOSE ? 2000 : 200;
-        o.restarts = 3;
+        o.restarts = 0; /* no restarts: the stall kick alone must leave the singular pose */
         mr_ik_solve(ik, tg2, pose, &o, &r, NULL);
         EXPECT(pose_finite(3, pose), "%s straight, back: finite", mr_ik_method_name(mi));
         EXPECT(reached(s, pose, 1, &goal, tg2, 1.0001e-5, NULL), "%s straight, back: folded (err %g)",
@@ -1031,6 +1045,43 @@ static void test_influence_blends_the_target_from_the_start(void)
     mr_skel_destroy(s);
 }
 
+static void test_point_effector_equals_the_tail_effector(void)
+{
+    mr_skel *s = build_chain(4, NULL);
+    mr_ik_goal a = mr_ik_goal_default(), b;
+    a.bone = 3;
+    b = a;
+    b.use_tail = 0;
+    b.use_point = 1;
+    b.point[0] = 0.0, b.point[1] = mr_skel_length(s, 3), b.point[2] = 0.0;
+    mr_ik *ia = NULL, *ib = NULL;
+    mr_ik_create(s, 1, &a, &ia, NULL);
+    mr_ik_create(s, 1, &b, &ib, NULL);
+    EXPECT(mr_ik_active_dof_count(ia) == mr_ik_active_dof_count(ib), "point goal: same chain");
+    double truth[40], pa[40], pb[40], tg[10];
+    random_pose(4, truth, 0.7);
+    targets_from_pose(s, truth, 1, &a, tg);
+    rest_pose(4, pa);
+    rest_pose(4, pb);
+    mr_ik_opts o = mr_ik_opts_default();
+    mr_ik_solve(ia, tg, pa, &o, NULL, NULL);
+    mr_ik_solve(ib, tg, pb, &o, NULL, NULL);
+    EXPECT(memcmp(pa, pb, sizeof pa) == 0, "point (0, length, 0) solves exactly as the tail");
+    mr_ik_destroy(ia);
+    mr_ik_destroy(ib);
+    /* orientation weight 0: no orientation rows, converges on position alone */
+    a.use_rotation = 1;
+    a.orient_weight = 0.0;
+    mr_ik_create(s, 1, &a, &ia, NULL);
+    tg[3] = 0.0, tg[4] = 1.0, tg[5] = 0.0, tg[6] = 0.0; /* some other orientation */
+    rest_pose(4, pa);
+    mr_ik_result r;
+    mr_ik_solve(ia, tg, pa, &o, &r, NULL);
+    EXPECT(r.converged && r.orient_err == 0.0, "orient_weight 0: position only (conv %d)", r.converged);
+    mr_ik_destroy(ia);
+    mr_skel_destroy(s);
+}
+
 /* ---- validation -------------------------------------------------------------------------- */
 
 static void test_bad_input_gets_a_status(void)
@@ -1130,6 +1181,7 @@ int main(void)
     test_stretch_reaches_beyond_the_rest_length();
     test_stiff_dof_moves_less();
     test_influence_blends_the_target_from_the_start();
+    test_point_effector_equals_the_tail_effector();
     test_bad_input_gets_a_status();
     printf("test_ik: %d passed, %d failed\n", n_pass, n_fail);
     return n_fail != 0;

@@ -117,7 +117,7 @@ static void test_cubic_rejects_singular_sets(void)
  * Hermite and Bezier
  * ------------------------------------------------------------------------------------------- */
 
-static void test_hermite_ends_and_derivative(void)
+static void test_hermite_end_values_and_end_tangents(void)
 {
     for (int n = 0; n < 200; n++) {
         double p0 = srand_(-3, 3), m0 = srand_(-3, 3), p1 = srand_(-3, 3), m1 = srand_(-3, 3);
@@ -172,7 +172,7 @@ static void test_bezier_handles_give_the_hermite_curve(void)
  * Tangents and scalar tracks
  * ------------------------------------------------------------------------------------------- */
 
-static void test_tangent_kinds(void)
+static void test_tangents_match_their_closed_forms(void)
 {
     double t[5] = {0.0, 0.5, 2.0, 2.5, 4.0}, p[5], m[5];
     for (int i = 0; i < 5; i++)
@@ -223,7 +223,7 @@ static void test_tangent_kinds(void)
     CHECK_STATUS(mr_tangents(NULL, v, 3, MR_TANGENT_FINITE, 0.0, m), MR_ERR_ARG);
 }
 
-static void test_track_eval(void)
+static void test_track_passes_through_keys_is_c1_and_clamps(void)
 {
     enum { K = 7, M = 400 };
     double t[K], p[K], at[M], out[M], out2[M];
@@ -420,7 +420,7 @@ static void test_quat_track_uniform_is_shoemake_squad(void)
     }
 }
 
-static void test_quat_track_errors(void)
+static void test_quat_track_bad_input_gets_a_status_and_index(void)
 {
     double t[3] = {0, 1, 2}, q[12] = {1, 0, 0, 0, 1, 0, 0, 0, 1, 0, 0, 0}, x[2] = {0.5, 1.5}, o[8];
     size_t bad = 0;
@@ -452,13 +452,13 @@ int main(void)
 {
     test_cubic_reproduces_constraints();
     test_cubic_rejects_singular_sets();
-    test_hermite_ends_and_derivative();
+    test_hermite_end_values_and_end_tangents();
     test_bezier_handles_give_the_hermite_curve();
-    test_tangent_kinds();
-    test_track_eval();
+    test_tangents_match_their_closed_forms();
+    test_track_passes_through_keys_is_c1_and_clamps();
     test_quat_track_is_c1_at_nonuniform_keys();
     test_quat_track_reproduces_a_geodesic();
     test_quat_track_uniform_is_shoemake_squad();
-    test_quat_track_errors();
+    test_quat_track_bad_input_gets_a_status_and_index();
     return CHECK_SUMMARY();
 }

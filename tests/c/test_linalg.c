@@ -177,6 +177,22 @@ static void test_svd_matches_closed_forms(void)
     EXPECT(fabs(S[1] - smin) <= 1e-6 * smin, "graded: sigma_min %.17g vs %g", S[1], smin);
 }
 
+/* Regression: the 3x6 Jacobian of a straight 2-bone chain (two spherical joints, the target on
+ * the chain's line) is exactly rank 2, its third row a combination of the others up to rounding;
+ * the sweep rotated that noise row against the large ones forever (MR_ERR_SINGULAR). */
+static void test_svd_converges_on_a_straight_chain_jacobian(void)
+{
+    static const double J[18] = {
+        -1.9530328433647692, 0, 0.1854783236306721, -0.97651642168238462, 0, 0.092739161815336049,
+        0.40877431605309122, 0, 0.22669572888193268, 0.20438715802654561, 0, 0.11334786444096634,
+        -0.13625810535103039, 0, -1.9784354520605028, -0.068129052675515195, 0, -0.98921772603025138};
+    double U[9], S[3], V[18], W[18 + 9 + 3];
+    EXPECT(mr_lin_svd(3, 6, J, U, S, V, W) == MR_OK, "straight-chain Jacobian: SVD converges");
+    check_svd(3, 6, J, "straight-chain Jacobian");
+    EXPECT(mr_lin_svd_rank(3, S, MR_LIN_RCOND) == 2, "straight-chain Jacobian: rank 2 (S %g %g %g)",
+           S[0], S[1], S[2]);
+}
+
 static void test_pinv_penrose_conditions(void)
 {
     static double A[MAXM * MAXN], Ap[MAXN * MAXM], W[MAXM * MAXN * 4 + 4 * MAXN * MAXN];
@@ -315,6 +331,7 @@ int main(void)
     test_svd_reconstructs_random_matrices();
     test_svd_rank_deficient_matrices();
     test_svd_matches_closed_forms();
+    test_svd_converges_on_a_straight_chain_jacobian();
     test_pinv_penrose_conditions();
     test_damped_apply_matches_cholesky_normal_equations();
     test_pinv_apply_solves_least_squares();

@@ -131,7 +131,7 @@ static double quat_diff(const double q[4], const double p[4])
 
 /* ================================================================================ */
 
-static void test_quat_algebra(void)
+static void test_quat_product_inverse_and_rotate_agree_with_the_sandwich(void)
 {
     for (int n = 0; n < 200; n++) {
         double a[4], b[4], ab[4], ma[9], mb[9], mab[9], mm[9];
@@ -185,7 +185,7 @@ static void test_quat_algebra(void)
     CHECK_NEAR(ang, 1e-10, 1e-24);
 }
 
-static void test_quat_errors(void)
+static void test_quat_bad_input_gets_a_status(void)
 {
     double z[4] = {0, 0, 0, 0}, o[4], v[3] = {1, 2, 3}, m[9], ang;
     double tiny[4] = {1e-120, 0, 0, 0}, small[4] = {1e-90, 0, 0, 1e-90};
@@ -231,7 +231,7 @@ static void test_quat_errors(void)
 
 /* Every element of the rotation group of the cube (24 axis-aligned rotations), from Euler
  * multiples of pi/2; plus negation, plus near-180-degree rotations. */
-static void test_mat3_quat(void)
+static void test_mat3_quat_round_trip_axis_aligned_negated_and_near_180(void)
 {
     int count = 0;
     for (int i = 0; i < 4; i++)
@@ -320,7 +320,7 @@ static void rotvec_mat_oracle(const double v[3], double m[9])
     m[8] = (double)(c + k * n[2] * n[2]);
 }
 
-static void test_axis_angle_expmap(void)
+static void test_exp_map_and_log_exact_near_0_and_pi(void)
 {
     /* angles across the Taylor threshold, near 0 and near pi */
     const double angles[] = {1e-12, 1e-9, 1e-6, 0.5 * MR_SMALL_ANGLE, 0.999 * MR_SMALL_ANGLE,
@@ -416,7 +416,7 @@ static void test_axis_angle_expmap(void)
     CHECK_STATUS(mr_quat_to_axis_angle(NULL, out, &ang), MR_ERR_ARG);
 }
 
-static void test_quat_exp_log_pow(void)
+static void test_quat_exp_log_pow_round_trip_near_0_and_pi(void)
 {
     const double angles[] = {0.0, 1e-12, 1e-8, 0.5 * MR_SMALL_ANGLE, 2 * MR_SMALL_ANGLE, 0.1,
                              1.0, 2.5, M_PI - 1e-4, M_PI - 1e-8, M_PI - 1e-12};
@@ -483,7 +483,7 @@ static int in_principal(const double e[3], int proper, double margin)
     return fabs(e[1]) < M_PI / 2 - margin;
 }
 
-static void test_euler_orders_parse(void)
+static void test_euler_order_names_parse_and_bad_input_gets_a_status(void)
 {
     const char *names[12] = {"XYZ", "XZY", "YXZ", "YZX", "ZXY", "ZYX",
                              "XYX", "XZX", "YXY", "YZY", "ZXZ", "ZYZ"};
@@ -522,7 +522,7 @@ static void test_euler_orders_parse(void)
 
 /* Euler -> matrix (against the product of elementary rotations), Euler -> quaternion (against
  * the matrix), and matrix -> Euler -> matrix on sweeps, in all 12 orders. */
-static void test_euler_sweeps(void)
+static void test_euler_matrix_quat_round_trips_in_all_12_orders(void)
 {
     for (int o = 0; o < MR_EULER_COUNT; o++) {
         const char *name = mr_euler_order_name((mr_euler_order)o);
@@ -582,8 +582,45 @@ static void test_euler_sweeps(void)
     }
 }
 
+/* Euler -> quaternion to the last bits: against the product of the three axis quaternions
+ * (long double), including huge angles (the libm path of the sincos). */
+static void test_euler_to_quat_is_exact_to_the_last_bits(void)
+{
+    for (int o = 0; o < MR_EULER_COUNT; o++) {
+        const char *name = mr_euler_order_name((mr_euler_order)o);
+        double worst = 0.0;
+        for (int n = 0; n < 3000; n++) {
+            double scale = n < 2500 ? 4.0 : (n < 2900 ? 3e4 : 1e6);
+            double e[3] = {srand_(-scale, scale), srand_(-scale, scale), srand_(-scale, scale)};
+            long double q[4] = {1, 0, 0, 0};
+            for (int k = 0; k < 3; k++) { /* q = q_k q (the k-th rotation applied after) */
+                int ax = name[k] - 'X';
+                long double c = cosl(0.5L * e[k]), s = sinl(0.5L * e[k]);
+                long double a[4] = {c, 0, 0, 0}, r[4];
+                a[1 + ax] = s;
+                r[0] = a[0] * q[0] - a[1] * q[1] - a[2] * q[2] - a[3] * q[3];
+                r[1] = a[0] * q[1] + a[1] * q[0] + a[2] * q[3] - a[3] * q[2];
+                r[2] = a[0] * q[2] - a[1] * q[3] + a[2] * q[0] + a[3] * q[1];
+                r[3] = a[0] * q[3] + a[1] * q[2] - a[2] * q[1] + a[3] * q[0];
+                memcpy(q, r, sizeof q);
+            }
+            double got[4];
+            CHECK_STATUS(mr_euler_to_quat(e, (mr_euler_order)o, got), MR_OK);
+            double d = 0.0;
+            for (int i = 0; i < 4; i++)
+                d = fmax(d, (double)fabsl(got[i] - q[i]));
+            worst = fmax(worst, d);
+        }
+        /* sign included (same as the product: mathutils' sign). Error budget of a component
+         * (values <= 1, ulp 1.1e-16): three sincos (<= 1 ulp each), two products and a sum of
+         * two terms: <= ~6 ulp = 6.7e-16. (Under valgrind, whose long double is really double,
+         * the oracle adds its own few ulps; measured there: <= 5.6e-16.) */
+        CHECK_MSG(worst < 6.7e-16, "%s euler->quat vs long double: %g", name, worst);
+    }
+}
+
 /* Within 1e-7..1e-3 of gimbal lock, and at it: the matrix must come back. */
-static void test_euler_near_gimbal(void)
+static void test_euler_near_gimbal_lock_reproduces_the_matrix(void)
 {
     for (int o = 0; o < MR_EULER_COUNT; o++) {
         const char *name = mr_euler_order_name((mr_euler_order)o);
@@ -655,7 +692,7 @@ static double closest_brute(const double e[3], int proper, const double compat[3
     return best;
 }
 
-static void test_euler_compatible(void)
+static void test_compatible_euler_is_the_closest_triple(void)
 {
     for (int o = 0; o < MR_EULER_COUNT; o++) {
         const char *name = mr_euler_order_name((mr_euler_order)o);
@@ -726,7 +763,7 @@ static void test_euler_compatible(void)
     }
 }
 
-static void test_euler_tracks(void)
+static void test_euler_track_round_trip_has_no_flips_or_jumps(void)
 {
     /* A smooth Euler track through and beyond gimbal lock and past +-pi: to quaternions
      * (sign-continuous) and back (compatible) reproduces the track. Steps avoid exact lock. */
@@ -786,7 +823,7 @@ static void slerp_oracle(const double a[4], const double b0[4], double t, double
         out[i] = (double)((sinl((1 - t) * W) * a[i] + sinl(t * W) * b[i]) / sinl(W));
 }
 
-static void test_slerp(void)
+static void test_slerp_ends_constant_speed_and_both_forms_agree(void)
 {
     for (int n = 0; n < 300; n++) {
         double q0[4], q1[4], r[4], rp[4], ro[4];
@@ -885,7 +922,7 @@ static void test_slerp(void)
     CHECK(w[0] == 0.7 && w[1] == 0.3);
 }
 
-static void test_squad(void)
+static void test_squad_interpolates_keys_and_is_slerp_on_a_geodesic(void)
 {
     double q0[4], q1[4], q2[4], q3[4], s1[4], s2[4], r[4];
     rand_quat(q0);
@@ -929,9 +966,9 @@ static void test_squad(void)
  * Batches
  * ------------------------------------------------------------------------------------------- */
 
-static void test_batches(void)
+static void test_batches_equal_scalar_and_report_the_first_bad_index(void)
 {
-    enum { N = 64 };
+    enum { N = 67 }; /* blocks of four and a scalar tail */
     static double q0[4 * N], q1[4 * N], t[N], out[9 * N], e[3 * N], m[9 * N];
     for (int i = 0; i < N; i++) {
         rand_quat(q0 + 4 * i);
@@ -939,20 +976,27 @@ static void test_batches(void)
         t[i] = srand_(0, 1);
         e[3 * i] = srand_(-3, 3); e[3 * i + 1] = srand_(-3, 3); e[3 * i + 2] = srand_(-3, 3);
     }
+    /* lanes needing the lerp fallback inside a block, opposite hemispheres, extrapolated t */
+    memcpy(q1 + 4 * 9, q0 + 4 * 9, 4 * sizeof(double));
+    for (int k = 0; k < 4; k++)
+        q1[4 * 10 + k] = -q0[4 * 10 + k];
+    t[11] = 1.7;
+    t[12] = -0.4;
     size_t bad = 12345;
     CHECK_STATUS(mr_slerp_n(q0, q1, t, N, out, &bad), MR_OK);
     CHECK(bad == N);
     for (int i = 0; i < N; i++) {
         double r[4];
         mr_slerp(q0 + 4 * i, q1 + 4 * i, t[i], 1, r);
-        CHECK(quat_diff(r, out + 4 * i) == 0.0);
+        CHECK_MSG(quat_diff(r, out + 4 * i) == 0.0, "slerp_n[%d] != slerp: %g", i,
+                  quat_diff(r, out + 4 * i)); /* bit-identical: the same arithmetic */
     }
     for (int o = 0; o < MR_EULER_COUNT; o++) {
         CHECK_STATUS(mr_euler_to_quat_n(e, (mr_euler_order)o, N, out, &bad), MR_OK);
         for (int i = 0; i < N; i++) {
             double r[4];
             mr_euler_to_quat(e + 3 * i, (mr_euler_order)o, r);
-            CHECK(quat_diff(r, out + 4 * i) == 0.0);
+            CHECK_MSG(quat_diff(r, out + 4 * i) == 0.0, "euler_to_quat_n[%d] order %d", i, o);
         }
     }
     CHECK_STATUS(mr_quat_to_mat3_n(q0, N, m, &bad), MR_OK);
@@ -1014,18 +1058,19 @@ static void test_batches(void)
 
 int main(void)
 {
-    test_quat_algebra();
-    test_quat_errors();
-    test_mat3_quat();
-    test_axis_angle_expmap();
-    test_quat_exp_log_pow();
-    test_euler_orders_parse();
-    test_euler_sweeps();
-    test_euler_near_gimbal();
-    test_euler_compatible();
-    test_euler_tracks();
-    test_slerp();
-    test_squad();
-    test_batches();
+    test_quat_product_inverse_and_rotate_agree_with_the_sandwich();
+    test_quat_bad_input_gets_a_status();
+    test_mat3_quat_round_trip_axis_aligned_negated_and_near_180();
+    test_exp_map_and_log_exact_near_0_and_pi();
+    test_quat_exp_log_pow_round_trip_near_0_and_pi();
+    test_euler_order_names_parse_and_bad_input_gets_a_status();
+    test_euler_matrix_quat_round_trips_in_all_12_orders();
+    test_euler_to_quat_is_exact_to_the_last_bits();
+    test_euler_near_gimbal_lock_reproduces_the_matrix();
+    test_compatible_euler_is_the_closest_triple();
+    test_euler_track_round_trip_has_no_flips_or_jumps();
+    test_slerp_ends_constant_speed_and_both_forms_agree();
+    test_squad_interpolates_keys_and_is_slerp_on_a_geodesic();
+    test_batches_equal_scalar_and_report_the_first_bad_index();
     return CHECK_SUMMARY();
 }

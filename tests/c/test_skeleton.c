@@ -760,6 +760,24 @@ static void test_fk_normalizes_non_unit_quaternion(void)
     mr_skel_destroy(s);
 }
 
+/* Blender's normalize_qt turns a zero quaternion into (0, 1, 0, 0): Blender 3.4.1 shows a root bone
+ * with rotation_quaternion (0, 0, 0, 0) as diag(1, -1, -1). The checked FK rejects it; the
+ * unchecked one must still agree with Blender. */
+static void test_fk_unchecked_zero_quaternion_is_blenders_half_turn(void)
+{
+    tree t;
+    rand_tree(&t, 1, 0, 0);
+    double id[16] = {1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1};
+    memcpy(t.rest, id, sizeof id);
+    mr_skel *s = make_skel(&t);
+    double pose[10] = {0, 0, 0, 0, 0, 0, 0, 1, 1, 1}, m[16];
+    EXPECT(mr_skel_fk(s, pose, m) == MR_ERR_ZERO, "checked fk accepted a zero quaternion");
+    mr_skel_fk_unchecked(s, pose, m);
+    double want[16] = {1, 0, 0, 0, 0, -1, 0, 0, 0, 0, -1, 0, 0, 0, 0, 1};
+    EXPECT(max_diff(16, m, want) == 0.0, "zero quaternion: not Blender's half turn about X");
+    mr_skel_destroy(s);
+}
+
 static void test_fk_batch_equals_loop(void)
 {
     tree t;
@@ -817,6 +835,10 @@ static void test_dof_table_layout(void)
                mr_skel_bone_dof_count(s, 1) == 0,
            "per-bone DOF ranges");
     EXPECT(fabs(mr_skel_joint(s, 2)->axis[2] - 1.0) < 1e-15, "axis normalized");
+    EXPECT(mr_skel_bone_count(s) == 4 && mr_skel_parent(s, 3) == 2 && mr_skel_length(s, 1) == t.lengths[1] &&
+               mr_skel_rest(s, 2)[7] == t.rest[32 + 7] && mr_skel_flags(s, 1) == 0 &&
+               mr_skel_inherit_scale(s, 1) == MR_INHERIT_FULL,
+           "accessors");
     mr_skel_destroy(s);
 }
 
@@ -1191,6 +1213,7 @@ int main(void)
     test_fk_inherit_scale_modes_by_their_definition();
     test_fk_fix_shear_keeps_blenders_small_shear_threshold();
     test_fk_normalizes_non_unit_quaternion();
+    test_fk_unchecked_zero_quaternion_is_blenders_half_turn();
     test_fk_batch_equals_loop();
     test_dof_table_layout();
     test_apply_step_spherical_is_right_multiplied_exp();

@@ -6,6 +6,10 @@ not built, collection fails with the build command: nothing is skipped silently.
 
 Hypothesis: one profile, "marey", with a moderate example count and no deadline (the machine is
 shared and timing-based failures would be noise); MAREY_HYPOTHESIS_EXAMPLES overrides the count.
+No example database: the .hypothesis directory is shared by every run in the tree (other
+engineers', other builds), and replaying its entries made Hypothesis 6.67 fail its
+data_too_large health check at small example counts. A failure prints its seed and the
+falsifying example, which is what reproduces it.
 """
 import os
 import sys
@@ -29,6 +33,7 @@ settings.register_profile(
     "marey",
     max_examples=int(os.environ.get("MAREY_HYPOTHESIS_EXAMPLES", "60")),
     deadline=None,
+    database=None,
     suppress_health_check=[HealthCheck.too_slow],
 )
 settings.load_profile("marey")

@@ -161,18 +161,20 @@ def test_batch_releases_the_gil():
 
     th = threading.Thread(target=count)
     th.start()
-    windows = []
+    inside = []
     try:
-        for _ in range(3):
+        for _ in range(5):  # up to 5 calls: on a loaded machine one may see no scheduling
             start = time.perf_counter()
             out = mr.quat_to_euler_batch(q, "XYZ")
             end = time.perf_counter()
-            windows.append((start + 0.2 * (end - start), end - 0.2 * (end - start)))
+            lo, hi = start + 0.2 * (end - start), end - 0.2 * (end - start)
+            inside.append(sum(lo < t < hi for t in list(ticks)))
+            if inside[-1]:
+                break
     finally:
         stop.set()
         th.join()
-    inside = [sum(lo < t < hi for t in ticks) for lo, hi in windows]
-    assert max(inside) > 0, (inside, windows)
+    assert max(inside) > 0, inside
     assert np.allclose(np.asarray(out)[:3], mr.quat_to_euler((0.5, 0.5, 0.5, 0.5)), atol=1e-15)
 
 
@@ -264,3 +266,21 @@ def test_failed_batch_leaves_out_untouched(quats):
     with pytest.raises(ValueError):
         mr.quat_to_matrix_batch(q, out=out)
     assert np.all(out == 7.0)
+
+
+def test_multidimensional_buffers_must_be_laid_out_by_elements(quats):
+    """(n, 4), (n, 2, 2) and (n, 3, 3) shapes are read element by element; a transposed (4, n)
+    array would be read as wrong quaternions, so it is refused instead."""
+    ref = np.asarray(mr.quat_to_matrix_batch(flat(quats)))
+    assert np.array_equal(np.asarray(mr.quat_to_matrix_batch(quats.reshape(N, 2, 2))), ref)
+    mats = ref.reshape(N, 3, 3)
+    assert np.array_equal(np.asarray(mr.matrix_to_quat_batch(mats)),
+                          np.asarray(mr.matrix_to_quat_batch(ref)))
+    with pytest.raises(ValueError, match=r"^quat_to_matrix_batch\(\): q has rows of 257 numbers"
+                                         r".*expected shape \(\.\.\., 4\)"):
+        mr.quat_to_matrix_batch(np.ascontiguousarray(quats.T))
+    with pytest.raises(ValueError, match=r"^matrix_to_quat_batch\(\): m has rows of 257"):
+        mr.matrix_to_quat_batch(np.ascontiguousarray(ref.reshape(N, 9).T))
+    # Whole rows per element are fine: (3n, 3) holds each matrix as 3 consecutive rows.
+    assert np.array_equal(np.asarray(mr.matrix_to_quat_batch(ref.reshape(3 * N, 3))),
+                          np.asarray(mr.matrix_to_quat_batch(ref)))

@@ -577,11 +577,9 @@ def test_pole_turns_the_chain_root_x_axis_towards_the_pole():
     check_pole(bent)
 
 
-@pytest.mark.xfail(reason="ik.c: the pole turn points a straight chain exactly at the target, "
-                          "a singular pose with no first-order step: the solve stalls at once "
-                          "(iterations 0-9, error |chain| - |target|); a bent start works "
-                          "(reported to SOLVE)", strict=False)
 def test_pole_on_a_straight_chain_still_reaches_the_target():
+    # The pole turn points a straight chain at the target, a singular pose (no first-order step
+    # along the line): the solve must still bend it and reach.
     check_pole(O.identity_pose(2))
 
 
@@ -625,3 +623,101 @@ def test_random_limited_trees_respect_limits_and_stay_finite_for_any_target(n, s
             v = Rotation.from_quat([x, y, z, w]).as_rotvec()
             for k in range(3):
                 assert lim[k][0] - LIMIT_EPS <= v[k] <= lim[k][1] + LIMIT_EPS, (b, k, v, lim)
+
+
+# --- the binding's workspace cache --------------------------------------------------------------
+
+def test_cached_workspaces_give_the_results_of_fresh_skeletons():
+    # Cycling through more goal sets than the cache holds (4) evicts and rebuilds workspaces;
+    # every solve must equal the same solve on a brand-new Skeleton, bit for bit.
+    rng = np.random.default_rng(111)
+    n = 7
+    parents, rest, lengths = O.random_tree(rng, n, chain=True)
+    sk = spherical_skeleton(parents, rest, lengths)
+    goal_sets = [[{"bone": n - 1, "chain": c}] for c in range(0, 6)]
+    t = target_row(tip(parents, rest, lengths, random_rotations_pose(rng, n), n - 1))
+    for rnd in range(2):
+        for goals in goal_sets:
+            got = sk.solve(goals, t)
+            fresh = spherical_skeleton(parents, rest, lengths).solve(goals, t)
+            assert list(got.pose) == list(fresh.pose), (rnd, goals)
+            assert got.iterations == fresh.iterations
+
+
+def test_set_joint_invalidates_cached_workspaces():
+    n = 4
+    parents, rest, lengths = O.chain(n)
+    sk = spherical_skeleton(parents, rest, lengths)
+    goals = [{"bone": n - 1}]
+    t = target_row([1.0, 2.5, 0.5])
+    first = np.asarray(sk.solve(goals, t).pose).reshape(n, 10)
+    assert not np.array_equal(first[1], O.identity_pose(n)[1])
+    sk.set_joint(1, "fixed")
+    second = np.asarray(sk.solve(goals, t).pose).reshape(n, 10)
+    assert np.array_equal(second[1], O.identity_pose(n)[1])     # a fixed bone never moves
+    sk.set_joint(0, "fixed")
+    sk.set_joint(2, "fixed")
+    sk.set_joint(3, "fixed")
+    with pytest.raises(ValueError, match="goal 0"):
+        sk.solve(goals, t)                                        # no free DOF left
+
+
+@pytest.mark.parametrize("method", _marey.SOLVERS)
+def test_batch_of_two_goals_with_orientation_equals_loop_of_single_solves(method):
+    # Two hands on one spine, the first with an orientation target: the stacked 9-row problem
+    # through solve_frames must give exactly the loop of solve() calls (up to quaternion sign).
+    parents = [-1, 0, 1, 2, 3, 2, 5]
+    rng = np.random.default_rng(121 + len(method))
+    _, rest, lengths = O.random_tree(rng, 7)
+    sk = spherical_skeleton(parents, rest, lengths)
+    frames = 8
+    rows = []
+    for k in range(frames):
+        gp = random_rotations_pose(rng, 7, 0.5)
+        m = O.fk(parents, rest, gp)
+        q = Rotation.from_matrix(m[4][:3, :3]).as_quat()
+        rows.append(target_row(m[4][:3, 3] + m[4][:3, 1] * lengths[4], (q[3], q[0], q[1], q[2])))
+        rows.append(target_row(m[6][:3, 3] + m[6][:3, 1] * lengths[6]))
+    targets = np.concatenate(rows)
+    goals = [{"bone": 4, "rotation": True, "orient_weight": 0.5}, {"bone": 6, "weight": 2.0}]
+    out_pose = np.zeros(frames * 7 * 10)
+    sk.solve_frames(goals, targets, sk.rest_pose(), out_pose=out_pose, method=method,
+                    max_iter=40)
+    pose = np.asarray(sk.rest_pose())
+    for k in range(frames):
+        r = sk.solve(goals, targets[20 * k:20 * k + 20], pose, method=method, prefer="previous",
+                     max_iter=40)
+        pose = np.asarray(r.pose)
+        got = out_pose[k * 70:(k + 1) * 70].reshape(7, 10)
+        want = pose.reshape(7, 10).copy()
+        want[np.sum(got[:, 3:7] * want[:, 3:7], axis=1) < 0, 3:7] *= -1
+        assert np.array_equal(got, want), f"frame {k}"
+
+
+@pytest.mark.parametrize("prefer", ["none", "previous"])
+def test_pole_is_honoured_on_every_frame_of_a_batch(prefer):
+    # The secondary task (pull to the previous frame) acts in the null space of the position
+    # goal, which for a two-bone leg is the turn about the root->target line: exactly what the
+    # pole fixes. The pole must win on every frame.
+    parents, rest, lengths = O.chain(2)
+    sk = spherical_skeleton(parents, rest, lengths)
+    frames = 16
+    rows = []
+    for k in range(frames):
+        s = 2 * math.pi * k / frames
+        rows.append(target_row([0.6 * math.cos(s), 1.4, 0.6 * math.sin(s)],
+                               pole=[2.0 * math.sin(s), 1.0, 3.0]))
+    targets = np.concatenate(rows)
+    out_pose = np.zeros(frames * 20)
+    stats = np.zeros(frames * 4)
+    sk.solve_frames([{"bone": 1, "pole": True}], targets, sk.rest_pose(), out_pose=out_pose,
+                    stats=stats, prefer=prefer)
+    assert stats[0::4].sum() == frames
+    for k in range(frames):
+        m = O.fk(parents, rest, out_pose[20 * k:20 * k + 20].reshape(2, 10))
+        g, pole = targets[10 * k:10 * k + 3], targets[10 * k + 7:10 * k + 10]
+        d = g / np.linalg.norm(g)
+        x, p = m[0][:3, 0], pole - d * np.dot(pole, d)
+        x = x - d * np.dot(x, d)
+        cos = np.dot(x, p) / np.linalg.norm(x) / np.linalg.norm(p)
+        assert cos >= math.cos(0.05), (k, math.degrees(math.acos(min(1.0, cos))))

@@ -128,7 +128,10 @@ def test_lerp_is_affine(a, data, t):
 def test_squad_end_points(q0, a, b, q1):
     # squad's slerps take no shortcut: bring the four into one hemisphere first, as callers must.
     a, b, q1 = (tuple(x) if np.dot(q0, x) >= 0 else tuple(-np.array(x)) for x in (a, b, q1))
-    assume(min(np.dot(q0, q1), np.dot(a, b)) > -0.99)  # the two inner slerps are defined
+    # Every slerp inside squad (q0-q1, a-b, and the outer one, which at t = 0, 1 joins q0-a,
+    # q1-b) needs endpoints that are not opposite, even where its weight is 0.
+    quads = (q0, a, b, q1)
+    assume(min(np.dot(x, y) for i, x in enumerate(quads) for y in quads[i + 1:]) > -0.99)
     assert np.allclose(mr.squad(q0, a, b, q1, 0.0), q0, atol=1e-9, rtol=0)
     assert np.allclose(mr.squad(q0, a, b, q1, 1.0), q1, atol=1e-9, rtol=0)
 

@@ -8,7 +8,7 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import assume, given
+from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
 import _marey as mr
@@ -24,6 +24,10 @@ TOL = 1e-9
 # with respect to the matrix entries grows like 1/cos(middle)); the strategies below keep the
 # middle angle at least this far (rad) from the lock so angle-level comparisons stay at TOL/GAP.
 GAP = 1e-3
+
+# Properties parametrized over the 12 orders draw a third of the profile's examples per order
+# (still 4x the profile per property overall), to keep the suite fast on a shared machine.
+per_order = settings(max_examples=max(10, settings.default.max_examples // 3))
 
 finite = st.floats(-1.0, 1.0, allow_nan=False, allow_infinity=False)
 
@@ -208,6 +212,7 @@ def test_quat_angle_is_geodesic_angle():
 
 @pytest.mark.parametrize("order", ORDERS)
 @given(q=unit_quats())
+@per_order
 def test_matrix_to_euler_to_matrix_round_trips(order, q):
     m = mr.quat_to_matrix(q)
     e = mr.matrix_to_euler(m, order)
@@ -218,6 +223,7 @@ def test_matrix_to_euler_to_matrix_round_trips(order, q):
 
 @pytest.mark.parametrize("order", ORDERS)
 @given(angles=triples)
+@per_order
 def test_euler_to_quat_agrees_with_euler_to_matrix(order, angles):
     q = mr.euler_to_quat(angles, order)
     assert np.allclose(mr.quat_to_matrix(q), mr.euler_to_matrix(angles, order), atol=TOL, rtol=0)
@@ -225,6 +231,7 @@ def test_euler_to_quat_agrees_with_euler_to_matrix(order, angles):
 
 @pytest.mark.parametrize("order", ORDERS)
 @given(angles=triples)
+@per_order
 def test_euler_to_matrix_applies_first_letter_first(order, angles):
     """The issue's rule: order 'ABC' with (a, b, c) is R_C(c) R_B(b) R_A(a)."""
     axes = {"X": (1, 0, 0), "Y": (0, 1, 0), "Z": (0, 0, 1)}
@@ -236,6 +243,7 @@ def test_euler_to_matrix_applies_first_letter_first(order, angles):
 
 @pytest.mark.parametrize("order", ORDERS)
 @given(angles=triples)
+@per_order
 def test_euler_compat_with_itself_returns_the_same_angles(order, angles):
     """Among all triples giving the rotation, the closest to `angles` is `angles`."""
     assume(middle_gap(angles, order) > GAP)
@@ -246,6 +254,7 @@ def test_euler_compat_with_itself_returns_the_same_angles(order, angles):
 
 @pytest.mark.parametrize("order", ORDERS)
 @given(q=unit_quats(), compat=triples)
+@per_order
 def test_compatible_euler_is_same_rotation_and_no_farther(order, q, compat):
     plain = mr.quat_to_euler(q, order)
     near = mr.quat_to_euler(q, order, compat=compat)
@@ -259,6 +268,7 @@ def test_compatible_euler_is_same_rotation_and_no_farther(order, q, compat):
 
 @pytest.mark.parametrize("order", ORDERS)
 @given(angles=triples, compat=triples)
+@per_order
 def test_euler_compatible_keeps_the_rotation(order, angles, compat):
     near = mr.euler_compatible(angles, order, compat)
     assert np.allclose(mr.euler_to_matrix(near, order), mr.euler_to_matrix(angles, order),

@@ -350,3 +350,33 @@ def test_skeleton_works_after_every_error(sk):
             call(sk)
     r = sk.solve([{"bone": 3}], targets_for(sk))
     assert r.converged
+
+
+def test_goal_dict_mutated_while_parsed_does_not_crash(sk):
+    # A value whose __index__ clears the goal dict: the binding parses a private copy, so the
+    # keys it reads stay alive and the solve uses the values it saw.
+    class Clearing:
+        def __init__(self, d):
+            self.d = d
+
+        def __index__(self):
+            self.d.clear()
+            return 3
+
+    g = {}
+    g["bone"] = Clearing(g)
+    g["tail"] = True
+    g["weight"] = 1.0
+    r = sk.solve([g], targets_for(sk))
+    assert r.converged and g == {}
+
+
+def test_repr_names_bones_and_dofs(sk):
+    assert repr(sk) == "<_marey.Skeleton n_bones=4 n_dofs=12>"
+
+
+def test_lock_none_means_nothing_locked():
+    s = make_chain()
+    for _ in range(20):   # an uninitialized lock would lock random axes now and then
+        s.set_joint(1, "spherical", lock=None)
+        assert s.dofs() == ((1, "spherical", 0), (1, "spherical", 1), (1, "spherical", 2))

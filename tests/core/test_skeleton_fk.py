@@ -227,18 +227,17 @@ def test_position_jacobian_matches_finite_differences_under_nonuniform_scale(kin
     check_position_jacobian(rng, kinds, True, 8, lambda p, r: p, full_inheritance)
 
 
-@pytest.mark.xfail(reason="skeleton.c's Jacobian is first-order exact only for similarity "
-                          "frames or full inheritance: a non-uniform scale above a hinge bone or "
-                          "a non-FULL inherit_scale child differs from finite differences "
-                          "(reported to FK)", strict=False)
-def test_position_jacobian_matches_finite_differences_under_nonuniform_scale_and_any_mode():
-    rng = np.random.default_rng(5)
-    check_position_jacobian(rng, ("revolute",), True, 40, lambda p, r: p, random_flags)
+@pytest.mark.parametrize("kinds", KINDS, ids=KIND_IDS)
+def test_position_jacobian_matches_finite_differences_under_nonuniform_scale_and_any_mode(kinds):
+    # Non-uniform (and negative) scales with hinge bones and every inherit-scale mode: the
+    # children's frames are then non-linear functions of the parent's (orthogonalized,
+    # normalized), and the Jacobian must follow them exactly to first order.
+    rng = np.random.default_rng(500 + len(kinds))
+    check_position_jacobian(rng, kinds, True, 12, lambda p, r: p, random_flags)
 
 
-@pytest.mark.xfail(reason="skeleton.c's Jacobian columns have the wrong sign below a bone with a "
-                          "negative uniform scale (a reflection; reported to FK)", strict=False)
 def test_position_jacobian_matches_finite_differences_under_negative_uniform_scale():
+    # A negative uniform scale is a reflection: rotation columns must keep their sign.
     def negative_uniform(pose, rng):
         pose = pose.copy()
         pose[:, 7:10] = -rng.uniform(0.5, 1.8, size=(len(pose), 1))

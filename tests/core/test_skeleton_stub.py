@@ -1,0 +1,111 @@
+# SPDX-License-Identifier: GPL-3.0-or-later
+"""The Skeleton part of addon/_marey.pyi is the contract the add-on is written against: every
+method, keyword and default it names must be accepted by the C module, and every attribute it
+annotates must exist. (The stub is parsed with ast; each method is called with the stub's own
+defaults for all its keyword parameters.)"""
+import ast
+import os
+
+import numpy as np
+import pytest
+
+import _marey
+from test_skeleton_oracle import chain
+
+STUB = os.path.join(os.path.dirname(_marey.__file__), "_marey.pyi")
+BANNER = "# Skeletons, FK and IK"
+
+
+def stub_tree():
+    text = open(STUB).read()
+    assert BANNER in text
+    return ast.parse(text[text.index(BANNER):])
+
+
+def stub_class(name):
+    for node in stub_tree().body:
+        if isinstance(node, ast.ClassDef) and node.name == name:
+            return node
+    raise AssertionError(f"class {name} not in the stub")
+
+
+def methods(cls):
+    return {n.name: n for n in cls.body if isinstance(n, ast.FunctionDef)}
+
+
+def annotated(cls):
+    return [n.target.id for n in cls.body if isinstance(n, ast.AnnAssign)]
+
+
+def keyword_defaults(fn):
+    """{name: default} of the stub function's parameters that have a default."""
+    a = fn.args
+    out = {}
+    pos = a.args[1:]                                     # without self
+    for arg, d in zip(pos[len(pos) - len(a.defaults):], a.defaults):
+        out[arg.arg] = ast.literal_eval(d)
+    for arg, d in zip(a.kwonlyargs, a.kw_defaults):
+        if d is not None:
+            out[arg.arg] = ast.literal_eval(d)
+    return out
+
+
+N = 4
+
+
+def skeleton():
+    parents, rest, lengths = chain(N)
+    sk = _marey.Skeleton(parents, rest.ravel(), lengths)
+    for b in range(N):
+        sk.set_joint(b, "spherical")
+    return sk
+
+
+def required_args(sk):
+    pose = np.asarray(sk.rest_pose())
+    t = np.array([0.5, 3.0, 0.5, 1, 0, 0, 0, 0, 0, 0], dtype=float)
+    return {
+        "set_joint": (1,), "dofs": (), "rest_pose": (), "fk": (pose,), "tails": (pose,),
+        "heads": (pose,), "fk_batch": (pose,), "jacobian": (pose, [N - 1]),
+        "solve": ([{"bone": N - 1}], t), "solve_frames": ([{"bone": N - 1}], t, pose),
+    }
+
+
+def test_module_constants_of_the_stub_exist():
+    names = [n.target.id for n in stub_tree().body if isinstance(n, ast.AnnAssign)]
+    assert {"POSE_STRIDE", "TARGET_STRIDE", "STATS_STRIDE", "SOLVERS", "INHERIT_SCALE"} <= set(names)
+    for name in names:
+        assert hasattr(_marey, name), name
+
+
+@pytest.mark.parametrize("name", sorted(set(methods(stub_class("Skeleton"))) - {"__init__"}))
+def test_every_stub_method_accepts_the_stub_keywords_and_defaults(name):
+    sk = skeleton()
+    fn = methods(stub_class("Skeleton"))[name]
+    args = required_args(sk)[name]
+    kwargs = keyword_defaults(fn)
+    # Positional parameters given positionally above are not repeated as keywords.
+    positional = [a.arg for a in fn.args.args[1:]][:len(args)]
+    for p in positional:
+        kwargs.pop(p, None)
+    getattr(sk, name)(*args, **kwargs)
+
+
+def test_constructor_accepts_the_stub_keywords_and_defaults():
+    fn = methods(stub_class("Skeleton"))["__init__"]
+    kwargs = keyword_defaults(fn)
+    assert {"connected", "inherit_rotation", "inherit_scale", "local_location",
+            "names"} <= set(kwargs)
+    parents, rest, lengths = chain(N)
+    sk = _marey.Skeleton(parents, rest.ravel(), lengths, **kwargs)
+    assert sk.n_bones == N
+
+
+def test_annotated_attributes_exist():
+    sk = skeleton()
+    for attr in annotated(stub_class("Skeleton")):
+        assert hasattr(sk, attr), attr
+    t = np.array([0.5, 3.0, 0.5, 1, 0, 0, 0, 0, 0, 0], dtype=float)
+    r = sk.solve([{"bone": N - 1}], t)
+    for attr in annotated(stub_class("SolveResult")):
+        assert hasattr(r, attr), attr
