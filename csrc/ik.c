@@ -26,7 +26,9 @@
  *   Newton step would spend itself on the near-singular direction and stall). A step that fits
  *   is the plain J+ E (pinv) or the adaptively damped one (dls).
  *   Stop when every goal is within tol (position) and tol_orient (orientation), at max_iter, or
- *   when the error stops decreasing (a local minimum: unreachable targets end here).
+ *   when the error stops decreasing (a local minimum: unreachable targets end here) -- after at
+ *   most MR_IK_KICKS small random kicks (MR_IK_KICK) that get an exactly singular pose moving
+ *   again (a straight chain with its target on its line: J^t E = 0, every step is zero).
  *
  * DLS damping rule (Levenberg-Marquardt with a Nakamura-Hanafusa singularity term):
  *   lambda^2 = (mu * s_0)^2 + max(0, (eps s_0)^2 - s_min^2), eps = MR_IK_DLS_SING_EPS,
@@ -40,7 +42,7 @@
  * |u_i block|; M_i = sum_j |v_ji| rho_j / s_i with rho_j = sum over blocks of |J block, column j|;
  * gamma_i = gamma_max min(1, N_i / M_i); phi_i = (alpha_i / s_i) v_i clamped (max-abs) to gamma_i;
  * h = sum phi_i clamped (max-abs) to gamma_max. Each 3-row block (a goal's position or its
- * orientation) counts as one end effector, as in Blender's iTaSC-free legacy solver.
+ * orientation) counts as one end effector.
  *
  * Transpose: h = alpha J^t E with alpha = <E, J J^t E> / |J J^t E|^2, the minimiser of
  * |E - alpha J J^t E|^2 (the exact line search of the linearisation).
@@ -95,7 +97,9 @@
  * MR_IK_STALL_COUNT such steps in a row the attempt stops (a local minimum, e.g. unreachable). */
 #define MR_IK_STALL_REL 1e-9
 #define MR_IK_STALL_COUNT 4
-/* Vectors shorter than this (armature units, or unit-vector components) have no direction. */
+/* Vectors shorter than this (armature units, or unit-vector components) have no direction; also
+ * the switch to the small-angle series in the exp/log maps (their truncation error there is
+ * ~angle^2 / 48 relative: 1e-26). */
 #define MR_IK_DIR_EPS 1e-12
 /* Ellipse semi-axes (sin of half limit angles) below this are treated as a box limit, as
  * Blender's EllipseClamp does (a zero-width ellipse has no interior). */
@@ -120,6 +124,9 @@
  * large against rounding. */
 #define MR_IK_KICK 1e-2
 #define MR_IK_KICKS 2
+/* slerp falls back to lerp when cos(theta) > 1 - this (theta < ~4.5e-5 rad): there lerp and
+ * slerp differ by ~theta^3, below double rounding of the result. */
+#define MR_IK_SLERP_LERP_EPS 1e-9
 
 struct mr_ik {
     const mr_skel *s;
@@ -278,7 +285,7 @@ static void q_slerp(const double a[4], const double b0[4], double t, double o[4]
     if (c < 0.0)
         c = -c, b[0] = -b[0], b[1] = -b[1], b[2] = -b[2], b[3] = -b[3];
     double wa, wb;
-    if (c > 1.0 - 1e-9) { /* nearly equal: lerp avoids 0/0 in sin(theta) */
+    if (c > 1.0 - MR_IK_SLERP_LERP_EPS) { /* nearly equal: lerp avoids 0/0 in sin(theta) */
         wa = 1.0 - t, wb = t;
     } else {
         double th = acos(c), s = sin(th);
@@ -341,7 +348,7 @@ mr_ik_opts mr_ik_opts_default(void)
     mr_ik_opts o;
     memset(&o, 0, sizeof o);
     o.method = MR_IK_SDLS;
-    o.tol = 1e-5;
+    o.tol = 1e-5; /* TRAC-IK's tolerance; 1e-5 of a metre-sized rig is far below a pixel */
     o.tol_orient = 0.0;
     o.max_iter = 100;
     o.max_step = MR_IK_MAX_STEP;
@@ -960,6 +967,7 @@ static void apply_poles(mr_ik *ik, double *pose, int pre)
         double cu[3], cp[3];
         v_cross(dir, up, cu);
         v_cross(pdir, pup, cp);
+        /* |dir x up|^2 < 1e-12: up within 1e-6 rad of the line */
         if (v_dot(cu, cu) < MR_IK_DIR_EPS || v_dot(cp, cp) < MR_IK_DIR_EPS)
             continue; /* up (or the pole) along the root->tip line: no plane to turn into */
         double A[9], B[9], R[9];

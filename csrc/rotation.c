@@ -1415,16 +1415,54 @@ mr_status mr_quat_to_euler_n(const double *q, mr_euler_order order, const double
     return ok_n(n, bad_index);
 }
 
+MR_BATCH_CLONES
 mr_status mr_quat_to_mat3_n(const double *q, size_t n, double *out, size_t *bad_index)
 {
     if (n > 0 && (q == NULL || out == NULL))
         return MR_ERR_ARG;
-    for (size_t i = 0; i < n; i++) {
+    size_t i = 0;
+#ifdef MR_HAVE_V4
+    /* Validation four at a time (as in mr_slerp_n; a failing block is rescanned below). */
+    for (; i + 4 <= n; i += 4) {
+        const double *A = q + 4 * i;
+        v4d n2 = {0.0, 0.0, 0.0, 0.0};
+        for (int k = 0; k < 4; k++) {
+            v4d a = {A[k], A[4 + k], A[8 + k], A[12 + k]};
+            n2 += a * a;
+        }
+        v4d d = n2 - 1.0;
+        int ok = 1;
+        for (int l = 0; l < 4; l++)
+            ok &= fabs(d[l]) <= 2.0 * MR_UNIT_EPS;
+        if (!ok)
+            break;
+    }
+#endif
+    for (; i < n; i++) {
         mr_status st = check_unit_quat(q + 4 * i);
         if (st)
             return fail_at(st, i, bad_index);
     }
-    for (size_t i = 0; i < n; i++)
+    i = 0;
+#ifdef MR_HAVE_V4
+    /* mr_quat_to_mat3_unchecked, four lanes (the same arithmetic, so the same bits) */
+    for (; i + 4 <= n; i += 4) {
+        const double *A = q + 4 * i;
+        v4d w = {A[0], A[4], A[8], A[12]}, x = {A[1], A[5], A[9], A[13]};
+        v4d y = {A[2], A[6], A[10], A[14]}, z = {A[3], A[7], A[11], A[15]};
+        v4d s = 2.0 / (((w * w + x * x) + y * y) + z * z);
+        v4d xx = s * x * x, yy = s * y * y, zz = s * z * z;
+        v4d xy = s * x * y, xz = s * x * z, yz = s * y * z;
+        v4d wx = s * w * x, wy = s * w * y, wz = s * w * z;
+        v4d m[9] = {1.0 - yy - zz, xy - wz, xz + wy,
+                    xy + wz, 1.0 - xx - zz, yz - wx,
+                    xz - wy, yz + wx, 1.0 - xx - yy};
+        for (int l = 0; l < 4; l++)
+            for (int k = 0; k < 9; k++)
+                out[9 * (i + l) + k] = m[k][l];
+    }
+#endif
+    for (; i < n; i++)
         mr_quat_to_mat3_unchecked(q + 4 * i, out + 9 * i);
     return ok_n(n, bad_index);
 }

@@ -215,7 +215,9 @@ def iiwa_skeleton():
     return sk
 
 
-def bench_iiwa(n_poses=20000):
+def bench_iiwa(n_poses=2000, runs=40):
+    """2000 poses per fk_batch call (1.8 MB of output: stays in cache, as in bench_fk.c);
+    median and best over `runs` calls."""
     import random
     rng = random.Random(3)
     sk = iiwa_skeleton()
@@ -226,7 +228,7 @@ def bench_iiwa(n_poses=20000):
             poses.extend([0, 0, 0, math.cos(t / 2), 0, 0, math.sin(t / 2), 1, 1, 1])
     out = array("d", bytes(8 * n_poses * 7 * 16))
     fk = []
-    for _ in range(REPEATS):
+    for _ in range(runs):
         t0 = time.perf_counter()
         sk.fk_batch(poses, out)
         fk.append((time.perf_counter() - t0) / n_poses)
@@ -239,7 +241,7 @@ def bench_iiwa(n_poses=20000):
         for _ in range(reps):
             sk.jacobian(one, [6], orientation=True, out=jout)
         jac.append((time.perf_counter() - t0) / reps)
-    return statistics.median(fk) * 1e9, statistics.median(jac) * 1e9
+    return statistics.median(fk) * 1e9, min(fk) * 1e9, statistics.median(jac) * 1e9
 
 
 def main():
@@ -274,9 +276,9 @@ def main():
             print(f"  goal (12 bones): <= 10 us/frame and error <= {ERR_GOAL * n:.1e}: "
                   f"{'met' if o['us'] <= 10 and goal_ok else 'NOT met'} "
                   f"(ours {o['us']:.2f} us, {o['max_err']:.1e})")
-    fk_ns, jac_ns = bench_iiwa()
-    print(f"{'iiwa FK (fk_batch)':<22} {fk_ns:11.0f} ns/pose   (goal <= 150 ns; C bench: "
-          f"tests/bench/bench_fk.c)")
+    fk_ns, fk_best, jac_ns = bench_iiwa()
+    print(f"{'iiwa FK (fk_batch)':<22} {fk_ns:11.0f} ns/pose   (best {fk_best:.0f}; each pose "
+          f"validated, then FK; goal <= 150 ns; C bench: tests/bench/bench_fk.c)")
     print(f"{'iiwa Jacobian 6x7':<22} {jac_ns:11.0f} ns/call   (jacobian() per call, includes "
           f"FK and the Python call; goal <= 300 ns for the C call alone)")
 

@@ -991,6 +991,14 @@ static void test_batches_equal_scalar_and_report_the_first_bad_index(void)
         CHECK_MSG(quat_diff(r, out + 4 * i) == 0.0, "slerp_n[%d] != slerp: %g", i,
                   quat_diff(r, out + 4 * i)); /* bit-identical: the same arithmetic */
     }
+    /* in place: out = q0, and out = q1 */
+    static double inplace[4 * N];
+    memcpy(inplace, q0, sizeof inplace);
+    CHECK_STATUS(mr_slerp_n(inplace, q1, t, N, inplace, NULL), MR_OK);
+    CHECK(memcmp(inplace, out, sizeof inplace) == 0);
+    memcpy(inplace, q1, sizeof inplace);
+    CHECK_STATUS(mr_slerp_n(q0, inplace, t, N, inplace, NULL), MR_OK);
+    CHECK(memcmp(inplace, out, sizeof inplace) == 0);
     for (int o = 0; o < MR_EULER_COUNT; o++) {
         CHECK_STATUS(mr_euler_to_quat_n(e, (mr_euler_order)o, N, out, &bad), MR_OK);
         for (int i = 0; i < N; i++) {
