@@ -55,8 +55,8 @@ class Rig:
     """An armature object's bone tree as arrays, in skeleton order (parents first).
 
     names, parents, lengths, connected, inherit_rotation, inherit_scale, local_location, modes:
-    per bone lists; rest: n*16 float64 (bone.matrix_local, row-major, re-orthonormalized in
-    double); index: name -> skeleton index; pose_index: skeleton index -> pose.bones index;
+    per bone lists; rest: n*16 float64 (bone.matrix_local, row-major, exactly as Blender
+    stores it); index: name -> skeleton index; pose_index: skeleton index -> pose.bones index;
     size: the diagonal of the bounding box of every rest head and tail (the rig's scale, for
     tolerances).
     """
@@ -99,11 +99,12 @@ class Rig:
         hi = [-math.inf] * 3
         for b in order:
             m = b.matrix_local
-            rows = [[float(m[r][c]) for c in range(4)] for r in range(4)]
-            rot = _marey.quat_to_matrix(_marey.matrix_to_quat([row[:3] for row in rows[:3]]))
+            # Unchanged, float32 values and all: Blender's own pose evaluation multiplies these
+            # very matrices, so re-orthonormalizing them here would move marey's FK away from
+            # Blender's (measured: 4.5e-7 -> 1.2e-5 of the rig size). The Skeleton accepts a
+            # rest rotation within MR_RIGID_EPS of orthonormal.
             for r in range(3):
-                self.rest.extend(rot[r])
-                self.rest.append(rows[r][3])
+                self.rest.extend(float(m[r][c]) for c in range(4))
             self.rest.extend((0.0, 0.0, 0.0, 1.0))
             for p in (b.head_local, b.tail_local):
                 for k in range(3):

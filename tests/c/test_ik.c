@@ -1183,6 +1183,6 @@ int main(void)
     test_influence_blends_the_target_from_the_start();
     test_point_effector_equals_the_tail_effector();
     test_bad_input_gets_a_status();
-    printf("test_ik: %d passed, %d failed\n", n_pass, n_fail);
+    printf("%d passed, %d failed\n", n_pass, n_fail);
     return n_fail != 0;
 }

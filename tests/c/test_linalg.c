@@ -337,6 +337,6 @@ int main(void)
     test_pinv_apply_solves_least_squares();
     test_cholesky_solves_spd_systems();
     test_bad_input_gets_a_status();
-    printf("test_linalg: %d passed, %d failed\n", n_pass, n_fail);
+    printf("%d passed, %d failed\n", n_pass, n_fail);
     return n_fail != 0;
 }
