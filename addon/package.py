@@ -47,7 +47,7 @@ def platform_tag():
 
 
 def manifest_path():
-    for p in (os.path.join(HERE, "blender_manifest.toml"), os.path.join(REPO, "blender_manifest.toml")):
+    for p in (os.path.join(REPO, "blender_manifest.toml"), os.path.join(HERE, "blender_manifest.toml")):
         if os.path.isfile(p):
             return p
     raise PackageError("package.py: no blender_manifest.toml in addon/ or the repository root")
