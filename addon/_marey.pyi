@@ -136,8 +136,10 @@ def slerp(q0: Sequence[float], q1: Sequence[float], t: float, shortest: bool = T
 # The same curve as slerp, computed as (q1 q0^-1)^t q0 (the seed's first form).
 def slerp_pow(q0: Sequence[float], q1: Sequence[float], t: float,
               shortest: bool = True) -> Quat: ...
-# slerp(slerp(q0, q1, t), slerp(a, b, t), 2t(1-t)), every slerp WITHOUT the shortest flip: make
-# the four sign-consistent first (squad_control does for its neighbours).
+# Shoemake's squad: slerp(slerp(q0, q1, t), slerp(a, b, t), 2t(1-t)) after a sign chain (q1 and a
+# flipped to q0's hemisphere, b to q1's), so any input may be negated (the same rotation results)
+# and exactly opposite keys (q1 = -q0) are fine. ValueError only if the two inner slerps are
+# exactly opposite (controls about a half turn from their keys).
 def squad(q0: Sequence[float], a: Sequence[float], b: Sequence[float], q1: Sequence[float],
           t: float) -> Quat: ...
 # Squad's inner control point at q: q exp(-(log(q^-1 q_next) + log(q^-1 q_prev))/4), q_prev and

@@ -112,6 +112,8 @@ COMMON = [
                                         "$MAREY_BLENDER, or blender on PATH)"}),
     ("--timeout", {"type": float, "help": "seconds per file with --jobs (default: none)"}),
     ("--factory-startup", {"action": "store_true", "help": "start child Blenders with --factory-startup"}),
+    ("--debug", {"action": "store_true", "help": "add the Python traceback of an internal error to "
+                                                 "its file's summary entry"}),
 ]
 
 
@@ -174,6 +176,8 @@ def child_options(args):
             out += [flag, str(v)]
     if args.armature:
         out += ["--armature", args.armature]
+    if args.debug:
+        out.append("--debug")
     return out
 
 
@@ -315,13 +319,41 @@ def _run_operator(cmd, obj, kw, args, path):
     try:
         result = op("EXEC_DEFAULT", **kw)
     except (RuntimeError, TypeError) as e:  # an ERROR report, or a bad option value
-        raise CliError("%s on %r: %s" % (op.idname_py(), obj.name, str(e).strip()))
+        raise CliError("%s on %r: %s" % (op.idname_py(), obj.name, _message(e)))
     if result != {"FINISHED"}:
         raise CliError("%s on %r: %s" % (op.idname_py(), obj.name, ", ".join(sorted(result))))
     details = json.loads(scene[prop]) if prop in scene else {}
     details.pop("per_frame", None)  # compare's table goes to --csv, not into the summary
     details.setdefault("armature", obj.name)
     return details
+
+
+def _message(exc):
+    """An exception as one line for the summary. Blender turns an exception inside an operator
+    into a RuntimeError whose text is the whole Python traceback: keep only its last line (the
+    exception itself)."""
+    text = str(exc).strip()
+    if "Traceback (most recent call last)" in text:
+        lines = [l.strip() for l in text.splitlines() if l.strip()]
+        text = "internal error in the operator: " + (lines[-1] if lines else "?")
+    return " ".join(text.split())
+
+
+def _save(out):
+    """Save the open file as `out` (a copy: the session keeps its own path)."""
+    folder = os.path.dirname(out)
+    try:
+        os.makedirs(folder, exist_ok=True)
+    except OSError as e:
+        raise CliError("cannot create the output folder %s: %s" % (folder, e.strerror or e))
+    if not os.path.isdir(folder):
+        raise CliError("cannot write into %s: not a folder" % folder)
+    try:
+        bpy.ops.wm.save_as_mainfile(filepath=out, check_existing=False, copy=True)
+    except RuntimeError as e:
+        raise CliError("cannot save %s: %s" % (out, _message(e)))
+    if not os.path.isfile(out):
+        raise CliError("cannot save %s: Blender wrote nothing" % out)
 
 
 def process_file(args, path, out, loaded=False):
@@ -339,7 +371,7 @@ def process_file(args, path, out, loaded=False):
             try:
                 bpy.ops.wm.open_mainfile(filepath=os.path.abspath(path), load_ui=False)
             except RuntimeError as e:
-                raise CliError("cannot open %s: %s" % (path, str(e).strip()))
+                raise CliError("cannot open %s: %s" % (path, _message(e)))
         kw = operator_kwargs(args)
         failures = []
         for obj in _armatures(args, need_ik=args.command != "rebake"):
@@ -350,14 +382,14 @@ def process_file(args, path, out, loaded=False):
         if failures:
             raise CliError("; ".join(failures))
         if out is not None:
-            os.makedirs(os.path.dirname(out), exist_ok=True)
-            bpy.ops.wm.save_as_mainfile(filepath=out, check_existing=False, copy=True)
+            _save(out)
         entry["status"] = "ok"
     except CliError as e:
         entry["error"] = str(e)
-    except Exception as e:  # never let one file stop the run
-        entry["error"] = "%s: %s" % (type(e).__name__, e)
-        entry["traceback"] = traceback.format_exc()
+    except Exception as e:  # never let one file stop the run, nor show a traceback
+        entry["error"] = "internal error: %s: %s" % (type(e).__name__, _message(e))
+        if getattr(args, "debug", False):
+            entry["traceback"] = traceback.format_exc()
     if entry["status"] != "ok":
         entry["output"] = None  # nothing was written
     entry["seconds"] = time.perf_counter() - t0
@@ -468,6 +500,9 @@ def main(argv=None):
     if args.in_place and args.out_dir:
         print("cli.py: --in-place and --out-dir exclude each other", file=sys.stderr)
         return EXIT_USAGE
+    if args.out_dir and os.path.exists(args.out_dir) and not os.path.isdir(args.out_dir):
+        print("cli.py: --out-dir %s exists and is not a folder" % args.out_dir, file=sys.stderr)
+        return EXIT_USAGE
     if args.single:  # a child: one file, already loaded by `blender -b FILE`
         if bpy is None:
             print("cli.py: --single runs inside Blender only", file=sys.stderr)
@@ -476,9 +511,10 @@ def main(argv=None):
             folder = ensure_addon()
             entry = process_file(args, args.files[0], args.output, loaded=True)
             entry["addon"] = folder
-        except CliError as e:
+        except Exception as e:  # CliError, or a bug: either way one line in the parent's summary
+            msg = str(e) if isinstance(e, CliError) else "internal error: %s: %s" % (type(e).__name__, _message(e))
             entry = {"input": os.path.abspath(args.files[0]), "output": None, "status": "failed",
-                     "error": str(e), "seconds": 0.0, "armatures": []}
+                     "error": msg, "seconds": 0.0, "armatures": []}
         print(RESULT_MARK + json.dumps(entry))
         return EXIT_OK if entry["status"] == "ok" else EXIT_FAILED
     t0 = time.perf_counter()
@@ -486,6 +522,11 @@ def main(argv=None):
         results = run(args)
     except CliError as e:
         print("cli.py: %s" % e, file=sys.stderr)
+        results = None
+    except Exception as e:  # a bug outside any one file: a message and a summary, no traceback
+        print("cli.py: internal error: %s: %s" % (type(e).__name__, _message(e)), file=sys.stderr)
+        if args.debug:
+            traceback.print_exc()
         results = None
     summary = {
         "command": args.command,
@@ -517,6 +558,9 @@ def _cleanup():
 if __name__ == "__main__":
     try:
         code = main()
+    except Exception as exc:  # the last net: a message and a usage-level exit, never a traceback
+        print("cli.py: internal error: %s: %s" % (type(exc).__name__, _message(exc)), file=sys.stderr)
+        code = EXIT_USAGE
     finally:
         _cleanup()
     sys.stdout.flush()

@@ -19,7 +19,10 @@ Conventions: frames are floats; values are flat sequences (``array('d')`` or any
 floats), row i = frame i; quaternions (w, x, y, z). Blender's axis-angle channel stores
 (angle, x, y, z), index 0 being the angle.
 """
+import bisect
+import itertools
 import math
+import operator
 from array import array
 
 import bpy
@@ -61,6 +64,11 @@ AXIS_EPS = 1e-9
 # looked up from RNA on first use (_init_new_key_defaults).
 _NEW_KEY_NAMES = {"handle_type": "AUTO_CLAMPED", "easing": "AUTO", "type": "KEYFRAME"}
 _NEW_KEY = {"back": 1.70158, "amplitude": 0.8, "period": 4.1}
+# What keyframe_points.add(n) gives each new key (ED_keyframes_add: zeroed, then selected,
+# BEZIER, auto-clamped handles; easing 0 = AUTO, type 0 = KEYFRAME, back / amplitude / period 0).
+# A value equal to these needs no foreach_set after a fresh add. Filled with _NEW_KEY.
+_ADDED_KEY = {"back": 0.0, "amplitude": 0.0, "period": 0.0, "select_control_point": 1,
+              "select_left_handle": 1, "select_right_handle": 1}
 
 
 def _init_new_key_defaults():
@@ -68,6 +76,9 @@ def _init_new_key_defaults():
         return
     _NEW_KEY["easing"] = _enum_values("easing")[_NEW_KEY_NAMES["easing"]]
     _NEW_KEY["type"] = _enum_values("type")[_NEW_KEY_NAMES["type"]]
+    _ADDED_KEY["easing"] = _enum_values("easing")["AUTO"]
+    _ADDED_KEY["type"] = _enum_values("type")["KEYFRAME"]
+    _ADDED_KEY["interpolation"] = _enum_values("interpolation")["BEZIER"]
 
 
 # Keyframe attributes copied by snapshot(): everything a user can set on a key.
@@ -143,6 +154,13 @@ def channel_fcurves(action, data_path, count, group=None, create=True):
 # --------------------------------------------------------------------------------------------
 # Bulk key I/O
 # --------------------------------------------------------------------------------------------
+#
+# "Bulk" means: per F-curve a fixed number of keyframe_points.foreach_get / foreach_set calls and
+# array slicing, with the per-key work done in C (Blender's RNA, the array module, map() over C
+# callables), never a Python statement per key. The one exception is what RNA offers no raw
+# access to: a key's handle types (foreach_get reads zeros for them and foreach_set ignores them,
+# checked in Blender 3.4). Those are touched per key only for the keys that need it, and
+# _replace_one picks the layout that needs the fewest (see there).
 
 def _enum_value(prop_name, identifier):
     """The integer foreach_set expects for an enum item of Keyframe.<prop_name>."""
@@ -151,6 +169,20 @@ def _enum_value(prop_name, identifier):
         raise ValueError("replace_keys(): unknown %s %r (expected one of %s)"
                          % (prop_name, identifier, ", ".join(i.identifier for i in items)))
     return items[identifier].value
+
+
+def _is_sorted(seq):
+    """True when seq is non-decreasing (compared in C)."""
+    return all(map(operator.le, seq, seq[1:]))
+
+
+def _read_co(fcurve):
+    """The F-curve's keys as Blender stores them: flat float32 (frame, value) pairs."""
+    kp = fcurve.keyframe_points
+    co = array("f", bytes(8 * len(kp)))
+    if co:
+        kp.foreach_get("co", co)
+    return co
 
 
 def read_keys(fcurve):
@@ -165,19 +197,22 @@ def read_keys(fcurve):
 
 def key_frames(fcurves, frame_range=None):
     """Sorted union of the key frames of several F-curves (None entries skipped), merged within
-    FRAME_EPS, optionally only those inside frame_range (inclusive)."""
-    frames = []
+    FRAME_EPS (a frame closer than that to the previous kept one is dropped), optionally only
+    those inside frame_range (inclusive, within FRAME_EPS)."""
+    frames = array("d")
     for fc in fcurves:
         if fc is not None:
             frames.extend(read_keys(fc)[0])
-    frames.sort()
-    out = []
-    for f in frames:
-        if out and f - out[-1] < FRAME_EPS:
-            continue
-        if frame_range is not None and not (frame_range[0] - FRAME_EPS <= f <= frame_range[1] + FRAME_EPS):
-            continue
-        out.append(f)
+    frames = sorted(frames)
+    if frame_range is not None:
+        lo, hi = frame_range
+        frames = frames[bisect.bisect_left(frames, lo - FRAME_EPS):bisect.bisect_right(frames, hi + FRAME_EPS)]
+    if not frames:
+        return []
+    out = [frames[0]]
+    for f in frames[1:]:  # merging needs the last kept frame: a loop over (few) source keys
+        if f - out[-1] >= FRAME_EPS:
+            out.append(f)
     return out
 
 
@@ -189,10 +224,10 @@ def _check_finite(func, name, values):
 def _frames_and_range(func, frames, frame_range):
     frames = array("d", frames)
     _check_finite(func, "frames", frames)
-    for a, b in zip(frames, frames[1:]):
-        if not b - a >= FRAME_EPS:
-            raise ValueError(_fname(func) + "frames must be strictly increasing (by at least "
-                             "FRAME_EPS = %g), got %r then %r" % (FRAME_EPS, a, b))
+    if len(frames) > 1 and min(map(operator.sub, frames[1:], frames[:-1])) < FRAME_EPS:
+        k = next(i for i in range(len(frames) - 1) if not frames[i + 1] - frames[i] >= FRAME_EPS)
+        raise ValueError(_fname(func) + "frames must be strictly increasing (by at least "
+                         "FRAME_EPS = %g), got %r then %r" % (FRAME_EPS, frames[k], frames[k + 1]))
     if frame_range is None:
         if not frames:
             raise ValueError(_fname(func) + "no frames and no frame_range")
@@ -223,91 +258,163 @@ def _get(kp, attr, n, width, typecode):
     return out
 
 
-def _fill(arr, width, ranges, columns):
-    """arr (flat, `width` per key): key slots ranges[r] = (first, count) get the next `count`
-    rows of `columns` (one sequence per component, or a scalar for all)."""
-    j = 0
-    for first, cnt in ranges:
+def _take(arr, width, idx):
+    """Rows idx (a list of row numbers) of a flat array with `width` values per row."""
+    out = array(arr.typecode, bytes(arr.itemsize * width * len(idx)))
+    if len(idx) == 1:
+        out[:] = arr[width * idx[0]:width * idx[0] + width]
+    elif idx:
         for c in range(width):
-            col = columns[c]
-            if isinstance(col, (int, float, bool)):
-                arr[width * first + c:width * (first + cnt):width] = array(arr.typecode, [col]) * cnt
-            else:
-                arr[width * first + c:width * (first + cnt):width] = array(arr.typecode, col[j:j + cnt])
-        j += cnt
+            out[c::width] = array(arr.typecode, operator.itemgetter(*idx)(arr[c::width]))
+    return out
 
 
-def _replace_one(fc, frames_f, column_f, lo, hi, ipo_value):
-    """Delete fc's keys inside [lo, hi] (within FRAME_EPS), insert (frames_f, column_f), and
-    restore the handles of every kept key (see replace_keys).
+# What _replace_one writes per key besides co and the handles: (attribute, typecode, width).
+# interpolation / easing / type are enums, which foreach_get/set pass as their integer values.
+_BULK_ATTRS = (("interpolation", "i", 1), ("easing", "i", 1), ("type", "i", 1),
+               ("back", "f", 1), ("amplitude", "f", 1), ("period", "f", 1),
+               ("select_control_point", "b", 1), ("select_left_handle", "b", 1),
+               ("select_right_handle", "b", 1))
 
-    The keys inside the range are reused as slots for the new ones (a re-bake of the same frames
-    removes and adds nothing); only the surplus is removed, or the shortfall added, so the cost
-    is a few bulk foreach_get/set over the curve whatever the counts."""
+
+def _new_key_values(attr, ipo_value):
+    if attr == "interpolation":
+        return ipo_value
+    if attr.startswith("select_"):
+        return 1  # new keys selected, as keyframe_insert leaves them
+    return _NEW_KEY[attr]
+
+
+def _replace_one(fc, frames, column, lo, hi, ipo_value, co=None):
+    """Delete fc's keys inside [lo, hi] (within FRAME_EPS), insert (frames, column), and
+    restore every kept key exactly (see replace_keys).
+
+    Two layouts, both ending sorted [kept before the range][new keys][kept after the range]:
+    - rebuild: clear the curve and add all keys in that order, kept ones copied from bulk reads
+      of every attribute. Added keys come with auto-clamped handle types (Blender's
+      ED_keyframes_add), so only kept keys of another handle type are set per key (after one
+      read per kept key).
+    - in place (sorted curve only): the range's old keys become the new ones; their handle types
+      are reset per key and any surplus is removed per key. Used only when that touches fewer
+      keys than a rebuild and when nothing must move: fc.update() sorts with a bubble sort, and a
+      key added at the end that belongs before k later keys costs k passes over the curve.
+    A first bake or a whole-range rebake therefore touches no key in Python at all.
+    co: the curve's current keys (_read_co), if the caller has read them already.
+    """
     kp = fc.keyframe_points
-    n_old = len(kp)
-    co = _get(kp, "co", n_old, 2, "f")
-    old_frames = co[0::2]
+    if co is None:
+        co = _read_co(fc)
+    n_old, n_new = len(co) // 2, len(frames)
     lo_e, hi_e = lo - FRAME_EPS, hi + FRAME_EPS
-    inside = [i for i, f in enumerate(old_frames) if lo_e <= f <= hi_e]
-    kept = sorted((i for i, f in enumerate(old_frames) if not lo_e <= f <= hi_e), key=lambda i: old_frames[i])
-    hl = _get(kp, "handle_left", n_old, 2, "f")
-    hr = _get(kp, "handle_right", n_old, 2, "f")
-    n_new, m = len(frames_f), len(inside)
-    contiguous = not inside or inside[-1] - inside[0] == m - 1
-    if not kept and m:  # the whole curve is replaced (a first bake, a full re-bake): start empty
-        kp.clear()
-        inside, m = [], 0
-    elif not contiguous:  # an unsorted curve: no block to reuse; remove all inside keys
-        for i in reversed(inside):
-            kp.remove(kp[i], fast=True)  # fast: no handle recalculation per removal
-        inside, m = [], 0
-    reuse = min(m, n_new)
-    for i in reversed(inside[reuse:]):  # surplus old keys; back to front keeps indices valid
-        kp.remove(kp[i], fast=True)
-    ranges = [(inside[0], reuse)] if reuse else []
-    if n_new > reuse:
-        base = len(kp)
-        kp.add(n_new - reuse)
-        ranges.append((base, n_new - reuse))
-    if n_new:
-        n = len(kp)
-        # (No handle positions: the new keys' handles are auto-clamped, so update() computes them.)
-        arr = _get(kp, "co", n, 2, "f")
-        _fill(arr, 2, ranges, (frames_f, column_f))
+    order = None
+    if n_old:
+        old_frames = co[0::2]
+        if _is_sorted(old_frames):
+            sorted_frames = old_frames
+        else:
+            order = sorted(range(n_old), key=old_frames.__getitem__)  # stable: ties keep order
+            sorted_frames = array("f", operator.itemgetter(*order)(old_frames)) if n_old > 1 else old_frames
+        a = bisect.bisect_left(sorted_frames, lo_e)    # first key at or after lo - FRAME_EPS
+        b = bisect.bisect_right(sorted_frames, hi_e)   # first key after hi + FRAME_EPS
+    else:
+        a = b = 0
+    m = b - a                      # old keys inside the range
+    kept = n_old - m
+    n_after = n_old - b
+    total = kept + n_new
+    in_place = order is None and m < kept and (n_new <= m or n_after == 0)
+
+    if kept:
+        hl = _get(kp, "handle_left", n_old, 2, "f")
+        hr = _get(kp, "handle_right", n_old, 2, "f")
+        if order is None:
+            before_hl, after_hl = hl[:2 * a], hl[2 * b:]
+            before_hr, after_hr = hr[:2 * a], hr[2 * b:]
+        else:
+            kidx = order[:a] + order[b:]
+            khl, khr = _take(hl, 2, kidx), _take(hr, 2, kidx)
+            before_hl, after_hl = khl[:2 * a], khl[2 * a:]
+            before_hr, after_hr = khr[:2 * a], khr[2 * a:]
+
+    if in_place:
+        reuse = min(m, n_new)
+        # Reused slots: the new keys' handle types (an old key of the range may have had others).
+        auto = _NEW_KEY_NAMES["handle_type"]
+        slots = list(map(kp.__getitem__, range(a, a + reuse)))
+        for attr in ("handle_left_type", "handle_right_type"):
+            list(map(setattr, slots, itertools.repeat(attr, reuse), itertools.repeat(auto, reuse)))
+        del slots
+        for i in range(b - 1, a + reuse - 1, -1):  # the surplus, back to front: indices stay valid
+            kp.remove(kp[i], fast=True)            # fast: no handle recalculation per removal
+        if n_new > reuse:                          # n_after == 0 here: added at the end, in order
+            kp.add(n_new - reuse)
+        # The layout now: old rows [0, a), the n_new slots, old rows [b, n_old). In float32,
+        # converting only the new block (here n_new < kept).
+        block = array("f", bytes(8 * n_new))
+        block[0::2] = array("f", frames.tolist())
+        block[1::2] = array("f", column.tolist())
+        kp.foreach_set("co", co[:2 * a] + block + co[2 * b:])
+        span = slice(a, a + n_new)
+        for attr, tc, _w in _BULK_ATTRS:
+            arr = _get(kp, attr, total, 1, tc)
+            new = array(tc, [_new_key_values(attr, ipo_value)]) * n_new
+            if arr[span] != new:  # a re-bake's slots usually hold these values already
+                arr[span] = new
+                kp.foreach_set(attr, arr)
+    else:
+        if kept:
+            # Everything of the kept keys, read before the curve is cleared.
+            kidx = list(range(a)) + list(range(b, n_old)) if order is None else order[:a] + order[b:]
+            old = {attr: _get(kp, attr, n_old, w, tc) for attr, tc, w in _BULK_ATTRS}
+            # Handle types, one RNA read per kept key (no raw access); map() keeps it in C.
+            kkeys = list(map(kp.__getitem__, kidx))
+            ltypes = list(map(operator.attrgetter("handle_left_type"), kkeys))
+            rtypes = list(map(operator.attrgetter("handle_right_type"), kkeys))
+            del kkeys  # they point into the array that clear() frees
+            kco = co if order is None else _take(co, 2, order)
+        if n_old:
+            kp.clear()
+        if total:
+            kp.add(total)
+        # In double: RNA rounds to float32 as it stores (as array('f') would), and building the
+        # new block from the caller's doubles needs no conversion pass in Python.
+        arr = array("d", bytes(16 * total))
+        if kept:
+            arr[:2 * a] = array("d", kco[:2 * a].tolist())
+            arr[2 * (a + n_new):] = array("d", kco[2 * b:].tolist())
+        arr[2 * a:2 * (a + n_new):2] = frames
+        arr[2 * a + 1:2 * (a + n_new):2] = column
         kp.foreach_set("co", arr)
-        # Handle types have no raw access in RNA (foreach_get reads zeros, foreach_set does
-        # nothing), so a reused slot gets them per key; added keys already have auto-clamped ones.
-        for i in range(inside[0], inside[0] + reuse) if reuse else ():
-            k = kp[i]
-            k.handle_left_type = k.handle_right_type = _NEW_KEY_NAMES["handle_type"]
-        for attr, value in (("interpolation", ipo_value),
-                            ("easing", _NEW_KEY["easing"]), ("type", _NEW_KEY["type"])):
-            arr = _get(kp, attr, n, 1, "i")
-            _fill(arr, 1, ranges, (value,))
-            kp.foreach_set(attr, arr)
-        for attr in ("back", "amplitude", "period"):
-            arr = _get(kp, attr, n, 1, "f")
-            _fill(arr, 1, ranges, (_NEW_KEY[attr],))
-            kp.foreach_set(attr, arr)
-        for attr in ("select_control_point", "select_left_handle", "select_right_handle"):
-            arr = _get(kp, attr, n, 1, "b")
-            _fill(arr, 1, ranges, (1,))
-            kp.foreach_set(attr, arr)
-    # Sorts the keys by frame and recalculates auto handles (the new keys' and their neighbours').
+        if kept:
+            kp.foreach_set("handle_left", before_hl + array("f", bytes(8 * n_new)) + after_hl)
+            kp.foreach_set("handle_right", before_hr + array("f", bytes(8 * n_new)) + after_hr)
+        for attr, tc, w in _BULK_ATTRS:
+            value = _new_key_values(attr, ipo_value)
+            if not kept and value == _ADDED_KEY[attr]:
+                continue  # keyframe_points.add already gave every key this value
+            new = array(tc, [value]) * n_new
+            if kept:
+                src = old[attr] if order is None else _take(old[attr], 1, order)
+                new = src[:a] + new + src[b:]
+            kp.foreach_set(attr, new)
+        if kept:
+            # Kept keys sit at rows 0..a-1 and a+n_new..total-1 of the new layout.
+            # Added keys are auto-clamped; set the kept keys of other types (usually few).
+            auto = _NEW_KEY_NAMES["handle_type"]
+            for i in itertools.compress(range(kept), map(operator.or_, map(operator.ne, ltypes, itertools.repeat(auto)),
+                                                         map(operator.ne, rtypes, itertools.repeat(auto)))):
+                k = kp[i if i < a else i + n_new]
+                k.handle_left_type, k.handle_right_type = ltypes[i], rtypes[i]
+    # Recalculates auto handles (the new keys' and their neighbours'); the keys are already in
+    # order, so its sort moves nothing.
     fc.update()
     # Kept keys get their handles back exactly: a key outside the range keeps its shape even when
-    # Blender's auto-handle recalculation would have moved it because a neighbour changed. After
-    # the sort, the kept keys are the ones before the range, then the new keys, then the rest.
+    # Blender's auto-handle recalculation moved it because a neighbour changed.
     if kept:
-        total = len(kp)
         nhl = _get(kp, "handle_left", total, 2, "f")
         nhr = _get(kp, "handle_right", total, 2, "f")
-        n_before = sum(1 for i in kept if old_frames[i] < lo)
-        for rank, i in enumerate(kept):
-            dst = rank if rank < n_before else rank + n_new
-            nhl[2 * dst:2 * dst + 2] = hl[2 * i:2 * i + 2]
-            nhr[2 * dst:2 * dst + 2] = hr[2 * i:2 * i + 2]
+        nhl[:2 * a], nhl[2 * (a + n_new):] = before_hl, after_hl
+        nhr[:2 * a], nhr[2 * (a + n_new):] = before_hr, after_hr
         kp.foreach_set("handle_left", nhl)
         kp.foreach_set("handle_right", nhr)
 
@@ -343,11 +450,17 @@ def replace_keys(fcurves, frames, values, count, frame_range=None, interpolation
         raise ValueError(_fname(func) + "values has %d entries, expected %d frames x %d = %d"
                          % (len(values), n, count, n * count))
     _check_finite(func, "values", values)
+    _replace_validated(fcurves, frames, values, count, lo, hi, interpolation)
+
+
+def _replace_validated(fcurves, frames, values, count, lo, hi, interpolation, cos=None):
+    """replace_keys after its checks (frames increasing inside [lo, hi], values n*count).
+    cos: per curve its current keys (_read_co) if already read, else None."""
     ipo_value = _enum_value("interpolation", interpolation)
     _init_new_key_defaults()
-    frames_f = array("f", frames)
     for i, fc in enumerate(fcurves):
-        _replace_one(fc, frames_f, array("f", values[i::count]), lo, hi, ipo_value)
+        _replace_one(fc, frames, values[i::count], lo, hi, ipo_value,
+                     cos[i] if cos is not None else None)
 
 
 # --------------------------------------------------------------------------------------------
@@ -503,40 +616,55 @@ def _current_value(pb, mode):
     return tuple(getattr(pb, prop))
 
 
-def _channel_values(obj, pb, mode, frames):
-    """Evaluate the bone's `mode` rotation curves at frames (flat n*count); missing curves read as
-    the pose bone's current value. fcurve.evaluate() includes the curve's modifiers, like Blender."""
+def _mode_fcurves(obj, pb, mode):
+    """The bone's existing F-curves of `mode`'s channels (None where missing; all None without
+    an action)."""
     prop, count = rotation_prop(mode)
     action = obj.animation_data.action if obj.animation_data else None
-    fcs = channel_fcurves(action, bone_path(pb.name, prop), count, create=False) if action else [None] * count
+    if action is None:
+        return [None] * count
+    return channel_fcurves(action, bone_path(pb.name, prop), count, create=False)
+
+
+def _channel_values(obj, pb, mode, frames, fcs=None):
+    """Evaluate the bone's `mode` rotation curves at frames (flat n*count); missing curves read as
+    the pose bone's current value. fcurve.evaluate() includes the curve's modifiers, like Blender.
+    fcs: the curves if the caller has looked them up already."""
+    _prop, count = rotation_prop(mode)
+    if fcs is None:
+        fcs = _mode_fcurves(obj, pb, mode)
     current = _current_value(pb, mode)
     n = len(frames)
     out = array("d", bytes(8 * n * count))
     for i, fc in enumerate(fcs):
         if fc is None:
-            for k in range(n):
-                out[k * count + i] = current[i]
+            out[i::count] = array("d", [current[i]]) * n
         else:
-            ev = fc.evaluate
-            for k in range(n):
-                out[k * count + i] = ev(frames[k])
+            out[i::count] = array("d", map(fc.evaluate, frames))  # evaluated in C, key by key
     return out
 
 
-def _anchor(obj, pb, mode, lo, frames):  # noqa: D401 (see rotation_anchor)
+def _anchor(obj, pb, mode, lo, frames, fcs=None, cos=None):  # noqa: D401 (see rotation_anchor)
     """The bone's `mode` rotation value to stay continuous with when writing from frame `lo` on:
-    its curves evaluated at their last key before lo; else (no key before) at the first written
-    frame if curves exist; else None."""
-    prop, count = rotation_prop(mode)
-    action = obj.animation_data.action if obj.animation_data else None
-    if action is None:
-        return None
-    fcs = channel_fcurves(action, bone_path(pb.name, prop), count, create=False)
+    its curves evaluated at their last key before lo (- FRAME_EPS); else (no key before) at the
+    first written frame if curves exist; else None. fcs: the mode's curves, if looked up; cos:
+    their keys (_read_co, None for a missing curve), if read."""
+    if fcs is None:
+        fcs = _mode_fcurves(obj, pb, mode)
     if all(fc is None for fc in fcs):
         return None
-    before = [f for f in key_frames(fcs) if f < lo - FRAME_EPS]
-    at = before[-1] if before else (frames[0] if len(frames) else lo)
-    return _channel_values(obj, pb, mode, [at])
+    last = None
+    for j, fc in enumerate(fcs):
+        if fc is None:
+            continue
+        fr = (cos[j] if cos is not None else _read_co(fc))[0::2]
+        if not _is_sorted(fr):  # written through RNA without update(): find it all the same
+            fr = sorted(fr)
+        i = bisect.bisect_left(fr, lo - FRAME_EPS)
+        if i and (last is None or fr[i - 1] > last):
+            last = fr[i - 1]
+    at = last if last is not None else (frames[0] if len(frames) else lo)
+    return _channel_values(obj, pb, mode, [at], fcs)
 
 
 def rotation_anchor(obj, bone_name, mode, frame_start, frames=()):
@@ -545,6 +673,19 @@ def rotation_anchor(obj, bone_name, mode, frame_start, frames=()):
     pb = _pose_bone(obj, bone_name, "rotation_anchor")
     rotation_prop(mode)
     return _anchor(obj, pb, mode, float(frame_start), array("d", frames))
+
+
+# |q| within this of 1 counts as unit: MR_UNIT_EPS of marey.h, the same "unit" everywhere.
+UNIT_EPS = 1e-5
+
+
+def _check_unit(func, q):
+    """Every quaternion of the flat n*4 array q has |q| within UNIT_EPS of 1 (math.hypot per
+    quaternion, called from C by map)."""
+    norms = array("d", map(math.hypot, q[0::4], q[1::4], q[2::4], q[3::4]))
+    if norms and (min(norms) < 1.0 - UNIT_EPS or max(norms) > 1.0 + UNIT_EPS):
+        k = next(i for i, v in enumerate(norms) if not abs(v - 1.0) <= UNIT_EPS)
+        raise ValueError(_fname(func) + "quaternion %d is not unit (|q| = %g)" % (k, norms[k]))
 
 
 def write_bone_rotation(obj, bone_name, frames, quats, frame_range=None, mode=None,
@@ -577,13 +718,13 @@ def write_bone_rotation(obj, bone_name, frames, quats, frame_range=None, mode=No
     if len(q) != 4 * n:
         raise ValueError(_fname(func) + "quats has %d entries, expected 4 x %d frames" % (len(q), n))
     _check_finite(func, "quats", q)
-    for k in range(0, len(q), 4):
-        norm = _marey.quat_norm(q[k:k + 4])
-        if abs(norm - 1.0) > 1e-5:  # MR_UNIT_EPS of marey.h: the same "unit" everywhere
-            raise ValueError(_fname(func) + "quaternion %d is not unit (|q| = %g)" % (k // 4, norm))
+    _check_unit(func, q)
 
     prop, count = rotation_prop(mode)
-    anchor = _anchor(obj, pb, mode, lo, frames) if n else None
+    # Curves looked up and their keys read once: the anchor and the write use the same.
+    fcs = _mode_fcurves(obj, pb, mode)
+    cos = [_read_co(fc) if fc is not None else array("f") for fc in fcs]
+    anchor = _anchor(obj, pb, mode, lo, frames, fcs, cos) if n else None
     if n == 0:
         values = q
     elif mode == "QUATERNION":
@@ -604,8 +745,9 @@ def write_bone_rotation(obj, bone_name, frames, quats, frame_range=None, mode=No
 
     action = ensure_action(obj)
     path = bone_path(bone_name, prop)
-    fcs = channel_fcurves(action, path, count, group=bone_name, create=True)
-    replace_keys(fcs, frames, values, count, frame_range=(lo, hi), interpolation=interpolation)
+    if any(fc is None for fc in fcs):
+        fcs = channel_fcurves(action, path, count, group=bone_name, create=True)
+    _replace_validated(fcs, frames, values, count, lo, hi, interpolation, cos)
     switched = pb.rotation_mode != mode
     if switched:
         pb.rotation_mode = mode
@@ -625,7 +767,14 @@ def read_bone_rotation(obj, bone_name, frames, mode=None):
     _check_finite(func, "frames", frames)
     if not frames:
         return array("d")
-    return _to_quats(_channel_values(obj, pb, mode, frames), mode)
+    values = _channel_values(obj, pb, mode, frames)
+    if not all(map(math.isfinite, values)):
+        prop, count = rotation_prop(mode)
+        k = next(i for i, v in enumerate(values) if not math.isfinite(v))
+        raise ValueError(_fname(func) + "bone %r: %s[%d] evaluates to %r at frame %g (a NaN or "
+                         "infinite key or modifier)" % (bone_name, prop, k % count, values[k],
+                                                        frames[k // count]))
+    return _to_quats(values, mode)
 
 
 # --------------------------------------------------------------------------------------------

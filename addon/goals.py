@@ -9,13 +9,16 @@ one IK tree.
 
 Sampling is one pass over the frames: frame_set per frame (drivers, parents and constraints of
 the targets all evaluate as Blender evaluates them), then the targets' world matrices are brought
-into the armature's space with that frame's matrix_world inverse. The IK constraints are muted
-while sampling so Blender does not solve what marey is about to solve.
+into the armature's space with that frame's matrix_world inverse. While sampling, the rig's
+constraints are muted when no sampled value can depend on them (sampling_plan): Blender then
+does not solve what marey is about to solve.
 """
 import math
 import time
 from array import array
 from contextlib import contextmanager
+
+import bpy
 
 from .rig import POSE_STRIDE, PoseReader, RigError
 
@@ -150,6 +153,35 @@ def explicit_goal(rig, bone, chain, target, subtarget="", use_tail=True):
     return Goal(rig, bone, tip, True, int(chain), target, subtarget)
 
 
+# Blender's default IK iterations (bConstraint IK "iterations"); a constraint left at it says
+# nothing about what the user wants from marey's solver.
+BLENDER_DEFAULT_ITERATIONS = 500
+
+
+def goal_notes(rig, goals, max_iterations):
+    """What of the goals' Blender settings marey does not follow, one sentence each (for the
+    operators' reports and summaries; empty when everything is honoured).
+
+    Honoured (passed to the core): target, subtarget, pole target and subtarget, pole_angle,
+    chain_count, use_tail, use_stretch, weight, use_rotation, orient_weight, influence, and the
+    bones' lock_ik_*, ik limits, ik_stiffness_* and ik_stretch. Not followed: the constraint's
+    `iterations` (Blender's solver's iteration cap; marey stops at its tolerance or at the
+    operator's Max Iterations) and the iTaSC solver's own settings (marey solves every constraint
+    as the Standard solver defines it)."""
+    notes = []
+    solver = getattr(rig.obj.pose, "ik_solver", "LEGACY")
+    if solver != 'LEGACY' and any(g.constraint is not None for g in goals):
+        notes.append("armature '%s' uses Blender's %s IK solver: marey solves its constraints as "
+                     "Blender's Standard solver defines them" % (rig.obj.name, solver))
+    custom = sorted({g.iterations for g in goals
+                     if g.constraint is not None and g.iterations != BLENDER_DEFAULT_ITERATIONS})
+    if custom:
+        notes.append("the constraints' iterations (%s) are not used: marey iterates to its "
+                     "tolerance, at most Max Iterations (%d) per frame"
+                     % (", ".join(str(i) for i in custom), max_iterations))
+    return notes
+
+
 def check_goals(rig, goals):
     if not goals:
         raise GoalError("armature '%s' has no IK constraint with a target, and no goal was given"
@@ -179,6 +211,11 @@ def muted(constraints):
     finally:
         for con, was in saved:
             con.mute = was
+
+
+@contextmanager
+def _nothing():
+    yield 0
 
 
 @contextmanager
@@ -234,21 +271,274 @@ def check_finite(goals, frames, targets):
             raise GoalError("%s: its target is not finite at frame %g" % (goals[g].label, frames[f]))
 
 
-def sample(scene, rig, goals, frames, progress=None, mute=True, times=None):
+def pose_bones_needed(rig, goals):
+    """Skeleton indices whose basis a solve of `goals` reads: every chain bone and all their
+    ancestors (a bone's pose matrix depends on nothing else). Sorted, parents first."""
+    needed = set()
+    for g in goals:
+        for i in g.bones:
+            while i >= 0 and i not in needed:
+                needed.add(i)
+                i = rig.parents[i]
+    return sorted(needed)
+
+
+# --- what the sampled values depend on -----------------------------------------------------
+#
+# Sampling reads two things per frame: the pose bones' basis channels (animation and drivers,
+# before any constraint) and the targets' and poles' matrices. Constraints on the rig change
+# neither, except through a dependency: a target parented to, constrained by, or driven from a
+# bone the constraints move, or a driver on the rig reading such a bone. Without one, muting the
+# rig's constraints for the sampling pass changes no sampled number and saves Blender from
+# evaluating them (its IK above all) at every frame_set. Likewise an object that neither the rig
+# nor any target or pole reads can be left out of the evaluation altogether (a character's
+# deformed meshes, other rigs). The walk below follows every reference an object's state can
+# read (parent, constraint and modifier object pointers, driver variables) and is conservative:
+# a reference it cannot judge counts as a dependency.
+#
+# A reference is (ID, sub): sub a bone name (that bone's pose matrix), "" (the object's matrix)
+# or None (everything of it: geometry, the whole pose).
+
+# Constraint pointers whose bone is named by a sibling string property.
+_SUBTARGET_OF = {"target": "subtarget", "pole_target": "pole_subtarget",
+                 "space_object": "space_subtarget"}
+
+
+def _object_pointers(struct):
+    """(property name, object) of every non-empty Object pointer of a constraint or modifier."""
+    found = []
+    for prop in struct.bl_rna.properties:
+        if prop.type == 'POINTER' and getattr(prop.fixed_type, "identifier", "") == 'Object':
+            value = getattr(struct, prop.identifier, None)
+            if value is not None:
+                found.append((prop.identifier, value))
+    return found
+
+
+def _constraint_refs(constraints):
+    """References that live (unmuted) constraints read. A non-armature target counts whole
+    (vertex groups, surfaces and paths read its geometry)."""
+    refs = []
+    for con in constraints:
+        if con.mute:
+            continue
+        for name, obj in _object_pointers(con):
+            if obj.type == 'ARMATURE':
+                refs.append((obj, getattr(con, _SUBTARGET_OF[name], "") if name in _SUBTARGET_OF else ""))
+            else:
+                refs.append((obj, None))
+        for t in getattr(con, "targets", ()):  # the Armature constraint's bone list
+            if getattr(t, "target", None) is not None:
+                refs.append((t.target, getattr(t, "subtarget", "")))
+    return refs
+
+
+def _driver_refs(ids):
+    """References that the drivers of `ids` read (a property path counts as the whole ID)."""
+    refs = []
+    for idb in ids:
+        anim = getattr(idb, "animation_data", None)
+        if anim is None:
+            continue
+        for fc in anim.drivers:
+            if fc.mute:
+                continue
+            for var in fc.driver.variables:
+                for t in var.targets:
+                    if t.id is None:
+                        continue
+                    if var.type == 'SINGLE_PROP':
+                        refs.append((t.id, None))
+                    else:
+                        refs.append((t.id, getattr(t, "bone_target", "") or ""))
+    return refs
+
+
+def _object_refs(obj, sub):
+    """References the state `sub` of an object reads (see the comment above)."""
+    refs = []
+    if obj.parent is not None:
+        kind = obj.parent_type
+        if kind == 'BONE':
+            refs.append((obj.parent, obj.parent_bone))
+        elif kind in ('VERTEX', 'VERTEX_3'):
+            refs.append((obj.parent, None))
+        else:
+            refs.append((obj.parent, None if (kind == 'ARMATURE' and sub is None) else ""))
+    refs += _constraint_refs(obj.constraints)
+    ids = [obj]
+    if obj.data is not None:
+        ids.append(obj.data)
+        if getattr(obj.data, "shape_keys", None) is not None:
+            ids.append(obj.data.shape_keys)
+    refs += _driver_refs(ids)
+    if sub is None:
+        refs += [(o, None) for mod in obj.modifiers for _, o in _object_pointers(mod)]
+        if obj.type == 'ARMATURE' and obj.pose is not None:
+            for pb in obj.pose.bones:
+                refs += _constraint_refs(pb.constraints)
+    elif sub and obj.type == 'ARMATURE':
+        bone = obj.pose.bones.get(sub)
+        while bone is not None:
+            refs += _constraint_refs(bone.constraints)
+            bone = bone.parent
+    return refs
+
+
+class _Dependencies:
+    """Does a reference read a bone of the rig for which `bone_moves(name)` is true?
+
+    bone_moves decides which bones count: those the solve moves (chains and their descendants)
+    to decide whether the IK may be muted, or all of them to decide whether the rig's pose is
+    read at all."""
+
+    def __init__(self, rig, bone_moves):
+        self.rig = rig
+        self.bone_moves = bone_moves
+        self.seen = {}
+
+    def reads(self, idb, sub=""):
+        key = (idb.as_pointer(), sub)
+        if key in self.seen:
+            return self.seen[key]
+        self.seen[key] = False  # a cycle adds nothing new; Blender breaks it too
+        result = self._reads(idb, sub)
+        self.seen[key] = result
+        return result
+
+    def _reads(self, idb, sub):
+        rig_obj = self.rig.obj
+        if idb == rig_obj.data:
+            return True  # a driver reading the armature data: not worth judging
+        if not isinstance(idb, bpy.types.Object):
+            return False  # meshes' data, scenes, materials...: no bone matrix behind them
+        if idb == rig_obj:
+            if sub is None:
+                return True  # the whole pose (an Armature modifier, a property path)
+            if sub:
+                bone = rig_obj.pose.bones.get(sub)
+                if bone is None:
+                    return True
+                while bone is not None:
+                    if self.bone_moves(bone.name):
+                        return True
+                    bone = bone.parent
+        return any(self.reads(t, s) for t, s in _object_refs(idb, sub))
+
+
+def objects_needed(rig, goals):
+    """as_pointer() of every object whose evaluation a sampling pass may read: the rig, the
+    targets and poles, and everything they reference, transitively (whole objects: geometry,
+    every bone)."""
+    needed = set()
+    todo = [rig.obj] + [t for t, _ in _goal_refs(goals)]
+    while todo:
+        obj = todo.pop()
+        if not isinstance(obj, bpy.types.Object) or obj.as_pointer() in needed:
+            continue
+        needed.add(obj.as_pointer())
+        todo += [t for t, _ in _object_refs(obj, None)]
+    return needed
+
+
+@contextmanager
+def left_out(view_layer, keep):
+    """Disable in viewports (hide_viewport) every object of view_layer that is not in `keep`
+    (as_pointer() values) while the block runs, so frame_set does not evaluate it; restore every
+    flag and the selection (disabling deselects) after, whatever happens. Objects in another
+    mode than OBJECT (edit, pose, sculpt) and linked ones are left alone."""
+    saved = []
+    try:
+        for obj in view_layer.objects:
+            if (obj.as_pointer() in keep or obj.hide_viewport or obj.mode != 'OBJECT'
+                    or obj.library is not None):  # linked objects cannot be changed
+                continue
+            selected = obj.select_get(view_layer=view_layer)
+            try:
+                obj.hide_viewport = True
+            except (AttributeError, TypeError, RuntimeError):
+                continue  # not editable here (a library override...): it is simply evaluated
+            saved.append((obj, selected))
+        yield len(saved)
+    finally:
+        for obj, _ in saved:
+            obj.hide_viewport = False
+        for obj, selected in saved:
+            if selected:
+                obj.select_set(True, view_layer=view_layer)
+
+
+def _goal_refs(goals):
+    refs = []
+    for g in goals:
+        refs.append((g.target, g.subtarget))
+        if g.pole_target is not None:
+            refs.append((g.pole_target, g.pole_subtarget))
+    return refs
+
+
+def sampling_plan(rig, goals):
+    """Which constraints of the rig the sampling pass may mute, and why not more.
+
+    Returns (constraints to mute, reason or None): every live constraint of the rig's pose bones
+    when nothing sampled reads the rig's pose; else its live IK constraints when nothing sampled
+    reads a bone they move (chain bones and their descendants); else nothing (the reason says
+    which goal depends on the solve), and Blender's own evaluation gives the targets."""
+    obj = rig.obj
+    moved = set()
+    for i in chain_bones(goals):
+        moved.add(rig.names[i])
+    for b in obj.data.bones:  # descendants of moved bones move with them
+        if any(p.name in moved for p in b.parent_recursive):
+            moved.add(b.name)
+    refs = _goal_refs(goals) + _driver_refs((obj, obj.data))
+    live = [c for pb in obj.pose.bones for c in pb.constraints if not c.mute]
+    ik = [c for _, c in ik_constraints(obj, include_muted_by_marey=False)]
+    ik += [g.constraint for g in goals if g.constraint is not None and g.constraint not in ik]
+    any_bone = _Dependencies(rig, lambda name: True)
+    if not any(any_bone.reads(t, s) for t, s in refs):
+        return live + [c for c in ik if c not in live], None
+    solved = _Dependencies(rig, lambda name: name in moved)
+    for g in goals:
+        for what, t, s in (("target", g.target, g.subtarget),
+                           ("pole target", g.pole_target, g.pole_subtarget)):
+            if t is not None and solved.reads(t, s):
+                return [], ("%s: its %s depends on the bones the IK moves" % (g.label, what))
+    if any(solved.reads(t, s) for t, s in _driver_refs((obj, obj.data))):
+        return [], "a driver on armature '%s' reads the bones the IK moves" % obj.name
+    return ik, None
+
+
+def sample(scene, rig, goals, frames, progress=None, mute=True, times=None, info=None):
     """One pass over `frames`: returns (targets N*G*10, base poses N*n*10), float64.
 
-    The rig's IK constraints are muted while sampling (mute=True) and restored after; the scene's
-    frame is restored too. progress(k) is called after each frame when given; `times`, a list,
-    receives the seconds each frame_set took."""
+    mute=True: the constraints sampling_plan allows are muted while sampling (Blender then
+    evaluates neither marey's goals nor anything that cannot change a sampled value), and every
+    mute flag is restored exactly afterwards, whatever happens; mute='ik': only the rig's IK
+    constraints, when allowed (compare_ik times Blender without IK but with everything else);
+    mute=False: nothing. With mute=True, objects nothing sampled reads are also left out of the
+    evaluation (left_out) and restored. The scene's frame is restored too. progress(k) is called after each
+    frame when given; `times`, a list, receives the seconds each frame_set took; `info`, a dict,
+    receives 'muted' (how many constraints were muted), 'unmuted_because' (None or why the IK
+    stayed live) and 'left_out' (how many objects were not evaluated)."""
     targets = array('d')
-    reader = PoseReader(rig)
-    cons = [g.constraint for g in goals if g.constraint is not None] if mute else []
-    # Also mute the rig's other live IK constraints (not goals here): they must not move bones.
-    if mute:
-        cons += [c for _, c in ik_constraints(rig.obj, include_muted_by_marey=False) if c not in cons]
+    reader = PoseReader(rig, pose_bones_needed(rig, goals))
+    cons, reason = sampling_plan(rig, goals) if mute else ([], None)
+    # compare_ik's mute='ik' times Blender's whole scene without IK: nothing is left out there
+    keep = objects_needed(rig, goals) if mute is True else None
+    if mute == 'ik' and cons:
+        ik = {id(c) for _, c in ik_constraints(rig.obj, include_muted_by_marey=False)}
+        ik |= {id(g.constraint) for g in goals if g.constraint is not None}
+        cons = [c for c in cons if id(c) in ik]
+    if info is not None:
+        info["muted"] = len(cons)
+        info["unmuted_because"] = reason
     old_frame, old_sub = scene.frame_current, scene.frame_subframe
+    view_layer = bpy.context.view_layer
     try:
-        with muted(cons):
+        with left_out(view_layer, keep) if keep is not None else _nothing() as n_out, muted(cons):
+            if info is not None:
+                info["left_out"] = n_out
             for k, f in enumerate(frames):
                 fi = int(math.floor(f))
                 t0 = time.perf_counter()
@@ -287,4 +577,5 @@ def frame_list(frame_start, frame_end, step):
 
 __all__ = ["Goal", "GoalError", "RigError", "POSE_STRIDE", "TARGET_STRIDE", "constraint_goals",
            "explicit_goal", "check_goals", "chain_bones", "stretch_bones", "muted", "unmuted",
-           "sample", "sample_current", "frame_list", "ik_constraints", "MUTED_PROP"]
+           "sample", "sample_current", "frame_list", "ik_constraints", "MUTED_PROP",
+           "pose_bones_needed", "sampling_plan", "goal_notes", "objects_needed", "left_out"]

@@ -75,10 +75,16 @@ class _MareyIK:
             return self._run(context)
         except (ValueError, TypeError, KeyError, OverflowError) as err:
             # RigError, GoalError and the core's ValueError / TypeError: an input problem.
-            self.report({'ERROR'}, "%s: %s" % (self.bl_idname, err))
+            self.report({'ERROR'}, "%s: %s" % (self._py_name(), err))
         except Exception as err:  # never a traceback in the UI; the message says what failed
-            self.report({'ERROR'}, "%s failed: %s: %s" % (self.bl_idname, type(err).__name__, err))
+            self.report({'ERROR'}, "%s failed: %s: %s" % (self._py_name(), type(err).__name__, err))
         return {'CANCELLED'}
+
+    def _py_name(self):
+        """'marey.bake_ik', as users call it (a registered instance's bl_idname reads
+        'MAREY_OT_bake_ik')."""
+        prefix, sep, name = self.bl_idname.partition("_OT_")
+        return prefix.lower() + "." + name if sep else self.bl_idname
 
     def _apply_scene_defaults(self, context):
         settings = getattr(context.scene, "marey", None)
@@ -162,10 +168,16 @@ class MAREY_OT_solve_ik(_MareyIK, bpy.types.Operator):
         if self.mute_constraints:
             _mute_goal_constraints(rig.obj, goal_list)
         context.view_layer.update()
-        self.report({'INFO'}, "Solved %d bone(s) in %.3f ms: %s, error %.3g (%.2g of the chain)"
+        self.report({'INFO'}, "Solved %d bone(s) in %.3f ms: %s, error %.3g (%.2g of the chain)%s"
                     % (len(moving), dt * 1e3, "converged" if result.converged else "NOT converged",
-                       result.position_error, result.position_error / length))
+                       result.position_error, result.position_error / length,
+                       _notes_text(G.goal_notes(rig, goal_list, self.max_iterations))))
         return {'FINISHED'}
+
+
+def _notes_text(notes):
+    """goals.goal_notes for the end of a report."""
+    return "".join("; note: %s" % note for note in notes)
 
 
 def _mute_goal_constraints(obj, goal_list):
@@ -178,6 +190,28 @@ def _mute_goal_constraints(obj, goal_list):
             g.constraint.mute = True
             keys.add(G.constraint_key(g.owner, g.constraint))
     obj[G.MUTED_PROP] = sorted(keys)
+
+
+class _Progress:
+    """window_manager.progress_begin / update / end around a block, ended whatever happens (wm
+    None: no progress shown). Looked up by name at each run, so tests can watch it."""
+
+    def __init__(self, wm, total):
+        self.wm, self.total = wm, total
+
+    def __enter__(self):
+        if self.wm is not None:
+            self.wm.progress_begin(0, self.total)
+        return self
+
+    def update(self, value):
+        if self.wm is not None:
+            self.wm.progress_update(value)
+
+    def __exit__(self, *exc):
+        if self.wm is not None:
+            self.wm.progress_end()
+        return False
 
 
 class _RangeOp(_MareyIK):
@@ -222,11 +256,11 @@ class MAREY_OT_bake_ik(_RangeOp, bpy.types.Operator):
         rig, goal_list, skel, moving, stretched, length = self._prepare(context)
         frames = self._frames()
         N, n = len(frames), rig.n
-        wm = context.window_manager
-        wm.progress_begin(0, N + len(moving))
-        try:
+        with _Progress(context.window_manager, N + len(moving)) as progress:
             t0 = time.perf_counter()
-            targets, base = G.sample(scene, rig, goal_list, frames, progress=wm.progress_update)
+            sampling = {}
+            targets, base = G.sample(scene, rig, goal_list, frames, info=sampling,
+                                     progress=lambda k: progress.update(k + 1))
             t1 = time.perf_counter()
             out = array('d', bytes(8 * N * n * 4))
             stats = array('d', bytes(8 * N * 4))
@@ -243,10 +277,8 @@ class MAREY_OT_bake_ik(_RangeOp, bpy.types.Operator):
                                            frame_range=frame_range, mode=mode)
                 if i in stretched:
                     _write_scale(curves, rig.obj, pb.name, frames, out_pose, n, i, frame_range)
-                wm.progress_update(N + k + 1)
+                progress.update(N + k + 1)
             t3 = time.perf_counter()
-        finally:
-            wm.progress_end()
         if self.mute_constraints:
             _mute_goal_constraints(rig.obj, goal_list)
         scene.frame_set(scene.frame_current)
@@ -260,13 +292,17 @@ class MAREY_OT_bake_ik(_RangeOp, bpy.types.Operator):
             "max_orientation_error": float(info.get("max_orientation_error", math.nan)),
             "mean_iterations": float(info.get("mean_iterations", math.nan)),
             "seconds": {"sample": t1 - t0, "solve": t2 - t1, "write": t3 - t2, "total": t3 - t0},
+            # how many of the rig's constraints sampling muted, or why its IK stayed live
+            "sampling": sampling,
+            "notes": G.goal_notes(rig, goal_list, self.max_iterations),
         }
         scene[BAKE_RESULT_PROP] = json.dumps(summary)
         self.report({'INFO'} if converged == N else {'WARNING'},
                     "Baked %d frame(s) of %d bone(s) in %.3f s (sample %.3f, solve %.3f, write %.3f); "
-                    "converged %d/%d, max error %.3g (%.2g of the chain)"
+                    "converged %d/%d, max error %.3g (%.2g of the chain)%s"
                     % (N, len(moving), t3 - t0, t1 - t0, t2 - t1, t3 - t2, converged, N,
-                       summary["max_position_error"], summary["max_position_error"] / length))
+                       summary["max_position_error"], summary["max_position_error"] / length,
+                       _notes_text(summary["notes"])))
         return {'FINISHED'}
 
 
@@ -314,8 +350,11 @@ class MAREY_OT_compare_ik(_RangeOp, bpy.types.Operator):
         if path:
             write_compare_csv(path, result)
             result["summary"]["csv"] = path
+        from . import goals as G
+        result["summary"]["notes"] = G.goal_notes(rig, goal_list, self.max_iterations)
         context.scene[COMPARE_RESULT_PROP] = json.dumps(result)
-        self.report({'INFO'}, compare_summary_line(result["summary"]))
+        self.report({'INFO'}, compare_summary_line(result["summary"])
+                    + _notes_text(result["summary"]["notes"]))
         return {'FINISHED'}
 
 
@@ -350,8 +389,9 @@ def compare_run(scene, rig, goal_list, skel, moving, frames, solver_kwargs, pref
                 wm=None):
     """Blender's IK frame by frame against marey's solve of the same goals.
 
-    1. marey: sample the goals with the IK constraints muted (the frame_set times of this pass are
-       Blender's cost without IK), one solve_frames call (its time / N is marey's per frame), and
+    1. marey: sample the goals with the IK constraints muted when nothing sampled depends on them
+       (goals.sampling_plan; the frame_set times of this pass are then Blender's cost without
+       IK), one solve_frames call (its time / N is marey's per frame), and
        the tips from marey's FK of the solution.
     2. Blender: the goals' constraints live, frame_set per frame (timed), tips and chain-bone
        rotations read from the pose bones.
@@ -360,12 +400,12 @@ def compare_run(scene, rig, goal_list, skel, moving, frames, solver_kwargs, pref
     from .rig import POSE_STRIDE
     _marey = _marey_mod()
     N, n, NG = len(frames), rig.n, len(goal_list)
-    if wm is not None:
-        wm.progress_begin(0, 2 * N)
-    try:
+    with _Progress(wm, 2 * N) as progress:
         muted_times = []
-        targets, base = G.sample(scene, rig, goal_list, frames, times=muted_times,
-                                 progress=(wm.progress_update if wm is not None else None))
+        sampling = {}
+        targets, base = G.sample(scene, rig, goal_list, frames, times=muted_times, mute='ik',
+                                 info=sampling,
+                                 progress=lambda k: progress.update(k + 1))
         out = array('d', bytes(8 * N * n * 4))
         out_pose = array('d', bytes(8 * N * n * POSE_STRIDE))
         stats = array('d', bytes(8 * N * 4))
@@ -389,13 +429,9 @@ def compare_run(scene, rig, goal_list, skel, moving, frames, solver_kwargs, pref
                                          for g in goal_list])
                     blender_rots.append([tuple(obj.pose.bones[rig.names[i]].matrix.to_quaternion())
                                          for i in moving])
-                    if wm is not None:
-                        wm.progress_update(N + k + 1)
+                    progress.update(N + k + 1)
         finally:
             scene.frame_set(old_frame, subframe=old_sub)
-    finally:
-        if wm is not None:
-            wm.progress_end()
 
     per = {c: [] for c in CSV_COLUMNS}
     for k, f in enumerate(frames):
@@ -430,6 +466,8 @@ def compare_run(scene, rig, goal_list, skel, moving, frames, solver_kwargs, pref
         "armature": rig.obj.name, "frames": N, "frame_start": frames[0], "frame_end": frames[-1],
         "goals": NG, "bones": len(moving), "chain_length": chain_length,
         "solver": solver_kwargs.get("method"), "marey_tips_from": MAREY_TIPS_FROM,
+        # None, or why the IK stayed live while sampling (then "without IK" includes it)
+        "ik_live_while_sampling_because": sampling.get("unmuted_because"),
         "blender": {
             "ms_per_frame": blender_ms, "ms_per_frame_without_ik": without_ms,
             "ik_ms_per_frame": blender_ms - without_ms,

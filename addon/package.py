@@ -1,16 +1,19 @@
 # SPDX-License-Identifier: GPL-3.0-or-later
 """Build marey's installable zip in one step.
 
-    /usr/bin/python3 addon/package.py [--out dist/] [--no-build] [--no-check]
+    /usr/bin/python3 addon/package.py [--out dist/] [--no-build] [--no-check] [--manifest PATH]
 
-1. builds the C core (`setup.py build_ext --inplace`) unless --no-build, or when the compiled
-   module is missing;
-2. checks that the compiled module imports in this Python (a broken binary is not packaged) and
-   that blender_manifest.toml's platforms include this machine's (the binary's);
+1. builds the C core (`setup.py build_ext --inplace`, in a private temporary build folder)
+   unless --no-build, or when the compiled module is missing or older than a C source;
+2. checks that the compiled module imports in this Python (a broken binary is not packaged),
+   and the manifest against what ships: id `marey`, Blender 4.2+, `platforms` exactly the
+   platform of the compiled module (read from the binary's own header: a platform listed without
+   its binary would install there and fail to import), and the same version as bl_info;
 3. writes dist/marey-<version>-<platform>.zip holding the folder `marey/`: every addon/*.py,
-   _marey.pyi, the compiled _marey*.so / .pyd, and blender_manifest.toml (from addon/, or the
-   repository root), no caches. Entries are sorted with fixed timestamps, so the same inputs give
-   the same zip bytes.
+   _marey.pyi, the compiled _marey*.so / .pyd, and blender_manifest.toml (kept at the repository
+   root, the design card; Blender 4.2+ reads it from the package root, so it is copied beside
+   __init__.py), no caches. Entries are sorted with fixed timestamps, so the same inputs give the
+   same zip bytes.
 
 Blender 3.4+ installs it with Preferences > Add-ons > Install (bpy.ops.preferences.addon_install);
 the folder name is the module name, `marey`. Prints the zip's path as its last line.
@@ -19,7 +22,6 @@ Runs in plain Python 3 (no bpy).
 import argparse
 import glob
 import os
-import platform
 import re
 import subprocess
 import sys
@@ -36,21 +38,89 @@ class PackageError(Exception):
     pass
 
 
-def platform_tag():
-    """This machine as Blender's extension platform names (linux-x64, macos-arm64, ...)."""
-    system = {"Linux": "linux", "Darwin": "macos", "Windows": "windows"}.get(platform.system())
-    machine = platform.machine().lower()
-    arch = {"x86_64": "x64", "amd64": "x64", "aarch64": "arm64", "arm64": "arm64"}.get(machine)
-    if system is None or arch is None:
-        raise PackageError("package.py: unsupported platform %s/%s" % (platform.system(), machine))
+# Blender's first version with extensions (and so with blender_manifest.toml).
+MANIFEST_MIN_BLENDER = (4, 2, 0)
+
+# Machine codes of the binary formats -> Blender's platform arch names. ELF e_machine: 62 x86-64,
+# 183 AArch64; Mach-O cputype: 0x01000007 x86-64, 0x0100000c arm64; PE machine: 0x8664 x86-64,
+# 0xaa64 arm64.
+_ELF_ARCH = {62: "x64", 183: "arm64"}
+_MACHO_ARCH = {0x01000007: "x64", 0x0100000C: "arm64"}
+_PE_ARCH = {0x8664: "x64", 0xAA64: "arm64"}
+
+
+def manifest_path(override=None):
+    """The manifest: `override`, else the repository root's (the design card's place)."""
+    candidates = [override] if override else [os.path.join(REPO, "blender_manifest.toml"),
+                                              os.path.join(HERE, "blender_manifest.toml")]
+    for p in candidates:
+        if os.path.isfile(p):
+            return p
+    raise PackageError("package.py: no manifest at %s" % " or ".join(candidates))
+
+
+def binary_platform(path):
+    """The Blender platform name (linux-x64, macos-arm64, windows-x64, ...) of a compiled module,
+    from its file header (ELF, Mach-O or PE), not from the machine that runs this script."""
+    with open(path, "rb") as fh:
+        head = fh.read(4096)
+    if head[:4] == b"\x7fELF":
+        order = "little" if head[5] == 1 else "big"
+        arch = _ELF_ARCH.get(int.from_bytes(head[18:20], order))
+        system = "linux"
+    elif head[:4] in (b"\xcf\xfa\xed\xfe", b"\xfe\xed\xfa\xcf"):
+        order = "little" if head[0] == 0xCF else "big"
+        arch = _MACHO_ARCH.get(int.from_bytes(head[4:8], order))
+        system = "macos"
+    elif head[:2] == b"MZ" and len(head) >= 64:
+        pe = int.from_bytes(head[60:64], "little")
+        arch = _PE_ARCH.get(int.from_bytes(head[pe + 4:pe + 6], "little")) if head[pe:pe + 4] == b"PE\0\0" else None
+        system = "windows"
+    else:
+        raise PackageError("package.py: %s is not an ELF, Mach-O or PE binary" % path)
+    if arch is None:
+        raise PackageError("package.py: %s is built for a %s architecture Blender has no platform "
+                           "name for" % (path, system))
     return "%s-%s" % (system, arch)
 
 
-def manifest_path():
-    for p in (os.path.join(REPO, "blender_manifest.toml"), os.path.join(HERE, "blender_manifest.toml")):
-        if os.path.isfile(p):
-            return p
-    raise PackageError("package.py: no blender_manifest.toml in addon/ or the repository root")
+def bl_info_of(path):
+    """addon/__init__.py's bl_info, read without importing it (it imports bpy)."""
+    import ast
+    with open(path, "rb") as fh:
+        tree = ast.parse(fh.read(), filename=path)
+    for node in tree.body:
+        if isinstance(node, ast.Assign) and any(getattr(t, "id", None) == "bl_info" for t in node.targets):
+            return ast.literal_eval(node.value)
+    raise PackageError("package.py: %s has no bl_info" % path)
+
+
+def _version_tuple(text):
+    try:
+        return tuple(int(x) for x in str(text).split("."))
+    except ValueError:
+        raise PackageError("package.py: %r is not a version like 4.2.0" % (text,))
+
+
+def check_manifest(manifest, tag, info):
+    """The manifest against what ships (see the module docstring); raises PackageError."""
+    name = "blender_manifest.toml"
+    if manifest.get("id") != PACKAGE:
+        raise PackageError("package.py: %s id is %r, expected %r" % (name, manifest.get("id"), PACKAGE))
+    if manifest.get("type") != "add-on":
+        raise PackageError("package.py: %s type is %r, expected 'add-on'" % (name, manifest.get("type")))
+    if _version_tuple(manifest.get("blender_version_min", "0")) < MANIFEST_MIN_BLENDER:
+        raise PackageError("package.py: %s blender_version_min is %r; manifests exist from Blender %s"
+                           % (name, manifest.get("blender_version_min"), ".".join(map(str, MANIFEST_MIN_BLENDER))))
+    plats = manifest.get("platforms")
+    if plats != [tag]:
+        raise PackageError("package.py: %s platforms are %s, but the package ships one compiled module, "
+                           "built for %s: list exactly [\"%s\"]" % (name, plats, tag, tag))
+    if _version_tuple(manifest.get("version", "0")) != tuple(info.get("version", ())):
+        raise PackageError("package.py: %s version %r differs from bl_info's %r"
+                           % (name, manifest.get("version"), info.get("version")))
+    if tuple(info.get("blender", (99,))) > (3, 4, 0):
+        raise PackageError("package.py: bl_info blender %r: marey supports Blender 3.4+" % (info.get("blender"),))
 
 
 def read_manifest(path):
@@ -88,8 +158,15 @@ def sources_newer_than(path):
 
 
 def build():
-    proc = subprocess.run([sys.executable, "setup.py", "build_ext", "--inplace"], cwd=REPO,
-                          stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    import shutil
+    import tempfile
+    # A private build folder: never the shared build/ temp another build may be using.
+    tmp = tempfile.mkdtemp(prefix="marey-package-build-")
+    try:
+        proc = subprocess.run([sys.executable, "setup.py", "build_ext", "--inplace", "-t", tmp], cwd=REPO,
+                              stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
     if proc.returncode != 0:
         raise PackageError("package.py: building the C core failed:\n" + proc.stdout[-4000:])
 
@@ -104,7 +181,7 @@ def check_import():
                            + (proc.stderr.strip().splitlines() or ["?"])[-1])
 
 
-def package_files():
+def package_files(manifest=None):
     """(path on disk, name in the zip) for everything shipped."""
     files = []
     for p in sorted(glob.glob(os.path.join(HERE, "*.py"))):
@@ -114,11 +191,11 @@ def package_files():
         files.append(stub)
     files += compiled_modules()
     out = [(p, PACKAGE + "/" + os.path.basename(p)) for p in files]
-    out.append((manifest_path(), PACKAGE + "/blender_manifest.toml"))
+    out.append((manifest_path(manifest), PACKAGE + "/blender_manifest.toml"))
     return sorted(set(out), key=lambda x: x[1])
 
 
-def make_zip(out_dir, do_build=True, do_check=True):
+def make_zip(out_dir, do_build=True, do_check=True, manifest=None):
     mods = compiled_modules()
     if do_build or not mods or sources_newer_than(mods[0]):
         if not do_build and mods:
@@ -133,20 +210,16 @@ def make_zip(out_dir, do_build=True, do_check=True):
                            % ", ".join(os.path.basename(m) for m in mods))
     if do_check:
         check_import()
-    manifest = read_manifest(manifest_path())
-    tag = platform_tag()
-    if manifest.get("id") != PACKAGE:
-        raise PackageError("package.py: blender_manifest.toml id is %r, expected %r" % (manifest.get("id"), PACKAGE))
-    plats = manifest.get("platforms")
-    if plats and tag not in plats:
-        raise PackageError("package.py: blender_manifest.toml platforms %s do not include %s, the "
-                           "compiled module's platform" % (plats, tag))
+    manifest_file = manifest_path(manifest)
+    manifest = read_manifest(manifest_file)
+    tag = binary_platform(mods[0])
+    check_manifest(manifest, tag, bl_info_of(os.path.join(HERE, "__init__.py")))
     version = manifest.get("version", "0")
     os.makedirs(out_dir, exist_ok=True)
     path = os.path.abspath(os.path.join(out_dir, "%s-%s-%s.zip" % (PACKAGE, version, tag)))
     tmp = path + ".tmp"
     with zipfile.ZipFile(tmp, "w", compression=zipfile.ZIP_DEFLATED) as zf:
-        for src, name in package_files():
+        for src, name in package_files(manifest_file):
             info = zipfile.ZipInfo(name, date_time=ZIP_DATE)
             info.compress_type = zipfile.ZIP_DEFLATED
             executable = name.endswith((".so", ".pyd"))
@@ -163,11 +236,13 @@ def main(argv=None):
     parser.add_argument("--no-build", action="store_true",
                         help="do not rebuild the C core (still built when missing or out of date)")
     parser.add_argument("--no-check", action="store_true", help="skip the import check of the module")
+    parser.add_argument("--manifest", help="manifest to ship (default: the repository's blender_manifest.toml)")
     args = parser.parse_args(argv)
     try:
-        path = make_zip(args.out, do_build=not args.no_build, do_check=not args.no_check)
-    except PackageError as e:
-        print(str(e), file=sys.stderr)
+        path = make_zip(args.out, do_build=not args.no_build, do_check=not args.no_check,
+                        manifest=args.manifest)
+    except (PackageError, OSError) as e:
+        print(str(e) if isinstance(e, PackageError) else "package.py: %s" % e, file=sys.stderr)
         return 1
     print(path)
     return 0

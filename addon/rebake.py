@@ -261,12 +261,16 @@ def rebake_bones(obj, bone_names, target_mode="QUATERNION", resample="KEYS", fra
                            % (name, dst_prop, fc.array_index, ", ".join(live)))
         plans.append((name, pb, keys, blo, bhi))
 
-    for k, (name, pb, keys, blo, bhi) in enumerate(plans):
-        if progress is not None:
-            progress(k)
+    # Then compute every bone's new track (reads only: a bad value found here, such as a NaN in
+    # a source curve, still leaves the action as it was) ...
+    tracks = []
+    for name, pb, keys, blo, bhi in plans:
         source_mode = pb.rotation_mode
         frames = keys if resample != "FRAMES" else _frame_grid(keys, blo, bhi)
-        quats = curves.read_bone_rotation(obj, name, frames, mode=source_mode)
+        try:
+            quats = curves.read_bone_rotation(obj, name, frames, mode=source_mode)
+        except ValueError as e:  # e.g. a NaN key: named by bone, channel and frame
+            raise _err(str(e).split(": ", 1)[-1] + "; fix or delete it first")
         max_err, unmet = 0.0, 0
         if resample == "SLERP":
             compat = None
@@ -274,6 +278,12 @@ def rebake_bones(obj, bone_names, target_mode="QUATERNION", resample="KEYS", fra
                 anchor = curves.rotation_anchor(obj, name, target_mode, blo, frames)
                 compat = tuple(anchor) if anchor is not None else tuple(pb.rotation_euler)
             frames, quats, max_err, unmet = _slerp_refine(frames, quats, target_mode, tolerance, compat)
+        tracks.append((name, source_mode, keys, blo, bhi, frames, quats, max_err, unmet))
+
+    # ... and only then write.
+    for k, (name, source_mode, keys, blo, bhi, frames, quats, max_err, unmet) in enumerate(tracks):
+        if progress is not None:
+            progress(k)
         info = curves.write_bone_rotation(obj, name, frames, quats, frame_range=(blo, bhi),
                                           mode=target_mode, interpolation=interpolation)
         results.append({"bone": name, "source_mode": source_mode, "target_mode": target_mode,
@@ -368,6 +378,10 @@ class MAREY_OT_rebake_rotation(bpy.types.Operator):
                                    self.tolerance, self.interpolation, progress=wm.progress_update)
         except (RebakeError, ValueError, TypeError) as e:
             self.report({"ERROR"}, str(e))
+            return {"CANCELLED"}
+        except Exception as e:  # a bug: still a report, never a traceback in the user's face
+            self.report({"ERROR"}, "rebake_rotation: internal error (%s: %s); please report it"
+                        % (type(e).__name__, e))
             return {"CANCELLED"}
         finally:
             wm.progress_end()

@@ -19,6 +19,7 @@ scale 3), the bone's basis exactly as Blender builds it in BKE_pchan_to_mat4:
     Blender's axis_angle_to_mat3.
 """
 import math
+import operator
 from array import array
 
 from . import _marey
@@ -165,20 +166,36 @@ def set_chain_joints(skel, rig, bones, stretch_bones=()):
 
 
 class PoseReader:
-    """Reads the pose bones' basis (every rotation mode) once per call to sample(), in bulk, and
-    assembles all samples into one N*n*10 pose buffer (poses())."""
+    """Reads the pose bones' basis once per call to sample(), in bulk, and assembles all samples
+    into one N*n*10 pose buffer (poses()).
 
-    def __init__(self, rig):
+    bones: the skeleton indices whose basis matters (None: all). The others are given the rest
+    basis (location 0, identity, scale 1) in poses(): a solve only needs the chains and their
+    ancestors (goals.pose_bones_needed), and marey writes nothing else. Only the rotation
+    properties of the rotation modes those bones use are read.
+
+    Buffer type: foreach_get into float64 arrays converts in C (about 24 ns a number, measured
+    here), into float32 ones it copies (about 6 ns) but the later float32 -> float64 conversion
+    goes through Python floats (about 70 ns). So float64 when most bones are needed, float32 (and
+    converting only the needed bones' columns) when fewer than FLOAT32_BELOW of them are."""
+
+    FLOAT32_BELOW = 0.25
+
+    def __init__(self, rig, bones=None):
         self.rig = rig
-        n = rig.n
-        self._frame = {
-            "location": array('f', bytes(4 * 3 * n)),
-            "rotation_quaternion": array('f', bytes(4 * 4 * n)),
-            "rotation_euler": array('f', bytes(4 * 3 * n)),
-            "rotation_axis_angle": array('f', bytes(4 * 4 * n)),
-            "scale": array('f', bytes(4 * 3 * n)),
-        }
-        self._all = {key: array('f') for key in self._frame}
+        self.bones = list(range(rig.n)) if bones is None else sorted(set(bones))
+        modes = {rig.modes[i] for i in self.bones}
+        keys = [("location", 3), ("scale", 3)]
+        if "QUATERNION" in modes:
+            keys.append(("rotation_quaternion", 4))
+        if modes & set(EULER_MODES):
+            keys.append(("rotation_euler", 3))
+        if "AXIS_ANGLE" in modes:
+            keys.append(("rotation_axis_angle", 4))
+        code = 'f' if len(self.bones) < self.FLOAT32_BELOW * rig.n else 'd'
+        self._frame = {key: array(code, bytes(array(code).itemsize * size * rig.n))
+                       for key, size in keys}
+        self._all = {key: array(code) for key in self._frame}
         self.count = 0
 
     def sample(self):
@@ -190,68 +207,81 @@ class PoseReader:
 
     def poses(self):
         """All samples as one float64 buffer, count * n * 10, in skeleton order."""
+        empty = array('d')
         return assemble_poses(self.rig, self.count,
-                              *(array('d', self._all[key]) for key in
+                              *(self._all.get(key, empty) for key in
                                 ("location", "rotation_quaternion", "rotation_euler",
-                                 "rotation_axis_angle", "scale")))
+                                 "rotation_axis_angle", "scale")), bones=self.bones)
 
 
 def _normalized_quats(w, x, y, z):
-    """Four equal-length component sequences -> (w, x, y, z) arrays of unit quaternions, with
-    Blender's zero rule (normalize_qt: a zero quaternion becomes (0, 1, 0, 0))."""
-    ow, ox, oy, oz = array('d'), array('d'), array('d'), array('d')
-    for a, b, c, d in zip(w, x, y, z):
-        norm = math.sqrt(a * a + b * b + c * c + d * d)
-        if norm == 0.0:
-            a, b, c, d, norm = 0.0, 1.0, 0.0, 0.0, 1.0
-        ow.append(a / norm)
-        ox.append(b / norm)
-        oy.append(c / norm)
-        oz.append(d / norm)
-    return ow, ox, oy, oz
+    """Four equal-length component arrays -> (w, x, y, z) arrays of unit quaternions, with
+    Blender's zero rule (normalize_qt: a zero quaternion becomes (0, 1, 0, 0)).
+
+    map() over C functions keeps the per-element work in C (no Python loop body): math.hypot of
+    four numbers is the norm, computed without overflow."""
+    norms = array('d', map(math.hypot, w, x, y, z))
+    if 0.0 in norms:
+        w, x, y, z = array('d', w), array('d', x), array('d', y), array('d', z)
+        for k, norm in enumerate(norms):
+            if norm == 0.0:
+                w[k], x[k], y[k], z[k], norms[k] = 0.0, 1.0, 0.0, 0.0, 1.0
+    return tuple(array('d', map(operator.truediv, c, norms)) for c in (w, x, y, z))
 
 
-def assemble_poses(rig, count, loc, quat, euler, axis_angle, scale):
+def assemble_poses(rig, count, loc, quat, euler, axis_angle, scale, bones=None):
     """Per-frame pose.bones-ordered float64 channel buffers -> count*n*10 skeleton-ordered poses,
-    every rotation converted to a unit quaternion by the bone's rotation mode."""
+    every rotation converted to a unit quaternion by the bone's rotation mode.
+
+    bones: skeleton indices to fill (None: all); the others get the rest basis, and their
+    channels need not be in the buffers (an empty buffer stands for an unread property). The
+    buffers may be float32 arrays: only the filled bones' columns are converted."""
     n = rig.n
     stride = n * POSE_STRIDE
-    out = array('d', bytes(8 * count * stride))
+    rest = array('d', (0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0, 1.0, 1.0)) * n
+    out = rest * count  # every bone at its rest basis; the filled ones are overwritten below
     if count == 0:
         return out
-    for i, p in enumerate(rig.pose_index):
+
+    def col(buf, start, step):
+        c = buf[start::step]
+        return c if c.typecode == 'd' else array('d', c)
+
+    bones = range(n) if bones is None else bones
+    for i in bones:
         base = i * POSE_STRIDE
+        p = rig.pose_index[i]
         for c in range(3):
-            out[base + c::stride] = loc[p * 3 + c::n * 3]
-            out[base + 7 + c::stride] = scale[p * 3 + c::n * 3]
+            out[base + c::stride] = col(loc, p * 3 + c, n * 3)
+            out[base + 7 + c::stride] = col(scale, p * 3 + c, n * 3)
     by_mode = {}
-    for i, mode in enumerate(rig.modes):
-        by_mode.setdefault(mode, []).append(i)
-    for mode, bones in by_mode.items():
+    for i in bones:
+        by_mode.setdefault(rig.modes[i], []).append(i)
+    for mode, group in by_mode.items():
         if mode == "QUATERNION":
-            for i in bones:
+            for i in group:
                 p = rig.pose_index[i]
-                comps = _normalized_quats(*(quat[p * 4 + c::n * 4] for c in range(4)))
+                comps = _normalized_quats(*(col(quat, p * 4 + c, n * 4) for c in range(4)))
                 for c in range(4):
                     out[i * POSE_STRIDE + 3 + c::stride] = comps[c]
         elif mode in EULER_MODES:
-            k = len(bones)
+            k = len(group)
             axes = _letter_axes(mode)
             angles = array('d', bytes(8 * count * k * 3))
-            for j, i in enumerate(bones):
+            for j, i in enumerate(group):
                 p = rig.pose_index[i]
                 for c in range(3):
-                    angles[j * 3 + c::k * 3] = euler[p * 3 + axes[c]::n * 3]
+                    angles[j * 3 + c::k * 3] = col(euler, p * 3 + axes[c], n * 3)
             quats = _marey.euler_to_quat_batch(angles, mode)
-            for j, i in enumerate(bones):
+            for j, i in enumerate(group):
                 for c in range(4):
                     out[i * POSE_STRIDE + 3 + c::stride] = quats[j * 4 + c::k * 4]
         elif mode == "AXIS_ANGLE":
-            for i in bones:
+            for i in group:
                 p = rig.pose_index[i]
                 for f in range(count):
                     o = (f * n + p) * 4
-                    angle, axis = axis_angle[o], axis_angle[o + 1:o + 4]
+                    angle, axis = float(axis_angle[o]), tuple(axis_angle[o + 1:o + 4])
                     if axis[0] == 0.0 and axis[1] == 0.0 and axis[2] == 0.0:
                         q = (1.0, 0.0, 0.0, 0.0)  # Blender: a zero axis is no rotation
                     else:
@@ -259,7 +289,7 @@ def assemble_poses(rig, count, loc, quat, euler, axis_angle, scale):
                     d = f * stride + i * POSE_STRIDE + 3
                     out[d:d + 4] = array('d', q)
         else:
-            raise RigError("bone '%s' has an unknown rotation mode %r" % (rig.names[bones[0]], mode))
+            raise RigError("bone '%s' has an unknown rotation mode %r" % (rig.names[group[0]], mode))
     return out
 
 

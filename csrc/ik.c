@@ -111,11 +111,23 @@
  * length is shortened to it. */
 #define MR_IK_ERR_CLAMP 0.2
 /* Trust-region damping search (compute_step): lambda between these multiples of s_0 (at 1e-12
- * the step is the undamped one to double precision; at 1e6 it is ~1e-12 of the gradient step),
- * 40 bisections on log lambda pin it to ~(1e18)^(2^-40): far below what the step length needs. */
+ * the step is the undamped one to double precision; at 1e6 it is ~1e-12 of the gradient step).
+ * Bisection on log lambda stops when hi / lo <= 1 + MR_IK_TR_REL: the step then is within ~0.2 %
+ * of the one that exactly fits max_step (|h| ~ 1/lambda^2 at worst), which is all a trust-region
+ * radius needs (the radius itself is a heuristic); ~15 halvings of the initial log-width ln 1e18.
+ * MR_IK_TR_BISECT caps the count. */
 #define MR_IK_TR_LAMBDA_LO 1e-12
 #define MR_IK_TR_LAMBDA_HI 1e6
+#define MR_IK_TR_REL 1e-3
 #define MR_IK_TR_BISECT 40
+/* pinv fast path (pinv_cholesky): the Cholesky step is accepted when its residual |J h - e|_inf
+ * is at most this fraction of |e|_inf. Cholesky is backward stable, so that residual is about
+ * eps * cond(J J^t) |e| = 2.2e-16 cond(J)^2 |e|: accepting 1e-9 admits cond(J) up to ~2e3, far
+ * from the 1e10 where the SVD path starts dropping directions (MR_LIN_RCOND), and leaves the step
+ * accurate to ~1e-6 relative at worst -- Newton only needs a descent step, and the next
+ * iteration's residual is exact. Anything worse (near-singular poses, locked columns that leave
+ * J J^t singular) takes the SVD path. */
+#define MR_IK_CHOL_RESID 1e-9
 /* Kicks: when a Jacobian-method attempt stalls short of the tolerance, every active DOF is moved
  * by a seeded random amount up to MR_IK_KICK (radians; x reach for prismatic) and the attempt goes
  * on, at most MR_IK_KICKS times; the best stalled pose is kept if the kick does not beat it. An
@@ -146,6 +158,8 @@ struct mr_ik {
     size_t *cols;           /* nA skeleton DOF indices, ascending */
     int *col_bone, *col_kind, *col_axis;
     double *col_w;          /* 1 - stiffness */
+    double *col_lim;        /* per-iteration step bounds (column_limits), made for col_lim_for */
+    double col_lim_for;
     double *row_w;          /* m */
     size_t *act_bone;       /* bones with active DOFs */
     size_t n_act_bone;
@@ -157,15 +171,20 @@ struct mr_ik {
     /* workspace */
     double *mats, *mats_t;
     double *pose_w, *pose_t, *pose_best, *pose_start, *pose_prev, *pose_pref, *pose_frame;
+    double *pose_pref_pole; /* the secondary task's pose with the poles applied (solve_core) */
     double *tgt;            /* G*10 */
     double *E, *E_t, *E_adj;
     double *J, *Jl;
     double *U, *S, *V, *svd_work;
     double *h, *hs, *C, *dlock, *tmp;
+    double *chol;           /* pinv fast path: G, L, Ld (m x m), y, r (m), Gd (m x m) */
     unsigned char *locked;
     double *gerr, *gerr_t;
     double *pose_kick, *gerr_kick; /* the best stalled pose of an attempt, before a kick */
     double *gerr_best;             /* errors of pose_best (gerr/gerr_t are attempt scratch) */
+    int mats_valid;         /* mats is the FK of pose_w as an attempt starts (solve_core) */
+    int svd_warm;           /* U holds an SVD of this attempt's Jacobian: warm-start the next
+                               (reset per attempt, so results do not depend on earlier solves) */
     uint64_t rng;
     double deadline;        /* now_seconds() limit of this solve (time_cap), 0 = none */
 };
@@ -392,11 +411,11 @@ void mr_ik_destroy(mr_ik *ik)
         return;
     void *ptrs[] = {ik->goals, ik->eff_bone, ik->eff_local, ik->orient, ik->chain_root,
                     ik->pole_ok, ik->goal_len, ik->goal_reach, ik->goal_slides, ik->moves, ik->cols, ik->col_bone, ik->col_kind,
-                    ik->col_axis, ik->col_w, ik->row_w, ik->act_bone, ik->bone_active,
+                    ik->col_axis, ik->col_w, ik->col_lim, ik->row_w, ik->act_bone, ik->bone_active,
                     ik->stretch_child, ik->mats, ik->mats_t, ik->pose_w, ik->pose_t,
-                    ik->pose_best, ik->pose_start, ik->pose_prev, ik->pose_pref, ik->pose_frame, ik->tgt, ik->E,
+                    ik->pose_best, ik->pose_start, ik->pose_prev, ik->pose_pref, ik->pose_frame, ik->pose_pref_pole, ik->tgt, ik->E,
                     ik->E_t, ik->E_adj, ik->J, ik->Jl, ik->U, ik->S, ik->V, ik->svd_work, ik->h,
-                    ik->hs, ik->C, ik->dlock, ik->tmp, ik->locked, ik->gerr, ik->gerr_t, ik->pose_kick, ik->gerr_kick, ik->gerr_best};
+                    ik->hs, ik->C, ik->dlock, ik->tmp, ik->chol, ik->locked, ik->gerr, ik->gerr_t, ik->pose_kick, ik->gerr_kick, ik->gerr_best};
     for (size_t i = 0; i < sizeof ptrs / sizeof ptrs[0]; i++)
         free(ptrs[i]);
     free(ik);
@@ -539,6 +558,8 @@ mr_status mr_ik_create(const mr_skel *s, size_t n_goals, const mr_ik_goal *goals
         ik->col_kind = xcalloc(nA, sizeof(int), &fail);
         ik->col_axis = xcalloc(nA, sizeof(int), &fail);
         ik->col_w = xcalloc(nA, sizeof(double), &fail);
+        ik->col_lim = xcalloc(nA, sizeof(double), &fail);
+        ik->col_lim_for = NAN; /* never equal: the first use fills col_lim */
         ik->row_w = xcalloc(m, sizeof(double), &fail);
         ik->act_bone = xcalloc(n, sizeof(size_t), &fail);
         size_t k = m < nA ? m : nA;
@@ -551,6 +572,7 @@ mr_status mr_ik_create(const mr_skel *s, size_t n_goals, const mr_ik_goal *goals
         ik->pose_prev = xcalloc(n * MR_POSE_STRIDE, sizeof(double), &fail);
         ik->pose_pref = xcalloc(n * MR_POSE_STRIDE, sizeof(double), &fail);
         ik->pose_frame = xcalloc(n * MR_POSE_STRIDE, sizeof(double), &fail);
+        ik->pose_pref_pole = xcalloc(n * MR_POSE_STRIDE, sizeof(double), &fail);
         ik->tgt = xcalloc(n_goals * MR_IK_TARGET_STRIDE, sizeof(double), &fail);
         ik->E = xcalloc(m, sizeof(double), &fail);
         ik->E_t = xcalloc(m, sizeof(double), &fail);
@@ -566,6 +588,7 @@ mr_status mr_ik_create(const mr_skel *s, size_t n_goals, const mr_ik_goal *goals
         ik->C = xcalloc(nA, sizeof(double), &fail);
         ik->dlock = xcalloc(nA, sizeof(double), &fail);
         ik->tmp = xcalloc(nA > m ? nA : m, sizeof(double), &fail);
+        ik->chol = xcalloc(4 * m * m + 2 * m, sizeof(double), &fail);
         ik->locked = xcalloc(nA, 1, &fail);
         ik->gerr = xcalloc(n_goals * 2, sizeof(double), &fail);
         ik->gerr_t = xcalloc(n_goals * 2, sizeof(double), &fail);
@@ -661,9 +684,17 @@ mr_status mr_ik_check_targets(const mr_ik *ik, const double *targets, size_t *ba
  * ------------------------------------------------------------------------------------------- */
 
 /* FK of pose into mats, error vector E (weighted), per-goal errors; returns |E|^2. */
+static double error_from_mats(const mr_ik *ik, const double *mats, double *E, double *gerr);
+
 static double eval_error(const mr_ik *ik, const double *pose, double *mats, double *E, double *gerr)
 {
     mr_skel_fk_unchecked(ik->s, pose, mats);
+    return error_from_mats(ik, mats, E, gerr);
+}
+
+/* eval_error with mats already the FK of the pose */
+static double error_from_mats(const mr_ik *ik, const double *mats, double *E, double *gerr)
+{
     size_t r = 0;
     double e2 = 0.0;
     for (size_t g = 0; g < ik->G; g++) {
@@ -905,19 +936,44 @@ static double dof_diff(const mr_ik *ik, size_t c, const double *a, const double 
     }
 }
 
-/* Uniform scale factor <= 1 that keeps the real step hs within the per-iteration bounds. */
-static double step_scale(const mr_ik *ik, const double *hs, double max_step)
+/* Each column's per-iteration bound for max_step: max_step rad for rotations, max_step x reach
+ * for prismatic DOFs, MR_IK_MAX_STRETCH_STEP for stretch; cached in col_lim for the max_step it
+ * was made for (steps test it several times per iteration). */
+static const double *column_limits(mr_ik *ik, double max_step)
 {
+    if (ik->col_lim_for != max_step) {
+        for (size_t c = 0; c < ik->nA; c++) {
+            double lim = max_step;
+            if (ik->col_kind[c] == MR_JOINT_PRISMATIC)
+                lim = max_step * (ik->reach > 0.0 ? ik->reach : 1.0);
+            else if (ik->col_kind[c] == MR_DOF_STRETCH)
+                lim = MR_IK_MAX_STRETCH_STEP;
+            ik->col_lim[c] = lim;
+        }
+        ik->col_lim_for = max_step;
+    }
+    return ik->col_lim;
+}
+
+/* max over columns of |hs_c| / (its per-iteration bound): the step fits when <= 1 */
+static double step_ratio(mr_ik *ik, const double *hs, double max_step)
+{
+    const double *lim = column_limits(ik, max_step);
+    double f = 0.0;
+    for (size_t c = 0; c < ik->nA; c++)
+        f = fmax(f, fabs(hs[c]) / lim[c]);
+    return f;
+}
+
+/* Uniform scale factor <= 1 that keeps the real step hs within the per-iteration bounds. */
+static double step_scale(mr_ik *ik, const double *hs, double max_step)
+{
+    const double *lim = column_limits(ik, max_step);
     double f = 1.0;
     for (size_t c = 0; c < ik->nA; c++) {
-        double lim = max_step;
-        if (ik->col_kind[c] == MR_JOINT_PRISMATIC)
-            lim = max_step * (ik->reach > 0.0 ? ik->reach : 1.0);
-        else if (ik->col_kind[c] == MR_DOF_STRETCH)
-            lim = MR_IK_MAX_STRETCH_STEP;
         double a = fabs(hs[c]);
-        if (a * f > lim)
-            f = lim / a;
+        if (a * f > lim[c])
+            f = lim[c] / a;
     }
     return f;
 }
@@ -995,6 +1051,173 @@ static void apply_poles(mr_ik *ik, double *pose, int pre)
  * steps
  * ------------------------------------------------------------------------------------------- */
 
+/* h (n) = sum_i S_i / (S_i^2 + lambda^2) alpha_i V_i: mr_lin_damped_apply with the projections
+ * alpha_i = u_i . e already made (the trust-region search tries many lambdas on one SVD). */
+static void damped_from_alpha(size_t n, size_t k, const double *S, const double *V,
+                              const double *alpha, double lambda, double *h)
+{
+    double f[64]; /* k <= m = 3 or 6 rows per goal; larger k takes the slow path below */
+    double l2 = lambda * lambda;
+    if (k <= sizeof f / sizeof f[0]) {
+        for (size_t i = 0; i < k; i++) {
+            double den = S[i] * S[i] + l2;
+            f[i] = den > 0.0 ? S[i] / den * alpha[i] : 0.0;
+        }
+        for (size_t c = 0; c < n; c++) {
+            const double *v = V + k * c;
+            double x = 0.0;
+            for (size_t i = 0; i < k; i++)
+                x += v[i] * f[i];
+            h[c] = x;
+        }
+        return;
+    }
+    for (size_t c = 0; c < n; c++)
+        h[c] = 0.0;
+    for (size_t i = 0; i < k; i++) {
+        double den = S[i] * S[i] + l2;
+        if (!(den > 0.0))
+            continue;
+        double fi = S[i] / den * alpha[i];
+        for (size_t c = 0; c < n; c++)
+            h[c] += V[k * c + i] * fi;
+    }
+}
+
+/* the smallest per-iteration bound step_scale applies to an active column */
+static double min_step_limit(mr_ik *ik, double max_step)
+{
+    const double *lim = column_limits(ik, max_step);
+    double m = INFINITY;
+    for (size_t c = 0; c < ik->nA; c++)
+        m = fmin(m, lim[c]);
+    return m;
+}
+
+/* h = J^t (G + lambda^2 I)^-1 e through a Cholesky factor of G + lambda^2 I into Ld (G's lower
+ * triangle is read); returns step_ratio of h, or -1 if the factorization failed. */
+static double damped_cholesky(mr_ik *ik, const double *Jl, const double *G, double *Ld, double l2,
+                              const double *e, double max_step, double *y, double *h)
+{
+    size_t m = ik->m, nA = ik->nA;
+    double *Gd = ik->chol + 3 * m * m + 2 * m;
+    for (size_t i = 0; i < m; i++)
+        for (size_t j = 0; j <= i; j++)
+            Gd[m * i + j] = G[m * i + j] + (i == j ? l2 : 0.0);
+    if (mr_lin_cholesky(m, Gd, Ld) != MR_OK)
+        return -1.0;
+    mr_lin_cholesky_solve(m, Ld, e, y);
+    mr_lin_matvec_t(m, nA, Jl, y, h);
+    return step_ratio(ik, h, max_step);
+}
+
+/* The pinv step without an SVD, when J (m x nA, m <= nA) has full row rank and is far from
+ * singular: h = J^t (J J^t)^-1 e (the minimum-norm solution of J h = e, i.e. J+ e), plus the
+ * null-space term (J+ J - I) C = J^t (J J^t)^-1 (J C) - C. A 6 x 7 Jacobian costs ~400 flops this
+ * way against ~20k instructions for its Jacobi SVD. When the step does not fit max_step, the
+ * trust-region step of the SVD path is found the same way on the Cholesky factors of
+ * G + lambda^2 I (the same damped least-squares step, h(lambda) = J^t (J J^t + lambda^2 I)^-1 e):
+ * the smallest lambda at which it fits, to MR_IK_TR_REL (see compute_step). Returns 0 with h set,
+ * or -1 when the caller must take the SVD path: J J^t not positive definite or the residual check
+ * (MR_IK_CHOL_RESID) failed. */
+static int pinv_cholesky(mr_ik *ik, const double *Jl, const double *e, double max_step,
+                         const double *C, double *h)
+{
+    size_t m = ik->m, nA = ik->nA;
+    double *G = ik->chol, *L = G + m * m, *Ld = L + m * m, *y = Ld + m * m, *r = y + m;
+    double tr = 0.0;
+    for (size_t i = 0; i < m; i++) {
+        const double *ji = Jl + nA * i;
+        for (size_t j = 0; j <= i; j++) {
+            const double *jj = Jl + nA * j;
+            double acc = 0.0;
+            for (size_t c = 0; c < nA; c++)
+                acc += ji[c] * jj[c];
+            G[m * i + j] = acc;
+        }
+        tr += G[m * i + i];
+    }
+    if (mr_lin_cholesky(m, G, L) != MR_OK)
+        return -1;
+    mr_lin_cholesky_solve(m, L, e, y);
+    mr_lin_matvec_t(m, nA, Jl, y, h);
+    mr_lin_matvec(m, nA, Jl, h, r);
+    double emax = 0.0, rmax = 0.0, e2 = 0.0;
+    for (size_t i = 0; i < m; i++) {
+        emax = fmax(emax, fabs(e[i]));
+        rmax = fmax(rmax, fabs(r[i] - e[i]));
+        e2 += e[i] * e[i];
+    }
+    if (rmax > MR_IK_CHOL_RESID * emax)
+        return -1;
+    double ratio = step_ratio(ik, h, max_step);
+    if (ratio > 1.0 && tr > 0.0) {
+        /* The smallest lambda whose step fits: step_ratio(h(lambda)) = 1, found on
+         * u = log lambda by the secant method, safeguarded by a bracket, on g(u) = log ratio
+         * (g falls from log ratio_0 > 0 to below 0, with slope in [-2, 0]; |h| ~ lambda^-2 once
+         * lambda exceeds the singular values that carry the step, so g is close to linear in u
+         * there and the secant converges in a few trials, each a 6 x 6 Cholesky; bisection
+         * would need ~12).
+         * Bracket: lo = 1e-12 s_0 (s_0 <= sqrt(tr G) <= sqrt(m) s_0), where the step is the
+         * undamped one that does not fit; hi, where it surely fits: every s / (s^2 + lambda^2)
+         * <= 1 / (2 lambda), so |h(lambda)|_inf <= |h|_2 <= |e|_2 / (2 lambda), within the
+         * smallest per-DOF bound once lambda >= |e|_2 / (2 min_limit). Stop when the step fits
+         * and is within MR_IK_TR_REL of the bound (the SVD path's bisection stops at lambda
+         * within MR_IK_TR_REL, i.e. a step within ~2 MR_IK_TR_REL of it: the same). */
+        double ulo = log(sqrt(tr) * MR_IK_TR_LAMBDA_LO);
+        double uhi = log(fmax(sqrt(e2) / (2.0 * min_step_limit(ik, max_step)), exp(ulo)));
+        double f = damped_cholesky(ik, Jl, G, Ld, exp(2.0 * uhi), e, max_step, y, h);
+        if (f < 0.0)
+            return -1;
+        double ghi = log(fmax(f, 1e-300));
+        double *trial = ik->hs; /* nA, free until the caller fills it from h */
+        /* the secant's last two points; the first trial is where the lambda^-2 asymptote
+         * through hi reaches ratio 1 (the true ratio lies below that asymptote, so the trial
+         * fits and tightens hi) */
+        double ua = uhi, ga = ghi, u = uhi + 0.5 * ghi;
+        for (int it = 0; it < MR_IK_TR_BISECT && ghi < log(1.0 - MR_IK_TR_REL) &&
+                         uhi - ulo > MR_IK_TR_REL;
+             it++) {
+            if (!(u > ulo && u < uhi))
+                u = 0.5 * (ulo + uhi); /* the secant left the bracket: bisect */
+            f = damped_cholesky(ik, Jl, G, Ld, exp(2.0 * u), e, max_step, y, trial);
+            if (f < 0.0)
+                return -1;
+            double g = log(fmax(f, 1e-300));
+            if (g <= 0.0) { /* fits: the new hi, keep its step */
+                uhi = u, ghi = g;
+                memcpy(h, trial, sizeof(double) * nA);
+            } else {
+                ulo = u;
+            }
+            double un = g != ga ? u - g * (u - ua) / (g - ga) : 0.5 * (ulo + uhi);
+            ua = u, ga = g, u = un;
+        }
+    }
+    if (C) {
+        /* t = J^t G^-1 (J C), the row-space part of C; checked like the primary step (with
+         * e = 0, as in mr_ik_null_space_term, that check was vacuous): J t must give back J C */
+        double *jc = r, *t = ik->hs; /* hs: free until the caller fills it from h */
+        mr_lin_matvec(m, nA, Jl, C, jc);
+        mr_lin_cholesky_solve(m, L, jc, y);
+        mr_lin_matvec_t(m, nA, Jl, y, t);
+        double cmax = 0.0, dmax = 0.0;
+        for (size_t i = 0; i < m; i++) {
+            const double *ji = Jl + nA * i;
+            double v = 0.0;
+            for (size_t c = 0; c < nA; c++)
+                v += ji[c] * t[c];
+            cmax = fmax(cmax, fabs(jc[i]));
+            dmax = fmax(dmax, fabs(v - jc[i]));
+        }
+        if (dmax > MR_IK_CHOL_RESID * cmax)
+            return -1;
+        for (size_t c = 0; c < nA; c++)
+            h[c] += t[c] - C[c];
+    }
+    return 0;
+}
+
 /* h (nA) from the weighted, lock-reduced Jacobian Jl and error e, by method; adds the null-space
  * term for C (may be NULL). Returns 0, or -1 if the SVD failed. */
 static int compute_step(mr_ik *ik, int method, const double *Jl, const double *e, double mu,
@@ -1013,7 +1236,12 @@ static int compute_step(mr_ik *ik, int method, const double *Jl, const double *e
             h[c] *= alpha;
         return 0;
     }
-    if (mr_lin_svd(m, nA, Jl, ik->U, ik->S, ik->V, ik->svd_work) != MR_OK)
+    if (method == MR_IK_PINV && m <= nA && pinv_cholesky(ik, Jl, e, max_step, C, h) == 0)
+        return 0;
+    mr_status sst = ik->svd_warm ? mr_lin_svd_warm(m, nA, Jl, ik->U, ik->S, ik->V, ik->svd_work)
+                                 : mr_lin_svd(m, nA, Jl, ik->U, ik->S, ik->V, ik->svd_work);
+    ik->svd_warm = sst == MR_OK;
+    if (sst != MR_OK)
         return -1;
     const double *U = ik->U, *S = ik->S, *V = ik->V;
     if (method == MR_IK_PINV || method == MR_IK_DLS) {
@@ -1033,16 +1261,24 @@ static int compute_step(mr_ik *ik, int method, const double *Jl, const double *e
          * makes it just fit (bisection on log lambda), not by the uniformly shrunk one: near a
          * singular pose the latter spends the whole step on the near-singular direction. */
         if (S[0] > 0.0 && step_scale(ik, h, max_step) < 1.0) {
+            /* the projections u_i . e once; each trial damping then costs k x nA */
+            double *alpha = ik->tmp;
+            for (size_t i = 0; i < k; i++) {
+                double a = 0.0;
+                for (size_t j = 0; j < m; j++)
+                    a += U[k * j + i] * e[j];
+                alpha[i] = a;
+            }
             double lo = lambda > 0.0 ? lambda : S[0] * MR_IK_TR_LAMBDA_LO, hi = S[0] * MR_IK_TR_LAMBDA_HI;
-            for (int it = 0; it < MR_IK_TR_BISECT; it++) {
+            for (int it = 0; it < MR_IK_TR_BISECT && hi > lo * (1.0 + MR_IK_TR_REL); it++) {
                 double mid = sqrt(lo * hi);
-                mr_lin_damped_apply(m, nA, k, U, S, V, mid, e, h);
+                damped_from_alpha(nA, k, S, V, alpha, mid, h);
                 if (step_scale(ik, h, max_step) < 1.0)
                     lo = mid;
                 else
                     hi = mid;
             }
-            mr_lin_damped_apply(m, nA, k, U, S, V, hi, e, h);
+            damped_from_alpha(nA, k, S, V, alpha, hi, h);
         }
     } else { /* SDLS */
         size_t nb = m / 3;
@@ -1101,12 +1337,30 @@ static int compute_step(mr_ik *ik, int method, const double *Jl, const double *e
     return 0;
 }
 
-/* secondary-task vector C = w (Theta - Theta_pref), in the weighted coordinates */
+/* secondary-task vector C = w (Theta - Theta_pref), in the weighted coordinates. A spherical
+ * bone's three columns share one rotation vector log(q_pref^-1 q) (dof_diff's), made once. */
 static void secondary_vector(const mr_ik *ik, const double *pose, const double *pref, double w,
                              double *C)
 {
-    for (size_t c = 0; c < ik->nA; c++)
-        C[c] = w * dof_diff(ik, c, pref, pose);
+    int vbone = -1;
+    double v[3] = {0.0, 0.0, 0.0};
+    for (size_t c = 0; c < ik->nA; c++) {
+        if (ik->col_kind[c] != MR_JOINT_SPHERICAL) {
+            C[c] = w * dof_diff(ik, c, pref, pose);
+            continue;
+        }
+        int bone = ik->col_bone[c];
+        if (bone != vbone) {
+            const double *pa = pref + (size_t)bone * MR_POSE_STRIDE + 3;
+            const double *pb = pose + (size_t)bone * MR_POSE_STRIDE + 3;
+            double qc[4], qd[4];
+            q_conj(pa, qc);
+            q_mul(qc, pb, qd);
+            q_to_rotvec(qd, v);
+            vbone = bone;
+        }
+        C[c] = w * v[ik->col_axis[c]];
+    }
 }
 
 /* The error the step aims at (the objective stays the true error):
@@ -1222,8 +1476,10 @@ static void attempt_jacobian(mr_ik *ik, const mr_ik_opts *o, const double *pref,
 {
     size_t n10 = ik->n * MR_POSE_STRIDE, m = ik->m, nA = ik->nA;
     double *pose = ik->pose_w;
-    double e2 = eval_error(ik, pose, ik->mats, ik->E, ik->gerr);
+    double e2 = ik->mats_valid ? error_from_mats(ik, ik->mats, ik->E, ik->gerr)
+                               : eval_error(ik, pose, ik->mats, ik->E, ik->gerr);
     double mu = o->lambda;
+    ik->svd_warm = 0;
     int it = 0, stall = 0, raw = 0; /* raw: aim at the true error (after a failed modified step) */
     int kicks = 0;
     double kick_e2 = INFINITY;
@@ -1548,6 +1804,20 @@ static void solve_core(mr_ik *ik, double *pose, const mr_ik_opts *o, const doubl
     ik->deadline = o->time_cap > 0.0 ? t0 + o->time_cap : 0.0;
     ik->rng = o->seed;
     memcpy(ik->pose_start, pose, sizeof(double) * n10);
+    if (pref && ik->any_pole) {
+        /* The pole fixes the chain's swivel about the root->goal line, and the pre-solve pole
+         * turn (apply_poles) sets it by turning the chain root. The preferred pose knows nothing
+         * of this frame's pole: pulled towards it, the null-space term would undo that turn in
+         * the directions the goal leaves free -- the root's twist about its own Y above all,
+         * which moves no effector but carries the root's X axis -- and the final pole turn about
+         * the root->tip line would then put the chain in another plane (the plane is the pole's
+         * answer only for the twist the pre-turn left). So the preferred pose gets the same
+         * pre-solve pole turn: the pull keeps what the pole decides and acts on the rest (the
+         * bends, the other bones, temporal coherence of a PREVIOUS pose). */
+        memcpy(ik->pose_pref_pole, pref, sizeof(double) * n10);
+        apply_poles(ik, ik->pose_pref_pole, 1);
+        pref = ik->pose_pref_pole;
+    }
     mr_skel_fk_unchecked(ik->s, pose, ik->mats);
     compute_reach(ik, ik->mats);
     int total_it = 0, attempts = 0, best_conv = 0;
@@ -1557,7 +1827,10 @@ static void solve_core(mr_ik *ik, double *pose, const mr_ik_opts *o, const doubl
         if (r > 0)
             randomize_active(ik, ik->pose_w);
         apply_poles(ik, ik->pose_w, 1);
-        clamp_active(ik, ik->pose_w);
+        unsigned clamped = clamp_active(ik, ik->pose_w);
+        /* ik->mats still holds the FK of the starting pose (compute_reach's) when this attempt
+         * starts from it unchanged: the attempt's first error needs no second FK */
+        ik->mats_valid = r == 0 && !ik->any_pole && !clamped;
         attempt_out ao;
         if (o->method == MR_IK_CCD)
             attempt_ccd(ik, o, tol_o, &ao);
@@ -1746,6 +2019,7 @@ mr_status mr_ik_null_space_term(mr_ik *ik, const double *targets, const double *
     secondary_vector(ik, pose, pref, weight, ik->C);
     /* the primary part with E = 0 is 0, so the pinv step of a zero error is the term alone */
     memset(ik->E_adj, 0, sizeof(double) * ik->m);
+    ik->svd_warm = 0;
     if (compute_step(ik, MR_IK_PINV, ik->J, ik->E_adj, 0.0, 1.0, INFINITY, ik->C, ik->h))
         return MR_ERR_SINGULAR;
     for (size_t c = 0; c < ik->nA; c++)

@@ -21,11 +21,9 @@ size_t mr_lin_svd_work_size(size_t m, size_t n)
  * stability), c = 1 / sqrt(1 + t^2), s = c t: ri' = c ri - s rj, rj' = s ri + c rj gives
  * <ri', rj'> = cs(a - b) + (c^2 - s^2) g = 0.
  */
-static mr_status jacobi_rows(size_t k, size_t l, double *B, double *Q)
+static mr_status jacobi_rows(size_t k, size_t l, double *B, double *Q, double *nrm)
 {
-    for (size_t i = 0; i < k; i++)
-        for (size_t j = 0; j < k; j++)
-            Q[k * i + j] = (i == j) ? 1.0 : 0.0;
+    /* Q holds the rotations applied to B so far on entry (identity, or a warm start's) */
     /* the Frobenius norm is invariant under the rotations: rows below MR_LIN_NEGLIGIBLE of it are
      * rounding noise with no direction to orthogonalize (rotating them against a large row only
      * reshuffles that noise, and the sweep never ends) */
@@ -35,16 +33,24 @@ static mr_status jacobi_rows(size_t k, size_t l, double *B, double *Q)
     double tiny = MR_LIN_NEGLIGIBLE * frob2;
     for (int sweep = 0; sweep < MR_LIN_JACOBI_MAX_SWEEPS; sweep++) {
         int rotated = 0;
+        /* Squared row norms, recomputed each sweep and updated within it by the exact identities
+         * of the zeroing rotation, |ri'|^2 = a - t g and |rj'|^2 = b + t g (expand c^2 a - 2cs g
+         * + s^2 b with t^2 + 2 zeta t = 1): one dot product per pair instead of three. The
+         * per-sweep recomputation keeps their rounding drift to one sweep's worth. */
+        for (size_t i = 0; i < k; i++) {
+            const double *ri = B + l * i;
+            double a = 0.0;
+            for (size_t c = 0; c < l; c++)
+                a += ri[c] * ri[c];
+            nrm[i] = a;
+        }
         for (size_t i = 0; i + 1 < k; i++) {
             double *ri = B + l * i;
             for (size_t j = i + 1; j < k; j++) {
                 double *rj = B + l * j;
-                double a = 0.0, b = 0.0, g = 0.0;
-                for (size_t c = 0; c < l; c++) {
-                    a += ri[c] * ri[c];
-                    b += rj[c] * rj[c];
+                double a = nrm[i], b = nrm[j], g = 0.0;
+                for (size_t c = 0; c < l; c++)
                     g += ri[c] * rj[c];
-                }
                 /* a zero (or negligible) row is orthogonal to everything */
                 if (a <= tiny || b <= tiny || fabs(g) <= MR_LIN_JACOBI_EPS * sqrt(a * b))
                     continue;
@@ -57,6 +63,8 @@ static mr_status jacobi_rows(size_t k, size_t l, double *B, double *Q)
                     ri[c] = cs * x - sn * y;
                     rj[c] = sn * x + cs * y;
                 }
+                nrm[i] = a - t * g;
+                nrm[j] = b + t * g;
                 double *qi = Q + k * i, *qj = Q + k * j;
                 for (size_t c = 0; c < k; c++) {
                     double x = qi[c], y = qj[c];
@@ -71,8 +79,8 @@ static mr_status jacobi_rows(size_t k, size_t l, double *B, double *Q)
     return MR_ERR_SINGULAR;
 }
 
-mr_status mr_lin_svd(size_t m, size_t n, const double *A, double *U, double *S, double *V,
-                     double *work)
+static mr_status svd_impl(size_t m, size_t n, const double *A, int warm, double *U, double *S,
+                          double *V, double *work)
 {
     if (!A || !U || !S || !V || !work || m == 0 || n == 0)
         return MR_ERR_ARG;
@@ -82,14 +90,38 @@ mr_status mr_lin_svd(size_t m, size_t n, const double *A, double *U, double *S, 
     int rows = m <= n;              /* orthogonalize the rows of A, else the rows of A^t */
     size_t k = rows ? m : n, l = rows ? n : m;
     double *B = work, *Q = work + m * n;
+    if (rows && warm) {
+        /* start from Q = U0^t (orthogonal: a product of rotations, see mr_lin_svd_warm) and
+         * B = Q A, whose rows are already nearly orthogonal when A is near the matrix U0 came
+         * from: the sweeps only finish the job */
+        for (size_t i = 0; i < k; i++)
+            for (size_t j = 0; j < k; j++)
+                Q[k * i + j] = U[k * j + i];
+        for (size_t i = 0; i < k; i++) {
+            double *bi = B + n * i;
+            for (size_t c = 0; c < n; c++)
+                bi[c] = 0.0;
+            for (size_t j = 0; j < k; j++) {
+                double q = Q[k * i + j];
+                const double *aj = A + n * j;
+                for (size_t c = 0; c < n; c++)
+                    bi[c] += q * aj[c];
+            }
+        }
+    } else {
+        for (size_t i = 0; i < k; i++)
+            for (size_t j = 0; j < k; j++)
+                Q[k * i + j] = (i == j) ? 1.0 : 0.0;
+    }
     if (rows) {
-        memcpy(B, A, sizeof(double) * m * n);
+        if (!warm)
+            memcpy(B, A, sizeof(double) * m * n);
     } else {
         for (size_t r = 0; r < m; r++)
             for (size_t c = 0; c < n; c++)
                 B[m * c + r] = A[n * r + c];
     }
-    mr_status st = jacobi_rows(k, l, B, Q);
+    mr_status st = jacobi_rows(k, l, B, Q, work + m * n + k * k);
     if (st)
         return st;
     /* B0 = Q^t diag(s) W^t with W (l x k) columns the normalized rows of B.
@@ -133,6 +165,18 @@ mr_status mr_lin_svd(size_t m, size_t n, const double *A, double *U, double *S, 
         }
     }
     return MR_OK;
+}
+
+mr_status mr_lin_svd(size_t m, size_t n, const double *A, double *U, double *S, double *V,
+                     double *work)
+{
+    return svd_impl(m, n, A, 0, U, S, V, work);
+}
+
+mr_status mr_lin_svd_warm(size_t m, size_t n, const double *A, double *U, double *S, double *V,
+                          double *work)
+{
+    return svd_impl(m, n, A, m <= n, U, S, V, work);
 }
 
 size_t mr_lin_svd_rank(size_t k, const double *S, double rcond)

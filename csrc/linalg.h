@@ -19,6 +19,7 @@
  *
  * Table of contents:
  *   mr_lin_svd_work_size, mr_lin_svd     thin SVD A = U diag(S) V^t, S descending
+ *   mr_lin_svd_warm                      the same, warm-started from an earlier U
  *   mr_lin_svd_rank                      number of singular values above a relative cutoff
  *   mr_lin_pinv_apply                    x = A+ b from an SVD, with a relative cutoff
  *   mr_lin_damped_apply                  x = sum s/(s^2 + l^2) v (u.b): damped least squares
@@ -70,6 +71,17 @@ size_t mr_lin_svd_work_size(size_t m, size_t n);
  * work: mr_lin_svd_work_size(m, n) doubles. */
 mr_status mr_lin_svd(size_t m, size_t n, const double *A, double *U, double *S, double *V,
                      double *work);
+
+/* The same SVD, warm-started from the U of an earlier mr_lin_svd / mr_lin_svd_warm of a matrix of
+ * the same shape (on entry U holds it; on exit the new U). For m <= n (the rows are
+ * orthogonalized) that U is the transpose of the product of the plane rotations, an orthogonal
+ * matrix whatever the singular values, so B = U^t A is an orthogonal transformation of A (the
+ * same kind of rounding a sweep's rotations add): when A is near the earlier matrix (consecutive
+ * IK iterations) B's rows are nearly orthogonal and one or two sweeps finish, instead of 5-7.
+ * Same result up to rounding (the SVD is unique up to signs and the order of equal singular
+ * values) and the same accuracy. m > n: the cold mr_lin_svd (U is not orthogonal there). */
+mr_status mr_lin_svd_warm(size_t m, size_t n, const double *A, double *U, double *S, double *V,
+                          double *work);
 
 /* Number of singular values > rcond * S[0] (S descending, k entries). */
 size_t mr_lin_svd_rank(size_t k, const double *S, double rcond);

@@ -46,6 +46,8 @@ typedef enum mr_status {
     MR_ERR_NONFINITE, /* NaN or infinity in an input */
     MR_ERR_ZERO,      /* a zero-length vector, quaternion or bone where a direction is needed */
     MR_ERR_NOT_UNIT,  /* a quaternion or axis that must be unit is not (see MR_UNIT_EPS) */
+    MR_ERR_NOT_ROTATION, /* a 3x3 matrix that must be a rotation is not: not orthonormal
+                          * (scale, shear) or det <= 0 (a reflection); see MR_ORTHO_EPS */
     MR_ERR_SINGULAR,  /* a singular linear system (e.g. a degenerate constraint set) */
     MR_ERR_RANGE,     /* a value outside its domain (min > max, t outside a track, ...) */
     MR_ERR_TOPOLOGY,  /* a bone tree whose parents do not come before their children */

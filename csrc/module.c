@@ -468,9 +468,9 @@ static PyObject *build_kind(int kind, const double *v)
     return tuple_from_doubles(v, kind);
 }
 
-/* A matrix argument that is not a rotation. rotation.h reports it as MR_ERR_NOT_ROTATION, for
- * now an alias of MR_ERR_NOT_UNIT whose text speaks of quaternions; this says what is wrong.
- * `detail` (may be NULL) is appended as raise_status does. Other statuses go to raise_status. */
+/* A matrix argument that is not a rotation (MR_ERR_NOT_ROTATION): ValueError naming the argument
+ * and the test it failed, with MR_ORTHO_EPS. `detail` (may be NULL) is appended as raise_status
+ * does. Other statuses go to raise_status. */
 static PyObject *raise_matrix(const char *func, mr_status st, const char *name,
                               const char *detail)
 {

@@ -169,57 +169,170 @@ static inline double fast_atan_pos(double x)
 typedef double v4d __attribute__((vector_size(32)));
 typedef unsigned long long v4u __attribute__((vector_size(32)));
 #define V4_SIGN 0x8000000000000000ull
-/* lane-wise sqrt (sqrtpd where the compiler can); macros, not functions, because passing
- * 32-byte vectors by value changes the ABI between SSE2 and AVX code (-Wpsabi) */
-#define V4_SQRT(x) ((v4d){sqrt((x)[0]), sqrt((x)[1]), sqrt((x)[2]), sqrt((x)[3])})
+/* lane-wise sqrt: *out = sqrt(*x) in each lane (pointers, not values, because passing 32-byte
+ * vectors by value changes the ABI between SSE2 and AVX code, -Wpsabi). Where GCC targets
+ * x86-64, the same correctly rounded square roots (so the same bits) by SSE2's sqrtpd, two
+ * lanes at a time: libm's sqrt cannot be vectorized while it may set errno (the build keeps
+ * -fmath-errno), and four scalar calls with their NaN checks were a tenth of batch slerp's
+ * instructions. (SSE2 is part of x86-64, so every clone has it.) */
+#if defined(__x86_64__) && !defined(__clang__)
+typedef double v2d __attribute__((vector_size(16)));
+static inline __attribute__((always_inline)) void v4_sqrt(const v4d *x, v4d *out)
+{
+    v2d lo = {(*x)[0], (*x)[1]}, hi = {(*x)[2], (*x)[3]};
+    lo = __builtin_ia32_sqrtpd(lo);
+    hi = __builtin_ia32_sqrtpd(hi);
+    *out = (v4d){lo[0], lo[1], hi[0], hi[1]};
+}
+#else
+static inline __attribute__((always_inline)) void v4_sqrt(const v4d *x, v4d *out)
+{
+    *out = (v4d){sqrt((*x)[0]), sqrt((*x)[1]), sqrt((*x)[2]), sqrt((*x)[3])};
+}
+#endif
 /* b where m is all ones, else a (m from a vector comparison) */
 #define V4_SELECT(a, b, m) ((v4d)((((v4u)(a)) & ~(m)) | (((v4u)(b)) & (m))))
 #define MR_ALWAYS_INLINE __attribute__((always_inline))
-static inline MR_ALWAYS_INLINE void fast_sincos4(const v4d *xp, v4d *sn, v4d *cs)
+/* |x| lane-wise (clear the sign bits) */
+#define V4_ABS(x) ((v4d)((v4u)(x) & ~(v4u){V4_SIGN, V4_SIGN, V4_SIGN, V4_SIGN}))
+/* 1 when every lane of a comparison mask is all ones */
+#define V4_ALL(m) (((m)[0] & (m)[1] & (m)[2] & (m)[3]) != 0)
+/* Two-source lane shuffles with constant indices (0-3 pick from a, 4-7 from b): GCC's
+ * __builtin_shuffle, Clang's __builtin_shufflevector; both become unpck/perm2f128/blend
+ * instructions, which is what makes the packed <-> lane-wise transposes below cheap. */
+#if defined(__clang__)
+#define V4_SHUF(a, b, i, j, k, l) __builtin_shufflevector((a), (b), i, j, k, l)
+#else
+#define V4_SHUF(a, b, i, j, k, l) __builtin_shuffle((a), (b), (v4u){i, j, k, l})
+#endif
+
+/* The batch loops read packed elements (quaternion i at q[4i .. 4i+3]) and compute lane-wise
+ * (vector k holds component k of four elements), so blocks of four are transposed on the way
+ * in and out: a 4x4 transpose is 8 shuffles, against 16 scalar loads and inserts. Loads and
+ * stores go through memcpy (unaligned, no aliasing questions; compiled to vmovupd). */
+static inline MR_ALWAYS_INLINE void v4_transpose(v4d r[4])
 {
-    v4d x = *xp;
-    int big = !FAST_TRIG_OK;
-    for (int l = 0; l < 4; l++)
-        big |= !(fabs(x[l]) < FAST_TRIG_MAX);
-    if (big) {
-        for (int l = 0; l < 4; l++) {
-            double a, b;
-            fast_sincos(x[l], &a, &b);
-            (*sn)[l] = a;
-            (*cs)[l] = b;
-        }
-        return;
-    }
-    v4d kk = x * 0.63661977236758134308 + ROUND_MAGIC;
-    v4u quad = (v4u)kk;
-    v4d k = kk - ROUND_MAGIC;
-    v4d r = ((x - k * PIO2_1) - k * PIO2_2) - k * PIO2_2T;
-    v4d r2 = r * r, r4 = r2 * r2, r8 = r4 * r4;
-    v4d sp = r + r * r2 * SIN_POLY(r2, r4, r8);
-    v4d cp = 1.0 - 0.5 * r2 + r2 * r2 * COS_POLY(r2, r4, r8);
-    v4u odd = -(quad & 1u);                 /* all ones in odd quadrants */
-    v4u spb = (v4u)sp, cpb = (v4u)cp;
-    v4u s = (spb & ~odd) | (cpb & odd);
-    v4u c = (cpb & ~odd) | (spb & odd);
-    s ^= (quad << 62) & V4_SIGN;            /* bit 1 of k: sin negated */
-    c ^= ((quad + 1u) << 62) & V4_SIGN;     /* bit 1 of k + 1: cos negated */
-    *sn = (v4d)s;
-    *cs = (v4d)c;
+    v4d t0 = V4_SHUF(r[0], r[1], 0, 4, 2, 6), t1 = V4_SHUF(r[0], r[1], 1, 5, 3, 7);
+    v4d t2 = V4_SHUF(r[2], r[3], 0, 4, 2, 6), t3 = V4_SHUF(r[2], r[3], 1, 5, 3, 7);
+    r[0] = V4_SHUF(t0, t2, 0, 1, 4, 5);
+    r[1] = V4_SHUF(t1, t3, 0, 1, 4, 5);
+    r[2] = V4_SHUF(t0, t2, 2, 3, 6, 7);
+    r[3] = V4_SHUF(t1, t3, 2, 3, 6, 7);
 }
 
-/* fast_atan_pos for 0 <= x <= 1 (where x1 = x: the 1/x branch is skipped, the arithmetic on
- * the selected values is the same, so each lane equals fast_atan_pos(x) bit for bit). */
-static inline MR_ALWAYS_INLINE void fast_atan_01_4(const v4d *xp, v4d *out)
+/* four packed quaternions at p -> c[k] = component k of the four */
+static inline MR_ALWAYS_INLINE void v4_load_quats(const double *p, v4d c[4])
 {
-    v4d x1 = *xp;
-    v4d yr = (x1 - 1.0) / (x1 + 1.0);
-    v4u red = (v4u)(x1 > TAN_PI_8);
-    v4d y = V4_SELECT(x1, yr, red);
-    v4d s = y * y, s2 = s * s, s4 = s2 * s2, s8 = s4 * s4;
-    v4d zero = {0.0, 0.0, 0.0, 0.0};
-    v4d quarter = zero + 0.78539816339744830962;
-    *out = (y + y * s * ATAN_POLY(s, s2, s4, s8)) + V4_SELECT(zero, quarter, red);
+    /* one memcpy per vector: a single 128-byte memcpy is compiled to 16-byte moves through
+     * the stack, and the 32-byte reloads then stall on store forwarding */
+    v4d r0, r1, r2, r3;
+    memcpy(&r0, p, sizeof r0);
+    memcpy(&r1, p + 4, sizeof r1);
+    memcpy(&r2, p + 8, sizeof r2);
+    memcpy(&r3, p + 12, sizeof r3);
+    c[0] = r0; c[1] = r1; c[2] = r2; c[3] = r3;
+    v4_transpose(c);
 }
+
+/* the inverse: c[k] = component k of four quaternions -> packed at p (c is clobbered) */
+static inline MR_ALWAYS_INLINE void v4_store_quats(v4d c[4], double *p)
+{
+    v4_transpose(c);
+    v4d r0 = c[0], r1 = c[1], r2 = c[2], r3 = c[3];
+    memcpy(p, &r0, sizeof r0);
+    memcpy(p + 4, &r1, sizeof r1);
+    memcpy(p + 8, &r2, sizeof r2);
+    memcpy(p + 12, &r3, sizeof r3);
+}
+
+/* four packed triples at p (12 doubles, three loads) -> c[k] = component k of the four */
+static inline MR_ALWAYS_INLINE void v4_load_triples(const double *p, v4d c[3])
+{
+    v4d l0, l1, l2; /* [a0 b0 c0 a1] [b1 c1 a2 b2] [c2 a3 b3 c3] */
+    memcpy(&l0, p, sizeof l0);
+    memcpy(&l1, p + 4, sizeof l1);
+    memcpy(&l2, p + 8, sizeof l2);
+    v4d u0 = V4_SHUF(l0, l1, 0, 3, 6, 7); /* a0 a1 a2 b2 */
+    v4d u1 = V4_SHUF(l0, l1, 1, 4, 7, 0); /* b0 b1 b2 a0 */
+    v4d u2 = V4_SHUF(l0, l1, 2, 5, 0, 0); /* c0 c1 .. .. */
+    c[0] = V4_SHUF(u0, l2, 0, 1, 2, 5);
+    c[1] = V4_SHUF(u1, l2, 0, 1, 2, 6);
+    c[2] = V4_SHUF(u2, l2, 0, 1, 4, 7);
+}
+
+/* m[k] = entry k of four row-major 3x3 matrices -> packed at p (36 doubles): two 4x4
+ * transposes give entries 0-3 and 4-7 of each matrix as one vector, entry 8 is stored alone. */
+static inline MR_ALWAYS_INLINE void v4_store_mat3s(v4d m[9], double *p)
+{
+    v4_transpose(m);
+    v4_transpose(m + 4);
+    /* written out (no loop over lanes) so the vectors stay in registers */
+    v4d a0 = m[0], a1 = m[1], a2 = m[2], a3 = m[3], b0 = m[4], b1 = m[5], b2 = m[6], b3 = m[7];
+    v4d e = m[8];
+    memcpy(p, &a0, sizeof(v4d));
+    memcpy(p + 4, &b0, sizeof(v4d));
+    p[8] = e[0];
+    memcpy(p + 9, &a1, sizeof(v4d));
+    memcpy(p + 13, &b1, sizeof(v4d));
+    p[17] = e[1];
+    memcpy(p + 18, &a2, sizeof(v4d));
+    memcpy(p + 22, &b2, sizeof(v4d));
+    p[26] = e[2];
+    memcpy(p + 27, &a3, sizeof(v4d));
+    memcpy(p + 31, &b3, sizeof(v4d));
+    p[35] = e[3];
+}
+
+/* The unit check of check_unit_quat for four lanes of components, in its arithmetic order
+ * ((w^2 + x^2) + y^2) + z^2, so it accepts exactly what the scalar check accepts: all ones
+ * where | |q|^2 - 1 | <= 2 MR_UNIT_EPS (false for NaN and infinity, so those fail too). */
+static inline MR_ALWAYS_INLINE void v4_unit_mask(const v4d c[4], v4u *mask)
+{
+    v4d n2 = ((c[0] * c[0] + c[1] * c[1]) + c[2] * c[2]) + c[3] * c[3];
+    *mask = (v4u)(V4_ABS(n2 - 1.0) <= 2.0 * MR_UNIT_EPS);
+}
+/* All ones in the lanes where fast_sincos takes its polynomial path (|x| < FAST_TRIG_MAX; NaN
+ * compares false). The callers test this once for all the angles of a block. */
+#define V4_TRIG_SMALL(x) ((v4u)(V4_ABS(x) < FAST_TRIG_MAX))
+
+/* The lane-wise kernels, written once for any vector width VD (doubles) / VU (the same width of
+ * 64-bit integers): fast_sincos's polynomial path for |x| < FAST_TRIG_MAX (V4_TRIG_SMALL) with
+ * FAST_TRIG_OK, the caller having checked; and fast_atan_pos for 0 <= x <= 1 (where x1 = x:
+ * the 1/x branch is skipped, the arithmetic on the selected values is the same). Both are the
+ * IEEE operations of the scalar functions in the same order, so every lane is bit-identical to
+ * them. Instantiated for four lanes (v4d) and eight (v8d, see MR_HAVE_V8). */
+#define MR_DEFINE_LANE_KERNELS(VD, VU, SFX)                                                    \
+    static inline MR_ALWAYS_INLINE void fast_sincos##SFX##_core(const VD *xp, VD *sn, VD *cs)  \
+    {                                                                                          \
+        VD x = *xp;                                                                            \
+        VD kk = x * 0.63661977236758134308 + ROUND_MAGIC;                                      \
+        VU quad = (VU)kk;                                                                      \
+        VD k = kk - ROUND_MAGIC;                                                               \
+        VD r = ((x - k * PIO2_1) - k * PIO2_2) - k * PIO2_2T;                                  \
+        VD r2 = r * r, r4 = r2 * r2, r8 = r4 * r4;                                             \
+        VD sp = r + r * r2 * SIN_POLY(r2, r4, r8);                                             \
+        VD cp = 1.0 - 0.5 * r2 + r2 * r2 * COS_POLY(r2, r4, r8);                               \
+        VU odd = -(quad & 1u); /* all ones in odd quadrants */                                 \
+        VU spb = (VU)sp, cpb = (VU)cp;                                                         \
+        VU s = (spb & ~odd) | (cpb & odd);                                                     \
+        VU c = (cpb & ~odd) | (spb & odd);                                                     \
+        s ^= (quad << 62) & V4_SIGN;        /* bit 1 of k: sin negated */                      \
+        c ^= ((quad + 1u) << 62) & V4_SIGN; /* bit 1 of k + 1: cos negated */                  \
+        *sn = (VD)s;                                                                           \
+        *cs = (VD)c;                                                                           \
+    }                                                                                          \
+    static inline MR_ALWAYS_INLINE void fast_atan_01_##SFX(const VD *xp, VD *out)              \
+    {                                                                                          \
+        VD x1 = *xp;                                                                           \
+        VD yr = (x1 - 1.0) / (x1 + 1.0);                                                       \
+        VU red = (VU)(x1 > TAN_PI_8);                                                          \
+        VD y = (VD)(((VU)x1 & ~red) | ((VU)yr & red));                                         \
+        VD s = y * y, s2 = s * s, s4 = s2 * s2, s8 = s4 * s4;                                  \
+        VD quarter = (VD)((VU)(x1 * 0.0 + 0.78539816339744830962) & red);                      \
+        *out = (y + y * s * ATAN_POLY(s, s2, s4, s8)) + quarter;                               \
+    }
+MR_DEFINE_LANE_KERNELS(v4d, v4u, 4)
+
 
 /* The batch loops are also compiled for AVX2 and picked at load time by the dynamic linker
  * (GCC's target_clones, an ELF ifunc): the four-lane vectors then fill one register instead of
@@ -1184,16 +1297,30 @@ mr_status mr_squad_control(const double q_prev[4], const double q[4], const doub
     return MR_OK;
 }
 
-/* slerp without the shortest flip, for squad; opposite pairs fall back to nlerp-free
- * handling by the caller's sign consistency (they cannot be opposite after the flips). */
+/* out = q, negated when it lies on the other hemisphere from ref (q.ref < 0). */
+static inline void align_to(const double q[4], const double ref[4], double out[4])
+{
+    double s = mr_quat_dot(q, ref) < 0.0 ? -1.0 : 1.0;
+    for (int i = 0; i < 4; i++)
+        out[i] = s * q[i];
+}
+
+/* Shoemake's squad after a sign chain: q1 to q0's hemisphere, a to q0's, b to (aligned) q1's
+ * (rotation.h). The signs depend only on the inputs, not on t, so the curve stays smooth in t
+ * (a shortest flip inside the outer slerp would jump wherever slerp(q0, q1, t) . slerp(a, b, t)
+ * changes sign). The outer slerp has no flip; its endpoints can only be opposite for controls
+ * about a half turn from their keys (MR_ERR_RANGE, as slerp without shortest). */
 static mr_status squad_unchecked(const double q0[4], const double a[4], const double b[4],
                                  const double q1[4], double t, double out[4])
 {
-    double x[4], y[4];
+    double p1[4], pa[4], pb[4], x[4], y[4];
     mr_status st;
-    if ((st = slerp_unchecked(q0, q1, t, x)))
+    align_to(q1, q0, p1);
+    align_to(a, q0, pa);
+    align_to(b, p1, pb);
+    if ((st = slerp_unchecked(q0, p1, t, x)))
         return st;
-    if ((st = slerp_unchecked(a, b, t, y)))
+    if ((st = slerp_unchecked(pa, pb, t, y)))
         return st;
     return slerp_unchecked(x, y, 2.0 * t * (1.0 - t), out);
 }
@@ -1216,6 +1343,20 @@ mr_status mr_squad(const double q0[4], const double a[4], const double b[4], con
  * Batches
  * ------------------------------------------------------------------------------------------- */
 
+/* One element of mr_slerp_n on validated input: the shortest flip, the sine form, and for an
+ * nlerp fallback that vanishes (|t| beyond 1/MR_SLERP_EPS) the plain lerp. out may alias. */
+static inline void slerp_one_shortest(const double *a, const double *q1, double t, double *out)
+{
+    double b[4] = {q1[0], q1[1], q1[2], q1[3]};
+    double a0[4] = {a[0], a[1], a[2], a[3]};
+    if (mr_quat_dot(a0, b) < 0.0)
+        for (int k = 0; k < 4; k++)
+            b[k] = -b[k];
+    if (slerp_unchecked(a0, b, t, out) != MR_OK)
+        for (int k = 0; k < 4; k++)
+            out[k] = (1.0 - t) * a0[k] + t * b[k];
+}
+
 static inline mr_status fail_at(mr_status st, size_t i, size_t *bad_index)
 {
     if (bad_index)
@@ -1236,30 +1377,26 @@ mr_status mr_slerp_n(const double *q0, const double *q1, const double *t, size_t
 {
     if (n > 0 && (q0 == NULL || q1 == NULL || t == NULL || out == NULL))
         return MR_ERR_ARG;
-    size_t checked = 0;
+    size_t i = 0;
 #ifdef MR_HAVE_V4
-    /* Validation four at a time: | |q|^2 - 1 | <= 2 MR_UNIT_EPS fails for NaN and infinity too
-     * (the comparison is false), and t * 0 == 0 only for a finite t; the first block with a
-     * failure is rescanned by the scalar check below, which names the status and the index. */
-    for (; checked + 4 <= n; checked += 4) {
-        const double *A = q0 + 4 * checked, *B = q1 + 4 * checked;
-        v4d na = {0.0, 0.0, 0.0, 0.0}, nb = na;
-        for (int k = 0; k < 4; k++) {
-            v4d a = {A[k], A[4 + k], A[8 + k], A[12 + k]}, b = {B[k], B[4 + k], B[8 + k], B[12 + k]};
-            na += a * a;
-            nb += b * b;
-        }
-        v4d tv = {t[checked], t[checked + 1], t[checked + 2], t[checked + 3]};
-        v4d da = na - 1.0, db = nb - 1.0, tz = tv * 0.0;
-        int ok = 1;
-        for (int l = 0; l < 4; l++)
-            ok &= (fabs(da[l]) <= 2.0 * MR_UNIT_EPS) & (fabs(db[l]) <= 2.0 * MR_UNIT_EPS) &
-                  (tz[l] == 0.0);
-        if (!ok)
-            break;
+    /* Validation of all elements before any output (see mr_quat_to_mat3_n): the unit masks of
+     * both quaternions and t * 0 == 0 (true only for a finite t), accumulated without a branch;
+     * any failure sends the scalar scan below from the start to name the first bad element. */
+    v4u all = {~0ull, ~0ull, ~0ull, ~0ull};
+    for (; i + 4 <= n; i += 4) {
+        v4d a[4], b[4], tv;
+        v4u ma, mb;
+        v4_load_quats(q0 + 4 * i, a);
+        v4_load_quats(q1 + 4 * i, b);
+        memcpy(&tv, t + i, sizeof tv);
+        v4_unit_mask(a, &ma);
+        v4_unit_mask(b, &mb);
+        all &= ma & mb & (v4u)(tv * 0.0 == 0.0);
     }
+    if (!V4_ALL(all))
+        i = 0;
 #endif
-    for (size_t i = checked; i < n; i++) {
+    for (; i < n; i++) {
         mr_status st = check_pair(q0 + 4 * i, q1 + 4 * i, t[i]);
         if (st)
             return fail_at(st, i, bad_index);
@@ -1268,62 +1405,71 @@ mr_status mr_slerp_n(const double *q0, const double *q1, const double *t, size_t
      * below MR_SLERP_EPS) cannot vanish for |t| < 1/MR_SLERP_EPS, as |(1-t) q0 + t b| >= 1 - |t| W,
      * and beyond that extrapolation is meaningless: such an element is left as lerp computed it
      * (not normalized). */
-    size_t i = 0;
+    i = 0;
 #ifdef MR_HAVE_V4
-    /* Blocks of four: slerp_unchecked's arithmetic, lane-wise (components gathered into
-     * vectors); lanes that need the lerp fallback are redone by the scalar code. */
-    for (; i + 4 <= n; i += 4) {
-        const double *A = q0 + 4 * i, *B = q1 + 4 * i;
-        v4d a[4], b[4];
-        for (int k = 0; k < 4; k++) {
-            a[k] = (v4d){A[k], A[4 + k], A[8 + k], A[12 + k]};
-            b[k] = (v4d){B[k], B[4 + k], B[8 + k], B[12 + k]};
+    /* Two blocks of four per iteration, stage by stage: one block is a single chain of two
+     * divisions, a square root, atan and sincos (~150 cycles of latency, longer than the
+     * out-of-order window can hide), so each stage is done for both blocks side by side.
+     * slerp_unchecked's arithmetic, lane-wise; a pair with a lane that needs the lerp fallback
+     * is redone by the scalar code (the same results, rare). Every input of a pair is loaded
+     * before its outputs are stored, so out may be q0 or q1 (in place). */
+#define MR_PAIR _Pragma("GCC unroll 2") for (int h = 0; h < 2; h++)
+    for (; i + 8 <= n; i += 8) {
+        v4d a[2][4], b[2][4], tv[2], dm[2], dp[2], ratio[2], sW[2], cW[2], half[2], tw[2];
+        v4d st[2], ct[2];
+        v4u ok = {~0ull, ~0ull, ~0ull, ~0ull};
+        MR_PAIR {
+            v4_load_quats(q0 + 4 * (i + 4 * h), a[h]);
+            v4_load_quats(q1 + 4 * (i + 4 * h), b[h]);
+            memcpy(&tv[h], t + i + 4 * h, sizeof tv[h]);
         }
-        v4d dot = a[0] * b[0] + a[1] * b[1] + a[2] * b[2] + a[3] * b[3];
-        v4d zero = {0.0, 0.0, 0.0, 0.0};
-        v4u neg = (v4u)(dot < 0.0);
-        for (int k = 0; k < 4; k++)
-            b[k] = V4_SELECT(b[k], -b[k], neg); /* the shortest flip */
-        v4d dm = zero, dp = zero;
-        for (int k = 0; k < 4; k++) {
-            v4d m = b[k] - a[k], p = b[k] + a[k];
-            dm += m * m;
-            dp += p * p;
+        MR_PAIR {
+            v4d dot = a[h][0] * b[h][0] + a[h][1] * b[h][1] + a[h][2] * b[h][2] + a[h][3] * b[h][3];
+            v4u neg = (v4u)(dot < 0.0) & V4_SIGN;
+            /* the shortest flip: b negated (its sign bits flipped) where the dot is negative */
+            b[h][0] = (v4d)((v4u)b[h][0] ^ neg);
+            b[h][1] = (v4d)((v4u)b[h][1] ^ neg);
+            b[h][2] = (v4d)((v4u)b[h][2] ^ neg);
+            b[h][3] = (v4d)((v4u)b[h][3] ^ neg);
+            v4d m0 = b[h][0] - a[h][0], m1 = b[h][1] - a[h][1];
+            v4d m2 = b[h][2] - a[h][2], m3 = b[h][3] - a[h][3];
+            v4d p0 = b[h][0] + a[h][0], p1 = b[h][1] + a[h][1];
+            v4d p2 = b[h][2] + a[h][2], p3 = b[h][3] + a[h][3];
+            /* the scalar sums start from 0.0: 0 + x*x is x*x exactly, so the same bits */
+            dm[h] = ((m0 * m0 + m1 * m1) + m2 * m2) + m3 * m3;
+            dp[h] = ((p0 * p0 + p1 * p1) + p2 * p2) + p3 * p3;
         }
-        v4d q = dm / dp;
-        v4d ratio = V4_SQRT(q), half, st, ct; /* <= 1: after the flip W/2 <= pi/4 */
-        v4d sW = 0.5 * ratio * dp;
-        v4d cW = 0.25 * (dp - dm);
-        fast_atan_01_4(&ratio, &half);
-        v4d tv = {t[i], t[i + 1], t[i + 2], t[i + 3]};
-        v4d tw = tv * (2.0 * half);
-        fast_sincos4(&tw, &st, &ct);
-        v4d w1 = st / sW;
-        v4d w0 = ct - cW * w1;
-        for (int l = 0; l < 4; l++) {
-            double *o = out + 4 * (i + l);
-            if (!(sW[l] >= MR_SLERP_EPS)) {
-                double bb[4] = {b[0][l], b[1][l], b[2][l], b[3][l]};
-                if (slerp_unchecked(A + 4 * l, bb, t[i + l], o) != MR_OK)
-                    for (int k = 0; k < 4; k++)
-                        o[k] = (1.0 - t[i + l]) * A[4 * l + k] + t[i + l] * bb[k];
-                continue;
-            }
-            for (int k = 0; k < 4; k++)
-                o[k] = w0[l] * A[4 * l + k] + w1[l] * b[k][l];
+        MR_PAIR {
+            v4d q = dm[h] / dp[h];
+            v4_sqrt(&q, &q);
+            ratio[h] = q; /* <= 1: after the flip W/2 <= pi/4 */
+            sW[h] = 0.5 * ratio[h] * dp[h];
+            cW[h] = 0.25 * (dp[h] - dm[h]);
+        }
+        MR_PAIR fast_atan_01_4(&ratio[h], &half[h]);
+        MR_PAIR {
+            tw[h] = tv[h] * (2.0 * half[h]);
+            /* lanes that need the lerp fallback, or t W beyond the polynomial sincos */
+            ok &= (v4u)(sW[h] >= MR_SLERP_EPS) & V4_TRIG_SMALL(tw[h]);
+        }
+        if (!FAST_TRIG_OK || !V4_ALL(ok)) {
+            for (int l = 0; l < 8; l++)
+                slerp_one_shortest(q0 + 4 * (i + l), q1 + 4 * (i + l), t[i + l], out + 4 * (i + l));
+            continue;
+        }
+        MR_PAIR fast_sincos4_core(&tw[h], &st[h], &ct[h]);
+        MR_PAIR {
+            v4d w1 = st[h] / sW[h];
+            v4d w0 = ct[h] - cW[h] * w1;
+            v4d o[4] = {w0 * a[h][0] + w1 * b[h][0], w0 * a[h][1] + w1 * b[h][1],
+                        w0 * a[h][2] + w1 * b[h][2], w0 * a[h][3] + w1 * b[h][3]};
+            v4_store_quats(o, out + 4 * (i + 4 * h));
         }
     }
+#undef MR_PAIR
 #endif
-    for (; i < n; i++) {
-        const double *a = q0 + 4 * i;
-        double b[4] = {q1[4 * i], q1[4 * i + 1], q1[4 * i + 2], q1[4 * i + 3]};
-        if (mr_quat_dot(a, b) < 0.0)
-            for (int k = 0; k < 4; k++)
-                b[k] = -b[k];
-        if (slerp_unchecked(a, b, t[i], out + 4 * i) != MR_OK)
-            for (int k = 0; k < 4; k++)
-                out[4 * i + k] = (1.0 - t[i]) * a[k] + t[i] * b[k];
-    }
+    for (; i < n; i++)
+        slerp_one_shortest(q0 + 4 * i, q1 + 4 * i, t[i], out + 4 * i);
     return ok_n(n, bad_index);
 }
 
@@ -1333,49 +1479,71 @@ mr_status mr_euler_to_quat_n(const double *e, mr_euler_order order, size_t n, do
 {
     if (!order_ok(order) || (n > 0 && (e == NULL || out == NULL)))
         return MR_ERR_ARG;
-    for (size_t i = 0; i < n; i++)
+    size_t i = 0;
+#ifdef MR_HAVE_V4
+    /* Validation first (x * 0 == 0 only for finite x), branch-free as in mr_slerp_n. */
+    v4u all = {~0ull, ~0ull, ~0ull, ~0ull};
+    for (; i + 4 <= n; i += 4) {
+        v4d l0, l1, l2;
+        memcpy(&l0, e + 3 * i, sizeof l0);
+        memcpy(&l1, e + 3 * i + 4, sizeof l1);
+        memcpy(&l2, e + 3 * i + 8, sizeof l2);
+        all &= (v4u)(l0 * 0.0 == 0.0) & (v4u)(l1 * 0.0 == 0.0) & (v4u)(l2 * 0.0 == 0.0);
+    }
+    if (!V4_ALL(all))
+        i = 0;
+#endif
+    for (; i < n; i++)
         if (!finite3(e + 3 * i))
             return fail_at(MR_ERR_NONFINITE, i, bad_index);
-    size_t i = 0;
+    i = 0;
 #ifdef MR_HAVE_V4
     /* Blocks of four elements: the same formulas as euler_to_quat_unchecked, lane-wise. */
     const euler_info *I = &EULER[order];
     const double s = I->sign;
-    const int p0 = 1 + I->p[0], p1 = 1 + I->p[1], p2 = 1 + I->p[2];
+    const int perm = 100 * I->p[0] + 10 * I->p[1] + I->p[2];
     for (; i + 4 <= n; i += 4) {
-        const double *x = e + 3 * i;
-        v4d a = {x[0], x[3], x[6], x[9]}, b = {x[1], x[4], x[7], x[10]};
-        v4d c = {x[2], x[5], x[8], x[11]};
+        v4d c[3];
+        v4_load_triples(e + 3 * i, c);
         v4d w, v0, v1, v2;
+        v4d sa, ca, sb, cb, sc, cc;
+        v4d ha = 0.5 * s * c[0], hb = 0.5 * s * c[1], hc = 0.5 * s * c[2];
+        v4u small = V4_TRIG_SMALL(ha) & V4_TRIG_SMALL(hb) & V4_TRIG_SMALL(hc);
+        if (!FAST_TRIG_OK || !V4_ALL(small)) {
+            /* an angle beyond FAST_TRIG_MAX: this block through the scalar code (libm) */
+            for (int l = 0; l < 4; l++)
+                euler_to_quat_unchecked(e + 3 * (i + l), order, out + 4 * (i + l));
+            continue;
+        }
+        fast_sincos4_core(&ha, &sa, &ca);
+        fast_sincos4_core(&hb, &sb, &cb);
+        fast_sincos4_core(&hc, &sc, &cc);
         if (!I->proper) {
-            v4d sa, ca, sb, cb, sc, cc;
-            v4d ha = 0.5 * s * a, hb = 0.5 * s * b, hc = 0.5 * s * c;
-            fast_sincos4(&ha, &sa, &ca);
-            fast_sincos4(&hb, &sb, &cb);
-            fast_sincos4(&hc, &sc, &cc);
             v4d cccb = cc * cb, scsb = sc * sb, ccsb = cc * sb, sccb = sc * cb;
             w = cccb * ca + scsb * sa;
             v0 = cccb * sa - scsb * ca;
             v1 = ccsb * ca + sccb * sa;
             v2 = sccb * ca - ccsb * sa;
         } else {
-            v4d sa, ca, sb, cb, sc, cc;
-            v4d ha = 0.5 * s * a, hb = 0.5 * s * b, hc = 0.5 * s * c;
-            fast_sincos4(&ha, &sa, &ca);
-            fast_sincos4(&hb, &sb, &cb);
-            fast_sincos4(&hc, &sc, &cc);
             w = cb * (cc * ca - sc * sa);
             v0 = cb * (sc * ca + cc * sa);
             v1 = sb * (cc * ca + sc * sa);
             v2 = sb * (sc * ca - cc * sa);
         }
-        for (int l = 0; l < 4; l++) {
-            double *q = out + 4 * (i + l);
-            q[0] = w[l];
-            q[p0] = s * v0[l];
-            q[p1] = s * v1[l];
-            q[p2] = s * v2[l];
+        /* q[1 + p[k]] = s v_k: a switch on the order's axis permutation (predictable, one
+         * per block) keeps Q in registers, where variable indices would send it through the
+         * stack */
+        v4d u0 = s * v0, u1 = s * v1, u2 = s * v2;
+        v4d Q[4] = {w, u0, u1, u2};
+        switch (perm) {
+        case 12: break;                                         /* (0, 1, 2) */
+        case 21: Q[1] = u0; Q[3] = u1; Q[2] = u2; break;       /* (0, 2, 1) */
+        case 102: Q[2] = u0; Q[1] = u1; Q[3] = u2; break;      /* (1, 0, 2) */
+        case 120: Q[2] = u0; Q[3] = u1; Q[1] = u2; break;      /* (1, 2, 0) */
+        case 201: Q[3] = u0; Q[1] = u1; Q[2] = u2; break;      /* (2, 0, 1) */
+        default: Q[3] = u0; Q[2] = u1; Q[1] = u2; break;       /* (2, 1, 0) */
         }
+        v4_store_quats(Q, out + 4 * i);
     }
 #endif
     for (; i < n; i++) {
@@ -1420,23 +1588,23 @@ mr_status mr_quat_to_mat3_n(const double *q, size_t n, double *out, size_t *bad_
 {
     if (n > 0 && (q == NULL || out == NULL))
         return MR_ERR_ARG;
+    /* Validation before any output is written (the batch contract; it also keeps in-place
+     * callers' data intact on failure). The vector pass accumulates the unit masks of all
+     * blocks without a branch per block; on any failure the scalar scan below finds the first
+     * bad element and its status. It reads the input once more than a fused loop would, which
+     * costs ~1 ns per element only when the input streams from memory. */
     size_t i = 0;
 #ifdef MR_HAVE_V4
-    /* Validation four at a time (as in mr_slerp_n; a failing block is rescanned below). */
+    v4u all = {~0ull, ~0ull, ~0ull, ~0ull};
     for (; i + 4 <= n; i += 4) {
-        const double *A = q + 4 * i;
-        v4d n2 = {0.0, 0.0, 0.0, 0.0};
-        for (int k = 0; k < 4; k++) {
-            v4d a = {A[k], A[4 + k], A[8 + k], A[12 + k]};
-            n2 += a * a;
-        }
-        v4d d = n2 - 1.0;
-        int ok = 1;
-        for (int l = 0; l < 4; l++)
-            ok &= fabs(d[l]) <= 2.0 * MR_UNIT_EPS;
-        if (!ok)
-            break;
+        v4d c[4];
+        v4u ok;
+        v4_load_quats(q + 4 * i, c);
+        v4_unit_mask(c, &ok);
+        all &= ok;
     }
+    if (!V4_ALL(all))
+        i = 0;
 #endif
     for (; i < n; i++) {
         mr_status st = check_unit_quat(q + 4 * i);
@@ -1447,9 +1615,9 @@ mr_status mr_quat_to_mat3_n(const double *q, size_t n, double *out, size_t *bad_
 #ifdef MR_HAVE_V4
     /* mr_quat_to_mat3_unchecked, four lanes (the same arithmetic, so the same bits) */
     for (; i + 4 <= n; i += 4) {
-        const double *A = q + 4 * i;
-        v4d w = {A[0], A[4], A[8], A[12]}, x = {A[1], A[5], A[9], A[13]};
-        v4d y = {A[2], A[6], A[10], A[14]}, z = {A[3], A[7], A[11], A[15]};
+        v4d c[4];
+        v4_load_quats(q + 4 * i, c);
+        v4d w = c[0], x = c[1], y = c[2], z = c[3];
         v4d s = 2.0 / (((w * w + x * x) + y * y) + z * z);
         v4d xx = s * x * x, yy = s * y * y, zz = s * z * z;
         v4d xy = s * x * y, xz = s * x * z, yz = s * y * z;
@@ -1457,9 +1625,7 @@ mr_status mr_quat_to_mat3_n(const double *q, size_t n, double *out, size_t *bad_
         v4d m[9] = {1.0 - yy - zz, xy - wz, xz + wy,
                     xy + wz, 1.0 - xx - zz, yz - wx,
                     xz - wy, yz + wx, 1.0 - xx - yy};
-        for (int l = 0; l < 4; l++)
-            for (int k = 0; k < 9; k++)
-                out[9 * (i + l) + k] = m[k][l];
+        v4_store_mat3s(m, out + 9 * i);
     }
 #endif
     for (; i < n; i++)

@@ -11,8 +11,8 @@
  * Outputs may alias inputs everywhere (every function reads all inputs before writing).
  *
  * Table of contents
- *   constants            MR_NORM_TINY, MR_ORTHO_EPS, MR_GIMBAL_EPS, MR_SLERP_EPS, MR_SMALL_ANGLE,
- *                        MR_ERR_NOT_ROTATION
+ *   constants            MR_NORM_TINY, MR_ORTHO_EPS, MR_GIMBAL_EPS, MR_SLERP_EPS, MR_SMALL_ANGLE
+ *                        (a matrix that fails MR_ORTHO_EPS is MR_ERR_NOT_ROTATION, marey.h)
  *   vec3 / mat3 inline   mr_vec3_dot, mr_vec3_cross, mr_vec3_norm, mr_mat3_identity, mr_mat3_mul,
  *                        mr_mat3_transpose, mr_mat3_mul_vec3
  *   quaternion inline    mr_quat_identity, mr_quat_mul, mr_quat_conjugate, mr_quat_dot,
@@ -82,11 +82,6 @@ extern "C" {
  * relative, below double rounding. The closed forms are 0/0 at x = 0 and 1 - cos x cancels
  * (~eps/x^2 relative error); the series avoid both. */
 #define MR_SMALL_ANGLE 1e-4
-
-/* "Not a rotation matrix" (not finite is MR_ERR_NONFINITE). marey.h has no dedicated status
- * yet; this alias keeps one name in the code so the lead can add MR_ERR_NOT_ROTATION to marey.h
- * later and delete this line. */
-#define MR_ERR_NOT_ROTATION MR_ERR_NOT_UNIT
 
 /* ---------------------------------------------------------------------------------------------
  * vec3 and mat3 helpers (cannot fail, check nothing)
@@ -409,8 +404,14 @@ mr_status mr_slerp_pow(const double q0[4], const double q1[4], double t, int sho
 mr_status mr_squad_control(const double q_prev[4], const double q[4], const double q_next[4],
                            double out[4]);
 
-/* squad(q0, a, b, q1, t) = slerp(slerp(q0, q1, t), slerp(a, b, t), 2t(1-t)), each slerp WITHOUT
- * the shortest flip (the caller has made the four sign-consistent). */
+/* squad(q0, a, b, q1, t) = slerp(slerp(q0, q1, t), slerp(a, b, t), 2t(1-t)) (Shoemake), after
+ * making the four sign-consistent: q1 flipped to q0's hemisphere, a to q0's, b to q1's. With
+ * inputs that already are (as mr_squad_control and continuous keys give) nothing changes; the
+ * flips make squad a function of the rotations (any input may be negated, the result is the
+ * same rotation), so exactly opposite keys (q1 = -q0, the same rotation) are no longer a 0/0
+ * without a great circle (that was MR_ERR_RANGE). The signs do not depend on t, so the curve
+ * is smooth in t. MR_ERR_RANGE remains only for slerp(q0, q1, t) and slerp(a, b, t) exactly
+ * opposite (controls about a half turn from their keys). Any finite t. */
 mr_status mr_squad(const double q0[4], const double a[4], const double b[4], const double q1[4],
                    double t, double out[4]);
 

@@ -97,7 +97,8 @@ struct mr_skel {
     double *length;
     unsigned *flags;
     int *inherit;
-    unsigned char *fast;    /* FULL, inherits rotation, local location: rotscale = loc_mat = P*O */
+    unsigned char *fast;    /* fk_bone_fast(): FULL, inherits rotation, local location, or a root
+                               with local location: rotscale = loc_mat = P*O */
     size_t *child_start;    /* n+1, CSR of direct children */
     size_t *child;          /* n */
     mr_joint_def *joint;
@@ -633,8 +634,10 @@ mr_status mr_skel_create(const mr_skel_def *def, mr_skel **out, size_t *bad_bone
         s->depth[i] = p < 0 ? 0 : s->depth[p] + 1;
         s->flags[i] = def->flags ? def->flags[i] : 0u;
         s->inherit[i] = def->inherit_scale ? def->inherit_scale[i] : MR_INHERIT_FULL;
-        s->fast[i] = p >= 0 && s->inherit[i] == MR_INHERIT_FULL &&
-                     !(s->flags[i] & (MR_BONE_NO_INHERIT_ROT | MR_BONE_NO_LOCAL_LOCATION));
+        /* fk_bone_fast(): pose = P * O * chan (a root: O * chan, its O being its rest). */
+        s->fast[i] = (p < 0 && !(s->flags[i] & MR_BONE_NO_LOCAL_LOCATION)) ||
+                     (p >= 0 && s->inherit[i] == MR_INHERIT_FULL &&
+                      !(s->flags[i] & (MR_BONE_NO_INHERIT_ROT | MR_BONE_NO_LOCAL_LOCATION)));
         s->joint[i] = fixed;
         /* offs = parent.rest^-1 * rest (root: rest), 3x4. */
         const double *r = s->rest + 16 * i;
@@ -717,28 +720,150 @@ size_t mr_skel_bone_dof_count(const mr_skel *s, size_t bone) { return s->n_dof_b
 
 /* ---- poses and FK ------------------------------------------------------------------------------ */
 
+/* The exact check of one bone's pose values (mr_skel_check_pose's rules); MR_OK when they pass. */
+static mr_status check_bone(const double *v)
+{
+    if (!finite_n(v, MR_POSE_STRIDE)) return MR_ERR_NONFINITE;
+    double qn = sqrt(v[3] * v[3] + v[4] * v[4] + v[5] * v[5] + v[6] * v[6]);
+    if (qn == 0.0) return MR_ERR_ZERO;
+    if (fabs(qn - 1.0) > MR_UNIT_EPS) return MR_ERR_NOT_UNIT;
+    if (fabs(v[7]) < MR_SCALE_MIN || fabs(v[8]) < MR_SCALE_MIN || fabs(v[9]) < MR_SCALE_MIN)
+        return MR_ERR_ZERO;
+    return MR_OK;
+}
+
+/* The fast test of the hot path: bounds on |q|^2 inside which |q| is surely within MR_UNIT_EPS of 1,
+ * (1 -+ MR_UNIT_EPS)^2 pulled inwards by the relative MR_UNIT_SQ_MARGIN (1e-12), far more than the
+ * few ulps by which the squares and sqrt() of check_bone() can round. A quaternion between these
+ * and the exact bounds is not rejected: it takes check_bone(), which decides. */
+#define MR_UNIT_SQ_MARGIN 1e-12
+static const double unit_sq_lo = (1.0 - MR_UNIT_EPS) * (1.0 - MR_UNIT_EPS) * (1.0 + MR_UNIT_SQ_MARGIN);
+static const double unit_sq_hi = (1.0 + MR_UNIT_EPS) * (1.0 + MR_UNIT_EPS) * (1.0 - MR_UNIT_SQ_MARGIN);
+
+/* 1 when the bone's values surely pass check_bone(), without branches or sqrt: x - x is 0 for every
+ * finite x and NaN for NaN and +-inf, so the sum below is 0 exactly when all ten are finite (an
+ * overflowing |q|^2 fails the upper bound). 0 means "take check_bone()", not "bad". */
+static inline int bone_surely_ok(const double *v)
+{
+    double z = ((v[0] - v[0]) + (v[1] - v[1])) + ((v[2] - v[2]) + (v[3] - v[3])) +
+               ((v[4] - v[4]) + (v[5] - v[5])) + ((v[6] - v[6]) + (v[7] - v[7])) +
+               ((v[8] - v[8]) + (v[9] - v[9]));
+    double d = v[3] * v[3] + v[4] * v[4] + v[5] * v[5] + v[6] * v[6];
+    return (z == 0.0) & (d >= unit_sq_lo) & (d <= unit_sq_hi) & (fabs(v[7]) >= MR_SCALE_MIN) &
+           (fabs(v[8]) >= MR_SCALE_MIN) & (fabs(v[9]) >= MR_SCALE_MIN);
+}
+
 mr_status mr_skel_check_pose(const mr_skel *s, const double *pose, size_t *bad_bone)
 {
     set_bad(bad_bone, (size_t)-1);
     if (!s || !pose) return MR_ERR_ARG;
     for (size_t b = 0; b < s->n; b++) {
         const double *v = pose + MR_POSE_STRIDE * b;
-        if (!finite_n(v, MR_POSE_STRIDE)) {
+        if (bone_surely_ok(v)) continue;
+        mr_status st = check_bone(v);
+        if (st) {
             set_bad(bad_bone, b);
-            return MR_ERR_NONFINITE;
+            return st;
         }
-        double qn = sqrt(v[3] * v[3] + v[4] * v[4] + v[5] * v[5] + v[6] * v[6]);
-        if (qn == 0.0) {
-            set_bad(bad_bone, b);
-            return MR_ERR_ZERO;
+    }
+    return MR_OK;
+}
+
+/* The hot path: a bone with FULL inheritance, inherited rotation and local location (or a root with
+ * local location): pose = P * O * chan with P the parent's pose (identity for a root), O the rest
+ * offset (s->offs, precomputed by mr_skel_create) and chan = [R(q) diag(scale) | loc] (loc = 0 when
+ * connected). It is evaluated as P * (O * chan): O * chan does not depend on the parent, so only
+ * one 3x4 product per bone lies on the chain's critical path (Blender's order (P * O) * chan puts two
+ * there; the two differ by rounding only, a few ulps). All three are 3x4 affine maps with an
+ * implied last row (0, 0, 0, 1): row r of X * Y is sum_k X[r][k] Y[k] + (0, 0, 0, X[r][3]).
+ * restrict: P (the parent's matrix) and M (this bone's) are disjoint parts of mats. */
+static inline void fk_bone_fast(const double *restrict o, const double *restrict P,
+                                const double *restrict v, int use_loc, double *restrict M)
+{
+    double R[9];
+    quat_any_to_m3(v + 3, R);
+    /* chan = [R diag(s) | l] as 3 rows of 4. */
+    double c[12];
+    c[0] = R[0] * v[7], c[1] = R[1] * v[8], c[2] = R[2] * v[9], c[3] = use_loc ? v[0] : 0.0;
+    c[4] = R[3] * v[7], c[5] = R[4] * v[8], c[6] = R[5] * v[9], c[7] = use_loc ? v[1] : 0.0;
+    c[8] = R[6] * v[7], c[9] = R[7] * v[8], c[10] = R[8] * v[9], c[11] = use_loc ? v[2] : 0.0;
+    /* X = O * chan: row r of X = o[r][0] c_row0 + o[r][1] c_row1 + o[r][2] c_row2, then + o[r][3]
+     * on the translation. Written element by element, unrolled, so that the compiler can pair
+     * neighbouring columns into vector operations. */
+    double x[12];
+#define MR_ROW4(dst, src, a, r)                                                                    \
+    do {                                                                                           \
+        const double a0 = (a)[4 * (r)], a1 = (a)[4 * (r) + 1], a2 = (a)[4 * (r) + 2];              \
+        (dst)[4 * (r)] = a0 * (src)[0] + a1 * (src)[4] + a2 * (src)[8];                            \
+        (dst)[4 * (r) + 1] = a0 * (src)[1] + a1 * (src)[5] + a2 * (src)[9];                        \
+        (dst)[4 * (r) + 2] = a0 * (src)[2] + a1 * (src)[6] + a2 * (src)[10];                       \
+        (dst)[4 * (r) + 3] = (a0 * (src)[3] + a1 * (src)[7] + a2 * (src)[11]) + (a)[4 * (r) + 3];  \
+    } while (0)
+    MR_ROW4(x, c, o, 0);
+    MR_ROW4(x, c, o, 1);
+    MR_ROW4(x, c, o, 2);
+    if (P) {
+        MR_ROW4(M, x, P, 0);
+        MR_ROW4(M, x, P, 1);
+        MR_ROW4(M, x, P, 2);
+    } else {
+        memcpy(M, x, sizeof x);
+    }
+#undef MR_ROW4
+    M[12] = M[13] = M[14] = 0.0;
+    M[15] = 1.0;
+}
+
+/* Every other bone: Blender's parent transform by cases (bone_frame()). */
+static void fk_bone_general(const mr_skel *s, size_t b, const double *v, const double *mats, double *M)
+{
+    double R[9], A[9], post[3], L[9], h[3], RS[9], B[9], t[3];
+    quat_any_to_m3(v + 3, R);
+    bone_frame(s, b, mats, A, post, L, h);
+    for (int r = 0; r < 3; r++) {
+        RS[3 * r] = R[3 * r] * v[7] * post[0];
+        RS[3 * r + 1] = R[3 * r + 1] * v[8] * post[1];
+        RS[3 * r + 2] = R[3 * r + 2] * v[9] * post[2];
+    }
+    m3_mul(A, RS, B);
+    if (s->flags[b] & MR_BONE_CONNECTED) {
+        t[0] = t[1] = t[2] = 0.0;
+    } else {
+        m3_vec(L, v, t);
+    }
+    for (int r = 0; r < 3; r++) {
+        M[4 * r] = B[3 * r];
+        M[4 * r + 1] = B[3 * r + 1];
+        M[4 * r + 2] = B[3 * r + 2];
+        M[4 * r + 3] = h[r] + t[r];
+    }
+    M[12] = M[13] = M[14] = 0.0;
+    M[15] = 1.0;
+}
+
+/* FK of one pose. With check set, each bone's values are checked (bone_surely_ok(), else the exact
+ * check_bone()) right before the bone is evaluated, so validation costs no second pass over the
+ * pose; on failure *bad = the bone, and the bones before it have been written. check is a constant
+ * at every call, so the unchecked instance carries no test. */
+static inline mr_status fk_pose(const mr_skel *s, const double *pose, double *mats, int check,
+                                size_t *bad)
+{
+    for (size_t b = 0; b < s->n; b++) {
+        const double *v = pose + MR_POSE_STRIDE * b;
+        if (check && !bone_surely_ok(v)) {
+            mr_status st = check_bone(v);
+            if (st) {
+                *bad = b;
+                return st;
+            }
         }
-        if (fabs(qn - 1.0) > MR_UNIT_EPS) {
-            set_bad(bad_bone, b);
-            return MR_ERR_NOT_UNIT;
-        }
-        if (fabs(v[7]) < MR_SCALE_MIN || fabs(v[8]) < MR_SCALE_MIN || fabs(v[9]) < MR_SCALE_MIN) {
-            set_bad(bad_bone, b);
-            return MR_ERR_ZERO;
+        double *M = mats + 16 * b;
+        if (s->fast[b]) {
+            int p = s->parent[b];
+            fk_bone_fast(s->offs + 12 * b, p >= 0 ? mats + 16 * (size_t)p : NULL, v,
+                         !(s->flags[b] & MR_BONE_CONNECTED), M);
+        } else {
+            fk_bone_general(s, b, v, mats, M);
         }
     }
     return MR_OK;
@@ -746,93 +871,37 @@ mr_status mr_skel_check_pose(const mr_skel *s, const double *pose, size_t *bad_b
 
 void mr_skel_fk_unchecked(const mr_skel *s, const double *pose, double *mats)
 {
-    for (size_t b = 0; b < s->n; b++) {
-        const double *v = pose + MR_POSE_STRIDE * b;
-        double *M = mats + 16 * b;
-        double R[9];
-        quat_any_to_m3(v + 3, R);
-        int connected = (s->flags[b] & MR_BONE_CONNECTED) != 0;
-        int p = s->parent[b];
-        if (s->fast[b] || (p < 0 && !(s->flags[b] & MR_BONE_NO_LOCAL_LOCATION))) {
-            /* The usual case, pose = P * O * chan (FULL inheritance, local location), and roots
-             * (pose = rest * chan): A = P.3x3 * O.3x3 = L, h = P * O.t. */
-            const double *o = s->offs + 12 * b;
-            double A[9];
-            if (p >= 0) {
-                const double *P = mats + 16 * (size_t)p;
-                for (int r = 0; r < 3; r++) {
-                    const double p0 = P[4 * r], p1 = P[4 * r + 1], p2 = P[4 * r + 2];
-                    A[3 * r] = p0 * o[0] + p1 * o[4] + p2 * o[8];
-                    A[3 * r + 1] = p0 * o[1] + p1 * o[5] + p2 * o[9];
-                    A[3 * r + 2] = p0 * o[2] + p1 * o[6] + p2 * o[10];
-                    M[4 * r + 3] = p0 * o[3] + p1 * o[7] + p2 * o[11] + P[4 * r + 3];
-                }
-            } else {
-                for (int r = 0; r < 3; r++) {
-                    A[3 * r] = o[4 * r];
-                    A[3 * r + 1] = o[4 * r + 1];
-                    A[3 * r + 2] = o[4 * r + 2];
-                    M[4 * r + 3] = o[4 * r + 3];
-                }
-            }
-            const double sx = v[7], sy = v[8], sz = v[9];
-            double l0 = 0, l1 = 0, l2 = 0;
-            if (!connected) {
-                l0 = v[0];
-                l1 = v[1];
-                l2 = v[2];
-            }
-            for (int r = 0; r < 3; r++) {
-                const double a0 = A[3 * r], a1 = A[3 * r + 1], a2 = A[3 * r + 2];
-                M[4 * r] = (a0 * R[0] + a1 * R[3] + a2 * R[6]) * sx;
-                M[4 * r + 1] = (a0 * R[1] + a1 * R[4] + a2 * R[7]) * sy;
-                M[4 * r + 2] = (a0 * R[2] + a1 * R[5] + a2 * R[8]) * sz;
-                M[4 * r + 3] += a0 * l0 + a1 * l1 + a2 * l2;
-            }
-        } else {
-            double A[9], post[3], L[9], h[3], RS[9], B[9], t[3];
-            bone_frame(s, b, mats, A, post, L, h);
-            for (int r = 0; r < 3; r++) {
-                RS[3 * r] = R[3 * r] * v[7] * post[0];
-                RS[3 * r + 1] = R[3 * r + 1] * v[8] * post[1];
-                RS[3 * r + 2] = R[3 * r + 2] * v[9] * post[2];
-            }
-            m3_mul(A, RS, B);
-            if (connected) {
-                t[0] = t[1] = t[2] = 0.0;
-            } else {
-                m3_vec(L, v, t);
-            }
-            for (int r = 0; r < 3; r++) {
-                M[4 * r] = B[3 * r];
-                M[4 * r + 1] = B[3 * r + 1];
-                M[4 * r + 2] = B[3 * r + 2];
-                M[4 * r + 3] = h[r] + t[r];
-            }
-        }
-        M[12] = M[13] = M[14] = 0.0;
-        M[15] = 1.0;
-    }
+    size_t unused;
+    fk_pose(s, pose, mats, 0, &unused);
 }
 
 mr_status mr_skel_fk(const mr_skel *s, const double *pose, double *mats)
 {
     if (!s || !pose || !mats) return MR_ERR_ARG;
+    /* Checked first (mats is written only on MR_OK, marey.h's rule); the pose is ~10 doubles a
+     * bone and stays in cache for the FK pass. */
     mr_status st = mr_skel_check_pose(s, pose, NULL);
     if (st) return st;
     mr_skel_fk_unchecked(s, pose, mats);
     return MR_OK;
 }
 
-mr_status mr_skel_fk_batch(const mr_skel *s, size_t n_poses, const double *poses, double *mats)
+mr_status mr_skel_fk_batch(const mr_skel *s, size_t n_poses, const double *poses, double *mats,
+                           size_t *bad_pose, size_t *bad_bone)
 {
+    set_bad(bad_pose, (size_t)-1);
+    set_bad(bad_bone, (size_t)-1);
     if (!s || (n_poses && (!poses || !mats))) return MR_ERR_ARG;
+    const size_t n = s->n;
     for (size_t k = 0; k < n_poses; k++) {
-        mr_status st = mr_skel_check_pose(s, poses + k * s->n * MR_POSE_STRIDE, NULL);
-        if (st) return st;
+        size_t bad = 0;
+        mr_status st = fk_pose(s, poses + k * n * MR_POSE_STRIDE, mats + k * n * 16, 1, &bad);
+        if (st) {
+            set_bad(bad_pose, k);
+            set_bad(bad_bone, bad);
+            return st;
+        }
     }
-    for (size_t k = 0; k < n_poses; k++)
-        mr_skel_fk_unchecked(s, poses + k * s->n * MR_POSE_STRIDE, mats + k * s->n * 16);
     return MR_OK;
 }
 

@@ -185,8 +185,13 @@ mr_status mr_skel_check_pose(const mr_skel *s, const double *pose, size_t *bad_b
  * No allocation. mr_skel_fk checks the pose first; the unchecked variant is the hot path. */
 mr_status mr_skel_fk(const mr_skel *s, const double *pose, double *mats);
 void mr_skel_fk_unchecked(const mr_skel *s, const double *pose, double *mats);
-/* Batch FK: n_poses poses (n_poses * n * 10) -> n_poses * n * 16 (each pose checked). */
-mr_status mr_skel_fk_batch(const mr_skel *s, size_t n_poses, const double *poses, double *mats);
+/* Batch FK: n_poses poses (n_poses * n * 10) -> n_poses * n * 16. Every bone of every pose is
+ * checked as mr_skel_check_pose does, fused into the FK pass (no second pass over the poses). On
+ * failure *bad_pose and *bad_bone (if not NULL; (size_t)-1 when no pose is to blame) name the first
+ * bad bone, and, unlike marey.h's general rule, the matrices of the poses before it (and of its
+ * bones before the bad one) have been written: a batch is not rolled back. */
+mr_status mr_skel_fk_batch(const mr_skel *s, size_t n_poses, const double *poses, double *mats,
+                           size_t *bad_pose, size_t *bad_bone);
 
 /* A point given in a bone's local coordinates (e.g. the tail (0, length, 0)) in armature space. */
 void mr_skel_point(const double *mats, size_t bone, const double local[3], double out[3]);

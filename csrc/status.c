@@ -10,6 +10,8 @@ const char *mr_status_str(mr_status st)
     case MR_ERR_NONFINITE: return "input contains NaN or infinity";
     case MR_ERR_ZERO: return "zero-length vector, quaternion or bone";
     case MR_ERR_NOT_UNIT: return "quaternion or axis is not of unit length";
+    case MR_ERR_NOT_ROTATION:
+        return "matrix is not a rotation (not orthonormal, or a reflection)";
     case MR_ERR_SINGULAR: return "singular system";
     case MR_ERR_RANGE: return "value out of range";
     case MR_ERR_TOPOLOGY: return "parents must come before their children";

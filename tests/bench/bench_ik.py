@@ -7,10 +7,18 @@ Issue #3, benchmark 2: chains of 3, 6, 12 and 30 bones (spherical joints, unit-l
 straight along +Y at rest, so an n-bone chain is n units long), a position goal moving along a
 smooth closed path inside the reach for F frames.
 
-  ours:     Skeleton.solve_frames() over the F frames (sdls, every frame warm-started from the
+  ours:     Skeleton.solve_frames() over the F frames (every frame warm-started from the
             previous frame's solution, tol = 1e-6 x chain length, GIL released), called on
-            chunks of 25 frames: median over chunks of chunk time / 25 (bench_ours says why);
+            chunks of 25 frames: median over chunks of chunk time / 25 (bench_ours says why),
+            so the figure is the whole per-frame cost of the call, binding included;
             errors are the solver's own (double precision), max and last over all frames.
+            The headline is pinv without a secondary task (prefer=None), the case
+            tests/bench/bench_ik_core.c times in C; the same line also gives sdls (Blender's
+            own method) and pinv with prefer='previous' (solve_frames' default, the add-on's
+            bake: the null-space pull to the previous frame costs a rotation log per bone per
+            iteration). Measured with callgrind, a frame through the module costs the same
+            instructions as mr_ik_solve_frames() in C: the binding's per-call work (goal
+            parsing, buffer checks, GIL release) is ~3 us per call, ~0.1 us per frame here.
   Blender:  the same chain as an armature with an IK constraint (chain_count = n, legacy solver,
             default settings) targeting an empty keyed along the same path. Per frame:
             scene.frame_set(f), then pose_bone.tail is read. Its time is the median over frames
@@ -77,7 +85,7 @@ def chain_rest(n):
     return rest
 
 
-def bench_ours(n, pts):
+def bench_ours(n, pts, method="pinv", prefer=None):
     """solve_frames over the path in chunks of CHUNK frames, each chunk warm-started from the
     previous chunk's last solved pose (so the whole run is the same computation as one batch:
     frame k always starts from frame k-1's solution). Time per frame = chunk time / CHUNK; the
@@ -105,7 +113,7 @@ def bench_ours(n, pts):
         for t in targets:
             t0 = time.perf_counter()
             s = sk.solve_frames(goals, t, base, out, out_pose=out_pose, stats=stats,
-                                method="sdls", tol=ERR_GOAL * n, max_iter=100)
+                                method=method, tol=ERR_GOAL * n, max_iter=100, prefer=prefer)
             times.append((time.perf_counter() - t0) / chunk)
             base = out_pose[(chunk - 1) * n * 10:]
             if rep == 0:
@@ -251,13 +259,18 @@ def main():
         in_blender = True
     except ImportError:
         in_blender = False
-    print(f"bench_ik: {frames} frames per chain, ours = solve_frames (sdls, warm start), "
+    print(f"bench_ik: {frames} frames per chain, ours = solve_frames (pinv, warm start, no "
+          f"secondary task; sdls and pinv+prefer='previous' in the errors column), "
           f"Blender = IK constraint (frame_set with IK minus without)"
           + ("" if in_blender else "  [not in Blender: Blender columns skipped]"))
     print(f"{'case':<22} {'ours us/frame':>14} {'Blender us/frame':>17} {'ratio':>7}   errors")
     for n in chains:
         pts = path(n, frames)
         o = bench_ours(n, pts)
+        o_sdls = bench_ours(n, pts, method="sdls")
+        o_prev = bench_ours(n, pts, prefer="previous")
+        others = (f"; sdls {o_sdls['us']:.2f} us/frame (max {o_sdls['max_err']:.1e}), "
+                  f"pinv+previous {o_prev['us']:.2f} us/frame (max {o_prev['max_err']:.1e})")
         goal_ok = o["max_err"] <= ERR_GOAL * n
         if in_blender:
             b = bench_blender(n, pts)
@@ -265,13 +278,13 @@ def main():
             print(f"chain {n:2d} bones ({n:2d} u)   {o['us']:14.2f} {b['us']:17.1f} {ratio:7.1f}x"
                   f"   ours max {o['max_err']:.1e} final {o['final_err']:.1e} "
                   f"({o['converged']}/{o['frames']} conv, {o['iters']:.1f} it/frame, best chunk "
-                  f"{o['best_us']:.2f} us/frame); Blender max {b['max_err']:.1e} final {b['final_err']:.1e} "
+                  f"{o['best_us']:.2f} us/frame{others}); Blender max {b['max_err']:.1e} final {b['final_err']:.1e} "
                   f"mean {b['mean_err']:.1e} (frame_set {b['with_ik_us']:.0f} us with IK, "
                   f"{b['base_us']:.0f} us without)")
         else:
             print(f"chain {n:2d} bones ({n:2d} u)   {o['us']:14.2f} {'-':>17} {'-':>7}"
                   f"   ours max {o['max_err']:.1e} final {o['final_err']:.1e} "
-                  f"({o['converged']}/{o['frames']} conv, {o['iters']:.1f} it/frame)")
+                  f"({o['converged']}/{o['frames']} conv, {o['iters']:.1f} it/frame{others})")
         if n == 12:
             print(f"  goal (12 bones): <= 10 us/frame and error <= {ERR_GOAL * n:.1e}: "
                   f"{'met' if o['us'] <= 10 and goal_ok else 'NOT met'} "

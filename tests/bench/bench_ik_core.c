@@ -30,7 +30,9 @@
 #include "ik.h"
 #include "iiwa.h"
 
+#ifndef N_IIWA
 #define N_IIWA 10000      /* poses for pinv, dls, sdls */
+#endif
 #define N_IIWA_SLOW 1000  /* transpose and ccd: first-order, ~100x slower per solve */
 #define TIME_CAP 5e-3     /* seconds per solve for restarts (TRAC-IK's default timeout) */
 #define FRAMES 1000

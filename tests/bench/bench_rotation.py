@@ -1,19 +1,24 @@
 # SPDX-License-Identifier: GPL-3.0-or-later
 """Rotation benchmark: _marey's batch functions against mathutils called from a Python loop.
 
-    blender -b --factory-startup --python tests/bench/bench_rotation.py [-- --n N --n-mathutils M --repeat R]
+    blender -b --factory-startup --python tests/bench/bench_rotation.py [-- --n N --repeat R]
 
 Inside Blender so both sides run in the same process on the same machine in the same run. Cases:
-batch slerp, Euler (XYZ) -> quaternion, quaternion -> 3x3 matrix. Ours: one call on array('d')
-buffers of ~1e6 elements with a preallocated output (what the add-on does with whole F-curve
-buffers); mathutils: the same work on ~1e5 prebuilt objects in a Python loop (what a script
-without marey does). Each figure is the best of several repeats, in ns per element. One line per
-case: case, ours, mathutils, ratio. Goal (issue #2): ratio >= 10.
+batch slerp, Euler (XYZ) -> quaternion, quaternion -> 3x3 matrix.
 
-A second figure for ours, on a batch of 1e4 elements called 100 times, shows the loop when its
-buffers fit in cache (at 1e6 elements quaternion -> matrix moves ~100 bytes per element through
-memory): equal figures mean the loop is bound by arithmetic, not bandwidth. The ratio is
-computed from the 1e6 figure.
+The same work on both sides: the same N elements (default 1e5, a long animation's worth of
+frames) from the same random inputs. mathutils: a Python loop over prebuilt Quaternion/Euler
+objects calling a.slerp(b, t), e.to_quaternion(), q.to_matrix(), each call creating its result
+object, as a user's loop does (the results are dropped, which only helps mathutils: the freed
+object is reused). _marey: one batch call on array('d') buffers of the same N elements with a
+preallocated output (what the add-on does with whole F-curve buffers), validation included.
+Each figure is the best of several repeats, in ns per element; the ratio (goal of issue #2:
+>= 10) is mathutils / _marey at the same N.
+
+Two more figures for _marey show where its time goes, and are not used for the ratio: the same
+batch on 1e6 elements ("1e6"), whose buffers stream from main memory (quaternion -> matrix moves
+~100 bytes per element, so it is bandwidth-bound there), and 1e4 elements called 100 times
+("1e4 x100"), whose buffers stay in cache.
 """
 import argparse
 import math
@@ -33,6 +38,7 @@ GOAL_RATIO = 10.0
 # Distinct random inputs; larger buffers repeat them (the values, not the memory), which keeps
 # set-up time in Python short without making the C loop's working set any smaller.
 DISTINCT = 100_000
+BIG = 1_000_000      # elements of the streaming batch
 SMALL = 10_000       # elements of the in-cache batch
 SMALL_CALLS = 100    # calls per timing of the in-cache batch
 
@@ -40,8 +46,8 @@ SMALL_CALLS = 100    # calls per timing of the in-cache batch
 def parse_args(argv):
     args = argv[argv.index("--") + 1:] if "--" in argv else []
     p = argparse.ArgumentParser(prog="bench_rotation.py")
-    p.add_argument("--n", type=int, default=1_000_000, help="elements per _marey batch call")
-    p.add_argument("--n-mathutils", type=int, default=100_000, help="elements in the mathutils loop")
+    p.add_argument("--n", type=int, default=100_000,
+                   help="elements on each side (mathutils loop and _marey batch)")
     p.add_argument("--repeat", type=int, default=5, help="repeats; the best is reported")
     p.add_argument("--seed", type=int, default=1)
     return p.parse_args(args)
@@ -76,23 +82,25 @@ def tiled(flat, per, n):
 def main():
     opts = parse_args(sys.argv)
     rng = random.Random(opts.seed)
-    distinct = min(DISTINCT, max(opts.n, opts.n_mathutils))
+    n = opts.n
+    distinct = min(DISTINCT, n)
     qa, qb = random_quats(rng, distinct), random_quats(rng, distinct)
     ts = [rng.random() for _ in range(distinct)]
     eul = [tuple(rng.uniform(-math.pi, math.pi) for _ in range(3)) for _ in range(distinct)]
+    flat_qa, flat_qb = [c for q in qa for c in q], [c for q in qb for c in q]
+    flat_e = [c for e in eul for c in e]
 
-    n, m = opts.n, min(opts.n_mathutils, distinct)
-    buf_qa = tiled([c for q in qa for c in q], 4, n)
-    buf_qb = tiled([c for q in qb for c in q], 4, n)
-    buf_t = tiled(ts, 1, n)
-    buf_e = tiled([c for e in eul for c in e], 3, n)
-    out4 = array("d", bytes(8 * 4 * n))
-    out9 = array("d", bytes(8 * 9 * n))
+    def buffers(count):
+        """Inputs and preallocated outputs of `count` elements (cycling through the inputs)."""
+        return (tiled(flat_qa, 4, count), tiled(flat_qb, 4, count), tiled(ts, 1, count),
+                tiled(flat_e, 3, count), array("d", bytes(8 * 4 * count)),
+                array("d", bytes(8 * 9 * count)))
 
-    mu_qa = [Quaternion(q) for q in qa[:m]]
-    mu_qb = [Quaternion(q) for q in qb[:m]]
-    mu_t = ts[:m]
-    mu_e = [Euler(e, "XYZ") for e in eul[:m]]
+    # mathutils: n objects from the same inputs (cycled like the buffers when n > DISTINCT)
+    mu_qa = [Quaternion(qa[i % distinct]) for i in range(n)]
+    mu_qb = [Quaternion(qb[i % distinct]) for i in range(n)]
+    mu_t = [ts[i % distinct] for i in range(n)]
+    mu_e = [Euler(eul[i % distinct], "XYZ") for i in range(n)]
 
     def mu_slerp():
         for a, b, t in zip(mu_qa, mu_qb, mu_t):
@@ -106,38 +114,41 @@ def main():
         for q in mu_qa:
             q.to_matrix()
 
-    k = min(SMALL, n)
-    s_qa, s_qb, s_t, s_e = buf_qa[:4 * k], buf_qb[:4 * k], buf_t[:k], buf_e[:3 * k]
-    s_out4, s_out9 = out4[:4 * k], out9[:9 * k]
+    def ours(count, calls=1):
+        """The three _marey batch calls on `count` elements, each repeated `calls` times."""
+        b_qa, b_qb, b_t, b_e, o4, o9 = buffers(count)
 
-    def calls(fn):
-        def run():
-            for _ in range(SMALL_CALLS):
-                fn()
-        return run
+        def rep(fn):
+            def run():
+                for _ in range(calls):
+                    fn()
+            return run
+        return [rep(lambda: _marey.slerp_batch(b_qa, b_qb, b_t, o4)),
+                rep(lambda: _marey.euler_to_quat_batch(b_e, "XYZ", o4)),
+                rep(lambda: _marey.quat_to_matrix_batch(b_qa, o9))]
 
-    cases = [
-        ("slerp", lambda: _marey.slerp_batch(buf_qa, buf_qb, buf_t, out4),
-         calls(lambda: _marey.slerp_batch(s_qa, s_qb, s_t, s_out4)), mu_slerp),
-        ("euler_to_quat", lambda: _marey.euler_to_quat_batch(buf_e, "XYZ", out4),
-         calls(lambda: _marey.euler_to_quat_batch(s_e, "XYZ", s_out4)), mu_euler),
-        ("quat_to_matrix", lambda: _marey.quat_to_matrix_batch(buf_qa, out9),
-         calls(lambda: _marey.quat_to_matrix_batch(s_qa, s_out9)), mu_matrix),
-    ]
-    print(f"bench_rotation: _marey batch of {n} elements (and {k} in cache) vs mathutils loop "
-          f"of {m}, best of {opts.repeat}, Blender's Python {sys.version.split()[0]}")
-    print(f"{'case':<16} {'marey ns/el':>12} {'(in cache)':>11} {'mathutils ns/el':>16} {'ratio':>8}")
+    same, big, small = ours(n), ours(BIG), ours(SMALL, SMALL_CALLS)
+    names = ["slerp", "euler_to_quat", "quat_to_matrix"]
+    theirs = [mu_slerp, mu_euler, mu_matrix]
+    print(f"bench_rotation: {n} elements on each side, best of {opts.repeat}, "
+          f"Blender's Python {sys.version.split()[0]}")
+    print(f"{'case':<16} {'mathutils ns/el':>16} {'marey ns/el':>12} {'ratio':>7}   "
+          f"marey at {'1e6':>6} {'1e4 x100':>9}")
     worst = math.inf
-    for name, ours, ours_small, theirs in cases:
-        ours()  # warm-up: page in the output buffer, resolve the call once
-        ns_ours = best_ns(ours, opts.repeat) / n
-        ns_small = best_ns(ours_small, opts.repeat) / (k * SMALL_CALLS)
-        ns_theirs = best_ns(theirs, max(1, opts.repeat // 2 + 1)) / m
+    for k, name in enumerate(names):
+        for fn in (same[k], big[k], small[k]):
+            fn()  # warm-up: page in the buffers, resolve the call once
+        ns_theirs = best_ns(theirs[k], opts.repeat) / n
+        ns_ours = best_ns(same[k], opts.repeat) / n
+        ns_big = best_ns(big[k], opts.repeat) / BIG
+        ns_small = best_ns(small[k], opts.repeat) / (SMALL * SMALL_CALLS)
         ratio = ns_theirs / ns_ours
         worst = min(worst, ratio)
-        print(f"{name:<16} {ns_ours:12.2f} {ns_small:11.2f} {ns_theirs:16.1f} {ratio:7.1f}x")
+        print(f"{name:<16} {ns_theirs:16.1f} {ns_ours:12.2f} {ratio:6.1f}x   "
+              f"{'':8} {ns_big:6.2f} {ns_small:9.2f}")
     verdict = "met" if worst >= GOAL_RATIO else "NOT met"
-    print(f"goal >= {GOAL_RATIO:.0f}x per element: {verdict} (worst ratio {worst:.1f}x)")
+    print(f"goal >= {GOAL_RATIO:.0f}x per element at the same n: {verdict} "
+          f"(worst ratio {worst:.1f}x)")
     return 0
 
 

@@ -239,3 +239,24 @@ def test_jobs_inside_blender_run_children_and_collect_failures(files, tmp_path):
         bone = f["armatures"][0]["bones"][0]
         assert bone["max_error"] <= math.radians(0.01) and bone["keys"] > 10 and bone["unmet"] == 0
         assert os.path.isfile(f["output"]) and os.path.dirname(f["output"]) == str(par_dir)
+
+
+def test_an_unwritable_output_is_a_message_not_a_traceback(files, tmp_path):
+    blocker = tmp_path / "a_file"
+    blocker.write_text("not a folder\n")
+    # --out-dir under a regular file: each file's save fails, reported in one line
+    code, summary, out, err = run_cli(["rebake", "--out-dir", str(blocker / "sub"), files["a"], files["b"]],
+                                      cwd=files["dir"])
+    assert code == 1, err
+    assert [f["status"] for f in summary["files"]] == ["failed", "failed"]
+    for f in summary["files"]:
+        assert "cannot create the output folder" in f["error"], f["error"]
+        assert "traceback" not in f and f["output"] is None
+    assert "Traceback" not in out + err
+    # --out-dir that is itself a file: a usage error before any work
+    code, _, out, err = run_cli(["rebake", "--out-dir", str(blocker), files["a"]], cwd=files["dir"])
+    assert code == 2 and "not a folder" in err and "Traceback" not in out + err
+    # a missing and a broken file: messages too
+    code, summary, out, err = run_cli(["rebake", files["missing"], files["broken"]], cwd=files["dir"])
+    assert code == 1 and all(f["error"] and "\n" not in f["error"] for f in summary["files"])
+    assert "Traceback" not in out + err

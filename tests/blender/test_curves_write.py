@@ -6,7 +6,6 @@ mathutils; never curves.py's own reading of what it wrote.
 """
 import importlib
 import math
-import time
 from array import array
 
 import bpy
@@ -397,24 +396,144 @@ def test_replace_keys_bad_interpolation_and_shapes(clean_scene, curves):
     assert all(len(fc.keyframe_points) == 0 for fc in fcs)
 
 
-def test_bulk_write_and_replace_of_10000_keys_is_fast(clean_scene, curves):
+def test_bulk_write_and_replace_of_10000_keys(clean_scene, curves):
+    """Functional only: the speed of these writes is measured by tests/bench/bench_curves.py."""
     act = bpy.data.actions.new("A")
     fcs = curves.channel_fcurves(act, "location", 3)
     n = 10000
     frames = array("d", range(n))
     vals = array("d", (math.sin(0.001 * i) for i in range(3 * n)))
-    t0 = time.perf_counter()
     curves.replace_keys(fcs, frames, vals, 3)
-    t1 = time.perf_counter()
-    curves.replace_keys(fcs, frames[2000:8000], vals[6000:24000], 3)  # 6000 of 10000 replaced
-    t2 = time.perf_counter()
-    print("\n10000 keys x 3 curves: write %.1f ms, replace 6000 x 3 in place %.1f ms"
-          % (1e3 * (t1 - t0), 1e3 * (t2 - t1)))
-    assert all(len(fc.keyframe_points) == n for fc in fcs)
-    got = array("f", bytes(8 * n))
-    fcs[2].keyframe_points.foreach_get("co", got)
-    assert list(got[1::2]) == list(array("f", vals[2::3]))
-    # Measured here: a per-key loop of keyframe_points.insert(options={'FAST'}) took 89 s for
-    # these 30000 keys; this bulk path 70 ms to write and 100 ms to replace 18000 (on a loaded
-    # machine). 1 s leaves room for load and still catches a regression to per-key inserts.
-    assert t2 - t0 < 1.0
+    first = curves.snapshot(act)
+    new = array("d", (math.cos(0.002 * i) + 2.0 for i in range(3 * 6000)))  # differs everywhere
+    curves.replace_keys(fcs, frames[2000:8000], new, 3)  # 6000 of 10000 replaced
+    after = curves.snapshot(act)
+    for i, fc in enumerate(fcs):
+        got = array("f", bytes(8 * n))
+        fc.keyframe_points.foreach_get("co", got)
+        assert list(got[0::2]) == list(array("f", frames))
+        want = array("f", vals[i::3])
+        want[2000:8000] = array("f", new[i::3])
+        assert list(got[1::2]) == list(want)
+        keys, old = after[("location", i)]["keys"], first[("location", i)]["keys"]
+        assert keys[:2000] == old[:2000] and keys[8000:] == old[8000:]  # handles included
+
+
+def blender_inserted_key(value=0.5):
+    """A key as Blender's own keyframe_points.insert makes it (the factory preferences' handle
+    type and easing, its back / elastic defaults), as a snapshot dict."""
+    act = bpy.data.actions.new("Oracle")
+    fc = act.fcurves.new("oracle", index=0)
+    fc.keyframe_points.insert(3.0, value)
+    key = {a: curves_snapshot_key(k, a) for k in fc.keyframe_points for a in KEY_ATTRS}
+    bpy.data.actions.remove(act)
+    return key
+
+
+KEY_ATTRS = ("handle_left_type", "handle_right_type", "easing", "back", "amplitude", "period", "type",
+             "select_control_point", "select_left_handle", "select_right_handle")
+
+
+def curves_snapshot_key(k, a):
+    v = getattr(k, a)
+    return tuple(v) if not isinstance(v, (str, int, float, bool)) else v
+
+
+@pytest.mark.parametrize("existing", ["empty", "kept keys", "same range"])
+def test_new_keys_are_what_blender_inserts(clean_scene, curves, existing):
+    oracle = blender_inserted_key()
+    act = bpy.data.actions.new("A")
+    fc = curves.channel_fcurves(act, "x", 1)[0]
+    if existing == "kept keys":
+        curves.replace_keys([fc], [0.0, 50.0, 100.0], [1.0, 2.0, 3.0], 1)
+        for k in fc.keyframe_points:  # user edits on the keys that will be replaced / kept
+            k.handle_left_type = k.handle_right_type = "VECTOR"
+            k.easing, k.back, k.type = "EASE_IN", 3.0, "BREAKDOWN"
+            k.select_control_point = False
+    elif existing == "same range":
+        curves.replace_keys([fc], [10.0, 11.0, 12.0], [1.0, 2.0, 3.0], 1)
+        for k in fc.keyframe_points:
+            k.handle_left_type = k.handle_right_type = "FREE"
+            k.period, k.type = 9.0, "JITTER"
+    curves.replace_keys([fc], [10.0, 11.0, 12.0], [4.0, 5.0, 6.0], 1)
+    new = [k for k in fc.keyframe_points if 10.0 <= k.co[0] <= 12.0]
+    assert [tuple(k.co) for k in new] == [(10.0, 4.0), (11.0, 5.0), (12.0, 6.0)]
+    for k in new:
+        assert {a: curves_snapshot_key(k, a) for a in KEY_ATTRS} == oracle
+        assert k.interpolation == "LINEAR"
+
+
+def random_curve(rng, fc, n, unsorted=False):
+    """n keys at distinct random whole frames in [0, 4n), random values and every user-settable
+    attribute random; sorted by Blender (update()) unless `unsorted` (then written through RNA
+    in shuffled order, as a script without update() leaves a curve)."""
+    frames = sorted(rng.sample(range(4 * n), n))
+    if unsorted:
+        rng.shuffle(frames)
+    kp = fc.keyframe_points
+    kp.add(n)
+    types = ("FREE", "ALIGNED", "VECTOR", "AUTO", "AUTO_CLAMPED")
+    for k, f in zip(kp, frames):
+        k.co = (f, rng.uniform(-2, 2))
+        k.handle_left = (f - rng.uniform(0.1, 2), rng.uniform(-3, 3))
+        k.handle_right = (f + rng.uniform(0.1, 2), rng.uniform(-3, 3))
+        k.handle_left_type, k.handle_right_type = rng.choice(types), rng.choice(types)
+        k.interpolation = rng.choice(("BEZIER", "LINEAR", "CONSTANT", "BACK", "ELASTIC"))
+        k.easing = rng.choice(("AUTO", "EASE_IN", "EASE_OUT", "EASE_IN_OUT"))
+        k.back, k.amplitude, k.period = rng.uniform(0, 3), rng.uniform(0, 3), rng.uniform(0, 9)
+        k.type = rng.choice(("KEYFRAME", "BREAKDOWN", "JITTER", "EXTREME"))
+        k.select_control_point = rng.random() < 0.5
+        k.select_left_handle = rng.random() < 0.5
+        k.select_right_handle = rng.random() < 0.5
+    if not unsorted:
+        fc.update()
+    return frames
+
+
+# (curve keys, where the range lies, new keys): the shapes that make _replace_one choose each
+# of its layouts (rebuild, in place with surplus removed, in place appended at the end) and the
+# unsorted-curve path.
+LAYOUTS = {
+    "small range in a long curve, fewer new keys": (200, (0.45, 0.55), 0.5),
+    "small range in a long curve, more new keys": (200, (0.45, 0.55), 3.0),
+    "range past the end": (200, (0.9, 1.3), 2.0),
+    "range before the start": (200, (-0.3, 0.05), 2.0),
+    "range over everything": (60, (-0.1, 1.1), 1.0),
+    "large range, few kept": (60, (0.05, 0.95), 0.7),
+    "no new keys": (60, (0.3, 0.6), 0.0),
+    "unsorted curve": (80, (0.3, 0.6), 1.5),
+}
+
+
+@pytest.mark.parametrize("layout", sorted(LAYOUTS))
+def test_replace_keys_keeps_every_key_outside_the_range_whatever_the_layout(clean_scene, curves, rng, layout):
+    n, (u0, u1), density = LAYOUTS[layout]
+    act = bpy.data.actions.new("A")
+    fc = act.fcurves.new("x", index=0)
+    fc.modifiers.new("NOISE").strength = 0.0
+    old_frames = random_curve(rng, fc, n, unsorted=layout == "unsorted curve")
+    before = curves.snapshot(act)[("x", 0)]
+    span = 4 * n
+    lo, hi = round(u0 * span), round(u1 * span)
+    count = int(density * (hi - lo) / 4)
+    frames = sorted(rng.sample([f + 0.5 for f in range(lo, hi)], count)) if count else []
+    values = [rng.uniform(-5, 5) for _ in frames]
+    curves.replace_keys([fc], frames, values, 1, frame_range=(lo, hi))
+    after = curves.snapshot(act)[("x", 0)]
+    eps = curves.FRAME_EPS
+
+    def outside(keys):
+        return sorted((k for k in keys if not lo - eps <= k["co"][0] <= hi + eps), key=lambda k: k["co"][0])
+    assert outside(after["keys"]) == outside(before["keys"])  # every attribute, handles included
+    assert after["modifiers"] == before["modifiers"]
+    got = [k for k in after["keys"] if lo - eps <= k["co"][0] <= hi + eps]
+    assert [k["co"] for k in got] == [tuple(array("f", (f, v))) for f, v in zip(frames, values)]
+    assert {(k["interpolation"], k["handle_left_type"], k["handle_right_type"]) for k in got} <= \
+        {("LINEAR", "AUTO_CLAMPED", "AUTO_CLAMPED")}
+    all_frames = [k["co"][0] for k in after["keys"]]
+    assert all_frames == sorted(all_frames)  # Blender's evaluation needs a sorted curve
+    n_out = sum(1 for f in old_frames if not lo - eps <= f <= hi + eps)
+    assert len(all_frames) == n_out + len(frames)
+    # Blender's evaluation at the new keys gives their values (LINEAR keys, neutral modifier).
+    for f, v in zip(frames, values):
+        assert fc.evaluate(f) == pytest.approx(v, abs=1e-6 * max(1.0, abs(v)))

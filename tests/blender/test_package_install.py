@@ -158,3 +158,53 @@ def test_package_installs_in_a_clean_blender_and_bakes(zip_path, tmp_path):
     summary = json.loads([l for l in proc.stdout.splitlines() if l.strip()][-1])
     assert summary["ok"] and summary["addon"] == os.path.dirname(installed)
     assert os.path.isfile(str(tmp_path / "rig.marey.blend"))
+
+
+def elf_platform(data):
+    """Blender's platform name of an ELF binary from its header bytes (the System V ABI: EI_CLASS
+    at 4, EI_DATA at 5, e_machine at 18; 62 = x86-64, 183 = AArch64): an oracle independent of
+    package.py's own reading."""
+    assert data[:4] == b"\x7fELF", "not an ELF binary"
+    machine = int.from_bytes(data[18:20], "little" if data[5] == 1 else "big")
+    return "linux-" + {62: "x64", 183: "arm64"}[machine]
+
+
+def test_manifest_and_bl_info_match_what_ships(zip_path):
+    import ast
+    import tomllib
+    with zipfile.ZipFile(zip_path) as zf:
+        manifest = tomllib.loads(zf.read("marey/blender_manifest.toml").decode())
+        binary = [n for n in zf.namelist() if n.startswith("marey/_marey") and n.endswith(".so")]
+        assert len(binary) == 1, binary
+        plat = elf_platform(zf.read(binary[0])[:64])
+        init = ast.parse(zf.read("marey/__init__.py"))
+    assert manifest["id"] == "marey" and manifest["type"] == "add-on"
+    assert tuple(int(x) for x in manifest["blender_version_min"].split(".")) >= (4, 2, 0)
+    assert manifest["platforms"] == [plat]  # exactly the shipped binary's platform
+    with open(os.path.join(REPO, "blender_manifest.toml"), "rb") as fh:
+        assert tomllib.loads(fh.read().decode()) == manifest  # the root's card, copied as it is
+    bl_info = next(ast.literal_eval(n.value) for n in init.body if isinstance(n, ast.Assign)
+                   and any(getattr(t, "id", None) == "bl_info" for t in n.targets))
+    assert tuple(bl_info["blender"]) <= (3, 4, 0)  # enabled by 3.4 (the install test runs it there)
+    assert tuple(bl_info["version"]) == tuple(int(x) for x in manifest["version"].split("."))
+
+
+@pytest.mark.parametrize("change,message", [
+    (('id = "marey"', 'id = "marey_x"'), "id is 'marey_x'"),
+    (('platforms = ["linux-x64"]', 'platforms = ["linux-x64", "windows-x64"]'), "ships one compiled module"),
+    (('platforms = ["linux-x64"]', 'platforms = ["macos-arm64"]'), "ships one compiled module"),
+    (('blender_version_min = "4.2.0"', 'blender_version_min = "4.1.0"'), "blender_version_min"),
+    (('version = "0.1.0"', 'version = "0.2.0"'), "differs from bl_info"),
+])
+def test_package_refuses_a_manifest_that_does_not_match(tmp_path, change, message):
+    with open(os.path.join(REPO, "blender_manifest.toml")) as fh:
+        text = fh.read()
+    assert change[0] in text
+    bad = tmp_path / "blender_manifest.toml"
+    bad.write_text(text.replace(change[0], change[1]))
+    out = tmp_path / "dist"
+    proc = subprocess.run([PYTHON, PACKAGE_PY, "--out", str(out), "--no-build", "--manifest", str(bad)],
+                          cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, timeout=TIMEOUT)
+    assert proc.returncode == 1 and message in proc.stderr, proc.stderr
+    assert "Traceback" not in proc.stderr
+    assert not out.exists() or not list(out.iterdir())  # no zip, not even a partial one

@@ -10,6 +10,7 @@ import contextlib
 import importlib
 import math
 import os
+import subprocess
 
 import bpy
 import pytest
@@ -46,6 +47,11 @@ def open_without_universal_newlines():
 
 
 def import_bvh(path):
+    if not hasattr(bpy.types, "IMPORT_ANIM_OT_bvh"):  # Blender's BVH importer is an add-on
+        import addon_utils
+        addon_utils.enable("io_anim_bvh", default_set=False)
+        if not hasattr(bpy.types, "IMPORT_ANIM_OT_bvh"):
+            pytest.skip("Blender's BVH importer (io_anim_bvh) is not available")
     with open_without_universal_newlines():
         assert bpy.ops.import_anim.bvh(filepath=path, rotate_mode="NATIVE") == {"FINISHED"}
     obj = bpy.context.view_layer.objects.active
@@ -114,3 +120,16 @@ def test_bvh_rebake_to_quaternion_and_back_keeps_every_pose(clean_scene, marey_a
     for k, v in locs.items():  # location curves, untouched; quaternion curves: the last rebake's source
         if not k[0].endswith("rotation_quaternion"):
             assert after[k] == v, k
+
+
+def test_without_the_shared_data_the_bvh_tests_skip(tmp_path):
+    """A clone without ../shared (CI) must skip these tests, not fail them: run this module's BVH
+    test in a fresh Blender with the data folder pointing nowhere."""
+    env = dict(os.environ, MAREY_BVH_DIR=str(tmp_path / "no-such-folder"))
+    run_py = os.path.join(os.path.dirname(os.path.abspath(__file__)), "run.py")
+    proc = subprocess.run([bpy.app.binary_path, "-b", "--factory-startup", "--python", run_py, "--", "-q",
+                           "-p", "no:cacheprovider", "-k", "keeps_every_pose", os.path.abspath(__file__)],
+                          env=env, cwd=str(tmp_path), stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                          text=True, timeout=120)
+    assert proc.returncode == 0, proc.stdout[-2000:]
+    assert "%d skipped" % len(FILES) in proc.stdout and "passed" not in proc.stdout, proc.stdout[-2000:]

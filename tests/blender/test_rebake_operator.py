@@ -278,3 +278,57 @@ def test_modifiers_on_target_curves_are_refused_source_modifiers_baked_in(clean_
     got = pose_quats(obj, KEY_FRAMES)
     for f in KEY_FRAMES:
         assert qangle(got[f]["b0"], want[f]["b0"]) < F32_ANGLE, f
+
+
+ALL_MODES = ("XYZ", "XZY", "YXZ", "YZX", "ZXY", "ZYX", "AXIS_ANGLE", "QUATERNION")
+
+
+@pytest.mark.parametrize("target", ["QUATERNION", "XYZ", "XZY", "YXZ", "YZX", "ZXY", "ZYX"])
+def test_every_euler_order_as_source_and_as_target(clean_scene, mods, target):
+    obj = make_rig(clean_scene, modes=ALL_MODES)  # one bone per source mode
+    frames = list(range(0, 41))
+    source = pose_quats(obj, frames)
+    # FRAMES: a key at every frame holding what Blender showed there (the source's own
+    # interpolation included, spins and all).
+    assert bpy.ops.marey.rebake_rotation(bones="ANIMATED", target_mode=target, resample="FRAMES") == {"FINISHED"}
+    assert [pb.rotation_mode for pb in obj.pose.bones] == [target] * len(ALL_MODES)
+    got = pose_quats(obj, frames)
+    for f in frames:
+        for name, q in source[f].items():
+            assert qangle(got[f][name], q) < F32_ANGLE, (target, f, name)
+
+
+@pytest.mark.parametrize("target", ["QUATERNION", "XYZ", "XZY", "YXZ", "YZX", "ZXY", "ZYX"])
+def test_keys_rebake_of_every_source_mode_has_no_flips_between_keys(clean_scene, mods, target):
+    obj = make_rig(clean_scene, modes=ALL_MODES)
+    want = pose_quats(obj, KEY_FRAMES)
+    # The sources' Euler keys come from plain to_euler (2pi jumps): Blender spins between them.
+    frames = list(range(0, 41))
+    path = pose_quats(obj, frames)
+    assert max(qangle(path[f][n], path[f + 1][n]) for f in frames[:-1] for n in want[0]) > 0.5
+    assert bpy.ops.marey.rebake_rotation(bones="ANIMATED", target_mode=target, resample="KEYS") == {"FINISHED"}
+    got = pose_quats(obj, KEY_FRAMES)
+    for f in KEY_FRAMES:
+        for name, q in want[f].items():
+            assert qangle(got[f][name], q) < F32_ANGLE, (target, f, name)
+    # Between keys the rebaked bones move steadily: key rotations are 0.35 rad apart (5 frames),
+    # so a frame step above 0.2 rad (nearly 3x the mean 0.07) is a spin or flip (those are ~pi).
+    path = pose_quats(obj, frames)
+    for name in want[0]:
+        worst = max(qangle(path[f][name], path[f + 1][name]) for f in frames[:-1])
+        assert worst < 0.2, (target, name, worst)
+
+
+def test_a_nan_in_a_source_curve_cancels_before_anything_is_written(clean_scene, mods):
+    curves, _ = mods
+    obj = make_rig(clean_scene, modes=("XYZ", "ZXY"))
+    act = obj.animation_data.action
+    fc = act.fcurves.find(curves.bone_path("b1", "rotation_euler"), index=1)
+    fc.keyframe_points[3].co = (fc.keyframe_points[3].co[0], float("nan"))
+    before = {k: v for k, v in curves.snapshot(act).items() if k != (fc.data_path, 1)}
+    # b0 comes first and is fine: the old code wrote it before finding b1's NaN.
+    msg = cancelled(lambda: bpy.ops.marey.rebake_rotation(bone_names="b0, b1", target_mode="QUATERNION"))
+    assert "NaN" in msg and "b1" in msg and "Traceback" not in msg, msg
+    after = {k: v for k, v in curves.snapshot(act).items() if k != (fc.data_path, 1)}
+    assert after == before
+    assert [pb.rotation_mode for pb in obj.pose.bones] == ["XYZ", "ZXY"]

@@ -561,11 +561,17 @@ static void test_limits_never_violated_after_a_solve(void)
 
 /* ---- null space ------------------------------------------------------------------------- */
 
+static mr_skel *build_straight(size_t n, double L);
+
+/* Trials 20..23 are a straight chain at rest: a singular Jacobian (no motion along the chain),
+ * where the pinv step leaves its Cholesky fast path for the SVD (ik.c, pinv_cholesky) -- both
+ * paths must give a null-space term with J h = 0. */
 static void test_null_space_term_leaves_the_primary_task_alone(void)
 {
-    for (int trial = 0; trial < 20; trial++) {
+    for (int trial = 0; trial < 24; trial++) {
         size_t nb = 3 + (size_t)(trial % 4) * 3; /* 3, 6, 9, 12 joints: 9..36 DOFs, 3 or 6 rows */
-        mr_skel *s = build_chain(nb, NULL);
+        int straight = trial >= 20;
+        mr_skel *s = straight ? build_straight(nb, 1.0) : build_chain(nb, NULL);
         if (trial % 5 == 0) { /* stiffness changes the column weights: still in the null space */
             mr_joint_def j = mr_joint_def_default();
             j.stiffness[0] = 0.5, j.stiffness[2] = 0.9;
@@ -579,7 +585,10 @@ static void test_null_space_term_leaves_the_primary_task_alone(void)
         size_t nA = mr_ik_active_dof_count(ik);
         double pose[MAXB * 10], pref[MAXB * 10], tg[10], h[MAXB * 3], J[6 * MAXB * 3],
             mats[MAXB * 16];
-        random_pose(nb, pose, 1.0);
+        if (straight)
+            rest_pose(nb, pose);
+        else
+            random_pose(nb, pose, 1.0);
         random_pose(nb, pref, 1.0);
         rest_pose(1, tg); /* a unit quaternion at 3..6 */
         tg[0] = 1.0, tg[1] = 2.0, tg[2] = 0.5;
@@ -876,6 +885,94 @@ static void test_batch_keeps_bones_outside_the_chains_at_each_frames_base(void)
     mr_skel_destroy(s);
 }
 
+/* ---- nothing allocated per solve or per frame ----------------------------------------------
+ * Under AddressSanitizer (the `make check` build) its allocator hooks count every malloc; the
+ * workspace is built first (mr_ik_create allocates), then solves and batches of every method,
+ * with limits, a pole, stiffness, a secondary task of every kind, restarts and two goals, must
+ * not allocate at all. Without ASan (the valgrind build) the hooks do not exist: skipped. */
+#if defined(__SANITIZE_ADDRESS__)
+extern int __sanitizer_install_malloc_and_free_hooks(void (*malloc_hook)(const volatile void *, size_t),
+                                                     void (*free_hook)(const volatile void *));
+static volatile long n_allocs;
+static volatile int counting_allocs;
+static void count_malloc(const volatile void *p, size_t size)
+{
+    (void)p, (void)size;
+    if (counting_allocs)
+        n_allocs++;
+}
+static void ignore_free(const volatile void *p) { (void)p; }
+#endif
+
+static void test_solves_and_batches_allocate_nothing(void)
+{
+#if defined(__SANITIZE_ADDRESS__)
+    static const int parents[6] = {-1, 0, 1, 2, 1, 4}; /* a spine bone with two 2-bone arms */
+    mr_skel *s = build(6, parents, NULL);
+    mr_joint_def j = mr_joint_def_default();
+    j.use_limit[0] = j.use_limit[2] = 1; /* Blender's ellipse swing limit */
+    j.limit_min[0] = -1.0, j.limit_max[0] = 1.2, j.limit_min[2] = -0.8, j.limit_max[2] = 0.9;
+    j.stiffness[1] = 0.5;
+    mr_skel_set_joint(s, 2, &j);
+    mr_ik_goal goals[2] = {mr_ik_goal_default(), mr_ik_goal_default()};
+    goals[0].bone = 3, goals[0].use_rotation = 1;
+    goals[1].bone = 5, goals[1].chain_count = 2, goals[1].use_pole = 1;
+    mr_ik *ik = NULL;
+    EXPECT(mr_ik_create(s, 2, goals, &ik, NULL) == MR_OK, "alloc test workspace");
+    enum { N = 8 };
+    double truth[60], base[60], tg[N * 20], outq[N * 24], outp[N * 60], stats[N * 4], pose[60];
+    random_pose(6, truth, 0.5);
+    rest_pose(6, base);
+    for (int k = 0; k < N; k++) {
+        double *q = truth + 10 * 1 + 3; /* a moving pose */
+        q[1] += 0.02;
+        double nq = sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3]);
+        for (int i = 0; i < 4; i++)
+            q[i] /= nq;
+        targets_from_pose(s, truth, 2, goals, tg + 20 * k);
+        tg[20 * k + 17] = 1.0, tg[20 * k + 18] = 2.0, tg[20 * k + 19] = 0.5; /* goal 1's pole */
+    }
+    if (__sanitizer_install_malloc_and_free_hooks(count_malloc, ignore_free) == 0) {
+        printf("  (allocator hooks unavailable: skipped)\n");
+        mr_ik_destroy(ik);
+        mr_skel_destroy(s);
+        return;
+    }
+    /* the counter itself: one malloc while counting is one */
+    n_allocs = 0;
+    counting_allocs = 1;
+    void *volatile probe = malloc(16);
+    counting_allocs = 0;
+    free(probe);
+    EXPECT(n_allocs == 1, "allocator hook counted %ld allocations of 1", n_allocs);
+    long worst = 0;
+    for (int mi = 0; mi < MR_IK_METHOD_COUNT; mi++)
+        for (int pi = MR_IK_PREFER_NONE; pi <= MR_IK_PREFER_PREVIOUS; pi++) {
+            mr_ik_opts o = mr_ik_opts_default();
+            o.method = mi, o.prefer = pi, o.prefer_pose = truth, o.max_iter = 30, o.restarts = 2;
+            mr_ik_summary sum;
+            n_allocs = 0;
+            counting_allocs = 1;
+            mr_status st = mr_ik_solve_frames(ik, N, tg, 1, base, outq, outp, stats, &o, &sum, NULL);
+            memcpy(pose, base, sizeof pose);
+            mr_ik_result r;
+            mr_status st2 = mr_ik_solve(ik, tg, pose, &o, &r, NULL);
+            counting_allocs = 0;
+            EXPECT(st == MR_OK && st2 == MR_OK, "alloc test solves: %s %s", mr_status_str(st),
+                   mr_status_str(st2));
+            if (n_allocs > worst)
+                worst = n_allocs;
+            EXPECT(n_allocs == 0, "%s prefer %d: %ld allocations in a batch and a solve",
+                   mr_ik_method_name(mi), pi, n_allocs);
+        }
+    printf("  allocations during solves and batches (5 methods x 4 preferences): %ld\n", worst);
+    mr_ik_destroy(ik);
+    mr_skel_destroy(s);
+#else
+    printf("  (not an AddressSanitizer build: allocation count skipped)\n");
+#endif
+}
+
 /* ---- poles, stretch, stiffness, influence ----------------------------------------------- */
 
 static void test_pole_puts_the_root_x_axis_in_the_pole_plane(void)
@@ -940,6 +1037,115 @@ static void test_pole_puts_the_root_x_axis_in_the_pole_plane(void)
         EXPECT(worst < 1e-9, "pole angle %g: X axis off the pole plane by %g rad", angles[ai], worst);
         mr_ik_destroy(ik);
     }
+    mr_skel_destroy(s);
+}
+
+/* The chain plane (root head, second bone's head, tip) normal of a 2-bone chain. */
+static void chain_plane(const mr_skel *s, const double *pose, double n[3])
+{
+    double mats[32], tip[3];
+    mr_skel_fk(s, pose, mats);
+    tail_of(s, pose, 1, tip);
+    double a[3] = {mats[3], mats[7], mats[11]}, b[3] = {mats[16 + 3], mats[16 + 7], mats[16 + 11]};
+    double u[3] = {b[0] - a[0], b[1] - a[1], b[2] - a[2]}, v[3] = {tip[0] - a[0], tip[1] - a[1], tip[2] - a[2]};
+    n[0] = u[1] * v[2] - u[2] * v[1], n[1] = u[2] * v[0] - u[0] * v[2], n[2] = u[0] * v[1] - u[1] * v[0];
+    double l = sqrt(n[0] * n[0] + n[1] * n[1] + n[2] * n[2]);
+    for (int i = 0; i < 3; i++)
+        n[i] /= l;
+}
+
+/* Regression (tests/blender/test_compare_ik.py, prefer PREVIOUS): a 2-bone arm with a moving pole,
+ * baked with the secondary task pulling to the previous frame (or to rest), must bend in the
+ * plane the pole gives, i.e. the plane it bends in without a secondary task. Before the fix the
+ * pull undid the pre-solve pole turn in the null space (the root's twist about its own Y moves no
+ * effector but carries the X axis the pole is about), and the final pole turn then swung the
+ * chain into a plane ~30 degrees off (Blender's own IK agrees with the NONE plane within a few
+ * degrees). The arm is Blender's: the rest matrices of upper (0,0,0)->(0,1,0.05), roll 0.3, and
+ * lower ->(0,2,0), roll -0.2, connected, as Blender computes them (float32). */
+static void test_pole_and_secondary_task_agree_on_the_chain_plane(void)
+{
+    static const double rest[32] = {
+        0.95533651113510132, 0, 0.29552018642425537, 0,
+        0.01475757360458374, 0.99875229597091675, -0.047707229852676392, 0,
+        -0.2951514720916748, 0.049937617033720016, 0.95414465665817261, 0,
+        0, 0, 0, 1,
+        0.98006659746170044, -1.862645149230957e-09, -0.19866937398910522, 0,
+        0.0099210701882839203, 0.99875229597091675, 0.048942167311906815, 0.99999994039535522,
+        0.19842150807380676, -0.049937613308429718, 0.9788438081741333, 0.049999997019767761,
+        0, 0, 0, 1};
+    static const int parents[2] = {-1, 0};
+    static const double len[2] = {1.0012491941452026, 1.0012491941452026};
+    static const unsigned flags[2] = {0, MR_BONE_CONNECTED};
+    mr_skel_def def = {2, parents, rest, len, flags, NULL};
+    mr_skel *s = NULL;
+    EXPECT(mr_skel_create(&def, &s, NULL) == MR_OK, "arm skeleton");
+    if (!s)
+        return;
+    mr_joint_def j = mr_joint_def_default();
+    j.kind = MR_JOINT_SPHERICAL;
+    mr_skel_set_joint(s, 0, &j);
+    mr_skel_set_joint(s, 1, &j);
+    mr_ik_goal goal = mr_ik_goal_default();
+    goal.bone = 1;
+    goal.use_pole = 1;
+    mr_ik *ik = NULL;
+    EXPECT(mr_ik_create(s, 1, &goal, &ik, NULL) == MR_OK, "arm workspace");
+    /* target and pole keyed at frames 1, 6, 12 (the Blender test's keys), linear in between */
+    static const double keys[3][7] = {{1, 0.3, 1.4, 0.2, 0.0, 1.0, 2.0},
+                                      {6, -0.4, 1.2, 0.6, 1.5, 1.0, 1.0},
+                                      {12, 0.5, 1.6, -0.3, -1.0, 0.8, 1.5}};
+    enum { N = 12 };
+    double tg[N * 10], base[20], outp[3][N * 20], outq[N * 8];
+    for (int k = 0; k < N; k++) {
+        double f = k + 1;
+        int seg = f <= 6 ? 0 : 1;
+        double u = (f - keys[seg][0]) / (keys[seg + 1][0] - keys[seg][0]);
+        double *t = tg + 10 * k;
+        memset(t, 0, 10 * sizeof(double));
+        t[3] = 1.0;
+        for (int i = 0; i < 3; i++) {
+            t[i] = keys[seg][1 + i] + u * (keys[seg + 1][1 + i] - keys[seg][1 + i]);
+            t[7 + i] = keys[seg][4 + i] + u * (keys[seg + 1][4 + i] - keys[seg][4 + i]);
+        }
+    }
+    rest_pose(2, base);
+    const int prefs[3] = {MR_IK_PREFER_NONE, MR_IK_PREFER_PREVIOUS, MR_IK_PREFER_REST};
+    for (int pi = 0; pi < 3; pi++) {
+        mr_ik_opts o = mr_ik_opts_default();
+        o.prefer = prefs[pi];
+        mr_ik_summary sum;
+        EXPECT(mr_ik_solve_frames(ik, N, tg, 1, base, outq, outp[pi], NULL, &o, &sum, NULL) == MR_OK,
+               "arm bake");
+        EXPECT(sum.converged == N, "prefer %d: %zu/%d frames converged", prefs[pi], sum.converged, N);
+    }
+    /* the oracle of REST: every frame solved alone from the rest pose, no secondary task (what
+     * Blender's IK does: it starts each frame from the rest pose) */
+    double alone[N * 20];
+    for (int k = 0; k < N; k++) {
+        mr_ik_opts o = mr_ik_opts_default();
+        rest_pose(2, alone + 20 * k);
+        mr_ik_solve(ik, tg + 10 * k, alone + 20 * k, &o, NULL, NULL);
+    }
+    for (int pi = 1; pi < 3; pi++) {
+        double worst = 0.0;
+        for (int k = 0; k < N; k++) {
+            double a[3], b[3];
+            chain_plane(s, pi == 1 ? outp[0] + 20 * k : alone + 20 * k, a);
+            chain_plane(s, outp[pi] + 20 * k, b);
+            double c = a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
+            worst = fmax(worst, acos(c > 1.0 ? 1.0 : c) * 180.0 / PI);
+        }
+        printf("  pole + prefer %s: worst chain-plane angle to %s %.3f deg\n",
+               pi == 1 ? "previous" : "rest", pi == 1 ? "prefer none" : "solving alone from rest", worst);
+        /* The pole fixes the root's X axis; the spherical elbow's bend direction about it is
+         * still free, so a warm-started bake and a solve from rest may tilt the plane by a
+         * little (REST pulls the warm start towards rest but not all the way: ~1 degree here).
+         * The bug was 40 (previous) and 140 (rest) degrees; 0.5 and 2 degrees bound what the
+         * pull may legitimately change, below the 3 degrees the Blender comparison allows. */
+        double allow = pi == 1 ? 0.5 : 2.0;
+        EXPECT(worst < allow, "pole + prefer %d: chain plane %.2f deg off the pole's", prefs[pi], worst);
+    }
+    mr_ik_destroy(ik);
     mr_skel_destroy(s);
 }
 
@@ -1177,7 +1383,9 @@ int main(void)
     test_singular_straight_chain_stays_finite_without_jumps();
     test_batch_equals_the_loop_of_single_solves();
     test_batch_keeps_bones_outside_the_chains_at_each_frames_base();
+    test_solves_and_batches_allocate_nothing();
     test_pole_puts_the_root_x_axis_in_the_pole_plane();
+    test_pole_and_secondary_task_agree_on_the_chain_plane();
     test_stretch_reaches_beyond_the_rest_length();
     test_stiff_dof_moves_less();
     test_influence_blends_the_target_from_the_start();

@@ -50,16 +50,26 @@ static double maxabs(size_t n, const double *a)
     return m;
 }
 
-/* Check an SVD of A; returns the max reconstruction error relative to max|A|. */
+static void check_factors(size_t m, size_t n, const double *A, const double *U, const double *S,
+                          const double *V, const char *what);
+
+/* Check an SVD of A: reconstruction relative to max|A|, order, orthonormality. */
 static void check_svd(size_t m, size_t n, const double *A, const char *what)
 {
-    size_t k = m < n ? m : n;
     static double U[MAXM * MAXN], S[MAXN], V[MAXN * MAXN], W[MAXM * MAXN + MAXN * MAXN + MAXN];
-    static double R[MAXM * MAXN];
     mr_status st = mr_lin_svd(m, n, A, U, S, V, W);
     EXPECT(st == MR_OK, "%s: svd %zux%zu status %d", what, m, n, (int)st);
     if (st)
         return;
+    check_factors(m, n, A, U, S, V, what);
+}
+
+/* The SVD identities for factors U (m x k), S (k), V (n x k) of A. */
+static void check_factors(size_t m, size_t n, const double *A, const double *U, const double *S,
+                          const double *V, const char *what)
+{
+    size_t k = m < n ? m : n;
+    static double R[MAXM * MAXN];
     double scale = maxabs(m * n, A);
     if (scale == 0.0)
         scale = 1.0;
@@ -191,6 +201,42 @@ static void test_svd_converges_on_a_straight_chain_jacobian(void)
     check_svd(3, 6, J, "straight-chain Jacobian");
     EXPECT(mr_lin_svd_rank(3, S, MR_LIN_RCOND) == 2, "straight-chain Jacobian: rank 2 (S %g %g %g)",
            S[0], S[1], S[2]);
+}
+
+/* mr_lin_svd_warm from the U of a nearby matrix (consecutive IK iterations), of an unrelated one,
+ * and of a rank-deficient one: a valid SVD every time, with the cold SVD's singular values; for
+ * m > n it is the cold SVD exactly. */
+static void test_warm_svd_equals_the_cold_one(void)
+{
+    static const size_t shapes[][2] = {{6, 7}, {3, 36}, {6, 6}, {12, 30}, {1, 5}, {7, 6}, {18, 90}};
+    static double A0[MAXM * MAXN], A1[MAXM * MAXN], U[MAXM * MAXN], S[MAXN], V[MAXN * MAXN];
+    static double Uc[MAXM * MAXN], Sc[MAXN], Vc[MAXN * MAXN], W[MAXM * MAXN + MAXN * MAXN + MAXN];
+    for (size_t si = 0; si < sizeof shapes / sizeof shapes[0]; si++) {
+        size_t m = shapes[si][0], n = shapes[si][1], k = m < n ? m : n;
+        for (int kind = 0; kind < 3; kind++) {
+            for (size_t i = 0; i < m * n; i++)
+                A0[i] = urand();
+            if (kind == 2) /* rank 1: U0 has columns of zero singular values (still orthogonal) */
+                for (size_t r = 0; r < m; r++)
+                    for (size_t c = 0; c < n; c++)
+                        A0[n * r + c] = A0[c] * (r + 1.0);
+            for (size_t i = 0; i < m * n; i++)
+                A1[i] = kind == 1 ? urand() : A0[i] + 1e-2 * urand();
+            EXPECT(mr_lin_svd(m, n, A0, U, S, V, W) == MR_OK, "warm: cold SVD of A0");
+            mr_status st = mr_lin_svd_warm(m, n, A1, U, S, V, W);
+            EXPECT(st == MR_OK, "warm %zux%zu kind %d: status %d", m, n, kind, (int)st);
+            check_factors(m, n, A1, U, S, V, kind == 0 ? "warm, nearby" : kind == 1 ? "warm, unrelated" : "warm, from rank 1");
+            EXPECT(mr_lin_svd(m, n, A1, Uc, Sc, Vc, W) == MR_OK, "warm: cold SVD of A1");
+            double d = 0.0;
+            for (size_t i = 0; i < k; i++)
+                d = fmax(d, fabs(S[i] - Sc[i]));
+            EXPECT(d <= TOL_REL * Sc[0], "warm %zux%zu kind %d: singular values differ by %g", m, n, kind, d);
+            if (m > n) {
+                int same = memcmp(U, Uc, sizeof(double) * m * k) == 0 && memcmp(V, Vc, sizeof(double) * n * k) == 0;
+                EXPECT(same, "warm %zux%zu: m > n is the cold SVD", m, n);
+            }
+        }
+    }
 }
 
 static void test_pinv_penrose_conditions(void)
@@ -332,6 +378,7 @@ int main(void)
     test_svd_rank_deficient_matrices();
     test_svd_matches_closed_forms();
     test_svd_converges_on_a_straight_chain_jacobian();
+    test_warm_svd_equals_the_cold_one();
     test_pinv_penrose_conditions();
     test_damped_apply_matches_cholesky_normal_equations();
     test_pinv_apply_solves_least_squares();

@@ -962,6 +962,71 @@ static void test_squad_interpolates_keys_and_is_slerp_on_a_geodesic(void)
     CHECK_STATUS(mr_squad(p1, NULL, c2, p2, 0.5, r), MR_ERR_ARG);
 }
 
+/* Regression: squad with a pair of keys exactly opposite (q1 = -q0, the same rotation) failed
+ * with MR_ERR_RANGE (its slerp without the shortest flip had no great circle). Now squad makes
+ * its inputs sign-consistent, so the opposite key is the same key: with all four one rotation the
+ * curve is that rotation, and in general negating any input gives the same rotation. */
+static void test_squad_with_exactly_opposite_keys_does_not_fail(void)
+{
+    double q[4], nq[4], r[4];
+    rand_quat(q);
+    for (int i = 0; i < 4; i++)
+        nq[i] = -q[i];
+    double s0[4], s1[4];
+    CHECK_STATUS(mr_squad_control(q, q, nq, s0), MR_OK);
+    CHECK_STATUS(mr_squad_control(q, nq, nq, s1), MR_OK);
+    for (int k = 0; k <= 10; k++) {
+        double t = 0.1 * k;
+        CHECK_STATUS(mr_squad(q, s0, s1, nq, t, r), MR_OK);
+        CHECK_MSG(quat_diff_sign(r, q) < 1e-15, "opposite keys t=%g: %g", t, quat_diff_sign(r, q));
+        CHECK_STATUS(mr_squad(q, q, nq, nq, t, r), MR_OK);
+        CHECK(quat_diff_sign(r, q) < 1e-15);
+    }
+    /* general keys: each of the 16 sign patterns of (q0, a, b, q1) gives the same rotation */
+    double p0[4], p1[4], p2[4], p3[4], c1[4], c2[4], ref[4];
+    rand_quat(p0); rand_quat(p1); rand_quat(p2); rand_quat(p3);
+    mr_squad_control(p0, p1, p2, c1);
+    mr_squad_control(p1, p2, p3, c2);
+    for (int k = 1; k < 10; k++) {
+        double t = 0.1 * k;
+        CHECK_STATUS(mr_squad(p1, c1, c2, p2, t, ref), MR_OK);
+        for (int pat = 1; pat < 16; pat++) {
+            double in[4][4];
+            const double *src[4] = {p1, c1, c2, p2};
+            for (int j = 0; j < 4; j++)
+                for (int i = 0; i < 4; i++)
+                    in[j][i] = ((pat >> j) & 1) ? -src[j][i] : src[j][i];
+            CHECK_STATUS(mr_squad(in[0], in[1], in[2], in[3], t, r), MR_OK);
+            CHECK_MSG(quat_diff_sign(r, ref) < 1e-15, "sign pattern %d t=%g: %g", pat, t,
+                      quat_diff_sign(r, ref));
+        }
+    }
+}
+
+/* A non-rotation 3x3 has its own status and text, not the quaternion one it was aliased to. */
+static void test_non_rotation_matrix_has_its_own_status(void)
+{
+    CHECK(MR_ERR_NOT_ROTATION != MR_ERR_NOT_UNIT);
+    CHECK(strcmp(mr_status_str(MR_ERR_NOT_ROTATION), mr_status_str(MR_ERR_NOT_UNIT)) != 0);
+    CHECK(strstr(mr_status_str(MR_ERR_NOT_ROTATION), "rotation") != NULL);
+    /* det 2 (scaled), det 1 but sheared, det -1 (a reflection), orthogonal but scaled by 0.5 */
+    double scaled[9] = {2, 0, 0, 0, 1, 0, 0, 0, 1}, shear[9] = {1, 0.5, 0, 0, 1, 0, 0, 0, 1};
+    double refl[9] = {0, 1, 0, 1, 0, 0, 0, 0, 1}, half[9] = {0.5, 0, 0, 0, 0.5, 0, 0, 0, 0.5};
+    const double *bad[4] = {scaled, shear, refl, half};
+    for (int k = 0; k < 4; k++) {
+        double q[4], e[3], v[3], ang;
+        CHECK_STATUS(mr_mat3_check_rotation(bad[k]), MR_ERR_NOT_ROTATION);
+        CHECK_STATUS(mr_mat3_to_quat(bad[k], q), MR_ERR_NOT_ROTATION);
+        CHECK_STATUS(mr_mat3_to_euler(bad[k], MR_EULER_XYZ, NULL, e, NULL), MR_ERR_NOT_ROTATION);
+        CHECK_STATUS(mr_mat3_to_rotvec(bad[k], v), MR_ERR_NOT_ROTATION);
+        CHECK_STATUS(mr_mat3_to_axis_angle(bad[k], v, &ang), MR_ERR_NOT_ROTATION);
+    }
+    double ms[18] = {1, 0, 0, 0, 1, 0, 0, 0, 1, 2, 0, 0, 0, 1, 0, 0, 0, 1}, q[8];
+    size_t badi = 99;
+    CHECK_STATUS(mr_mat3_to_quat_n(ms, 2, q, &badi), MR_ERR_NOT_ROTATION);
+    CHECK(badi == 1);
+}
+
 /* ---------------------------------------------------------------------------------------------
  * Batches
  * ------------------------------------------------------------------------------------------- */
@@ -1079,6 +1144,8 @@ int main(void)
     test_euler_track_round_trip_has_no_flips_or_jumps();
     test_slerp_ends_constant_speed_and_both_forms_agree();
     test_squad_interpolates_keys_and_is_slerp_on_a_geodesic();
+    test_squad_with_exactly_opposite_keys_does_not_fail();
+    test_non_rotation_matrix_has_its_own_status();
     test_batches_equal_scalar_and_report_the_first_bad_index();
     return CHECK_SUMMARY();
 }

@@ -785,7 +785,10 @@ static void test_fk_batch_equals_loop(void)
     mr_skel *s = make_skel(&t);
     double poses[5 * 90], a[5 * 144], b[144];
     for (int k = 0; k < 5; k++) rand_pose(9, poses + 90 * k, k % 3);
-    EXPECT(mr_skel_fk_batch(s, 5, poses, a) == MR_OK, "batch status");
+    size_t bad_pose = 0, bad_bone = 0;
+    EXPECT(mr_skel_fk_batch(s, 5, poses, a, &bad_pose, &bad_bone) == MR_OK, "batch status");
+    EXPECT(bad_pose == (size_t)-1 && bad_bone == (size_t)-1, "batch OK but blames pose %zu bone %zu",
+           bad_pose, bad_bone);
     double worst = 0;
     for (int k = 0; k < 5; k++) {
         mr_skel_fk(s, poses + 90 * k, b);
@@ -793,8 +796,47 @@ static void test_fk_batch_equals_loop(void)
         if (d > worst) worst = d;
     }
     EXPECT(worst == 0.0, "batch differs from the loop by %g", worst);
-    poses[90 * 3 + 4] = NAN;
-    EXPECT(mr_skel_fk_batch(s, 5, poses, a) == MR_ERR_NONFINITE, "batch with NaN accepted");
+    /* Each error of mr_skel_check_pose, in a later pose and bone, is found by the fused check,
+     * with the same status and the bad pose and bone named; the poses before it are written. */
+    static const struct { int field; double value; mr_status st; } bad[] = {
+        {4, NAN, MR_ERR_NONFINITE},       {0, INFINITY, MR_ERR_NONFINITE},
+        {9, -INFINITY, MR_ERR_NONFINITE}, {3, 0.0, MR_ERR_NOT_UNIT}, /* |q| = 0 -> see below */
+        {8, 1e-13, MR_ERR_ZERO},          {7, -1e-13, MR_ERR_ZERO},
+    };
+    for (size_t i = 0; i < sizeof bad / sizeof bad[0]; i++) {
+        double p2[5 * 90];
+        memcpy(p2, poses, sizeof p2);
+        size_t k = 3, bone = 1 + i % 8;
+        double *v = p2 + 90 * k + 10 * bone;
+        mr_status want = bad[i].st;
+        if (bad[i].field == 3) {
+            /* q = (0, 0.6, 0, 0.8 * (1 + 3e-5)): |q| off 1 by 2.4e-5 > MR_UNIT_EPS. */
+            v[3] = 0.0;
+            v[4] = 0.6;
+            v[5] = 0.0;
+            v[6] = 0.8 * (1 + 3e-5);
+        } else {
+            v[bad[i].field] = bad[i].value;
+        }
+        size_t cb = 0;
+        EXPECT(mr_skel_check_pose(s, p2 + 90 * k, &cb) == want && cb == bone,
+               "case %zu: check_pose status/bone mismatch", i);
+        memset(a, 0, sizeof a);
+        mr_status st = mr_skel_fk_batch(s, 5, p2, a, &bad_pose, &bad_bone);
+        EXPECT(st == want && bad_pose == k && bad_bone == bone,
+               "case %zu: batch gave status %d pose %zu bone %zu, want %d pose %zu bone %zu", i, (int)st,
+               bad_pose, bad_bone, (int)want, k, bone);
+        mr_skel_fk(s, p2, b);
+        EXPECT(max_diff(144, a, b) == 0.0, "case %zu: pose 0 not written before the failure", i);
+    }
+    /* A zero quaternion is MR_ERR_ZERO, as in mr_skel_check_pose. */
+    poses[90 * 2 + 10 * 5 + 3] = poses[90 * 2 + 10 * 5 + 4] = 0.0;
+    poses[90 * 2 + 10 * 5 + 5] = poses[90 * 2 + 10 * 5 + 6] = 0.0;
+    EXPECT(mr_skel_fk_batch(s, 5, poses, a, &bad_pose, &bad_bone) == MR_ERR_ZERO && bad_pose == 2 &&
+               bad_bone == 5,
+           "batch with a zero quaternion: pose %zu bone %zu", bad_pose, bad_bone);
+    EXPECT(mr_skel_fk_batch(s, 5, poses, a, NULL, NULL) == MR_ERR_ZERO, "NULL bad_pose/bad_bone");
+    EXPECT(mr_skel_fk_batch(s, 0, NULL, NULL, NULL, NULL) == MR_OK, "empty batch");
     mr_skel_destroy(s);
 }
 

@@ -124,24 +124,63 @@ def test_lerp_is_affine(a, data, t):
 
 # --- squad --------------------------------------------------------------------------------------
 
+def sign_chain(q0, a, b, q1):
+    """squad's own sign chain: q1 and a to q0's hemisphere, b to (the aligned) q1's."""
+    def to(x, ref):
+        return np.asarray(x) if np.dot(x, ref) >= 0 else -np.asarray(x)
+    p1 = to(q1, q0)
+    return np.asarray(q0), to(a, q0), to(b, p1), p1
+
+
 @given(unit_quats(), unit_quats(), unit_quats(), unit_quats())
 def test_squad_end_points(q0, a, b, q1):
-    # squad's slerps take no shortcut: bring the four into one hemisphere first, as callers must.
-    a, b, q1 = (tuple(x) if np.dot(q0, x) >= 0 else tuple(-np.array(x)) for x in (a, b, q1))
-    # Every slerp inside squad (q0-q1, a-b, and the outer one, which at t = 0, 1 joins q0-a,
-    # q1-b) needs endpoints that are not opposite, even where its weight is 0.
-    quads = (q0, a, b, q1)
-    assume(min(np.dot(x, y) for i, x in enumerate(quads) for y in quads[i + 1:]) > -0.99)
+    # Any signs: squad brings the four into one hemisphere chain itself (q1, a to q0's side, b
+    # to q1's), so its outer slerp joins q0-a at t = 0 and q1-b at t = 1, never opposite. Only
+    # the inner a-b slerp can still be (nearly) opposite: controls a half turn from their keys.
+    _, pa, pb, _ = sign_chain(q0, a, b, q1)
+    assume(np.dot(pa, pb) > -0.99)
     assert np.allclose(mr.squad(q0, a, b, q1, 0.0), q0, atol=1e-9, rtol=0)
-    assert np.allclose(mr.squad(q0, a, b, q1, 1.0), q1, atol=1e-9, rtol=0)
+    assert same_rotation(mr.squad(q0, a, b, q1, 1.0), q1, tol=1e-9)
 
 
 @given(unit_quats(), unit_quats(), unit_t)
 def test_squad_with_end_points_as_controls_is_slerp(q0, q1, t):
-    """slerp(slerp(q0,q1,t), slerp(q0,q1,t), .) is slerp(q0,q1,t) whatever the outer weight."""
-    assume(np.dot(q0, q1) > -0.99)  # squad's slerps take no shortcut: keep W away from pi
-    assert np.allclose(mr.squad(q0, q0, q1, q1, t), mr.slerp(q0, q1, t, shortest=False),
-                       atol=1e-8, rtol=0)
+    """slerp(slerp(q0,q1,t), slerp(q0,q1,t), .) is slerp(q0,q1,t) whatever the outer weight; with
+    squad's sign chain it is the short-way slerp, in value and sign."""
+    assert np.allclose(mr.squad(q0, q0, q1, q1, t), mr.slerp(q0, q1, t), atol=1e-8, rtol=0)
+
+
+def test_squad_with_exactly_opposite_keys_does_not_fail():
+    """Regression: q1 = -q0 (the same rotation) made squad's slerp a 0/0 without a great circle
+    and squad raised ValueError ("value out of range"). Now it is the constant rotation."""
+    q = tuple(quat_about((0.3, -0.8, 0.2), 1.1))
+    nq = tuple(-c for c in q)
+    s_out, s_in = mr.squad_control(q, q, nq), mr.squad_control(q, nq, nq)
+    for t in np.linspace(0.0, 1.0, 11):
+        assert same_rotation(mr.squad(q, s_out, s_in, nq, t), q, tol=1e-15)
+        assert same_rotation(mr.squad(q, q, nq, nq, t), q, tol=1e-15)
+        assert same_rotation(mr.squad(nq, q, q, q, t), q, tol=1e-15)
+    # a track through keys that flip sign: same curve as through the continuous keys
+    times = np.array([0.0, 1.0, 2.0, 3.0])
+    keys = np.array([quat_about((0, 0, 1), a) for a in (0.0, 0.4, 0.9, 1.2)])
+    flipped = keys * np.array([[1.0], [-1.0], [1.0], [-1.0]])
+    at = np.linspace(0.0, 3.0, 31)
+    a = np.asarray(mr.quat_track_eval(times, keys.ravel(), at)).reshape(-1, 4)
+    b = np.asarray(mr.quat_track_eval(times, flipped.ravel(), at)).reshape(-1, 4)
+    assert all(same_rotation(x, y, tol=1e-14) for x, y in zip(a, b))
+
+
+@given(unit_quats(), unit_quats(), unit_quats(), unit_quats(), unit_t,
+       st.lists(st.booleans(), min_size=4, max_size=4))
+def test_squad_is_a_function_of_the_rotations(p0, q0, q1, p3, t, flips):
+    """Negating any input (the same rotation) gives the same rotation (controls from random
+    keys, as a spline makes them)."""
+    a, b = mr.squad_control(p0, q0, q1), mr.squad_control(q0, q1, p3)
+    _, pa, pb, _ = sign_chain(q0, a, b, q1)
+    assume(np.dot(pa, pb) > -0.99)  # the documented error case, see test_squad_end_points
+    ref = mr.squad(q0, a, b, q1, t)
+    args = [tuple(-c for c in q) if f else q for q, f in zip((q0, a, b, q1), flips)]
+    assert same_rotation(mr.squad(*args, t), ref, tol=1e-12)
 
 
 def test_squad_control_on_a_geodesic_is_the_key_itself():

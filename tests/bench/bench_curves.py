@@ -1,0 +1,175 @@
+# SPDX-License-Identifier: GPL-3.0-or-later
+"""Curve-writing benchmark, inside Blender: addon/curves.py's bulk writes against baselines in
+the same run.
+
+    blender -b --factory-startup --python tests/bench/bench_curves.py -- [--frames 2000] [--repeat 9]
+
+Cases (each the best of --repeat runs, in thread CPU time so that waiting on a loaded machine
+does not count; the page faults of newly allocated keys do, they are part of the cost):
+- bake: write_bone_rotation of 12 bones x N frames into an empty action (48 quaternion curves,
+  the write step of marey.bake_ik), then the same range again (a re-bake), then a middle tenth
+  of it (a partial re-bake with kept keys on both sides);
+- replace: replace_keys of 10000 keys x 3 curves, then 6000 of them in the middle.
+Baselines: the floor, the RNA calls any bulk write of the same keys needs (clear, add, foreach_set
+of co, interpolation and the three elastic settings, update) on the same 48 curves; and Blender's
+per-key keyframe_points.insert(options={'FAST'}) for 12 x 200 keys, scaled to N frames (it grows
+faster than linearly, so the scaled figure flatters it).
+"""
+import argparse
+import math
+import os
+import sys
+import time
+from array import array
+
+import bpy
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+REPO = os.path.dirname(os.path.dirname(HERE))
+BONES = 12
+
+
+def parse_args():
+    argv = sys.argv[sys.argv.index("--") + 1:] if "--" in sys.argv else []
+    p = argparse.ArgumentParser(prog="bench_curves.py")
+    p.add_argument("--frames", type=int, default=2000, help="frames per bone (default 2000)")
+    p.add_argument("--repeat", type=int, default=9, help="runs per case; the best is printed")
+    return p.parse_args(argv)
+
+
+def load_curves():
+    if REPO not in sys.path:
+        sys.path.insert(0, REPO)
+    import addon
+    if not hasattr(bpy.types, "MAREY_OT_bake_ik"):
+        addon.register()
+    from addon import curves
+    return curves
+
+
+def rig():
+    bpy.ops.wm.read_homefile(use_empty=True, use_factory_startup=True)
+    arm = bpy.data.armatures.new("R")
+    obj = bpy.data.objects.new("R", arm)
+    bpy.context.scene.collection.objects.link(obj)
+    bpy.context.view_layer.objects.active = obj
+    bpy.ops.object.mode_set(mode="EDIT")
+    for i in range(BONES):
+        eb = arm.edit_bones.new("b%02d" % i)
+        eb.head, eb.tail = (0.0, 0.0, float(i)), (0.0, 0.0, float(i + 1))
+    bpy.ops.object.mode_set(mode="OBJECT")
+    return obj
+
+
+def track(n):
+    """n unit quaternions turning steadily about a tilted axis (a smooth baked track)."""
+    from mathutils import Quaternion
+    out = array("d")
+    for k in range(n):
+        out.extend(Quaternion((0.3, 1.0, -0.2), 0.01 * k) @ Quaternion((1.0, 0.0, 0.0), 0.4))
+    return out
+
+
+def best(repeat, run, setup=None):
+    t_best = math.inf
+    for _ in range(repeat):
+        state = setup() if setup else None
+        t0 = time.thread_time()
+        run(state)
+        t_best = min(t_best, time.thread_time() - t0)
+    return t_best
+
+
+def main():
+    args = parse_args()
+    curves = load_curves()
+    N = args.frames
+    frames = array("d", range(1, N + 1))
+    quats = track(N)
+    names = ["b%02d" % i for i in range(BONES)]
+
+    def write(obj, fr=frames, q=quats, rng=None):
+        for name in names:
+            curves.write_bone_rotation(obj, name, fr, q, frame_range=rng)
+
+    def baked():
+        obj = rig()
+        write(obj)
+        return obj
+
+    t_first = best(args.repeat, write, rig)
+    t_again = best(args.repeat, write, baked)
+    lo, hi = 1 + (9 * N) // 20, 1 + (11 * N) // 20
+    part_frames = array("d", range(lo, hi + 1))
+    part_quats = quats[4 * (lo - 1):4 * hi]
+    t_part = best(args.repeat, lambda obj: write(obj, part_frames, part_quats), baked)
+
+    # The floor on the very curves of a bake.
+    obj = baked()
+    fcs = list(obj.animation_data.action.fcurves)
+    co = array("d", bytes(16 * N))
+    co[0::2] = frames
+    co[1::2] = quats[0::4]
+    ipo = array("i", [1] * N)
+    elastic = array("f", [1.0] * N)
+
+    def floor(_):
+        for fc in fcs:
+            kp = fc.keyframe_points
+            kp.clear()
+            kp.add(N)
+            kp.foreach_set("co", co)
+            kp.foreach_set("interpolation", ipo)
+            for attr in ("back", "amplitude", "period"):
+                kp.foreach_set(attr, elastic)
+            fc.update()
+    t_floor = best(args.repeat, floor)
+
+    # Blender's per-key insert, 200 frames, scaled.
+    few = 200
+
+    def per_key(obj):
+        act = curves.ensure_action(obj)
+        for name in names:
+            for i, fc in enumerate(curves.channel_fcurves(act, curves.bone_path(name, "rotation_quaternion"), 4)):
+                ins = fc.keyframe_points.insert
+                for k in range(few):
+                    ins(frames[k], quats[4 * k + i], options={"FAST"})
+            for fc in act.fcurves:
+                fc.update()
+    t_insert = best(max(1, args.repeat // 3), per_key, rig) * N / few
+
+    keys = BONES * 4 * N
+    print("bench_curves: Blender %s, %d bones x %d frames = %d quaternion keys (best of %d, thread CPU time)"
+          % (bpy.app.version_string, BONES, N, keys, args.repeat))
+    print("bake write   %7.4f s (%.2f us/key) | floor %7.4f s | ratio to floor %.2f | per-key insert (scaled) %.3f s"
+          % (t_first, 1e6 * t_first / keys, t_floor, t_first / t_floor, t_insert))
+    print("re-bake      %7.4f s (%.2f us/key) | same range again" % (t_again, 1e6 * t_again / keys))
+    print("partial      %7.4f s | frames %d-%d of 1-%d again, kept keys on both sides" % (t_part, lo, hi, N))
+
+    # replace_keys: 10000 keys x 3, then 6000 of them.
+    act = bpy.data.actions.new("Bulk")
+    loc = curves.channel_fcurves(act, "location", 3)
+    n = 10000
+    fr = array("d", range(n))
+    vals = array("d", (math.sin(0.001 * i) for i in range(3 * n)))
+
+    def fill(_=None):
+        for fc in loc:
+            fc.keyframe_points.clear()
+    t_write = best(args.repeat, lambda _: curves.replace_keys(loc, fr, vals, 3), fill)
+    t_replace = best(args.repeat, lambda _: curves.replace_keys(loc, fr[2000:8000], vals[6000:24000], 3),
+                     lambda: curves.replace_keys(loc, fr, vals, 3))
+    print("replace_keys 10000 x 3: write %.4f s, replace 6000 x 3 in the middle %.4f s" % (t_write, t_replace))
+    return 0
+
+
+if __name__ == "__main__":
+    try:
+        code = main()
+    except Exception:
+        import traceback
+        traceback.print_exc()
+        code = 1
+    sys.stdout.flush()
+    sys.exit(code)
