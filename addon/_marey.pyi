@@ -327,7 +327,8 @@ class Skeleton:
     # method: one of SOLVERS. prefer: None / 'none', 'rest', or a pose buffer (n*10): the
     # secondary task pulls towards it in the null space (h = J+ E + (J+ J - I) C) with
     # prefer_weight. restarts: random restarts within the DOFs' limits while not converged
-    # (seeded, deterministic). Unreachable targets give the closest reachable pose, converged False.
+    # (seeded by seed, an int in [0, 2**64): deterministic). Unreachable targets give the
+    # closest reachable pose, converged False.
     # [SKB] pose=None starts from the rest pose. prefer='previous' in solve() pulls towards the
     # starting pose. tol_orient: convergence of orientation goals (rad; 0 = same as tol).
     # time_cap: seconds after which no further restart starts (0 = none).

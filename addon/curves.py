@@ -66,7 +66,8 @@ _NEW_KEY_NAMES = {"handle_type": "AUTO_CLAMPED", "easing": "AUTO", "type": "KEYF
 _NEW_KEY = {"back": 1.70158, "amplitude": 0.8, "period": 4.1}
 # What keyframe_points.add(n) gives each new key (ED_keyframes_add: zeroed, then selected,
 # BEZIER, auto-clamped handles; easing 0 = AUTO, type 0 = KEYFRAME, back / amplitude / period 0).
-# A value equal to these needs no foreach_set after a fresh add. Filled with _NEW_KEY.
+# A value equal to these needs no foreach_set after a fresh add. The enum values are looked
+# up with _NEW_KEY's (_init_new_key_defaults).
 _ADDED_KEY = {"back": 0.0, "amplitude": 0.0, "period": 0.0, "select_control_point": 1,
               "select_left_handle": 1, "select_right_handle": 1}
 
@@ -458,6 +459,11 @@ def _replace_validated(fcurves, frames, values, count, lo, hi, interpolation, co
     cos: per curve its current keys (_read_co) if already read, else None."""
     ipo_value = _enum_value("interpolation", interpolation)
     _init_new_key_defaults()
+    # _replace_one slices these into array('d') rows: any other buffer is copied once here.
+    if not (isinstance(frames, array) and frames.typecode == "d"):
+        frames = array("d", frames)
+    if not (isinstance(values, array) and values.typecode == "d"):
+        values = array("d", values)
     for i, fc in enumerate(fcurves):
         _replace_one(fc, frames, values[i::count], lo, hi, ipo_value,
                      cos[i] if cos is not None else None)
@@ -517,7 +523,9 @@ def quats_to_euler_track(quats, order, compat=None):
     start = 0
     while start < n:
         seg = _marey.quat_track_to_euler(q[4 * start:], order, compat=c)
-        k = next((j for j in range(len(seg) // 3) if abs(math.cos(seg[3 * j + 1])) < GIMBAL_SNAP), None)
+        # The first frame at the lock (|cos middle| < GIMBAL_SNAP), searched in C.
+        k = next(itertools.compress(itertools.count(), map(GIMBAL_SNAP.__gt__, map(abs, map(math.cos, seg[1::3])))),
+                 None)
         if k is None:
             out.extend(seg)
             break

@@ -517,8 +517,9 @@ def sample(scene, rig, goals, frames, progress=None, mute=True, times=None, info
     mute flag is restored exactly afterwards, whatever happens; mute='ik': only the rig's IK
     constraints, when allowed (compare_ik times Blender without IK but with everything else);
     mute=False: nothing. With mute=True, objects nothing sampled reads are also left out of the
-    evaluation (left_out) and restored. The scene's frame is restored too. progress(k) is called after each
-    frame when given; `times`, a list, receives the seconds each frame_set took; `info`, a dict,
+    evaluation (left_out) and restored. The scene's frame is restored too. progress(k) is called
+    after each frame when given; `times`, a list, receives the seconds each frame_set took;
+    `info`, a dict,
     receives 'muted' (how many constraints were muted), 'unmuted_because' (None or why the IK
     stayed live) and 'left_out' (how many objects were not evaluated)."""
     targets = array('d')
@@ -527,9 +528,10 @@ def sample(scene, rig, goals, frames, progress=None, mute=True, times=None, info
     # compare_ik's mute='ik' times Blender's whole scene without IK: nothing is left out there
     keep = objects_needed(rig, goals) if mute is True else None
     if mute == 'ik' and cons:
-        ik = {id(c) for _, c in ik_constraints(rig.obj, include_muted_by_marey=False)}
-        ik |= {id(g.constraint) for g in goals if g.constraint is not None}
-        cons = [c for c in cons if id(c) in ik]
+        # as_pointer(): bpy makes a new Python wrapper at every access, id() would differ
+        ik = {c.as_pointer() for _, c in ik_constraints(rig.obj, include_muted_by_marey=False)}
+        ik |= {g.constraint.as_pointer() for g in goals if g.constraint is not None}
+        cons = [c for c in cons if c.as_pointer() in ik]
     if info is not None:
         info["muted"] = len(cons)
         info["unmuted_because"] = reason

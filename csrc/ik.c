@@ -25,6 +25,13 @@
  *   instead of a uniformly shrunk one (Levenberg-Marquardt; near a singular pose the shrunk
  *   Newton step would spend itself on the near-singular direction and stall). A step that fits
  *   is the plain J+ E (pinv) or the adaptively damped one (dls).
+ *   Cost: pinv takes its step without an SVD whenever it can (pinv_cholesky): Cholesky of the
+ *   m x m J J^t (m = 3 or 6 rows per goal, the short side), accepted only after an a-posteriori
+ *   residual check that keeps near-singular Jacobians on the SVD path; its trust-region search is
+ *   a safeguarded secant on log lambda over Cholesky factors of J J^t + lambda^2 I (~4 trials).
+ *   The SVD (dls, sdls, and pinv's fallback) is warm-started from the previous iteration's U
+ *   within an attempt (mr_lin_svd_warm), reset at each attempt so a solve never depends on
+ *   earlier ones. Nothing is allocated after mr_ik_create.
  *   Stop when every goal is within tol (position) and tol_orient (orientation), at max_iter, or
  *   when the error stops decreasing (a local minimum: unreachable targets end here) -- after at
  *   most MR_IK_KICKS small random kicks (MR_IK_KICK) that get an exactly singular pose moving
@@ -120,13 +127,17 @@
 #define MR_IK_TR_LAMBDA_HI 1e6
 #define MR_IK_TR_REL 1e-3
 #define MR_IK_TR_BISECT 40
-/* pinv fast path (pinv_cholesky): the Cholesky step is accepted when its residual |J h - e|_inf
- * is at most this fraction of |e|_inf. Cholesky is backward stable, so that residual is about
- * eps * cond(J J^t) |e| = 2.2e-16 cond(J)^2 |e|: accepting 1e-9 admits cond(J) up to ~2e3, far
- * from the 1e10 where the SVD path starts dropping directions (MR_LIN_RCOND), and leaves the step
- * accurate to ~1e-6 relative at worst -- Newton only needs a descent step, and the next
- * iteration's residual is exact. Anything worse (near-singular poses, locked columns that leave
- * J J^t singular) takes the SVD path. */
+/* pinv fast path (pinv_cholesky): the Cholesky step h = J^t y is accepted when its residual
+ * |J h - e|_inf is at most this fraction of |e|_inf. h lies in J's row space by construction, so
+ * it is then exactly the minimum-norm (pseudo-inverse) step for an error perturbed by r = J h - e,
+ * 1e-9 relative: as good a Newton step as the SVD's (the next iteration's error is exact anyway).
+ * Cholesky is backward stable, so the residual is at most ~eps cond(J J^t) |e| = 2.2e-16
+ * cond(J)^2 |e|: it stays below 1e-9 for every cond(J) up to ~2e3. A Jacobian near enough a
+ * singularity for the SVD to drop a direction (cond > 1e10, MR_LIN_RCOND) has a numerically
+ * singular J J^t (cond > 1e20 >> 1/eps): its factorization fails or its residual is large, and
+ * the step takes the SVD path (as do locked columns that leave J J^t singular); should it pass
+ * anyway, the step is still the pseudo-inverse step of a 1e-9-perturbed error, and the trust
+ * region bounds it. */
 #define MR_IK_CHOL_RESID 1e-9
 /* Kicks: when a Jacobian-method attempt stalls short of the tolerance, every active DOF is moved
  * by a seeded random amount up to MR_IK_KICK (radians; x reach for prismatic) and the attempt goes
@@ -1285,6 +1296,17 @@ static int compute_step(mr_ik *ik, int method, const double *Jl, const double *e
         for (size_t c = 0; c < nA; c++)
             h[c] = 0.0;
         size_t r = mr_lin_svd_rank(k, S, MR_LIN_RCOND);
+        /* rho_j does not depend on the singular triple: once per step */
+        double *rho = ik->tmp; /* nA (tmp holds max(nA, m)) */
+        for (size_t c = 0; c < nA; c++) {
+            double rc = 0.0;
+            for (size_t b = 0; b < nb; b++) {
+                double j0 = Jl[nA * (3 * b) + c], j1 = Jl[nA * (3 * b + 1) + c],
+                       j2 = Jl[nA * (3 * b + 2) + c];
+                rc += sqrt(j0 * j0 + j1 * j1 + j2 * j2);
+            }
+            rho[c] = rc;
+        }
         for (size_t i = 0; i < r; i++) {
             double alpha = 0.0, N = 0.0, M = 0.0;
             for (size_t j = 0; j < m; j++)
@@ -1293,15 +1315,8 @@ static int compute_step(mr_ik *ik, int method, const double *Jl, const double *e
                 double a0 = U[k * (3 * b) + i], a1 = U[k * (3 * b + 1) + i], a2 = U[k * (3 * b + 2) + i];
                 N += sqrt(a0 * a0 + a1 * a1 + a2 * a2);
             }
-            for (size_t c = 0; c < nA; c++) {
-                double rho = 0.0;
-                for (size_t b = 0; b < nb; b++) {
-                    double j0 = Jl[nA * (3 * b) + c], j1 = Jl[nA * (3 * b + 1) + c],
-                           j2 = Jl[nA * (3 * b + 2) + c];
-                    rho += sqrt(j0 * j0 + j1 * j1 + j2 * j2);
-                }
-                M += fabs(V[k * c + i]) * rho;
-            }
+            for (size_t c = 0; c < nA; c++)
+                M += fabs(V[k * c + i]) * rho[c];
             M /= S[i];
             double gamma = gamma_max * (M > N ? N / M : 1.0);
             double f = alpha / S[i], mx = 0.0;

@@ -2736,10 +2736,24 @@ static PyObject *Skeleton_solve(SkeletonObject *self, PyObject *args, PyObject *
     double tol = 1e-5, prefer_weight = 0.1, tol_orient = 0.0, time_cap = 0.0;
     int max_iter = 100, restarts = 0;
     unsigned long long seed = 0;
-    if (!PyArg_ParseTupleAndKeywords(args, kwds, "OO|O$OdiOdiKdd:solve", kwlist, &goals_o,
+    PyObject *seed_o = NULL;
+    if (!PyArg_ParseTupleAndKeywords(args, kwds, "OO|O$OdiOdiOdd:solve", kwlist, &goals_o,
                                      &targets_o, &pose_o, &method_o, &tol, &max_iter, &prefer_o,
-                                     &prefer_weight, &restarts, &seed, &tol_orient, &time_cap))
+                                     &prefer_weight, &restarts, &seed_o, &tol_orient, &time_cap))
         return NULL;
+    if (seed_o) {
+        /* not the "K" format: it wraps a negative seed silently modulo 2^64 */
+        if (!PyLong_Check(seed_o)) {
+            PyErr_Format(PyExc_TypeError, "%s(): seed must be an int", func);
+            return NULL;
+        }
+        seed = PyLong_AsUnsignedLongLong(seed_o);
+        if (seed == (unsigned long long)-1 && PyErr_Occurred()) {
+            PyErr_Clear();
+            PyErr_Format(PyExc_ValueError, "%s(): seed must be an int in [0, 2**64)", func);
+            return NULL;
+        }
+    }
     if (check_not_busy(func, self, 0) < 0)
         return NULL;
     marey_state *st = skel_state((PyObject *)self);

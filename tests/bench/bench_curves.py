@@ -2,7 +2,7 @@
 """Curve-writing benchmark, inside Blender: addon/curves.py's bulk writes against baselines in
 the same run.
 
-    blender -b --factory-startup --python tests/bench/bench_curves.py -- [--frames 2000] [--repeat 9]
+    blender -b --factory-startup --python tests/bench/bench_curves.py -- [--frames 2000] [--repeat 9] [--profile]
 
 Cases (each the best of --repeat runs, in thread CPU time so that waiting on a loaded machine
 does not count; the page faults of newly allocated keys do, they are part of the cost):
@@ -14,6 +14,9 @@ Baselines: the floor, the RNA calls any bulk write of the same keys needs (clear
 of co, interpolation and the three elastic settings, update) on the same 48 curves; and Blender's
 per-key keyframe_points.insert(options={'FAST'}) for 12 x 200 keys, scaled to N frames (it grows
 faster than linearly, so the scaled figure flatters it).
+--profile adds cProfile's top functions (by own time) of one bake write and one re-bake. (Blender's
+RNA methods such as keyframe_points.add and fcurve.update are not Python functions: their time
+shows as the own time of the function that calls them, _replace_one.)
 """
 import argparse
 import math
@@ -34,6 +37,7 @@ def parse_args():
     p = argparse.ArgumentParser(prog="bench_curves.py")
     p.add_argument("--frames", type=int, default=2000, help="frames per bone (default 2000)")
     p.add_argument("--repeat", type=int, default=9, help="runs per case; the best is printed")
+    p.add_argument("--profile", action="store_true", help="also print cProfile's view of the bake write")
     return p.parse_args(argv)
 
 
@@ -161,6 +165,21 @@ def main():
     t_replace = best(args.repeat, lambda _: curves.replace_keys(loc, fr[2000:8000], vals[6000:24000], 3),
                      lambda: curves.replace_keys(loc, fr, vals, 3))
     print("replace_keys 10000 x 3: write %.4f s, replace 6000 x 3 in the middle %.4f s" % (t_write, t_replace))
+
+    if args.profile:
+        import cProfile
+        import io
+        import pstats
+        obj = rig()
+        prof = cProfile.Profile()
+        prof.enable()
+        write(obj)
+        write(obj)
+        prof.disable()
+        text = io.StringIO()
+        pstats.Stats(prof, stream=text).sort_stats("tottime").print_stats(12)
+        print("cProfile of one bake write + one re-bake (12 bones x %d frames):" % N)
+        print(text.getvalue())
     return 0
 
 

@@ -12,8 +12,12 @@ objects calling a.slerp(b, t), e.to_quaternion(), q.to_matrix(), each call creat
 object, as a user's loop does (the results are dropped, which only helps mathutils: the freed
 object is reused). _marey: one batch call on array('d') buffers of the same N elements with a
 preallocated output (what the add-on does with whole F-curve buffers), validation included.
-Each figure is the best of several repeats, in ns per element; the ratio (goal of issue #2:
->= 10) is mathutils / _marey at the same N.
+Each figure is the best of several repeats, in ns of the thread's CPU time per element (so
+other processes on a shared machine do not inflate either side); the ratio (goal of issue #2:
+>= 10) is mathutils / _marey at the same N. Each timed run of _marey repeats its call until it
+lasts about as long as one mathutils loop (~10-30 ms), so that on a shared machine both sides are
+equally exposed to what CPU time still counts of a busy machine (cache and memory traffic of
+others, the timer's granularity).
 
 Two more figures for _marey show where its time goes, and are not used for the ratio: the same
 batch on 1e6 elements ("1e6"), whose buffers stream from main memory (quaternion -> matrix moves
@@ -54,11 +58,15 @@ def parse_args(argv):
 
 
 def best_ns(fn, repeat):
+    """The least CPU time of the calling thread over `repeat` runs of fn, in ns. CPU time, not
+    wall time: on a shared machine time spent preempted by other processes is not the work's
+    (both sides run on this one thread: mathutils in the loop, _marey's C loop with the GIL
+    released but on the same thread)."""
     best = math.inf
     for _ in range(repeat):
-        t0 = time.perf_counter_ns()
+        t0 = time.thread_time_ns()
         fn()
-        best = min(best, time.perf_counter_ns() - t0)
+        best = min(best, time.thread_time_ns() - t0)
     return best
 
 
@@ -114,20 +122,20 @@ def main():
         for q in mu_qa:
             q.to_matrix()
 
-    def ours(count, calls=1):
-        """The three _marey batch calls on `count` elements, each repeated `calls` times."""
+    def ours(count):
+        """The three _marey batch calls on `count` elements."""
         b_qa, b_qb, b_t, b_e, o4, o9 = buffers(count)
+        return [lambda: _marey.slerp_batch(b_qa, b_qb, b_t, o4),
+                lambda: _marey.euler_to_quat_batch(b_e, "XYZ", o4),
+                lambda: _marey.quat_to_matrix_batch(b_qa, o9)]
 
-        def rep(fn):
-            def run():
-                for _ in range(calls):
-                    fn()
-            return run
-        return [rep(lambda: _marey.slerp_batch(b_qa, b_qb, b_t, o4)),
-                rep(lambda: _marey.euler_to_quat_batch(b_e, "XYZ", o4)),
-                rep(lambda: _marey.quat_to_matrix_batch(b_qa, o9))]
+    def rep(fn, calls):
+        def run():
+            for _ in range(calls):
+                fn()
+        return run
 
-    same, big, small = ours(n), ours(BIG), ours(SMALL, SMALL_CALLS)
+    same, big, small = ours(n), ours(BIG), ours(SMALL)
     names = ["slerp", "euler_to_quat", "quat_to_matrix"]
     theirs = [mu_slerp, mu_euler, mu_matrix]
     print(f"bench_rotation: {n} elements on each side, best of {opts.repeat}, "
@@ -138,10 +146,13 @@ def main():
     for k, name in enumerate(names):
         for fn in (same[k], big[k], small[k]):
             fn()  # warm-up: page in the buffers, resolve the call once
-        ns_theirs = best_ns(theirs[k], opts.repeat) / n
-        ns_ours = best_ns(same[k], opts.repeat) / n
+        t_theirs = best_ns(theirs[k], opts.repeat)
+        ns_theirs = t_theirs / n
+        # as many calls per timed run as make it last as long as one mathutils loop
+        calls = max(1, round(t_theirs / best_ns(same[k], opts.repeat)))
+        ns_ours = best_ns(rep(same[k], calls), opts.repeat) / (n * calls)
         ns_big = best_ns(big[k], opts.repeat) / BIG
-        ns_small = best_ns(small[k], opts.repeat) / (SMALL * SMALL_CALLS)
+        ns_small = best_ns(rep(small[k], SMALL_CALLS), opts.repeat) / (SMALL * SMALL_CALLS)
         ratio = ns_theirs / ns_ours
         worst = min(worst, ratio)
         print(f"{name:<16} {ns_theirs:16.1f} {ns_ours:12.2f} {ratio:6.1f}x   "

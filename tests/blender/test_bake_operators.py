@@ -220,3 +220,22 @@ def test_an_explicit_goal_with_an_unknown_target_bone_is_refused(clean_scene, ma
         bpy.ops.marey.bake_ik(frame_start=1, frame_end=4, goal_bone="b02", goal_chain=3,
                               goal_target="Ctrl", goal_subtarget="nope")
     assert _state(obj) == before
+
+
+def test_compare_times_blender_without_ik_first_then_with_it(clean_scene, marey_addon, monkeypatch):
+    """compare_ik's first pass (marey's sampling, whose frame_set times are Blender's cost
+    without IK) has the IK muted, and only the IK: the second pass has it live."""
+    ops = marey_modules(marey_addon).operators
+    obj, target, con = _scene(4)
+    other = obj.pose.bones["b00"].constraints.new('COPY_SCALE')
+    other.target = target
+    states = []
+
+    class Watch(_Recorder):
+        def update(self, value):
+            states.append((value, con.mute, other.mute))
+
+    monkeypatch.setattr(ops, "_Progress", Watch)
+    assert bpy.ops.marey.compare_ik(frame_start=1, frame_end=4) == {'FINISHED'}
+    assert states == [(k, True, False) for k in range(1, 5)] + [(k, False, False) for k in range(5, 9)]
+    assert not con.mute and not other.mute

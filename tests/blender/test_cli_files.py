@@ -260,3 +260,15 @@ def test_an_unwritable_output_is_a_message_not_a_traceback(files, tmp_path):
     code, summary, out, err = run_cli(["rebake", files["missing"], files["broken"]], cwd=files["dir"])
     assert code == 1 and all(f["error"] and "\n" not in f["error"] for f in summary["files"])
     assert "Traceback" not in out + err
+
+
+def test_a_child_over_its_timeout_is_reported_and_the_run_fails(files, tmp_path):
+    out_dir = tmp_path / "slow"
+    # 0.2 s is far below a Blender start-up here (~1 s): every child is stopped.
+    code, summary, out, err = run_cli(["rebake", "--timeout", "0.2", "--out-dir", str(out_dir), files["a"], files["b"]],
+                                      cwd=files["dir"], python=True)
+    assert code == 1, err
+    assert [f["status"] for f in summary["files"]] == ["failed", "failed"]
+    assert all("timed out after 0.2 s" in f["error"] for f in summary["files"])
+    assert not out_dir.exists() or not list(out_dir.iterdir())
+    assert "Traceback" not in out + err

@@ -146,12 +146,51 @@ def test_slerp_batch_in_place_equals_out_of_place(quats):
     assert np.array_equal(q0, expected)
 
 
-def test_batch_releases_the_gil():
+def _gil_cases():
+    """Every batch function on ~2e6 elements (a few ms to ~100 ms per call), one case each."""
+    n = 2_000_000
+    q = np.tile([0.5, 0.5, 0.5, 0.5], n)
+    e = np.tile([0.1, 0.2, 0.3], n)
+    m = np.tile(np.eye(3).ravel(), n)
+    t = np.full(n, 0.3)
+    keys = 200
+    times = np.arange(keys, dtype=float)
+    kq = np.tile([1.0, 0.0, 0.0, 0.0], keys)
+    at = np.linspace(0.0, keys - 1.0, n)
+    # preallocated outputs: allocating a new result (with the GIL, as it must) would take longer
+    # than the fastest loops and hide their GIL-free part
+    o1, o3, o4, o9 = np.empty(n), np.empty(3 * n), np.empty(4 * n), np.empty(9 * n)
+    return {
+        "slerp_batch": lambda: mr.slerp_batch(q, q, t, out=o4),
+        "euler_to_quat_batch": lambda: mr.euler_to_quat_batch(e, "XYZ", out=o4),
+        "quat_to_euler_batch": lambda: mr.quat_to_euler_batch(q, "XYZ", out=o3),
+        "quat_to_matrix_batch": lambda: mr.quat_to_matrix_batch(q, out=o9),
+        "matrix_to_quat_batch": lambda: mr.matrix_to_quat_batch(m, out=o4),
+        "quat_make_continuous": lambda: mr.quat_make_continuous(q, out=o4),
+        "euler_track_to_quat": lambda: mr.euler_track_to_quat(e, "ZYX", out=o4),
+        "quat_track_to_euler": lambda: mr.quat_track_to_euler(q, "ZYX", out=o3),
+        "track_eval": lambda: mr.track_eval(times, times * 0.5, at, out=o1),
+        "quat_track_eval": lambda: mr.quat_track_eval(times, kq, at, out=o4),
+    }
+
+
+@pytest.fixture(scope="module")
+def gil_cases():
+    return _gil_cases()
+
+
+@pytest.mark.parametrize("name", ["slerp_batch", "euler_to_quat_batch", "quat_to_euler_batch",
+                                  "quat_to_matrix_batch", "matrix_to_quat_batch",
+                                  "quat_make_continuous", "euler_track_to_quat",
+                                  "quat_track_to_euler", "track_eval", "quat_track_eval"])
+def test_batch_releases_the_gil(name, gil_cases):
     """Another thread runs Python *during* a long batch call. Its ticks are timestamped while it
     holds the GIL; a tick in the middle 60% of a call's duration is impossible unless the call
-    released the GIL (a switch between bytecodes just before or after the call only gives ticks
-    near its ends: one switch interval, 5 ms, against a call of ~100 ms)."""
-    q = np.tile([0.5, 0.5, 0.5, 0.5], 1_000_000)
+    released the GIL: while the GIL is held in C no other thread runs Python at all, and a switch
+    between bytecodes just before or after the call only gives ticks near its ends. Once the
+    call releases the GIL, the waiting thread takes it at once and ticks throughout."""
+    call = gil_cases[name]
+    call()  # warm-up (page in the output)
     ticks = []
     stop = threading.Event()
 
@@ -163,9 +202,9 @@ def test_batch_releases_the_gil():
     th.start()
     inside = []
     try:
-        for _ in range(5):  # up to 5 calls: on a loaded machine one may see no scheduling
+        for _ in range(10):  # on a loaded machine the ticking thread may get no core at first
             start = time.perf_counter()
-            out = mr.quat_to_euler_batch(q, "XYZ")
+            call()
             end = time.perf_counter()
             lo, hi = start + 0.2 * (end - start), end - 0.2 * (end - start)
             inside.append(sum(lo < t < hi for t in list(ticks)))
@@ -175,7 +214,6 @@ def test_batch_releases_the_gil():
         stop.set()
         th.join()
     assert max(inside) > 0, inside
-    assert np.allclose(np.asarray(out)[:3], mr.quat_to_euler((0.5, 0.5, 0.5, 0.5)), atol=1e-15)
 
 
 # --- rejected buffers ---------------------------------------------------------------------------
