@@ -60,6 +60,11 @@ class Goal:
         self.label = ("IK constraint '%s' on bone '%s'" % (constraint.name, owner)
                       if constraint is not None else "goal on bone '%s'" % owner)
 
+    def remap(self, new_index):
+        """Re-index onto Rig.subset's bones ({old skeleton index: new})."""
+        self.tip = new_index[self.tip]
+        self.bones = [new_index[i] for i in self.bones]
+
     def as_dict(self):
         """The goal as _marey.Skeleton.solve/solve_frames take it."""
         return {
@@ -361,10 +366,10 @@ def _object_refs(obj, sub):
         kind = obj.parent_type
         if kind == 'BONE':
             refs.append((obj.parent, obj.parent_bone))
-        elif kind in ('VERTEX', 'VERTEX_3'):
-            refs.append((obj.parent, None))
+        elif kind == 'OBJECT' or (kind in ('ARMATURE', 'LATTICE') and sub is not None):
+            refs.append((obj.parent, ""))  # the parent's matrix (deform parents: the geometry only)
         else:
-            refs.append((obj.parent, None if (kind == 'ARMATURE' and sub is None) else ""))
+            refs.append((obj.parent, None))  # vertices, a curve's path: the parent's geometry
     refs += _constraint_refs(obj.constraints)
     ids = [obj]
     if obj.data is not None:

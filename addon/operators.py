@@ -116,6 +116,13 @@ class _MareyIK:
         else:
             goal_list = G.constraint_goals(rig)
         G.check_goals(rig, goal_list)
+        needed = G.pose_bones_needed(rig, goal_list)
+        if len(needed) < rig.n:
+            # Only the chains and their ancestors: everything after (sampling, the core, FK,
+            # writing) works on those bones alone, with the same names.
+            rig, new_index = rig.subset(needed)
+            for g in goal_list:
+                g.remap(new_index)
         skel = rig.skeleton()
         stretch = G.stretch_bones(goal_list)
         R.set_chain_joints(skel, rig, G.chain_bones(goal_list), stretch)
@@ -343,10 +350,20 @@ class MAREY_OT_compare_ik(_RangeOp, bpy.types.Operator):
         if not all(g.constraint is not None for g in goal_list):
             raise ValueError("comparing needs the rig's own IK constraints (Blender solves those); "
                              "leave the explicit goal empty")
+        path = bpy.path.abspath(self.csv_path) if self.csv_path else ""
+        if path:
+            # checked before the (possibly long) run, not found failing at its end
+            import os
+            folder = os.path.dirname(os.path.abspath(path))
+            if os.path.isdir(path):
+                raise ValueError("CSV path '%s' is a folder: give a file name" % path)
+            if not os.path.isdir(folder):
+                raise ValueError("CSV folder '%s' does not exist" % folder)
+            if not os.access(folder, os.W_OK):
+                raise ValueError("CSV folder '%s' is not writable" % folder)
         result = compare_run(context.scene, rig, goal_list, skel, moving, self._frames(),
                              self._solver_kwargs(length), _PREFER[self.prefer], length,
                              context.window_manager)
-        path = bpy.path.abspath(self.csv_path) if self.csv_path else ""
         if path:
             write_compare_csv(path, result)
             result["summary"]["csv"] = path

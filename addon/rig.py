@@ -114,6 +114,34 @@ class Rig:
         self.size = math.sqrt(sum((hi[k] - lo[k]) ** 2 for k in range(3)))
         if not self.size > 0.0:
             self.size = max(self.lengths)
+        self.n_pose = self.n  # pose bones in obj.pose.bones (a subset() keeps the full count)
+
+    def subset(self, bones):
+        """(a Rig of only `bones`, {old index: new index}). `bones` (skeleton indices) must hold
+        every ancestor of each of them (goals.pose_bones_needed does): a bone's pose matrix
+        depends only on itself and its ancestors, so the subset's FK of its bones is exactly the
+        full rig's, and the core works on those bones only (a solve of four limbs of a 159-bone
+        metarig touches 14). Order, names and every per-bone setting are kept; pose reading
+        still maps into the whole obj.pose.bones."""
+        keep = sorted(set(bones))
+        new = {old: k for k, old in enumerate(keep)}
+        missing = [self.names[i] for i in keep if self.parents[i] >= 0 and self.parents[i] not in new]
+        if missing:
+            raise RigError("Rig.subset: the parents of %s are missing" % ", ".join(missing))
+        sub = object.__new__(Rig)
+        sub.obj, sub.size, sub.n_pose, sub.n = self.obj, self.size, self.n_pose, len(keep)
+        sub.names = [self.names[i] for i in keep]
+        sub.index = {name: k for k, name in enumerate(sub.names)}
+        sub.pose_index = [self.pose_index[i] for i in keep]
+        sub.parents = [new[self.parents[i]] if self.parents[i] >= 0 else -1 for i in keep]
+        for attr in ("lengths", "connected", "inherit_rotation", "inherit_scale", "local_location",
+                     "modes"):
+            values = getattr(self, attr)
+            setattr(sub, attr, [values[i] for i in keep])
+        sub.rest = array('d')
+        for i in keep:
+            sub.rest.extend(self.rest[16 * i:16 * i + 16])
+        return sub, new
 
     def skeleton(self):
         """A new _marey.Skeleton with every bone fixed (see set_chain_joints)."""
@@ -192,8 +220,8 @@ class PoseReader:
             keys.append(("rotation_euler", 3))
         if "AXIS_ANGLE" in modes:
             keys.append(("rotation_axis_angle", 4))
-        code = 'f' if len(self.bones) < self.FLOAT32_BELOW * rig.n else 'd'
-        self._frame = {key: array(code, bytes(array(code).itemsize * size * rig.n))
+        code = 'f' if len(self.bones) < self.FLOAT32_BELOW * rig.n_pose else 'd'
+        self._frame = {key: array(code, bytes(array(code).itemsize * size * rig.n_pose))
                        for key, size in keys}
         self._all = {key: array(code) for key in self._frame}
         self.count = 0
@@ -230,13 +258,14 @@ def _normalized_quats(w, x, y, z):
 
 
 def assemble_poses(rig, count, loc, quat, euler, axis_angle, scale, bones=None):
-    """Per-frame pose.bones-ordered float64 channel buffers -> count*n*10 skeleton-ordered poses,
-    every rotation converted to a unit quaternion by the bone's rotation mode.
+    """Per-frame pose.bones-ordered channel buffers (rig.n_pose bones a frame) -> count*n*10
+    skeleton-ordered poses, every rotation converted to a unit quaternion by the bone's rotation
+    mode.
 
     bones: skeleton indices to fill (None: all); the others get the rest basis, and their
     channels need not be in the buffers (an empty buffer stands for an unread property). The
     buffers may be float32 arrays: only the filled bones' columns are converted."""
-    n = rig.n
+    n, m = rig.n, rig.n_pose  # bones of the output, pose bones a frame in the buffers
     stride = n * POSE_STRIDE
     rest = array('d', (0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0, 1.0, 1.0)) * n
     out = rest * count  # every bone at its rest basis; the filled ones are overwritten below
@@ -252,8 +281,8 @@ def assemble_poses(rig, count, loc, quat, euler, axis_angle, scale, bones=None):
         base = i * POSE_STRIDE
         p = rig.pose_index[i]
         for c in range(3):
-            out[base + c::stride] = col(loc, p * 3 + c, n * 3)
-            out[base + 7 + c::stride] = col(scale, p * 3 + c, n * 3)
+            out[base + c::stride] = col(loc, p * 3 + c, m * 3)
+            out[base + 7 + c::stride] = col(scale, p * 3 + c, m * 3)
     by_mode = {}
     for i in bones:
         by_mode.setdefault(rig.modes[i], []).append(i)
@@ -261,7 +290,7 @@ def assemble_poses(rig, count, loc, quat, euler, axis_angle, scale, bones=None):
         if mode == "QUATERNION":
             for i in group:
                 p = rig.pose_index[i]
-                comps = _normalized_quats(*(col(quat, p * 4 + c, n * 4) for c in range(4)))
+                comps = _normalized_quats(*(col(quat, p * 4 + c, m * 4) for c in range(4)))
                 for c in range(4):
                     out[i * POSE_STRIDE + 3 + c::stride] = comps[c]
         elif mode in EULER_MODES:
@@ -271,7 +300,7 @@ def assemble_poses(rig, count, loc, quat, euler, axis_angle, scale, bones=None):
             for j, i in enumerate(group):
                 p = rig.pose_index[i]
                 for c in range(3):
-                    angles[j * 3 + c::k * 3] = col(euler, p * 3 + axes[c], n * 3)
+                    angles[j * 3 + c::k * 3] = col(euler, p * 3 + axes[c], m * 3)
             quats = _marey.euler_to_quat_batch(angles, mode)
             for j, i in enumerate(group):
                 for c in range(4):
@@ -280,7 +309,7 @@ def assemble_poses(rig, count, loc, quat, euler, axis_angle, scale, bones=None):
             for i in group:
                 p = rig.pose_index[i]
                 for f in range(count):
-                    o = (f * n + p) * 4
+                    o = (f * m + p) * 4
                     angle, axis = float(axis_angle[o]), tuple(axis_angle[o + 1:o + 4])
                     if axis[0] == 0.0 and axis[1] == 0.0 and axis[2] == 0.0:
                         q = (1.0, 0.0, 0.0, 0.0)  # Blender: a zero axis is no rotation

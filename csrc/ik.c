@@ -40,6 +40,11 @@
  * DLS damping rule (Levenberg-Marquardt with a Nakamura-Hanafusa singularity term):
  *   lambda^2 = (mu * s_0)^2 + max(0, (eps s_0)^2 - s_min^2), eps = MR_IK_DLS_SING_EPS,
  *   with s_0 the largest singular value (damping is relative: scale-free) and s_min the smallest.
+ *   The singularity term is added only when the step damped by mu alone exceeds max_step: it
+ *   exists to bound the joint motion near a singular pose, and a step that already fits has
+ *   nothing to bound -- kept there, it would hold the damping at ~eps s_0 as the error vanishes
+ *   and turn the final convergence at a near-singular target linear with a rate near 1 (on the
+ *   iiwa benchmark 0.8 % of the poses then ended 1e-5..7e-5 short after every restart).
  *   mu starts at opts.lambda; mu /= 2 after a step that decreased the error (down to
  *   MR_IK_DLS_MU_MIN), mu *= 10 and the step is retried when even the backtracked step increased it
  *   (up to MR_IK_DLS_MU_MAX, then the solve stops as stalled).
@@ -1263,10 +1268,14 @@ static int compute_step(mr_ik *ik, int method, const double *Jl, const double *e
             double s0 = S[0], smin = S[k - 1];
             double l2 = (mu * s0) * (mu * s0);
             double eps = MR_IK_DLS_SING_EPS * s0;
-            if (smin < eps)
-                l2 += eps * eps - smin * smin;
             lambda = sqrt(l2);
             mr_lin_damped_apply(m, nA, k, U, S, V, lambda, e, h);
+            /* the singular-region term only where it has something to bound (see the rule) */
+            if (smin < eps && step_scale(ik, h, max_step) < 1.0) {
+                l2 += eps * eps - smin * smin;
+                lambda = sqrt(l2);
+                mr_lin_damped_apply(m, nA, k, U, S, V, lambda, e, h);
+            }
         }
         /* Trust region: a step longer than max_step is replaced by the damped step whose damping
          * makes it just fit (bisection on log lambda), not by the uniformly shrunk one: near a

@@ -421,10 +421,13 @@ mr_status mr_squad(const double q0[4], const double a[4], const double b[4], con
  * element and, if bad_index is not NULL, stores that element's index there (n on success).
  * n = 0 is valid and does nothing. Arrays are packed: quats n*4, Euler n*3, matrices n*9,
  * scalars n. out may be the input array itself where sizes match (in place).
- * Speed: mr_slerp_n and mr_euler_to_quat_n work four elements at a time (GCC/Clang vector
- * extensions; on Linux x86-64 also an AVX2 clone chosen at load time) with polynomial sincos and
- * atan in place of libm (~1 ulp); their results are bit-identical to the scalar mr_slerp and
- * mr_euler_to_quat on every machine.
+ * Speed: mr_slerp_n, mr_euler_to_quat_n and mr_quat_to_mat3_n work four elements at a time
+ * (GCC/Clang vector extensions; on Linux x86-64 also an AVX2 clone chosen at load time): packed
+ * elements are transposed to lane-wise vectors and back with shuffles, the validation pass is
+ * vectorized too (rescanned by the scalar checks only on failure, so statuses and indices are
+ * exact), slerp runs two blocks side by side to hide its long dependency chain, and sincos and
+ * atan are polynomials in place of libm (~1 ulp). Results are bit-identical to the scalar
+ * mr_slerp, mr_euler_to_quat and mr_quat_to_mat3 on every machine (tests/c checks).
  * ------------------------------------------------------------------------------------------- */
 
 /* out[i] = slerp(q0[i], q1[i], t[i]), shortest way. */

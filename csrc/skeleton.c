@@ -793,16 +793,15 @@ static mr_status check_bone(const double *v)
 static const double unit_sq_lo = (1.0 - MR_UNIT_EPS) * (1.0 - MR_UNIT_EPS) * (1.0 + MR_UNIT_SQ_MARGIN);
 static const double unit_sq_hi = (1.0 + MR_UNIT_EPS) * (1.0 + MR_UNIT_EPS) * (1.0 - MR_UNIT_SQ_MARGIN);
 
-/* 1 when the bone's values surely pass check_bone(), without branches or sqrt: x - x is 0 for every
- * finite x and NaN for NaN and +-inf, so the sum below is 0 exactly when all ten are finite (an
- * overflowing |q|^2 fails the upper bound). 0 means "take check_bone()", not "bad". */
+/* 1 when the bone's values surely pass check_bone(), without branches or sqrt. Finiteness: the sum
+ * t of the ten values is NaN or +-inf whenever one of them is, and t - t is then NaN, else 0; a sum
+ * of finite values that overflows only sends the bone to check_bone() (as does an overflowing
+ * |q|^2, which fails the upper bound). 0 means "take check_bone()", not "bad". */
 static inline int bone_surely_ok(const double *v)
 {
-    double z = ((v[0] - v[0]) + (v[1] - v[1])) + ((v[2] - v[2]) + (v[3] - v[3])) +
-               ((v[4] - v[4]) + (v[5] - v[5])) + ((v[6] - v[6]) + (v[7] - v[7])) +
-               ((v[8] - v[8]) + (v[9] - v[9]));
+    double t = (((v[0] + v[1]) + (v[2] + v[3])) + ((v[4] + v[5]) + (v[6] + v[7]))) + (v[8] + v[9]);
     double d = v[3] * v[3] + v[4] * v[4] + v[5] * v[5] + v[6] * v[6];
-    return (z == 0.0) & (d >= unit_sq_lo) & (d <= unit_sq_hi) & (fabs(v[7]) >= MR_SCALE_MIN) &
+    return (t - t == 0.0) & (d >= unit_sq_lo) & (d <= unit_sq_hi) & (fabs(v[7]) >= MR_SCALE_MIN) &
            (fabs(v[8]) >= MR_SCALE_MIN) & (fabs(v[9]) >= MR_SCALE_MIN);
 }
 
@@ -898,8 +897,8 @@ static void fk_bone_general(const mr_skel *s, size_t b, const double *v, const d
 
 /* FK of one pose. With check set, each bone's values are checked (bone_surely_ok(), else the exact
  * check_bone()) right before the bone is evaluated, so validation costs no pass of its own; on
- * failure *bad = the bone, and the bones before it have been written. check is a constant at each
- * call site, so the unchecked instance carries no test. */
+ * failure *bad = the bone, and the bones before it have been written. Unchecked, the test costs one
+ * always-predicted branch per bone. */
 static inline mr_status fk_pose(const mr_skel *s, const double *pose, double *mats, int check,
                                 size_t *bad)
 {
@@ -1061,13 +1060,20 @@ static void rotation_frame(const mr_skel *s, size_t b, const double *pose, const
     const double *v = pose + MR_POSE_STRIDE * b;
     const double *M = mats + 16 * b;
     double post[3] = {1, 1, 1};
-    if (s->inherit[b] == MR_INHERIT_ALIGNED && s->parent[b] >= 0) {
+    int aligned = s->inherit[b] == MR_INHERIT_ALIGNED && s->parent[b] >= 0;
+    if (!aligned && v[7] == 1.0 && v[8] == 1.0 && v[9] == 1.0) {
+        /* The usual unit scale: G is the pose's 3x3 (a copy, no arithmetic). */
+        G[0] = M[0], G[1] = M[1], G[2] = M[2];
+        G[3] = M[4], G[4] = M[5], G[5] = M[6];
+        G[6] = M[8], G[7] = M[9], G[8] = M[10];
+        return;
+    }
+    if (aligned) {
         double A[9], L[9], h[3];
         bone_frame(s, b, mats, A, post, L, h);
     }
     for (int c = 0; c < 3; c++) {
-        double sc = v[7 + c] * post[c];
-        double f = sc == 1.0 ? 1.0 : 1.0 / sc; /* the usual unit scale: no division */
+        double f = 1.0 / (v[7 + c] * post[c]);
         G[c] = M[c] * f;
         G[3 + c] = M[4 + c] * f;
         G[6 + c] = M[8 + c] * f;

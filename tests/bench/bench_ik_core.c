@@ -126,7 +126,7 @@ static void bench_iiwa(void)
         o.restarts = 1000;
         o.time_cap = TIME_CAP;
         int solved = 0;
-        long restarts = 0;
+        long restarts = 0, iters = 0;
         for (int k = 0; k < n; k++) {
             double zero[IIWA_N] = {0}, pose[IIWA_N * 10], mats[IIWA_N * 16], p[3], q[4];
             iiwa_pose_from_angles(zero, pose);
@@ -136,6 +136,7 @@ static void bench_iiwa(void)
             mr_ik_solve(ik, targets + 10 * k, pose, &o, &r, NULL);
             times[k] = now_s() - t0;
             restarts += r.attempts - 1;
+            iters += r.iterations;
             mr_skel_fk(s, pose, mats);
             mr_skel_point(mats, IIWA_FLANGE_BONE, IIWA_FLANGE_LOCAL, p);
             mat_quat(mats + 16 * IIWA_FLANGE_BONE, q);
@@ -148,10 +149,10 @@ static void bench_iiwa(void)
         }
         qsort(times, (size_t)n, sizeof(double), cmp_double);
         printf("   iiwa14 %-9s %6d poses: solved %6.2f %%  median %8.1f us  p95 %8.1f us  "
-               "(max_iter %d, restarts within %g ms: mean %.3f; KDL NR_JL 37.6 %% @ 3380 us, "
-               "TRAC-IK 99.84 %% @ 310 us)\n",
+               "(max_iter %d, %.1f iterations/solve, restarts within %g ms: mean %.3f; "
+               "KDL NR_JL 37.6 %% @ 3380 us, TRAC-IK 99.84 %% @ 310 us)\n",
                mr_ik_method_name(method), n, 100.0 * solved / n, 1e6 * times[n / 2],
-               1e6 * times[(size_t)(0.95 * n)], o.max_iter, TIME_CAP * 1e3,
+               1e6 * times[(size_t)(0.95 * n)], o.max_iter, (double)iters / n, TIME_CAP * 1e3,
                (double)restarts / n);
         fflush(stdout);
     }

@@ -15,9 +15,9 @@ preallocated output (what the add-on does with whole F-curve buffers), validatio
 Each figure is the best of several repeats, in ns of the thread's CPU time per element (so
 other processes on a shared machine do not inflate either side); the ratio (goal of issue #2:
 >= 10) is mathutils / _marey at the same N. Each timed run of _marey repeats its call until it
-lasts about as long as one mathutils loop (~10-30 ms), so that on a shared machine both sides are
-equally exposed to what CPU time still counts of a busy machine (cache and memory traffic of
-others, the timer's granularity).
+lasts about as long as one mathutils loop (~5-30 ms), so both sides are timed over runs of the
+same length (the timer's granularity, and the cache and memory traffic of other processes, weigh
+the same on both).
 
 Two more figures for _marey show where its time goes, and are not used for the ratio: the same
 batch on 1e6 elements ("1e6"), whose buffers stream from main memory (quaternion -> matrix moves

@@ -388,3 +388,31 @@ def test_bake_works_in_pose_mode(clean_scene, marey_addon):
         scene.frame_set(f)
         assert _tail_error(obj, "b02", target) <= TIP_REL_TOL * 3.0
     bpy.ops.object.mode_set(mode='OBJECT')
+
+
+def test_a_moving_rig_object_is_followed_frame_by_frame(clean_scene, marey_addon):
+    """The targets are brought into the armature's space with each frame's own world matrix: an
+    animated, turning and scaling rig object still puts its tip on the target."""
+    obj = chain_rig(3)
+    for f, loc, rot, scale in ((1, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), 1.0),
+                               (8, (0.6, -0.4, 0.3), (0.4, -0.3, 0.9), 1.4)):
+        obj.location, obj.rotation_euler, obj.scale = loc, rot, (scale,) * 3
+        for path in ("location", "rotation_euler", "scale"):
+            obj.keyframe_insert(path, frame=f)
+    target = add_empty("Target")
+    key_location(target, [(1, (0.5, 0.3, 2.2)), (8, (0.2, 0.8, 2.6))])
+    add_ik(obj, "b02", target, 3)
+    bpy.context.view_layer.objects.active = obj
+    assert bpy.ops.marey.bake_ik(frame_start=1, frame_end=8) == {'FINISHED'}
+    scene = bpy.context.scene
+    worst = 0.0
+    for f in range(1, 9):
+        scene.frame_set(f)
+        world_tail = obj.matrix_world @ obj.pose.bones["b02"].tail
+        worst = max(worst, (world_tail - target.matrix_world.translation).length / obj.scale[0])
+    assert worst <= TIP_REL_TOL * 3.0
+    # the control: the armature really moves, so a fixed world matrix would miss
+    scene.frame_set(1)
+    first = obj.matrix_world.copy()
+    scene.frame_set(8)
+    assert (obj.matrix_world.translation - first.translation).length > 0.5

@@ -239,3 +239,18 @@ def test_compare_times_blender_without_ik_first_then_with_it(clean_scene, marey_
     assert bpy.ops.marey.compare_ik(frame_start=1, frame_end=4) == {'FINISHED'}
     assert states == [(k, True, False) for k in range(1, 5)] + [(k, False, False) for k in range(5, 9)]
     assert not con.mute and not other.mute
+
+
+@pytest.mark.parametrize("where,message", [("missing/c.csv", "CSV folder '.*missing' does not exist"),
+                                           ("", "is a folder")])
+def test_compare_refuses_a_csv_path_it_cannot_write_before_running(clean_scene, marey_addon, tmp_path,
+                                                                   monkeypatch, where, message):
+    m = marey_modules(marey_addon)
+    obj, target, con = _scene(4)
+    ran = []
+    monkeypatch.setattr(m.operators, "compare_run", lambda *a, **k: ran.append(1))
+    before = _state(obj)
+    with pytest.raises(RuntimeError, match=message):
+        bpy.ops.marey.compare_ik(frame_start=1, frame_end=4, csv_path=str(tmp_path / where))
+    assert ran == [] and _state(obj) == before
+    assert "marey_compare_last" not in bpy.context.scene

@@ -11,6 +11,7 @@ from array import array
 import bpy
 import pytest
 from mathutils import Euler, Quaternion
+from quat_oracle import qangle
 
 # A rotation stored by Blender passes through float32 (keys) and float32 pose math (Euler ->
 # matrix -> quaternion in mathutils): about 6 roundings of ~6e-8 each on unit quantities, and the
@@ -29,18 +30,6 @@ def f32_angle(stored):
 @pytest.fixture
 def curves(marey_addon):
     return importlib.import_module(marey_addon.__name__ + ".curves")
-
-
-def qangle(a, b):
-    """Angle (rad) between rotations a and b (w, x, y, z), in double precision and robust near
-    zero: 2 atan2(|vec(a* b)|, |a . b|)."""
-    aw, ax, ay, az = (float(c) for c in a)
-    bw, bx, by, bz = (float(c) for c in b)
-    w = aw * bw + ax * bx + ay * by + az * bz
-    vx = aw * bx - bw * ax - (ay * bz - az * by)
-    vy = aw * by - bw * ay - (az * bx - ax * bz)
-    vz = aw * bz - bw * az - (ax * by - ay * bx)
-    return 2.0 * math.atan2(math.sqrt(vx * vx + vy * vy + vz * vz), abs(w))
 
 
 def make_rig(names=("A", "B")):

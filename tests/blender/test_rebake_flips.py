@@ -14,6 +14,7 @@ import math
 import bpy
 import pytest
 from mathutils import Euler, Quaternion
+from quat_oracle import qangle
 
 KEY_STEP = 4
 N_KEYS = 21
@@ -30,16 +31,6 @@ F32_ANGLE = 5e-6
 # 1 - Omega^2/24 (ends) and 1 + Omega^2/48 (middle). SLOW's key steps are < 0.35 rad: < 0.6%.
 # 3% is the bound for "moves like the true motion", while a flip moves ~pi in a frame.
 NLERP_SPEED = 0.03
-
-
-def qangle(a, b):
-    aw, ax, ay, az = (float(c) for c in a)
-    bw, bx, by, bz = (float(c) for c in b)
-    w = aw * bw + ax * bx + ay * by + az * bz
-    vx = aw * bx - bw * ax - (ay * bz - az * by)
-    vy = aw * by - bw * ay - (az * bx - ax * bz)
-    vz = aw * bz - bw * az - (ax * by - ay * bx)
-    return 2.0 * math.atan2(math.sqrt(vx * vx + vy * vy + vz * vz), abs(w))
 
 
 # Per-key rates of the smooth Euler path: SLOW for the KEYS tests (key steps < 0.35 rad), FAST

@@ -10,19 +10,10 @@ import math
 import bpy
 import pytest
 from mathutils import Quaternion
+from quat_oracle import qangle
 
 # See test_curves_write.F32_ANGLE (float32 keys and pose math) plus stored angles up to ~5 rad here.
 F32_ANGLE = 4e-6
-
-
-def qangle(a, b):
-    aw, ax, ay, az = (float(c) for c in a)
-    bw, bx, by, bz = (float(c) for c in b)
-    w = aw * bw + ax * bx + ay * by + az * bz
-    vx = aw * bx - bw * ax - (ay * bz - az * by)
-    vy = aw * by - bw * ay - (az * bx - ax * bz)
-    vz = aw * bz - bw * az - (ax * by - ay * bx)
-    return 2.0 * math.atan2(math.sqrt(vx * vx + vy * vy + vz * vz), abs(w))
 
 
 @pytest.fixture

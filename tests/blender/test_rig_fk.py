@@ -185,3 +185,65 @@ def test_rig_of_a_mesh_is_a_clear_error(clean_scene, marey_addon):
     bpy.ops.mesh.primitive_cube_add()
     with pytest.raises(ValueError, match="not an armature"):
         marey_modules(marey_addon).rig.Rig(bpy.context.active_object)
+
+
+def _with_ancestors(rig, bones):
+    out = set()
+    for i in bones:
+        while i >= 0:
+            out.add(i)
+            i = rig.parents[i]
+    return sorted(out)
+
+
+@pytest.mark.parametrize("case", range(6))
+def test_a_subset_rig_reads_and_moves_its_bones_exactly_as_the_full_rig(clean_scene, marey_addon, rng, case):
+    """Rig.subset (the bones a solve needs: some bones and their ancestors) reads the same basis
+    and gives the same FK for its bones, bit for bit, as the whole rig: which is Blender's."""
+    R = marey_modules(marey_addon).rig
+    obj = random_rig(rng, rng.randint(6, 14))
+    random_pose(rng, obj)
+    rig = R.Rig(obj)
+    keep = _with_ancestors(rig, rng.sample(range(rig.n), 2))
+    sub, new = rig.subset(keep)
+    assert sub.n == len(keep) < rig.n or sub.n == rig.n
+    assert [sub.names[new[i]] for i in keep] == [rig.names[i] for i in keep]
+    full_pose, sub_pose = R.read_pose(rig), R.read_pose(sub)
+    full_fk, sub_fk = rig.skeleton().fk(full_pose), sub.skeleton().fk(sub_pose)
+    S = R.POSE_STRIDE
+    for i in keep:
+        k = new[i]
+        assert list(sub_pose[k * S:k * S + S]) == list(full_pose[i * S:i * S + S]), rig.names[i]
+        assert list(sub_fk[16 * k:16 * k + 16]) == list(full_fk[16 * i:16 * i + 16]), rig.names[i]
+        m = obj.pose.bones[rig.names[i]].matrix
+        err = max(abs(m[r][c] - sub_fk[16 * k + 4 * r + c]) for r in range(3) for c in range(4))
+        assert err <= FK_REL_TOL * max(rig.size, _posed_size(obj))
+
+
+def test_a_subset_without_a_parent_is_refused(clean_scene, marey_addon):
+    R = marey_modules(marey_addon).rig
+    obj = new_armature("Two")
+    edit_bones(obj, [{"name": "a", "head": (0, 0, 0), "tail": (0, 0, 1)},
+                     {"name": "b", "head": (0, 0, 1), "tail": (0, 0, 2), "parent": "a"}])
+    rig = R.Rig(obj)
+    with pytest.raises(R.RigError, match="the parents of b are missing"):
+        rig.subset([rig.index["b"]])
+
+
+@pytest.mark.parametrize("keep,typecode", [(2, 'f'), (6, 'd')])
+def test_a_subset_reads_its_bones_from_the_whole_pose_in_either_buffer_type(clean_scene, marey_addon,
+                                                                            rng, keep, typecode):
+    """A subset of fewer than a quarter of the pose bones reads float32 buffers (and converts only
+    its columns), a larger one float64: the same values either way."""
+    from test_rig_builders import chain_rig
+    R = marey_modules(marey_addon).rig
+    obj = chain_rig(12)
+    random_pose(rng, obj)
+    rig = R.Rig(obj)
+    sub, new = rig.subset(range(keep))
+    reader = R.PoseReader(sub)
+    assert reader._frame["location"].typecode == typecode
+    reader.sample()
+    full = R.read_pose(rig)
+    S = R.POSE_STRIDE
+    assert list(reader.poses()) == list(full[:keep * S])

@@ -785,6 +785,50 @@ static void test_singular_straight_chain_stays_finite_without_jumps(void)
 
 /* ---- batches ----------------------------------------------------------------------------- */
 
+/* DLS at a near-singular target: a 3-bone straight chain reaching a point it meets with bends of
+ * ~2e-3 rad (FK of that pose: exactly reachable), where s_min / s_0 ~ 1e-3 at the solution. The
+ * singularity damping must not stay on once the steps are small (ik.c, the DLS rule): held at
+ * ~1e-2 s_0 it makes the last stretch converge at a rate near 1 per iteration (with it, dls
+ * ended all 10 trials ~2e-5 short after 100 iterations). Every Newton-type method must reach
+ * tol 1e-5 from a bent start. */
+static void test_newton_methods_converge_at_a_near_singular_target(void)
+{
+    mr_skel *s = build_straight(3, 1.0);
+    mr_ik_goal goal = mr_ik_goal_default();
+    goal.bone = 2;
+    mr_ik *ik = NULL;
+    mr_ik_create(s, 1, &goal, &ik, NULL);
+    static const int methods[3] = {MR_IK_PINV, MR_IK_DLS, MR_IK_SDLS};
+    for (int mi = 0; mi < 3; mi++) {
+        int conv = 0, trials = 10;
+        double worst = 0.0;
+        for (int t = 0; t < trials; t++) {
+            double truth[30], pose[30], tg[10];
+            rest_pose(3, truth);
+            for (int b = 0; b < 3; b++) { /* bends of ~2e-3 rad about X or Z */
+                double v[3] = {2e-3 * srand1(), 0.0, 2e-3 * srand1()};
+                rotvec_quat(v, truth + 10 * b + 3);
+            }
+            targets_from_pose(s, truth, 1, &goal, tg);
+            random_pose(3, pose, 0.4);
+            mr_ik_opts o = mr_ik_opts_default();
+            o.method = methods[mi];
+            o.max_iter = 100;
+            mr_ik_result r;
+            mr_ik_solve(ik, tg, pose, &o, &r, NULL);
+            double w = 0.0;
+            conv += reached(s, pose, 1, &goal, tg, 1.0001e-5, &w);
+            worst = fmax(worst, w);
+        }
+        printf("  %-9s near-singular target: %d/%d reached, worst error %.1e\n",
+               mr_ik_method_name(methods[mi]), conv, trials, worst);
+        EXPECT(conv == trials, "%s near-singular target: %d/%d reached (worst error %g)",
+               mr_ik_method_name(methods[mi]), conv, trials, worst);
+    }
+    mr_ik_destroy(ik);
+    mr_skel_destroy(s);
+}
+
 static void test_batch_equals_the_loop_of_single_solves(void)
 {
     for (int mi = 0; mi < MR_IK_METHOD_COUNT; mi++) {
@@ -1381,6 +1425,7 @@ int main(void)
     test_preferred_pose_pulls_the_redundant_dofs();
     test_unreachable_targets_end_pointing_at_the_target();
     test_singular_straight_chain_stays_finite_without_jumps();
+    test_newton_methods_converge_at_a_near_singular_target();
     test_batch_equals_the_loop_of_single_solves();
     test_batch_keeps_bones_outside_the_chains_at_each_frames_base();
     test_solves_and_batches_allocate_nothing();

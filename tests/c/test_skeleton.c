@@ -1095,6 +1095,76 @@ static void test_jacobian_matches_finite_differences(void)
     check_jacobian_trees("non-uniform scales, all flags and modes", MR_BONE_FLAGS_ALL, 1, 2, 1, 200);
 }
 
+/* Every DOF kind by name, on a chain built for it, so none depends on a random draw: spherical free,
+ * spherical with one and with two axes locked, revolute, prismatic, stretch on a spherical, a
+ * revolute and a fixed joint. Each kind's columns are checked against central differences (rows
+ * of two effectors, one at the tip and one half way, both with orientation) and must be non-zero
+ * for the tip effector (an all-zero column would match a zero difference without testing
+ * anything). Unit, uniform and non-uniform scales. */
+static void test_jacobian_every_dof_kind_against_finite_differences(void)
+{
+    enum { NB = 8 };
+    static const char *const kind_name[] = {"fixed", "spherical", "revolute", "prismatic", "stretch"};
+    double worst[5] = {0}, weakest[5] = {1e30, 1e30, 1e30, 1e30, 1e30};
+    int seen[5] = {0};
+    for (int trial = 0; trial < 30; trial++) {
+        tree t;
+        rand_tree(&t, NB, 0, 0);
+        for (size_t b = 0; b < NB; b++) t.parents[b] = (int)b - 1; /* one chain */
+        mr_skel *s = make_skel(&t);
+        if (!s) return;
+        for (size_t b = 0; b < NB; b++) {
+            mr_joint_def j = mr_joint_def_default();
+            for (int i = 0; i < 3; i++) j.axis[i] = urand();
+            switch (b) {
+            case 0: break;                                          /* spherical, free */
+            case 1: j.lock[0] = 1; break;                           /* spherical, X locked */
+            case 2: j.lock[1] = j.lock[2] = 1; break;               /* spherical, only X */
+            case 3: j.kind = MR_JOINT_REVOLUTE; break;
+            case 4: j.kind = MR_JOINT_PRISMATIC; break;
+            case 5: j.stretch = 0.6; break;                         /* spherical + stretch */
+            case 6: j.kind = MR_JOINT_REVOLUTE; j.stretch = 0.3; break;
+            default: j.kind = MR_JOINT_FIXED; j.stretch = 0.9; break; /* stretch alone */
+            }
+            EXPECT(mr_skel_set_joint(s, b, &j) == MR_OK, "set_joint bone %zu", b);
+        }
+        EXPECT(mr_skel_dof_count(s) == 3 + 2 + 1 + 1 + 1 + 4 + 2 + 1, "dof count %zu",
+               mr_skel_dof_count(s));
+        double pose[NB * 10], mats[NB * 16];
+        rand_pose(NB, pose, trial % 3);
+        EXPECT(mr_skel_fk(s, pose, mats) == MR_OK, "fk status");
+        size_t eb[2] = {NB - 1, 3};
+        double el[6] = {0.2, t.lengths[NB - 1], -0.1, 0.1, 0.5 * t.lengths[3], 0.3};
+        unsigned char orient[2] = {1, 1};
+        size_t nd = mr_skel_dof_count(s);
+        double J[12 * 15], F[12 * 15];
+        size_t rows = mr_skel_jacobian(s, pose, mats, 2, eb, el, orient, nd, NULL, J);
+        EXPECT(rows == 12, "rows %zu", rows);
+        fd_jacobian(s, pose, mats, 2, eb, el, orient, FD_H, F);
+        const mr_dof *dofs = mr_skel_dofs(s);
+        for (size_t k = 0; k < nd; k++) {
+            int kind = dofs[k].kind;
+            seen[kind]++;
+            double col = 0;
+            for (size_t r = 0; r < rows; r++) {
+                double d = fabs(J[r * nd + k] - F[r * nd + k]);
+                if (d > worst[kind]) worst[kind] = d;
+            }
+            for (size_t r = 0; r < 3; r++) col += J[r * nd + k] * J[r * nd + k];
+            if (sqrt(col) < weakest[kind]) weakest[kind] = sqrt(col);
+        }
+        mr_skel_destroy(s);
+    }
+    for (int kind = 1; kind < 5; kind++) {
+        EXPECT(seen[kind] > 0, "no %s column was tested", kind_name[kind]);
+        EXPECT(worst[kind] <= FD_TOL, "%s columns: max |J - FD| = %.3g", kind_name[kind], worst[kind]);
+        EXPECT(weakest[kind] > 1e-6, "%s: a tip column is zero (%.3g)", kind_name[kind], weakest[kind]);
+    }
+    printf("  jacobian vs central differences by DOF kind: spherical %.2g, revolute %.2g, prismatic %.2g, "
+           "stretch %.2g (max |J - FD|, %d/%d/%d/%d columns)\n",
+           worst[1], worst[2], worst[3], worst[4], seen[1], seen[2], seen[3], seen[4]);
+}
+
 static void test_jacobian_subset_columns_and_non_ancestors(void)
 {
     tree t;
@@ -1243,6 +1313,53 @@ static void test_check_pose_rejects_bad_input(void)
     mr_skel_destroy(s);
 }
 
+/* mr_skel_check_pose and the fused check of mr_skel_fk_batch take a fast test first and the exact
+ * rules only when it fails: at the edges of those rules they must still decide exactly as the rules
+ * say (|q| within MR_UNIT_EPS of 1, every value finite, |scale| >= MR_SCALE_MIN). */
+static void test_check_pose_fast_test_agrees_with_exact_rules(void)
+{
+    tree t;
+    rand_tree(&t, 3, 0, 0);
+    t.flags[2] = MR_BONE_CONNECTED; /* its location is ignored by FK but must still be finite */
+    for (int r = 0; r < 3; r++) t.rest[16 * 2 + 4 * r + 3] = t.rest[16 * 1 + 4 * r + 3] + t.rest[16 * 1 + 4 * r + 1] * t.lengths[1];
+    mr_skel *s = make_skel(&t);
+    if (!s) return;
+    static const struct { double qn; mr_status st; } qcases[] = {
+        {1.0 + MR_UNIT_EPS * (1 - 1e-6), MR_OK}, {1.0 - MR_UNIT_EPS * (1 - 1e-6), MR_OK},
+        {1.0 + MR_UNIT_EPS * (1 + 1e-6), MR_ERR_NOT_UNIT}, {1.0 - MR_UNIT_EPS * (1 + 1e-6), MR_ERR_NOT_UNIT},
+        {1.0 + 1e-3, MR_ERR_NOT_UNIT}, {0.5, MR_ERR_NOT_UNIT},
+    };
+    double pose[30], mats[48];
+    for (size_t i = 0; i < sizeof qcases / sizeof qcases[0]; i++) {
+        rand_pose(3, pose, 0);
+        double *q = pose + 10 * 1 + 3, n = sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3]);
+        for (int k = 0; k < 4; k++) q[k] *= qcases[i].qn / n;
+        size_t bad = 0, bp = 0, bb = 0;
+        mr_status a = mr_skel_check_pose(s, pose, &bad);
+        mr_status b = mr_skel_fk_batch(s, 1, pose, mats, &bp, &bb);
+        EXPECT(a == qcases[i].st && b == qcases[i].st, "|q| = 1 %+.9g: check %d, batch %d, want %d",
+               qcases[i].qn - 1.0, (int)a, (int)b, (int)qcases[i].st);
+        if (qcases[i].st != MR_OK) EXPECT(bad == 1 && bp == 0 && bb == 1, "bad bone %zu / %zu", bad, bb);
+    }
+    /* Non-finite location of a connected bone: ignored by FK, still rejected. */
+    rand_pose(3, pose, 0);
+    pose[10 * 2 + 1] = INFINITY;
+    EXPECT(mr_skel_fk_batch(s, 1, pose, mats, NULL, NULL) == MR_ERR_NONFINITE, "inf location accepted");
+    /* Huge finite values overflow the fast test's sums: the exact rules then accept them. */
+    rand_pose(3, pose, 0);
+    pose[0] = pose[1] = 1e308;
+    pose[7] = 1e308;
+    EXPECT(mr_skel_check_pose(s, pose, NULL) == MR_OK && mr_skel_fk_batch(s, 1, pose, mats, NULL, NULL) == MR_OK,
+           "huge finite values rejected");
+    /* Scale exactly at MR_SCALE_MIN passes, just below fails. */
+    rand_pose(3, pose, 0);
+    pose[10 * 2 + 8] = -MR_SCALE_MIN;
+    EXPECT(mr_skel_fk_batch(s, 1, pose, mats, NULL, NULL) == MR_OK, "|scale| = MR_SCALE_MIN rejected");
+    pose[10 * 2 + 8] = -MR_SCALE_MIN * (1 - 1e-9);
+    EXPECT(mr_skel_fk_batch(s, 1, pose, mats, NULL, NULL) == MR_ERR_ZERO, "|scale| < MR_SCALE_MIN accepted");
+    mr_skel_destroy(s);
+}
+
 int main(void)
 {
     test_fk_matches_reference_every_flag_and_mode();
@@ -1261,7 +1378,9 @@ int main(void)
     test_apply_step_spherical_is_right_multiplied_exp();
     test_apply_step_stretch_compensates_children();
     test_jacobian_matches_finite_differences();
+    test_jacobian_every_dof_kind_against_finite_differences();
     test_jacobian_subset_columns_and_non_ancestors();
+    test_check_pose_fast_test_agrees_with_exact_rules();
     test_create_rejects_bad_input_with_bone_index();
     test_set_joint_rejects_bad_input();
     test_check_pose_rejects_bad_input();
