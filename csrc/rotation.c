@@ -165,11 +165,12 @@ static inline double fast_atan_pos(double x)
     return x > 1.0 ? 1.57079632679489661923 - a : a;
 }
 
-/* Four lanes of fast_sincos at once, for the batch loops, with GCC/Clang vector extensions
- * (SSE2/AVX on x86-64, NEON on arm64; no intrinsics, no flags needed). The same IEEE operations
- * in the same order as fast_sincos, so every lane is bit-identical to the scalar function (the
- * tests check batch == scalar exactly). The quadrant is read from the low bits of x 2/pi + M
- * (whose last mantissa bits hold the rounded integer), the swaps and sign flips are bit selects. */
+/* Four lanes at once, for the batch loops, with GCC/Clang vector extensions (SSE2/AVX on x86-64,
+ * NEON on arm64; no intrinsics, no flags needed): the lane-wise sincos and atan below are the
+ * same IEEE operations in the same order as fast_sincos and fast_atan_pos, so every lane is
+ * bit-identical to the scalar functions (the tests check batch == scalar exactly). The quadrant
+ * is read from the low bits of x 2/pi + M (whose last mantissa bits hold the rounded integer),
+ * the swaps and sign flips are bit selects. */
 #if defined(__GNUC__) && !defined(MR_NO_VECTOR)
 #define MR_HAVE_V4 1
 typedef double v4d __attribute__((vector_size(32)));
@@ -196,8 +197,6 @@ static inline __attribute__((always_inline)) void v4_sqrt(const v4d *x, v4d *out
     *out = (v4d){sqrt((*x)[0]), sqrt((*x)[1]), sqrt((*x)[2]), sqrt((*x)[3])};
 }
 #endif
-/* b where m is all ones, else a (m from a vector comparison) */
-#define V4_SELECT(a, b, m) ((v4d)((((v4u)(a)) & ~(m)) | (((v4u)(b)) & (m))))
 #define MR_ALWAYS_INLINE __attribute__((always_inline))
 /* |x| lane-wise (clear the sign bits) */
 #define V4_ABS(x) ((v4d)((v4u)(x) & ~(v4u){V4_SIGN, V4_SIGN, V4_SIGN, V4_SIGN}))
@@ -306,7 +305,8 @@ static inline MR_ALWAYS_INLINE void v4_unit_mask(const v4d c[4], v4u *mask)
  * FAST_TRIG_OK, the caller having checked; and fast_atan_pos for 0 <= x <= 1 (where x1 = x:
  * the 1/x branch is skipped, the arithmetic on the selected values is the same). Both are the
  * IEEE operations of the scalar functions in the same order, so every lane is bit-identical to
- * them. Instantiated for four lanes (v4d) and eight (v8d, see MR_HAVE_V8). */
+ * them. A macro so another width is one line (eight lanes were tried: as AVX2 halves and as
+ * AVX-512 they were no faster here than four, see mr_slerp_n's pairs instead). */
 #define MR_DEFINE_LANE_KERNELS(VD, VU, SFX)                                                    \
     static inline MR_ALWAYS_INLINE void fast_sincos##SFX##_core(const VD *xp, VD *sn, VD *cs)  \
     {                                                                                          \

@@ -240,6 +240,56 @@ def test_blender_limit_model_keeps_swing_in_ellipse_and_twist_in_range(method):
             assert (sx / ax) ** 2 + (sz / az) ** 2 <= 1 + 1e-9, (b, sx, sz, ax, az)
 
 
+# Blender's own IK with limits, recorded (Blender 3.4.1, legacy solver, 2 connected bones
+# (0,0,0)->(0,0,1)->(0,0,2), the lower one with use_ik_limit_x/y/z, ik_min/max_x -0.3/0.6,
+# _y -0.2/0.3, _z -0.5/0.4, an IK constraint with chain_count 1 on it, 12 random targets outside
+# its reach, float32 data rounded to 7 digits): the lower bone's local rotation as Blender's IK
+# left it (pose_bone.matrix relative to its rest placement). Eleven were clamped onto the limits;
+# for the twelfth (BLENDER_FREE_Q) the target's direction was within them, so Blender left it
+# inside.
+BLENDER_LIMITED_REST = [
+    1.0, 0.0, 0.0, 0.0, 0.0, 0.0, -1.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0,
+    1.0, 0.0, 0.0, 0.0, 0.0, 0.0, -1.0, 0.0, 0.0, 1.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0]
+BLENDER_LIMITS = ((-0.3, 0.6), (-0.2, 0.3), (-0.5, 0.4))
+BLENDER_LIMITED_Q = [
+    (0.9643205, 0.236356, 0.0, 0.1192556), (0.9801741, -0.0165699, 0.0, 0.1974443),
+    (0.9800711, -0.0033414, 0.0, 0.1986197), (0.9565887, 0.2880346, 0.0, 0.0444324),
+    (0.9885172, -0.1472334, 0.0, 0.034001), (0.9824469, -0.0780195, 0.0, 0.1694437),
+    (0.9846449, -0.1082651, 0.0, 0.1369417),
+    (0.9716592, 0.1730331, 0.0, 0.1610528), (0.9632763, 0.1908051, 0.0, -0.1889242),
+    (0.9638897, 0.1801499, 0.0, -0.1961189), (0.9723594, 0.1657004, 0.0, 0.164501)]
+BLENDER_FREE_Q = [(0.985267, 0.1370645, 0.0, -0.1022854)]
+
+
+@pytest.mark.parametrize("push,qs", [(1.0, BLENDER_LIMITED_Q + BLENDER_FREE_Q),
+                                     (1.02, BLENDER_LIMITED_Q)], ids=["as-is", "pushed-out"])
+def test_blender_limit_model_has_blenders_boundary(push, qs):
+    """Blender's clamped results lie exactly on marey's limit boundary: started from one (push 1)
+    marey keeps it (it is within the limits: no clamp, no iteration); started 2 % further out
+    along the swing (push 1.02), marey's projection brings it back onto Blender's point (the
+    ellipse is the same, and the projection radial in (sin(x/2), sin(z/2)) as Blender's). A
+    larger or smaller ellipse, or limits on the angles instead of sin(angle / 2), fails one of
+    the two."""
+    sk = _marey.Skeleton([-1, 0], np.array(BLENDER_LIMITED_REST), [1.0, 1.0],
+                         connected=[False, True])
+    sk.set_joint(1, "spherical", limits=BLENDER_LIMITS, limit_model="blender")
+    worst = 0.0
+    for q in qs:
+        q = np.array(q) / np.linalg.norm(q)
+        start = O.identity_pose(2)
+        sx, sz = q[1] * push, q[3] * push
+        start[1, 3:7] = (math.sqrt(1.0 - sx * sx - sz * sz), sx, 0.0, sz)
+        ref = O.identity_pose(2)
+        ref[1, 3:7] = q
+        tip = np.asarray(sk.tails(ref.ravel())).reshape(2, 3)[1]
+        r = sk.solve([{"bone": 1, "chain": 1}], target_row(tip), start.ravel(), method="pinv")
+        got = np.asarray(r.pose).reshape(2, 10)[1, 3:7]
+        assert r.converged and r.iterations == 0, (q, r.iterations, r.position_error)
+        worst = max(worst, 2.0 * math.acos(min(1.0, abs(float(np.dot(got, q))))))
+    # Blender's float32 data, rounded to 7 digits: its point is on the boundary to ~1e-7
+    assert worst <= 1e-6, worst
+
+
 def test_locked_axes_do_not_move():
     n = 4
     parents, rest, lengths = O.chain(n)
