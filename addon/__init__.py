@@ -24,38 +24,21 @@ if "props" in locals():
     # Re-registration after "Reload Scripts": pick up edited submodules.
     import importlib
     for _name in ("props", "operators", "panels", "rebake"):
-        if _name in locals() and locals()[_name] is not None:
+        if _name in locals():
             importlib.reload(locals()[_name])
 
-from . import props, operators, panels  # noqa: E402
-
-try:
-    from . import rebake  # CURVES' marey.rebake_rotation operator, registered here when present
-except ImportError as _err:  # only "the module does not exist"; any other failure propagates
-    if getattr(_err, "name", None) != __name__ + ".rebake":
-        raise
-    rebake = None
-
-
-def _rebake_module():
-    if rebake is not None and hasattr(rebake, "register") and hasattr(rebake, "unregister"):
-        return rebake
-    return None
+from . import props, operators, panels, rebake  # noqa: E402
 
 
 def register():
     props.register()
     operators.register()
     panels.register()
-    rb = _rebake_module()
-    if rb is not None:
-        rb.register()
+    rebake.register()
 
 
 def unregister():
-    rb = _rebake_module()
-    if rb is not None:
-        rb.unregister()
+    rebake.unregister()
     panels.unregister()
     operators.unregister()
     props.unregister()

@@ -505,6 +505,18 @@ static PyObject *raise_scalar(const char *func, mr_status st, int nq, const char
     return raise_status(func, st, NULL);
 }
 
+/* The failure of a scalar core call with one checked input `in` of shape `kind`, named `name`:
+ * raise_matrix for a matrix, raise_scalar (naming it if it is a non-unit quaternion) otherwise. */
+static PyObject *raise_input(const char *func, mr_status st, int kind, const char *name,
+                             const double *in)
+{
+    if (kind == K_MAT3)
+        return raise_matrix(func, st, name, NULL);
+    const double *qs[1] = {in};
+    const char *names[1] = {name};
+    return raise_scalar(func, st, kind == K_QUAT, names, qs);
+}
+
 /* "XYZ" ... "ZYZ" (obj NULL: the default 'XYZ'). TypeError for a non-str, ValueError listing
  * EULER_ORDERS for an unknown name. */
 static int parse_order(const char *func, PyObject *obj, mr_euler_order *order)
@@ -555,13 +567,8 @@ static PyObject *call_unary(const char *func, const char *arg, int in_kind, int 
     if (parse_kind(func, arg, obj, in_kind, in) < 0)
         return NULL;
     mr_status st = fn(in, out);
-    if (st != MR_OK) {
-        if (in_kind == K_MAT3)
-            return raise_matrix(func, st, arg, NULL);
-        const double *qs[1] = {in};
-        const char *names[1] = {arg};
-        return raise_scalar(func, st, in_kind == K_QUAT, names, qs);
-    }
+    if (st != MR_OK)
+        return raise_input(func, st, in_kind, arg, in);
     return build_kind(out_kind, out);
 }
 
@@ -664,11 +671,8 @@ static PyObject *py_quat_rotate(PyObject *self, PyObject *args, PyObject *kwargs
         parse_vec("quat_rotate", "q", oq, q, 4) < 0 || parse_vec("quat_rotate", "v", ov, v, 3) < 0)
         return NULL;
     mr_status st = mr_quat_rotate(q, v, out);
-    if (st != MR_OK) {
-        const double *qs[1] = {q};
-        const char *names[1] = {"q"};
-        return raise_scalar("quat_rotate", st, 1, names, qs);
-    }
+    if (st != MR_OK)
+        return raise_input("quat_rotate", st, K_QUAT, "q", q);
     return tuple_from_doubles(out, 3);
 }
 
@@ -682,11 +686,8 @@ static PyObject *py_quat_pow(PyObject *self, PyObject *args, PyObject *kwargs)
         parse_vec("quat_pow", "q", oq, q, 4) < 0 || parse_double("quat_pow", "t", ot, &t) < 0)
         return NULL;
     mr_status st = mr_quat_pow(q, t, out);
-    if (st != MR_OK) {
-        const double *qs[1] = {q};
-        const char *names[1] = {"q"};
-        return raise_scalar("quat_pow", st, 1, names, qs);
-    }
+    if (st != MR_OK)
+        return raise_input("quat_pow", st, K_QUAT, "q", q);
     return tuple_from_doubles(out, 4);
 }
 
@@ -704,28 +705,29 @@ static int parse_axis_angle(const char *func, PyObject *args, PyObject *kwargs, 
     return 0;
 }
 
+/* axis_angle_to_quat / axis_angle_to_matrix: (axis, angle). */
+static PyObject *axis_angle_to(const char *func, int out_kind, PyObject *args, PyObject *kwargs)
+{
+    double axis[3], angle, out[9];
+    if (parse_axis_angle(func, args, kwargs, axis, &angle) < 0)
+        return NULL;
+    mr_status st = (out_kind == K_MAT3) ? mr_axis_angle_to_mat3(axis, angle, out)
+                                        : mr_axis_angle_to_quat(axis, angle, out);
+    if (st != MR_OK)
+        return raise_status(func, st, "axis");
+    return build_kind(out_kind, out);
+}
+
 static PyObject *py_axis_angle_to_quat(PyObject *self, PyObject *args, PyObject *kwargs)
 {
     (void)self;
-    double axis[3], angle, q[4];
-    if (parse_axis_angle("axis_angle_to_quat", args, kwargs, axis, &angle) < 0)
-        return NULL;
-    mr_status st = mr_axis_angle_to_quat(axis, angle, q);
-    if (st != MR_OK)
-        return raise_status("axis_angle_to_quat", st, "axis");
-    return tuple_from_doubles(q, 4);
+    return axis_angle_to("axis_angle_to_quat", K_QUAT, args, kwargs);
 }
 
 static PyObject *py_axis_angle_to_matrix(PyObject *self, PyObject *args, PyObject *kwargs)
 {
     (void)self;
-    double axis[3], angle, m[9];
-    if (parse_axis_angle("axis_angle_to_matrix", args, kwargs, axis, &angle) < 0)
-        return NULL;
-    mr_status st = mr_axis_angle_to_mat3(axis, angle, m);
-    if (st != MR_OK)
-        return raise_status("axis_angle_to_matrix", st, "axis");
-    return tuple_from_mat3(m);
+    return axis_angle_to("axis_angle_to_matrix", K_MAT3, args, kwargs);
 }
 
 static PyObject *py_rodrigues(PyObject *self, PyObject *args, PyObject *kwargs)
@@ -751,37 +753,34 @@ static PyObject *build_axis_angle(const double axis[3], double angle)
     return Py_BuildValue("((ddd)d)", axis[0], axis[1], axis[2], angle);
 }
 
+/* quat_to_axis_angle / matrix_to_axis_angle: (q) or (m). */
+static PyObject *to_axis_angle(const char *func, int in_kind, PyObject *args, PyObject *kwargs)
+{
+    static char *kwlist_m[] = {"m", NULL};
+    static char *kwlist_q[] = {"q", NULL};
+    char **kwlist = (in_kind == K_MAT3) ? kwlist_m : kwlist_q;
+    PyObject *oin;
+    double in[9], axis[3], angle;
+    if (!parse_args(func, args, kwargs, "O", kwlist, &oin) ||
+        parse_kind(func, kwlist[0], oin, in_kind, in) < 0)
+        return NULL;
+    mr_status st = (in_kind == K_MAT3) ? mr_mat3_to_axis_angle(in, axis, &angle)
+                                       : mr_quat_to_axis_angle(in, axis, &angle);
+    if (st != MR_OK)
+        return raise_input(func, st, in_kind, kwlist[0], in);
+    return build_axis_angle(axis, angle);
+}
+
 static PyObject *py_quat_to_axis_angle(PyObject *self, PyObject *args, PyObject *kwargs)
 {
     (void)self;
-    static char *kwlist[] = {"q", NULL};
-    PyObject *oq;
-    double q[4], axis[3], angle;
-    if (!parse_args("quat_to_axis_angle", args, kwargs, "O", kwlist, &oq) ||
-        parse_vec("quat_to_axis_angle", "q", oq, q, 4) < 0)
-        return NULL;
-    mr_status st = mr_quat_to_axis_angle(q, axis, &angle);
-    if (st != MR_OK) {
-        const double *qs[1] = {q};
-        const char *names[1] = {"q"};
-        return raise_scalar("quat_to_axis_angle", st, 1, names, qs);
-    }
-    return build_axis_angle(axis, angle);
+    return to_axis_angle("quat_to_axis_angle", K_QUAT, args, kwargs);
 }
 
 static PyObject *py_matrix_to_axis_angle(PyObject *self, PyObject *args, PyObject *kwargs)
 {
     (void)self;
-    static char *kwlist[] = {"m", NULL};
-    PyObject *om;
-    double m[9], axis[3], angle;
-    if (!parse_args("matrix_to_axis_angle", args, kwargs, "O", kwlist, &om) ||
-        parse_mat3("matrix_to_axis_angle", "m", om, m) < 0)
-        return NULL;
-    mr_status st = mr_mat3_to_axis_angle(m, axis, &angle);
-    if (st != MR_OK)
-        return raise_matrix("matrix_to_axis_angle", st, "m", NULL);
-    return build_axis_angle(axis, angle);
+    return to_axis_angle("matrix_to_axis_angle", K_MAT3, args, kwargs);
 }
 
 /* --- Euler angles ---------------------------------------------------------------------------- */
@@ -836,13 +835,8 @@ static PyObject *euler_from(const char *func, int in_kind, int info, PyObject *a
     const double *cp = has_compat ? compat : NULL;
     mr_status st = (in_kind == K_MAT3) ? mr_mat3_to_euler(in, order, cp, e, &gimbal)
                                        : mr_quat_to_euler(in, order, cp, e, &gimbal);
-    if (st != MR_OK) {
-        if (in_kind == K_MAT3)
-            return raise_matrix(func, st, "m", NULL);
-        const double *qs[1] = {in};
-        const char *names[1] = {kwlist[0]};
-        return raise_scalar(func, st, in_kind == K_QUAT, names, qs);
-    }
+    if (st != MR_OK)
+        return raise_input(func, st, in_kind, kwlist[0], in);
     if (info)
         return Py_BuildValue("((ddd)O)", e[0], e[1], e[2], gimbal ? Py_True : Py_False);
     return tuple_from_doubles(e, 3);
@@ -880,8 +874,7 @@ static PyObject *py_euler_compatible(PyObject *self, PyObject *args, PyObject *k
     PyObject *oe, *oo, *oc;
     double e[3], compat[3], out[3];
     mr_euler_order order;
-    if (!parse_args("euler_compatible", args, kwargs, "OOO", kwlist, &oe, &oo,
-                                     &oc) ||
+    if (!parse_args(func, args, kwargs, "OOO", kwlist, &oe, &oo, &oc) ||
         parse_vec(func, "angles", oe, e, 3) < 0 || parse_order(func, oo, &order) < 0 ||
         parse_vec(func, "compat", oc, compat, 3) < 0)
         return NULL;
@@ -892,6 +885,15 @@ static PyObject *py_euler_compatible(PyObject *self, PyObject *args, PyObject *k
 }
 
 /* --- interpolation --------------------------------------------------------------------------- */
+
+/* A PyMem buffer of n doubles (the caller frees it with PyMem_Free), or NULL with MemoryError. */
+static double *alloc_doubles(size_t n)
+{
+    double *buf = PyMem_Malloc(n * sizeof(double));
+    if (buf == NULL)
+        PyErr_NoMemory();
+    return buf;
+}
 
 /* A sequence of any length n >= 1 of finite numbers into a PyMem buffer (*out, freed by the
  * caller with PyMem_Free; NULL on failure). Used where the length is the caller's choice. */
@@ -908,11 +910,9 @@ static int parse_vec_alloc(const char *func, const char *name, PyObject *obj, do
         PyErr_Format(PyExc_ValueError, "%s(): %s must not be empty", func, name);
         return -1;
     }
-    double *buf = PyMem_Malloc((size_t)len * sizeof(double));
-    if (buf == NULL) {
-        PyErr_NoMemory();
+    double *buf = alloc_doubles((size_t)len);
+    if (buf == NULL)
         return -1;
-    }
     if (parse_vec(func, name, obj, buf, len) < 0) {
         PyMem_Free(buf);
         return -1;
@@ -930,7 +930,7 @@ static PyObject *py_lerp(PyObject *self, PyObject *args, PyObject *kwargs)
     PyObject *oa, *ob, *ot, *result = NULL;
     double *a = NULL, *b = NULL, *out = NULL, t;
     Py_ssize_t na, nb;
-    if (!parse_args("lerp", args, kwargs, "OOO", kwlist, &oa, &ob, &ot))
+    if (!parse_args(func, args, kwargs, "OOO", kwlist, &oa, &ob, &ot))
         return NULL;
     if (parse_vec_alloc(func, "a", oa, &a, &na) < 0 ||
         parse_vec_alloc(func, "b", ob, &b, &nb) < 0 ||
@@ -941,11 +941,9 @@ static PyObject *py_lerp(PyObject *self, PyObject *args, PyObject *kwargs)
                      func, na, nb);
         goto error;
     }
-    out = PyMem_Malloc((size_t)na * sizeof(double));
-    if (out == NULL) {
-        PyErr_NoMemory();
+    out = alloc_doubles((size_t)na);
+    if (out == NULL)
         goto error;
-    }
     mr_status st = mr_lerp(a, b, (size_t)na, t, out);
     if (st != MR_OK) {
         raise_status(func, st, NULL);
@@ -1007,8 +1005,7 @@ static PyObject *py_squad(PyObject *self, PyObject *args, PyObject *kwargs)
     const char *func = "squad";
     PyObject *o[4], *ot;
     double q[4][4], t, out[4];
-    if (!parse_args("squad", args, kwargs, "OOOOO", kwlist, &o[0], &o[1], &o[2],
-                                     &o[3], &ot))
+    if (!parse_args(func, args, kwargs, "OOOOO", kwlist, &o[0], &o[1], &o[2], &o[3], &ot))
         return NULL;
     for (int i = 0; i < 4; i++)
         if (parse_vec(func, kwlist[i], o[i], q[i], 4) < 0)
@@ -1031,8 +1028,7 @@ static PyObject *py_squad_control(PyObject *self, PyObject *args, PyObject *kwar
     const char *func = "squad_control";
     PyObject *o[3];
     double q[3][4], out[4];
-    if (!parse_args("squad_control", args, kwargs, "OOO", kwlist, &o[0], &o[1],
-                                     &o[2]))
+    if (!parse_args(func, args, kwargs, "OOO", kwlist, &o[0], &o[1], &o[2]))
         return NULL;
     for (int i = 0; i < 3; i++)
         if (parse_vec(func, kwlist[i], o[i], q[i], 4) < 0)
@@ -1052,8 +1048,7 @@ static PyObject *call_hermite(const char *func, int deriv, PyObject *args, PyObj
     static char *kwlist[] = {"p0", "m0", "p1", "m1", "u", NULL};
     PyObject *o[5];
     double x[5];
-    if (!parse_args(func, args, kwargs, "OOOOO", kwlist, &o[0], &o[1], &o[2], &o[3],
-                                     &o[4]))
+    if (!parse_args(func, args, kwargs, "OOOOO", kwlist, &o[0], &o[1], &o[2], &o[3], &o[4]))
         return NULL;
     for (int i = 0; i < 5; i++)
         if (parse_double(func, kwlist[i], o[i], &x[i]) < 0)
@@ -1082,8 +1077,7 @@ static PyObject *py_hermite_to_bezier(PyObject *self, PyObject *args, PyObject *
     const char *func = "hermite_to_bezier";
     PyObject *o[6];
     double x[6], b[8];
-    if (!parse_args("hermite_to_bezier", args, kwargs, "OOOOOO", kwlist, &o[0],
-                                     &o[1], &o[2], &o[3], &o[4], &o[5]))
+    if (!parse_args(func, args, kwargs, "OOOOOO", kwlist, &o[0], &o[1], &o[2], &o[3], &o[4], &o[5]))
         return NULL;
     for (int i = 0; i < 6; i++)
         if (parse_double(func, kwlist[i], o[i], &x[i]) < 0)
@@ -1102,7 +1096,7 @@ static PyObject *py_cubic_from_constraints(PyObject *self, PyObject *args, PyObj
     static char *kwlist[] = {"constraints", NULL};
     const char *func = "cubic_from_constraints";
     PyObject *oc;
-    if (!parse_args("cubic_from_constraints", args, kwargs, "O", kwlist, &oc))
+    if (!parse_args(func, args, kwargs, "O", kwlist, &oc))
         return NULL;
     if (!PySequence_Check(oc) || PyUnicode_Check(oc)) {
         type_error(func, oc, "constraints must be a sequence of 4 (u, derivative, value)");
@@ -1181,8 +1175,7 @@ static PyObject *py_tangents(PyObject *self, PyObject *args, PyObject *kwargs)
     double *times = NULL, *values = NULL, *m = NULL, tension = 0.0;
     Py_ssize_t nt, nv;
     mr_tangent_kind kind;
-    if (!parse_args("tangents", args, kwargs, "OO|OO", kwlist, &ot, &ov, &ok,
-                                     &oten))
+    if (!parse_args(func, args, kwargs, "OO|OO", kwlist, &ot, &ov, &ok, &oten))
         return NULL;
     if (parse_vec_alloc(func, "times", ot, &times, &nt) < 0 ||
         parse_vec_alloc(func, "values", ov, &values, &nv) < 0 ||
@@ -1195,11 +1188,9 @@ static PyObject *py_tangents(PyObject *self, PyObject *args, PyObject *kwargs)
                      nv);
         goto error;
     }
-    m = PyMem_Malloc((size_t)nt * sizeof(double));
-    if (m == NULL) {
-        PyErr_NoMemory();
+    m = alloc_doubles((size_t)nt);
+    if (m == NULL)
         goto error;
-    }
     mr_status st = mr_tangents(times, values, (size_t)nt, kind, tension, m);
     if (st != MR_OK) {
         char detail[96] = "";
@@ -1246,8 +1237,7 @@ static PyObject *py_slerp_batch(PyObject *self, PyObject *args, PyObject *kwargs
     PyObject *o0, *o1, *ot, *oout = NULL, *result = NULL;
     Py_buffer b0 = {0}, b1 = {0}, bt = {0}, bo = {0};
     size_t n0, n1, nt, bad = 0;
-    if (!parse_args("slerp_batch", args, kwargs, "OOO|O", kwlist, &o0, &o1, &ot,
-                                     &oout))
+    if (!parse_args(func, args, kwargs, "OOO|O", kwlist, &o0, &o1, &ot, &oout))
         return NULL;
     if (get_f64_buffer(func, "q0", o0, &b0, 4, &n0, 0) < 0 ||
         get_f64_buffer(func, "q1", o1, &b1, 4, &n1, 0) < 0 ||
@@ -1987,7 +1977,10 @@ static int Skeleton_init(SkeletonObject *self, PyObject *args, PyObject *kwds)
         const char *hint = "";
         if (st == MR_ERR_NONFINITE)
             hint = ": rest matrices must be finite";
-        else if (st == MR_ERR_ARG || st == MR_ERR_NOT_UNIT || st == MR_ERR_RANGE)
+        else if (st == MR_ERR_ARG || st == MR_ERR_NOT_ROTATION || st == MR_ERR_NOT_UNIT ||
+                 st == MR_ERR_RANGE)
+            /* a rest rotation that is not one is MR_ERR_NOT_ROTATION (marey.h); mr_skel_create
+             * reports it as MR_ERR_NOT_UNIT until skeleton.c moves to that status */
             hint = ": its rest matrix must be rigid (orthonormal 3x3 without scale or shear, "
                    "last row 0 0 0 1)";
         else if (st == MR_ERR_ZERO)

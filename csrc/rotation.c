@@ -351,6 +351,9 @@ MR_DEFINE_LANE_KERNELS(v4d, v4u, 4)
 #ifndef MR_BATCH_CLONES
 #define MR_BATCH_CLONES
 #endif
+#ifndef MR_ALWAYS_INLINE
+#define MR_ALWAYS_INLINE /* no vector code to keep inside the clones */
+#endif
 
 /* ---------------------------------------------------------------------------------------------
  * Quaternions and matrices, checked
@@ -522,6 +525,17 @@ static mr_status unit_axis(const double axis[3], double n[3])
     return MR_OK;
 }
 
+/* The checks of an (axis, angle) input: n = axis/|axis| (unit_axis), then a finite angle. */
+static mr_status unit_axis_angle(const double axis[3], double angle, double n[3])
+{
+    mr_status st = unit_axis(axis, n);
+    if (st)
+        return st;
+    if (!isfinite(angle))
+        return MR_ERR_NONFINITE;
+    return MR_OK;
+}
+
 /* m = c I + s [n]x + k n n^T with k = 1 - c (given separately, computed without cancellation). */
 static void rodrigues_mat3(const double n[3], double c, double s, double k, double m[9])
 {
@@ -542,10 +556,10 @@ mr_status mr_axis_angle_rotate(const double axis[3], double angle, const double 
     if (axis == NULL || v == NULL || out == NULL)
         return MR_ERR_ARG;
     double n[3];
-    mr_status st = unit_axis(axis, n);
+    mr_status st = unit_axis_angle(axis, angle, n);
     if (st)
         return st;
-    if (!isfinite(angle) || !finite3(v))
+    if (!finite3(v))
         return MR_ERR_NONFINITE;
     double c = cos(angle), s = sin(angle);
     double h = sin(0.5 * angle);
@@ -565,11 +579,9 @@ mr_status mr_axis_angle_to_mat3(const double axis[3], double angle, double m[9])
     if (axis == NULL || m == NULL)
         return MR_ERR_ARG;
     double n[3];
-    mr_status st = unit_axis(axis, n);
+    mr_status st = unit_axis_angle(axis, angle, n);
     if (st)
         return st;
-    if (!isfinite(angle))
-        return MR_ERR_NONFINITE;
     double h = sin(0.5 * angle);
     rodrigues_mat3(n, cos(angle), sin(angle), 2.0 * h * h, m);
     return MR_OK;
@@ -580,11 +592,9 @@ mr_status mr_axis_angle_to_quat(const double axis[3], double angle, double q[4])
     if (axis == NULL || q == NULL)
         return MR_ERR_ARG;
     double n[3];
-    mr_status st = unit_axis(axis, n);
+    mr_status st = unit_axis_angle(axis, angle, n);
     if (st)
         return st;
-    if (!isfinite(angle))
-        return MR_ERR_NONFINITE;
     double s = sin(0.5 * angle);
     q[0] = cos(0.5 * angle);
     q[1] = s * n[0]; q[2] = s * n[1]; q[3] = s * n[2];
@@ -618,6 +628,14 @@ mr_status mr_quat_to_rotvec(const double q[4], double v[3])
         return st;
     quat_to_rotvec_unchecked(q, v);
     return MR_OK;
+}
+
+/* A checked rotation matrix -> theta n, theta in [0, pi], through Shepperd's quaternion. */
+static void mat3_to_rotvec_unchecked(const double m[9], double v[3])
+{
+    double q[4];
+    mat3_to_quat_unchecked(m, q);
+    quat_to_rotvec_unchecked(q, v);
 }
 
 /* rotvec v = theta n -> unit axis, angle; the zero vector -> (0, 1, 0), 0 (Blender). For the
@@ -659,9 +677,8 @@ mr_status mr_mat3_to_axis_angle(const double m[9], double axis[3], double *angle
      * the largest diagonal entry of the symmetric part (M + M^T)/2 = cos I + (1 - cos) n n^T,
      * which is exactly "the axis from the symmetric part"; the antisymmetric part only sets the
      * tiny w, so the angle approaches pi smoothly and reaches it. */
-    double q[4], v[3];
-    mat3_to_quat_unchecked(m, q);
-    quat_to_rotvec_unchecked(q, v);
+    double v[3];
+    mat3_to_rotvec_unchecked(m, v);
     rotvec_to_axis_angle(v, axis, angle);
     return MR_OK;
 }
@@ -708,9 +725,7 @@ mr_status mr_mat3_to_rotvec(const double m[9], double v[3])
     mr_status st = check_rotation(m);
     if (st)
         return st;
-    double q[4];
-    mat3_to_quat_unchecked(m, q);
-    quat_to_rotvec_unchecked(q, v);
+    mat3_to_rotvec_unchecked(m, v);
     return MR_OK;
 }
 
@@ -1081,6 +1096,19 @@ static int mat3_to_euler_unchecked(const double m[9], mr_euler_order order, cons
     return lock;
 }
 
+/* The rest of mr_mat3_to_euler / mr_quat_to_euler once m (or q) passed its check: compat must
+ * be finite if given; gimbal (may be NULL) gets the lock flag. */
+static mr_status mat3_to_euler_compat(const double m[9], mr_euler_order order,
+                                      const double compat[3], double e[3], int *gimbal)
+{
+    if (compat && !finite3(compat))
+        return MR_ERR_NONFINITE;
+    int lock = mat3_to_euler_unchecked(m, order, compat, e);
+    if (gimbal)
+        *gimbal = lock;
+    return MR_OK;
+}
+
 mr_status mr_mat3_to_euler(const double m[9], mr_euler_order order, const double compat[3],
                            double e[3], int *gimbal)
 {
@@ -1089,12 +1117,7 @@ mr_status mr_mat3_to_euler(const double m[9], mr_euler_order order, const double
     mr_status st = check_rotation(m);
     if (st)
         return st;
-    if (compat && !finite3(compat))
-        return MR_ERR_NONFINITE;
-    int lock = mat3_to_euler_unchecked(m, order, compat, e);
-    if (gimbal)
-        *gimbal = lock;
-    return MR_OK;
+    return mat3_to_euler_compat(m, order, compat, e, gimbal);
 }
 
 mr_status mr_quat_to_euler(const double q[4], mr_euler_order order, const double compat[3],
@@ -1105,14 +1128,9 @@ mr_status mr_quat_to_euler(const double q[4], mr_euler_order order, const double
     mr_status st = check_unit_quat(q);
     if (st)
         return st;
-    if (compat && !finite3(compat))
-        return MR_ERR_NONFINITE;
     double m[9];
     mr_quat_to_mat3_unchecked(q, m);
-    int lock = mat3_to_euler_unchecked(m, order, compat, e);
-    if (gimbal)
-        *gimbal = lock;
-    return MR_OK;
+    return mat3_to_euler_compat(m, order, compat, e, gimbal);
 }
 
 mr_status mr_euler_compatible(const double e[3], mr_euler_order order, const double compat[3],
@@ -1158,6 +1176,24 @@ static mr_status check_pair(const double q0[4], const double q1[4], double t)
     return MR_OK;
 }
 
+/* The checks of mr_nlerp / mr_slerp / mr_slerp_pow (NULL pointers, out included, then
+ * check_pair), and b = q1, negated onto q0's hemisphere if `shortest` and q0 . q1 < 0. */
+static mr_status interp_args(const double q0[4], const double q1[4], double t, int shortest,
+                             const double out[4], double b[4])
+{
+    if (q0 == NULL || q1 == NULL || out == NULL)
+        return MR_ERR_ARG;
+    mr_status st = check_pair(q0, q1, t);
+    if (st)
+        return st;
+    for (int i = 0; i < 4; i++)
+        b[i] = q1[i];
+    if (shortest && mr_quat_dot(q0, b) < 0.0)
+        for (int i = 0; i < 4; i++)
+            b[i] = -b[i];
+    return MR_OK;
+}
+
 /* out = normalize((1-t) q0 + t q1); MR_ERR_ZERO when it vanishes. */
 static mr_status nlerp_unchecked(const double q0[4], const double q1[4], double t, double out[4])
 {
@@ -1174,15 +1210,10 @@ static mr_status nlerp_unchecked(const double q0[4], const double q1[4], double 
 
 mr_status mr_nlerp(const double q0[4], const double q1[4], double t, int shortest, double out[4])
 {
-    if (q0 == NULL || q1 == NULL || out == NULL)
-        return MR_ERR_ARG;
-    mr_status st = check_pair(q0, q1, t);
+    double b[4];
+    mr_status st = interp_args(q0, q1, t, shortest, out, b);
     if (st)
         return st;
-    double b[4] = {q1[0], q1[1], q1[2], q1[3]};
-    if (shortest && mr_quat_dot(q0, b) < 0.0)
-        for (int i = 0; i < 4; i++)
-            b[i] = -b[i];
     return nlerp_unchecked(q0, b, t, out);
 }
 
@@ -1222,30 +1253,20 @@ static inline mr_status slerp_unchecked(const double q0[4], const double b[4], d
 
 mr_status mr_slerp(const double q0[4], const double q1[4], double t, int shortest, double out[4])
 {
-    if (q0 == NULL || q1 == NULL || out == NULL)
-        return MR_ERR_ARG;
-    mr_status st = check_pair(q0, q1, t);
+    double b[4];
+    mr_status st = interp_args(q0, q1, t, shortest, out, b);
     if (st)
         return st;
-    double b[4] = {q1[0], q1[1], q1[2], q1[3]};
-    if (shortest && mr_quat_dot(q0, b) < 0.0)
-        for (int i = 0; i < 4; i++)
-            b[i] = -b[i];
     return slerp_unchecked(q0, b, t, out);
 }
 
 mr_status mr_slerp_pow(const double q0[4], const double q1[4], double t, int shortest,
                        double out[4])
 {
-    if (q0 == NULL || q1 == NULL || out == NULL)
-        return MR_ERR_ARG;
-    mr_status st = check_pair(q0, q1, t);
+    double b[4];
+    mr_status st = interp_args(q0, q1, t, shortest, out, b);
     if (st)
         return st;
-    double b[4] = {q1[0], q1[1], q1[2], q1[3]};
-    if (shortest && mr_quat_dot(q0, b) < 0.0)
-        for (int i = 0; i < 4; i++)
-            b[i] = -b[i];
     /* (q1 q0^-1)^t q0, q0^-1 = q0* for unit q0. The relative rotation d is renormalized so its
      * log sees a unit quaternion even for inputs at the edge of MR_UNIT_EPS. */
     double c[4], d[4], l[4], p[4];
@@ -1377,6 +1398,37 @@ static inline mr_status ok_n(size_t n, size_t *bad_index)
     return MR_OK;
 }
 
+/* The batch contract's validation of n quaternions before any output is written (it also keeps
+ * in-place callers' data intact on failure): MR_OK, or the status of the first one that fails
+ * check_unit_quat with its index in *bad_index. The vector pass accumulates the unit masks of
+ * all blocks without a branch per block; on any failure the scalar scan below starts over to
+ * find the first bad element and its status. It reads the input once more than a fused loop
+ * would, which costs ~1 ns per element only when the input streams from memory. Always inlined,
+ * so the vector pass is compiled for the target of each MR_BATCH_CLONES caller. */
+static inline MR_ALWAYS_INLINE mr_status check_unit_quats(const double *q, size_t n,
+                                                          size_t *bad_index)
+{
+    size_t i = 0;
+#ifdef MR_HAVE_V4
+    v4u all = {~0ull, ~0ull, ~0ull, ~0ull};
+    for (; i + 4 <= n; i += 4) {
+        v4d c[4];
+        v4u ok;
+        v4_load_quats(q + 4 * i, c);
+        v4_unit_mask(c, &ok);
+        all &= ok;
+    }
+    if (!V4_ALL(all))
+        i = 0;
+#endif
+    for (; i < n; i++) {
+        mr_status st = check_unit_quat(q + 4 * i);
+        if (st)
+            return fail_at(st, i, bad_index);
+    }
+    return MR_OK;
+}
+
 MR_BATCH_CLONES
 mr_status mr_slerp_n(const double *q0, const double *q1, const double *t, size_t n, double *out,
                      size_t *bad_index)
@@ -1385,7 +1437,7 @@ mr_status mr_slerp_n(const double *q0, const double *q1, const double *t, size_t
         return MR_ERR_ARG;
     size_t i = 0;
 #ifdef MR_HAVE_V4
-    /* Validation of all elements before any output (see mr_quat_to_mat3_n): the unit masks of
+    /* Validation of all elements before any output (see check_unit_quats): the unit masks of
      * both quaternions and t * 0 == 0 (true only for a finite t), accumulated without a branch;
      * any failure sends the scalar scan below from the start to name the first bad element. */
     v4u all = {~0ull, ~0ull, ~0ull, ~0ull};
@@ -1567,11 +1619,9 @@ mr_status mr_quat_to_euler_n(const double *q, mr_euler_order order, const double
         return MR_ERR_ARG;
     if (compat && !finite3(compat))
         return MR_ERR_NONFINITE;
-    for (size_t i = 0; i < n; i++) {
-        mr_status st = check_unit_quat(q + 4 * i);
-        if (st)
-            return fail_at(st, i, bad_index);
-    }
+    mr_status st = check_unit_quats(q, n, bad_index);
+    if (st)
+        return st;
     double prev[3];
     const double *c = NULL;
     if (compat) {
@@ -1594,30 +1644,10 @@ mr_status mr_quat_to_mat3_n(const double *q, size_t n, double *out, size_t *bad_
 {
     if (n > 0 && (q == NULL || out == NULL))
         return MR_ERR_ARG;
-    /* Validation before any output is written (the batch contract; it also keeps in-place
-     * callers' data intact on failure). The vector pass accumulates the unit masks of all
-     * blocks without a branch per block; on any failure the scalar scan below finds the first
-     * bad element and its status. It reads the input once more than a fused loop would, which
-     * costs ~1 ns per element only when the input streams from memory. */
+    mr_status st = check_unit_quats(q, n, bad_index);
+    if (st)
+        return st;
     size_t i = 0;
-#ifdef MR_HAVE_V4
-    v4u all = {~0ull, ~0ull, ~0ull, ~0ull};
-    for (; i + 4 <= n; i += 4) {
-        v4d c[4];
-        v4u ok;
-        v4_load_quats(q + 4 * i, c);
-        v4_unit_mask(c, &ok);
-        all &= ok;
-    }
-    if (!V4_ALL(all))
-        i = 0;
-#endif
-    for (; i < n; i++) {
-        mr_status st = check_unit_quat(q + 4 * i);
-        if (st)
-            return fail_at(st, i, bad_index);
-    }
-    i = 0;
 #ifdef MR_HAVE_V4
     /* mr_quat_to_mat3_unchecked, four lanes (the same arithmetic, so the same bits) */
     for (; i + 4 <= n; i += 4) {

@@ -11,8 +11,11 @@ operator, sampling included), their ratio, and both final tip errors: the larges
 all frames and goals between the tip and its target, as Blender evaluates the baked curves with
 the IK constraints muted, absolute and relative to the chain length.
 
-nla.bake of the 12-bone chain at 2000 frames takes longer than a minute on this machine (issue
-#4 measured 65 s), so by default that line times marey only and says so; --full runs it.
+Both sides are timed the same way: the best of --repeat runs (each on a fresh scene) below
+1000 frames, a single run each from 1000 frames (nla.bake takes 10 s to minutes there); every
+line says which. nla.bake of the 12-bone chain at 2000 frames takes longer than a minute on this
+machine (issue #4 measured 65 s), so by default that line times marey only and says it has no
+same-run baseline; --full runs it (use --full for figures to quote).
 """
 import argparse
 import json
@@ -24,11 +27,19 @@ import time
 import bpy
 from mathutils import Vector
 
-HERE = os.path.dirname(os.path.abspath(__file__))
-REPO = os.path.dirname(os.path.dirname(HERE))
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from bench_common import add_empty, fresh, load_addon, new_armature  # noqa: E402
 
 # Frame counts whose nla.bake is run only with --full (each takes more than ~60 s here).
 SLOW_BLENDER_FRAMES = 2000
+# From this many frames each side is timed once (nla.bake takes 10 s to minutes there, and
+# repeating it --repeat times would make the run too long); below, both sides are the best of
+# --repeat runs. Each line names the statistic it prints.
+SINGLE_RUN_FRAMES = 1000
+
+
+class RigifyUnavailable(Exception):
+    """Rigify's metarig cannot be made in this Blender: the four-limb case is not run."""
 
 
 def parse_args():
@@ -40,39 +51,11 @@ def parse_args():
                    help="frame counts of the 12-bone chain case")
     p.add_argument("--limb-frames", type=int, default=1000, help="frames of the four-limb case (0: skip)")
     p.add_argument("--repeat", type=int, default=3,
-                   help="marey's bakes per case, each on a fresh scene; the fastest is printed "
-                        "(the machine is shared: the best run is the least disturbed one)")
+                   help="bakes per case and side (marey and Blender), each on a fresh scene; the "
+                        "fastest is printed (the machine is shared: the best run is the least "
+                        "disturbed one). Cases of %d frames or more run once per side."
+                        % SINGLE_RUN_FRAMES)
     return p.parse_args(argv)
-
-
-def load_addon():
-    """Register the repository's add-on (as the package 'addon') in this Blender."""
-    if REPO not in sys.path:
-        sys.path.insert(0, REPO)
-    import addon
-    if not hasattr(bpy.types, "MAREY_OT_bake_ik"):
-        addon.register()
-    return addon
-
-
-def fresh():
-    bpy.ops.wm.read_homefile(use_empty=True, use_factory_startup=True)
-
-
-def new_armature(name):
-    arm = bpy.data.armatures.new(name)
-    obj = bpy.data.objects.new(name, arm)
-    bpy.context.scene.collection.objects.link(obj)
-    bpy.context.view_layer.objects.active = obj
-    obj.select_set(True)
-    return obj
-
-
-def add_empty(name, loc=(0.0, 0.0, 0.0)):
-    e = bpy.data.objects.new(name, None)
-    bpy.context.scene.collection.objects.link(e)
-    e.location = loc
-    return e
 
 
 def key_path(obj, frames, fn, every=10):
@@ -119,7 +102,7 @@ def ensure_rigify():
     import addon_utils
     addon_utils.enable("rigify", default_set=True)
     if not hasattr(bpy.types, "OBJECT_OT_armature_human_metarig_add"):
-        raise RuntimeError("Rigify's metarig is not available in this Blender")
+        raise RigifyUnavailable("Rigify's metarig is not available in this Blender")
 
 
 def limbs_scene(frames):
@@ -175,7 +158,17 @@ def tip_error(obj, goals, frames):
     return worst
 
 
-def run_blender(build, frames):
+def run_blender(build, frames, repeat=1):
+    """The fastest of `repeat` nla.bake runs, each on a fresh scene (as run_marey)."""
+    best = None
+    for _ in range(max(1, repeat)):
+        result = _run_blender_once(build, frames)
+        if best is None or result[0] < best[0]:
+            best = result
+    return best
+
+
+def _run_blender_once(build, frames):
     fresh()
     obj, goals, length = build(frames)
     scene = bpy.context.scene
@@ -227,10 +220,18 @@ def _run_marey_once(build, frames):
     return dt, tip_error(obj, goals, frames), length, summary
 
 
-def line(case, frames, marey, blender, length, skipped_note=""):
+def runs_for(frames, repeat):
+    return 1 if frames >= SINGLE_RUN_FRAMES else max(1, repeat)
+
+
+def stat(runs):
+    return "best of %d" % runs if runs > 1 else "one run"
+
+
+def line(case, frames, marey, blender, length, runs, skipped_note=""):
     m_dt, m_err, _, summary = marey
     s = summary["seconds"]
-    parts = ["%-12s %5d frames:" % (case, frames),
+    parts = ["%-12s %5d frames (%s each side):" % (case, frames, stat(runs)),
              "marey %.3f s (%.1f us/frame; sample %.3f, solve %.4f, write %.3f)"
              % (m_dt, m_dt / frames * 1e6, s["sample"], s["solve"], s["write"])]
     if blender is None:
@@ -248,22 +249,31 @@ def main():
     args = parse_args()
     load_addon()
     print("bench_bake: Blender %s, nla.bake(visual_keying=True) of Blender's IK vs marey.bake_ik "
-          "(marey: best of %d)" % (bpy.app.version_string, args.repeat), flush=True)
+          "(both sides: best of %d runs below %d frames, one run from %d frames)"
+          % (bpy.app.version_string, args.repeat, SINGLE_RUN_FRAMES, SINGLE_RUN_FRAMES), flush=True)
     for frames in args.frames:
-        marey = run_marey(chain_scene, frames, args.repeat)
+        runs = runs_for(frames, args.repeat)
+        marey = run_marey(chain_scene, frames, runs)
         if frames >= SLOW_BLENDER_FRAMES and not args.full:
-            line("chain12", frames, marey, None, marey[2],
-                 "not run (nla.bake takes over 60 s at %d frames here; run with --full)" % frames)
+            line("chain12", frames, marey, None, marey[2], runs,
+                 "not run, NO same-run baseline for this line (nla.bake takes over 60 s at %d "
+                 "frames here; run with --full for it)" % frames)
             continue
-        blender = run_blender(chain_scene, frames)
-        line("chain12", frames, marey, blender, marey[2])
+        blender = run_blender(chain_scene, frames, runs)
+        line("chain12", frames, marey, blender, marey[2], runs)
     if args.limb_frames:
+        runs = runs_for(args.limb_frames, args.repeat)
         try:
-            marey = run_marey(limbs_scene, args.limb_frames, args.repeat)
-            blender = run_blender(limbs_scene, args.limb_frames)
-            line("metarig4limb", args.limb_frames, marey, blender, marey[2])
-        except RuntimeError as err:
+            ensure_rigify()
+        except RigifyUnavailable as err:  # only this: a failure of either bake propagates
             print("metarig4limb: not run: %s" % err, flush=True)
+        else:
+            marey = run_marey(limbs_scene, args.limb_frames, runs)
+            blender = run_blender(limbs_scene, args.limb_frames, runs)
+            line("metarig4limb", args.limb_frames, marey, blender, marey[2], runs)
+    if not args.full and any(f >= SLOW_BLENDER_FRAMES for f in args.frames):
+        print("note: lines of %d+ frames have no Blender baseline in this run; the figures to "
+              "quote come from --full" % SLOW_BLENDER_FRAMES, flush=True)
     return 0
 
 

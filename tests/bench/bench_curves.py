@@ -10,10 +10,12 @@ does not count; the page faults of newly allocated keys do, they are part of the
   the write step of marey.bake_ik), then the same range again (a re-bake), then a middle tenth
   of it (a partial re-bake with kept keys on both sides);
 - replace: replace_keys of 10000 keys x 3 curves, then 6000 of them in the middle.
-Baselines: the floor, the RNA calls any bulk write of the same keys needs (clear, add, foreach_set
-of co, interpolation and the three elastic settings, update) on the same 48 curves; and Blender's
-per-key keyframe_points.insert(options={'FAST'}) for 12 x 200 keys, scaled to N frames (it grows
-faster than linearly, so the scaled figure flatters it).
+Baselines: the floor, the RNA calls any bulk write of the resulting keys needs (clear, add,
+foreach_set of co, interpolation and the three elastic settings, update) on the same curves,
+printed with its ratio on every line (bake, re-bake and partial re-bake end with the same keys,
+so they share the floor; so do the two replace_keys cases); and for the bake, Blender's per-key
+keyframe_points.insert(options={'FAST'}) at the full N frames on 2 bones' curves, scaled by 6 to
+12 bones (linear: the curves are independent).
 --profile adds cProfile's top functions (by own time) of one bake write and one re-bake. (Blender's
 RNA methods such as keyframe_points.add and fcurve.update are not Python functions: their time
 shows as the own time of the function that calls them, _replace_one.)
@@ -27,9 +29,14 @@ from array import array
 
 import bpy
 
-HERE = os.path.dirname(os.path.abspath(__file__))
-REPO = os.path.dirname(os.path.dirname(HERE))
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from bench_common import fresh, load_addon, new_armature  # noqa: E402
+
 BONES = 12
+# Blender's per-key insert is timed on this many bones' curves at the full N frames and scaled
+# by BONES / INSERT_BONES: the curves are independent, so the cost is linear in their number
+# (not in N: each insert grows its curve's array, which is why it is measured at N).
+INSERT_BONES = 2
 
 
 def parse_args():
@@ -42,24 +49,17 @@ def parse_args():
 
 
 def load_curves():
-    if REPO not in sys.path:
-        sys.path.insert(0, REPO)
-    import addon
-    if not hasattr(bpy.types, "MAREY_OT_bake_ik"):
-        addon.register()
+    load_addon()
     from addon import curves
     return curves
 
 
 def rig():
-    bpy.ops.wm.read_homefile(use_empty=True, use_factory_startup=True)
-    arm = bpy.data.armatures.new("R")
-    obj = bpy.data.objects.new("R", arm)
-    bpy.context.scene.collection.objects.link(obj)
-    bpy.context.view_layer.objects.active = obj
+    fresh()
+    obj = new_armature("R")
     bpy.ops.object.mode_set(mode="EDIT")
     for i in range(BONES):
-        eb = arm.edit_bones.new("b%02d" % i)
+        eb = obj.data.edit_bones.new("b%02d" % i)
         eb.head, eb.tail = (0.0, 0.0, float(i)), (0.0, 0.0, float(i + 1))
     bpy.ops.object.mode_set(mode="OBJECT")
     return obj
@@ -82,6 +82,32 @@ def best(repeat, run, setup=None):
         run(state)
         t_best = min(t_best, time.thread_time() - t0)
     return t_best
+
+
+def floor_writer(fcs, frames, values):
+    """A run for best(): the floor, clear + add + foreach_set of co, interpolation (LINEAR) and
+    the three elastic settings + update, writing values[i] at `frames` into fcs[i]."""
+    n = len(frames)
+    cos = []
+    for v in values:
+        co = array("d", bytes(16 * n))
+        co[0::2] = array("d", frames)
+        co[1::2] = array("d", v)
+        cos.append(co)
+    ipo = array("i", [1] * n)
+    elastic = array("f", [1.0] * n)
+
+    def run(_):
+        for fc, co in zip(fcs, cos):
+            kp = fc.keyframe_points
+            kp.clear()
+            kp.add(n)
+            kp.foreach_set("co", co)
+            kp.foreach_set("interpolation", ipo)
+            for attr in ("back", "amplitude", "period"):
+                kp.foreach_set(attr, elastic)
+            fc.update()
+    return run
 
 
 def main():
@@ -108,48 +134,39 @@ def main():
     part_quats = quats[4 * (lo - 1):4 * hi]
     t_part = best(args.repeat, lambda obj: write(obj, part_frames, part_quats), baked)
 
-    # The floor on the very curves of a bake.
+    # The floor on the very curves of a bake: the RNA calls any bulk write of the resulting
+    # keys needs. A re-bake and a partial re-bake end with the same N keys per curve (a partial
+    # one also keeps the keys outside its range, which a bulk write must write back), so this
+    # floor is their baseline too.
     obj = baked()
     fcs = list(obj.animation_data.action.fcurves)
-    co = array("d", bytes(16 * N))
-    co[0::2] = frames
-    co[1::2] = quats[0::4]
-    ipo = array("i", [1] * N)
-    elastic = array("f", [1.0] * N)
+    t_floor = best(args.repeat, floor_writer(fcs, frames, [quats[i::4] for i in range(4)] * BONES))
 
-    def floor(_):
-        for fc in fcs:
-            kp = fc.keyframe_points
-            kp.clear()
-            kp.add(N)
-            kp.foreach_set("co", co)
-            kp.foreach_set("interpolation", ipo)
-            for attr in ("back", "amplitude", "period"):
-                kp.foreach_set(attr, elastic)
-            fc.update()
-    t_floor = best(args.repeat, floor)
-
-    # Blender's per-key insert, 200 frames, scaled.
-    few = 200
-
+    # Blender's per-key insert at N frames, on INSERT_BONES bones, scaled to BONES.
     def per_key(obj):
         act = curves.ensure_action(obj)
-        for name in names:
+        for name in names[:INSERT_BONES]:
             for i, fc in enumerate(curves.channel_fcurves(act, curves.bone_path(name, "rotation_quaternion"), 4)):
                 ins = fc.keyframe_points.insert
-                for k in range(few):
+                for k in range(N):
                     ins(frames[k], quats[4 * k + i], options={"FAST"})
             for fc in act.fcurves:
                 fc.update()
-    t_insert = best(max(1, args.repeat // 3), per_key, rig) * N / few
+    insert_runs = max(1, args.repeat // 3)  # each run takes seconds: fewer, and the line says so
+    t_insert = best(insert_runs, per_key, rig) * BONES / INSERT_BONES
 
     keys = BONES * 4 * N
     print("bench_curves: Blender %s, %d bones x %d frames = %d quaternion keys (best of %d, thread CPU time)"
           % (bpy.app.version_string, BONES, N, keys, args.repeat))
-    print("bake write   %7.4f s (%.2f us/key) | floor %7.4f s | ratio to floor %.2f | per-key insert (scaled) %.3f s"
-          % (t_first, 1e6 * t_first / keys, t_floor, t_first / t_floor, t_insert))
-    print("re-bake      %7.4f s (%.2f us/key) | same range again" % (t_again, 1e6 * t_again / keys))
-    print("partial      %7.4f s | frames %d-%d of 1-%d again, kept keys on both sides" % (t_part, lo, hi, N))
+    print("bake write   %7.4f s (%.2f us/key) | floor %7.4f s | ratio to floor %.2f | per-key insert "
+          "%.3f s (best of %d; %d frames on %d bones, x%d), ratio %.1fx"
+          % (t_first, 1e6 * t_first / keys, t_floor, t_first / t_floor, t_insert, insert_runs, N,
+             INSERT_BONES, BONES // INSERT_BONES, t_insert / t_first))
+    print("re-bake      %7.4f s (%.2f us/key) | same range again | floor %7.4f s | ratio to floor %.2f"
+          % (t_again, 1e6 * t_again / keys, t_floor, t_again / t_floor))
+    print("partial      %7.4f s | frames %d-%d of 1-%d again, kept keys on both sides | floor (all %d "
+          "keys rewritten) %7.4f s | ratio to floor %.2f"
+          % (t_part, lo, hi, N, keys, t_floor, t_part / t_floor))
 
     # replace_keys: 10000 keys x 3, then 6000 of them.
     act = bpy.data.actions.new("Bulk")
@@ -164,7 +181,11 @@ def main():
     t_write = best(args.repeat, lambda _: curves.replace_keys(loc, fr, vals, 3), fill)
     t_replace = best(args.repeat, lambda _: curves.replace_keys(loc, fr[2000:8000], vals[6000:24000], 3),
                      lambda: curves.replace_keys(loc, fr, vals, 3))
-    print("replace_keys 10000 x 3: write %.4f s, replace 6000 x 3 in the middle %.4f s" % (t_write, t_replace))
+    # Both end with the same 10000 keys per curve: one floor for both.
+    t_loc_floor = best(args.repeat, floor_writer(loc, fr, [vals[i::3] for i in range(3)]))
+    print("replace_keys 10000 x 3: write %.4f s, replace 6000 x 3 in the middle %.4f s | floor "
+          "(10000 x 3 keys) %.4f s | ratios to floor %.2f, %.2f"
+          % (t_write, t_replace, t_loc_floor, t_write / t_loc_floor, t_replace / t_loc_floor))
 
     if args.profile:
         import cProfile

@@ -252,6 +252,77 @@ def bench_iiwa(n_poses=2000, runs=40):
     return statistics.median(fk) * 1e9, min(fk) * 1e9, statistics.median(jac) * 1e9
 
 
+def bench_iiwa_mathutils(n_poses=2000, runs=40):
+    """The baseline of bench_iiwa, inside Blender: the same 7-link FK (and the 6x7 Jacobian from
+    it) written with mathutils Matrix products in a Python loop, what an add-on without a C core
+    would run. Per pose: the joint rotation Matrix.Rotation(theta, 4, 'Z') and two products per
+    link (the constant parent-to-child rest offset, then the rotation). Same poses as
+    bench_iiwa (seed 3); median and best over `runs` passes over n_poses poses. Also returns
+    the largest tip distance from _marey's fk_batch over the poses (float32 mathutils against
+    float64), so the two time the same thing. Returns None outside Blender."""
+    try:
+        from mathutils import Matrix, Vector
+    except ImportError:
+        return None
+    import random
+    rng = random.Random(3)
+    thetas = [[rng.uniform(-1, 1) * math.radians(IIWA_LIMIT_DEG[b]) for b in range(7)]
+              for _ in range(n_poses)]
+    sk = iiwa_skeleton()
+    rest = []
+    acc = [1.0 if i % 5 == 0 else 0.0 for i in range(16)]
+    for (x, y, z), (r, p, w) in zip(IIWA_XYZ, IIWA_RPY):
+        cr, sr, cp, sp, cy, sy = math.cos(r), math.sin(r), math.cos(p), math.sin(p), \
+            math.cos(w), math.sin(w)
+        acc = mat_mul(acc, [cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr, x,
+                            sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr, y,
+                            -sp, cp * sr, cp * cr, z, 0, 0, 0, 1])
+        rest.append(Matrix([acc[0:4], acc[4:8], acc[8:12], acc[12:16]]))
+    offsets = [rest[0]] + [rest[b - 1].inverted() @ rest[b] for b in range(1, 7)]
+    rot = Matrix.Rotation
+
+    def fk(th):
+        m = Matrix.Identity(4)
+        out = []
+        for off, t in zip(offsets, th):
+            m = m @ off @ rot(t, 4, 'Z')
+            out.append(m)
+        return out
+
+    tip_local = Vector((0.0, IIWA_LEN[6], 0.0))  # a bone's tail: +Y by its length
+
+    def jacobian(th):
+        ms = fk(th)
+        tip = ms[6] @ tip_local
+        cols = []
+        for m in ms:
+            z, o = m.col[2].xyz, m.translation
+            cols.append((z.cross(tip - o), z))
+        return cols
+
+    times = []
+    for _ in range(runs):
+        t0 = time.perf_counter()
+        for th in thetas:
+            fk(th)
+        times.append((time.perf_counter() - t0) / n_poses)
+    jac = []
+    for _ in range(REPEATS):
+        t0 = time.perf_counter()
+        for th in thetas[:400]:
+            jacobian(th)
+        jac.append((time.perf_counter() - t0) / 400)
+    # The same numbers: tips of both FKs.
+    worst = 0.0
+    for th in thetas[:50]:
+        pose = array("d")
+        for t in th:
+            pose.extend([0, 0, 0, math.cos(t / 2), 0, 0, math.sin(t / 2), 1, 1, 1])
+        ours = sk.tails(pose)
+        worst = max(worst, (fk(th)[6] @ tip_local - Vector(ours[18:21])).length)
+    return statistics.median(times) * 1e9, min(times) * 1e9, statistics.median(jac) * 1e9, worst
+
+
 def main():
     frames, chains = args()
     try:
@@ -290,10 +361,19 @@ def main():
                   f"{'met' if o['us'] <= 10 and goal_ok else 'NOT met'} "
                   f"(ours {o['us']:.2f} us, {o['max_err']:.1e})")
     fk_ns, fk_best, jac_ns = bench_iiwa()
-    print(f"{'iiwa FK (fk_batch)':<22} {fk_ns:11.0f} ns/pose   (best {fk_best:.0f}; each pose "
-          f"validated, then FK; goal <= 150 ns; C bench: tests/bench/bench_fk.c)")
-    print(f"{'iiwa Jacobian 6x7':<22} {jac_ns:11.0f} ns/call   (jacobian() per call, includes "
-          f"FK and the Python call; goal <= 300 ns for the C call alone)")
+    mu = bench_iiwa_mathutils()
+    if mu is None:
+        fk_base = jac_base = " | mathutils not available (not in Blender): no baseline"
+    else:
+        mu_fk, mu_best, mu_jac, mu_err = mu
+        fk_base = (f" | mathutils Python loop {mu_fk:.0f} ns/pose (best {mu_best:.0f}), ratio "
+                   f"{mu_fk / fk_ns:.1f}x (medians); tips agree to {mu_err:.1e} (float32)")
+        jac_base = (f" | mathutils Python loop (FK + 7 cross products) {mu_jac:.0f} ns/call, "
+                    f"ratio {mu_jac / jac_ns:.1f}x (medians)")
+    print(f"{'iiwa FK (fk_batch)':<22} {fk_ns:11.0f} ns/pose   (median; best {fk_best:.0f}; each "
+          f"pose validated, then FK; goal <= 150 ns; C bench: tests/bench/bench_fk.c){fk_base}")
+    print(f"{'iiwa Jacobian 6x7':<22} {jac_ns:11.0f} ns/call   (median; jacobian() per call, "
+          f"includes FK and the Python call; goal <= 300 ns for the C call alone){jac_base}")
 
 
 if __name__ == "__main__":

@@ -27,8 +27,9 @@
 #include <string.h>
 #include <time.h>
 
-#include "ik.h"
+#include "../c/ik_fixtures.h"
 #include "iiwa.h"
+#include "ik.h"
 
 #ifndef N_IIWA
 #define N_IIWA 10000      /* poses for pinv, dls, sdls */
@@ -50,27 +51,10 @@ static int cmp_double(const void *a, const void *b)
     return (x > y) - (x < y);
 }
 
+/* the orientation of a pose matrix (fx_mat4_quat), renormalized to unit length */
 static void mat_quat(const double *M, double q[4])
 {
-    double R[9];
-    for (int c = 0; c < 3; c++) {
-        double n = sqrt(M[c] * M[c] + M[4 + c] * M[4 + c] + M[8 + c] * M[8 + c]);
-        R[c] = M[c] / n, R[3 + c] = M[4 + c] / n, R[6 + c] = M[8 + c] / n;
-    }
-    double t = R[0] + R[4] + R[8];
-    if (t > 0) {
-        double r = sqrt(1 + t), f = 0.5 / r;
-        q[0] = 0.5 * r, q[1] = (R[7] - R[5]) * f, q[2] = (R[2] - R[6]) * f, q[3] = (R[3] - R[1]) * f;
-    } else if (R[0] >= R[4] && R[0] >= R[8]) {
-        double r = sqrt(1 + R[0] - R[4] - R[8]), f = 0.5 / r;
-        q[0] = (R[7] - R[5]) * f, q[1] = 0.5 * r, q[2] = (R[1] + R[3]) * f, q[3] = (R[2] + R[6]) * f;
-    } else if (R[4] >= R[8]) {
-        double r = sqrt(1 - R[0] + R[4] - R[8]), f = 0.5 / r;
-        q[0] = (R[2] - R[6]) * f, q[1] = (R[1] + R[3]) * f, q[2] = 0.5 * r, q[3] = (R[5] + R[7]) * f;
-    } else {
-        double r = sqrt(1 - R[0] - R[4] + R[8]), f = 0.5 / r;
-        q[0] = (R[3] - R[1]) * f, q[1] = (R[2] + R[6]) * f, q[2] = (R[5] + R[7]) * f, q[3] = 0.5 * r;
-    }
+    fx_mat4_quat(M, q);
     double n = sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3]);
     for (int i = 0; i < 4; i++)
         q[i] /= n;
@@ -162,35 +146,6 @@ static void bench_iiwa(void)
     mr_skel_destroy(s);
 }
 
-/* a chain of n unit bones along +Y with a small alternating bend (0.15 rad about X) */
-static mr_skel *make_chain(size_t n)
-{
-    double *rest = calloc(16 * n, sizeof(double)), *len = calloc(n, sizeof(double));
-    int *parents = calloc(n, sizeof(int));
-    unsigned *flags = calloc(n, sizeof(unsigned));
-    double head[3] = {0, 0, 0};
-    for (size_t i = 0; i < n; i++) {
-        double a = (i % 2 ? -0.15 : 0.15) * (i > 0);
-        double c = cos(a), sn = sin(a);
-        double *M = rest + 16 * i;
-        /* rotation about X by a: columns x, y = (0, c, s), z = (0, -s, c) */
-        M[0] = 1, M[5] = c, M[6] = -sn, M[9] = sn, M[10] = c, M[15] = 1;
-        M[3] = head[0], M[7] = head[1], M[11] = head[2];
-        head[1] += c, head[2] += sn;
-        len[i] = 1.0;
-        parents[i] = (int)i - 1;
-        flags[i] = i ? MR_BONE_CONNECTED : 0;
-    }
-    mr_skel_def def = {n, parents, rest, len, flags, NULL};
-    mr_skel *s = NULL;
-    mr_skel_create(&def, &s, NULL);
-    mr_joint_def j = mr_joint_def_default();
-    for (size_t i = 0; s && i < n; i++)
-        mr_skel_set_joint(s, i, &j);
-    free(rest), free(len), free(parents), free(flags);
-    return s;
-}
-
 static void bench_chains(void)
 {
     static const size_t sizes[4] = {3, 6, 12, 30};
@@ -199,7 +154,7 @@ static void bench_chains(void)
            FRAMES);
     for (int si = 0; si < 4; si++) {
         size_t n = sizes[si];
-        mr_skel *s = make_chain(n);
+        mr_skel *s = fx_chain(n, 0.15); /* unit bones, 0.15 rad zig-zag about X */
         mr_ik_goal goal = mr_ik_goal_default();
         goal.bone = (int)n - 1;
         mr_ik *ik = NULL;

@@ -13,15 +13,27 @@ from mathutils import Quaternion, Vector
 
 from test_rig_builders import add_empty, add_ik, chain_rig, edit_bones, key_location, new_armature
 from test_compare_ik import PLANE_TOL_DEG, _angle_deg, _arm_scene, _plane_normal, _pole_miss_deg
+from tolerances import TIP_REL_TOL
 
-# Issue #4's bound for the baked pose, relative to the chain's length.
-TIP_REL_TOL = 1e-5
 # Orientation goals: the solver's tolerance is 1e-7 of the chain (in radians for orientations);
 # what Blender shows went through float32 F-curves (~1e-7 per component) and float32 matrices,
 # so allow 1e-5 rad.
 ORIENT_TOL_RAD = 1e-5
 # Blender's live IK stops at its own tolerance: its tips miss by ~1e-3 of the chain.
 BLENDER_IK_REL_TOL = 1e-2
+# A trade-off between goals is visible: the favoured quantity is better by at least this much
+# (rad for orientations, scene units for positions; the chains are 2-3 units long). Measured
+# gaps: orient_weight 1.32 rad and 0.53 units, weight 1.63 and 1.97 units: this is far below
+# those and far above the solver's tol (1e-5) and float32 storage (~1e-7), which is all a
+# weight that did nothing could produce.
+TRADE_MARGIN = 0.1
+# A partial (influence < 1) IK tip is neither on the target nor at rest: measured at least 0.31
+# units from the target and 0.19 from rest on this 2-unit chain; 0.05 (2.5 % of the chain) is
+# far above the 0.02 to which it must agree with Blender, so a tip snapped to either end fails.
+PARTIAL_MIN_DIST = 0.05
+# An IK limit is reached, not approached: the solve ends on the bound up to the float32 storage
+# of the quaternion key (a component error of ~6e-8 is ~1.2e-7 rad; measured 8e-9).
+LIMIT_F32_TOL = 1e-6
 
 
 def _tail_error(obj, bone, target):
@@ -131,8 +143,8 @@ def test_orient_weight_trades_position_against_orientation(clean_scene, marey_ad
     pos_low, orient_low = _overconstrained(0.05)
     bpy.ops.wm.read_homefile(use_empty=True, use_factory_startup=True)
     pos_high, orient_high = _overconstrained(1.0)
-    assert orient_high < orient_low - 1e-3
-    assert pos_high > pos_low + 1e-3
+    assert orient_high < orient_low - TRADE_MARGIN, (orient_high, orient_low)
+    assert pos_high > pos_low + TRADE_MARGIN, (pos_high, pos_low)
 
 
 def _two_arms(weights):
@@ -158,9 +170,9 @@ def _two_arms(weights):
 def test_weight_lets_the_heavier_goal_get_closer(clean_scene, marey_addon, weights):
     left, right = _two_arms(weights)
     if weights[0] > weights[1]:
-        assert left < right - 1e-3, (left, right)
+        assert left < right - TRADE_MARGIN, (left, right)
     else:
-        assert right < left - 1e-3, (left, right)
+        assert right < left - TRADE_MARGIN, (left, right)
 
 
 @pytest.mark.parametrize("influence", [0.25, 0.6])
@@ -183,8 +195,8 @@ def test_influence_gives_blenders_partial_ik(clean_scene, marey_addon, influence
         scene.frame_set(f)
         ours = obj.pose.bones["b01"].tail
         assert (ours - theirs).length <= BLENDER_IK_REL_TOL * 2.0, (f, ours, theirs)
-        assert _tail_error(obj, "b01", target) > 0.05  # partial: not on the target
-        assert (ours - rest_tail).length > 0.05        # and not at rest either
+        assert _tail_error(obj, "b01", target) > PARTIAL_MIN_DIST  # partial: not on the target
+        assert (ours - rest_tail).length > PARTIAL_MIN_DIST        # and not at rest either
 
 
 def _pole_miss_deg_at(obj, pole, root, tip, pole_angle):
@@ -211,7 +223,7 @@ POLE_EXACT_DEG = 0.05
 @pytest.mark.parametrize("pole_angle", [math.pi / 2, -math.pi / 4])
 def test_pole_angle_gives_the_same_chain_plane_as_blenders_ik(clean_scene, marey_addon, pole_angle):
     """As test_compare_ik's pole test, with a pole angle: per frame, marey's chain plane is within
-    a few degrees of Blender's, plus Blender's own miss of its (angled) pole at that frame; and
+    PLANE_TOL_DEG of Blender's, plus Blender's own miss of its (angled) pole at that frame; and
     marey's root meets the pole exactly."""
     obj, target, pole, con = _arm_scene()
     con.pole_angle = pole_angle
@@ -223,7 +235,7 @@ def test_pole_angle_gives_the_same_chain_plane_as_blenders_ik(clean_scene, marey
         blender.append(_plane_normal(obj, "upper", "lower", "lower"))
         slack.append(_pole_miss_deg_at(obj, pole, "upper", "lower", pole_angle))
     # the convention is Blender's: with the angle's sign or axis wrong its miss would be tens of
-    # degrees (45 to 180 for these angles)
+    # degrees (45 to 180 for these angles); measured 7.28 and 10.00 deg
     assert max(slack) < 15.0
     bpy.ops.marey.bake_ik(frame_start=1, frame_end=12, mute_constraints=True)
     excess = []
@@ -233,7 +245,7 @@ def test_pole_angle_gives_the_same_chain_plane_as_blenders_ik(clean_scene, marey
         a = _angle_deg(b, _plane_normal(obj, "upper", "lower", "lower"))
         excess.append((a - s, f, a, s))
     worst = max(excess)
-    assert worst[0] <= PLANE_TOL_DEG, ("frame %d: chain plane differs from Blender's by %.2f deg "
+    assert worst[0] <= PLANE_TOL_DEG, ("frame %d: chain plane differs from Blender's by %.4f deg "
                                        "(Blender's own pole miss %.2f deg)" % worst[1:])
 
 
@@ -298,7 +310,8 @@ def _hinge_bend(limit):
 def test_ik_limits_bound_the_bend(clean_scene, marey_addon):
     bend, off_axis = _hinge_bend(0.5)
     assert off_axis < 1e-6  # locked Y and Z stay unrotated
-    assert 0.5 - 1e-2 <= bend <= 0.5 + 1e-6, bend
+    # The target needs ~0.86 rad: the solver goes to the 0.5 bound and stays on it.
+    assert abs(bend - 0.5) <= LIMIT_F32_TOL, bend
 
 
 def test_without_limits_the_hinge_bends_further(clean_scene, marey_addon):

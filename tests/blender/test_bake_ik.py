@@ -15,9 +15,8 @@ import pytest
 from mathutils import Vector
 
 from test_rig_builders import marey_modules, add_empty, add_ik, chain_rig, edit_bones, key_location, new_armature
+from tolerances import TIP_REL_TOL
 
-# Issue #4's bound for the baked pose, relative to the chain's length.
-TIP_REL_TOL = 1e-5
 # Quaternion keys are stored in float32: two consecutive unit keys of a sign-continuous track
 # have a dot product >= 0; float32 rounding could only make a dot of exactly 0 slightly negative.
 DOT_FLOOR = -1e-6

@@ -29,8 +29,7 @@ def _scene(frames=6):
 @pytest.mark.parametrize("name", IK_OPERATORS + ("rebake_rotation",))
 def test_every_operator_has_register_and_undo(marey_addon, name):
     cls = getattr(bpy.types, "MAREY_OT_" + name, None)
-    if cls is None and name == "rebake_rotation":
-        pytest.skip("marey.rebake_rotation is not registered in this build")
+    assert cls is not None, "MAREY_OT_%s is not registered" % name
     assert {'REGISTER', 'UNDO'} <= set(cls.bl_options)
     assert getattr(bpy.ops.marey, name).idname() == "MAREY_OT_" + name
 

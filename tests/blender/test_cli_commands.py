@@ -12,6 +12,8 @@ import subprocess
 
 import bpy
 
+from test_rig_builders import edit_bones, new_armature
+
 REPO = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 CLI = os.path.join(REPO, "addon", "cli.py")
 TIMEOUT = 120  # a run here takes a few seconds; this means "hung"
@@ -34,17 +36,10 @@ def save_ik_rig(path):
     bpy.ops.wm.read_homefile(use_empty=True, use_factory_startup=True)
     sc = bpy.context.scene
     sc.frame_start, sc.frame_end = FRAMES
-    arm = bpy.data.armatures.new("Arm")
-    obj = bpy.data.objects.new("Arm", arm)
-    sc.collection.objects.link(obj)
-    bpy.context.view_layer.objects.active = obj
-    bpy.ops.object.mode_set(mode="EDIT")
-    a = arm.edit_bones.new("upper")
-    a.head, a.tail = (0.0, 0.0, 0.0), (0.0, 0.1, 1.0)
-    b = arm.edit_bones.new("lower")
-    b.head, b.tail = (0.0, 0.1, 1.0), (0.0, 0.0, 2.0)
-    b.parent, b.use_connect = a, True
-    bpy.ops.object.mode_set(mode="OBJECT")
+    obj = new_armature("Arm")
+    edit_bones(obj, [{"name": "upper", "head": (0.0, 0.0, 0.0), "tail": (0.0, 0.1, 1.0)},
+                     {"name": "lower", "head": (0.0, 0.1, 1.0), "tail": (0.0, 0.0, 2.0),
+                      "parent": "upper", "connect": True}])
     tgt = bpy.data.objects.new("Target", None)
     sc.collection.objects.link(tgt)
     for f, loc in ((FRAMES[0], (0.5, 0.3, 1.5)), (FRAMES[1], (-0.6, 0.2, 1.2))):

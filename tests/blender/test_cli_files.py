@@ -12,10 +12,14 @@ import json
 import math
 import os
 import subprocess
+import time
 
 import bpy
 import pytest
-from mathutils import Quaternion
+from mathutils import Euler, Quaternion
+from quat_oracle import slerp_deviation
+from test_rig_builders import one_bone_rig
+from tolerances import SLERP_F32_SLACK
 
 REPO = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 CLI = os.path.join(REPO, "addon", "cli.py")
@@ -74,6 +78,26 @@ def inspect(paths):
     return out
 
 
+def played_slerp_deviation(path, source_order):
+    """quat_oracle.slerp_deviation of the rebaked bone in a saved file: its rotation_quaternion
+    curves (Blender evaluates them) against mathutils' slerp between the source rotations at the
+    source keys, read from the file's old Euler curves (kept by the rebake, unused) and converted
+    by mathutils (Euler.to_quaternion in `source_order`)."""
+    with bpy.data.libraries.load(path, link=False) as (src, dst):
+        dst.objects = ["Rig"]
+    obj = dst.objects[0]
+    try:
+        act = obj.animation_data.action
+        euler = [act.fcurves.find('pose.bones["bone"].rotation_euler', index=i) for i in range(3)]
+        quat = [act.fcurves.find('pose.bones["bone"].rotation_quaternion', index=i) for i in range(4)]
+        assert None not in euler and None not in quat, [fc.data_path for fc in act.fcurves]
+        frames = [kp.co[0] for kp in euler[0].keyframe_points]
+        keys = [Euler([fc.evaluate(fr) for fc in euler], source_order).to_quaternion() for fr in frames]
+        return slerp_deviation(quat, frames, keys)
+    finally:
+        bpy.data.objects.remove(obj)
+
+
 def digest(path):
     with open(path, "rb") as fh:
         return hashlib.sha256(fh.read()).hexdigest()
@@ -82,14 +106,7 @@ def digest(path):
 def save_rig(path, mode="XYZ", n_keys=10):
     """A one-bone armature keyed in `mode` (plain to_euler: flips), saved as a copy."""
     bpy.ops.wm.read_homefile(use_empty=True, use_factory_startup=True)
-    arm = bpy.data.armatures.new("Rig")
-    obj = bpy.data.objects.new("Rig", arm)
-    bpy.context.scene.collection.objects.link(obj)
-    bpy.context.view_layer.objects.active = obj
-    bpy.ops.object.mode_set(mode="EDIT")
-    eb = arm.edit_bones.new("bone")
-    eb.tail = (0.0, 0.0, 1.0)
-    bpy.ops.object.mode_set(mode="OBJECT")
+    obj = one_bone_rig("Rig", "bone")
     pb = obj.pose.bones["bone"]
     pb.rotation_mode = mode
     for k in range(n_keys):
@@ -138,8 +155,10 @@ def test_usage_errors_exit_two(tmp_path):
 
 def test_rebake_many_files_reports_missing_and_broken_and_goes_on(files):
     before = {k: digest(files[k]) for k in ("a", "b", "broken")}
+    t0 = time.monotonic()
     code, summary, _, err = run_cli(["rebake", "--target", "QUATERNION", files["a"], files["missing"],
                                      files["broken"], files["empty"], files["b"]], cwd=files["dir"])
+    wall = time.monotonic() - t0
     assert code == 1, err
     assert summary is not None and summary["command"] == "rebake" and summary["ok"] is False
     st = {os.path.basename(f["input"]): f for f in summary["files"]}
@@ -156,7 +175,8 @@ def test_rebake_many_files_reports_missing_and_broken_and_goes_on(files):
     for name in ("a", "b"):
         out = os.path.join(files["dir"], name + ".marey.blend")
         assert st[name + ".blend"]["output"] == out and os.path.isfile(out)
-        assert st[name + ".blend"]["seconds"] >= 0.0
+        # the file's own work took time, and no more than the whole run as this test saw it
+        assert 0.0 < st[name + ".blend"]["seconds"] <= wall, (st[name + ".blend"]["seconds"], wall)
     assert {k: digest(files[k]) for k in ("a", "b", "broken")} == before  # inputs untouched
     seen = inspect([os.path.join(files["dir"], n + ".marey.blend") for n in ("a", "b")])
     for path, info in seen.items():
@@ -239,6 +259,11 @@ def test_jobs_inside_blender_run_children_and_collect_failures(files, tmp_path):
         bone = f["armatures"][0]["bones"][0]
         assert bone["max_error"] <= math.radians(0.01) and bone["keys"] > 10 and bone["unmet"] == 0
         assert os.path.isfile(f["output"]) and os.path.dirname(f["output"]) == str(par_dir)
+        # Not only the child's own report: what Blender plays from the saved file, against
+        # mathutils' slerp of the source keys (the old Euler curves, kept in the file).
+        order = {"a.blend": "XYZ", "b.blend": "ZXY"}[os.path.basename(f["input"])]
+        dev = played_slerp_deviation(f["output"], order)
+        assert dev <= math.radians(0.01) + SLERP_F32_SLACK, (math.degrees(dev), bone)
 
 
 def test_an_unwritable_output_is_a_message_not_a_traceback(files, tmp_path):

@@ -1,7 +1,7 @@
 # SPDX-License-Identifier: GPL-3.0-or-later
 """marey.compare_ik, and marey against Blender's own IK where the answer is unique: a chain with
-a pole target, and chains sharing bones, give the same chain plane as Blender's IK within a few
-degrees (Blender evaluates both: its live IK constraints, then marey's baked curves).
+a pole target, and chains sharing bones, give the same chain plane as Blender's IK within
+PLANE_TOL_DEG (Blender evaluates both: its live IK constraints, then marey's baked curves).
 """
 import csv
 import json
@@ -12,11 +12,28 @@ import pytest
 from mathutils import Vector
 
 from test_rig_builders import add_empty, add_ik, chain_rig, edit_bones, key_location, new_armature
+from quat_oracle import qangle
+from tolerances import TIP_REL_TOL
 
-# "Within a few degrees" (issue #4): Blender's IK stops at its own tolerance (its tips miss by
-# ~1e-3 of the chain), which tilts a 2-bone chain's plane by well under a degree.
-PLANE_TOL_DEG = 3.0
-TIP_REL_TOL = 1e-5
+# "Within a few degrees" (issue #4). Where the answer is unique, marey and Blender's IK differ
+# only by where Blender's iterations stop (its own tolerance: its tips miss by ~1e-3 of the
+# chain). Measured (Blender 3.4.1): the chain plane beyond Blender's own pole miss 0.0037 deg
+# (the pole test, both prefer modes) and 0.0048 deg (test_bake_fields' pole angles); the torso's
+# bone rotations 0.0084 deg. 0.05 deg leaves ~6x room over the worst of those.
+PLANE_TOL_DEG = 0.05
+# Blender's own miss of its pole in _arm_scene (_pole_miss_deg: it aligns the pole before it
+# iterates, then its iterations move the root), which the pole test adds to PLANE_TOL_DEG: at
+# most 5.30 deg over frames 1-12 (measured, Blender 3.4.1). 6 deg bounds that allowance, so a
+# Blender whose miss grew (and would hide a marey error behind it) fails instead.
+POLE_MISS_MAX_DEG = 6.0
+# The controls (the comparisons are not trivially satisfied): Blender's plane or pose must move
+# by far more than any tolerance here. 30 deg is what these controls demanded when
+# PLANE_TOL_DEG was 3 (10x it); measured 148 and 108 deg.
+CONTROL_MIN_DEG = 30.0
+# marey's baked torso rotations against the known angles the targets were made from: the solve
+# stops within tol 1e-5 of the targets (positions on ~1-unit bones: ~1e-5 rad at most) and the
+# keys are float32 (~1.2e-7 rad); measured 1.24e-6 rad.
+KNOWN_ANGLE_TOL_RAD = 1e-5
 
 
 def _plane_normal(obj, root, mid, tip):
@@ -95,7 +112,7 @@ def _pole_miss_deg(obj, pole, root, tip):
 
 @pytest.mark.parametrize("prefer", ["NONE", "PREVIOUS"])
 def test_a_pole_target_gives_the_same_chain_plane_as_blenders_ik(clean_scene, marey_addon, prefer):
-    """Per frame, marey's chain plane is within a few degrees of Blender's, plus Blender's own
+    """Per frame, marey's chain plane is within PLANE_TOL_DEG of Blender's, plus Blender's own
     miss of its pole at that frame (Blender aligns the pole before iterating, so its final root
     axis misses the pole by a few degrees; marey's meets it exactly)."""
     obj, target, pole, con = _arm_scene()
@@ -112,7 +129,8 @@ def test_a_pole_target_gives_the_same_chain_plane_as_blenders_ik(clean_scene, ma
     excess = [(_angle_deg(b, o[0]) - s, f, _angle_deg(b, o[0]), s)
               for b, o, s, f in zip(blender, ours, slack, frames)]
     worst = max(excess)
-    assert worst[0] <= PLANE_TOL_DEG, ("frame %d: chain plane differs from Blender's by %.2f deg "
+    assert max(slack) <= POLE_MISS_MAX_DEG, slack  # the allowance below is bounded
+    assert worst[0] <= PLANE_TOL_DEG, ("frame %d: chain plane differs from Blender's by %.4f deg "
                                        "(Blender's own pole miss %.2f deg)" % worst[1:])
 
 
@@ -124,7 +142,7 @@ def test_the_plane_check_can_fail_when_the_pole_moves(clean_scene, marey_addon):
     pole.animation_data_clear()
     pole.location = (-1.5, 1.0, -1.0)
     b = _planes(obj, [6], [("upper", "lower", "lower")])[0][0]
-    assert _angle_deg(a, b) > 10 * PLANE_TOL_DEG
+    assert _angle_deg(a, b) > CONTROL_MIN_DEG  # measured 148 deg
 
 
 def _torso():
@@ -185,9 +203,16 @@ def test_chains_sharing_bones_give_the_same_solution_as_blenders_ik(clean_scene,
     blender = rotations()
     bpy.ops.marey.bake_ik(frame_start=1, frame_end=8, mute_constraints=True)
     ours = rotations()
-    worst = max(math.degrees(b.rotation_difference(o).angle) for bs, os_ in zip(blender, ours)
-                for b, o in zip(bs, os_))
-    assert worst <= PLANE_TOL_DEG, "solutions differ from Blender's by %.2f deg" % worst
+    known = []
+    for f in frames:
+        scene.frame_set(f)
+        for name, (axis, angle) in _torso_angles(f).items():
+            known.append(qangle(pbs[name].rotation_quaternion, Quaternion({'X': (1, 0, 0), 'Z': (0, 0, 1)}[axis], angle)))
+    # The targets came from known angles and the solution is unique: marey's baked rotations
+    # (what Blender plays from its curves) are those angles.
+    assert max(known) <= KNOWN_ANGLE_TOL_RAD, max(known)
+    worst = max(math.degrees(qangle(b, o)) for bs, os_ in zip(blender, ours) for b, o in zip(bs, os_))
+    assert worst <= PLANE_TOL_DEG, "solutions differ from Blender's by %.4f deg" % worst
     # the comparison is not trivial: Blender's own solution is far from the rest pose
     moved = max(math.degrees(q.angle) for qs in blender for q in qs)
-    assert moved > 10 * PLANE_TOL_DEG
+    assert moved > CONTROL_MIN_DEG  # measured 108 deg

@@ -22,8 +22,8 @@ import pytest
 from mathutils import Euler, Matrix, Quaternion
 
 import _marey
+from tolerances import FLT_EPS
 
-FLT_EPS = 2.0 ** -23  # float32 machine epsilon, ~1.19e-7
 # Euler -> matrix: mathutils (eulO_to_mat3) takes sines/cosines in double and rounds each entry
 # (|entry| <= 1) to float once: <= FLT_EPS / 2. Factor 4 leaves room for libm differences.
 TOL_EULER_TO_MATRIX = 4 * FLT_EPS

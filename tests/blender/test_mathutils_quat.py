@@ -14,8 +14,8 @@ import pytest
 from mathutils import Euler, Matrix, Quaternion, Vector
 
 import _marey
+from tolerances import FLT_EPS
 
-FLT_EPS = 2.0 ** -23
 # Quaternion -> matrix: mathutils (quat_to_mat3) works in double and rounds each entry once
 # (eps/2), but its formula assumes |q| = 1, and a float32-rounded unit quaternion has |q|^2 off 1
 # by up to ~2 eps (four components, each rounded by eps/2 relative): entries of a formula that

@@ -8,6 +8,7 @@ addon_utils enables `marey`. The add-on must then run from the installed copy, n
 tree: a rebake and an IK bake, checked by Blender's evaluation in that process.
 """
 import json
+import math
 import os
 import subprocess
 import zipfile
@@ -15,9 +16,15 @@ import zipfile
 import bpy
 import pytest
 
+from tolerances import TIP_REL_TOL
+
 REPO = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 PACKAGE_PY = os.path.join(REPO, "addon", "package.py")
 PYTHON = os.environ.get("MAREY_PYTHON", "/usr/bin/python3")
+# The rebake's midpoint rotation is exactly pi about Z (the two keys are symmetric about it); what
+# the installed add-on's curves give back went through float32 keys, Blender's float32
+# interpolation and its float32 matrix -> Euler: a few float32 ulps of pi (~2.4e-7 rad each).
+F32_ANGLE_TOL = 1e-5
 TIMEOUT = 300  # building the C core and starting Blender: ~10-30 s here; this means "hung"
 
 INSTALL_AND_RUN = r'''
@@ -131,9 +138,9 @@ def test_package_installs_in_a_clean_blender_and_bakes(zip_path, tmp_path):
     # rebake: keys z = 3 and z = -3 (the same as 2pi - 3): Blender's Euler interpolation spins
     # through 0; the quaternion curves take the short way through pi.
     assert res["rebake"] == ["FINISHED"] and res["rebake_mode"] == "QUATERNION"
-    assert abs(abs(res["rebake_mid_angle_z"]) - 3.14159265) < 1e-3
+    assert abs(abs(res["rebake_mid_angle_z"]) - math.pi) <= F32_ANGLE_TOL, res["rebake_mid_angle_z"]
     assert res["bake"] == ["FINISHED"], res["bake"]
-    assert res["bake_tip_error"] <= 1e-4 * res["bake_chain_length"]
+    assert res["bake_tip_error"] <= TIP_REL_TOL * res["bake_chain_length"], res
 
     # The installed cli.py runs too, and uses the installed add-on (not the source tree).
     blend = str(tmp_path / "rig.blend")

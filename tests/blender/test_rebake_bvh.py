@@ -50,8 +50,9 @@ def import_bvh(path):
     if not hasattr(bpy.types, "IMPORT_ANIM_OT_bvh"):  # Blender's BVH importer is an add-on
         import addon_utils
         addon_utils.enable("io_anim_bvh", default_set=False)
-        if not hasattr(bpy.types, "IMPORT_ANIM_OT_bvh"):
-            pytest.skip("Blender's BVH importer (io_anim_bvh) is not available")
+        # io_anim_bvh ships with Blender: failing to enable it is a broken install, a failure.
+        assert hasattr(bpy.types, "IMPORT_ANIM_OT_bvh"), \
+            "Blender's bundled BVH importer (io_anim_bvh) could not be enabled"
     with open_without_universal_newlines():
         assert bpy.ops.import_anim.bvh(filepath=path, rotate_mode="NATIVE") == {"FINISHED"}
     obj = bpy.context.view_layer.objects.active
@@ -91,8 +92,9 @@ def compare(ref, got, size):
 def test_bvh_rebake_to_quaternion_and_back_keeps_every_pose(clean_scene, marey_addon, bvh_dir, name, order):
     curves = importlib.import_module(marey_addon.__name__ + ".curves")
     path = os.path.join(bvh_dir, name)
-    if not os.path.isfile(path):
-        pytest.skip("no %s in %s" % (name, bvh_dir))
+    # Only a missing data folder skips (the bvh_dir fixture); a listed file missing from a
+    # present folder is a failure.
+    assert os.path.isfile(path), "no %s in %s" % (name, bvh_dir)
     obj = import_bvh(path)
     modes = {pb.name: pb.rotation_mode for pb in obj.pose.bones}
     assert order in set(modes.values()) and set(modes.values()) <= set(curves.EULER_ORDERS)

@@ -15,6 +15,7 @@ import bpy
 import pytest
 from mathutils import Euler, Quaternion
 from quat_oracle import qangle
+from test_rig_builders import one_bone_rig
 
 KEY_STEP = 4
 N_KEYS = 21
@@ -90,14 +91,8 @@ def fast_flipping_rig(clean_scene, marey_addon):
 
 
 def _flipping_rig(clean_scene):
-    arm = bpy.data.armatures.new("Rig")
-    obj = bpy.data.objects.new("Rig", arm)
-    clean_scene.collection.objects.link(obj)
-    bpy.context.view_layer.objects.active = obj
-    bpy.ops.object.mode_set(mode="EDIT")
-    eb = arm.edit_bones.new("Bone")
-    eb.tail = (0.0, 0.0, 1.0)
-    bpy.ops.object.mode_set(mode="POSE")
+    assert bpy.context.scene == clean_scene
+    obj = one_bone_rig("Rig", "Bone", mode="POSE")
     pb = obj.pose.bones["Bone"]
     pb.rotation_mode = ORDER
     pb.bone.select = True

@@ -10,7 +10,8 @@ import math
 import bpy
 import pytest
 from mathutils import Quaternion
-from quat_oracle import qangle
+from quat_oracle import qangle, slerp_deviation
+from tolerances import SLERP_F32_SLACK
 
 # See test_curves_write.F32_ANGLE (float32 keys and pose math) plus stored angles up to ~5 rad here.
 F32_ANGLE = 4e-6
@@ -247,9 +248,16 @@ def test_slerp_tolerance_is_reported_and_validated(clean_scene, mods):
         rebake.rebake_bones(obj, ["b0"], "ZYZ")
     # Key steps of 0.35 rad: nlerp strays ~0.01 degree from slerp, so 0.003 degree needs new keys.
     tol = math.radians(0.003)
+    source = pose_quats(obj, KEY_FRAMES)  # the source rotation at each key, before the rebake
     res = rebake.rebake_bones(obj, ["b0"], "QUATERNION", "SLERP", tolerance=tol)
     assert res[0]["max_error"] <= tol and res[0]["unmet"] == 0
     assert res[0]["keys"] > len(KEY_FRAMES)
+    # Not only the rebake's own report: what Blender plays, against mathutils' slerp of the
+    # source keys, measured densely between the rebake's own samples.
+    act = obj.animation_data.action
+    quat_curves = [act.fcurves.find('pose.bones["b0"].rotation_quaternion', index=i) for i in range(4)]
+    dev = slerp_deviation(quat_curves, KEY_FRAMES, [source[f]["b0"] for f in KEY_FRAMES])
+    assert dev <= tol + SLERP_F32_SLACK, (math.degrees(dev), res[0])
 
 
 def test_modifiers_on_target_curves_are_refused_source_modifiers_baked_in(clean_scene, mods):

@@ -55,6 +55,16 @@ def edit_bones(obj, specs):
     return obj
 
 
+def one_bone_rig(name="Rig", bone="Bone", tail=(0.0, 0.0, 1.0), mode='OBJECT'):
+    """An armature object `name` with one bone `bone` from the origin to `tail`, linked to the
+    scene, active and selected, left in `mode` ('OBJECT' or 'POSE')."""
+    obj = new_armature(name)
+    edit_bones(obj, [{"name": bone, "head": (0.0, 0.0, 0.0), "tail": tail}])
+    if mode != 'OBJECT':
+        bpy.ops.object.mode_set(mode=mode)
+    return obj
+
+
 def chain_rig(n=3, length=1.0, name="Chain", direction=(0.0, 0.0, 1.0), bend=0.15,
               location=(0.0, 0.0, 0.0)):
     """A connected chain of n bones of `length` each, slightly bent (alternating in X) so that
@@ -179,3 +189,11 @@ def test_random_rig_has_parents_before_children_and_mixed_flags(clean_scene, rng
     for b in obj.data.bones:
         if b.use_connect:
             assert (b.head_local - b.parent.tail_local).length < 1e-5
+
+
+def test_one_bone_rig_has_one_bone_where_asked(clean_scene):
+    obj = one_bone_rig("One", "b", tail=(0.0, 0.5, 1.0), mode='POSE')
+    assert obj.mode == 'POSE' and bpy.context.view_layer.objects.active == obj
+    assert [b.name for b in obj.data.bones] == ["b"]
+    assert (obj.data.bones["b"].head_local - Vector((0, 0, 0))).length == 0.0
+    assert (obj.data.bones["b"].tail_local - Vector((0.0, 0.5, 1.0))).length < 1e-7  # float32

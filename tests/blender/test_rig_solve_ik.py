@@ -6,8 +6,8 @@ import bpy
 import pytest
 
 from test_rig_builders import add_empty, add_ik, chain_rig
+from tolerances import TIP_REL_TOL
 
-TIP_REL_TOL = 1e-5
 
 
 def _scene(mode='QUATERNION'):

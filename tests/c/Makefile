@@ -68,10 +68,11 @@ $(BIN)/test_skeleton $(BIN)/vg/test_skeleton: skeleton_blender_cases.h
 # --- SOLVE (IK solvers and linear algebra): test sources and the IK benchmark (-O2, no sanitizers).
 SRC_test_linalg := $(CSRC)/status.c $(CSRC)/linalg.c
 SRC_test_ik := $(CSRC)/status.c $(CSRC)/skeleton.c $(CSRC)/linalg.c $(CSRC)/ik.c
+$(BIN)/test_ik $(BIN)/vg/test_ik: ik_fixtures.h
 
 bench:: $(BIN)/bench/bench_ik_core
 	./$(BIN)/bench/bench_ik_core
 
-$(BIN)/bench/bench_ik_core: $(ROOT)/tests/bench/bench_ik_core.c $(ROOT)/tests/bench/iiwa.h $(CSRC)/ik.c $(CSRC)/ik.h $(CSRC)/linalg.c $(CSRC)/linalg.h $(CSRC)/skeleton.c $(CSRC)/skeleton.h
+$(BIN)/bench/bench_ik_core: $(ROOT)/tests/bench/bench_ik_core.c $(ROOT)/tests/bench/iiwa.h ik_fixtures.h $(CSRC)/ik.c $(CSRC)/ik.h $(CSRC)/linalg.c $(CSRC)/linalg.h $(CSRC)/skeleton.c $(CSRC)/skeleton.h
 	mkdir -p $(@D)
 	$(CC) $(BENCH_CFLAGS) -o $@ $< $(CSRC)/ik.c $(CSRC)/linalg.c $(CSRC)/skeleton.c $(CSRC)/status.c $(LDLIBS)

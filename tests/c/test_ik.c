@@ -11,21 +11,10 @@
 #include <stdlib.h>
 #include <string.h>
 
+#include "check.h"
 #include "ik.h"
+#include "ik_fixtures.h"
 #include "skeleton.h"
-
-static int n_pass, n_fail;
-#define EXPECT(cond, ...)                                                                      \
-    do {                                                                                       \
-        if (cond) {                                                                            \
-            n_pass++;                                                                          \
-        } else {                                                                               \
-            n_fail++;                                                                          \
-            printf("FAIL %s:%d: ", __FILE__, __LINE__);                                        \
-            printf(__VA_ARGS__);                                                               \
-            printf("\n");                                                                      \
-        }                                                                                      \
-    } while (0)
 
 #define PI 3.14159265358979323846
 #define MAXB 40
@@ -139,26 +128,7 @@ static void bone_quat(const mr_skel *s, const double *pose, size_t bone, double 
 {
     static double mats[MAXB * 16];
     mr_skel_fk(s, pose, mats);
-    const double *M = mats + 16 * bone;
-    double R[9];
-    for (int c = 0; c < 3; c++) {
-        double nn = sqrt(M[c] * M[c] + M[4 + c] * M[4 + c] + M[8 + c] * M[8 + c]);
-        R[c] = M[c] / nn, R[3 + c] = M[4 + c] / nn, R[6 + c] = M[8 + c] / nn;
-    }
-    double t = R[0] + R[4] + R[8];
-    if (t > 0) {
-        double r = sqrt(1 + t), f = 0.5 / r;
-        q[0] = 0.5 * r, q[1] = (R[7] - R[5]) * f, q[2] = (R[2] - R[6]) * f, q[3] = (R[3] - R[1]) * f;
-    } else if (R[0] >= R[4] && R[0] >= R[8]) {
-        double r = sqrt(1 + R[0] - R[4] - R[8]), f = 0.5 / r;
-        q[0] = (R[7] - R[5]) * f, q[1] = 0.5 * r, q[2] = (R[1] + R[3]) * f, q[3] = (R[2] + R[6]) * f;
-    } else if (R[4] >= R[8]) {
-        double r = sqrt(1 - R[0] + R[4] - R[8]), f = 0.5 / r;
-        q[0] = (R[2] - R[6]) * f, q[1] = (R[1] + R[3]) * f, q[2] = 0.5 * r, q[3] = (R[5] + R[7]) * f;
-    } else {
-        double r = sqrt(1 - R[0] - R[4] + R[8]), f = 0.5 / r;
-        q[0] = (R[3] - R[1]) * f, q[1] = (R[2] + R[6]) * f, q[2] = (R[5] + R[7]) * f, q[3] = 0.5 * r;
-    }
+    fx_mat4_quat(mats + 16 * bone, q);
 }
 
 static double quat_angle(const double a[4], const double b[4])
@@ -237,7 +207,7 @@ static void run_reach(int method, size_t nb, int orient, int trials, double need
     double len[MAXB];
     mr_skel *s = build_chain(nb, len);
     if (!s) {
-        EXPECT(0, "build");
+        CHECK_MSG(0, "build");
         return;
     }
     mr_ik_goal goal = mr_ik_goal_default();
@@ -245,7 +215,7 @@ static void run_reach(int method, size_t nb, int orient, int trials, double need
     goal.use_rotation = orient;
     mr_ik *ik = NULL;
     mr_status st = mr_ik_create(s, 1, &goal, &ik, NULL);
-    EXPECT(st == MR_OK, "create %s", mr_status_str(st));
+    CHECK_MSG(st == MR_OK, "create %s", mr_status_str(st));
     if (st) {
         mr_skel_destroy(s);
         return;
@@ -265,7 +235,7 @@ static void run_reach(int method, size_t nb, int orient, int trials, double need
         mr_ik_result r;
         st = mr_ik_solve(ik, tg, pose, &o, &r, NULL);
         if (st) {
-            EXPECT(0, "solve status %s", mr_status_str(st));
+            CHECK_MSG(0, "solve status %s", mr_status_str(st));
             break;
         }
         finite &= pose_finite(nb, pose);
@@ -281,10 +251,10 @@ static void run_reach(int method, size_t nb, int orient, int trials, double need
     double rate = (double)ok / trials;
     printf("  %-9s %2zu joints %s: %5.1f %% solved\n", mr_ik_method_name(method), nb,
            orient ? "pos+rot" : "pos    ", 100.0 * rate);
-    EXPECT(rate >= need, "%s on %zu joints (orient %d): solve rate %.3f < %.3f",
-           mr_ik_method_name(method), nb, orient, rate, need);
-    EXPECT(honest, "%s: converged flag disagrees with FK of the result", mr_ik_method_name(method));
-    EXPECT(finite, "%s: non-finite pose", mr_ik_method_name(method));
+    CHECK_MSG(rate >= need, "%s on %zu joints (orient %d): solve rate %.3f < %.3f",
+              mr_ik_method_name(method), nb, orient, rate, need);
+    CHECK_MSG(honest, "%s: converged flag disagrees with FK of the result", mr_ik_method_name(method));
+    CHECK_MSG(finite, "%s: non-finite pose", mr_ik_method_name(method));
     mr_ik_destroy(ik);
     mr_skel_destroy(s);
 }
@@ -330,9 +300,9 @@ static void test_every_solver_reaches_several_goals_on_a_tree(void)
     }
     mr_ik *ik = NULL;
     mr_status st = mr_ik_create(s, 4, goals, &ik, NULL);
-    EXPECT(st == MR_OK, "tree create %s", mr_status_str(st));
-    EXPECT(mr_ik_active_dof_count(ik) == 3 * 13, "tree: every bone is in some chain (%zu DOFs)",
-           mr_ik_active_dof_count(ik));
+    CHECK_MSG(st == MR_OK, "tree create %s", mr_status_str(st));
+    CHECK_MSG(mr_ik_active_dof_count(ik) == 3 * 13, "tree: every bone is in some chain (%zu DOFs)",
+              mr_ik_active_dof_count(ik));
     static const int methods[5] = {MR_IK_PINV, MR_IK_DLS, MR_IK_SDLS, MR_IK_TRANSPOSE, MR_IK_CCD};
     static const double need[5] = {0.9, 0.9, 0.9, 0.75, 0.7};
     static const int iters[5] = {100, 200, 300, 3000, 2000};
@@ -372,9 +342,9 @@ static void test_every_solver_reaches_several_goals_on_a_tree(void)
         double rate = (double)ok / trials;
         printf("  %-9s tree, 4 goals: %5.1f %% solved to %g\n", mr_ik_method_name(methods[mi]),
                100 * rate, tols[mi]);
-        EXPECT(goal_err_ok, "%s tree: per-goal errors agree with FK", mr_ik_method_name(methods[mi]));
-        EXPECT(rate >= need[mi], "tree %s: rate %.2f < %.2f", mr_ik_method_name(methods[mi]), rate,
-               need[mi]);
+        CHECK_MSG(goal_err_ok, "%s tree: per-goal errors agree with FK", mr_ik_method_name(methods[mi]));
+        CHECK_MSG(rate >= need[mi], "tree %s: rate %.2f < %.2f", mr_ik_method_name(methods[mi]), rate,
+                  need[mi]);
     }
     mr_ik_destroy(ik);
     mr_skel_destroy(s);
@@ -489,7 +459,7 @@ static void test_limits_never_violated_after_a_solve(void)
     const mr_joint_def *js[5] = {&j0, &j1, &j2, &j3, &j4};
     for (int b = 0; b < 5; b++) {
         mr_status st = mr_skel_set_joint(s, (size_t)b, js[b]);
-        EXPECT(st == MR_OK, "set_joint %d: %s", b, mr_status_str(st));
+        CHECK_MSG(st == MR_OK, "set_joint %d: %s", b, mr_status_str(st));
     }
     mr_ik_goal goal = mr_ik_goal_default();
     goal.bone = 4;
@@ -523,9 +493,9 @@ static void test_limits_never_violated_after_a_solve(void)
             trials++;
         }
     }
-    EXPECT(violations == 0, "%d limit violations", violations);
-    EXPECT(improved == trials, "the limited solve never ends farther than it started (%d/%d)",
-           improved, trials);
+    CHECK_MSG(violations == 0, "%d limit violations", violations);
+    CHECK_MSG(improved == trials, "the limited solve never ends farther than it started (%d/%d)",
+              improved, trials);
     /* a limited chain can still reach targets made from poses inside its limits */
     mr_ik_opts o = mr_ik_opts_default();
     o.method = MR_IK_SDLS;
@@ -553,15 +523,13 @@ static void test_limits_never_violated_after_a_solve(void)
         ok += reached(s, pose, 1, &goal, tg, 1.0001e-5, NULL);
     }
     printf("  sdls      limited chain: %d/20 in-limit targets reached\n", ok);
-    EXPECT(ok >= 16, "limited chain: %d / 20 in-limit targets reached (need 16: 80 %%, limits "
+    CHECK_MSG(ok >= 16, "limited chain: %d / 20 in-limit targets reached (need 16: 80 %%, limits "
                      "create local minima)", ok);
     mr_ik_destroy(ik);
     mr_skel_destroy(s);
 }
 
 /* ---- null space ------------------------------------------------------------------------- */
-
-static mr_skel *build_straight(size_t n, double L);
 
 /* Trials 20..23 are a straight chain at rest: a singular Jacobian (no motion along the chain),
  * where the pinv step leaves its Cholesky fast path for the SVD (ik.c, pinv_cholesky) -- both
@@ -571,7 +539,7 @@ static void test_null_space_term_leaves_the_primary_task_alone(void)
     for (int trial = 0; trial < 24; trial++) {
         size_t nb = 3 + (size_t)(trial % 4) * 3; /* 3, 6, 9, 12 joints: 9..36 DOFs, 3 or 6 rows */
         int straight = trial >= 20;
-        mr_skel *s = straight ? build_straight(nb, 1.0) : build_chain(nb, NULL);
+        mr_skel *s = straight ? fx_chain(nb, 0.0) : build_chain(nb, NULL);
         if (trial % 5 == 0) { /* stiffness changes the column weights: still in the null space */
             mr_joint_def j = mr_joint_def_default();
             j.stiffness[0] = 0.5, j.stiffness[2] = 0.9;
@@ -593,7 +561,7 @@ static void test_null_space_term_leaves_the_primary_task_alone(void)
         rest_pose(1, tg); /* a unit quaternion at 3..6 */
         tg[0] = 1.0, tg[1] = 2.0, tg[2] = 0.5;
         mr_status st = mr_ik_null_space_term(ik, tg, pose, pref, 1.0, h);
-        EXPECT(st == MR_OK, "null space term status %s", mr_status_str(st));
+        CHECK_MSG(st == MR_OK, "null space term status %s", mr_status_str(st));
         mr_skel_fk(s, pose, mats);
         size_t eb = nb - 1;
         double loc[3] = {0, mr_skel_length(s, eb), 0};
@@ -611,9 +579,9 @@ static void test_null_space_term_leaves_the_primary_task_alone(void)
             jh = fmax(jh, fabs(v));
         }
         nh = sqrt(nh), nj = sqrt(nj);
-        EXPECT(nh > 1e-3, "null-space term is not trivially zero (|h| = %g)", nh);
+        CHECK_MSG(nh > 1e-3, "null-space term is not trivially zero (|h| = %g)", nh);
         /* rounding: SVD of a ~|J| matrix gives a projector accurate to ~1e-15 |J|; 1e-12 margin */
-        EXPECT(jh <= 1e-12 * nj * nh, "|J h_null| = %g vs |J||h| = %g", jh, nj * nh);
+        CHECK_MSG(jh <= 1e-12 * nj * nh, "|J h_null| = %g vs |J||h| = %g", jh, nj * nh);
         mr_ik_destroy(ik);
         mr_skel_destroy(s);
     }
@@ -652,39 +620,15 @@ static void test_preferred_pose_pulls_the_redundant_dofs(void)
         }
         closer += db <= da;
     }
-    EXPECT(conv == trials, "secondary task: %d/%d converged (it must not hurt the primary task)",
-           conv, trials);
-    EXPECT(closer >= trials * 8 / 10, "secondary task: closer to the preferred pose in %d/%d",
-           closer, trials);
+    CHECK_MSG(conv == trials, "secondary task: %d/%d converged (it must not hurt the primary task)",
+              conv, trials);
+    CHECK_MSG(closer >= trials * 8 / 10, "secondary task: closer to the preferred pose in %d/%d",
+              closer, trials);
     mr_ik_destroy(ik);
     mr_skel_destroy(s);
 }
 
 /* ---- hard cases -------------------------------------------------------------------------- */
-
-/* a straight chain along +Y (identity rest rotations): the classic singular pose */
-static mr_skel *build_straight(size_t n, double L)
-{
-    static double rest[MAXB * 16], len[MAXB];
-    static unsigned flags[MAXB];
-    int parents[MAXB];
-    for (size_t i = 0; i < n; i++) {
-        double *M = rest + 16 * i;
-        memset(M, 0, 16 * sizeof(double));
-        M[0] = M[5] = M[10] = M[15] = 1.0;
-        M[7] = L * (double)i;
-        len[i] = L;
-        parents[i] = (int)i - 1;
-        flags[i] = i ? MR_BONE_CONNECTED : 0;
-    }
-    mr_skel_def def = {n, parents, rest, len, flags, NULL};
-    mr_skel *s = NULL;
-    mr_skel_create(&def, &s, NULL);
-    mr_joint_def j = mr_joint_def_default();
-    for (size_t i = 0; i < n; i++)
-        mr_skel_set_joint(s, i, &j);
-    return s;
-}
 
 static double pointing_angle(const mr_skel *s, const double *pose, size_t tip, const double tg[3])
 {
@@ -729,10 +673,10 @@ static void test_unreachable_targets_end_pointing_at_the_target(void)
                 worst = a;
         }
         printf("  %-9s unreachable: worst pointing angle %.2e rad\n", mr_ik_method_name(mi), worst);
-        EXPECT(finite, "%s unreachable: finite", mr_ik_method_name(mi));
-        EXPECT(honest, "%s unreachable: reported as not converged", mr_ik_method_name(mi));
+        CHECK_MSG(finite, "%s unreachable: finite", mr_ik_method_name(mi));
+        CHECK_MSG(honest, "%s unreachable: reported as not converged", mr_ik_method_name(mi));
         /* 1e-3 rad: the straight arm points at the target to a millimetre per metre */
-        EXPECT(worst < 1e-3, "%s unreachable: pointing angle %g", mr_ik_method_name(mi), worst);
+        CHECK_MSG(worst < 1e-3, "%s unreachable: pointing angle %g", mr_ik_method_name(mi), worst);
         mr_ik_destroy(ik);
         mr_skel_destroy(s);
     }
@@ -741,7 +685,7 @@ static void test_unreachable_targets_end_pointing_at_the_target(void)
 static void test_singular_straight_chain_stays_finite_without_jumps(void)
 {
     for (int mi = 0; mi < MR_IK_METHOD_COUNT; mi++) {
-        mr_skel *s = build_straight(3, 1.0);
+        mr_skel *s = fx_chain(3, 0.0);
         mr_ik_goal goal = mr_ik_goal_default();
         goal.bone = 2;
         mr_ik *ik = NULL;
@@ -754,9 +698,9 @@ static void test_singular_straight_chain_stays_finite_without_jumps(void)
         rest_pose(3, pose);
         mr_ik_result r;
         mr_ik_solve(ik, tg, pose, &o, &r, NULL);
-        EXPECT(pose_finite(3, pose), "%s straight, beyond: finite", mr_ik_method_name(mi));
-        EXPECT(fabs(r.pos_err - 2.0) < 1e-9, "%s straight, beyond: error %g (closest is 2)",
-               mr_ik_method_name(mi), r.pos_err);
+        CHECK_MSG(pose_finite(3, pose), "%s straight, beyond: finite", mr_ik_method_name(mi));
+        CHECK_MSG(fabs(r.pos_err - 2.0) < 1e-9, "%s straight, beyond: error %g (closest is 2)",
+                  mr_ik_method_name(mi), r.pos_err);
         /* (b) back towards the root on the line: J^t E = 0 exactly; finite, no jump (no rotation
          * beyond max_step per iteration); the fold is found (the Jacobian methods kick out of the
          * stall, see MR_IK_KICK) */
@@ -769,15 +713,15 @@ static void test_singular_straight_chain_stays_finite_without_jumps(void)
             double id[4] = {1, 0, 0, 0};
             jump = fmax(jump, quat_angle(pose + 10 * b + 3, id));
         }
-        EXPECT(pose_finite(3, pose) && jump <= MR_IK_MAX_STEP * 1.7320508075688772 + 1e-12,
-               "%s straight, back: one iteration turns a joint by %g", mr_ik_method_name(mi), jump);
+        CHECK_MSG(pose_finite(3, pose) && jump <= MR_IK_MAX_STEP * 1.7320508075688772 + 1e-12,
+                  "%s straight, back: one iteration turns a joint by %g", mr_ik_method_name(mi), jump);
         rest_pose(3, pose);
         o.max_iter = mi >= MR_IK_TRANSPOSE ? 2000 : 200;
         o.restarts = 0; /* no restarts: the stall kick alone must leave the singular pose */
         mr_ik_solve(ik, tg2, pose, &o, &r, NULL);
-        EXPECT(pose_finite(3, pose), "%s straight, back: finite", mr_ik_method_name(mi));
-        EXPECT(reached(s, pose, 1, &goal, tg2, 1.0001e-5, NULL), "%s straight, back: folded (err %g)",
-               mr_ik_method_name(mi), r.pos_err);
+        CHECK_MSG(pose_finite(3, pose), "%s straight, back: finite", mr_ik_method_name(mi));
+        CHECK_MSG(reached(s, pose, 1, &goal, tg2, 1.0001e-5, NULL), "%s straight, back: folded (err %g)",
+                  mr_ik_method_name(mi), r.pos_err);
         mr_ik_destroy(ik);
         mr_skel_destroy(s);
     }
@@ -793,7 +737,7 @@ static void test_singular_straight_chain_stays_finite_without_jumps(void)
  * tol 1e-5 from a bent start. */
 static void test_newton_methods_converge_at_a_near_singular_target(void)
 {
-    mr_skel *s = build_straight(3, 1.0);
+    mr_skel *s = fx_chain(3, 0.0);
     mr_ik_goal goal = mr_ik_goal_default();
     goal.bone = 2;
     mr_ik *ik = NULL;
@@ -822,8 +766,8 @@ static void test_newton_methods_converge_at_a_near_singular_target(void)
         }
         printf("  %-9s near-singular target: %d/%d reached, worst error %.1e\n",
                mr_ik_method_name(methods[mi]), conv, trials, worst);
-        EXPECT(conv == trials, "%s near-singular target: %d/%d reached (worst error %g)",
-               mr_ik_method_name(methods[mi]), conv, trials, worst);
+        CHECK_MSG(conv == trials, "%s near-singular target: %d/%d reached (worst error %g)",
+                  mr_ik_method_name(methods[mi]), conv, trials, worst);
     }
     mr_ik_destroy(ik);
     mr_skel_destroy(s);
@@ -856,7 +800,7 @@ static void test_batch_equals_the_loop_of_single_solves(void)
         o.prefer = MR_IK_PREFER_PREVIOUS;
         mr_ik_summary sum;
         mr_status st = mr_ik_solve_frames(ik, N, tg, 1, base, outq, outp, stats, &o, &sum, NULL);
-        EXPECT(st == MR_OK, "solve_frames: %s", mr_status_str(st));
+        CHECK_MSG(st == MR_OK, "solve_frames: %s", mr_status_str(st));
         double pose[60], maxd = 0.0;
         int same_stats = 1, continuous = 1;
         memcpy(pose, base, sizeof pose);
@@ -881,13 +825,13 @@ static void test_batch_equals_the_loop_of_single_solves(void)
         }
         /* identical arithmetic up to quaternion signs: 1e-12 allows the last bits of a sign flip
          * passing through normalisation */
-        EXPECT(maxd < 1e-12, "%s: batch differs from the loop by %g", mr_ik_method_name(mi), maxd);
-        EXPECT(same_stats, "%s: batch stats differ from the loop", mr_ik_method_name(mi));
-        EXPECT(continuous, "%s: output quaternions not sign-continuous", mr_ik_method_name(mi));
-        EXPECT(sum.frames == N && sum.converged <= N, "summary frames");
+        CHECK_MSG(maxd < 1e-12, "%s: batch differs from the loop by %g", mr_ik_method_name(mi), maxd);
+        CHECK_MSG(same_stats, "%s: batch stats differ from the loop", mr_ik_method_name(mi));
+        CHECK_MSG(continuous, "%s: output quaternions not sign-continuous", mr_ik_method_name(mi));
+        CHECK_MSG(sum.frames == N && sum.converged <= N, "summary frames");
         if (mi <= MR_IK_SDLS)
-            EXPECT(sum.converged == N, "%s: moving reachable goal, %zu/%d frames converged",
-                   mr_ik_method_name(mi), sum.converged, N);
+            CHECK_MSG(sum.converged == N, "%s: moving reachable goal, %zu/%d frames converged",
+                      mr_ik_method_name(mi), sum.converged, N);
         mr_ik_destroy(ik);
         mr_skel_destroy(s);
     }
@@ -915,7 +859,7 @@ static void test_batch_keeps_bones_outside_the_chains_at_each_frames_base(void)
     mr_ik_opts o = mr_ik_opts_default();
     mr_ik_summary sum;
     mr_status st = mr_ik_solve_frames(ik, N, tg, N, base, outq, outp, NULL, &o, &sum, NULL);
-    EXPECT(st == MR_OK, "per-frame base: %s", mr_status_str(st));
+    CHECK_MSG(st == MR_OK, "per-frame base: %s", mr_status_str(st));
     double d = 0.0;
     for (int k = 0; k < N; k++)
         for (int b = 0; b < 4; b += 3) /* bones 0 and 3 */
@@ -923,8 +867,8 @@ static void test_batch_keeps_bones_outside_the_chains_at_each_frames_base(void)
                 d = fmax(d, fabs(outp[40 * k + 10 * b + i] - base[40 * k + 10 * b + i]) *
                                 (i >= 3 && i < 7 ? 0.0 : 1.0) +
                                 (i >= 3 && i < 7 ? fabs(fabs(outp[40 * k + 10 * b + i]) - fabs(base[40 * k + 10 * b + i])) : 0.0));
-    EXPECT(d == 0.0, "bones outside the chain keep their base exactly (diff %g)", d);
-    EXPECT(sum.converged == N, "per-frame base: %zu/%d converged", sum.converged, N);
+    CHECK_MSG(d == 0.0, "bones outside the chain keep their base exactly (diff %g)", d);
+    CHECK_MSG(sum.converged == N, "per-frame base: %zu/%d converged", sum.converged, N);
     mr_ik_destroy(ik);
     mr_skel_destroy(s);
 }
@@ -962,7 +906,7 @@ static void test_solves_and_batches_allocate_nothing(void)
     goals[0].bone = 3, goals[0].use_rotation = 1;
     goals[1].bone = 5, goals[1].chain_count = 2, goals[1].use_pole = 1;
     mr_ik *ik = NULL;
-    EXPECT(mr_ik_create(s, 2, goals, &ik, NULL) == MR_OK, "alloc test workspace");
+    CHECK_MSG(mr_ik_create(s, 2, goals, &ik, NULL) == MR_OK, "alloc test workspace");
     enum { N = 8 };
     double truth[60], base[60], tg[N * 20], outq[N * 24], outp[N * 60], stats[N * 4], pose[60];
     random_pose(6, truth, 0.5);
@@ -988,7 +932,7 @@ static void test_solves_and_batches_allocate_nothing(void)
     void *volatile probe = malloc(16);
     counting_allocs = 0;
     free(probe);
-    EXPECT(n_allocs == 1, "allocator hook counted %ld allocations of 1", n_allocs);
+    CHECK_MSG(n_allocs == 1, "allocator hook counted %ld allocations of 1", n_allocs);
     long worst = 0;
     for (int mi = 0; mi < MR_IK_METHOD_COUNT; mi++)
         for (int pi = MR_IK_PREFER_NONE; pi <= MR_IK_PREFER_PREVIOUS; pi++) {
@@ -1002,12 +946,12 @@ static void test_solves_and_batches_allocate_nothing(void)
             mr_ik_result r;
             mr_status st2 = mr_ik_solve(ik, tg, pose, &o, &r, NULL);
             counting_allocs = 0;
-            EXPECT(st == MR_OK && st2 == MR_OK, "alloc test solves: %s %s", mr_status_str(st),
-                   mr_status_str(st2));
+            CHECK_MSG(st == MR_OK && st2 == MR_OK, "alloc test solves: %s %s", mr_status_str(st),
+                      mr_status_str(st2));
             if (n_allocs > worst)
                 worst = n_allocs;
-            EXPECT(n_allocs == 0, "%s prefer %d: %ld allocations in a batch and a solve",
-                   mr_ik_method_name(mi), pi, n_allocs);
+            CHECK_MSG(n_allocs == 0, "%s prefer %d: %ld allocations in a batch and a solve",
+                      mr_ik_method_name(mi), pi, n_allocs);
         }
     printf("  allocations during solves and batches (5 methods x 4 preferences): %ld\n", worst);
     mr_ik_destroy(ik);
@@ -1076,9 +1020,9 @@ static void test_pole_puts_the_root_x_axis_in_the_pole_plane(void)
         }
         printf("  pole angle %+.1f: worst angle between turned root X and the pole %.2e rad\n",
                angles[ai], worst);
-        EXPECT(conv == 10, "pole: %d/10 converged", conv);
+        CHECK_MSG(conv == 10, "pole: %d/10 converged", conv);
         /* the final turn about the root->tip line makes it exact: rounding only */
-        EXPECT(worst < 1e-9, "pole angle %g: X axis off the pole plane by %g rad", angles[ai], worst);
+        CHECK_MSG(worst < 1e-9, "pole angle %g: X axis off the pole plane by %g rad", angles[ai], worst);
         mr_ik_destroy(ik);
     }
     mr_skel_destroy(s);
@@ -1122,7 +1066,7 @@ static void test_pole_and_secondary_task_agree_on_the_chain_plane(void)
     static const unsigned flags[2] = {0, MR_BONE_CONNECTED};
     mr_skel_def def = {2, parents, rest, len, flags, NULL};
     mr_skel *s = NULL;
-    EXPECT(mr_skel_create(&def, &s, NULL) == MR_OK, "arm skeleton");
+    CHECK_MSG(mr_skel_create(&def, &s, NULL) == MR_OK, "arm skeleton");
     if (!s)
         return;
     mr_joint_def j = mr_joint_def_default();
@@ -1133,7 +1077,7 @@ static void test_pole_and_secondary_task_agree_on_the_chain_plane(void)
     goal.bone = 1;
     goal.use_pole = 1;
     mr_ik *ik = NULL;
-    EXPECT(mr_ik_create(s, 1, &goal, &ik, NULL) == MR_OK, "arm workspace");
+    CHECK_MSG(mr_ik_create(s, 1, &goal, &ik, NULL) == MR_OK, "arm workspace");
     /* target and pole keyed at frames 1, 6, 12 (the Blender test's keys), linear in between */
     static const double keys[3][7] = {{1, 0.3, 1.4, 0.2, 0.0, 1.0, 2.0},
                                       {6, -0.4, 1.2, 0.6, 1.5, 1.0, 1.0},
@@ -1158,9 +1102,9 @@ static void test_pole_and_secondary_task_agree_on_the_chain_plane(void)
         mr_ik_opts o = mr_ik_opts_default();
         o.prefer = prefs[pi];
         mr_ik_summary sum;
-        EXPECT(mr_ik_solve_frames(ik, N, tg, 1, base, outq, outp[pi], NULL, &o, &sum, NULL) == MR_OK,
-               "arm bake");
-        EXPECT(sum.converged == N, "prefer %d: %zu/%d frames converged", prefs[pi], sum.converged, N);
+        CHECK_MSG(mr_ik_solve_frames(ik, N, tg, 1, base, outq, outp[pi], NULL, &o, &sum, NULL) == MR_OK,
+                  "arm bake");
+        CHECK_MSG(sum.converged == N, "prefer %d: %zu/%d frames converged", prefs[pi], sum.converged, N);
     }
     /* the oracle of REST: every frame solved alone from the rest pose, no secondary task (what
      * Blender's IK does: it starts each frame from the rest pose) */
@@ -1187,7 +1131,7 @@ static void test_pole_and_secondary_task_agree_on_the_chain_plane(void)
          * The bug was 40 (previous) and 140 (rest) degrees; 0.5 and 2 degrees bound what the
          * pull may legitimately change, below the 3 degrees the Blender comparison allows. */
         double allow = pi == 1 ? 0.5 : 2.0;
-        EXPECT(worst < allow, "pole + prefer %d: chain plane %.2f deg off the pole's", prefs[pi], worst);
+        CHECK_MSG(worst < allow, "pole + prefer %d: chain plane %.2f deg off the pole's", prefs[pi], worst);
     }
     mr_ik_destroy(ik);
     mr_skel_destroy(s);
@@ -1195,7 +1139,7 @@ static void test_pole_and_secondary_task_agree_on_the_chain_plane(void)
 
 static void test_stretch_reaches_beyond_the_rest_length(void)
 {
-    mr_skel *s = build_straight(2, 1.0);
+    mr_skel *s = fx_chain(2, 0.0);
     mr_joint_def j = mr_joint_def_default();
     j.stretch = 1.0;
     mr_skel_set_joint(s, 0, &j);
@@ -1204,24 +1148,24 @@ static void test_stretch_reaches_beyond_the_rest_length(void)
     goal.bone = 1;
     mr_ik *ik = NULL;
     mr_status st = mr_ik_create(s, 1, &goal, &ik, NULL);
-    EXPECT(st == MR_OK && mr_ik_active_dof_count(ik) == 8, "stretch DOFs active (%zu)",
-           mr_ik_active_dof_count(ik));
+    CHECK_MSG(st == MR_OK && mr_ik_active_dof_count(ik) == 8, "stretch DOFs active (%zu)",
+              mr_ik_active_dof_count(ik));
     double pose[20], tg[10] = {1.2, 2.2, 0.3, 1, 0, 0, 0, 0, 0, 0}; /* |.| = 2.52 > 2 */
     rest_pose(2, pose);
     mr_ik_opts o = mr_ik_opts_default();
     o.method = MR_IK_DLS;
     mr_ik_result r;
     mr_ik_solve(ik, tg, pose, &o, &r, NULL);
-    EXPECT(reached(s, pose, 1, &goal, tg, 1.0001e-5, NULL), "stretch: reached (err %g)", r.pos_err);
+    CHECK_MSG(reached(s, pose, 1, &goal, tg, 1.0001e-5, NULL), "stretch: reached (err %g)", r.pos_err);
     mr_ik_destroy(ik);
     goal.use_stretch = 0;
     mr_ik_create(s, 1, &goal, &ik, NULL);
-    EXPECT(mr_ik_active_dof_count(ik) == 6, "use_stretch = 0 leaves the stretch DOFs out");
+    CHECK_MSG(mr_ik_active_dof_count(ik) == 6, "use_stretch = 0 leaves the stretch DOFs out");
     rest_pose(2, pose);
     o.method = MR_IK_PINV; /* DLS creeps to the workspace boundary (damped singular direction) */
     mr_ik_solve(ik, tg, pose, &o, &r, NULL);
-    EXPECT(!r.converged && fabs(r.pos_err - (sqrt(1.44 + 4.84 + 0.09) - 2.0)) < 1e-6,
-           "no stretch: closest reachable (err %g)", r.pos_err);
+    CHECK_MSG(!r.converged && fabs(r.pos_err - (sqrt(1.44 + 4.84 + 0.09) - 2.0)) < 1e-6,
+              "no stretch: closest reachable (err %g)", r.pos_err);
     mr_ik_destroy(ik);
     mr_skel_destroy(s);
 }
@@ -1259,8 +1203,8 @@ static void test_stiff_dof_moves_less(void)
         mr_ik_destroy(ik);
         mr_skel_destroy(s);
     }
-    EXPECT(less >= trials * 8 / 10, "a stiff root turns less (and still converges) in %d/%d", less,
-           trials);
+    CHECK_MSG(less >= trials * 8 / 10, "a stiff root turns less (and still converges) in %d/%d", less,
+              trials);
 }
 
 static void test_influence_blends_the_target_from_the_start(void)
@@ -1277,8 +1221,8 @@ static void test_influence_blends_the_target_from_the_start(void)
     mr_ik_opts o = mr_ik_opts_default();
     mr_ik_result r;
     mr_ik_solve(ik, tg, pose, &o, &r, NULL);
-    EXPECT(memcmp(pose, start, sizeof pose) == 0 && r.converged && r.iterations == 0,
-           "influence 0: nothing moves");
+    CHECK_MSG(memcmp(pose, start, sizeof pose) == 0 && r.converged && r.iterations == 0,
+              "influence 0: nothing moves");
     mr_ik_destroy(ik);
     goal.influence = 0.5;
     mr_ik_create(s, 1, &goal, &ik, NULL);
@@ -1290,7 +1234,7 @@ static void test_influence_blends_the_target_from_the_start(void)
     mr_ik_solve(ik, tg, pose, &o, &r, NULL);
     tail_of(s, pose, 2, p1);
     double mid[3] = {0.5 * (p0[0] + tg[0]), 0.5 * (p0[1] + tg[1]), 0.5 * (p0[2] + tg[2])};
-    EXPECT(dist3(p1, mid) < 1.0001e-5, "influence 0.5: tip at the midpoint (off by %g)", dist3(p1, mid));
+    CHECK_MSG(dist3(p1, mid) < 1.0001e-5, "influence 0.5: tip at the midpoint (off by %g)", dist3(p1, mid));
     mr_ik_destroy(ik);
     mr_skel_destroy(s);
 }
@@ -1307,7 +1251,7 @@ static void test_point_effector_equals_the_tail_effector(void)
     mr_ik *ia = NULL, *ib = NULL;
     mr_ik_create(s, 1, &a, &ia, NULL);
     mr_ik_create(s, 1, &b, &ib, NULL);
-    EXPECT(mr_ik_active_dof_count(ia) == mr_ik_active_dof_count(ib), "point goal: same chain");
+    CHECK_MSG(mr_ik_active_dof_count(ia) == mr_ik_active_dof_count(ib), "point goal: same chain");
     double truth[40], pa[40], pb[40], tg[10];
     random_pose(4, truth, 0.7);
     targets_from_pose(s, truth, 1, &a, tg);
@@ -1316,7 +1260,7 @@ static void test_point_effector_equals_the_tail_effector(void)
     mr_ik_opts o = mr_ik_opts_default();
     mr_ik_solve(ia, tg, pa, &o, NULL, NULL);
     mr_ik_solve(ib, tg, pb, &o, NULL, NULL);
-    EXPECT(memcmp(pa, pb, sizeof pa) == 0, "point (0, length, 0) solves exactly as the tail");
+    CHECK_MSG(memcmp(pa, pb, sizeof pa) == 0, "point (0, length, 0) solves exactly as the tail");
     mr_ik_destroy(ia);
     mr_ik_destroy(ib);
     /* orientation weight 0: no orientation rows, converges on position alone */
@@ -1327,7 +1271,7 @@ static void test_point_effector_equals_the_tail_effector(void)
     rest_pose(4, pa);
     mr_ik_result r;
     mr_ik_solve(ia, tg, pa, &o, &r, NULL);
-    EXPECT(r.converged && r.orient_err == 0.0, "orient_weight 0: position only (conv %d)", r.converged);
+    CHECK_MSG(r.converged && r.orient_err == 0.0, "orient_weight 0: position only (conv %d)", r.converged);
     mr_ik_destroy(ia);
     mr_skel_destroy(s);
 }
@@ -1341,77 +1285,77 @@ static void test_bad_input_gets_a_status(void)
     mr_ik *ik = NULL;
     size_t bad = 0;
     goal.bone = 3;
-    EXPECT(mr_ik_create(s, 1, &goal, &ik, &bad) == MR_ERR_ARG && bad == 0, "bone out of range");
+    CHECK_MSG(mr_ik_create(s, 1, &goal, &ik, &bad) == MR_ERR_ARG && bad == 0, "bone out of range");
     goal.bone = -1;
-    EXPECT(mr_ik_create(s, 1, &goal, &ik, &bad) == MR_ERR_ARG, "negative bone");
+    CHECK_MSG(mr_ik_create(s, 1, &goal, &ik, &bad) == MR_ERR_ARG, "negative bone");
     goal.bone = 0;
     goal.use_tail = 0;
-    EXPECT(mr_ik_create(s, 1, &goal, &ik, &bad) == MR_ERR_ZERO, "head goal on the root: zero-length chain");
+    CHECK_MSG(mr_ik_create(s, 1, &goal, &ik, &bad) == MR_ERR_ZERO, "head goal on the root: zero-length chain");
     goal = mr_ik_goal_default();
     goal.bone = 2;
     goal.weight = 0.0;
-    EXPECT(mr_ik_create(s, 1, &goal, &ik, &bad) == MR_ERR_ARG, "weight 0");
+    CHECK_MSG(mr_ik_create(s, 1, &goal, &ik, &bad) == MR_ERR_ARG, "weight 0");
     goal.weight = NAN;
-    EXPECT(mr_ik_create(s, 1, &goal, &ik, &bad) == MR_ERR_ARG, "weight NaN");
+    CHECK_MSG(mr_ik_create(s, 1, &goal, &ik, &bad) == MR_ERR_ARG, "weight NaN");
     goal.weight = 1.0;
     goal.influence = 1.5;
-    EXPECT(mr_ik_create(s, 1, &goal, &ik, &bad) == MR_ERR_ARG, "influence > 1");
+    CHECK_MSG(mr_ik_create(s, 1, &goal, &ik, &bad) == MR_ERR_ARG, "influence > 1");
     goal.influence = 1.0;
     goal.chain_count = -2;
-    EXPECT(mr_ik_create(s, 1, &goal, &ik, &bad) == MR_ERR_ARG, "negative chain count");
+    CHECK_MSG(mr_ik_create(s, 1, &goal, &ik, &bad) == MR_ERR_ARG, "negative chain count");
     goal.chain_count = 1;
     mr_joint_def fixed = mr_joint_def_default();
     fixed.kind = MR_JOINT_FIXED;
     mr_skel_set_joint(s, 2, &fixed);
-    EXPECT(mr_ik_create(s, 1, &goal, &ik, &bad) == MR_ERR_ZERO, "chain without a DOF");
+    CHECK_MSG(mr_ik_create(s, 1, &goal, &ik, &bad) == MR_ERR_ZERO, "chain without a DOF");
     mr_joint_def locked = mr_joint_def_default();
     locked.lock[0] = locked.lock[1] = locked.lock[2] = 1;
     mr_skel_set_joint(s, 2, &locked);
-    EXPECT(mr_ik_create(s, 1, &goal, &ik, &bad) == MR_ERR_ZERO, "chain of a fully locked bone");
+    CHECK_MSG(mr_ik_create(s, 1, &goal, &ik, &bad) == MR_ERR_ZERO, "chain of a fully locked bone");
     goal.chain_count = 99; /* longer than the depth: clamped to the root, like Blender */
-    EXPECT(mr_ik_create(s, 1, &goal, &ik, &bad) == MR_OK && mr_ik_chain_root(ik, 0) == 0,
-           "chain longer than the depth is clamped");
-    EXPECT(mr_ik_create(s, 0, &goal, &ik, &bad) == MR_ERR_ARG, "no goals");
-    EXPECT(mr_ik_create(NULL, 1, &goal, &ik, &bad) == MR_ERR_ARG, "NULL skeleton");
+    CHECK_MSG(mr_ik_create(s, 1, &goal, &ik, &bad) == MR_OK && mr_ik_chain_root(ik, 0) == 0,
+              "chain longer than the depth is clamped");
+    CHECK_MSG(mr_ik_create(s, 0, &goal, &ik, &bad) == MR_ERR_ARG, "no goals");
+    CHECK_MSG(mr_ik_create(NULL, 1, &goal, &ik, &bad) == MR_ERR_ARG, "NULL skeleton");
     double pose[30], tg[10] = {1, 1, 1, 1, 0, 0, 0, 0, 0, 0};
     rest_pose(3, pose);
     mr_ik_opts o = mr_ik_opts_default();
     tg[1] = NAN;
-    EXPECT(mr_ik_solve(ik, tg, pose, &o, NULL, NULL) == MR_ERR_NONFINITE, "NaN target");
+    CHECK_MSG(mr_ik_solve(ik, tg, pose, &o, NULL, NULL) == MR_ERR_NONFINITE, "NaN target");
     tg[1] = 1.0;
     tg[8] = INFINITY;
-    EXPECT(mr_ik_solve(ik, tg, pose, &o, NULL, NULL) == MR_ERR_NONFINITE, "inf pole (unused) target");
+    CHECK_MSG(mr_ik_solve(ik, tg, pose, &o, NULL, NULL) == MR_ERR_NONFINITE, "inf pole (unused) target");
     tg[8] = 0.0;
     pose[4] = 2.0;
-    EXPECT(mr_ik_solve(ik, tg, pose, &o, NULL, NULL) == MR_ERR_NOT_UNIT, "non-unit pose quaternion");
+    CHECK_MSG(mr_ik_solve(ik, tg, pose, &o, NULL, NULL) == MR_ERR_NOT_UNIT, "non-unit pose quaternion");
     pose[4] = 0.0;
     o.method = 99;
-    EXPECT(mr_ik_solve(ik, tg, pose, &o, NULL, NULL) == MR_ERR_ARG, "unknown method");
+    CHECK_MSG(mr_ik_solve(ik, tg, pose, &o, NULL, NULL) == MR_ERR_ARG, "unknown method");
     o = mr_ik_opts_default();
     o.tol = 0.0;
-    EXPECT(mr_ik_solve(ik, tg, pose, &o, NULL, NULL) == MR_ERR_ARG, "tol 0");
+    CHECK_MSG(mr_ik_solve(ik, tg, pose, &o, NULL, NULL) == MR_ERR_ARG, "tol 0");
     o = mr_ik_opts_default();
     o.prefer = MR_IK_PREFER_POSE;
-    EXPECT(mr_ik_solve(ik, tg, pose, &o, NULL, NULL) == MR_ERR_ARG, "prefer pose without a pose");
+    CHECK_MSG(mr_ik_solve(ik, tg, pose, &o, NULL, NULL) == MR_ERR_ARG, "prefer pose without a pose");
     mr_ik_destroy(ik);
     goal.use_rotation = 1;
     mr_ik_create(s, 1, &goal, &ik, &bad);
     o = mr_ik_opts_default();
     tg[3] = 0.5;
-    EXPECT(mr_ik_solve(ik, tg, pose, &o, NULL, NULL) == MR_ERR_NOT_UNIT, "non-unit target rotation");
+    CHECK_MSG(mr_ik_solve(ik, tg, pose, &o, NULL, NULL) == MR_ERR_NOT_UNIT, "non-unit target rotation");
     double tgs[20], outq[24];
     memcpy(tgs, tg, sizeof(double) * 10);
     memcpy(tgs + 10, tg, sizeof(double) * 10);
     tgs[3] = 1.0;
     size_t bf = 0;
-    EXPECT(mr_ik_solve_frames(ik, 2, tgs, 1, pose, outq, NULL, NULL, &o, NULL, &bf) == MR_ERR_NOT_UNIT && bf == 1,
-           "solve_frames names the bad frame (%zu)", bf);
+    CHECK_MSG(mr_ik_solve_frames(ik, 2, tgs, 1, pose, outq, NULL, NULL, &o, NULL, &bf) == MR_ERR_NOT_UNIT && bf == 1,
+              "solve_frames names the bad frame (%zu)", bf);
     tgs[13] = 1.0;
-    EXPECT(mr_ik_solve_frames(ik, 2, tgs, 3, pose, outq, NULL, NULL, &o, NULL, &bf) == MR_ERR_ARG,
-           "solve_frames: n_base neither 1 nor n_frames");
-    EXPECT(mr_ik_method_from_name("sdls") == MR_IK_SDLS && mr_ik_method_from_name("x") == -1 &&
+    CHECK_MSG(mr_ik_solve_frames(ik, 2, tgs, 3, pose, outq, NULL, NULL, &o, NULL, &bf) == MR_ERR_ARG,
+              "solve_frames: n_base neither 1 nor n_frames");
+    CHECK_MSG(mr_ik_method_from_name("sdls") == MR_IK_SDLS && mr_ik_method_from_name("x") == -1 &&
                mr_ik_method_name(MR_IK_CCD) && !mr_ik_method_name(7),
-           "method names");
+              "method names");
     mr_ik_destroy(ik);
     mr_skel_destroy(s);
 }
@@ -1436,6 +1380,5 @@ int main(void)
     test_influence_blends_the_target_from_the_start();
     test_point_effector_equals_the_tail_effector();
     test_bad_input_gets_a_status();
-    printf("%d passed, %d failed\n", n_pass, n_fail);
-    return n_fail != 0;
+    return CHECK_SUMMARY();
 }

@@ -9,20 +9,8 @@
 #include <stdlib.h>
 #include <string.h>
 
+#include "check.h"
 #include "linalg.h"
-
-static int n_pass, n_fail;
-#define EXPECT(cond, ...)                                                                      \
-    do {                                                                                       \
-        if (cond) {                                                                            \
-            n_pass++;                                                                          \
-        } else {                                                                               \
-            n_fail++;                                                                          \
-            printf("FAIL %s:%d: ", __FILE__, __LINE__);                                        \
-            printf(__VA_ARGS__);                                                               \
-            printf("\n");                                                                      \
-        }                                                                                      \
-    } while (0)
 
 static uint64_t rng_state = 0x1234567887654321ull;
 static double urand(void) /* splitmix64 -> [-1, 1) */
@@ -58,7 +46,7 @@ static void check_svd(size_t m, size_t n, const double *A, const char *what)
 {
     static double U[MAXM * MAXN], S[MAXN], V[MAXN * MAXN], W[MAXM * MAXN + MAXN * MAXN + MAXN];
     mr_status st = mr_lin_svd(m, n, A, U, S, V, W);
-    EXPECT(st == MR_OK, "%s: svd %zux%zu status %d", what, m, n, (int)st);
+    CHECK_MSG(st == MR_OK, "%s: svd %zux%zu status %d", what, m, n, (int)st);
     if (st)
         return;
     check_factors(m, n, A, U, S, V, what);
@@ -81,12 +69,12 @@ static void check_factors(size_t m, size_t n, const double *A, const double *U, 
             R[n * r + c] = s - A[n * r + c];
         }
     double err = maxabs(m * n, R) / scale;
-    EXPECT(err <= TOL_REL, "%s: %zux%zu reconstruction error %g", what, m, n, err);
+    CHECK_MSG(err <= TOL_REL, "%s: %zux%zu reconstruction error %g", what, m, n, err);
     int sorted = 1;
     for (size_t i = 0; i + 1 < k; i++)
         if (S[i] < S[i + 1] || S[i + 1] < 0.0)
             sorted = 0;
-    EXPECT(sorted, "%s: singular values not descending", what);
+    CHECK_MSG(sorted, "%s: singular values not descending", what);
     /* orthonormality of the columns with non-zero singular values */
     size_t r = mr_lin_svd_rank(k, S, 1e-12);
     double eu = 0.0, ev = 0.0;
@@ -103,7 +91,7 @@ static void check_factors(size_t m, size_t n, const double *A, const double *U, 
             if (fabs(sv - want) > ev)
                 ev = fabs(sv - want);
         }
-    EXPECT(eu <= 1e-12 && ev <= 1e-12, "%s: %zux%zu U^tU-I %g V^tV-I %g", what, m, n, eu, ev);
+    CHECK_MSG(eu <= 1e-12 && ev <= 1e-12, "%s: %zux%zu U^tU-I %g V^tV-I %g", what, m, n, eu, ev);
 }
 
 static void test_svd_reconstructs_random_matrices(void)
@@ -145,8 +133,8 @@ static void test_svd_rank_deficient_matrices(void)
         size_t k = m < n ? m : n;
         mr_lin_svd(m, n, A, U, S, V, W);
         size_t rank = mr_lin_svd_rank(k, S, MR_LIN_RCOND);
-        EXPECT(rank == r, "rank-deficient %zux%zu: rank %zu, built with %zu (S[r]=%g)", m, n, rank,
-               r, r < k ? S[r] : 0.0);
+        CHECK_MSG(rank == r, "rank-deficient %zux%zu: rank %zu, built with %zu (S[r]=%g)", m, n, rank,
+                  r, r < k ? S[r] : 0.0);
     }
     /* an exactly zero matrix and a matrix with a zero row */
     memset(A, 0, sizeof(double) * 6 * 7);
@@ -164,15 +152,15 @@ static void test_svd_matches_closed_forms(void)
     double sum = 9.0 + 16.0 + 25.0, prod = 15.0;
     double s1 = sqrt((sum + sqrt(sum * sum - 4.0 * prod * prod)) / 2.0);
     double s2 = prod / s1;
-    EXPECT(fabs(S[0] - s1) < 1e-14 * s1 && fabs(S[1] - s2) < 1e-14 * s1, "2x2 %g %g vs %g %g",
-           S[0], S[1], s1, s2);
+    CHECK_MSG(fabs(S[0] - s1) < 1e-14 * s1 && fabs(S[1] - s2) < 1e-14 * s1, "2x2 %g %g vs %g %g",
+              S[0], S[1], s1, s2);
     /* a diagonal 3x5 with entries spanning 16 orders of magnitude: relative accuracy kept */
     double D[15] = {0}, U3[9], S3[3], V3[15], W3[64];
     D[0] = 1e-8;
     D[5 + 1] = 1.0;
     D[10 + 2] = 1e8;
     mr_lin_svd(3, 5, D, U3, S3, V3, W3);
-    EXPECT(S3[0] == 1e8 && S3[1] == 1.0 && S3[2] == 1e-8, "diagonal %g %g %g", S3[0], S3[1], S3[2]);
+    CHECK_MSG(S3[0] == 1e8 && S3[1] == 1.0 && S3[2] == 1e-8, "diagonal %g %g %g", S3[0], S3[1], S3[2]);
     /* graded matrix: the small singular value of a nearly-straight 2-link arm's Jacobian. J = rows
      * of a 2x2 with sigma_min ~ 1e-9 built as R1 diag(1, 1e-9) R2: relative error of sigma_min
      * stays ~1e-7 or better (the Gram route loses it entirely: 1e-18 is below eps). */
@@ -184,7 +172,7 @@ static void test_svd_matches_closed_forms(void)
     mr_lin_matmul(2, 2, 2, R1, Dg, T);
     mr_lin_matmul(2, 2, 2, T, R2t, G);
     mr_lin_svd(2, 2, G, U, S, V, W);
-    EXPECT(fabs(S[1] - smin) <= 1e-6 * smin, "graded: sigma_min %.17g vs %g", S[1], smin);
+    CHECK_MSG(fabs(S[1] - smin) <= 1e-6 * smin, "graded: sigma_min %.17g vs %g", S[1], smin);
 }
 
 /* Regression: the 3x6 Jacobian of a straight 2-bone chain (two spherical joints, the target on
@@ -197,10 +185,10 @@ static void test_svd_converges_on_a_straight_chain_jacobian(void)
         0.40877431605309122, 0, 0.22669572888193268, 0.20438715802654561, 0, 0.11334786444096634,
         -0.13625810535103039, 0, -1.9784354520605028, -0.068129052675515195, 0, -0.98921772603025138};
     double U[9], S[3], V[18], W[18 + 9 + 3];
-    EXPECT(mr_lin_svd(3, 6, J, U, S, V, W) == MR_OK, "straight-chain Jacobian: SVD converges");
+    CHECK_MSG(mr_lin_svd(3, 6, J, U, S, V, W) == MR_OK, "straight-chain Jacobian: SVD converges");
     check_svd(3, 6, J, "straight-chain Jacobian");
-    EXPECT(mr_lin_svd_rank(3, S, MR_LIN_RCOND) == 2, "straight-chain Jacobian: rank 2 (S %g %g %g)",
-           S[0], S[1], S[2]);
+    CHECK_MSG(mr_lin_svd_rank(3, S, MR_LIN_RCOND) == 2, "straight-chain Jacobian: rank 2 (S %g %g %g)",
+              S[0], S[1], S[2]);
 }
 
 /* mr_lin_svd_warm from the U of a nearby matrix (consecutive IK iterations), of an unrelated one,
@@ -222,18 +210,18 @@ static void test_warm_svd_equals_the_cold_one(void)
                         A0[n * r + c] = A0[c] * (r + 1.0);
             for (size_t i = 0; i < m * n; i++)
                 A1[i] = kind == 1 ? urand() : A0[i] + 1e-2 * urand();
-            EXPECT(mr_lin_svd(m, n, A0, U, S, V, W) == MR_OK, "warm: cold SVD of A0");
+            CHECK_MSG(mr_lin_svd(m, n, A0, U, S, V, W) == MR_OK, "warm: cold SVD of A0");
             mr_status st = mr_lin_svd_warm(m, n, A1, U, S, V, W);
-            EXPECT(st == MR_OK, "warm %zux%zu kind %d: status %d", m, n, kind, (int)st);
+            CHECK_MSG(st == MR_OK, "warm %zux%zu kind %d: status %d", m, n, kind, (int)st);
             check_factors(m, n, A1, U, S, V, kind == 0 ? "warm, nearby" : kind == 1 ? "warm, unrelated" : "warm, from rank 1");
-            EXPECT(mr_lin_svd(m, n, A1, Uc, Sc, Vc, W) == MR_OK, "warm: cold SVD of A1");
+            CHECK_MSG(mr_lin_svd(m, n, A1, Uc, Sc, Vc, W) == MR_OK, "warm: cold SVD of A1");
             double d = 0.0;
             for (size_t i = 0; i < k; i++)
                 d = fmax(d, fabs(S[i] - Sc[i]));
-            EXPECT(d <= TOL_REL * Sc[0], "warm %zux%zu kind %d: singular values differ by %g", m, n, kind, d);
+            CHECK_MSG(d <= TOL_REL * Sc[0], "warm %zux%zu kind %d: singular values differ by %g", m, n, kind, d);
             if (m > n) {
                 int same = memcmp(U, Uc, sizeof(double) * m * k) == 0 && memcmp(V, Vc, sizeof(double) * n * k) == 0;
-                EXPECT(same, "warm %zux%zu: m > n is the cold SVD", m, n);
+                CHECK_MSG(same, "warm %zux%zu: m > n is the cold SVD", m, n);
             }
         }
     }
@@ -258,9 +246,9 @@ static void test_pinv_penrose_conditions(void)
             for (size_t i = 0; i < m * n; i++)
                 A[i] = urand();
         }
-        EXPECT(mr_lin_pinv_work_size(m, n) <= sizeof W / sizeof W[0], "work size");
+        CHECK_MSG(mr_lin_pinv_work_size(m, n) <= sizeof W / sizeof W[0], "work size");
         mr_status st = mr_lin_pinv(m, n, A, MR_LIN_RCOND, Ap, W);
-        EXPECT(st == MR_OK, "pinv status %d", (int)st);
+        CHECK_MSG(st == MR_OK, "pinv status %d", (int)st);
         mr_lin_matmul(m, n, m, A, Ap, AAp);
         mr_lin_matmul(n, m, n, Ap, A, ApA);
         mr_lin_matmul(m, m, n, AAp, A, X);   /* A A+ A */
@@ -280,8 +268,8 @@ static void test_pinv_penrose_conditions(void)
          * matrices of these sizes keep the identities to ~1e-13; 1e-9 allows ill-conditioning
          * (sigma_min ~ 1e-2 for random 18 x 18 blocks) and still fails on any real error. */
         double na = maxabs(m * n, A), np = maxabs(n * m, Ap);
-        EXPECT(e1 <= 1e-9 * na && e2 <= 1e-9 * np && e3 <= 1e-9 && e4 <= 1e-9,
-               "penrose %zux%zu rank %zu: %g %g %g %g", m, n, r, e1, e2, e3, e4);
+        CHECK_MSG(e1 <= 1e-9 * na && e2 <= 1e-9 * np && e3 <= 1e-9 && e4 <= 1e-9,
+                  "penrose %zux%zu rank %zu: %g %g %g %g", m, n, r, e1, e2, e3, e4);
     }
 }
 
@@ -301,12 +289,12 @@ static void test_damped_apply_matches_cholesky_normal_equations(void)
             mr_lin_svd(m, n, A, U, S, V, W);
             mr_lin_damped_apply(m, n, m, U, S, V, lambdas[l], b, x1);
             mr_status st = mr_lin_dls_solve(m, n, A, lambdas[l], b, x2, Wd);
-            EXPECT(st == MR_OK, "dls status");
+            CHECK_MSG(st == MR_OK, "dls status");
             double e = 0.0, nx = maxabs(n, x1);
             for (size_t c = 0; c < n; c++)
                 e = fmax(e, fabs(x1[c] - x2[c]));
-            EXPECT(e <= 1e-10 * (1.0 + nx), "damped %zux%zu lambda %g: svd vs cholesky %g", m, n,
-                   lambdas[l], e);
+            CHECK_MSG(e <= 1e-10 * (1.0 + nx), "damped %zux%zu lambda %g: svd vs cholesky %g", m, n,
+                      lambdas[l], e);
             /* normal equations of argmin |Ax-b|^2 + l^2|x|^2: A^t(Ax - b) + l^2 x = 0 */
             double r[18], g[60];
             mr_lin_matvec(m, n, A, x1, r);
@@ -316,7 +304,7 @@ static void test_damped_apply_matches_cholesky_normal_equations(void)
             double eg = 0.0;
             for (size_t c = 0; c < n; c++)
                 eg = fmax(eg, fabs(g[c] + lambdas[l] * lambdas[l] * x1[c]));
-            EXPECT(eg <= 1e-11, "damped normal equations %g", eg);
+            CHECK_MSG(eg <= 1e-11, "damped normal equations %g", eg);
         }
 }
 
@@ -334,7 +322,7 @@ static void test_pinv_apply_solves_least_squares(void)
     for (size_t i = 0; i < 9; i++)
         r[i] -= b[i];
     mr_lin_matvec_t(9, 4, A, r, g);
-    EXPECT(maxabs(4, g) < 1e-13, "least squares normal equations %g", maxabs(4, g));
+    CHECK_MSG(maxabs(4, g) < 1e-13, "least squares normal equations %g", maxabs(4, g));
 }
 
 static void test_cholesky_solves_spd_systems(void)
@@ -351,25 +339,25 @@ static void test_cholesky_solves_spd_systems(void)
         }
     for (size_t i = 0; i < 6; i++)
         b[i] = urand();
-    EXPECT(mr_lin_cholesky(6, A, L) == MR_OK, "cholesky of SPD");
+    CHECK_MSG(mr_lin_cholesky(6, A, L) == MR_OK, "cholesky of SPD");
     mr_lin_cholesky_solve(6, L, b, x);
     mr_lin_matvec(6, 6, A, x, r);
     for (size_t i = 0; i < 6; i++)
         r[i] -= b[i];
-    EXPECT(maxabs(6, r) < 1e-12, "cholesky residual %g", maxabs(6, r));
+    CHECK_MSG(maxabs(6, r) < 1e-12, "cholesky residual %g", maxabs(6, r));
     double Z[4] = {1.0, 2.0, 2.0, 4.0}; /* singular */
-    EXPECT(mr_lin_cholesky(2, Z, L) == MR_ERR_SINGULAR, "singular -> MR_ERR_SINGULAR");
+    CHECK_MSG(mr_lin_cholesky(2, Z, L) == MR_ERR_SINGULAR, "singular -> MR_ERR_SINGULAR");
 }
 
 static void test_bad_input_gets_a_status(void)
 {
     double A[6] = {1, 2, 3, 4, NAN, 6}, U[6], S[2], V[6], W[32];
-    EXPECT(mr_lin_svd(2, 3, A, U, S, V, W) == MR_ERR_NONFINITE, "NaN -> MR_ERR_NONFINITE");
+    CHECK_MSG(mr_lin_svd(2, 3, A, U, S, V, W) == MR_ERR_NONFINITE, "NaN -> MR_ERR_NONFINITE");
     A[4] = INFINITY;
-    EXPECT(mr_lin_svd(2, 3, A, U, S, V, W) == MR_ERR_NONFINITE, "inf -> MR_ERR_NONFINITE");
-    EXPECT(mr_lin_svd(0, 3, A, U, S, V, W) == MR_ERR_ARG, "m = 0 -> MR_ERR_ARG");
-    EXPECT(mr_lin_svd(2, 3, NULL, U, S, V, W) == MR_ERR_ARG, "NULL -> MR_ERR_ARG");
-    EXPECT(mr_lin_pinv(2, 3, A, -1.0, U, W) == MR_ERR_ARG, "negative rcond -> MR_ERR_ARG");
+    CHECK_MSG(mr_lin_svd(2, 3, A, U, S, V, W) == MR_ERR_NONFINITE, "inf -> MR_ERR_NONFINITE");
+    CHECK_MSG(mr_lin_svd(0, 3, A, U, S, V, W) == MR_ERR_ARG, "m = 0 -> MR_ERR_ARG");
+    CHECK_MSG(mr_lin_svd(2, 3, NULL, U, S, V, W) == MR_ERR_ARG, "NULL -> MR_ERR_ARG");
+    CHECK_MSG(mr_lin_pinv(2, 3, A, -1.0, U, W) == MR_ERR_ARG, "negative rcond -> MR_ERR_ARG");
 }
 
 int main(void)
@@ -384,6 +372,5 @@ int main(void)
     test_pinv_apply_solves_least_squares();
     test_cholesky_solves_spd_systems();
     test_bad_input_gets_a_status();
-    printf("%d passed, %d failed\n", n_pass, n_fail);
-    return n_fail != 0;
+    return CHECK_SUMMARY();
 }

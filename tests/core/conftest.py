@@ -48,3 +48,49 @@ def marey():
 @pytest.fixture(scope="session")
 def repo_root():
     return ROOT
+
+
+def ticks_inside(call, tries=10):
+    """Counts of another thread's Python ticks that land in the middle 60 % of `call()`'s
+    duration, one count per try (stops at the first non-zero count).
+
+    The ticking thread timestamps each tick while it holds the GIL. A tick in the middle 60 % of
+    the call is impossible unless the call released the GIL: while C code holds it no other
+    thread runs Python at all, and a thread switch between bytecodes just before or after the
+    call only gives ticks near its ends (the waiting thread may run for a whole switch interval
+    after the call returns, which is why a plain "did the counter move" check cannot fail).
+    Once the call releases the GIL the waiting thread takes it at once and ticks throughout.
+    Several tries because on a loaded machine the ticking thread may get no core at first.
+    Use: `assert max(ticks_inside(call)) > 0`."""
+    import threading
+    import time
+
+    ticks = []
+    stop = threading.Event()
+
+    def count():
+        while not stop.is_set():
+            ticks.append(time.perf_counter())
+
+    th = threading.Thread(target=count)
+    th.start()
+    inside = []
+    try:
+        for _ in range(tries):
+            start = time.perf_counter()
+            call()
+            end = time.perf_counter()
+            lo, hi = start + 0.2 * (end - start), end - 0.2 * (end - start)
+            inside.append(sum(lo < t < hi for t in list(ticks)))
+            if inside[-1]:
+                break
+    finally:
+        stop.set()
+        th.join()
+    return inside
+
+
+@pytest.fixture(scope="session")
+def gil_ticks():
+    """conftest.ticks_inside as a fixture, for tests that check a call releases the GIL."""
+    return ticks_inside

@@ -4,8 +4,6 @@ C-contiguous float64 buffer (array('d'), memoryview, numpy) and an optional out=
 wrong dtypes, shapes, non-contiguous inputs, read-only or wrongly sized out buffers, and overlaps.
 """
 import math
-import threading
-import time
 from array import array
 
 import numpy as np
@@ -183,36 +181,12 @@ def gil_cases():
                                   "quat_to_matrix_batch", "matrix_to_quat_batch",
                                   "quat_make_continuous", "euler_track_to_quat",
                                   "quat_track_to_euler", "track_eval", "quat_track_eval"])
-def test_batch_releases_the_gil(name, gil_cases):
-    """Another thread runs Python *during* a long batch call. Its ticks are timestamped while it
-    holds the GIL; a tick in the middle 60% of a call's duration is impossible unless the call
-    released the GIL: while the GIL is held in C no other thread runs Python at all, and a switch
-    between bytecodes just before or after the call only gives ticks near its ends. Once the
-    call releases the GIL, the waiting thread takes it at once and ticks throughout."""
+def test_batch_releases_the_gil(name, gil_cases, gil_ticks):
+    """Another thread runs Python *during* a long batch call: a tick in the middle 60% of the
+    call is only possible if the call released the GIL (conftest.ticks_inside says why)."""
     call = gil_cases[name]
     call()  # warm-up (page in the output)
-    ticks = []
-    stop = threading.Event()
-
-    def count():
-        while not stop.is_set():
-            ticks.append(time.perf_counter())
-
-    th = threading.Thread(target=count)
-    th.start()
-    inside = []
-    try:
-        for _ in range(10):  # on a loaded machine the ticking thread may get no core at first
-            start = time.perf_counter()
-            call()
-            end = time.perf_counter()
-            lo, hi = start + 0.2 * (end - start), end - 0.2 * (end - start)
-            inside.append(sum(lo < t < hi for t in list(ticks)))
-            if inside[-1]:
-                break
-    finally:
-        stop.set()
-        th.join()
+    inside = gil_ticks(call)
     assert max(inside) > 0, inside
 
 

@@ -3,7 +3,6 @@
 solve_frames calls including every error path; the GIL is released by solve_frames and a
 concurrent call on the same Skeleton raises RuntimeError instead of racing."""
 import gc
-import os
 import sys
 import threading
 import time
@@ -16,14 +15,7 @@ import pytest
 import _marey
 import test_skeleton_api as api
 import test_skeleton_oracle as O
-
-# Growth allowed over the measured loops: after a warm-up every call frees what it allocates,
-# so the only growth is allocator noise (free lists, tracemalloc's own frames): 64 KiB of Python
-# memory and 2 MiB of resident memory. A leak of one 80-byte block per call over 2000 calls is
-# 160 KB, a leaked mr_ik workspace per call many MB: both fail.
-PY_GROWTH = 64 * 1024
-RSS_GROWTH = 2 * 1024 * 1024
-
+from leakcheck import OBJECT_SLACK, PY_GROWTH, RSS_GROWTH, SKELETON_OBJECT_SLACK, rss
 
 def chain_skeleton(n=6):
     parents, rest, lengths = O.chain(n)
@@ -31,11 +23,6 @@ def chain_skeleton(n=6):
     for b in range(n):
         sk.set_joint(b, "spherical")
     return sk
-
-
-def rss():
-    with open(f"/proc/{os.getpid()}/statm") as f:
-        return int(f.read().split()[1]) * os.sysconf("SC_PAGE_SIZE")
 
 
 def exercise(sk, rounds):
@@ -76,7 +63,7 @@ def test_many_solves_and_batches_leak_nothing():
     after = tracemalloc.get_traced_memory()[0]
     tracemalloc.stop()
     assert after - before < PY_GROWTH, after - before
-    assert len(gc.get_objects()) - objects < 50
+    assert len(gc.get_objects()) - objects < OBJECT_SLACK
     assert rss() - mem0 < RSS_GROWTH
 
 
@@ -94,7 +81,7 @@ def test_error_paths_leak_nothing_and_release_every_buffer():
     after = tracemalloc.get_traced_memory()[0]
     tracemalloc.stop()
     assert after - before < PY_GROWTH, after - before
-    assert len(gc.get_objects()) - objects < 50
+    assert len(gc.get_objects()) - objects < OBJECT_SLACK
 
 
 def test_buffers_are_released_after_errors():
@@ -139,10 +126,21 @@ def test_skeletons_are_freed():
         sk.solve([{"bone": 4}], np.array([0, 3, 1, 1, 0, 0, 0, 0, 0, 0.0]))
     del sk
     gc.collect()
-    assert len(gc.get_objects()) - before < 20
+    assert len(gc.get_objects()) - before < SKELETON_OBJECT_SLACK
 
 
 # --- threads ----------------------------------------------------------------------------------
+
+def reachable_target(sk, bone):
+    """A target for `bone`'s tail that a bent pose of the chain reaches: every joint turned
+    0.2 rad about x (the same construction as test_skeleton_api.targets_for)."""
+    pose = np.asarray(sk.rest_pose(), dtype=float).reshape(-1, 10)
+    pose[:, 3:7] = [np.cos(0.1), np.sin(0.1), 0.0, 0.0]
+    t = np.zeros(10)
+    t[0:3] = np.asarray(sk.tails(pose.ravel())).reshape(-1, 3)[bone]
+    t[3] = 1.0
+    return t
+
 
 def long_batch(n=30, frames=3000):
     sk = chain_skeleton(n)
@@ -153,27 +151,13 @@ def long_batch(n=30, frames=3000):
     return sk, t.ravel()
 
 
-def test_solve_frames_releases_the_gil():
+def test_solve_frames_releases_the_gil(gil_ticks):
+    # A tick of another thread in the middle 60 % of the batch is only possible if solve_frames
+    # released the GIL (conftest.ticks_inside says why).
     sk, targets = long_batch()
-    ticks = [0]
-    done = threading.Event()
-
-    def count():
-        while not done.is_set():
-            ticks[0] += 1
-
-    th = threading.Thread(target=count)
-    th.start()
-    try:
-        time.sleep(0.01)
-        start = ticks[0]
-        sk.solve_frames([{"bone": sk.n_bones - 1}], targets, sk.rest_pose(), max_iter=20)
-        during = ticks[0] - start
-    finally:
-        done.set()
-        th.join()
-    # Pure-Python counting only advances while the batch runs if the GIL was released.
-    assert during > 1000, during
+    inside = gil_ticks(lambda: sk.solve_frames([{"bone": sk.n_bones - 1}], targets,
+                                               sk.rest_pose(), max_iter=20))
+    assert max(inside) > 0, inside
 
 
 def test_concurrent_call_on_the_same_skeleton_raises_runtime_error():
@@ -201,8 +185,12 @@ def test_concurrent_call_on_the_same_skeleton_raises_runtime_error():
     assert results and results[0]["frames"] == len(targets) // 10
     assert errors, "no concurrent call was refused (the batch may have finished too fast)"
     assert all(e.startswith("Skeleton.") and "another thread" in e for e in errors), errors
-    # After the batch the Skeleton works again.
-    assert sk.solve([{"bone": 3}], t1).iterations >= 0
+    # After the batch the Skeleton works again: it solves a reachable target to tolerance.
+    reach = reachable_target(sk, 3)
+    r = sk.solve([{"bone": 3}], reach)
+    assert r.converged and r.position_error <= api.SOLVE_TOL, r
+    tip = np.asarray(sk.tails(r.pose)).reshape(-1, 3)[3]
+    assert np.linalg.norm(tip - reach[:3]) <= api.SOLVE_TOL
 
 
 def test_two_skeletons_solve_in_parallel_threads_with_identical_results():

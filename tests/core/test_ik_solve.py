@@ -15,6 +15,11 @@ from scipy.spatial.transform import Rotation
 import _marey
 import test_skeleton_oracle as O
 
+# The solver's convergence tolerance: the default tol of solve()/solve_frames() in
+# addon/_marey.pyi (position error, scene units), passed explicitly where the tests depend on it.
+# A converged solve is within it by definition, so the tests check converged <=> error <= TOL
+# with the error measured by the numpy oracle. 1e-5 of a unit-length bone is far below what an
+# animator sees and well above the float64 rounding of the FK chain (~1e-15 per bone).
 TOL = 1e-5
 # Success rates each method must reach on random reachable position goals from the rest pose
 # (measured on chains of 2-30 bones and random trees: pinv/dls/sdls/ccd reach ~100 %, the

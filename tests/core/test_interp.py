@@ -13,17 +13,9 @@ from hypothesis import strategies as st
 from scipy.interpolate import CubicHermiteSpline
 
 import _marey as mr
+from strategies import finite, unit_quats
 
-finite = st.floats(-1.0, 1.0, allow_nan=False, allow_infinity=False)
 unit_t = st.floats(0.0, 1.0)
-
-
-@st.composite
-def unit_quats(draw):
-    q = np.array([draw(finite) for _ in range(4)])
-    n = np.linalg.norm(q)
-    assume(n > 0.1)
-    return tuple(q / n)
 
 
 def same_rotation(q1, q2, tol):

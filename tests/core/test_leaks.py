@@ -19,12 +19,11 @@ import numpy as np
 import pytest
 
 import _marey as mr
+from leakcheck import BYTES_SLACK, OBJECT_SLACK
 from test_errors import CASES
 
 ITERATIONS = 10_000
 TRACED_ITERATIONS = 2_000  # under tracemalloc, which makes each allocation several times slower
-OBJECT_SLACK = 50      # GC-tracked objects
-BYTES_SLACK = 8_192    # ~4 bytes per traced round: the smallest leak (a 16-byte block) is 32 kB
 
 Q = (0.5, 0.5, 0.5, 0.5)
 Q1 = (math.cos(0.4), 0.0, math.sin(0.4), 0.0)

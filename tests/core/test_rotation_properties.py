@@ -12,13 +12,17 @@ from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
 import _marey as mr
+from strategies import finite, unit_quats
 
 ORDERS = tuple(mr.EULER_ORDERS)
 TAIT_BRYAN = ORDERS[:6]
 PROPER = ORDERS[6:]
 
 # Round trips go through a few dozen flops on values of size 1: 1e-9 leaves three orders of
-# magnitude of room above double rounding while still catching any wrong sign or index.
+# magnitude of room above double rounding while still catching any wrong sign or index. The
+# Euler round trips (matrix/quat -> Euler -> matrix/quat, with and without compat, at gimbal
+# lock too) and the compat distance comparisons use it as well: their worst error over 3000
+# random quaternions x 12 orders was 1.7e-15 (measured 2026-12-15).
 TOL = 1e-9
 # Euler angles recovered by atan2 lose precision near gimbal lock (the derivative of the angle
 # with respect to the matrix entries grows like 1/cos(middle)); the strategies below keep the
@@ -29,15 +33,6 @@ GAP = 1e-3
 # (still 4x the profile per property overall), to keep the suite fast on a shared machine.
 per_order = settings(max_examples=max(10, settings.default.max_examples // 3))
 
-finite = st.floats(-1.0, 1.0, allow_nan=False, allow_infinity=False)
-
-
-@st.composite
-def unit_quats(draw):
-    q = np.array([draw(finite) for _ in range(4)])
-    n = np.linalg.norm(q)
-    assume(n > 0.1)
-    return tuple(q / n)
 
 
 @st.composite
@@ -205,7 +200,7 @@ def test_quat_angle_is_geodesic_angle():
     b = mr.axis_angle_to_quat((0, 0, 1), 1.0)
     assert mr.quat_angle(a, b) == pytest.approx(0.7, abs=TOL)
     # q and -q are the same rotation: the angle is 0, not 2 pi.
-    assert mr.quat_angle(a, tuple(-x for x in a)) == pytest.approx(0.0, abs=1e-7)
+    assert mr.quat_angle(a, tuple(-x for x in a)) == pytest.approx(0.0, abs=TOL)
 
 
 # --- Euler angles, all 12 orders ----------------------------------------------------------
@@ -216,9 +211,9 @@ def test_quat_angle_is_geodesic_angle():
 def test_matrix_to_euler_to_matrix_round_trips(order, q):
     m = mr.quat_to_matrix(q)
     e = mr.matrix_to_euler(m, order)
-    assert np.allclose(mr.euler_to_matrix(e, order), m, atol=1e-8, rtol=0)
+    assert np.allclose(mr.euler_to_matrix(e, order), m, atol=TOL, rtol=0)
     e2 = mr.quat_to_euler(q, order)
-    assert same_rotation(mr.euler_to_quat(e2, order), q, tol=1e-8)
+    assert same_rotation(mr.euler_to_quat(e2, order), q, tol=TOL)
 
 
 @pytest.mark.parametrize("order", ORDERS)
@@ -249,7 +244,7 @@ def test_euler_compat_with_itself_returns_the_same_angles(order, angles):
     assume(middle_gap(angles, order) > GAP)
     m = mr.euler_to_matrix(angles, order)
     back = mr.matrix_to_euler(m, order, compat=angles)
-    assert np.allclose(back, angles, atol=1e-6, rtol=0)
+    assert np.allclose(back, angles, atol=TOL / GAP, rtol=0)
 
 
 @pytest.mark.parametrize("order", ORDERS)
@@ -258,12 +253,12 @@ def test_euler_compat_with_itself_returns_the_same_angles(order, angles):
 def test_compatible_euler_is_same_rotation_and_no_farther(order, q, compat):
     plain = mr.quat_to_euler(q, order)
     near = mr.quat_to_euler(q, order, compat=compat)
-    assert same_rotation(mr.euler_to_quat(near, order), q, tol=1e-7)
-    assert l1(near, compat) <= l1(plain, compat) + 1e-9
+    assert same_rotation(mr.euler_to_quat(near, order), q, tol=TOL)
+    assert l1(near, compat) <= l1(plain, compat) + TOL
     m = mr.quat_to_matrix(q)
     near_m = mr.matrix_to_euler(m, order, compat=compat)
-    assert np.allclose(mr.euler_to_matrix(near_m, order), m, atol=1e-7, rtol=0)
-    assert l1(near_m, compat) <= l1(mr.matrix_to_euler(m, order), compat) + 1e-9
+    assert np.allclose(mr.euler_to_matrix(near_m, order), m, atol=TOL, rtol=0)
+    assert l1(near_m, compat) <= l1(mr.matrix_to_euler(m, order), compat) + TOL
 
 
 @pytest.mark.parametrize("order", ORDERS)
@@ -272,8 +267,8 @@ def test_compatible_euler_is_same_rotation_and_no_farther(order, q, compat):
 def test_euler_compatible_keeps_the_rotation(order, angles, compat):
     near = mr.euler_compatible(angles, order, compat)
     assert np.allclose(mr.euler_to_matrix(near, order), mr.euler_to_matrix(angles, order),
-                       atol=1e-8, rtol=0)
-    assert l1(near, compat) <= l1(angles, compat) + 1e-9
+                       atol=TOL, rtol=0)
+    assert l1(near, compat) <= l1(angles, compat) + TOL
 
 
 def test_compat_solves_the_seed_non_uniqueness():
@@ -286,7 +281,7 @@ def test_compat_solves_the_seed_non_uniqueness():
     assert np.allclose(mr.euler_to_matrix((math.pi, math.pi, math.pi), "XYZ"), ident, atol=TOL)
     assert np.allclose(mr.matrix_to_euler(ident, "XYZ"), (0, 0, 0), atol=TOL)
     near = mr.matrix_to_euler(ident, "XYZ", compat=(3.1, 3.1, 3.1))
-    assert np.allclose(near, (math.pi, math.pi, math.pi), atol=1e-9)
+    assert np.allclose(near, (math.pi, math.pi, math.pi), atol=TOL)
 
 
 @pytest.mark.parametrize("order", TAIT_BRYAN)
@@ -295,7 +290,7 @@ def test_gimbal_lock_is_reported_and_still_reconstructs(order):
     m = mr.euler_to_matrix(angles, order)
     e, locked = mr.matrix_to_euler_info(m, order)
     assert locked is True
-    assert np.allclose(mr.euler_to_matrix(e, order), m, atol=1e-8)
+    assert np.allclose(mr.euler_to_matrix(e, order), m, atol=TOL)
     e, locked = mr.matrix_to_euler_info(mr.euler_to_matrix((0.4, 0.3, -0.7), order), order)
     assert locked is False
 
@@ -306,7 +301,7 @@ def test_gimbal_lock_of_proper_orders_is_reported(order):
         m = mr.euler_to_matrix((0.4, b, -0.7), order)
         e, locked = mr.matrix_to_euler_info(m, order)
         assert locked is True
-        assert np.allclose(mr.euler_to_matrix(e, order), m, atol=1e-8)
+        assert np.allclose(mr.euler_to_matrix(e, order), m, atol=TOL)
 
 
 def test_euler_orders_constant_lists_the_twelve_orders():

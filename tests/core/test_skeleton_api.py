@@ -15,6 +15,7 @@ import _marey
 from test_skeleton_oracle import chain, identity_pose
 
 N = 4
+SOLVE_TOL = 1e-5  # solve()/solve_frames() default tol (addon/_marey.pyi): converged means within it
 
 
 def make_chain(n=N, **kw):
@@ -163,9 +164,17 @@ def test_solve_frames_returns_summary_and_fills_out_and_stats(sk):
     assert set(s) == {"frames", "converged", "max_position_error", "max_orientation_error",
                       "mean_iterations", "out"}
     assert s["frames"] == 5 and s["out"] is out
-    assert 0 <= s["converged"] <= 5
+    # The target is reachable (targets_for bends the chain to it), so every frame converges:
+    # flag 1, position error within the solve's tol, and the solved tip really is on the target
+    # (measured independently through tails(), not from the solver's own report).
+    assert s["converged"] == 5
     assert np.allclose(out.reshape(5, N, 4), out_pose.reshape(5, N, 10)[:, :, 3:7])
-    assert np.all(stats.reshape(5, 4)[:, 0] >= 0)
+    st = stats.reshape(5, 4)
+    assert np.all(st[:, 0] == 1.0), st
+    assert np.all(st[:, 2] <= SOLVE_TOL) and s["max_position_error"] <= SOLVE_TOL, st
+    for f in range(5):
+        tip = np.asarray(sk.tails(out_pose.reshape(5, N * 10)[f])).reshape(-1, 3)[3]
+        assert np.linalg.norm(tip - t[f, :3]) <= SOLVE_TOL
 
 
 def test_solve_frames_makes_out_when_none(sk):

@@ -88,7 +88,30 @@ def test_every_stub_method_accepts_the_stub_keywords_and_defaults(name):
     positional = [a.arg for a in fn.args.args[1:]][:len(args)]
     for p in positional:
         kwargs.pop(p, None)
-    getattr(sk, name)(*args, **kwargs)
+    with_defaults = getattr(sk, name)(*args, **kwargs)
+    # The stub's defaults are the real ones: spelling them out changes nothing, neither the
+    # result nor the Skeleton's state (a fresh Skeleton, since set_joint changes it).
+    sk2 = skeleton()
+    without = getattr(sk2, name)(*required_args(sk2)[name])
+    assert same_result(with_defaults, without), (name, kwargs, with_defaults, without)
+    assert sk.dofs() == sk2.dofs() and sk.n_dofs == sk2.n_dofs
+
+
+def same_result(a, b):
+    """Equal values: buffers elementwise, dicts and SolveResults field by field, except that
+    a dict's freshly made 'out' buffer is compared by content."""
+    if isinstance(a, dict) and isinstance(b, dict):
+        return a.keys() == b.keys() and all(same_result(a[k], b[k]) for k in a)
+    if type(a).__name__ == "SolveResult":
+        fields = annotated(stub_class("SolveResult"))
+        return type(b) is type(a) and all(same_result(getattr(a, f), getattr(b, f))
+                                          for f in fields)
+    if isinstance(a, (tuple, list)) and isinstance(b, (tuple, list)):
+        return len(a) == len(b) and all(same_result(x, y) for x, y in zip(a, b))
+    if a is None or isinstance(a, (bool, int, float, str)):
+        return a == b
+    x, y = np.asarray(a), np.asarray(b)
+    return x.shape == y.shape and np.array_equal(x, y)
 
 
 def test_constructor_accepts_the_stub_keywords_and_defaults():

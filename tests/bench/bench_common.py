@@ -1,0 +1,42 @@
+# SPDX-License-Identifier: GPL-3.0-or-later
+"""Scene helpers shared by the Blender benchmarks (bench_bake.py, bench_curves.py): the
+repository's add-on registered in this Blender, an empty scene, an armature, an empty."""
+import os
+import sys
+
+import bpy
+
+REPO = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+
+
+def load_addon():
+    """Register the repository's add-on (as the package 'addon') in this Blender."""
+    if REPO not in sys.path:
+        sys.path.insert(0, REPO)
+    import addon
+    if not hasattr(bpy.types, "MAREY_OT_bake_ik"):
+        addon.register()
+    return addon
+
+
+def fresh():
+    """An empty scene (factory settings), as each timed run starts from."""
+    bpy.ops.wm.read_homefile(use_empty=True, use_factory_startup=True)
+
+
+def new_armature(name):
+    """An armature object without bones, linked to the scene, active and selected."""
+    arm = bpy.data.armatures.new(name)
+    obj = bpy.data.objects.new(name, arm)
+    bpy.context.scene.collection.objects.link(obj)
+    bpy.context.view_layer.objects.active = obj
+    obj.select_set(True)
+    return obj
+
+
+def add_empty(name, loc=(0.0, 0.0, 0.0)):
+    """An empty object at `loc`, linked to the scene."""
+    e = bpy.data.objects.new(name, None)
+    bpy.context.scene.collection.objects.link(e)
+    e.location = loc
+    return e
