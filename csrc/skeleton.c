@@ -596,8 +596,10 @@ mr_status mr_skel_create(const mr_skel_def *def, mr_skel **out, size_t *bad_bone
             return MR_ERR_RANGE;
         }
         if (!is_rigid(def->rest + 16 * i)) {
+            /* scale, shear, a reflection or a projective last row: the matrix is not a rigid
+             * rotation (plus translation), which MR_ERR_NOT_ROTATION names (marey.h) */
             set_bad(bad_bone, i);
-            return MR_ERR_NOT_UNIT;
+            return MR_ERR_NOT_ROTATION;
         }
         if (def->flags && (def->flags[i] & ~(unsigned)MR_BONE_FLAGS_ALL)) {
             set_bad(bad_bone, i);

@@ -155,7 +155,10 @@ typedef struct mr_dof {
 } mr_dof;
 
 /* Build a skeleton. On failure returns the status, writes nothing to *out, and the index of the
- * first bad bone to *bad_bone (if not NULL; (size_t)-1 when the problem is not one bone's).
+ * first bad bone to *bad_bone (if not NULL; (size_t)-1 when the problem is not one bone's):
+ * MR_ERR_ARG (NULL, no bones, unknown flag or inherit mode), MR_ERR_TOPOLOGY (a parent not before
+ * its child), MR_ERR_NONFINITE (rest or length), MR_ERR_ZERO / MR_ERR_RANGE (zero / negative
+ * length), MR_ERR_NOT_ROTATION (a rest matrix that is not rigid within MR_RIGID_EPS), MR_ERR_NOMEM.
  * Every bone starts as a fixed joint (no DOF). */
 mr_status mr_skel_create(const mr_skel_def *def, mr_skel **out, size_t *bad_bone);
 void mr_skel_destroy(mr_skel *s); /* NULL is fine */

@@ -12,7 +12,7 @@ import pytest
 from mathutils import Quaternion, Vector
 
 from test_rig_builders import add_empty, add_ik, chain_rig, edit_bones, key_location, new_armature
-from test_compare_ik import PLANE_TOL_DEG, _angle_deg, _arm_scene, _plane_normal, _pole_miss_deg
+from test_compare_ik import PLANE_TOL_DEG, _angle_deg, _arm_scene, _plane_normal
 from tolerances import TIP_REL_TOL
 
 # Orientation goals: the solver's tolerance is 1e-7 of the chain (in radians for orientations);

@@ -4,7 +4,6 @@ window_manager.progress_*, errors as reports (never a traceback) with nothing ch
 sidebar panel and its defaults, compare_ik's CSV and summary, explicit bone goals."""
 import csv
 import json
-import math
 
 import bpy
 import pytest

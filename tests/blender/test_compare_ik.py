@@ -9,10 +9,9 @@ import math
 
 import bpy
 import pytest
-from mathutils import Vector
 
-from test_rig_builders import add_empty, add_ik, chain_rig, edit_bones, key_location, new_armature
 from quat_oracle import qangle
+from test_rig_builders import add_empty, add_ik, edit_bones, key_location, new_armature
 from tolerances import TIP_REL_TOL
 
 # "Within a few degrees" (issue #4). Where the answer is unique, marey and Blender's IK differ

@@ -5,7 +5,9 @@
  *   CHECK(cond)                 cond must hold
  *   CHECK_NEAR(x, y, tol)       |x - y| <= tol (NaN never passes)
  *   CHECK_STATUS(expr, status)  expr (an mr_status) equals status
+ *   CHECK_MSG(cond, fmt, ...)   cond must hold; the failure line is the caller's printf message
  *   CHECK_SUMMARY()             prints exactly "N passed, N failed" and returns the exit code
+ *   check_quat_diff(q, p)       max |q[i] - p[i]| of two quaternions (a helper for CHECK)
  *
  * Each failure prints file:line and the values; counting goes on, so one run lists every failure.
  * The counters are static: include this header in exactly one translation unit per test program.
@@ -66,6 +68,16 @@ static long check_failed_ = 0;
             fputc('\n', stderr);                                                            \
         }                                                                                   \
     } while (0)
+
+/* max_i |q[i] - p[i]| of two quaternions (component-wise, no sign folding), for CHECK(... <= tol).
+ * fmax drops a NaN difference, so pair it with a finiteness check where NaN can occur. */
+static inline double check_quat_diff(const double q[4], const double p[4])
+{
+    double d = 0.0;
+    for (int i = 0; i < 4; i++)
+        d = fmax(d, fabs(q[i] - p[i]));
+    return d;
+}
 
 #define CHECK_SUMMARY()                                                                     \
     (printf("%ld passed, %ld failed\n", check_passed_, check_failed_),                     \

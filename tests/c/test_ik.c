@@ -151,6 +151,17 @@ static int pose_finite(size_t n, const double *pose)
     return 1;
 }
 
+/* The IK workspace of one default goal (position of `bone`'s tail, the chain to the root), the
+ * goal itself in *goal; NULL if mr_ik_create fails. */
+static mr_ik *ik_for_tip(const mr_skel *s, int bone, mr_ik_goal *goal)
+{
+    *goal = mr_ik_goal_default();
+    goal->bone = bone;
+    mr_ik *ik = NULL;
+    mr_ik_create(s, 1, goal, &ik, NULL);
+    return ik;
+}
+
 /* Targets for goals from FK of `pose`: tail (or head) position and orientation of each goal bone. */
 static void targets_from_pose(const mr_skel *s, const double *pose, size_t G, const mr_ik_goal *goals,
                               double *targets)
@@ -461,10 +472,8 @@ static void test_limits_never_violated_after_a_solve(void)
         mr_status st = mr_skel_set_joint(s, (size_t)b, js[b]);
         CHECK_MSG(st == MR_OK, "set_joint %d: %s", b, mr_status_str(st));
     }
-    mr_ik_goal goal = mr_ik_goal_default();
-    goal.bone = 4;
-    mr_ik *ik = NULL;
-    mr_ik_create(s, 1, &goal, &ik, NULL);
+    mr_ik_goal goal;
+    mr_ik *ik = ik_for_tip(s, 4, &goal);
     int violations = 0, improved = 0, trials = 0;
     for (int mi = 0; mi < MR_IK_METHOD_COUNT; mi++) {
         mr_ik_opts o = mr_ik_opts_default();
@@ -592,10 +601,8 @@ static void test_preferred_pose_pulls_the_redundant_dofs(void)
     /* a 6-joint chain reaching a point has 15 redundant DOFs: with prefer = the pose that made the
      * target, the solution ends closer to that pose than without, in most trials */
     mr_skel *s = build_chain(6, NULL);
-    mr_ik_goal goal = mr_ik_goal_default();
-    goal.bone = 5;
-    mr_ik *ik = NULL;
-    mr_ik_create(s, 1, &goal, &ik, NULL);
+    mr_ik_goal goal;
+    mr_ik *ik = ik_for_tip(s, 5, &goal);
     int closer = 0, conv = 0, trials = 20;
     for (int t = 0; t < trials; t++) {
         double truth[60], start[60], a[60], b[60], tg[10];
@@ -647,10 +654,8 @@ static void test_unreachable_targets_end_pointing_at_the_target(void)
 {
     for (int mi = 0; mi < MR_IK_METHOD_COUNT; mi++) {
         mr_skel *s = build_chain(4, NULL);
-        mr_ik_goal goal = mr_ik_goal_default();
-        goal.bone = 3;
-        mr_ik *ik = NULL;
-        mr_ik_create(s, 1, &goal, &ik, NULL);
+        mr_ik_goal goal;
+        mr_ik *ik = ik_for_tip(s, 3, &goal);
         mr_ik_opts o = mr_ik_opts_default();
         o.method = mi;
         o.max_iter = mi >= MR_IK_TRANSPOSE ? 2000 : 300;
@@ -686,10 +691,8 @@ static void test_singular_straight_chain_stays_finite_without_jumps(void)
 {
     for (int mi = 0; mi < MR_IK_METHOD_COUNT; mi++) {
         mr_skel *s = fx_chain(3, 0.0);
-        mr_ik_goal goal = mr_ik_goal_default();
-        goal.bone = 2;
-        mr_ik *ik = NULL;
-        mr_ik_create(s, 1, &goal, &ik, NULL);
+        mr_ik_goal goal;
+        mr_ik *ik = ik_for_tip(s, 2, &goal);
         mr_ik_opts o = mr_ik_opts_default();
         o.method = mi;
         o.max_iter = 500;
@@ -738,10 +741,8 @@ static void test_singular_straight_chain_stays_finite_without_jumps(void)
 static void test_newton_methods_converge_at_a_near_singular_target(void)
 {
     mr_skel *s = fx_chain(3, 0.0);
-    mr_ik_goal goal = mr_ik_goal_default();
-    goal.bone = 2;
-    mr_ik *ik = NULL;
-    mr_ik_create(s, 1, &goal, &ik, NULL);
+    mr_ik_goal goal;
+    mr_ik *ik = ik_for_tip(s, 2, &goal);
     static const int methods[3] = {MR_IK_PINV, MR_IK_DLS, MR_IK_SDLS};
     for (int mi = 0; mi < 3; mi++) {
         int conv = 0, trials = 10;
@@ -777,10 +778,8 @@ static void test_batch_equals_the_loop_of_single_solves(void)
 {
     for (int mi = 0; mi < MR_IK_METHOD_COUNT; mi++) {
         mr_skel *s = build_chain(6, NULL);
-        mr_ik_goal goal = mr_ik_goal_default();
-        goal.bone = 5;
-        mr_ik *ik = NULL;
-        mr_ik_create(s, 1, &goal, &ik, NULL);
+        mr_ik_goal goal;
+        mr_ik *ik = ik_for_tip(s, 5, &goal);
         enum { N = 24 };
         static double tg[N * 10], base[60], outq[N * 60], outp[N * 60], stats[N * 4];
         double truth[60];

@@ -26,14 +26,6 @@ static double urand(void)
 }
 static double srand_(double lo, double hi) { return lo + (hi - lo) * urand(); }
 
-static double quat_diff(const double q[4], const double p[4])
-{
-    double d = 0.0;
-    for (int i = 0; i < 4; i++)
-        d = fmax(d, fabs(q[i] - p[i]));
-    return d;
-}
-
 /* ---------------------------------------------------------------------------------------------
  * Cubic from constraints
  * ------------------------------------------------------------------------------------------- */
@@ -330,7 +322,7 @@ static void test_quat_track_is_c1_at_nonuniform_keys(void)
     double out[4 * K];
     CHECK_STATUS(mr_quat_track_eval(t, q, K, t, K, out, NULL), MR_OK);
     for (int i = 0; i < K; i++)
-        CHECK_MSG(quat_diff(out + 4 * i, q + 4 * i) < 1e-14, "key %d not interpolated", i);
+        CHECK_MSG(check_quat_diff(out + 4 * i, q + 4 * i) < 1e-14, "key %d not interpolated", i);
     /* velocities from both sides of each interior key: the one-sided differences estimate the
      * velocity at t_i -+ h/2, so they agree to O(h) exactly when the curve is C1; a corner
      * would leave an O(1) jump. */
@@ -373,7 +365,7 @@ static void test_quat_track_is_c1_at_nonuniform_keys(void)
     for (int j = 0; j < M; j++) {
         CHECK_NEAR(mr_quat_norm(o + 4 * j), 1.0, 1e-14);
         if (j > 0)
-            maxstep = fmax(maxstep, quat_diff(o + 4 * j, o + 4 * (j - 1)));
+            maxstep = fmax(maxstep, check_quat_diff(o + 4 * j, o + 4 * (j - 1)));
     }
     CHECK_MSG(maxstep < 0.05, "quaternion track jumps by %g", maxstep);
 }
@@ -395,7 +387,8 @@ static void test_quat_track_reproduces_a_geodesic(void)
         double v[4] = {0, x * w[0], x * w[1], x * w[2]}, e[4];
         mr_quat_exp(v, e);
         mr_quat_mul(q0, e, want);
-        CHECK_MSG(quat_diff(r, want) < 1e-13, "geodesic at t=%g: %g", x, quat_diff(r, want));
+        CHECK_MSG(check_quat_diff(r, want) < 1e-13,
+                  "geodesic at t=%g: %g", x, check_quat_diff(r, want));
     }
 }
 
@@ -415,8 +408,8 @@ static void test_quat_track_uniform_is_shoemake_squad(void)
         double u = j / 10.0, x = 1.0 + u, r[4], want[4];
         mr_quat_track_eval(t, q, K, &x, 1, r, NULL);
         mr_squad(q + 4, s1, s2, q + 8, u, want);
-        CHECK_MSG(quat_diff(r, want) < 1e-14, "uniform track vs squad u=%g: %g", u,
-                  quat_diff(r, want));
+        CHECK_MSG(check_quat_diff(r, want) < 1e-14, "uniform track vs squad u=%g: %g", u,
+                  check_quat_diff(r, want));
     }
 }
 

@@ -121,14 +121,6 @@ static double quat_diff_sign(const double q[4], const double p[4])
     return fmin(dp, dm);
 }
 
-static double quat_diff(const double q[4], const double p[4])
-{
-    double d = 0.0;
-    for (int i = 0; i < 4; i++)
-        d = fmax(d, fabs(q[i] - p[i]));
-    return d;
-}
-
 /* ================================================================================ */
 
 static void test_quat_product_inverse_and_rotate_agree_with_the_sandwich(void)
@@ -149,11 +141,11 @@ static void test_quat_product_inverse_and_rotate_agree_with_the_sandwich(void)
         CHECK_STATUS(mr_quat_inverse(s, si), MR_OK);
         mr_quat_mul(s, si, one);
         mr_quat_identity(id);
-        CHECK(quat_diff(one, id) < TOL);
+        CHECK(check_quat_diff(one, id) < TOL);
         CHECK_NEAR(mr_quat_norm(s), 3.0, TOL);
         double nq[4];
         CHECK_STATUS(mr_quat_normalize(s, nq), MR_OK);
-        CHECK(quat_diff(nq, a) < TOL);
+        CHECK(check_quat_diff(nq, a) < TOL);
         /* rotate = sandwich = matrix */
         double v[3] = {srand_(-2, 2), srand_(-2, 2), srand_(-2, 2)}, r1[3], r2[3], r3[3];
         CHECK_STATUS(mr_quat_rotate(a, v, r1), MR_OK);
@@ -177,7 +169,7 @@ static void test_quat_product_inverse_and_rotate_agree_with_the_sandwich(void)
     double a[4] = {0.5, 0.5, 0.5, 0.5}, b[4] = {0, 1, 0, 0}, c[4];
     mr_quat_mul(a, b, c);
     mr_quat_mul(a, b, a);
-    CHECK(quat_diff(a, c) == 0.0);
+    CHECK(check_quat_diff(a, c) == 0.0);
     /* angle near 0 is accurate (acos of a dot would give ~1e-8) */
     double ax[3] = {0, 0, 1}, q[4], id[4] = {1, 0, 0, 0}, ang;
     mr_axis_angle_to_quat(ax, 1e-10, q);
@@ -340,7 +332,7 @@ static void test_exp_map_and_log_exact_near_0_and_pi(void)
             CHECK_STATUS(mr_rotvec_to_quat(v, q), MR_OK);
             CHECK_STATUS(mr_axis_angle_to_quat(ax, th, qa), MR_OK);
             /* two roundings; near pi |v| differs from th by rounding (ulp(pi) = 4.4e-16) */
-            CHECK_MSG(quat_diff(q, qa) < 1e-15, "rotvec vs axis-angle quat th=%g: %g", th, quat_diff(q, qa));
+            CHECK_MSG(check_quat_diff(q, qa) < 1e-15, "rotvec vs axis-angle quat th=%g: %g", th, check_quat_diff(q, qa));
             quat_mat_oracle(q, mq);
             CHECK(mat_diff(mq, mo) < 1e-15);
             /* log of the matrix and of the quaternion: back to v (|v| < pi) */
@@ -398,7 +390,7 @@ static void test_exp_map_and_log_exact_near_0_and_pi(void)
     CHECK_STATUS(mr_rotvec_to_mat3(zero3, mz), MR_OK);
     CHECK(mat_diff(mz, id) == 0.0);
     CHECK_STATUS(mr_rotvec_to_quat(zero3, qz), MR_OK);
-    CHECK(quat_diff(qz, q1) == 0.0);
+    CHECK(check_quat_diff(qz, q1) == 0.0);
     /* errors */
     double nan3[3] = {0, NAN, 0}, out[3], qo[4];
     CHECK_STATUS(mr_axis_angle_to_quat(zero3, 1.0, qo), MR_ERR_ZERO);
@@ -434,20 +426,23 @@ static void test_quat_exp_log_pow_round_trip_near_0_and_pi(void)
             long double f = th > 0 ? sinl(th) / th : 1.0L;
             double qo[4] = {(double)cosl(th), (double)(f * v[1]), (double)(f * v[2]),
                             (double)(f * v[3])};
-            CHECK_MSG(quat_diff(q, qo) < 3e-16, "exp phi=%g: %g", phi, quat_diff(q, qo));
+            CHECK_MSG(check_quat_diff(q, qo) < 3e-16,
+                      "exp phi=%g: %g", phi, check_quat_diff(q, qo));
             CHECK_STATUS(mr_quat_log(q, l), MR_OK);
             double tol = phi > 3.0 ? 1e-16 / (M_PI - phi) + 1e-15 : 1e-15;
-            CHECK_MSG(quat_diff(l, v) < tol, "log(exp) phi=%.17g: %g", phi, quat_diff(l, v));
+            CHECK_MSG(check_quat_diff(l, v) < tol,
+                      "log(exp) phi=%.17g: %g", phi, check_quat_diff(l, v));
             /* pow: q^t has half angle t phi about the same axis */
             double t = srand_(-2.0, 2.0), p[4], vt[4] = {0, t * v[1], t * v[2], t * v[3]}, po[4];
             CHECK_STATUS(mr_quat_pow(q, t, p), MR_OK);
             mr_quat_exp(vt, po);
-            CHECK_MSG(quat_diff(p, po) < 1e-14, "pow phi=%g: %g", phi, quat_diff(p, po));
+            CHECK_MSG(check_quat_diff(p, po) < 1e-14,
+                      "pow phi=%g: %g", phi, check_quat_diff(p, po));
             /* (q^(1/2))^2 = q */
             double h[4], hh[4];
             mr_quat_pow(q, 0.5, h);
             mr_quat_mul(h, h, hh);
-            CHECK(quat_diff(hh, q) < 1e-15);
+            CHECK(check_quat_diff(hh, q) < 1e-15);
         }
     }
     /* general exp with a scalar part: e^w scaling */
@@ -462,7 +457,7 @@ static void test_quat_exp_log_pow_round_trip_near_0_and_pi(void)
     CHECK(l[0] == 0.0 && l[1] == 0.0 && l[2] == 0.0 && l[3] == 0.0);
     double p[4];
     CHECK_STATUS(mr_quat_pow(one, 3.7, p), MR_OK);
-    CHECK(quat_diff(p, one) == 0.0);
+    CHECK(check_quat_diff(p, one) == 0.0);
 }
 
 /* ---------------------------------------------------------------------------------------------
@@ -841,19 +836,21 @@ static void test_slerp_ends_constant_speed_and_both_forms_agree(void)
         mr_quat_angle(q0, q1, &ang);
         /* end points */
         CHECK_STATUS(mr_slerp(q0, q1, 0.0, 1, r), MR_OK);
-        CHECK(quat_diff(r, q0) < 1e-15);
+        CHECK(check_quat_diff(r, q0) < 1e-15);
         CHECK_STATUS(mr_slerp(q0, q1, 1.0, 1, r), MR_OK);
         CHECK(quat_diff_sign(r, q1) < 1e-15);
         if (mr_quat_dot(q0, q1) < 0)
-            CHECK(quat_diff(r, q1) > 1.0); /* shortest: ends at -q1 */
+            CHECK(check_quat_diff(r, q1) > 1.0); /* shortest: ends at -q1 */
         for (int k = 0; k <= 10; k++) {
             double t = k / 10.0 + (k == 10 ? 0.25 : 0.0); /* and one extrapolated */
             CHECK_STATUS(mr_slerp(q0, q1, t, 1, r), MR_OK);
             CHECK_STATUS(mr_slerp_pow(q0, q1, t, 1, rp), MR_OK);
             slerp_oracle(q0, q1, t, ro);
             double tol = ang < MR_SLERP_EPS ? 1e-15 : 2e-15;
-            CHECK_MSG(quat_diff(r, ro) < tol, "slerp vs oracle ang=%g: %g", ang, quat_diff(r, ro));
-            CHECK_MSG(quat_diff(r, rp) < 1e-14, "two forms ang=%g: %g", ang, quat_diff(r, rp));
+            CHECK_MSG(check_quat_diff(r, ro) < tol,
+                      "slerp vs oracle ang=%g: %g", ang, check_quat_diff(r, ro));
+            CHECK_MSG(check_quat_diff(r, rp) < 1e-14,
+                      "two forms ang=%g: %g", ang, check_quat_diff(r, rp));
             CHECK_NEAR(mr_quat_norm(r), 1.0, 1e-15);
         }
         /* constant angular speed: angle(slerp(t), slerp(t + h)) = h * angle(q0, q1) */
@@ -888,7 +885,7 @@ static void test_slerp_ends_constant_speed_and_both_forms_agree(void)
     mr_quat_angle(q0, r, &ang);
     CHECK_NEAR(ang, M_PI - 0.5, 1e-14);
     CHECK_STATUS(mr_slerp_pow(q0, nq1, 0.5, 0, r2), MR_OK);
-    CHECK(quat_diff(r, r2) < 1e-14);
+    CHECK(check_quat_diff(r, r2) < 1e-14);
     CHECK_STATUS(mr_slerp(q0, nq1, 0.5, 1, r), MR_OK);
     mr_quat_angle(q0, r, &ang);
     CHECK_NEAR(ang, 0.5, 1e-14);
@@ -898,7 +895,7 @@ static void test_slerp_ends_constant_speed_and_both_forms_agree(void)
     CHECK_STATUS(mr_slerp_pow(q0, m0, 0.5, 0, r), MR_ERR_RANGE);
     CHECK_STATUS(mr_nlerp(q0, m0, 0.5, 0, r), MR_ERR_ZERO);
     CHECK_STATUS(mr_slerp(q0, m0, 0.5, 1, r), MR_OK); /* with the flip: the same point */
-    CHECK(quat_diff(r, q0) < 1e-15);
+    CHECK(check_quat_diff(r, q0) < 1e-15);
     /* errors */
     double z[4] = {0, 0, 0, 0}, nanq[4] = {NAN, 0, 0, 0};
     CHECK_STATUS(mr_slerp(q0, z, 0.5, 1, r), MR_ERR_NOT_UNIT);
@@ -934,16 +931,16 @@ static void test_squad_interpolates_keys_and_is_slerp_on_a_geodesic(void)
     CHECK_STATUS(mr_squad_control(q0, q1, q2, s1), MR_OK);
     CHECK_STATUS(mr_squad_control(q1, q2, q3, s2), MR_OK);
     /* keys on one geodesic at equal steps: the controls are the keys, squad is slerp */
-    CHECK(quat_diff(s1, q1) < 1e-15);
-    CHECK(quat_diff(s2, q2) < 1e-15);
+    CHECK(check_quat_diff(s1, q1) < 1e-15);
+    CHECK(check_quat_diff(s2, q2) < 1e-15);
     CHECK_STATUS(mr_squad(q1, s1, s2, q2, 0.0, r), MR_OK);
-    CHECK(quat_diff(r, q1) < 1e-15);
+    CHECK(check_quat_diff(r, q1) < 1e-15);
     CHECK_STATUS(mr_squad(q1, s1, s2, q2, 1.0, r), MR_OK);
-    CHECK(quat_diff(r, q2) < 1e-15);
+    CHECK(check_quat_diff(r, q2) < 1e-15);
     double sl[4];
     mr_squad(q1, s1, s2, q2, 0.3, r);
     mr_slerp(q1, q2, 0.3, 1, sl);
-    CHECK(quat_diff(r, sl) < 1e-15);
+    CHECK(check_quat_diff(r, sl) < 1e-15);
     /* general keys: end points still interpolated */
     double p0[4], p1[4], p2[4], p3[4], c1[4], c2[4];
     rand_quat(p0); rand_quat(p1); rand_quat(p2); rand_quat(p3);
@@ -953,9 +950,9 @@ static void test_squad_interpolates_keys_and_is_slerp_on_a_geodesic(void)
     mr_squad_control(p0, p1, p2, c1);
     mr_squad_control(p1, p2, p3, c2);
     mr_squad(p1, c1, c2, p2, 0.0, r);
-    CHECK(quat_diff(r, p1) < 1e-15);
+    CHECK(check_quat_diff(r, p1) < 1e-15);
     mr_squad(p1, c1, c2, p2, 1.0, r);
-    CHECK(quat_diff(r, p2) < 1e-14);
+    CHECK(check_quat_diff(r, p2) < 1e-14);
     double z[4] = {0, 0, 0, 0};
     CHECK_STATUS(mr_squad_control(z, p1, p2, c1), MR_ERR_NOT_UNIT);
     CHECK_STATUS(mr_squad(p1, c1, c2, p2, NAN, r), MR_ERR_NONFINITE);
@@ -1053,8 +1050,8 @@ static void test_batches_equal_scalar_and_report_the_first_bad_index(void)
     for (int i = 0; i < N; i++) {
         double r[4];
         mr_slerp(q0 + 4 * i, q1 + 4 * i, t[i], 1, r);
-        CHECK_MSG(quat_diff(r, out + 4 * i) == 0.0, "slerp_n[%d] != slerp: %g", i,
-                  quat_diff(r, out + 4 * i)); /* bit-identical: the same arithmetic */
+        CHECK_MSG(check_quat_diff(r, out + 4 * i) == 0.0, "slerp_n[%d] != slerp: %g", i,
+                  check_quat_diff(r, out + 4 * i)); /* bit-identical: the same arithmetic */
     }
     /* in place: out = q0, and out = q1 */
     static double inplace[4 * N];
@@ -1069,7 +1066,7 @@ static void test_batches_equal_scalar_and_report_the_first_bad_index(void)
         for (int i = 0; i < N; i++) {
             double r[4];
             mr_euler_to_quat(e + 3 * i, (mr_euler_order)o, r);
-            CHECK_MSG(quat_diff(r, out + 4 * i) == 0.0, "euler_to_quat_n[%d] order %d", i, o);
+            CHECK_MSG(check_quat_diff(r, out + 4 * i) == 0.0, "euler_to_quat_n[%d] order %d", i, o);
         }
     }
     CHECK_STATUS(mr_quat_to_mat3_n(q0, N, m, &bad), MR_OK);
@@ -1090,7 +1087,7 @@ static void test_batches_equal_scalar_and_report_the_first_bad_index(void)
         if (i > 0)
             CHECK(mr_quat_dot(c + 4 * i, c + 4 * (i - 1)) >= 0.0);
     }
-    CHECK(quat_diff(c, q0) == 0.0); /* the first is kept */
+    CHECK(check_quat_diff(c, q0) == 0.0); /* the first is kept */
     /* bad elements: reported by index, output untouched */
     for (int i = 0; i < 9 * N; i++)
         out[i] = -7.0;

@@ -1234,12 +1234,12 @@ static void test_create_rejects_bad_input_with_bone_index(void)
     EXPECT_BAD(t.rest[16 * 2 + 5] = INFINITY, t.rest[16 * 2 + 5] = keep5, MR_ERR_NONFINITE, 2, "inf rest");
     memcpy(keep, t.rest + 16, sizeof keep);
     EXPECT_BAD(for (int c = 0; c < 3; c++) t.rest[16 + c] *= 1.01, memcpy(t.rest + 16, keep, sizeof keep),
-               MR_ERR_NOT_UNIT, 1, "scaled rest");
-    EXPECT_BAD(t.rest[16 + 1] += 1e-2, memcpy(t.rest + 16, keep, sizeof keep), MR_ERR_NOT_UNIT, 1,
+               MR_ERR_NOT_ROTATION, 1, "scaled rest");
+    EXPECT_BAD(t.rest[16 + 1] += 1e-2, memcpy(t.rest + 16, keep, sizeof keep), MR_ERR_NOT_ROTATION, 1,
                "sheared rest");
     EXPECT_BAD(for (int c = 0; c < 3; c++) t.rest[16 + c] = -t.rest[16 + c],
-               memcpy(t.rest + 16, keep, sizeof keep), MR_ERR_NOT_UNIT, 1, "mirrored rest (det -1)");
-    EXPECT_BAD(t.rest[16 + 12] = 0.5, memcpy(t.rest + 16, keep, sizeof keep), MR_ERR_NOT_UNIT, 1,
+               memcpy(t.rest + 16, keep, sizeof keep), MR_ERR_NOT_ROTATION, 1, "mirrored rest (det -1)");
+    EXPECT_BAD(t.rest[16 + 12] = 0.5, memcpy(t.rest + 16, keep, sizeof keep), MR_ERR_NOT_ROTATION, 1,
                "projective last row");
     EXPECT_BAD(t.flags[2] = 8, t.flags[2] = 0, MR_ERR_ARG, 2, "unknown flag");
     EXPECT_BAD(t.modes[3] = MR_INHERIT_COUNT, t.modes[3] = 0, MR_ERR_ARG, 3, "bad inherit mode");
