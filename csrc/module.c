@@ -1977,10 +1977,7 @@ static int Skeleton_init(SkeletonObject *self, PyObject *args, PyObject *kwds)
         const char *hint = "";
         if (st == MR_ERR_NONFINITE)
             hint = ": rest matrices must be finite";
-        else if (st == MR_ERR_ARG || st == MR_ERR_NOT_ROTATION || st == MR_ERR_NOT_UNIT ||
-                 st == MR_ERR_RANGE)
-            /* a rest rotation that is not one is MR_ERR_NOT_ROTATION (marey.h); mr_skel_create
-             * reports it as MR_ERR_NOT_UNIT until skeleton.c moves to that status */
+        else if (st == MR_ERR_ARG || st == MR_ERR_NOT_ROTATION || st == MR_ERR_RANGE)
             hint = ": its rest matrix must be rigid (orthonormal 3x3 without scale or shear, "
                    "last row 0 0 0 1)";
         else if (st == MR_ERR_ZERO)

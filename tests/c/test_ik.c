@@ -18,6 +18,12 @@
 
 #define PI 3.14159265358979323846
 #define MAXB 40
+/* A solve converges when the solver's own error is <= tol (default 1e-5). `reached` re-measures
+ * the error with a separate FK call whose rounding differs in the last bits, so it accepts a
+ * relative REACH_SLACK above tol: 1e-4 of 1e-5 is 1e-9, far above double rounding (~1e-15) and
+ * far below any real miss. */
+#define REACH_SLACK 1e-4
+#define REACH_TOL (1e-5 * (1.0 + REACH_SLACK))
 
 static uint64_t rng = 0x243f6a8885a308d3ull;
 static double urand(void) /* [0, 1) */
@@ -251,7 +257,7 @@ static void run_reach(int method, size_t nb, int orient, int trials, double need
         }
         finite &= pose_finite(nb, pose);
         double w;
-        int really = reached(s, pose, 1, &goal, tg, 1.0001e-5, &w);
+        int really = reached(s, pose, 1, &goal, tg, REACH_TOL, &w);
         ok += really;
         if (really && w > worst_ok)
             worst_ok = w;
@@ -337,7 +343,7 @@ static void test_every_solver_reaches_several_goals_on_a_tree(void)
             mr_ik_result r;
             double gerr[8];
             mr_ik_solve(ik, tg, pose, &o, &r, gerr);
-            ok += reached(s, pose, 4, goals, tg, tols[mi] * 1.0001, NULL);
+            ok += reached(s, pose, 4, goals, tg, tols[mi] * (1.0 + REACH_SLACK), NULL);
             /* the per-goal report is FK's distance for each goal, and the max is their max */
             double mx = 0.0;
             for (int g = 0; g < 4; g++) {
@@ -529,7 +535,7 @@ static void test_limits_never_violated_after_a_solve(void)
         targets_from_pose(s, truth, 1, &goal, tg);
         rest_pose(5, pose);
         mr_ik_solve(ik, tg, pose, &o, NULL, NULL);
-        ok += reached(s, pose, 1, &goal, tg, 1.0001e-5, NULL);
+        ok += reached(s, pose, 1, &goal, tg, REACH_TOL, NULL);
     }
     printf("  sdls      limited chain: %d/20 in-limit targets reached\n", ok);
     CHECK_MSG(ok >= 16, "limited chain: %d / 20 in-limit targets reached (need 16: 80 %%, limits "
@@ -619,7 +625,7 @@ static void test_preferred_pose_pulls_the_redundant_dofs(void)
         o.prefer_pose = truth;
         o.prefer_weight = 0.5;
         mr_ik_solve(ik, tg, b, &o, &rb, NULL);
-        conv += rb.converged && reached(s, b, 1, &goal, tg, 1.0001e-5, NULL);
+        conv += rb.converged && reached(s, b, 1, &goal, tg, REACH_TOL, NULL);
         double da = 0, db = 0;
         for (int bone = 0; bone < 6; bone++) {
             da += quat_angle(a + 10 * bone + 3, truth + 10 * bone + 3);
@@ -723,7 +729,7 @@ static void test_singular_straight_chain_stays_finite_without_jumps(void)
         o.restarts = 0; /* no restarts: the stall kick alone must leave the singular pose */
         mr_ik_solve(ik, tg2, pose, &o, &r, NULL);
         CHECK_MSG(pose_finite(3, pose), "%s straight, back: finite", mr_ik_method_name(mi));
-        CHECK_MSG(reached(s, pose, 1, &goal, tg2, 1.0001e-5, NULL), "%s straight, back: folded (err %g)",
+        CHECK_MSG(reached(s, pose, 1, &goal, tg2, REACH_TOL, NULL), "%s straight, back: folded (err %g)",
                   mr_ik_method_name(mi), r.pos_err);
         mr_ik_destroy(ik);
         mr_skel_destroy(s);
@@ -762,7 +768,7 @@ static void test_newton_methods_converge_at_a_near_singular_target(void)
             mr_ik_result r;
             mr_ik_solve(ik, tg, pose, &o, &r, NULL);
             double w = 0.0;
-            conv += reached(s, pose, 1, &goal, tg, 1.0001e-5, &w);
+            conv += reached(s, pose, 1, &goal, tg, REACH_TOL, &w);
             worst = fmax(worst, w);
         }
         printf("  %-9s near-singular target: %d/%d reached, worst error %.1e\n",
@@ -877,7 +883,14 @@ static void test_batch_keeps_bones_outside_the_chains_at_each_frames_base(void)
  * workspace is built first (mr_ik_create allocates), then solves and batches of every method,
  * with limits, a pole, stiffness, a secondary task of every kind, restarts and two goals, must
  * not allocate at all. Without ASan (the valgrind build) the hooks do not exist: skipped. */
-#if defined(__SANITIZE_ADDRESS__)
+#if defined(__SANITIZE_ADDRESS__) /* gcc */
+#define TEST_ASAN 1
+#elif defined(__has_feature) /* clang */
+#if __has_feature(address_sanitizer)
+#define TEST_ASAN 1
+#endif
+#endif
+#ifdef TEST_ASAN
 extern int __sanitizer_install_malloc_and_free_hooks(void (*malloc_hook)(const volatile void *, size_t),
                                                      void (*free_hook)(const volatile void *));
 static volatile long n_allocs;
@@ -893,7 +906,7 @@ static void ignore_free(const volatile void *p) { (void)p; }
 
 static void test_solves_and_batches_allocate_nothing(void)
 {
-#if defined(__SANITIZE_ADDRESS__)
+#ifdef TEST_ASAN
     static const int parents[6] = {-1, 0, 1, 2, 1, 4}; /* a spine bone with two 2-bone arms */
     mr_skel *s = build(6, parents, NULL);
     mr_joint_def j = mr_joint_def_default();
@@ -920,7 +933,7 @@ static void test_solves_and_batches_allocate_nothing(void)
         tg[20 * k + 17] = 1.0, tg[20 * k + 18] = 2.0, tg[20 * k + 19] = 0.5; /* goal 1's pole */
     }
     if (__sanitizer_install_malloc_and_free_hooks(count_malloc, ignore_free) == 0) {
-        printf("  (allocator hooks unavailable: skipped)\n");
+        CHECK_MSG(0, "ASan build without allocator hooks: the allocation test cannot run");
         mr_ik_destroy(ik);
         mr_skel_destroy(s);
         return;
@@ -985,7 +998,7 @@ static void test_pole_puts_the_root_x_axis_in_the_pole_plane(void)
             rest_pose(2, pose);
             mr_ik_result r;
             mr_ik_solve(ik, tg, pose, &o, &r, NULL);
-            conv += reached(s, pose, 1, &goal, tg, 1.0001e-5, NULL);
+            conv += reached(s, pose, 1, &goal, tg, REACH_TOL, NULL);
             double mats[32];
             mr_skel_fk(s, pose, mats); /* the root's axes are normalized: rest is rigid, scale 1 */
             const double *M = mats;
@@ -1155,7 +1168,7 @@ static void test_stretch_reaches_beyond_the_rest_length(void)
     o.method = MR_IK_DLS;
     mr_ik_result r;
     mr_ik_solve(ik, tg, pose, &o, &r, NULL);
-    CHECK_MSG(reached(s, pose, 1, &goal, tg, 1.0001e-5, NULL), "stretch: reached (err %g)", r.pos_err);
+    CHECK_MSG(reached(s, pose, 1, &goal, tg, REACH_TOL, NULL), "stretch: reached (err %g)", r.pos_err);
     mr_ik_destroy(ik);
     goal.use_stretch = 0;
     mr_ik_create(s, 1, &goal, &ik, NULL);
@@ -1233,7 +1246,7 @@ static void test_influence_blends_the_target_from_the_start(void)
     mr_ik_solve(ik, tg, pose, &o, &r, NULL);
     tail_of(s, pose, 2, p1);
     double mid[3] = {0.5 * (p0[0] + tg[0]), 0.5 * (p0[1] + tg[1]), 0.5 * (p0[2] + tg[2])};
-    CHECK_MSG(dist3(p1, mid) < 1.0001e-5, "influence 0.5: tip at the midpoint (off by %g)", dist3(p1, mid));
+    CHECK_MSG(dist3(p1, mid) < REACH_TOL, "influence 0.5: tip at the midpoint (off by %g)", dist3(p1, mid));
     mr_ik_destroy(ik);
     mr_skel_destroy(s);
 }

@@ -16,6 +16,16 @@
 #define M_PI 3.14159265358979323846
 #endif
 
+/* ~45 ulps of a unit-size value (DBL_EPSILON ~2.2e-16): chains of slerps and logs. */
+#define ULP_CHAIN 1e-14
+/* C1 check of the quaternion spline by one-sided differences of step C1_STEP (in key time) on
+ * each side of a key: their truncation error is O(C1_STEP * |q''|), ~1e-5 here, so a velocity
+ * jump below C1_JUMP_TOL is continuity; a real kink (uniform squad on non-uniform keys) jumps by
+ * more than NOT_C1_JUMP, which is what shows the check can fail. */
+#define C1_STEP 1e-5
+#define C1_JUMP_TOL 1e-3
+#define NOT_C1_JUMP 1e-1
+
 static uint64_t rng_state = 0x2545F4914F6CDD1Dull;
 static double urand(void)
 {
@@ -322,11 +332,11 @@ static void test_quat_track_is_c1_at_nonuniform_keys(void)
     double out[4 * K];
     CHECK_STATUS(mr_quat_track_eval(t, q, K, t, K, out, NULL), MR_OK);
     for (int i = 0; i < K; i++)
-        CHECK_MSG(check_quat_diff(out + 4 * i, q + 4 * i) < 1e-14, "key %d not interpolated", i);
+        CHECK_MSG(check_quat_diff(out + 4 * i, q + 4 * i) < ULP_CHAIN, "key %d not interpolated", i);
     /* velocities from both sides of each interior key: the one-sided differences estimate the
      * velocity at t_i -+ h/2, so they agree to O(h) exactly when the curve is C1; a corner
      * would leave an O(1) jump. */
-    double h = 1e-5, worst = 0.0, worst_squad = 0.0;
+    double h = C1_STEP, worst = 0.0, worst_squad = 0.0;
     for (int i = 1; i < K - 1; i++) {
         double x[3] = {t[i] - h, t[i], t[i] + h}, y[12], vl[3], vr[3];
         CHECK_STATUS(mr_quat_track_eval(t, q, K, x, 3, y, NULL), MR_OK);
@@ -353,8 +363,8 @@ static void test_quat_track_is_c1_at_nonuniform_keys(void)
         worst_squad = fmax(worst_squad, vdiff(ul, ur));
     }
     printf("C1 check: velocity jump %.3g (ours) vs %.3g (uniform squad)\n", worst, worst_squad);
-    CHECK_MSG(worst < 1e-3, "quaternion spline not C1: velocity jump %g", worst);
-    CHECK_MSG(worst_squad > 1e-1, "uniform squad on non-uniform keys looked C1 (%g)", worst_squad);
+    CHECK_MSG(worst < C1_JUMP_TOL, "quaternion spline not C1: velocity jump %g", worst);
+    CHECK_MSG(worst_squad > NOT_C1_JUMP, "uniform squad on non-uniform keys looked C1 (%g)", worst_squad);
     /* unit everywhere, and continuous in between */
     enum { M = 1000 };
     static double at[M], o[4 * M];
@@ -363,7 +373,7 @@ static void test_quat_track_is_c1_at_nonuniform_keys(void)
     CHECK_STATUS(mr_quat_track_eval(t, q, K, at, M, o, NULL), MR_OK);
     double maxstep = 0.0;
     for (int j = 0; j < M; j++) {
-        CHECK_NEAR(mr_quat_norm(o + 4 * j), 1.0, 1e-14);
+        CHECK_NEAR(mr_quat_norm(o + 4 * j), 1.0, ULP_CHAIN);
         if (j > 0)
             maxstep = fmax(maxstep, check_quat_diff(o + 4 * j, o + 4 * (j - 1)));
     }

@@ -20,6 +20,14 @@
 #define TOL 1e-12
 /* Round trips through atan2/sqrt chains: still far below anything single precision could hold. */
 #define TOL_RT 1e-11
+/* Bounds for results a handful of roundings from exact (DBL_EPSILON ~2.2e-16): ~4.5, ~9 and ~45
+ * ulps of a unit-size value; the last for chains of trigonometric calls (acos, sin, exp/log). */
+#define ULP_FEW 1e-15
+#define ULP_FEW2 2e-15
+#define ULP_CHAIN 1e-14
+/* Below this angle (rad) the constant-speed check is skipped: the step angle h * ang is then
+ * within a few ulps of mr_quat_angle's own rounding near 0. */
+#define SPEED_MIN_ANGLE 1e-3
 
 /* --- deterministic random numbers (xorshift64*) --- */
 static uint64_t rng_state = 0x9E3779B97F4A7C15ull;
@@ -846,15 +854,15 @@ static void test_slerp_ends_constant_speed_and_both_forms_agree(void)
             CHECK_STATUS(mr_slerp(q0, q1, t, 1, r), MR_OK);
             CHECK_STATUS(mr_slerp_pow(q0, q1, t, 1, rp), MR_OK);
             slerp_oracle(q0, q1, t, ro);
-            double tol = ang < MR_SLERP_EPS ? 1e-15 : 2e-15;
+            double tol = ang < MR_SLERP_EPS ? ULP_FEW : ULP_FEW2;
             CHECK_MSG(check_quat_diff(r, ro) < tol,
                       "slerp vs oracle ang=%g: %g", ang, check_quat_diff(r, ro));
-            CHECK_MSG(check_quat_diff(r, rp) < 1e-14,
+            CHECK_MSG(check_quat_diff(r, rp) < ULP_CHAIN,
                       "two forms ang=%g: %g", ang, check_quat_diff(r, rp));
-            CHECK_NEAR(mr_quat_norm(r), 1.0, 1e-15);
+            CHECK_NEAR(mr_quat_norm(r), 1.0, ULP_FEW);
         }
         /* constant angular speed: angle(slerp(t), slerp(t + h)) = h * angle(q0, q1) */
-        if (ang > 1e-3) {
+        if (ang > SPEED_MIN_ANGLE) {
             double h = 0.05, worst = 0;
             for (int k = 0; k < 20; k++) {
                 double a[4], b[4], st;
