@@ -411,7 +411,9 @@ mr_status mr_squad_control(const double q_prev[4], const double q[4], const doub
  * same rotation), so exactly opposite keys (q1 = -q0, the same rotation) are no longer a 0/0
  * without a great circle (that was MR_ERR_RANGE). The signs do not depend on t, so the curve
  * is smooth in t. MR_ERR_RANGE remains only for slerp(q0, q1, t) and slerp(a, b, t) exactly
- * opposite (controls about a half turn from their keys). Any finite t. */
+ * opposite (controls about a half turn from their keys). One tie stays sign-dependent: keys
+ * exactly a half turn apart as rotations (q0 . q1 == 0) have two equally short arcs, and the
+ * stored signs pick one, as in slerp. Any finite t. */
 mr_status mr_squad(const double q0[4], const double a[4], const double b[4], const double q1[4],
                    double t, double out[4]);
 

@@ -170,6 +170,11 @@ def test_squad_is_a_function_of_the_rotations(p0, q0, q1, p3, t, flips):
     a, b = mr.squad_control(p0, q0, q1), mr.squad_control(q0, q1, p3)
     _, pa, pb, _ = sign_chain(q0, a, b, q1)
     assume(np.dot(pa, pb) > -0.99)  # the documented error case, see test_squad_end_points
+    # Keys exactly a half turn apart (dot exactly 0) have two equally short arcs between them,
+    # and which one squad takes depends on the stored signs, as slerp's does: there the result
+    # is not a function of the rotations (found by hypothesis: q0 = (0, 0, 1, 0),
+    # q1 = (0, 0, 0, -1)). Any other dot, however small, picks the same arc for q and -q.
+    assume(np.dot(q0, q1) != 0.0 and np.dot(q0, a) != 0.0 and np.dot(q1, b) != 0.0)
     ref = mr.squad(q0, a, b, q1, t)
     args = [tuple(-c for c in q) if f else q for q, f in zip((q0, a, b, q1), flips)]
     assert same_rotation(mr.squad(*args, t), ref, tol=1e-12)
