@@ -16,7 +16,7 @@ the same way):
 2. slerp: two keyed orientations 150 degrees apart, in-betweened by slerp and by lerp
    (component-wise, then normalized: what linear quaternion F-curves give); prints the min and
    max angular speed of each: slerp's is constant, lerp's is not.
-3. ik (ADDON): two copies of an 8-bone chain whose tip follows a moving empty, 200 frames; one
+3. ik: two copies of an 8-bone chain whose tip follows a moving empty, 200 frames; one
    baked by marey.bake_ik, the other by Blender's nla.bake(visual_keying=True) of its own IK;
    prints both times and both tip errors as Blender evaluates the baked curves (IK muted).
 
@@ -273,7 +273,7 @@ def section_slerp(scene, report):
 
 
 # ---------------------------------------------------------------------------------------------
-# Section 3 (ADDON): IK baked by marey and by Blender's nla.bake(visual_keying=True)
+# Section 3: IK baked by marey and by Blender's nla.bake(visual_keying=True)
 # ---------------------------------------------------------------------------------------------
 
 IK_BONES = 8         # bones of the demo chain, one unit each

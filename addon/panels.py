@@ -44,17 +44,13 @@ class MAREY_PT_ik(bpy.types.Panel):
 
 
 class MAREY_PT_rebake(bpy.types.Panel):
-    """Shows CURVES' rebake operator when it is registered."""
+    """The rotation rebake operator (rebake.py)."""
     bl_idname = "MAREY_PT_rebake"
     bl_label = "Rotations"
     bl_space_type = 'VIEW_3D'
     bl_region_type = 'UI'
     bl_category = "Marey"
     bl_options = {'DEFAULT_CLOSED'}
-
-    @classmethod
-    def poll(cls, context):
-        return hasattr(bpy.types, "MAREY_OT_rebake_rotation")
 
     def draw(self, context):
         self.layout.operator("marey.rebake_rotation", icon='FILE_REFRESH')

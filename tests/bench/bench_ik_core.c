@@ -95,7 +95,8 @@ static void bench_iiwa(void)
         tg[7] = tg[8] = tg[9] = 0.0;
     }
     printf("1. KUKA iiwa 14, position+orientation, tol 1e-5, seed mid-range, restarts within %g ms "
-           "(anchors: KDL NR_JL 37.6 %% @ 3.38 ms, TRAC-IK 99.84 %% @ 0.31 ms; goal >= 99.9 %% @ <= 50 us median)\n",
+           "(anchors cited from the TRAC-IK README, not measured here: KDL NR_JL 37.6 %% @ 3.38 ms, "
+           "TRAC-IK 99.84 %% @ 0.31 ms; goal >= 99.9 %% @ <= 50 us median)\n",
            TIME_CAP * 1e3);
     for (int method = 0; method < MR_IK_METHOD_COUNT; method++) {
         int n = (method == MR_IK_TRANSPOSE || method == MR_IK_CCD) ? N_IIWA_SLOW : N_IIWA;
@@ -134,7 +135,7 @@ static void bench_iiwa(void)
         qsort(times, (size_t)n, sizeof(double), cmp_double);
         printf("   iiwa14 %-9s %6d poses: solved %6.2f %%  median %8.1f us  p95 %8.1f us  "
                "(max_iter %d, %.1f iterations/solve, restarts within %g ms: mean %.3f; "
-               "KDL NR_JL 37.6 %% @ 3380 us, TRAC-IK 99.84 %% @ 310 us)\n",
+               "cited: KDL NR_JL 37.6 %% @ 3380 us, TRAC-IK 99.84 %% @ 310 us)\n",
                mr_ik_method_name(method), n, 100.0 * solved / n, 1e6 * times[n / 2],
                1e6 * times[(size_t)(0.95 * n)], o.max_iter, (double)iters / n, TIME_CAP * 1e3,
                (double)restarts / n);
@@ -207,7 +208,7 @@ static void bench_chains(void)
             }
             printf("   chain %2zu joints %-4s: median %6.2f us/frame  p95 %6.2f  mean %6.2f  max error %.2e "
                    "(%.1e x length)  converged %4d/%d  solve_frames mean %6.2f us/frame "
-                   "(Blender 12 bones: ~100 us, 2.7e-3)\n",
+                   "(cited from issue #3: Blender 12 bones ~100 us, 2.7e-3; measured by bench_ik.py)\n",
                    n, mr_ik_method_name(methods[mi]), 1e6 * times[FRAMES / 2],
                    1e6 * times[(size_t)(0.95 * FRAMES)], 1e6 * mean, maxerr, maxerr / L, conv, FRAMES,
                    1e6 * tb / FRAMES);

@@ -20,7 +20,7 @@ TIMEOUT = 120  # a run here takes a few seconds; this means "hung"
 FRAMES = (1, 12)
 # The tip must reach the (reachable) target: 1e-4 of the chain length pins "the bake happened and
 # Blender shows it" (an unbaked or wrongly written pose misses by 10% or more); the bake's own
-# accuracy goal (1e-6) is ADDON's test_bake_* suite's to pin.
+# accuracy goal (1e-6) is pinned by the test_bake_* suite.
 TIP_TOL = 1e-4
 
 
