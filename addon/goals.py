@@ -298,7 +298,8 @@ def pose_bones_needed(rig, goals):
 # evaluating them (its IK above all) at every frame_set. Likewise an object that neither the rig
 # nor any target or pole reads can be left out of the evaluation altogether (a character's
 # deformed meshes, other rigs). The walk below follows every reference an object's state can
-# read (parent, constraint and modifier object pointers, driver variables) and is conservative:
+# read (parent, constraint and modifier object pointers, geometry-nodes inputs and node trees,
+# driver variables) and is conservative:
 # a reference it cannot judge counts as a dependency.
 #
 # A reference is (ID, sub): sub a bone name (that bone's pose matrix), "" (the object's matrix)
@@ -318,6 +319,44 @@ def _object_pointers(struct):
             if value is not None:
                 found.append((prop.identifier, value))
     return found
+
+
+def _id_refs(value):
+    """References an ID-typed value reads: an object whole, a collection as all its objects."""
+    if isinstance(value, bpy.types.Object):
+        return [(value, None)]
+    if isinstance(value, bpy.types.Collection):
+        return [(o, None) for o in value.all_objects]
+    return []
+
+
+def _node_tree_refs(tree, seen):
+    """Objects and collections a node tree names in its sockets' values (an Object Info or a
+    Collection Info node's own input, a group input's default), nested groups included. Linked or
+    not, each counts: conservative, like the rest of the walk."""
+    if tree is None or tree.as_pointer() in seen:
+        return []
+    seen.add(tree.as_pointer())
+    refs = []
+    for node in tree.nodes:
+        for sock in node.inputs:
+            if sock.type in ('OBJECT', 'COLLECTION'):
+                refs += _id_refs(getattr(sock, "default_value", None))
+        if getattr(node, "node_tree", None) is not None:
+            refs += _node_tree_refs(node.node_tree, seen)
+    return refs
+
+
+def _modifier_refs(mod):
+    """References a modifier reads, whole: its Object pointers and, for a geometry-nodes
+    modifier, the objects and collections its inputs hold (ID properties of the modifier,
+    modifier["Input_2"], which RNA pointers do not show) and its node tree names."""
+    refs = [(o, None) for _, o in _object_pointers(mod)]
+    if mod.type == 'NODES':
+        for key in mod.keys():
+            refs += _id_refs(mod[key])
+        refs += _node_tree_refs(mod.node_group, set())
+    return refs
 
 
 def _constraint_refs(constraints):
@@ -378,7 +417,7 @@ def _object_refs(obj, sub):
             ids.append(obj.data.shape_keys)
     refs += _driver_refs(ids)
     if sub is None:
-        refs += [(o, None) for mod in obj.modifiers for _, o in _object_pointers(mod)]
+        refs += [r for mod in obj.modifiers for r in _modifier_refs(mod)]
         if obj.type == 'ARMATURE' and obj.pose is not None:
             for pb in obj.pose.bones:
                 refs += _constraint_refs(pb.constraints)

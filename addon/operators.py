@@ -3,13 +3,15 @@
 
 Thin: they read the rig (rig.py) and the goals (goals.py), call the core (_marey) once, and write
 through curves.py. Every failure is reported (self.report ERROR, CANCELLED) with nothing changed:
-all checks and all sampling happen before the first write.
+all checks and all sampling happen before the first write, and a failure during the write puts
+back everything written so far (curves.Transaction).
 
 A setting not given explicitly to an operator comes from the scene's settings (scene.marey,
 props.py), so the panel, the redo panel and scripts agree.
 """
 import json
 import math
+import operator
 import time
 from array import array
 
@@ -277,17 +279,24 @@ class MAREY_OT_bake_ik(_RangeOp, bpy.types.Operator):
                                      **self._solver_kwargs(length))
             t2 = time.perf_counter()
             frame_range = (float(self.frame_start), float(self.frame_end))
-            for k, i in enumerate(moving):
+            modes = {}
+            for i in moving:
                 pb = rig.pose_bone(i)
-                mode = pb.rotation_mode if self.keep_mode and pb.rotation_mode != 'QUATERNION' else None
-                curves.write_bone_rotation(rig.obj, pb.name, frames, _bone_quats(out, n, i, N),
-                                           frame_range=frame_range, mode=mode)
-                if i in stretched:
-                    _write_scale(curves, rig.obj, pb.name, frames, out_pose, n, i, frame_range)
-                progress.update(N + k + 1)
+                modes[i] = pb.rotation_mode if self.keep_mode and pb.rotation_mode != 'QUATERNION' else None
+            # Everything the writes below may change, recorded first: a failure half way (in any
+            # bone's write) puts it all back, since a CANCELLED operator leaves no undo step.
+            txn = _write_transaction(curves, rig, goal_list, moving, modes, stretched)
+            with txn:
+                for k, i in enumerate(moving):
+                    pb = rig.pose_bone(i)
+                    curves.write_bone_rotation(rig.obj, pb.name, frames, _bone_quats(out, n, i, N),
+                                               frame_range=frame_range, mode=modes[i])
+                    if i in stretched:
+                        _write_scale(curves, rig.obj, pb.name, frames, out_pose, n, i, frame_range)
+                    progress.update(N + k + 1)
+                if self.mute_constraints:
+                    _mute_goal_constraints(rig.obj, goal_list)
             t3 = time.perf_counter()
-        if self.mute_constraints:
-            _mute_goal_constraints(rig.obj, goal_list)
         scene.frame_set(scene.frame_current)
         converged = sum(1 for f in range(N) if stats[4 * f] != 0.0)
         summary = {
@@ -311,6 +320,24 @@ class MAREY_OT_bake_ik(_RangeOp, bpy.types.Operator):
                        summary["max_position_error"], summary["max_position_error"] / length,
                        _notes_text(summary["notes"])))
         return {'FINISHED'}
+
+
+def _write_transaction(curves, rig, goal_list, moving, modes, stretched):
+    """A curves.Transaction holding what bake_ik's write may change: each moving bone's channels
+    of the mode it is written in, its rotation mode and values, a stretched bone's scale curves,
+    every constraint's mute flag and the muted-constraints record (goals.MUTED_PROP)."""
+    from . import goals as G
+    obj = rig.obj
+    txn = curves.Transaction(obj)
+    for i in moving:
+        pb = rig.pose_bone(i)
+        txn.bone_rotation(pb, modes[i] or 'QUATERNION')
+        if i in stretched:
+            txn.channel(curves.bone_path(pb.name, "scale"), 3)
+    txn.constraints(list(obj.constraints) + [c for pb in obj.pose.bones for c in pb.constraints]
+                    + [g.constraint for g in goal_list if g.constraint is not None])
+    txn.id_property(obj, G.MUTED_PROP)
+    return txn
 
 
 def _write_scale(curves, obj, name, frames, out_pose, n, i, frame_range):
@@ -381,8 +408,10 @@ class MAREY_OT_compare_ik(_RangeOp, bpy.types.Operator):
 MAREY_TIPS_FROM = ("marey's FK (Skeleton.fk_batch) of marey's solution; FK exactness against "
                    "Blender's pose_bone.matrix is tested in tests/blender/test_rig_fk.py")
 
-CSV_COLUMNS = ("frame", "blender_ms", "blender_ms_without_ik", "marey_ms", "blender_tip_error",
-               "marey_tip_error", "angle_deg")
+# marey_ms: that frame's own solve (a one-frame solve_frames call, warm-started as the batch
+# does); marey_batch_ms: the one batch call's time / N, the same in every row.
+CSV_COLUMNS = ("frame", "blender_ms", "blender_ms_without_ik", "marey_ms", "marey_batch_ms",
+               "blender_tip_error", "marey_tip_error", "angle_deg")
 
 
 def _rotation_of(m16, k):
@@ -408,8 +437,10 @@ def compare_run(scene, rig, goal_list, skel, moving, frames, solver_kwargs, pref
 
     1. marey: sample the goals with the IK constraints muted when nothing sampled depends on them
        (goals.sampling_plan; the frame_set times of this pass are then Blender's cost without
-       IK), one solve_frames call (its time / N is marey's per frame), and
-       the tips from marey's FK of the solution.
+       IK), one solve_frames call over all frames (the batch: its results are the ones compared,
+       its total time is reported), then every frame again in its own timed one-frame call
+       (_per_frame_solves: marey's time per frame, measured as Blender's is), whose solutions
+       are checked to equal the batch's; the tips from marey's FK of the batch's solution.
     2. Blender: the goals' constraints live, frame_set per frame (timed), tips and chain-bone
        rotations read from the pose bones.
     Returns {"summary": {...}, "per_frame": {column: [values]}}."""
@@ -427,10 +458,19 @@ def compare_run(scene, rig, goal_list, skel, moving, frames, solver_kwargs, pref
         out_pose = array('d', bytes(8 * N * n * POSE_STRIDE))
         stats = array('d', bytes(8 * N * 4))
         t0 = time.perf_counter()
-        skel.solve_frames([g.as_dict() for g in goal_list], targets, base, out, out_pose=out_pose,
+        goal_dicts = [g.as_dict() for g in goal_list]
+        skel.solve_frames(goal_dicts, targets, base, out, out_pose=out_pose,
                           stats=stats, prefer=prefer, **solver_kwargs)
         marey_s = time.perf_counter() - t0
         fk = skel.fk_batch(out_pose)
+        t0 = time.perf_counter()
+        frame_s, frame_out = _per_frame_solves(skel, rig, goal_list, goal_dicts, targets, base, N,
+                                               prefer, solver_kwargs)
+        per_frame_wall_s = time.perf_counter() - t0
+        # The per-frame calls repeat the batch's arithmetic exactly (same start, preference and
+        # sign continuity), so their rotations equal the batch's bit for bit; a difference would
+        # mean the per-frame times are of different solves, and is reported.
+        per_frame_max_diff = max(map(abs, map(operator.sub, frame_out, out)), default=0.0)
 
         blender_times, blender_tips, blender_rots = [], [], []
         obj = rig.obj
@@ -468,7 +508,8 @@ def compare_run(scene, rig, goal_list, skel, moving, frames, solver_kwargs, pref
         per["frame"].append(f)
         per["blender_ms"].append(blender_times[k] * 1e3)
         per["blender_ms_without_ik"].append(muted_times[k] * 1e3)
-        per["marey_ms"].append(marey_s / N * 1e3)
+        per["marey_ms"].append(frame_s[k] * 1e3)
+        per["marey_batch_ms"].append(marey_s / N * 1e3)
         per["blender_tip_error"].append(err_b)
         per["marey_tip_error"].append(err_m)
         per["angle_deg"].append(math.degrees(angle))
@@ -478,7 +519,7 @@ def compare_run(scene, rig, goal_list, skel, moving, frames, solver_kwargs, pref
 
     blender_ms = mean(per["blender_ms"])
     without_ms = mean(per["blender_ms_without_ik"])
-    marey_ms = marey_s / N * 1e3
+    marey_ms = mean(per["marey_ms"])
     summary = {
         "armature": rig.obj.name, "frames": N, "frame_start": frames[0], "frame_end": frames[-1],
         "goals": NG, "bones": len(moving), "chain_length": chain_length,
@@ -492,7 +533,14 @@ def compare_run(scene, rig, goal_list, skel, moving, frames, solver_kwargs, pref
             "mean_tip_error": mean(per["blender_tip_error"]),
         },
         "marey": {
-            "ms_per_frame": marey_ms,
+            # mean of the per-frame calls' times (each frame solved and timed on its own)
+            "ms_per_frame": marey_ms, "max_ms_per_frame": max(per["marey_ms"]),
+            # the one solve_frames call over all frames, whose solutions are compared
+            "batch_seconds": marey_s, "batch_ms_per_frame": marey_s / N * 1e3,
+            # wall time around the per-frame calls (their sum is at most this)
+            "per_frame_pass_seconds": per_frame_wall_s,
+            "per_frame_equals_batch": per_frame_max_diff == 0.0,
+            "per_frame_max_difference": per_frame_max_diff,
             "max_tip_error": max(per["marey_tip_error"]),
             "mean_tip_error": mean(per["marey_tip_error"]),
             "converged_frames": sum(1 for k in range(N) if stats[4 * k] != 0.0),
@@ -500,6 +548,62 @@ def compare_run(scene, rig, goal_list, skel, moving, frames, solver_kwargs, pref
         "max_angle_deg": max(per["angle_deg"]), "mean_angle_deg": mean(per["angle_deg"]),
     }
     return {"summary": summary, "per_frame": per}
+
+
+def _per_frame_solves(skel, rig, goal_list, goal_dicts, targets, base, N, prefer, solver_kwargs):
+    """Each frame solved in its own one-frame solve_frames call, timed alone.
+
+    Frame k's call starts where the batch's frame k starts (mr_ik_solve_frames): its base pose
+    with the chain bones from frame k-1's solution, children of stretched chain bones keeping the
+    batch's compensation ratio, and (prefer 'previous') frame k-1's whole solution as the
+    preferred pose; its quaternions are made sign-continuous with frame k-1's as the batch makes
+    them. Returns (seconds per frame, N*n*4 rotations as the batch's `out` lays them out).
+    A goal with influence < 1 blends its target from the call's base pose, which here holds the
+    previous solution on the chain: those frames may then differ from the batch (reported by the
+    caller's comparison)."""
+    from . import goals as G
+    from .rig import POSE_STRIDE as S
+    n, NG = rig.n, len(goal_list)
+    n10, G10 = n * S, NG * G.TARGET_STRIDE
+    chain = set(G.chain_bones(goal_list))
+    dofs = skel.dofs()
+    active = sorted({d[0] for d in dofs if d[0] in chain})
+    stretched = {d[0] for d in dofs if d[1] == "stretch" and d[0] in chain}
+    stretch_children = [b for b in range(n) if rig.parents[b] in stretched and b not in active]
+    per_base = len(base) == N * n10
+    out_all = array('d', bytes(8 * N * n * 4))
+    out = array('d', bytes(8 * n * 4))
+    pose = array('d', bytes(8 * n10))
+    seconds = []
+    prev = None
+    for k in range(N):
+        bk = base[k * n10:(k + 1) * n10] if per_base else base
+        start = array('d', bk)
+        pref = prefer
+        if k > 0:
+            bprev = base[(k - 1) * n10:k * n10] if per_base else base
+            for b in active:
+                start[b * S:(b + 1) * S] = prev[b * S:(b + 1) * S]
+            for b in stretch_children:
+                for a in range(7, 10):
+                    den = bprev[b * S + a]
+                    if den != 0.0:
+                        start[b * S + a] *= prev[b * S + a] / den
+            if prefer == "previous":
+                pref = prev
+        tk = time.perf_counter()
+        skel.solve_frames(goal_dicts, targets[k * G10:(k + 1) * G10], start, out, out_pose=pose,
+                          prefer=pref, **solver_kwargs)
+        seconds.append(time.perf_counter() - tk)
+        if k > 0:  # the batch's sign continuity, applied to the pose it carries on too
+            for b in range(n):
+                o = (k - 1) * n * 4 + b * 4
+                if sum(map(operator.mul, out[4 * b:4 * b + 4], out_all[o:o + 4])) < 0.0:
+                    out[4 * b:4 * b + 4] = array('d', (-x for x in out[4 * b:4 * b + 4]))
+                    pose[b * S + 3:b * S + 7] = out[4 * b:4 * b + 4]
+        out_all[k * n * 4:(k + 1) * n * 4] = out
+        prev = array('d', pose)
+    return seconds, out_all
 
 
 def write_compare_csv(path, result):
@@ -515,9 +619,10 @@ def write_compare_csv(path, result):
 def compare_summary_line(s):
     b, m = s["blender"], s["marey"]
     return ("Compared %d frame(s): Blender %.3f ms/frame (IK %.3f), tip error max %.3g; marey "
-            "%.4f ms/frame, tip error max %.3g; solutions differ by at most %.3g deg"
+            "%.4f ms/frame solved one by one (batch of all frames %.4f ms/frame), tip error max "
+            "%.3g; solutions differ by at most %.3g deg"
             % (s["frames"], b["ms_per_frame"], b["ik_ms_per_frame"], b["max_tip_error"],
-               m["ms_per_frame"], m["max_tip_error"], s["max_angle_deg"]))
+               m["ms_per_frame"], m["batch_ms_per_frame"], m["max_tip_error"], s["max_angle_deg"]))
 
 
 classes = (MAREY_OT_solve_ik, MAREY_OT_bake_ik, MAREY_OT_compare_ik)

@@ -280,15 +280,20 @@ def rebake_bones(obj, bone_names, target_mode="QUATERNION", resample="KEYS", fra
             frames, quats, max_err, unmet = _slerp_refine(frames, quats, target_mode, tolerance, compat)
         tracks.append((name, source_mode, keys, blo, bhi, frames, quats, max_err, unmet))
 
-    # ... and only then write.
-    for k, (name, source_mode, keys, blo, bhi, frames, quats, max_err, unmet) in enumerate(tracks):
-        if progress is not None:
-            progress(k)
-        info = curves.write_bone_rotation(obj, name, frames, quats, frame_range=(blo, bhi),
-                                          mode=target_mode, interpolation=interpolation)
-        results.append({"bone": name, "source_mode": source_mode, "target_mode": target_mode,
-                        "keys": info["keys"], "source_keys": len(keys), "max_error": max_err,
-                        "unmet": unmet, "switched_mode": info["switched_mode"]})
+    # ... and only then write, as one transaction: a failure in any bone's write puts back every
+    # curve and rotation mode written so far (a CANCELLED operator leaves no undo step).
+    txn = curves.Transaction(obj)
+    for name, *_rest in tracks:
+        txn.bone_rotation(obj.pose.bones[name], target_mode)
+    with txn:
+        for k, (name, source_mode, keys, blo, bhi, frames, quats, max_err, unmet) in enumerate(tracks):
+            if progress is not None:
+                progress(k)
+            info = curves.write_bone_rotation(obj, name, frames, quats, frame_range=(blo, bhi),
+                                              mode=target_mode, interpolation=interpolation)
+            results.append({"bone": name, "source_mode": source_mode, "target_mode": target_mode,
+                            "keys": info["keys"], "source_keys": len(keys), "max_error": max_err,
+                            "unmet": unmet, "switched_mode": info["switched_mode"]})
     return results
 
 

@@ -183,7 +183,8 @@ def test_compare_writes_every_column_of_every_frame_and_a_summary(clean_scene, m
     per, s = result["per_frame"], result["summary"]
     rows = list(csv.reader(open(path)))
     assert tuple(rows[0]) == ops.CSV_COLUMNS
-    assert {"blender_tip_error", "marey_tip_error", "angle_deg", "blender_ms", "marey_ms"} <= set(rows[0])
+    assert {"blender_tip_error", "marey_tip_error", "angle_deg", "blender_ms", "marey_ms",
+            "marey_batch_ms"} <= set(rows[0])
     for k, row in enumerate(rows[1:]):
         assert [float(v) for v in row] == [per[c][k] for c in ops.CSV_COLUMNS]
     assert len(rows) == 6

@@ -383,3 +383,75 @@ def test_a_target_on_a_mesh_the_rig_deforms_depends_on_the_solve(clean_scene, ma
     assert cons == [] and "depends on the bones the IK moves" in reason
     needed = G.objects_needed(rig, goals)
     assert crowd["Skin"].as_pointer() in needed and crowd["Other"].as_pointer() not in needed
+
+
+def _geometry_nodes_plate(via, follower):
+    """A plane with a geometry-nodes modifier moving its vertices by an object's location (Object
+    Info -> Set Position offset). via: where the object is named: 'input' (the modifier's input,
+    an ID property modifier["Input_N"]), 'node' (the Object Info node's own socket),
+    'collection' (a collection input holding it), 'none' (the input left empty)."""
+    bpy.ops.mesh.primitive_plane_add(size=0.4, location=(2.0, 0.0, 0.0))
+    plate = bpy.context.active_object
+    plate.name = "Plate"
+    ng = bpy.data.node_groups.new("Follow", 'GeometryNodeTree')
+    ng.inputs.new('NodeSocketGeometry', "Geometry")
+    obj_in = ng.inputs.new('NodeSocketObject', "Follow")
+    coll_in = ng.inputs.new('NodeSocketCollection', "Crowd")
+    ng.outputs.new('NodeSocketGeometry', "Geometry")
+    gi, go = ng.nodes.new('NodeGroupInput'), ng.nodes.new('NodeGroupOutput')
+    info, setp = ng.nodes.new('GeometryNodeObjectInfo'), ng.nodes.new('GeometryNodeSetPosition')
+    ng.links.new(gi.outputs["Geometry"], setp.inputs["Geometry"])
+    ng.links.new(info.outputs["Location"], setp.inputs["Offset"])
+    ng.links.new(setp.outputs["Geometry"], go.inputs["Geometry"])
+    if via != 'node':
+        ng.links.new(gi.outputs["Follow"], info.inputs["Object"])
+    mod = plate.modifiers.new("GN", 'NODES')
+    mod.node_group = ng
+    if via == 'input':
+        mod[obj_in.identifier] = follower
+    elif via == 'node':
+        info.inputs["Object"].default_value = follower
+    elif via == 'collection':
+        coll = bpy.data.collections.new("Followers")
+        coll.objects.link(follower)
+        mod[coll_in.identifier] = coll
+    return plate
+
+
+@pytest.mark.parametrize("via", ["input", "node", "collection", "none"])
+def test_a_target_on_a_geometry_nodes_mesh_reading_a_chain_bone_depends_on_the_solve(clean_scene, marey_addon,
+                                                                                     via):
+    """The target sits on a vertex of a plane whose geometry-nodes modifier reads an empty
+    parented to a chain bone: what the IK does moves the target (Blender's evaluation shows it),
+    so the IK stays live while sampling, whether the empty is the modifier's input (an ID
+    property), a node's own value or in an input collection. With the input empty, nothing
+    depends on the solve and the rig's constraints are muted."""
+    R, G = _modules(marey_addon)
+    obj, target, ik, extra = _rig_with_extras()
+    follower = add_empty("Follower")
+    follower.parent, follower.parent_type, follower.parent_bone = obj, 'BONE', "b01"
+    plate = _geometry_nodes_plate(via, follower)
+    target.animation_data_clear()
+    target.parent, target.parent_type = plate, 'VERTEX'
+    target.parent_vertices[0] = 0
+    bpy.context.view_layer.objects.active = obj
+    rig = R.Rig(obj)
+    goals = G.constraint_goals(rig)
+    cons, reason = G.sampling_plan(rig, goals)
+    needed = G.objects_needed(rig, goals)
+    if via == 'none':
+        assert reason is None and ik in cons
+        assert follower.as_pointer() not in needed
+        return
+    assert cons == [] and reason is not None and "depends on the bones the IK moves" in reason, reason
+    assert plate.as_pointer() in needed and follower.as_pointer() in needed
+    if via == 'input':
+        # Blender's oracle: the dependency is real, muting the IK moves the target
+        scene = bpy.context.scene
+        scene.frame_set(4)
+        live = target.matrix_world.translation.copy()
+        ik.mute = True
+        scene.frame_set(4)
+        muted = target.matrix_world.translation.copy()
+        ik.mute = False
+        assert (live - muted).length > 1e-3

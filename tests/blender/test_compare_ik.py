@@ -215,3 +215,83 @@ def test_chains_sharing_bones_give_the_same_solution_as_blenders_ik(clean_scene,
     # the comparison is not trivial: Blender's own solution is far from the rest pose
     moved = max(math.degrees(q.angle) for qs in blender for q in qs)
     assert moved > CONTROL_MIN_DEG  # measured 108 deg
+
+
+def _stretch_scene():
+    """A 3-bone chain with IK stretch on its middle bone and a target moving out of reach (the
+    chain stretches); a bone 'side' hanging off the stretched bone, outside every chain, carries
+    a second one-bone chain 'hand' (so 'side' is solved with the rig, and the solver keeps its
+    scale compensation ratio from frame to frame)."""
+    obj = new_armature("Stretch")
+    edit_bones(obj, [
+        {"name": "a", "head": (0, 0, 0), "tail": (0, 0, 1.0)},
+        {"name": "b", "head": (0, 0, 1.0), "tail": (0.1, 0, 2.0), "parent": "a", "connect": True},
+        {"name": "c", "head": (0.1, 0, 2.0), "tail": (0, 0, 3.0), "parent": "b", "connect": True},
+        {"name": "side", "head": (0.1, 0, 2.0), "tail": (0.6, 0, 2.0), "parent": "b"},
+        {"name": "hand", "head": (0.6, 0, 2.0), "tail": (0.9, 0, 2.0), "parent": "side", "connect": True},
+    ])
+    target = add_empty("Target")
+    key_location(target, [(1, (0.8, 0.2, 2.0)), (5, (1.5, 1.0, 3.2)), (9, (0.2, -0.5, 2.4))])
+    con = add_ik(obj, "c", target, 3, use_stretch=True)
+    hand_target = add_empty("HandTarget")
+    key_location(hand_target, [(1, (0.9, 0.5, 2.2)), (9, (1.2, -0.4, 2.9))])
+    add_ik(obj, "hand", hand_target, 1)
+    obj.pose.bones["b"].ik_stretch = 0.3
+    scene = bpy.context.scene
+    scene.frame_start, scene.frame_end = 1, 9
+    bpy.context.view_layer.objects.active = obj
+    return obj, con
+
+
+@pytest.mark.parametrize("scene_kind", ["pole", "stretch"])
+@pytest.mark.parametrize("prefer", ["PREVIOUS", "REST", "NONE"])
+def test_marey_is_timed_frame_by_frame_on_the_batchs_own_solutions(clean_scene, marey_addon, scene_kind,
+                                                                    prefer):
+    """marey_ms is each frame's own solve (not the batch time / N): positive, finite, summing to
+    no more than the wall time around those calls, itself inside the operator's wall time; and
+    the frame-by-frame solves are the batch's solves (same rotations, exactly)."""
+    import time
+    if scene_kind == "pole":
+        _arm_scene()
+        end = 12
+    else:
+        _stretch_scene()
+        end = 9
+    t0 = time.perf_counter()
+    assert bpy.ops.marey.compare_ik(frame_start=1, frame_end=end, prefer=prefer) == {'FINISHED'}
+    wall = time.perf_counter() - t0
+    result = json.loads(bpy.context.scene["marey_compare_last"])
+    m, per = result["summary"]["marey"], result["per_frame"]
+    times = per["marey_ms"]
+    assert len(times) == end
+    assert all(math.isfinite(t) and t > 0.0 for t in times)
+    assert sum(times) / 1e3 <= m["per_frame_pass_seconds"] <= wall
+    assert len(set(times)) > 1, "per-frame times all equal: not measured frame by frame"
+    assert per["marey_batch_ms"] == [m["batch_ms_per_frame"]] * end
+    assert m["batch_seconds"] > 0.0 and m["ms_per_frame"] == pytest.approx(sum(times) / end)
+    assert m["per_frame_equals_batch"], m["per_frame_max_difference"]
+
+
+def test_per_frame_solves_differ_from_the_batch_without_its_warm_start(clean_scene, marey_addon, monkeypatch):
+    """The control of the equality above: solving each frame from its base pose instead (no warm
+    start) gives other rotations on the stretch scene, and compare_ik reports the mismatch."""
+    import importlib
+    ops = importlib.import_module(marey_addon.__name__ + ".operators")
+    _stretch_scene()
+    real = ops._per_frame_solves
+
+    def cold(skel, rig, goal_list, goal_dicts, targets, base, N, prefer, solver_kwargs):
+        from array import array
+        n10 = rig.n * 10
+        out_all, seconds = array('d'), []
+        for k in range(N):
+            s, o = real(skel, rig, goal_list, goal_dicts, targets[k * len(targets) // N:(k + 1) * len(targets) // N],
+                        base[k * n10:(k + 1) * n10] if len(base) == N * n10 else base, 1, prefer, solver_kwargs)
+            out_all.extend(o)
+            seconds += s
+        return seconds, out_all
+
+    monkeypatch.setattr(ops, "_per_frame_solves", cold)
+    assert bpy.ops.marey.compare_ik(frame_start=1, frame_end=9, prefer="NONE") == {'FINISHED'}
+    m = json.loads(bpy.context.scene["marey_compare_last"])["summary"]["marey"]
+    assert not m["per_frame_equals_batch"] and m["per_frame_max_difference"] > 1e-6
