@@ -2317,15 +2317,8 @@ static PyObject *Skeleton_fk_batch(SkeletonObject *self, PyObject *args, PyObjec
     size_t bad_pose = 0, bad_bone = 0;
     self->readers++;
     Py_BEGIN_ALLOW_THREADS
-    for (size_t k = 0; k < count; k++) {
-        const double *p = poses + k * n * MR_POSE_STRIDE;
-        bad_st = mr_skel_check_pose(self->skel, p, &bad_bone);
-        if (bad_st != MR_OK) {
-            bad_pose = k;
-            break;
-        }
-        mr_skel_fk_unchecked(self->skel, p, mats + k * n * 16);
-    }
+    /* All poses are checked before any is evaluated: on a bad pose, out is left untouched. */
+    bad_st = mr_skel_fk_batch(self->skel, count, poses, mats, &bad_pose, &bad_bone);
     Py_END_ALLOW_THREADS
     self->readers--;
     if (bad_st != MR_OK) {

@@ -85,6 +85,25 @@
  * to 2.5e-5 off orthonormal) take the linear field M (p - o), exact but a little slower. */
 #define MR_SIMILARITY_EPS 1e-6
 
+/* The Jacobian's fast path skips the similarity test of a DOF bone's frame G (and uses a Taylor
+ * step for 1 / |G e|) when mr_skel_create has proven ||G^T G - I||_2 <= MR_JAC_PROVEN_DEV for
+ * every pose in which the bone and its ancestors have unit scale (see frame_bound in
+ * mr_skel_create). 1e-9 is a thousand times inside the similarity test's MR_SIMILARITY_EPS (which
+ * then surely passes: |n_i - n_j| <= 2e-9, |d_ij| <= 1e-9, det G > 0) and makes the Taylor step's
+ * error (3/8) t^2 (t = |G e|^2 - 1, |t| <= 1e-9 + rounding) below 1e-18, far under one ulp.
+ * Rests given in double (robot descriptions, generated rigs) have frames off by rounding only
+ * (~1e-15); Blender's float-stored rests (~1e-7 each) are not proven and take the test. */
+#define MR_JAC_PROVEN_DEV 1e-9
+/* What one level of the chain may add to a frame's singular values by rounding alone: the FK
+ * products (two 3-term dot products an entry, entries <= ~1: < 1e-15 each, < 3e-15 in norm),
+ * the quaternion's matrix (orthonormal up to a few ulps for any non-zero q: quat_any_to_m3 divides
+ * by |q|^2) and the computation of the offset's own bound; 1e-13 allows thirty times that. */
+#define MR_FRAME_ROUND 1e-13
+
+/* mr_skel.dof_fast values. */
+#define MR_FAST_GENERIC_AXIS 3
+#define MR_FAST_PROVEN 4
+
 /* pi to double precision (M_PI is not in strict C11). */
 #define MR_SK_PI 3.14159265358979323846
 
@@ -102,12 +121,21 @@ struct mr_skel {
     int *inherit;
     unsigned char *fast;    /* fk_bone_fast(): FULL, inherits rotation, local location, or a root
                                with local location: rotscale = loc_mat = P*O */
+    unsigned char *jac_proven; /* the bone's frame is within MR_JAC_PROVEN_DEV of a rotation whenever
+                                  it and its ancestors have unit scale (mr_skel_create) */
+    double *frame_bound;    /* the bound behind jac_proven: max |singular value - 1| of the frame */
     size_t *child_start;    /* n+1, CSR of direct children */
     size_t *child;          /* n */
     mr_joint_def *joint;
     size_t *first_dof;
     size_t *n_dof_bone;
     mr_dof *dofs;           /* capacity 4n */
+    signed char *dof_fast;  /* capacity 4n: per DOF, what the Jacobian's fast path needs to know
+                               (one load): -1 when it never applies (prismatic, stretch, a bone
+                               ALIGNED under a parent), else MR_FAST_PROVEN if the bone's
+                               jac_proven, or'ed with c (0..2) when the local rotation axis is
+                               exactly the basis vector e_c (G e is then G's column c), else
+                               MR_FAST_GENERIC_AXIS */
     size_t n_dofs;
 };
 
@@ -523,6 +551,7 @@ static void rebuild_dofs(mr_skel *s)
                 d.kind = MR_JOINT_SPHERICAL;
                 d.axis = a;
                 d.stiffness = j->stiffness[a];
+                s->dof_fast[k] = (signed char)a;
                 s->dofs[k++] = d;
             }
             break;
@@ -531,6 +560,10 @@ static void rebuild_dofs(mr_skel *s)
             d.kind = j->kind;
             d.axis = -1;
             d.stiffness = j->stiffness[0];
+            s->dof_fast[k] = j->kind == MR_JOINT_PRISMATIC ? -1 : MR_FAST_GENERIC_AXIS;
+            for (int c = 0; c < 3 && j->kind == MR_JOINT_REVOLUTE; c++)
+                if (j->axis[c] == 1.0 && j->axis[(c + 1) % 3] == 0.0 && j->axis[(c + 2) % 3] == 0.0)
+                    s->dof_fast[k] = (signed char)c;
             s->dofs[k++] = d;
             break;
         default:
@@ -540,9 +573,16 @@ static void rebuild_dofs(mr_skel *s)
             d.kind = MR_DOF_STRETCH;
             d.axis = 3;
             d.stiffness = 1.0 - j->stretch * j->stretch;
+            s->dof_fast[k] = -1;
             s->dofs[k++] = d;
         }
         s->n_dof_bone[b] = k - s->first_dof[b];
+        /* The bone's own part of the fast path's conditions (rigid_axis()). */
+        const int aligned = s->inherit[b] == MR_INHERIT_ALIGNED && s->parent[b] >= 0;
+        for (size_t i = s->first_dof[b]; i < k; i++) {
+            if (aligned) s->dof_fast[i] = -1;
+            if (s->dof_fast[i] >= 0 && s->jac_proven[b]) s->dof_fast[i] |= MR_FAST_PROVEN;
+        }
     }
     s->n_dofs = k;
 }
@@ -561,12 +601,15 @@ void mr_skel_destroy(mr_skel *s)
     free(s->flags);
     free(s->inherit);
     free(s->fast);
+    free(s->jac_proven);
+    free(s->frame_bound);
     free(s->child_start);
     free(s->child);
     free(s->joint);
     free(s->first_dof);
     free(s->n_dof_bone);
     free(s->dofs);
+    free(s->dof_fast);
     free(s);
 }
 
@@ -625,15 +668,18 @@ mr_status mr_skel_create(const mr_skel_def *def, mr_skel **out, size_t *bad_bone
     s->flags = malloc(n * sizeof *s->flags);
     s->inherit = malloc(n * sizeof *s->inherit);
     s->fast = malloc(n);
+    s->jac_proven = malloc(n);
+    s->frame_bound = malloc(n * sizeof *s->frame_bound);
     s->child_start = calloc(n + 1, sizeof *s->child_start);
     s->child = malloc(n * sizeof *s->child);
     s->joint = malloc(n * sizeof *s->joint);
     s->first_dof = malloc(n * sizeof *s->first_dof);
     s->n_dof_bone = malloc(n * sizeof *s->n_dof_bone);
     s->dofs = malloc(4 * n * sizeof *s->dofs);
+    s->dof_fast = malloc(4 * n);
     if (!s->parent || !s->depth || !s->pre || !s->sub_end || !s->hinge_up || !s->rest || !s->offs || !s->length || !s->flags || !s->inherit ||
-        !s->fast || !s->child_start || !s->child || !s->joint || !s->first_dof || !s->n_dof_bone ||
-        !s->dofs) {
+        !s->fast || !s->jac_proven || !s->frame_bound || !s->child_start || !s->child || !s->joint || !s->first_dof || !s->n_dof_bone ||
+        !s->dofs || !s->dof_fast) {
         mr_skel_destroy(s);
         return MR_ERR_NOMEM;
     }
@@ -675,6 +721,31 @@ mr_status mr_skel_create(const mr_skel_def *def, mr_skel **out, size_t *bad_bone
                 o[4 * row + 2] = O3[3 * row + 2];
                 o[4 * row + 3] = Ot[row];
             }
+        }
+        /* The Jacobian's proof (MR_JAC_PROVEN_DEV). With unit scales, a bone whose ancestors all
+         * inherit FULL with rotation has the frame G = G_parent O R (a root: O R, O its rest),
+         * R a rotation. Singular values multiply within bounds: if every singular value of X
+         * lies in [1 - x, 1 + x] and of Y in [1 - y, 1 + y], those of XY lie in
+         * [1 - z, 1 + z], 1 + z = (1 + x)(1 + y). For O, with f = ||O^T O - I||_F >= the spectral
+         * norm, sigma^2 lies in [1 - f, 1 + f], so |sigma - 1| <= f. Rounding adds
+         * MR_FRAME_ROUND a level. Then ||G^T G - I||_2 <= (1 + bound)^2 - 1. */
+        {
+            double O3[9] = {o[0], o[1], o[2], o[4], o[5], o[6], o[8], o[9], o[10]};
+            double f2 = 0.0;
+            for (int a = 0; a < 3; a++)
+                for (int c = 0; c < 3; c++) {
+                    double d = O3[a] * O3[c] + O3[3 + a] * O3[3 + c] + O3[6 + a] * O3[6 + c] -
+                               (a == c ? 1.0 : 0.0);
+                    f2 += d * d;
+                }
+            /* A negative bound marks a bone whose chain breaks the product form (another inherit
+             * mode or a hinge on the way up): so do all its descendants'. */
+            int chain_ok = p < 0 || (s->frame_bound[p] >= 0.0 && s->inherit[i] == MR_INHERIT_FULL &&
+                                     !(s->flags[i] & MR_BONE_NO_INHERIT_ROT));
+            double up = p < 0 ? 0.0 : s->frame_bound[p];
+            double bound = (1.0 + up) * (1.0 + sqrt(f2)) * (1.0 + MR_FRAME_ROUND) - 1.0;
+            s->frame_bound[i] = chain_ok ? bound : -1.0;
+            s->jac_proven[i] = chain_ok && (1.0 + bound) * (1.0 + bound) - 1.0 <= MR_JAC_PROVEN_DEV;
         }
     }
     /* Children in CSR form, in index order. */
@@ -908,22 +979,11 @@ static void fk_bone_general(const mr_skel *s, size_t b, const double *v, const d
     M[15] = 1.0;
 }
 
-/* FK of one pose. With check set, each bone's values are checked (bone_surely_ok(), else the exact
- * check_bone()) right before the bone is evaluated, so validation costs no pass of its own; on
- * failure *bad = the bone, and the bones before it have been written. Unchecked, the test costs one
- * always-predicted branch per bone. */
-static inline mr_status fk_pose(const mr_skel *s, const double *pose, double *mats, int check,
-                                size_t *bad)
+/* FK of one pose, unchecked. */
+static inline void fk_pose(const mr_skel *s, const double *pose, double *mats)
 {
     for (size_t b = 0; b < s->n; b++) {
         const double *v = pose + MR_POSE_STRIDE * b;
-        if (check && !bone_surely_ok(v)) {
-            mr_status st = check_bone(v);
-            if (st) {
-                *bad = b;
-                return st;
-            }
-        }
         double *M = mats + 16 * b;
         if (s->fast[b]) {
             int p = s->parent[b];
@@ -933,13 +993,11 @@ static inline mr_status fk_pose(const mr_skel *s, const double *pose, double *ma
             fk_bone_general(s, b, v, mats, M);
         }
     }
-    return MR_OK;
 }
 
 void mr_skel_fk_unchecked(const mr_skel *s, const double *pose, double *mats)
 {
-    size_t unused;
-    fk_pose(s, pose, mats, 0, &unused);
+    fk_pose(s, pose, mats);
 }
 
 mr_status mr_skel_fk(const mr_skel *s, const double *pose, double *mats)
@@ -959,16 +1017,22 @@ mr_status mr_skel_fk_batch(const mr_skel *s, size_t n_poses, const double *poses
     set_bad(bad_pose, (size_t)-1);
     set_bad(bad_bone, (size_t)-1);
     if (!s || (n_poses && (!poses || !mats))) return MR_ERR_ARG;
-    const size_t n = s->n;
-    for (size_t k = 0; k < n_poses; k++) {
-        size_t bad = 0;
-        mr_status st = fk_pose(s, poses + k * n * MR_POSE_STRIDE, mats + k * n * 16, 1, &bad);
+    const size_t n = s->n, nb = n * n_poses;
+    /* Every pose is checked before anything is written (marey.h's rule: outputs only on MR_OK).
+     * The check is its own pass over the poses: bone_surely_ok() (branch-free, no sqrt) over all
+     * n * n_poses bones as one flat run, the exact check_bone() only for those it does not clear. */
+    for (size_t i = 0; i < nb; i++) {
+        const double *v = poses + MR_POSE_STRIDE * i;
+        if (bone_surely_ok(v)) continue;
+        mr_status st = check_bone(v);
         if (st) {
-            set_bad(bad_pose, k);
-            set_bad(bad_bone, bad);
+            set_bad(bad_pose, i / n);
+            set_bad(bad_bone, i % n);
             return st;
         }
     }
+    for (size_t k = 0; k < n_poses; k++)
+        fk_pose(s, poses + k * n * MR_POSE_STRIDE, mats + k * n * 16);
     return MR_OK;
 }
 
@@ -1102,6 +1166,21 @@ typedef struct frame_cache {
     double Gi[9];   /* G^-1, when not similar */
 } frame_cache;
 
+/* Whether the frame G is a similarity within MR_SIMILARITY_EPS: its columns' squared lengths agree
+ * and their dot products vanish, relative to the first's squared length. */
+static inline int frame_similar(const double G[9])
+{
+    double n0 = G[0] * G[0] + G[3] * G[3] + G[6] * G[6];
+    double n1 = G[1] * G[1] + G[4] * G[4] + G[7] * G[7];
+    double n2 = G[2] * G[2] + G[5] * G[5] + G[8] * G[8];
+    double d01 = G[0] * G[1] + G[3] * G[4] + G[6] * G[7];
+    double d02 = G[0] * G[2] + G[3] * G[5] + G[6] * G[8];
+    double d12 = G[1] * G[2] + G[4] * G[5] + G[7] * G[8];
+    double tol = MR_SIMILARITY_EPS * n0;
+    return fabs(n1 - n0) <= tol && fabs(n2 - n0) <= tol && fabs(d01) <= tol && fabs(d02) <= tol &&
+           fabs(d12) <= tol;
+}
+
 /* GCC's basic-block vectorizer (on at -O2 since GCC 12) packs make_gen()'s scalars into pairs
  * through the stack, and the processor then waits on the reloads: measured on the iiwa chain with
  * GCC 12.2 -O2, the 6x7 Jacobian takes ~125 ns with it off for this one function and ~215 ns with
@@ -1150,15 +1229,7 @@ MR_NO_SLP static void make_gen(const mr_skel *s, const mr_dof *d, const double *
     double G[9];
     if (fc->bone != (int)b) {
         rotation_frame(s, b, pose, mats, G);
-        double n0 = G[0] * G[0] + G[3] * G[3] + G[6] * G[6];
-        double n1 = G[1] * G[1] + G[4] * G[4] + G[7] * G[7];
-        double n2 = G[2] * G[2] + G[5] * G[5] + G[8] * G[8];
-        double d01 = G[0] * G[1] + G[3] * G[4] + G[6] * G[7];
-        double d02 = G[0] * G[2] + G[3] * G[5] + G[6] * G[8];
-        double d12 = G[1] * G[2] + G[4] * G[5] + G[7] * G[8];
-        double tol = MR_SIMILARITY_EPS * n0;
-        fc->similar = fabs(n1 - n0) <= tol && fabs(n2 - n0) <= tol && fabs(d01) <= tol &&
-                      fabs(d02) <= tol && fabs(d12) <= tol;
+        fc->similar = frame_similar(G);
         if (fc->similar)
             fc->mirrored = det3(G) < 0.0;
         else
@@ -1498,9 +1569,194 @@ static int field_breaks_below(const mr_skel *s, int a, int b)
     return 0;
 }
 
+/* ---- the Jacobian's fast path -------------------------------------------------------------------
+ * The common case, decided per call while computing: every requested DOF is rotational (spherical
+ * or revolute) on a bone of unit scale that is not ALIGNED under a parent (so its rotation frame G
+ * is its pose 3x3, as in rotation_frame()), every such G is a similarity (frame_similar(), the
+ * general path's test), and no hinge cuts a column (no MR_BONE_NO_INHERIT_ROT bone strictly below
+ * a DOF's bone on the path to an effector that bone moves). Then every column is the general
+ * path's GEN_RIGID one, w x (p - o) and w, with w the same expression of G (make_gen()), so the
+ * columns are the general path's, bit for bit: only the bookkeeping differs (no generator structs,
+ * no frame cache copies, no per-column dispatch, each entry of J written once). Where
+ * mr_skel_create proved the frame a rotation (MR_JAC_PROVEN_DEV: double rests, unit scales up the
+ * chain) the similarity test and det G are skipped and 1 / |G e| is a Taylor step: the columns
+ * then differ from the general path's by an ulp or two. On the iiwa chain (tests/bench/bench_fk.c)
+ * this takes the 6x7 Jacobian from ~2500 to ~1100 instructions (callgrind). Returns 0 as soon
+ * as the call is not the common case; the general path then redoes it all (it clears J first, so
+ * entries written here before that are overwritten). */
+typedef struct rigid_state {
+    int last;     /* the bone of the previous DOF (-1: none): a spherical joint's DOFs share G */
+    int mirrored; /* det G < 0 */
+    int proven;   /* G is a rotation within MR_JAC_PROVEN_DEV (no test, Taylor step for 1/|G e|) */
+    int verified; /* the last bone whose chain was found unit-scaled (-1: none) */
+} rigid_state;
+
+/* The axis w (armature space, as make_gen() computes it) and the head o of DOF k; 0 when the DOF
+ * is not the common case. */
+/* Forced inline: GCC 12 -O2 keeps rigid_axis() out of line (two call sites), and the call with
+ * its spills of w, o and the state made the fast path ~76 ns instead of ~52 ns on the iiwa chain
+ * (tests/bench/bench_fk.c). */
+#if defined(__GNUC__)
+#define MR_ALWAYS_INLINE __attribute__((always_inline)) inline
+#else
+#define MR_ALWAYS_INLINE inline
+#endif
+
+static MR_ALWAYS_INLINE int rigid_axis(const mr_skel *s, const double *pose, const double *mats, size_t k,
+                             rigid_state *st, double w[3], double o[3], int *bone)
+{
+    const int f = s->dof_fast[k];
+    if (f < 0) return 0; /* prismatic, stretch, ALIGNED */
+    const int b = s->dofs[k].bone;
+    /* G is M's 3x3 (rotation_frame() with unit scale, not ALIGNED): G[3r + c] = M[4r + c]. */
+    const double *M = mats + 16 * (size_t)b;
+    if (b != st->last) {
+        const double *v = pose + MR_POSE_STRIDE * (size_t)b;
+        if (!(v[7] == 1.0 && v[8] == 1.0 && v[9] == 1.0)) return 0;
+        /* Proven (mr_skel_create) when b and its ancestors have unit scale: walk up to the last
+         * bone whose whole chain was found so (DOFs come parents first, so the walk is usually
+         * one step). */
+        int proven = (f & MR_FAST_PROVEN) != 0;
+        for (int x = s->parent[b]; proven && x >= 0 && x != st->verified; x = s->parent[x]) {
+            const double *u = pose + MR_POSE_STRIDE * (size_t)x;
+            proven = u[7] == 1.0 && u[8] == 1.0 && u[9] == 1.0;
+        }
+        if (proven) {
+            st->verified = b;
+            st->mirrored = 0; /* det G > 0: G is within 1e-9 of a product of rotations */
+        } else {
+            const double G[9] = {M[0], M[1], M[2], M[4], M[5], M[6], M[8], M[9], M[10]};
+            if (!frame_similar(G)) return 0;
+            st->mirrored = det3(G) < 0.0;
+        }
+        st->proven = proven;
+        st->last = b;
+    }
+    /* G e: for a basis axis e_c, G's column c (make_gen()'s products by 1 and 0 give the same
+     * values: x * 1 = x, and the zero terms add nothing). */
+    const int c = f & 3;
+    double ge0, ge1, ge2;
+    if (c != MR_FAST_GENERIC_AXIS) {
+        ge0 = M[c];
+        ge1 = M[4 + c];
+        ge2 = M[8 + c];
+    } else {
+        const double *e = s->joint[b].axis;
+        ge0 = M[0] * e[0] + M[1] * e[1] + M[2] * e[2];
+        ge1 = M[4] * e[0] + M[5] * e[1] + M[6] * e[2];
+        ge2 = M[8] * e[0] + M[9] * e[1] + M[10] * e[2];
+    }
+    double x = ge0 * ge0 + ge1 * ge1 + ge2 * ge2, il;
+    if (st->proven) {
+        /* 1 / sqrt(x) = 1 - t/2 + (3/8) t^2 - ..., t = x - 1, |t| <= ~1e-9: the first two terms
+         * are within 1e-18 of it (MR_JAC_PROVEN_DEV), so this differs from the general path's
+         * 1 / sqrt(x) by rounding only (an ulp or two). */
+        il = 1.5 - 0.5 * x;
+    } else {
+        il = 1.0 / sqrt(x);
+        if (st->mirrored) il = -il;
+    }
+    w[0] = ge0 * il;
+    w[1] = ge1 * il;
+    w[2] = ge2 * il;
+    o[0] = M[3];
+    o[1] = M[7];
+    o[2] = M[11];
+    *bone = b;
+    return 1;
+}
+
+/* One effector's entries of a column (DOF bone a, axis w, head o; J0 its first row's entry, rows
+ * n_cols apart): w x (pe - o) and w when a moves the effector, else 0; 0 when a hinge cuts it. */
+static inline int rigid_entries(const mr_skel *s, int a, const double w[3], const double o[3],
+                                const double pe[3], size_t pre_b, int hinge_depth, int with_om,
+                                size_t n_cols, double *J0)
+{
+    double dp[3] = {0, 0, 0}, om[3] = {0, 0, 0};
+    if (pre_b >= s->pre[a] && pre_b < s->sub_end[a]) {
+        if (hinge_depth > s->depth[a]) return 0;
+        double rel[3] = {pe[0] - o[0], pe[1] - o[1], pe[2] - o[2]};
+        cross3(w, rel, dp);
+        memcpy(om, w, sizeof om);
+    }
+    J0[0] = dp[0];
+    J0[n_cols] = dp[1];
+    J0[2 * n_cols] = dp[2];
+    if (with_om) {
+        J0[3 * n_cols] = om[0];
+        J0[4 * n_cols] = om[1];
+        J0[5 * n_cols] = om[2];
+    }
+    return 1;
+}
+
+/* An effector's point pe, its preorder position and the depth of its nearest hinge (-1: none;
+ * a column of a DOF bone above that depth has a hinge strictly below it on the path). */
+static inline void rigid_effector(const mr_skel *s, const double *mats, size_t b,
+                                  const double local[3], double pe[3], size_t *pre_b,
+                                  int *hinge_depth)
+{
+    mr_skel_point(mats, b, local, pe);
+    *pre_b = s->pre[b];
+    const int h = s->hinge_up[b];
+    *hinge_depth = h >= 0 ? s->depth[h] : -1;
+}
+
+static int jacobian_rigid(const mr_skel *s, const double *pose, const double *mats, size_t n_eff,
+                          const size_t *eff_bone, const double *eff_local,
+                          const unsigned char *orient, size_t n_cols, const size_t *cols, double *J)
+{
+    rigid_state st = {-1, 0, 0, -1};
+    double w[MR_JAC_BLOCK][3], o[MR_JAC_BLOCK][3], pe[3];
+    int bone[MR_JAC_BLOCK], hinge_depth;
+    size_t pre_b;
+    if (n_eff == 1) {
+        /* One effector (the usual IK goal): each column straight into J, no axis buffer. */
+        rigid_effector(s, mats, eff_bone[0], eff_local, pe, &pre_b, &hinge_depth);
+        const int with_om = orient && orient[0];
+        for (size_t i = 0; i < n_cols; i++)
+            if (!rigid_axis(s, pose, mats, cols ? cols[i] : i, &st, w[0], o[0], &bone[0]) ||
+                !rigid_entries(s, bone[0], w[0], o[0], pe, pre_b, hinge_depth, with_om, n_cols,
+                               J + i))
+                return 0;
+        return 1;
+    }
+    /* Several: the axes of a block of columns first, shared by every effector. */
+    for (size_t k0 = 0; k0 < n_cols; k0 += MR_JAC_BLOCK) {
+        size_t nb = n_cols - k0 < MR_JAC_BLOCK ? n_cols - k0 : MR_JAC_BLOCK;
+        for (size_t i = 0; i < nb; i++)
+            if (!rigid_axis(s, pose, mats, cols ? cols[k0 + i] : k0 + i, &st, w[i], o[i], &bone[i]))
+                return 0;
+        size_t r = 0;
+        for (size_t e = 0; e < n_eff; r += (orient && orient[e]) ? 6 : 3, e++) {
+            rigid_effector(s, mats, eff_bone[e], eff_local + 3 * e, pe, &pre_b, &hinge_depth);
+            const int with_om = orient && orient[e];
+            double *J0 = J + r * n_cols + k0;
+            for (size_t i = 0; i < nb; i++)
+                if (!rigid_entries(s, bone[i], w[i], o[i], pe, pre_b, hinge_depth, with_om, n_cols,
+                                   J0 + i))
+                    return 0;
+        }
+    }
+    return 1;
+}
+
 size_t mr_skel_jacobian(const mr_skel *s, const double *pose, const double *mats, size_t n_eff,
                         const size_t *eff_bone, const double *eff_local,
                         const unsigned char *orient, size_t n_cols, const size_t *cols, double *J)
+{
+    size_t rows = 0;
+    for (size_t e = 0; e < n_eff; e++) rows += (orient && orient[e]) ? 6 : 3;
+    if (jacobian_rigid(s, pose, mats, n_eff, eff_bone, eff_local, orient, n_cols, cols, J))
+        return rows;
+    return mr_skel_jacobian_general(s, pose, mats, n_eff, eff_bone, eff_local, orient, n_cols, cols,
+                                    J);
+}
+
+size_t mr_skel_jacobian_general(const mr_skel *s, const double *pose, const double *mats,
+                                size_t n_eff, const size_t *eff_bone, const double *eff_local,
+                                const unsigned char *orient, size_t n_cols, const size_t *cols,
+                                double *J)
 {
     size_t rows = 0;
     for (size_t e = 0; e < n_eff; e++) rows += (orient && orient[e]) ? 6 : 3;

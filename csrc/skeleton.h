@@ -55,6 +55,10 @@
  * 3x3: its angular velocity whenever B moves rigidly (always, except below a non-similar frame,
  * where no rotation describes the motion). Frames within MR_SIMILARITY_EPS (skeleton.c, 1e-6
  * relative) of a similarity count as one, so float-stored rigs take the fast rigid formula.
+ * mr_skel_jacobian has a fast path for the common case (every requested DOF rotational on a
+ * unit-scaled bone whose frame is a similarity, no hinge cutting a column), decided per call; it
+ * gives mr_skel_jacobian_general's columns bit for bit, or within an ulp or two (1e-15 relative)
+ * where mr_skel_create has proven the rest chain rigid (rests given in double, unit scales).
  *
  * Thread safety: a skeleton is read-only for mr_skel_fk*, mr_skel_point, mr_skel_apply_step and
  * mr_skel_jacobian (no scratch memory inside), so threads may share one; mr_skel_set_joint writes.
@@ -189,10 +193,9 @@ mr_status mr_skel_check_pose(const mr_skel *s, const double *pose, size_t *bad_b
 mr_status mr_skel_fk(const mr_skel *s, const double *pose, double *mats);
 void mr_skel_fk_unchecked(const mr_skel *s, const double *pose, double *mats);
 /* Batch FK: n_poses poses (n_poses * n * 10) -> n_poses * n * 16. Every bone of every pose is
- * checked as mr_skel_check_pose does, fused into the FK pass (no second pass over the poses). On
- * failure *bad_pose and *bad_bone (if not NULL; (size_t)-1 when no pose is to blame) name the first
- * bad bone, and, unlike marey.h's general rule, the matrices of the poses before it (and of its
- * bones before the bad one) have been written: a batch is not rolled back. */
+ * checked as mr_skel_check_pose does, all before any FK; on failure nothing is written to mats, and
+ * *bad_pose and *bad_bone (if not NULL; (size_t)-1 when no pose is to blame) name the first bad
+ * bone (in pose order, then bone order). */
 mr_status mr_skel_fk_batch(const mr_skel *s, size_t n_poses, const double *poses, double *mats,
                            size_t *bad_pose, size_t *bad_bone);
 
@@ -214,6 +217,12 @@ void mr_skel_apply_step(const mr_skel *s, double *pose, size_t n_cols, const siz
 size_t mr_skel_jacobian(const mr_skel *s, const double *pose, const double *mats, size_t n_eff,
                         const size_t *eff_bone, const double *eff_local,
                         const unsigned char *orient, size_t n_cols, const size_t *cols, double *J);
+/* The same Jacobian without mr_skel_jacobian's fast path for the common rigid case (skeleton.c,
+ * jacobian_rigid()): for tests, which check that both give the same columns, and benchmarks. */
+size_t mr_skel_jacobian_general(const mr_skel *s, const double *pose, const double *mats,
+                                size_t n_eff, const size_t *eff_bone, const double *eff_local,
+                                const unsigned char *orient, size_t n_cols, const size_t *cols,
+                                double *J);
 
 #ifdef __cplusplus
 }

@@ -13,6 +13,8 @@
  *                runs): the issue's "FK in batch", per evaluation
  *   fk one pose  mr_skel_fk_unchecked, one call per pose (what a solver iteration pays)
  *   jacobian     the 6x7 position + orientation Jacobian of the flange alone, from precomputed FK
+ *                (mr_skel_jacobian, which takes its fast path here: revolute joints, unit scales)
+ *   jacobian general path   the same with mr_skel_jacobian_general (the path any other rig takes)
  *   fk+jacobian  both together, as one solver iteration
  *
  * The baseline ("reference", ref_* below) is the textbook way, written here without marey: per joint
@@ -181,7 +183,7 @@ int main(void)
     size_t eff = IIWA_FLANGE_BONE;
     unsigned char orient = 1;
     uint64_t rng = 42;
-    double worst_fk = 0, worst_j = 0;
+    double worst_fk = 0, worst_j = 0, worst_g = 0;
     for (int k = 0; k < POOL; k++) {
         double *t = angles + (size_t)k * IIWA_N;
         double *pose = poses + (size_t)k * IIWA_N * MR_POSE_STRIDE;
@@ -193,19 +195,31 @@ int main(void)
         double Jm[6 * IIWA_N], Jr[6 * IIWA_N];
         mr_skel_jacobian(s, pose, pm, 1, &eff, IIWA_FLANGE_LOCAL, &orient, IIWA_N, NULL, Jm);
         ref_jacobian(rm, Jr);
+        /* The fast path (taken here: revolute joints, unit scales) must give the general path's
+         * columns to rounding (its contract, skeleton.c: within 1e-15 relative). */
+        double Jg[6 * IIWA_N];
+        mr_skel_jacobian_general(s, pose, pm, 1, &eff, IIWA_FLANGE_LOCAL, &orient, IIWA_N, NULL, Jg);
+        double dg = rel_diff(6 * IIWA_N, Jm, Jg);
+        if (!(dg <= 1e-15)) {
+            printf("bench_fk: mr_skel_jacobian and mr_skel_jacobian_general differ by %g on pose %d\n",
+                   dg, k);
+            return 1;
+        }
+        if (!(dg <= worst_g)) worst_g = dg;
         double dfk = rel_diff(IIWA_N * 16, pm, rm), dj = rel_diff(6 * IIWA_N, Jm, Jr);
         if (!(dfk <= worst_fk)) worst_fk = dfk; /* written so that a NaN sticks */
         if (!(dj <= worst_j)) worst_j = dj;
     }
     printf("reference check over %d random poses: max relative difference FK %.3g, Jacobian %.3g (tolerance %g)\n",
            POOL, worst_fk, worst_j, REF_TOL);
+    printf("fast path vs general path (mr_skel_jacobian_general): max relative difference %.3g\n", worst_g);
     if (!(worst_fk <= REF_TOL) || !(worst_j <= REF_TOL)) {
         printf("bench_fk: marey and the reference disagree\n");
         return 1;
     }
 
     double mats[IIWA_N * 16], J[6 * IIWA_N], sum = 0;
-    enum { BATCHED, ONE, JAC, BOTH, NCASES };
+    enum { BATCHED, ONE, JAC, JAC_GEN, BOTH, NCASES };
     double best[NCASES], best_ref[NCASES];
     for (int c = 0; c < NCASES; c++) best[c] = best_ref[c] = 1e30;
     for (int run = 0; run < RUNS; run++) {
@@ -262,6 +276,24 @@ int main(void)
         tm[JAC] = (t1 - t0) / BATCH;
         tr[JAC] = (t2 - t1) / BATCH;
 
+        /* The general path alone (what mr_skel_jacobian does when its fast path does not apply),
+         * against the same reference loop. */
+        t0 = now_ns();
+        for (int i = 0; i < BATCH; i++) {
+            mr_skel_jacobian_general(s, poses + (size_t)(i % POOL) * IIWA_N * MR_POSE_STRIDE,
+                                     pmats + (size_t)(i % POOL) * IIWA_N * 16, 1, &eff,
+                                     IIWA_FLANGE_LOCAL, &orient, IIWA_N, NULL, J);
+            sum += J[13];
+        }
+        t1 = now_ns();
+        for (int i = 0; i < BATCH; i++) {
+            ref_jacobian(rmats + (size_t)(i % POOL) * IIWA_N * 16, J);
+            sum += J[13];
+        }
+        t2 = now_ns();
+        tm[JAC_GEN] = (t1 - t0) / BATCH;
+        tr[JAC_GEN] = (t2 - t1) / BATCH;
+
         t0 = now_ns();
         for (int i = 0; i < BATCH; i++) {
             const double *p = poses + (size_t)(i % POOL) * IIWA_N * MR_POSE_STRIDE;
@@ -289,6 +321,8 @@ int main(void)
     print_case(name, best[BATCHED], best_ref[BATCHED], "150");
     print_case("fk iiwa7 one pose (mr_skel_fk_unchecked)", best[ONE], best_ref[ONE], "150");
     print_case("jacobian iiwa7 6x7 (from precomputed FK)", best[JAC], best_ref[JAC], "300");
+    print_case("jacobian iiwa7 6x7, general path (mr_skel_jacobian_general)", best[JAC_GEN],
+               best_ref[JAC_GEN], "300");
     print_case("fk+jacobian iiwa7", best[BOTH], best_ref[BOTH], "450 (150 + 300)");
     printf("(thread CPU time, best of %d runs of %d random joint vectors; ratio = reference / marey; "
            "checksum %.6g)\n", RUNS, BATCH, sum);

@@ -796,8 +796,9 @@ static void test_fk_batch_equals_loop(void)
         if (d > worst) worst = d;
     }
     EXPECT(worst == 0.0, "batch differs from the loop by %g", worst);
-    /* Each error of mr_skel_check_pose, in a later pose and bone, is found by the fused check,
-     * with the same status and the bad pose and bone named; the poses before it are written. */
+    /* Each error of mr_skel_check_pose, in a later pose and bone, is found by the batch's check,
+     * with the same status and the bad pose and bone named; nothing at all is written (marey.h's
+     * rule), not even the poses before it: every entry keeps its sentinel. */
     static const struct { int field; double value; mr_status st; } bad[] = {
         {4, NAN, MR_ERR_NONFINITE},       {0, INFINITY, MR_ERR_NONFINITE},
         {9, -INFINITY, MR_ERR_NONFINITE}, {3, 0.0, MR_ERR_NOT_UNIT}, /* |q| = 0 -> see below */
@@ -821,20 +822,29 @@ static void test_fk_batch_equals_loop(void)
         size_t cb = 0;
         EXPECT(mr_skel_check_pose(s, p2 + 90 * k, &cb) == want && cb == bone,
                "case %zu: check_pose status/bone mismatch", i);
-        memset(a, 0, sizeof a);
+        /* A sentinel no FK can produce (the last row is always (0, 0, 0, 1), and no rig here
+         * reaches 12345). */
+        for (size_t j = 0; j < sizeof a / sizeof a[0]; j++) a[j] = -12345.0;
         mr_status st = mr_skel_fk_batch(s, 5, p2, a, &bad_pose, &bad_bone);
         EXPECT(st == want && bad_pose == k && bad_bone == bone,
                "case %zu: batch gave status %d pose %zu bone %zu, want %d pose %zu bone %zu", i, (int)st,
                bad_pose, bad_bone, (int)want, k, bone);
-        mr_skel_fk(s, p2, b);
-        EXPECT(max_diff(144, a, b) == 0.0, "case %zu: pose 0 not written before the failure", i);
+        size_t written = 0;
+        for (size_t j = 0; j < sizeof a / sizeof a[0]; j++) written += a[j] != -12345.0;
+        EXPECT(written == 0, "case %zu: %zu output entries written on failure", i, written);
     }
     /* A zero quaternion is MR_ERR_ZERO, as in mr_skel_check_pose. */
     poses[90 * 2 + 10 * 5 + 3] = poses[90 * 2 + 10 * 5 + 4] = 0.0;
     poses[90 * 2 + 10 * 5 + 5] = poses[90 * 2 + 10 * 5 + 6] = 0.0;
+    /* With two bad poses, the first in pose order is named (pose 2 bone 5 before pose 4 bone 0). */
+    poses[90 * 4 + 7] = NAN;
+    for (size_t j = 0; j < sizeof a / sizeof a[0]; j++) a[j] = -12345.0;
     EXPECT(mr_skel_fk_batch(s, 5, poses, a, &bad_pose, &bad_bone) == MR_ERR_ZERO && bad_pose == 2 &&
                bad_bone == 5,
            "batch with a zero quaternion: pose %zu bone %zu", bad_pose, bad_bone);
+    size_t written = 0;
+    for (size_t j = 0; j < sizeof a / sizeof a[0]; j++) written += a[j] != -12345.0;
+    EXPECT(written == 0, "zero quaternion: %zu output entries written on failure", written);
     EXPECT(mr_skel_fk_batch(s, 5, poses, a, NULL, NULL) == MR_ERR_ZERO, "NULL bad_pose/bad_bone");
     EXPECT(mr_skel_fk_batch(s, 0, NULL, NULL, NULL, NULL) == MR_OK, "empty batch");
     mr_skel_destroy(s);
@@ -1165,6 +1175,180 @@ static void test_jacobian_every_dof_kind_against_finite_differences(void)
            worst[1], worst[2], worst[3], worst[4], seen[1], seen[2], seen[3], seen[4]);
 }
 
+/* ---- the Jacobian's fast path against its general path -----------------------------------------
+ * mr_skel_jacobian takes a fast path in the common case (rotational DOFs on unit-scaled, similar
+ * frames, no hinge cutting a column; skeleton.c, jacobian_rigid()) and must then give the general
+ * path's columns (mr_skel_jacobian_general) within 1e-15 relative: bit for bit when the frames are
+ * tested, to an ulp or two when the rest chain is proven rigid (double rests: a Taylor step replaces
+ * 1 / sqrt). Relative to the largest |entry| of the general path's Jacobian. */
+#define FAST_REL_TOL 1e-15
+
+/* Spherical and revolute joints only (random axes, some exactly a basis axis, some locks). */
+static void rand_rot_joints(mr_skel *s, size_t n)
+{
+    for (size_t b = 0; b < n; b++) {
+        mr_joint_def j = mr_joint_def_default();
+        j.kind = urand() < 0 ? MR_JOINT_SPHERICAL : MR_JOINT_REVOLUTE;
+        int basis = irand(4); /* 0-2: the axis e_basis exactly, 3: a random axis */
+        for (int i = 0; i < 3; i++) {
+            j.axis[i] = basis == 3 ? urand() : (i == basis ? 1.0 : 0.0);
+            j.lock[i] = urand() < -0.7;
+        }
+        mr_status st = mr_skel_set_joint(s, b, &j);
+        EXPECT(st == MR_OK, "set_joint %d", (int)st);
+    }
+}
+
+/* Fast vs general on one posed skeleton, random effectors, all columns and a random subset; returns
+ * max |fast - general| / max |general| over both, and counts in *exact_miss the entries that are not
+ * bit-equal (as values). Checks against finite differences too when fd is set. */
+static double fast_vs_general(mr_skel *s, size_t n, const double *lengths, const double *pose,
+                              int fd, size_t *exact_miss)
+{
+    static double mats[40 * 16];
+    EXPECT(mr_skel_fk(s, pose, mats) == MR_OK, "fk");
+    size_t n_eff = 1 + (size_t)irand(3), eb[3];
+    double el[9];
+    unsigned char orient[3];
+    for (size_t e = 0; e < n_eff; e++) {
+        eb[e] = (size_t)irand((int)n);
+        el[3 * e] = 0.3 * urand();
+        el[3 * e + 1] = lengths[eb[e]];
+        el[3 * e + 2] = 0.3 * urand();
+        orient[e] = (unsigned char)(urand() > 0);
+    }
+    size_t nd = mr_skel_dof_count(s), rows = 0, cols[160], nc = 0;
+    for (size_t e = 0; e < n_eff; e++) rows += orient[e] ? 6 : 3;
+    for (size_t k = 0; k < nd; k++)
+        if (urand() > -0.3) cols[nc++] = k;
+    double *J = malloc(rows * nd * sizeof *J + 8), *G = malloc(rows * nd * sizeof *G + 8);
+    double worst = 0;
+    for (int pass = 0; pass < 2; pass++) {
+        const size_t *cl = pass ? cols : NULL;
+        size_t m = pass ? nc : nd;
+        size_t r1 = mr_skel_jacobian(s, pose, mats, n_eff, eb, el, orient, m, cl, J);
+        size_t r2 = mr_skel_jacobian_general(s, pose, mats, n_eff, eb, el, orient, m, cl, G);
+        EXPECT(r1 == rows && r2 == rows, "rows %zu %zu, want %zu", r1, r2, rows);
+        double scale = 0;
+        for (size_t i = 0; i < rows * m; i++) scale = fmax(scale, fabs(G[i]));
+        double d = max_diff(rows * m, J, G);
+        for (size_t i = 0; i < rows * m; i++) *exact_miss += !(J[i] == G[i]);
+        d = scale > 0 ? d / scale : (d > 0 ? INFINITY : 0.0);
+        if (!(d <= worst)) worst = d;
+    }
+    if (fd) {
+        double *F = malloc(rows * nd * sizeof *F + 8);
+        mr_skel_jacobian(s, pose, mats, n_eff, eb, el, orient, nd, NULL, J);
+        fd_jacobian(s, pose, mats, n_eff, eb, el, orient, FD_H, F);
+        double dfd = max_diff(rows * nd, J, F);
+        EXPECT(dfd <= FD_TOL, "fast path vs central differences: %.3g", dfd);
+
+        free(F);
+    }
+    free(J);
+    free(G);
+    return worst;
+}
+
+static void test_jacobian_fast_path_equals_general_path(void)
+{
+    static double pose[40 * 10];
+    /* (a) The common case, proven: FULL, no hinge, double rests; rotational DOFs (2-13 bones, as
+     * check_jacobian_trees: FD_TOL assumes their extent).
+     * Some entry must differ in its last bits (the Taylor step), or the fast path never ran. */
+    double worst_a = 0;
+    size_t miss_a = 0;
+    for (int trial = 0; trial < 200; trial++) {
+        tree t;
+        rand_tree(&t, 2 + (size_t)irand(12), MR_BONE_CONNECTED | MR_BONE_NO_LOCAL_LOCATION, 0);
+        mr_skel *s = make_skel(&t);
+        if (!s) return;
+        rand_rot_joints(s, t.n);
+        /* A third unit scales; the others uniform or non-uniform scales with about half the
+         * bones at unit scale (then a unit-scaled bone below a scaled one is not proven). */
+        rand_pose(t.n, pose, trial % 3);
+        if (trial % 3)
+            for (size_t i = 0; i < t.n; i++)
+                if (urand() < 0) pose[10 * i + 7] = pose[10 * i + 8] = pose[10 * i + 9] = 1.0;
+        worst_a = fmax(worst_a, fast_vs_general(s, t.n, t.lengths, pose, trial < 90, &miss_a));
+        mr_skel_destroy(s);
+    }
+    EXPECT(worst_a <= FAST_REL_TOL, "proven rigid chains: fast vs general %.3g", worst_a);
+    EXPECT(miss_a > 0, "proven rigid chains: fast path bit-equal everywhere (did it run?)");
+    /* (b) The same with rests rounded to float, as Blender stores them: not proven, the frames are
+     * tested as the general path does, and the columns are the same values exactly. */
+    size_t miss_b = 0;
+    double worst_b = 0;
+    for (int trial = 0; trial < 200; trial++) {
+        tree t;
+        rand_tree(&t, 2 + (size_t)irand(12), MR_BONE_CONNECTED | MR_BONE_NO_LOCAL_LOCATION, 0);
+        for (size_t i = 0; i < 16 * t.n; i++) t.rest[i] = (double)(float)t.rest[i];
+        mr_skel *s = make_skel(&t);
+        if (!s) return;
+        rand_rot_joints(s, t.n);
+        rand_pose(t.n, pose, 0);
+        /* No finite differences here: frames ~1e-7 off a similarity take the rigid formula
+         * (MR_SIMILARITY_EPS), which then errs by that relative amount, above FD_TOL. */
+        worst_b = fmax(worst_b, fast_vs_general(s, t.n, t.lengths, pose, 0, &miss_b));
+        mr_skel_destroy(s);
+    }
+    EXPECT(miss_b == 0 && worst_b == 0.0, "float rests: %zu entries differ (worst %.3g)", miss_b,
+           worst_b);
+    /* (c) Everything else: every flag (hinges), mode (ALIGNED) and scale kind, every DOF kind: the
+     * fast path must bail out (or agree) wherever the common case does not hold. */
+    double worst_c = 0;
+    size_t miss_c = 0;
+    for (int trial = 0; trial < 300; trial++) {
+        tree t;
+        rand_tree(&t, 2 + (size_t)irand(20), MR_BONE_FLAGS_ALL, 1);
+        mr_skel *s = make_skel(&t);
+        if (!s) return;
+        if (trial % 2) rand_joints(s, &t); else rand_rot_joints(s, t.n);
+        rand_pose(t.n, pose, trial % 3);
+        if (trial % 4 == 3) /* unit-scaled bones below scaled ones (ALIGNED then differs) */
+            for (size_t i = 0; i < t.n; i++)
+                if (urand() < 0) pose[10 * i + 7] = pose[10 * i + 8] = pose[10 * i + 9] = 1.0;
+        worst_c = fmax(worst_c, fast_vs_general(s, t.n, t.lengths, pose, 0, &miss_c));
+        mr_skel_destroy(s);
+    }
+    EXPECT(worst_c <= FAST_REL_TOL, "all flags, modes, scales and kinds: fast vs general %.3g",
+           worst_c);
+    /* (d) The 40 Blender rigs (float rests, Blender's flags and modes), rotational joints, with
+     * Blender's own pose (non-uniform scales) and with its scales set to 1. */
+    size_t n_rigs = sizeof BLENDER_RIG_BONES / sizeof BLENDER_RIG_BONES[0], row = 0, miss_d = 0;
+    double worst_d = 0;
+    for (size_t k = 0; k < n_rigs; k++) {
+        size_t n = (size_t)BLENDER_RIG_BONES[k];
+        int par[8], md[8];
+        unsigned fl[8];
+        double len[8], rest[8 * 16];
+        for (size_t i = 0; i < n; i++, row++) {
+            const double *r = BLENDER_RIG_ROWS[row];
+            par[i] = (int)r[0];
+            fl[i] = (unsigned)r[1];
+            md[i] = (int)r[2];
+            len[i] = r[3];
+            memcpy(rest + 16 * i, r + 4, 16 * sizeof(double));
+            memcpy(pose + 10 * i, r + 20, 10 * sizeof(double));
+        }
+        mr_skel_def def = {n, par, rest, len, fl, md};
+        mr_skel *s = NULL;
+        if (mr_skel_create(&def, &s, NULL) != MR_OK) {
+            EXPECT(0, "Blender rig %zu rejected", k);
+            continue;
+        }
+        rand_rot_joints(s, n);
+        worst_d = fmax(worst_d, fast_vs_general(s, n, len, pose, 0, &miss_d));
+        for (size_t i = 0; i < n; i++) pose[10 * i + 7] = pose[10 * i + 8] = pose[10 * i + 9] = 1.0;
+        worst_d = fmax(worst_d, fast_vs_general(s, n, len, pose, 0, &miss_d));
+        mr_skel_destroy(s);
+    }
+    EXPECT(worst_d <= FAST_REL_TOL, "Blender rigs: fast vs general %.3g", worst_d);
+    printf("  jacobian fast vs general path: proven chains %.2g (%zu entries not bit-equal), float "
+           "rests %zu not bit-equal, all cases %.2g, %zu Blender rigs %.2g (%zu not bit-equal)\n",
+           worst_a, miss_a, miss_b, worst_c, n_rigs, worst_d, miss_d);
+}
+
 static void test_jacobian_subset_columns_and_non_ancestors(void)
 {
     tree t;
@@ -1380,6 +1564,7 @@ int main(void)
     test_jacobian_matches_finite_differences();
     test_jacobian_every_dof_kind_against_finite_differences();
     test_jacobian_subset_columns_and_non_ancestors();
+    test_jacobian_fast_path_equals_general_path();
     test_check_pose_fast_test_agrees_with_exact_rules();
     test_create_rejects_bad_input_with_bone_index();
     test_set_joint_rejects_bad_input();
