@@ -28,7 +28,7 @@ import bpy
 from mathutils import Vector
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from bench_common import add_empty, fresh, load_addon, new_armature  # noqa: E402
+from bench_common import add_empty, fresh, load_addon, new_armature, run_script  # noqa: E402
 
 # Frame counts whose nla.bake is run only with --full (each takes more than ~60 s here).
 SLOW_BLENDER_FRAMES = 2000
@@ -278,11 +278,4 @@ def main():
 
 
 if __name__ == "__main__":
-    try:
-        code = main()
-    except Exception:
-        import traceback
-        traceback.print_exc()
-        code = 1
-    sys.stdout.flush()
-    sys.exit(code)
+    run_script(main)

@@ -40,3 +40,16 @@ def add_empty(name, loc=(0.0, 0.0, 0.0)):
     bpy.context.scene.collection.objects.link(e)
     e.location = loc
     return e
+
+
+def run_script(main):
+    """Run a benchmark's main() as a Blender script: Blender exits 0 after a --python script
+    even when it raised, so a failure is printed and turned into exit status 1 here."""
+    try:
+        code = main()
+    except Exception:
+        import traceback
+        traceback.print_exc()
+        code = 1
+    sys.stdout.flush()
+    sys.exit(code)

@@ -30,7 +30,7 @@ from array import array
 import bpy
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from bench_common import fresh, load_addon, new_armature  # noqa: E402
+from bench_common import fresh, load_addon, new_armature, run_script  # noqa: E402
 
 BONES = 12
 # Blender's per-key insert is timed on this many bones' curves at the full N frames and scaled
@@ -205,11 +205,4 @@ def main():
 
 
 if __name__ == "__main__":
-    try:
-        code = main()
-    except Exception:
-        import traceback
-        traceback.print_exc()
-        code = 1
-    sys.stdout.flush()
-    sys.exit(code)
+    run_script(main)
