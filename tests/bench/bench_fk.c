@@ -160,6 +160,36 @@ static void print_case(const char *name, double ours, double ref, const char *go
            ref / ours, goal);
 }
 
+/* One Jacobian case: `jac` (mr_skel_jacobian or its general path) on BATCH poses of the pool with
+ * their precomputed FK, then the reference on the same poses; ns per evaluation of each into
+ * *t_marey and *t_ref, results fed into *sum so that neither loop can be optimised away. */
+typedef size_t (*jacobian_fn)(const mr_skel *, const double *, const double *, size_t,
+                              const size_t *, const double *, const unsigned char *, size_t,
+                              const size_t *, double *);
+static void time_jacobians(jacobian_fn jac, const mr_skel *s, const double *poses,
+                           const double *pmats, const double *rmats, double *t_marey,
+                           double *t_ref, double *sum)
+{
+    const size_t eff = IIWA_FLANGE_BONE;
+    const unsigned char orient = 1;
+    double J[6 * IIWA_N];
+    double t0 = now_ns();
+    for (int i = 0; i < BATCH; i++) {
+        jac(s, poses + (size_t)(i % POOL) * IIWA_N * MR_POSE_STRIDE,
+            pmats + (size_t)(i % POOL) * IIWA_N * 16, 1, &eff, IIWA_FLANGE_LOCAL, &orient, IIWA_N,
+            NULL, J);
+        *sum += J[13];
+    }
+    double t1 = now_ns();
+    for (int i = 0; i < BATCH; i++) {
+        ref_jacobian(rmats + (size_t)(i % POOL) * IIWA_N * 16, J);
+        *sum += J[13];
+    }
+    double t2 = now_ns();
+    *t_marey = (t1 - t0) / BATCH;
+    *t_ref = (t2 - t1) / BATCH;
+}
+
 int main(void)
 {
     mr_skel *s = NULL;
@@ -260,39 +290,11 @@ int main(void)
         tm[ONE] = (t1 - t0) / BATCH;
         tr[ONE] = (t2 - t1) / BATCH;
 
-        t0 = now_ns();
-        for (int i = 0; i < BATCH; i++) {
-            mr_skel_jacobian(s, poses + (size_t)(i % POOL) * IIWA_N * MR_POSE_STRIDE,
-                             pmats + (size_t)(i % POOL) * IIWA_N * 16, 1, &eff, IIWA_FLANGE_LOCAL,
-                             &orient, IIWA_N, NULL, J);
-            sum += J[13];
-        }
-        t1 = now_ns();
-        for (int i = 0; i < BATCH; i++) {
-            ref_jacobian(rmats + (size_t)(i % POOL) * IIWA_N * 16, J);
-            sum += J[13];
-        }
-        t2 = now_ns();
-        tm[JAC] = (t1 - t0) / BATCH;
-        tr[JAC] = (t2 - t1) / BATCH;
-
+        time_jacobians(mr_skel_jacobian, s, poses, pmats, rmats, &tm[JAC], &tr[JAC], &sum);
         /* The general path alone (what mr_skel_jacobian does when its fast path does not apply),
          * against the same reference loop. */
-        t0 = now_ns();
-        for (int i = 0; i < BATCH; i++) {
-            mr_skel_jacobian_general(s, poses + (size_t)(i % POOL) * IIWA_N * MR_POSE_STRIDE,
-                                     pmats + (size_t)(i % POOL) * IIWA_N * 16, 1, &eff,
-                                     IIWA_FLANGE_LOCAL, &orient, IIWA_N, NULL, J);
-            sum += J[13];
-        }
-        t1 = now_ns();
-        for (int i = 0; i < BATCH; i++) {
-            ref_jacobian(rmats + (size_t)(i % POOL) * IIWA_N * 16, J);
-            sum += J[13];
-        }
-        t2 = now_ns();
-        tm[JAC_GEN] = (t1 - t0) / BATCH;
-        tr[JAC_GEN] = (t2 - t1) / BATCH;
+        time_jacobians(mr_skel_jacobian_general, s, poses, pmats, rmats, &tm[JAC_GEN], &tr[JAC_GEN],
+                       &sum);
 
         t0 = now_ns();
         for (int i = 0; i < BATCH; i++) {

@@ -497,37 +497,52 @@ static void test_fk_matches_reference_per_mode_chain(void)
  * rig's size; issue #4 requires 1e-5. */
 #define BLENDER_FK_REL_TOL 1e-5
 
+/* One rig of skeleton_blender_cases.h unpacked: each bone's row holds parent, flags, rotation
+ * mode, length, rest (16), pose (10) and Blender's pose_bone.matrix (16). */
+typedef struct blender_rig {
+    size_t n;
+    int par[8], md[8];
+    unsigned fl[8];
+    double len[8], rest[8 * 16], pose[8 * 10], ref[8 * 16];
+} blender_rig;
+
+/* Rig k, whose rows start at *row (advanced past them). */
+static void read_blender_rig(size_t k, size_t *row, blender_rig *g)
+{
+    g->n = (size_t)BLENDER_RIG_BONES[k];
+    for (size_t i = 0; i < g->n; i++, (*row)++) {
+        const double *r = BLENDER_RIG_ROWS[*row];
+        g->par[i] = (int)r[0];
+        g->fl[i] = (unsigned)r[1];
+        g->md[i] = (int)r[2];
+        g->len[i] = r[3];
+        memcpy(g->rest + 16 * i, r + 4, 16 * sizeof(double));
+        memcpy(g->pose + 10 * i, r + 20, 10 * sizeof(double));
+        memcpy(g->ref + 16 * i, r + 30, 16 * sizeof(double));
+    }
+}
+
 static void test_fk_matches_blender_pose_bone_matrix(void)
 {
     size_t n_rigs = sizeof BLENDER_RIG_BONES / sizeof BLENDER_RIG_BONES[0], row = 0;
     double worst = 0;
     int bad = 0;
     for (size_t k = 0; k < n_rigs; k++) {
-        size_t n = (size_t)BLENDER_RIG_BONES[k];
-        int par[8];
-        unsigned fl[8];
-        int md[8];
-        double len[8], rest[8 * 16], pose[8 * 10], ref[8 * 16], out[8 * 16], size = 0, d = 0;
-        for (size_t i = 0; i < n; i++, row++) {
-            const double *r = BLENDER_RIG_ROWS[row];
-            par[i] = (int)r[0];
-            fl[i] = (unsigned)r[1];
-            md[i] = (int)r[2];
-            len[i] = r[3];
-            memcpy(rest + 16 * i, r + 4, 16 * sizeof(double));
-            memcpy(pose + 10 * i, r + 20, 10 * sizeof(double));
-            memcpy(ref + 16 * i, r + 30, 16 * sizeof(double));
-            for (int c = 0; c < 3; c++) size = fmax(size, fabs(ref[16 * i + 4 * c + 3]));
-        }
-        mr_skel_def def = {n, par, rest, len, fl, md};
+        blender_rig g;
+        double out[8 * 16], size = 0, d = 0;
+        read_blender_rig(k, &row, &g);
+        size_t n = g.n;
+        for (size_t i = 0; i < n; i++)
+            for (int c = 0; c < 3; c++) size = fmax(size, fabs(g.ref[16 * i + 4 * c + 3]));
+        mr_skel_def def = {n, g.par, g.rest, g.len, g.fl, g.md};
         mr_skel *s = NULL;
         size_t bb = 0;
         mr_status st = mr_skel_create(&def, &s, &bb);
         EXPECT(st == MR_OK, "Blender rig %zu rejected: status %d at bone %zu", k, (int)st, bb);
         if (st) continue;
-        st = mr_skel_fk(s, pose, out);
+        st = mr_skel_fk(s, g.pose, out);
         EXPECT(st == MR_OK, "Blender rig %zu pose rejected: status %d", k, (int)st);
-        d = max_diff(16 * n, out, ref) / size;
+        d = max_diff(16 * n, out, g.ref) / size;
         if (d > BLENDER_FK_REL_TOL) bad++;
         if (d > worst) worst = d;
         mr_skel_destroy(s);
@@ -1318,20 +1333,12 @@ static void test_jacobian_fast_path_equals_general_path(void)
     size_t n_rigs = sizeof BLENDER_RIG_BONES / sizeof BLENDER_RIG_BONES[0], row = 0, miss_d = 0;
     double worst_d = 0;
     for (size_t k = 0; k < n_rigs; k++) {
-        size_t n = (size_t)BLENDER_RIG_BONES[k];
-        int par[8], md[8];
-        unsigned fl[8];
-        double len[8], rest[8 * 16];
-        for (size_t i = 0; i < n; i++, row++) {
-            const double *r = BLENDER_RIG_ROWS[row];
-            par[i] = (int)r[0];
-            fl[i] = (unsigned)r[1];
-            md[i] = (int)r[2];
-            len[i] = r[3];
-            memcpy(rest + 16 * i, r + 4, 16 * sizeof(double));
-            memcpy(pose + 10 * i, r + 20, 10 * sizeof(double));
-        }
-        mr_skel_def def = {n, par, rest, len, fl, md};
+        blender_rig g;
+        read_blender_rig(k, &row, &g);
+        size_t n = g.n;
+        memcpy(pose, g.pose, 10 * n * sizeof(double));
+        const double *len = g.len;
+        mr_skel_def def = {n, g.par, g.rest, g.len, g.fl, g.md};
         mr_skel *s = NULL;
         if (mr_skel_create(&def, &s, NULL) != MR_OK) {
             EXPECT(0, "Blender rig %zu rejected", k);
