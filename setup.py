@@ -6,6 +6,7 @@
 One ``_marey.abi3.so`` (Py_LIMITED_API 3.11) loads in every Blender whose Python is 3.11 or newer,
 and in plain Python 3 with ``addon/`` on ``sys.path``.
 """
+import glob
 import os
 import sys
 
@@ -13,16 +14,10 @@ from setuptools import Extension, setup
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 
-# The core (pure C) and the binding (module.c, the only file that includes Python.h).
-CORE_SOURCES = [
-    "csrc/status.c",
-    "csrc/rotation.c",
-    "csrc/interp.c",
-    "csrc/skeleton.c",
-    "csrc/linalg.c",
-    "csrc/ik.c",
-]
-SOURCES = CORE_SOURCES + ["csrc/module.c"]
+# The core (pure C, csrc/*.c) and the binding (csrc/py/*.c, the only files that include Python.h).
+# Globbed, so a new file of either needs no edit here; sorted, so builds are reproducible.
+SOURCES = [path for pattern in ("csrc/*.c", "csrc/py/*.c")
+           for path in sorted(glob.glob(pattern, root_dir=HERE))]
 
 if sys.platform == "win32":
     extra_compile_args = ["/O2"]
@@ -35,7 +30,7 @@ else:
 marey = Extension(
     "addon._marey",
     sources=SOURCES,
-    include_dirs=["csrc"],
+    include_dirs=["csrc", "csrc/py"],
     define_macros=[("Py_LIMITED_API", "0x030B0000")],
     py_limited_api=True,
     extra_compile_args=extra_compile_args,
