@@ -213,23 +213,13 @@ def quat_track_to_euler(q: Buffer, order: str = "XYZ", out: Optional[Buffer] = N
 
 POSE_STRIDE: int      # 10
 TARGET_STRIDE: int    # 10: position (3), orientation quaternion (4), pole position (3)
-STATS_STRIDE: int     # 4: converged (0/1), iterations, position error, orientation error (rad)
+STATS_STRIDE: int     # per-frame stats of IK.solve_frames: converged (0/1), iterations, position
+                      # error, orientation error (rad), and (5th, once the core has it) seconds
 
 SOLVERS: Tuple[str, ...]   # ('pinv', 'dls', 'sdls', 'transpose', 'ccd')
 INHERIT_SCALE: Tuple[str, ...]  # ('FULL', 'FIX_SHEAR', 'ALIGNED', 'AVERAGE', 'NONE', 'NONE_LEGACY')
 JOINT_KINDS: Tuple[str, ...]    # ('fixed', 'spherical', 'revolute', 'prismatic')   [added by SKB]
 LIMIT_MODELS: Tuple[str, ...]   # ('blender', 'box')                                [added by SKB]
-
-
-class SolveResult:
-    pose: array              # n_bones * 10, the solved basis of every bone
-    converged: bool
-    iterations: int
-    position_error: float    # max over goals of |tip - target| (armature units)
-    orientation_error: float # max over goals with rotation of the angle to the target (rad)
-    goal_errors: Tuple[Tuple[float, float], ...]  # per goal (position, orientation)
-    attempts: int            # 1 + random restarts used                              [added by SKB]
-    # Read-only; made only by Skeleton.solve() (calling SolveResult() is a TypeError).
 
 
 class Skeleton:
@@ -251,14 +241,14 @@ class Skeleton:
     rest matrix, wrong counts, unknown inherit_scale names -> ValueError "Skeleton(): ...";
     wrong types -> TypeError. Messages name the bone (and its name when `names` is given).
 
-    Workspaces [SKB]: solve()/solve_frames() take the goals as dicts every call; the binding
-    parses them and keeps the IK workspace (mr_ik) of the last 4 distinct goal sets, keyed on the
-    goals' content, so repeated solves with the same goals allocate nothing in the core.
-    set_joint() drops the cached workspaces.
+    IK: ik(goals, **options) builds the workspace of one goal set once and returns it as an IK
+    object (below), solved many times with IK.solve() / IK.solve_frames().
 
-    Threads [SKB]: solve_frames() and fk_batch() release the GIL. While a solve_frames() runs,
-    solve()/solve_frames()/set_joint()/fk()... on the same Skeleton from another thread raise
-    RuntimeError (use one Skeleton per thread); set_joint() also refuses during an fk_batch().
+    A Skeleton never changes shape while one of its methods runs, nor while an IK built on it
+    runs: __init__ (re-initialisation) and set_joint() raise RuntimeError when called meanwhile
+    (from another thread, or from a callback such as an argument's __float__ or __index__).
+    fk_batch() and IK.solve_frames() release the GIL; other threads may use the same Skeleton's
+    reading methods meanwhile.
     """
     n_bones: int
     n_dofs: int
@@ -315,46 +305,117 @@ class Skeleton:
     def jacobian(self, pose: Buffer, effectors: Sequence[int], *, tail: bool = True,
                  orientation: bool = False, out: Optional[Buffer] = None) -> Buffer: ...
 
-    # Goals: a sequence of dicts, fixed for a solve or a batch of frames:
+    # The IK workspace of one goal set, built once (see IK). goals: a sequence of dicts:
     #   bone (int, required), tail (bool, True: the tail reaches the target, else the head),
     #   chain (int, 0 = up to the root, else that many bones from `bone` up, as Blender's
-    #   chain_count), weight (float, 1), rotation (bool, False: also match the orientation),
-    #   orient_weight (float, 1), pole (bool, False), pole_angle (float rad, 0),
-    #   stretch (bool, True: honour the bones' stretch), influence (float, 1).
+    #   chain_count), weight (float > 0, default 1), rotation (bool, False: also match the
+    #   orientation), orient_weight (float >= 0, default 1; 0: the orientation has no say),
+    #   pole (bool, False), pole_angle (float rad, 0), stretch (bool, True: honour the bones'
+    #   stretch), influence (float in [0, 1], default 1), point ((x, y, z): the effector is this
+    #   bone-local point of `bone`, overriding tail).
     # Only DOFs of bones in some goal's chain move. Chains that share bones are solved together.
-    # targets: G*10 float64 per frame: position (3), orientation quaternion (4), pole position (3),
-    # armature space; unused parts are ignored (but must be finite).
-    #
-    # method: one of SOLVERS. prefer: None / 'none', 'rest', or a pose buffer (n*10): the
-    # secondary task pulls towards it in the null space (h = J+ E + (J+ J - I) C) with
-    # prefer_weight. restarts: random restarts within the DOFs' limits while not converged
-    # (seeded by seed, an int in [0, 2**64): deterministic). Unreachable targets give the
-    # closest reachable pose, converged False.
-    # [SKB] pose=None starts from the rest pose. prefer='previous' in solve() pulls towards the
-    # starting pose. tol_orient: convergence of orientation goals (rad; 0 = same as tol).
-    # time_cap: seconds after which no further restart starts (0 = none).
-    # Goal errors: a missing 'bone', an unknown key (ValueError naming it: "Skeleton.solve():
-    # goal 1: unknown key 'bnoe'"), bone out of range, weight <= 0, influence outside [0, 1],
-    # a chain with no free DOF -> ValueError; a goal that is not a dict -> TypeError.
-    def solve(self, goals: Sequence[dict], targets: Buffer, pose: Optional[Buffer] = None, *,
-              method: str = "sdls", tol: float = 1e-5, max_iter: int = 100,
-              prefer: Any = None, prefer_weight: float = 0.1,
-              restarts: int = 0, seed: int = 0, tol_orient: float = 0.0,
-              time_cap: float = 0.0) -> SolveResult: ...
+    # options: the IK's default options (any of IK_OPTIONS below); an option given to
+    # solve()/solve_frames() overrides it for that call.
+    # Errors: a missing 'bone', an unknown key (ValueError naming it: "Skeleton.ik(): goal 1:
+    # unknown key 'bnoe'"), a value the core refuses (ValueError naming the goal and key), a chain
+    # with no free DOF (ValueError), a goal that is not a dict (TypeError).
+    def ik(self, goals: Sequence[dict], **options: Any) -> "IK": ...
 
-    # N frames in one call, GIL released, nothing allocated per frame. targets N*G*10.
-    # base: n*10 or N*n*10: the pose of every bone at each frame (bones outside the chains keep
-    # it; chain bones use it as the first frame's starting guess). Frame k starts from frame k-1's
-    # solution (warm start). prefer: as solve(), plus 'previous' (the previous frame's solution,
-    # temporal coherence). out: N*n*4 local rotation quaternions (basis, sign-continuous in time);
-    # out_pose: optional N*n*10 full poses (locations and scales included, for prismatic and
-    # stretch DOFs); stats: optional N*4 (converged, iterations, position error, orientation error).
-    # Returns a dict: {'frames', 'converged', 'max_position_error', 'max_orientation_error',
-    # 'mean_iterations', 'out'}. [SKB] 'converged' is the NUMBER of frames that converged (an
-    # int; all converged when it equals 'frames'); 'out' is the out buffer (the new array('d')
-    # when out was None). No output may overlap an input or another output (ValueError).
+    # Deprecated (kept until the add-on has migrated; the lead removes them): a one-shot
+    # self.ik(goals) then IK.solve / IK.solve_frames with the same options (no cache: the
+    # workspace is built every call). Skeleton.solve_frames keeps its old defaults and result:
+    # prefer defaults to 'previous'; it returns a dict {'frames', 'converged' (the NUMBER of
+    # converged frames), 'max_position_error', 'max_orientation_error', 'mean_iterations', 'out'};
+    # stats may hold N*STATS_STRIDE numbers, or N*4 (the first four columns).
+    def solve(self, goals: Sequence[dict], targets: Buffer, pose: Optional[Buffer] = None,
+              **options: Any) -> "SolveResult": ...
     def solve_frames(self, goals: Sequence[dict], targets: Buffer, base: Buffer,
                      out: Optional[Buffer] = None, *, out_pose: Optional[Buffer] = None,
-                     stats: Optional[Buffer] = None, method: str = "sdls", tol: float = 1e-5,
-                     max_iter: int = 100, prefer: Any = "previous",
-                     prefer_weight: float = 0.1, tol_orient: float = 0.0) -> dict: ...
+                     stats: Optional[Buffer] = None, **options: Any) -> dict: ...
+
+
+# The keyword options of Skeleton.ik(), IK.solve() and IK.solve_frames(), and what the C core
+# (mr_ik_opts, csrc/ik.h) accepts. An option not given keeps the IK's value, which is the C
+# default (mr_ik_opts_default(): see IK.options) unless given to Skeleton.ik(). The binding only
+# converts types; the core validates, and a value it refuses is a ValueError naming the option.
+#   method: str        one of SOLVERS (default 'sdls')
+#   tol: float         convergence: max over goals of |effector - target|, armature units, > 0
+#   tol_orient: float  convergence of orientation goals, rad; <= 0: the same as tol
+#   max_iter: int      iterations per attempt, >= 0
+#   max_step: float    largest step of a rotational DOF per iteration, rad, > 0
+#   prefer: None, 'none', 'rest', 'previous' or a pose buffer (n*10): what the secondary task
+#                      pulls towards in the null space (h = J+ E + (J+ J - I) C, C = prefer_weight
+#                      (Theta - Theta_pref)). 'previous' is the starting pose in solve() and the
+#                      previous frame's solution in solve_frames() (temporal coherence).
+#   prefer_weight: float  >= 0
+#   damping: float     dls: the starting damping (mr_ik_opts.lambda), > 0
+#   gamma_max: float   sdls: largest joint change per singular direction, rad, > 0
+#   line_search: bool  pinv/dls/sdls: halve a step that increases the error
+#   restarts: int      random restarts within the limits while not converged, >= 0
+#   seed: int          in [0, 2**64): the restarts' PRNG seed (deterministic)
+#   time_cap: float    seconds per solve, >= 0 (0: none); results then depend on timing
+IK_OPTIONS: Tuple[str, ...]   # the names above, in this order
+
+
+class IK:
+    """The IK workspace (mr_ik) of one Skeleton and one goal set: made by Skeleton.ik(goals,
+    **options), built once, solved many times without allocating in the core.
+
+    It keeps its Skeleton alive. If that Skeleton is re-initialised or a joint changes after the
+    IK was built, the IK's methods raise RuntimeError (build a new one with Skeleton.ik()). One
+    IK runs one solve at a time: a second solve()/solve_frames() on the same IK while one runs
+    (another thread, a callback) raises RuntimeError; use one IK per thread.
+    """
+    skeleton: Skeleton
+    n_goals: int
+    active_dofs: Tuple[int, ...]   # the skeleton DOFs (indices into Skeleton.dofs()) that move
+    options: dict                  # this IK's options (C defaults + those given to ik());
+                                   # prefer is None, 'none', 'rest', 'previous' or 'pose'
+
+    # One frame. targets: n_goals*10 float64: per goal position (3), orientation quaternion
+    # (4, unit when the goal has rotation), pole position (3), armature space; unused parts are
+    # ignored but must be finite. pose: the starting pose (n*10), default the rest pose.
+    # Unreachable targets give the closest reachable pose, converged False.
+    def solve(self, targets: Buffer, pose: Optional[Buffer] = None,
+              **options: Any) -> "SolveResult": ...
+
+    # N frames in one call, GIL released, nothing allocated per frame. targets N*n_goals*10.
+    # base: n*10 or N*n*10: the pose of every bone at each frame (bones outside the chains keep
+    # it; chain bones use it as the first frame's starting guess). Frame k starts from frame
+    # k-1's solution (warm start). out: N*n*4 local rotation quaternions (basis, sign-continuous
+    # in time); out_pose: optional N*n*10 full poses (locations and scales included, for
+    # prismatic and stretch DOFs); stats: optional N*STATS_STRIDE buffer for the per-frame stats
+    # (a new array otherwise). No output may overlap an input or another output (ValueError).
+    def solve_frames(self, targets: Buffer, base: Buffer, out: Optional[Buffer] = None, *,
+                     out_pose: Optional[Buffer] = None, stats: Optional[Buffer] = None,
+                     **options: Any) -> "FramesResult": ...
+
+
+# Results are read-only and made only by IK (calling the classes is a TypeError). `converged`
+# means the same in both: True when every goal of every frame solved is within tol / tol_orient.
+class SolveResult:
+    pose: array              # n_bones * 10, the solved basis of every bone
+    converged: bool          # every goal within tolerance
+    iterations: int          # over all attempts
+    attempts: int            # 1 + random restarts used
+    position_error: float    # max over goals of |tip - target| (armature units)
+    orientation_error: float # max over goals with rotation of the angle to the target (rad)
+    goal_errors: Tuple[Tuple[float, float], ...]  # per goal (position, orientation)
+
+
+class FramesResult:
+    frames: int
+    converged: bool          # every frame converged
+    converged_frames: int    # how many frames converged
+    max_position_error: float
+    max_orientation_error: float
+    mean_iterations: float
+    out: Buffer              # the out buffer (a new array('d') when out was None)
+    out_pose: Optional[Buffer]
+    stats: Buffer            # N*STATS_STRIDE, the stats buffer (a new array('d') when not given)
+    # Per frame (array('d') of N each, the columns of stats):
+    frame_converged: array   # 1.0 where the frame converged, else 0.0
+    iterations: array
+    position_errors: array
+    orientation_errors: array
+    seconds: array           # the frame's solve time; all zero until the core times frames
