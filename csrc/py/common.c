@@ -6,6 +6,7 @@
  */
 #include "common.h"
 
+#include <limits.h>
 #include <math.h>
 #include <stdarg.h>
 #include <stdint.h>
@@ -14,6 +15,26 @@
 
 /* ValueError "func(): <mr_status_str(st)>[: detail]"; always returns NULL, so callers can
  * `return mrpy_raise_status(...)`. MR_ERR_NOMEM becomes MemoryError. */
+int mrpy_add_type(PyObject *module, int slot, PyType_Spec *spec)
+{
+    mrpy_module_state *st = mrpy_state(module);
+    PyObject *type = PyType_FromModuleAndSpec(module, spec, NULL);
+    if (type == NULL)
+        return -1;
+    PyObject *old = st->types[slot];
+    st->types[slot] = type;
+    Py_XDECREF(old);
+    const char *dot = strrchr(spec->name, '.');
+    return PyModule_AddObjectRef(module, dot ? dot + 1 : spec->name, type);
+}
+
+PyObject *mrpy_alloc(mrpy_module_state *st, int slot)
+{
+    PyTypeObject *tp = (PyTypeObject *)st->types[slot];
+    allocfunc alloc = (allocfunc)PyType_GetSlot(tp, Py_tp_alloc);
+    return alloc(tp, 0);
+}
+
 PyObject *mrpy_raise_status(const char *func, mr_status st, const char *detail)
 {
     PyObject *exc = (st == MR_ERR_NOMEM) ? PyExc_MemoryError : PyExc_ValueError;
@@ -95,18 +116,31 @@ int mrpy_parse_args(const char *func, PyObject *args, PyObject *kwargs, const ch
     return 0;
 }
 
-/* One float argument: TypeError if obj is not a number (anything with __float__ or __index__),
- * ValueError if it is NaN or infinite (no function of the module takes a non-finite scalar). */
-int mrpy_parse_double(const char *func, const char *name, PyObject *obj, double *out)
+/* PyFloat_AsDouble with the module's errors: TypeError "func(): <name> must be a number" for a
+ * non-number, ValueError for an int too large for a double (CPython's OverflowError carries no
+ * function name). Other exceptions (raised by the object's own __float__) pass through. */
+static int as_double(const char *func, const char *name, PyObject *obj, double *out)
 {
     double x = PyFloat_AsDouble(obj);
     if (x == -1.0 && PyErr_Occurred()) {
         if (PyErr_ExceptionMatches(PyExc_TypeError)) {
             PyErr_Clear();
             mrpy_type_error(func, obj, "%s must be a number", name);
+        } else if (PyErr_ExceptionMatches(PyExc_OverflowError)) {
+            PyErr_Clear();
+            PyErr_Format(PyExc_ValueError, "%s(): %s is too large for a float", func, name);
         }
         return -1;
     }
+    *out = x;
+    return 0;
+}
+
+int mrpy_parse_double(const char *func, const char *name, PyObject *obj, double *out)
+{
+    double x = 0.0;
+    if (as_double(func, name, obj, &x) < 0)
+        return -1;
     if (!isfinite(x)) {
         PyErr_Format(PyExc_ValueError, "%s(): %s must be finite", func, name);
         return -1;
@@ -115,8 +149,20 @@ int mrpy_parse_double(const char *func, const char *name, PyObject *obj, double 
     return 0;
 }
 
-/* A fixed-length vector: any sequence (tuple, list, mathutils.Vector/Quaternion, array, numpy
- * row) of exactly n finite numbers. A str is rejected even though it is a sequence. */
+int mrpy_parse_number(const char *func, const char *name, PyObject *obj, double *out)
+{
+    return as_double(func, name, obj, out);
+}
+
+/* The item i of a tuple snapshot as a finite double, named "<name>[i]". */
+static int parse_item(const char *func, const char *name, PyObject *tuple, Py_ssize_t i,
+                      double *out)
+{
+    char item_name[80];
+    snprintf(item_name, sizeof item_name, "%s[%zd]", name, i);
+    return mrpy_parse_double(func, item_name, PyTuple_GetItem(tuple, i), out);
+}
+
 int mrpy_parse_vec(const char *func, const char *name, PyObject *obj, double *out, Py_ssize_t n)
 {
     if (!PySequence_Check(obj) || PyUnicode_Check(obj) || PyBytes_Check(obj)) {
@@ -130,37 +176,16 @@ int mrpy_parse_vec(const char *func, const char *name, PyObject *obj, double *ou
                      len);
         return -1;
     }
-    /* A tuple (the common case) lends its items: it is immutable and the caller holds it.
-     * Anything else gives a new reference, so an item's __float__ that mutates the sequence
-     * cannot free the item under us. */
-    const int borrowed = PyTuple_Check(obj);
-    for (Py_ssize_t i = 0; i < n; i++) {
-        PyObject *item = borrowed ? PyTuple_GetItem(obj, i) : PySequence_GetItem(obj, i);
-        if (item == NULL)
-            return -1;
-        double x = PyFloat_AsDouble(item);
-        if (x == -1.0 && PyErr_Occurred()) {
-            if (PyErr_ExceptionMatches(PyExc_TypeError)) {
-                PyErr_Clear();
-                mrpy_type_error(func, item, "%s[%zd] must be a number", name, i);
-            }
-            if (!borrowed)
-                Py_DECREF(item);
-            return -1;
-        }
-        if (!borrowed)
-            Py_DECREF(item);
-        if (!isfinite(x)) {
-            PyErr_Format(PyExc_ValueError, "%s(): %s[%zd] must be finite", func, name, i);
-            return -1;
-        }
-        out[i] = x;
-    }
-    return 0;
+    PyObject *items = mrpy_snapshot(func, name, obj, n);
+    if (items == NULL)
+        return -1;
+    int rc = 0;
+    for (Py_ssize_t i = 0; i < n && rc == 0; i++)
+        rc = parse_item(func, name, items, i, &out[i]);
+    Py_DECREF(items);
+    return rc;
 }
 
-/* An optional vector: None (or a missing argument, obj == NULL) gives 0 and leaves out alone;
- * a sequence as mrpy_parse_vec gives 1; -1 on error. */
 int mrpy_parse_opt_vec(const char *func, const char *name, PyObject *obj, double *out,
                        Py_ssize_t n)
 {
@@ -169,10 +194,44 @@ int mrpy_parse_opt_vec(const char *func, const char *name, PyObject *obj, double
     return mrpy_parse_vec(func, name, obj, out, n) < 0 ? -1 : 1;
 }
 
-/* A 3x3 matrix given as 3 rows of 3 numbers (tuples, lists, mathutils.Matrix, a 3x3 numpy array),
- * stored row-major into out[9]. Nine flat numbers are deliberately not accepted: a flat list is
- * ambiguous between row- and column-major, and flat data belongs to the batch functions, whose
- * layout (row-major, 9 per matrix) is stated once. */
+double *mrpy_alloc_doubles(const char *func, const char *name, size_t n)
+{
+    if (n > (size_t)PY_SSIZE_T_MAX / sizeof(double)) {
+        PyErr_Format(PyExc_MemoryError, "%s(): %s is too long (%zu numbers)", func, name, n);
+        return NULL;
+    }
+    double *buf = PyMem_Malloc(n ? n * sizeof(double) : 1);
+    if (buf == NULL)
+        PyErr_Format(PyExc_MemoryError, "%s(): no memory for %s (%zu numbers)", func, name, n);
+    return buf;
+}
+
+int mrpy_parse_vec_alloc(const char *func, const char *name, PyObject *obj, double **out,
+                         Py_ssize_t *n)
+{
+    *out = NULL;
+    if (!PySequence_Check(obj) || PyUnicode_Check(obj) || PyBytes_Check(obj))
+        return mrpy_type_error(func, obj, "%s must be a sequence of numbers", name);
+    Py_ssize_t len = PySequence_Size(obj);
+    if (len < 0)
+        return -1;
+    if (len == 0) {
+        PyErr_Format(PyExc_ValueError, "%s(): %s must not be empty", func, name);
+        return -1;
+    }
+    /* Allocate before reading: a sequence claiming 2**61 items fails here, at once. */
+    double *buf = mrpy_alloc_doubles(func, name, (size_t)len);
+    if (buf == NULL)
+        return -1;
+    if (mrpy_parse_vec(func, name, obj, buf, len) < 0) {
+        PyMem_Free(buf);
+        return -1;
+    }
+    *out = buf;
+    *n = len;
+    return 0;
+}
+
 int mrpy_parse_mat3(const char *func, const char *name, PyObject *obj, double out[9])
 {
     if (!PySequence_Check(obj) || PyUnicode_Check(obj) || PyBytes_Check(obj)) {
@@ -186,23 +245,19 @@ int mrpy_parse_mat3(const char *func, const char *name, PyObject *obj, double ou
                      name, len);
         return -1;
     }
-    for (Py_ssize_t r = 0; r < 3; r++) {
+    PyObject *rows = mrpy_snapshot(func, name, obj, 3);
+    if (rows == NULL)
+        return -1;
+    int rc = 0;
+    for (Py_ssize_t r = 0; r < 3 && rc == 0; r++) {
         char row_name[64];
         snprintf(row_name, sizeof row_name, "%s[%zd]", name, r);
-        PyObject *row = PySequence_GetItem(obj, r);
-        if (row == NULL)
-            return -1;
-        int rc = mrpy_parse_vec(func, row_name, row, out + 3 * r, 3);
-        Py_DECREF(row);
-        if (rc < 0)
-            return -1;
+        rc = mrpy_parse_vec(func, row_name, PyTuple_GetItem(rows, r), out + 3 * r, 3);
     }
-    return 0;
+    Py_DECREF(rows);
+    return rc;
 }
 
-/* A name out of a NULL-terminated table (Euler orders, tangent kinds, solver names...): *out is
- * its index. TypeError if obj is not a str, ValueError listing the choices if it is unknown.
- * Names are case-sensitive, as in mathutils ('XYZ', not 'xyz'). */
 int mrpy_parse_choice(const char *func, const char *name, PyObject *obj,
                       const char *const *choices, int *out)
 {
@@ -211,9 +266,15 @@ int mrpy_parse_choice(const char *func, const char *name, PyObject *obj,
     }
     Py_ssize_t len;
     const char *s = PyUnicode_AsUTF8AndSize(obj, &len);
-    if (s == NULL)
-        return -1;
-    for (int i = 0; choices[i] != NULL; i++) {
+    if (s == NULL) {
+        /* A lone surrogate has no UTF-8 form: it is no known name (below) rather than a
+         * UnicodeEncodeError without the function's name. */
+        if (!PyErr_ExceptionMatches(PyExc_UnicodeEncodeError))
+            return -1;
+        PyErr_Clear();
+        len = -1;
+    }
+    for (int i = 0; s != NULL && choices[i] != NULL; i++) {
         if ((size_t)len == strlen(choices[i]) && memcmp(s, choices[i], (size_t)len) == 0) {
             *out = i;
             return 0;
@@ -229,13 +290,12 @@ int mrpy_parse_choice(const char *func, const char *name, PyObject *obj,
             break;
         pos += (size_t)w;
     }
-    PyErr_Format(PyExc_ValueError, "%s(): unknown %s %R; expected one of %s", func, name, obj,
+    /* %A: the ASCII repr, which exists for any str (a lone surrogate included). */
+    PyErr_Format(PyExc_ValueError, "%s(): unknown %s %A; expected one of %s", func, name, obj,
                  list);
     return -1;
 }
 
-/* "XYZ" ... "ZYZ" (obj NULL: the default 'XYZ'). TypeError for a non-str, ValueError listing
- * EULER_ORDERS for an unknown name. */
 int mrpy_parse_order(const char *func, PyObject *obj, mr_euler_order *order)
 {
     if (obj == NULL) {
@@ -253,11 +313,12 @@ int mrpy_parse_order(const char *func, PyObject *obj, mr_euler_order *order)
     return 0;
 }
 
-/* An int argument (anything with __index__, e.g. numpy ints, not float); -1 on error. */
 int mrpy_parse_index(const char *func, const char *name, PyObject *obj, long *out)
 {
     PyObject *idx = PyNumber_Index(obj);
     if (idx == NULL) {
+        if (!PyErr_ExceptionMatches(PyExc_TypeError))
+            return -1; /* raised by the object's own __index__ */
         PyErr_Clear();
         return mrpy_type_error(func, obj, "%s must be an int", name);
     }
@@ -272,8 +333,39 @@ int mrpy_parse_index(const char *func, const char *name, PyObject *obj, long *ou
     return 0;
 }
 
-/* A sequence of exactly n items (n < 0: any length, written to *len). Returns a new reference
- * to obj, or NULL. A str is not accepted. */
+int mrpy_parse_int(const char *func, const char *name, PyObject *obj, int *out)
+{
+    long v;
+    if (mrpy_parse_index(func, name, obj, &v) < 0)
+        return -1;
+    if (v < INT_MIN || v > INT_MAX) {
+        PyErr_Format(PyExc_ValueError, "%s(): %s is out of range (%ld does not fit a C int)", func,
+                     name, v);
+        return -1;
+    }
+    *out = (int)v;
+    return 0;
+}
+
+PyObject *mrpy_snapshot(const char *func, const char *name, PyObject *obj, Py_ssize_t n)
+{
+    PyObject *t = PySequence_Tuple(obj);
+    if (t == NULL) {
+        if (PyErr_ExceptionMatches(PyExc_MemoryError)) {
+            PyErr_Clear();
+            PyErr_Format(PyExc_MemoryError, "%s(): %s is too long to read", func, name);
+        }
+        return NULL;
+    }
+    if (PyTuple_Size(t) != n) {
+        PyErr_Format(PyExc_ValueError, "%s(): %s changed length while being read (%zd items, "
+                     "then %zd)", func, name, n, PyTuple_Size(t));
+        Py_DECREF(t);
+        return NULL;
+    }
+    return t;
+}
+
 PyObject *mrpy_get_seq(const char *func, const char *name, PyObject *obj, Py_ssize_t n,
                        Py_ssize_t *len)
 {
@@ -285,18 +377,16 @@ PyObject *mrpy_get_seq(const char *func, const char *name, PyObject *obj, Py_ssi
     if (got < 0)
         return NULL;
     if (n >= 0 && got != n) {
-        PyErr_Format(PyExc_ValueError, "%s(): %s must have %zd items (one per bone), not %zd",
-                     func, name, n, got);
+        PyErr_Format(PyExc_ValueError, "%s(): %s must have %zd items, not %zd", func, name, n,
+                     got);
         return NULL;
     }
-    if (len != NULL)
+    PyObject *t = mrpy_snapshot(func, name, obj, got);
+    if (t != NULL && len != NULL)
         *len = got;
-    Py_INCREF(obj);
-    return obj;
+    return t;
 }
 
-/* n booleans (truth values) from an optional sequence; None/NULL leaves `out` as filled by the
- * caller (the default). */
 int mrpy_parse_bools(const char *func, const char *name, PyObject *obj, Py_ssize_t n,
                      unsigned char *out)
 {
@@ -306,20 +396,15 @@ int mrpy_parse_bools(const char *func, const char *name, PyObject *obj, Py_ssize
     if (seq == NULL)
         return -1;
     for (Py_ssize_t i = 0; i < n; i++) {
-        PyObject *it = PySequence_GetItem(seq, i);
-        if (it == NULL)
-            goto error;
-        int t = PyObject_IsTrue(it);
-        Py_DECREF(it);
-        if (t < 0)
-            goto error;
+        int t = PyObject_IsTrue(PyTuple_GetItem(seq, i));
+        if (t < 0) {
+            Py_DECREF(seq);
+            return -1;
+        }
         out[i] = (unsigned char)t;
     }
     Py_DECREF(seq);
     return 0;
-error:
-    Py_DECREF(seq);
-    return -1;
 }
 
 /* Is the buffer format float64 in native byte order? 'd', '@d', '=d' always; '<d' / '>d' when
@@ -427,11 +512,12 @@ int mrpy_get_out_buffer(const char *func, mrpy_module_state *st, PyObject *out, 
                         size_t stride, size_t count, PyObject **result)
 {
     PyObject *obj;
+    if (count > (size_t)PY_SSIZE_T_MAX / 8 / (stride ? stride : 1)) {
+        PyErr_Format(PyExc_MemoryError, "%s(): the output would be too large (%zu x %zu numbers)",
+                     func, count, stride);
+        return -1;
+    }
     if (out == NULL || out == Py_None) {
-        if (count > (size_t)PY_SSIZE_T_MAX / 8 / (stride ? stride : 1)) {
-            PyErr_Format(PyExc_MemoryError, "%s(): output too large", func);
-            return -1;
-        }
         obj = mrpy_new_f64_array(st, (Py_ssize_t)(count * stride));
         if (obj == NULL)
             return -1;

@@ -39,12 +39,19 @@
 #include "rotation.h" /* mr_euler_order, for mrpy_parse_order */
 
 /* Per-module state (PEP 489 multi-phase init: no globals, so re-import and sub-interpreters
- * work). A family that makes a heap type keeps it here; module.c visits and clears every
- * field. */
+ * work). A family that makes a heap type adds its slot to the enum and creates it with
+ * mrpy_add_type; module.c visits and clears every slot. */
+enum {
+    MRPY_TYPE_SKELETON,      /* Skeleton (skeleton.c) */
+    MRPY_TYPE_IK,            /* IK (ik.c) */
+    MRPY_TYPE_SOLVE_RESULT,  /* SolveResult (ik_result.c) */
+    MRPY_TYPE_FRAMES_RESULT, /* FramesResult (ik_result.c) */
+    MRPY_N_TYPES
+};
+
 typedef struct mrpy_module_state {
-    PyObject *array_type;    /* array.array, for new float64 result buffers */
-    PyObject *skeleton_type; /* Skeleton (skeleton.c) */
-    PyObject *result_type;   /* SolveResult (ik.c) */
+    PyObject *array_type;          /* array.array, for new float64 result buffers */
+    PyObject *types[MRPY_N_TYPES]; /* the heap types of the families */
 } mrpy_module_state;
 
 static inline mrpy_module_state *mrpy_state(PyObject *module)
@@ -60,6 +67,14 @@ static inline mrpy_module_state *mrpy_state(PyObject *module)
 /* One entry of a family's method table: py_<name> takes (self, args, kwargs). */
 #define MRPY_FN(name, doc)                                                                     \
     {#name, (PyCFunction)(void (*)(void))py_##name, METH_VARARGS | METH_KEYWORDS, doc}
+
+/* Creates the heap type of `spec` (PyType_FromModuleAndSpec, so its methods reach the module
+ * state through PyType_GetModule), keeps it in the state's types[slot] and adds it to the
+ * module under the name after the last '.' of spec->name. 0, or -1 with an exception set. */
+int mrpy_add_type(PyObject *module, int slot, PyType_Spec *spec);
+
+/* A new instance of a heap type whose instances are made in C only (tp_alloc), or NULL. */
+PyObject *mrpy_alloc(mrpy_module_state *st, int slot);
 
 /* --- errors ---------------------------------------------------------------------------------- */
 
@@ -100,11 +115,20 @@ int mrpy_parse_args(const char *func, PyObject *args, PyObject *kwargs, const ch
                     char **kwlist, ...);
 
 /* One float argument: TypeError if obj is not a number (anything with __float__ or __index__),
- * ValueError if it is NaN or infinite (no function of the module takes a non-finite scalar). */
+ * ValueError if it is NaN or infinite (no function of the module takes a non-finite scalar) or
+ * an int too large for a double. Exceptions raised by obj's own __float__ pass through. */
 int mrpy_parse_double(const char *func, const char *name, PyObject *obj, double *out);
 
-/* An int argument (anything with __index__, e.g. numpy ints, not float); -1 on error. */
+/* A number converted as mrpy_parse_double, but NaN and infinities pass: for values the core
+ * validates itself (the IK's goals and options), so the rule lives in one place. */
+int mrpy_parse_number(const char *func, const char *name, PyObject *obj, double *out);
+
+/* An int argument (anything with __index__, e.g. numpy ints, not float): TypeError for a
+ * non-int, ValueError when it does not fit a C long. */
 int mrpy_parse_index(const char *func, const char *name, PyObject *obj, long *out);
+
+/* The same for a C int (max_iter, restarts, ...): ValueError, never OverflowError. */
+int mrpy_parse_int(const char *func, const char *name, PyObject *obj, int *out);
 
 /* A fixed-length vector: any sequence (tuple, list, mathutils.Vector/Quaternion, array, numpy
  * row) of exactly n finite numbers. A str is rejected even though it is a sequence. */
@@ -131,10 +155,26 @@ int mrpy_parse_choice(const char *func, const char *name, PyObject *obj,
  * EULER_ORDERS for an unknown name. */
 int mrpy_parse_order(const char *func, PyObject *obj, mr_euler_order *order);
 
-/* A sequence of exactly n items (n < 0: any length, written to *len). Returns a new reference
- * to obj, or NULL. A str is not accepted. */
+/* A tuple of exactly n items (n < 0: any length, written to *len) read from a sequence: a new
+ * reference, or NULL. A str is not accepted. The items are a snapshot: a callback run while the
+ * caller converts them (an item's __float__ or __index__) may mutate the sequence, not the
+ * tuple. */
 PyObject *mrpy_get_seq(const char *func, const char *name, PyObject *obj, Py_ssize_t n,
                        Py_ssize_t *len);
+
+/* The snapshot alone: tuple(obj), which must have n items (ValueError if obj changed length
+ * since it was measured; MemoryError naming the function if it claims to be huge). */
+PyObject *mrpy_snapshot(const char *func, const char *name, PyObject *obj, Py_ssize_t n);
+
+/* A PyMem buffer of n doubles (freed with PyMem_Free), or NULL with MemoryError naming the
+ * function when n * 8 bytes overflow or do not fit in memory. */
+double *mrpy_alloc_doubles(const char *func, const char *name, size_t n);
+
+/* A sequence of any length n >= 1 of finite numbers into a new mrpy_alloc_doubles buffer (*out,
+ * NULL on failure). The buffer is allocated before any item is read, so a sequence claiming
+ * 2**61 items fails at once. */
+int mrpy_parse_vec_alloc(const char *func, const char *name, PyObject *obj, double **out,
+                         Py_ssize_t *n);
 
 /* n booleans (truth values) from an optional sequence; None/NULL leaves `out` as filled by the
  * caller (the default). */

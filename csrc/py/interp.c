@@ -12,42 +12,6 @@
 #include "interp.h"
 #include "rotation.h"
 
-/* A PyMem buffer of n doubles (the caller frees it with PyMem_Free), or NULL with MemoryError. */
-static double *alloc_doubles(size_t n)
-{
-    double *buf = PyMem_Malloc(n * sizeof(double));
-    if (buf == NULL)
-        PyErr_NoMemory();
-    return buf;
-}
-
-/* A sequence of any length n >= 1 of finite numbers into a PyMem buffer (*out, freed by the
- * caller with PyMem_Free; NULL on failure). Used where the length is the caller's choice. */
-static int parse_vec_alloc(const char *func, const char *name, PyObject *obj, double **out,
-                           Py_ssize_t *n)
-{
-    *out = NULL;
-    if (!PySequence_Check(obj) || PyUnicode_Check(obj) || PyBytes_Check(obj))
-        return mrpy_type_error(func, obj, "%s must be a sequence of numbers", name);
-    Py_ssize_t len = PySequence_Size(obj);
-    if (len < 0)
-        return -1;
-    if (len == 0) {
-        PyErr_Format(PyExc_ValueError, "%s(): %s must not be empty", func, name);
-        return -1;
-    }
-    double *buf = alloc_doubles((size_t)len);
-    if (buf == NULL)
-        return -1;
-    if (mrpy_parse_vec(func, name, obj, buf, len) < 0) {
-        PyMem_Free(buf);
-        return -1;
-    }
-    *out = buf;
-    *n = len;
-    return 0;
-}
-
 static PyObject *py_lerp(PyObject *self, PyObject *args, PyObject *kwargs)
 {
     (void)self;
@@ -58,8 +22,8 @@ static PyObject *py_lerp(PyObject *self, PyObject *args, PyObject *kwargs)
     Py_ssize_t na, nb;
     if (!mrpy_parse_args(func, args, kwargs, "OOO", kwlist, &oa, &ob, &ot))
         return NULL;
-    if (parse_vec_alloc(func, "a", oa, &a, &na) < 0 ||
-        parse_vec_alloc(func, "b", ob, &b, &nb) < 0 ||
+    if (mrpy_parse_vec_alloc(func, "a", oa, &a, &na) < 0 ||
+        mrpy_parse_vec_alloc(func, "b", ob, &b, &nb) < 0 ||
         mrpy_parse_double(func, "t", ot, &t) < 0)
         goto error;
     if (na != nb) {
@@ -67,7 +31,7 @@ static PyObject *py_lerp(PyObject *self, PyObject *args, PyObject *kwargs)
                      func, na, nb);
         goto error;
     }
-    out = alloc_doubles((size_t)na);
+    out = mrpy_alloc_doubles(func, "the result", (size_t)na);
     if (out == NULL)
         goto error;
     mr_status st = mr_lerp(a, b, (size_t)na, t, out);
@@ -305,8 +269,8 @@ static PyObject *py_tangents(PyObject *self, PyObject *args, PyObject *kwargs)
     mr_tangent_kind kind;
     if (!mrpy_parse_args(func, args, kwargs, "OO|OO", kwlist, &ot, &ov, &ok, &oten))
         return NULL;
-    if (parse_vec_alloc(func, "times", ot, &times, &nt) < 0 ||
-        parse_vec_alloc(func, "values", ov, &values, &nv) < 0 ||
+    if (mrpy_parse_vec_alloc(func, "times", ot, &times, &nt) < 0 ||
+        mrpy_parse_vec_alloc(func, "values", ov, &values, &nv) < 0 ||
         parse_tangent_kind(func, ok, &kind) < 0 ||
         (oten != NULL && mrpy_parse_double(func, "tension", oten, &tension) < 0))
         goto error;
@@ -316,7 +280,7 @@ static PyObject *py_tangents(PyObject *self, PyObject *args, PyObject *kwargs)
                      nv);
         goto error;
     }
-    m = alloc_doubles((size_t)nt);
+    m = mrpy_alloc_doubles(func, "the result", (size_t)nt);
     if (m == NULL)
         goto error;
     mr_status st = mr_tangents(times, values, (size_t)nt, kind, tension, m);

@@ -14,7 +14,8 @@
     X(interp)                                                                                  \
     X(batch)                                                                                   \
     X(skeleton)                                                                                \
-    X(ik)
+    X(ik)                                                                                      \
+    X(ik_result)
 
 MRPY_FAMILIES(MRPY_DECLARE_FAMILY)
 
@@ -43,8 +44,8 @@ static int marey_traverse(PyObject *module, visitproc visit, void *arg)
 {
     mrpy_module_state *st = mrpy_state(module);
     Py_VISIT(st->array_type);
-    Py_VISIT(st->skeleton_type);
-    Py_VISIT(st->result_type);
+    for (int i = 0; i < MRPY_N_TYPES; i++)
+        Py_VISIT(st->types[i]);
     return 0;
 }
 
@@ -52,8 +53,8 @@ static int marey_clear(PyObject *module)
 {
     mrpy_module_state *st = mrpy_state(module);
     Py_CLEAR(st->array_type);
-    Py_CLEAR(st->skeleton_type);
-    Py_CLEAR(st->result_type);
+    for (int i = 0; i < MRPY_N_TYPES; i++)
+        Py_CLEAR(st->types[i]);
     return 0;
 }
 

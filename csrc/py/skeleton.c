@@ -8,12 +8,15 @@
  * PyType_GetModule. It holds no reference that could form a cycle (a tuple of str), so it needs
  * no GC support.
  *
- * Threads: fk_batch() releases the GIL around the core and counts its users in `readers`;
- * set_joint() and __init__ refuse while it is nonzero (and while a solve_frames() is `busy`).
- * The flags are only read and written with the GIL held.
+ * Shape: a Skeleton never changes shape while one of its methods runs (skeleton_object.h):
+ * every method is wrapped by GUARDED (mrpy_skel_enter / mrpy_skel_leave), and __init__ and
+ * set_joint() refuse to run while a method is running. Each method acquires every buffer it
+ * writes before the one it reads and validates, so no Python code (a buffer exporter's) runs
+ * between the validation of an input and its use.
  */
 #include "common.h"
 
+#include <limits.h>
 #include <stdio.h>
 #include <string.h>
 
@@ -54,21 +57,43 @@ const char *mrpy_bone_label(SkeletonObject *self, size_t b, char *buf, size_t si
     return buf;
 }
 
-/* RuntimeError when a solve_frames() of this Skeleton runs in another thread. */
-int mrpy_skel_check_not_busy(const char *func, SkeletonObject *self, int also_readers)
+int mrpy_skel_enter(const char *func, SkeletonObject *self)
 {
-    if (self->busy || (also_readers && self->readers)) {
-        PyErr_Format(PyExc_RuntimeError,
-                     "%s(): this Skeleton is in use by a %s() running in another thread; "
-                     "use one Skeleton per thread", func, self->busy ? "solve_frames" : "fk_batch");
-        return -1;
-    }
     if (self->skel == NULL) {
         PyErr_Format(PyExc_RuntimeError, "%s(): the Skeleton was not initialized", func);
         return -1;
     }
+    self->calls++;
     return 0;
 }
+
+void mrpy_skel_leave(SkeletonObject *self)
+{
+    self->calls--;
+}
+
+/* RuntimeError unless no method of this Skeleton (nor of an IK on it) is running: what may
+ * change its shape or joints (__init__, set_joint) calls this first. */
+static int check_unused(const char *func, SkeletonObject *self, const char *what)
+{
+    if (self->calls == 0)
+        return 0;
+    PyErr_Format(PyExc_RuntimeError, "%s(): cannot %s while a method of this Skeleton or of an IK "
+                 "built on it is running (in another thread, or in a callback of its arguments)",
+                 func, what);
+    return -1;
+}
+
+/* A method wrapped in mrpy_skel_enter / mrpy_skel_leave: Skeleton_<name> around <name>_impl. */
+#define GUARDED(name, func)                                                                    \
+    static PyObject *Skeleton_##name(SkeletonObject *self, PyObject *args, PyObject *kwds)     \
+    {                                                                                          \
+        if (mrpy_skel_enter(func, self) < 0)                                                   \
+            return NULL;                                                                       \
+        PyObject *result = name##_impl(self, args, kwds);                                      \
+        mrpy_skel_leave(self);                                                                 \
+        return result;                                                                         \
+    }
 
 /* A pose buffer of exactly n_bones x 10 numbers, validated by the core. The caller releases
  * `view` on success. */
@@ -107,15 +132,15 @@ static int Skeleton_init(SkeletonObject *self, PyObject *args, PyObject *kwds)
                              "inherit_scale", "local_location", "names", NULL};
     PyObject *parents_o, *rest_o, *lengths_o, *connected_o = NULL, *inherit_rot_o = NULL,
              *inherit_scale_o = NULL, *local_loc_o = NULL, *names_o = NULL;
-    if (!PyArg_ParseTupleAndKeywords(args, kwds, "OOO|$OOOOO:Skeleton", kwlist, &parents_o,
-                                     &rest_o, &lengths_o, &connected_o, &inherit_rot_o,
-                                     &inherit_scale_o, &local_loc_o, &names_o))
+    if (!mrpy_parse_args(func, args, kwds, "OOO|$OOOOO", kwlist, &parents_o, &rest_o,
+                         &lengths_o, &connected_o, &inherit_rot_o, &inherit_scale_o, &local_loc_o,
+                         &names_o))
         return -1;
-    if (self->busy || self->readers) {
-        PyErr_SetString(PyExc_RuntimeError,
-                        "Skeleton(): cannot re-initialize a Skeleton in use by another thread");
+    if (check_unused(func, self, "re-initialize it") < 0)
         return -1;
-    }
+    /* Counted as running (without mrpy_skel_enter: the first __init__ has no skeleton yet), so
+     * a callback of the arguments below cannot re-initialize it meanwhile. */
+    self->calls++;
 
     int ret = -1;
     Py_buffer rest = {0};
@@ -135,6 +160,12 @@ static int Skeleton_init(SkeletonObject *self, PyObject *args, PyObject *kwds)
         PyErr_SetString(PyExc_ValueError, "Skeleton(): needs at least one bone (parents is empty)");
         goto done;
     }
+    /* Bone indices are C ints, and n x 16 doubles must fit in memory: a sequence claiming 2**61
+     * items fails here, before anything is read or allocated. */
+    if (n > INT_MAX || (size_t)n > (size_t)PY_SSIZE_T_MAX / (16 * sizeof(double))) {
+        PyErr_Format(PyExc_MemoryError, "Skeleton(): too many bones (%zd)", n);
+        goto done;
+    }
     parents = PyMem_Calloc((size_t)n, sizeof *parents);
     inherit = PyMem_Calloc((size_t)n, sizeof *inherit);
     lengths = PyMem_Calloc((size_t)n, sizeof *lengths);
@@ -151,12 +182,7 @@ static int Skeleton_init(SkeletonObject *self, PyObject *args, PyObject *kwds)
         char nm[48];
         long p;
         snprintf(nm, sizeof nm, "parents[%zd]", i);
-        PyObject *it = PySequence_GetItem(seq, i);
-        if (it == NULL)
-            goto done;
-        int rc = mrpy_parse_index(func, nm, it, &p);
-        Py_DECREF(it);
-        if (rc < 0)
+        if (mrpy_parse_index(func, nm, PyTuple_GetItem(seq, i), &p) < 0)
             goto done;
         if (p < -1 || p >= i) {
             PyErr_Format(PyExc_ValueError,
@@ -184,12 +210,7 @@ static int Skeleton_init(SkeletonObject *self, PyObject *args, PyObject *kwds)
     for (Py_ssize_t i = 0; i < n; i++) {
         char nm[48];
         snprintf(nm, sizeof nm, "lengths[%zd]", i);
-        PyObject *it = PySequence_GetItem(seq, i);
-        if (it == NULL)
-            goto done;
-        int rc = mrpy_parse_double(func, nm, it, &lengths[i]);
-        Py_DECREF(it);
-        if (rc < 0)
+        if (mrpy_parse_double(func, nm, PyTuple_GetItem(seq, i), &lengths[i]) < 0)
             goto done;
         if (!(lengths[i] > 0.0)) {
             PyErr_Format(PyExc_ValueError, "Skeleton(): lengths[%zd] must be > 0 (a zero-length "
@@ -214,12 +235,8 @@ static int Skeleton_init(SkeletonObject *self, PyObject *args, PyObject *kwds)
         if (seq == NULL)
             goto done;
         for (Py_ssize_t i = 0; i < n; i++) {
-            PyObject *it = PySequence_GetItem(seq, i);
-            if (it == NULL)
-                goto done;
-            int rc = mrpy_parse_choice(func, "inherit_scale", it, inherit_scale_names, &inherit[i]);
-            Py_DECREF(it);
-            if (rc < 0)
+            if (mrpy_parse_choice(func, "inherit_scale", PyTuple_GetItem(seq, i),
+                                  inherit_scale_names, &inherit[i]) < 0)
                 goto done;
         }
         Py_CLEAR(seq);
@@ -229,9 +246,8 @@ static int Skeleton_init(SkeletonObject *self, PyObject *args, PyObject *kwds)
         seq = mrpy_get_seq(func, "names", names_o, n, NULL);
         if (seq == NULL)
             goto done;
-        names = PySequence_Tuple(seq);
-        if (names == NULL)
-            goto done;
+        names = seq; /* a tuple snapshot already */
+        seq = NULL;
         for (Py_ssize_t i = 0; i < n; i++) {
             PyObject *s = PyTuple_GetItem(names, i);
             if (s == NULL)
@@ -243,7 +259,6 @@ static int Skeleton_init(SkeletonObject *self, PyObject *args, PyObject *kwds)
                 goto done;
             }
         }
-        Py_CLEAR(seq);
     }
 
     mr_skel_def def = {(size_t)n, parents, (const double *)rest.buf, lengths, flags, inherit};
@@ -267,8 +282,8 @@ static int Skeleton_init(SkeletonObject *self, PyObject *args, PyObject *kwds)
         goto done;
     }
 
-    /* Success: replace whatever a previous __init__ built. */
-    mrpy_skel_clear_cache(self);
+    /* Success: replace whatever a previous __init__ built. An IK built on the old skeleton
+     * holds no pointer into it that it would use again: it checks the generation first. */
     mr_skel_destroy(self->skel);
     PyMem_Free(self->mats);
     Py_XDECREF(self->names);
@@ -279,8 +294,10 @@ static int Skeleton_init(SkeletonObject *self, PyObject *args, PyObject *kwds)
     self->n_bones = (size_t)n;
     self->mats = mats;
     mats = NULL;
+    self->generation++;
     ret = 0;
 done:
+    self->calls--;
     if (have_rest)
         PyBuffer_Release(&rest);
     Py_XDECREF(seq);
@@ -298,7 +315,6 @@ done:
 static void Skeleton_dealloc(SkeletonObject *self)
 {
     PyTypeObject *tp = Py_TYPE((PyObject *)self);
-    mrpy_skel_clear_cache(self);
     mr_skel_destroy(self->skel);
     PyMem_Free(self->mats);
     Py_XDECREF(self->names);
@@ -328,17 +344,15 @@ static int parse_limit_pair(const char *func, const char *name, PyObject *obj, d
     return 1;
 }
 
-static PyObject *Skeleton_set_joint(SkeletonObject *self, PyObject *args, PyObject *kwds)
+static PyObject *set_joint_impl(SkeletonObject *self, PyObject *args, PyObject *kwds)
 {
     static const char *func = "Skeleton.set_joint";
     static char *kwlist[] = {"bone", "kind", "axis", "lock", "limits", "limit_model", "stiffness",
                              "stretch", NULL};
     PyObject *bone_o, *kind_o = NULL, *axis_o = NULL, *lock_o = NULL, *limits_o = Py_None,
              *model_o = NULL, *stiff_o = NULL, *stretch_o = NULL;
-    if (!PyArg_ParseTupleAndKeywords(args, kwds, "O|O$OOOOOO:set_joint", kwlist, &bone_o, &kind_o,
-                                     &axis_o, &lock_o, &limits_o, &model_o, &stiff_o, &stretch_o))
-        return NULL;
-    if (mrpy_skel_check_not_busy(func, self, 1) < 0)
+    if (!mrpy_parse_args(func, args, kwds, "O|O$OOOOOO", kwlist, &bone_o, &kind_o, &axis_o,
+                         &lock_o, &limits_o, &model_o, &stiff_o, &stretch_o))
         return NULL;
     long bone;
     if (mrpy_parse_index(func, "bone", bone_o, &bone) < 0)
@@ -371,64 +385,46 @@ static PyObject *Skeleton_set_joint(SkeletonObject *self, PyObject *args, PyObje
         } else if (mrpy_parse_vec(func, "stiffness", stiff_o, j.stiffness, 3) < 0) {
             return NULL;
         }
-        for (int k = 0; k < 3; k++) {
-            if (!(j.stiffness[k] >= 0.0 && j.stiffness[k] < 1.0)) {
-                PyErr_Format(PyExc_ValueError, "%s(): stiffness[%d] must be in [0, 1)", func, k);
-                return NULL;
-            }
-        }
     }
-    if (stretch_o != NULL) {
-        if (mrpy_parse_double(func, "stretch", stretch_o, &j.stretch) < 0)
+    if (stretch_o != NULL && mrpy_parse_double(func, "stretch", stretch_o, &j.stretch) < 0)
+        return NULL;
+    if (limits_o != Py_None && j.kind == MR_JOINT_SPHERICAL) {
+        PyObject *seq = mrpy_get_seq(func, "limits", limits_o, -1, NULL);
+        if (seq == NULL)
             return NULL;
-        if (!(j.stretch >= 0.0 && j.stretch <= 1.0)) {
-            PyErr_Format(PyExc_ValueError, "%s(): stretch must be in [0, 1]", func);
-            return NULL;
-        }
-    }
-    if (limits_o != Py_None) {
-        if (j.kind == MR_JOINT_SPHERICAL) {
-            PyObject *seq = mrpy_get_seq(func, "limits", limits_o, -1, NULL);
-            if (seq == NULL)
-                return NULL;
-            if (PySequence_Size(seq) != 3) {
-                Py_DECREF(seq);
-                PyErr_Format(PyExc_ValueError, "%s(): limits of a spherical joint must be 3 items "
-                             "(X, Y, Z), each None or (min, max)", func);
-                return NULL;
-            }
-            for (int k = 0; k < 3; k++) {
-                char nm[32];
-                snprintf(nm, sizeof nm, "limits[%d]", k);
-                PyObject *it = PySequence_GetItem(seq, k);
-                if (it == NULL) {
-                    Py_DECREF(seq);
-                    return NULL;
-                }
-                int rc = parse_limit_pair(func, nm, it, &j.limit_min[k], &j.limit_max[k]);
-                Py_DECREF(it);
-                if (rc < 0) {
-                    Py_DECREF(seq);
-                    return NULL;
-                }
-                j.use_limit[k] = (unsigned char)rc;
-            }
+        if (PyTuple_Size(seq) != 3) {
             Py_DECREF(seq);
-        } else if (j.kind != MR_JOINT_FIXED) {
-            int rc = parse_limit_pair(func, "limits", limits_o, &j.limit_min[0], &j.limit_max[0]);
-            if (rc < 0)
-                return NULL;
-            j.use_limit[0] = (unsigned char)rc;
+            PyErr_Format(PyExc_ValueError, "%s(): limits of a spherical joint must be 3 items "
+                         "(X, Y, Z), each None or (min, max)", func);
+            return NULL;
         }
+        for (int k = 0; k < 3; k++) {
+            char nm[32];
+            snprintf(nm, sizeof nm, "limits[%d]", k);
+            int rc = parse_limit_pair(func, nm, PyTuple_GetItem(seq, k), &j.limit_min[k],
+                                      &j.limit_max[k]);
+            if (rc < 0) {
+                Py_DECREF(seq);
+                return NULL;
+            }
+            j.use_limit[k] = (unsigned char)rc;
+        }
+        Py_DECREF(seq);
+    } else if (limits_o != Py_None && j.kind != MR_JOINT_FIXED) {
+        int rc = parse_limit_pair(func, "limits", limits_o, &j.limit_min[0], &j.limit_max[0]);
+        if (rc < 0)
+            return NULL;
+        j.use_limit[0] = (unsigned char)rc;
     }
-    /* The workspaces were built on the old DOF table. */
-    mrpy_skel_clear_cache(self);
+    /* The core validates the joint (ranges of stiffness, stretch, limits; the axis). */
     mr_status st = mr_skel_set_joint(self->skel, (size_t)bone, &j);
     if (st != MR_OK) {
         char lbl[160];
         const char *hint = "";
         if (st == MR_ERR_ZERO)
             hint = ": axis must not be zero";
+        else if (st == MR_ERR_RANGE)
+            hint = ": stiffness must be in [0, 1), stretch in [0, 1], each limit min <= max";
         else if (st == MR_ERR_ARG && j.kind == MR_JOINT_PRISMATIC &&
                  (mr_skel_flags(self->skel, (size_t)bone) & MR_BONE_CONNECTED))
             hint = ": a connected bone cannot be prismatic (Blender ignores its location)";
@@ -437,12 +433,26 @@ static PyObject *Skeleton_set_joint(SkeletonObject *self, PyObject *args, PyObje
                  mrpy_bone_label(self, (size_t)bone, lbl, sizeof lbl), hint);
         return mrpy_raise_status(func, st, detail);
     }
+    self->generation++; /* the IKs built on the old DOF table are stale */
     Py_RETURN_NONE;
 }
 
-static PyObject *Skeleton_dofs(SkeletonObject *self, PyObject *Py_UNUSED(ignored))
+/* set_joint changes the DOF table: refused while any method runs, then guarded itself (so a
+ * callback of its own arguments cannot re-initialize the Skeleton under it). */
+static PyObject *Skeleton_set_joint(SkeletonObject *self, PyObject *args, PyObject *kwds)
 {
-    if (mrpy_skel_check_not_busy("Skeleton.dofs", self, 0) < 0)
+    static const char *func = "Skeleton.set_joint";
+    if (check_unused(func, self, "change a joint") < 0 || mrpy_skel_enter(func, self) < 0)
+        return NULL;
+    PyObject *result = set_joint_impl(self, args, kwds);
+    mrpy_skel_leave(self);
+    return result;
+}
+
+static PyObject *dofs_impl(SkeletonObject *self, PyObject *args, PyObject *kwds)
+{
+    static char *kwlist[] = {NULL};
+    if (!mrpy_parse_args("Skeleton.dofs", args, kwds, "", kwlist))
         return NULL;
     size_t nd = mr_skel_dof_count(self->skel);
     const mr_dof *d = mr_skel_dofs(self->skel);
@@ -461,115 +471,106 @@ static PyObject *Skeleton_dofs(SkeletonObject *self, PyObject *Py_UNUSED(ignored
     }
     return t;
 }
+GUARDED(dofs, "Skeleton.dofs")
 
-static PyObject *Skeleton_rest_pose(SkeletonObject *self, PyObject *Py_UNUSED(ignored))
+/* A pose of n bones at rest (location 0, identity quaternion, unit scale) into p. */
+static void fill_rest_pose(double *p, size_t n)
 {
-    if (mrpy_skel_check_not_busy("Skeleton.rest_pose", self, 0) < 0)
-        return NULL;
+    memset(p, 0, n * MR_POSE_STRIDE * sizeof *p);
+    for (size_t b = 0; b < n; b++) {
+        double *q = p + b * MR_POSE_STRIDE;
+        q[3] = 1.0;               /* identity quaternion (w first) */
+        q[7] = q[8] = q[9] = 1.0; /* unit scale */
+    }
+}
+
+PyObject *mrpy_skel_rest_pose(const char *func, SkeletonObject *self)
+{
     mrpy_module_state *st = mrpy_skel_state((PyObject *)self);
     if (st == NULL)
         return NULL;
-    PyObject *arr = mrpy_new_f64_array(st, (Py_ssize_t)(self->n_bones * MR_POSE_STRIDE));
-    if (arr == NULL)
-        return NULL;
     Py_buffer v;
-    size_t cnt;
-    if (mrpy_get_f64_buffer("Skeleton.rest_pose", "out", arr, &v, MR_POSE_STRIDE, &cnt, 1) < 0) {
-        Py_DECREF(arr);
+    PyObject *arr;
+    if (mrpy_get_out_buffer(func, st, NULL, &v, MR_POSE_STRIDE, self->n_bones, &arr) < 0)
         return NULL;
-    }
-    double *p = (double *)v.buf;
-    for (size_t b = 0; b < self->n_bones; b++) {
-        double *q = p + b * MR_POSE_STRIDE;
-        q[3] = 1.0;                     /* identity quaternion (w first) */
-        q[7] = q[8] = q[9] = 1.0;       /* unit scale */
-    }
+    fill_rest_pose((double *)v.buf, self->n_bones);
     PyBuffer_Release(&v);
     return arr;
 }
 
+static PyObject *rest_pose_impl(SkeletonObject *self, PyObject *args, PyObject *kwds)
+{
+    static char *kwlist[] = {NULL};
+    if (!mrpy_parse_args("Skeleton.rest_pose", args, kwds, "", kwlist))
+        return NULL;
+    return mrpy_skel_rest_pose("Skeleton.rest_pose", self);
+}
+GUARDED(rest_pose, "Skeleton.rest_pose")
+
 /* --- FK ------------------------------------------------------------------------------------ */
 
-/* FK of one pose into self->mats; -1 with an exception. */
-static int skel_fk_pose(const char *func, SkeletonObject *self, PyObject *pose_o)
+/* fk (what = 0: n x 16 matrices), heads (1: n x 3) or tails (2: n x 3) of one pose. The out
+ * buffer is acquired before the pose (see the top of this file); FK goes through self->mats,
+ * so an out that shares memory with the pose is harmless. */
+static PyObject *fk_points(const char *func, SkeletonObject *self, PyObject *args,
+                           PyObject *kwds, int what)
 {
-    Py_buffer pv;
-    if (mrpy_skel_pose_buffer(func, "pose", self, pose_o, &pv, 0) < 0)
-        return -1;
+    static char *kwlist[] = {"pose", "out", NULL};
+    PyObject *pose_o, *out_o = NULL;
+    if (!mrpy_parse_args(func, args, kwds, "O|O", kwlist, &pose_o, &out_o))
+        return NULL;
+    mrpy_module_state *st = mrpy_skel_state((PyObject *)self);
+    if (st == NULL)
+        return NULL;
+    const size_t n = self->n_bones;
+    Py_buffer ov, pv;
+    PyObject *res;
+    if (mrpy_get_out_buffer(func, st, out_o, &ov, what ? 3 : 16, n, &res) < 0)
+        return NULL;
+    if (mrpy_skel_pose_buffer(func, "pose", self, pose_o, &pv, 0) < 0) {
+        PyBuffer_Release(&ov);
+        Py_DECREF(res);
+        return NULL;
+    }
     mr_skel_fk_unchecked(self->skel, (const double *)pv.buf, self->mats);
     PyBuffer_Release(&pv);
-    return 0;
-}
-
-static PyObject *Skeleton_fk(SkeletonObject *self, PyObject *args, PyObject *kwds)
-{
-    static const char *func = "Skeleton.fk";
-    static char *kwlist[] = {"pose", "out", NULL};
-    PyObject *pose_o, *out_o = NULL;
-    if (!PyArg_ParseTupleAndKeywords(args, kwds, "O|O:fk", kwlist, &pose_o, &out_o))
-        return NULL;
-    if (mrpy_skel_check_not_busy(func, self, 0) < 0)
-        return NULL;
-    if (skel_fk_pose(func, self, pose_o) < 0)
-        return NULL;
-    mrpy_module_state *st = mrpy_skel_state((PyObject *)self);
-    if (st == NULL)
-        return NULL;
-    Py_buffer ov;
-    PyObject *res;
-    if (mrpy_get_out_buffer(func, st, out_o, &ov, 16, self->n_bones, &res) < 0)
-        return NULL;
-    memcpy(ov.buf, self->mats, self->n_bones * 16 * sizeof(double));
-    PyBuffer_Release(&ov);
-    return res;
-}
-
-/* heads (tail = 0) or tails (tail = 1): n x 3. */
-static PyObject *skel_points(SkeletonObject *self, PyObject *args, PyObject *kwds, int tail,
-                             const char *func)
-{
-    static char *kwlist[] = {"pose", "out", NULL};
-    PyObject *pose_o, *out_o = NULL;
-    if (!PyArg_ParseTupleAndKeywords(args, kwds, "O|O", kwlist, &pose_o, &out_o))
-        return NULL;
-    if (mrpy_skel_check_not_busy(func, self, 0) < 0)
-        return NULL;
-    if (skel_fk_pose(func, self, pose_o) < 0)
-        return NULL;
-    mrpy_module_state *st = mrpy_skel_state((PyObject *)self);
-    if (st == NULL)
-        return NULL;
-    Py_buffer ov;
-    PyObject *res;
-    if (mrpy_get_out_buffer(func, st, out_o, &ov, 3, self->n_bones, &res) < 0)
-        return NULL;
     double *o = (double *)ov.buf;
-    for (size_t b = 0; b < self->n_bones; b++) {
-        const double local[3] = {0.0, tail ? mr_skel_length(self->skel, b) : 0.0, 0.0};
-        mr_skel_point(self->mats, b, local, o + 3 * b);
+    if (what == 0) {
+        memcpy(o, self->mats, n * 16 * sizeof(double));
+    } else {
+        for (size_t b = 0; b < n; b++) {
+            const double local[3] = {0.0, what == 2 ? mr_skel_length(self->skel, b) : 0.0, 0.0};
+            mr_skel_point(self->mats, b, local, o + 3 * b);
+        }
     }
     PyBuffer_Release(&ov);
     return res;
 }
 
-static PyObject *Skeleton_heads(SkeletonObject *self, PyObject *args, PyObject *kwds)
+static PyObject *fk_impl(SkeletonObject *self, PyObject *args, PyObject *kwds)
 {
-    return skel_points(self, args, kwds, 0, "Skeleton.heads");
+    return fk_points("Skeleton.fk", self, args, kwds, 0);
 }
+GUARDED(fk, "Skeleton.fk")
 
-static PyObject *Skeleton_tails(SkeletonObject *self, PyObject *args, PyObject *kwds)
+static PyObject *heads_impl(SkeletonObject *self, PyObject *args, PyObject *kwds)
 {
-    return skel_points(self, args, kwds, 1, "Skeleton.tails");
+    return fk_points("Skeleton.heads", self, args, kwds, 1);
 }
+GUARDED(heads, "Skeleton.heads")
 
-static PyObject *Skeleton_fk_batch(SkeletonObject *self, PyObject *args, PyObject *kwds)
+static PyObject *tails_impl(SkeletonObject *self, PyObject *args, PyObject *kwds)
+{
+    return fk_points("Skeleton.tails", self, args, kwds, 2);
+}
+GUARDED(tails, "Skeleton.tails")
+
+static PyObject *fk_batch_impl(SkeletonObject *self, PyObject *args, PyObject *kwds)
 {
     static const char *func = "Skeleton.fk_batch";
     static char *kwlist[] = {"poses", "out", NULL};
     PyObject *poses_o, *out_o = NULL;
-    if (!PyArg_ParseTupleAndKeywords(args, kwds, "O|O:fk_batch", kwlist, &poses_o, &out_o))
-        return NULL;
-    if (mrpy_skel_check_not_busy(func, self, 0) < 0)
+    if (!mrpy_parse_args(func, args, kwds, "O|O", kwlist, &poses_o, &out_o))
         return NULL;
     mrpy_module_state *st = mrpy_skel_state((PyObject *)self);
     if (st == NULL)
@@ -592,12 +593,10 @@ static PyObject *Skeleton_fk_batch(SkeletonObject *self, PyObject *args, PyObjec
     double *mats = (double *)ov.buf;
     mr_status bad_st = MR_OK;
     size_t bad_pose = 0, bad_bone = 0;
-    self->readers++;
     Py_BEGIN_ALLOW_THREADS
     /* All poses are checked before any is evaluated: on a bad pose, out is left untouched. */
     bad_st = mr_skel_fk_batch(self->skel, count, poses, mats, &bad_pose, &bad_bone);
     Py_END_ALLOW_THREADS
-    self->readers--;
     if (bad_st != MR_OK) {
         char lbl[160], detail[256];
         snprintf(detail, sizeof detail, "poses[%zu], %s", bad_pose,
@@ -614,17 +613,16 @@ error:
     Py_DECREF(res);
     return NULL;
 }
+GUARDED(fk_batch, "Skeleton.fk_batch")
 
-static PyObject *Skeleton_jacobian(SkeletonObject *self, PyObject *args, PyObject *kwds)
+static PyObject *jacobian_impl(SkeletonObject *self, PyObject *args, PyObject *kwds)
 {
     static const char *func = "Skeleton.jacobian";
     static char *kwlist[] = {"pose", "effectors", "tail", "orientation", "out", NULL};
     PyObject *pose_o, *eff_o, *out_o = NULL;
     int tail = 1, orientation = 0;
-    if (!PyArg_ParseTupleAndKeywords(args, kwds, "OO|$ppO:jacobian", kwlist, &pose_o, &eff_o,
-                                     &tail, &orientation, &out_o))
-        return NULL;
-    if (mrpy_skel_check_not_busy(func, self, 0) < 0)
+    if (!mrpy_parse_args(func, args, kwds, "OO|$ppO", kwlist, &pose_o, &eff_o, &tail,
+                         &orientation, &out_o))
         return NULL;
     mrpy_module_state *st = mrpy_skel_state((PyObject *)self);
     if (st == NULL)
@@ -635,7 +633,7 @@ static PyObject *Skeleton_jacobian(SkeletonObject *self, PyObject *args, PyObjec
         return NULL;
     PyObject *res = NULL;
     size_t *eb = PyMem_Calloc((size_t)ne + 1, sizeof *eb);
-    double *el = PyMem_Calloc(3 * (size_t)ne + 1, sizeof *el);
+    double *el = PyMem_Calloc((size_t)ne + 1, 3 * sizeof *el);
     unsigned char *orient = PyMem_Calloc((size_t)ne + 1, 1);
     if (eb == NULL || el == NULL || orient == NULL) {
         PyErr_NoMemory();
@@ -645,12 +643,7 @@ static PyObject *Skeleton_jacobian(SkeletonObject *self, PyObject *args, PyObjec
         char nm[48];
         long b;
         snprintf(nm, sizeof nm, "effectors[%zd]", e);
-        PyObject *it = PySequence_GetItem(seq, e);
-        if (it == NULL)
-            goto done;
-        int rc = mrpy_parse_index(func, nm, it, &b);
-        Py_DECREF(it);
-        if (rc < 0)
+        if (mrpy_parse_index(func, nm, PyTuple_GetItem(seq, e), &b) < 0)
             goto done;
         if (b < 0 || (size_t)b >= self->n_bones) {
             PyErr_Format(PyExc_ValueError, "%s(): %s = %ld out of range (the skeleton has %zu "
@@ -661,22 +654,25 @@ static PyObject *Skeleton_jacobian(SkeletonObject *self, PyObject *args, PyObjec
         el[3 * e + 1] = tail ? mr_skel_length(self->skel, (size_t)b) : 0.0;
         orient[e] = (unsigned char)(orientation != 0);
     }
-    if (skel_fk_pose(func, self, pose_o) < 0)
-        goto done;
-    /* FK wrote self->mats; the Jacobian also reads the pose itself, so get it once more (already
-     * validated above, cannot fail but for a concurrently resized exporter). */
-    Py_buffer pv, ov;
-    if (mrpy_skel_pose_buffer(func, "pose", self, pose_o, &pv, 0) < 0)
-        goto done;
     const size_t nd = mr_skel_dof_count(self->skel);
     const size_t rows = (size_t)ne * (orientation ? 6 : 3);
-    if (mrpy_get_out_buffer(func, st, out_o, &ov, nd ? nd : 1, nd ? rows : 0, &res) < 0) {
-        PyBuffer_Release(&pv);
+    Py_buffer pv, ov;
+    if (mrpy_get_out_buffer(func, st, out_o, &ov, nd ? nd : 1, nd ? rows : 0, &res) < 0)
+        goto done;
+    if (mrpy_skel_pose_buffer(func, "pose", self, pose_o, &pv, 0) < 0) {
+        PyBuffer_Release(&ov);
+        Py_CLEAR(res);
         goto done;
     }
-    if (nd > 0 && ne > 0)
+    /* The Jacobian reads the pose while it writes out. */
+    if (mrpy_buffers_overlap(&pv, &ov)) {
+        PyErr_Format(PyExc_ValueError, "%s(): out must not overlap pose", func);
+        Py_CLEAR(res);
+    } else if (nd > 0 && ne > 0) {
+        mr_skel_fk_unchecked(self->skel, (const double *)pv.buf, self->mats);
         mr_skel_jacobian(self->skel, (const double *)pv.buf, self->mats, (size_t)ne, eb, el,
                          orient, nd, NULL, (double *)ov.buf);
+    }
     PyBuffer_Release(&pv);
     PyBuffer_Release(&ov);
 done:
@@ -686,6 +682,7 @@ done:
     PyMem_Free(orient);
     return res;
 }
+GUARDED(jacobian, "Skeleton.jacobian")
 
 /* --- attributes and type specs ------------------------------------------------------------ */
 
@@ -724,30 +721,32 @@ static PyGetSetDef Skeleton_getset[] = {
     {NULL, NULL, NULL, NULL, NULL}
 };
 
+#define METHOD(name, doc)                                                                      \
+    {#name, (PyCFunction)(void (*)(void))Skeleton_##name, METH_VARARGS | METH_KEYWORDS, doc}
+
 static PyMethodDef Skeleton_methods[] = {
-    {"set_joint", (PyCFunction)(void (*)(void))Skeleton_set_joint, METH_VARARGS | METH_KEYWORDS,
-     "set_joint(bone, kind='spherical', *, axis, lock, limits, limit_model, stiffness, stretch)"},
-    {"dofs", (PyCFunction)Skeleton_dofs, METH_NOARGS,
-     "dofs() -> ((bone, kind, axis), ...) in Jacobian column order"},
-    {"rest_pose", (PyCFunction)Skeleton_rest_pose, METH_NOARGS,
-     "rest_pose() -> array('d') of n_bones x 10 (identity basis)"},
-    {"fk", (PyCFunction)(void (*)(void))Skeleton_fk, METH_VARARGS | METH_KEYWORDS,
-     "fk(pose, out=None) -> n_bones x 16 pose matrices"},
-    {"heads", (PyCFunction)(void (*)(void))Skeleton_heads, METH_VARARGS | METH_KEYWORDS,
-     "heads(pose, out=None) -> n_bones x 3"},
-    {"tails", (PyCFunction)(void (*)(void))Skeleton_tails, METH_VARARGS | METH_KEYWORDS,
-     "tails(pose, out=None) -> n_bones x 3"},
-    {"fk_batch", (PyCFunction)(void (*)(void))Skeleton_fk_batch, METH_VARARGS | METH_KEYWORDS,
-     "fk_batch(poses, out=None) -> N x n_bones x 16 (GIL released)"},
-    {"jacobian", (PyCFunction)(void (*)(void))Skeleton_jacobian, METH_VARARGS | METH_KEYWORDS,
-     "jacobian(pose, effectors, *, tail=True, orientation=False, out=None) -> rows x n_dofs"},
+    METHOD(set_joint, "set_joint(bone, kind='spherical', *, axis, lock, limits, limit_model, "
+                      "stiffness, stretch)"),
+    METHOD(dofs, "dofs() -> ((bone, kind, axis), ...) in Jacobian column order"),
+    METHOD(rest_pose, "rest_pose() -> array('d') of n_bones x 10 (identity basis)"),
+    METHOD(fk, "fk(pose, out=None) -> n_bones x 16 pose matrices"),
+    METHOD(heads, "heads(pose, out=None) -> n_bones x 3"),
+    METHOD(tails, "tails(pose, out=None) -> n_bones x 3"),
+    METHOD(fk_batch, "fk_batch(poses, out=None) -> N x n_bones x 16 (GIL released)"),
+    METHOD(jacobian, "jacobian(pose, effectors, *, tail=True, orientation=False, out=None) -> "
+                     "rows x n_dofs"),
+    {"ik", (PyCFunction)(void (*)(void))mrpy_skeleton_ik, METH_VARARGS | METH_KEYWORDS,
+     "ik(goals, **options) -> IK: the workspace of one goal set, built once"},
     {"solve", (PyCFunction)(void (*)(void))mrpy_skeleton_solve, METH_VARARGS | METH_KEYWORDS,
-     "solve(goals, targets, pose=None, *, method='sdls', ...) -> SolveResult"},
+     "solve(goals, targets, pose=None, **options) -> SolveResult (deprecated: use ik())"},
     {"solve_frames", (PyCFunction)(void (*)(void))mrpy_skeleton_solve_frames,
      METH_VARARGS | METH_KEYWORDS,
-     "solve_frames(goals, targets, base, out=None, *, ...) -> dict (GIL released)"},
+     "solve_frames(goals, targets, base, out=None, *, out_pose, stats, **options) -> dict "
+     "(deprecated: use ik())"},
     {NULL, NULL, 0, NULL}
 };
+
+#undef METHOD
 
 static PyType_Slot Skeleton_slots[] = {
     {Py_tp_doc, "Skeleton(parents, rest, lengths, *, connected=None, inherit_rotation=None, "
@@ -769,11 +768,7 @@ static PyType_Spec Skeleton_spec = {
 /* The Skeleton type and the skeleton constants. */
 int mrpy_skeleton_exec(PyObject *module)
 {
-    mrpy_module_state *st = mrpy_state(module);
-    st->skeleton_type = PyType_FromModuleAndSpec(module, &Skeleton_spec, NULL);
-    if (st->skeleton_type == NULL)
-        return -1;
-    if (PyModule_AddObjectRef(module, "Skeleton", st->skeleton_type) < 0 ||
+    if (mrpy_add_type(module, MRPY_TYPE_SKELETON, &Skeleton_spec) < 0 ||
         PyModule_AddIntConstant(module, "POSE_STRIDE", MR_POSE_STRIDE) < 0)
         return -1;
     const char *const *tables[3] = {inherit_scale_names, joint_kind_names, limit_model_names};

@@ -7,18 +7,19 @@ Issue #3, benchmark 2: chains of 3, 6, 12 and 30 bones (spherical joints, unit-l
 straight along +Y at rest, so an n-bone chain is n units long), a position goal moving along a
 smooth closed path inside the reach for F frames.
 
-  ours:     Skeleton.solve_frames() over the F frames (every frame warm-started from the
+  ours:     IK.solve_frames() over the F frames (every frame warm-started from the
             previous frame's solution, tol = 1e-6 x chain length, GIL released), called on
             chunks of 25 frames: median over chunks of chunk time / 25 (bench_ours says why),
             so the figure is the whole per-frame cost of the call, binding included;
             errors are the solver's own (double precision), max and last over all frames.
             The headline is pinv without a secondary task (prefer=None), the case
             tests/bench/bench_ik_core.c times in C; the same line also gives sdls (Blender's
-            own method) and pinv with prefer='previous' (solve_frames' default, the add-on's
-            bake: the null-space pull to the previous frame costs a rotation log per bone per
-            iteration). Measured with callgrind, a frame through the module costs the same
-            instructions as mr_ik_solve_frames() in C: the binding's per-call work (goal
-            parsing, buffer checks, GIL release) is ~3 us per call, ~0.1 us per frame here.
+            own method) and pinv with prefer='previous' (the add-on's bake: the null-space pull
+            to the previous frame costs a rotation log per bone per iteration). The workspace
+            is built once (Skeleton.ik) and reused by every chunk. Measured with callgrind, a
+            frame through the module costs the same instructions as mr_ik_solve_frames() in C:
+            the binding's per-call work (option and buffer checks, GIL release) is a few us
+            per call, ~0.1 us per frame here.
   Blender:  the same chain as an armature with an IK constraint (chain_count = n, legacy solver,
             default settings) targeting an empty keyed along the same path. Per frame:
             scene.frame_set(f), then pose_bone.tail is read. Its time is the median over frames
@@ -106,20 +107,20 @@ def bench_ours(n, pts, method="pinv", prefer=None):
         targets.append(t)
     out = array("d", bytes(8 * chunk * n * 4))
     out_pose = array("d", bytes(8 * chunk * n * 10))
-    stats = array("d", bytes(8 * chunk * 4))
+    stats = array("d", bytes(8 * chunk * _marey.STATS_STRIDE))
+    ik = sk.ik(goals, method=method, tol=ERR_GOAL * n, max_iter=100, prefer=prefer)
     times, errs, conv, iters = [], [], 0, []
     for rep in range(REPEATS):
         base = sk.rest_pose()
         for t in targets:
             t0 = time.perf_counter()
-            s = sk.solve_frames(goals, t, base, out, out_pose=out_pose, stats=stats,
-                                method=method, tol=ERR_GOAL * n, max_iter=100, prefer=prefer)
+            s = ik.solve_frames(t, base, out, out_pose=out_pose, stats=stats)
             times.append((time.perf_counter() - t0) / chunk)
             base = out_pose[(chunk - 1) * n * 10:]
             if rep == 0:
-                errs.extend(stats[2::4])
-                conv += s["converged"]
-                iters.append(s["mean_iterations"])
+                errs.extend(s.position_errors)
+                conv += s.converged_frames
+                iters.append(s.mean_iterations)
     return {"us": statistics.median(times) * 1e6, "best_us": min(times) * 1e6,
             "max_err": max(errs), "final_err": errs[-1], "converged": conv,
             "frames": len(errs), "iters": statistics.fmean(iters)}
@@ -330,7 +331,7 @@ def main():
         in_blender = True
     except ImportError:
         in_blender = False
-    print(f"bench_ik: {frames} frames per chain, ours = solve_frames (pinv, warm start, no "
+    print(f"bench_ik: {frames} frames per chain, ours = IK.solve_frames (pinv, warm start, no "
           f"secondary task; sdls and pinv+prefer='previous' in the errors column), "
           f"Blender = IK constraint (frame_set with IK minus without)"
           + ("" if in_blender else "  [not in Blender: Blender columns skipped]"))

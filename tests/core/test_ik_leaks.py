@@ -1,7 +1,8 @@
 # SPDX-License-Identifier: GPL-3.0-or-later
-"""Skeleton: no leaks (objects, Python memory, C memory, buffer exports) over many solve /
-solve_frames calls including every error path; the GIL is released by solve_frames and a
-concurrent call on the same Skeleton raises RuntimeError instead of racing."""
+"""Skeleton and IK: no leaks (objects, Python memory, C memory, buffer exports) over many solve /
+solve_frames calls including every error path; the GIL is released by solve_frames, and a
+concurrent call that would race (the same IK, or a joint change of its Skeleton) raises
+RuntimeError while other IKs of the same Skeleton run in parallel."""
 import gc
 import sys
 import threading
@@ -31,11 +32,13 @@ def exercise(sk, rounds):
     frames = np.tile(t, 20)
     out = np.zeros(20 * n * 4)
     for k in range(rounds):
-        # Alternate between more goal sets than the cache holds, so workspaces are built and
-        # destroyed too, not only reused.
+        # A new workspace every round (built and destroyed), and one reused.
         g = [{"bone": n - 1, "chain": 1 + k % 6}]
-        r = sk.solve(g, t, method=_marey.SOLVERS[k % 5])
+        ik = sk.ik(g, method=_marey.SOLVERS[k % 5])
+        r = ik.solve(t)
         assert r.pose is not None
+        ik.solve_frames(frames, sk.rest_pose(), out)
+        sk.solve(g, t)                                 # the deprecated one-shot wrappers
         sk.solve_frames(g, frames, sk.rest_pose(), out)
         sk.fk_batch(np.tile(sk.rest_pose(), 3))
         sk.jacobian(sk.rest_pose(), [n - 1], orientation=True)
@@ -92,9 +95,9 @@ def test_buffers_are_released_after_errors():
     pose[13] = float("nan")
     targets = array("d", [0, 3, 1, 1, 0, 0, 0, 0, 0, 0])
     out = array("d", [0.0] * 3)
-    for call in (lambda: sk.fk(pose), lambda: sk.solve([{"bone": 3}], targets, pose),
-                 lambda: sk.solve_frames([{"bone": 3}], targets, pose),
-                 lambda: sk.solve_frames([{"bone": 3}], targets, sk.rest_pose(), out),
+    for call in (lambda: sk.fk(pose), lambda: sk.ik([{"bone": 3}]).solve(targets, pose),
+                 lambda: sk.ik([{"bone": 3}]).solve_frames(targets, pose),
+                 lambda: sk.ik([{"bone": 3}]).solve_frames(targets, sk.rest_pose(), out),
                  lambda: sk.fk_batch(pose), lambda: sk.jacobian(pose, [3])):
         with pytest.raises(ValueError):
             call()
@@ -102,7 +105,7 @@ def test_buffers_are_released_after_errors():
         a.append(0.0)
         a.pop()
     good = array("d", sk.rest_pose())
-    sk.solve_frames([{"bone": 3}], targets, good, array("d", [0.0] * 16))
+    sk.ik([{"bone": 3}]).solve_frames(targets, good, array("d", [0.0] * 16))
     good.append(0.0)
 
 
@@ -113,8 +116,8 @@ def test_inputs_keep_their_reference_counts():
     goals = [{"bone": 3}]
     counts = [sys.getrefcount(x) for x in (pose, targets, goals, goals[0])]
     for _ in range(100):
-        sk.solve(goals, targets, pose)
-        sk.solve_frames(goals, targets, pose)
+        sk.ik(goals).solve(targets, pose)
+        sk.ik(goals).solve_frames(targets, pose)
     assert [sys.getrefcount(x) for x in (pose, targets, goals, goals[0])] == counts
 
 
@@ -123,7 +126,7 @@ def test_skeletons_are_freed():
     before = len(gc.get_objects())
     for _ in range(200):
         sk = chain_skeleton(5)
-        sk.solve([{"bone": 4}], np.array([0, 3, 1, 1, 0, 0, 0, 0, 0, 0.0]))
+        sk.ik([{"bone": 4}]).solve(np.array([0, 3, 1, 1, 0, 0, 0, 0, 0, 0.0]))
     del sk
     gc.collect()
     assert len(gc.get_objects()) - before < SKELETON_OBJECT_SLACK
@@ -155,52 +158,60 @@ def test_solve_frames_releases_the_gil(gil_ticks):
     # A tick of another thread in the middle 60 % of the batch is only possible if solve_frames
     # released the GIL (conftest.ticks_inside says why).
     sk, targets = long_batch()
-    inside = gil_ticks(lambda: sk.solve_frames([{"bone": sk.n_bones - 1}], targets,
+    inside = gil_ticks(lambda: sk.ik([{"bone": sk.n_bones - 1}]).solve_frames(targets,
                                                sk.rest_pose(), max_iter=20))
     assert max(inside) > 0, inside
 
 
-def test_concurrent_call_on_the_same_skeleton_raises_runtime_error():
+def test_concurrent_calls_that_would_race_raise_runtime_error():
     sk, targets = long_batch()
-    errors, results = [], []
+    ik = sk.ik([{"bone": sk.n_bones - 1}], max_iter=20)
+    errors, results, others = [], [], []
 
     def worker():
-        results.append(sk.solve_frames([{"bone": sk.n_bones - 1}], targets, sk.rest_pose(),
-                                       max_iter=20))
+        results.append(ik.solve_frames(targets, sk.rest_pose()))
 
     th = threading.Thread(target=worker)
     th.start()
     deadline = time.time() + 20
     t1 = np.array([0, 3, 1, 1, 0, 0, 0, 0, 0, 0], dtype=float)
-    while th.is_alive() and time.time() < deadline and not errors:
-        for call in (lambda: sk.solve([{"bone": 3}], t1),
-                     lambda: sk.solve_frames([{"bone": 3}], t1, sk.rest_pose()),
-                     lambda: sk.set_joint(0, "spherical")):
+    while th.is_alive() and time.time() < deadline and len(errors) < 3:
+        for call in (lambda: ik.solve(t1),                                # the same workspace
+                     lambda: ik.solve_frames(t1, sk.rest_pose()),
+                     lambda: sk.set_joint(0, "spherical")):               # its joints
             try:
                 call()
             except RuntimeError as e:
                 errors.append(str(e))
+        # Another IK of the same Skeleton has its own workspace: it runs meanwhile.
+        others.append(sk.ik([{"bone": 3}]).solve(t1).iterations)
         time.sleep(0.001)
     th.join()
-    assert results and results[0]["frames"] == len(targets) // 10
+    assert results and results[0].frames == len(targets) // 10
     assert errors, "no concurrent call was refused (the batch may have finished too fast)"
-    assert all(e.startswith("Skeleton.") and "another thread" in e for e in errors), errors
+    assert all(e.startswith(("Skeleton.set_joint(): cannot change a joint", "IK.solve"))
+               and "another thread" in e for e in errors), errors
+    assert others
     # After the batch the Skeleton works again: it solves a reachable target to tolerance.
     reach = reachable_target(sk, 3)
-    r = sk.solve([{"bone": 3}], reach)
+    r = sk.ik([{"bone": 3}]).solve(reach)
     assert r.converged and r.position_error <= api.SOLVE_TOL, r
     tip = np.asarray(sk.tails(r.pose)).reshape(-1, 3)[3]
     assert np.linalg.norm(tip - reach[:3]) <= api.SOLVE_TOL
 
 
-def test_two_skeletons_solve_in_parallel_threads_with_identical_results():
+def test_iks_solve_in_parallel_threads_with_identical_results():
     sk1, targets = long_batch(12, 400)
     sk2, _ = long_batch(12, 400)
     outs = [np.zeros(400 * 12 * 4), np.zeros(400 * 12 * 4)]
-    ths = [threading.Thread(target=lambda s=s, o=o: s.solve_frames(
-        [{"bone": 11}], targets, s.rest_pose(), o)) for s, o in zip((sk1, sk2), outs)]
+    # Two IKs of one Skeleton, and one of another: each has its own workspace.
+    iks = [sk1.ik([{"bone": 11}]), sk1.ik([{"bone": 11}]), sk2.ik([{"bone": 11}])]
+    outs.append(np.zeros(400 * 12 * 4))
+    ths = [threading.Thread(target=lambda ik=ik, o=o: ik.solve_frames(targets, sk1.rest_pose(), o))
+           for ik, o in zip(iks, outs)]
     for th in ths:
         th.start()
     for th in ths:
         th.join()
-    assert np.array_equal(outs[0], outs[1]) and np.any(outs[0] != 0)
+    assert np.array_equal(outs[0], outs[1]) and np.array_equal(outs[0], outs[2])
+    assert np.any(outs[0] != 0)

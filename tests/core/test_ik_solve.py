@@ -1,5 +1,5 @@
 # SPDX-License-Identifier: GPL-3.0-or-later
-"""Skeleton.solve() and solve_frames(): reachability, limits, hard cases, batches.
+"""IK.solve() and IK.solve_frames(): reachability, limits, hard cases, batches.
 
 References: reachable targets are FK of a random pose (computed by the numpy oracle, not by the
 solver); limits are checked from the solved quaternions with scipy's rotation vectors and a
@@ -15,7 +15,7 @@ from scipy.spatial.transform import Rotation
 import _marey
 import test_skeleton_oracle as O
 
-# The solver's convergence tolerance: the default tol of solve()/solve_frames() in
+# The solver's convergence tolerance: the C default tol of IK.solve()/IK.solve_frames() (IK.options,
 # addon/_marey.pyi (position error, scene units), passed explicitly where the tests depend on it.
 # A converged solve is within it by definition, so the tests check converged <=> error <= TOL
 # with the error measured by the numpy oracle. 1e-5 of a unit-length bone is far below what an
@@ -73,7 +73,7 @@ def test_reachable_position_goal_is_reached_on_chains(method, n):
     for _ in range(trials):
         goal_pose = random_rotations_pose(rng, n)
         t = target_row(tip(parents, rest, lengths, goal_pose, n - 1))
-        r = sk.solve([{"bone": n - 1}], t, method=method, max_iter=MAX_ITER[method], tol=TOL)
+        r = sk.ik([{"bone": n - 1}]).solve(t, method=method, max_iter=MAX_ITER[method], tol=TOL)
         # The reported error is the real one: recompute it from the returned pose with the oracle.
         err = np.linalg.norm(tip(parents, rest, lengths, np.asarray(r.pose).reshape(n, 10),
                                  n - 1) - t[:3])
@@ -100,7 +100,7 @@ def test_position_and_orientation_goal_is_reached(method):
         m = O.fk(parents, rest, goal_pose)[n - 1]
         q = Rotation.from_matrix(m[:3, :3]).as_quat()  # scipy: x y z w
         t = target_row(m[:3, 3] + m[:3, 1] * lengths[n - 1], (q[3], q[0], q[1], q[2]))
-        r = sk.solve([{"bone": n - 1, "rotation": True}], t, method=method, max_iter=200)
+        r = sk.ik([{"bone": n - 1, "rotation": True}]).solve(t, method=method, max_iter=200)
         got = O.fk(parents, rest, np.asarray(r.pose).reshape(n, 10))[n - 1][:3, :3]
         angle = np.linalg.norm(Rotation.from_matrix(got @ m[:3, :3].T).as_rotvec())
         assert angle == pytest.approx(r.orientation_error, abs=1e-7)
@@ -120,7 +120,7 @@ def test_two_hands_sharing_a_spine_are_reached_together():
             goal_pose = random_rotations_pose(rng, 7, 0.7)
             t = np.concatenate([target_row(tip(parents, rest, lengths, goal_pose, 4)),
                                 target_row(tip(parents, rest, lengths, goal_pose, 6))])
-            r = sk.solve([{"bone": 4}, {"bone": 6}], t, method=method, max_iter=200)
+            r = sk.ik([{"bone": 4}, {"bone": 6}]).solve(t, method=method, max_iter=200)
             tails = O.tails(O.fk(parents, rest, np.asarray(r.pose).reshape(7, 10)), lengths)
             errs = [np.linalg.norm(tails[4] - t[0:3]), np.linalg.norm(tails[6] - t[10:13])]
             assert [e for e, _ in r.goal_errors] == pytest.approx(errs, abs=1e-9)
@@ -136,7 +136,7 @@ def test_chain_count_limits_which_bones_move():
     for b in (3, 4, 5):
         goal_pose[b, 3:7] = O.rotvec_to_quat([0.4, 0.0, 0.3])
     t = target_row(tip(parents, rest, lengths, goal_pose, n - 1))
-    r = sk.solve([{"bone": n - 1, "chain": 3}], t, max_iter=200)
+    r = sk.ik([{"bone": n - 1, "chain": 3}]).solve(t, max_iter=200)
     pose = np.asarray(r.pose).reshape(n, 10)
     assert np.array_equal(pose[:3], O.identity_pose(n)[:3])   # bones above the chain stay
     assert r.converged
@@ -147,7 +147,7 @@ def test_influence_zero_keeps_the_starting_pose():
     parents, rest, lengths = O.chain(n)
     sk = spherical_skeleton(parents, rest, lengths)
     start = random_rotations_pose(np.random.default_rng(2), n)
-    r = sk.solve([{"bone": n - 1, "influence": 0.0}], target_row([5.0, 5.0, 5.0]), start.ravel())
+    r = sk.ik([{"bone": n - 1, "influence": 0.0}]).solve(target_row([5.0, 5.0, 5.0]), start.ravel())
     np.testing.assert_allclose(np.asarray(r.pose), start.ravel(), atol=1e-12)
     assert r.position_error <= 1e-12
 
@@ -175,7 +175,7 @@ def test_revolute_limits_are_never_violated(method):
                      limits=(lo, hi))
     for _ in range(10):
         t = target_row(rng.uniform(-3, 3, size=3) + [0, 3, 0])   # mostly outside the limits
-        r = sk.solve([{"bone": n - 1}], t, method=method, max_iter=MAX_ITER[method])
+        r = sk.ik([{"bone": n - 1}]).solve(t, method=method, max_iter=MAX_ITER[method])
         pose = np.asarray(r.pose).reshape(n, 10)
         for b in range(n):
             axis = (1.0, 0.0, 0.0) if b % 2 else (0.0, 0.0, 1.0)
@@ -199,7 +199,7 @@ def test_spherical_box_limits_are_never_violated(method):
         sk.set_joint(b, "spherical", limits=lim, limit_model="box")
     for _ in range(8):
         t = target_row(rng.uniform(-3, 3, size=3) + [0, 2, 0])
-        r = sk.solve([{"bone": n - 1}], t, method=method, max_iter=MAX_ITER[method])
+        r = sk.ik([{"bone": n - 1}]).solve(t, method=method, max_iter=MAX_ITER[method])
         pose = np.asarray(r.pose).reshape(n, 10)
         for b in range(n):
             w, x, y, z = pose[b, 3:7]
@@ -233,7 +233,7 @@ def test_blender_limit_model_keeps_swing_in_ellipse_and_twist_in_range(method):
         sk.set_joint(b, "spherical", limits=(x, y, z), limit_model="blender")
     for _ in range(8):
         t = target_row(rng.uniform(-3, 3, size=3) + [0, 2, 0])
-        r = sk.solve([{"bone": n - 1}], t, method=method, max_iter=MAX_ITER[method])
+        r = sk.ik([{"bone": n - 1}]).solve(t, method=method, max_iter=MAX_ITER[method])
         pose = np.asarray(r.pose).reshape(n, 10)
         for b in range(n):
             sx, sz, tw = swing_twist_y(pose[b, 3:7])
@@ -287,7 +287,7 @@ def test_blender_limit_model_has_blenders_boundary(push, qs):
         ref = O.identity_pose(2)
         ref[1, 3:7] = q
         tip = np.asarray(sk.tails(ref.ravel())).reshape(2, 3)[1]
-        r = sk.solve([{"bone": 1, "chain": 1}], target_row(tip), start.ravel(), method="pinv")
+        r = sk.ik([{"bone": 1, "chain": 1}]).solve(target_row(tip), start.ravel(), method="pinv")
         got = np.asarray(r.pose).reshape(2, 10)[1, 3:7]
         assert r.converged and r.iterations == 0, (q, r.iterations, r.position_error)
         worst = max(worst, 2.0 * math.acos(min(1.0, abs(float(np.dot(got, q))))))
@@ -301,7 +301,7 @@ def test_locked_axes_do_not_move():
     sk = _marey.Skeleton(parents, rest.ravel(), lengths)
     for b in range(n):
         sk.set_joint(b, "spherical", lock=(False, True, False))   # no twist about Y
-    r = sk.solve([{"bone": n - 1}], target_row([1.5, 2.0, 1.0]), max_iter=200)
+    r = sk.ik([{"bone": n - 1}]).solve(target_row([1.5, 2.0, 1.0]), max_iter=200)
     pose = np.asarray(r.pose).reshape(n, 10)
     for b in range(n):
         w, x, y, z = pose[b, 3:7]
@@ -320,7 +320,7 @@ def solve_unreachable(method):
     sk = spherical_skeleton(parents, rest, lengths)
     start = random_rotations_pose(np.random.default_rng(4), n, 0.5)
     target = np.array([30.0, 40.0, 0.0])           # 50 units away, reach 5
-    return sk.solve([{"bone": n - 1}], target_row(target), start.ravel(), method=method,
+    return sk.ik([{"bone": n - 1}]).solve(target_row(target), start.ravel(), method=method,
                     max_iter=MAX_ITER[method])
 
 
@@ -348,7 +348,7 @@ def test_straight_singular_chain_gives_no_nan_and_no_jump(method):
     parents, rest, lengths = O.chain(n)
     sk = spherical_skeleton(parents, rest, lengths)
     for y in (2.5, 4.0 + 1e-9, 10.0):
-        r = sk.solve([{"bone": n - 1}], target_row([0.0, y, 0.0]), method=method,
+        r = sk.ik([{"bone": n - 1}]).solve(target_row([0.0, y, 0.0]), method=method,
                      max_iter=MAX_ITER[method])
         assert np.all(np.isfinite(np.asarray(r.pose)))
         assert r.position_error <= abs(4.0 - y) + 1e-9
@@ -359,7 +359,7 @@ def test_random_restarts_escape_the_straight_singular_chain(method):
     n = 4
     parents, rest, lengths = O.chain(n)
     sk = spherical_skeleton(parents, rest, lengths)
-    r = sk.solve([{"bone": n - 1}], target_row([0.0, 2.5, 0.0]), method=method,
+    r = sk.ik([{"bone": n - 1}]).solve(target_row([0.0, 2.5, 0.0]), method=method,
                  max_iter=MAX_ITER[method], restarts=4, seed=1)
     assert r.converged and r.attempts >= 1
 
@@ -371,9 +371,9 @@ def test_stretch_reaches_beyond_the_rest_length():
     for b in range(n):
         sk.set_joint(b, "spherical", stretch=1.0)
     target = target_row([0.0, 4.5, 0.0])                   # reach 3 without stretch
-    r = sk.solve([{"bone": n - 1, "stretch": True}], target, max_iter=200)
+    r = sk.ik([{"bone": n - 1, "stretch": True}]).solve(target, max_iter=200)
     assert r.converged, r
-    no = sk.solve([{"bone": n - 1, "stretch": False}], target, max_iter=200)
+    no = sk.ik([{"bone": n - 1, "stretch": False}]).solve(target, max_iter=200)
     assert not no.converged and no.position_error >= 1.5 - 1e-9
 
 
@@ -382,8 +382,8 @@ def test_restarts_are_deterministic_for_a_seed():
     parents, rest, lengths = O.chain(n)
     sk = spherical_skeleton(parents, rest, lengths)
     t = target_row([1.0, 1.0, 1.0])
-    a = sk.solve([{"bone": n - 1}], t, method="transpose", max_iter=5, restarts=3, seed=9)
-    b = sk.solve([{"bone": n - 1}], t, method="transpose", max_iter=5, restarts=3, seed=9)
+    a = sk.ik([{"bone": n - 1}]).solve(t, method="transpose", max_iter=5, restarts=3, seed=9)
+    b = sk.ik([{"bone": n - 1}]).solve(t, method="transpose", max_iter=5, restarts=3, seed=9)
     assert list(a.pose) == list(b.pose) and a.attempts == b.attempts
 
 
@@ -416,14 +416,14 @@ def test_batch_equals_loop_of_single_solves_bit_for_bit(method, prefer):
     goals = [{"bone": n - 1}]
     out = np.zeros(frames * n * 4)
     out_pose = np.zeros(frames * n * 10)
-    stats = np.zeros(frames * 4)
-    summary = sk.solve_frames(goals, targets, base, out, out_pose=out_pose, stats=stats,
-                              method=method, prefer=prefer, max_iter=50)
+    S = _marey.STATS_STRIDE
+    stats = np.zeros(frames * S)
+    ik = sk.ik(goals, method=method, prefer=prefer, max_iter=50)
+    summary = ik.solve_frames(targets, base, out, out_pose=out_pose, stats=stats)
     pose = base.copy()
     conv = 0
     for k in range(frames):
-        r = sk.solve(goals, targets[10 * k:10 * k + 10], pose, method=method, prefer=prefer,
-                     max_iter=50)
+        r = ik.solve(targets[10 * k:10 * k + 10], pose)
         pose = np.asarray(r.pose)
         got = out_pose[k * n * 10:(k + 1) * n * 10].reshape(n, 10)
         # The batch makes quaternions sign-continuous in time (q and -q are the same rotation):
@@ -432,12 +432,19 @@ def test_batch_equals_loop_of_single_solves_bit_for_bit(method, prefer):
         flip = np.sum(got[:, 3:7] * want[:, 3:7], axis=1) < 0
         want[flip, 3:7] *= -1
         assert np.array_equal(got, want), f"frame {k}"
-        s = stats[4 * k:4 * k + 4]
+        s = stats[S * k:S * k + 4]
         assert (bool(s[0]), int(s[1])) == (r.converged, r.iterations)
         assert s[2] == r.position_error and s[3] == r.orientation_error
         conv += r.converged
-    assert summary["frames"] == frames and summary["converged"] == conv
-    assert summary["max_position_error"] == pytest.approx(stats.reshape(-1, 4)[:, 2].max())
+    assert summary.frames == frames and summary.converged_frames == conv
+    assert summary.converged == (conv == frames)
+    assert summary.stats is stats and summary.out is out and summary.out_pose is out_pose
+    assert summary.max_position_error == pytest.approx(stats.reshape(-1, S)[:, 2].max())
+    # The per-frame columns are the columns of stats.
+    cols = stats.reshape(-1, S)
+    for c, name in enumerate(["frame_converged", "iterations", "position_errors",
+                              "orientation_errors"]):
+        assert np.array_equal(np.asarray(getattr(summary, name)), cols[:, c]), name
     # out holds the quaternions of out_pose up to sign, sign-continuous in time.
     q = out.reshape(frames, n, 4)
     qp = out_pose.reshape(frames, n, 10)[:, :, 3:7]
@@ -454,7 +461,7 @@ def test_batch_with_a_base_pose_per_frame_keeps_bones_outside_the_chain():
     targets = moving_targets(parents, rest, lengths, 3, frames, rng)
     bases = np.stack([random_rotations_pose(rng, 5, 0.5) for _ in range(frames)])
     out_pose = np.zeros(frames * 5 * 10)
-    sk.solve_frames([{"bone": 3}], targets, bases.ravel(), out_pose=out_pose)
+    sk.ik([{"bone": 3}]).solve_frames(targets, bases.ravel(), out_pose=out_pose, prefer="previous")
     got = out_pose.reshape(frames, 5, 10)
     assert np.array_equal(got[:, 4], bases[:, 4])
 
@@ -465,11 +472,11 @@ def test_warm_start_converges_in_fewer_iterations_than_cold():
     parents, rest, lengths = O.chain(n)
     sk = spherical_skeleton(parents, rest, lengths)
     targets = moving_targets(parents, rest, lengths, n - 1, frames, rng)
-    warm = sk.solve_frames([{"bone": n - 1}], targets, sk.rest_pose())
-    cold = [sk.solve([{"bone": n - 1}], targets[10 * k:10 * k + 10]).iterations
-            for k in range(frames)]
-    assert warm["converged"] == frames
-    assert warm["mean_iterations"] < np.mean(cold)
+    ik = sk.ik([{"bone": n - 1}])
+    warm = ik.solve_frames(targets, sk.rest_pose(), prefer="previous")
+    cold = [ik.solve(targets[10 * k:10 * k + 10]).iterations for k in range(frames)]
+    assert warm.converged and warm.converged_frames == frames
+    assert warm.mean_iterations < np.mean(cold)
 
 
 def test_previous_preference_gives_no_flips_between_frames():
@@ -480,8 +487,8 @@ def test_previous_preference_gives_no_flips_between_frames():
     sk = spherical_skeleton(parents, rest, lengths)
     targets = moving_targets(parents, rest, lengths, n - 1, frames, rng)
     out = np.zeros(frames * n * 4)
-    s = sk.solve_frames([{"bone": n - 1}], targets, sk.rest_pose(), out, prefer="previous")
-    assert s["converged"] == frames
+    s = sk.ik([{"bone": n - 1}]).solve_frames(targets, sk.rest_pose(), out, prefer="previous")
+    assert s.converged_frames == frames
     q = out.reshape(frames, n, 4)
     step = np.arccos(np.clip(np.sum(q[1:] * q[:-1], axis=2), -1, 1)) * 2
     target_step = np.linalg.norm(np.diff(targets.reshape(frames, 10)[:, :3], axis=0), axis=1)
@@ -532,7 +539,7 @@ def test_random_trees_reach_fk_targets_or_report_honestly(n, seed, method):
     for dof in sk.dofs():
         goal_pose = O.perturb(goal_pose, dof, rng.normal() * 0.4, joint_axis=axes.get(dof[0]))
     t = target_row(tip(parents, rest, lengths, goal_pose, bone))
-    r = sk.solve([{"bone": bone}], t, method=method, max_iter=MAX_ITER[method])
+    r = sk.ik([{"bone": bone}]).solve(t, method=method, max_iter=MAX_ITER[method])
     pose = np.asarray(r.pose).reshape(n, 10)
     assert np.all(np.isfinite(pose))
     err = np.linalg.norm(tip(parents, rest, lengths, pose, bone) - t[:3])
@@ -557,7 +564,7 @@ def test_reach_rate_on_random_trees_meets_each_method_rate():
         t = target_row(tip(parents, rest, lengths, random_rotations_pose(rng, n), bone))
         cases.append((sk, bone, t))
     for method in _marey.SOLVERS:
-        ok = sum(sk.solve([{"bone": bone}], t, method=method,
+        ok = sum(sk.ik([{"bone": bone}]).solve(t, method=method,
                           max_iter=MAX_ITER[method]).converged for sk, bone, t in cases)
         assert ok / len(cases) >= RATE[method], (method, ok)
 
@@ -571,7 +578,7 @@ def test_half_influence_reaches_the_midpoint_between_start_and_target():
     start = random_rotations_pose(np.random.default_rng(5), n, 0.4)
     p0 = tip(parents, rest, lengths, start, n - 1)
     target = np.array([1.0, 3.0, 1.5])
-    r = sk.solve([{"bone": n - 1, "influence": 0.5}], target_row(target), start.ravel())
+    r = sk.ik([{"bone": n - 1, "influence": 0.5}]).solve(target_row(target), start.ravel())
     got = tip(parents, rest, lengths, np.asarray(r.pose).reshape(n, 10), n - 1)
     assert r.converged
     np.testing.assert_allclose(got, 0.5 * (p0 + target), atol=TOL)
@@ -596,8 +603,8 @@ def test_preferring_a_pose_pulls_towards_it_without_losing_the_goal(method):
         prefer = random_rotations_pose(rng, n, 0.6)
         start = random_rotations_pose(rng, n, 0.6)
         t = target_row(tip(parents, rest, lengths, random_rotations_pose(rng, n, 0.6), n - 1))
-        free = sk.solve([{"bone": n - 1}], t, start.ravel(), method=method, max_iter=300)
-        pulled = sk.solve([{"bone": n - 1}], t, start.ravel(), method=method, max_iter=300,
+        free = sk.ik([{"bone": n - 1}]).solve(t, start.ravel(), method=method, max_iter=300)
+        pulled = sk.ik([{"bone": n - 1}]).solve(t, start.ravel(), method=method, max_iter=300,
                           prefer=prefer.ravel(), prefer_weight=0.5)
         assert free.converged and pulled.converged
         closer += (joint_distance(np.asarray(pulled.pose).reshape(n, 10), prefer)
@@ -612,7 +619,7 @@ def check_pole(start):
     for pole in ([0.0, 1.0, 3.0], [3.0, 1.0, 0.0], [-2.0, 0.5, -2.0]):
         g = np.array([0.3, 1.5, 0.2])
         t = target_row(g, pole=pole)
-        r = sk.solve([{"bone": 1, "pole": True}], t, start.ravel(), max_iter=200)
+        r = sk.ik([{"bone": 1, "pole": True}]).solve(t, start.ravel(), max_iter=200)
         assert r.converged, (pole, r)
         m = O.fk(parents, rest, np.asarray(r.pose).reshape(2, 10))
         x = m[0][:3, 0]
@@ -664,7 +671,7 @@ def test_random_limited_trees_respect_limits_and_stay_finite_for_any_target(n, s
     bone = max(leaves(parents))
     d = rng.normal(size=3)
     t = target_row(rest[0][:3, 3] + d / np.linalg.norm(d) * dist)
-    r = sk.solve([{"bone": bone}], t, method=method, max_iter=MAX_ITER[method])
+    r = sk.ik([{"bone": bone}]).solve(t, method=method, max_iter=MAX_ITER[method])
     pose = np.asarray(r.pose).reshape(n, 10)
     assert np.all(np.isfinite(pose))
     err = np.linalg.norm(tip(parents, rest, lengths, pose, bone) - t[:3])
@@ -693,8 +700,8 @@ def test_cached_workspaces_give_the_results_of_fresh_skeletons():
     t = target_row(tip(parents, rest, lengths, random_rotations_pose(rng, n), n - 1))
     for rnd in range(2):
         for goals in goal_sets:
-            got = sk.solve(goals, t)
-            fresh = spherical_skeleton(parents, rest, lengths).solve(goals, t)
+            got = sk.ik(goals).solve(t)
+            fresh = spherical_skeleton(parents, rest, lengths).ik(goals).solve(t)
             assert list(got.pose) == list(fresh.pose), (rnd, goals)
             assert got.iterations == fresh.iterations
 
@@ -705,16 +712,16 @@ def test_set_joint_invalidates_cached_workspaces():
     sk = spherical_skeleton(parents, rest, lengths)
     goals = [{"bone": n - 1}]
     t = target_row([1.0, 2.5, 0.5])
-    first = np.asarray(sk.solve(goals, t).pose).reshape(n, 10)
+    first = np.asarray(sk.ik(goals).solve(t).pose).reshape(n, 10)
     assert not np.array_equal(first[1], O.identity_pose(n)[1])
     sk.set_joint(1, "fixed")
-    second = np.asarray(sk.solve(goals, t).pose).reshape(n, 10)
+    second = np.asarray(sk.ik(goals).solve(t).pose).reshape(n, 10)
     assert np.array_equal(second[1], O.identity_pose(n)[1])     # a fixed bone never moves
     sk.set_joint(0, "fixed")
     sk.set_joint(2, "fixed")
     sk.set_joint(3, "fixed")
     with pytest.raises(ValueError, match="goal 0"):
-        sk.solve(goals, t)                                        # no free DOF left
+        sk.ik(goals).solve(t)                                        # no free DOF left
 
 
 @pytest.mark.parametrize("method", _marey.SOLVERS)
@@ -736,11 +743,11 @@ def test_batch_of_two_goals_with_orientation_equals_loop_of_single_solves(method
     targets = np.concatenate(rows)
     goals = [{"bone": 4, "rotation": True, "orient_weight": 0.5}, {"bone": 6, "weight": 2.0}]
     out_pose = np.zeros(frames * 7 * 10)
-    sk.solve_frames(goals, targets, sk.rest_pose(), out_pose=out_pose, method=method,
-                    max_iter=40)
+    sk.ik(goals).solve_frames(targets, sk.rest_pose(), out_pose=out_pose, method=method,
+                              max_iter=40, prefer="previous")
     pose = np.asarray(sk.rest_pose())
     for k in range(frames):
-        r = sk.solve(goals, targets[20 * k:20 * k + 20], pose, method=method, prefer="previous",
+        r = sk.ik(goals).solve(targets[20 * k:20 * k + 20], pose, method=method, prefer="previous",
                      max_iter=40)
         pose = np.asarray(r.pose)
         got = out_pose[k * 70:(k + 1) * 70].reshape(7, 10)
@@ -764,10 +771,9 @@ def test_pole_is_honoured_on_every_frame_of_a_batch(prefer):
                                pole=[2.0 * math.sin(s), 1.0, 3.0]))
     targets = np.concatenate(rows)
     out_pose = np.zeros(frames * 20)
-    stats = np.zeros(frames * 4)
-    sk.solve_frames([{"bone": 1, "pole": True}], targets, sk.rest_pose(), out_pose=out_pose,
-                    stats=stats, prefer=prefer)
-    assert stats[0::4].sum() == frames
+    res = sk.ik([{"bone": 1, "pole": True}]).solve_frames(targets, sk.rest_pose(),
+                                                          out_pose=out_pose, prefer=prefer)
+    assert res.converged and sum(res.frame_converged) == frames
     for k in range(frames):
         m = O.fk(parents, rest, out_pose[20 * k:20 * k + 20].reshape(2, 10))
         g, pole = targets[10 * k:10 * k + 3], targets[10 * k + 7:10 * k + 10]

@@ -1,5 +1,5 @@
 # SPDX-License-Identifier: GPL-3.0-or-later
-"""_marey.Skeleton: the API shape of addon/_marey.pyi and every error path.
+"""_marey.Skeleton and _marey.IK: the API shape of addon/_marey.pyi and every error path.
 
 Each bad input must raise TypeError (wrong type) or ValueError (wrong value) with a message that
 starts with the method's name, and never crash. The error table at the bottom is the contract:
@@ -15,7 +15,7 @@ import _marey
 from test_skeleton_oracle import chain, identity_pose
 
 N = 4
-SOLVE_TOL = 1e-5  # solve()/solve_frames() default tol (addon/_marey.pyi): converged means within it
+SOLVE_TOL = 1e-5  # the C default tol of IK.solve()/solve_frames() (IK.options): converged means within it
 
 
 def make_chain(n=N, **kw):
@@ -46,7 +46,10 @@ def targets_for(sk, bone=N - 1):
 def test_module_constants_match_the_stub():
     assert _marey.POSE_STRIDE == 10
     assert _marey.TARGET_STRIDE == 10
-    assert _marey.STATS_STRIDE == 4
+    assert _marey.STATS_STRIDE in (4, 5)   # 5 once the core times each frame (seconds)
+    assert _marey.IK_OPTIONS == ("method", "tol", "tol_orient", "max_iter", "max_step", "prefer",
+                                 "prefer_weight", "damping", "gamma_max", "line_search",
+                                 "restarts", "seed", "time_cap")
     assert _marey.SOLVERS == ("pinv", "dls", "sdls", "transpose", "ccd")
     assert _marey.INHERIT_SCALE == ("FULL", "FIX_SHEAR", "ALIGNED", "AVERAGE", "NONE",
                                     "NONE_LEGACY")
@@ -133,8 +136,54 @@ def test_jacobian_without_dofs_is_empty():
     assert len(s.jacobian(s.rest_pose(), [2])) == 0
 
 
+def test_ik_keeps_its_skeleton_goals_and_the_c_defaults(sk):
+    ik = sk.ik([{"bone": 3}])
+    assert type(ik).__name__ == "IK" and ik.skeleton is sk and ik.n_goals == 1
+    # The chain of bone 3 up to the root: every DOF of the 4 spherical bones.
+    assert ik.active_dofs == tuple(range(sk.n_dofs))
+    o = ik.options
+    assert set(o) == set(_marey.IK_OPTIONS)
+    # mr_ik_opts_default() (csrc/ik.c), as the stub documents them.
+    assert (o["method"], o["tol"], o["max_iter"], o["prefer"], o["prefer_weight"],
+            o["restarts"], o["seed"], o["time_cap"]) == ("sdls", SOLVE_TOL, 100, "none", 0.1, 0,
+                                                         0, 0.0)
+    with pytest.raises(TypeError):
+        type(ik)()
+    assert repr(ik).startswith("<_marey.IK n_goals=1")
+
+
+def test_options_given_to_ik_are_its_defaults_and_a_call_overrides_them(sk):
+    ik = sk.ik([{"bone": 3}], method="dls", max_iter=7, prefer="rest")
+    assert (ik.options["method"], ik.options["max_iter"], ik.options["prefer"]) == ("dls", 7,
+                                                                                   "rest")
+    t = targets_for(sk)
+    same = sk.ik([{"bone": 3}]).solve(t, method="dls", max_iter=7, prefer="rest")
+    assert np.array_equal(ik.solve(t).pose, same.pose)
+    other = ik.solve(t, method="pinv")
+    assert np.array_equal(other.pose, sk.ik([{"bone": 3}]).solve(t, method="pinv", max_iter=7,
+                                                                  prefer="rest").pose)
+    assert ik.options["method"] == "dls"   # a call's options are its own
+
+
+def test_an_ik_refuses_to_run_after_its_skeleton_changed(sk):
+    ik = sk.ik([{"bone": 3}])
+    t = targets_for(sk)
+    assert ik.solve(t).converged
+    sk.set_joint(0, "spherical")            # the same joint again: still a change
+    with pytest.raises(RuntimeError, match=r"^IK.solve\(\): the Skeleton .* changed"):
+        ik.solve(t)
+    assert sk.ik([{"bone": 3}]).solve(t).converged
+    ik = sk.ik([{"bone": 3}])
+    make = chain(2)
+    sk.__init__(make[0], make[1].ravel(), list(make[2]))
+    with pytest.raises(RuntimeError, match=r"^IK.solve_frames\(\): the Skeleton"):
+        ik.solve_frames(t, sk.rest_pose())
+    del sk
+    assert ik.skeleton.n_bones == 2   # kept alive by the IK
+
+
 def test_solve_returns_a_read_only_solve_result(sk):
-    r = sk.solve([{"bone": 3}], targets_for(sk))
+    r = sk.ik([{"bone": 3}]).solve(targets_for(sk))
     assert type(r).__name__ == "SolveResult"
     assert isinstance(r.pose, array) and len(r.pose) == N * 10
     assert isinstance(r.converged, bool) and isinstance(r.iterations, int)
@@ -151,43 +200,80 @@ def test_solve_returns_a_read_only_solve_result(sk):
 def test_solve_leaves_the_input_pose_alone(sk):
     pose = np.asarray(sk.rest_pose())
     before = pose.copy()
-    sk.solve([{"bone": 3}], targets_for(sk), pose)
+    sk.ik([{"bone": 3}]).solve(targets_for(sk), pose)
     assert np.array_equal(pose, before)
 
 
-def test_solve_frames_returns_summary_and_fills_out_and_stats(sk):
+def test_solve_frames_returns_a_frames_result_and_fills_out_and_stats(sk):
     t = np.tile(targets_for(sk), (5, 1))
     out = np.zeros(5 * N * 4)
-    stats = np.zeros(5 * 4)
+    S = _marey.STATS_STRIDE
+    stats = np.zeros(5 * S)
     out_pose = np.zeros(5 * N * 10)
-    s = sk.solve_frames([{"bone": 3}], t, sk.rest_pose(), out, out_pose=out_pose, stats=stats)
-    assert set(s) == {"frames", "converged", "max_position_error", "max_orientation_error",
-                      "mean_iterations", "out"}
-    assert s["frames"] == 5 and s["out"] is out
+    s = sk.ik([{"bone": 3}]).solve_frames(t, sk.rest_pose(), out, out_pose=out_pose,
+                                          stats=stats)
+    assert type(s).__name__ == "FramesResult" and "converged_frames=5" in repr(s)
+    assert s.frames == 5 and s.out is out and s.out_pose is out_pose and s.stats is stats
+    with pytest.raises(AttributeError):
+        s.converged = False
     # The target is reachable (targets_for bends the chain to it), so every frame converges:
     # flag 1, position error within the solve's tol, and the solved tip really is on the target
     # (measured independently through tails(), not from the solver's own report).
-    assert s["converged"] == 5
+    assert s.converged is True and s.converged_frames == 5
     assert np.allclose(out.reshape(5, N, 4), out_pose.reshape(5, N, 10)[:, :, 3:7])
-    st = stats.reshape(5, 4)
+    st = stats.reshape(5, S)
     assert np.all(st[:, 0] == 1.0), st
-    assert np.all(st[:, 2] <= SOLVE_TOL) and s["max_position_error"] <= SOLVE_TOL, st
+    assert np.all(st[:, 2] <= SOLVE_TOL) and s.max_position_error <= SOLVE_TOL, st
+    assert np.array_equal(np.asarray(s.position_errors), st[:, 2])
+    assert len(s.seconds) == 5 and all(x >= 0.0 for x in s.seconds)
     for f in range(5):
         tip = np.asarray(sk.tails(out_pose.reshape(5, N * 10)[f])).reshape(-1, 3)[3]
         assert np.linalg.norm(tip - t[f, :3]) <= SOLVE_TOL
 
 
-def test_solve_frames_makes_out_when_none(sk):
-    s = sk.solve_frames([{"bone": 3}], targets_for(sk), sk.rest_pose())
-    assert isinstance(s["out"], array) and len(s["out"]) == N * 4
+def test_solve_frames_makes_out_and_stats_when_none(sk):
+    s = sk.ik([{"bone": 3}]).solve_frames(targets_for(sk), sk.rest_pose())
+    assert isinstance(s.out, array) and len(s.out) == N * 4 and s.out_pose is None
+    assert isinstance(s.stats, array) and len(s.stats) == _marey.STATS_STRIDE
+
+
+def test_a_frame_that_does_not_converge_makes_the_batch_not_converged(sk):
+    far = targets_for(sk)
+    far[:3] = (50.0, 0.0, 0.0)                  # out of reach of a chain of length 4
+    s = sk.ik([{"bone": 3}]).solve_frames(np.concatenate([targets_for(sk), far]),
+                                          sk.rest_pose())
+    assert s.converged is False and s.converged_frames == 1
+    assert list(s.frame_converged) == [1.0, 0.0]
+    assert s.converged == sk.ik([{"bone": 3}]).solve(far).converged
+
+
+def test_deprecated_skeleton_solve_and_solve_frames_are_the_ik_ones(sk):
+    t = targets_for(sk)
+    r = sk.solve([{"bone": 3}], t, method="dls")
+    assert np.array_equal(r.pose, sk.ik([{"bone": 3}]).solve(t, method="dls").pose)
+    # solve_frames keeps its old default (prefer='previous'), its dict and a stats of N x 4.
+    frames = np.tile(t, (3, 1))
+    out, new_out = np.zeros(3 * N * 4), np.zeros(3 * N * 4)
+    stats4 = np.zeros(3 * 4)
+    d = sk.solve_frames([{"bone": 3}], frames, sk.rest_pose(), out, stats=stats4)
+    new = sk.ik([{"bone": 3}], prefer="previous").solve_frames(frames, sk.rest_pose(), new_out)
+    assert d == {"frames": 3, "converged": 3, "max_position_error": new.max_position_error,
+                 "max_orientation_error": new.max_orientation_error,
+                 "mean_iterations": new.mean_iterations, "out": out}
+    assert np.array_equal(out, new_out)
+    assert np.array_equal(stats4.reshape(3, 4),
+                          np.asarray(new.stats).reshape(3, _marey.STATS_STRIDE)[:, :4])
 
 
 def test_goal_keys_are_all_accepted(sk):
     g = {"bone": 3, "tail": True, "chain": 2, "weight": 1.0, "rotation": False,
          "orient_weight": 1.0, "pole": False, "pole_angle": 0.0, "stretch": True,
          "influence": 1.0}
-    r = sk.solve([g], targets_for(sk))
+    r = sk.ik([g]).solve(targets_for(sk))
     assert math.isfinite(r.position_error)
+    # point: a bone-local effector (a tool flange), overriding tail.
+    at_tail = sk.ik([{"bone": 3, "point": (0.0, 1.0, 0.0)}]).solve(targets_for(sk))
+    assert np.array_equal(at_tail.pose, sk.ik([{"bone": 3}]).solve(targets_for(sk)).pose)
 
 
 # --- the error table ---------------------------------------------------------------------
@@ -213,12 +299,16 @@ NONFINITE_REST[1][0, 3] = float("inf")
 
 
 def _solve(goals=({"bone": 3},), targets=T1, **kw):
-    return lambda s: s.solve(goals, targets, **kw)
+    return lambda s: s.ik(goals).solve(targets, **kw)
 
 
 def _frames(goals=({"bone": 3},), targets=T1, base=None, **kw):
-    return lambda s: s.solve_frames(goals, targets, s.rest_pose() if base is None else base,
-                                    **kw)
+    return lambda s: s.ik(goals).solve_frames(targets, s.rest_pose() if base is None else base,
+                                              **kw)
+
+
+def _ik(goals=({"bone": 3},), **kw):
+    return lambda s: s.ik(goals, **kw)
 
 
 ERRORS = [
@@ -284,9 +374,12 @@ ERRORS = [
     ("solve goals not a sequence", _solve(goals=5), TypeError, "goals"),
     ("solve goal not a dict", _solve(goals=[3]), TypeError, "goal 0"),
     ("solve goal missing bone", _solve(goals=[{"tail": True}]), ValueError, "goal 0: missing required key 'bone'"),
-    ("solve goal unknown key", _solve(goals=[{"bone": 3}, {"bnoe": 3}], targets=np.tile(T1, 2)), ValueError, "Skeleton.solve(): goal 1: unknown key 'bnoe'"),
-    ("solve goal bone out of range", _solve(goals=[{"bone": 9}]), ValueError, "goal 0: bone 9 out of range"),
-    ("solve goal bone negative", _solve(goals=[{"bone": -1}]), ValueError, "goal 0: bone -1"),
+    ("solve goal unknown key", _solve(goals=[{"bone": 3}, {"bnoe": 3}], targets=np.tile(T1, 2)), ValueError, "Skeleton.ik(): goal 1: unknown key 'bnoe'"),
+    ("solve goal bone out of range", _solve(goals=[{"bone": 9}]), ValueError, "goal 0: bone = 9: it must be the index of a bone"),
+    ("solve goal bone negative", _solve(goals=[{"bone": -1}]), ValueError, "goal 0: bone = -1"),
+    ("solve goal bone 2**40", _solve(goals=[{"bone": 2**40}]), ValueError, "goal 0: bone is out of range"),
+    ("solve goal point NaN", _solve(goals=[{"bone": 3, "point": (0, float("nan"), 0)}]), ValueError, "goal 0: point"),
+    ("solve goal point short", _solve(goals=[{"bone": 3, "point": (0, 1)}]), ValueError, "goal 0: point"),
     ("solve goal bone a str", _solve(goals=[{"bone": "hand"}]), TypeError, "goal 0"),
     ("solve goal weight 0", _solve(goals=[{"bone": 3, "weight": 0.0}]), ValueError, "weight"),
     ("solve goal weight NaN", _solve(goals=[{"bone": 3, "weight": float("nan")}]), ValueError, "weight"),
@@ -306,7 +399,15 @@ ERRORS = [
     ("solve method not str", _solve(method=1), TypeError, "method"),
     ("solve tol 0", _solve(tol=0.0), ValueError, "tol"),
     ("solve tol NaN", _solve(tol=float("nan")), ValueError, "tol"),
-    ("solve max_iter 0", _solve(max_iter=0), ValueError, "max_iter"),
+    ("solve max_iter negative", _solve(max_iter=-1), ValueError, "max_iter = -1"),
+    ("solve max_iter 2**40", _solve(max_iter=2**40), ValueError, "max_iter is out of range"),
+    ("solve max_iter a float", _solve(max_iter=2.0), TypeError, "max_iter"),
+    ("solve damping 0", _solve(damping=0.0), ValueError, "damping = 0"),
+    ("solve max_step inf", _solve(max_step=float("inf")), ValueError, "max_step = inf"),
+    ("solve gamma_max negative", _solve(gamma_max=-1.0), ValueError, "gamma_max"),
+    ("ik tol 0", _ik(tol=0.0), ValueError, "Skeleton.ik(): invalid argument: tol = 0"),
+    ("ik unknown option", _ik(tool=1.0), TypeError, "tool"),
+    ("ik prefer pose NaN", _ik(prefer=np.full(10 * N, np.nan)), ValueError, "prefer"),
     ("solve prefer unknown", _solve(prefer="restpose"), ValueError, "'restpose'"),
     ("solve prefer pose wrong size", _solve(prefer=np.zeros(10)), ValueError, "prefer"),
     ("solve prefer_weight negative", _solve(prefer_weight=-1.0), ValueError, "prefer_weight"),
@@ -333,15 +434,16 @@ ERRORS = [
     ("frames out read-only", _frames(out=bytes(8 * 4 * N)), TypeError, "out"),
     ("frames out_pose wrong size", _frames(out_pose=np.zeros(3)), ValueError, "out_pose"),
     ("frames stats wrong size", _frames(stats=np.zeros(3)), ValueError, "stats"),
-    ("frames out overlaps out_pose", lambda s: (lambda b: s.solve_frames([{"bone": 3}], T1, s.rest_pose(), b[:16], out_pose=b[:40]))(np.zeros(40)), ValueError, "overlap"),
-    ("frames out overlaps targets", lambda s: (lambda b: s.solve_frames([{"bone": 3}], b[:10], s.rest_pose(), b[:16]))(np.concatenate([T1, np.zeros(6)])), ValueError, "overlap"),
+    ("frames out overlaps out_pose", lambda s: (lambda b: s.ik([{"bone": 3}]).solve_frames(T1, s.rest_pose(), b[:16], out_pose=b[:40]))(np.zeros(40)), ValueError, "overlap"),
+    ("frames out overlaps targets", lambda s: (lambda b: s.ik([{"bone": 3}]).solve_frames(b[:10], s.rest_pose(), b[:16]))(np.concatenate([T1, np.zeros(6)])), ValueError, "overlap"),
+    ("frames stats overlaps base", lambda s: (lambda b: s.ik([{"bone": 3}]).solve_frames(T1, b, stats=b[:_marey.STATS_STRIDE]))(np.asarray(s.rest_pose())), ValueError, "stats must not overlap base"),
     ("frames unknown method", _frames(method="lm"), ValueError, "'lm'"),
-    ("frames max_iter 0", _frames(max_iter=0), ValueError, "max_iter"),
+    ("frames max_iter negative", _frames(max_iter=-1), ValueError, "max_iter"),
     ("frames tol_orient NaN", _frames(tol_orient=float("nan")), ValueError, "tol_orient"),
     ("frames prefer pose wrong size", _frames(prefer=np.zeros(10)), ValueError, "prefer"),
     ("frames prefer pose NaN", _frames(prefer=np.full(10 * N, np.nan)), ValueError, "prefer"),
     ("frames prefer_weight negative", _frames(prefer_weight=-1.0), ValueError, "prefer_weight"),
-    ("frames goal unknown key", _frames(goals=[{"bone": 3, "tial": False}]), ValueError, "Skeleton.solve_frames(): goal 0: unknown key 'tial'"),
+    ("frames goal unknown key", _frames(goals=[{"bone": 3, "tial": False}]), ValueError, "Skeleton.ik(): goal 0: unknown key 'tial'"),
 ]
 
 
@@ -354,7 +456,7 @@ def test_bad_input_raises_a_named_error(sk, what, call, exc, fragment):
     # Messages start with the function's name (argument-parsing errors come from CPython and
     # name the function their own way: "'conected' is an invalid keyword argument for ...").
     if "keyword" not in what:
-        assert msg.startswith(("Skeleton(", "Skeleton.")), msg
+        assert msg.startswith(("Skeleton(", "Skeleton.", "IK.")), msg
 
 
 def test_error_messages_use_bone_names(sk):
@@ -373,7 +475,7 @@ def test_skeleton_works_after_every_error(sk):
     for _, call, exc, _ in ERRORS:
         with pytest.raises(exc):
             call(sk)
-    r = sk.solve([{"bone": 3}], targets_for(sk))
+    r = sk.ik([{"bone": 3}]).solve(targets_for(sk))
     assert r.converged
 
 
@@ -392,7 +494,7 @@ def test_goal_dict_mutated_while_parsed_does_not_crash(sk):
     g["bone"] = Clearing(g)
     g["tail"] = True
     g["weight"] = 1.0
-    r = sk.solve([g], targets_for(sk))
+    r = sk.ik([g]).solve(targets_for(sk))
     assert r.converged and g == {}
 
 

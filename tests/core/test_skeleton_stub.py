@@ -68,7 +68,14 @@ def required_args(sk):
         "set_joint": (1,), "dofs": (), "rest_pose": (), "fk": (pose,), "tails": (pose,),
         "heads": (pose,), "fk_batch": (pose,), "jacobian": (pose, [N - 1]),
         "solve": ([{"bone": N - 1}], t), "solve_frames": ([{"bone": N - 1}], t, pose),
+        "ik": ([{"bone": N - 1}],),
     }
+
+
+def ik_required_args(sk):
+    pose = np.asarray(sk.rest_pose())
+    t = np.array([0.5, 3.0, 0.5, 1, 0, 0, 0, 0, 0, 0], dtype=float)
+    return {"solve": (t,), "solve_frames": (t, pose)}
 
 
 def test_module_constants_of_the_stub_exist():
@@ -98,14 +105,16 @@ def test_every_stub_method_accepts_the_stub_keywords_and_defaults(name):
 
 
 def same_result(a, b):
-    """Equal values: buffers elementwise, dicts and SolveResults field by field, except that
-    a dict's freshly made 'out' buffer is compared by content."""
+    """Equal values: buffers elementwise, dicts and results field by field (the fields the stub
+    annotates), except that freshly made buffers are compared by content."""
     if isinstance(a, dict) and isinstance(b, dict):
         return a.keys() == b.keys() and all(same_result(a[k], b[k]) for k in a)
-    if type(a).__name__ == "SolveResult":
-        fields = annotated(stub_class("SolveResult"))
+    if type(a).__name__ in ("SolveResult", "FramesResult"):
+        fields = annotated(stub_class(type(a).__name__))
         return type(b) is type(a) and all(same_result(getattr(a, f), getattr(b, f))
                                           for f in fields)
+    if type(a).__name__ == "IK":
+        return type(b) is type(a) and a.options == b.options and a.n_goals == b.n_goals
     if isinstance(a, (tuple, list)) and isinstance(b, (tuple, list)):
         return len(a) == len(b) and all(same_result(x, y) for x, y in zip(a, b))
     if a is None or isinstance(a, (bool, int, float, str)):
@@ -124,11 +133,46 @@ def test_constructor_accepts_the_stub_keywords_and_defaults():
     assert sk.n_bones == N
 
 
+@pytest.mark.parametrize("name", sorted(methods(stub_class("IK"))))
+def test_every_ik_stub_method_accepts_the_stub_keywords_and_defaults(name):
+    sk = skeleton()
+    fn = methods(stub_class("IK"))[name]
+    args = ik_required_args(sk)[name]
+    kwargs = keyword_defaults(fn)
+    for p in [a.arg for a in fn.args.args[1:]][:len(args)]:
+        kwargs.pop(p, None)
+    with_defaults = getattr(sk.ik([{"bone": N - 1}]), name)(*args, **kwargs)
+    without = getattr(sk.ik([{"bone": N - 1}]), name)(*args)
+    assert same_result(with_defaults, without), (name, kwargs)
+
+
+def test_ik_options_of_the_stub_are_the_modules():
+    """The option table of the stub (the comment block above class IK) names every option of
+    IK_OPTIONS, in order, and each is accepted by the module."""
+    text = open(STUB).read()
+    block = text[text.index("IK_OPTIONS: Tuple"):]
+    table = text[text.index("# The keyword options of Skeleton.ik()"):text.index("IK_OPTIONS: Tuple")]
+    documented = [line.split(":")[0].strip("# ").strip() for line in table.splitlines()
+                  if line.startswith("#   ") and ":" in line]
+    assert documented == list(_marey.IK_OPTIONS) and block
+    sk = skeleton()
+    ik = sk.ik([{"bone": N - 1}])
+    for name, value in ik.options.items():
+        if name != "prefer":                              # a name, or 'pose' for a buffer
+            sk.ik([{"bone": N - 1}], **{name: value})
+
+
 def test_annotated_attributes_exist():
     sk = skeleton()
     for attr in annotated(stub_class("Skeleton")):
         assert hasattr(sk, attr), attr
     t = np.array([0.5, 3.0, 0.5, 1, 0, 0, 0, 0, 0, 0], dtype=float)
-    r = sk.solve([{"bone": N - 1}], t)
+    ik = sk.ik([{"bone": N - 1}])
+    for attr in annotated(stub_class("IK")):
+        assert hasattr(ik, attr), attr
+    r = ik.solve(t)
     for attr in annotated(stub_class("SolveResult")):
         assert hasattr(r, attr), attr
+    fr = ik.solve_frames(t, sk.rest_pose())
+    for attr in annotated(stub_class("FramesResult")):
+        assert hasattr(fr, attr), attr
