@@ -3,7 +3,10 @@
 
 Conventions (the same as csrc/marey.h): double precision; quaternions (w, x, y, z); radians;
 3x3 matrices given and returned as 3 rows, 4x4 as 4 rows (mathutils' layout: row-major, acting
-on column vectors); Euler orders mean what they mean in mathutils ('XYZ' is Rz*Ry*Rx).
+on column vectors); Euler orders mean what they mean in mathutils ('XYZ' is Rz*Ry*Rx), and Euler
+angles are stored as Blender stores them: by axis (x, y, z) for the six Tait-Bryan orders, exactly
+as mathutils.Euler(angles, order) and pose_bone.rotation_euler, (first, middle, last) for the six
+proper orders ('ZYZ' ...), which have no axis order.
 
 Scalar functions take any sequence of floats (tuple, list, array, numpy row, mathutils.Vector /
 Quaternion / Matrix; items may be anything with ``__float__``) and return tuples. A 3x3 matrix is
@@ -91,9 +94,13 @@ def quat_to_rotvec(q: Sequence[float]) -> Vec3: ...      # q unit -> theta*n, |v
 def rodrigues(axis: Sequence[float], angle: float, v: Sequence[float]) -> Vec3: ...
 
 # --- Euler angles (12 orders) -----------------------------------------------------------
-# Angles (a, b, c) in the order of the letters; the rotation about the first letter is applied
-# first: 'XYZ' (a, b, c) = Rz(c) Ry(b) Rx(a); 'ZYZ' (a, b, c) = Rz(c) Ry(b) Rz(a). This is
-# scipy's *extrinsic* (lowercase) convention: Rotation.from_euler('xyz', (a, b, c)).
+# The rotation about the first letter is applied first. Angles are stored as Blender stores them
+# (every function here, compat and the batches too): Tait-Bryan orders by axis, (x, y, z),
+# whatever the order, so pb.rotation_euler passes unchanged: 'ZXY' (x, y, z) = Ry(y) Rx(x) Rz(z),
+# as mathutils.Euler((x, y, z), 'ZXY'); proper orders as (first, middle, last): 'ZYZ' (a, b, c) =
+# Rz(c) Ry(b) Rz(a). Below, (a, b, c) are the first, middle and last letters' angles ('ZXY': a is
+# the stored z, b the stored x, c the stored y). scipy's *extrinsic* (lowercase) convention takes
+# them in that letter order: Rotation.from_euler('zxy', (a, b, c)).
 def euler_to_matrix(angles: Sequence[float], order: str = "XYZ") -> Mat3: ...
 # The rotation has two branches, (a, b, c) and (a+pi, pi-b, c+pi) (Tait-Bryan) or
 # (a+pi, -b, c+pi) (proper), every angle up to multiples of 2 pi. Without compat, as mathutils'

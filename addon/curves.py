@@ -32,7 +32,7 @@ from . import _marey
 __all__ = (
     "FRAME_EPS", "EULER_ORDERS", "ROTATION_MODES",
     "bone_path", "rotation_prop", "ensure_action", "channel_fcurves", "replace_keys",
-    "read_keys", "key_frames", "rotation_anchor", "euler_to_letter_order", "euler_from_letter_order",
+    "read_keys", "key_frames", "rotation_anchor",
     "euler_track_to_quats", "quats_to_euler_track", "write_bone_rotation", "read_bone_rotation", "snapshot",
     "Transaction",
 )
@@ -474,35 +474,11 @@ def _replace_validated(fcurves, frames, values, count, lo, hi, interpolation, co
 # Rotation conversions (all math through _marey)
 # --------------------------------------------------------------------------------------------
 
-# Blender stores a pose bone's rotation_euler by axis, (x, y, z), whatever its order; _marey takes
-# the angles in the order of the letters ('ZXY' -> (z, x, y)). These convert flat tracks between
-# the two; the permutation is its own bookkeeping, the math stays in _marey.
-def _axis_slots(order):
-    """For each letter of `order`, the index of its axis in Blender's (x, y, z) storage."""
-    return tuple("XYZ".index(c) for c in order)
-
-
-def euler_to_letter_order(values, order):
-    """Flat n*3 Blender (x, y, z) Euler values -> n*3 angles in the order of `order`'s letters."""
-    slots = _axis_slots(order)
-    out = array("d", bytes(8 * len(values)))
-    for i, s in enumerate(slots):
-        out[i::3] = array("d", values[s::3])
-    return out
-
-
-def euler_from_letter_order(angles, order):
-    """Flat n*3 angles in the order of `order`'s letters -> n*3 Blender (x, y, z) Euler values."""
-    slots = _axis_slots(order)
-    out = array("d", bytes(8 * len(angles)))
-    for i, s in enumerate(slots):
-        out[s::3] = array("d", angles[i::3])
-    return out
-
-
+# Blender stores a pose bone's rotation_euler by axis, (x, y, z), whatever its order, and so does
+# _marey (marey.h): Euler values pass between the two unchanged.
 def euler_track_to_quats(values, order):
     """Blender Euler values (flat n*3, x y z) in `order` -> n*4 sign-continuous quaternions."""
-    return _marey.euler_track_to_quat(euler_to_letter_order(values, order), order)
+    return _marey.euler_track_to_quat(values, order)
 
 
 def _snap_to_lock(b):
@@ -519,19 +495,21 @@ def quats_to_euler_track(quats, order, compat=None):
     fixed by float32 noise (see GIMBAL_SNAP)."""
     q = array("d", quats)
     n = len(q) // 4
-    c = tuple(euler_to_letter_order(array("d", compat), order)) if compat is not None else None
+    c = tuple(compat) if compat is not None else None
+    mid = "XYZ".index(order[1])  # the middle letter's angle, stored by axis
     out = array("d")
     start = 0
     while start < n:
         seg = _marey.quat_track_to_euler(q[4 * start:], order, compat=c)
         # The first frame at the lock (|cos middle| < GIMBAL_SNAP), searched in C.
-        k = next(itertools.compress(itertools.count(), map(GIMBAL_SNAP.__gt__, map(abs, map(math.cos, seg[1::3])))),
+        k = next(itertools.compress(itertools.count(), map(GIMBAL_SNAP.__gt__, map(abs, map(math.cos, seg[mid::3])))),
                  None)
         if k is None:
             out.extend(seg)
             break
         out.extend(seg[:3 * k])
-        e = [seg[3 * k], _snap_to_lock(seg[3 * k + 1]), seg[3 * k + 2]]
+        e = list(seg[3 * k:3 * k + 3])
+        e[mid] = _snap_to_lock(e[mid])
         prev = tuple(out[-3:]) if len(out) else c
         if prev is not None:
             # Exactly in lock now: marey's compatible conversion splits the determined sum or
@@ -540,7 +518,7 @@ def quats_to_euler_track(quats, order, compat=None):
         out.extend(e)
         c = tuple(e)
         start += k + 1
-    return euler_from_letter_order(out, order)
+    return out
 
 
 def _normalized_quats(q):

@@ -124,7 +124,7 @@ def _segment_error(target_mode, va, vb, qa_key, qb_key, ua, ub):
             except ValueError:
                 return math.pi
         else:
-            q = _marey.euler_to_quat(curves.euler_to_letter_order(comp, target_mode), target_mode)
+            q = _marey.euler_to_quat(comp, target_mode)
         ref = _marey.slerp(qa_key, qb_key, ua + (ub - ua) * w)
         worst = max(worst, _marey.quat_angle(q, ref))
     return worst

@@ -12,9 +12,8 @@ Pose buffers are _marey's: n_bones x 10 float64 per frame (location 3, quaternio
 scale 3), the bone's basis exactly as Blender builds it in BKE_pchan_to_mat4:
   - QUATERNION: rotation_quaternion normalized; a zero quaternion becomes (0, 1, 0, 0), as
     Blender's normalize_qt does (so FK agrees with Blender even there);
-  - Euler orders: rotation_euler in that order. Blender stores the angles as (x, y, z) whatever
-    the order, while _marey takes them in the order of the order's letters ('XZY': (x, z, y),
-    marey.h), so they are permuted on the way in and out (_letters / _xyz);
+  - Euler orders: rotation_euler in that order, (x, y, z) whatever the order, which is _marey's
+    storage too (marey.h), so the values pass unchanged;
   - AXIS_ANGLE: rotation_axis_angle = (angle, x, y, z); a zero axis is the identity, as in
     Blender's axis_angle_to_mat3.
 """
@@ -28,24 +27,6 @@ POSE_STRIDE = 10
 
 ROTATION_MODES = ("QUATERNION", "XYZ", "XZY", "YXZ", "YZX", "ZXY", "ZYX", "AXIS_ANGLE")
 EULER_MODES = ("XYZ", "XZY", "YXZ", "YZX", "ZXY", "ZYX")
-
-
-def _letter_axes(order):
-    """Axis index (0 = X) of each letter of an Euler order: 'XZY' -> (0, 2, 1)."""
-    return tuple("XYZ".index(c) for c in order)
-
-
-def _letters(xyz, order):
-    """Blender's (x, y, z) Euler angles -> _marey's angles in the order's letter order."""
-    return tuple(xyz[a] for a in _letter_axes(order))
-
-
-def _xyz(letters, order):
-    """_marey's letter-ordered Euler angles -> Blender's (x, y, z)."""
-    out = [0.0, 0.0, 0.0]
-    for k, a in enumerate(_letter_axes(order)):
-        out[a] = letters[k]
-    return tuple(out)
 
 
 class RigError(ValueError):
@@ -295,12 +276,11 @@ def assemble_poses(rig, count, loc, quat, euler, axis_angle, scale, bones=None):
                     out[i * POSE_STRIDE + 3 + c::stride] = comps[c]
         elif mode in EULER_MODES:
             k = len(group)
-            axes = _letter_axes(mode)
             angles = array('d', bytes(8 * count * k * 3))
             for j, i in enumerate(group):
                 p = rig.pose_index[i]
                 for c in range(3):
-                    angles[j * 3 + c::k * 3] = col(euler, p * 3 + axes[c], m * 3)
+                    angles[j * 3 + c::k * 3] = col(euler, p * 3 + c, m * 3)
             quats = _marey.euler_to_quat_batch(angles, mode)
             for j, i in enumerate(group):
                 for c in range(4):
@@ -340,8 +320,8 @@ def quat_in_mode(q, mode, pb=None):
             q = tuple(-v for v in q)
         return "rotation_quaternion", tuple(q)
     if mode in EULER_MODES:
-        compat = _letters(tuple(pb.rotation_euler), mode) if pb is not None else None
-        return "rotation_euler", _xyz(_marey.quat_to_euler(q, mode, compat=compat), mode)
+        compat = tuple(pb.rotation_euler) if pb is not None else None
+        return "rotation_euler", _marey.quat_to_euler(q, mode, compat=compat)
     if mode == "AXIS_ANGLE":
         axis, angle = _marey.quat_to_axis_angle(q)
         return "rotation_axis_angle", (angle,) + tuple(axis)

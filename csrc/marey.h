@@ -10,8 +10,12 @@
  *   - 3x3 matrices are double[9], 4x4 matrices double[16], both row-major and acting on column
  *     vectors (v' = M v), as mathutils: m[3*r + c] is row r, column c.
  *   - Euler order names mean what they mean in mathutils: 'XYZ' rotates about X first, then Y, then
- *     Z, so its matrix is Rz*Ry*Rx; angles are given in the order of the letters. The proper orders
- *     ('ZYZ' ...) follow the same rule: 'ZYZ' with (a, b, c) is Rz(c)*Ry(b)*Rz(a).
+ *     Z, so its matrix is Rz*Ry*Rx. Euler angles are stored as Blender stores them: for the six
+ *     Tait-Bryan orders BY AXIS, (x, y, z), whatever the order, exactly as mathutils.Euler(angles,
+ *     order) and pose_bone.rotation_euler ('ZXY' with (x, y, z) is Ry(y)*Rx(x)*Rz(z)); for the six
+ *     proper orders (an axis twice, so no axis order) as (first, middle, last): 'ZYZ' with
+ *     (a, b, c) is Rz(c)*Ry(b)*Rz(a). Every function that takes or returns Euler angles (and a
+ *     compat triple) uses this storage.
  *   - a bone's pose matrix follows Blender: pose = parent.pose * parent.rest^-1 * rest * basis, with
  *     Blender's rules for connected bones, inherited rotation/scale and local location (skeleton.h).
  *

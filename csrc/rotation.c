@@ -845,16 +845,35 @@ mr_status mr_quat_pow(const double q[4], double t, double out[4])
 typedef struct euler_info {
     char name[4];
     int p[3];     /* canonical axis r is the actual axis p[r] */
+    int slot[3];  /* Blender's storage (marey.h): the angle of letter r is e[slot[r]] */
     double sign;  /* +1 for an even permutation, -1 for odd */
     int proper;
 } euler_info;
 
+/* Tait-Bryan orders store by axis, so letter r (axis p[r]) sits at slot p[r]; proper orders have
+ * no axis order (an axis appears twice) and store (first, middle, last). */
 static const euler_info EULER[MR_EULER_COUNT] = {
-    {"XYZ", {0, 1, 2}, 1.0, 0},  {"XZY", {0, 2, 1}, -1.0, 0}, {"YXZ", {1, 0, 2}, -1.0, 0},
-    {"YZX", {1, 2, 0}, 1.0, 0},  {"ZXY", {2, 0, 1}, 1.0, 0},  {"ZYX", {2, 1, 0}, -1.0, 0},
-    {"XYX", {0, 1, 2}, 1.0, 1},  {"XZX", {0, 2, 1}, -1.0, 1}, {"YXY", {1, 0, 2}, -1.0, 1},
-    {"YZY", {1, 2, 0}, 1.0, 1},  {"ZXZ", {2, 0, 1}, 1.0, 1},  {"ZYZ", {2, 1, 0}, -1.0, 1},
+    {"XYZ", {0, 1, 2}, {0, 1, 2}, 1.0, 0},  {"XZY", {0, 2, 1}, {0, 2, 1}, -1.0, 0},
+    {"YXZ", {1, 0, 2}, {1, 0, 2}, -1.0, 0}, {"YZX", {1, 2, 0}, {1, 2, 0}, 1.0, 0},
+    {"ZXY", {2, 0, 1}, {2, 0, 1}, 1.0, 0},  {"ZYX", {2, 1, 0}, {2, 1, 0}, -1.0, 0},
+    {"XYX", {0, 1, 2}, {0, 1, 2}, 1.0, 1},  {"XZX", {0, 2, 1}, {0, 1, 2}, -1.0, 1},
+    {"YXY", {1, 0, 2}, {0, 1, 2}, -1.0, 1}, {"YZY", {1, 2, 0}, {0, 1, 2}, 1.0, 1},
+    {"ZXZ", {2, 0, 1}, {0, 1, 2}, 1.0, 1},  {"ZYZ", {2, 1, 0}, {0, 1, 2}, -1.0, 1},
 };
+
+/* Stored angles -> the letter-order triple (a, b, c) the canonical formulas use. */
+static inline void euler_letters(const euler_info *I, const double e[3], double out[3])
+{
+    double a = e[I->slot[0]], b = e[I->slot[1]], c = e[I->slot[2]];
+    out[0] = a; out[1] = b; out[2] = c;
+}
+
+/* A letter-order triple -> Blender's storage (the inverse of euler_letters). */
+static inline void euler_store(const euler_info *I, const double l[3], double e[3])
+{
+    double a = l[0], b = l[1], c = l[2];
+    e[I->slot[0]] = a; e[I->slot[1]] = b; e[I->slot[2]] = c;
+}
 
 static inline int order_ok(mr_euler_order order)
 {
@@ -901,7 +920,9 @@ static void canonical_mat3(const double ang[3], int proper, double m[9])
 static void euler_to_mat3_unchecked(const double e[3], mr_euler_order order, double m[9])
 {
     const euler_info *I = &EULER[order];
-    double ang[3] = {I->sign * e[0], I->sign * e[1], I->sign * e[2]};
+    double ang[3];
+    euler_letters(I, e, ang);
+    ang[0] *= I->sign; ang[1] *= I->sign; ang[2] *= I->sign;
     double c[9];
     canonical_mat3(ang, I->proper, c);
     for (int r = 0; r < 3; r++)
@@ -930,12 +951,13 @@ static inline void euler_to_quat_unchecked(const double e[3], mr_euler_order ord
 {
     const euler_info *I = &EULER[order];
     double s = I->sign;
-    double v[3], w;
+    double v[3], w, l[3];
+    euler_letters(I, e, l);
     if (!I->proper) {
         double sa, ca, sb, cb, sc, cc;
-        fast_sincos(0.5 * s * e[0], &sa, &ca);
-        fast_sincos(0.5 * s * e[1], &sb, &cb);
-        fast_sincos(0.5 * s * e[2], &sc, &cc);
+        fast_sincos(0.5 * s * l[0], &sa, &ca);
+        fast_sincos(0.5 * s * l[1], &sb, &cb);
+        fast_sincos(0.5 * s * l[2], &sc, &cc);
         double cccb = cc * cb, scsb = sc * sb, ccsb = cc * sb, sccb = sc * cb;
         w = cccb * ca + scsb * sa;
         v[0] = cccb * sa - scsb * ca;
@@ -945,9 +967,9 @@ static inline void euler_to_quat_unchecked(const double e[3], mr_euler_order ord
         /* the sum and difference angles by addition theorems, not sincos((a +- c)/2): a + c
          * would round for large angles */
         double sa, ca, sb, cb, sc, cc;
-        fast_sincos(0.5 * s * e[0], &sa, &ca);
-        fast_sincos(0.5 * s * e[1], &sb, &cb);
-        fast_sincos(0.5 * s * e[2], &sc, &cc);
+        fast_sincos(0.5 * s * l[0], &sa, &ca);
+        fast_sincos(0.5 * s * l[1], &sb, &cb);
+        fast_sincos(0.5 * s * l[2], &sc, &cc);
         w = cb * (cc * ca - sc * sa);
         v[0] = cb * (sc * ca + cc * sa);
         v[1] = sb * (cc * ca + sc * sa);
@@ -1058,9 +1080,10 @@ static int mat3_to_euler_unchecked(const double m[9], mr_euler_order order, cons
     for (int r = 0; r < 3; r++)
         for (int k = 0; k < 3; k++)
             M[3 * r + k] = m[3 * I->p[r] + I->p[k]];
-    double ccan[3], *ccp = NULL;
+    double cl[3], ccan[3], *ccp = NULL; /* compat in letter order, and canonical */
     if (compat) {
-        ccan[0] = s * compat[0]; ccan[1] = s * compat[1]; ccan[2] = s * compat[2];
+        euler_letters(I, compat, cl);
+        ccan[0] = s * cl[0]; ccan[1] = s * cl[1]; ccan[2] = s * cl[2];
         ccp = ccan;
     }
     double ang[3];
@@ -1075,7 +1098,7 @@ static int mat3_to_euler_unchecked(const double m[9], mr_euler_order order, cons
                         wrap_pi(e1[2] + M_PI)};
         const double zero[3] = {0.0, 0.0, 0.0};
         const double *best = (lock || l1_dist(e1, zero) <= l1_dist(e2, zero)) ? e1 : e2;
-        e[0] = best[0]; e[1] = best[1]; e[2] = best[2];
+        euler_store(I, best, e);
         return lock;
     }
     /* The second branch: (a + pi, pi - b, c + pi) for Tait-Bryan, (a + pi, -b, c + pi) for
@@ -1088,11 +1111,11 @@ static int mat3_to_euler_unchecked(const double m[9], mr_euler_order order, cons
     e2[1] = I->proper ? -e1[1] : M_PI - e1[1];
     e2[2] = e1[2] + M_PI;
     for (int i = 0; i < 3; i++) {
-        e1[i] = wrap_near(e1[i], compat[i]);
-        e2[i] = wrap_near(e2[i], compat[i]);
+        e1[i] = wrap_near(e1[i], cl[i]);
+        e2[i] = wrap_near(e2[i], cl[i]);
     }
-    const double *best = (lock || l1_dist(e1, compat) <= l1_dist(e2, compat)) ? e1 : e2;
-    e[0] = best[0]; e[1] = best[1]; e[2] = best[2];
+    const double *best = (lock || l1_dist(e1, cl) <= l1_dist(e2, cl)) ? e1 : e2;
+    euler_store(I, best, e);
     return lock;
 }
 
@@ -1565,7 +1588,9 @@ mr_status mr_euler_to_quat_n(const double *e, mr_euler_order order, size_t n, do
         v4_load_triples(e + 3 * i, c);
         v4d w, v0, v1, v2;
         v4d sa, ca, sb, cb, sc, cc;
-        v4d ha = 0.5 * s * c[0], hb = 0.5 * s * c[1], hc = 0.5 * s * c[2];
+        /* letter order from Blender's storage, as euler_letters */
+        v4d ha = 0.5 * s * c[I->slot[0]], hb = 0.5 * s * c[I->slot[1]];
+        v4d hc = 0.5 * s * c[I->slot[2]];
         v4u small = V4_TRIG_SMALL(ha) & V4_TRIG_SMALL(hb) & V4_TRIG_SMALL(hc);
         if (!FAST_TRIG_OK || !V4_ALL(small)) {
             /* an angle beyond FAST_TRIG_MAX: this block through the scalar code (libm) */

@@ -4,8 +4,9 @@
  * angles in all 12 orders, quaternion exp/log/pow, lerp/nlerp/slerp/squad, and batch loops.
  *
  * Conventions (marey.h): double; quat (w, x, y, z); radians; mat3 double[9] row-major acting on
- * column vectors (m[3*r + c]); Euler orders as mathutils ('XYZ' = Rz*Ry*Rx, angles in letter
- * order). Names: mr_<type>_<verb>(inputs..., outputs...), outputs last (cglm's grammar).
+ * column vectors (m[3*r + c]); Euler orders as mathutils ('XYZ' = Rz*Ry*Rx), angles stored as
+ * Blender stores them (marey.h: by axis (x, y, z) for Tait-Bryan, (first, middle, last) for
+ * proper orders). Names: mr_<type>_<verb>(inputs..., outputs...), outputs last (cglm's grammar).
  * static inline helpers cannot fail and check nothing (suffix _unchecked where a checked twin
  * exists); everything else returns an mr_status and writes its outputs only on MR_OK.
  * Outputs may alias inputs everywhere (every function reads all inputs before writing).
@@ -295,9 +296,13 @@ mr_status mr_quat_log(const double q[4], double out[4]);
 mr_status mr_quat_pow(const double q[4], double t, double out[4]);
 
 /* ---------------------------------------------------------------------------------------------
- * Euler angles, 12 orders. Angles (a, b, c) are given in the order of the letters; the rotation
- * about the first letter is applied first: 'XYZ' (a, b, c) = Rz(c) Ry(b) Rx(a); proper orders the
- * same: 'ZYZ' (a, b, c) = Rz(c) Ry(b) Rz(a).
+ * Euler angles, 12 orders. The rotation about the first letter is applied first. Storage is
+ * Blender's (marey.h): a Tait-Bryan triple e holds the angle about X in e[0], Y in e[1], Z in
+ * e[2] whatever the order ('ZXY' e = Ry(e[1]) Rx(e[0]) Rz(e[2]), as mathutils.Euler(e, 'ZXY') and
+ * pose_bone.rotation_euler); a proper triple is (first, middle, last): 'ZYZ' (a, b, c) =
+ * Rz(c) Ry(b) Rz(a). Below, (a, b, c) are the angles of the first, middle and last letter, i.e.
+ * (e[axis of letter 1], e[axis of letter 2], e[axis of letter 3]) for Tait-Bryan, and "the last
+ * angle" is the one about the last letter's axis. compat triples are stored the same way.
  * ------------------------------------------------------------------------------------------- */
 
 /* Same order (and, Tait-Bryan, same meaning) as Blender's eRotationModes XYZ..ZYX (1..6) minus

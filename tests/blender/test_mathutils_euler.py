@@ -4,9 +4,10 @@
 mathutils is the oracle for what the six orders mean; it has no proper orders ('ZYZ' ...), which
 tests/core checks against scipy.
 
-Angle order. _marey gives and takes angles in the order of the letters ('ZXY' (a, b, c) is
-Ry(c) Rx(b) Rz(a)); a mathutils Euler always stores (x, y, z) whatever its order, the order only
-saying which is applied first. mu_euler() and from_mu() translate; the rotations are the same.
+Storage. _marey stores Euler angles as Blender does (csrc/marey.h): by axis, (x, y, z), whatever
+the order, the order only saying which is applied first. So every triple here goes to both sides
+unchanged: Euler(angles, order) and _marey take the same values, and tuple(euler) is compared with
+_marey's result directly; a real pose bone's rotation_euler passes unchanged too (last test).
 
 Precision. mathutils stores single precision. Every input is first rounded to float32 and the
 same rounded value goes to both sides, so input rounding is not part of any difference; what is
@@ -18,6 +19,7 @@ matrix instead.
 import math
 from array import array
 
+import bpy
 import pytest
 from mathutils import Euler, Matrix, Quaternion
 
@@ -51,17 +53,9 @@ def f32(values):
     return tuple(array("f", values))
 
 
-def mu_euler(angles, order):
-    """A mathutils Euler for angles in letter order: the angle of letter i goes to that axis."""
-    xyz = [0.0, 0.0, 0.0]
-    for letter, value in zip(order, angles):
-        xyz["XYZ".index(letter)] = value
-    return Euler(xyz, order)
-
-
-def from_mu(euler, order):
-    """mathutils' (x, y, z) angles in letter order."""
-    return tuple(euler["XYZ".index(letter)] for letter in order)
+def middle(e, order):
+    """The angle about the order's middle letter (stored by axis, like every angle here)."""
+    return e["XYZ".index(order[1])]
 
 
 def wrap(d):
@@ -83,9 +77,11 @@ def quat_diff_up_to_sign(a, b):
     return min(max(abs(x - y) for x, y in zip(a, b)), max(abs(x + y) for x, y in zip(a, b)))
 
 
-def flip_partner(e):
-    """The other Tait-Bryan triple of the same rotation: (a + pi, pi - b, c + pi)."""
-    return (e[0] + math.pi, math.pi - e[1], e[2] + math.pi)
+def flip_partner(e, order):
+    """The other Tait-Bryan triple of the same rotation: the first and last letters' angles
+    plus pi, the middle one b -> pi - b (stored by axis)."""
+    m = "XYZ".index(order[1])
+    return tuple(math.pi - x if i == m else x + math.pi for i, x in enumerate(e))
 
 
 def same_angles(a, b, tol):
@@ -106,7 +102,7 @@ def test_euler_to_matrix_matches_mathutils(order, rng):
     for _ in range(N):
         angles = random_angles(rng, spread=2 * TWO_PI)  # beyond +-pi: periodicity included
         ours = _marey.euler_to_matrix(angles, order)
-        theirs = rows(mu_euler(angles, order).to_matrix())
+        theirs = rows(Euler(angles, order).to_matrix())
         worst = max(worst, max_matrix_diff(ours, theirs))
     assert worst <= TOL_EULER_TO_MATRIX, f"{order}: max entry difference {worst:.3g}"
 
@@ -117,7 +113,7 @@ def test_euler_to_quat_matches_mathutils_up_to_sign(order, rng):
     for _ in range(N):
         angles = random_angles(rng, spread=2 * TWO_PI)
         ours = _marey.euler_to_quat(angles, order)
-        theirs = tuple(mu_euler(angles, order).to_quaternion())
+        theirs = tuple(Euler(angles, order).to_quaternion())
         worst = max(worst, quat_diff_up_to_sign(ours, theirs))
     assert worst <= TOL_EULER_TO_QUAT, f"{order}: max component difference {worst:.3g}"
 
@@ -128,13 +124,13 @@ def branch_l1(e):
     return sum(abs(wrap(x)) for x in e)
 
 
-def same_plain_euler(ours, theirs, tol):
+def same_plain_euler(ours, theirs, tol, order):
     """Plain conversion (no compat): both sides pick, of the two branches, the one with the
     smaller branch_l1. Where the two branches' sums are within the angle tolerance of each
     other the float32 oracle cannot decide, and either branch is right."""
     if same_angles(ours, theirs, tol):
         return True
-    other = flip_partner(ours)
+    other = flip_partner(ours, order)
     return same_angles(other, theirs, tol) and abs(branch_l1(other) - branch_l1(ours)) <= 6 * tol
 
 
@@ -146,15 +142,15 @@ def test_matrix_to_euler_matches_mathutils_away_from_gimbal_lock(order, rng):
     checked = 0
     for _ in range(N):
         gen = random_angles(rng)
-        cy = abs(math.cos(gen[1]))
-        m = rows(mu_euler(gen, order).to_matrix())  # float32 entries, the same input for both
+        cy = abs(math.cos(middle(gen, order)))
+        m = rows(Euler(gen, order).to_matrix())  # float32 entries, the same input for both
         ours = _marey.matrix_to_euler(m, order)
         assert max_matrix_diff(_marey.euler_to_matrix(ours, order), m) <= TOL_MATRIX_ROUNDTRIP
-        assert branch_l1(ours) <= branch_l1(flip_partner(ours)) + 1e-12
+        assert branch_l1(ours) <= branch_l1(flip_partner(ours, order)) + 1e-12
         if cy < NEAR_LOCK:
             continue
-        theirs = from_mu(Matrix(m).to_euler(order), order)
-        assert same_plain_euler(ours, theirs, TOL_ANGLE / cy), \
+        theirs = tuple(Matrix(m).to_euler(order))
+        assert same_plain_euler(ours, theirs, TOL_ANGLE / cy, order), \
             f"{order}: matrix of {gen}: ours {ours}, mathutils {theirs}"
         checked += 1
     assert checked > N // 2  # the lock band is narrow: most cases compare angles
@@ -164,13 +160,13 @@ def test_matrix_to_euler_matches_mathutils_away_from_gimbal_lock(order, rng):
 def test_quat_to_euler_matches_mathutils_away_from_gimbal_lock(order, rng):
     for _ in range(N):
         gen = random_angles(rng)
-        cy = abs(math.cos(gen[1]))
+        cy = abs(math.cos(middle(gen, order)))
         if cy < NEAR_LOCK:
             continue
-        q = f32(mu_euler(gen, order).to_quaternion())
+        q = f32(Euler(gen, order).to_quaternion())
         ours = _marey.quat_to_euler(q, order)
-        theirs = from_mu(Quaternion(q).to_euler(order), order)
-        assert same_plain_euler(ours, theirs, TOL_ANGLE / cy), \
+        theirs = tuple(Quaternion(q).to_euler(order))
+        assert same_plain_euler(ours, theirs, TOL_ANGLE / cy, order), \
             f"{order}: quaternion {q}: ours {ours}, mathutils {theirs}"
 
 
@@ -186,13 +182,13 @@ def test_gimbal_lock_angles_reproduce_the_matrix_like_mathutils(order, rng):
     for _ in range(N // len(LOCK_OFFSETS)):
         for offset in LOCK_OFFSETS:
             sign = rng.choice((-1.0, 1.0))
-            gen = f32((rng.uniform(-math.pi, math.pi), sign * (math.pi / 2 + offset),
-                       rng.uniform(-math.pi, math.pi)))
-            m = rows(mu_euler(gen, order).to_matrix())
+            gen = f32(at("XYZ".index(order[1]), sign * (math.pi / 2 + offset),  # the middle axis
+                         (rng.uniform(-math.pi, math.pi), rng.uniform(-math.pi, math.pi))))
+            m = rows(Euler(gen, order).to_matrix())
             ours = _marey.matrix_to_euler(m, order)
-            theirs = from_mu(Matrix(m).to_euler(order), order)
+            theirs = tuple(Matrix(m).to_euler(order))
             d_ours = max_matrix_diff(_marey.euler_to_matrix(ours, order), m)
-            d_theirs = max_matrix_diff(rows(mu_euler(theirs, order).to_matrix()), m)
+            d_theirs = max_matrix_diff(rows(Euler(theirs, order).to_matrix()), m)
             assert d_ours <= TOL_MATRIX_ROUNDTRIP, f"{order} {gen}: ours {ours} off by {d_ours:.3g}"
             # mathutils itself is the reference for how well float32 can do here; ours (double)
             # must not be worse than it by more than the stated rounding.
@@ -207,16 +203,24 @@ def test_gimbal_lock_is_reported_for_exact_lock(order, rng):
     for _ in range(200):
         a, c = rng.uniform(-math.pi, math.pi), rng.uniform(-math.pi, math.pi)
         sign = rng.choice((-1.0, 1.0))
-        locked = _marey.euler_to_matrix((a, sign * math.pi / 2, c), order)
-        free = _marey.euler_to_matrix((a, sign * (math.pi / 2 - 1e-3), c), order)
+        m = "XYZ".index(order[1])  # the middle letter's axis
+        locked = _marey.euler_to_matrix(at(m, sign * math.pi / 2, (a, c)), order)
+        free = _marey.euler_to_matrix(at(m, sign * (math.pi / 2 - 1e-3), (a, c)), order)
         assert _marey.matrix_to_euler_info(locked, order)[1] is True
         assert _marey.matrix_to_euler_info(free, order)[1] is False
+
+
+def at(index, value, others):
+    """A triple with `value` at `index` and the two `others`, in order, in the other slots."""
+    rest = list(others)
+    rest.insert(index, value)
+    return tuple(rest)
 
 
 def compat_cases(rng, gen, order):
     """Previous triples for the rotation of `gen`: near each of its two solution families
     (the triple itself and its flip partner), shifted by whole turns up to +-4 pi per axis."""
-    for base in (gen, flip_partner(gen)):
+    for base in (gen, flip_partner(gen, order)):
         shift = [rng.choice((-2, -1, 0, 1, 2)) * TWO_PI for _ in range(3)]
         noise = [rng.uniform(-0.4, 0.4) for _ in range(3)]
         yield f32([b + s + n for b, s, n in zip(base, shift, noise)])
@@ -230,19 +234,19 @@ def test_compatible_euler_matches_mathutils_near_previous(order, rng):
     families by the sum of |differences|) finds it too, so ours must equal it."""
     for _ in range(N // 2):
         gen = random_angles(rng)
-        cy = abs(math.cos(gen[1]))
+        cy = abs(math.cos(middle(gen, order)))
         if cy < NEAR_LOCK:
             continue
-        m = rows(mu_euler(gen, order).to_matrix())
-        q = f32(mu_euler(gen, order).to_quaternion())
+        m = rows(Euler(gen, order).to_matrix())
+        q = f32(Euler(gen, order).to_quaternion())
         for compat in compat_cases(rng, gen, order):
             tol = TOL_ANGLE * (1 + max(abs(x) for x in compat)) / cy
             ours = _marey.matrix_to_euler(m, order, compat)
-            theirs = from_mu(Matrix(m).to_euler(order, mu_euler(compat, order)), order)
+            theirs = tuple(Matrix(m).to_euler(order, Euler(compat, order)))
             assert all(abs(x - y) <= tol for x, y in zip(ours, theirs)), \
                 f"{order} matrix, compat {compat}: ours {ours}, mathutils {theirs}"
             ours_q = _marey.quat_to_euler(q, order, compat)
-            theirs_q = from_mu(Quaternion(q).to_euler(order, mu_euler(compat, order)), order)
+            theirs_q = tuple(Quaternion(q).to_euler(order, Euler(compat, order)))
             assert all(abs(x - y) <= tol for x, y in zip(ours_q, theirs_q)), \
                 f"{order} quaternion, compat {compat}: ours {ours_q}, mathutils {theirs_q}"
             # euler_compatible: the same answer from the angles themselves. (mathutils'
@@ -261,21 +265,21 @@ def test_compatible_euler_is_never_farther_than_mathutils(order, rng):
     rotation. Near lock only the rotation is checked (a continuum of triples there)."""
     for _ in range(N):
         gen = random_angles(rng)
-        m = rows(mu_euler(gen, order).to_matrix())
+        m = rows(Euler(gen, order).to_matrix())
         compat = random_angles(rng, spread=2 * TWO_PI)
         ours = _marey.matrix_to_euler(m, order, compat)
         assert max_matrix_diff(_marey.euler_to_matrix(ours, order), m) <= TOL_MATRIX_ROUNDTRIP
-        cy = abs(math.cos(gen[1]))
+        cy = abs(math.cos(middle(gen, order)))
         if cy < NEAR_LOCK:
             continue
-        theirs = from_mu(Matrix(m).to_euler(order, mu_euler(compat, order)), order)
+        theirs = tuple(Matrix(m).to_euler(order, Euler(compat, order)))
         # mathutils' float angles are each off by up to tol, so its distance by up to 3 tol.
         tol = TOL_ANGLE * (1 + max(abs(x) for x in compat)) / cy
         assert l1_dist(ours, compat) <= l1_dist(theirs, compat) + 3 * tol, \
             f"{order}: compat {compat}: ours {ours} farther than mathutils {theirs}"
-        q = f32(mu_euler(gen, order).to_quaternion())
+        q = f32(Euler(gen, order).to_quaternion())
         ours_q = _marey.quat_to_euler(q, order, compat)
-        theirs_q = from_mu(Quaternion(q).to_euler(order, mu_euler(compat, order)), order)
+        theirs_q = tuple(Quaternion(q).to_euler(order, Euler(compat, order)))
         assert l1_dist(ours_q, compat) <= l1_dist(theirs_q, compat) + 3 * tol, \
             f"{order}: quaternion, compat {compat}: ours {ours_q} farther than mathutils {theirs_q}"
 
@@ -290,7 +294,7 @@ def test_quat_to_euler_batch_steps_like_mathutils_compatible(order, rng):
     angles = [random_angles(rng)]
     for _ in range(n - 1):
         angles.append(tuple(a + rng.uniform(-0.05, 0.05) for a in angles[-1]))
-    quats = [f32(mu_euler(f32(a), order).to_quaternion()) for a in angles]
+    quats = [f32(Euler(f32(a), order).to_quaternion()) for a in angles]
     flat = array("d", [c for q in quats for c in q])
     ours = _marey.quat_to_euler_batch(flat, order)
     assert len(ours) == 3 * n
@@ -298,12 +302,12 @@ def test_quat_to_euler_batch_steps_like_mathutils_compatible(order, rng):
     for i in range(1, n):
         prev, mine = tuple(ours[3 * i - 3:3 * i]), tuple(ours[3 * i:3 * i + 3])
         assert max(abs(x - y) for x, y in zip(prev, mine)) < 1.0 or \
-            min(abs(math.cos(a[1])) for a in angles[i - 1:i + 1]) < NEAR_LOCK, \
+            min(abs(math.cos(middle(a, order))) for a in angles[i - 1:i + 1]) < NEAR_LOCK, \
             f"{order}: frame {i} jumps from {prev} to {mine}"
-        cy = min(abs(math.cos(a[1])) for a in angles[i - 1:i + 1])
+        cy = min(abs(math.cos(middle(a, order))) for a in angles[i - 1:i + 1])
         if cy < NEAR_LOCK:
             continue
-        theirs = from_mu(Quaternion(quats[i]).to_euler(order, mu_euler(prev, order)), order)
+        theirs = tuple(Quaternion(quats[i]).to_euler(order, Euler(prev, order)))
         tol = TOL_ANGLE * (1 + max(abs(x) for x in prev)) / cy
         assert all(abs(x - y) <= tol for x, y in zip(mine, theirs)), \
             f"{order}: frame {i} after {prev}: ours {mine}, mathutils {theirs}"
@@ -312,3 +316,39 @@ def test_quat_to_euler_batch_steps_like_mathutils_compatible(order, rng):
     for i, q in enumerate(quats):
         back = _marey.euler_to_quat(ours[3 * i:3 * i + 3], order)
         assert quat_diff_up_to_sign(back, q) <= TOL_MATRIX_ROUNDTRIP
+
+
+@pytest.fixture
+def pose_bone(clean_scene):
+    """A real pose bone: one bone in a new armature object, in pose mode's data."""
+    arm = bpy.data.armatures.new("euler_test")
+    obj = bpy.data.objects.new("euler_test", arm)
+    clean_scene.collection.objects.link(obj)
+    bpy.context.view_layer.objects.active = obj
+    bpy.ops.object.mode_set(mode="EDIT")
+    eb = arm.edit_bones.new("bone")
+    eb.head, eb.tail = (0.0, 0.0, 0.0), (0.0, 0.0, 1.0)
+    bpy.ops.object.mode_set(mode="OBJECT")
+    return obj.pose.bones["bone"]
+
+
+@pytest.mark.parametrize("order", TAIT_BRYAN)
+def test_euler_to_quat_takes_rotation_euler_as_blender_stores_it(order, pose_bone, rng):
+    """The issue's trap: _marey.euler_to_quat(pb.rotation_euler, pb.rotation_mode) must be the
+    pose bone's own rotation (pb.rotation_euler.to_quaternion()), with nothing permuted; and
+    quat_to_euler's answer, written back to the bone, must be the same rotation again."""
+    pose_bone.rotation_mode = order
+    for _ in range(200):
+        pose_bone.rotation_euler = random_angles(rng, spread=TWO_PI)
+        ours = _marey.euler_to_quat(pose_bone.rotation_euler, pose_bone.rotation_mode)
+        theirs = tuple(pose_bone.rotation_euler.to_quaternion())
+        assert quat_diff_up_to_sign(ours, theirs) <= TOL_EULER_TO_QUAT, \
+            f"{order} {tuple(pose_bone.rotation_euler)}: ours {ours}, Blender {theirs}"
+        # and the bone's basis as Blender's pose code builds it (BKE_pchan_to_mat4)
+        basis = rows(pose_bone.matrix_basis.to_3x3())
+        mine = _marey.euler_to_matrix(pose_bone.rotation_euler, pose_bone.rotation_mode)
+        assert max_matrix_diff(mine, basis) <= TOL_EULER_TO_MATRIX
+        pose_bone.rotation_euler = _marey.quat_to_euler(theirs, order,
+                                                        compat=pose_bone.rotation_euler)
+        back = tuple(pose_bone.rotation_euler.to_quaternion())
+        assert quat_diff_up_to_sign(back, theirs) <= TOL_MATRIX_ROUNDTRIP

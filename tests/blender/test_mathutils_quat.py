@@ -186,8 +186,8 @@ def test_euler_and_matrix_batches_match_mathutils(rng):
     for order in orders:
         angles = [f32([rng.uniform(-math.pi, math.pi) for _ in range(3)]) for _ in range(N // 6)]
         out = _marey.euler_to_quat_batch(array("d", [c for a in angles for c in a]), order)
-        # _marey's angles are in letter order, mathutils' Euler stores (x, y, z): permute.
-        mu = [Euler([a[order.index(axis)] for axis in "XYZ"], order) for a in angles]
+        # both store (x, y, z) whatever the order (Blender's storage): the same triples
+        mu = [Euler(a, order) for a in angles]
         worst = max(quat_diff_up_to_sign(out[4 * i:4 * i + 4], tuple(mu[i].to_quaternion()))
                     for i in range(len(angles)))
         assert worst <= TOL_EULER_TO_QUAT, f"{order}: max component difference {worst:.3g}"

@@ -78,13 +78,35 @@ static void axis_rot(int axis, double ang, double m[9])
     m[3 * j + j] = c;
 }
 
-/* Euler matrix from the order's letters: R_third(c) R_second(b) R_first(a). */
+/* Blender's Euler storage (marey.h), written out from its definition: the index in a stored
+ * triple of the angle about the k-th letter's axis: that axis for Tait-Bryan orders (stored by
+ * axis, x y z), k for proper ones (stored first, middle, last). */
+static int slot(const char *name, int k)
+{
+    return name[0] == name[2] ? k : name[k] - 'X';
+}
+
+/* The tests reason about the first, middle and last letter's angles (l[0], l[1], l[2]): these
+ * move such a triple into storage and back. */
+static void to_storage(const char *name, const double l[3], double e[3])
+{
+    for (int k = 0; k < 3; k++)
+        e[slot(name, k)] = l[k];
+}
+
+static void to_letters(const char *name, const double e[3], double l[3])
+{
+    for (int k = 0; k < 3; k++)
+        l[k] = e[slot(name, k)];
+}
+
+/* Euler matrix of a stored triple: R_third(c) R_second(b) R_first(a), a b c the letters' angles. */
 static void euler_oracle(const double e[3], const char *name, double m[9])
 {
     double r[9];
     mr_mat3_identity(m);
     for (int k = 0; k < 3; k++) {
-        axis_rot(name[k] - 'X', e[k], r);
+        axis_rot(name[k] - 'X', e[slot(name, k)], r);
         mr_mat3_mul(r, m, m);
     }
 }
@@ -523,6 +545,38 @@ static void test_euler_order_names_parse_and_bad_input_gets_a_status(void)
     CHECK_STATUS(mr_euler_compatible(en, MR_EULER_XYZ, c, e), MR_ERR_NONFINITE);
 }
 
+/* Blender's storage pinned by Blender itself: mathutils.Euler((0.125, -0.75, 1.375),
+ * order).to_quaternion() printed by Blender 3.4.1 (the angles are exact in float32, mathutils'
+ * float arithmetic is within ~8 float eps of exact, the sign is mathutils'). The same stored
+ * triple goes to every order, so a letter-order reading would fail all but 'XYZ'. */
+static void test_euler_storage_is_blenders_by_axis(void)
+{
+    static const struct { const char *name; double q[4]; } mu[6] = {
+        {"XYZ", {0.703206718, 0.276901603, -0.245632872, 0.607034028}},
+        {"XZY", {0.732242703, -0.187069014, -0.245632872, 0.607034028}},
+        {"YXZ", {0.732242703, 0.276901603, -0.245632872, 0.571673512}},
+        {"YZX", {0.703206718, 0.276901603, -0.319398165, 0.571673512}},
+        {"ZXY", {0.703206718, -0.187069014, -0.319398165, 0.607034028}},
+        {"ZYX", {0.732242703, -0.187069014, -0.319398165, 0.571673512}},
+    };
+    const double e[3] = {0.125, -0.75, 1.375};
+    for (int k = 0; k < 6; k++) {
+        mr_euler_order o;
+        double q[4], m[9], back[3];
+        CHECK_STATUS(mr_euler_order_parse(mu[k].name, &o), MR_OK);
+        CHECK_STATUS(mr_euler_to_quat(e, o, q), MR_OK);
+        for (int i = 0; i < 4; i++)
+            CHECK_MSG(fabs(q[i] - mu[k].q[i]) < 1e-6, "%s: q[%d] %.9f, mathutils %.9f",
+                      mu[k].name, i, q[i], mu[k].q[i]);
+        /* and back: the plain conversion returns the stored triple (inside the principal range) */
+        CHECK_STATUS(mr_euler_to_mat3(e, o, m), MR_OK);
+        CHECK_STATUS(mr_mat3_to_euler(m, o, NULL, back, NULL), MR_OK);
+        for (int i = 0; i < 3; i++)
+            CHECK_MSG(fabs(back[i] - e[i]) < 1e-12, "%s: angle %d back %.17g", mu[k].name, i,
+                      back[i]);
+    }
+}
+
 /* Euler -> matrix (against the product of elementary rotations), Euler -> quaternion (against
  * the matrix), and matrix -> Euler -> matrix on sweeps, in all 12 orders. */
 static void test_euler_matrix_quat_round_trips_in_all_12_orders(void)
@@ -533,14 +587,15 @@ static void test_euler_matrix_quat_round_trips_in_all_12_orders(void)
         double worst_m = 0, worst_q = 0, worst_rt = 0, worst_ang = 0;
         int n_principal = 0;
         for (int n = 0; n < 2000; n++) {
-            double e[3];
+            double l[3], e[3]; /* the letters' angles, and stored */
             if (n < 1000) { /* a grid sweep over [-pi, pi]^3 (off the lock planes) */
-                e[0] = -M_PI + 2 * M_PI * ((n % 10) + 0.37) / 10.0;
-                e[1] = -M_PI + 2 * M_PI * (((n / 10) % 10) + 0.41) / 10.0;
-                e[2] = -M_PI + 2 * M_PI * ((n / 100) + 0.53) / 10.0;
+                l[0] = -M_PI + 2 * M_PI * ((n % 10) + 0.37) / 10.0;
+                l[1] = -M_PI + 2 * M_PI * (((n / 10) % 10) + 0.41) / 10.0;
+                l[2] = -M_PI + 2 * M_PI * ((n / 100) + 0.53) / 10.0;
             } else {
-                e[0] = srand_(-4, 4); e[1] = srand_(-4, 4); e[2] = srand_(-4, 4);
+                l[0] = srand_(-4, 4); l[1] = srand_(-4, 4); l[2] = srand_(-4, 4);
             }
+            to_storage(name, l, e);
             double m[9], mo[9], q[4], mq[9], e2[3], m2[9];
             CHECK_STATUS(mr_euler_to_mat3(e, (mr_euler_order)o, m), MR_OK);
             euler_oracle(e, name, mo);
@@ -555,7 +610,7 @@ static void test_euler_matrix_quat_round_trips_in_all_12_orders(void)
             euler_oracle(e2, name, m2);
             worst_rt = fmax(worst_rt, mat_diff(m, m2));
             /* away from lock and inside the principal range the angles themselves come back */
-            if (in_principal(e, proper, 1e-3)) {
+            if (in_principal(l, proper, 1e-3)) {
                 n_principal++;
                 for (int i = 0; i < 3; i++)
                     worst_ang = fmax(worst_ang, fabs(e2[i] - e[i]));
@@ -568,7 +623,7 @@ static void test_euler_matrix_quat_round_trips_in_all_12_orders(void)
             for (int i = 0; i < 3; i++)
                 d3 += fabs(remainder(e3[i] - e2[i], 2 * M_PI));
             /* the first/last angles are conditioned like 1/|cos b| (TB) or 1/|sin b| (proper) */
-            double mid = proper ? fabs(sin(e[1])) : fabs(cos(e[1]));
+            double mid = proper ? fabs(sin(l[1])) : fabs(cos(l[1]));
             CHECK_MSG(d3 < 1e-12 + 1e-15 / mid, "%s quat->euler vs mat->euler: %g", name, d3);
             /* the plain conversion's ranges */
             CHECK(fabs(e2[0]) <= M_PI && fabs(e2[1]) <= M_PI && fabs(e2[2]) <= M_PI);
@@ -598,7 +653,7 @@ static void test_euler_to_quat_is_exact_to_the_last_bits(void)
             long double q[4] = {1, 0, 0, 0};
             for (int k = 0; k < 3; k++) { /* q = q_k q (the k-th rotation applied after) */
                 int ax = name[k] - 'X';
-                long double c = cosl(0.5L * e[k]), s = sinl(0.5L * e[k]);
+                long double c = cosl(0.5L * e[slot(name, k)]), s = sinl(0.5L * e[slot(name, k)]);
                 long double a[4] = {c, 0, 0, 0}, r[4];
                 a[1 + ax] = s;
                 r[0] = a[0] * q[0] - a[1] * q[1] - a[2] * q[2] - a[3] * q[3];
@@ -634,8 +689,9 @@ static void test_euler_near_gimbal_lock_reproduces_the_matrix(void)
                 for (int side = -1; side <= 1; side += 2) {
                     for (int rep = 0; rep < 5; rep++) {
                         double d = (k == 13) ? 0.0 : side * pow(10.0, -k);
-                        double e[3] = {srand_(-3, 3), locks[L] + d, srand_(-3, 3)};
+                        double l[3] = {srand_(-3, 3), locks[L] + d, srand_(-3, 3)}, e[3];
                         double m[9], e2[3], m2[9];
+                        to_storage(name, l, e);
                         int lock;
                         mr_euler_to_mat3(e, (mr_euler_order)o, m);
                         CHECK_STATUS(mr_mat3_to_euler(m, (mr_euler_order)o, NULL, e2, &lock), MR_OK);
@@ -644,7 +700,7 @@ static void test_euler_near_gimbal_lock_reproduces_the_matrix(void)
                          * 0) moves the matrix: the entries that depend on a and c separately
                          * carry a factor |cos b| (|sin b|), and change by at most a chord <= 2
                          * times that, so the bound is 2 |cos b| plus rounding */
-                        double mid = proper ? fabs(sin(e[1])) : fabs(cos(e[1]));
+                        double mid = proper ? fabs(sin(l[1])) : fabs(cos(l[1]));
                         double tol = TOL + (lock ? 2.0 * mid + 1e-15 : 0.0);
                         CHECK_MSG(mat_diff(m, m2) < tol, "%s near lock d=%g: %g", name, d,
                                   mat_diff(m, m2));
@@ -654,7 +710,8 @@ static void test_euler_near_gimbal_lock_reproduces_the_matrix(void)
                         if (mid > 2.0 * MR_GIMBAL_EPS)
                             CHECK_MSG(lock == 0, "%s lock flagged at d=%g", name, d);
                         if (lock)
-                            CHECK(e2[2] == 0.0); /* deterministic: the last angle is 0 */
+                            CHECK(e2[slot(name, 2)] == 0.0); /* deterministic: the last
+                                                              * letter's angle is 0 */
                         /* with the exact value as compat, near-lock inputs come back exactly
                          * (the two branches and wraps contain the original) */
                         double e3[3];
@@ -672,9 +729,14 @@ static void test_euler_near_gimbal_lock_reproduces_the_matrix(void)
     }
 }
 
-/* Brute force: the L1-closest among both branches with wraps k in -3..3 for each angle. */
-static double closest_brute(const double e[3], int proper, const double compat[3])
+/* Brute force: the L1-closest among both branches with wraps k in -3..3 for each angle (stored
+ * triples; the branches are formed on the letters' angles). */
+static double closest_brute(const double es[3], const char *name, const double cs[3])
 {
+    int proper = name[0] == name[2];
+    double e[3], compat[3];
+    to_letters(name, es, e);
+    to_letters(name, cs, compat);
     double best = INFINITY;
     for (int br = 0; br < 2; br++) {
         double b[3] = {e[0], e[1], e[2]};
@@ -699,7 +761,6 @@ static void test_compatible_euler_is_the_closest_triple(void)
 {
     for (int o = 0; o < MR_EULER_COUNT; o++) {
         const char *name = mr_euler_order_name((mr_euler_order)o);
-        int proper = mr_euler_order_is_proper((mr_euler_order)o);
         for (int n = 0; n < 500; n++) {
             double e[3] = {srand_(-M_PI, M_PI), srand_(-M_PI, M_PI), srand_(-M_PI, M_PI)};
             double compat[3] = {srand_(-8, 8), srand_(-8, 8), srand_(-8, 8)};
@@ -709,7 +770,7 @@ static void test_compatible_euler_is_the_closest_triple(void)
             euler_oracle(r, name, mr_);
             CHECK(mat_diff(m, mr_) < 1e-11);
             double got = fabs(r[0] - compat[0]) + fabs(r[1] - compat[1]) + fabs(r[2] - compat[2]);
-            double want = closest_brute(e, proper, compat);
+            double want = closest_brute(e, name, compat);
             CHECK_MSG(fabs(got - want) < 1e-9, "%s compat: %.15g vs brute %.15g", name, got, want);
             /* euler_compatible: the same from angles */
             double r2[3];
@@ -745,17 +806,23 @@ static void test_compatible_euler_is_the_closest_triple(void)
         const char *name = mr_euler_order_name((mr_euler_order)o);
         int proper = mr_euler_order_is_proper((mr_euler_order)o);
         for (int n = 0; n < 50; n++) {
-            double e[3] = {srand_(-3, 3), proper ? (n % 2 ? M_PI : 0.0) : (n % 2 ? M_PI / 2 : -M_PI / 2),
+            double l[3] = {srand_(-3, 3), proper ? (n % 2 ? M_PI : 0.0) : (n % 2 ? M_PI / 2 : -M_PI / 2),
                            srand_(-3, 3)};
-            double compat[3] = {e[0] + srand_(-0.5, 0.5), e[1] + srand_(-0.1, 0.1),
-                                e[2] + srand_(-0.5, 0.5)};
-            double m[9], r2[3], m2[9];
+            double lc[3] = {l[0] + srand_(-0.5, 0.5), l[1] + srand_(-0.1, 0.1),
+                            l[2] + srand_(-0.5, 0.5)};
+            double e[3], compat[3], m[9], rs[3], r2[3], m2[9];
             int lock;
+            to_storage(name, l, e);
+            to_storage(name, lc, compat);
             mr_euler_to_mat3(e, (mr_euler_order)o, m);
-            mr_mat3_to_euler(m, (mr_euler_order)o, compat, r2, &lock);
+            mr_mat3_to_euler(m, (mr_euler_order)o, compat, rs, &lock);
             CHECK(lock == 1);
-            euler_oracle(r2, name, m2);
+            euler_oracle(rs, name, m2);
             CHECK(mat_diff(m, m2) < 1e-12);
+            /* first and last letters' angles from here on */
+            to_letters(name, rs, r2);
+            memcpy(e, l, sizeof e);
+            memcpy(compat, lc, sizeof compat);
             /* the split is even: |a - a0| == |c - c0| */
             CHECK_NEAR(fabs(r2[0] - compat[0]), fabs(r2[2] - compat[2]), 1e-9);
             /* and no farther than the original triple (which is one solution) */
@@ -777,9 +844,10 @@ static void test_euler_track_round_trip_has_no_flips_or_jumps(void)
         int proper = mr_euler_order_is_proper((mr_euler_order)o);
         for (int i = 0; i < N; i++) {
             double t = i / (double)(N - 1);
-            e[3 * i] = -1.0 + 9.0 * t;                           /* past pi and 2 pi */
-            e[3 * i + 1] = (proper ? 0.0 : M_PI / 2) + 1.3 * sin(7.1 * t + 0.1); /* crosses lock */
-            e[3 * i + 2] = 2.0 - 5.0 * t * t;
+            double l[3] = {-1.0 + 9.0 * t,                                  /* past pi and 2 pi */
+                           (proper ? 0.0 : M_PI / 2) + 1.3 * sin(7.1 * t + 0.1), /* crosses lock */
+                           2.0 - 5.0 * t * t};
+            to_storage(name, l, e + 3 * i);
         }
         size_t bad = 99;
         CHECK_STATUS(mr_euler_track_to_quat_n(e, (mr_euler_order)o, N, q, &bad), MR_OK);
@@ -1142,6 +1210,7 @@ int main(void)
     test_exp_map_and_log_exact_near_0_and_pi();
     test_quat_exp_log_pow_round_trip_near_0_and_pi();
     test_euler_order_names_parse_and_bad_input_gets_a_status();
+    test_euler_storage_is_blenders_by_axis();
     test_euler_matrix_quat_round_trips_in_all_12_orders();
     test_euler_to_quat_is_exact_to_the_last_bits();
     test_euler_near_gimbal_lock_reproduces_the_matrix();

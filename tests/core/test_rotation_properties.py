@@ -12,6 +12,7 @@ from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
 import _marey as mr
+from euler_storage import slot, stored
 from strategies import finite, unit_quats
 
 ORDERS = tuple(mr.EULER_ORDERS)
@@ -55,8 +56,8 @@ def same_rotation(q1, q2, tol=TOL):
 
 
 def middle_gap(angles, order):
-    """Distance (rad) of the middle angle from gimbal lock for `order`."""
-    b = angles[1]
+    """Distance (rad) of the middle angle from gimbal lock for `order` (stored angles)."""
+    b = angles[slot(order, 1)]
     if order in TAIT_BRYAN:
         return abs(abs(math.remainder(b, math.pi)) - math.pi / 2)  # lock at +-pi/2
     return abs(math.sin(b))  # proper orders lock at 0 and pi (|sin| ~ distance there)
@@ -228,10 +229,12 @@ def test_euler_to_quat_agrees_with_euler_to_matrix(order, angles):
 @given(angles=triples)
 @per_order
 def test_euler_to_matrix_applies_first_letter_first(order, angles):
-    """The issue's rule: order 'ABC' with (a, b, c) is R_C(c) R_B(b) R_A(a)."""
+    """The issue's rule: order 'ABC' is R_C(c) R_B(b) R_A(a), with Blender's storage: a Tait-Bryan
+    triple holds the angle about X, Y, Z in that order whatever the order, a proper one (a, b, c)."""
     axes = {"X": (1, 0, 0), "Y": (0, 1, 0), "Z": (0, 0, 1)}
     m = np.eye(3)
-    for letter, theta in zip(order, angles):
+    for k, letter in enumerate(order):
+        theta = angles["XYZ".index(letter)] if order in TAIT_BRYAN else angles[k]
         m = as_np(mr.axis_angle_to_matrix(axes[letter], theta)) @ m
     assert np.allclose(mr.euler_to_matrix(angles, order), m, atol=TOL, rtol=0)
 
@@ -286,7 +289,7 @@ def test_compat_solves_the_seed_non_uniqueness():
 
 @pytest.mark.parametrize("order", TAIT_BRYAN)
 def test_gimbal_lock_is_reported_and_still_reconstructs(order):
-    angles = (0.4, math.pi / 2, -0.7)
+    angles = stored((0.4, math.pi / 2, -0.7), order)  # the middle letter's angle at the lock
     m = mr.euler_to_matrix(angles, order)
     e, locked = mr.matrix_to_euler_info(m, order)
     assert locked is True

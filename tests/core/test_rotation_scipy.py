@@ -5,10 +5,12 @@ Mapping between the two libraries (checked by the tests below, not assumed):
   - quaternions: marey (w, x, y, z), scipy (x, y, z, w) (scipy 1.10 has no scalar_first).
   - matrices: both act on column vectors (v' = M v), so marey's 3 rows are scipy's as_matrix().
   - Euler: marey's order 'ABC' means R_C(c) R_B(b) R_A(a), rotations about the fixed axes A, then
-    B, then C (mathutils' meaning). That is scipy's *extrinsic* sequence, written in lowercase:
-    marey 'XYZ' == scipy 'xyz' with the same angles, and the proper orders likewise
-    (marey 'ZYZ' == scipy 'zyz'). scipy's uppercase 'XYZ' is intrinsic and equals marey 'ZYX'
-    with the angles reversed, which one test pins as a cross-check of the mapping.
+    B, then C (mathutils' meaning). That is scipy's *extrinsic* sequence, written in lowercase,
+    which takes the angles in the order of the letters: (a, b, c). marey stores them as Blender
+    does (Tait-Bryan by axis, x y z; proper orders (a, b, c)), so the tests map explicitly
+    (euler_storage.letters / stored): marey 'ZXY' (x, y, z) == scipy 'zxy' (z, x, y). scipy's
+    uppercase 'XYZ' is intrinsic, i.e. extrinsic 'zyx' with the angles reversed: marey 'ZYX'
+    with the same (x, y, z), which one test pins as a cross-check of the mapping.
   - rotation vectors: both v = theta * n with |v| in [0, pi].
 """
 import math
@@ -18,6 +20,7 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 import _marey as mr
+from euler_storage import letters
 
 ORDERS = tuple(mr.EULER_ORDERS)
 N = 400  # random samples per order: enough to hit every sign branch, fast
@@ -75,10 +78,11 @@ def test_quat_rotate_matches_scipy_apply(rotations):
 def test_euler_to_matrix_matches_scipy_extrinsic(order):
     rng = np.random.default_rng(1000 + ORDERS.index(order))
     for angles in rng.uniform(-2 * math.pi, 2 * math.pi, size=(N, 3)):
-        expected = Rotation.from_euler(order.lower(), angles).as_matrix()
+        seq = letters(angles, order)  # scipy's extrinsic sequence takes the letters' order
+        expected = Rotation.from_euler(order.lower(), seq).as_matrix()
         assert np.allclose(mr.euler_to_matrix(angles, order), expected, atol=TOL, rtol=0)
         q = mr.euler_to_quat(angles, order)
-        expected_q = from_scipy_quat(Rotation.from_euler(order.lower(), angles).as_quat())
+        expected_q = from_scipy_quat(Rotation.from_euler(order.lower(), seq).as_quat())
         assert same_rotation(q, expected_q, TOL)
 
 
@@ -87,18 +91,21 @@ def test_matrix_to_euler_matches_scipy_rotation(order, rotations):
     """Euler triples are not unique, so compare the rotations they describe via scipy."""
     for r in rotations:
         e = mr.matrix_to_euler(r.as_matrix(), order)
-        assert np.allclose(Rotation.from_euler(order.lower(), e).as_matrix(), r.as_matrix(),
-                           atol=1e-9, rtol=0)
+        assert np.allclose(Rotation.from_euler(order.lower(), letters(e, order)).as_matrix(),
+                           r.as_matrix(), atol=1e-9, rtol=0)
         e = mr.quat_to_euler(from_scipy_quat(r.as_quat()), order)
-        assert np.allclose(Rotation.from_euler(order.lower(), e).as_matrix(), r.as_matrix(),
-                           atol=1e-9, rtol=0)
+        assert np.allclose(Rotation.from_euler(order.lower(), letters(e, order)).as_matrix(),
+                           r.as_matrix(), atol=1e-9, rtol=0)
 
 
 def test_scipy_uppercase_is_intrinsic_reversed():
-    """Pins the mapping stated above: scipy 'XYZ' (intrinsic) == marey 'ZYX', angles reversed."""
+    """Pins the mapping stated above: scipy 'XYZ' (intrinsic, angles about X, Y, Z) == marey 'ZYX'
+    with the same stored (x, y, z), and scipy 'zyx' (extrinsic) with them reversed."""
     angles = (0.3, -1.1, 2.4)
     expected = Rotation.from_euler("XYZ", angles).as_matrix()
-    assert np.allclose(mr.euler_to_matrix(angles[::-1], "ZYX"), expected, atol=TOL, rtol=0)
+    assert np.allclose(mr.euler_to_matrix(angles, "ZYX"), expected, atol=TOL, rtol=0)
+    assert np.allclose(Rotation.from_euler("zyx", angles[::-1]).as_matrix(), expected,
+                       atol=TOL, rtol=0)
 
 
 def test_rotvec_matches_scipy(rotations):
