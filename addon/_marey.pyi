@@ -220,7 +220,8 @@ def quat_track_to_euler(q: Buffer, order: str = "XYZ", out: Optional[Buffer] = N
 
 POSE_STRIDE: int      # 10
 TARGET_STRIDE: int    # 10: position (3), orientation quaternion (4), pole position (3)
-STATS_STRIDE: int     # 4: converged (0/1), iterations, position error, orientation error (rad)
+STATS_STRIDE: int     # 5: converged (0/1), iterations, position error, orientation error (rad),
+                      # the frame's solve time (seconds, monotonic clock)
 
 SOLVERS: Tuple[str, ...]   # ('pinv', 'dls', 'sdls', 'transpose', 'ccd')
 INHERIT_SCALE: Tuple[str, ...]  # ('FULL', 'FIX_SHEAR', 'ALIGNED', 'AVERAGE', 'NONE', 'NONE_LEGACY')
@@ -355,7 +356,8 @@ class Skeleton:
     # solution (warm start). prefer: as solve(), plus 'previous' (the previous frame's solution,
     # temporal coherence). out: N*n*4 local rotation quaternions (basis, sign-continuous in time);
     # out_pose: optional N*n*10 full poses (locations and scales included, for prismatic and
-    # stretch DOFs); stats: optional N*4 (converged, iterations, position error, orientation error).
+    # stretch DOFs); stats: optional N*5 (converged, iterations, position error, orientation error,
+    # seconds).
     # Returns a dict: {'frames', 'converged', 'max_position_error', 'max_orientation_error',
     # 'mean_iterations', 'out'}. [SKB] 'converged' is the NUMBER of frames that converged (an
     # int; all converged when it equals 'frames'); 'out' is the out buffer (the new array('d')

@@ -261,6 +261,7 @@ class MAREY_OT_bake_ik(_RangeOp, bpy.types.Operator):
         from . import curves
         from . import goals as G
         from .rig import POSE_STRIDE
+        from ._marey import STATS_STRIDE
         scene = context.scene
         rig, goal_list, skel, moving, stretched, length = self._prepare(context)
         frames = self._frames()
@@ -272,7 +273,7 @@ class MAREY_OT_bake_ik(_RangeOp, bpy.types.Operator):
                                      progress=lambda k: progress.update(k + 1))
             t1 = time.perf_counter()
             out = array('d', bytes(8 * N * n * 4))
-            stats = array('d', bytes(8 * N * 4))
+            stats = array('d', bytes(8 * N * STATS_STRIDE))
             out_pose = array('d', bytes(8 * N * n * POSE_STRIDE)) if stretched else None
             info = skel.solve_frames([g.as_dict() for g in goal_list], targets, base, out,
                                      out_pose=out_pose, stats=stats, prefer=_PREFER[self.prefer],
@@ -298,7 +299,7 @@ class MAREY_OT_bake_ik(_RangeOp, bpy.types.Operator):
                     _mute_goal_constraints(rig.obj, goal_list)
             t3 = time.perf_counter()
         scene.frame_set(scene.frame_current)
-        converged = sum(1 for f in range(N) if stats[4 * f] != 0.0)
+        converged = sum(1 for f in range(N) if stats[STATS_STRIDE * f] != 0.0)
         summary = {
             "armature": rig.obj.name, "frames": N, "frame_start": self.frame_start,
             "frame_end": self.frame_end, "step": self.step, "bones": [rig.names[i] for i in moving],
@@ -456,7 +457,7 @@ def compare_run(scene, rig, goal_list, skel, moving, frames, solver_kwargs, pref
                                  progress=lambda k: progress.update(k + 1))
         out = array('d', bytes(8 * N * n * 4))
         out_pose = array('d', bytes(8 * N * n * POSE_STRIDE))
-        stats = array('d', bytes(8 * N * 4))
+        stats = array('d', bytes(8 * N * _marey.STATS_STRIDE))
         t0 = time.perf_counter()
         goal_dicts = [g.as_dict() for g in goal_list]
         skel.solve_frames(goal_dicts, targets, base, out, out_pose=out_pose,
@@ -543,7 +544,7 @@ def compare_run(scene, rig, goal_list, skel, moving, frames, solver_kwargs, pref
             "per_frame_max_difference": per_frame_max_diff,
             "max_tip_error": max(per["marey_tip_error"]),
             "mean_tip_error": mean(per["marey_tip_error"]),
-            "converged_frames": sum(1 for k in range(N) if stats[4 * k] != 0.0),
+            "converged_frames": sum(1 for k in range(N) if stats[_marey.STATS_STRIDE * k] != 0.0),
         },
         "max_angle_deg": max(per["angle_deg"]), "mean_angle_deg": mean(per["angle_deg"]),
     }

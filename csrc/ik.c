@@ -85,6 +85,10 @@
  * Influence: the target is blended from where the effector is in the pose the solve starts from
  * (solve) or in the frame's base pose (solve_frames): position lerped, orientation slerped.
  */
+/* clock_gettime and CLOCK_MONOTONIC are POSIX, not C11: ask for them before any header. */
+#if !defined(_WIN32) && !defined(_POSIX_C_SOURCE)
+#define _POSIX_C_SOURCE 199309L
+#endif
 #include <math.h>
 #include <stdint.h>
 #include <stdlib.h>
@@ -345,9 +349,16 @@ static double rng_uniform(uint64_t *state, double lo, double hi)
     return lo + (hi - lo) * u;
 }
 
+/* Seconds on a monotonic clock (time caps and the per-frame times of solve_frames): a wall clock
+ * may jump (NTP, the user) in the middle of a solve. C11 has only TIME_UTC, so it is the fallback
+ * where POSIX's CLOCK_MONOTONIC is missing. */
 static double now_seconds(void)
 {
     struct timespec ts;
+#if defined(CLOCK_MONOTONIC)
+    if (clock_gettime(CLOCK_MONOTONIC, &ts) == 0)
+        return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
+#endif
     timespec_get(&ts, TIME_UTC);
     return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
 }
@@ -1971,6 +1982,7 @@ mr_status mr_ik_solve_frames(mr_ik *ik, size_t n_frames, const double *targets, 
      * pose_prev the previous frame's solution (warm start and PREVIOUS preference). */
     double *fp = ik->pose_frame;
     for (size_t k = 0; k < n_frames; k++) {
+        double t_frame = stats ? now_seconds() : 0.0; /* the clock only when asked (~20 ns) */
         const double *bk = base + (n_base == 1 ? 0 : k * n10);
         memcpy(fp, bk, sizeof(double) * n10);
         if (k > 0) {
@@ -2014,6 +2026,7 @@ mr_status mr_ik_solve_frames(mr_ik *ik, size_t n_frames, const double *targets, 
         if (stats) {
             double *sk = stats + k * MR_IK_STATS_STRIDE;
             sk[0] = r.converged, sk[1] = r.iterations, sk[2] = r.pos_err, sk[3] = r.orient_err;
+            sk[4] = now_seconds() - t_frame;
         }
         sum.converged += (size_t)r.converged;
         if (r.pos_err > sum.max_pos_err)

@@ -40,7 +40,8 @@ extern "C" {
 #endif
 
 #define MR_IK_TARGET_STRIDE 10 /* position 3, orientation quaternion 4, pole position 3 */
-#define MR_IK_STATS_STRIDE 4   /* converged (0/1), iterations, position error, orientation error */
+#define MR_IK_STATS_STRIDE 5   /* converged (0/1), iterations, position error, orientation error,
+                                  seconds (see mr_ik_solve_frames) */
 
 enum mr_ik_method { MR_IK_PINV, MR_IK_DLS, MR_IK_SDLS, MR_IK_TRANSPOSE, MR_IK_CCD, MR_IK_METHOD_COUNT };
 
@@ -162,7 +163,10 @@ mr_status mr_ik_solve(mr_ik *ik, const double *targets, double *pose, const mr_i
  * keep it; the chains start from it at frame 0 and from the previous frame's solution after).
  * out_quats (n_frames x n_bones x 4): every bone's basis quaternion, sign-continuous in time per
  * bone (q_k . q_{k-1} >= 0). out_pose (optional, n_frames x n_bones x 10), stats (optional,
- * n_frames x 4: converged, iterations, position error, orientation error), summary (optional).
+ * n_frames x MR_IK_STATS_STRIDE (5): converged, iterations, position error, orientation error,
+ * and the frame's time in seconds on a monotonic clock: everything done for that frame (warm
+ * start, poles, restarts, iterations, its outputs), the up-front validation of all frames not
+ * included, so the column sums to a little less than the call), summary (optional).
  * With opts->prefer == MR_IK_PREFER_PREVIOUS the secondary task pulls to the previous frame's
  * solution. Pure C, no allocation; all targets and bases are validated before any frame is solved
  * (bad_frame, may be NULL, names the first bad frame). */

@@ -106,7 +106,7 @@ def bench_ours(n, pts, method="pinv", prefer=None):
         targets.append(t)
     out = array("d", bytes(8 * chunk * n * 4))
     out_pose = array("d", bytes(8 * chunk * n * 10))
-    stats = array("d", bytes(8 * chunk * 4))
+    stats = array("d", bytes(8 * chunk * _marey.STATS_STRIDE))
     times, errs, conv, iters = [], [], 0, []
     for rep in range(REPEATS):
         base = sk.rest_pose()
@@ -117,7 +117,7 @@ def bench_ours(n, pts, method="pinv", prefer=None):
             times.append((time.perf_counter() - t0) / chunk)
             base = out_pose[(chunk - 1) * n * 10:]
             if rep == 0:
-                errs.extend(stats[2::4])
+                errs.extend(stats[2::_marey.STATS_STRIDE])
                 conv += s["converged"]
                 iters.append(s["mean_iterations"])
     return {"us": statistics.median(times) * 1e6, "best_us": min(times) * 1e6,

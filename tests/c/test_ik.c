@@ -5,11 +5,13 @@
  * solve is judged by FK of its answer (not by the solver's own report); limits are checked by
  * re-deriving each bone's swing/twist or angle from the output quaternion; the null-space term
  * by J h = 0 with J from the skeleton's analytic Jacobian; batches by the loop of single solves. */
+#define _POSIX_C_SOURCE 199309L /* clock_gettime: the per-frame times against the call's own */
 #include <math.h>
 #include <stdint.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <time.h>
 
 #include "check.h"
 #include "ik.h"
@@ -787,7 +789,8 @@ static void test_batch_equals_the_loop_of_single_solves(void)
         mr_ik_goal goal;
         mr_ik *ik = ik_for_tip(s, 5, &goal);
         enum { N = 24 };
-        static double tg[N * 10], base[60], outq[N * 60], outp[N * 60], stats[N * 4];
+        static double tg[N * 10], base[60], outq[N * 60], outp[N * 60];
+        static double stats[N * MR_IK_STATS_STRIDE];
         double truth[60];
         random_pose(6, truth, 0.6);
         double c[10];
@@ -804,8 +807,25 @@ static void test_batch_equals_the_loop_of_single_solves(void)
         o.max_iter = mi >= MR_IK_TRANSPOSE ? 500 : 100;
         o.prefer = MR_IK_PREFER_PREVIOUS;
         mr_ik_summary sum;
+        struct timespec t0, t1;
+        clock_gettime(CLOCK_MONOTONIC, &t0);
         mr_status st = mr_ik_solve_frames(ik, N, tg, 1, base, outq, outp, stats, &o, &sum, NULL);
+        clock_gettime(CLOCK_MONOTONIC, &t1);
         CHECK_MSG(st == MR_OK, "solve_frames: %s", mr_status_str(st));
+        /* the 5th column: each frame's time, positive (a solve is microseconds, the clock
+         * nanoseconds), and together within the call's own time (the same monotonic clock) */
+        double call = (double)(t1.tv_sec - t0.tv_sec) + 1e-9 * (double)(t1.tv_nsec - t0.tv_nsec);
+        double frames_total = 0.0;
+        int times_ok = 1;
+        for (int k = 0; k < N; k++) {
+            double t = stats[MR_IK_STATS_STRIDE * k + 4];
+            times_ok &= isfinite(t) && t > 0.0;
+            frames_total += t;
+        }
+        CHECK_MSG(MR_IK_STATS_STRIDE == 5 && times_ok, "%s: a frame time not positive",
+                  mr_ik_method_name(mi));
+        CHECK_MSG(frames_total <= call, "%s: frame times sum %g s > the call's %g s",
+                  mr_ik_method_name(mi), frames_total, call);
         double pose[60], maxd = 0.0;
         int same_stats = 1, continuous = 1;
         memcpy(pose, base, sizeof pose);
@@ -824,7 +844,7 @@ static void test_batch_equals_the_loop_of_single_solves(void)
                         continuous = 0;
                 }
             }
-            const double *sk = stats + 4 * k;
+            const double *sk = stats + MR_IK_STATS_STRIDE * k;
             if (sk[0] != r.converged || sk[1] != r.iterations || fabs(sk[2] - r.pos_err) > 1e-12)
                 same_stats = 0;
         }
@@ -920,7 +940,8 @@ static void test_solves_and_batches_allocate_nothing(void)
     mr_ik *ik = NULL;
     CHECK_MSG(mr_ik_create(s, 2, goals, &ik, NULL) == MR_OK, "alloc test workspace");
     enum { N = 8 };
-    double truth[60], base[60], tg[N * 20], outq[N * 24], outp[N * 60], stats[N * 4], pose[60];
+    double truth[60], base[60], tg[N * 20], outq[N * 24], outp[N * 60], pose[60];
+    double stats[N * MR_IK_STATS_STRIDE];
     random_pose(6, truth, 0.5);
     rest_pose(6, base);
     for (int k = 0; k < N; k++) {

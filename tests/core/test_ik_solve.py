@@ -416,7 +416,8 @@ def test_batch_equals_loop_of_single_solves_bit_for_bit(method, prefer):
     goals = [{"bone": n - 1}]
     out = np.zeros(frames * n * 4)
     out_pose = np.zeros(frames * n * 10)
-    stats = np.zeros(frames * 4)
+    S = _marey.STATS_STRIDE
+    stats = np.zeros(frames * S)
     summary = sk.solve_frames(goals, targets, base, out, out_pose=out_pose, stats=stats,
                               method=method, prefer=prefer, max_iter=50)
     pose = base.copy()
@@ -432,12 +433,13 @@ def test_batch_equals_loop_of_single_solves_bit_for_bit(method, prefer):
         flip = np.sum(got[:, 3:7] * want[:, 3:7], axis=1) < 0
         want[flip, 3:7] *= -1
         assert np.array_equal(got, want), f"frame {k}"
-        s = stats[4 * k:4 * k + 4]
+        s = stats[S * k:S * k + S]
         assert (bool(s[0]), int(s[1])) == (r.converged, r.iterations)
         assert s[2] == r.position_error and s[3] == r.orientation_error
+        assert S == 5 and s[4] > 0.0  # the frame's solve time in seconds
         conv += r.converged
     assert summary["frames"] == frames and summary["converged"] == conv
-    assert summary["max_position_error"] == pytest.approx(stats.reshape(-1, 4)[:, 2].max())
+    assert summary["max_position_error"] == pytest.approx(stats.reshape(-1, S)[:, 2].max())
     # out holds the quaternions of out_pose up to sign, sign-continuous in time.
     q = out.reshape(frames, n, 4)
     qp = out_pose.reshape(frames, n, 10)[:, :, 3:7]
@@ -764,10 +766,10 @@ def test_pole_is_honoured_on_every_frame_of_a_batch(prefer):
                                pole=[2.0 * math.sin(s), 1.0, 3.0]))
     targets = np.concatenate(rows)
     out_pose = np.zeros(frames * 20)
-    stats = np.zeros(frames * 4)
+    stats = np.zeros(frames * _marey.STATS_STRIDE)
     sk.solve_frames([{"bone": 1, "pole": True}], targets, sk.rest_pose(), out_pose=out_pose,
                     stats=stats, prefer=prefer)
-    assert stats[0::4].sum() == frames
+    assert stats[0::_marey.STATS_STRIDE].sum() == frames
     for k in range(frames):
         m = O.fk(parents, rest, out_pose[20 * k:20 * k + 20].reshape(2, 10))
         g, pole = targets[10 * k:10 * k + 3], targets[10 * k + 7:10 * k + 10]
