@@ -432,9 +432,10 @@ def test_batch_equals_loop_of_single_solves_bit_for_bit(method, prefer):
         flip = np.sum(got[:, 3:7] * want[:, 3:7], axis=1) < 0
         want[flip, 3:7] *= -1
         assert np.array_equal(got, want), f"frame {k}"
-        s = stats[S * k:S * k + 4]
+        s = stats[S * k:S * k + S]
         assert (bool(s[0]), int(s[1])) == (r.converged, r.iterations)
         assert s[2] == r.position_error and s[3] == r.orientation_error
+        assert S == 5 and s[4] > 0.0  # the frame's solve time in seconds
         conv += r.converged
     assert summary.frames == frames and summary.converged_frames == conv
     assert summary.converged == (conv == frames)

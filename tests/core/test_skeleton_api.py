@@ -46,7 +46,7 @@ def targets_for(sk, bone=N - 1):
 def test_module_constants_match_the_stub():
     assert _marey.POSE_STRIDE == 10
     assert _marey.TARGET_STRIDE == 10
-    assert _marey.STATS_STRIDE in (4, 5)   # 5 once the core times each frame (seconds)
+    assert _marey.STATS_STRIDE == 5
     assert _marey.IK_OPTIONS == ("method", "tol", "tol_orient", "max_iter", "max_step", "prefer",
                                  "prefer_weight", "damping", "gamma_max", "line_search",
                                  "restarts", "seed", "time_cap")
@@ -225,7 +225,8 @@ def test_solve_frames_returns_a_frames_result_and_fills_out_and_stats(sk):
     assert np.all(st[:, 0] == 1.0), st
     assert np.all(st[:, 2] <= SOLVE_TOL) and s.max_position_error <= SOLVE_TOL, st
     assert np.array_equal(np.asarray(s.position_errors), st[:, 2])
-    assert len(s.seconds) == 5 and all(x >= 0.0 for x in s.seconds)
+    # The 5th column: each frame's solve time, measured by the core (a monotonic clock).
+    assert np.array_equal(np.asarray(s.seconds), st[:, 4]) and all(x > 0.0 for x in s.seconds)
     for f in range(5):
         tip = np.asarray(sk.tails(out_pose.reshape(5, N * 10)[f])).reshape(-1, 3)[3]
         assert np.linalg.norm(tip - t[f, :3]) <= SOLVE_TOL

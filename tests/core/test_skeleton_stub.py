@@ -110,7 +110,8 @@ def same_result(a, b):
     if isinstance(a, dict) and isinstance(b, dict):
         return a.keys() == b.keys() and all(same_result(a[k], b[k]) for k in a)
     if type(a).__name__ in ("SolveResult", "FramesResult"):
-        fields = annotated(stub_class(type(a).__name__))
+        # Solve times (seconds, and the stats column holding them) differ from run to run.
+        fields = set(annotated(stub_class(type(a).__name__))) - {"seconds", "stats"}
         return type(b) is type(a) and all(same_result(getattr(a, f), getattr(b, f))
                                           for f in fields)
     if type(a).__name__ == "IK":
