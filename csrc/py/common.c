@@ -95,24 +95,34 @@ int mrpy_parse_args(const char *func, PyObject *args, PyObject *kwargs, const ch
     va_end(ap);
     if (ok)
         return 1;
-    if (PyErr_ExceptionMatches(PyExc_TypeError)) {
-        PyObject *type, *value, *tb;
-        PyErr_Fetch(&type, &value, &tb);
-        PyObject *msg = value ? PyObject_Str(value) : NULL;
-        size_t flen = strlen(func);
-        Py_ssize_t mlen = 0;
-        const char *m = msg ? PyUnicode_AsUTF8AndSize(msg, &mlen) : NULL;
-        if (m != NULL && !((size_t)mlen > flen && memcmp(m, func, flen) == 0 && m[flen] == '(')) {
-            PyErr_Format(PyExc_TypeError, "%s(): %U", func, msg);
-            Py_XDECREF(type);
-            Py_XDECREF(value);
-            Py_XDECREF(tb);
-        } else {
-            PyErr_Clear();
-            PyErr_Restore(type, value, tb);
-        }
-        Py_XDECREF(msg);
+    if (!PyErr_ExceptionMatches(PyExc_TypeError))
+        return 0;
+    /* CPython words its messages "f() takes at most 2 arguments (3 given)" or "'x' is an
+     * invalid keyword argument for f()": both become "f(): ..." like every other message. */
+    PyObject *type, *value, *tb, *rest = NULL;
+    PyErr_Fetch(&type, &value, &tb);
+    PyErr_NormalizeException(&type, &value, &tb);
+    PyObject *msg = value ? PyObject_Str(value) : NULL;
+    PyObject *prefix = PyUnicode_FromFormat("%s() ", func);
+    if (msg != NULL && prefix != NULL) {
+        Py_ssize_t starts = PyUnicode_Tailmatch(msg, prefix, 0, PY_SSIZE_T_MAX, -1);
+        if (starts == 1)
+            rest = PyUnicode_Substring(msg, PyUnicode_GetLength(prefix), PY_SSIZE_T_MAX);
+        else if (starts == 0)
+            rest = Py_NewRef(msg);
     }
+    if (rest != NULL) {
+        PyErr_Format(PyExc_TypeError, "%s(): %U", func, rest);
+        Py_XDECREF(type);
+        Py_XDECREF(value);
+        Py_XDECREF(tb);
+    } else {
+        PyErr_Clear();
+        PyErr_Restore(type, value, tb);
+    }
+    Py_XDECREF(rest);
+    Py_XDECREF(prefix);
+    Py_XDECREF(msg);
     return 0;
 }
 
@@ -154,6 +164,26 @@ int mrpy_parse_number(const char *func, const char *name, PyObject *obj, double 
     return as_double(func, name, obj, out);
 }
 
+/* len(obj) of a sequence, or -1: a __len__ that returns no valid size (too large, negative, not
+ * an int) is the caller's ValueError / TypeError naming the function, not CPython's bare
+ * OverflowError. An exception the object's own __len__ raises passes through. */
+static Py_ssize_t seq_len(const char *func, const char *name, PyObject *obj)
+{
+    Py_ssize_t len = PySequence_Size(obj);
+    if (len >= 0)
+        return len;
+    if (PyErr_ExceptionMatches(PyExc_OverflowError) || PyErr_ExceptionMatches(PyExc_ValueError)) {
+        PyErr_Clear();
+        PyErr_Format(PyExc_ValueError, "%s(): %s has no valid length (its __len__ is not a size "
+                     "in [0, 2**63))", func, name);
+    } else if (PyErr_ExceptionMatches(PyExc_TypeError)) {
+        PyErr_Clear();
+        PyErr_Format(PyExc_TypeError, "%s(): %s has no valid length (its __len__ does not "
+                     "return an int)", func, name);
+    }
+    return -1;
+}
+
 /* The item i of a tuple snapshot as a finite double, named "<name>[i]". */
 static int parse_item(const char *func, const char *name, PyObject *tuple, Py_ssize_t i,
                       double *out)
@@ -168,7 +198,7 @@ int mrpy_parse_vec(const char *func, const char *name, PyObject *obj, double *ou
     if (!PySequence_Check(obj) || PyUnicode_Check(obj) || PyBytes_Check(obj)) {
         return mrpy_type_error(func, obj, "%s must be a sequence of %zd numbers", name, n);
     }
-    Py_ssize_t len = PySequence_Size(obj);
+    Py_ssize_t len = seq_len(func, name, obj);
     if (len < 0)
         return -1;
     if (len != n) {
@@ -212,7 +242,7 @@ int mrpy_parse_vec_alloc(const char *func, const char *name, PyObject *obj, doub
     *out = NULL;
     if (!PySequence_Check(obj) || PyUnicode_Check(obj) || PyBytes_Check(obj))
         return mrpy_type_error(func, obj, "%s must be a sequence of numbers", name);
-    Py_ssize_t len = PySequence_Size(obj);
+    Py_ssize_t len = seq_len(func, name, obj);
     if (len < 0)
         return -1;
     if (len == 0) {
@@ -237,7 +267,7 @@ int mrpy_parse_mat3(const char *func, const char *name, PyObject *obj, double ou
     if (!PySequence_Check(obj) || PyUnicode_Check(obj) || PyBytes_Check(obj)) {
         return mrpy_type_error(func, obj, "%s must be 3 rows of 3 numbers", name);
     }
-    Py_ssize_t len = PySequence_Size(obj);
+    Py_ssize_t len = seq_len(func, name, obj);
     if (len < 0)
         return -1;
     if (len != 3) {
@@ -349,19 +379,28 @@ int mrpy_parse_int(const char *func, const char *name, PyObject *obj, int *out)
 
 PyObject *mrpy_snapshot(const char *func, const char *name, PyObject *obj, Py_ssize_t n)
 {
-    PyObject *t = PySequence_Tuple(obj);
+    if (PyTuple_Check(obj) && PyTuple_Size(obj) == n)
+        return Py_NewRef(obj); /* immutable: its own snapshot */
+    /* Item by item up to n, not tuple(obj): iteration of a sequence whose __getitem__ never
+     * raises IndexError would not end. */
+    PyObject *t = PyTuple_New(n);
     if (t == NULL) {
-        if (PyErr_ExceptionMatches(PyExc_MemoryError)) {
-            PyErr_Clear();
-            PyErr_Format(PyExc_MemoryError, "%s(): %s is too long to read", func, name);
-        }
+        PyErr_Clear();
+        PyErr_Format(PyExc_MemoryError, "%s(): %s is too long (%zd items)", func, name, n);
         return NULL;
     }
-    if (PyTuple_Size(t) != n) {
-        PyErr_Format(PyExc_ValueError, "%s(): %s changed length while being read (%zd items, "
-                     "then %zd)", func, name, n, PyTuple_Size(t));
-        Py_DECREF(t);
-        return NULL;
+    for (Py_ssize_t i = 0; i < n; i++) {
+        PyObject *item = PySequence_GetItem(obj, i);
+        if (item == NULL) {
+            if (PyErr_ExceptionMatches(PyExc_IndexError)) {
+                PyErr_Clear();
+                PyErr_Format(PyExc_ValueError, "%s(): %s changed length while being read (%zd "
+                             "items, then no item %zd)", func, name, n, i);
+            }
+            Py_DECREF(t);
+            return NULL;
+        }
+        PyTuple_SetItem(t, i, item); /* steals item */
     }
     return t;
 }
@@ -373,7 +412,7 @@ PyObject *mrpy_get_seq(const char *func, const char *name, PyObject *obj, Py_ssi
         mrpy_type_error(func, obj, "%s must be a sequence", name);
         return NULL;
     }
-    Py_ssize_t got = PySequence_Size(obj);
+    Py_ssize_t got = seq_len(func, name, obj);
     if (got < 0)
         return NULL;
     if (n >= 0 && got != n) {

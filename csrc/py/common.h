@@ -108,8 +108,7 @@ PyObject *mrpy_raise_scalar(const char *func, mr_status st, int nq, const char *
 /* --- arguments ------------------------------------------------------------------------------- */
 
 /* PyArg_ParseTupleAndKeywords with the function name appended to `fmt` (so CPython's own
- * messages name it) and, for the one message CPython words differently ("'x' is an invalid
- * keyword argument for f()"), a TypeError rewritten to start with "func(): " like all others.
+ * messages name it), its TypeErrors reworded to start with "func(): " like all others.
  * Returns 1 on success and 0 with an exception set, like PyArg_ParseTupleAndKeywords. */
 int mrpy_parse_args(const char *func, PyObject *args, PyObject *kwargs, const char *fmt,
                     char **kwlist, ...);
@@ -162,8 +161,8 @@ int mrpy_parse_order(const char *func, PyObject *obj, mr_euler_order *order);
 PyObject *mrpy_get_seq(const char *func, const char *name, PyObject *obj, Py_ssize_t n,
                        Py_ssize_t *len);
 
-/* The snapshot alone: tuple(obj), which must have n items (ValueError if obj changed length
- * since it was measured; MemoryError naming the function if it claims to be huge). */
+/* The snapshot alone: a tuple of obj[0] ... obj[n - 1] (ValueError if obj changed length since
+ * it was measured; MemoryError naming the function if n is huge). A tuple is its own. */
 PyObject *mrpy_snapshot(const char *func, const char *name, PyObject *obj, Py_ssize_t n);
 
 /* A PyMem buffer of n doubles (freed with PyMem_Free), or NULL with MemoryError naming the

@@ -189,39 +189,31 @@ static PyObject *py_cubic_from_constraints(PyObject *self, PyObject *args, PyObj
     PyObject *oc;
     if (!mrpy_parse_args(func, args, kwargs, "O", kwlist, &oc))
         return NULL;
-    if (!PySequence_Check(oc) || PyUnicode_Check(oc)) {
-        mrpy_type_error(func, oc, "constraints must be a sequence of 4 (u, derivative, value)");
+    /* Four (u, derivative order, value) triples: a 4 x 3 "matrix" of numbers. */
+    PyObject *items = mrpy_get_seq(func, "constraints", oc, 4, NULL);
+    if (items == NULL)
         return NULL;
-    }
-    Py_ssize_t n = PySequence_Size(oc);
-    if (n < 0)
-        return NULL;
-    if (n != 4) {
-        PyErr_Format(PyExc_ValueError, "%s(): constraints must have 4 items, not %zd", func, n);
-        return NULL;
-    }
     mr_cubic_constraint c[4];
     for (Py_ssize_t i = 0; i < 4; i++) {
-        PyObject *item = PySequence_GetItem(oc, i);
-        if (item == NULL)
-            return NULL;
         char name[48];
         snprintf(name, sizeof name, "constraints[%zd]", i);
         double v[3];
-        int rc = mrpy_parse_vec(func, name, item, v, 3);
-        Py_DECREF(item);
-        if (rc < 0)
+        if (mrpy_parse_vec(func, name, PyTuple_GetItem(items, i), v, 3) < 0) {
+            Py_DECREF(items);
             return NULL;
+        }
         /* The derivative order must be an integer 0..3 (given as an int or an integral float). */
         if (v[1] != floor(v[1]) || v[1] < 0 || v[1] > 3) {
             PyErr_Format(PyExc_ValueError,
                          "%s(): %s: the derivative order must be 0, 1, 2 or 3", func, name);
+            Py_DECREF(items);
             return NULL;
         }
         c[i].u = v[0];
         c[i].deriv = (int)v[1];
         c[i].value = v[2];
     }
+    Py_DECREF(items);
     double a[4];
     mr_status st = mr_cubic_from_constraints(c, a);
     if (st != MR_OK)
