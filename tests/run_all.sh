@@ -103,6 +103,7 @@ start=$SECONDS
 run_layer c sum make -C tests/c check
 run_layer core last "$PYTHON" -m pytest -q tests/core
 run_layer blender last "$BLENDER" -b --factory-startup --python tests/blender/run.py -- -q tests/blender
+run_layer fuzz last bash tests/fuzz/run.sh
 
 echo "=== summary ($((SECONDS - start)) s)"
 printf '%s\n' "${summary[@]}"
