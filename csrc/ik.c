@@ -97,8 +97,8 @@
 
 #include "ik.h"
 #include "linalg.h"
-
-#define IK_PI 3.14159265358979323846
+#include "mr_math.h"
+#include "rotation.h"
 
 /* Backtracking halvings before a step counts as failed: 2^-8 of a clamped step is below any
  * useful motion; more only burns time at a local minimum. */
@@ -156,9 +156,6 @@
  * large against rounding. */
 #define MR_IK_KICK 1e-2
 #define MR_IK_KICKS 2
-/* slerp falls back to lerp when cos(theta) > 1 - this (theta < ~4.5e-5 rad): there lerp and
- * slerp differ by ~theta^3, below double rounding of the result. */
-#define MR_IK_SLERP_LERP_EPS 1e-9
 
 struct mr_ik {
     const mr_skel *s;
@@ -208,132 +205,6 @@ struct mr_ik {
     uint64_t rng;
     double deadline;        /* now_seconds() limit of this solve (time_cap), 0 = none */
 };
-
-/* ---------------------------------------------------------------------------------------------
- * small rotation helpers (unchecked, hot path)
- * ------------------------------------------------------------------------------------------- */
-
-static void q_mul(const double a[4], const double b[4], double o[4])
-{
-    double w = a[0] * b[0] - a[1] * b[1] - a[2] * b[2] - a[3] * b[3];
-    double x = a[0] * b[1] + a[1] * b[0] + a[2] * b[3] - a[3] * b[2];
-    double y = a[0] * b[2] - a[1] * b[3] + a[2] * b[0] + a[3] * b[1];
-    double z = a[0] * b[3] + a[1] * b[2] - a[2] * b[1] + a[3] * b[0];
-    o[0] = w, o[1] = x, o[2] = y, o[3] = z;
-}
-
-static void q_conj(const double q[4], double o[4])
-{
-    o[0] = q[0], o[1] = -q[1], o[2] = -q[2], o[3] = -q[3];
-}
-
-static void q_normalize(double q[4])
-{
-    double n = sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3]);
-    if (n > 0.0) {
-        q[0] /= n, q[1] /= n, q[2] /= n, q[3] /= n;
-    } else {
-        q[0] = 1.0, q[1] = q[2] = q[3] = 0.0;
-    }
-}
-
-/* rotation vector (angle * axis, angle in [0, pi]) of a unit quaternion */
-static void q_to_rotvec(const double q[4], double v[3])
-{
-    double w = q[0], x = q[1], y = q[2], z = q[3];
-    if (w < 0.0)
-        w = -w, x = -x, y = -y, z = -z;
-    double s = sqrt(x * x + y * y + z * z);
-    /* angle = 2 atan2(s, w); angle / s -> 2 / w as s -> 0 (no division by zero) */
-    double f = s > MR_IK_DIR_EPS ? 2.0 * atan2(s, w) / s : 2.0 / (w > 0.0 ? w : 1.0);
-    v[0] = x * f, v[1] = y * f, v[2] = z * f;
-}
-
-static void rotvec_to_q(const double v[3], double q[4])
-{
-    double a = sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2]);
-    /* sin(a/2)/a -> 1/2 as a -> 0 */
-    double f = a > MR_IK_DIR_EPS ? sin(0.5 * a) / a : 0.5;
-    q[0] = cos(0.5 * a), q[1] = v[0] * f, q[2] = v[1] * f, q[3] = v[2] * f;
-}
-
-/* quaternion of a rotation matrix given by its columns c0, c1, c2 (Shepperd's method) */
-static void m3_to_q(const double m[9], double q[4])
-{
-    double t = m[0] + m[4] + m[8];
-    if (t > 0.0) {
-        double r = sqrt(1.0 + t), s = 0.5 / r;
-        q[0] = 0.5 * r, q[1] = (m[7] - m[5]) * s, q[2] = (m[2] - m[6]) * s, q[3] = (m[3] - m[1]) * s;
-    } else if (m[0] >= m[4] && m[0] >= m[8]) {
-        double r = sqrt(1.0 + m[0] - m[4] - m[8]), s = 0.5 / r;
-        q[0] = (m[7] - m[5]) * s, q[1] = 0.5 * r, q[2] = (m[1] + m[3]) * s, q[3] = (m[2] + m[6]) * s;
-    } else if (m[4] >= m[8]) {
-        double r = sqrt(1.0 - m[0] + m[4] - m[8]), s = 0.5 / r;
-        q[0] = (m[2] - m[6]) * s, q[1] = (m[1] + m[3]) * s, q[2] = 0.5 * r, q[3] = (m[5] + m[7]) * s;
-    } else {
-        double r = sqrt(1.0 - m[0] - m[4] + m[8]), s = 0.5 / r;
-        q[0] = (m[3] - m[1]) * s, q[1] = (m[2] + m[6]) * s, q[2] = (m[5] + m[7]) * s, q[3] = 0.5 * r;
-    }
-    q_normalize(q);
-}
-
-/* the rotation part of a 4x4 pose matrix with its columns normalized (drops the bone's scale) */
-static void mat4_rot(const double *M, double r[9])
-{
-    for (int c = 0; c < 3; c++) {
-        double a = M[c], b = M[4 + c], d = M[8 + c];
-        double n = sqrt(a * a + b * b + d * d);
-        n = n > 0.0 ? 1.0 / n : 0.0;
-        r[c] = a * n, r[3 + c] = b * n, r[6 + c] = d * n;
-    }
-}
-
-static void mat4_quat(const double *M, double q[4])
-{
-    double r[9];
-    mat4_rot(M, r);
-    m3_to_q(r, q);
-}
-
-static double v_dot(const double a[3], const double b[3])
-{
-    return a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
-}
-
-static void v_cross(const double a[3], const double b[3], double o[3])
-{
-    double x = a[1] * b[2] - a[2] * b[1], y = a[2] * b[0] - a[0] * b[2], z = a[0] * b[1] - a[1] * b[0];
-    o[0] = x, o[1] = y, o[2] = z;
-}
-
-static double v_normalize(double v[3])
-{
-    double n = sqrt(v_dot(v, v));
-    if (n > MR_IK_DIR_EPS) {
-        v[0] /= n, v[1] /= n, v[2] /= n;
-    } else {
-        v[0] = v[1] = v[2] = 0.0;
-    }
-    return n;
-}
-
-static void q_slerp(const double a[4], const double b0[4], double t, double o[4])
-{
-    double b[4] = {b0[0], b0[1], b0[2], b0[3]};
-    double c = a[0] * b[0] + a[1] * b[1] + a[2] * b[2] + a[3] * b[3];
-    if (c < 0.0)
-        c = -c, b[0] = -b[0], b[1] = -b[1], b[2] = -b[2], b[3] = -b[3];
-    double wa, wb;
-    if (c > 1.0 - MR_IK_SLERP_LERP_EPS) { /* nearly equal: lerp avoids 0/0 in sin(theta) */
-        wa = 1.0 - t, wb = t;
-    } else {
-        double th = acos(c), s = sin(th);
-        wa = sin((1.0 - t) * th) / s, wb = sin(t * th) / s;
-    }
-    for (int i = 0; i < 4; i++)
-        o[i] = wa * a[i] + wb * b[i];
-    q_normalize(o);
-}
 
 static uint64_t splitmix64(uint64_t *state)
 {
@@ -402,7 +273,7 @@ mr_ik_opts mr_ik_opts_default(void)
     o.prefer_pose = NULL;
     o.prefer_weight = 0.1;
     o.lambda = MR_IK_DLS_LAMBDA0;
-    o.gamma_max = IK_PI / 4.0;
+    o.gamma_max = MR_PI / 4.0;
     o.line_search = 1;
     o.restarts = 0;
     o.seed = 0;
@@ -730,7 +601,7 @@ static double error_from_mats(const mr_ik *ik, const double *mats, double *E, do
         mr_skel_point(mats, ik->eff_bone[g], ik->eff_local + 3 * g, p);
         double d[3] = {t[0] - p[0], t[1] - p[1], t[2] - p[2]};
         double w = ik->goals[g].weight;
-        gerr[2 * g] = sqrt(v_dot(d, d));
+        gerr[2 * g] = sqrt(mr_vec3_dot(d, d));
         for (int i = 0; i < 3; i++) {
             E[r] = w * d[i];
             e2 += E[r] * E[r];
@@ -739,12 +610,12 @@ static double error_from_mats(const mr_ik *ik, const double *mats, double *E, do
         gerr[2 * g + 1] = 0.0;
         if (ik->orient[g]) {
             double qt[4], qc[4], qe[4], v[3];
-            mat4_quat(mats + 16 * ik->eff_bone[g], qt);
-            q_conj(qt, qc);
-            q_mul(t + 3, qc, qe);
-            q_to_rotvec(qe, v);
+            mr_mat4_to_quat_unchecked(mats + 16 * ik->eff_bone[g], qt);
+            mr_quat_conjugate(qt, qc);
+            mr_quat_mul(t + 3, qc, qe);
+            mr_quat_to_rotvec_unchecked(qe, v);
             double ow = ik->goals[g].orient_weight;
-            gerr[2 * g + 1] = sqrt(v_dot(v, v));
+            gerr[2 * g + 1] = sqrt(mr_vec3_dot(v, v));
             for (int i = 0; i < 3; i++) {
                 E[r] = ow * v[i];
                 e2 += E[r] * E[r];
@@ -813,11 +684,11 @@ static unsigned clamp_bone(const mr_joint_def *j, double *bp)
     if (j->kind == MR_JOINT_SPHERICAL) {
         if (!(j->use_limit[0] || j->use_limit[1] || j->use_limit[2]))
             return 0;
-        q_normalize(q);
+        mr_quat_normalize_unchecked(q, q);
         if (j->limit_model == MR_LIMIT_BOX) {
             /* per-axis box on the components of the basis rotation vector log(q) */
             double v[3];
-            q_to_rotvec(q, v);
+            mr_quat_to_rotvec_unchecked(q, v);
             for (int i = 0; i < 3; i++)
                 if (j->use_limit[i]) {
                     double c = clampd(v[i], j->limit_min[i], j->limit_max[i]);
@@ -827,7 +698,7 @@ static unsigned clamp_bone(const mr_joint_def *j, double *bp)
                     }
                 }
             if (mask)
-                rotvec_to_q(v, q);
+                mr_rotvec_to_quat_unchecked(v, q);
             return mask;
         }
         /* Blender's model: q = swing * twist, twist about local Y; swing (sx, 0, sz) = sin(half
@@ -835,23 +706,23 @@ static unsigned clamp_bone(const mr_joint_def *j, double *bp)
         const double Y[3] = {0.0, 1.0, 0.0};
         double tau = twist_angle(q, Y), tq[4], tc[4], sw[4];
         axis_q(Y, tau, tq);
-        q_conj(tq, tc);
-        q_mul(q, tc, sw);
+        mr_quat_conjugate(tq, tc);
+        mr_quat_mul(q, tc, sw);
         if (sw[0] < 0.0)
             sw[0] = -sw[0], sw[1] = -sw[1], sw[2] = -sw[2], sw[3] = -sw[3];
         double sx = sw[1], sz = sw[3];
         if (j->use_limit[1]) {
-            double c = clampd(tau, clampd(j->limit_min[1], -IK_PI, IK_PI),
-                              clampd(j->limit_max[1], -IK_PI, IK_PI));
+            double c = clampd(tau, clampd(j->limit_min[1], -MR_PI, MR_PI),
+                              clampd(j->limit_max[1], -MR_PI, MR_PI));
             if (c != tau) {
                 tau = c;
                 mask |= 2u;
             }
         }
-        double xlo = sin(0.5 * clampd(j->limit_min[0], -IK_PI, IK_PI));
-        double xhi = sin(0.5 * clampd(j->limit_max[0], -IK_PI, IK_PI));
-        double zlo = sin(0.5 * clampd(j->limit_min[2], -IK_PI, IK_PI));
-        double zhi = sin(0.5 * clampd(j->limit_max[2], -IK_PI, IK_PI));
+        double xlo = sin(0.5 * clampd(j->limit_min[0], -MR_PI, MR_PI));
+        double xhi = sin(0.5 * clampd(j->limit_max[0], -MR_PI, MR_PI));
+        double zlo = sin(0.5 * clampd(j->limit_min[2], -MR_PI, MR_PI));
+        double zhi = sin(0.5 * clampd(j->limit_max[2], -MR_PI, MR_PI));
         int swing_clamped = 0;
         if (j->use_limit[0] && j->use_limit[2]) {
             double xl = sx >= 0.0 ? xhi : -xlo, zl = sz >= 0.0 ? zhi : -zlo;
@@ -884,32 +755,32 @@ static unsigned clamp_bone(const mr_joint_def *j, double *bp)
             if (!swing_clamped)
                 memcpy(s, sw, sizeof s); /* keep the exact swing (its tiny y part included) */
             axis_q(Y, tau, tq);
-            q_mul(s, tq, q);
-            q_normalize(q);
+            mr_quat_mul(s, tq, q);
+            mr_quat_normalize_unchecked(q, q);
         }
         return mask;
     }
     if (j->kind == MR_JOINT_REVOLUTE) {
         if (!j->use_limit[0])
             return 0;
-        q_normalize(q);
+        mr_quat_normalize_unchecked(q, q);
         double tau = twist_angle(q, j->axis);
         double c = clampd(tau, j->limit_min[0], j->limit_max[0]);
         if (c == tau)
             return 0;
         double tq[4], tc[4], sw[4];
         axis_q(j->axis, tau, tq);
-        q_conj(tq, tc);
-        q_mul(q, tc, sw);
+        mr_quat_conjugate(tq, tc);
+        mr_quat_mul(q, tc, sw);
         axis_q(j->axis, c, tq);
-        q_mul(sw, tq, q);
-        q_normalize(q);
+        mr_quat_mul(sw, tq, q);
+        mr_quat_normalize_unchecked(q, q);
         return 1;
     }
     if (j->kind == MR_JOINT_PRISMATIC) {
         if (!j->use_limit[0])
             return 0;
-        double v = v_dot(bp, j->axis);
+        double v = mr_vec3_dot(bp, j->axis);
         double c = clampd(v, j->limit_min[0], j->limit_max[0]);
         if (c == v)
             return 0;
@@ -941,20 +812,20 @@ static double dof_diff(const mr_ik *ik, size_t c, const double *a, const double 
     switch (ik->col_kind[c]) {
     case MR_JOINT_SPHERICAL: {
         double qc[4], qd[4], v[3];
-        q_conj(pa + 3, qc);
-        q_mul(qc, pb + 3, qd);
-        q_to_rotvec(qd, v);
+        mr_quat_conjugate(pa + 3, qc);
+        mr_quat_mul(qc, pb + 3, qd);
+        mr_quat_to_rotvec_unchecked(qd, v);
         return v[ik->col_axis[c]];
     }
     case MR_JOINT_REVOLUTE: {
         double qc[4], qd[4];
-        q_conj(pa + 3, qc);
-        q_mul(qc, pb + 3, qd);
+        mr_quat_conjugate(pa + 3, qc);
+        mr_quat_mul(qc, pb + 3, qd);
         return twist_angle(qd, j->axis);
     }
     case MR_JOINT_PRISMATIC: {
         double d[3] = {pb[0] - pa[0], pb[1] - pa[1], pb[2] - pa[2]};
-        return v_dot(d, j->axis);
+        return mr_vec3_dot(d, j->axis);
     }
     case MR_DOF_STRETCH:
         return pa[8] != 0.0 ? pb[8] / pa[8] - 1.0 : 0.0;
@@ -1012,10 +883,10 @@ static double step_scale(mr_ik *ik, const double *hs, double max_step)
 static void lookat_rows(const double dir[3], const double up[3], double m[9])
 {
     double x[3];
-    v_cross(dir, up, x);
-    v_normalize(x);
+    mr_vec3_cross(dir, up, x);
+    mr_vec3_normalize_min(x, MR_IK_DIR_EPS * MR_IK_DIR_EPS, x);
     double y[3];
-    v_cross(x, dir, y);
+    mr_vec3_cross(x, dir, y);
     m[0] = x[0], m[1] = x[1], m[2] = x[2];
     m[3] = y[0], m[4] = y[1], m[5] = y[2];
     m[6] = -dir[0], m[7] = -dir[1], m[8] = -dir[2];
@@ -1037,7 +908,7 @@ static void apply_poles(mr_ik *ik, double *pose, int pre)
         const double *t = ik->tgt + g * MR_IK_TARGET_STRIDE;
         double o[3] = {M[3], M[7], M[11]}, p[3], rot[9];
         mr_skel_point(ik->mats, ik->eff_bone[g], ik->eff_local + 3 * g, p);
-        mat4_rot(M, rot);
+        mr_mat4_rotation(M, rot);
         double a = ik->goals[g].pole_angle, ca = cos(a), sa = sin(a);
         double dir[3] = {p[0] - o[0], p[1] - o[1], p[2] - o[2]};
         double up[3] = {rot[0] * ca + rot[2] * sa, rot[3] * ca + rot[5] * sa, rot[6] * ca + rot[8] * sa};
@@ -1045,13 +916,15 @@ static void apply_poles(mr_ik *ik, double *pose, int pre)
         if (!pre)
             memcpy(pdir, dir, sizeof pdir);
         double pup[3] = {t[7] - o[0], t[8] - o[1], t[9] - o[2]};
-        if (v_normalize(dir) == 0.0 || v_normalize(pdir) == 0.0 || v_normalize(pup) == 0.0)
+        const double tiny = MR_IK_DIR_EPS * MR_IK_DIR_EPS;
+        if (mr_vec3_normalize_min(dir, tiny, dir) == 0.0 || mr_vec3_normalize_min(pdir, tiny, pdir) == 0.0 ||
+            mr_vec3_normalize_min(pup, tiny, pup) == 0.0)
             continue; /* no direction: the constraint is undefined, leave the pose */
         double cu[3], cp[3];
-        v_cross(dir, up, cu);
-        v_cross(pdir, pup, cp);
+        mr_vec3_cross(dir, up, cu);
+        mr_vec3_cross(pdir, pup, cp);
         /* |dir x up|^2 < 1e-12: up within 1e-6 rad of the line */
-        if (v_dot(cu, cu) < MR_IK_DIR_EPS || v_dot(cp, cp) < MR_IK_DIR_EPS)
+        if (mr_vec3_dot(cu, cu) < MR_IK_DIR_EPS || mr_vec3_dot(cp, cp) < MR_IK_DIR_EPS)
             continue; /* up (or the pole) along the root->tip line: no plane to turn into */
         double A[9], B[9], R[9];
         lookat_rows(dir, up, A);
@@ -1061,15 +934,15 @@ static void apply_poles(mr_ik *ik, double *pose, int pre)
             for (int k = 0; k < 3; k++)
                 R[3 * i + k] = B[i] * A[k] + B[3 + i] * A[3 + k] + B[6 + i] * A[6 + k];
         double qR[4], qM[4], qMc[4], tmp[4], tmp2[4];
-        m3_to_q(R, qR);
-        m3_to_q(rot, qM);
-        q_conj(qM, qMc);
+        mr_mat3_to_quat_unchecked(R, qR);
+        mr_mat3_to_quat_unchecked(rot, qM);
+        mr_quat_conjugate(qM, qMc);
         /* pose rotation qM = qA qb -> qR qM: qb' = qb qM^-1 qR qM */
         double *qb = pose + r * MR_POSE_STRIDE + 3;
-        q_mul(qMc, qR, tmp);
-        q_mul(tmp, qM, tmp2);
-        q_mul(qb, tmp2, tmp);
-        q_normalize(tmp);
+        mr_quat_mul(qMc, qR, tmp);
+        mr_quat_mul(tmp, qM, tmp2);
+        mr_quat_mul(qb, tmp2, tmp);
+        mr_quat_normalize_unchecked(tmp, tmp);
         memcpy(qb, tmp, sizeof tmp);
     }
 }
@@ -1389,9 +1262,9 @@ static void secondary_vector(const mr_ik *ik, const double *pose, const double *
             const double *pa = pref + (size_t)bone * MR_POSE_STRIDE + 3;
             const double *pb = pose + (size_t)bone * MR_POSE_STRIDE + 3;
             double qc[4], qd[4];
-            q_conj(pa, qc);
-            q_mul(qc, pb, qd);
-            q_to_rotvec(qd, v);
+            mr_quat_conjugate(pa, qc);
+            mr_quat_mul(qc, pb, qd);
+            mr_quat_to_rotvec_unchecked(qd, v);
             vbone = bone;
         }
         C[c] = w * v[ik->col_axis[c]];
@@ -1419,7 +1292,7 @@ static void clamp_error(const mr_ik *ik, const double *mats, int method, const d
             const double *M = mats + 16 * (size_t)ik->chain_root[g];
             const double *t = ik->tgt + g * MR_IK_TARGET_STRIDE;
             double d[3] = {t[0] - M[3], t[1] - M[7], t[2] - M[11]};
-            double nd = sqrt(v_dot(d, d));
+            double nd = sqrt(mr_vec3_dot(d, d));
             if (nd > R) {
                 double p[3];
                 mr_skel_point(mats, ik->eff_bone[g], ik->eff_local + 3 * g, p);
@@ -1428,7 +1301,7 @@ static void clamp_error(const mr_ik *ik, const double *mats, int method, const d
             }
         }
         if (method == MR_IK_SDLS) {
-            double n2 = v_dot(e, e), dmax = MR_IK_ERR_CLAMP * ik->goal_len[g] * w;
+            double n2 = mr_vec3_dot(e, e), dmax = MR_IK_ERR_CLAMP * ik->goal_len[g] * w;
             if (n2 > dmax * dmax)
                 for (int i = 0; i < 3; i++)
                     e[i] *= dmax / sqrt(n2);
@@ -1455,13 +1328,13 @@ static void compute_reach(mr_ik *ik, const double *mats)
                                                                   : mr_skel_parent(ik->s, ik->eff_bone[g]);
         const double *M = mats + 16 * (size_t)a;
         double d[3] = {p[0] - M[3], p[1] - M[7], p[2] - M[11]};
-        R += sqrt(v_dot(d, d));
+        R += sqrt(mr_vec3_dot(d, d));
         while (a != ik->chain_root[g]) {
             int pa = mr_skel_parent(ik->s, (size_t)a);
             const double *P = mats + 16 * (size_t)pa;
             M = mats + 16 * (size_t)a;
             double e[3] = {M[3] - P[3], M[7] - P[7], M[11] - P[11]};
-            R += sqrt(v_dot(e, e));
+            R += sqrt(mr_vec3_dot(e, e));
             a = pa;
         }
         ik->goal_reach[g] = R;
@@ -1650,9 +1523,9 @@ static void ccd_pair(const double o[3], const double w[3], const double p[3], co
     double a[3] = {p[0] - o[0], p[1] - o[1], p[2] - o[2]};
     double b[3] = {t[0] - o[0], t[1] - o[1], t[2] - o[2]};
     double wa[3];
-    v_cross(w, a, wa);
-    *Sn += c * v_dot(b, wa);
-    *Cs += c * (v_dot(a, b) - v_dot(w, a) * v_dot(w, b));
+    mr_vec3_cross(w, a, wa);
+    *Sn += c * mr_vec3_dot(b, wa);
+    *Cs += c * (mr_vec3_dot(a, b) - mr_vec3_dot(w, a) * mr_vec3_dot(w, b));
 }
 
 static void attempt_ccd(mr_ik *ik, const mr_ik_opts *o, double tol_o, attempt_out *ao)
@@ -1673,7 +1546,7 @@ static void attempt_ccd(mr_ik *ik, const mr_ik_opts *o, double tol_o, attempt_ou
             if (kind == MR_JOINT_SPHERICAL || kind == MR_JOINT_REVOLUTE) {
                 const double *M = ik->mats + 16 * b;
                 double rot[9], w[3], o3[3] = {M[3], M[7], M[11]};
-                mat4_rot(M, rot);
+                mr_mat4_rotation(M, rot);
                 if (kind == MR_JOINT_SPHERICAL) {
                     int a = ik->col_axis[ci];
                     w[0] = rot[a], w[1] = rot[3 + a], w[2] = rot[6 + a];
@@ -1682,7 +1555,7 @@ static void attempt_ccd(mr_ik *ik, const mr_ik_opts *o, double tol_o, attempt_ou
                     for (int i = 0; i < 3; i++)
                         w[i] = rot[3 * i] * ax[0] + rot[3 * i + 1] * ax[1] + rot[3 * i + 2] * ax[2];
                 }
-                v_normalize(w);
+                mr_vec3_normalize_min(w, MR_IK_DIR_EPS * MR_IK_DIR_EPS, w);
                 double Sn = 0.0, Cs = 0.0;
                 for (size_t g = 0; g < ik->G; g++) {
                     if (!ik->moves[g * ik->n + b])
@@ -1693,9 +1566,9 @@ static void attempt_ccd(mr_ik *ik, const mr_ik_opts *o, double tol_o, attempt_ou
                     ccd_pair(o3, w, p, t, wg * wg, &Sn, &Cs);
                     if (ik->orient[g]) {
                         double re[9], rt[9], L = ik->goal_len[g], ow = ik->goals[g].orient_weight;
-                        mat4_rot(ik->mats + 16 * ik->eff_bone[g], re);
+                        mr_mat4_rotation(ik->mats + 16 * ik->eff_bone[g], re);
                         double qt[4] = {t[3], t[4], t[5], t[6]};
-                        q_normalize(qt);
+                        mr_quat_normalize_unchecked(qt, qt);
                         /* target frame columns from its quaternion */
                         double ww = qt[0], x = qt[1], y = qt[2], z = qt[3];
                         rt[0] = 1 - 2 * (y * y + z * z), rt[1] = 2 * (x * y - ww * z), rt[2] = 2 * (x * z + ww * y);
@@ -1766,19 +1639,19 @@ static void randomize_active(mr_ik *ik, double *pose)
         if (j->kind == MR_JOINT_SPHERICAL) {
             double v[3];
             for (int a = 0; a < 3; a++) {
-                double lo = -IK_PI, hi = IK_PI;
+                double lo = -MR_PI, hi = MR_PI;
                 if (j->use_limit[a])
-                    lo = clampd(j->limit_min[a], -IK_PI, IK_PI), hi = clampd(j->limit_max[a], -IK_PI, IK_PI);
+                    lo = clampd(j->limit_min[a], -MR_PI, MR_PI), hi = clampd(j->limit_max[a], -MR_PI, MR_PI);
                 v[a] = j->lock[a] ? 0.0 : rng_uniform(&ik->rng, lo, hi);
             }
-            rotvec_to_q(v, bp + 3);
+            mr_rotvec_to_quat_unchecked(v, bp + 3);
         } else if (j->kind == MR_JOINT_REVOLUTE) {
-            double lo = -IK_PI, hi = IK_PI;
+            double lo = -MR_PI, hi = MR_PI;
             if (j->use_limit[0])
                 lo = j->limit_min[0], hi = j->limit_max[0];
             axis_q(j->axis, rng_uniform(&ik->rng, lo, hi), bp + 3);
         } else if (j->kind == MR_JOINT_PRISMATIC && j->use_limit[0]) {
-            double v = v_dot(bp, j->axis), nv = rng_uniform(&ik->rng, j->limit_min[0], j->limit_max[0]);
+            double v = mr_vec3_dot(bp, j->axis), nv = rng_uniform(&ik->rng, j->limit_min[0], j->limit_max[0]);
             for (int a = 0; a < 3; a++)
                 bp[a] += j->axis[a] * (nv - v);
         }
@@ -1822,9 +1695,9 @@ static void blend_targets(mr_ik *ik, const double *targets, const double *from)
             t[i] = p[i] + f * (t[i] - p[i]);
         if (ik->orient[g]) {
             double qt[4] = {t[3], t[4], t[5], t[6]};
-            q_normalize(qt);
-            mat4_quat(ik->mats_t + 16 * ik->eff_bone[g], q);
-            q_slerp(q, qt, f, t + 3);
+            mr_quat_normalize_unchecked(qt, qt);
+            mr_mat4_to_quat_unchecked(ik->mats_t + 16 * ik->eff_bone[g], q);
+            (void)mr_slerp(q, qt, f, 1, t + 3); /* unit inputs: cannot fail */
         }
     }
 }

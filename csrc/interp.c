@@ -257,14 +257,6 @@ static void mul_exp(const double q[4], const double v[3], double out[4])
     mr_quat_mul(q, e, out);
 }
 
-/* Copy q, negated if it is on the other hemisphere from ref. */
-static void align(const double q[4], const double ref[4], double out[4])
-{
-    double s = mr_quat_dot(q, ref) < 0.0 ? -1.0 : 1.0;
-    for (int i = 0; i < 4; i++)
-        out[i] = s * q[i];
-}
-
 /* The squad controls of segment seg: keys k[0..3] = q_{seg-1}, q_seg, q_{seg+1}, q_{seg+2}
  * (hemisphere-aligned; the missing ends unused), s_out of key seg and s_in of key seg + 1. */
 static void segment_controls(const double *t, const double *q, size_t n, size_t seg,
@@ -272,13 +264,13 @@ static void segment_controls(const double *t, const double *q, size_t n, size_t 
 {
     double k0[4], k3[4];
     memcpy(k1, q + 4 * seg, 4 * sizeof(double));
-    align(q + 4 * (seg + 1), k1, k2);
+    mr_quat_align(q + 4 * (seg + 1), k1, k2);
     double dt = t[seg + 1] - t[seg];
     double lp[3], lm[3], w[3], v[3];
     /* key seg: L+ = log(k1^-1 k2), L- = log(k1^-1 k0) */
     rel_log(k1, k2, lp);
     if (seg > 0) {
-        align(q + 4 * (seg - 1), k1, k0);
+        mr_quat_align(q + 4 * (seg - 1), k1, k0);
         rel_log(k1, k0, lm);
         double dprev = t[seg] - t[seg - 1];
         for (int i = 0; i < 3; i++)
@@ -294,7 +286,7 @@ static void segment_controls(const double *t, const double *q, size_t n, size_t 
     /* key seg + 1: L- = log(k2^-1 k1), L+ = log(k2^-1 k3) */
     rel_log(k2, k1, lm);
     if (seg + 2 < n) {
-        align(q + 4 * (seg + 2), k2, k3);
+        mr_quat_align(q + 4 * (seg + 2), k2, k3);
         rel_log(k2, k3, lp);
         double dnext = t[seg + 2] - t[seg + 1];
         for (int i = 0; i < 3; i++)

@@ -12,12 +12,9 @@
  * Outputs may alias inputs everywhere (every function reads all inputs before writing).
  *
  * Table of contents
- *   constants            MR_NORM_TINY, MR_ORTHO_EPS, MR_GIMBAL_EPS, MR_SLERP_EPS, MR_SMALL_ANGLE
- *                        (a matrix that fails MR_ORTHO_EPS is MR_ERR_NOT_ROTATION, marey.h)
- *   vec3 / mat3 inline   mr_vec3_dot, mr_vec3_cross, mr_vec3_norm, mr_mat3_identity, mr_mat3_mul,
- *                        mr_mat3_transpose, mr_mat3_mul_vec3
- *   quaternion inline    mr_quat_identity, mr_quat_mul, mr_quat_conjugate, mr_quat_dot,
- *                        mr_quat_norm, mr_quat_rotate_unchecked, mr_quat_to_mat3_unchecked
+ *   mr_math.h            (included) the inline vec3 / mat3 / quaternion helpers, MR_PI and the
+ *                        epsilons MR_NORM_TINY, MR_ORTHO_EPS, MR_GIMBAL_EPS, MR_SLERP_EPS,
+ *                        MR_SMALL_ANGLE (a matrix that fails MR_ORTHO_EPS is MR_ERR_NOT_ROTATION)
  *   quaternion checked   mr_quat_check_unit, mr_quat_normalize, mr_quat_inverse, mr_quat_rotate,
  *                        mr_quat_angle, mr_quat_to_mat3, mr_mat3_check_rotation, mr_mat3_to_quat
  *   axis-angle, exp map  mr_axis_angle_rotate (Rodrigues), mr_axis_angle_to_mat3,
@@ -27,7 +24,7 @@
  *   Euler angles         mr_euler_order, mr_euler_order_parse, mr_euler_order_name,
  *                        mr_euler_order_is_proper, mr_euler_to_mat3, mr_euler_to_quat,
  *                        mr_mat3_to_euler, mr_quat_to_euler, mr_euler_compatible
- *   interpolation        mr_lerp, mr_slerp_weights (inline), mr_nlerp, mr_slerp, mr_slerp_pow,
+ *   interpolation        mr_lerp, mr_nlerp, mr_slerp, mr_slerp_pow,
  *                        mr_squad_control, mr_squad
  *   batches              mr_slerp_n, mr_euler_to_quat_n, mr_quat_to_euler_n, mr_quat_to_mat3_n,
  *                        mr_mat3_to_quat_n, mr_quat_make_continuous_n, mr_euler_track_to_quat_n,
@@ -45,165 +42,11 @@
 #include <stddef.h>
 
 #include "marey.h"
+#include "mr_math.h"
 
 #ifdef __cplusplus
 extern "C" {
 #endif
-
-/* ---------------------------------------------------------------------------------------------
- * Constants
- * ------------------------------------------------------------------------------------------- */
-
-/* A quaternion or vector whose norm is below this is "zero" (MR_ERR_ZERO): components below
- * ~1e-154 square to below DBL_MIN and the computed norm loses accuracy (denormals) or underflows
- * to 0; 1e-100 keeps every accepted square >= 1e-200, so the norm of an accepted value is exact
- * to the last bits, and no real rotation data is anywhere near it. */
-#define MR_NORM_TINY 1e-100
-
-/* A matrix is a rotation when every entry of M^T M - I is within this of 0 and det M > 0. The same
- * reasoning as MR_UNIT_EPS: matrices that went through Blender's float storage pass, sheared or
- * scaled matrices (errors >= 1e-4 in practice) do not. */
-#define MR_ORTHO_EPS 1e-5
-
-/* Gimbal lock: the middle Euler angle within this (radians) of +-pi/2 (Tait-Bryan) or of 0 / pi
- * (proper), measured as |cos(middle)| (resp. |sin(middle)|) < MR_GIMBAL_EPS. There only the sum
- * (or difference) of the first and last angles is determined. Kept small because inside the band
- * the deterministic split moves the matrix by up to ~MR_GIMBAL_EPS; outside it the conversion is
- * exact to rounding (the last angle is derived from the first, so their noise cancels). */
-#define MR_GIMBAL_EPS 1e-9
-
-/* Slerp falls back to normalized lerp when the angle between the endpoints is below this:
- * sin(W) ~ W there, and the slerp weights sin((1-t)W)/sin W ~ (1-t) agree with lerp's to
- * ~W^2/6 ~ 1.7e-13, below the rounding of the weights themselves. (Blender's interp_dot_slerp
- * uses the same fallback in single precision.) */
-#define MR_SLERP_EPS 1e-6
-
-/* Below this angle the exp/log maps use Taylor series for sin(x)/x, (1-cos x)/x^2 and
- * atan(x)/x: with x < 1e-4 the first neglected terms (x^4/120, x^4/720, x^4/5) are < 2e-17
- * relative, below double rounding. The closed forms are 0/0 at x = 0 and 1 - cos x cancels
- * (~eps/x^2 relative error); the series avoid both. */
-#define MR_SMALL_ANGLE 1e-4
-
-/* ---------------------------------------------------------------------------------------------
- * vec3 and mat3 helpers (cannot fail, check nothing)
- * ------------------------------------------------------------------------------------------- */
-
-static inline double mr_vec3_dot(const double a[3], const double b[3])
-{
-    return a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
-}
-
-/* out = a x b; out may alias a or b. */
-static inline void mr_vec3_cross(const double a[3], const double b[3], double out[3])
-{
-    double x = a[1] * b[2] - a[2] * b[1];
-    double y = a[2] * b[0] - a[0] * b[2];
-    double z = a[0] * b[1] - a[1] * b[0];
-    out[0] = x; out[1] = y; out[2] = z;
-}
-
-static inline double mr_vec3_norm(const double a[3])
-{
-    return sqrt(mr_vec3_dot(a, a));
-}
-
-static inline void mr_mat3_identity(double out[9])
-{
-    for (int i = 0; i < 9; i++)
-        out[i] = (i % 4 == 0) ? 1.0 : 0.0;
-}
-
-/* out = a * b; out may alias a or b. */
-static inline void mr_mat3_mul(const double a[9], const double b[9], double out[9])
-{
-    double r[9];
-    for (int i = 0; i < 3; i++)
-        for (int j = 0; j < 3; j++)
-            r[3 * i + j] = a[3 * i] * b[j] + a[3 * i + 1] * b[3 + j] + a[3 * i + 2] * b[6 + j];
-    for (int i = 0; i < 9; i++)
-        out[i] = r[i];
-}
-
-/* out = m^T; out may alias m. */
-static inline void mr_mat3_transpose(const double m[9], double out[9])
-{
-    double r[9] = {m[0], m[3], m[6], m[1], m[4], m[7], m[2], m[5], m[8]};
-    for (int i = 0; i < 9; i++)
-        out[i] = r[i];
-}
-
-/* out = m v; out may alias v. */
-static inline void mr_mat3_mul_vec3(const double m[9], const double v[3], double out[3])
-{
-    double x = m[0] * v[0] + m[1] * v[1] + m[2] * v[2];
-    double y = m[3] * v[0] + m[4] * v[1] + m[5] * v[2];
-    double z = m[6] * v[0] + m[7] * v[1] + m[8] * v[2];
-    out[0] = x; out[1] = y; out[2] = z;
-}
-
-/* ---------------------------------------------------------------------------------------------
- * Quaternion helpers (cannot fail, check nothing)
- * ------------------------------------------------------------------------------------------- */
-
-static inline void mr_quat_identity(double out[4])
-{
-    out[0] = 1.0; out[1] = 0.0; out[2] = 0.0; out[3] = 0.0;
-}
-
-/* out = a b = [sa sb - va.vb, sa vb + sb va + va x vb] (a applied after b as rotations);
- * out may alias a or b. */
-static inline void mr_quat_mul(const double a[4], const double b[4], double out[4])
-{
-    double w = a[0] * b[0] - a[1] * b[1] - a[2] * b[2] - a[3] * b[3];
-    double x = a[0] * b[1] + a[1] * b[0] + a[2] * b[3] - a[3] * b[2];
-    double y = a[0] * b[2] - a[1] * b[3] + a[2] * b[0] + a[3] * b[1];
-    double z = a[0] * b[3] + a[1] * b[2] - a[2] * b[1] + a[3] * b[0];
-    out[0] = w; out[1] = x; out[2] = y; out[3] = z;
-}
-
-/* out = q* = [w, -v]. */
-static inline void mr_quat_conjugate(const double q[4], double out[4])
-{
-    out[0] = q[0]; out[1] = -q[1]; out[2] = -q[2]; out[3] = -q[3];
-}
-
-static inline double mr_quat_dot(const double a[4], const double b[4])
-{
-    return a[0] * b[0] + a[1] * b[1] + a[2] * b[2] + a[3] * b[3];
-}
-
-static inline double mr_quat_norm(const double q[4])
-{
-    return sqrt(mr_quat_dot(q, q));
-}
-
-/* out = q v q^-1 for a unit q, as v + 2w (u x v) + 2 u x (u x v) with u = vec(q) (15 mul,
- * cheaper than two products). Out may alias v. */
-static inline void mr_quat_rotate_unchecked(const double q[4], const double v[3], double out[3])
-{
-    const double u[3] = {q[1], q[2], q[3]};
-    double t[3], s[3];
-    mr_vec3_cross(u, v, t);
-    t[0] *= 2.0; t[1] *= 2.0; t[2] *= 2.0;
-    mr_vec3_cross(u, t, s);
-    out[0] = v[0] + q[0] * t[0] + s[0];
-    out[1] = v[1] + q[0] * t[1] + s[1];
-    out[2] = v[2] + q[0] * t[2] + s[2];
-}
-
-/* The rotation matrix of a nonzero q (scaled by 2/|q|^2, so a slightly non-unit q still gives
- * an orthonormal matrix to first order). */
-static inline void mr_quat_to_mat3_unchecked(const double q[4], double m[9])
-{
-    double s = 2.0 / mr_quat_dot(q, q);
-    double w = q[0], x = q[1], y = q[2], z = q[3];
-    double xx = s * x * x, yy = s * y * y, zz = s * z * z;
-    double xy = s * x * y, xz = s * x * z, yz = s * y * z;
-    double wx = s * w * x, wy = s * w * y, wz = s * w * z;
-    m[0] = 1.0 - yy - zz; m[1] = xy - wz;       m[2] = xz + wy;
-    m[3] = xy + wz;       m[4] = 1.0 - xx - zz; m[5] = yz - wx;
-    m[6] = xz - wy;       m[7] = yz + wx;       m[8] = 1.0 - xx - yy;
-}
 
 /* ---------------------------------------------------------------------------------------------
  * Quaternions and matrices, checked
@@ -368,28 +211,7 @@ mr_status mr_euler_compatible(const double e[3], mr_euler_order order, const dou
 /* out = (1-t) a + t b for n-vectors (n >= 1); MR_ERR_NONFINITE on NaN. */
 mr_status mr_lerp(const double *a, const double *b, size_t n, double t, double *out);
 
-/* The slerp weights (w0, w1) for cos W = c (c in [-1, 1], clamped) at t:
- * w0 = sin((1-t)W)/sin W, w1 = sin(tW)/sin W; below MR_SLERP_EPS (|W| tiny) the lerp weights
- * (1-t, t). The caller normalizes the lerp fallback (as Blender's interp_dot_slerp). W is the
- * angle between the two quaternions (half the rotation angle). */
-static inline void mr_slerp_weights(double c, double t, double w[2])
-{
-    if (c > 1.0)
-        c = 1.0;
-    if (c < -1.0)
-        c = -1.0;
-    double s = sqrt((1.0 - c) * (1.0 + c)); /* sin W, accurate near both ends */
-    if (s < MR_SLERP_EPS) {
-        /* LERP: endpoints (nearly) equal; slerp's weights tend to lerp's. (c ~ -1, endpoints
-         * opposite, is a 0/0 the caller avoids with shortest; lerp weights keep it finite.) */
-        w[0] = 1.0 - t;
-        w[1] = t;
-        return;
-    }
-    double omega = atan2(s, c);
-    w[0] = sin((1.0 - t) * omega) / s;
-    w[1] = sin(t * omega) / s;
-}
+/* mr_slerp_weights (the weights alone, for callers with a cosine) is in mr_math.h. */
 
 /* Normalized lerp of unit q0, q1. MR_ERR_ZERO if the lerp passes through 0 (q1 = -q0, t = 1/2,
  * shortest off). */

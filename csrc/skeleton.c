@@ -65,6 +65,7 @@
  * (h_c - o) below its child c, and nothing on the orientation rows.
  */
 #include "skeleton.h"
+#include "mr_math.h"
 
 #include <float.h>
 #include <math.h>
@@ -75,9 +76,6 @@
  * |cos| is above 1e-4 and below 1 - FLT_EPSILON (degenerate); the same thresholds here. */
 #define MR_ORTHO_MIN_COS 1e-4
 #define MR_ORTHO_MAX_COS (1.0 - (double)FLT_EPSILON)
-/* Blender's normalize_v3 treats a vector whose squared length is not above this as zero (it returns
- * 0 and a zero vector). */
-#define MR_NORMALIZE_TINY 1e-35
 /* A DOF's frame G counts as a similarity (the rigid formula w x (p - o)) when its columns' squared
  * lengths agree and their dot products vanish within this, relative to the squared length; the
  * rigid formula then errs by the same relative amount, far below what the solvers notice. Frames
@@ -96,7 +94,7 @@
 #define MR_JAC_PROVEN_DEV 1e-9
 /* What one level of the chain may add to a frame's singular values by rounding alone: the FK
  * products (two 3-term dot products an entry, entries <= ~1: < 1e-15 each, < 3e-15 in norm),
- * the quaternion's matrix (orthonormal up to a few ulps for any non-zero q: quat_any_to_m3 divides
+ * the quaternion's matrix (orthonormal up to a few ulps for any non-zero q: mr_quat_to_mat3_unchecked divides
  * by |q|^2) and the computation of the offset's own bound; 1e-13 allows thirty times that. */
 #define MR_FRAME_ROUND 1e-13
 
@@ -104,8 +102,6 @@
 #define MR_FAST_GENERIC_AXIS 3
 #define MR_FAST_PROVEN 4
 
-/* pi to double precision (M_PI is not in strict C11). */
-#define MR_SK_PI 3.14159265358979323846
 
 struct mr_skel {
     size_t n;
@@ -139,196 +135,15 @@ struct mr_skel {
     size_t n_dofs;
 };
 
-/* ---- small math (static, self-contained) -------------------------------------------------------- */
-
-static inline void m3_mul(const double a[9], const double b[9], double out[9])
-{
-    double r[9];
-    for (int i = 0; i < 3; i++)
-        for (int j = 0; j < 3; j++)
-            r[3 * i + j] = a[3 * i] * b[j] + a[3 * i + 1] * b[3 + j] + a[3 * i + 2] * b[6 + j];
-    memcpy(out, r, sizeof r);
-}
-
-static inline void m3_vec(const double m[9], const double v[3], double out[3])
-{
-    double r0 = m[0] * v[0] + m[1] * v[1] + m[2] * v[2];
-    double r1 = m[3] * v[0] + m[4] * v[1] + m[5] * v[2];
-    double r2 = m[6] * v[0] + m[7] * v[1] + m[8] * v[2];
-    out[0] = r0;
-    out[1] = r1;
-    out[2] = r2;
-}
-
-static inline void m4_to_m3(const double *m, double out[9])
-{
-    for (int r = 0; r < 3; r++)
-        for (int c = 0; c < 3; c++) out[3 * r + c] = m[4 * r + c];
-}
-
-static inline double dot3(const double a[3], const double b[3])
-{
-    return a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
-}
-
-static inline void cross3(const double a[3], const double b[3], double out[3])
-{
-    double x = a[1] * b[2] - a[2] * b[1];
-    double y = a[2] * b[0] - a[0] * b[2];
-    double z = a[0] * b[1] - a[1] * b[0];
-    out[0] = x;
-    out[1] = y;
-    out[2] = z;
-}
-
-static inline double det3(const double m[9])
-{
-    return m[0] * (m[4] * m[8] - m[5] * m[7]) - m[1] * (m[3] * m[8] - m[5] * m[6]) +
-           m[2] * (m[3] * m[7] - m[4] * m[6]);
-}
-
-/* Inverse by cofactors; returns 0 for a singular matrix. */
-static int m3_inv(const double m[9], double out[9])
-{
-    double d = det3(m);
-    if (d == 0.0 || !isfinite(d)) return 0;
-    double id = 1.0 / d;
-    double r[9] = {
-        (m[4] * m[8] - m[5] * m[7]) * id, (m[2] * m[7] - m[1] * m[8]) * id,
-        (m[1] * m[5] - m[2] * m[4]) * id, (m[5] * m[6] - m[3] * m[8]) * id,
-        (m[0] * m[8] - m[2] * m[6]) * id, (m[2] * m[3] - m[0] * m[5]) * id,
-        (m[3] * m[7] - m[4] * m[6]) * id, (m[1] * m[6] - m[0] * m[7]) * id,
-        (m[0] * m[4] - m[1] * m[3]) * id,
-    };
-    memcpy(out, r, sizeof r);
-    return 1;
-}
-
-static inline void col_get(const double m[9], int c, double v[3])
-{
-    v[0] = m[c];
-    v[1] = m[3 + c];
-    v[2] = m[6 + c];
-}
-
-static inline void col_set(double m[9], int c, const double v[3])
-{
-    m[c] = v[0];
-    m[3 + c] = v[1];
-    m[6 + c] = v[2];
-}
-
-static inline double col_len(const double m[9], int c)
-{
-    return sqrt(m[c] * m[c] + m[3 + c] * m[3 + c] + m[6 + c] * m[6 + c]);
-}
-
-static inline void col_scale(double m[9], int c, double f)
-{
-    m[c] *= f;
-    m[3 + c] *= f;
-    m[6 + c] *= f;
-}
-
-/* Blender's normalize_v3_v3: the length, and a zero vector for (near) zero input. */
-static double normalize3(const double v[3], double out[3])
-{
-    double d = dot3(v, v);
-    if (d > MR_NORMALIZE_TINY) {
-        d = sqrt(d);
-        out[0] = v[0] / d;
-        out[1] = v[1] / d;
-        out[2] = v[2] / d;
-        return d;
-    }
-    out[0] = out[1] = out[2] = 0.0;
-    return 0.0;
-}
-
-/* The rotation of q / |q| straight from q: R = I + (2 / |q|^2) (...), the unit formula with 2
- * replaced by 2 / |q|^2, so no square root (the hot path). A zero quaternion becomes (0, 1, 0, 0),
- * a half turn about X, as Blender's normalize_qt does (checked poses never hold one). */
-static inline void quat_any_to_m3(const double *q, double m[9])
-{
-    static const double half_turn_x[4] = {0.0, 1.0, 0.0, 0.0};
-    double d = q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3];
-    if (!(d > 0.0)) {
-        q = half_turn_x;
-        d = 1.0;
-    }
-    double f = 2.0 / d;
-    double w = q[0], x = q[1], y = q[2], z = q[3];
-    /* fx = f x, ...: 12 products instead of 18 (xx = f x x was (f x) x already). */
-    double fx = f * x, fy = f * y, fz = f * z;
-    double xx = fx * x, yy = fy * y, zz = fz * z;
-    double xy = fx * y, xz = fx * z, yz = fy * z;
-    double wx = fx * w, wy = fy * w, wz = fz * w;
-    m[0] = 1 - yy - zz;
-    m[1] = xy - wz;
-    m[2] = xz + wy;
-    m[3] = xy + wz;
-    m[4] = 1 - xx - zz;
-    m[5] = yz - wx;
-    m[6] = xz - wy;
-    m[7] = yz + wx;
-    m[8] = 1 - xx - yy;
-}
-
-/* Blender's normalize_qt_qt: q / |q|, and (0, 1, 0, 0) for a zero quaternion. */
-static inline void quat_normalized(const double *q, double out[4])
-{
-    double d = q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3];
-    if (d > 0.0) {
-        d = 1.0 / sqrt(d);
-        out[0] = q[0] * d;
-        out[1] = q[1] * d;
-        out[2] = q[2] * d;
-        out[3] = q[3] * d;
-    } else {
-        out[1] = 1.0;
-        out[0] = out[2] = out[3] = 0.0;
-    }
-}
-
-static inline void quat_mul(const double *a, const double *b, double out[4])
-{
-    double w = a[0] * b[0] - a[1] * b[1] - a[2] * b[2] - a[3] * b[3];
-    double x = a[0] * b[1] + a[1] * b[0] + a[2] * b[3] - a[3] * b[2];
-    double y = a[0] * b[2] - a[1] * b[3] + a[2] * b[0] + a[3] * b[1];
-    double z = a[0] * b[3] + a[1] * b[2] - a[2] * b[1] + a[3] * b[0];
-    out[0] = w;
-    out[1] = x;
-    out[2] = y;
-    out[3] = z;
-}
-
-/* exp of the rotation vector v: (cos(t/2), sin(t/2) v/t), t = |v|; near 0 sin(t/2)/t by its series
- * 1/2 - t^2/48 (the next term, t^4/3840, is below double rounding for t < 1e-4). */
-#define MR_EXP_SERIES_BELOW 1e-4
-static void rotvec_to_quat(const double v[3], double q[4])
-{
-    double t = sqrt(dot3(v, v));
-    double s, c;
-    if (t < MR_EXP_SERIES_BELOW) {
-        s = 0.5 - t * t / 48.0;
-        c = 1.0 - t * t / 8.0;
-    } else {
-        s = sin(0.5 * t) / t;
-        c = cos(0.5 * t);
-    }
-    q[0] = c;
-    q[1] = s * v[0];
-    q[2] = s * v[1];
-    q[3] = s * v[2];
-}
+/* ---- Blender's matrix helpers (the generic vec3 / mat3 / quaternion math is mr_math.h) ---- */
 
 /* Blender's orthogonalize_stable(v1, v2, v3, normalize): v1 the primary axis. */
 static void orthogonalize_stable(double v1[3], double v2[3], double v3[3], int normalize)
 {
-    double len_sq_v1 = dot3(v1, v1);
+    double len_sq_v1 = mr_vec3_dot(v1, v1);
     if (len_sq_v1 > 0.0) {
         /* Project the secondary axes onto v1's normal plane: keeps the determinant. */
-        double f2 = dot3(v2, v1) / len_sq_v1, f3 = dot3(v3, v1) / len_sq_v1;
+        double f2 = mr_vec3_dot(v2, v1) / len_sq_v1, f3 = mr_vec3_dot(v3, v1) / len_sq_v1;
         for (int i = 0; i < 3; i++) {
             v2[i] -= v1[i] * f2;
             v3[i] -= v1[i] * f3;
@@ -339,22 +154,22 @@ static void orthogonalize_stable(double v1[3], double v2[3], double v3[3], int n
         }
     }
     double n2[3], n3[3], tmp[3];
-    double len2 = normalize3(v2, n2);
-    double len3 = normalize3(v3, n3);
-    double cos_angle = dot3(n2, n3);
+    double len2 = mr_vec3_normalize_min(v2, MR_NORMALIZE_TINY_SQ, n2);
+    double len3 = mr_vec3_normalize_min(v3, MR_NORMALIZE_TINY_SQ, n3);
+    double cos_angle = mr_vec3_dot(n2, n3);
     double abs_cos = fabs(cos_angle);
     if (abs_cos > MR_ORTHO_MIN_COS && abs_cos < MR_ORTHO_MAX_COS) {
         /* Turn v2 by half the correction (so both axes move by the same angle), then make v3
          * orthogonal to it in their common plane. */
         double angle = acos(cos_angle);
-        double target = angle + (0.5 * MR_SK_PI - angle) / 2;
+        double target = angle + (0.5 * MR_PI - angle) / 2;
         for (int i = 0; i < 3; i++) n2[i] -= n3[i] * cos_angle;
-        double l = sqrt(dot3(n2, n2));
+        double l = sqrt(mr_vec3_dot(n2, n2));
         double fs = sin(target) / l, fc = cos(target);
         for (int i = 0; i < 3; i++) n2[i] = n2[i] * fs + n3[i] * fc;
-        cross3(n2, n3, tmp);
-        cross3(tmp, n2, n3);
-        normalize3(n3, n3);
+        mr_vec3_cross(n2, n3, tmp);
+        mr_vec3_cross(tmp, n2, n3);
+        mr_vec3_normalize_min(n3, MR_NORMALIZE_TINY_SQ, n3);
         if (!normalize) {
             /* Re-apply the lengths, scaled so the area len2 * len3 * sin(angle) is kept. */
             double sf = sqrt(sin(angle));
@@ -374,24 +189,24 @@ static void orthogonalize_stable(double v1[3], double v2[3], double v3[3], int n
 static void orthogonalize_y(double m[9], int normalize)
 {
     double x[3], y[3], z[3];
-    col_get(m, 0, x);
-    col_get(m, 1, y);
-    col_get(m, 2, z);
+    mr_mat3_col_get(m, 0, x);
+    mr_mat3_col_get(m, 1, y);
+    mr_mat3_col_get(m, 2, z);
     orthogonalize_stable(y, x, z, normalize);
-    col_set(m, 0, x);
-    col_set(m, 1, y);
-    col_set(m, 2, z);
+    mr_mat3_col_set(m, 0, x);
+    mr_mat3_col_set(m, 1, y);
+    mr_mat3_col_set(m, 2, z);
 }
 
 /* mat4_to_size_fix_shear: column lengths, rescaled so their product is |det|. */
 static void size_fix_shear(const double m[9], double size[3])
 {
-    size[0] = col_len(m, 0);
-    size[1] = col_len(m, 1);
-    size[2] = col_len(m, 2);
+    size[0] = mr_mat3_col_len(m, 0);
+    size[1] = mr_mat3_col_len(m, 1);
+    size[2] = mr_mat3_col_len(m, 2);
     double volume = size[0] * size[1] * size[2];
     if (volume != 0.0) {
-        double f = cbrt(fabs(det3(m) / volume));
+        double f = cbrt(fabs(mr_mat3_det(m) / volume));
         size[0] *= f;
         size[1] *= f;
         size[2] *= f;
@@ -423,8 +238,8 @@ static void bone_frame(const mr_skel *s, size_t b, const double *mats, double A[
     }
     const double *P = mats + 16 * (size_t)p;
     double P3[9];
-    m4_to_m3(P, P3);
-    m3_vec(P3, Ot, h);
+    mr_mat4_to_mat3(P, P3);
+    mr_mat3_mul_vec3(P3, Ot, h);
     h[0] += P[3];
     h[1] += P[7];
     h[2] += P[11];
@@ -432,9 +247,9 @@ static void bone_frame(const mr_skel *s, size_t b, const double *mats, double A[
     if (fl & MR_BONE_NO_LOCAL_LOCATION)
         memcpy(L, P3, sizeof P3);
     else
-        m3_mul(P3, O3, L);
+        mr_mat3_mul(P3, O3, L);
     if (!hinge && mode == MR_INHERIT_FULL) {
-        m3_mul(P3, O3, A);
+        mr_mat3_mul(P3, O3, A);
         return;
     }
     double T[9], sz[3];
@@ -449,31 +264,31 @@ static void bone_frame(const mr_skel *s, size_t b, const double *mats, double A[
             orthogonalize_y(T, 0);
             for (int c = 0; c < 3; c++) {
                 double v[3];
-                col_get(T, c, v);
-                post[c] = normalize3(v, v);
-                col_set(T, c, v);
+                mr_mat3_col_get(T, c, v);
+                post[c] = mr_vec3_normalize_min(v, MR_NORMALIZE_TINY_SQ, v);
+                mr_mat3_col_set(T, c, v);
             }
             break;
         case MR_INHERIT_NONE_LEGACY:
             for (int c = 0; c < 3; c++) {
                 double v[3];
-                col_get(T, c, v);
-                normalize3(v, v);
-                col_set(T, c, v);
+                mr_mat3_col_get(T, c, v);
+                mr_vec3_normalize_min(v, MR_NORMALIZE_TINY_SQ, v);
+                mr_mat3_col_set(T, c, v);
             }
             break;
         default: /* FIX_SHEAR keeps scale and shear here */
             break;
         }
     } else {
-        m4_to_m3(s->rest + 16 * (size_t)p, T);
+        mr_mat4_to_mat3(s->rest + 16 * (size_t)p, T);
         switch (mode) {
         case MR_INHERIT_FULL:
-            for (int c = 0; c < 3; c++) col_scale(T, c, col_len(P3, c));
+            for (int c = 0; c < 3; c++) mr_mat3_col_scale(T, c, mr_mat3_col_len(P3, c));
             break;
         case MR_INHERIT_FIX_SHEAR:
             size_fix_shear(P3, sz);
-            for (int c = 0; c < 3; c++) col_scale(T, c, sz[c]);
+            for (int c = 0; c < 3; c++) mr_mat3_col_scale(T, c, sz[c]);
             break;
         case MR_INHERIT_ALIGNED:
             size_fix_shear(P3, post);
@@ -483,10 +298,10 @@ static void bone_frame(const mr_skel *s, size_t b, const double *mats, double A[
         }
     }
     if (mode == MR_INHERIT_AVERAGE) {
-        double f = cbrt(fabs(det3(P3)));
+        double f = cbrt(fabs(mr_mat3_det(P3)));
         for (int i = 0; i < 9; i++) T[i] *= f;
     }
-    m3_mul(T, O3, A);
+    mr_mat3_mul(T, O3, A);
     if (mode == MR_INHERIT_FIX_SHEAR) orthogonalize_y(A, 0);
 }
 
@@ -509,13 +324,13 @@ static void set_bad(size_t *bad, size_t i)
 static int is_rigid(const double *m)
 {
     double R[9];
-    m4_to_m3(m, R);
+    mr_mat4_to_mat3(m, R);
     for (int i = 0; i < 3; i++)
         for (int j = 0; j <= i; j++) {
             double d = R[i] * R[j] + R[3 + i] * R[3 + j] + R[6 + i] * R[6 + j];
             if (fabs(d - (i == j ? 1.0 : 0.0)) > MR_RIGID_EPS) return 0;
         }
-    if (fabs(det3(R) - 1.0) > MR_RIGID_EPS) return 0;
+    if (fabs(mr_mat3_det(R) - 1.0) > MR_RIGID_EPS) return 0;
     if (fabs(m[12]) > MR_RIGID_EPS || fabs(m[13]) > MR_RIGID_EPS || fabs(m[14]) > MR_RIGID_EPS ||
         fabs(m[15] - 1.0) > MR_RIGID_EPS)
         return 0;
@@ -530,8 +345,8 @@ mr_joint_def mr_joint_def_default(void)
     j.axis[2] = 1.0;
     j.limit_model = MR_LIMIT_BLENDER;
     for (int i = 0; i < 3; i++) {
-        j.limit_min[i] = -MR_SK_PI;
-        j.limit_max[i] = MR_SK_PI;
+        j.limit_min[i] = -MR_PI;
+        j.limit_max[i] = MR_PI;
     }
     return j;
 }
@@ -707,14 +522,14 @@ mr_status mr_skel_create(const mr_skel_def *def, mr_skel **out, size_t *bad_bone
         } else {
             const double *pr = s->rest + 16 * (size_t)p;
             double P3[9], Pi[9], R3[9], O3[9], d[3], Ot[3];
-            m4_to_m3(pr, P3);
-            m4_to_m3(r, R3);
-            m3_inv(P3, Pi); /* cannot fail: pr passed is_rigid */
-            m3_mul(Pi, R3, O3);
+            mr_mat4_to_mat3(pr, P3);
+            mr_mat4_to_mat3(r, R3);
+            mr_mat3_inverse_unchecked(P3, Pi); /* cannot fail: pr passed is_rigid */
+            mr_mat3_mul(Pi, R3, O3);
             d[0] = r[3] - pr[3];
             d[1] = r[7] - pr[7];
             d[2] = r[11] - pr[11];
-            m3_vec(Pi, d, Ot);
+            mr_mat3_mul_vec3(Pi, d, Ot);
             for (int row = 0; row < 3; row++) {
                 o[4 * row] = O3[3 * row];
                 o[4 * row + 1] = O3[3 * row + 1];
@@ -793,7 +608,7 @@ mr_status mr_skel_set_joint(mr_skel *s, size_t bone, const mr_joint_def *j)
         return MR_ERR_NONFINITE;
     mr_joint_def c = *j;
     if (c.kind == MR_JOINT_REVOLUTE || c.kind == MR_JOINT_PRISMATIC) {
-        double l = sqrt(dot3(c.axis, c.axis));
+        double l = sqrt(mr_vec3_dot(c.axis, c.axis));
         if (!(l > 0.0)) return MR_ERR_ZERO;
         for (int i = 0; i < 3; i++) c.axis[i] /= l;
     }
@@ -911,7 +726,7 @@ static inline void fk_bone_fast(const double *restrict o, const double *restrict
                                 const double *restrict v, int use_loc, double *restrict M)
 {
     double R[9];
-    quat_any_to_m3(v + 3, R);
+    mr_quat_to_mat3_unchecked(v + 3, R);
     /* chan's rows as pairs; the usual unit scale skips its 9 products (bit for bit the same, x * 1
      * being x; the hot path is bound by the multiplier, measured ~7 % faster on the iiwa chain). */
     mr_v2 c0l = v2_set(R[0], R[1]), c1l = v2_set(R[3], R[4]), c2l = v2_set(R[6], R[7]);
@@ -956,18 +771,18 @@ static inline void fk_bone_fast(const double *restrict o, const double *restrict
 static void fk_bone_general(const mr_skel *s, size_t b, const double *v, const double *mats, double *M)
 {
     double R[9], A[9], post[3], L[9], h[3], RS[9], B[9], t[3];
-    quat_any_to_m3(v + 3, R);
+    mr_quat_to_mat3_unchecked(v + 3, R);
     bone_frame(s, b, mats, A, post, L, h);
     for (int r = 0; r < 3; r++) {
         RS[3 * r] = R[3 * r] * v[7] * post[0];
         RS[3 * r + 1] = R[3 * r + 1] * v[8] * post[1];
         RS[3 * r + 2] = R[3 * r + 2] * v[9] * post[2];
     }
-    m3_mul(A, RS, B);
+    mr_mat3_mul(A, RS, B);
     if (s->flags[b] & MR_BONE_CONNECTED) {
         t[0] = t[1] = t[2] = 0.0;
     } else {
-        m3_vec(L, v, t);
+        mr_mat3_mul_vec3(L, v, t);
     }
     for (int r = 0; r < 3; r++) {
         M[4 * r] = B[3 * r];
@@ -1058,8 +873,8 @@ static inline int scale_compensated(int mode)
 static void rotate_basis(double *v, const double r[4])
 {
     double q[4];
-    quat_mul(v + 3, r, q);
-    quat_normalized(q, v + 3);
+    mr_quat_mul(v + 3, r, q);
+    mr_quat_normalize_unchecked(q, v + 3);
 }
 
 void mr_skel_apply_step(const mr_skel *s, double *pose, size_t n_cols, const size_t *cols,
@@ -1082,13 +897,13 @@ void mr_skel_apply_step(const mr_skel *s, double *pose, size_t n_cols, const siz
                 k++;
                 rv[e->axis] += delta[k];
             }
-            rotvec_to_quat(rv, r);
+            mr_rotvec_to_quat_unchecked(rv, r);
             rotate_basis(v, r);
             break;
         }
         case MR_JOINT_REVOLUTE: {
             double rv[3] = {j->axis[0] * delta[k], j->axis[1] * delta[k], j->axis[2] * delta[k]}, r[4];
-            rotvec_to_quat(rv, r);
+            mr_rotvec_to_quat_unchecked(rv, r);
             rotate_basis(v, r);
             break;
         }
@@ -1207,7 +1022,7 @@ MR_NO_SLP static void make_gen(const mr_skel *s, const mr_dof *d, const double *
     if (d->kind == MR_JOINT_PRISMATIC) {
         double A[9], post[3], L[9], h[3];
         bone_frame(s, b, mats, A, post, L, h);
-        m3_vec(L, s->joint[b].axis, g->w);
+        mr_mat3_mul_vec3(L, s->joint[b].axis, g->w);
         g->type = GEN_TRANS;
         return;
     }
@@ -1231,9 +1046,9 @@ MR_NO_SLP static void make_gen(const mr_skel *s, const mr_dof *d, const double *
         rotation_frame(s, b, pose, mats, G);
         fc->similar = frame_similar(G);
         if (fc->similar)
-            fc->mirrored = det3(G) < 0.0;
+            fc->mirrored = mr_mat3_det(G) < 0.0;
         else
-            m3_inv(G, fc->Gi); /* G is regular: a checked pose has non-zero scales */
+            mr_mat3_inverse_unchecked(G, fc->Gi); /* G is regular: a checked pose has non-zero scales */
         memcpy(fc->G, G, sizeof G);
         fc->bone = (int)b;
     } else {
@@ -1255,8 +1070,8 @@ MR_NO_SLP static void make_gen(const mr_skel *s, const mr_dof *d, const double *
     }
     /* M = G [e]x G^-1: the exact linear velocity field of the rotation in armature space. */
     double E[9] = {0, -e2, e1, e2, 0, -e0, -e1, e0, 0}, T[9];
-    m3_mul(G, E, T);
-    m3_mul(T, fc->Gi, g->M);
+    mr_mat3_mul(G, E, T);
+    mr_mat3_mul(T, fc->Gi, g->M);
     g->type = GEN_LINEAR;
 }
 
@@ -1270,10 +1085,10 @@ MR_NO_SLP static void make_gen(const mr_skel *s, const mr_dof *d, const double *
 static void t_normalize3(const double v[3], const double dv[3], double n[3], double dn[3],
                          double *len, double *dlen)
 {
-    double l = sqrt(dot3(v, v));
-    if (l * l > MR_NORMALIZE_TINY) {
+    double l = sqrt(mr_vec3_dot(v, v));
+    if (l * l > MR_NORMALIZE_TINY_SQ) {
         double u[3] = {v[0] / l, v[1] / l, v[2] / l};
-        double dl = dot3(u, dv);
+        double dl = mr_vec3_dot(u, dv);
         for (int i = 0; i < 3; i++) {
             dn[i] = (dv[i] - u[i] * dl) / l; /* d(v/|v|) = (I - u u^T) dv / |v| */
             n[i] = u[i];
@@ -1292,9 +1107,9 @@ static void t_cross3(const double a[3], const double da[3], const double b[3], c
                      double c[3], double dc[3])
 {
     double x[3], y[3], z[3];
-    cross3(da, b, x);
-    cross3(a, db, y);
-    cross3(a, b, z);
+    mr_vec3_cross(da, b, x);
+    mr_vec3_cross(a, db, y);
+    mr_vec3_cross(a, b, z);
     for (int i = 0; i < 3; i++) {
         dc[i] = x[i] + y[i];
         c[i] = z[i];
@@ -1305,12 +1120,12 @@ static void t_cross3(const double a[3], const double da[3], const double b[3], c
 static void t_orthogonalize_stable(double v1[3], double dv1[3], double v2[3], double dv2[3],
                                    double v3[3], double dv3[3], int normalize)
 {
-    double l1 = dot3(v1, v1);
+    double l1 = mr_vec3_dot(v1, v1);
     if (l1 > 0.0) {
-        double dl1 = 2.0 * dot3(v1, dv1);
-        double f2 = dot3(v2, v1) / l1, f3 = dot3(v3, v1) / l1;
-        double df2 = (dot3(dv2, v1) + dot3(v2, dv1) - f2 * dl1) / l1;
-        double df3 = (dot3(dv3, v1) + dot3(v3, dv1) - f3 * dl1) / l1;
+        double dl1 = 2.0 * mr_vec3_dot(v1, dv1);
+        double f2 = mr_vec3_dot(v2, v1) / l1, f3 = mr_vec3_dot(v3, v1) / l1;
+        double df2 = (mr_vec3_dot(dv2, v1) + mr_vec3_dot(v2, dv1) - f2 * dl1) / l1;
+        double df3 = (mr_vec3_dot(dv3, v1) + mr_vec3_dot(v3, dv1) - f3 * dl1) / l1;
         for (int i = 0; i < 3; i++) {
             dv2[i] -= df2 * v1[i] + f2 * dv1[i];
             dv3[i] -= df3 * v1[i] + f3 * dv1[i];
@@ -1322,10 +1137,10 @@ static void t_orthogonalize_stable(double v1[3], double dv1[3], double v2[3], do
     double n2[3], dn2[3], n3[3], dn3[3], len2, dlen2, len3, dlen3;
     t_normalize3(v2, dv2, n2, dn2, &len2, &dlen2);
     t_normalize3(v3, dv3, n3, dn3, &len3, &dlen3);
-    double c = dot3(n2, n3), dc = dot3(dn2, n3) + dot3(n2, dn3);
+    double c = mr_vec3_dot(n2, n3), dc = mr_vec3_dot(dn2, n3) + mr_vec3_dot(n2, dn3);
     if (fabs(c) > MR_ORTHO_MIN_COS && fabs(c) < MR_ORTHO_MAX_COS) {
         double angle = acos(c), dangle = -dc / sqrt(1.0 - c * c);
-        double target = angle + (0.5 * MR_SK_PI - angle) / 2, dtarget = 0.5 * dangle;
+        double target = angle + (0.5 * MR_PI - angle) / 2, dtarget = 0.5 * dangle;
         double m[3], dm[3], u[3], du[3];
         for (int i = 0; i < 3; i++) {
             m[i] = n2[i] - n3[i] * c;
@@ -1362,19 +1177,19 @@ static void t_orthogonalize_stable(double v1[3], double dv1[3], double v2[3], do
 static void t_orthogonalize_y(double m[9], double dm[9], int normalize)
 {
     double x[3], y[3], z[3], dx[3], dy[3], dz[3];
-    col_get(m, 0, x);
-    col_get(m, 1, y);
-    col_get(m, 2, z);
-    col_get(dm, 0, dx);
-    col_get(dm, 1, dy);
-    col_get(dm, 2, dz);
+    mr_mat3_col_get(m, 0, x);
+    mr_mat3_col_get(m, 1, y);
+    mr_mat3_col_get(m, 2, z);
+    mr_mat3_col_get(dm, 0, dx);
+    mr_mat3_col_get(dm, 1, dy);
+    mr_mat3_col_get(dm, 2, dz);
     t_orthogonalize_stable(y, dy, x, dx, z, dz, normalize);
-    col_set(m, 0, x);
-    col_set(m, 1, y);
-    col_set(m, 2, z);
-    col_set(dm, 0, dx);
-    col_set(dm, 1, dy);
-    col_set(dm, 2, dz);
+    mr_mat3_col_set(m, 0, x);
+    mr_mat3_col_set(m, 1, y);
+    mr_mat3_col_set(m, 2, z);
+    mr_mat3_col_set(dm, 0, dx);
+    mr_mat3_col_set(dm, 1, dy);
+    mr_mat3_col_set(dm, 2, dz);
 }
 
 /* d det(m) = the sum of the determinants with one column replaced by its tangent. */
@@ -1382,24 +1197,24 @@ static double t_det3(const double m[9], const double dm[9])
 {
     double c[3][3], d[3][3], x[3];
     for (int k = 0; k < 3; k++) {
-        col_get(m, k, c[k]);
-        col_get(dm, k, d[k]);
+        mr_mat3_col_get(m, k, c[k]);
+        mr_mat3_col_get(dm, k, d[k]);
     }
     double r = 0.0;
-    cross3(c[1], c[2], x);
-    r += dot3(d[0], x);
-    cross3(d[1], c[2], x);
-    r += dot3(c[0], x);
-    cross3(c[1], d[2], x);
-    r += dot3(c[0], x);
+    mr_vec3_cross(c[1], c[2], x);
+    r += mr_vec3_dot(d[0], x);
+    mr_vec3_cross(d[1], c[2], x);
+    r += mr_vec3_dot(c[0], x);
+    mr_vec3_cross(c[1], d[2], x);
+    r += mr_vec3_dot(c[0], x);
     return r;
 }
 
 static void t_col_len(const double m[9], const double dm[9], int c, double *len, double *dlen)
 {
     double v[3], dv[3], n[3], dn[3];
-    col_get(m, c, v);
-    col_get(dm, c, dv);
+    mr_mat3_col_get(m, c, v);
+    mr_mat3_col_get(dm, c, dv);
     t_normalize3(v, dv, n, dn, len, dlen);
 }
 
@@ -1410,7 +1225,7 @@ static void t_size_fix_shear(const double m[9], const double dm[9], double size[
     if (vol != 0.0) {
         double dvol = dsize[0] * size[1] * size[2] + size[0] * dsize[1] * size[2] +
                       size[0] * size[1] * dsize[2];
-        double det = det3(m), ddet = t_det3(m, dm);
+        double det = mr_mat3_det(m), ddet = t_det3(m, dm);
         double x = fabs(det / vol);
         /* x = |det| / vol, f = cbrt(x): df = f / 3 * (ddet / det - dvol / vol) */
         double f = cbrt(x), df = f / 3.0 * (ddet / det - dvol / vol);
@@ -1433,18 +1248,18 @@ static void bone_pose_tangent(const mr_skel *s, size_t c, const double *pose, co
     size_t p = (size_t)s->parent[c];
     const double *P = mats + 16 * p;
     double P3[9];
-    m4_to_m3(P, P3);
+    mr_mat4_to_mat3(P, P3);
     double A[9], dA[9], post[3] = {1, 1, 1}, dpost[3] = {0, 0, 0}, dL[9];
-    m3_vec(dP3, Ot, dt);
+    mr_mat3_mul_vec3(dP3, Ot, dt);
     for (int i = 0; i < 3; i++) dt[i] += dPt[i];
     if (fl & MR_BONE_NO_LOCAL_LOCATION)
         memcpy(dL, dP3, sizeof dL);
     else
-        m3_mul(dP3, O3, dL);
+        mr_mat3_mul(dP3, O3, dL);
     int hinge = (fl & MR_BONE_NO_INHERIT_ROT) != 0;
     if (!hinge && mode == MR_INHERIT_FULL) {
-        m3_mul(P3, O3, A);
-        m3_mul(dP3, O3, dA);
+        mr_mat3_mul(P3, O3, A);
+        mr_mat3_mul(dP3, O3, dA);
     } else {
         double T[9], dT[9], sz[3], dsz[3];
         if (!hinge) {
@@ -1456,11 +1271,11 @@ static void bone_pose_tangent(const mr_skel *s, size_t c, const double *pose, co
                 if (mode == MR_INHERIT_ALIGNED) t_orthogonalize_y(T, dT, 0);
                 for (int k = 0; k < 3; k++) {
                     double v[3], dv[3], l, dl;
-                    col_get(T, k, v);
-                    col_get(dT, k, dv);
+                    mr_mat3_col_get(T, k, v);
+                    mr_mat3_col_get(dT, k, dv);
                     t_normalize3(v, dv, v, dv, &l, &dl);
-                    col_set(T, k, v);
-                    col_set(dT, k, dv);
+                    mr_mat3_col_set(T, k, v);
+                    mr_mat3_col_set(dT, k, dv);
                     if (mode == MR_INHERIT_ALIGNED) {
                         post[k] = l;
                         dpost[k] = dl;
@@ -1468,7 +1283,7 @@ static void bone_pose_tangent(const mr_skel *s, size_t c, const double *pose, co
                 }
             }
         } else {
-            m4_to_m3(s->rest + 16 * p, T);
+            mr_mat4_to_mat3(s->rest + 16 * p, T);
             memset(dT, 0, sizeof dT);
             if (mode == MR_INHERIT_FULL || mode == MR_INHERIT_FIX_SHEAR) {
                 if (mode == MR_INHERIT_FULL)
@@ -1485,31 +1300,31 @@ static void bone_pose_tangent(const mr_skel *s, size_t c, const double *pose, co
             }
         }
         if (mode == MR_INHERIT_AVERAGE) {
-            double det = det3(P3), f = cbrt(fabs(det)), df = f / 3.0 * t_det3(P3, dP3) / det;
+            double det = mr_mat3_det(P3), f = cbrt(fabs(det)), df = f / 3.0 * t_det3(P3, dP3) / det;
             for (int i = 0; i < 9; i++) {
                 dT[i] = dT[i] * f + T[i] * df;
                 T[i] *= f;
             }
         }
-        m3_mul(T, O3, A);
-        m3_mul(dT, O3, dA);
+        mr_mat3_mul(T, O3, A);
+        mr_mat3_mul(dT, O3, dA);
         if (mode == MR_INHERIT_FIX_SHEAR) t_orthogonalize_y(A, dA, 0);
     }
     /* pose.3x3 = A R S diag(post): dB = dA R S post + A R S dpost; pose.t = h + L loc. */
     const double *v = pose + MR_POSE_STRIDE * c;
     double R[9], RS[9], dRS[9], X[9], Y[9];
-    quat_any_to_m3(v + 3, R);
+    mr_quat_to_mat3_unchecked(v + 3, R);
     for (int r = 0; r < 3; r++)
         for (int k = 0; k < 3; k++) {
             RS[3 * r + k] = R[3 * r + k] * v[7 + k] * post[k];
             dRS[3 * r + k] = R[3 * r + k] * v[7 + k] * dpost[k];
         }
-    m3_mul(dA, RS, X);
-    m3_mul(A, dRS, Y);
+    mr_mat3_mul(dA, RS, X);
+    mr_mat3_mul(A, dRS, Y);
     for (int i = 0; i < 9; i++) dB[i] = X[i] + Y[i];
     if (!(fl & MR_BONE_CONNECTED)) {
         double dl[3];
-        m3_vec(dL, v, dl);
+        mr_mat3_mul_vec3(dL, v, dl);
         for (int i = 0; i < 3; i++) dt[i] += dl[i];
     }
 }
@@ -1522,8 +1337,8 @@ static void linear_column_exact(const mr_skel *s, const double *pose, const doub
                                 double om[3])
 {
     double dP3[9], dPt[3] = {0, 0, 0}, P3[9];
-    m4_to_m3(mats + 16 * (size_t)a, P3);
-    m3_mul(g->M, P3, dP3); /* the DOF bone itself: d pose.3x3 = M pose.3x3, head fixed */
+    mr_mat4_to_mat3(mats + 16 * (size_t)a, P3);
+    mr_mat3_mul(g->M, P3, dP3); /* the DOF bone itself: d pose.3x3 = M pose.3x3, head fixed */
     for (int level = s->depth[a] + 1; level <= s->depth[b]; level++) {
         int c = b;
         while (s->depth[c] > level) c = s->parent[c];
@@ -1532,16 +1347,16 @@ static void linear_column_exact(const mr_skel *s, const double *pose, const doub
         memcpy(dP3, dB, sizeof dB);
         memcpy(dPt, dt, sizeof dt);
     }
-    m3_vec(dP3, local, dp);
+    mr_mat3_mul_vec3(dP3, local, dp);
     for (int i = 0; i < 3; i++) dp[i] += dPt[i];
     /* Orientation rows: the skew part of dB B^-1 (the angular velocity when B moves rigidly). */
     double B[9], Bi[9], W[9];
-    m4_to_m3(mats + 16 * (size_t)b, B);
-    if (!m3_inv(B, Bi)) {
+    mr_mat4_to_mat3(mats + 16 * (size_t)b, B);
+    if (!mr_mat3_inverse_unchecked(B, Bi)) {
         om[0] = om[1] = om[2] = 0.0;
         return;
     }
-    m3_mul(dP3, Bi, W);
+    mr_mat3_mul(dP3, Bi, W);
     om[0] = 0.5 * (W[7] - W[5]);
     om[1] = 0.5 * (W[2] - W[6]);
     om[2] = 0.5 * (W[3] - W[1]);
@@ -1627,7 +1442,7 @@ static MR_ALWAYS_INLINE int rigid_axis(const mr_skel *s, const double *pose, con
         } else {
             const double G[9] = {M[0], M[1], M[2], M[4], M[5], M[6], M[8], M[9], M[10]};
             if (!frame_similar(G)) return 0;
-            st->mirrored = det3(G) < 0.0;
+            st->mirrored = mr_mat3_det(G) < 0.0;
         }
         st->proven = proven;
         st->last = b;
@@ -1676,7 +1491,7 @@ static inline int rigid_entries(const mr_skel *s, int a, const double w[3], cons
     if (pre_b >= s->pre[a] && pre_b < s->sub_end[a]) {
         if (hinge_depth > s->depth[a]) return 0;
         double rel[3] = {pe[0] - o[0], pe[1] - o[1], pe[2] - o[2]};
-        cross3(w, rel, dp);
+        mr_vec3_cross(w, rel, dp);
         memcpy(om, w, sizeof om);
     }
     J0[0] = dp[0];
@@ -1825,10 +1640,10 @@ size_t mr_skel_jacobian_general(const mr_skel *s, const double *pose, const doub
                     }
                     double rel[3] = {p[0] - g->o[0], p[1] - g->o[1], p[2] - g->o[2]};
                     if (g->type == GEN_RIGID) {
-                        cross3(g->w, rel, dp);
+                        mr_vec3_cross(g->w, rel, dp);
                         if (cut < 0) memcpy(om, g->w, sizeof om);
                     } else {
-                        m3_vec(g->M, rel, dp);
+                        mr_mat3_mul_vec3(g->M, rel, dp);
                         if (cut < 0) {
                             /* Angular velocity of the field: the skew part of M. */
                             om[0] = 0.5 * (g->M[7] - g->M[5]);

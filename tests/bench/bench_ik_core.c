@@ -51,15 +51,6 @@ static int cmp_double(const void *a, const void *b)
     return (x > y) - (x < y);
 }
 
-/* the orientation of a pose matrix (fx_mat4_quat), renormalized to unit length */
-static void mat_quat(const double *M, double q[4])
-{
-    fx_mat4_quat(M, q);
-    double n = sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3]);
-    for (int i = 0; i < 4; i++)
-        q[i] /= n;
-}
-
 static void bench_iiwa(void)
 {
     mr_skel *s = NULL;
@@ -91,7 +82,7 @@ static void bench_iiwa(void)
         mr_skel_fk_unchecked(s, pose, mats);
         double *tg = targets + 10 * k;
         mr_skel_point(mats, IIWA_FLANGE_BONE, IIWA_FLANGE_LOCAL, tg);
-        mat_quat(mats + 16 * IIWA_FLANGE_BONE, tg + 3);
+        mr_mat4_to_quat_unchecked(mats + 16 * IIWA_FLANGE_BONE, tg + 3);
         tg[7] = tg[8] = tg[9] = 0.0;
     }
     printf("1. KUKA iiwa 14, position+orientation, tol 1e-5, seed mid-range, restarts within %g ms "
@@ -124,7 +115,7 @@ static void bench_iiwa(void)
             iters += r.iterations;
             mr_skel_fk(s, pose, mats);
             mr_skel_point(mats, IIWA_FLANGE_BONE, IIWA_FLANGE_LOCAL, p);
-            mat_quat(mats + 16 * IIWA_FLANGE_BONE, q);
+            mr_mat4_to_quat_unchecked(mats + 16 * IIWA_FLANGE_BONE, q);
             const double *tg = targets + 10 * k;
             double dp = sqrt((p[0] - tg[0]) * (p[0] - tg[0]) + (p[1] - tg[1]) * (p[1] - tg[1]) +
                              (p[2] - tg[2]) * (p[2] - tg[2]));

@@ -5,9 +5,8 @@
 #   make -C tests/c check      build and run all; fails on any failure
 #   make -C tests/c valgrind   build without sanitizers (bin/vg/) and run all under valgrind
 #
-# Each test lists the core sources it needs in a variable SRC_<name>; add a test by adding
-# SRC_test_foo = ... below (test_foo.c itself is implied). A test without such a line is linked
-# against every core source (csrc/*.c but the binding), so a new test builds at once.
+# Every test and benchmark links every core source (csrc/*.c but the binding: module.c and
+# csrc/py/), so a new test or a new core file builds at once.
 CC ?= cc
 ROOT := ../..
 CSRC := $(ROOT)/csrc
@@ -16,11 +15,9 @@ CFLAGS_COMMON := -std=c11 -Wall -Wextra -Werror -g -O1 -ffp-contract=off -I$(CSR
 SANITIZE := -fsanitize=address,undefined -fno-sanitize-recover=all -fno-omit-frame-pointer
 LDLIBS := -lm
 
-SRC_test_rotation := $(CSRC)/status.c $(CSRC)/rotation.c
-SRC_test_interp := $(CSRC)/status.c $(CSRC)/rotation.c $(CSRC)/interp.c
 
 CORE_ALL := $(filter-out $(CSRC)/module.c,$(wildcard $(CSRC)/*.c))
-srcs = $(if $(SRC_$(1)),$(SRC_$(1)),$(CORE_ALL))
+CORE_H := $(wildcard $(CSRC)/*.h)
 
 TESTS := $(patsubst %.c,%,$(wildcard test_*.c))
 PROGS := $(addprefix $(BIN)/,$(TESTS))
@@ -30,11 +27,11 @@ VGPROGS := $(addprefix $(BIN)/vg/,$(TESTS))
 all: $(PROGS)
 
 .SECONDEXPANSION:
-$(BIN)/%: %.c check.h $$(call srcs,$$*) $(wildcard $(CSRC)/*.h) | $(BIN)
-	$(CC) $(CFLAGS_COMMON) $(SANITIZE) -o $@ $< $(call srcs,$*) $(LDLIBS)
+$(BIN)/%: %.c check.h $(CORE_ALL) $(CORE_H) | $(BIN)
+	$(CC) $(CFLAGS_COMMON) $(SANITIZE) -o $@ $< $(CORE_ALL) $(LDLIBS)
 
-$(BIN)/vg/%: %.c check.h $$(call srcs,$$*) $(wildcard $(CSRC)/*.h) | $(BIN)/vg
-	$(CC) $(CFLAGS_COMMON) -o $@ $< $(call srcs,$*) $(LDLIBS)
+$(BIN)/vg/%: %.c check.h $(CORE_ALL) $(CORE_H) | $(BIN)/vg
+	$(CC) $(CFLAGS_COMMON) -o $@ $< $(CORE_ALL) $(LDLIBS)
 
 $(BIN) $(BIN)/vg:
 	mkdir -p $@
@@ -53,26 +50,23 @@ clean:
 # --- FK (skeleton core): its test's sources, and the FK/Jacobian benchmark (-O2, no sanitizers,
 # the flags setup.py builds the module with). `bench` is a double-colon rule so other areas can
 # add their own benchmarks to it.
-SRC_test_skeleton := $(CSRC)/status.c $(CSRC)/skeleton.c
 BENCH_CFLAGS := -std=c11 -O2 -Wall -Wextra -Werror -ffp-contract=off -I$(CSRC) -I$(ROOT)/tests/bench
 
 .PHONY: bench
 bench:: $(BIN)/bench/bench_fk
 	./$(BIN)/bench/bench_fk
 
-$(BIN)/bench/bench_fk: $(ROOT)/tests/bench/bench_fk.c $(ROOT)/tests/bench/iiwa.h $(CSRC)/skeleton.c $(CSRC)/skeleton.h
+$(BIN)/bench/bench_fk: $(ROOT)/tests/bench/bench_fk.c $(ROOT)/tests/bench/iiwa.h $(CORE_ALL) $(CORE_H)
 	mkdir -p $(@D)
-	$(CC) $(BENCH_CFLAGS) -o $@ $< $(CSRC)/skeleton.c $(CSRC)/status.c $(LDLIBS)
+	$(CC) $(BENCH_CFLAGS) -o $@ $< $(CORE_ALL) $(LDLIBS)
 $(BIN)/test_skeleton $(BIN)/vg/test_skeleton: skeleton_blender_cases.h
 
 # --- SOLVE (IK solvers and linear algebra): test sources and the IK benchmark (-O2, no sanitizers).
-SRC_test_linalg := $(CSRC)/status.c $(CSRC)/linalg.c
-SRC_test_ik := $(CSRC)/status.c $(CSRC)/skeleton.c $(CSRC)/linalg.c $(CSRC)/ik.c
 $(BIN)/test_ik $(BIN)/vg/test_ik: ik_fixtures.h
 
 bench:: $(BIN)/bench/bench_ik_core
 	./$(BIN)/bench/bench_ik_core
 
-$(BIN)/bench/bench_ik_core: $(ROOT)/tests/bench/bench_ik_core.c $(ROOT)/tests/bench/iiwa.h ik_fixtures.h $(CSRC)/ik.c $(CSRC)/ik.h $(CSRC)/linalg.c $(CSRC)/linalg.h $(CSRC)/skeleton.c $(CSRC)/skeleton.h
+$(BIN)/bench/bench_ik_core: $(ROOT)/tests/bench/bench_ik_core.c $(ROOT)/tests/bench/iiwa.h ik_fixtures.h $(CORE_ALL) $(CORE_H)
 	mkdir -p $(@D)
-	$(CC) $(BENCH_CFLAGS) -o $@ $< $(CSRC)/ik.c $(CSRC)/linalg.c $(CSRC)/skeleton.c $(CSRC)/status.c $(LDLIBS)
+	$(CC) $(BENCH_CFLAGS) -o $@ $< $(CORE_ALL) $(LDLIBS)

@@ -5,9 +5,9 @@
  * same way.
  *
  *   fx_chain(n, bend)      n unit bones along +Y, alternately bent by +-bend about X
- *   fx_mat4_quat(M, q)     the quaternion of a pose matrix's rotation (columns normalized)
  *
- * Written independently of csrc/ik.c's own conversions: the tests use these as oracles.
+ * Quaternions of pose matrices come from mr_math.h's mr_mat4_to_quat_unchecked, the one math base
+ * (itself checked against independent oracles in test_rotation.c).
  * Static functions: include this header in one translation unit per program.
  */
 #ifndef MAREY_TESTS_IK_FIXTURES_H
@@ -16,6 +16,7 @@
 #include <math.h>
 #include <stdlib.h>
 
+#include "mr_math.h"
 #include "skeleton.h"
 
 /* A chain of n unit bones, bone 0 at the origin, each head at its parent's tail, default
@@ -55,33 +56,6 @@ static mr_skel *fx_chain(size_t n, double bend)
     }
     free(rest), free(len), free(parents), free(flags);
     return s;
-}
-
-/* The quaternion (w, x, y, z) of the rotation part of a 4x4 pose matrix M (row-major), its
- * columns first normalized (drops a bone's scale): Shepperd's method, branching on the largest
- * of the trace and the diagonal so the square root is of a value >= 1. Not renormalized: for an
- * orthonormal R it is unit to rounding. */
-static void fx_mat4_quat(const double *M, double q[4])
-{
-    double R[9];
-    for (int c = 0; c < 3; c++) {
-        double nn = sqrt(M[c] * M[c] + M[4 + c] * M[4 + c] + M[8 + c] * M[8 + c]);
-        R[c] = M[c] / nn, R[3 + c] = M[4 + c] / nn, R[6 + c] = M[8 + c] / nn;
-    }
-    double t = R[0] + R[4] + R[8];
-    if (t > 0) {
-        double r = sqrt(1 + t), f = 0.5 / r;
-        q[0] = 0.5 * r, q[1] = (R[7] - R[5]) * f, q[2] = (R[2] - R[6]) * f, q[3] = (R[3] - R[1]) * f;
-    } else if (R[0] >= R[4] && R[0] >= R[8]) {
-        double r = sqrt(1 + R[0] - R[4] - R[8]), f = 0.5 / r;
-        q[0] = (R[7] - R[5]) * f, q[1] = 0.5 * r, q[2] = (R[1] + R[3]) * f, q[3] = (R[2] + R[6]) * f;
-    } else if (R[4] >= R[8]) {
-        double r = sqrt(1 - R[0] + R[4] - R[8]), f = 0.5 / r;
-        q[0] = (R[2] - R[6]) * f, q[1] = (R[1] + R[3]) * f, q[2] = 0.5 * r, q[3] = (R[5] + R[7]) * f;
-    } else {
-        double r = sqrt(1 - R[0] - R[4] + R[8]), f = 0.5 / r;
-        q[0] = (R[3] - R[1]) * f, q[1] = (R[2] + R[6]) * f, q[2] = (R[5] + R[7]) * f, q[3] = 0.5 * r;
-    }
 }
 
 #endif /* MAREY_TESTS_IK_FIXTURES_H */

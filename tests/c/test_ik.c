@@ -16,9 +16,9 @@
 #include "check.h"
 #include "ik.h"
 #include "ik_fixtures.h"
+#include "rotation.h"
 #include "skeleton.h"
 
-#define PI 3.14159265358979323846
 #define MAXB 40
 /* A solve converges when the solver's own error is <= tol (default 1e-5). `reached` re-measures
  * the error with a separate FK call whose rounding differs in the last bits, so it accepts a
@@ -38,25 +38,10 @@ static double urand(void) /* [0, 1) */
 }
 static double srand1(void) { return 2.0 * urand() - 1.0; }
 
-static void rotvec_quat(const double v[3], double q[4])
-{
-    double a = sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2]);
-    double f = a > 1e-12 ? sin(0.5 * a) / a : 0.5;
-    q[0] = cos(0.5 * a), q[1] = v[0] * f, q[2] = v[1] * f, q[3] = v[2] * f;
-}
-
-static void quat_mat3(const double q[4], double m[9])
-{
-    double w = q[0], x = q[1], y = q[2], z = q[3];
-    m[0] = 1 - 2 * (y * y + z * z), m[1] = 2 * (x * y - w * z), m[2] = 2 * (x * z + w * y);
-    m[3] = 2 * (x * y + w * z), m[4] = 1 - 2 * (x * x + z * z), m[5] = 2 * (y * z - w * x);
-    m[6] = 2 * (x * z - w * y), m[7] = 2 * (y * z + w * x), m[8] = 1 - 2 * (x * x + y * y);
-}
-
 static void random_quat(double q[4], double amp)
 {
     double v[3] = {srand1() * amp, srand1() * amp, srand1() * amp};
-    rotvec_quat(v, q);
+    mr_rotvec_to_quat_unchecked(v, q);
 }
 
 /* A skeleton of n bones with parents[], random lengths in [0.5, 1.5] and random rest
@@ -69,7 +54,7 @@ static mr_skel *build(size_t n, const int *parents, double *lengths_out)
         len[i] = 0.5 + urand();
         double q[4], R[9];
         random_quat(q, 1.2);
-        quat_mat3(q, R);
+        mr_quat_to_mat3_unchecked(q, R);
         double head[3] = {0, 0, 0};
         if (parents[i] >= 0) {
             const double *P = rest + 16 * parents[i];
@@ -136,13 +121,15 @@ static void bone_quat(const mr_skel *s, const double *pose, size_t bone, double 
 {
     static double mats[MAXB * 16];
     mr_skel_fk(s, pose, mats);
-    fx_mat4_quat(mats + 16 * bone, q);
+    mr_mat4_to_quat_unchecked(mats + 16 * bone, q);
 }
 
+/* The angle between two unit quaternions' rotations (rotation.h's mr_quat_angle). */
 static double quat_angle(const double a[4], const double b[4])
 {
-    double d = fabs(a[0] * b[0] + a[1] * b[1] + a[2] * b[2] + a[3] * b[3]);
-    return 2.0 * acos(d > 1.0 ? 1.0 : d);
+    double angle = NAN;
+    CHECK_STATUS(mr_quat_angle(a, b, &angle), MR_OK);
+    return angle;
 }
 
 static double dist3(const double a[3], const double b[3])
@@ -528,10 +515,10 @@ static void test_limits_never_violated_after_a_solve(void)
              * simple in-range poses instead: small rotations about the free axes */
             if (js[b]->kind == MR_JOINT_REVOLUTE) {
                 double v[3] = {urand() * 2.0, 0, 0};
-                rotvec_quat(v, bp + 3);
+                mr_rotvec_to_quat_unchecked(v, bp + 3);
             } else {
                 double v[3] = {srand1() * 0.25, (js[b]->lock[1] ? 0.0 : srand1() * 0.09), srand1() * 0.25};
-                rotvec_quat(v, bp + 3);
+                mr_rotvec_to_quat_unchecked(v, bp + 3);
             }
         }
         targets_from_pose(s, truth, 1, &goal, tg);
@@ -760,7 +747,7 @@ static void test_newton_methods_converge_at_a_near_singular_target(void)
             rest_pose(3, truth);
             for (int b = 0; b < 3; b++) { /* bends of ~2e-3 rad about X or Z */
                 double v[3] = {2e-3 * srand1(), 0.0, 2e-3 * srand1()};
-                rotvec_quat(v, truth + 10 * b + 3);
+                mr_rotvec_to_quat_unchecked(v, truth + 10 * b + 3);
             }
             targets_from_pose(s, truth, 1, &goal, tg);
             random_pose(3, pose, 0.4);
@@ -796,7 +783,7 @@ static void test_batch_equals_the_loop_of_single_solves(void)
         double c[10];
         targets_from_pose(s, truth, 1, &goal, c);
         for (int k = 0; k < N; k++) { /* a circle of radius 0.5 around a reachable point */
-            double a = 2 * PI * k / N;
+            double a = 2 * MR_PI * k / N;
             double *t = tg + 10 * k;
             memcpy(t, c, sizeof c);
             t[0] += 0.5 * cos(a), t[1] += 0.5 * sin(a);
@@ -1154,7 +1141,7 @@ static void test_pole_and_secondary_task_agree_on_the_chain_plane(void)
             chain_plane(s, pi == 1 ? outp[0] + 20 * k : alone + 20 * k, a);
             chain_plane(s, outp[pi] + 20 * k, b);
             double c = a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
-            worst = fmax(worst, acos(c > 1.0 ? 1.0 : c) * 180.0 / PI);
+            worst = fmax(worst, acos(c > 1.0 ? 1.0 : c) * 180.0 / MR_PI);
         }
         printf("  pole + prefer %s: worst chain-plane angle to %s %.3f deg\n",
                pi == 1 ? "previous" : "rest", pi == 1 ? "prefer none" : "solving alone from rest", worst);

@@ -12,9 +12,6 @@
 #include "interp.h"
 #include "rotation.h"
 
-#ifndef M_PI
-#define M_PI 3.14159265358979323846
-#endif
 
 /* ~45 ulps of a unit-size value (DBL_EPSILON ~2.2e-16): chains of slerps and logs. */
 #define ULP_CHAIN 1e-14

@@ -12,9 +12,6 @@
 #include "check.h"
 #include "rotation.h"
 
-#ifndef M_PI
-#define M_PI 3.14159265358979323846
-#endif
 
 /* Tolerances of these tests: a few hundred ulps of results of size ~1. */
 #define TOL 1e-12
@@ -186,7 +183,7 @@ static void test_quat_product_inverse_and_rotate_agree_with_the_sandwich(void)
         /* angle: between a and a * rot(axis, th) is th (for th in [0, pi]) */
         double ax[3], rq[4], ar[4], ang;
         rand_axis(ax);
-        double th = srand_(0.0, M_PI);
+        double th = srand_(0.0, MR_PI);
         CHECK_STATUS(mr_axis_angle_to_quat(ax, th, rq), MR_OK);
         mr_quat_mul(a, rq, ar);
         CHECK_STATUS(mr_quat_angle(a, ar, &ang), MR_OK);
@@ -259,7 +256,7 @@ static void test_mat3_quat_round_trip_axis_aligned_negated_and_near_180(void)
     for (int i = 0; i < 4; i++)
         for (int j = 0; j < 4; j++)
             for (int k = 0; k < 4; k++) {
-                double e[3] = {i * M_PI / 2, j * M_PI / 2, k * M_PI / 2}, m[9], q[4], m2[9];
+                double e[3] = {i * MR_PI / 2, j * MR_PI / 2, k * MR_PI / 2}, m[9], q[4], m2[9];
                 euler_oracle(e, "XYZ", m);
                 /* make it exactly axis-aligned (cos(pi/2) is 6e-17, not 0) */
                 for (int t = 0; t < 9; t++)
@@ -295,7 +292,7 @@ static void test_mat3_quat_round_trip_axis_aligned_negated_and_near_180(void)
         for (int rep = 0; rep < 20; rep++) {
             double ax[3], q[4], m[9], q2[4];
             rand_axis(ax);
-            double th = M_PI - pow(10.0, -k);
+            double th = MR_PI - pow(10.0, -k);
             CHECK_STATUS(mr_axis_angle_to_quat(ax, th, q), MR_OK);
             CHECK_STATUS(mr_quat_to_mat3(q, m), MR_OK);
             CHECK_STATUS(mr_mat3_to_quat(m, q2), MR_OK);
@@ -347,7 +344,7 @@ static void test_exp_map_and_log_exact_near_0_and_pi(void)
     /* angles across the Taylor threshold, near 0 and near pi */
     const double angles[] = {1e-12, 1e-9, 1e-6, 0.5 * MR_SMALL_ANGLE, 0.999 * MR_SMALL_ANGLE,
                              1.001 * MR_SMALL_ANGLE, 1e-3, 0.3, 1.0, 2.0, 3.0,
-                             M_PI - 1e-3, M_PI - 1e-6, M_PI - 1e-9, M_PI - 1e-12};
+                             MR_PI - 1e-3, MR_PI - 1e-6, MR_PI - 1e-9, MR_PI - 1e-12};
     for (size_t ia = 0; ia < sizeof angles / sizeof angles[0]; ia++) {
         for (int rep = 0; rep < 10; rep++) {
             double ax[3], th = angles[ia];
@@ -371,7 +368,7 @@ static void test_exp_map_and_log_exact_near_0_and_pi(void)
             CHECK_STATUS(mr_quat_to_rotvec(q, lq), MR_OK);
             /* the log of a matrix near pi is conditioned like 1/(pi - th) in the angle's
              * direction split; compare the rotation it gives rather than v itself there */
-            double tol = th > 3.0 ? 1e-15 / (M_PI - th) + 1e-14 : 1e-15 * (1.0 + th);
+            double tol = th > 3.0 ? 1e-15 / (MR_PI - th) + 1e-14 : 1e-15 * (1.0 + th);
             CHECK_MSG(fabs(lv[0] - v[0]) + fabs(lv[1] - v[1]) + fabs(lv[2] - v[2]) < 3 * tol,
                       "mat log th=%.17g: %g", th,
                       fabs(lv[0] - v[0]) + fabs(lv[1] - v[1]) + fabs(lv[2] - v[2]));
@@ -395,17 +392,17 @@ static void test_exp_map_and_log_exact_near_0_and_pi(void)
     /* the log at exactly pi returns the angle pi */
     double mpi[9] = {-1, 0, 0, 0, 1, 0, 0, 0, -1}, v[3], ax[3], ang;
     CHECK_STATUS(mr_mat3_to_rotvec(mpi, v), MR_OK);
-    CHECK_NEAR(mr_vec3_norm(v), M_PI, 1e-15);
-    CHECK_NEAR(fabs(v[1]), M_PI, 1e-15);
+    CHECK_NEAR(mr_vec3_norm(v), MR_PI, 1e-15);
+    CHECK_NEAR(fabs(v[1]), MR_PI, 1e-15);
     CHECK_STATUS(mr_mat3_to_axis_angle(mpi, ax, &ang), MR_OK);
-    CHECK_NEAR(ang, M_PI, 1e-15);
+    CHECK_NEAR(ang, MR_PI, 1e-15);
     CHECK(ax[1] == 1.0);
     /* a generic 180-degree rotation */
     double axr[3], m[9], v2[3];
     rand_axis(axr);
-    mr_axis_angle_to_mat3(axr, M_PI, m);
+    mr_axis_angle_to_mat3(axr, MR_PI, m);
     CHECK_STATUS(mr_mat3_to_rotvec(m, v2), MR_OK);
-    CHECK_NEAR(mr_vec3_norm(v2), M_PI, 1e-14);
+    CHECK_NEAR(mr_vec3_norm(v2), MR_PI, 1e-14);
     double m2[9];
     mr_rotvec_to_mat3(v2, m2);
     CHECK(mat_diff(m, m2) < 1e-14);
@@ -441,7 +438,7 @@ static void test_exp_map_and_log_exact_near_0_and_pi(void)
 static void test_quat_exp_log_pow_round_trip_near_0_and_pi(void)
 {
     const double angles[] = {0.0, 1e-12, 1e-8, 0.5 * MR_SMALL_ANGLE, 2 * MR_SMALL_ANGLE, 0.1,
-                             1.0, 2.5, M_PI - 1e-4, M_PI - 1e-8, M_PI - 1e-12};
+                             1.0, 2.5, MR_PI - 1e-4, MR_PI - 1e-8, MR_PI - 1e-12};
     for (size_t ia = 0; ia < sizeof angles / sizeof angles[0]; ia++) {
         for (int rep = 0; rep < 10; rep++) {
             double ax[3], phi = angles[ia]; /* phi: half the rotation angle, in [0, pi) */
@@ -459,7 +456,7 @@ static void test_quat_exp_log_pow_round_trip_near_0_and_pi(void)
             CHECK_MSG(check_quat_diff(q, qo) < 3e-16,
                       "exp phi=%g: %g", phi, check_quat_diff(q, qo));
             CHECK_STATUS(mr_quat_log(q, l), MR_OK);
-            double tol = phi > 3.0 ? 1e-16 / (M_PI - phi) + 1e-15 : 1e-15;
+            double tol = phi > 3.0 ? 1e-16 / (MR_PI - phi) + 1e-15 : 1e-15;
             CHECK_MSG(check_quat_diff(l, v) < tol,
                       "log(exp) phi=%.17g: %g", phi, check_quat_diff(l, v));
             /* pow: q^t has half angle t phi about the same axis */
@@ -482,7 +479,7 @@ static void test_quat_exp_log_pow_round_trip_near_0_and_pi(void)
     /* log(-1) = [0, pi, 0, 0]; log(1) = 0 */
     double m1[4] = {-1, 0, 0, 0}, one[4] = {1, 0, 0, 0}, l[4];
     CHECK_STATUS(mr_quat_log(m1, l), MR_OK);
-    CHECK(l[0] == 0.0 && l[1] == M_PI && l[2] == 0.0 && l[3] == 0.0);
+    CHECK(l[0] == 0.0 && l[1] == MR_PI && l[2] == 0.0 && l[3] == 0.0);
     CHECK_STATUS(mr_quat_log(one, l), MR_OK);
     CHECK(l[0] == 0.0 && l[1] == 0.0 && l[2] == 0.0 && l[3] == 0.0);
     double p[4];
@@ -497,15 +494,15 @@ static void test_quat_exp_log_pow_round_trip_near_0_and_pi(void)
 /* The principal ranges of the plain conversion */
 static int in_principal(const double e[3], int proper, double margin)
 {
-    if (fabs(e[0]) > M_PI - margin || fabs(e[2]) > M_PI - margin)
+    if (fabs(e[0]) > MR_PI - margin || fabs(e[2]) > MR_PI - margin)
         return 0;
     /* branch 1 is the plain answer when its |a| + |b| + |c| is the smaller (Blender's rule):
      * for Tait-Bryan when it is below 3 pi / 2, for proper orders when |a| + |c| < pi */
     if (proper)
-        return e[1] > margin && e[1] < M_PI - margin && fabs(e[0]) + fabs(e[2]) < M_PI - margin;
-    if (fabs(e[0]) + fabs(e[1]) + fabs(e[2]) > 1.5 * M_PI - margin)
+        return e[1] > margin && e[1] < MR_PI - margin && fabs(e[0]) + fabs(e[2]) < MR_PI - margin;
+    if (fabs(e[0]) + fabs(e[1]) + fabs(e[2]) > 1.5 * MR_PI - margin)
         return 0;
-    return fabs(e[1]) < M_PI / 2 - margin;
+    return fabs(e[1]) < MR_PI / 2 - margin;
 }
 
 static void test_euler_order_names_parse_and_bad_input_gets_a_status(void)
@@ -589,9 +586,9 @@ static void test_euler_matrix_quat_round_trips_in_all_12_orders(void)
         for (int n = 0; n < 2000; n++) {
             double l[3], e[3]; /* the letters' angles, and stored */
             if (n < 1000) { /* a grid sweep over [-pi, pi]^3 (off the lock planes) */
-                l[0] = -M_PI + 2 * M_PI * ((n % 10) + 0.37) / 10.0;
-                l[1] = -M_PI + 2 * M_PI * (((n / 10) % 10) + 0.41) / 10.0;
-                l[2] = -M_PI + 2 * M_PI * ((n / 100) + 0.53) / 10.0;
+                l[0] = -MR_PI + 2 * MR_PI * ((n % 10) + 0.37) / 10.0;
+                l[1] = -MR_PI + 2 * MR_PI * (((n / 10) % 10) + 0.41) / 10.0;
+                l[2] = -MR_PI + 2 * MR_PI * ((n / 100) + 0.53) / 10.0;
             } else {
                 l[0] = srand_(-4, 4); l[1] = srand_(-4, 4); l[2] = srand_(-4, 4);
             }
@@ -621,16 +618,16 @@ static void test_euler_matrix_quat_round_trips_in_all_12_orders(void)
             /* (modulo 2 pi: an angle at +-pi may come out on either side) */
             double d3 = 0;
             for (int i = 0; i < 3; i++)
-                d3 += fabs(remainder(e3[i] - e2[i], 2 * M_PI));
+                d3 += fabs(remainder(e3[i] - e2[i], 2 * MR_PI));
             /* the first/last angles are conditioned like 1/|cos b| (TB) or 1/|sin b| (proper) */
             double mid = proper ? fabs(sin(l[1])) : fabs(cos(l[1]));
             CHECK_MSG(d3 < 1e-12 + 1e-15 / mid, "%s quat->euler vs mat->euler: %g", name, d3);
             /* the plain conversion's ranges */
-            CHECK(fabs(e2[0]) <= M_PI && fabs(e2[1]) <= M_PI && fabs(e2[2]) <= M_PI);
+            CHECK(fabs(e2[0]) <= MR_PI && fabs(e2[1]) <= MR_PI && fabs(e2[2]) <= MR_PI);
             if (proper)
-                CHECK(fabs(e2[0]) + fabs(e2[2]) <= M_PI + 1e-12);
+                CHECK(fabs(e2[0]) + fabs(e2[2]) <= MR_PI + 1e-12);
             else
-                CHECK(fabs(e2[0]) + fabs(e2[1]) + fabs(e2[2]) <= 1.5 * M_PI + 1e-12);
+                CHECK(fabs(e2[0]) + fabs(e2[1]) + fabs(e2[2]) <= 1.5 * MR_PI + 1e-12);
         }
         CHECK_MSG(worst_m < TOL, "%s euler->mat vs product: %g", name, worst_m);
         CHECK_MSG(worst_q < TOL, "%s euler->quat vs matrix: %g", name, worst_q);
@@ -683,7 +680,7 @@ static void test_euler_near_gimbal_lock_reproduces_the_matrix(void)
     for (int o = 0; o < MR_EULER_COUNT; o++) {
         const char *name = mr_euler_order_name((mr_euler_order)o);
         int proper = mr_euler_order_is_proper((mr_euler_order)o);
-        double locks[2] = {proper ? 0.0 : M_PI / 2, proper ? M_PI : -M_PI / 2};
+        double locks[2] = {proper ? 0.0 : MR_PI / 2, proper ? MR_PI : -MR_PI / 2};
         for (int L = 0; L < 2; L++) {
             for (int k = 3; k <= 13; k++) {
                 for (int side = -1; side <= 1; side += 2) {
@@ -741,16 +738,16 @@ static double closest_brute(const double es[3], const char *name, const double c
     for (int br = 0; br < 2; br++) {
         double b[3] = {e[0], e[1], e[2]};
         if (br) {
-            b[0] += M_PI;
-            b[1] = proper ? -b[1] : M_PI - b[1];
-            b[2] += M_PI;
+            b[0] += MR_PI;
+            b[1] = proper ? -b[1] : MR_PI - b[1];
+            b[2] += MR_PI;
         }
         for (int i = -3; i <= 3; i++)
             for (int j = -3; j <= 3; j++)
                 for (int k = -3; k <= 3; k++) {
-                    double d = fabs(b[0] + 2 * M_PI * i - compat[0]) +
-                               fabs(b[1] + 2 * M_PI * j - compat[1]) +
-                               fabs(b[2] + 2 * M_PI * k - compat[2]);
+                    double d = fabs(b[0] + 2 * MR_PI * i - compat[0]) +
+                               fabs(b[1] + 2 * MR_PI * j - compat[1]) +
+                               fabs(b[2] + 2 * MR_PI * k - compat[2]);
                     best = fmin(best, d);
                 }
     }
@@ -762,7 +759,7 @@ static void test_compatible_euler_is_the_closest_triple(void)
     for (int o = 0; o < MR_EULER_COUNT; o++) {
         const char *name = mr_euler_order_name((mr_euler_order)o);
         for (int n = 0; n < 500; n++) {
-            double e[3] = {srand_(-M_PI, M_PI), srand_(-M_PI, M_PI), srand_(-M_PI, M_PI)};
+            double e[3] = {srand_(-MR_PI, MR_PI), srand_(-MR_PI, MR_PI), srand_(-MR_PI, MR_PI)};
             double compat[3] = {srand_(-8, 8), srand_(-8, 8), srand_(-8, 8)};
             double m[9], r[3], mr_[9];
             mr_euler_to_mat3(e, (mr_euler_order)o, m);
@@ -777,8 +774,8 @@ static void test_compatible_euler_is_the_closest_triple(void)
             CHECK_STATUS(mr_euler_compatible(e, (mr_euler_order)o, compat, r2), MR_OK);
             CHECK(fabs(r2[0] - r[0]) + fabs(r2[1] - r[1]) + fabs(r2[2] - r[2]) < 1e-9);
             /* compat a small perturbation of angles outside the principal range: get them back */
-            double big[3] = {e[0] + 2 * M_PI * (n % 3 - 1), e[1] + 2 * M_PI * ((n / 3) % 3 - 1),
-                             e[2] + 4 * M_PI};
+            double big[3] = {e[0] + 2 * MR_PI * (n % 3 - 1), e[1] + 2 * MR_PI * ((n / 3) % 3 - 1),
+                             e[2] + 4 * MR_PI};
             double near[3] = {big[0] + 1e-3, big[1] - 1e-3, big[2] + 2e-3}, r3[3];
             mr_euler_to_mat3(big, (mr_euler_order)o, m);
             mr_mat3_to_euler(m, (mr_euler_order)o, near, r3, NULL);
@@ -787,26 +784,26 @@ static void test_compatible_euler_is_the_closest_triple(void)
         }
     }
     /* the seed's problem: [pi, 0, 0] and [0, pi, pi] are one matrix ('XYZ'); compat picks */
-    double a[3] = {M_PI, 0, 0}, b[3] = {0, M_PI, M_PI}, ma[9], mb[9], r[3];
+    double a[3] = {MR_PI, 0, 0}, b[3] = {0, MR_PI, MR_PI}, ma[9], mb[9], r[3];
     mr_euler_to_mat3(a, MR_EULER_XYZ, ma);
     mr_euler_to_mat3(b, MR_EULER_XYZ, mb);
     CHECK(mat_diff(ma, mb) < 1e-15);
     double ca[3] = {3.0, 0.1, -0.1}, cb[3] = {0.1, 3.0, 3.0};
     mr_mat3_to_euler(ma, MR_EULER_XYZ, ca, r, NULL);
-    CHECK(fabs(r[0] - M_PI) + fabs(r[1]) + fabs(r[2]) < 1e-12);
+    CHECK(fabs(r[0] - MR_PI) + fabs(r[1]) + fabs(r[2]) < 1e-12);
     mr_mat3_to_euler(ma, MR_EULER_XYZ, cb, r, NULL);
-    CHECK(fabs(r[0]) + fabs(r[1] - M_PI) + fabs(r[2] - M_PI) < 1e-12);
+    CHECK(fabs(r[0]) + fabs(r[1] - MR_PI) + fabs(r[2] - MR_PI) < 1e-12);
     /* identity vs [pi, pi, pi]: same matrix, compat decides */
     double cpi[3] = {3.1, 3.1, 3.1}, id[9];
     mr_mat3_identity(id);
     mr_mat3_to_euler(id, MR_EULER_XYZ, cpi, r, NULL);
-    CHECK(fabs(r[0] - M_PI) + fabs(r[1] - M_PI) + fabs(r[2] - M_PI) < 1e-12);
+    CHECK(fabs(r[0] - MR_PI) + fabs(r[1] - MR_PI) + fabs(r[2] - MR_PI) < 1e-12);
     /* in gimbal lock with compat: the determined combination split evenly from compat */
     for (int o = 0; o < MR_EULER_COUNT; o++) {
         const char *name = mr_euler_order_name((mr_euler_order)o);
         int proper = mr_euler_order_is_proper((mr_euler_order)o);
         for (int n = 0; n < 50; n++) {
-            double l[3] = {srand_(-3, 3), proper ? (n % 2 ? M_PI : 0.0) : (n % 2 ? M_PI / 2 : -M_PI / 2),
+            double l[3] = {srand_(-3, 3), proper ? (n % 2 ? MR_PI : 0.0) : (n % 2 ? MR_PI / 2 : -MR_PI / 2),
                            srand_(-3, 3)};
             double lc[3] = {l[0] + srand_(-0.5, 0.5), l[1] + srand_(-0.1, 0.1),
                             l[2] + srand_(-0.5, 0.5)};
@@ -845,7 +842,7 @@ static void test_euler_track_round_trip_has_no_flips_or_jumps(void)
         for (int i = 0; i < N; i++) {
             double t = i / (double)(N - 1);
             double l[3] = {-1.0 + 9.0 * t,                                  /* past pi and 2 pi */
-                           (proper ? 0.0 : M_PI / 2) + 1.3 * sin(7.1 * t + 0.1), /* crosses lock */
+                           (proper ? 0.0 : MR_PI / 2) + 1.3 * sin(7.1 * t + 0.1), /* crosses lock */
                            2.0 - 5.0 * t * t};
             to_storage(name, l, e + 3 * i);
         }
@@ -959,7 +956,7 @@ static void test_slerp_ends_constant_speed_and_both_forms_agree(void)
     double nq1[4] = {-q1[0], -q1[1], -q1[2], -q1[3]};
     CHECK_STATUS(mr_slerp(q0, nq1, 0.5, 0, r), MR_OK);
     mr_quat_angle(q0, r, &ang);
-    CHECK_NEAR(ang, M_PI - 0.5, 1e-14);
+    CHECK_NEAR(ang, MR_PI - 0.5, 1e-14);
     CHECK_STATUS(mr_slerp_pow(q0, nq1, 0.5, 0, r2), MR_OK);
     CHECK(check_quat_diff(r, r2) < 1e-14);
     CHECK_STATUS(mr_slerp(q0, nq1, 0.5, 1, r), MR_OK);

@@ -19,13 +19,13 @@
 #include <string.h>
 
 #include "check.h"
+#include "mr_math.h"
 #include "skeleton.h"
 #include "skeleton_blender_cases.h"
 
 /* EXPECT(cond, fmt, ...): check.h's CHECK_MSG, one pass or one failure with context. */
 #define EXPECT(cond, ...) CHECK_MSG(cond, __VA_ARGS__)
 
-#define PI 3.14159265358979323846
 
 static uint64_t rng_state = 0x5eed5eed12345678ull;
 static double urand(void) /* splitmix64 -> [-1, 1) */
@@ -106,29 +106,6 @@ static void m4_set_axis(M4 *a, int c, const double v[3])
 {
     for (int i = 0; i < 3; i++) a->m[i][c] = v[i];
 }
-static double v3_len(const double v[3]) { return sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2]); }
-static double v3_dot(const double a[3], const double b[3])
-{
-    return a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
-}
-static void v3_cross(const double a[3], const double b[3], double r[3])
-{
-    double t[3] = {a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]};
-    memcpy(r, t, sizeof t);
-}
-static double v3_normalize(double v[3])
-{
-    double l = v3_len(v);
-    if (l > 1e-35) {
-        v[0] /= l;
-        v[1] /= l;
-        v[2] /= l;
-    } else {
-        l = 0;
-        v[0] = v[1] = v[2] = 0;
-    }
-    return l;
-}
 static double m4_det3(const M4 *a)
 {
     const double(*m)[4] = a->m;
@@ -143,9 +120,9 @@ static void ref_ortho_y(M4 *R, int normalize)
     m4_axis(R, 1, v1);
     m4_axis(R, 0, v2);
     m4_axis(R, 2, v3);
-    double l1 = v3_dot(v1, v1);
+    double l1 = mr_vec3_dot(v1, v1);
     if (l1 > 0) {
-        double a = v3_dot(v2, v1) / l1, b = v3_dot(v3, v1) / l1;
+        double a = mr_vec3_dot(v2, v1) / l1, b = mr_vec3_dot(v3, v1) / l1;
         for (int i = 0; i < 3; i++) {
             v2[i] -= a * v1[i];
             v3[i] -= b * v1[i];
@@ -154,17 +131,17 @@ static void ref_ortho_y(M4 *R, int normalize)
             for (int i = 0; i < 3; i++) v1[i] /= sqrt(l1);
     }
     double n2[3] = {v2[0], v2[1], v2[2]}, n3[3] = {v3[0], v3[1], v3[2]};
-    double len2 = v3_normalize(n2), len3 = v3_normalize(n3);
-    double c = v3_dot(n2, n3);
+    double len2 = mr_vec3_normalize_min(n2, MR_NORMALIZE_TINY_SQ, n2), len3 = mr_vec3_normalize_min(n3, MR_NORMALIZE_TINY_SQ, n3);
+    double c = mr_vec3_dot(n2, n3);
     if (fabs(c) > 1e-4 && fabs(c) < 1.0 - FLT_EPSILON) {
-        double ang = acos(c), target = ang + (PI / 2 - ang) / 2;
+        double ang = acos(c), target = ang + (MR_PI / 2 - ang) / 2;
         double t[3];
         for (int i = 0; i < 3; i++) n2[i] -= n3[i] * c;
-        double l = v3_len(n2);
+        double l = mr_vec3_norm(n2);
         for (int i = 0; i < 3; i++) n2[i] = n2[i] * sin(target) / l + n3[i] * cos(target);
-        v3_cross(n2, n3, t);
-        v3_cross(t, n2, n3);
-        v3_normalize(n3);
+        mr_vec3_cross(n2, n3, t);
+        mr_vec3_cross(t, n2, n3);
+        mr_vec3_normalize_min(n3, MR_NORMALIZE_TINY_SQ, n3);
         if (!normalize) {
             double sf = sqrt(sin(ang));
             for (int i = 0; i < 3; i++) {
@@ -186,7 +163,7 @@ static void ref_sizes(const M4 *a, double s[3])
     for (int c = 0; c < 3; c++) {
         double v[3];
         m4_axis(a, c, v);
-        s[c] = v3_len(v);
+        s[c] = mr_vec3_norm(v);
     }
 }
 static void ref_sizes_fix_shear(const M4 *a, double s[3])
@@ -278,7 +255,7 @@ static void ref_fk(size_t n, const int *parents, const double *rest, const unsig
                         for (int c = 0; c < 3; c++) {
                             double v[3];
                             m4_axis(&tmat, c, v);
-                            post[c] = v3_normalize(v);
+                            post[c] = mr_vec3_normalize_min(v, MR_NORMALIZE_TINY_SQ, v);
                             m4_set_axis(&tmat, c, v);
                         }
                         break;
@@ -286,7 +263,7 @@ static void ref_fk(size_t n, const int *parents, const double *rest, const unsig
                         for (int c = 0; c < 3; c++) {
                             double v[3];
                             m4_axis(&tmat, c, v);
-                            v3_normalize(v);
+                            mr_vec3_normalize_min(v, MR_NORMALIZE_TINY_SQ, v);
                             m4_set_axis(&tmat, c, v);
                         }
                         break;
@@ -668,20 +645,6 @@ static void test_fk_no_local_location_moves_along_parent_axes(void)
     mr_skel_destroy(s);
 }
 
-static double col_norm(const double *m, int c)
-{
-    return sqrt(m[c] * m[c] + m[4 + c] * m[4 + c] + m[8 + c] * m[8 + c]);
-}
-static double col_dot(const double *m, int a, int b)
-{
-    return m[a] * m[b] + m[4 + a] * m[4 + b] + m[8 + a] * m[8 + b];
-}
-static double m4_det(const double *m)
-{
-    return m[0] * (m[5] * m[10] - m[6] * m[9]) - m[1] * (m[4] * m[10] - m[6] * m[8]) +
-           m[2] * (m[4] * m[9] - m[5] * m[8]);
-}
-
 static void test_fk_inherit_scale_modes_by_their_definition(void)
 {
     double pose[20], a[32];
@@ -696,9 +659,12 @@ static void test_fk_inherit_scale_modes_by_their_definition(void)
         pose[9] = 4;
         mr_skel_fk(s, pose, a);
         const double *c = a + 16;
-        double n0 = col_norm(c, 0), n1 = col_norm(c, 1), n2 = col_norm(c, 2);
-        double shear = fabs(col_dot(c, 0, 1)) + fabs(col_dot(c, 0, 2)) + fabs(col_dot(c, 1, 2));
-        double det = m4_det(c);
+        double r3[9], c0[3], c1[3], c2[3];
+        mr_mat4_to_mat3(c, r3);
+        mr_mat3_col_get(r3, 0, c0), mr_mat3_col_get(r3, 1, c1), mr_mat3_col_get(r3, 2, c2);
+        double n0 = mr_vec3_norm(c0), n1 = mr_vec3_norm(c1), n2 = mr_vec3_norm(c2);
+        double shear = fabs(mr_vec3_dot(c0, c1)) + fabs(mr_vec3_dot(c0, c2)) + fabs(mr_vec3_dot(c1, c2));
+        double det = mr_mat3_det(r3);
         switch (mode) {
         case MR_INHERIT_FULL: /* the child sees the parent's non-uniform scale: sheared */
             EXPECT(shear > 0.1 && fabs(det - 8) < 1e-12, "FULL: shear %g det %g", shear, det);
@@ -750,7 +716,10 @@ static void test_fk_fix_shear_keeps_blenders_small_shear_threshold(void)
         double eps = big ? 1e-3 : 5e-5;
         pose[7] = 1 + eps;
         mr_skel_fk(s, pose, a);
-        double c = col_dot(a + 16, 0, 2) / (col_norm(a + 16, 0) * col_norm(a + 16, 2));
+        double m3[9], x[3], z[3];
+        mr_mat4_to_mat3(a + 16, m3);
+        mr_mat3_col_get(m3, 0, x), mr_mat3_col_get(m3, 2, z);
+        double c = mr_vec3_dot(x, z) / (mr_vec3_norm(x) * mr_vec3_norm(z));
         if (big)
             EXPECT(fabs(c) < 1e-12, "FIX_SHEAR left a shear cos %g above the threshold", c);
         else
@@ -974,16 +943,6 @@ static void test_apply_step_stretch_compensates_children(void)
     mr_skel_destroy(s);
 }
 
-/* 3x3 inverse by cofactors (the test's own). */
-static void m3_inverse(const double m[9], double out[9])
-{
-    double c[9] = {m[4] * m[8] - m[5] * m[7], m[2] * m[7] - m[1] * m[8], m[1] * m[5] - m[2] * m[4],
-                   m[5] * m[6] - m[3] * m[8], m[0] * m[8] - m[2] * m[6], m[2] * m[3] - m[0] * m[5],
-                   m[3] * m[7] - m[4] * m[6], m[1] * m[6] - m[0] * m[7], m[0] * m[4] - m[1] * m[3]};
-    double det = m[0] * c[0] + m[1] * c[3] + m[2] * c[6];
-    for (int i = 0; i < 9; i++) out[i] = c[i] / det;
-}
-
 static void fd_jacobian(mr_skel *s, const double *pose, const double *mats0, size_t n_eff,
                         const size_t *eb, const double *el, const unsigned char *orient, double h,
                         double *J)
@@ -1015,7 +974,7 @@ static void fd_jacobian(mr_skel *s, const double *pose, const double *mats0, siz
                         dB[3 * i + j] = (mp[16 * eb[e] + 4 * i + j] - mm[16 * eb[e] + 4 * i + j]) / (2 * h);
                     }
                 double Bi[9];
-                m3_inverse(B, Bi);
+                mr_mat3_inverse_unchecked(B, Bi);
                 for (int i = 0; i < 3; i++)
                     for (int j = 0; j < 3; j++)
                         W[3 * i + j] = dB[3 * i] * Bi[j] + dB[3 * i + 1] * Bi[3 + j] + dB[3 * i + 2] * Bi[6 + j];

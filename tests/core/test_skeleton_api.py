@@ -46,7 +46,7 @@ def targets_for(sk, bone=N - 1):
 def test_module_constants_match_the_stub():
     assert _marey.POSE_STRIDE == 10
     assert _marey.TARGET_STRIDE == 10
-    assert _marey.STATS_STRIDE == 4
+    assert _marey.STATS_STRIDE == 5
     assert _marey.SOLVERS == ("pinv", "dls", "sdls", "transpose", "ccd")
     assert _marey.INHERIT_SCALE == ("FULL", "FIX_SHEAR", "ALIGNED", "AVERAGE", "NONE",
                                     "NONE_LEGACY")
@@ -158,7 +158,7 @@ def test_solve_leaves_the_input_pose_alone(sk):
 def test_solve_frames_returns_summary_and_fills_out_and_stats(sk):
     t = np.tile(targets_for(sk), (5, 1))
     out = np.zeros(5 * N * 4)
-    stats = np.zeros(5 * 4)
+    stats = np.zeros(5 * _marey.STATS_STRIDE)
     out_pose = np.zeros(5 * N * 10)
     s = sk.solve_frames([{"bone": 3}], t, sk.rest_pose(), out, out_pose=out_pose, stats=stats)
     assert set(s) == {"frames", "converged", "max_position_error", "max_orientation_error",
@@ -169,8 +169,9 @@ def test_solve_frames_returns_summary_and_fills_out_and_stats(sk):
     # (measured independently through tails(), not from the solver's own report).
     assert s["converged"] == 5
     assert np.allclose(out.reshape(5, N, 4), out_pose.reshape(5, N, 10)[:, :, 3:7])
-    st = stats.reshape(5, 4)
+    st = stats.reshape(5, _marey.STATS_STRIDE)
     assert np.all(st[:, 0] == 1.0), st
+    assert np.all(st[:, 4] > 0.0), st  # each frame's solve time (seconds)
     assert np.all(st[:, 2] <= SOLVE_TOL) and s["max_position_error"] <= SOLVE_TOL, st
     for f in range(5):
         tip = np.asarray(sk.tails(out_pose.reshape(5, N * 10)[f])).reshape(-1, 3)[3]
