@@ -124,6 +124,14 @@ static mr_status check_keys(const double *times, const double *values, size_t n,
                 *bad_index = i;
             return MR_ERR_RANGE;
         }
+        /* huge finite keys: the segment length must be finite (times +-1e308 overflow it) and
+         * not so small that a bounded difference over it does (8 bounds the quaternion track's
+         * log differences, |L+ - L-| <= 2 pi) */
+        if (i > 0 && !(isfinite(times[i] - times[i - 1]) && isfinite(8.0 / (times[i] - times[i - 1])))) {
+            if (bad_index)
+                *bad_index = i;
+            return MR_ERR_RANGE;
+        }
     }
     return MR_OK;
 }
@@ -197,6 +205,44 @@ static mr_status check_at(const double *at, size_t n_at, size_t *bad_index)
     return MR_OK;
 }
 
+/* The evaluation bounds of validated scalar keys (MR_TRACK_VALUE_MAX): every value, and every
+ * tangent times the length of each segment it serves, within it; bad_index gets the key. */
+static mr_status check_track_range(const double *t, const double *p, size_t n, mr_tangent_kind kind,
+                                   double tension, size_t *bad_index)
+{
+    for (size_t i = 0; i < n; i++) {
+        double m = tangent_at(t, p, n, i, kind, tension);
+        double before = i > 0 ? fabs(m * (t[i] - t[i - 1])) : 0.0;
+        double after = i + 1 < n ? fabs(m * (t[i + 1] - t[i])) : 0.0;
+        if (!(fabs(p[i]) <= MR_TRACK_VALUE_MAX && before <= MR_TRACK_VALUE_MAX &&
+              after <= MR_TRACK_VALUE_MAX)) {
+            if (bad_index)
+                *bad_index = i;
+            return MR_ERR_RANGE;
+        }
+    }
+    return MR_OK;
+}
+
+mr_status mr_hermite_to_bezier(double t0, double p0, double m0, double t1, double p1, double m1,
+                               double out[8])
+{
+    if (out == NULL)
+        return MR_ERR_ARG;
+    if (!isfinite(t0) || !isfinite(p0) || !isfinite(m0) || !isfinite(t1) || !isfinite(p1) ||
+        !isfinite(m1))
+        return MR_ERR_NONFINITE;
+    if (!(t1 > t0))
+        return MR_ERR_RANGE;
+    double d = t1 / 3.0 - t0 / 3.0; /* dt/3 without overflowing t1 - t0 */
+    double b[8] = {t0, p0, t0 + d, p0 + m0 * d, t1 - d, p1 - m1 * d, t1, p1};
+    for (int i = 0; i < 8; i++)
+        if (!isfinite(b[i]))
+            return MR_ERR_RANGE;
+    memcpy(out, b, sizeof b);
+    return MR_OK;
+}
+
 mr_status mr_track_eval(const double *times, const double *values, size_t n, mr_tangent_kind kind,
                         double tension, const double *at, size_t n_at, double *out,
                         size_t *bad_index)
@@ -208,6 +254,8 @@ mr_status mr_track_eval(const double *times, const double *values, size_t n, mr_
         return MR_ERR_NONFINITE;
     mr_status st = check_keys(times, values, n, 1, bad_index);
     if (st)
+        return st;
+    if ((st = check_track_range(times, values, n, kind, tension, bad_index)))
         return st;
     if ((st = check_at(at, n_at, bad_index)))
         return st;

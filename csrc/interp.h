@@ -16,7 +16,7 @@
  *   cubic            mr_cubic_constraint, mr_cubic_from_constraints, mr_cubic_eval (inline),
  *                    mr_cubic_eval_deriv (inline)
  *   Hermite          mr_hermite_basis, mr_hermite_basis_deriv, mr_hermite, mr_hermite_deriv,
- *                    mr_hermite_to_bezier (all inline)
+ *                    (inline), mr_hermite_to_bezier
  *   tangents         mr_tangent_kind, mr_tangent_kind_parse, mr_tangent_kind_name, mr_tangents
  *   tracks           mr_track_eval, mr_quat_track_eval
  *
@@ -27,6 +27,8 @@
  */
 #ifndef MAREY_INTERP_H
 #define MAREY_INTERP_H
+
+#include <float.h>
 
 #include <stddef.h>
 
@@ -40,6 +42,12 @@ extern "C" {
  * with partial pivoting meets a pivot below MR_PIVOT_EPS: the condition number is then beyond
  * ~1e12 and the coefficients would carry fewer than ~4 correct digits. */
 #define MR_PIVOT_EPS 1e-12
+
+/* Keyed scalar tracks accept values (and per-segment tangent terms m dt) up to this magnitude:
+ * a Hermite value is h0 p0 + h1 m0 dt + h2 p1 + h3 m1 dt with |h0|, |h2| <= 1 and |h1|, |h3| <=
+ * 4/27 on [0, 1], so with every term within DBL_MAX/4 the sum is below DBL_MAX (no overflow);
+ * beyond it a track is MR_ERR_RANGE rather than inf or NaN. */
+#define MR_TRACK_VALUE_MAX (DBL_MAX / 4.0)
 
 /* ---------------------------------------------------------------------------------------------
  * Cubic from four constraints
@@ -122,16 +130,11 @@ static inline double mr_hermite_deriv(double p0, double m0, double p1, double m1
  * control points (time, value) of Blender's F-curve: out = {t0, p0, t0 + dt/3, p0 + m0 dt/3,
  * t1 - dt/3, p1 - m1 dt/3, t1, p1}, dt = t1 - t0. (The Bezier's end derivatives
  * 3 (P1 - P0) / dt = m0 and 3 (P3 - P2) / dt = m1 match the Hermite's; both are cubics, so the
- * curves are the same.) */
-static inline void mr_hermite_to_bezier(double t0, double p0, double m0, double t1, double p1,
-                                        double m1, double out[8])
-{
-    double d = (t1 - t0) / 3.0;
-    out[0] = t0;     out[1] = p0;
-    out[2] = t0 + d; out[3] = p0 + m0 * d;
-    out[4] = t1 - d; out[5] = p1 - m1 * d;
-    out[6] = t1;     out[7] = p1;
-}
+ * curves are the same.) dt/3 is computed as t1/3 - t0/3, finite for any finite times.
+ * MR_ERR_NONFINITE (an input), MR_ERR_RANGE (t1 <= t0, or a handle beyond DBL_MAX: e.g.
+ * times +-1e308 with a tangent above ~2.7); out written only on MR_OK. */
+mr_status mr_hermite_to_bezier(double t0, double p0, double m0, double t1, double p1, double m1,
+                               double out[8]);
 
 /* ---------------------------------------------------------------------------------------------
  * Tangents for keyed values (per unit time), times strictly increasing
@@ -170,14 +173,19 @@ mr_status mr_tangents(const double *times, const double *values, size_t n, mr_ta
 /* The C1 piecewise Hermite curve through n >= 1 keys with tangents of `kind` (mr_tangents),
  * evaluated at n_at times. Outside [times[0], times[n-1]] the value is clamped to the end value
  * (constant extrapolation, as Blender's default F-curve extrapolation). MR_ERR_ARG, MR_ERR_NONFINITE
- * (keys, tension or `at`), MR_ERR_RANGE (times not strictly increasing). bad_index (may be NULL)
- * gets the index into `at` of a non-finite time, or the key index of a bad key. */
+ * (keys, tension or `at`), MR_ERR_RANGE (times not strictly increasing; or huge finite keys the
+ * curve cannot be evaluated on in double: adjacent times or values whose difference overflows
+ * (keys at +-1e308), a tangent that overflows, or a value beyond MR_TRACK_VALUE_MAX). Query
+ * times `at` may be any finite value (+-1e308 are clamped). bad_index (may be NULL) gets the
+ * index into `at` of a non-finite time, or the key index of a bad key. */
 mr_status mr_track_eval(const double *times, const double *values, size_t n, mr_tangent_kind kind,
                         double tension, const double *at, size_t n_at, double *out,
                         size_t *bad_index);
 
 /* A C1 quaternion spline through n >= 1 unit keys (n*4, checked) at strictly increasing times,
  * evaluated at n_at times (out n_at*4, unit quaternions), clamped outside the key range.
+ * MR_ERR_RANGE also for adjacent key times whose difference overflows (keys at +-1e308), or so
+ * close that an angular velocity overflows.
  *
  * The spline: on segment i (dt_i = t_{i+1} - t_i), squad(q_i, s_i^out, s_{i+1}^in, q_{i+1}, u)
  * with the keys first flipped into one hemisphere chain (q_{i+1} . q_i >= 0). The angular

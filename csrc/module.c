@@ -1086,7 +1086,9 @@ static PyObject *py_hermite_to_bezier(PyObject *self, PyObject *args, PyObject *
         PyErr_Format(PyExc_ValueError, "%s(): t1 must be greater than t0", func);
         return NULL;
     }
-    mr_hermite_to_bezier(x[0], x[1], x[2], x[3], x[4], x[5], b);
+    mr_status st = mr_hermite_to_bezier(x[0], x[1], x[2], x[3], x[4], x[5], b);
+    if (st)
+        return raise_status(func, st, NULL);
     return Py_BuildValue("((dd)(dd)(dd)(dd))", b[0], b[1], b[2], b[3], b[4], b[5], b[6], b[7]);
 }
 

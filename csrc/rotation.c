@@ -188,6 +188,22 @@ mr_status mr_mat3_to_quat(const double m[9], double q[4])
  * Axis-angle and the exponential map
  * ------------------------------------------------------------------------------------------- */
 
+/* Huge finite vectors (rotation.h): |v| overflows once a component's square does (~1e154), so
+ * then the angle is measured on v scaled by its largest component first: th = s |v/s| is exact
+ * to rounding up to DBL_MAX. A vector whose length itself exceeds DBL_MAX has no finite angle:
+ * 0 (the caller's MR_ERR_RANGE). Otherwise n = unit direction, *th the angle, 1. */
+static int huge_rotvec(const double v[3], double *th, double n[3])
+{
+    double s = fmax(fabs(v[0]), fmax(fabs(v[1]), fabs(v[2])));
+    double u[3] = {v[0] / s, v[1] / s, v[2] / s};
+    double l = mr_vec3_norm(u);
+    *th = s * l;
+    if (!isfinite(*th))
+        return 0;
+    n[0] = u[0] / l; n[1] = u[1] / l; n[2] = u[2] / l;
+    return 1;
+}
+
 /* n = axis/|axis| (checked finite and nonzero). */
 static mr_status unit_axis(const double axis[3], double n[3])
 {
@@ -348,6 +364,14 @@ mr_status mr_rotvec_to_mat3(const double v[3], double m[9])
         return MR_ERR_ARG;
     if (!finite3(v))
         return MR_ERR_NONFINITE;
+    if (!isfinite(mr_vec3_dot(v, v))) { /* huge: the axis-angle form on the scaled direction */
+        double th, n[3];
+        if (!huge_rotvec(v, &th, n))
+            return MR_ERR_RANGE;
+        double c = cos(th), s = sin(th);
+        rodrigues_mat3(n, c, s, 1.0 - c, m);
+        return MR_OK;
+    }
     /* exp([v]x) = I + A [v]x + B [v]x^2, A = sin(th)/th, B = (1 - cos th)/th^2; written as
      * c I + s [n]x + k n n^T with n = v/th, which is the same matrix ([v]x^2 = v v^T - th^2 I). */
     double th = mr_vec3_norm(v);
@@ -394,6 +418,15 @@ mr_status mr_rotvec_to_quat(const double v[3], double q[4])
         return MR_ERR_ARG;
     if (!finite3(v))
         return MR_ERR_NONFINITE;
+    if (!isfinite(mr_vec3_dot(v, v))) { /* huge: angle and axis apart, libm reduces the angle */
+        double th, n[3];
+        if (!huge_rotvec(v, &th, n))
+            return MR_ERR_RANGE;
+        double s = sin(0.5 * th);
+        q[0] = cos(0.5 * th);
+        q[1] = s * n[0]; q[2] = s * n[1]; q[3] = s * n[2];
+        return MR_OK;
+    }
     mr_rotvec_to_quat_unchecked(v, q);
     return MR_OK;
 }
@@ -408,15 +441,25 @@ mr_status mr_quat_exp(const double q[4], double out[4])
         return MR_ERR_ARG;
     if (!finite4(q))
         return MR_ERR_NONFINITE;
+    double e = exp(q[0]);
+    if (!isfinite(e))
+        return MR_ERR_RANGE;
+    const double *v = q + 1;
+    if (!isfinite(mr_vec3_dot(v, v))) { /* huge vector part: e^w [cos th, sin th n] */
+        double th, n[3];
+        if (!huge_rotvec(v, &th, n))
+            return MR_ERR_RANGE;
+        double s = e * sin(th);
+        out[0] = e * cos(th);
+        out[1] = s * n[0]; out[2] = s * n[1]; out[3] = s * n[2];
+        return MR_OK;
+    }
     double th = sqrt(q[1] * q[1] + q[2] * q[2] + q[3] * q[3]);
     double f; /* sin(th)/th */
     if (th < MR_SMALL_ANGLE)
         f = 1.0 - th * th / 6.0;
     else
         f = sin(th) / th;
-    double e = exp(q[0]);
-    if (!isfinite(e) || !isfinite(th))
-        return MR_ERR_RANGE;
     double c = cos(th);
     out[0] = e * c;
     out[1] = e * f * q[1]; out[2] = e * f * q[2]; out[3] = e * f * q[3];
@@ -477,6 +520,18 @@ mr_status mr_quat_pow(const double q[4], double t, double out[4])
     double l[4];
     quat_log_unchecked(q, l);
     double v[3] = {t * l[1], t * l[2], t * l[3]};
+    /* |t| phi beyond DBL_MAX (|t| > ~5.7e307 for a half turn) has no finite angle */
+    if (!isfinite(v[0]) || !isfinite(v[1]) || !isfinite(v[2]))
+        return MR_ERR_RANGE;
+    if (!isfinite(mr_vec3_dot(v, v))) { /* huge finite angle: as mr_quat_exp */
+        double th, n[3];
+        if (!huge_rotvec(v, &th, n))
+            return MR_ERR_RANGE;
+        double s = sin(th);
+        out[0] = cos(th);
+        out[1] = s * n[0]; out[2] = s * n[1]; out[3] = s * n[2];
+        return MR_OK;
+    }
     quat_exp_pure(v, out);
     return MR_OK;
 }

@@ -87,6 +87,13 @@ mr_status mr_mat3_to_quat(const double m[9], double q[4]);
  * Axis-angle and the exponential map. An axis need not be unit (it is normalized; a zero axis
  * is MR_ERR_ZERO). A rotation vector ("rotvec") is theta*n (any length; the zero vector is the
  * identity).
+ * Huge finite inputs: an angle is never reduced by hand; libm's sin and cos reduce any finite
+ * angle exactly. A rotation vector whose squared length overflows (components beyond ~1e154)
+ * is scaled by its largest component first, so (1e160, 1e160, 0) is the finite rotation of angle
+ * sqrt(2) 1e160 (mod 2 pi, as libm computes it) about (1, 1, 0)/sqrt(2); only a vector whose
+ * length itself exceeds DBL_MAX (no finite angle) is MR_ERR_RANGE. The same for mr_quat_exp's
+ * vector part and for mr_quat_pow's angle t phi (MR_ERR_RANGE once |t| phi exceeds DBL_MAX, e.g.
+ * t = -1e308 with a half rotation angle phi above ~1.8).
  * ------------------------------------------------------------------------------------------- */
 
 /* Rodrigues: out = cos(a) v + sin(a) n x v + (1 - cos(a)) (n.v) n, n = axis/|axis|. */
@@ -109,14 +116,16 @@ mr_status mr_quat_to_axis_angle(const double q[4], double axis[3], double *angle
 mr_status mr_mat3_to_axis_angle(const double m[9], double axis[3], double *angle);
 
 /* m = exp([v]x): Rodrigues with theta = |v|, sin(theta)/theta and (1-cos theta)/theta^2 by
- * Taylor series below MR_SMALL_ANGLE. Only MR_ERR_NONFINITE / MR_ERR_ARG. */
+ * Taylor series below MR_SMALL_ANGLE. MR_ERR_NONFINITE / MR_ERR_ARG, MR_ERR_RANGE only for
+ * |v| > DBL_MAX (see above). */
 mr_status mr_rotvec_to_mat3(const double v[3], double m[9]);
 
 /* The log of a rotation matrix (checked): v = theta n with theta in [0, pi]; at theta = pi the
  * sign convention of mr_mat3_to_axis_angle. */
 mr_status mr_mat3_to_rotvec(const double m[9], double v[3]);
 
-/* q = [cos(|v|/2), sin(|v|/2) v/|v|] (Taylor series near 0). */
+/* q = [cos(|v|/2), sin(|v|/2) v/|v|] (Taylor series near 0); huge v as above (MR_ERR_RANGE
+ * only for |v| > DBL_MAX). */
 mr_status mr_rotvec_to_quat(const double v[3], double q[4]);
 
 /* Unit q (checked) -> theta n with theta in [0, pi] (the shorter of q and -q). */
@@ -127,7 +136,7 @@ mr_status mr_quat_to_rotvec(const double q[4], double v[3]);
  * ------------------------------------------------------------------------------------------- */
 
 /* exp([w, v]) = e^w [cos|v|, sin|v| v/|v|] for any finite q (sin|v|/|v| by Taylor series near
- * 0). MR_ERR_RANGE if e^w overflows. */
+ * 0). MR_ERR_RANGE if e^w overflows or |v| > DBL_MAX; a huge finite |v| as above. */
 mr_status mr_quat_exp(const double q[4], double out[4]);
 
 /* log of a unit q (checked) = [0, phi n] with q = [cos phi, sin phi n], phi = atan2(|v|, w) in
@@ -135,7 +144,8 @@ mr_status mr_quat_exp(const double q[4], double out[4]);
  * (phi = pi, no axis) the axis is (1, 0, 0). */
 mr_status mr_quat_log(const double q[4], double out[4]);
 
-/* q^t = exp(t log q) for a unit q (checked), any finite t. */
+/* q^t = exp(t log q) for a unit q (checked), any finite t; MR_ERR_RANGE when the angle |t| phi
+ * (phi = |log q|) exceeds DBL_MAX (huge finite angles are reduced by libm, as above). */
 mr_status mr_quat_pow(const double q[4], double t, double out[4]);
 
 /* ---------------------------------------------------------------------------------------------

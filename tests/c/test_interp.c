@@ -155,7 +155,7 @@ static void test_bezier_handles_give_the_hermite_curve(void)
         double t0 = srand_(-5, 5), t1 = t0 + srand_(0.1, 4);
         double p0 = srand_(-3, 3), m0 = srand_(-3, 3), p1 = srand_(-3, 3), m1 = srand_(-3, 3);
         double b[8];
-        mr_hermite_to_bezier(t0, p0, m0, t1, p1, m1, b);
+        CHECK_STATUS(mr_hermite_to_bezier(t0, p0, m0, t1, p1, m1, b), MR_OK);
         double bt[4] = {b[0], b[2], b[4], b[6]}, bv[4] = {b[1], b[3], b[5], b[7]};
         double dt = t1 - t0;
         for (int k = 0; k <= 8; k++) {
@@ -448,6 +448,40 @@ static void test_quat_track_bad_input_gets_a_status_and_index(void)
     CHECK(o[0] == 1.0 && o[4] == 1.0);
 }
 
+/* Huge finite keys and times (issue #7): a status or a finite value, never NaN or inf. */
+static void test_huge_finite_keys_give_range_or_finite_values(void)
+{
+    size_t bad = 99;
+    double out[3];
+    /* keys at +-1e308: the segment length overflows */
+    const double tw[2] = {-1e308, 1e308}, v01[2] = {0.0, 1.0};
+    const double at1[1] = {0.0};
+    CHECK_STATUS(mr_track_eval(tw, v01, 2, MR_TANGENT_FINITE, 0.0, at1, 1, out, &bad), MR_ERR_RANGE);
+    CHECK(bad == 1);
+    /* values at +-1e308: their difference (the tangent) overflows */
+    const double t01[2] = {0.0, 1.0}, vw[2] = {-1e308, 1e308};
+    CHECK_STATUS(mr_track_eval(t01, vw, 2, MR_TANGENT_FINITE, 0.0, at1, 1, out, &bad), MR_ERR_RANGE);
+    /* query times +-1e308 on ordinary keys: clamped to the end values */
+    const double at[3] = {-1e308, 1e308, 0.5};
+    CHECK_STATUS(mr_track_eval(t01, v01, 2, MR_TANGENT_FINITE, 0.0, at, 3, out, &bad), MR_OK);
+    CHECK(out[0] == 0.0 && out[1] == 1.0);
+    CHECK_NEAR(out[2], 0.5, 1e-15);
+    /* the quaternion track: keys at +-1e308 too */
+    const double qk[8] = {1, 0, 0, 0, 0, 1, 0, 0};
+    double qo[4];
+    CHECK_STATUS(mr_quat_track_eval(tw, qk, 2, at1, 1, qo, &bad), MR_ERR_RANGE);
+    CHECK(bad == 1);
+    /* Bezier handles of a segment from -1e308 to 1e308: finite (dt/3 = t1/3 - t0/3) ... */
+    double b[8];
+    CHECK_STATUS(mr_hermite_to_bezier(-1e308, 0.0, 0.0, 1e308, 1.0, 0.0, b), MR_OK);
+    CHECK_NEAR(b[2] / (-1e308 / 3.0), 1.0, 1e-15);
+    CHECK_NEAR(b[4] / (1e308 / 3.0), 1.0, 1e-15);
+    /* ... unless a handle itself is beyond DBL_MAX (10 * 2e308/3) */
+    CHECK_STATUS(mr_hermite_to_bezier(-1e308, 0.0, 10.0, 1e308, 1.0, 0.0, b), MR_ERR_RANGE);
+    CHECK_STATUS(mr_hermite_to_bezier(1.0, 0.0, 0.0, 1.0, 1.0, 0.0, b), MR_ERR_RANGE);
+    CHECK_STATUS(mr_hermite_to_bezier(0.0, NAN, 0.0, 1.0, 1.0, 0.0, b), MR_ERR_NONFINITE);
+}
+
 int main(void)
 {
     test_cubic_reproduces_constraints();
@@ -460,5 +494,6 @@ int main(void)
     test_quat_track_reproduces_a_geodesic();
     test_quat_track_uniform_is_shoemake_squad();
     test_quat_track_bad_input_gets_a_status_and_index();
+    test_huge_finite_keys_give_range_or_finite_values();
     return CHECK_SUMMARY();
 }

@@ -1199,6 +1199,47 @@ static void test_batches_equal_scalar_and_report_the_first_bad_index(void)
     CHECK_STATUS(mr_quat_to_euler_n(q1, MR_EULER_XYZ, NULL, 1, NULL, NULL), MR_ERR_ARG);
 }
 
+/* Huge finite inputs (issue #7): a finite rotation wherever the angle is a finite double (libm's
+ * sin/cos reduce it exactly), MR_ERR_RANGE where it is not; never NaN or inf. Oracles: hypot()
+ * for the angle of the scaled vector, cos/sin of it, the quaternion's own matrix. */
+static void test_huge_finite_inputs_give_a_finite_rotation_or_range(void)
+{
+    const double v[3] = {1e160, 1e160, 0.0};
+    double th = hypot(v[0], v[1]), q[4], m[9], mq[9];
+    CHECK_STATUS(mr_rotvec_to_quat(v, q), MR_OK);
+    CHECK_NEAR(q[0], cos(0.5 * th), 1e-15);
+    CHECK_NEAR(q[1], sin(0.5 * th) * sqrt(0.5), 1e-15);
+    CHECK(q[1] == q[2] && q[3] == 0.0);
+    CHECK_NEAR(mr_quat_norm(q), 1.0, 1e-15);
+    CHECK_STATUS(mr_rotvec_to_mat3(v, m), MR_OK);
+    mr_quat_to_mat3_unchecked(q, mq);
+    CHECK(mat_diff(m, mq) < 1e-14);
+    /* the vector part of an exp the same way: e^0 [cos th, sin th n] */
+    const double p[4] = {0.0, 1e160, 1e160, 0.0};
+    double e[4];
+    CHECK_STATUS(mr_quat_exp(p, e), MR_OK);
+    CHECK_NEAR(e[0], cos(th), 1e-15);
+    CHECK_NEAR(e[1], sin(th) * sqrt(0.5), 1e-15);
+    /* no finite angle: |v| > DBL_MAX */
+    const double big[3] = {DBL_MAX, DBL_MAX, 0.0};
+    CHECK_STATUS(mr_rotvec_to_quat(big, q), MR_ERR_RANGE);
+    CHECK_STATUS(mr_rotvec_to_mat3(big, m), MR_ERR_RANGE);
+    const double pb[4] = {0.0, DBL_MAX, DBL_MAX, 0.0};
+    CHECK_STATUS(mr_quat_exp(pb, e), MR_ERR_RANGE);
+    /* quat_pow(q, -1e308): half angle phi = 1 about x gives the finite angle -1e308 ... */
+    double q1[4] = {cos(1.0), sin(1.0), 0.0, 0.0}, r[4];
+    CHECK_STATUS(mr_quat_pow(q1, -1e308, r), MR_OK);
+    CHECK_NEAR(r[0], cos(1e308), 1e-15);
+    CHECK_NEAR(r[1], -sin(1e308), 1e-15);
+    CHECK(r[2] == 0.0 && r[3] == 0.0);
+    /* ... phi = 2.5 gives -2.5e308, beyond DBL_MAX */
+    double q2[4] = {cos(2.5), 0.0, sin(2.5), 0.0};
+    CHECK_STATUS(mr_quat_pow(q2, -1e308, r), MR_ERR_RANGE);
+    /* and a merely large exponent stays on the ordinary path: q^1e6 = rotation by 1e6 phi */
+    CHECK_STATUS(mr_quat_pow(q1, 1e6, r), MR_OK);
+    CHECK_NEAR(r[0], cos(1e6), 1e-9);
+}
+
 int main(void)
 {
     test_quat_product_inverse_and_rotate_agree_with_the_sandwich();
@@ -1206,6 +1247,7 @@ int main(void)
     test_mat3_quat_round_trip_axis_aligned_negated_and_near_180();
     test_exp_map_and_log_exact_near_0_and_pi();
     test_quat_exp_log_pow_round_trip_near_0_and_pi();
+    test_huge_finite_inputs_give_a_finite_rotation_or_range();
     test_euler_order_names_parse_and_bad_input_gets_a_status();
     test_euler_storage_is_blenders_by_axis();
     test_euler_matrix_quat_round_trips_in_all_12_orders();
