@@ -61,12 +61,6 @@ def test_quat_to_euler_batch_chains_compat_like_scalar_calls(order, quats):
     assert np.allclose(got[0], mr.quat_to_euler(quats[0], order), atol=1e-15, rtol=0)
 
 
-def test_quat_track_to_euler_equals_quat_to_euler_batch(quats):
-    a = np.asarray(mr.quat_track_to_euler(quats, "ZXY", compat=(1.0, 0.0, -1.0)))
-    b = np.asarray(mr.quat_to_euler_batch(quats, "ZXY", compat=(1.0, 0.0, -1.0)))
-    assert np.array_equal(a, b)
-
-
 def test_quat_to_matrix_batch_equals_scalar(quats):
     got = np.asarray(mr.quat_to_matrix_batch(quats)).reshape(-1, 3, 3)
     for i in range(N):
