@@ -1796,6 +1796,13 @@ static const double *pref_pose(mr_ik *ik, const mr_ik_opts *o, const double *pre
     }
 }
 
+mr_status mr_ik_check_opts(const mr_ik *ik, const mr_ik_opts *opts)
+{
+    if (!ik || !opts)
+        return MR_ERR_ARG;
+    return check_opts(ik, opts);
+}
+
 mr_status mr_ik_solve(mr_ik *ik, const double *targets, double *pose, const mr_ik_opts *opts,
                       mr_ik_result *res, double *goal_err)
 {

@@ -20,7 +20,7 @@
  *   mr_ik_goal_default, mr_ik_opts_default        parameter bundles with sane defaults
  *   mr_ik_create, mr_ik_destroy                   the workspace
  *   mr_ik_goal_count, mr_ik_active_dof_count, mr_ik_active_dofs, mr_ik_chain_root
- *   mr_ik_check_targets                           validation of one frame of targets
+ *   mr_ik_check_opts, mr_ik_check_targets         validation of options, of one frame of targets
  *   mr_ik_solve                                   one frame, pose in/out
  *   mr_ik_solve_frames                            N frames, warm-started, sign-continuous output
  *   mr_ik_null_space_term                         test hook: the secondary-task term alone
@@ -142,6 +142,11 @@ size_t mr_ik_active_dof_count(const mr_ik *ik);
 const size_t *mr_ik_active_dofs(const mr_ik *ik);   /* skeleton DOF indices, ascending */
 /* The topmost bone of goal g's chain (Blender's chain root: the bone the pole turns). */
 int mr_ik_chain_root(const mr_ik *ik, size_t g);
+
+/* Options as mr_ik_solve and mr_ik_solve_frames check them (MR_ERR_ARG for a value out of its
+ * range, or the status of a bad opts->prefer_pose), so a caller can validate once, or find which
+ * option is at fault by checking them one at a time. */
+mr_status mr_ik_check_opts(const mr_ik *ik, const mr_ik_opts *opts);
 
 /* One frame of targets (G x 10): finite (MR_ERR_NONFINITE), orientation quaternions of goals with
  * use_rotation unit within MR_UNIT_EPS (MR_ERR_NOT_UNIT). bad_goal (may be NULL) names the goal. */
