@@ -434,8 +434,7 @@ def finite(x):
     return math.isfinite(x)
 
 
-# Branch core fixes these in C (issue #7 item 7); strict: the marker must go once it has.
-@pytest.mark.xfail(strict=True, reason="NaN/inf from huge finite input: branch core's C fix")
+# They returned NaN or inf silently; the core now scales or refuses them (issue #7 item 7).
 @pytest.mark.parametrize("name,call", HUGE_FINITE, ids=[h[0] for h in HUGE_FINITE])
 def test_huge_finite_inputs_give_a_finite_result_or_a_named_value_error(name, call):
     try:
