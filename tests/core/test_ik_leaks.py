@@ -14,8 +14,8 @@ import numpy as np
 import pytest
 
 import _marey
-import test_skeleton_api as api
-import test_skeleton_oracle as O
+import skeleton_cases as cases
+import skeleton_oracle as O
 from leakcheck import OBJECT_SLACK, PY_GROWTH, RSS_GROWTH, SKELETON_OBJECT_SLACK, rss
 
 def chain_skeleton(n=6):
@@ -46,7 +46,7 @@ def exercise(sk, rounds):
 
 def run_errors(sk, rounds):
     for _ in range(rounds):
-        for _, call, exc, _ in api.ERRORS:
+        for _, call, exc, _ in cases.ERRORS:
             try:
                 call(sk)
             except exc:
@@ -71,8 +71,8 @@ def test_many_solves_and_batches_leak_nothing():
 
 
 def test_error_paths_leak_nothing_and_release_every_buffer():
-    sk = api.make_chain(names=["a", "b", "c", "d"])
-    for b in range(api.N):
+    sk = cases.make_chain(names=["a", "b", "c", "d"])
+    for b in range(cases.N):
         sk.set_joint(b, "spherical")
     run_errors(sk, 3)
     gc.collect()
@@ -136,7 +136,7 @@ def test_skeletons_are_freed():
 
 def reachable_target(sk, bone):
     """A target for `bone`'s tail that a bent pose of the chain reaches: every joint turned
-    0.2 rad about x (the same construction as test_skeleton_api.targets_for)."""
+    0.2 rad about x (the same construction as skeleton_cases.targets_for)."""
     pose = np.asarray(sk.rest_pose(), dtype=float).reshape(-1, 10)
     pose[:, 3:7] = [np.cos(0.1), np.sin(0.1), 0.0, 0.0]
     t = np.zeros(10)
@@ -195,9 +195,9 @@ def test_concurrent_calls_that_would_race_raise_runtime_error():
     # After the batch the Skeleton works again: it solves a reachable target to tolerance.
     reach = reachable_target(sk, 3)
     r = sk.ik([{"bone": 3}]).solve(reach)
-    assert r.converged and r.position_error <= api.SOLVE_TOL, r
+    assert r.converged and r.position_error <= cases.SOLVE_TOL, r
     tip = np.asarray(sk.tails(r.pose)).reshape(-1, 3)[3]
-    assert np.linalg.norm(tip - reach[:3]) <= api.SOLVE_TOL
+    assert np.linalg.norm(tip - reach[:3]) <= cases.SOLVE_TOL
 
 
 def test_iks_solve_in_parallel_threads_with_identical_results():

@@ -13,7 +13,7 @@ from hypothesis import given, settings, strategies as st
 from scipy.spatial.transform import Rotation
 
 import _marey
-import test_skeleton_oracle as O
+import skeleton_oracle as O
 
 # The solver's convergence tolerance: the C default tol of IK.solve()/IK.solve_frames() (IK.options,
 # addon/_marey.pyi (position error, scene units), passed explicitly where the tests depend on it.

@@ -1,6 +1,6 @@
 # SPDX-License-Identifier: GPL-3.0-or-later
 """Reference and memory leaks: every rotation/interpolation function, on its success path and
-on every error path of test_errors.CASES, is called ITERATIONS times; the number of objects the
+on every error path of error_cases.CASES, is called ITERATIONS times; the number of objects the
 GC tracks, the reference counts of the arguments (and of their items), and the memory
 tracemalloc sees (every
 PyMem/PyObject allocation, so a leaked float or tuple shows up) must stay flat.
@@ -19,56 +19,17 @@ import numpy as np
 import pytest
 
 import _marey as mr
+from api_calls import Q, module_calls
 from leakcheck import BYTES_SLACK, OBJECT_SLACK
-from test_errors import CASES
+from error_cases import CASES
 
 ITERATIONS = 10_000
 TRACED_ITERATIONS = 2_000  # under tracemalloc, which makes each allocation several times slower
 
-Q = (0.5, 0.5, 0.5, 0.5)
-Q1 = (math.cos(0.4), 0.0, math.sin(0.4), 0.0)
-V = (0.1, -0.2, 0.3)
-E = (0.3, 1.2, -0.7)
-M = mr.quat_to_matrix(Q)
-QB = array("d", Q * 8)
-Q1B = array("d", Q1 * 8)
-TB = array("d", [0.1 * i for i in range(8)])
-EB = array("d", E * 8)
-MB = array("d", [x for row in M for x in row] * 8)
-TIMES = array("d", [0.0, 1.0, 2.5, 3.0])
-VALUES = array("d", [0.0, 2.0, -1.0, 0.5])
-QKEYS = array("d", Q * 2 + Q1 * 2)
-AT = array("d", [-1.0, 0.5, 1.7, 2.9, 4.0])
-OUT4 = array("d", [0.0] * 32)
-
-SUCCESS = [
-    lambda: mr.quat_mul(Q, Q1), lambda: mr.quat_conjugate(Q), lambda: mr.quat_inverse(Q),
-    lambda: mr.quat_norm(Q), lambda: mr.quat_dot(Q, Q1), lambda: mr.quat_normalize(Q),
-    lambda: mr.quat_rotate(Q, V), lambda: mr.quat_to_matrix(Q), lambda: mr.matrix_to_quat(M),
-    lambda: mr.quat_exp(Q), lambda: mr.quat_log(Q), lambda: mr.quat_pow(Q, 0.3),
-    lambda: mr.quat_angle(Q, Q1), lambda: mr.axis_angle_to_quat(V, 0.5),
-    lambda: mr.quat_to_axis_angle(Q), lambda: mr.axis_angle_to_matrix(V, 0.5),
-    lambda: mr.matrix_to_axis_angle(M), lambda: mr.rotvec_to_matrix(V),
-    lambda: mr.matrix_to_rotvec(M), lambda: mr.rotvec_to_quat(V), lambda: mr.quat_to_rotvec(Q),
-    lambda: mr.rodrigues(V, 0.5, V), lambda: mr.euler_to_matrix(E, "ZXZ"),
-    lambda: mr.matrix_to_euler(M, "YXZ", compat=E), lambda: mr.euler_to_quat(E),
-    lambda: mr.quat_to_euler(Q, "XYZ", E), lambda: mr.matrix_to_euler_info(M),
-    lambda: mr.quat_to_euler_info(Q, "ZYZ"), lambda: mr.euler_compatible(E, "XYZ", V),
-    lambda: mr.lerp(V, E, 0.5), lambda: mr.nlerp(Q, Q1, 0.5), lambda: mr.slerp(Q, Q1, 0.5),
-    lambda: mr.slerp_pow(Q, Q1, 0.5), lambda: mr.squad(Q, Q1, Q, Q1, 0.5),
-    lambda: mr.squad_control(Q, Q1, Q), lambda: mr.hermite(0, 1, 2, 3, 0.5),
-    lambda: mr.hermite_derivative(0, 1, 2, 3, 0.5),
-    lambda: mr.cubic_from_constraints([(0, 0, 1), (1, 0, 2), (0, 1, 0), (1, 1, 0)]),
-    lambda: mr.tangents(TIMES, VALUES, "cardinal", 0.5),
-    lambda: mr.hermite_to_bezier(0, 1, 2, 3, 4, 5),
-    lambda: mr.slerp_batch(QB, Q1B, TB), lambda: mr.slerp_batch(QB, Q1B, TB, out=OUT4),
-    lambda: mr.euler_to_quat_batch(EB, "XZX"), lambda: mr.quat_to_euler_batch(QB, compat=E),
-    lambda: mr.quat_to_matrix_batch(QB), lambda: mr.matrix_to_quat_batch(MB),
-    lambda: mr.track_eval(TIMES, VALUES, AT), lambda: mr.quat_track_eval(TIMES, QKEYS, AT),
-    lambda: mr.quat_make_continuous(QB), lambda: mr.euler_track_to_quat(EB),
-    lambda: mr.quat_track_to_euler(QB, "ZYX", compat=E),
-    lambda: mr.EULER_ORDERS,
-]
+# One valid call of every function (api_calls), its arguments bound as defaults so that
+# _watched sees them.
+SUCCESS = [lambda f=getattr(mr, name), a=args, k=kwargs: f(*a, **k)
+           for name, (args, kwargs) in sorted(module_calls().items())]
 
 
 def _run(calls, n):
@@ -99,6 +60,10 @@ def _watched(calls):
             add(const)
         for name in call.__code__.co_names:
             add(call.__globals__.get(name))
+        for default in call.__defaults__ or ():         # SUCCESS binds (f, args, kwargs)
+            items = default.values() if isinstance(default, dict) else default
+            for value in items if isinstance(items, (tuple, type({}.values()))) else ():
+                add(value)
     return out
 
 

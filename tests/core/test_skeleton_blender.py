@@ -4,7 +4,7 @@
 One `blender -b --factory-startup` run (about a second) builds random armatures with every flag
 and inherit-scale mode, poses them (location, quaternion, non-uniform scale), and dumps
 bone.matrix_local, pose_bone.matrix and pose_bone.tail. Both the numpy model
-(test_skeleton_oracle.py) and _marey.Skeleton.fk() must reproduce them to Blender's float32
+(skeleton_oracle.py) and _marey.Skeleton.fk() must reproduce them to Blender's float32
 precision. Skipped only when no `blender` executable is found (say so in the run's summary).
 """
 import json
@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 
 import _marey
-import test_skeleton_oracle as O
+import skeleton_oracle as O
 
 BLENDER = shutil.which("blender")
 

@@ -13,7 +13,7 @@ import pytest
 from hypothesis import given, strategies as st
 
 import _marey
-import test_skeleton_oracle as O
+import skeleton_oracle as O
 
 # FK is computed in double both here and in C, along the same formula, but not with the same
 # operation order (C composes 4x4 products its own way): agreement to a few hundred ulps of the

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 import _marey
-from test_skeleton_oracle import chain
+from skeleton_oracle import chain
 
 STUB = os.path.join(os.path.dirname(_marey.__file__), "_marey.pyi")
 BANNER = "# Skeletons, FK and IK"
