@@ -17,6 +17,22 @@
 
 #include "ik_object.h"
 
+/* Both types hold only references, each listed in their members as T_OBJECT_EX: one dealloc
+ * releases them by that list. */
+static void result_dealloc(PyObject *self)
+{
+    PyTypeObject *tp = Py_TYPE(self);
+    for (PyMemberDef *m = PyType_GetSlot(tp, Py_tp_members); m != NULL && m->name; m++) {
+        if (m->type == T_OBJECT_EX) {
+            PyObject **field = (PyObject **)((char *)self + m->offset);
+            Py_CLEAR(*field);
+        }
+    }
+    freefunc tp_free = (freefunc)PyType_GetSlot(tp, Py_tp_free);
+    tp_free(self);
+    Py_DECREF(tp); /* heap types: instances own a reference to their type */
+}
+
 /* --- SolveResult ------------------------------------------------------------------------------ */
 
 typedef struct SolveResultObject {
@@ -59,16 +75,6 @@ error:
     return NULL;
 }
 
-static void SolveResult_dealloc(SolveResultObject *self)
-{
-    PyTypeObject *tp = Py_TYPE((PyObject *)self);
-    Py_XDECREF(self->pose);
-    Py_XDECREF(self->goal_errors);
-    freefunc tp_free = (freefunc)PyType_GetSlot(tp, Py_tp_free);
-    tp_free(self);
-    Py_DECREF(tp);
-}
-
 static PyObject *SolveResult_repr(SolveResultObject *self)
 {
     char buf[160];
@@ -99,7 +105,7 @@ static PyMemberDef SolveResult_members[] = {
 
 static PyType_Slot SolveResult_slots[] = {
     {Py_tp_doc, "The result of IK.solve() (read-only)."},
-    {Py_tp_dealloc, SolveResult_dealloc},
+    {Py_tp_dealloc, result_dealloc},
     {Py_tp_repr, SolveResult_repr},
     {Py_tp_members, SolveResult_members},
     {0, NULL}
@@ -161,19 +167,6 @@ error:
     return NULL;
 }
 
-static void FramesResult_dealloc(FramesResultObject *self)
-{
-    PyTypeObject *tp = Py_TYPE((PyObject *)self);
-    Py_XDECREF(self->out);
-    Py_XDECREF(self->out_pose);
-    Py_XDECREF(self->stats);
-    for (int c = 0; c < N_COLUMNS; c++)
-        Py_XDECREF(self->columns[c]);
-    freefunc tp_free = (freefunc)PyType_GetSlot(tp, Py_tp_free);
-    tp_free(self);
-    Py_DECREF(tp);
-}
-
 static PyObject *FramesResult_repr(FramesResultObject *self)
 {
     char buf[200];
@@ -217,7 +210,7 @@ static PyMemberDef FramesResult_members[] = {
 
 static PyType_Slot FramesResult_slots[] = {
     {Py_tp_doc, "The result of IK.solve_frames() (read-only)."},
-    {Py_tp_dealloc, FramesResult_dealloc},
+    {Py_tp_dealloc, result_dealloc},
     {Py_tp_repr, FramesResult_repr},
     {Py_tp_members, FramesResult_members},
     {0, NULL}

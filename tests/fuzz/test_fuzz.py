@@ -175,6 +175,8 @@ def check(name, call):
     except RuntimeError as e:
         assert name.startswith(("Skeleton", "IK.")) and any(r in str(e) for r in REFUSALS), \
             (name, str(e))
+    except OSError:
+        assert name.startswith("read_"), name   # a file reader given a name that is no file
     return None
 
 
@@ -275,22 +277,32 @@ def test_sweep_module_function(name):
           lambda a, kw: check(name, lambda: getattr(mr, name)(*a, **kw)))
 
 
-@pytest.mark.parametrize("name", sorted(skeleton_calls(skeleton())))
-def test_sweep_skeleton_method(name):
-    def call(a, kw):
-        n = CTX.sk.n_bones
-        check("Skeleton." + name, lambda: getattr(CTX.sk, name)(*a, **kw))
-        consistent(CTX.sk, n)
-    sweep(name, skeleton_calls(CTX.sk)[name], call)
+def method_target(kind, name):
+    """(object, valid call, name in messages) of a Skeleton or IK method, on the context."""
+    if kind == "Skeleton":
+        return CTX.sk, skeleton_calls(CTX.sk)[name], "Skeleton." + name
+    return CTX.ik, ik_calls(CTX.sk)[name], "IK." + name
 
 
-@pytest.mark.parametrize("name", sorted(ik_calls(skeleton())))
-def test_sweep_ik_method(name):
-    def call(a, kw):
-        n = CTX.sk.n_bones
-        check("IK." + name, lambda: getattr(CTX.ik, name)(*a, **kw))
-        consistent(CTX.sk, n)
-    sweep(name, ik_calls(CTX.sk)[name], call)
+def call_method(kind, name, args, kwargs):
+    """The method called with args, checked, and the Skeleton still consistent after."""
+    obj, _, qualified = method_target(kind, name)
+    n = CTX.sk.n_bones
+    result = check(qualified, lambda: getattr(obj, name)(*args, **kwargs))
+    consistent(CTX.sk, n)
+    if result is not None and qualified == "IK.solve":
+        assert len(result.pose) == 10 * n and len(result.goal_errors) == 1
+
+
+METHODS = [("Skeleton", n) for n in sorted(skeleton_calls(skeleton()))] + \
+          [("IK", n) for n in sorted(ik_calls(skeleton()))]
+
+
+@pytest.mark.parametrize("kind,name", METHODS)
+def test_sweep_method(kind, name):
+    fresh_context()
+    sweep(name, method_target(kind, name)[1],
+          lambda a, kw: call_method(kind, name, a, kw))
 
 
 def test_every_function_has_a_valid_call():
@@ -302,37 +314,14 @@ def test_every_function_has_a_valid_call():
 
 # --- Skeleton and IK --------------------------------------------------------------------------
 
-SKELETON_METHODS = sorted(skeleton_calls(skeleton()))
-IK_METHODS = sorted(ik_calls(skeleton()))
-
-
-@pytest.mark.parametrize("name", SKELETON_METHODS)
-def test_skeleton_method(name):
+@pytest.mark.parametrize("kind,name", METHODS)
+def test_method(kind, name):
     @FUZZ
     @given(data=st.data())
     def run(data):
         fresh_context()
-        sk = CTX.sk
-        args, kwargs = data.draw(mutated(skeleton_calls(sk)[name]))
-        n = sk.n_bones
-        check("Skeleton." + name, lambda: getattr(sk, name)(*args, **kwargs))
-        consistent(sk, n)
-
-    run()
-
-
-@pytest.mark.parametrize("name", IK_METHODS)
-def test_ik_method(name):
-    @FUZZ
-    @given(data=st.data())
-    def run(data):
-        fresh_context()
-        args, kwargs = data.draw(mutated(ik_calls(CTX.sk)[name]))
-        n = CTX.sk.n_bones
-        result = check("IK." + name, lambda: getattr(CTX.ik, name)(*args, **kwargs))
-        consistent(CTX.sk, n)
-        if result is not None and name == "solve":
-            assert len(result.pose) == 10 * n and len(result.goal_errors) == 1
+        args, kwargs = data.draw(mutated(method_target(kind, name)[1]))
+        call_method(kind, name, args, kwargs)
 
     run()
 
