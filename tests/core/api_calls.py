@@ -20,6 +20,9 @@ M = mr.quat_to_matrix(Q)
 TIMES = (0.0, 1.0, 2.5, 3.0)
 VALUES = (0.0, 2.0, -1.0, 0.5)
 CONSTRAINTS = ((0.0, 0.0, 1.0), (1.0, 0.0, 2.0), (0.0, 1.0, 0.0), (1.0, 1.0, 0.0))
+BVH = (b"HIERARCHY\nROOT hip\n{\n OFFSET 0 0 0\n CHANNELS 6 Xposition Yposition Zposition "
+       b"Zrotation Xrotation Yrotation\n End Site\n {\n  OFFSET 0 1 0\n }\n}\nMOTION\n"
+       b"Frames: 2\nFrame Time: 0.04\n0 0 0 0 0 0\n1 0 0 10 20 30\n")
 
 
 def f64(values, times=1):
@@ -31,7 +34,7 @@ def module_calls():
     qb, q1b, tb = f64(Q, 8), f64(Q1, 8), f64([0.1 * i for i in range(8)])
     eb, mb = f64(E, 8), f64([x for row in M for x in row], 8)
     times, values, at = f64(TIMES), f64(VALUES), f64([-1.0, 0.5, 1.7, 2.9, 4.0])
-    return {
+    calls = {
         "quat_mul": ((Q, Q1), {}), "quat_conjugate": ((Q,), {}), "quat_inverse": ((Q,), {}),
         "quat_norm": ((Q,), {}), "quat_dot": ((Q, Q1), {}), "quat_normalize": ((Q,), {}),
         "quat_rotate": ((Q, V), {}), "quat_to_matrix": ((Q,), {}), "matrix_to_quat": ((M,), {}),
@@ -60,6 +63,20 @@ def module_calls():
         "quat_make_continuous": ((qb,), {}), "euler_track_to_quat": ((eb, "ZYX"), {}),
         "quat_track_to_euler": ((qb, "ZYX"), {"compat": E}),
     }
+    # The kernels of other families, where the module has them (they are built on other
+    # branches: an entry here must not require them).
+    others = {
+        "pose_quat_normalize": ((qb,), {}),
+        "axis_angle_track_to_quat": ((f64((0.5, 0.0, 0.0, 1.0), 4),), {}),
+        "quat_track_to_axis_angle": ((qb,), {"seed": (0.5, 0.0, 0.0, 1.0)}),
+        "quat_track_to_euler_snap": ((qb, "XYZ"), {"compat": E}),
+        "slerp_refine": ((f64((0.0, 1.0, 2.0, 3.0)), f64(Q, 2) + f64(Q1, 2), "QUATERNION", 0.01,
+                          0.5, 4), {}),
+        "merge_frames": ((f64((0.0, 1.0, 1.25, 3.0)), 0.5), {}),
+        "read_bvh": ((BVH,), {}),
+    }
+    calls.update({name: call for name, call in others.items() if hasattr(mr, name)})
+    return calls
 
 
 N_BONES = 4
