@@ -440,7 +440,7 @@ static PyType_Spec IK_spec = {
     IK_slots
 };
 
-/* --- Skeleton.ik() and the deprecated one-shot solves ------------------------------------------ */
+/* --- Skeleton.ik() and the deprecated one-shot solves --------------------------------------- */
 
 PyObject *mrpy_skeleton_ik(SkeletonObject *self, PyObject *args, PyObject *kwds)
 {

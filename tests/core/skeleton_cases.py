@@ -12,7 +12,8 @@ import _marey
 from skeleton_oracle import chain, identity_pose
 
 N = 4
-SOLVE_TOL = 1e-5  # the C default tol of IK.solve()/solve_frames() (IK.options): converged means within it
+# The C default tol of IK.solve()/solve_frames() (IK.options): converged means within it.
+SOLVE_TOL = 1e-5
 
 
 def make_chain(n=N, **kw):

@@ -319,7 +319,7 @@ def test_batch_outs_partly_overlapping_an_input_are_refused(name, args, kwargs):
     raises_named(name, lambda: getattr(mr, name)(*args, out=view[1:1 + len(good)], **kwargs))
 
 
-# --- wrong error types ------------------------------------------------------------------------------
+# --- wrong error types ---------------------------------------------------------------------
 
 HUGE_INT = 10**400           # no double holds it: CPython's conversion raises OverflowError
 FLOAT_ARGS = list(each_replacement(module_calls(), lambda v: type(v) is float, HUGE_INT))
@@ -416,7 +416,7 @@ def test_skeleton_constructor_argument_errors_start_with_skeleton():
     raises_named("Skeleton", lambda: mr.Skeleton(parents, rest, lengths, conected=None))
 
 
-# --- finite but huge inputs (the core's fixes) -----------------------------------------------------
+# --- finite but huge inputs (the core's fixes) ----------------------------------------------
 
 HUGE_FINITE = [
     ("rotvec_to_quat", lambda: mr.rotvec_to_quat((1e160, 1e160, 0.0))),

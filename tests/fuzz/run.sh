@@ -10,8 +10,8 @@
 # allocator is switched to malloc (PYTHONMALLOC) so ASan sees every PyMem buffer too. A
 # sanitizer report aborts the process: pytest prints no closing line and the exit status is
 # non-zero, which run_all.sh counts as a failure. pytest captures only sys.stdout/stderr
-# (--capture=sys), so a report written to file descriptor 2 reaches the log. Leak detection is off: the interpreter never
-# frees its own state at exit (the leak tests of tests/core measure ours).
+# (--capture=sys), so a report written to file descriptor 2 reaches the log. Leak detection is
+# off: the interpreter never frees its own state at exit (tests/core's leak tests measure ours).
 set -uo pipefail
 cd "$(dirname "${BASH_SOURCE[0]}")/../.." || exit 2
 PYTHON=${PYTHON:-/usr/bin/python3}
