@@ -17,8 +17,11 @@ HERE = os.path.dirname(os.path.abspath(__file__))
 CORE_SOURCES = [
     "csrc/status.c",
     "csrc/rotation.c",
+    "csrc/rotation_batch.c",
     "csrc/interp.c",
     "csrc/skeleton.c",
+    "csrc/fk.c",
+    "csrc/jacobian.c",
     "csrc/linalg.c",
     "csrc/ik.c",
 ]

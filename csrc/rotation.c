@@ -1,10 +1,10 @@
 /* SPDX-License-Identifier: GPL-3.0-or-later */
 /*
  * rotation.c -- quaternions, rotation matrices, axis-angle, exp/log, Euler angles (12 orders),
- * slerp/squad and their batch loops. Declarations and conventions: rotation.h.
+ * slerp/squad (the batch loops: rotation_batch.c). Declarations and conventions: rotation.h; the
+ * helpers both files share: rotation_internal.h.
  */
-#include "rotation.h"
-#include "simd.h"
+#include "rotation_internal.h"
 
 #include <float.h>
 #include <math.h>
@@ -15,37 +15,7 @@
  * Small internal helpers
  * ------------------------------------------------------------------------------------------- */
 
-static inline int finite4(const double q[4])
-{
-    return isfinite(q[0]) && isfinite(q[1]) && isfinite(q[2]) && isfinite(q[3]);
-}
-
-static inline int finite3(const double v[3])
-{
-    return isfinite(v[0]) && isfinite(v[1]) && isfinite(v[2]);
-}
-
-static inline int finite9(const double m[9])
-{
-    for (int i = 0; i < 9; i++)
-        if (!isfinite(m[i]))
-            return 0;
-    return 1;
-}
-
-/* The checks without the NULL test (for batch loops, whose arrays were tested once). */
-static inline mr_status check_unit_quat(const double q[4])
-{
-    if (!finite4(q))
-        return MR_ERR_NONFINITE;
-    /* | |q|^2 - 1 | = | |q| - 1 | (|q| + 1) ~ 2 | |q| - 1 |: compare squared norms. */
-    double n2 = mr_quat_dot(q, q);
-    if (fabs(n2 - 1.0) > 2.0 * MR_UNIT_EPS)
-        return MR_ERR_NOT_UNIT;
-    return MR_OK;
-}
-
-static mr_status check_rotation(const double m[9])
+mr_status mr_rot_check_rotation(const double m[9])
 {
     if (!finite9(m))
         return MR_ERR_NONFINITE;
@@ -170,14 +140,14 @@ mr_status mr_mat3_check_rotation(const double m[9])
 {
     if (m == NULL)
         return MR_ERR_ARG;
-    return check_rotation(m);
+    return mr_rot_check_rotation(m);
 }
 
 mr_status mr_mat3_to_quat(const double m[9], double q[4])
 {
     if (m == NULL || q == NULL)
         return MR_ERR_ARG;
-    mr_status st = check_rotation(m);
+    mr_status st = mr_rot_check_rotation(m);
     if (st)
         return st;
     mr_mat3_to_quat_unchecked(m, q);
@@ -345,7 +315,7 @@ mr_status mr_mat3_to_axis_angle(const double m[9], double axis[3], double *angle
 {
     if (m == NULL || axis == NULL || angle == NULL)
         return MR_ERR_ARG;
-    mr_status st = check_rotation(m);
+    mr_status st = mr_rot_check_rotation(m);
     if (st)
         return st;
     /* Through Shepperd's quaternion: near pi its largest component is x, y or z, computed from
@@ -405,7 +375,7 @@ mr_status mr_mat3_to_rotvec(const double m[9], double v[3])
 {
     if (m == NULL || v == NULL)
         return MR_ERR_ARG;
-    mr_status st = check_rotation(m);
+    mr_status st = mr_rot_check_rotation(m);
     if (st)
         return st;
     mat3_to_rotvec_unchecked(m, v);
@@ -548,17 +518,9 @@ mr_status mr_quat_pow(const double q[4], double t, double out[4])
  * A quaternion maps likewise: q = (w', det(P) P v').
  * ------------------------------------------------------------------------------------------- */
 
-typedef struct euler_info {
-    char name[4];
-    int p[3];     /* canonical axis r is the actual axis p[r] */
-    int slot[3];  /* Blender's storage (marey.h): the angle of letter r is e[slot[r]] */
-    double sign;  /* +1 for an even permutation, -1 for odd */
-    int proper;
-} euler_info;
-
 /* Tait-Bryan orders store by axis, so letter r (axis p[r]) sits at slot p[r]; proper orders have
  * no axis order (an axis appears twice) and store (first, middle, last). */
-static const euler_info EULER[MR_EULER_COUNT] = {
+const euler_info mr_euler_info[MR_EULER_COUNT] = {
     {"XYZ", {0, 1, 2}, {0, 1, 2}, 1.0, 0},  {"XZY", {0, 2, 1}, {0, 2, 1}, -1.0, 0},
     {"YXZ", {1, 0, 2}, {1, 0, 2}, -1.0, 0}, {"YZX", {1, 2, 0}, {1, 2, 0}, 1.0, 0},
     {"ZXY", {2, 0, 1}, {2, 0, 1}, 1.0, 0},  {"ZYX", {2, 1, 0}, {2, 1, 0}, -1.0, 0},
@@ -567,31 +529,12 @@ static const euler_info EULER[MR_EULER_COUNT] = {
     {"ZXZ", {2, 0, 1}, {0, 1, 2}, 1.0, 1},  {"ZYZ", {2, 1, 0}, {0, 1, 2}, -1.0, 1},
 };
 
-/* Stored angles -> the letter-order triple (a, b, c) the canonical formulas use. */
-static inline void euler_letters(const euler_info *I, const double e[3], double out[3])
-{
-    double a = e[I->slot[0]], b = e[I->slot[1]], c = e[I->slot[2]];
-    out[0] = a; out[1] = b; out[2] = c;
-}
-
-/* A letter-order triple -> Blender's storage (the inverse of euler_letters). */
-static inline void euler_store(const euler_info *I, const double l[3], double e[3])
-{
-    double a = l[0], b = l[1], c = l[2];
-    e[I->slot[0]] = a; e[I->slot[1]] = b; e[I->slot[2]] = c;
-}
-
-static inline int order_ok(mr_euler_order order)
-{
-    return (int)order >= 0 && order < MR_EULER_COUNT;
-}
-
 mr_status mr_euler_order_parse(const char *name, mr_euler_order *order)
 {
     if (name == NULL || order == NULL)
         return MR_ERR_ARG;
     for (int o = 0; o < MR_EULER_COUNT; o++) {
-        if (strcmp(name, EULER[o].name) == 0) {
+        if (strcmp(name, mr_euler_info[o].name) == 0) {
             *order = (mr_euler_order)o;
             return MR_OK;
         }
@@ -601,7 +544,7 @@ mr_status mr_euler_order_parse(const char *name, mr_euler_order *order)
 
 const char *mr_euler_order_name(mr_euler_order order)
 {
-    return order_ok(order) ? EULER[order].name : NULL;
+    return order_ok(order) ? mr_euler_info[order].name : NULL;
 }
 
 /* Canonical matrix for canonical angles (a, b, c); derivation: the products written out
@@ -625,7 +568,7 @@ static void canonical_mat3(const double ang[3], int proper, double m[9])
 
 static void euler_to_mat3_unchecked(const double e[3], mr_euler_order order, double m[9])
 {
-    const euler_info *I = &EULER[order];
+    const euler_info *I = &mr_euler_info[order];
     double ang[3];
     euler_letters(I, e, ang);
     ang[0] *= I->sign; ang[1] *= I->sign; ang[2] *= I->sign;
@@ -644,47 +587,6 @@ mr_status mr_euler_to_mat3(const double e[3], mr_euler_order order, double m[9])
         return MR_ERR_NONFINITE;
     euler_to_mat3_unchecked(e, order, m);
     return MR_OK;
-}
-
-/* q = q_c q_b q_a from half angles. Canonical products (derivation: q_y(b) q_x(a) =
- * (cb ca, cb sa, sb ca, -sb sa) with half-angle sines/cosines, then q_z(c) or q_x(c) on the
- * left):
- *   XYZ: w = cc cb ca + sc sb sa, x = cc cb sa - sc sb ca, y = cc sb ca + sc cb sa,
- *        z = sc cb ca - cc sb sa
- *   XYX: w = cb cos((a+c)/2), x = cb sin((a+c)/2), y = sb cos((c-a)/2), z = sb sin((c-a)/2),
- *        the sum/difference cosines and sines expanded from those of a/2 and c/2 */
-static inline void euler_to_quat_unchecked(const double e[3], mr_euler_order order, double q[4])
-{
-    const euler_info *I = &EULER[order];
-    double s = I->sign;
-    double v[3], w, l[3];
-    euler_letters(I, e, l);
-    if (!I->proper) {
-        double sa, ca, sb, cb, sc, cc;
-        fast_sincos(0.5 * s * l[0], &sa, &ca);
-        fast_sincos(0.5 * s * l[1], &sb, &cb);
-        fast_sincos(0.5 * s * l[2], &sc, &cc);
-        double cccb = cc * cb, scsb = sc * sb, ccsb = cc * sb, sccb = sc * cb;
-        w = cccb * ca + scsb * sa;
-        v[0] = cccb * sa - scsb * ca;
-        v[1] = ccsb * ca + sccb * sa;
-        v[2] = sccb * ca - ccsb * sa;
-    } else {
-        /* the sum and difference angles by addition theorems, not sincos((a +- c)/2): a + c
-         * would round for large angles */
-        double sa, ca, sb, cb, sc, cc;
-        fast_sincos(0.5 * s * l[0], &sa, &ca);
-        fast_sincos(0.5 * s * l[1], &sb, &cb);
-        fast_sincos(0.5 * s * l[2], &sc, &cc);
-        w = cb * (cc * ca - sc * sa);
-        v[0] = cb * (sc * ca + cc * sa);
-        v[1] = sb * (cc * ca + sc * sa);
-        v[2] = sb * (sc * ca - cc * sa);
-    }
-    q[0] = w;
-    q[1 + I->p[0]] = s * v[0];
-    q[1 + I->p[1]] = s * v[1];
-    q[1 + I->p[2]] = s * v[2];
 }
 
 mr_status mr_euler_to_quat(const double e[3], mr_euler_order order, double q[4])
@@ -777,10 +679,10 @@ static int canonical_solve(const double *M, int proper, double g, const double *
 }
 
 /* Euler angles of a checked rotation matrix; see mr_mat3_to_euler. */
-static int mat3_to_euler_unchecked(const double m[9], mr_euler_order order, const double compat[3],
+int mr_rot_mat3_to_euler(const double m[9], mr_euler_order order, const double compat[3],
                                    double e[3])
 {
-    const euler_info *I = &EULER[order];
+    const euler_info *I = &mr_euler_info[order];
     double s = I->sign;
     double M[9];
     for (int r = 0; r < 3; r++)
@@ -832,7 +734,7 @@ static mr_status mat3_to_euler_compat(const double m[9], mr_euler_order order,
 {
     if (compat && !finite3(compat))
         return MR_ERR_NONFINITE;
-    int lock = mat3_to_euler_unchecked(m, order, compat, e);
+    int lock = mr_rot_mat3_to_euler(m, order, compat, e);
     if (gimbal)
         *gimbal = lock;
     return MR_OK;
@@ -843,7 +745,7 @@ mr_status mr_mat3_to_euler(const double m[9], mr_euler_order order, const double
 {
     if (m == NULL || e == NULL || !order_ok(order))
         return MR_ERR_ARG;
-    mr_status st = check_rotation(m);
+    mr_status st = mr_rot_check_rotation(m);
     if (st)
         return st;
     return mat3_to_euler_compat(m, order, compat, e, gimbal);
@@ -871,7 +773,7 @@ mr_status mr_euler_compatible(const double e[3], mr_euler_order order, const dou
         return MR_ERR_NONFINITE;
     double m[9];
     euler_to_mat3_unchecked(e, order, m);
-    mat3_to_euler_unchecked(m, order, compat, out);
+    mr_rot_mat3_to_euler(m, order, compat, out);
     return MR_OK;
 }
 
@@ -893,7 +795,7 @@ mr_status mr_lerp(const double *a, const double *b, size_t n, double t, double *
     return MR_OK;
 }
 
-static mr_status check_pair(const double q0[4], const double q1[4], double t)
+mr_status mr_rot_check_pair(const double q0[4], const double q1[4], double t)
 {
     mr_status st = check_unit_quat(q0);
     if (st)
@@ -912,7 +814,7 @@ static mr_status interp_args(const double q0[4], const double q1[4], double t, i
 {
     if (q0 == NULL || q1 == NULL || out == NULL)
         return MR_ERR_ARG;
-    mr_status st = check_pair(q0, q1, t);
+    mr_status st = mr_rot_check_pair(q0, q1, t);
     if (st)
         return st;
     for (int i = 0; i < 4; i++)
@@ -923,20 +825,6 @@ static mr_status interp_args(const double q0[4], const double q1[4], double t, i
     return MR_OK;
 }
 
-/* out = normalize((1-t) q0 + t q1); MR_ERR_ZERO when it vanishes. */
-static mr_status nlerp_unchecked(const double q0[4], const double q1[4], double t, double out[4])
-{
-    double r[4];
-    for (int i = 0; i < 4; i++)
-        r[i] = (1.0 - t) * q0[i] + t * q1[i];
-    double n = mr_quat_norm(r);
-    if (!(n >= MR_NORM_TINY))
-        return MR_ERR_ZERO;
-    for (int i = 0; i < 4; i++)
-        out[i] = r[i] / n;
-    return MR_OK;
-}
-
 mr_status mr_nlerp(const double q0[4], const double q1[4], double t, int shortest, double out[4])
 {
     double b[4];
@@ -944,40 +832,6 @@ mr_status mr_nlerp(const double q0[4], const double q1[4], double t, int shortes
     if (st)
         return st;
     return nlerp_unchecked(q0, b, t, out);
-}
-
-/* The sine form on checked unit inputs, b already on q0's side if shortest was asked.
- * With sm = |b - q0| = 2 sin(W/2) and sp = |b + q0| = 2 cos(W/2) (exact at both ends, unlike
- * acos of the dot): W = 2 atan(sm/sp), sin W = sm sp / 2, cos W = (sp^2 - sm^2)/4. Then
- * w0 = sin((1-t)W)/sin W = cos(tW) - cos W sin(tW)/sin W and w1 = sin(tW)/sin W: one sincos. */
-static inline mr_status slerp_unchecked(const double q0[4], const double b[4], double t,
-                                        double out[4])
-{
-    double dm = 0.0, dp = 0.0;
-    for (int i = 0; i < 4; i++) {
-        double m = b[i] - q0[i], p = b[i] + q0[i];
-        dm += m * m;
-        dp += p * p;
-    }
-    /* tan(W/2) = sm/sp = sqrt(dm/dp) and sin W = sm sp / 2 = tan(W/2) dp / 2: one square root
-     * (dp >= 2 after the shortest flip; without it dp = 0 only for b = -q0, caught below as
-     * sin W = 0 or NaN) */
-    double ratio = sqrt(dm / dp);
-    double sW = 0.5 * ratio * dp;
-    double cW = 0.25 * (dp - dm);
-    if (!(sW >= MR_SLERP_EPS)) {
-        if (cW > 0.0)
-            return nlerp_unchecked(q0, b, t, out); /* LERP: endpoints (nearly) equal */
-        return MR_ERR_RANGE; /* opposite endpoints: no unique great circle */
-    }
-    double W = 2.0 * fast_atan_pos(ratio);
-    double st, ct;
-    fast_sincos(t * W, &st, &ct);
-    double w1 = st / sW;
-    double w0 = ct - cW * w1;
-    for (int i = 0; i < 4; i++)
-        out[i] = w0 * q0[i] + w1 * b[i];
-    return MR_OK;
 }
 
 mr_status mr_slerp(const double q0[4], const double q1[4], double t, int shortest, double out[4])
@@ -1086,369 +940,4 @@ mr_status mr_squad(const double q0[4], const double a[4], const double b[4], con
     if (!isfinite(t))
         return MR_ERR_NONFINITE;
     return squad_unchecked(q0, a, b, q1, t, out);
-}
-
-/* ---------------------------------------------------------------------------------------------
- * Batches
- * ------------------------------------------------------------------------------------------- */
-
-/* One element of mr_slerp_n on validated input: the shortest flip, the sine form, and for an
- * nlerp fallback that vanishes (|t| beyond 1/MR_SLERP_EPS) the plain lerp. out may alias. */
-static inline void slerp_one_shortest(const double *a, const double *q1, double t, double *out)
-{
-    double b[4] = {q1[0], q1[1], q1[2], q1[3]};
-    double a0[4] = {a[0], a[1], a[2], a[3]};
-    if (mr_quat_dot(a0, b) < 0.0)
-        for (int k = 0; k < 4; k++)
-            b[k] = -b[k];
-    if (slerp_unchecked(a0, b, t, out) != MR_OK)
-        for (int k = 0; k < 4; k++)
-            out[k] = (1.0 - t) * a0[k] + t * b[k];
-}
-
-static inline mr_status fail_at(mr_status st, size_t i, size_t *bad_index)
-{
-    if (bad_index)
-        *bad_index = i;
-    return st;
-}
-
-static inline mr_status ok_n(size_t n, size_t *bad_index)
-{
-    if (bad_index)
-        *bad_index = n;
-    return MR_OK;
-}
-
-/* The batch contract's validation of n quaternions before any output is written (it also keeps
- * in-place callers' data intact on failure): MR_OK, or the status of the first one that fails
- * check_unit_quat with its index in *bad_index. The vector pass accumulates the unit masks of
- * all blocks without a branch per block; on any failure the scalar scan below starts over to
- * find the first bad element and its status. It reads the input once more than a fused loop
- * would, which costs ~1 ns per element only when the input streams from memory. Always inlined,
- * so the vector pass is compiled for the target of each MR_BATCH_CLONES caller. */
-static inline MR_ALWAYS_INLINE mr_status check_unit_quats(const double *q, size_t n,
-                                                          size_t *bad_index)
-{
-    size_t i = 0;
-#ifdef MR_HAVE_V4
-    v4u all = {~0ull, ~0ull, ~0ull, ~0ull};
-    for (; i + 4 <= n; i += 4) {
-        v4d c[4];
-        v4u ok;
-        v4_load_quats(q + 4 * i, c);
-        v4_unit_mask(c, &ok);
-        all &= ok;
-    }
-    if (!V4_ALL(all))
-        i = 0;
-#endif
-    for (; i < n; i++) {
-        mr_status st = check_unit_quat(q + 4 * i);
-        if (st)
-            return fail_at(st, i, bad_index);
-    }
-    return MR_OK;
-}
-
-MR_BATCH_CLONES
-mr_status mr_slerp_n(const double *q0, const double *q1, const double *t, size_t n, double *out,
-                     size_t *bad_index)
-{
-    if (n > 0 && (q0 == NULL || q1 == NULL || t == NULL || out == NULL))
-        return MR_ERR_ARG;
-    size_t i = 0;
-#ifdef MR_HAVE_V4
-    /* Validation of all elements before any output (see check_unit_quats): the unit masks of
-     * both quaternions and t * 0 == 0 (true only for a finite t), accumulated without a branch;
-     * any failure sends the scalar scan below from the start to name the first bad element. */
-    v4u all = {~0ull, ~0ull, ~0ull, ~0ull};
-    for (; i + 4 <= n; i += 4) {
-        v4d a[4], b[4], tv;
-        v4u ma, mb;
-        v4_load_quats(q0 + 4 * i, a);
-        v4_load_quats(q1 + 4 * i, b);
-        memcpy(&tv, t + i, sizeof tv);
-        v4_unit_mask(a, &ma);
-        v4_unit_mask(b, &mb);
-        all &= ma & mb & (v4u)(tv * 0.0 == 0.0);
-    }
-    if (!V4_ALL(all))
-        i = 0;
-#endif
-    for (; i < n; i++) {
-        mr_status st = check_pair(q0 + 4 * i, q1 + 4 * i, t[i]);
-        if (st)
-            return fail_at(st, i, bad_index);
-    }
-    /* After the shortest flip W <= pi/2, so MR_ERR_RANGE cannot happen; the nlerp fallback (W
-     * below MR_SLERP_EPS) cannot vanish for |t| < 1/MR_SLERP_EPS, as |(1-t) q0 + t b| >= 1 - |t| W,
-     * and beyond that extrapolation is meaningless: such an element is left as lerp computed it
-     * (not normalized). */
-    i = 0;
-#ifdef MR_HAVE_V4
-    /* Two blocks of four per iteration, stage by stage: one block is a single chain of two
-     * divisions, a square root, atan and sincos (~150 cycles of latency, longer than the
-     * out-of-order window can hide), so each stage is done for both blocks side by side.
-     * slerp_unchecked's arithmetic, lane-wise; a pair with a lane that needs the lerp fallback
-     * is redone by the scalar code (the same results, rare). Every input of a pair is loaded
-     * before its outputs are stored, so out may be q0 or q1 (in place). */
-#define MR_PAIR _Pragma("GCC unroll 2") for (int h = 0; h < 2; h++)
-    for (; i + 8 <= n; i += 8) {
-        v4d a[2][4], b[2][4], tv[2], dm[2], dp[2], ratio[2], sW[2], cW[2], half[2], tw[2];
-        v4d st[2], ct[2];
-        v4u ok = {~0ull, ~0ull, ~0ull, ~0ull};
-        MR_PAIR {
-            v4_load_quats(q0 + 4 * (i + 4 * h), a[h]);
-            v4_load_quats(q1 + 4 * (i + 4 * h), b[h]);
-            memcpy(&tv[h], t + i + 4 * h, sizeof tv[h]);
-        }
-        MR_PAIR {
-            v4d dot = a[h][0] * b[h][0] + a[h][1] * b[h][1] + a[h][2] * b[h][2] + a[h][3] * b[h][3];
-            v4u neg = (v4u)(dot < 0.0) & V4_SIGN;
-            /* the shortest flip: b negated (its sign bits flipped) where the dot is negative */
-            b[h][0] = (v4d)((v4u)b[h][0] ^ neg);
-            b[h][1] = (v4d)((v4u)b[h][1] ^ neg);
-            b[h][2] = (v4d)((v4u)b[h][2] ^ neg);
-            b[h][3] = (v4d)((v4u)b[h][3] ^ neg);
-            v4d m0 = b[h][0] - a[h][0], m1 = b[h][1] - a[h][1];
-            v4d m2 = b[h][2] - a[h][2], m3 = b[h][3] - a[h][3];
-            v4d p0 = b[h][0] + a[h][0], p1 = b[h][1] + a[h][1];
-            v4d p2 = b[h][2] + a[h][2], p3 = b[h][3] + a[h][3];
-            /* the scalar sums start from 0.0: 0 + x*x is x*x exactly, so the same bits */
-            dm[h] = ((m0 * m0 + m1 * m1) + m2 * m2) + m3 * m3;
-            dp[h] = ((p0 * p0 + p1 * p1) + p2 * p2) + p3 * p3;
-        }
-        MR_PAIR {
-            v4d q = dm[h] / dp[h];
-            v4_sqrt(&q, &q);
-            ratio[h] = q; /* <= 1: after the flip W/2 <= pi/4 */
-            sW[h] = 0.5 * ratio[h] * dp[h];
-            cW[h] = 0.25 * (dp[h] - dm[h]);
-        }
-        MR_PAIR fast_atan_01_4(&ratio[h], &half[h]);
-        MR_PAIR {
-            tw[h] = tv[h] * (2.0 * half[h]);
-            /* lanes that need the lerp fallback, or t W beyond the polynomial sincos */
-            ok &= (v4u)(sW[h] >= MR_SLERP_EPS) & V4_TRIG_SMALL(tw[h]);
-        }
-        if (!FAST_TRIG_OK || !V4_ALL(ok)) {
-            for (int l = 0; l < 8; l++)
-                slerp_one_shortest(q0 + 4 * (i + l), q1 + 4 * (i + l), t[i + l], out + 4 * (i + l));
-            continue;
-        }
-        MR_PAIR fast_sincos4_core(&tw[h], &st[h], &ct[h]);
-        MR_PAIR {
-            v4d w1 = st[h] / sW[h];
-            v4d w0 = ct[h] - cW[h] * w1;
-            v4d o[4] = {w0 * a[h][0] + w1 * b[h][0], w0 * a[h][1] + w1 * b[h][1],
-                        w0 * a[h][2] + w1 * b[h][2], w0 * a[h][3] + w1 * b[h][3]};
-            v4_store_quats(o, out + 4 * (i + 4 * h));
-        }
-    }
-#undef MR_PAIR
-#endif
-    for (; i < n; i++)
-        slerp_one_shortest(q0 + 4 * i, q1 + 4 * i, t[i], out + 4 * i);
-    return ok_n(n, bad_index);
-}
-
-MR_BATCH_CLONES
-mr_status mr_euler_to_quat_n(const double *e, mr_euler_order order, size_t n, double *out,
-                             size_t *bad_index)
-{
-    if (!order_ok(order) || (n > 0 && (e == NULL || out == NULL)))
-        return MR_ERR_ARG;
-    size_t i = 0;
-#ifdef MR_HAVE_V4
-    /* Validation first (x * 0 == 0 only for finite x), branch-free as in mr_slerp_n. */
-    v4u all = {~0ull, ~0ull, ~0ull, ~0ull};
-    for (; i + 4 <= n; i += 4) {
-        v4d l0, l1, l2;
-        memcpy(&l0, e + 3 * i, sizeof l0);
-        memcpy(&l1, e + 3 * i + 4, sizeof l1);
-        memcpy(&l2, e + 3 * i + 8, sizeof l2);
-        all &= (v4u)(l0 * 0.0 == 0.0) & (v4u)(l1 * 0.0 == 0.0) & (v4u)(l2 * 0.0 == 0.0);
-    }
-    if (!V4_ALL(all))
-        i = 0;
-#endif
-    for (; i < n; i++)
-        if (!finite3(e + 3 * i))
-            return fail_at(MR_ERR_NONFINITE, i, bad_index);
-    i = 0;
-#ifdef MR_HAVE_V4
-    /* Blocks of four elements: the same formulas as euler_to_quat_unchecked, lane-wise. */
-    const euler_info *I = &EULER[order];
-    const double s = I->sign;
-    const int perm = 100 * I->p[0] + 10 * I->p[1] + I->p[2];
-    for (; i + 4 <= n; i += 4) {
-        v4d c[3];
-        v4_load_triples(e + 3 * i, c);
-        v4d w, v0, v1, v2;
-        v4d sa, ca, sb, cb, sc, cc;
-        /* letter order from Blender's storage, as euler_letters */
-        v4d ha = 0.5 * s * c[I->slot[0]], hb = 0.5 * s * c[I->slot[1]];
-        v4d hc = 0.5 * s * c[I->slot[2]];
-        v4u small = V4_TRIG_SMALL(ha) & V4_TRIG_SMALL(hb) & V4_TRIG_SMALL(hc);
-        if (!FAST_TRIG_OK || !V4_ALL(small)) {
-            /* an angle beyond FAST_TRIG_MAX: this block through the scalar code (libm) */
-            for (int l = 0; l < 4; l++)
-                euler_to_quat_unchecked(e + 3 * (i + l), order, out + 4 * (i + l));
-            continue;
-        }
-        fast_sincos4_core(&ha, &sa, &ca);
-        fast_sincos4_core(&hb, &sb, &cb);
-        fast_sincos4_core(&hc, &sc, &cc);
-        if (!I->proper) {
-            v4d cccb = cc * cb, scsb = sc * sb, ccsb = cc * sb, sccb = sc * cb;
-            w = cccb * ca + scsb * sa;
-            v0 = cccb * sa - scsb * ca;
-            v1 = ccsb * ca + sccb * sa;
-            v2 = sccb * ca - ccsb * sa;
-        } else {
-            w = cb * (cc * ca - sc * sa);
-            v0 = cb * (sc * ca + cc * sa);
-            v1 = sb * (cc * ca + sc * sa);
-            v2 = sb * (sc * ca - cc * sa);
-        }
-        /* q[1 + p[k]] = s v_k: a switch on the order's axis permutation (predictable, one
-         * per block) keeps Q in registers, where variable indices would send it through the
-         * stack */
-        v4d u0 = s * v0, u1 = s * v1, u2 = s * v2;
-        v4d Q[4] = {w, u0, u1, u2};
-        switch (perm) {
-        case 12: break;                                         /* (0, 1, 2) */
-        case 21: Q[1] = u0; Q[3] = u1; Q[2] = u2; break;       /* (0, 2, 1) */
-        case 102: Q[2] = u0; Q[1] = u1; Q[3] = u2; break;      /* (1, 0, 2) */
-        case 120: Q[2] = u0; Q[3] = u1; Q[1] = u2; break;      /* (1, 2, 0) */
-        case 201: Q[3] = u0; Q[1] = u1; Q[2] = u2; break;      /* (2, 0, 1) */
-        default: Q[3] = u0; Q[2] = u1; Q[1] = u2; break;       /* (2, 1, 0) */
-        }
-        v4_store_quats(Q, out + 4 * i);
-    }
-#endif
-    for (; i < n; i++) {
-        double q[4];
-        euler_to_quat_unchecked(e + 3 * i, order, q);
-        out[4 * i] = q[0]; out[4 * i + 1] = q[1]; out[4 * i + 2] = q[2]; out[4 * i + 3] = q[3];
-    }
-    return ok_n(n, bad_index);
-}
-
-mr_status mr_quat_to_euler_n(const double *q, mr_euler_order order, const double compat[3],
-                             size_t n, double *out, size_t *bad_index)
-{
-    if (!order_ok(order) || (n > 0 && (q == NULL || out == NULL)))
-        return MR_ERR_ARG;
-    if (compat && !finite3(compat))
-        return MR_ERR_NONFINITE;
-    mr_status st = check_unit_quats(q, n, bad_index);
-    if (st)
-        return st;
-    double prev[3];
-    const double *c = NULL;
-    if (compat) {
-        prev[0] = compat[0]; prev[1] = compat[1]; prev[2] = compat[2];
-        c = prev;
-    }
-    for (size_t i = 0; i < n; i++) {
-        double m[9], e[3];
-        mr_quat_to_mat3_unchecked(q + 4 * i, m);
-        mat3_to_euler_unchecked(m, order, c, e);
-        out[3 * i] = e[0]; out[3 * i + 1] = e[1]; out[3 * i + 2] = e[2];
-        prev[0] = e[0]; prev[1] = e[1]; prev[2] = e[2];
-        c = prev;
-    }
-    return ok_n(n, bad_index);
-}
-
-MR_BATCH_CLONES
-mr_status mr_quat_to_mat3_n(const double *q, size_t n, double *out, size_t *bad_index)
-{
-    if (n > 0 && (q == NULL || out == NULL))
-        return MR_ERR_ARG;
-    mr_status st = check_unit_quats(q, n, bad_index);
-    if (st)
-        return st;
-    size_t i = 0;
-#ifdef MR_HAVE_V4
-    /* mr_quat_to_mat3_unchecked, four lanes (the same arithmetic, so the same bits) */
-    for (; i + 4 <= n; i += 4) {
-        v4d c[4];
-        v4_load_quats(q + 4 * i, c);
-        v4d w = c[0], x = c[1], y = c[2], z = c[3];
-        v4d f = 2.0 / (((w * w + x * x) + y * y) + z * z);
-        v4d fx = f * x, fy = f * y, fz = f * z;
-        v4d xx = fx * x, yy = fy * y, zz = fz * z;
-        v4d xy = fx * y, xz = fx * z, yz = fy * z;
-        v4d wx = fx * w, wy = fy * w, wz = fz * w;
-        v4d m[9] = {1.0 - yy - zz, xy - wz, xz + wy,
-                    xy + wz, 1.0 - xx - zz, yz - wx,
-                    xz - wy, yz + wx, 1.0 - xx - yy};
-        v4_store_mat3s(m, out + 9 * i);
-    }
-#endif
-    for (; i < n; i++)
-        mr_quat_to_mat3_unchecked(q + 4 * i, out + 9 * i);
-    return ok_n(n, bad_index);
-}
-
-mr_status mr_mat3_to_quat_n(const double *m, size_t n, double *out, size_t *bad_index)
-{
-    if (n > 0 && (m == NULL || out == NULL))
-        return MR_ERR_ARG;
-    for (size_t i = 0; i < n; i++) {
-        mr_status st = check_rotation(m + 9 * i);
-        if (st)
-            return fail_at(st, i, bad_index);
-    }
-    for (size_t i = 0; i < n; i++) {
-        double q[4];
-        mr_mat3_to_quat_unchecked(m + 9 * i, q);
-        out[4 * i] = q[0]; out[4 * i + 1] = q[1]; out[4 * i + 2] = q[2]; out[4 * i + 3] = q[3];
-    }
-    return ok_n(n, bad_index);
-}
-
-/* The sign pass on validated input; q == out allowed. */
-static void make_continuous_unchecked(const double *q, size_t n, double *out)
-{
-    for (size_t i = 0; i < n; i++) {
-        const double *a = q + 4 * i;
-        double s = (i > 0 && mr_quat_dot(a, out + 4 * (i - 1)) < 0.0) ? -1.0 : 1.0;
-        double r0 = s * a[0], r1 = s * a[1], r2 = s * a[2], r3 = s * a[3];
-        out[4 * i] = r0; out[4 * i + 1] = r1; out[4 * i + 2] = r2; out[4 * i + 3] = r3;
-    }
-}
-
-mr_status mr_quat_make_continuous_n(const double *q, size_t n, double *out, size_t *bad_index)
-{
-    if (n > 0 && (q == NULL || out == NULL))
-        return MR_ERR_ARG;
-    for (size_t i = 0; i < n; i++) {
-        const double *a = q + 4 * i;
-        if (!finite4(a))
-            return fail_at(MR_ERR_NONFINITE, i, bad_index);
-        if (!(mr_quat_norm(a) >= MR_NORM_TINY))
-            return fail_at(MR_ERR_ZERO, i, bad_index);
-    }
-    make_continuous_unchecked(q, n, out);
-    return ok_n(n, bad_index);
-}
-
-mr_status mr_euler_track_to_quat_n(const double *e, mr_euler_order order, size_t n, double *out,
-                                   size_t *bad_index)
-{
-    mr_status st = mr_euler_to_quat_n(e, order, n, out, bad_index);
-    if (st)
-        return st;
-    make_continuous_unchecked(out, n, out);
-    return MR_OK;
-}
-
-mr_status mr_quat_track_to_euler_n(const double *q, mr_euler_order order, const double compat[3],
-                                   size_t n, double *out, size_t *bad_index)
-{
-    return mr_quat_to_euler_n(q, order, compat, n, out, bad_index);
 }

@@ -217,12 +217,7 @@ void mr_skel_apply_step(const mr_skel *s, double *pose, size_t n_cols, const siz
 size_t mr_skel_jacobian(const mr_skel *s, const double *pose, const double *mats, size_t n_eff,
                         const size_t *eff_bone, const double *eff_local,
                         const unsigned char *orient, size_t n_cols, const size_t *cols, double *J);
-/* The same Jacobian without mr_skel_jacobian's fast path for the common rigid case (skeleton.c,
- * jacobian_rigid()): for tests, which check that both give the same columns, and benchmarks. */
-size_t mr_skel_jacobian_general(const mr_skel *s, const double *pose, const double *mats,
-                                size_t n_eff, const size_t *eff_bone, const double *eff_local,
-                                const unsigned char *orient, size_t n_cols, const size_t *cols,
-                                double *J);
+/* (test hook mr_skel_jacobian_general: skeleton_internal.h) */
 
 #ifdef __cplusplus
 }

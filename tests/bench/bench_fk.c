@@ -41,6 +41,7 @@
 #include <time.h>
 
 #include "iiwa.h"
+#include "skeleton_internal.h" /* mr_skel_jacobian_general, the test hook */
 
 #define POOL 4096
 #define BATCH 100000

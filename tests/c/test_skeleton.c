@@ -21,6 +21,7 @@
 #include "check.h"
 #include "mr_math.h"
 #include "skeleton.h"
+#include "skeleton_internal.h" /* mr_skel_jacobian_general, the test hook */
 #include "skeleton_blender_cases.h"
 
 /* EXPECT(cond, fmt, ...): check.h's CHECK_MSG, one pass or one failure with context. */
