@@ -24,6 +24,10 @@ CORE_SOURCES = [
     "csrc/jacobian.c",
     "csrc/linalg.c",
     "csrc/ik.c",
+    "csrc/ik_step.c",
+    "csrc/ik_limits.c",
+    "csrc/ik_pole.c",
+    "csrc/ik_ccd.c",
 ]
 SOURCES = CORE_SOURCES + ["csrc/module.c"]
 

@@ -180,12 +180,8 @@ mr_status mr_ik_solve_frames(mr_ik *ik, size_t n_frames, const double *targets, 
                              double *stats, const mr_ik_opts *opts, mr_ik_summary *summary,
                              size_t *bad_frame);
 
-/* Test hook: the secondary-task term alone, h_null = W (J+ J - I) C with C = weight * (Theta -
- * Theta_pref) at `pose` for `targets`, exactly as a pinv/dls/sdls iteration adds it (no limits, no
- * step clamp). h_null has mr_ik_active_dof_count() entries in real DOF units (for
- * mr_skel_apply_step on mr_ik_active_dofs()). J h_null = 0 up to rounding is the property. */
-mr_status mr_ik_null_space_term(mr_ik *ik, const double *targets, const double *pose,
-                                const double *pref, double weight, double *h_null);
+/* (test hook mr_ik_null_space_term: ik_internal.h) */
+
 
 const char *mr_ik_method_name(int method);           /* NULL when out of range */
 int mr_ik_method_from_name(const char *name);        /* -1 when unknown */

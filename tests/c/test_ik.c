@@ -16,6 +16,7 @@
 #include "check.h"
 #include "ik.h"
 #include "ik_fixtures.h"
+#include "ik_internal.h" /* mr_ik_null_space_term, the test hook */
 #include "rotation.h"
 #include "skeleton.h"
 

@@ -1,0 +1,225 @@
+/* SPDX-License-Identifier: GPL-3.0-or-later */
+/*
+ * ik_limits.c -- joint values and limits of the IK solvers: twist angles, clamping a bone into its limits, DOF differences, per-column step limits (see ik.c for the method).
+ */
+#include "ik_internal.h"
+
+/* ---------------------------------------------------------------------------------------------
+ * joint values and limits
+ * ------------------------------------------------------------------------------------------- */
+
+/* twist angle about unit axis a of q (w >= 0 representative): 2 atan2(q.a, w), in (-pi, pi] */
+static double twist_angle(const double q[4], const double a[3])
+{
+    double w = q[0], p = q[1] * a[0] + q[2] * a[1] + q[3] * a[2];
+    if (w < 0.0)
+        w = -w, p = -p;
+    return 2.0 * atan2(p, w);
+}
+
+void mr_ik_axis_q(const double a[3], double ang, double q[4])
+{
+    double s = sin(0.5 * ang);
+    q[0] = cos(0.5 * ang), q[1] = a[0] * s, q[2] = a[1] * s, q[3] = a[2] * s;
+}
+
+/* Project a bone's basis (10 doubles) into its joint's limits. Returns the bit mask of the local
+ * DOF axes that were clamped (spherical: bit i = local axis i; revolute/prismatic: bit 0). */
+unsigned mr_ik_clamp_bone(const mr_joint_def *j, double *bp)
+{
+    unsigned mask = 0;
+    double *q = bp + 3;
+    if (j->kind == MR_JOINT_SPHERICAL) {
+        if (!(j->use_limit[0] || j->use_limit[1] || j->use_limit[2]))
+            return 0;
+        mr_quat_normalize_unchecked(q, q);
+        if (j->limit_model == MR_LIMIT_BOX) {
+            /* per-axis box on the components of the basis rotation vector log(q) */
+            double v[3];
+            mr_quat_to_rotvec_unchecked(q, v);
+            for (int i = 0; i < 3; i++)
+                if (j->use_limit[i]) {
+                    double c = mr_ik_clampd(v[i], j->limit_min[i], j->limit_max[i]);
+                    if (c != v[i]) {
+                        v[i] = c;
+                        mask |= 1u << i;
+                    }
+                }
+            if (mask)
+                mr_rotvec_to_quat_unchecked(v, q);
+            return mask;
+        }
+        /* Blender's model: q = swing * twist, twist about local Y; swing (sx, 0, sz) = sin(half
+         * angle) * axis, limited by sin(limit/2) per axis, an ellipse when X and Z both are. */
+        const double Y[3] = {0.0, 1.0, 0.0};
+        double tau = twist_angle(q, Y), tq[4], tc[4], sw[4];
+        mr_ik_axis_q(Y, tau, tq);
+        mr_quat_conjugate(tq, tc);
+        mr_quat_mul(q, tc, sw);
+        if (sw[0] < 0.0)
+            sw[0] = -sw[0], sw[1] = -sw[1], sw[2] = -sw[2], sw[3] = -sw[3];
+        double sx = sw[1], sz = sw[3];
+        if (j->use_limit[1]) {
+            double c = mr_ik_clampd(tau, mr_ik_clampd(j->limit_min[1], -MR_PI, MR_PI),
+                              mr_ik_clampd(j->limit_max[1], -MR_PI, MR_PI));
+            if (c != tau) {
+                tau = c;
+                mask |= 2u;
+            }
+        }
+        double xlo = sin(0.5 * mr_ik_clampd(j->limit_min[0], -MR_PI, MR_PI));
+        double xhi = sin(0.5 * mr_ik_clampd(j->limit_max[0], -MR_PI, MR_PI));
+        double zlo = sin(0.5 * mr_ik_clampd(j->limit_min[2], -MR_PI, MR_PI));
+        double zhi = sin(0.5 * mr_ik_clampd(j->limit_max[2], -MR_PI, MR_PI));
+        int swing_clamped = 0;
+        if (j->use_limit[0] && j->use_limit[2]) {
+            double xl = sx >= 0.0 ? xhi : -xlo, zl = sz >= 0.0 ? zhi : -zlo;
+            if (xl <= MR_IK_ELLIPSE_EPS || zl <= MR_IK_ELLIPSE_EPS) {
+                double cx = mr_ik_clampd(sx, xlo, xhi), cz = mr_ik_clampd(sz, zlo, zhi);
+                swing_clamped = cx != sx || cz != sz;
+                sx = cx, sz = cz;
+            } else {
+                double r2 = (sx / xl) * (sx / xl) + (sz / zl) * (sz / zl);
+                if (r2 > 1.0) {
+                    double f = 1.0 / sqrt(r2); /* radial projection onto the ellipse */
+                    sx *= f, sz *= f;
+                    swing_clamped = 1;
+                }
+            }
+        } else if (j->use_limit[0]) {
+            double cx = mr_ik_clampd(sx, xlo, xhi);
+            swing_clamped = cx != sx;
+            sx = cx;
+        } else if (j->use_limit[2]) {
+            double cz = mr_ik_clampd(sz, zlo, zhi);
+            swing_clamped = cz != sz;
+            sz = cz;
+        }
+        if (swing_clamped)
+            mask |= 5u;
+        if (mask) {
+            double s2 = sx * sx + sz * sz;
+            double s[4] = {sqrt(s2 < 1.0 ? 1.0 - s2 : 0.0), sx, 0.0, sz};
+            if (!swing_clamped)
+                memcpy(s, sw, sizeof s); /* keep the exact swing (its tiny y part included) */
+            mr_ik_axis_q(Y, tau, tq);
+            mr_quat_mul(s, tq, q);
+            mr_quat_normalize_unchecked(q, q);
+        }
+        return mask;
+    }
+    if (j->kind == MR_JOINT_REVOLUTE) {
+        if (!j->use_limit[0])
+            return 0;
+        mr_quat_normalize_unchecked(q, q);
+        double tau = twist_angle(q, j->axis);
+        double c = mr_ik_clampd(tau, j->limit_min[0], j->limit_max[0]);
+        if (c == tau)
+            return 0;
+        double tq[4], tc[4], sw[4];
+        mr_ik_axis_q(j->axis, tau, tq);
+        mr_quat_conjugate(tq, tc);
+        mr_quat_mul(q, tc, sw);
+        mr_ik_axis_q(j->axis, c, tq);
+        mr_quat_mul(sw, tq, q);
+        mr_quat_normalize_unchecked(q, q);
+        return 1;
+    }
+    if (j->kind == MR_JOINT_PRISMATIC) {
+        if (!j->use_limit[0])
+            return 0;
+        double v = mr_vec3_dot(bp, j->axis);
+        double c = mr_ik_clampd(v, j->limit_min[0], j->limit_max[0]);
+        if (c == v)
+            return 0;
+        for (int i = 0; i < 3; i++)
+            bp[i] += j->axis[i] * (c - v);
+        return 1;
+    }
+    return 0;
+}
+
+unsigned mr_ik_clamp_active(const mr_ik *ik, double *pose)
+{
+    unsigned any = 0;
+    for (size_t i = 0; i < ik->n_act_bone; i++) {
+        size_t b = ik->act_bone[i];
+        any |= mr_ik_clamp_bone(mr_skel_joint(ik->s, b), pose + b * MR_POSE_STRIDE);
+    }
+    return any;
+}
+
+/* The coordinate of active column c that moves pose a to pose b (what apply_step(delta) would
+ * need): spherical: component of rotvec(qa^-1 qb); revolute: twist of qa^-1 qb about the axis;
+ * prismatic: (loc_b - loc_a) . axis; stretch: scale_b.y / scale_a.y - 1. */
+double mr_ik_dof_diff(const mr_ik *ik, size_t c, const double *a, const double *b)
+{
+    int bone = ik->col_bone[c];
+    const double *pa = a + (size_t)bone * MR_POSE_STRIDE, *pb = b + (size_t)bone * MR_POSE_STRIDE;
+    const mr_joint_def *j = mr_skel_joint(ik->s, (size_t)bone);
+    switch (ik->col_kind[c]) {
+    case MR_JOINT_SPHERICAL: {
+        double qc[4], qd[4], v[3];
+        mr_quat_conjugate(pa + 3, qc);
+        mr_quat_mul(qc, pb + 3, qd);
+        mr_quat_to_rotvec_unchecked(qd, v);
+        return v[ik->col_axis[c]];
+    }
+    case MR_JOINT_REVOLUTE: {
+        double qc[4], qd[4];
+        mr_quat_conjugate(pa + 3, qc);
+        mr_quat_mul(qc, pb + 3, qd);
+        return twist_angle(qd, j->axis);
+    }
+    case MR_JOINT_PRISMATIC: {
+        double d[3] = {pb[0] - pa[0], pb[1] - pa[1], pb[2] - pa[2]};
+        return mr_vec3_dot(d, j->axis);
+    }
+    case MR_DOF_STRETCH:
+        return pa[8] != 0.0 ? pb[8] / pa[8] - 1.0 : 0.0;
+    default:
+        return 0.0;
+    }
+}
+
+/* Each column's per-iteration bound for max_step: max_step rad for rotations, max_step x reach
+ * for prismatic DOFs, MR_IK_MAX_STRETCH_STEP for stretch; cached in col_lim for the max_step it
+ * was made for (steps test it several times per iteration). */
+const double *mr_ik_column_limits(mr_ik *ik, double max_step)
+{
+    if (ik->col_lim_for != max_step) {
+        for (size_t c = 0; c < ik->nA; c++) {
+            double lim = max_step;
+            if (ik->col_kind[c] == MR_JOINT_PRISMATIC)
+                lim = max_step * (ik->reach > 0.0 ? ik->reach : 1.0);
+            else if (ik->col_kind[c] == MR_DOF_STRETCH)
+                lim = MR_IK_MAX_STRETCH_STEP;
+            ik->col_lim[c] = lim;
+        }
+        ik->col_lim_for = max_step;
+    }
+    return ik->col_lim;
+}
+
+/* max over columns of |hs_c| / (its per-iteration bound): the step fits when <= 1 */
+double mr_ik_step_ratio(mr_ik *ik, const double *hs, double max_step)
+{
+    const double *lim = mr_ik_column_limits(ik, max_step);
+    double f = 0.0;
+    for (size_t c = 0; c < ik->nA; c++)
+        f = fmax(f, fabs(hs[c]) / lim[c]);
+    return f;
+}
+
+/* Uniform scale factor <= 1 that keeps the real step hs within the per-iteration bounds. */
+double mr_ik_step_scale(mr_ik *ik, const double *hs, double max_step)
+{
+    const double *lim = mr_ik_column_limits(ik, max_step);
+    double f = 1.0;
+    for (size_t c = 0; c < ik->nA; c++) {
+        double a = fabs(hs[c]);
+        if (a * f > lim[c])
+            f = lim[c] / a;
+    }
+    return f;
+}
