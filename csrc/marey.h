@@ -29,12 +29,20 @@
  * returns a status; the core never prints, never aborts and never touches Python.
  *
  * This header holds only the conventions and the status codes; each part has its own header, which
- * includes this one. Table of contents (one header per source file):
+ * includes this one. Table of contents (public headers, then the sources behind them):
+ *   mr_math.h   the one math base: static inline vec3 / mat3 / quaternion helpers, MR_PI and the
+ *               named small-value epsilons (everything below uses it; nothing keeps a copy)
  *   rotation.h  quaternions, 3x3 matrices, Euler (12 orders), axis-angle, exp/log, slerp/squad
- *   interp.h    cubic from constraints, Hermite / Catmull-Rom / Bezier, keyed tracks
- *   linalg.h    small dense linear algebra: SVD, solves (no allocation in hot paths)
- *   skeleton.h  bone tree, rest transforms, joint DOFs, FK, Jacobians
- *   ik.h        solvers, limits, null space, several goals, batches of frames
+ *               (rotation.c; batches in rotation_batch.c; simd.h its private vector kernels)
+ *   interp.h    cubic from constraints, Hermite / Catmull-Rom / Bezier, keyed tracks (interp.c)
+ *   linalg.h    small dense linear algebra: SVD, solves, no allocation in hot paths (linalg.c)
+ *   skeleton.h  bone tree, rest transforms, joint DOFs (skeleton.c), FK by Blender's rules
+ *               (fk.c), Jacobians (jacobian.c)
+ *   ik.h        solvers (ik.c: create, driver, solve, solve_frames; ik_step.c: pinv / dls / sdls /
+ *               transpose; ik_limits.c; ik_pole.c; ik_ccd.c), several goals, batches of frames
+ * Private: rotation_internal.h, skeleton_internal.h, ik_internal.h hold the structs, the functions
+ * shared inside a part and the test hooks (mr_skel_jacobian_general, mr_ik_null_space_term); the C
+ * tests see them through -I, nothing else includes them.
  */
 #ifndef MAREY_H
 #define MAREY_H
