@@ -142,7 +142,6 @@ void mr_ik_axis_q(const double a[3], double ang, double q[4]);
 unsigned mr_ik_clamp_active(const mr_ik *ik, double *pose);
 unsigned mr_ik_clamp_bone(const mr_joint_def *j, double *bp);
 void mr_ik_clamp_error(const mr_ik *ik, const double *mats, int method, const double *E, double *Ec);
-const double *mr_ik_column_limits(mr_ik *ik, double max_step);
 void mr_ik_compute_reach(mr_ik *ik, const double *mats);
 int mr_ik_compute_step(mr_ik *ik, int method, const double *Jl, const double *e, double mu,
                         double gamma_max, double max_step, const double *C, double *h);
@@ -153,7 +152,6 @@ int mr_ik_kick(mr_ik *ik, const mr_ik_opts *o, int *kicks, double *kick_e2, doub
 int mr_ik_out_of_time(const mr_ik *ik, int it);
 void mr_ik_secondary_vector(const mr_ik *ik, const double *pose, const double *pref, double w,
                              double *C);
-double mr_ik_step_ratio(mr_ik *ik, const double *hs, double max_step);
 double mr_ik_step_scale(mr_ik *ik, const double *hs, double max_step);
 
 /* Test hook: the secondary-task term alone, h_null = W (J+ J - I) C with C = weight * (Theta -

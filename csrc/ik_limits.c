@@ -1,6 +1,7 @@
 /* SPDX-License-Identifier: GPL-3.0-or-later */
 /*
- * ik_limits.c -- joint values and limits of the IK solvers: twist angles, clamping a bone into its limits, DOF differences, per-column step limits (see ik.c for the method).
+ * ik_limits.c -- joint values and limits of the IK solvers: twist angles, clamping a bone into its
+ * limits, DOF differences (see ik.c for the method).
  */
 #include "ik_internal.h"
 
@@ -180,46 +181,4 @@ double mr_ik_dof_diff(const mr_ik *ik, size_t c, const double *a, const double *
     default:
         return 0.0;
     }
-}
-
-/* Each column's per-iteration bound for max_step: max_step rad for rotations, max_step x reach
- * for prismatic DOFs, MR_IK_MAX_STRETCH_STEP for stretch; cached in col_lim for the max_step it
- * was made for (steps test it several times per iteration). */
-const double *mr_ik_column_limits(mr_ik *ik, double max_step)
-{
-    if (ik->col_lim_for != max_step) {
-        for (size_t c = 0; c < ik->nA; c++) {
-            double lim = max_step;
-            if (ik->col_kind[c] == MR_JOINT_PRISMATIC)
-                lim = max_step * (ik->reach > 0.0 ? ik->reach : 1.0);
-            else if (ik->col_kind[c] == MR_DOF_STRETCH)
-                lim = MR_IK_MAX_STRETCH_STEP;
-            ik->col_lim[c] = lim;
-        }
-        ik->col_lim_for = max_step;
-    }
-    return ik->col_lim;
-}
-
-/* max over columns of |hs_c| / (its per-iteration bound): the step fits when <= 1 */
-double mr_ik_step_ratio(mr_ik *ik, const double *hs, double max_step)
-{
-    const double *lim = mr_ik_column_limits(ik, max_step);
-    double f = 0.0;
-    for (size_t c = 0; c < ik->nA; c++)
-        f = fmax(f, fabs(hs[c]) / lim[c]);
-    return f;
-}
-
-/* Uniform scale factor <= 1 that keeps the real step hs within the per-iteration bounds. */
-double mr_ik_step_scale(mr_ik *ik, const double *hs, double max_step)
-{
-    const double *lim = mr_ik_column_limits(ik, max_step);
-    double f = 1.0;
-    for (size_t c = 0; c < ik->nA; c++) {
-        double a = fabs(hs[c]);
-        if (a * f > lim[c])
-            f = lim[c] / a;
-    }
-    return f;
 }

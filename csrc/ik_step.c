@@ -1,8 +1,54 @@
 /* SPDX-License-Identifier: GPL-3.0-or-later */
 /*
- * ik_step.c -- the step of one Jacobian iteration: pinv (Cholesky fast path and SVD), dls, sdls and transpose with the trust-region clamp, the secondary (null-space) task, the error clamp and the reach (see ik.c for the rules).
+ * ik_step.c -- the step of one Jacobian iteration and its per-column limits: pinv (Cholesky fast
+ * path and SVD), dls, sdls and transpose with the trust-region clamp, the secondary (null-space)
+ * task, the error clamp and the reach (see ik.c for the rules).
  */
 #include "ik_internal.h"
+
+/* ---- per-column step limits ---- */
+
+/* Each column's per-iteration bound for max_step: max_step rad for rotations, max_step x reach
+ * for prismatic DOFs, MR_IK_MAX_STRETCH_STEP for stretch; cached in col_lim for the max_step it
+ * was made for (steps test it several times per iteration). */
+static const double *column_limits(mr_ik *ik, double max_step)
+{
+    if (ik->col_lim_for != max_step) {
+        for (size_t c = 0; c < ik->nA; c++) {
+            double lim = max_step;
+            if (ik->col_kind[c] == MR_JOINT_PRISMATIC)
+                lim = max_step * (ik->reach > 0.0 ? ik->reach : 1.0);
+            else if (ik->col_kind[c] == MR_DOF_STRETCH)
+                lim = MR_IK_MAX_STRETCH_STEP;
+            ik->col_lim[c] = lim;
+        }
+        ik->col_lim_for = max_step;
+    }
+    return ik->col_lim;
+}
+
+/* max over columns of |hs_c| / (its per-iteration bound): the step fits when <= 1 */
+static double step_ratio(mr_ik *ik, const double *hs, double max_step)
+{
+    const double *lim = column_limits(ik, max_step);
+    double f = 0.0;
+    for (size_t c = 0; c < ik->nA; c++)
+        f = fmax(f, fabs(hs[c]) / lim[c]);
+    return f;
+}
+
+/* Uniform scale factor <= 1 that keeps the real step hs within the per-iteration bounds. */
+double mr_ik_step_scale(mr_ik *ik, const double *hs, double max_step)
+{
+    const double *lim = column_limits(ik, max_step);
+    double f = 1.0;
+    for (size_t c = 0; c < ik->nA; c++) {
+        double a = fabs(hs[c]);
+        if (a * f > lim[c])
+            f = lim[c] / a;
+    }
+    return f;
+}
 
 /* ---------------------------------------------------------------------------------------------
  * steps
@@ -44,7 +90,7 @@ static void damped_from_alpha(size_t n, size_t k, const double *S, const double 
 /* the smallest per-iteration bound step_scale applies to an active column */
 static double min_step_limit(mr_ik *ik, double max_step)
 {
-    const double *lim = mr_ik_column_limits(ik, max_step);
+    const double *lim = column_limits(ik, max_step);
     double m = INFINITY;
     for (size_t c = 0; c < ik->nA; c++)
         m = fmin(m, lim[c]);
@@ -65,7 +111,7 @@ static double damped_cholesky(mr_ik *ik, const double *Jl, const double *G, doub
         return -1.0;
     mr_lin_cholesky_solve(m, Ld, e, y);
     mr_lin_matvec_t(m, nA, Jl, y, h);
-    return mr_ik_step_ratio(ik, h, max_step);
+    return step_ratio(ik, h, max_step);
 }
 
 /* The pinv step without an SVD, when J (m x nA, m <= nA) has full row rank and is far from
@@ -107,9 +153,9 @@ static int pinv_cholesky(mr_ik *ik, const double *Jl, const double *e, double ma
     }
     if (rmax > MR_IK_CHOL_RESID * emax)
         return -1;
-    double ratio = mr_ik_step_ratio(ik, h, max_step);
+    double ratio = step_ratio(ik, h, max_step);
     if (ratio > 1.0 && tr > 0.0) {
-        /* The smallest lambda whose step fits: mr_ik_step_ratio(h(lambda)) = 1, found on
+        /* The smallest lambda whose step fits: step_ratio(h(lambda)) = 1, found on
          * u = log lambda by the secant method, safeguarded by a bracket, on g(u) = log ratio
          * (g falls from log ratio_0 > 0 to below 0, with slope in [-2, 0]; |h| ~ lambda^-2 once
          * lambda exceeds the singular values that carry the step, so g is close to linear in u
