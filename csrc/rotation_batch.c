@@ -203,14 +203,24 @@ mr_status mr_euler_to_quat_n(const double *e, mr_euler_order order, size_t n, do
     const euler_info *I = &mr_euler_info[order];
     const double s = I->sign;
     const int perm = 100 * I->p[0] + 10 * I->p[1] + I->p[2];
+    const int sperm = 100 * I->slot[0] + 10 * I->slot[1] + I->slot[2];
     for (; i + 4 <= n; i += 4) {
         v4d c[3];
         v4_load_triples(e + 3 * i, c);
         v4d w, v0, v1, v2;
         v4d sa, ca, sb, cb, sc, cc;
-        /* letter order from Blender's storage, as euler_letters */
-        v4d ha = 0.5 * s * c[I->slot[0]], hb = 0.5 * s * c[I->slot[1]];
-        v4d hc = 0.5 * s * c[I->slot[2]];
+        /* letter order from Blender's storage, as euler_letters: a switch on the slots (one
+         * per block, predictable) keeps the lanes in registers, as for the store below */
+        v4d l0 = c[0], l1 = c[1], l2 = c[2];
+        switch (sperm) {
+        case 12: break;                                  /* (0, 1, 2) */
+        case 21: l1 = c[2]; l2 = c[1]; break;            /* (0, 2, 1) */
+        case 102: l0 = c[1]; l1 = c[0]; break;           /* (1, 0, 2) */
+        case 120: l0 = c[1]; l1 = c[2]; l2 = c[0]; break; /* (1, 2, 0) */
+        case 201: l0 = c[2]; l1 = c[0]; l2 = c[1]; break; /* (2, 0, 1) */
+        default: l0 = c[2]; l2 = c[0]; break;            /* (2, 1, 0) */
+        }
+        v4d ha = 0.5 * s * l0, hb = 0.5 * s * l1, hc = 0.5 * s * l2;
         v4u small = V4_TRIG_SMALL(ha) & V4_TRIG_SMALL(hb) & V4_TRIG_SMALL(hc);
         if (!FAST_TRIG_OK || !V4_ALL(small)) {
             /* an angle beyond FAST_TRIG_MAX: this block through the scalar code (libm) */
