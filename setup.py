@@ -21,8 +21,9 @@ CORE_SOURCES = [
     "csrc/skeleton.c",
     "csrc/linalg.c",
     "csrc/ik.c",
+    "csrc/track.c",
 ]
-SOURCES = CORE_SOURCES + ["csrc/module.c"]
+SOURCES = CORE_SOURCES + ["csrc/module.c", "csrc/py/track.c"]
 
 if sys.platform == "win32":
     extra_compile_args = ["/O2"]

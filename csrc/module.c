@@ -3195,6 +3195,10 @@ static int skeleton_exec(PyObject *module)
  * 4. Module definition and init
  * ========================================================================================== */
 
+/* The "track" family (csrc/py/track.c) until the py/ split assembles the families. */
+extern PyMethodDef mrpy_track_methods[];
+int mrpy_track_exec(PyObject *module);
+
 static int marey_exec(PyObject *module)
 {
     marey_state *st = get_state(module);
@@ -3212,6 +3216,8 @@ static int marey_exec(PyObject *module)
     if (PyModule_AddStringConstant(module, "__version__", "0.1.0") < 0)
         return -1;
     if (skeleton_exec(module) < 0)
+        return -1;
+    if (PyModule_AddFunctions(module, mrpy_track_methods) < 0 || mrpy_track_exec(module) < 0)
         return -1;
     return 0;
 }
