@@ -2,7 +2,8 @@
 """marey: exact, stable and fast kinematic animation for Blender (IK solve, bake, compare, rebake).
 
 This file only registers. The work lives in rig.py / goals.py (bpy -> arrays), _marey (the C
-core), curves.py (arrays -> F-curves) and operators.py (thin operators). Imports are relative so
+core), fcurves.py / bone_rotation.py / transaction.py (arrays -> F-curves, anim.py the Blender
+version layer) and operators.py (thin operators). Imports are relative so
 the add-on works under any folder name (as an extension it is installed as bl_ext.<repo>.marey).
 """
 

@@ -32,7 +32,7 @@ import bpy
 
 __all__ = (
     "Channels", "channels", "ensure_channels", "fcurves", "action_of", "assignment",
-    "bone_selected", "select_bone", "add_script_directory",
+    "same", "bone_selected", "select_bone", "add_script_directory",
 )
 
 # Slotted actions (4.4+): AnimData.action_slot exists.
@@ -207,7 +207,7 @@ def fcurves(obj):
 # The assignment record (for the write transaction)
 # --------------------------------------------------------------------------------------------
 
-def _same(a, b):
+def same(a, b):
     """Two bpy structs (or None) are the same (bpy wrappers compare by pointer with ==)."""
     return a is None and b is None or a is not None and b is not None and a == b
 
@@ -241,13 +241,13 @@ class _Assignment:
         obj = self.obj
         ad = obj.animation_data
         action = ad.action if ad is not None else None
-        if action is not None and _same(action, self.action):
+        if action is not None and same(action, self.action):
             ch = channels(obj)
             if ch is not None:
                 attempt(ch.remove_empty_groups, self.groups)
             if _SLOTTED:
                 attempt(self._restore_slot, ad, action)
-        if ad is not None and not _same(action, self.action):
+        if ad is not None and not same(action, self.action):
             def unassign():
                 ad.action = self.action
                 if _SLOTTED and self.action is not None and self.slot_handle is not None:

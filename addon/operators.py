@@ -2,9 +2,10 @@
 """marey's IK operators: marey.solve_ik, marey.bake_ik, marey.compare_ik.
 
 Thin: they read the rig (rig.py) and the goals (goals.py), call the core (_marey) once, and write
-through curves.py. Every failure is reported (self.report ERROR, CANCELLED) with nothing changed:
+through bone_rotation.py / fcurves.py. Every failure is reported (self.report ERROR, CANCELLED)
+with nothing changed:
 all checks and all sampling happen before the first write, and a failure during the write puts
-back everything written so far (curves.Transaction).
+back everything written so far (transaction.Transaction).
 
 A setting not given explicitly to an operator comes from the scene's settings (scene.marey,
 props.py), so the panel, the redo panel and scripts agree.
@@ -258,7 +259,7 @@ class MAREY_OT_bake_ik(_RangeOp, bpy.types.Operator):
     __annotations__.update(goal_props())
 
     def _run(self, context):
-        from . import curves
+        from . import bone_rotation
         from . import goals as G
         from .rig import POSE_STRIDE
         scene = context.scene
@@ -285,14 +286,14 @@ class MAREY_OT_bake_ik(_RangeOp, bpy.types.Operator):
                 modes[i] = pb.rotation_mode if self.keep_mode and pb.rotation_mode != 'QUATERNION' else None
             # Everything the writes below may change, recorded first: a failure half way (in any
             # bone's write) puts it all back, since a CANCELLED operator leaves no undo step.
-            txn = _write_transaction(curves, rig, goal_list, moving, modes, stretched)
+            txn = _write_transaction(rig, goal_list, moving, modes, stretched)
             with txn:
                 for k, i in enumerate(moving):
                     pb = rig.pose_bone(i)
-                    curves.write_bone_rotation(rig.obj, pb.name, frames, _bone_quats(out, n, i, N),
+                    bone_rotation.write_bone_rotation(rig.obj, pb.name, frames, _bone_quats(out, n, i, N),
                                                frame_range=frame_range, mode=modes[i])
                     if i in stretched:
-                        _write_scale(curves, rig.obj, pb.name, frames, out_pose, n, i, frame_range)
+                        _write_scale(rig.obj, pb.name, frames, out_pose, n, i, frame_range)
                     progress.update(N + k + 1)
                 if self.mute_constraints:
                     _mute_goal_constraints(rig.obj, goal_list)
@@ -322,34 +323,36 @@ class MAREY_OT_bake_ik(_RangeOp, bpy.types.Operator):
         return {'FINISHED'}
 
 
-def _write_transaction(curves, rig, goal_list, moving, modes, stretched):
-    """A curves.Transaction holding what bake_ik's write may change: each moving bone's channels
+def _write_transaction(rig, goal_list, moving, modes, stretched):
+    """A transaction.Transaction holding what bake_ik's write may change: each moving bone's channels
     of the mode it is written in, its rotation mode and values, a stretched bone's scale curves,
     every constraint's mute flag and the muted-constraints record (goals.MUTED_PROP)."""
     from . import goals as G
+    from .fcurves import bone_path
+    from .transaction import Transaction
     obj = rig.obj
-    txn = curves.Transaction(obj)
+    txn = Transaction(obj)
     for i in moving:
         pb = rig.pose_bone(i)
         txn.bone_rotation(pb, modes[i] or 'QUATERNION')
         if i in stretched:
-            txn.channel(curves.bone_path(pb.name, "scale"), 3)
+            txn.channel(bone_path(pb.name, "scale"), 3)
     txn.constraints(list(obj.constraints) + [c for pb in obj.pose.bones for c in pb.constraints]
                     + [g.constraint for g in goal_list if g.constraint is not None])
     txn.id_property(obj, G.MUTED_PROP)
     return txn
 
 
-def _write_scale(curves, obj, name, frames, out_pose, n, i, frame_range):
+def _write_scale(obj, name, frames, out_pose, n, i, frame_range):
     """Scale keys of a stretched bone (Blender's IK stretch writes scale) from the full poses."""
+    from .fcurves import bone_path, channel_fcurves, replace_keys
     from .rig import POSE_STRIDE
     N = len(frames)
     values = array('d', bytes(8 * 3 * N))
     for c in range(3):
         values[c::3] = out_pose[i * POSE_STRIDE + 7 + c::n * POSE_STRIDE]
-    action = curves.ensure_action(obj)
-    fcurves = curves.channel_fcurves(action, curves.bone_path(name, "scale"), 3, group=name)
-    curves.replace_keys(fcurves, frames, values, 3, frame_range=frame_range)
+    fcurves = channel_fcurves(obj, bone_path(name, "scale"), 3, group=name)
+    replace_keys(fcurves, frames, values, 3, frame_range=frame_range)
 
 
 class MAREY_OT_compare_ik(_RangeOp, bpy.types.Operator):

@@ -18,7 +18,7 @@ Resampling:
   spherical linear interpolation between consecutive source keys.
 The rotation at every source key is kept (up to float32 storage).
 
-Channel ownership (curves.py): only the target curves' keys inside the range are replaced. A mode
+Channel ownership (fcurves.py): only the target curves' keys inside the range are replaced. A mode
 change on a partial range is refused when the source has keys outside that range, since the bone
 would then show the target curves there and the motion outside the range would change. So is a
 target curve with a live F-curve modifier: the new keys already hold the evaluated motion
@@ -31,13 +31,17 @@ from array import array
 import bpy
 
 from . import _marey
-from . import curves
+from . import anim
+from .bone_rotation import (EULER_ORDERS, _to_letters, read_bone_rotation, rotation_anchor,
+                            rotation_prop, write_bone_rotation)
+from .fcurves import FRAME_EPS, bone_path, channel_fcurves, key_frames
+from .transaction import Transaction
 
 __all__ = ("RESAMPLE_MODES", "TARGET_MODES", "DEFAULT_TOLERANCE", "MIN_SEGMENT", "SLERP_SAMPLES",
-           "RebakeError", "rebake_bones", "animated_bones", "MAREY_OT_rebake_rotation",
+           "RESULT_PROP", "RebakeError", "rebake_bones", "animated_bones", "last_results", "MAREY_OT_rebake_rotation",
            "register", "unregister")
 
-TARGET_MODES = ("QUATERNION",) + curves.EULER_ORDERS
+TARGET_MODES = ("QUATERNION",) + EULER_ORDERS
 RESAMPLE_MODES = ("KEYS", "FRAMES", "SLERP")
 
 # 0.1 degree: below what an animator sees on a limb (a 1 m bone's tip moves 1.7 mm), and about 60x
@@ -55,10 +59,9 @@ MIN_SEGMENT = 1.0 / 256.0
 SLERP_SAMPLES = 16
 
 
-# The per-bone results of the operator's last successful run (for scripts: an operator call
-# returns only {'FINISHED'}), also kept as JSON in this scene custom property (for the CLI, like
-# operators.py's marey_bake_last).
-LAST_RESULTS = []
+# The per-bone results of the operator's last successful run, as JSON in this scene custom
+# property (an operator call returns only {'FINISHED'}; scripts and the CLI read it here, like
+# operators.py's marey_bake_last). last_results(scene) decodes it.
 RESULT_PROP = "marey_rebake_last"
 
 
@@ -74,13 +77,17 @@ def _err(msg):
 # Bones and key frames
 # --------------------------------------------------------------------------------------------
 
+def last_results(scene):
+    """The per-bone results of the last successful rebake in `scene` ({'armature', 'bones'}),
+    or None."""
+    raw = scene.get(RESULT_PROP)
+    return json.loads(raw) if raw else None
+
+
 def _source_fcurves(obj, pb):
-    action = obj.animation_data.action if obj.animation_data else None
-    if action is None:
-        return []
-    prop, count = curves.rotation_prop(pb.rotation_mode)
-    return [fc for fc in curves.channel_fcurves(action, curves.bone_path(pb.name, prop), count,
-                                                create=False) if fc is not None]
+    prop, count = rotation_prop(pb.rotation_mode)
+    return [fc for fc in channel_fcurves(obj, bone_path(pb.name, prop), count, create=False)
+            if fc is not None]
 
 
 def animated_bones(obj):
@@ -91,11 +98,11 @@ def animated_bones(obj):
 
 def _frame_grid(keys, lo, hi):
     """Every whole frame in [lo, hi] plus the source keys, merged within FRAME_EPS."""
-    fr = sorted(set([float(f) for f in range(math.ceil(lo - curves.FRAME_EPS),
-                                             math.floor(hi + curves.FRAME_EPS) + 1)]) | set(keys))
+    fr = sorted(set([float(f) for f in range(math.ceil(lo - FRAME_EPS),
+                                             math.floor(hi + FRAME_EPS) + 1)]) | set(keys))
     out = []
     for f in fr:
-        if out and f - out[-1] < curves.FRAME_EPS:
+        if out and f - out[-1] < FRAME_EPS:
             continue
         out.append(f)
     return out
@@ -105,90 +112,19 @@ def _frame_grid(keys, lo, hi):
 # SLERP refinement
 # --------------------------------------------------------------------------------------------
 
-def _f32(values):
-    """Values as Blender stores them (float32), widened back."""
-    return array("d", array("f", values))
-
-
-def _segment_error(target_mode, va, vb, qa_key, qb_key, ua, ub):
-    """Max angle, over SLERP_SAMPLES interior samples, between Blender's LINEAR interpolation of
-    the stored values va -> vb and the slerp from the source keys qa_key -> qb_key at the
-    corresponding parameters (ua .. ub of the source segment)."""
-    worst = 0.0
-    for s in range(1, SLERP_SAMPLES + 1):
-        w = s / (SLERP_SAMPLES + 1)
-        comp = [a + (b - a) * w for a, b in zip(va, vb)]
-        if target_mode == "QUATERNION":
-            try:
-                q = _marey.quat_normalize(comp)  # Blender normalizes a bone's quaternion
-            except ValueError:
-                return math.pi
-        else:
-            q = _marey.euler_to_quat(curves.euler_to_letter_order(comp, target_mode), target_mode)
-        ref = _marey.slerp(qa_key, qb_key, ua + (ub - ua) * w)
-        worst = max(worst, _marey.quat_angle(q, ref))
-    return worst
-
-
-def _convert(target_mode, quats, compat):
-    if target_mode == "QUATERNION":
-        return _marey.quat_make_continuous(quats)
-    return curves.quats_to_euler_track(quats, target_mode, compat=compat)
-
-
 def _slerp_refine(key_frames, key_quats, target_mode, tolerance, compat):
     """Frames and quaternions: the source keys plus midpoints inserted until every segment of the
-    stored (float32) target values interpolates within tolerance of slerp between source keys.
+    stored (float32) target values interpolates within tolerance of slerp between source keys,
+    measured at SLERP_SAMPLES interior points (one _marey.slerp_refine call, csrc/track.c).
 
     Returns (frames, quats, max_error, unmet) where unmet counts segments left above tolerance
     because they reached MIN_SEGMENT.
     """
-    count = 4 if target_mode == "QUATERNION" else 3
-    # Each sample: (frame, source segment index k, u in [0, 1] within segment k).
-    samples = []
-    for k in range(len(key_frames)):
-        samples.append((key_frames[k], min(k, len(key_frames) - 2), 0.0 if k < len(key_frames) - 1 else 1.0))
-    if len(key_frames) < 2:
-        return list(key_frames), array("d", key_quats), 0.0, 0
-
-    def quat_of(sample):
-        f, k, u = sample
-        if u == 0.0:  # a source key itself: exactly its rotation
-            return key_quats[4 * k:4 * k + 4]
-        if u == 1.0:
-            return key_quats[4 * k + 4:4 * k + 8]
-        return _marey.slerp(key_quats[4 * k:4 * k + 4], key_quats[4 * k + 4:4 * k + 8], u)
-
-    quats = array("d")
-    for smp in samples:
-        quats.extend(quat_of(smp))
-    while True:
-        quats = _marey.quat_make_continuous(quats)
-        vals = _f32(_convert(target_mode, quats, compat))
-        bad, max_err, unmet = [], 0.0, 0
-        for i in range(len(samples) - 1):
-            (fa, ka, ua), (fb, kb, ub) = samples[i], samples[i + 1]
-            if ka != kb and ub == 0.0:
-                ub, kb = 1.0, ka  # the next sample opens segment kb: it ends segment ka at u = 1
-            k = ka
-            err = _segment_error(target_mode, vals[count * i:count * i + count],
-                                 vals[count * (i + 1):count * (i + 2)],
-                                 key_quats[4 * k:4 * k + 4], key_quats[4 * k + 4:4 * k + 8], ua, ub)
-            if err > tolerance:
-                if fb - fa > 2.0 * MIN_SEGMENT:
-                    bad.append((i, (fa + fb) / 2.0, k, (ua + ub) / 2.0))
-                else:
-                    unmet += 1
-                    max_err = max(max_err, err)
-            else:
-                max_err = max(max_err, err)
-        if not bad:
-            return [s[0] for s in samples], quats, max_err, unmet
-        for i, f, k, u in reversed(bad):
-            samples.insert(i + 1, (f, k, u))
-        quats = array("d")
-        for smp in samples:
-            quats.extend(quat_of(smp))
+    if compat is not None and target_mode != "QUATERNION":
+        compat = tuple(_to_letters(compat, target_mode))
+    frames, quats, max_err, unmet = _marey.slerp_refine(
+        key_frames, key_quats, target_mode, tolerance, MIN_SEGMENT, SLERP_SAMPLES, compat=compat)
+    return list(frames), quats, max_err, unmet
 
 
 # --------------------------------------------------------------------------------------------
@@ -232,28 +168,27 @@ def rebake_bones(obj, bone_names, target_mode="QUATERNION", resample="KEYS", fra
         if pb is None:
             raise _err("armature %r has no bone %r" % (obj.name, name))
         src = _source_fcurves(obj, pb)
-        all_keys = curves.key_frames(src)
+        all_keys = key_frames(src)
         if not all_keys:
             results.append({"bone": name, "skipped": "no %s keys" % pb.rotation_mode})
             continue
         blo, bhi = (all_keys[0], all_keys[-1]) if frame_range is None else (lo, hi)
-        keys = [f for f in all_keys if blo - curves.FRAME_EPS <= f <= bhi + curves.FRAME_EPS]
+        keys = [f for f in all_keys if blo - FRAME_EPS <= f <= bhi + FRAME_EPS]
         if not keys and resample != "FRAMES":
             results.append({"bone": name, "skipped": "no keys in [%g, %g]" % (blo, bhi)})
             continue
-        src_prop = curves.rotation_prop(pb.rotation_mode)[0]
-        dst_prop = curves.rotation_prop(target_mode)[0]
+        src_prop = rotation_prop(pb.rotation_mode)[0]
+        dst_prop = rotation_prop(target_mode)[0]
         changes_meaning = src_prop != dst_prop or (pb.rotation_mode != target_mode)
-        outside = [f for f in all_keys if f < blo - curves.FRAME_EPS or f > bhi + curves.FRAME_EPS]
+        outside = [f for f in all_keys if f < blo - FRAME_EPS or f > bhi + FRAME_EPS]
         if changes_meaning and outside:
             raise _err("bone %r has %s keys outside [%g, %g] (e.g. frame %g): converting part of its "
                        "track to %s would change its motion outside the range; rebake its whole "
                        "key range" % (name, pb.rotation_mode, blo, bhi, outside[0], target_mode))
         # The new keys hold what Blender evaluated, modifiers included: a live modifier on a
         # target curve would then apply a second time on top of them.
-        action = obj.animation_data.action
-        dst_count = curves.rotation_prop(target_mode)[1]
-        for fc in curves.channel_fcurves(action, curves.bone_path(name, dst_prop), dst_count, create=False):
+        dst_count = rotation_prop(target_mode)[1]
+        for fc in channel_fcurves(obj, bone_path(name, dst_prop), dst_count, create=False):
             live = [m.type for m in (fc.modifiers if fc is not None else ()) if not m.mute]
             if live:
                 raise _err("bone %r: its %s curve [%d] has modifiers (%s) that would apply twice to the "
@@ -268,28 +203,28 @@ def rebake_bones(obj, bone_names, target_mode="QUATERNION", resample="KEYS", fra
         source_mode = pb.rotation_mode
         frames = keys if resample != "FRAMES" else _frame_grid(keys, blo, bhi)
         try:
-            quats = curves.read_bone_rotation(obj, name, frames, mode=source_mode)
+            quats = read_bone_rotation(obj, name, frames, mode=source_mode)
         except ValueError as e:  # e.g. a NaN key: named by bone, channel and frame
             raise _err(str(e).split(": ", 1)[-1] + "; fix or delete it first")
         max_err, unmet = 0.0, 0
         if resample == "SLERP":
             compat = None
             if target_mode != "QUATERNION":
-                anchor = curves.rotation_anchor(obj, name, target_mode, blo, frames)
+                anchor = rotation_anchor(obj, name, target_mode, blo, frames)
                 compat = tuple(anchor) if anchor is not None else tuple(pb.rotation_euler)
             frames, quats, max_err, unmet = _slerp_refine(frames, quats, target_mode, tolerance, compat)
         tracks.append((name, source_mode, keys, blo, bhi, frames, quats, max_err, unmet))
 
     # ... and only then write, as one transaction: a failure in any bone's write puts back every
     # curve and rotation mode written so far (a CANCELLED operator leaves no undo step).
-    txn = curves.Transaction(obj)
+    txn = Transaction(obj)
     for name, *_rest in tracks:
         txn.bone_rotation(obj.pose.bones[name], target_mode)
     with txn:
         for k, (name, source_mode, keys, blo, bhi, frames, quats, max_err, unmet) in enumerate(tracks):
             if progress is not None:
                 progress(k)
-            info = curves.write_bone_rotation(obj, name, frames, quats, frame_range=(blo, bhi),
+            info = write_bone_rotation(obj, name, frames, quats, frame_range=(blo, bhi),
                                               mode=target_mode, interpolation=interpolation)
             results.append({"bone": name, "source_mode": source_mode, "target_mode": target_mode,
                             "keys": info["keys"], "source_keys": len(keys), "max_error": max_err,
@@ -303,7 +238,7 @@ def rebake_bones(obj, bone_names, target_mode="QUATERNION", resample="KEYS", fra
 
 def _target_items():
     return [("QUATERNION", "Quaternion", "Sign-continuous quaternion curves (W, X, Y, Z)")] + [
-        (o, o + " Euler", "Compatible Euler curves in order %s (no flips)" % o) for o in curves.EULER_ORDERS]
+        (o, o + " Euler", "Compatible Euler curves in order %s (no flips)" % o) for o in EULER_ORDERS]
 
 
 def _armature(context, name):
@@ -353,7 +288,7 @@ class MAREY_OT_rebake_rotation(bpy.types.Operator):
         if obj is None or obj.type != "ARMATURE":
             cls.poll_message_set("Needs an active armature object")
             return False
-        if obj.animation_data is None or obj.animation_data.action is None:
+        if anim.channels(obj) is None:
             cls.poll_message_set("The armature has no action to rebake")
             return False
         return True
@@ -363,7 +298,7 @@ class MAREY_OT_rebake_rotation(bpy.types.Operator):
             return [n.strip() for n in self.bone_names.split(",") if n.strip()]
         if self.bones == "ANIMATED":
             return animated_bones(obj)
-        return [pb.name for pb in obj.pose.bones if pb.bone.select]
+        return [pb.name for pb in obj.pose.bones if anim.bone_selected(pb)]
 
     def execute(self, context):
         obj = _armature(context, self.armature)
@@ -403,8 +338,6 @@ class MAREY_OT_rebake_rotation(bpy.types.Operator):
             msg += "; skipped %d" % (len(results) - len(done))
         self.report({"WARNING"} if unmet else {"INFO"},
                     msg + ("; %d segment(s) above tolerance at the minimum key spacing" % unmet if unmet else ""))
-        global LAST_RESULTS
-        LAST_RESULTS = results
         context.scene[RESULT_PROP] = json.dumps({"armature": obj.name, "bones": results})
         return {"FINISHED"}
 

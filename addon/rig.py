@@ -9,43 +9,19 @@ pose.bones' own order; `Rig.pose_index[i]` is the pose.bones position of skeleto
 every per-bone copy between the two orders is a strided slice (one C loop over all frames).
 
 Pose buffers are _marey's: n_bones x 10 float64 per frame (location 3, quaternion w x y z 4,
-scale 3), the bone's basis exactly as Blender builds it in BKE_pchan_to_mat4:
-  - QUATERNION: rotation_quaternion normalized; a zero quaternion becomes (0, 1, 0, 0), as
-    Blender's normalize_qt does (so FK agrees with Blender even there);
-  - Euler orders: rotation_euler in that order. Blender stores the angles as (x, y, z) whatever
-    the order, while _marey takes them in the order of the order's letters ('XZY': (x, z, y),
-    marey.h), so they are permuted on the way in and out (_letters / _xyz);
-  - AXIS_ANGLE: rotation_axis_angle = (angle, x, y, z); a zero axis is the identity, as in
-    Blender's axis_angle_to_mat3.
+scale 3), the bone's basis exactly as Blender builds it in BKE_pchan_to_mat4, each rotation
+converted by bone_rotation.channels_to_quats (one batch per rotation mode, Blender's rules: a
+zero quaternion is (0, 1, 0, 0) as normalize_qt gives, a zero axis-angle axis the identity as
+axis_angle_to_mat3 gives, Euler values (x, y, z) as rotation_euler stores them).
 """
 import math
-import operator
 from array import array
 
 from . import _marey
+from .bone_rotation import EULER_ORDERS, ROTATION_MODES, channels_to_quats, quats_to_axis_angle, \
+    quats_to_euler_track
 
 POSE_STRIDE = 10
-
-ROTATION_MODES = ("QUATERNION", "XYZ", "XZY", "YXZ", "YZX", "ZXY", "ZYX", "AXIS_ANGLE")
-EULER_MODES = ("XYZ", "XZY", "YXZ", "YZX", "ZXY", "ZYX")
-
-
-def _letter_axes(order):
-    """Axis index (0 = X) of each letter of an Euler order: 'XZY' -> (0, 2, 1)."""
-    return tuple("XYZ".index(c) for c in order)
-
-
-def _letters(xyz, order):
-    """Blender's (x, y, z) Euler angles -> _marey's angles in the order's letter order."""
-    return tuple(xyz[a] for a in _letter_axes(order))
-
-
-def _xyz(letters, order):
-    """_marey's letter-ordered Euler angles -> Blender's (x, y, z)."""
-    out = [0.0, 0.0, 0.0]
-    for k, a in enumerate(_letter_axes(order)):
-        out[a] = letters[k]
-    return tuple(out)
 
 
 class RigError(ValueError):
@@ -216,7 +192,7 @@ class PoseReader:
         keys = [("location", 3), ("scale", 3)]
         if "QUATERNION" in modes:
             keys.append(("rotation_quaternion", 4))
-        if modes & set(EULER_MODES):
+        if modes & set(EULER_ORDERS):
             keys.append(("rotation_euler", 3))
         if "AXIS_ANGLE" in modes:
             keys.append(("rotation_axis_angle", 4))
@@ -240,21 +216,6 @@ class PoseReader:
                               *(self._all.get(key, empty) for key in
                                 ("location", "rotation_quaternion", "rotation_euler",
                                  "rotation_axis_angle", "scale")), bones=self.bones)
-
-
-def _normalized_quats(w, x, y, z):
-    """Four equal-length component arrays -> (w, x, y, z) arrays of unit quaternions, with
-    Blender's zero rule (normalize_qt: a zero quaternion becomes (0, 1, 0, 0)).
-
-    map() over C functions keeps the per-element work in C (no Python loop body): math.hypot of
-    four numbers is the norm, computed without overflow."""
-    norms = array('d', map(math.hypot, w, x, y, z))
-    if 0.0 in norms:
-        w, x, y, z = array('d', w), array('d', x), array('d', y), array('d', z)
-        for k, norm in enumerate(norms):
-            if norm == 0.0:
-                w[k], x[k], y[k], z[k], norms[k] = 0.0, 1.0, 0.0, 0.0, 1.0
-    return tuple(array('d', map(operator.truediv, c, norms)) for c in (w, x, y, z))
 
 
 def assemble_poses(rig, count, loc, quat, euler, axis_angle, scale, bones=None):
@@ -287,38 +248,23 @@ def assemble_poses(rig, count, loc, quat, euler, axis_angle, scale, bones=None):
     for i in bones:
         by_mode.setdefault(rig.modes[i], []).append(i)
     for mode, group in by_mode.items():
-        if mode == "QUATERNION":
-            for i in group:
-                p = rig.pose_index[i]
-                comps = _normalized_quats(*(col(quat, p * 4 + c, m * 4) for c in range(4)))
-                for c in range(4):
-                    out[i * POSE_STRIDE + 3 + c::stride] = comps[c]
-        elif mode in EULER_MODES:
-            k = len(group)
-            axes = _letter_axes(mode)
-            angles = array('d', bytes(8 * count * k * 3))
-            for j, i in enumerate(group):
-                p = rig.pose_index[i]
-                for c in range(3):
-                    angles[j * 3 + c::k * 3] = col(euler, p * 3 + axes[c], m * 3)
-            quats = _marey.euler_to_quat_batch(angles, mode)
-            for j, i in enumerate(group):
-                for c in range(4):
-                    out[i * POSE_STRIDE + 3 + c::stride] = quats[j * 4 + c::k * 4]
-        elif mode == "AXIS_ANGLE":
-            for i in group:
-                p = rig.pose_index[i]
-                for f in range(count):
-                    o = (f * m + p) * 4
-                    angle, axis = float(axis_angle[o]), tuple(axis_angle[o + 1:o + 4])
-                    if axis[0] == 0.0 and axis[1] == 0.0 and axis[2] == 0.0:
-                        q = (1.0, 0.0, 0.0, 0.0)  # Blender: a zero axis is no rotation
-                    else:
-                        q = _marey.axis_angle_to_quat(axis, angle)
-                    d = f * stride + i * POSE_STRIDE + 3
-                    out[d:d + 4] = array('d', q)
-        else:
+        if mode not in ROTATION_MODES:
             raise RigError("bone '%s' has an unknown rotation mode %r" % (rig.names[group[0]], mode))
+        prop, width = ROTATION_MODES[mode]
+        buf = {"rotation_quaternion": quat, "rotation_euler": euler,
+               "rotation_axis_angle": axis_angle}[prop]
+        # The group's channels as one flat track (frame-major, bone j, channel c), converted in
+        # one batch, then scattered into the pose rows: slices per bone and channel only.
+        k = len(group)
+        flat = array('d', bytes(8 * count * k * width))
+        for j, i in enumerate(group):
+            p = rig.pose_index[i]
+            for c in range(width):
+                flat[j * width + c::k * width] = col(buf, p * width + c, m * width)
+        quats = channels_to_quats(flat, mode, continuous=False)
+        for j, i in enumerate(group):
+            for c in range(4):
+                out[i * POSE_STRIDE + 3 + c::stride] = quats[j * 4 + c::k * 4]
     return out
 
 
@@ -339,12 +285,11 @@ def quat_in_mode(q, mode, pb=None):
         if pb is not None and _marey.quat_dot(q, tuple(pb.rotation_quaternion)) < 0.0:
             q = tuple(-v for v in q)
         return "rotation_quaternion", tuple(q)
-    if mode in EULER_MODES:
-        compat = _letters(tuple(pb.rotation_euler), mode) if pb is not None else None
-        return "rotation_euler", _xyz(_marey.quat_to_euler(q, mode, compat=compat), mode)
+    if mode in EULER_ORDERS:
+        compat = tuple(pb.rotation_euler) if pb is not None else None
+        return "rotation_euler", tuple(quats_to_euler_track(q, mode, compat=compat))
     if mode == "AXIS_ANGLE":
-        axis, angle = _marey.quat_to_axis_angle(q)
-        return "rotation_axis_angle", (angle,) + tuple(axis)
+        return "rotation_axis_angle", tuple(quats_to_axis_angle(q))
     raise RigError("unknown rotation mode %r" % (mode,))
 
 
