@@ -9,155 +9,34 @@
  *   slerp_refine(frames, quats, target, tolerance, min_segment, samples, compat=None)
  *       -> (frames, quats, max_error, unmet)
  *
- * Inputs: any flat sequence of floats or float64 buffer; each is first copied into an
- * array('d') owned here, so no callback of the caller's objects can run (or change a size)
- * while the kernel works, and the GIL is released around it. Outputs are new array('d').
+ * Inputs: C-contiguous float64 buffers (array('d'), memoryview, numpy), flat; vectors (seed,
+ * compat) any sequence of floats, parsed into C values before any buffer is taken. The GIL is
+ * released around the kernels. Outputs are new array('d').
  * Errors: TypeError / ValueError whose message starts with the function's name.
  */
-#ifndef Py_LIMITED_API
-#define Py_LIMITED_API 0x030B0000
-#endif
-#define PY_SSIZE_T_CLEAN
-#include <Python.h>
+#include "common.h"
 
 #include <stdint.h>
-#include <stdio.h>
 #include <string.h>
 
-#include "../marey.h"
-#include "../track.h"
+#include "track.h"
 
-/* TODO: use common.h (branch binding's py/ split): these small helpers stand in until then. */
-
+/* "func(): <status>: at row i of <name>" when a row is at fault, else the bare status. */
 static PyObject *track_raise(const char *func, mr_status st, const char *name, size_t index,
                              int indexed)
 {
-    PyObject *exc = (st == MR_ERR_NOMEM) ? PyExc_MemoryError : PyExc_ValueError;
-    if (indexed)
-        PyErr_Format(exc, "%s(): %s: at row %zu of %s", func, mr_status_str(st), index, name);
-    else
-        PyErr_Format(exc, "%s(): %s", func, mr_status_str(st));
-    return NULL;
-}
-
-/* A flat float64 copy of obj: a new array('d') in *holder, its data in *data, its length in *n
- * (a multiple of width, checked). Returns 0, or -1 with TypeError/ValueError set. */
-static int track_doubles(const char *func, const char *name, PyObject *obj, size_t width,
-                         PyObject **holder, const double **data, size_t *n)
-{
-    *holder = NULL;
-    PyObject *array_mod = PyImport_ImportModule("array");
-    if (array_mod == NULL)
-        return -1;
-    PyObject *array_type = PyObject_GetAttrString(array_mod, "array");
-    Py_DECREF(array_mod);
-    if (array_type == NULL)
-        return -1;
-    PyObject *arr = PyObject_CallFunction(array_type, "sO", "d", obj);
-    Py_DECREF(array_type);
-    if (arr == NULL) {
-        if (PyErr_ExceptionMatches(PyExc_TypeError) || PyErr_ExceptionMatches(PyExc_ValueError) ||
-            PyErr_ExceptionMatches(PyExc_OverflowError)) {
-            PyErr_Clear();
-            PyErr_Format(PyExc_TypeError, "%s(): %s must be a flat sequence of floats", func, name);
-        }
-        return -1;
-    }
-    Py_buffer view;
-    if (PyObject_GetBuffer(arr, &view, PyBUF_SIMPLE) < 0) {
-        Py_DECREF(arr);
-        return -1;
-    }
-    size_t count = (size_t)view.len / sizeof(double);
-    const double *buf = view.buf;
-    /* array('d') keeps its storage while we hold the only reference and no export: the view
-     * is released at once (the array object owns the memory). */
-    PyBuffer_Release(&view);
-    if (count % width != 0) {
-        Py_DECREF(arr);
-        PyErr_Format(PyExc_ValueError, "%s(): %s has %zu values, not a multiple of %zu", func,
-                     name, count, width);
-        return -1;
-    }
-    *holder = arr;
-    *data = buf;
-    *n = count / width;
-    return 0;
-}
-
-/* A new array('d') holding count doubles from p. */
-static PyObject *track_array(const double *p, size_t count)
-{
-    if (count > (size_t)PY_SSIZE_T_MAX / sizeof(double))
-        return PyErr_NoMemory();
-    PyObject *bytes = PyBytes_FromStringAndSize((const char *)p, (Py_ssize_t)(count * sizeof(double)));
-    if (bytes == NULL)
-        return NULL;
-    PyObject *array_mod = PyImport_ImportModule("array");
-    PyObject *out = NULL;
-    if (array_mod != NULL) {
-        out = PyObject_CallMethod(array_mod, "array", "sO", "d", bytes);
-        Py_DECREF(array_mod);
-    }
-    Py_DECREF(bytes);
-    return out;
-}
-
-/* Output storage for rows*width doubles (overflow-checked). */
-static double *track_alloc(size_t rows, size_t width)
-{
-    if (rows > SIZE_MAX / (width * sizeof(double)) ||
-        rows * width * sizeof(double) > (size_t)PY_SSIZE_T_MAX) {
-        PyErr_NoMemory();
-        return NULL;
-    }
-    double *p = PyMem_Malloc(rows * width * sizeof(double) + 1); /* +1: never malloc(0) */
-    if (p == NULL)
-        PyErr_NoMemory();
-    return p;
-}
-
-/* An optional vector of exactly `width` finite floats (None: absent -> 0; given -> 1). */
-static int track_opt_vec(const char *func, const char *name, PyObject *obj, double *out,
-                         size_t width)
-{
-    if (obj == NULL || obj == Py_None)
-        return 0;
-    PyObject *holder;
-    const double *d;
-    size_t n;
-    if (track_doubles(func, name, obj, width, &holder, &d, &n) < 0)
-        return -1;
-    if (n != 1) {
-        Py_DECREF(holder);
-        PyErr_Format(PyExc_ValueError, "%s(): %s must have %zu components", func, name, width);
-        return -1;
-    }
-    memcpy(out, d, width * sizeof(double));
-    Py_DECREF(holder);
-    return 1;
-}
-
-static int track_order(const char *func, PyObject *obj, mr_euler_order *order)
-{
-    if (!PyUnicode_Check(obj)) {
-        PyErr_Format(PyExc_TypeError, "%s(): order must be a string such as 'XYZ'", func);
-        return -1;
-    }
-    Py_ssize_t len;
-    const char *s = PyUnicode_AsUTF8AndSize(obj, &len);
-    if (s == NULL || (size_t)len != strlen(s) || mr_euler_order_parse(s, order) != MR_OK) {
-        PyErr_Clear();
-        PyErr_Format(PyExc_ValueError, "%s(): unknown Euler order %R", func, obj);
-        return -1;
-    }
-    return 0;
+    if (!indexed)
+        return mrpy_raise_status(func, st, NULL);
+    char detail[96];
+    PyOS_snprintf(detail, sizeof detail, "at row %zu of %s", index, name);
+    return mrpy_raise_status(func, st, detail);
 }
 
 /* One input track -> one output track of the same row count. */
 typedef enum { T_POSE_QUAT, T_AXIS_ANGLE_TO_QUAT, T_QUAT_TO_AXIS_ANGLE, T_QUAT_TO_EULER } track_op;
 
-static PyObject *track_map(const char *func, track_op op, PyObject *args, PyObject *kwargs)
+static PyObject *track_map(PyObject *module, const char *func, track_op op, PyObject *args,
+                           PyObject *kwargs)
 {
     static char *kw_q[] = {"q", NULL};
     static char *kw_aa[] = {"aa", NULL};
@@ -165,51 +44,44 @@ static PyObject *track_map(const char *func, track_op op, PyObject *args, PyObje
     static char *kw_euler[] = {"q", "order", "compat", NULL};
     PyObject *oin, *oextra = NULL, *oorder = NULL;
     int ok;
-    char fmt[32];
     switch (op) {
-    case T_POSE_QUAT:
-        snprintf(fmt, sizeof fmt, "O:%s", func);
-        ok = PyArg_ParseTupleAndKeywords(args, kwargs, fmt, kw_q, &oin);
-        break;
-    case T_AXIS_ANGLE_TO_QUAT:
-        snprintf(fmt, sizeof fmt, "O:%s", func);
-        ok = PyArg_ParseTupleAndKeywords(args, kwargs, fmt, kw_aa, &oin);
-        break;
+    case T_POSE_QUAT: ok = mrpy_parse_args(func, args, kwargs, "O", kw_q, &oin); break;
+    case T_AXIS_ANGLE_TO_QUAT: ok = mrpy_parse_args(func, args, kwargs, "O", kw_aa, &oin); break;
     case T_QUAT_TO_AXIS_ANGLE:
-        snprintf(fmt, sizeof fmt, "O|O:%s", func);
-        ok = PyArg_ParseTupleAndKeywords(args, kwargs, fmt, kw_seed, &oin, &oextra);
+        ok = mrpy_parse_args(func, args, kwargs, "O|O", kw_seed, &oin, &oextra);
         break;
     default:
-        snprintf(fmt, sizeof fmt, "OO|O:%s", func);
-        ok = PyArg_ParseTupleAndKeywords(args, kwargs, fmt, kw_euler, &oin, &oorder, &oextra);
+        ok = mrpy_parse_args(func, args, kwargs, "OO|O", kw_euler, &oin, &oorder, &oextra);
         break;
     }
     if (!ok)
         return NULL;
+    /* Every argument parsed into C values before any buffer is taken: a callback of a caller's
+     * object (__float__ of a seed component) cannot change a buffer's size after it is read. */
     mr_euler_order order = MR_EULER_XYZ;
-    if (oorder != NULL && track_order(func, oorder, &order) < 0)
+    if (op == T_QUAT_TO_EULER && mrpy_parse_order(func, oorder, &order) < 0)
         return NULL;
     double extra[4];
-    size_t extra_w = op == T_QUAT_TO_EULER ? 3 : 4;
-    int has_extra = track_opt_vec(func, op == T_QUAT_TO_EULER ? "compat" : "seed", oextra, extra,
-                                  extra_w);
+    Py_ssize_t extra_w = op == T_QUAT_TO_EULER ? 3 : 4;
+    int has_extra = mrpy_parse_opt_vec(func, op == T_QUAT_TO_EULER ? "compat" : "seed", oextra,
+                                       extra, extra_w);
     if (has_extra < 0)
         return NULL;
-    PyObject *holder;
-    const double *in;
-    size_t n;
     const char *in_name = op == T_AXIS_ANGLE_TO_QUAT ? "aa" : "q";
-    if (track_doubles(func, in_name, oin, 4, &holder, &in, &n) < 0)
-        return NULL;
     size_t out_w = op == T_QUAT_TO_EULER ? 3 : 4;
-    double *out = track_alloc(n, out_w);
-    if (out == NULL) {
-        Py_DECREF(holder);
+    Py_buffer bin = {0}, bo = {0};
+    size_t n, bad = 0;
+    PyObject *result = NULL;
+    if (mrpy_get_f64_buffer(func, in_name, oin, &bin, 4, &n, 0) < 0)
+        return NULL;
+    if (mrpy_get_out_buffer(func, mrpy_state(module), NULL, &bo, out_w, n, &result) < 0) {
+        PyBuffer_Release(&bin);
         return NULL;
     }
-    size_t bad = 0;
-    mr_status st = MR_OK;
+    const double *in = bin.buf;
+    double *out = bo.buf;
     const double *ex = has_extra ? extra : NULL;
+    mr_status st = MR_OK;
     Py_BEGIN_ALLOW_THREADS
     switch (op) {
     case T_POSE_QUAT: st = mr_track_pose_quat_n(in, n, out, &bad); break;
@@ -218,122 +90,133 @@ static PyObject *track_map(const char *func, track_op op, PyObject *args, PyObje
     case T_QUAT_TO_EULER: st = mr_track_quat_to_euler_snap_n(in, order, ex, n, out, &bad); break;
     }
     Py_END_ALLOW_THREADS
-    Py_DECREF(holder);
-    PyObject *result = st ? track_raise(func, st, in_name, bad, n > 0) : track_array(out, n * out_w);
-    PyMem_Free(out);
+    PyBuffer_Release(&bin);
+    PyBuffer_Release(&bo);
+    if (st) {
+        Py_DECREF(result);
+        return track_raise(func, st, in_name, bad, n > 0);
+    }
     return result;
 }
 
 static PyObject *py_pose_quat_normalize(PyObject *self, PyObject *args, PyObject *kwargs)
 {
-    (void)self;
-    return track_map("pose_quat_normalize", T_POSE_QUAT, args, kwargs);
+    return track_map(self, "pose_quat_normalize", T_POSE_QUAT, args, kwargs);
 }
 
 static PyObject *py_axis_angle_track_to_quat(PyObject *self, PyObject *args, PyObject *kwargs)
 {
-    (void)self;
-    return track_map("axis_angle_track_to_quat", T_AXIS_ANGLE_TO_QUAT, args, kwargs);
+    return track_map(self, "axis_angle_track_to_quat", T_AXIS_ANGLE_TO_QUAT, args, kwargs);
 }
 
 static PyObject *py_quat_track_to_axis_angle(PyObject *self, PyObject *args, PyObject *kwargs)
 {
-    (void)self;
-    return track_map("quat_track_to_axis_angle", T_QUAT_TO_AXIS_ANGLE, args, kwargs);
+    return track_map(self, "quat_track_to_axis_angle", T_QUAT_TO_AXIS_ANGLE, args, kwargs);
 }
 
 static PyObject *py_quat_track_to_euler_snap(PyObject *self, PyObject *args, PyObject *kwargs)
 {
-    (void)self;
-    return track_map("quat_track_to_euler_snap", T_QUAT_TO_EULER, args, kwargs);
+    return track_map(self, "quat_track_to_euler_snap", T_QUAT_TO_EULER, args, kwargs);
 }
 
 static PyObject *py_slerp_refine(PyObject *self, PyObject *args, PyObject *kwargs)
 {
-    (void)self;
     const char *func = "slerp_refine";
     static char *kw[] = {"frames", "quats", "target", "tolerance", "min_segment", "samples",
                          "compat", NULL};
-    PyObject *ofr, *oq, *otarget, *ocompat = NULL;
-    double tol, min_seg;
-    int samples;
-    if (!PyArg_ParseTupleAndKeywords(args, kwargs, "OOOddi|O:slerp_refine", kw, &ofr, &oq,
-                                     &otarget, &tol, &min_seg, &samples, &ocompat))
+    PyObject *ofr, *oq, *otarget, *otol, *omin, *osamples, *ocompat = NULL;
+    if (!mrpy_parse_args(func, args, kwargs, "OOOOOO|O", kw, &ofr, &oq, &otarget, &otol, &omin,
+                         &osamples, &ocompat))
         return NULL;
-    if (!(tol > 0.0 && tol < 1e300) || !(min_seg > 0.0 && min_seg < 1e300) || samples < 1) {
-        PyErr_Format(PyExc_ValueError, "%s(): tolerance and min_segment must be positive and "
-                     "finite, samples at least 1", func);
+    double tol, min_seg, compat[3];
+    long samples;
+    if (mrpy_parse_double(func, "tolerance", otol, &tol) < 0 ||
+        mrpy_parse_double(func, "min_segment", omin, &min_seg) < 0 ||
+        mrpy_parse_index(func, "samples", osamples, &samples) < 0)
+        return NULL;
+    if (!(tol > 0.0) || !(min_seg > 0.0) || samples < 1 || samples > 1 << 20) {
+        PyErr_Format(PyExc_ValueError, "%s(): tolerance and min_segment must be positive, "
+                     "samples in [1, 2**20]", func);
         return NULL;
     }
     int target = MR_TRACK_TARGET_QUAT;
-    if (!PyUnicode_Check(otarget)) {
-        PyErr_Format(PyExc_TypeError, "%s(): target must be 'QUATERNION' or an Euler order", func);
-        return NULL;
-    }
+    if (!PyUnicode_Check(otarget))
+        return mrpy_type_error(func, otarget, "target must be 'QUATERNION' or an Euler order"),
+               NULL;
     if (PyUnicode_CompareWithASCIIString(otarget, "QUATERNION") != 0) {
         mr_euler_order order;
-        if (track_order(func, otarget, &order) < 0)
+        if (mrpy_parse_order(func, otarget, &order) < 0)
             return NULL;
         target = (int)order;
     }
-    double compat[3];
-    int has_compat = track_opt_vec(func, "compat", ocompat, compat, 3);
+    int has_compat = mrpy_parse_opt_vec(func, "compat", ocompat, compat, 3);
     if (has_compat < 0)
         return NULL;
-    PyObject *hf, *hq;
-    const double *fr, *q;
-    size_t nf, nq;
-    if (track_doubles(func, "frames", ofr, 1, &hf, &fr, &nf) < 0)
+    Py_buffer bf = {0}, bq = {0};
+    size_t nf, nq, bad = 0;
+    if (mrpy_get_f64_buffer(func, "frames", ofr, &bf, 1, &nf, 0) < 0)
         return NULL;
-    if (track_doubles(func, "quats", oq, 4, &hq, &q, &nq) < 0) {
-        Py_DECREF(hf);
+    if (mrpy_get_f64_buffer(func, "quats", oq, &bq, 4, &nq, 0) < 0) {
+        PyBuffer_Release(&bf);
         return NULL;
     }
     if (nf != nq || nf == 0) {
-        Py_DECREF(hf);
-        Py_DECREF(hq);
+        PyBuffer_Release(&bf);
+        PyBuffer_Release(&bq);
         PyErr_Format(PyExc_ValueError, "%s(): need one quaternion per frame and at least one "
                      "frame (got %zu frames, %zu quaternions)", func, nf, nq);
         return NULL;
     }
     mr_track_refine res;
-    size_t bad = 0;
     mr_status st;
+    const double *fr = bf.buf, *q = bq.buf;
     Py_BEGIN_ALLOW_THREADS
     st = mr_track_slerp_refine(fr, q, nf, target, has_compat ? compat : NULL, tol, min_seg,
-                               samples, &res, &bad);
+                               (int)samples, &res, &bad);
     Py_END_ALLOW_THREADS
-    Py_DECREF(hf);
-    Py_DECREF(hq);
+    PyBuffer_Release(&bf);
+    PyBuffer_Release(&bq);
     if (st)
-        return track_raise(func, st, "the keys", bad, st != MR_ERR_ARG);
-    PyObject *f = track_array(res.frames, res.n);
-    PyObject *qq = f ? track_array(res.quats, 4 * res.n) : NULL;
-    PyObject *out = qq ? Py_BuildValue("(OOdn)", f, qq, res.max_error, (Py_ssize_t)res.unmet) : NULL;
+        return track_raise(func, st, "the keys", bad, st != MR_ERR_ARG && st != MR_ERR_NOMEM);
+    PyObject *out = NULL, *f = NULL, *qq = NULL;
+    mrpy_module_state *ms = mrpy_state(self);
+    Py_buffer vf = {0}, vq = {0};
+    size_t cf, cq;
+    if ((f = mrpy_new_f64_array(ms, (Py_ssize_t)res.n)) == NULL ||
+        (qq = mrpy_new_f64_array(ms, (Py_ssize_t)(4 * res.n))) == NULL)
+        goto done;
+    if (mrpy_get_f64_buffer(func, "frames", f, &vf, 1, &cf, 1) < 0)
+        goto done;
+    memcpy(vf.buf, res.frames, res.n * sizeof(double));
+    PyBuffer_Release(&vf);
+    if (mrpy_get_f64_buffer(func, "quats", qq, &vq, 4, &cq, 1) < 0)
+        goto done;
+    memcpy(vq.buf, res.quats, 4 * res.n * sizeof(double));
+    PyBuffer_Release(&vq);
+    out = Py_BuildValue("(OOdn)", f, qq, res.max_error, (Py_ssize_t)res.unmet);
+done:
     Py_XDECREF(f);
     Py_XDECREF(qq);
     mr_track_refine_free(&res);
     return out;
 }
 
-#define KW (METH_VARARGS | METH_KEYWORDS)
-#define TRACK_FN(name, doc) {#name, (PyCFunction)(void (*)(void))py_##name, KW, doc}
 
 PyMethodDef mrpy_track_methods[] = {
-    TRACK_FN(pose_quat_normalize, "pose_quat_normalize($module, q)\n--\n\n"
+    MRPY_FN(pose_quat_normalize, "pose_quat_normalize($module, q)\n--\n\n"
              "Flat n*4 quaternion channel values -> n*4 unit quaternions as Blender's pose "
              "evaluation reads them: a zero row (in float32) is (0, 1, 0, 0), a half turn about X."),
-    TRACK_FN(axis_angle_track_to_quat, "axis_angle_track_to_quat($module, aa)\n--\n\n"
+    MRPY_FN(axis_angle_track_to_quat, "axis_angle_track_to_quat($module, aa)\n--\n\n"
              "Flat n*4 Blender axis-angle rows (angle, x, y, z) -> n*4 unit quaternions; a zero "
              "axis is the identity, as Blender evaluates it."),
-    TRACK_FN(quat_track_to_axis_angle, "quat_track_to_axis_angle($module, q, seed=None)\n--\n\n"
+    MRPY_FN(quat_track_to_axis_angle, "quat_track_to_axis_angle($module, q, seed=None)\n--\n\n"
              "Flat n*4 unit quaternions -> n*4 Blender axis-angle rows (angle, x, y, z) without "
              "jumps, the first row closest to seed (a row) if given."),
-    TRACK_FN(quat_track_to_euler_snap, "quat_track_to_euler_snap($module, q, order, compat=None)"
+    MRPY_FN(quat_track_to_euler_snap, "quat_track_to_euler_snap($module, q, order, compat=None)"
              "\n--\n\nFlat n*4 unit quaternions -> n*3 compatible Euler angles; a frame within "
              "5e-7 rad of gimbal lock is set exactly into it, its outer angles split from the "
              "previous frame's."),
-    TRACK_FN(slerp_refine, "slerp_refine($module, frames, quats, target, tolerance, min_segment, "
+    MRPY_FN(slerp_refine, "slerp_refine($module, frames, quats, target, tolerance, min_segment, "
              "samples, compat=None)\n--\n\nThe keys plus midpoints until LINEAR curves of target "
              "('QUATERNION' or an Euler order), stored in float32, follow slerp between the keys "
              "within tolerance (rad). Returns (frames, quats, max_error, unmet)."),
