@@ -51,32 +51,11 @@ def rotation_prop(mode):
 # Track conversions (one _marey call each)
 # --------------------------------------------------------------------------------------------
 
-# Blender stores a pose bone's rotation_euler by axis, (x, y, z), whatever its order; _marey takes
-# the angles in the order of the letters ('ZXY' -> (z, x, y)) until branch core's convention
-# change. These two are the only permutation left in the add-on and go with it.
-def _axis_slots(order):
-    return tuple("XYZ".index(c) for c in order)
-
-
-def _to_letters(values, order):
-    """Flat n*3 Blender (x, y, z) Euler values -> n*3 angles in the order of `order`'s letters."""
-    out = array("d", bytes(8 * len(values)))
-    for i, s in enumerate(_axis_slots(order)):
-        out[i::3] = array("d", values[s::3])
-    return out
-
-
-def _from_letters(angles, order):
-    """Flat n*3 angles in the order of `order`'s letters -> n*3 Blender (x, y, z) Euler values."""
-    out = array("d", bytes(8 * len(angles)))
-    for i, s in enumerate(_axis_slots(order)):
-        out[s::3] = array("d", angles[i::3])
-    return out
-
-
+# Blender stores a pose bone's rotation_euler by axis, (x, y, z), whatever its order, and so does
+# _marey (marey.h): Euler values pass between the two unchanged.
 def euler_track_to_quats(values, order):
     """Blender Euler values (flat n*3, x y z) in `order` -> n*4 sign-continuous quaternions."""
-    return _marey.euler_track_to_quat(_to_letters(array("d", values), order), order)
+    return _marey.euler_track_to_quat(values, order)
 
 
 def quats_to_euler_track(quats, order, compat=None):
@@ -86,8 +65,7 @@ def quats_to_euler_track(quats, order, compat=None):
     Near gimbal lock a rotation whose middle angle is within _marey.TRACK_GIMBAL_SNAP of the lock
     is treated as locked, so its outer angles are split from the previous frame's (no flip)
     instead of being fixed by float32 noise (csrc/track.h)."""
-    c = tuple(_to_letters(array("d", compat), order)) if compat is not None else None
-    return _from_letters(_marey.quat_track_to_euler_snap(quats, order, compat=c), order)
+    return _marey.quat_track_to_euler_snap(quats, order, compat=compat)
 
 
 def quats_to_axis_angle(quats, seed=None):
@@ -108,7 +86,7 @@ def channels_to_quats(values, mode, continuous=True):
     elif continuous:
         return euler_track_to_quats(values, mode)
     else:
-        return _marey.euler_to_quat_batch(_to_letters(array("d", values), mode), mode)
+        return _marey.euler_to_quat_batch(values, mode)
     return _marey.quat_make_continuous(q) if continuous else q
 
 

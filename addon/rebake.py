@@ -32,8 +32,8 @@ import bpy
 
 from . import _marey
 from . import anim
-from .bone_rotation import (EULER_ORDERS, _to_letters, read_bone_rotation, rotation_anchor,
-                            rotation_prop, write_bone_rotation)
+from .bone_rotation import (EULER_ORDERS, read_bone_rotation, rotation_anchor, rotation_prop,
+                            write_bone_rotation)
 from .fcurves import FRAME_EPS, bone_path, channel_fcurves, key_frames
 from .transaction import Transaction
 
@@ -120,8 +120,6 @@ def _slerp_refine(key_frames, key_quats, target_mode, tolerance, compat):
     Returns (frames, quats, max_error, unmet) where unmet counts segments left above tolerance
     because they reached MIN_SEGMENT.
     """
-    if compat is not None and target_mode != "QUATERNION":
-        compat = tuple(_to_letters(compat, target_mode))
     frames, quats, max_err, unmet = _marey.slerp_refine(
         key_frames, key_quats, target_mode, tolerance, MIN_SEGMENT, SLERP_SAMPLES, compat=compat)
     return list(frames), quats, max_err, unmet

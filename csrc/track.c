@@ -16,14 +16,11 @@
 #define M_PI 3.14159265358979323846
 #endif
 
-/* The storage slot of a Tait-Bryan order's middle angle in an Euler triple as rotation.h takes
- * it. rotation.h stores the angles in the order of the letters, so the middle one is slot 1.
- * (When the core moves to Blender's storage by axis, this becomes the axis of the middle
- * letter; it is the only place here that knows the storage.) */
+/* The storage slot of a Tait-Bryan order's middle angle: Euler triples are stored by axis
+ * (x, y, z) whatever the order (marey.h), so it is the axis of the middle letter. */
 static size_t euler_mid_slot(mr_euler_order order)
 {
-    (void)order;
-    return 1;
+    return (size_t)(mr_euler_order_name(order)[1] - 'X');
 }
 
 static int finite_n(const double *v, size_t n)

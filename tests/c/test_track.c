@@ -122,6 +122,14 @@ static void test_gimbal_snap_keeps_outer_angles_from_the_previous_frame(void)
     CHECK(memcmp(ref, out, 3 * sizeof(double)) == 0);
     CHECK_STATUS(mr_track_quat_to_euler_snap_n(q, (mr_euler_order)99, NULL, 2, out, NULL),
                  MR_ERR_ARG);
+    /* ZXY stores by axis (x, y, z): the middle letter X is slot 0, snapped there. */
+    double z0[3] = {1.2, 0.3, -0.2}, z1[3] = {M_PI / 2 - 2e-7, 0.31, -0.21};
+    CHECK_STATUS(mr_euler_to_quat(z0, MR_EULER_ZXY, q), MR_OK);
+    CHECK_STATUS(mr_euler_to_quat(z1, MR_EULER_ZXY, q + 4), MR_OK);
+    CHECK_STATUS(mr_track_quat_to_euler_snap_n(q, MR_EULER_ZXY, NULL, 2, out, NULL), MR_OK);
+    CHECK(fabs(out[3] - M_PI / 2) < 1e-12);
+    CHECK_STATUS(mr_euler_to_quat(out + 3, MR_EULER_ZXY, back), MR_OK);
+    CHECK(rot_angle(back, q + 4) < 1e-6);
 }
 
 static void test_slerp_refine_inserts_keys_until_linear_follows_slerp(void)
