@@ -1,9 +1,10 @@
 # SPDX-License-Identifier: GPL-3.0-or-later
 """marey: exact, stable and fast kinematic animation for Blender (IK solve, bake, compare, rebake).
 
-This file only registers. The work lives in rig.py / goals.py (bpy -> arrays), _marey (the C
-core), curves.py (arrays -> F-curves) and operators.py (thin operators). Imports are relative so
-the add-on works under any folder name (as an extension it is installed as bl_ext.<repo>.marey).
+This file only registers. The work lives in rig.py / goals.py (bpy -> arrays), dependencies.py /
+sampling.py (what to evaluate per frame), _marey (the C core), curves.py (arrays -> F-curves),
+compare.py, and the thin operators (operators.py, rebake.py). Imports are relative so the add-on
+works under any folder name (as an extension it is installed as bl_ext.<repo>.marey).
 """
 
 bl_info = {
@@ -16,29 +17,37 @@ bl_info = {
     "category": "Animation",
 }
 
+# Every submodule of the add-on, dependencies first: re-enabling the add-on (or Reload Scripts)
+# reloads each one that is loaded, in this order, so no module keeps a stale reference to an
+# edited one. Complete by test (tests/blender/test_addon_register.py). _marey is not reloaded:
+# an extension module cannot be reloaded in place.
+_SUBMODULES = ("errors", "rig", "curves", "goals", "dependencies", "sampling", "compare",
+               "props", "operators", "panels", "rebake", "cli")
+
+if "bpy" in locals():  # a second import of this package: reload what changed on disk
+    import importlib
+    import sys
+    for _name in _SUBMODULES:
+        _module = sys.modules.get(__name__ + "." + _name)
+        if _module is not None:
+            importlib.reload(_module)
+
+import bpy  # noqa: E402
+
 # Imported first and unconditionally: enabling the add-on proves that the compiled core loads in
 # this Blender (a missing or incompatible binary fails here, with Python's own message).
 from . import _marey  # noqa: F401,E402
+from . import operators, panels, props, rebake  # noqa: E402
 
-if "props" in locals():
-    # Re-registration after "Reload Scripts": pick up edited submodules.
-    import importlib
-    for _name in ("props", "operators", "panels", "rebake"):
-        if _name in locals():
-            importlib.reload(locals()[_name])
-
-from . import props, operators, panels, rebake  # noqa: E402
+_register_classes, _unregister_classes = bpy.utils.register_classes_factory(
+    props.classes + operators.classes + rebake.classes + panels.classes)
 
 
 def register():
-    props.register()
-    operators.register()
-    panels.register()
-    rebake.register()
+    _register_classes()
+    bpy.types.Scene.marey = bpy.props.PointerProperty(type=props.MareySettings)
 
 
 def unregister():
-    rebake.unregister()
-    panels.unregister()
-    operators.unregister()
-    props.unregister()
+    del bpy.types.Scene.marey
+    _unregister_classes()

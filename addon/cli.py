@@ -21,9 +21,10 @@ to --summary PATH and is always stdout's last line.
 --single ...`, and collects their JSON. Without bpy (plain python3) the CLI always works that
 way; the Blender binary is --blender, $MAREY_BLENDER, or `blender` on PATH.
 
-The add-on is the folder this file is in: enabled as the module `marey` (from the source tree the
-folder is linked as `marey` in a temporary directory), or used as it is when Blender already has
-marey's operators registered (an installed, enabled add-on).
+The add-on is the folder this file is in, used as it is when Blender already has marey's operators
+registered (an installed, enabled add-on), else loaded as the package `marey`: from the source
+tree by addon/dev_loader.py (a development tool, not shipped), installed by Blender's add-on
+manager.
 """
 import argparse
 import json
@@ -32,7 +33,6 @@ import os
 import shutil
 import subprocess
 import sys
-import tempfile
 import time
 import traceback
 from concurrent.futures import ThreadPoolExecutor
@@ -52,11 +52,6 @@ EXIT_OK, EXIT_FAILED, EXIT_USAGE = 0, 1, 2
 
 # Scene custom properties where the operators leave their last results as JSON.
 RESULT_PROPS = {"bake": "marey_bake_last", "compare": "marey_compare_last", "rebake": "marey_rebake_last"}
-
-
-# Temporary folders made by ensure_addon (removed when main() ends: the add-on imports some
-# modules lazily, inside its operators, so not before).
-_TEMP_DIRS = []
 
 
 class CliError(Exception):
@@ -232,28 +227,40 @@ def _addon_folder():
     return os.path.dirname(os.path.realpath(mod.__file__)) if mod is not None else None
 
 
+def _source_tree_loader():
+    """addon/dev_loader.py beside this file when run from marey's source tree (imported by its
+    path: sys.path is left alone), or None in an installed add-on (the loader does not ship)."""
+    import importlib.util
+    path = os.path.join(HERE, "dev_loader.py")
+    if not os.path.isfile(path):
+        return None
+    spec = importlib.util.spec_from_file_location("marey_dev_loader", path)
+    loader = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(loader)
+    return loader
+
+
 def ensure_addon():
-    """marey's operators, registered: this folder's add-on enabled as `marey` unless Blender
-    already has them (an installed add-on). Returns the add-on's folder; raises CliError with the
-    reason otherwise."""
+    """marey's operators, registered: as they are when Blender already has them (an installed,
+    enabled add-on), else this folder's add-on: from the source tree through its dev_loader, or,
+    installed as a legacy add-on but not enabled, through Blender's add-on manager. Returns the
+    add-on's folder; raises CliError with the reason otherwise."""
     if _operators_registered():
         return _addon_folder()
-    import addon_utils
-    parent = os.path.dirname(HERE)
-    if os.path.basename(HERE) == ADDON_MODULE and parent in sys.path:
-        pass  # installed: importable as it is
-    else:
-        tmp = tempfile.mkdtemp(prefix="marey-cli-")
-        _TEMP_DIRS.append(tmp)
-        link = os.path.join(tmp, ADDON_MODULE)
-        try:
-            os.symlink(HERE, link, target_is_directory=True)
-        except OSError:  # no symlinks on this file system: a copy (compiled module included)
-            shutil.copytree(HERE, link, ignore=shutil.ignore_patterns("__pycache__"))
-        sys.path.insert(0, tmp)
+    loader = _source_tree_loader()
     errors = []
-    mod = addon_utils.enable(ADDON_MODULE, default_set=False, handle_error=errors.append)
-    if mod is None or errors or not _operators_registered():
+    if loader is not None:
+        try:
+            loader.load()
+        except Exception as e:  # an import error of the add-on, or another marey registered
+            errors.append("%s: %s" % (type(e).__name__, e))
+    elif os.path.basename(HERE) == ADDON_MODULE and os.path.dirname(HERE) in sys.path:
+        import addon_utils
+        addon_utils.enable(ADDON_MODULE, default_set=False, handle_error=errors.append)
+    else:
+        errors.append("not in the source tree and not an add-on Blender can import: enable marey "
+                      "in Preferences > Add-ons first")
+    if errors or not _operators_registered():
         raise CliError("cannot enable the marey add-on from %s: %s"
                        % (HERE, errors[0] if errors else "its operators are not registered"))
     return _addon_folder()
@@ -550,19 +557,12 @@ def main(argv=None):
     return EXIT_OK if summary["ok"] else EXIT_FAILED
 
 
-def _cleanup():
-    while _TEMP_DIRS:
-        shutil.rmtree(_TEMP_DIRS.pop(), ignore_errors=True)  # the link only, never its target
-
-
 if __name__ == "__main__":
     try:
         code = main()
     except Exception as exc:  # the last net: a message and a usage-level exit, never a traceback
         print("cli.py: internal error: %s: %s" % (type(exc).__name__, _message(exc)), file=sys.stderr)
         code = EXIT_USAGE
-    finally:
-        _cleanup()
     sys.stdout.flush()
     sys.stderr.flush()
     # Blender ignores a --python script's exceptions (exit status 0) unless --python-exit-code is

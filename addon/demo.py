@@ -33,12 +33,17 @@ from array import array
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 REPO = os.path.dirname(HERE)
-if HERE not in sys.path:
+if HERE not in sys.path:  # a development tool run as a script: its sibling dev_loader
     sys.path.insert(0, HERE)
 
 import bpy  # noqa: E402
 
-import _marey  # noqa: E402
+import dev_loader  # noqa: E402
+
+# The add-on from this source tree, as the package `marey`, registered (for bpy.ops.marey), and
+# its core.
+marey = dev_loader.load()
+_marey = marey._marey
 
 DEG = math.pi / 180.0
 SUBSTEPS = 10  # samples per frame when measuring what Blender's curve interpolation produces
@@ -280,16 +285,6 @@ IK_BONES = 8         # bones of the demo chain, one unit each
 IK_FRAMES = 200      # frames baked by both
 
 
-def _ik_addon():
-    """The repository's add-on registered in this Blender (package 'addon'), for bpy.ops.marey."""
-    if REPO not in sys.path:
-        sys.path.insert(0, REPO)
-    import addon
-    if not hasattr(bpy.types, "MAREY_OT_bake_ik"):
-        addon.register()
-    return addon
-
-
 def _ik_chain(scene, name, x):
     """A connected zig-zag chain along +Z at x, with an IK constraint on its tip reaching an
     empty that moves on a slow Lissajous path inside 75% of the chain's reach."""
@@ -337,7 +332,6 @@ def _ik_tip_error(scene, obj, target):
 
 
 def section_ik(scene, report):
-    _ik_addon()
     old = scene.frame_start, scene.frame_end
     scene.frame_start, scene.frame_end = 1, IK_FRAMES
     ours, our_target = _ik_chain(scene, "IKChainMarey", -4.0)

@@ -57,13 +57,3 @@ class MAREY_PT_rebake(bpy.types.Panel):
 
 
 classes = (MAREY_PT_ik, MAREY_PT_rebake)
-
-
-def register():
-    for cls in classes:
-        bpy.utils.register_class(cls)
-
-
-def unregister():
-    for cls in reversed(classes):
-        bpy.utils.unregister_class(cls)

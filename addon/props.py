@@ -6,7 +6,7 @@ to an operator is taken from here (operators.py, _apply_scene_defaults), so the 
 panel and a script calling bpy.ops.marey.bake_ik(frame_start=..., ...) all behave the same.
 """
 import bpy
-from bpy.props import BoolProperty, EnumProperty, FloatProperty, IntProperty, PointerProperty, StringProperty
+from bpy.props import BoolProperty, EnumProperty, FloatProperty, IntProperty, StringProperty
 
 from . import _marey
 
@@ -21,18 +21,19 @@ _SOLVER_DESCRIPTIONS = {
     "ccd": "Cyclic coordinate descent",
 }
 
-# Module-level so Blender keeps the strings alive (enum items must outlive the call).
-SOLVER_ITEMS = [
+# Module-level so Blender keeps the strings alive (enum items must outlive the call); tuples:
+# constants, never changed after import.
+SOLVER_ITEMS = tuple(
     (name, name.upper(), _SOLVER_DESCRIPTIONS.get(name, name))
     for name in getattr(_marey, "SOLVERS", _FALLBACK_SOLVERS)
-]
+)
 DEFAULT_SOLVER = "sdls" if any(item[0] == "sdls" for item in SOLVER_ITEMS) else SOLVER_ITEMS[0][0]
 
-PREFER_ITEMS = [
+PREFER_ITEMS = (
     ("PREVIOUS", "Previous", "Pull towards the previous frame's solution (no flips from frame to frame)"),
     ("REST", "Rest", "Pull towards the rest pose"),
     ("NONE", "None", "No secondary task"),
-]
+)
 
 # Default position tolerance, as a fraction of the longest goal chain: one decade below the
 # bake's accuracy goal (1e-6 of the chain length) so that the float32 F-curve storage, not the
@@ -107,16 +108,4 @@ class MareySettings(bpy.types.PropertyGroup):
                              subtype='FILE_PATH', default="")
 
 
-_classes = (MareySettings,)
-
-
-def register():
-    for cls in _classes:
-        bpy.utils.register_class(cls)
-    bpy.types.Scene.marey = PointerProperty(type=MareySettings)
-
-
-def unregister():
-    del bpy.types.Scene.marey
-    for cls in reversed(_classes):
-        bpy.utils.unregister_class(cls)
+classes = (MareySettings,)

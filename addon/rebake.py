@@ -32,10 +32,10 @@ import bpy
 
 from . import _marey
 from . import curves
+from .errors import MareyError, ReportingOperator
 
 __all__ = ("RESAMPLE_MODES", "TARGET_MODES", "DEFAULT_TOLERANCE", "MIN_SEGMENT", "SLERP_SAMPLES",
-           "RebakeError", "rebake_bones", "animated_bones", "MAREY_OT_rebake_rotation",
-           "register", "unregister")
+           "RebakeError", "rebake_bones", "animated_bones", "MAREY_OT_rebake_rotation", "classes")
 
 TARGET_MODES = ("QUATERNION",) + curves.EULER_ORDERS
 RESAMPLE_MODES = ("KEYS", "FRAMES", "SLERP")
@@ -55,14 +55,13 @@ MIN_SEGMENT = 1.0 / 256.0
 SLERP_SAMPLES = 16
 
 
-# The per-bone results of the operator's last successful run (for scripts: an operator call
-# returns only {'FINISHED'}), also kept as JSON in this scene custom property (for the CLI, like
+# The per-bone results of the operator's last successful run, as JSON in this scene custom
+# property (for scripts and the CLI: an operator call returns only {'FINISHED'}; like
 # operators.py's marey_bake_last).
-LAST_RESULTS = []
 RESULT_PROP = "marey_rebake_last"
 
 
-class RebakeError(ValueError):
+class RebakeError(MareyError):
     """A rebake that cannot run as asked (checked before anything is changed)."""
 
 
@@ -312,7 +311,7 @@ def _armature(context, name):
     return context.active_object
 
 
-class MAREY_OT_rebake_rotation(bpy.types.Operator):
+class MAREY_OT_rebake_rotation(ReportingOperator, bpy.types.Operator):
     """Convert bones' rotation curves into flip-free quaternion or Euler curves"""
     bl_idname = "marey.rebake_rotation"
     bl_label = "Rebake Rotation"
@@ -365,36 +364,26 @@ class MAREY_OT_rebake_rotation(bpy.types.Operator):
             return animated_bones(obj)
         return [pb.name for pb in obj.pose.bones if pb.bone.select]
 
-    def execute(self, context):
+    def run(self, context):
         obj = _armature(context, self.armature)
         if obj is None or obj.type != "ARMATURE":
-            self.report({"ERROR"}, "rebake_rotation: %s is not an armature"
-                        % (repr(self.armature) if self.armature else "the active object"))
-            return {"CANCELLED"}
+            raise RebakeError("%s is not an armature"
+                              % (repr(self.armature) if self.armature else "the active object"))
         names = self._bone_names(obj)
         if not names:
-            self.report({"ERROR"}, "rebake_rotation: no bones (select pose bones, or choose All Animated)")
-            return {"CANCELLED"}
+            raise RebakeError("no bones (select pose bones, or choose All Animated)")
         rng = None if self.use_key_range else (self.frame_start, self.frame_end)
         wm = context.window_manager
         wm.progress_begin(0, len(names))
         try:
             results = rebake_bones(obj, names, self.target_mode, self.resample, rng,
                                    self.tolerance, self.interpolation, progress=wm.progress_update)
-        except (RebakeError, ValueError, TypeError) as e:
-            self.report({"ERROR"}, str(e))
-            return {"CANCELLED"}
-        except Exception as e:  # a bug: still a report, never a traceback in the user's face
-            self.report({"ERROR"}, "rebake_rotation: internal error (%s: %s); please report it"
-                        % (type(e).__name__, e))
-            return {"CANCELLED"}
         finally:
             wm.progress_end()
         done = [r for r in results if "skipped" not in r]
         if not done:
-            self.report({"ERROR"}, "rebake_rotation: nothing rebaked (%s)"
-                        % "; ".join("%s: %s" % (r["bone"], r["skipped"]) for r in results))
-            return {"CANCELLED"}
+            raise RebakeError("nothing rebaked (%s)"
+                              % "; ".join("%s: %s" % (r["bone"], r["skipped"]) for r in results))
         unmet = sum(r["unmet"] for r in done)
         msg = "Rebaked %d bone(s) to %s, %d keys" % (len(done), self.target_mode, sum(r["keys"] for r in done))
         if self.resample == "SLERP":
@@ -403,20 +392,8 @@ class MAREY_OT_rebake_rotation(bpy.types.Operator):
             msg += "; skipped %d" % (len(results) - len(done))
         self.report({"WARNING"} if unmet else {"INFO"},
                     msg + ("; %d segment(s) above tolerance at the minimum key spacing" % unmet if unmet else ""))
-        global LAST_RESULTS
-        LAST_RESULTS = results
         context.scene[RESULT_PROP] = json.dumps({"armature": obj.name, "bones": results})
         return {"FINISHED"}
 
 
-_classes = (MAREY_OT_rebake_rotation,)
-
-
-def register():
-    for cls in _classes:
-        bpy.utils.register_class(cls)
-
-
-def unregister():
-    for cls in reversed(_classes):
-        bpy.utils.unregister_class(cls)
+classes = (MAREY_OT_rebake_rotation,)

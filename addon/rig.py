@@ -23,6 +23,7 @@ import operator
 from array import array
 
 from . import _marey
+from .errors import MareyError
 
 POSE_STRIDE = 10
 
@@ -48,7 +49,7 @@ def _xyz(letters, order):
     return tuple(out)
 
 
-class RigError(ValueError):
+class RigError(MareyError):
     """A rig that cannot be read (message ready for an operator report)."""
 
 

@@ -10,13 +10,12 @@ REPO = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__)
 
 
 def load_addon():
-    """Register the repository's add-on (as the package 'addon') in this Blender."""
-    if REPO not in sys.path:
-        sys.path.insert(0, REPO)
-    import addon
-    if not hasattr(bpy.types, "MAREY_OT_bake_ik"):
-        addon.register()
-    return addon
+    """The repository's add-on as the package `marey`, registered (addon/dev_loader.py)."""
+    addon_dir = os.path.join(REPO, "addon")
+    if addon_dir not in sys.path:
+        sys.path.insert(0, addon_dir)
+    import dev_loader
+    return dev_loader.load()
 
 
 def fresh():

@@ -50,7 +50,7 @@ def parse_args():
 
 def load_curves():
     load_addon()
-    from addon import curves
+    from marey import curves
     return curves
 
 

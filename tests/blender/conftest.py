@@ -2,9 +2,8 @@
 """Fixtures of marey's Blender test layer (run by tests/blender/run.py inside ``blender -b``).
 
 - ``clean_scene``: an empty factory scene for one test.
-- ``marey_addon``: the add-on in ``addon/`` enabled as the module ``marey`` (whatever the
-  folder is called on disk: it is linked as ``<tmp>/scripts/addons/marey`` and the temp
-  ``scripts`` folder becomes the preferences' script directory, as a user install would be).
+- ``marey_addon``: the add-on in ``addon/`` loaded as the package ``marey`` and registered
+  (addon/dev_loader.py; whatever the folder is called on disk).
 - ``bvh_dir``: ``../shared/data/bvh`` beside the repository (or ``$MAREY_BVH_DIR``); the test
   is skipped when it is absent (CI clones may not have it).
 - ``rng``: a ``random.Random`` seeded per test from ``SEED`` and the test's name, so every
@@ -13,7 +12,6 @@
 import hashlib
 import os
 import random
-import shutil
 import sys
 
 import pytest
@@ -57,45 +55,13 @@ def clean_scene():
     return bpy.context.scene
 
 
-@pytest.fixture(scope="session")
-def _marey_scripts_dir(tmp_path_factory):
-    """A scripts folder whose ``addons/marey`` is the repository's ``addon/`` folder."""
-    scripts = tmp_path_factory.mktemp("scripts")
-    addons = scripts / "addons"
-    addons.mkdir()
-    link = addons / ADDON_MODULE
-    try:
-        os.symlink(ADDON_DIR, link, target_is_directory=True)
-    except OSError:  # a file system without symlinks: copy (the built module included)
-        shutil.copytree(ADDON_DIR, link)
-    return scripts
-
-
 @pytest.fixture
-def marey_addon(_marey_scripts_dir):
-    """The add-on enabled as ``marey``; returns its module.
-
-    Checked (and re-enabled if needed) for every test that asks, because a test that reloads
-    the factory preferences disables it. Preferences are never saved (``-b`` plus
-    ``use_preferences_save = False``), so nothing leaks into the user's Blender."""
-    import addon_utils
-
-    prefs = bpy.context.preferences
-    prefs.use_preferences_save = False
-    if prefs.filepaths.script_directory != str(_marey_scripts_dir):
-        prefs.filepaths.script_directory = str(_marey_scripts_dir)
-        bpy.utils.refresh_script_paths()
-    addons = str(_marey_scripts_dir / "addons")
-    if addons not in sys.path:  # refresh_script_paths adds it; keep the fixture independent of that
-        sys.path.insert(0, addons)
-    default, loaded = addon_utils.check(ADDON_MODULE)
-    if not loaded:
-        errors = []
-        module = addon_utils.enable(ADDON_MODULE, default_set=True, handle_error=errors.append)
-        if module is None or errors:
-            pytest.fail(f"marey_addon: enabling the add-on '{ADDON_MODULE}' from {ADDON_DIR} failed: "
-                        f"{errors[0] if errors else 'addon_utils.enable returned None'!r}")
-    return sys.modules[ADDON_MODULE]
+def marey_addon():
+    """The add-on loaded as ``marey`` and registered (addon/dev_loader.py, the one loader of
+    tests, benches and the demo); returns its package. Checked for every test that asks (a test
+    may unregister it)."""
+    import dev_loader
+    return dev_loader.load()
 
 
 @pytest.fixture

@@ -11,27 +11,9 @@ import math
 import bpy
 import pytest
 
-from test_rig_builders import add_empty, add_ik, chain_rig, key_location
+from rigs import add_empty, add_ik, chain_rig, key_location, scene_state
 
 OPERATORS = ("bake_ik", "solve_ik", "compare_ik")
-
-
-def _state(obj):
-    """Everything an IK operator could change on a rig, as plain values."""
-    scene = bpy.context.scene
-    anim = obj.animation_data
-    state = {
-        "frame": scene.frame_current,
-        "action": None if anim is None or anim.action is None else anim.action.name,
-        "actions": sorted(a.name for a in bpy.data.actions),
-        "props": sorted(obj.keys()) if obj.type == 'ARMATURE' else [],
-    }
-    if obj.type == 'ARMATURE':
-        for pb in obj.pose.bones:
-            state[pb.name] = (pb.rotation_mode, tuple(pb.rotation_quaternion), tuple(pb.rotation_euler),
-                              tuple(pb.location), tuple(pb.scale),
-                              tuple(c.mute for c in pb.constraints))
-    return state
 
 
 def _call(op, **kwargs):
@@ -40,10 +22,10 @@ def _call(op, **kwargs):
 
 
 def _expect_error(obj, op, match, **kwargs):
-    before = _state(obj)
+    before = scene_state(obj)
     with pytest.raises(RuntimeError, match=match):
         _call(op, **kwargs)
-    assert _state(obj) == before, "a cancelled %s changed the scene" % op
+    assert scene_state(obj) == before, "a cancelled %s changed the scene" % op
 
 
 def _rig_with_target(n=2):
@@ -109,10 +91,10 @@ def test_an_explicit_goal_with_an_unknown_target_object_is_refused(clean_scene, 
 
 def test_an_empty_frame_range_is_refused(clean_scene, marey_addon):
     obj, target, con = _rig_with_target()
-    before = _state(obj)
+    before = scene_state(obj)
     with pytest.raises(RuntimeError, match="frame range is empty"):
         bpy.ops.marey.bake_ik(frame_start=10, frame_end=2)
-    assert _state(obj) == before
+    assert scene_state(obj) == before
 
 
 def test_the_rig_in_edit_mode_is_refused(clean_scene, marey_addon):

@@ -11,9 +11,9 @@ import bpy
 import pytest
 from mathutils import Quaternion, Vector
 
-from test_rig_builders import add_empty, add_ik, chain_rig, edit_bones, key_location, new_armature
-from test_compare_ik import PLANE_TOL_DEG, _angle_deg, _arm_scene, _plane_normal
-from tolerances import TIP_REL_TOL
+from rigs import (add_empty, add_ik, angle_deg, arm_scene, chain_rig,
+                  edit_bones, key_location, new_armature, plane_normal, scene_state)
+from tolerances import PLANE_TOL_DEG, TIP_REL_TOL
 
 # Orientation goals: the solver's tolerance is 1e-7 of the chain (in radians for orientations);
 # what Blender shows went through float32 F-curves (~1e-7 per component) and float32 matrices,
@@ -225,14 +225,14 @@ def test_pole_angle_gives_the_same_chain_plane_as_blenders_ik(clean_scene, marey
     """As test_compare_ik's pole test, with a pole angle: per frame, marey's chain plane is within
     PLANE_TOL_DEG of Blender's, plus Blender's own miss of its (angled) pole at that frame; and
     marey's root meets the pole exactly."""
-    obj, target, pole, con = _arm_scene()
+    obj, target, pole, con = arm_scene()
     con.pole_angle = pole_angle
     frames = range(1, 13)
     scene = bpy.context.scene
     blender, slack = [], []
     for f in frames:
         scene.frame_set(f)
-        blender.append(_plane_normal(obj, "upper", "lower", "lower"))
+        blender.append(plane_normal(obj, "upper", "lower", "lower"))
         slack.append(_pole_miss_deg_at(obj, pole, "upper", "lower", pole_angle))
     # the convention is Blender's: with the angle's sign or axis wrong its miss would be tens of
     # degrees (45 to 180 for these angles); measured 7.28 and 10.00 deg
@@ -242,7 +242,7 @@ def test_pole_angle_gives_the_same_chain_plane_as_blenders_ik(clean_scene, marey
     for f, b, s in zip(frames, blender, slack):
         scene.frame_set(f)
         assert _pole_miss_deg_at(obj, pole, "upper", "lower", pole_angle) <= POLE_EXACT_DEG, f
-        a = _angle_deg(b, _plane_normal(obj, "upper", "lower", "lower"))
+        a = angle_deg(b, plane_normal(obj, "upper", "lower", "lower"))
         excess.append((a - s, f, a, s))
     worst = max(excess)
     assert worst[0] <= PLANE_TOL_DEG, ("frame %d: chain plane differs from Blender's by %.4f deg "
@@ -254,12 +254,12 @@ def test_a_different_pole_angle_turns_the_plane(clean_scene, marey_addon):
     planes = []
     for angle in (0.0, math.pi / 2):
         bpy.ops.wm.read_homefile(use_empty=True, use_factory_startup=True)
-        obj, target, pole, con = _arm_scene()
+        obj, target, pole, con = arm_scene()
         con.pole_angle = angle
         bpy.ops.marey.bake_ik(frame_start=6, frame_end=6)
         bpy.context.scene.frame_set(6)
-        planes.append(_plane_normal(obj, "upper", "lower", "lower"))
-    assert _angle_deg(*planes) > 30.0
+        planes.append(plane_normal(obj, "upper", "lower", "lower"))
+    assert angle_deg(*planes) > 30.0
 
 
 def _stretch_scene(use_stretch):
@@ -375,15 +375,14 @@ def test_the_itasc_solver_is_reported(clean_scene, marey_addon):
 
 
 def test_a_rotation_only_constraint_is_refused(clean_scene, marey_addon):
-    from test_bake_errors import _state
     obj = chain_rig(2)
     target = add_empty("Target", (0.5, 0.3, 1.6))
     add_ik(obj, "b01", target, 2, use_location=False, use_rotation=True)
     bpy.context.view_layer.objects.active = obj
-    before = _state(obj)
+    before = scene_state(obj)
     with pytest.raises(RuntimeError, match="use_location is off"):
         bpy.ops.marey.bake_ik(frame_start=1, frame_end=2)
-    assert _state(obj) == before
+    assert scene_state(obj) == before
 
 
 def test_bake_works_in_pose_mode(clean_scene, marey_addon):

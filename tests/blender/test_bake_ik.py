@@ -14,7 +14,7 @@ import bpy
 import pytest
 from mathutils import Vector
 
-from test_rig_builders import marey_modules, add_empty, add_ik, chain_rig, edit_bones, key_location, new_armature
+from rigs import marey_modules, add_empty, add_ik, chain_rig, edit_bones, key_location, new_armature
 from tolerances import TIP_REL_TOL
 
 # Quaternion keys are stored in float32: two consecutive unit keys of a sign-continuous track

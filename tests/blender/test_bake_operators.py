@@ -8,8 +8,8 @@ import json
 import bpy
 import pytest
 
-from test_rig_builders import marey_modules, add_empty, add_ik, chain_rig, edit_bones, key_location, new_armature
-from test_bake_errors import _state
+from rigs import (add_empty, add_ik, chain_rig, edit_bones, key_location, marey_modules,
+                  new_armature, scene_state)
 
 IK_OPERATORS = ("solve_ik", "bake_ik", "compare_ik")
 
@@ -96,7 +96,7 @@ def test_an_unexpected_failure_is_a_report_with_nothing_changed_and_progress_end
     monkeypatch.setattr(m.operators, "_Progress", _Recorder)
     _Recorder.log = []
     obj, target, con = _scene(6)
-    real_sample = m.goals.sample
+    real_sample = m.sampling.sample
 
     def failing_sample(*args, **kwargs):
         progress = kwargs["progress"]
@@ -108,11 +108,11 @@ def test_an_unexpected_failure_is_a_report_with_nothing_changed_and_progress_end
         kwargs["progress"] = boom
         return real_sample(*args, **kwargs)
 
-    monkeypatch.setattr(m.goals, "sample", failing_sample)
-    before = _state(obj)
-    with pytest.raises(RuntimeError, match=r"marey.bake_ik failed: ZeroDivisionError: deliberate"):
+    monkeypatch.setattr(m.sampling, "sample", failing_sample)
+    before = scene_state(obj)
+    with pytest.raises(RuntimeError, match=r"marey.bake_ik: internal error: ZeroDivisionError: deliberate"):
         bpy.ops.marey.bake_ik(frame_start=1, frame_end=6)
-    assert _state(obj) == before
+    assert scene_state(obj) == before
     assert _Recorder.log[-1] == ("end", True)
 
 
@@ -175,18 +175,18 @@ def test_the_scene_settings_drive_the_operators(clean_scene, marey_addon):
 
 
 def test_compare_writes_every_column_of_every_frame_and_a_summary(clean_scene, marey_addon, tmp_path):
-    ops = marey_modules(marey_addon).operators
+    m = marey_modules(marey_addon)
     _scene(5)
     path = tmp_path / "c.csv"
     assert bpy.ops.marey.compare_ik(frame_start=1, frame_end=5, csv_path=str(path)) == {'FINISHED'}
     result = json.loads(bpy.context.scene["marey_compare_last"])
     per, s = result["per_frame"], result["summary"]
     rows = list(csv.reader(open(path)))
-    assert tuple(rows[0]) == ops.CSV_COLUMNS
+    assert tuple(rows[0]) == m.compare.CSV_COLUMNS
     assert {"blender_tip_error", "marey_tip_error", "angle_deg", "blender_ms", "marey_ms",
             "marey_batch_ms"} <= set(rows[0])
     for k, row in enumerate(rows[1:]):
-        assert [float(v) for v in row] == [per[c][k] for c in ops.CSV_COLUMNS]
+        assert [float(v) for v in row] == [per[c][k] for c in m.compare.CSV_COLUMNS]
     assert len(rows) == 6
     for side in ("blender", "marey"):
         assert s[side]["ms_per_frame"] > 0.0
@@ -214,11 +214,11 @@ def test_an_explicit_goal_with_an_unknown_target_bone_is_refused(clean_scene, ma
     ctrl = new_armature("Ctrl")
     edit_bones(ctrl, [{"name": "hand", "head": (0, 0, 0), "tail": (0, 0.3, 0)}])
     bpy.context.view_layer.objects.active = obj
-    before = _state(obj)
+    before = scene_state(obj)
     with pytest.raises(RuntimeError, match="bone 'nope' is not in 'Ctrl'"):
         bpy.ops.marey.bake_ik(frame_start=1, frame_end=4, goal_bone="b02", goal_chain=3,
                               goal_target="Ctrl", goal_subtarget="nope")
-    assert _state(obj) == before
+    assert scene_state(obj) == before
 
 
 def test_compare_times_blender_without_ik_first_then_with_it(clean_scene, marey_addon, monkeypatch):
@@ -247,9 +247,9 @@ def test_compare_refuses_a_csv_path_it_cannot_write_before_running(clean_scene, 
     m = marey_modules(marey_addon)
     obj, target, con = _scene(4)
     ran = []
-    monkeypatch.setattr(m.operators, "compare_run", lambda *a, **k: ran.append(1))
-    before = _state(obj)
+    monkeypatch.setattr(m.compare, "compare_run", lambda *a, **k: ran.append(1))
+    before = scene_state(obj)
     with pytest.raises(RuntimeError, match=message):
         bpy.ops.marey.compare_ik(frame_start=1, frame_end=4, csv_path=str(tmp_path / where))
-    assert ran == [] and _state(obj) == before
+    assert ran == [] and scene_state(obj) == before
     assert "marey_compare_last" not in bpy.context.scene

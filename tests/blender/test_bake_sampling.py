@@ -1,5 +1,5 @@
 # SPDX-License-Identifier: GPL-3.0-or-later
-"""The bake's sampling pass (goals.sample): what it mutes, that muting changes no sampled number,
+"""The bake's sampling pass (sampling.sample): what it mutes, that muting changes no sampled number,
 that every mute flag comes back exactly (also on error), and the fall-back when a goal depends on
 the bones the IK moves.
 
@@ -13,15 +13,15 @@ import bpy
 import pytest
 from mathutils import Vector
 
-from test_rig_builders import (marey_modules, add_empty, add_ik, chain_rig, edit_bones, key_location,
-                               new_armature, random_pose, random_rig, set_rotation)
+from rigs import (add_empty, add_ik, chain_rig, edit_bones, key_location,
+                  marey_modules, random_pose, random_rig, set_rotation)
 
 FRAMES = [1.0, 4.0, 7.0, 10.0]
 
 
 def _modules(marey):
     m = marey_modules(marey)
-    return m.rig, m.goals
+    return m.rig, m.goals, m.sampling, m.dependencies
 
 
 def _rig_with_extras():
@@ -60,14 +60,14 @@ def _rig_with_extras():
     return obj, target, ik, extra
 
 
-def _live_reference(R, G, rig, goals, frames):
+def _live_reference(R, S, rig, goals, frames):
     """Targets and basis of every frame as Blender evaluates them with every constraint as the
     user left it (nothing muted by marey)."""
     scene = bpy.context.scene
     targets, poses = array('d'), array('d')
     for f in frames:
         scene.frame_set(int(f))
-        G.sample_targets(rig, goals, targets)
+        S.sample_targets(rig, goals, targets)
         poses.extend(R.read_pose(rig))
     return targets, poses
 
@@ -77,7 +77,7 @@ def _mutes(obj):
 
 
 def test_sampling_mutes_every_constraint_of_the_rig_and_restores_each_flag(clean_scene, marey_addon):
-    R, G = _modules(marey_addon)
+    R, G, S, D = _modules(marey_addon)
     obj, target, ik, extra = _rig_with_extras()
     rig = R.Rig(obj)
     goals = G.constraint_goals(rig)
@@ -88,7 +88,7 @@ def test_sampling_mutes_every_constraint_of_the_rig_and_restores_each_flag(clean
         seen.append(_mutes(obj))
 
     info = {}
-    G.sample(bpy.context.scene, rig, goals, FRAMES, progress=progress, info=info)
+    S.sample(bpy.context.scene, rig, goals, FRAMES, progress=progress, info=info)
     assert info == {"muted": 3, "unmuted_because": None, "left_out": 0}
     assert len(seen) == len(FRAMES) and all(all(s.values()) for s in seen), \
         "some constraint of the rig was live while sampling: %r" % seen[0]
@@ -99,34 +99,34 @@ def test_sampling_mutes_every_constraint_of_the_rig_and_restores_each_flag(clean
 def test_muting_while_sampling_changes_no_sampled_number(clean_scene, marey_addon):
     """Blender's own evaluation with the constraints live gives the same targets and, for the
     bones a solve reads (chain and ancestors), the same basis, bit for bit."""
-    R, G = _modules(marey_addon)
+    R, G, S, D = _modules(marey_addon)
     obj, target, ik, extra = _rig_with_extras()
     rig = R.Rig(obj)
     goals = G.constraint_goals(rig)
-    targets, poses = G.sample(bpy.context.scene, rig, goals, FRAMES)
-    ref_targets, ref_poses = _live_reference(R, G, rig, goals, FRAMES)
+    targets, poses = S.sample(bpy.context.scene, rig, goals, FRAMES)
+    ref_targets, ref_poses = _live_reference(R, S, rig, goals, FRAMES)
     assert list(targets) == list(ref_targets)
-    n, S = rig.n, R.POSE_STRIDE
+    n, W = rig.n, R.POSE_STRIDE
     needed = G.pose_bones_needed(rig, goals)
     assert sorted(rig.names[i] for i in needed) == ["b00", "b01", "b02"]
     for k in range(len(FRAMES)):
         for i in needed:
-            o = (k * n + i) * S
-            assert list(poses[o:o + S]) == list(ref_poses[o:o + S]), (k, rig.names[i])
+            o = (k * n + i) * W
+            assert list(poses[o:o + W]) == list(ref_poses[o:o + W]), (k, rig.names[i])
         for i in set(range(n)) - set(needed):  # not read: the rest basis
-            o = (k * n + i) * S
-            assert list(poses[o:o + S]) == [0, 0, 0, 1, 0, 0, 0, 1, 1, 1]
+            o = (k * n + i) * W
+            assert list(poses[o:o + W]) == [0, 0, 0, 1, 0, 0, 0, 1, 1, 1]
     # the control: with IK live, Blender moves the chain, so a live evaluation of the tip differs
     bpy.context.scene.frame_set(10)
     live_tail = obj.pose.bones["b02"].tail.copy()
-    with G.muted([ik]):
+    with S.muted([ik]):
         bpy.context.scene.frame_set(10)
         muted_tail = obj.pose.bones["b02"].tail.copy()
     assert (live_tail - muted_tail).length > 0.1
 
 
 def test_mute_flags_come_back_when_sampling_fails(clean_scene, marey_addon):
-    R, G = _modules(marey_addon)
+    R, G, S, D = _modules(marey_addon)
     obj, target, ik, extra = _rig_with_extras()
     rig = R.Rig(obj)
     goals = G.constraint_goals(rig)
@@ -139,16 +139,16 @@ def test_mute_flags_come_back_when_sampling_fails(clean_scene, marey_addon):
             raise RuntimeError("stop here")
 
     with pytest.raises(RuntimeError, match="stop here"):
-        G.sample(scene, rig, goals, FRAMES, progress=boom)
+        S.sample(scene, rig, goals, FRAMES, progress=boom)
     assert _mutes(obj) == before
     assert scene.frame_current == 3
 
 
 def _plan(marey, obj):
-    R, G = _modules(marey)
+    R, G, S, D = _modules(marey)
     rig = R.Rig(obj)
     goals = G.constraint_goals(rig)
-    cons, reason = G.sampling_plan(rig, goals)
+    cons, reason = S.sampling_plan(rig, goals)
     return {(c.id_data.name, c.name) for c in cons}, reason
 
 
@@ -196,7 +196,7 @@ def test_the_fall_back_samples_with_every_constraint_as_the_user_left_it(clean_s
     """The sampled target then is what Blender shows. (Not compared number by number with a
     second pass: a target below the IK chain is a dependency cycle, and Blender's value there
     depends on the frames evaluated before.)"""
-    R, G = _modules(marey_addon)
+    R, G, S, D = _modules(marey_addon)
     obj, target, ik, extra = _rig_with_extras()
     ik.target, ik.subtarget = obj, "side"
     rig = R.Rig(obj)
@@ -204,7 +204,7 @@ def test_the_fall_back_samples_with_every_constraint_as_the_user_left_it(clean_s
     before = _mutes(obj)
     seen = []
     info = {}
-    G.sample(bpy.context.scene, rig, goals, FRAMES, info=info,
+    S.sample(bpy.context.scene, rig, goals, FRAMES, info=info,
              progress=lambda k: seen.append(_mutes(obj)))
     assert info["muted"] == 0 and "IK constraint 'IK' on bone 'b02'" in info["unmuted_because"]
     assert seen == [before] * len(FRAMES)
@@ -236,7 +236,7 @@ def test_reading_only_the_needed_bones_gives_their_full_read_values(clean_scene,
                                                                      case):
     """PoseReader restricted to some bones (float64 reads, and float32 reads when fewer than a
     quarter are needed) equals the full read for those bones, in every rotation mode."""
-    R, G = _modules(marey_addon)
+    R, G, S, D = _modules(marey_addon)
     obj = random_rig(rng, 14)
     random_pose(rng, obj)
     rig = R.Rig(obj)
@@ -259,7 +259,7 @@ def test_reading_only_the_needed_bones_gives_their_full_read_values(clean_scene,
 
 
 def test_a_zero_quaternion_reads_as_blenders_normalize_does(clean_scene, marey_addon):
-    R, G = _modules(marey_addon)
+    R, G, S, D = _modules(marey_addon)
     obj = chain_rig(2)
     set_rotation(obj.pose.bones["b01"], 'QUATERNION', (0.0, 0.0, 0.0, 0.0))
     set_rotation(obj.pose.bones["b00"], 'QUATERNION', (2.0, 0.0, 0.0, 0.0))
@@ -294,7 +294,7 @@ def _visibility():
 
 
 def test_objects_nothing_reads_are_left_out_while_sampling_and_restored(clean_scene, marey_addon):
-    R, G = _modules(marey_addon)
+    R, G, S, D = _modules(marey_addon)
     obj, target, ik, extra = _rig_with_extras()
     crowd = _crowd(obj)
     crowd["Other"].select_set(True)
@@ -307,19 +307,19 @@ def test_objects_nothing_reads_are_left_out_while_sampling_and_restored(clean_sc
     goals = G.constraint_goals(rig)
     seen = []
     info = {}
-    G.sample(bpy.context.scene, rig, goals, FRAMES, info=info,
+    S.sample(bpy.context.scene, rig, goals, FRAMES, info=info,
              progress=lambda k: seen.append({n: o.hide_viewport for n, o in crowd.items()}))
     assert info["left_out"] == 3
     assert seen == [{"Skin": True, "Other": True, "OtherTarget": True}] * len(FRAMES)
     assert _visibility() == before
     # the rig and what it reads were evaluated: the numbers are Blender's full evaluation's
-    targets, poses = G.sample(bpy.context.scene, rig, goals, FRAMES)
-    ref_targets, _ = _live_reference(R, G, rig, goals, FRAMES)
+    targets, poses = S.sample(bpy.context.scene, rig, goals, FRAMES)
+    ref_targets, _ = _live_reference(R, S, rig, goals, FRAMES)
     assert list(targets) == list(ref_targets)
 
 
 def test_left_out_objects_come_back_when_sampling_fails(clean_scene, marey_addon):
-    R, G = _modules(marey_addon)
+    R, G, S, D = _modules(marey_addon)
     obj, target, ik, extra = _rig_with_extras()
     crowd = _crowd(obj)
     crowd["Skin"].select_set(True)
@@ -330,14 +330,14 @@ def test_left_out_objects_come_back_when_sampling_fails(clean_scene, marey_addon
         raise RuntimeError("stop")
 
     with pytest.raises(RuntimeError, match="stop"):
-        G.sample(bpy.context.scene, rig, G.constraint_goals(rig), FRAMES, progress=boom)
+        S.sample(bpy.context.scene, rig, G.constraint_goals(rig), FRAMES, progress=boom)
     assert _visibility() == before
 
 
 def test_everything_a_target_reads_is_evaluated(clean_scene, marey_addon):
     """The target hangs off a chain of references (parent P, P copies Q's location, Q is driven
     by R's location): all are kept, and the sampled target equals Blender's full evaluation."""
-    R, G = _modules(marey_addon)
+    R, G, S, D = _modules(marey_addon)
     obj, target, ik, extra = _rig_with_extras()
     crowd = _crowd(obj)
     P, Q, Rr = add_empty("P"), add_empty("Q"), add_empty("R")
@@ -356,21 +356,21 @@ def test_everything_a_target_reads_is_evaluated(clean_scene, marey_addon):
     fc.driver.expression = var.name
     rig = R.Rig(obj)
     goals = G.constraint_goals(rig)
-    needed = G.objects_needed(rig, goals)
+    needed = D.objects_needed(rig, goals)
     vl = bpy.context.view_layer
     vl.update()  # new objects join view_layer.objects at the next update
     kept = {o.name for o in vl.objects if o.as_pointer() in needed}
     assert kept == {"Chain", "Target", "P", "Q", "R", "Spin"}  # Spin: a rig constraint's target
     info = {}
-    targets, _ = G.sample(bpy.context.scene, rig, goals, FRAMES, info=info)
+    targets, _ = S.sample(bpy.context.scene, rig, goals, FRAMES, info=info)
     assert info["left_out"] == len(crowd)
-    ref_targets, _ = _live_reference(R, G, rig, goals, FRAMES)
+    ref_targets, _ = _live_reference(R, S, rig, goals, FRAMES)
     assert list(targets) == list(ref_targets)
     assert len(set(targets[0::10])) == len(FRAMES)  # the control: the target does move
 
 
 def test_a_target_on_a_mesh_the_rig_deforms_depends_on_the_solve(clean_scene, marey_addon):
-    R, G = _modules(marey_addon)
+    R, G, S, D = _modules(marey_addon)
     obj, target, ik, extra = _rig_with_extras()
     crowd = _crowd(obj)
     target.animation_data_clear()
@@ -379,9 +379,9 @@ def test_a_target_on_a_mesh_the_rig_deforms_depends_on_the_solve(clean_scene, ma
     target.parent_vertices[0] = 3
     rig = R.Rig(obj)
     goals = G.constraint_goals(rig)
-    cons, reason = G.sampling_plan(rig, goals)
+    cons, reason = S.sampling_plan(rig, goals)
     assert cons == [] and "depends on the bones the IK moves" in reason
-    needed = G.objects_needed(rig, goals)
+    needed = D.objects_needed(rig, goals)
     assert crowd["Skin"].as_pointer() in needed and crowd["Other"].as_pointer() not in needed
 
 
@@ -426,7 +426,7 @@ def test_a_target_on_a_geometry_nodes_mesh_reading_a_chain_bone_depends_on_the_s
     so the IK stays live while sampling, whether the empty is the modifier's input (an ID
     property), a node's own value or in an input collection. With the input empty, nothing
     depends on the solve and the rig's constraints are muted."""
-    R, G = _modules(marey_addon)
+    R, G, S, D = _modules(marey_addon)
     obj, target, ik, extra = _rig_with_extras()
     follower = add_empty("Follower")
     follower.parent, follower.parent_type, follower.parent_bone = obj, 'BONE', "b01"
@@ -437,8 +437,8 @@ def test_a_target_on_a_geometry_nodes_mesh_reading_a_chain_bone_depends_on_the_s
     bpy.context.view_layer.objects.active = obj
     rig = R.Rig(obj)
     goals = G.constraint_goals(rig)
-    cons, reason = G.sampling_plan(rig, goals)
-    needed = G.objects_needed(rig, goals)
+    cons, reason = S.sampling_plan(rig, goals)
+    needed = D.objects_needed(rig, goals)
     if via == 'none':
         assert reason is None and ik in cons
         assert follower.as_pointer() not in needed

@@ -14,7 +14,7 @@ import bpy
 import pytest
 from mathutils import Quaternion
 
-from test_rig_builders import marey_modules, add_empty, add_ik, chain_rig, key_location
+from rigs import marey_modules, add_empty, add_ik, chain_rig, key_location
 from test_rebake_operator import make_rig
 
 # Everything of a key compared, beyond curves.snapshot's attributes: its selection.

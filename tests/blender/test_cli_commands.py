@@ -12,7 +12,7 @@ import subprocess
 
 import bpy
 
-from test_rig_builders import edit_bones, new_armature
+from rigs import edit_bones, new_armature
 
 REPO = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 CLI = os.path.join(REPO, "addon", "cli.py")

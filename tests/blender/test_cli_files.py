@@ -18,7 +18,7 @@ import bpy
 import pytest
 from mathutils import Euler, Quaternion
 from quat_oracle import slerp_deviation
-from test_rig_builders import one_bone_rig
+from rigs import one_bone_rig
 from tolerances import SLERP_F32_SLACK
 
 REPO = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))

@@ -11,15 +11,10 @@ import bpy
 import pytest
 
 from quat_oracle import qangle
-from test_rig_builders import add_empty, add_ik, edit_bones, key_location, new_armature
-from tolerances import TIP_REL_TOL
+from rigs import (add_empty, add_ik, angle_deg, arm_scene, edit_bones,
+                  key_location, new_armature, plane_normal)
+from tolerances import PLANE_TOL_DEG, TIP_REL_TOL
 
-# "Within a few degrees" (issue #4). Where the answer is unique, marey and Blender's IK differ
-# only by where Blender's iterations stop (its own tolerance: its tips miss by ~1e-3 of the
-# chain). Measured (Blender 3.4.1): the chain plane beyond Blender's own pole miss 0.0037 deg
-# (the pole test, both prefer modes) and 0.0048 deg (test_bake_fields' pole angles); the torso's
-# bone rotations 0.0084 deg. 0.05 deg leaves ~6x room over the worst of those.
-PLANE_TOL_DEG = 0.05
 # Blender's own miss of its pole in _arm_scene (_pole_miss_deg: it aligns the pole before it
 # iterates, then its iterations move the root), which the pole test adds to PLANE_TOL_DEG: at
 # most 5.30 deg over frames 1-12 (measured, Blender 3.4.1). 6 deg bounds that allowance, so a
@@ -35,48 +30,17 @@ CONTROL_MIN_DEG = 30.0
 KNOWN_ANGLE_TOL_RAD = 1e-5
 
 
-def _plane_normal(obj, root, mid, tip):
-    pbs = obj.pose.bones
-    a, b, c = pbs[root].head, pbs[mid].head, pbs[tip].tail
-    n = (b - a).cross(c - a)
-    return n.normalized()
-
-
 def _planes(obj, frames, chains):
     scene = bpy.context.scene
     out = []
     for f in frames:
         scene.frame_set(f)
-        out.append([_plane_normal(obj, *c) for c in chains])
+        out.append([plane_normal(obj, *c) for c in chains])
     return out
 
 
-def _angle_deg(u, v):
-    return math.degrees(math.acos(max(-1.0, min(1.0, u.dot(v)))))
-
-
-def _arm_scene():
-    """A 2-bone arm along +Y from the origin, bent slightly, IK to a moving target with a pole
-    target above it that moves too (the pole picks the plane)."""
-    obj = new_armature("Arm")
-    edit_bones(obj, [
-        {"name": "upper", "head": (0, 0, 0), "tail": (0, 1.0, 0.05), "roll": 0.3},
-        {"name": "lower", "head": (0, 1.0, 0.05), "tail": (0, 2.0, 0.0), "roll": -0.2,
-         "parent": "upper", "connect": True},
-    ])
-    target = add_empty("Target")
-    pole = add_empty("Pole")
-    key_location(target, [(1, (0.3, 1.4, 0.2)), (6, (-0.4, 1.2, 0.6)), (12, (0.5, 1.6, -0.3))])
-    key_location(pole, [(1, (0.0, 1.0, 2.0)), (6, (1.5, 1.0, 1.0)), (12, (-1.0, 0.8, 1.5))])
-    con = add_ik(obj, "lower", target, 2, pole_target=pole, pole_angle=0.0)
-    scene = bpy.context.scene
-    scene.frame_start, scene.frame_end = 1, 12
-    bpy.context.view_layer.objects.active = obj
-    return obj, target, pole, con
-
-
 def test_compare_reports_both_solvers_per_frame_and_writes_the_csv(clean_scene, marey_addon, tmp_path):
-    obj, target, pole, con = _arm_scene()
+    obj, target, pole, con = arm_scene()
     path = tmp_path / "compare.csv"
     assert bpy.ops.marey.compare_ik(frame_start=1, frame_end=12, csv_path=str(path)) == {'FINISHED'}
     result = json.loads(bpy.context.scene["marey_compare_last"])
@@ -114,18 +78,18 @@ def test_a_pole_target_gives_the_same_chain_plane_as_blenders_ik(clean_scene, ma
     """Per frame, marey's chain plane is within PLANE_TOL_DEG of Blender's, plus Blender's own
     miss of its pole at that frame (Blender aligns the pole before iterating, so its final root
     axis misses the pole by a few degrees; marey's meets it exactly)."""
-    obj, target, pole, con = _arm_scene()
+    obj, target, pole, con = arm_scene()
     frames = range(1, 13)
     scene = bpy.context.scene
     blender, slack = [], []
     for f in frames:
         scene.frame_set(f)
-        blender.append(_plane_normal(obj, "upper", "lower", "lower"))
+        blender.append(plane_normal(obj, "upper", "lower", "lower"))
         slack.append(_pole_miss_deg(obj, pole, "upper", "lower"))
     bpy.ops.marey.bake_ik(frame_start=1, frame_end=12, mute_constraints=True, prefer=prefer)
     assert con.mute
     ours = _planes(obj, frames, [("upper", "lower", "lower")])
-    excess = [(_angle_deg(b, o[0]) - s, f, _angle_deg(b, o[0]), s)
+    excess = [(angle_deg(b, o[0]) - s, f, angle_deg(b, o[0]), s)
               for b, o, s, f in zip(blender, ours, slack, frames)]
     worst = max(excess)
     assert max(slack) <= POLE_MISS_MAX_DEG, slack  # the allowance below is bounded
@@ -136,12 +100,12 @@ def test_a_pole_target_gives_the_same_chain_plane_as_blenders_ik(clean_scene, ma
 def test_the_plane_check_can_fail_when_the_pole_moves(clean_scene, marey_addon):
     """Control: with the pole swung to the other side, Blender's own plane turns by far more
     than the tolerance, so the comparison above is sensitive to the pole."""
-    obj, target, pole, con = _arm_scene()
+    obj, target, pole, con = arm_scene()
     a = _planes(obj, [6], [("upper", "lower", "lower")])[0][0]
     pole.animation_data_clear()
     pole.location = (-1.5, 1.0, -1.0)
     b = _planes(obj, [6], [("upper", "lower", "lower")])[0][0]
-    assert _angle_deg(a, b) > CONTROL_MIN_DEG  # measured 148 deg
+    assert angle_deg(a, b) > CONTROL_MIN_DEG  # measured 148 deg
 
 
 def _torso():
@@ -252,7 +216,7 @@ def test_marey_is_timed_frame_by_frame_on_the_batchs_own_solutions(clean_scene, 
     the frame-by-frame solves are the batch's solves (same rotations, exactly)."""
     import time
     if scene_kind == "pole":
-        _arm_scene()
+        arm_scene()
         end = 12
     else:
         _stretch_scene()
@@ -276,7 +240,7 @@ def test_per_frame_solves_differ_from_the_batch_without_its_warm_start(clean_sce
     """The control of the equality above: solving each frame from its base pose instead (no warm
     start) gives other rotations on the stretch scene, and compare_ik reports the mismatch."""
     import importlib
-    ops = importlib.import_module(marey_addon.__name__ + ".operators")
+    ops = importlib.import_module(marey_addon.__name__ + ".compare")
     _stretch_scene()
     real = ops._per_frame_solves
 

@@ -15,7 +15,7 @@ import bpy
 import pytest
 from mathutils import Euler, Quaternion
 from quat_oracle import qangle
-from test_rig_builders import one_bone_rig
+from rigs import one_bone_rig
 
 KEY_STEP = 4
 N_KEYS = 21

@@ -5,6 +5,7 @@ Oracles: Blender's evaluation of the pose (frame_set, pose_bone.matrix_basis) an
 keys; mathutils for conversions.
 """
 import importlib
+import json
 import math
 
 import bpy
@@ -105,8 +106,8 @@ def test_every_source_mode_converts_and_keeps_key_rotations(clean_scene, mods, t
     for pb in obj.pose.bones:
         n = len(obj.animation_data.action.fcurves.find(curves.bone_path(pb.name, prop), index=0).keyframe_points)
         assert n == (len(KEY_FRAMES) if resample == "KEYS" else 41), pb.name
-    for r in rebake.LAST_RESULTS:
-        assert r["source_keys"] == len(KEY_FRAMES)
+    results = json.loads(bpy.context.scene[rebake.RESULT_PROP])["bones"]
+    assert results and all(r["source_keys"] == len(KEY_FRAMES) for r in results)
 
 
 def test_quaternion_target_is_sign_continuous(clean_scene, mods):

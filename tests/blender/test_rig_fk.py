@@ -14,8 +14,8 @@ import bpy
 import pytest
 from mathutils import Vector
 
-from test_rig_builders import (marey_modules, INHERIT_SCALE_MODES, ROTATION_MODES, edit_bones, new_armature,
-                               random_pose, random_rig, random_rotation_value, set_rotation)
+from rigs import (INHERIT_SCALE_MODES, ROTATION_MODES, chain_rig, edit_bones, marey_modules,
+                  new_armature, random_pose, random_rig, random_rotation_value, set_rotation)
 
 # The property's bound, relative to the rig's size (issue #4). Blender evaluates in float32
 # (eps 1.2e-7), so through a dozen products its own error is ~1e-6 of the size at most.
@@ -235,7 +235,6 @@ def test_a_subset_reads_its_bones_from_the_whole_pose_in_either_buffer_type(clea
                                                                             rng, keep, typecode):
     """A subset of fewer than a quarter of the pose bones reads float32 buffers (and converts only
     its columns), a larger one float64: the same values either way."""
-    from test_rig_builders import chain_rig
     R = marey_modules(marey_addon).rig
     obj = chain_rig(12)
     random_pose(rng, obj)

@@ -5,7 +5,7 @@ each bone keeps its rotation mode unless asked otherwise."""
 import bpy
 import pytest
 
-from test_rig_builders import add_empty, add_ik, chain_rig
+from rigs import add_empty, add_ik, chain_rig
 from tolerances import TIP_REL_TOL
 
 

@@ -20,3 +20,10 @@ TIP_REL_TOL = 1e-5
 # test_rebake_operator.py. 1e-6 rad (6e-5 degree) covers that with room and is 50x below the
 # 0.003-degree tolerance it is added to there.
 SLERP_F32_SLACK = 1e-6
+
+# "Within a few degrees" (issue #4). Where the answer is unique, marey and Blender's IK differ
+# only by where Blender's iterations stop (its own tolerance: its tips miss by ~1e-3 of the
+# chain). Measured (Blender 3.4.1): the chain plane beyond Blender's own pole miss 0.0037 deg
+# (the pole test, both prefer modes) and 0.0048 deg (test_bake_fields' pole angles); the torso's
+# bone rotations 0.0084 deg. 0.05 deg leaves ~6x room over the worst of those.
+PLANE_TOL_DEG = 0.05

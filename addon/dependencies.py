@@ -1,0 +1,209 @@
+# SPDX-License-Identifier: GPL-3.0-or-later
+"""What the goals' sampled values depend on: the walk over every reference an object reads.
+
+Sampling reads two things per frame: the pose bones' basis channels (animation and drivers,
+before any constraint) and the targets' and poles' matrices. Constraints on the rig change
+neither, except through a dependency: a target parented to, constrained by, or driven from a
+bone the constraints move, or a driver on the rig reading such a bone. Without one, muting the
+rig's constraints for the sampling pass changes no sampled number and saves Blender from
+evaluating them (its IK above all) at every frame_set. Likewise an object that neither the rig
+nor any target or pole reads can be left out of the evaluation altogether (a character's
+deformed meshes, other rigs). The walk below follows every reference an object's state can read
+(parent, constraint and modifier object pointers, geometry-nodes inputs and node trees, driver
+variables) and is conservative: a reference it cannot judge counts as a dependency.
+
+A reference is (ID, sub): sub a bone name (that bone's pose matrix), "" (the object's matrix) or
+None (everything of it: geometry, the whole pose). sampling.py decides with these answers what
+to mute and what to leave out.
+"""
+import bpy
+
+# Constraint pointers whose bone is named by a sibling string property.
+_SUBTARGET_OF = {"target": "subtarget", "pole_target": "pole_subtarget",
+                 "space_object": "space_subtarget"}
+
+
+def _object_pointers(struct):
+    """(property name, object) of every non-empty Object pointer of a constraint or modifier."""
+    found = []
+    for prop in struct.bl_rna.properties:
+        if prop.type == 'POINTER' and getattr(prop.fixed_type, "identifier", "") == 'Object':
+            value = getattr(struct, prop.identifier, None)
+            if value is not None:
+                found.append((prop.identifier, value))
+    return found
+
+
+def _id_refs(value):
+    """References an ID-typed value reads: an object whole, a collection as all its objects."""
+    if isinstance(value, bpy.types.Object):
+        return [(value, None)]
+    if isinstance(value, bpy.types.Collection):
+        return [(o, None) for o in value.all_objects]
+    return []
+
+
+def _node_tree_refs(tree, seen):
+    """Objects and collections a node tree names in its sockets' values (an Object Info or a
+    Collection Info node's own input, a group input's default), nested groups included. Linked or
+    not, each counts: conservative, like the rest of the walk."""
+    if tree is None or tree.as_pointer() in seen:
+        return []
+    seen.add(tree.as_pointer())
+    refs = []
+    for node in tree.nodes:
+        for sock in node.inputs:
+            if sock.type in ('OBJECT', 'COLLECTION'):
+                refs += _id_refs(getattr(sock, "default_value", None))
+        if getattr(node, "node_tree", None) is not None:
+            refs += _node_tree_refs(node.node_tree, seen)
+    return refs
+
+
+def _modifier_refs(mod):
+    """References a modifier reads, whole: its Object pointers and, for a geometry-nodes
+    modifier, the objects and collections its inputs hold (ID properties of the modifier,
+    modifier["Input_2"], which RNA pointers do not show) and its node tree names."""
+    refs = [(o, None) for _, o in _object_pointers(mod)]
+    if mod.type == 'NODES':
+        for key in mod.keys():
+            refs += _id_refs(mod[key])
+        refs += _node_tree_refs(mod.node_group, set())
+    return refs
+
+
+def _constraint_refs(constraints):
+    """References that live (unmuted) constraints read. A non-armature target counts whole
+    (vertex groups, surfaces and paths read its geometry)."""
+    refs = []
+    for con in constraints:
+        if con.mute:
+            continue
+        for name, obj in _object_pointers(con):
+            if obj.type == 'ARMATURE':
+                refs.append((obj, getattr(con, _SUBTARGET_OF[name], "") if name in _SUBTARGET_OF else ""))
+            else:
+                refs.append((obj, None))
+        for t in getattr(con, "targets", ()):  # the Armature constraint's bone list
+            if getattr(t, "target", None) is not None:
+                refs.append((t.target, getattr(t, "subtarget", "")))
+    return refs
+
+
+def driver_refs(ids):
+    """References that the drivers of `ids` read (a property path counts as the whole ID)."""
+    refs = []
+    for idb in ids:
+        anim = getattr(idb, "animation_data", None)
+        if anim is None:
+            continue
+        for fc in anim.drivers:
+            if fc.mute:
+                continue
+            for var in fc.driver.variables:
+                for t in var.targets:
+                    if t.id is None:
+                        continue
+                    if var.type == 'SINGLE_PROP':
+                        refs.append((t.id, None))
+                    else:
+                        refs.append((t.id, getattr(t, "bone_target", "") or ""))
+    return refs
+
+
+def _object_refs(obj, sub):
+    """References the state `sub` of an object reads (see the comment above)."""
+    refs = []
+    if obj.parent is not None:
+        kind = obj.parent_type
+        if kind == 'BONE':
+            refs.append((obj.parent, obj.parent_bone))
+        elif kind == 'OBJECT' or (kind in ('ARMATURE', 'LATTICE') and sub is not None):
+            refs.append((obj.parent, ""))  # the parent's matrix (deform parents: the geometry only)
+        else:
+            refs.append((obj.parent, None))  # vertices, a curve's path: the parent's geometry
+    refs += _constraint_refs(obj.constraints)
+    ids = [obj]
+    if obj.data is not None:
+        ids.append(obj.data)
+        if getattr(obj.data, "shape_keys", None) is not None:
+            ids.append(obj.data.shape_keys)
+    refs += driver_refs(ids)
+    if sub is None:
+        refs += [r for mod in obj.modifiers for r in _modifier_refs(mod)]
+        if obj.type == 'ARMATURE' and obj.pose is not None:
+            for pb in obj.pose.bones:
+                refs += _constraint_refs(pb.constraints)
+    elif sub and obj.type == 'ARMATURE':
+        bone = obj.pose.bones.get(sub)
+        while bone is not None:
+            refs += _constraint_refs(bone.constraints)
+            bone = bone.parent
+    return refs
+
+
+class Dependencies:
+    """Does a reference read a bone of the rig for which `bone_moves(name)` is true?
+
+    bone_moves decides which bones count: those the solve moves (chains and their descendants)
+    to decide whether the IK may be muted, or all of them to decide whether the rig's pose is
+    read at all."""
+
+    def __init__(self, rig, bone_moves):
+        self.rig = rig
+        self.bone_moves = bone_moves
+        self.seen = {}
+
+    def reads(self, idb, sub=""):
+        key = (idb.as_pointer(), sub)
+        if key in self.seen:
+            return self.seen[key]
+        self.seen[key] = False  # a cycle adds nothing new; Blender breaks it too
+        result = self._reads(idb, sub)
+        self.seen[key] = result
+        return result
+
+    def _reads(self, idb, sub):
+        rig_obj = self.rig.obj
+        if idb == rig_obj.data:
+            return True  # a driver reading the armature data: not worth judging
+        if not isinstance(idb, bpy.types.Object):
+            return False  # meshes' data, scenes, materials...: no bone matrix behind them
+        if idb == rig_obj:
+            if sub is None:
+                return True  # the whole pose (an Armature modifier, a property path)
+            if sub:
+                bone = rig_obj.pose.bones.get(sub)
+                if bone is None:
+                    return True
+                while bone is not None:
+                    if self.bone_moves(bone.name):
+                        return True
+                    bone = bone.parent
+        return any(self.reads(t, s) for t, s in _object_refs(idb, sub))
+
+
+def goal_refs(goals):
+    refs = []
+    for g in goals:
+        refs.append((g.target, g.subtarget))
+        if g.pole_target is not None:
+            refs.append((g.pole_target, g.pole_subtarget))
+    return refs
+
+
+def objects_needed(rig, goals):
+    """as_pointer() of every object whose evaluation a sampling pass may read: the rig, the
+    targets and poles, and everything they reference, transitively (whole objects: geometry,
+    every bone)."""
+    needed = set()
+    todo = [rig.obj] + [t for t, _ in goal_refs(goals)]
+    while todo:
+        obj = todo.pop()
+        if not isinstance(obj, bpy.types.Object) or obj.as_pointer() in needed:
+            continue
+        needed.add(obj.as_pointer())
+        todo += [t for t, _ in _object_refs(obj, None)]
+    return needed
+
+
