@@ -9,7 +9,8 @@
    and the manifest against what ships: id `marey`, Blender 4.2+, `platforms` exactly the
    platform of the compiled module (read from the binary's own header: a platform listed without
    its binary would install there and fail to import), and the same version as bl_info;
-3. writes dist/marey-<version>-<platform>.zip holding the folder `marey/`: every addon/*.py,
+3. writes dist/marey-<version>-<platform>.zip holding the folder `marey/`: the add-on only, that is
+   every addon/*.py but the development tools (DEV_TOOLS: this script, demo.py, dev_loader.py),
    _marey.pyi, the compiled _marey*.so / .pyd, and blender_manifest.toml (kept at the repository
    root, the design card; Blender 4.2+ reads it from the package root, so it is copied beside
    __init__.py), no caches. Entries are sorted with fixed timestamps, so the same inputs give the
@@ -32,6 +33,12 @@ REPO = os.path.dirname(HERE)
 PACKAGE = "marey"
 # Zip timestamps: the zip format's epoch, for byte-reproducible archives.
 ZIP_DATE = (1980, 1, 1, 0, 0, 0)
+# Development tools kept beside the add-on in addon/ but not part of it: the packager itself, the
+# headless demo (the README's main job, run from the source tree) and the source-tree loader of
+# tests, benches and the demo. cli.py ships: the headless bake / rebake / compare is a function
+# of the add-on (run as `blender -b --python <installed folder>/cli.py -- ...`, it uses the
+# installed add-on; from the source tree it finds dev_loader.py beside itself).
+DEV_TOOLS = ("demo.py", "dev_loader.py", "package.py")
 
 
 class PackageError(Exception):
@@ -183,9 +190,8 @@ def check_import():
 
 def package_files(manifest=None):
     """(path on disk, name in the zip) for everything shipped."""
-    files = []
-    for p in sorted(glob.glob(os.path.join(HERE, "*.py"))):
-        files.append(p)
+    files = [p for p in sorted(glob.glob(os.path.join(HERE, "*.py")))
+             if os.path.basename(p) not in DEV_TOOLS]
     stub = os.path.join(HERE, "_marey.pyi")
     if os.path.isfile(stub):
         files.append(stub)

@@ -104,7 +104,10 @@ def test_package_zip_holds_the_addon_folder_and_nothing_else(zip_path, tmp_path)
         manifest = zf.read("marey/blender_manifest.toml").decode()
     assert all(n.startswith("marey/") and n.count("/") == 1 for n in names), names
     py = {os.path.basename(p) for p in os.listdir(os.path.join(REPO, "addon")) if p.endswith(".py")}
-    assert {"marey/" + p for p in py} <= set(names)
+    # the add-on's modules, and no development tool (they stay in addon/, beside it)
+    dev_tools = {"demo.py", "dev_loader.py", "package.py"}
+    assert dev_tools <= py
+    assert {n for n in names if n.endswith(".py")} == {"marey/" + p for p in py - dev_tools}
     assert "marey/_marey.pyi" in names and "marey/blender_manifest.toml" in names
     assert [n for n in names if n.startswith("marey/_marey") and n.endswith((".so", ".pyd"))]
     assert not [n for n in names if "__pycache__" in n or n.endswith(".pyc")]
