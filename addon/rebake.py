@@ -34,12 +34,13 @@ from . import _marey
 from . import anim
 from .bone_rotation import (EULER_ORDERS, read_bone_rotation, rotation_anchor, rotation_prop,
                             write_bone_rotation)
+from .errors import MareyError, ReportingOperator
 from .fcurves import FRAME_EPS, bone_path, channel_fcurves, key_frames
 from .transaction import Transaction
 
 __all__ = ("RESAMPLE_MODES", "TARGET_MODES", "DEFAULT_TOLERANCE", "MIN_SEGMENT", "SLERP_SAMPLES",
-           "RESULT_PROP", "RebakeError", "rebake_bones", "animated_bones", "last_results", "MAREY_OT_rebake_rotation",
-           "register", "unregister")
+           "RESULT_PROP", "RebakeError", "rebake_bones", "animated_bones", "last_results",
+           "MAREY_OT_rebake_rotation", "classes")
 
 TARGET_MODES = ("QUATERNION",) + EULER_ORDERS
 RESAMPLE_MODES = ("KEYS", "FRAMES", "SLERP")
@@ -65,7 +66,7 @@ SLERP_SAMPLES = 16
 RESULT_PROP = "marey_rebake_last"
 
 
-class RebakeError(ValueError):
+class RebakeError(MareyError):
     """A rebake that cannot run as asked (checked before anything is changed)."""
 
 
@@ -245,7 +246,7 @@ def _armature(context, name):
     return context.active_object
 
 
-class MAREY_OT_rebake_rotation(bpy.types.Operator):
+class MAREY_OT_rebake_rotation(ReportingOperator, bpy.types.Operator):
     """Convert bones' rotation curves into flip-free quaternion or Euler curves"""
     bl_idname = "marey.rebake_rotation"
     bl_label = "Rebake Rotation"
@@ -298,36 +299,26 @@ class MAREY_OT_rebake_rotation(bpy.types.Operator):
             return animated_bones(obj)
         return [pb.name for pb in obj.pose.bones if anim.bone_selected(pb)]
 
-    def execute(self, context):
+    def run(self, context):
         obj = _armature(context, self.armature)
         if obj is None or obj.type != "ARMATURE":
-            self.report({"ERROR"}, "rebake_rotation: %s is not an armature"
-                        % (repr(self.armature) if self.armature else "the active object"))
-            return {"CANCELLED"}
+            raise RebakeError("%s is not an armature"
+                              % (repr(self.armature) if self.armature else "the active object"))
         names = self._bone_names(obj)
         if not names:
-            self.report({"ERROR"}, "rebake_rotation: no bones (select pose bones, or choose All Animated)")
-            return {"CANCELLED"}
+            raise RebakeError("no bones (select pose bones, or choose All Animated)")
         rng = None if self.use_key_range else (self.frame_start, self.frame_end)
         wm = context.window_manager
         wm.progress_begin(0, len(names))
         try:
             results = rebake_bones(obj, names, self.target_mode, self.resample, rng,
                                    self.tolerance, self.interpolation, progress=wm.progress_update)
-        except (RebakeError, ValueError, TypeError) as e:
-            self.report({"ERROR"}, str(e))
-            return {"CANCELLED"}
-        except Exception as e:  # a bug: still a report, never a traceback in the user's face
-            self.report({"ERROR"}, "rebake_rotation: internal error (%s: %s); please report it"
-                        % (type(e).__name__, e))
-            return {"CANCELLED"}
         finally:
             wm.progress_end()
         done = [r for r in results if "skipped" not in r]
         if not done:
-            self.report({"ERROR"}, "rebake_rotation: nothing rebaked (%s)"
-                        % "; ".join("%s: %s" % (r["bone"], r["skipped"]) for r in results))
-            return {"CANCELLED"}
+            raise RebakeError("nothing rebaked (%s)"
+                              % "; ".join("%s: %s" % (r["bone"], r["skipped"]) for r in results))
         unmet = sum(r["unmet"] for r in done)
         msg = "Rebaked %d bone(s) to %s, %d keys" % (len(done), self.target_mode, sum(r["keys"] for r in done))
         if self.resample == "SLERP":
@@ -340,14 +331,4 @@ class MAREY_OT_rebake_rotation(bpy.types.Operator):
         return {"FINISHED"}
 
 
-_classes = (MAREY_OT_rebake_rotation,)
-
-
-def register():
-    for cls in _classes:
-        bpy.utils.register_class(cls)
-
-
-def unregister():
-    for cls in reversed(_classes):
-        bpy.utils.unregister_class(cls)
+classes = (MAREY_OT_rebake_rotation,)

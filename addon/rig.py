@@ -20,11 +20,12 @@ from array import array
 from . import _marey
 from .bone_rotation import EULER_ORDERS, ROTATION_MODES, channels_to_quats, quats_to_axis_angle, \
     quats_to_euler_track
+from .errors import MareyError
 
 POSE_STRIDE = 10
 
 
-class RigError(ValueError):
+class RigError(MareyError):
     """A rig that cannot be read (message ready for an operator report)."""
 
 
