@@ -19,7 +19,8 @@ ROTATION_MODES = ('QUATERNION', 'XYZ', 'XZY', 'YXZ', 'YZX', 'ZXY', 'ZYX', 'AXIS_
 def marey_modules(marey):
     """The enabled add-on package with its submodules imported (most are imported lazily by the
     add-on itself), so tests can reach marey.rig, marey.sampling etc."""
-    for name in ("rig", "goals", "dependencies", "sampling", "curves", "compare", "operators"):
+    for name in ("anim", "fcurves", "bone_rotation", "transaction", "rig", "goals", "dependencies",
+                 "sampling", "compare", "operators"):
         importlib.import_module(marey.__name__ + "." + name)
     return marey
 

@@ -1,17 +1,19 @@
 # SPDX-License-Identifier: GPL-3.0-or-later
-"""addon/curves.py inside Blender: bulk writes own exactly their channels and range ("nothing lost").
+"""addon/fcurves.py and bone_rotation.py inside Blender: bulk writes own exactly their channels
+and range ("nothing lost"), in every Blender (curves reached through anim.py only).
 
 Oracles: Blender itself (its stored keys, its own evaluation of the pose after frame_set) and
-mathutils; never curves.py's own reading of what it wrote.
+mathutils; never the add-on's own reading of what it wrote.
 """
-import importlib
 import math
 from array import array
 
 import bpy
 import pytest
 from mathutils import Euler, Quaternion
+from fcurve_snapshot import snapshot
 from quat_oracle import qangle
+from rigs import marey_modules
 
 # A rotation stored by Blender passes through float32 (keys) and float32 pose math (Euler ->
 # matrix -> quaternion in mathutils): about 6 roundings of ~6e-8 each on unit quantities, and the
@@ -28,8 +30,16 @@ def f32_angle(stored):
 
 
 @pytest.fixture
-def curves(marey_addon):
-    return importlib.import_module(marey_addon.__name__ + ".curves")
+def m(marey_addon):
+    return marey_modules(marey_addon)
+
+
+def new_animated_object(name="E"):
+    """An empty object, linked to the scene: a data-block to hold curves of any path (the tests of
+    replace_keys write paths that mean nothing to Blender)."""
+    obj = bpy.data.objects.new(name, None)
+    bpy.context.scene.collection.objects.link(obj)
+    return obj
 
 
 def make_rig(names=("A", "B")):
@@ -66,7 +76,7 @@ def smooth_quats(n, speed=0.07, axis=(0.3, 1.0, -0.2)):
     return out
 
 
-def user_animation(obj):
+def user_animation(obj, anim):
     """Keys a user might have: bezier location with custom handles and easing, scale, a custom
     property, another bone's Euler rotation, and quaternion keys on A with mixed interpolation,
     handle types and a modifier. Returns the action."""
@@ -84,8 +94,7 @@ def user_animation(obj):
         b.keyframe_insert("rotation_euler", frame=f)
         a.rotation_quaternion = Quaternion((1.0, 0.2, 0.0), 0.02 * f)
         a.keyframe_insert("rotation_quaternion", frame=f)
-    act = obj.animation_data.action
-    for fc in act.fcurves:
+    for fc in anim.fcurves(obj):
         for i, kp in enumerate(fc.keyframe_points):
             kp.interpolation = ("BEZIER", "LINEAR", "CONSTANT", "ELASTIC")[i % 4]
             kp.easing = ("AUTO", "EASE_IN", "EASE_OUT", "EASE_IN_OUT")[i % 4]
@@ -97,38 +106,38 @@ def user_animation(obj):
             elif i % 3 == 2:
                 kp.handle_left_type = "VECTOR"
                 kp.handle_right_type = "VECTOR"
-    rot_w = act.fcurves.find('pose.bones["A"].rotation_quaternion', index=0)
+    rot_w = anim.channels(obj).find('pose.bones["A"].rotation_quaternion', 0)
     mod = rot_w.modifiers.new("NOISE")
     mod.strength = 0.0  # present (must survive) but neutral for the evaluation checks
-    for fc in act.fcurves:
+    for fc in anim.fcurves(obj):
         fc.update()
-    return act
+    return anim.action_of(obj)
 
 
 def inside(key, lo, hi, eps):
     return lo - eps <= key["co"][0] <= hi + eps
 
 
-def test_write_replaces_only_its_channels_and_range(clean_scene, curves):
+def test_write_replaces_only_its_channels_and_range(clean_scene, m):
     obj = make_rig()
-    act = user_animation(obj)
-    before = curves.snapshot(act)
+    user_animation(obj, m.anim)
+    before = snapshot(m.anim.fcurves(obj))
     frames = array("d", range(20, 61))
     quats = smooth_quats(len(frames))
-    info = curves.write_bone_rotation(obj, "A", frames, quats)
+    info = m.bone_rotation.write_bone_rotation(obj, "A", frames, quats)
     assert info["keys"] == 41 and not info["switched_mode"]
-    after = curves.snapshot(act)
+    after = snapshot(m.anim.fcurves(obj))
     assert set(after) == set(before)
     path = 'pose.bones["A"].rotation_quaternion'
     for key, entry in before.items():
         if key[0] != path:
             assert after[key] == entry, key
             continue
-        old_out = [k for k in entry["keys"] if not inside(k, 20, 60, curves.FRAME_EPS)]
-        new_out = [k for k in after[key]["keys"] if not inside(k, 20, 60, curves.FRAME_EPS)]
+        old_out = [k for k in entry["keys"] if not inside(k, 20, 60, m.fcurves.FRAME_EPS)]
+        new_out = [k for k in after[key]["keys"] if not inside(k, 20, 60, m.fcurves.FRAME_EPS)]
         assert new_out == old_out, key  # co, handles, types, interpolation, easing: all kept
         assert after[key]["modifiers"] == entry["modifiers"]
-        new_in = [k for k in after[key]["keys"] if inside(k, 20, 60, curves.FRAME_EPS)]
+        new_in = [k for k in after[key]["keys"] if inside(k, 20, 60, m.fcurves.FRAME_EPS)]
         assert [k["co"][0] for k in new_in] == list(frames)
         want = array("f", quats[key[1]::4])  # float32, as Blender stores it
         assert [k["co"][1] for k in new_in] == list(want)
@@ -139,30 +148,30 @@ def test_write_replaces_only_its_channels_and_range(clean_scene, curves):
         assert after[key]["group"] == entry["group"]  # an existing curve stays where the user put it
 
 
-def test_rebaking_a_range_replaces_exactly_the_keys_of_that_range(clean_scene, curves):
+def test_rebaking_a_range_replaces_exactly_the_keys_of_that_range(clean_scene, m):
     obj = make_rig()
-    act = user_animation(obj)
-    curves.write_bone_rotation(obj, "A", array("d", range(20, 61)), smooth_quats(41))
+    user_animation(obj, m.anim)
+    m.bone_rotation.write_bone_rotation(obj, "A", array("d", range(20, 61)), smooth_quats(41))
     second = array("d", range(30, 51, 5))
-    curves.write_bone_rotation(obj, "A", second, smooth_quats(5, speed=0.3))
-    fc = act.fcurves.find('pose.bones["A"].rotation_quaternion', index=1)
+    m.bone_rotation.write_bone_rotation(obj, "A", second, smooth_quats(5, speed=0.3))
+    fc = m.anim.channels(obj).find('pose.bones["A"].rotation_quaternion', 1)
     frames = [k.co[0] for k in fc.keyframe_points]
     expect = ([0.0, 10.0] + list(range(20, 30)) + list(second) + list(range(51, 61))
               + [70.0, 80.0, 90.0, 100.0])
     assert frames == [float(f) for f in expect]
 
 
-def test_explicit_range_deletes_keys_without_new_frame(clean_scene, curves):
+def test_explicit_range_deletes_keys_without_new_frame(clean_scene, m):
     obj = make_rig()
-    act = user_animation(obj)
-    curves.write_bone_rotation(obj, "A", array("d", [35.0]), smooth_quats(1), frame_range=(25, 65))
-    fc = act.fcurves.find('pose.bones["A"].rotation_quaternion', index=0)
+    user_animation(obj, m.anim)
+    m.bone_rotation.write_bone_rotation(obj, "A", array("d", [35.0]), smooth_quats(1), frame_range=(25, 65))
+    fc = m.anim.channels(obj).find('pose.bones["A"].rotation_quaternion', 0)
     assert [k.co[0] for k in fc.keyframe_points] == [0.0, 10.0, 20.0, 35.0, 70.0, 80.0, 90.0, 100.0]
 
 
-def test_quaternion_curves_are_sign_continuous_with_the_key_before_the_range(clean_scene, curves):
+def test_quaternion_curves_are_sign_continuous_with_the_key_before_the_range(clean_scene, m):
     obj = make_rig()
-    act = user_animation(obj)
+    user_animation(obj, m.anim)
     pb = obj.pose.bones["A"]
     # The bone's last key before frame 20 is at frame 10; give the new block the opposite sign
     # of the nearby rotation and flip every other element inside it.
@@ -172,8 +181,8 @@ def test_quaternion_curves_are_sign_continuous_with_the_key_before_the_range(cle
     for k in range(11):
         q = Quaternion((0.0, 0.0, 1.0), 0.05 * k) @ q10
         quats.extend(-q if k % 2 == 0 else q)
-    curves.write_bone_rotation(obj, "A", array("d", range(20, 31)), quats)
-    fcs = [act.fcurves.find('pose.bones["A"].rotation_quaternion', index=i) for i in range(4)]
+    m.bone_rotation.write_bone_rotation(obj, "A", array("d", range(20, 31)), quats)
+    fcs = [m.anim.channels(obj).find('pose.bones["A"].rotation_quaternion', i) for i in range(4)]
     keys = [[fc.keyframe_points[j].co[1] for fc in fcs] for j in range(len(fcs[0].keyframe_points))]
     frames = [k.co[0] for k in fcs[0].keyframe_points]
     start = frames.index(10.0)
@@ -189,13 +198,13 @@ def test_quaternion_curves_are_sign_continuous_with_the_key_before_the_range(cle
             assert qangle(keys[j], quats[4 * k:4 * k + 4]) < F32_ANGLE
 
 
-def test_switching_to_quaternion_keeps_the_old_euler_curves(clean_scene, curves):
+def test_switching_to_quaternion_keeps_the_old_euler_curves(clean_scene, m):
     obj = make_rig()
-    act = user_animation(obj)
-    before = curves.snapshot(act)
-    info = curves.write_bone_rotation(obj, "B", array("d", range(0, 11)), smooth_quats(11))
+    user_animation(obj, m.anim)
+    before = snapshot(m.anim.fcurves(obj))
+    info = m.bone_rotation.write_bone_rotation(obj, "B", array("d", range(0, 11)), smooth_quats(11))
     assert info["switched_mode"] and obj.pose.bones["B"].rotation_mode == "QUATERNION"
-    after = curves.snapshot(act)
+    after = snapshot(m.anim.fcurves(obj))
     for key, entry in before.items():
         assert after[key] == entry, key  # the ZXY curves included
     for i in range(4):
@@ -209,7 +218,7 @@ def test_switching_to_quaternion_keeps_the_old_euler_curves(clean_scene, curves)
 
 
 @pytest.mark.parametrize("order", ["XYZ", "XZY", "YXZ", "YZX", "ZXY", "ZYX"])
-def test_euler_mode_is_compatible_and_evaluates_to_the_quaternions(clean_scene, curves, order):
+def test_euler_mode_is_compatible_and_evaluates_to_the_quaternions(clean_scene, m, order):
     obj = make_rig()
     # About X through 180 degrees and on: plain to_euler would jump by 2pi; and a pass through
     # the order's gimbal lock (middle axis at 90 degrees).
@@ -220,10 +229,10 @@ def test_euler_mode_is_compatible_and_evaluates_to_the_quaternions(clean_scene, 
     for k in range(n):
         quats.extend(Quaternion(axis, 0.03 * k) @ Quaternion((0.2, 0.5, 0.7), 0.04 * k))
     frames = array("d", range(n))
-    curves.write_bone_rotation(obj, "A", frames, quats, mode=order)
+    m.bone_rotation.write_bone_rotation(obj, "A", frames, quats, mode=order)
     pb = obj.pose.bones["A"]
     assert pb.rotation_mode == order
-    fcs = [obj.animation_data.action.fcurves.find('pose.bones["A"].rotation_euler', index=i)
+    fcs = [m.anim.channels(obj).find('pose.bones["A"].rotation_euler', i)
            for i in range(3)]
     vals = [[fc.keyframe_points[j].co[1] for fc in fcs] for j in range(n)]
     true_step = max(qangle(quats[4 * k:4 * k + 4], quats[4 * k + 4:4 * k + 8]) for k in range(n - 1))
@@ -240,12 +249,12 @@ def test_euler_mode_is_compatible_and_evaluates_to_the_quaternions(clean_scene, 
     assert true_step < 0.1
 
 
-def test_axis_angle_mode_is_continuous(clean_scene, curves):
+def test_axis_angle_mode_is_continuous(clean_scene, m):
     obj = make_rig()
     quats = smooth_quats(100, speed=0.1)  # passes through 180 degrees
-    curves.write_bone_rotation(obj, "A", array("d", range(100)), quats, mode="AXIS_ANGLE")
+    m.bone_rotation.write_bone_rotation(obj, "A", array("d", range(100)), quats, mode="AXIS_ANGLE")
     pb = obj.pose.bones["A"]
-    fcs = [obj.animation_data.action.fcurves.find('pose.bones["A"].rotation_axis_angle', index=i)
+    fcs = [m.anim.channels(obj).find('pose.bones["A"].rotation_axis_angle', i)
            for i in range(4)]
     vals = [[fc.keyframe_points[j].co[1] for fc in fcs] for j in range(100)]
     # The rotation turns 0.1 rad per frame; a flip of the representation ((theta, n) to
@@ -259,7 +268,7 @@ def test_axis_angle_mode_is_continuous(clean_scene, curves):
 
 
 @pytest.mark.parametrize("mode", ["QUATERNION", "XYZ", "XZY", "YXZ", "YZX", "ZXY", "ZYX", "AXIS_ANGLE"])
-def test_read_bone_rotation_matches_blender_evaluation(clean_scene, curves, rng, mode):
+def test_read_bone_rotation_matches_blender_evaluation(clean_scene, m, rng, mode):
     obj = make_rig()
     pb = obj.pose.bones["A"]
     pb.rotation_mode = mode
@@ -276,7 +285,7 @@ def test_read_bone_rotation_matches_blender_evaluation(clean_scene, curves, rng,
     # Times in 1/8 frames: exact in float32, so Blender's frame_set (frame + subframe) and
     # fcurve.evaluate see the very same time (else float32 time rounding moves fast curves).
     frames = [rng.randrange(-5 * 8, 55 * 8) / 8.0 for _ in range(60)]
-    got = curves.read_bone_rotation(obj, "A", frames)
+    got = m.bone_rotation.read_bone_rotation(obj, "A", frames)
     assert len(got) == 4 * len(frames)
     for k, f in enumerate(frames):
         bpy.context.scene.frame_set(int(math.floor(f)), subframe=f - math.floor(f))
@@ -286,117 +295,117 @@ def test_read_bone_rotation_matches_blender_evaluation(clean_scene, curves, rng,
         assert sum(got[4 * k + i] * got[4 * k + 4 + i] for i in range(4)) >= 0.0
 
 
-def test_missing_channels_read_as_the_current_value(clean_scene, curves):
+def test_missing_channels_read_as_the_current_value(clean_scene, m):
     obj = make_rig()
     pb = obj.pose.bones["A"]
     pb.rotation_mode = "XYZ"
     pb.rotation_euler = (0.1, 0.2, 0.3)
     pb.keyframe_insert("rotation_euler", index=1, frame=1)
     pb.rotation_euler = (0.4, 0.9, 0.6)  # X and Z have no curve: these values are read
-    got = curves.read_bone_rotation(obj, "A", [1.0])
+    got = m.bone_rotation.read_bone_rotation(obj, "A", [1.0])
     assert qangle(got, Euler((0.4, 0.2, 0.6), "XYZ").to_quaternion()) < F32_ANGLE
 
 
-def test_replace_keys_restores_neighbour_handles_and_keeps_modifiers(clean_scene, curves):
-    act = bpy.data.actions.new("A")
-    fc = act.fcurves.new("foo", index=0)
+def test_replace_keys_restores_neighbour_handles_and_keeps_modifiers(clean_scene, m):
+    obj = new_animated_object()
+    fc = m.fcurves.channel_fcurves(obj, "foo", 1)[0]
     for f, v in ((0, 0.0), (10, 1.0), (20, -1.0), (30, 2.0)):
         fc.keyframe_points.insert(f, v)  # auto-clamped handles
     fc.modifiers.new("CYCLES")
     fc.update()
-    before = curves.snapshot(act)
-    curves.replace_keys([fc], [14.0, 15.0, 16.0], [5.0, 6.0, 7.0], 1)
-    after = curves.snapshot(act)[("foo", 0)]
+    before = snapshot(m.anim.fcurves(obj))
+    m.fcurves.replace_keys([fc], [14.0, 15.0, 16.0], [5.0, 6.0, 7.0], 1)
+    after = snapshot(m.anim.fcurves(obj))[("foo", 0)]
     keep = [k for k in before[("foo", 0)]["keys"] if k["co"][0] in (0.0, 10.0, 20.0, 30.0)]
     assert [k for k in after["keys"] if k["co"][0] in (0.0, 10.0, 20.0, 30.0)] == keep
     assert [k["co"][0] for k in after["keys"]] == [0.0, 10.0, 14.0, 15.0, 16.0, 20.0, 30.0]
     assert after["modifiers"] == before[("foo", 0)]["modifiers"]
 
 
-def test_channel_fcurves_creates_grouped_curves_only_when_asked(clean_scene, curves):
-    act = bpy.data.actions.new("A")
-    assert curves.channel_fcurves(act, "location", 3, create=False) == [None, None, None]
-    fcs = curves.channel_fcurves(act, 'pose.bones["x"].location', 3, group="x")
+def test_channel_fcurves_creates_grouped_curves_only_when_asked(clean_scene, m):
+    obj = new_animated_object()
+    assert m.fcurves.channel_fcurves(obj, "location", 3, create=False) == [None, None, None]
+    assert obj.animation_data is None  # reading creates nothing
+    fcs = m.fcurves.channel_fcurves(obj, 'pose.bones["x"].location', 3, group="x")
     assert [fc.array_index for fc in fcs] == [0, 1, 2]
     assert all(fc.group.name == "x" for fc in fcs)
-    again = curves.channel_fcurves(act, 'pose.bones["x"].location', 3, group="x")
-    assert [a == b for a, b in zip(fcs, again)] == [True, True, True] and len(act.fcurves) == 3
+    again = m.fcurves.channel_fcurves(obj, 'pose.bones["x"].location', 3, group="x")
+    assert [a == b for a, b in zip(fcs, again)] == [True, True, True] and len(m.anim.fcurves(obj)) == 3
 
 
-def test_bone_path_escapes_the_name(curves):
-    path = curves.bone_path('a "quoted" \\ bone', "rotation_quaternion")
+def test_bone_path_escapes_the_name(m):
+    path = m.fcurves.bone_path('a "quoted" \\ bone', "rotation_quaternion")
     assert path == 'pose.bones["a \\"quoted\\" \\\\ bone"].rotation_quaternion'
 
-def test_bone_path_resolves_in_blender(clean_scene, curves):
-    path = curves.bone_path('a "quoted" \\ bone', "rotation_quaternion")
+def test_bone_path_resolves_in_blender(clean_scene, m):
+    path = m.fcurves.bone_path('a "quoted" \\ bone', "rotation_quaternion")
     obj = make_rig(('a "quoted" \\ bone',))
     assert obj.path_resolve(path)[0] == obj.pose.bones[0].rotation_quaternion[0]
 
 
-def test_rotation_prop_and_ensure_action(clean_scene, curves):
-    assert curves.rotation_prop("QUATERNION") == ("rotation_quaternion", 4)
-    assert curves.rotation_prop("ZXY") == ("rotation_euler", 3)
-    assert curves.rotation_prop("AXIS_ANGLE") == ("rotation_axis_angle", 4)
+def test_rotation_prop_and_ensure_channels(clean_scene, m):
+    assert m.bone_rotation.rotation_prop("QUATERNION") == ("rotation_quaternion", 4)
+    assert m.bone_rotation.rotation_prop("ZXY") == ("rotation_euler", 3)
+    assert m.bone_rotation.rotation_prop("AXIS_ANGLE") == ("rotation_axis_angle", 4)
     obj = make_rig()
-    act = curves.ensure_action(obj)
-    assert act.name == "RigAction" and obj.animation_data.action == act
-    assert curves.ensure_action(obj) == act
+    ch = m.anim.ensure_channels(obj)
+    assert ch.action.name == "RigAction" and m.anim.action_of(obj) == ch.action
+    assert m.anim.ensure_channels(obj).action == ch.action
 
 
-def test_bad_input_raises_with_the_function_name(clean_scene, curves):
+def test_bad_input_raises_with_the_function_name(clean_scene, m):
     obj = make_rig()
     fr = array("d", range(3))
     q = smooth_quats(3)
     cases = [
-        (lambda: curves.write_bone_rotation(obj, "nope", fr, q), "write_bone_rotation(): "),
-        (lambda: curves.write_bone_rotation(obj, "A", fr, q[:-1]), "write_bone_rotation(): "),
-        (lambda: curves.write_bone_rotation(obj, "A", fr, array("d", [float("nan")] * 12)), "write_bone_rotation(): "),
-        (lambda: curves.write_bone_rotation(obj, "A", fr, array("d", [0.0] * 12)), "write_bone_rotation(): "),
-        (lambda: curves.write_bone_rotation(obj, "A", [0.0, 0.0, 1.0], q), "write_bone_rotation(): "),
-        (lambda: curves.write_bone_rotation(obj, "A", [2.0, 1.0, 0.0], q), "write_bone_rotation(): "),
-        (lambda: curves.write_bone_rotation(obj, "A", fr, q, frame_range=(1, 2)), "write_bone_rotation(): "),
-        (lambda: curves.write_bone_rotation(obj, "A", fr, q, frame_range=(2, 1)), "write_bone_rotation(): "),
-        (lambda: curves.write_bone_rotation(obj, "A", fr, q, mode="QUAT"), "write_bone_rotation(): "),
-        (lambda: curves.write_bone_rotation(None, "A", fr, q), "write_bone_rotation(): "),
-        (lambda: curves.read_bone_rotation(obj, "A", [float("inf")]), "read_bone_rotation(): "),
-        (lambda: curves.rotation_prop("ZYZ"), "rotation_prop(): "),
-        (lambda: curves.replace_keys([], [1.0], [1.0], 1), "replace_keys(): "),
-        (lambda: curves.channel_fcurves(None, "x", 1), "channel_fcurves(): "),
-        (lambda: curves.bone_path("", "x"), "bone_path(): "),
+        (lambda: m.bone_rotation.write_bone_rotation(obj, "nope", fr, q), "write_bone_rotation(): "),
+        (lambda: m.bone_rotation.write_bone_rotation(obj, "A", fr, q[:-1]), "write_bone_rotation(): "),
+        (lambda: m.bone_rotation.write_bone_rotation(obj, "A", fr, array("d", [float("nan")] * 12)), "write_bone_rotation(): "),
+        (lambda: m.bone_rotation.write_bone_rotation(obj, "A", fr, array("d", [0.0] * 12)), "write_bone_rotation(): "),
+        (lambda: m.bone_rotation.write_bone_rotation(obj, "A", [0.0, 0.0, 1.0], q), "write_bone_rotation(): "),
+        (lambda: m.bone_rotation.write_bone_rotation(obj, "A", [2.0, 1.0, 0.0], q), "write_bone_rotation(): "),
+        (lambda: m.bone_rotation.write_bone_rotation(obj, "A", fr, q, frame_range=(1, 2)), "write_bone_rotation(): "),
+        (lambda: m.bone_rotation.write_bone_rotation(obj, "A", fr, q, frame_range=(2, 1)), "write_bone_rotation(): "),
+        (lambda: m.bone_rotation.write_bone_rotation(obj, "A", fr, q, mode="QUAT"), "write_bone_rotation(): "),
+        (lambda: m.bone_rotation.write_bone_rotation(None, "A", fr, q), "write_bone_rotation(): "),
+        (lambda: m.bone_rotation.read_bone_rotation(obj, "A", [float("inf")]), "read_bone_rotation(): "),
+        (lambda: m.bone_rotation.rotation_prop("ZYZ"), "rotation_prop(): "),
+        (lambda: m.fcurves.replace_keys([], [1.0], [1.0], 1), "replace_keys(): "),
+        (lambda: m.fcurves.channel_fcurves(None, "x", 1), "channel_fcurves(): "),
+        (lambda: m.fcurves.bone_path("", "x"), "bone_path(): "),
     ]
     for call, prefix in cases:
         with pytest.raises((ValueError, TypeError)) as exc:
             call()
         assert str(exc.value).startswith(prefix), str(exc.value)
     # and none of them left anything behind
-    assert obj.animation_data is None or obj.animation_data.action is None or \
-        len(obj.animation_data.action.fcurves) == 0
+    assert len(m.anim.fcurves(obj)) == 0
 
 
-def test_replace_keys_bad_interpolation_and_shapes(clean_scene, curves):
-    act = bpy.data.actions.new("A")
-    fcs = curves.channel_fcurves(act, "location", 3)
+def test_replace_keys_bad_interpolation_and_shapes(clean_scene, m):
+    obj = new_animated_object()
+    fcs = m.fcurves.channel_fcurves(obj, "location", 3)
     with pytest.raises(ValueError, match=r"^replace_keys\(\): unknown interpolation"):
-        curves.replace_keys(fcs, [1.0], [1.0, 2.0, 3.0], 3, interpolation="SMOOTH")
+        m.fcurves.replace_keys(fcs, [1.0], [1.0, 2.0, 3.0], 3, interpolation="SMOOTH")
     with pytest.raises(ValueError, match=r"^replace_keys\(\): values has 2 entries"):
-        curves.replace_keys(fcs, [1.0], [1.0, 2.0], 3)
+        m.fcurves.replace_keys(fcs, [1.0], [1.0, 2.0], 3)
     with pytest.raises(ValueError, match=r"^replace_keys\(\): need 3 F-curves"):
-        curves.replace_keys(fcs[:2], [1.0], [1.0, 2.0, 3.0], 3)
+        m.fcurves.replace_keys(fcs[:2], [1.0], [1.0, 2.0, 3.0], 3)
     assert all(len(fc.keyframe_points) == 0 for fc in fcs)
 
 
-def test_bulk_write_and_replace_of_10000_keys(clean_scene, curves):
+def test_bulk_write_and_replace_of_10000_keys(clean_scene, m):
     """Functional only: the speed of these writes is measured by tests/bench/bench_curves.py."""
-    act = bpy.data.actions.new("A")
-    fcs = curves.channel_fcurves(act, "location", 3)
+    obj = new_animated_object()
+    fcs = m.fcurves.channel_fcurves(obj, "location", 3)
     n = 10000
     frames = array("d", range(n))
     vals = array("d", (math.sin(0.001 * i) for i in range(3 * n)))
-    curves.replace_keys(fcs, frames, vals, 3)
-    first = curves.snapshot(act)
+    m.fcurves.replace_keys(fcs, frames, vals, 3)
+    first = snapshot(m.anim.fcurves(obj))
     new = array("d", (math.cos(0.002 * i) + 2.0 for i in range(3 * 6000)))  # differs everywhere
-    curves.replace_keys(fcs, frames[2000:8000], new, 3)  # 6000 of 10000 replaced
-    after = curves.snapshot(act)
+    m.fcurves.replace_keys(fcs, frames[2000:8000], new, 3)  # 6000 of 10000 replaced
+    after = snapshot(m.anim.fcurves(obj))
     for i, fc in enumerate(fcs):
         got = array("f", bytes(8 * n))
         fc.keyframe_points.foreach_get("co", got)
@@ -408,13 +417,15 @@ def test_bulk_write_and_replace_of_10000_keys(clean_scene, curves):
         assert keys[:2000] == old[:2000] and keys[8000:] == old[8000:]  # handles included
 
 
-def blender_inserted_key(value=0.5):
+def blender_inserted_key(anim, value=0.5):
     """A key as Blender's own keyframe_points.insert makes it (the factory preferences' handle
     type and easing, its back / elastic defaults), as a snapshot dict."""
-    act = bpy.data.actions.new("Oracle")
-    fc = act.fcurves.new("oracle", index=0)
+    obj = new_animated_object("Oracle")
+    fc = anim.ensure_channels(obj).ensure("oracle", 0)
     fc.keyframe_points.insert(3.0, value)
     key = {a: curves_snapshot_key(k, a) for k in fc.keyframe_points for a in KEY_ATTRS}
+    act = anim.action_of(obj)
+    bpy.data.objects.remove(obj)
     bpy.data.actions.remove(act)
     return key
 
@@ -429,22 +440,22 @@ def curves_snapshot_key(k, a):
 
 
 @pytest.mark.parametrize("existing", ["empty", "kept keys", "same range"])
-def test_new_keys_are_what_blender_inserts(clean_scene, curves, existing):
-    oracle = blender_inserted_key()
-    act = bpy.data.actions.new("A")
-    fc = curves.channel_fcurves(act, "x", 1)[0]
+def test_new_keys_are_what_blender_inserts(clean_scene, m, existing):
+    oracle = blender_inserted_key(m.anim)
+    obj = new_animated_object()
+    fc = m.fcurves.channel_fcurves(obj, "x", 1)[0]
     if existing == "kept keys":
-        curves.replace_keys([fc], [0.0, 50.0, 100.0], [1.0, 2.0, 3.0], 1)
+        m.fcurves.replace_keys([fc], [0.0, 50.0, 100.0], [1.0, 2.0, 3.0], 1)
         for k in fc.keyframe_points:  # user edits on the keys that will be replaced / kept
             k.handle_left_type = k.handle_right_type = "VECTOR"
             k.easing, k.back, k.type = "EASE_IN", 3.0, "BREAKDOWN"
             k.select_control_point = False
     elif existing == "same range":
-        curves.replace_keys([fc], [10.0, 11.0, 12.0], [1.0, 2.0, 3.0], 1)
+        m.fcurves.replace_keys([fc], [10.0, 11.0, 12.0], [1.0, 2.0, 3.0], 1)
         for k in fc.keyframe_points:
             k.handle_left_type = k.handle_right_type = "FREE"
             k.period, k.type = 9.0, "JITTER"
-    curves.replace_keys([fc], [10.0, 11.0, 12.0], [4.0, 5.0, 6.0], 1)
+    m.fcurves.replace_keys([fc], [10.0, 11.0, 12.0], [4.0, 5.0, 6.0], 1)
     new = [k for k in fc.keyframe_points if 10.0 <= k.co[0] <= 12.0]
     assert [tuple(k.co) for k in new] == [(10.0, 4.0), (11.0, 5.0), (12.0, 6.0)]
     for k in new:
@@ -495,21 +506,21 @@ LAYOUTS = {
 
 
 @pytest.mark.parametrize("layout", sorted(LAYOUTS))
-def test_replace_keys_keeps_every_key_outside_the_range_whatever_the_layout(clean_scene, curves, rng, layout):
+def test_replace_keys_keeps_every_key_outside_the_range_whatever_the_layout(clean_scene, m, rng, layout):
     n, (u0, u1), density = LAYOUTS[layout]
-    act = bpy.data.actions.new("A")
-    fc = act.fcurves.new("x", index=0)
+    obj = new_animated_object()
+    fc = m.fcurves.channel_fcurves(obj, "x", 1)[0]
     fc.modifiers.new("NOISE").strength = 0.0
     old_frames = random_curve(rng, fc, n, unsorted=layout == "unsorted curve")
-    before = curves.snapshot(act)[("x", 0)]
+    before = snapshot(m.anim.fcurves(obj))[("x", 0)]
     span = 4 * n
     lo, hi = round(u0 * span), round(u1 * span)
     count = int(density * (hi - lo) / 4)
     frames = sorted(rng.sample([f + 0.5 for f in range(lo, hi)], count)) if count else []
     values = [rng.uniform(-5, 5) for _ in frames]
-    curves.replace_keys([fc], frames, values, 1, frame_range=(lo, hi))
-    after = curves.snapshot(act)[("x", 0)]
-    eps = curves.FRAME_EPS
+    m.fcurves.replace_keys([fc], frames, values, 1, frame_range=(lo, hi))
+    after = snapshot(m.anim.fcurves(obj))[("x", 0)]
+    eps = m.fcurves.FRAME_EPS
 
     def outside(keys):
         return sorted((k for k in keys if not lo - eps <= k["co"][0] <= hi + eps), key=lambda k: k["co"][0])
