@@ -51,11 +51,16 @@ def rotation_prop(mode):
 # Track conversions (one _marey call each)
 # --------------------------------------------------------------------------------------------
 
+def _f64(values):
+    """values as a float64 buffer for the _marey batches (an array('d') as it is)."""
+    return values if isinstance(values, array) and values.typecode == "d" else array("d", values)
+
+
 # Blender stores a pose bone's rotation_euler by axis, (x, y, z), whatever its order, and so does
 # _marey (marey.h): Euler values pass between the two unchanged.
 def euler_track_to_quats(values, order):
     """Blender Euler values (flat n*3, x y z) in `order` -> n*4 sign-continuous quaternions."""
-    return _marey.euler_track_to_quat(values, order)
+    return _marey.euler_track_to_quat(_f64(values), order)
 
 
 def quats_to_euler_track(quats, order, compat=None):
@@ -65,20 +70,21 @@ def quats_to_euler_track(quats, order, compat=None):
     Near gimbal lock a rotation whose middle angle is within _marey.TRACK_GIMBAL_SNAP of the lock
     is treated as locked, so its outer angles are split from the previous frame's (no flip)
     instead of being fixed by float32 noise (csrc/track.h)."""
-    return _marey.quat_track_to_euler_snap(quats, order, compat=compat)
+    return _marey.quat_track_to_euler_snap(_f64(quats), order, compat=compat)
 
 
 def quats_to_axis_angle(quats, seed=None):
     """n*4 unit quaternions -> n*4 Blender axis-angle (angle, x, y, z) without jumps: each row
     the representative ((t, a), (-t, -a), (t + 2 pi k, a)) closest to the previous row's, the
     first to `seed` (an axis-angle row) if given."""
-    return _marey.quat_track_to_axis_angle(quats, seed=seed)
+    return _marey.quat_track_to_axis_angle(_f64(quats), seed=seed)
 
 
 def channels_to_quats(values, mode, continuous=True):
     """Flat channel values of `mode` -> n*4 unit quaternions, as Blender's pose evaluation reads
     them (a zero quaternion is (0, 1, 0, 0), a zero axis the identity); sign-continuous unless
     continuous is False."""
+    values = _f64(values)
     if mode == "QUATERNION":
         q = _marey.pose_quat_normalize(values)
     elif mode == "AXIS_ANGLE":
@@ -214,7 +220,8 @@ def write_bone_rotation(obj, bone_name, frames, quats, frame_range=None, mode=No
         values = q
     elif mode == "QUATERNION":
         # Prepend the anchor so the whole block takes the sign closest to it, then drop it.
-        seeded = (_marey.pose_quat_normalize(anchor) if anchor is not None else array("d")) + q
+        seeded = (channels_to_quats(anchor, mode, continuous=False) if anchor is not None
+                  else array("d")) + q
         values = _marey.quat_make_continuous(seeded)[len(seeded) - 4 * n:]
     elif mode == "AXIS_ANGLE":
         # Continuous from the anchor: no 2 pi jump and no axis flip across the range start.

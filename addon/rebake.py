@@ -122,7 +122,8 @@ def _slerp_refine(key_frames, key_quats, target_mode, tolerance, compat):
     because they reached MIN_SEGMENT.
     """
     frames, quats, max_err, unmet = _marey.slerp_refine(
-        key_frames, key_quats, target_mode, tolerance, MIN_SEGMENT, SLERP_SAMPLES, compat=compat)
+        array("d", key_frames), array("d", key_quats), target_mode, tolerance, MIN_SEGMENT,
+        SLERP_SAMPLES, compat=compat)
     return list(frames), quats, max_err, unmet
 
 

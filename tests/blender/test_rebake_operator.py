@@ -11,7 +11,9 @@ import math
 import bpy
 import pytest
 from mathutils import Quaternion
+from fcurve_snapshot import snapshot
 from quat_oracle import qangle, slerp_deviation
+from rigs import marey_modules
 from tolerances import SLERP_F32_SLACK
 
 # See test_curves_write.F32_ANGLE (float32 keys and pose math) plus stored angles up to ~5 rad here.
@@ -20,8 +22,8 @@ F32_ANGLE = 4e-6
 
 @pytest.fixture
 def mods(marey_addon):
-    name = marey_addon.__name__
-    return (importlib.import_module(name + ".curves"), importlib.import_module(name + ".rebake"))
+    addon = marey_modules(marey_addon)
+    return addon, importlib.import_module(marey_addon.__name__ + ".rebake")
 
 
 def make_rig(scene, modes=("XYZ", "ZXY", "AXIS_ANGLE", "QUATERNION")):
@@ -77,71 +79,71 @@ def pose_quats(obj, frames):
 KEY_FRAMES = list(range(0, 41, 5))
 
 
-def select_all(obj):
-    for b in obj.data.bones:
-        b.select = True
+def select_all(anim, obj):
+    for pb in obj.pose.bones:
+        anim.select_bone(pb, True)
 
 
 @pytest.mark.parametrize("target", ["QUATERNION", "XYZ", "YZX"])
 @pytest.mark.parametrize("resample", ["KEYS", "FRAMES"])
 def test_every_source_mode_converts_and_keeps_key_rotations(clean_scene, mods, target, resample):
-    curves, rebake = mods
+    addon, rebake = mods
     obj = make_rig(clean_scene)
-    select_all(obj)
+    select_all(addon.anim, obj)
     want = pose_quats(obj, KEY_FRAMES)
-    before = curves.snapshot(obj.animation_data.action)
+    before = snapshot(addon.anim.fcurves(obj))
     assert bpy.ops.marey.rebake_rotation(target_mode=target, resample=resample) == {"FINISHED"}
     assert {pb.rotation_mode for pb in obj.pose.bones} == {target}
     got = pose_quats(obj, KEY_FRAMES)
     for f in KEY_FRAMES:
         for name, q in want[f].items():
             assert qangle(got[f][name], q) < F32_ANGLE, (f, name)
-    after = curves.snapshot(obj.animation_data.action)
+    after = snapshot(addon.anim.fcurves(obj))
     prop = "rotation_quaternion" if target == "QUATERNION" else "rotation_euler"
     for key, entry in before.items():
-        if key[0].endswith("." + prop) and any(key[0] == curves.bone_path(pb.name, prop) for pb in obj.pose.bones
+        if key[0].endswith("." + prop) and any(key[0] == addon.fcurves.bone_path(pb.name, prop) for pb in obj.pose.bones
                                               if pb.rotation_mode == target):
             continue  # a target curve: rewritten (the Euler bones' own curves when target is their order)
         assert after[key] == entry, key
     for pb in obj.pose.bones:
-        n = len(obj.animation_data.action.fcurves.find(curves.bone_path(pb.name, prop), index=0).keyframe_points)
+        n = len(addon.anim.channels(obj).find(addon.fcurves.bone_path(pb.name, prop), 0).keyframe_points)
         assert n == (len(KEY_FRAMES) if resample == "KEYS" else 41), pb.name
     results = json.loads(bpy.context.scene[rebake.RESULT_PROP])["bones"]
     assert results and all(r["source_keys"] == len(KEY_FRAMES) for r in results)
 
 
 def test_quaternion_target_is_sign_continuous(clean_scene, mods):
-    curves, _ = mods
+    addon, _ = mods
     obj = make_rig(clean_scene)
-    select_all(obj)
+    select_all(addon.anim, obj)
     assert bpy.ops.marey.rebake_rotation(target_mode="QUATERNION", resample="FRAMES") == {"FINISHED"}
-    act = obj.animation_data.action
     for pb in obj.pose.bones:
-        fcs = [act.fcurves.find(curves.bone_path(pb.name, "rotation_quaternion"), index=i) for i in range(4)]
+        fcs = [addon.anim.channels(obj).find(addon.fcurves.bone_path(pb.name, "rotation_quaternion"), i) for i in range(4)]
         keys = [[fc.keyframe_points[k].co[1] for fc in fcs] for k in range(len(fcs[0].keyframe_points))]
         for a, b in zip(keys, keys[1:]):
             assert sum(x * y for x, y in zip(a, b)) > 0.0, pb.name
 
 
 def test_selected_bones_only_by_default(clean_scene, mods):
-    curves, _ = mods
+    addon, _ = mods
     obj = make_rig(clean_scene)
-    for b in obj.data.bones:
-        b.select = b.name == "b1"
-    before = curves.snapshot(obj.animation_data.action)
+    for pb in obj.pose.bones:
+        addon.anim.select_bone(pb, pb.name == "b1")
+    before = snapshot(addon.anim.fcurves(obj))
     assert bpy.ops.marey.rebake_rotation(target_mode="QUATERNION") == {"FINISHED"}
     assert [pb.rotation_mode for pb in obj.pose.bones] == ["XYZ", "QUATERNION", "AXIS_ANGLE", "QUATERNION"]
-    after = curves.snapshot(obj.animation_data.action)
+    after = snapshot(addon.anim.fcurves(obj))
     new = set(after) - set(before)
-    assert new == {(curves.bone_path("b1", "rotation_quaternion"), i) for i in range(4)}
+    assert new == {(addon.fcurves.bone_path("b1", "rotation_quaternion"), i) for i in range(4)}
     for key, entry in before.items():
         assert after[key] == entry
 
 
 def test_all_animated_and_bone_names(clean_scene, mods):
+    addon, _ = mods
     obj = make_rig(clean_scene)
-    for b in obj.data.bones:
-        b.select = False
+    for pb in obj.pose.bones:
+        addon.anim.select_bone(pb, False)
     assert bpy.ops.marey.rebake_rotation(bones="ANIMATED", target_mode="ZYX") == {"FINISHED"}
     assert {pb.rotation_mode for pb in obj.pose.bones} == {"ZYX"}
     assert bpy.ops.marey.rebake_rotation(bone_names="b0, b2", target_mode="QUATERNION") == {"FINISHED"}
@@ -149,15 +151,14 @@ def test_all_animated_and_bone_names(clean_scene, mods):
 
 
 def test_partial_range_of_the_same_curves_keeps_keys_outside(clean_scene, mods):
-    curves, _ = mods
+    addon, _ = mods
     obj = make_rig(clean_scene, modes=("XYZ",))
-    act = obj.animation_data.action
-    before = curves.snapshot(act)
+    before = snapshot(addon.anim.fcurves(obj))
     want = pose_quats(obj, KEY_FRAMES)
     assert bpy.ops.marey.rebake_rotation(bone_names="b0", target_mode="XYZ", use_key_range=False,
                                          frame_start=10, frame_end=30, resample="FRAMES") == {"FINISHED"}
-    after = curves.snapshot(act)
-    path = curves.bone_path("b0", "rotation_euler")
+    after = snapshot(addon.anim.fcurves(obj))
+    path = addon.fcurves.bone_path("b0", "rotation_euler")
     for key, entry in before.items():
         if key[0] == path:
             out_old = [k for k in entry["keys"] if not 10 <= k["co"][0] <= 30]
@@ -181,10 +182,9 @@ def cancelled(call):
 
 
 def test_errors_cancel_and_change_nothing(clean_scene, mods):
-    curves, _ = mods
+    addon, _ = mods
     obj = make_rig(clean_scene)
-    act = obj.animation_data.action
-    before = curves.snapshot(act)
+    before = snapshot(addon.anim.fcurves(obj))
     modes = [pb.rotation_mode for pb in obj.pose.bones]
     msgs = [
         cancelled(lambda: bpy.ops.marey.rebake_rotation(bone_names="b0, nope")),
@@ -195,13 +195,13 @@ def test_errors_cancel_and_change_nothing(clean_scene, mods):
                                                         frame_start=50, frame_end=60)),
         cancelled(lambda: bpy.ops.marey.rebake_rotation(armature="nothing")),
     ]
-    for b in obj.data.bones:
-        b.select = False
+    for pb in obj.pose.bones:
+        addon.anim.select_bone(pb, False)
     msgs.append(cancelled(lambda: bpy.ops.marey.rebake_rotation()))  # nothing selected
     for m in msgs:
         assert "rebake_rotation" in m, m
     assert "nope" in msgs[0] and "outside" in msgs[1]
-    assert curves.snapshot(act) == before
+    assert snapshot(addon.anim.fcurves(obj)) == before
     assert [pb.rotation_mode for pb in obj.pose.bones] == modes
 
 
@@ -220,25 +220,26 @@ def test_poll_explains_itself(clean_scene, mods):
 
 
 def test_undo_restores_the_action(clean_scene, mods):
-    curves, _ = mods
+    addon, _ = mods
     obj = make_rig(clean_scene)
-    select_all(obj)
+    select_all(addon.anim, obj)
     bpy.ops.object.mode_set(mode="OBJECT")
-    before = curves.snapshot(obj.animation_data.action)
+    before = snapshot(addon.anim.fcurves(obj))
     modes = [pb.rotation_mode for pb in obj.pose.bones]
     bpy.ops.ed.undo_push(message="before rebake")
     # undo=True: called from Python, an operator pushes its undo step only when asked (as the UI
     # does), and then only if it has the UNDO flag: this is what pins the flag.
     assert bpy.ops.marey.rebake_rotation("EXEC_DEFAULT", True, bones="ANIMATED", target_mode="QUATERNION",
                                          resample="FRAMES") == {"FINISHED"}
-    assert curves.snapshot(bpy.data.objects["Rig"].animation_data.action) != before
+    assert snapshot(addon.anim.fcurves(bpy.data.objects["Rig"])) != before
     bpy.ops.ed.undo()
     obj = bpy.data.objects["Rig"]  # undo reloads the data: old Python references are stale
-    assert curves.snapshot(obj.animation_data.action) == before
+    assert snapshot(addon.anim.fcurves(obj)) == before
     assert [pb.rotation_mode for pb in obj.pose.bones] == modes
 
 
 def test_slerp_tolerance_is_reported_and_validated(clean_scene, mods):
+    addon, _ = mods
     _, rebake = mods
     obj = make_rig(clean_scene, modes=("QUATERNION",))
     with pytest.raises(rebake.RebakeError, match=r"^rebake_rotation\(\): resample 'SLERP' writes LINEAR"):
@@ -255,23 +256,21 @@ def test_slerp_tolerance_is_reported_and_validated(clean_scene, mods):
     assert res[0]["keys"] > len(KEY_FRAMES)
     # Not only the rebake's own report: what Blender plays, against mathutils' slerp of the
     # source keys, measured densely between the rebake's own samples.
-    act = obj.animation_data.action
-    quat_curves = [act.fcurves.find('pose.bones["b0"].rotation_quaternion', index=i) for i in range(4)]
+    quat_curves = [addon.anim.channels(obj).find('pose.bones["b0"].rotation_quaternion', i) for i in range(4)]
     dev = slerp_deviation(quat_curves, KEY_FRAMES, [source[f]["b0"] for f in KEY_FRAMES])
     assert dev <= tol + SLERP_F32_SLACK, (math.degrees(dev), res[0])
 
 
 def test_modifiers_on_target_curves_are_refused_source_modifiers_baked_in(clean_scene, mods):
-    curves, _ = mods
+    addon, _ = mods
     obj = make_rig(clean_scene, modes=("XYZ",))
-    act = obj.animation_data.action
-    fc = act.fcurves.find(curves.bone_path("b0", "rotation_euler"), index=2)
+    fc = addon.anim.channels(obj).find(addon.fcurves.bone_path("b0", "rotation_euler"), 2)
     mod = fc.modifiers.new("GENERATOR")  # z' = 0.2 + z: visible, deterministic
     mod.coefficients = (0.2, 1.0)
-    before = curves.snapshot(act)
+    before = snapshot(addon.anim.fcurves(obj))
     msg = cancelled(lambda: bpy.ops.marey.rebake_rotation(bone_names="b0", target_mode="XYZ"))
     assert "modifiers" in msg and "GENERATOR" in msg
-    assert curves.snapshot(act) == before
+    assert snapshot(addon.anim.fcurves(obj)) == before
     # Into other curves (quaternion) the modifier's effect is baked in: Blender shows the same.
     want = pose_quats(obj, KEY_FRAMES)
     assert bpy.ops.marey.rebake_rotation(bone_names="b0", target_mode="QUATERNION") == {"FINISHED"}
@@ -320,15 +319,14 @@ def test_keys_rebake_of_every_source_mode_has_no_flips_between_keys(clean_scene,
 
 
 def test_a_nan_in_a_source_curve_cancels_before_anything_is_written(clean_scene, mods):
-    curves, _ = mods
+    addon, _ = mods
     obj = make_rig(clean_scene, modes=("XYZ", "ZXY"))
-    act = obj.animation_data.action
-    fc = act.fcurves.find(curves.bone_path("b1", "rotation_euler"), index=1)
+    fc = addon.anim.channels(obj).find(addon.fcurves.bone_path("b1", "rotation_euler"), 1)
     fc.keyframe_points[3].co = (fc.keyframe_points[3].co[0], float("nan"))
-    before = {k: v for k, v in curves.snapshot(act).items() if k != (fc.data_path, 1)}
+    before = {k: v for k, v in snapshot(addon.anim.fcurves(obj)).items() if k != (fc.data_path, 1)}
     # b0 comes first and is fine: the old code wrote it before finding b1's NaN.
     msg = cancelled(lambda: bpy.ops.marey.rebake_rotation(bone_names="b0, b1", target_mode="QUATERNION"))
     assert "NaN" in msg and "b1" in msg and "Traceback" not in msg, msg
-    after = {k: v for k, v in curves.snapshot(act).items() if k != (fc.data_path, 1)}
+    after = {k: v for k, v in snapshot(addon.anim.fcurves(obj)).items() if k != (fc.data_path, 1)}
     assert after == before
     assert [pb.rotation_mode for pb in obj.pose.bones] == ["XYZ", "ZXY"]
