@@ -7,13 +7,14 @@ importer (io_anim_bvh) with native rotation modes. Oracle: Blender's evaluated p
 """
 import builtins
 import contextlib
-import importlib
 import math
 import os
 import subprocess
 
 import bpy
 import pytest
+from fcurve_snapshot import snapshot
+from rigs import marey_modules
 
 # Pose matrices after two rebakes, against the original: each rebake stores rotations in float32
 # (about 2e-6 rad per bone, see test_curves_write.F32_ANGLE, more for large unwrapped Euler
@@ -90,20 +91,20 @@ def compare(ref, got, size):
 
 @pytest.mark.parametrize("name,order", FILES)
 def test_bvh_rebake_to_quaternion_and_back_keeps_every_pose(clean_scene, marey_addon, bvh_dir, name, order):
-    curves = importlib.import_module(marey_addon.__name__ + ".curves")
+    m = marey_modules(marey_addon)
     path = os.path.join(bvh_dir, name)
     # Only a missing data folder skips (the bvh_dir fixture); a listed file missing from a
     # present folder is a failure.
     assert os.path.isfile(path), "no %s in %s" % (name, bvh_dir)
     obj = import_bvh(path)
     modes = {pb.name: pb.rotation_mode for pb in obj.pose.bones}
-    assert order in set(modes.values()) and set(modes.values()) <= set(curves.EULER_ORDERS)
+    assert order in set(modes.values()) and set(modes.values()) <= set(m.bone_rotation.EULER_ORDERS)
     act = obj.animation_data.action
     lo, hi = (int(round(x)) for x in act.frame_range)
     frames = list(range(lo, hi + 1))
     ref = pose_matrices(obj, frames)
     size = rig_size(obj)
-    locs = {k: v for k, v in curves.snapshot(act).items() if not k[0].endswith("rotation_euler")}
+    locs = {k: v for k, v in snapshot(m.anim.fcurves(obj)).items() if not k[0].endswith("rotation_euler")}
 
     assert bpy.ops.marey.rebake_rotation(bones="ANIMATED", target_mode="QUATERNION", resample="KEYS") == {"FINISHED"}
     assert {pb.rotation_mode for pb in obj.pose.bones} == {"QUATERNION"}
@@ -118,7 +119,7 @@ def test_bvh_rebake_to_quaternion_and_back_keeps_every_pose(clean_scene, marey_a
     ang, pos = compare(ref, pose_matrices(obj, frames), size)
     print("%s -> quaternion -> Euler: max rotation error %.2e rad, position %.2e of rig size" % (name, ang, pos))
     assert ang < ANGLE_TOL and pos < POS_TOL
-    after = curves.snapshot(act)
+    after = snapshot(m.anim.fcurves(obj))
     for k, v in locs.items():  # location curves, untouched; quaternion curves: the last rebake's source
         if not k[0].endswith("rotation_quaternion"):
             assert after[k] == v, k

@@ -15,7 +15,7 @@ import bpy
 import pytest
 from mathutils import Euler, Quaternion
 from quat_oracle import qangle
-from rigs import one_bone_rig
+from rigs import marey_modules, one_bone_rig
 
 KEY_STEP = 4
 N_KEYS = 21
@@ -78,29 +78,34 @@ def rebake(marey_addon):
 
 
 @pytest.fixture
-def flipping_rig(clean_scene, marey_addon):
-    RATES[:] = SLOW
-    return _flipping_rig(clean_scene)
+def anim(marey_addon):
+    return marey_modules(marey_addon).anim
 
 
 @pytest.fixture
-def fast_flipping_rig(clean_scene, marey_addon):
+def flipping_rig(clean_scene, anim):
+    RATES[:] = SLOW
+    return _flipping_rig(clean_scene, anim)
+
+
+@pytest.fixture
+def fast_flipping_rig(clean_scene, anim):
     RATES[:] = FAST
-    yield _flipping_rig(clean_scene)
+    yield _flipping_rig(clean_scene, anim)
     RATES[:] = SLOW
 
 
-def _flipping_rig(clean_scene):
+def _flipping_rig(clean_scene, anim):
     assert bpy.context.scene == clean_scene
     obj = one_bone_rig("Rig", "Bone", mode="POSE")
     pb = obj.pose.bones["Bone"]
     pb.rotation_mode = ORDER
-    pb.bone.select = True
+    anim.select_bone(pb, True)
     for j in range(N_KEYS):
         assert qangle(Euler(adversarial_triple(j), ORDER).to_quaternion(), key_rotation(j)) < 1e-5
         pb.rotation_euler = adversarial_triple(j)
         pb.keyframe_insert("rotation_euler", frame=j * KEY_STEP)
-    for fc in obj.animation_data.action.fcurves:
+    for fc in anim.fcurves(obj):
         for kp in fc.keyframe_points:
             kp.interpolation = "LINEAR"
     return obj
@@ -126,7 +131,7 @@ def test_the_original_track_flips(flipping_rig):
     assert true < 0.1 and orig > 0.5, (true, orig)
 
 
-def test_quaternion_keys_rebake_moves_like_the_true_motion(flipping_rig, rebake):
+def test_quaternion_keys_rebake_moves_like_the_true_motion(flipping_rig, rebake, anim):
     assert bpy.ops.marey.rebake_rotation(bones="SELECTED", target_mode="QUATERNION", resample="KEYS") == {"FINISHED"}
     pb = flipping_rig.pose.bones["Bone"]
     assert pb.rotation_mode == "QUATERNION"
@@ -135,7 +140,7 @@ def test_quaternion_keys_rebake_moves_like_the_true_motion(flipping_rig, rebake)
     assert abs(got - true) <= NLERP_SPEED * true, (got, true)
     for j in range(N_KEYS):  # the rotation at every original key is unchanged
         assert qangle(evaluated(flipping_rig, j * KEY_STEP), key_rotation(j)) < F32_ANGLE, j
-    fcs = [flipping_rig.animation_data.action.fcurves.find('pose.bones["Bone"].rotation_quaternion', index=i)
+    fcs = [anim.channels(flipping_rig).find('pose.bones["Bone"].rotation_quaternion', i)
            for i in range(4)]
     keys = [[fc.keyframe_points[k].co[1] for fc in fcs] for k in range(N_KEYS)]
     for k in range(N_KEYS - 1):  # sign-continuous
@@ -143,14 +148,14 @@ def test_quaternion_keys_rebake_moves_like_the_true_motion(flipping_rig, rebake)
 
 
 @pytest.mark.parametrize("target", ["QUATERNION", ORDER, "ZXY"])
-def test_slerp_rebake_follows_slerp_within_tolerance(fast_flipping_rig, rebake, target):
+def test_slerp_rebake_follows_slerp_within_tolerance(fast_flipping_rig, rebake, target, anim):
     flipping_rig = fast_flipping_rig
     assert bpy.ops.marey.rebake_rotation(bones="SELECTED", target_mode=target, resample="SLERP",
                                          tolerance=TOL) == {"FINISHED"}
     pb = flipping_rig.pose.bones["Bone"]
     assert pb.rotation_mode == target
     prop, count = ("rotation_quaternion", 4) if target == "QUATERNION" else ("rotation_euler", 3)
-    fcs = [flipping_rig.animation_data.action.fcurves.find('pose.bones["Bone"].%s' % prop, index=i)
+    fcs = [anim.channels(flipping_rig).find('pose.bones["Bone"].%s' % prop, i)
            for i in range(count)]
     n_keys = len(fcs[0].keyframe_points)
     assert n_keys > N_KEYS  # keys were added
@@ -174,9 +179,9 @@ def test_slerp_rebake_follows_slerp_within_tolerance(fast_flipping_rig, rebake, 
     # directions: that is the motion, and the jump check above is what pins "no flip" there.)
 
 
-def test_euler_keys_rebake_has_no_flips(flipping_rig, rebake):
+def test_euler_keys_rebake_has_no_flips(flipping_rig, rebake, anim):
     assert bpy.ops.marey.rebake_rotation(bones="SELECTED", target_mode=ORDER, resample="KEYS") == {"FINISHED"}
-    fcs = [flipping_rig.animation_data.action.fcurves.find('pose.bones["Bone"].rotation_euler', index=i)
+    fcs = [anim.channels(flipping_rig).find('pose.bones["Bone"].rotation_euler', i)
            for i in range(3)]
     vals = [[fc.keyframe_points[k].co[1] for fc in fcs] for k in range(N_KEYS)]
     for j in range(N_KEYS):
