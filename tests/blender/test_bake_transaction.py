@@ -2,7 +2,7 @@
 """A bake or rebake whose write fails half way leaves nothing changed.
 
 A CANCELLED operator pushes no undo step, so the write must put back by itself whatever it had
-written when it failed (curves.Transaction). The failure is injected inside curves' per-curve
+written when it failed (transaction.Transaction). The failure is injected inside fcurves' per-curve
 write (_replace_one), after it has cleared the curve it was writing, in the third bone: two
 bones are then fully written and a third half. The rigs carry user curves inside and outside the
 range with non-default handle types, interpolation, easing and selection, other channels, an
@@ -14,32 +14,34 @@ import bpy
 import pytest
 from mathutils import Quaternion
 
+from fcurve_snapshot import snapshot
 from rigs import marey_modules, add_empty, add_ik, chain_rig, key_location
 from test_rebake_operator import make_rig
 
-# Everything of a key compared, beyond curves.snapshot's attributes: its selection.
+# Everything of a key compared, beyond fcurve_snapshot's attributes: its selection.
 SELECT_ATTRS = ("select_control_point", "select_left_handle", "select_right_handle")
 
 
 def _everything(obj):
-    """Every F-curve of the object's action (all key attributes and selection, settings,
+    """Every F-curve animating the object (all key attributes and selection, settings,
     modifiers, group), every bone's rotation mode and values, every constraint's mute flag, the
-    object's custom properties, the action assignment and the actions that exist. The scene is
+    object's custom properties, the action (and slot) assignment and the actions that exist. The scene is
     evaluated first, so animated properties hold their animated values (an operator's depsgraph
     update writes those into the bones)."""
     m = marey_modules(_everything.addon)
     scene = bpy.context.scene
     scene.frame_set(scene.frame_current)
-    anim = obj.animation_data
-    action = anim.action if anim is not None else None
-    snap = m.curves.snapshot(action)
-    if action is not None:
-        for fc in action.fcurves:
+    ch = m.anim.channels(obj)
+    action = m.anim.action_of(obj)
+    snap = snapshot(m.anim.fcurves(obj))
+    if ch is not None:
+        for fc in ch.fcurves:
             snap[(fc.data_path, fc.array_index)]["select"] = [
                 tuple(getattr(k, a) for a in SELECT_ATTRS) for k in fc.keyframe_points]
-        snap["groups"] = sorted(g.name for g in action.groups)
+        snap["groups"] = sorted(ch.group_names())
+        snap["slot"] = ch.slot.identifier if ch.slot is not None else None  # None before 4.4
     snap["action"] = None if action is None else action.name
-    snap["animation_data"] = anim is not None
+    snap["animation_data"] = obj.animation_data is not None
     snap["actions"] = sorted(a.name for a in bpy.data.actions)
     snap["props"] = {k: (obj[k].to_list() if hasattr(obj[k], "to_list") else obj[k]) for k in obj.keys()}
     for pb in obj.pose.bones:
@@ -54,15 +56,15 @@ def record(request, marey_addon, monkeypatch):
     """Both ways a Transaction records the keys' handle types: a copy of the action (small
     actions), or per key (COPY_RATIO 0 forces it)."""
     if request.param == "per_key":
-        monkeypatch.setattr(marey_modules(marey_addon).curves, "COPY_RATIO", 0)
+        monkeypatch.setattr(marey_modules(marey_addon).transaction, "COPY_RATIO", 0)
     return request.param
 
 
 def _fail_in_third_bone(monkeypatch, m, curves_per_bone):
-    """Make curves._replace_one, on the second curve of the third bone written, clear that curve
+    """Make fcurves._replace_one, on the second curve of the third bone written, clear that curve
     and raise; returns the call log (one entry per _replace_one call; the failing one also
     records how many actions exist then, the transaction's copy included)."""
-    real = m.curves._replace_one
+    real = m.fcurves._replace_one
     calls = []
     fail_at = 2 * curves_per_bone + 1  # 0-based: bone 3's second curve
 
@@ -74,7 +76,7 @@ def _fail_in_third_bone(monkeypatch, m, curves_per_bone):
             raise ZeroDivisionError("deliberate failure in the write")
         return real(fc, *args, **kwargs)
 
-    monkeypatch.setattr(m.curves, "_replace_one", failing)
+    monkeypatch.setattr(m.fcurves, "_replace_one", failing)
     return calls
 
 
@@ -88,8 +90,7 @@ def _user_curves(obj, bones, frames_in, frames_out):
             pb.keyframe_insert("rotation_quaternion", frame=f)
             pb.location = (0.01 * f, 0.02 * j, 0.0)
             pb.keyframe_insert("location", frame=f)
-    action = obj.animation_data.action
-    for n, fc in enumerate(action.fcurves):
+    for n, fc in enumerate(marey_modules(_everything.addon).anim.fcurves(obj)):
         for i, k in enumerate(fc.keyframe_points):
             r = (n + i) % 4
             k.handle_left_type = ("VECTOR", "FREE", "ALIGNED", "AUTO")[r]
@@ -104,7 +105,7 @@ def _user_curves(obj, bones, frames_in, frames_out):
 def _vary_keys(obj):
     """Every key of the object's action gets non-default handle types, interpolation and
     selection (what a restore must bring back besides frames and values)."""
-    for n, fc in enumerate(obj.animation_data.action.fcurves):
+    for n, fc in enumerate(marey_modules(_everything.addon).anim.fcurves(obj)):
         for i, k in enumerate(fc.keyframe_points):
             k.handle_left_type = ("FREE", "AUTO", "ALIGNED", "AUTO_CLAMPED")[(n + i) % 4]
             k.handle_right_type = ("VECTOR", "FREE", "ALIGNED", "AUTO_CLAMPED")[(n + i) % 4]
