@@ -20,6 +20,7 @@ F-curves that animate ONE data-block, with the same calls in every version.
     fc = ch.ensure(data_path, index, group)   # find or create, in action group `group`
     ch.remove(fc); ch.fcurves; ch.group_names(); ch.remove_empty_groups(keep)
     for fc in fcurves(obj): ...
+    strip_channels(nla_strip); slot_identifiers(action)
 
 `assignment(obj)` records what a write may change in obj's animation assignment (animation
 data, action, slot, the action's slots and layers); its `.restore()` puts that back and removes
@@ -31,7 +32,8 @@ until 4.5, ``PoseBone.select`` from 5.0). Preferences: `add_script_directory(pat
 import bpy
 
 __all__ = (
-    "Channels", "channels", "ensure_channels", "fcurves", "action_of", "assignment",
+    "Channels", "channels", "ensure_channels", "fcurves", "strip_channels", "slot_identifiers",
+    "action_of", "assignment",
     "same", "bone_selected", "select_bone", "add_script_directory",
 )
 
@@ -201,6 +203,25 @@ def fcurves(obj):
     """The F-curves animating obj (a list; empty when nothing does)."""
     ch = channels(obj)
     return list(ch.fcurves) if ch is not None else []
+
+
+def strip_channels(strip):
+    """The Channels an NLA action strip plays (its action's curves before 4.4, the channelbag of
+    the strip's slot from 4.4), or None."""
+    action = strip.action
+    if action is None:
+        return None
+    if not _SLOTTED:
+        return Channels(action)
+    slot = strip.action_slot
+    return Channels(action, slot, _channelbag(action, slot)) if slot is not None else None
+
+
+def slot_identifiers(action):
+    """The identifiers of an action's slots, sorted (empty before 4.4: no slots)."""
+    if action is None or not _SLOTTED:
+        return ()
+    return tuple(sorted(s.identifier for s in action.slots))
 
 
 # --------------------------------------------------------------------------------------------
