@@ -300,3 +300,30 @@ def test_euler_track_to_quat_matches_mathutils_and_is_sign_continuous(rng):
         assert quat_diff_up_to_sign(q, tuple(Euler(a, "XYZ").to_quaternion())) <= TOL_EULER_TO_QUAT
         if i:
             assert sum(x * y for x, y in zip(q, out[4 * i - 4:4 * i])) >= 0.0, f"sign flip at frame {i}"
+
+
+def test_track_batches_match_mathutils_row_by_row(rng):
+    """The add-on's track kernels (csrc/track.c) against mathutils, on Blender's layouts:
+    axis-angle rows (angle, x, y, z) -> quaternions as Quaternion(axis, angle); quaternion
+    channels normalized as Quaternion.normalized(); and quaternions -> continuous axis-angle rows
+    that mathutils turns back into the same rotations."""
+    n = 500
+    aa, qs = array("d"), array("d")
+    for _ in range(n):
+        axis = random_axis(rng)
+        angle = f32([rng.uniform(-TWO_PI, TWO_PI)])[0]
+        aa.extend((angle,) + tuple(axis))
+        qs.extend(f32([c * rng.uniform(0.5, 2.0) for c in random_quat(rng)]))
+    ours = _marey.axis_angle_track_to_quat(aa)
+    worst = max(quat_diff_up_to_sign(ours[4 * k:4 * k + 4], tuple(Quaternion(aa[4 * k + 1:4 * k + 4], aa[4 * k])))
+                for k in range(n))
+    assert worst <= TOL_AXIS_ANGLE, worst
+    normed = _marey.pose_quat_normalize(qs)
+    worst = max(max_diff(normed[4 * k:4 * k + 4], tuple(Quaternion(qs[4 * k:4 * k + 4]).normalized()))
+                for k in range(n))
+    assert worst <= 4 * FLT_EPS, worst
+    unit = _marey.quat_make_continuous(normed)
+    rows_aa = _marey.quat_track_to_axis_angle(unit)
+    worst = max(quat_diff_up_to_sign(tuple(Quaternion(rows_aa[4 * k + 1:4 * k + 4], rows_aa[4 * k])),
+                                     unit[4 * k:4 * k + 4]) for k in range(n))
+    assert worst <= TOL_AXIS_ANGLE, worst

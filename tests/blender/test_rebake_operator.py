@@ -13,7 +13,7 @@ import pytest
 from mathutils import Quaternion
 from fcurve_snapshot import snapshot
 from quat_oracle import qangle, slerp_deviation
-from rigs import marey_modules
+from rigs import marey_modules, one_bone_rig
 from tolerances import SLERP_F32_SLACK
 
 # See test_curves_write.F32_ANGLE (float32 keys and pose math) plus stored angles up to ~5 rad here.
@@ -330,3 +330,24 @@ def test_a_nan_in_a_source_curve_cancels_before_anything_is_written(clean_scene,
     after = {k: v for k, v in snapshot(addon.anim.fcurves(obj)).items() if k != (fc.data_path, 1)}
     assert after == before
     assert [pb.rotation_mode for pb in obj.pose.bones] == ["XYZ", "ZXY"]
+
+
+@pytest.mark.parametrize("target", ["QUATERNION", "XYZ", "ZXY"])
+def test_a_zero_quaternion_key_rebakes_to_the_pose_blender_shows(clean_scene, mods, target):
+    """Blender reads a (0, 0, 0, 0) quaternion key as (0, 1, 0, 0), a half turn about X
+    (normalize_qt), not as the identity; the rebake must write that pose."""
+    addon, rebake = mods
+    obj = one_bone_rig("Rig", "b0", mode="POSE")
+    pb = obj.pose.bones["b0"]
+    pb.rotation_mode = "QUATERNION"
+    for f, q in ((0, (1.0, 0.0, 0.0, 0.0)), (10, (0.0, 0.0, 0.0, 0.0)), (20, (0.8, 0.0, 0.6, 0.0))):
+        pb.rotation_quaternion = q
+        pb.keyframe_insert("rotation_quaternion", frame=f)
+    frames = [0, 10, 20]
+    shown = pose_quats(obj, frames)
+    # Blender's own evaluation, the oracle: the zero key is the half turn about X.
+    assert qangle(shown[10]["b0"], (0.0, 1.0, 0.0, 0.0)) < 1e-6
+    rebake.rebake_bones(obj, ["b0"], target, "KEYS")
+    after = pose_quats(obj, frames)
+    for f in frames:
+        assert qangle(after[f]["b0"], shown[f]["b0"]) < 1e-5, f
