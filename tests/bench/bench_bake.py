@@ -184,8 +184,9 @@ def _run_blender_once(build, frames):
         while b is not None and (con.chain_count == 0 or k < con.chain_count):
             chain_bones.add(b.name)
             b, k = b.parent, k + 1
-    for b in obj.data.bones:
-        b.select = b.name in chain_bones
+    from marey import anim  # the add-on's Blender-version layer (selection moved in 5.0)
+    for pb in obj.pose.bones:
+        anim.select_bone(pb, pb.name in chain_bones)
     t0 = time.perf_counter()
     bpy.ops.nla.bake(frame_start=1, frame_end=frames, only_selected=True, visual_keying=True,
                      clear_constraints=False, bake_types={'POSE'})

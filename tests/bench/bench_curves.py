@@ -1,5 +1,5 @@
 # SPDX-License-Identifier: GPL-3.0-or-later
-"""Curve-writing benchmark, inside Blender: addon/curves.py's bulk writes against baselines in
+"""Curve-writing benchmark, inside Blender: the add-on's bulk writes (bone_rotation.py, fcurves.py) against baselines in
 the same run.
 
     blender -b --factory-startup --python tests/bench/bench_curves.py -- [--frames 2000] [--repeat 9] [--profile]
@@ -49,9 +49,10 @@ def parse_args():
 
 
 def load_curves():
+    """The add-on's curve-writing modules: (anim, fcurves, bone_rotation)."""
     load_addon()
-    from marey import curves
-    return curves
+    from marey import anim, bone_rotation, fcurves
+    return anim, fcurves, bone_rotation
 
 
 def rig():
@@ -112,7 +113,7 @@ def floor_writer(fcs, frames, values):
 
 def main():
     args = parse_args()
-    curves = load_curves()
+    anim, fcurves, bone_rotation = load_curves()
     N = args.frames
     frames = array("d", range(1, N + 1))
     quats = track(N)
@@ -120,7 +121,7 @@ def main():
 
     def write(obj, fr=frames, q=quats, rng=None):
         for name in names:
-            curves.write_bone_rotation(obj, name, fr, q, frame_range=rng)
+            bone_rotation.write_bone_rotation(obj, name, fr, q, frame_range=rng)
 
     def baked():
         obj = rig()
@@ -139,18 +140,17 @@ def main():
     # one also keeps the keys outside its range, which a bulk write must write back), so this
     # floor is their baseline too.
     obj = baked()
-    fcs = list(obj.animation_data.action.fcurves)
+    fcs = anim.fcurves(obj)
     t_floor = best(args.repeat, floor_writer(fcs, frames, [quats[i::4] for i in range(4)] * BONES))
 
     # Blender's per-key insert at N frames, on INSERT_BONES bones, scaled to BONES.
     def per_key(obj):
-        act = curves.ensure_action(obj)
         for name in names[:INSERT_BONES]:
-            for i, fc in enumerate(curves.channel_fcurves(act, curves.bone_path(name, "rotation_quaternion"), 4)):
+            for i, fc in enumerate(fcurves.channel_fcurves(obj, fcurves.bone_path(name, "rotation_quaternion"), 4)):
                 ins = fc.keyframe_points.insert
                 for k in range(N):
                     ins(frames[k], quats[4 * k + i], options={"FAST"})
-            for fc in act.fcurves:
+            for fc in anim.fcurves(obj):
                 fc.update()
     insert_runs = max(1, args.repeat // 3)  # each run takes seconds: fewer, and the line says so
     t_insert = best(insert_runs, per_key, rig) * BONES / INSERT_BONES
@@ -169,8 +169,8 @@ def main():
           % (t_part, lo, hi, N, keys, t_floor, t_part / t_floor))
 
     # replace_keys: 10000 keys x 3, then 6000 of them.
-    act = bpy.data.actions.new("Bulk")
-    loc = curves.channel_fcurves(act, "location", 3)
+    bulk = bpy.data.objects.new("Bulk", None)
+    loc = fcurves.channel_fcurves(bulk, "location", 3)
     n = 10000
     fr = array("d", range(n))
     vals = array("d", (math.sin(0.001 * i) for i in range(3 * n)))
@@ -178,9 +178,9 @@ def main():
     def fill(_=None):
         for fc in loc:
             fc.keyframe_points.clear()
-    t_write = best(args.repeat, lambda _: curves.replace_keys(loc, fr, vals, 3), fill)
-    t_replace = best(args.repeat, lambda _: curves.replace_keys(loc, fr[2000:8000], vals[6000:24000], 3),
-                     lambda: curves.replace_keys(loc, fr, vals, 3))
+    t_write = best(args.repeat, lambda _: fcurves.replace_keys(loc, fr, vals, 3), fill)
+    t_replace = best(args.repeat, lambda _: fcurves.replace_keys(loc, fr[2000:8000], vals[6000:24000], 3),
+                     lambda: fcurves.replace_keys(loc, fr, vals, 3))
     # Both end with the same 10000 keys per curve: one floor for both.
     t_loc_floor = best(args.repeat, floor_writer(loc, fr, [vals[i::3] for i in range(3)]))
     print("replace_keys 10000 x 3: write %.4f s, replace 6000 x 3 in the middle %.4f s | floor "
