@@ -19,14 +19,16 @@ Conventions: frames are floats; values are flat sequences (``array('d')`` or any
 floats), row i = frame i.
 """
 import bisect
+import functools
 import itertools
 import math
 import operator
+import types
 from array import array
 
 import bpy
 
-from . import anim
+from . import _marey, anim
 
 __all__ = ("FRAME_EPS", "bone_path", "channel_fcurves", "replace_keys", "read_keys", "key_frames")
 
@@ -39,27 +41,28 @@ FRAME_EPS = 0.01
 
 # What a written key gets, as a key inserted by Blender's UI / keyframe_insert gets it
 # (insert_vert_fcurve: auto-clamped handles, automatic easing, the back / elastic defaults
-# 1.70158, 0.8, 4.1, type KEYFRAME). Enum names here; their integer values for foreach_set are
-# looked up from RNA on first use (_init_new_key_defaults).
+# 1.70158, 0.8, 4.1, type KEYFRAME). Enum names here; their integer values for foreach_set come
+# from RNA (_key_defaults).
 _NEW_KEY_NAMES = {"handle_type": "AUTO_CLAMPED", "easing": "AUTO", "type": "KEYFRAME"}
-_NEW_KEY = {"back": 1.70158, "amplitude": 0.8, "period": 4.1}
+_NEW_KEY_FLOATS = {"back": 1.70158, "amplitude": 0.8, "period": 4.1}
 # What keyframe_points.add(n) gives each new key (ED_keyframes_add: zeroed, then selected,
 # BEZIER, auto-clamped handles; easing 0 = AUTO, type 0 = KEYFRAME, back / amplitude / period 0).
-# A value equal to these needs no foreach_set after a fresh add. The enum values are looked
-# up with _NEW_KEY's (_init_new_key_defaults).
-_ADDED_KEY = {"back": 0.0, "amplitude": 0.0, "period": 0.0, "select_control_point": 1,
-              "select_left_handle": 1, "select_right_handle": 1}
+# A value equal to these needs no foreach_set after a fresh add.
+_ADDED_KEY_PLAIN = {"back": 0.0, "amplitude": 0.0, "period": 0.0, "select_control_point": 1,
+                    "select_left_handle": 1, "select_right_handle": 1}
 
 
-def _init_new_key_defaults():
-    if "type" in _NEW_KEY:
-        return
-    _NEW_KEY["easing"] = _enum_values("easing")[_NEW_KEY_NAMES["easing"]]
-    _NEW_KEY["type"] = _enum_values("type")[_NEW_KEY_NAMES["type"]]
-    _ADDED_KEY["easing"] = _enum_values("easing")["AUTO"]
-    _ADDED_KEY["type"] = _enum_values("type")["KEYFRAME"]
-    _ADDED_KEY["interpolation"] = _enum_values("interpolation")["BEZIER"]
-
+@functools.lru_cache(maxsize=None)
+def _key_defaults():
+    """(new key, added key): per attribute the value a written key gets and the one
+    keyframe_points.add gives, enums as the integers foreach_set takes. Read-only mappings
+    computed once from RNA (Blender's enum values do not change while it runs)."""
+    new = dict(_NEW_KEY_FLOATS, easing=_enum_values("easing")[_NEW_KEY_NAMES["easing"]],
+               type=_enum_values("type")[_NEW_KEY_NAMES["type"]])
+    added = dict(_ADDED_KEY_PLAIN, easing=_enum_values("easing")["AUTO"],
+                 type=_enum_values("type")["KEYFRAME"],
+                 interpolation=_enum_values("interpolation")["BEZIER"])
+    return types.MappingProxyType(new), types.MappingProxyType(added)
 
 
 def _fname(func):
@@ -151,17 +154,11 @@ def key_frames(fcurves, frame_range=None):
     for fc in fcurves:
         if fc is not None:
             frames.extend(read_keys(fc)[0])
-    frames = sorted(frames)
     if frame_range is not None:
+        frames = _marey.merge_frames(frames, 0.0)  # sorted, for the range's bisection
         lo, hi = frame_range
         frames = frames[bisect.bisect_left(frames, lo - FRAME_EPS):bisect.bisect_right(frames, hi + FRAME_EPS)]
-    if not frames:
-        return []
-    out = [frames[0]]
-    for f in frames[1:]:  # merging needs the last kept frame: a loop over (few) source keys
-        if f - out[-1] >= FRAME_EPS:
-            out.append(f)
-    return out
+    return list(_marey.merge_frames(frames, FRAME_EPS))
 
 
 def _check_finite(func, name, values):
@@ -230,7 +227,7 @@ def _new_key_values(attr, ipo_value):
         return ipo_value
     if attr.startswith("select_"):
         return 1  # new keys selected, as keyframe_insert leaves them
-    return _NEW_KEY[attr]
+    return _key_defaults()[0][attr]
 
 
 def _replace_one(fc, frames, column, lo, hi, ipo_value, co=None):
@@ -338,7 +335,7 @@ def _replace_one(fc, frames, column, lo, hi, ipo_value, co=None):
             kp.foreach_set("handle_right", before_hr + array("f", bytes(8 * n_new)) + after_hr)
         for attr, tc, w in _BULK_ATTRS:
             value = _new_key_values(attr, ipo_value)
-            if not kept and value == _ADDED_KEY[attr]:
+            if not kept and value == _key_defaults()[1][attr]:
                 continue  # keyframe_points.add already gave every key this value
             new = array(tc, [value]) * n_new
             if kept:
@@ -405,7 +402,6 @@ def _replace_validated(fcurves, frames, values, count, lo, hi, interpolation, co
     """replace_keys after its checks (frames increasing inside [lo, hi], values n*count).
     cos: per curve its current keys (_read_co) if already read, else None."""
     ipo_value = _enum_value("interpolation", interpolation)
-    _init_new_key_defaults()
     # _replace_one slices these into array('d') rows: any other buffer is copied once here.
     if not (isinstance(frames, array) and frames.typecode == "d"):
         frames = array("d", frames)

@@ -99,14 +99,9 @@ def animated_bones(obj):
 
 def _frame_grid(keys, lo, hi):
     """Every whole frame in [lo, hi] plus the source keys, merged within FRAME_EPS."""
-    fr = sorted(set([float(f) for f in range(math.ceil(lo - FRAME_EPS),
-                                             math.floor(hi + FRAME_EPS) + 1)]) | set(keys))
-    out = []
-    for f in fr:
-        if out and f - out[-1] < FRAME_EPS:
-            continue
-        out.append(f)
-    return out
+    fr = array("d", range(math.ceil(lo - FRAME_EPS), math.floor(hi + FRAME_EPS) + 1))
+    fr.extend(keys)
+    return list(_marey.merge_frames(fr, FRAME_EPS))
 
 
 # --------------------------------------------------------------------------------------------

@@ -420,3 +420,33 @@ void mr_track_refine_free(mr_track_refine *res)
     free(res->quats);
     memset(res, 0, sizeof *res);
 }
+
+/* ------------------------------------------------------------------------------------------ */
+
+static int cmp_double(const void *a, const void *b)
+{
+    double x = *(const double *)a, y = *(const double *)b;
+    return (x > y) - (x < y);
+}
+
+mr_status mr_track_merge_frames(const double *frames, size_t n, double eps, double *out,
+                                size_t *n_out, size_t *bad_index)
+{
+    if (n_out == NULL || (n > 0 && (frames == NULL || out == NULL)))
+        return MR_ERR_ARG;
+    if (!(eps >= 0.0) || !isfinite(eps))
+        return MR_ERR_RANGE;
+    for (size_t i = 0; i < n; i++)
+        if (!isfinite(frames[i]))
+            return fail_at(MR_ERR_NONFINITE, i, bad_index);
+    if (out != frames && n > 0)
+        memmove(out, frames, n * sizeof *out);
+    if (n > 1)
+        qsort(out, n, sizeof *out, cmp_double);
+    size_t kept = 0;
+    for (size_t i = 0; i < n; i++)
+        if (kept == 0 || out[i] - out[kept - 1] >= eps)
+            out[kept++] = out[i];
+    *n_out = kept;
+    return MR_OK;
+}

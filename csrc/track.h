@@ -9,6 +9,7 @@
  *   mr_track_quat_to_axis_angle_n unit quaternions -> continuous Blender axis-angle
  *   mr_track_quat_to_euler_snap_n unit quaternions -> compatible Euler, gimbal lock snapped
  *   mr_track_slerp_refine         keys + midpoints until LINEAR curves follow slerp
+ *   mr_track_merge_frames         frames sorted, those closer than eps to a kept one dropped
  *
  * Storage: quaternions (w, x, y, z); axis-angle rows (angle, x, y, z) as Blender's
  * rotation_axis_angle (index 0 the angle); Euler triples as rotation.h takes them. Every function
@@ -96,6 +97,13 @@ mr_status mr_track_slerp_refine(const double *key_frames, const double *key_quat
                                 size_t *bad_index);
 
 void mr_track_refine_free(mr_track_refine *res);
+
+/* n frames (any order) -> the sorted frames, each kept when it lies at least eps (>= 0) after
+ * the last kept one (the first is always kept; eps 0 keeps every frame, sorted): *n_out frames
+ * written to out (capacity n). MR_ERR_NONFINITE for NaN/inf, MR_ERR_RANGE for a bad eps. In
+ * place allowed. */
+mr_status mr_track_merge_frames(const double *frames, size_t n, double eps, double *out,
+                                size_t *n_out, size_t *bad_index);
 
 #ifdef __cplusplus
 }

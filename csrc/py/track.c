@@ -8,6 +8,7 @@
  *   quat_track_to_euler_snap(q, order, compat=None)  n*4 -> n*3, gimbal lock snapped
  *   slerp_refine(frames, quats, target, tolerance, min_segment, samples, compat=None)
  *       -> (frames, quats, max_error, unmet)
+ *   merge_frames(frames, eps)                     sorted, frames within eps of a kept one dropped
  *
  * Inputs: C-contiguous float64 buffers (array('d'), memoryview, numpy), flat; vectors (seed,
  * compat) any sequence of floats, parsed into C values before any buffer is taken. The GIL is
@@ -202,6 +203,49 @@ done:
 }
 
 
+static PyObject *py_merge_frames(PyObject *self, PyObject *args, PyObject *kwargs)
+{
+    const char *func = "merge_frames";
+    static char *kw[] = {"frames", "eps", NULL};
+    PyObject *ofr, *oeps;
+    if (!mrpy_parse_args(func, args, kwargs, "OO", kw, &ofr, &oeps))
+        return NULL;
+    double eps;
+    if (mrpy_parse_double(func, "eps", oeps, &eps) < 0)
+        return NULL;
+    if (eps < 0.0) {
+        PyErr_Format(PyExc_ValueError, "%s(): eps must be >= 0", func);
+        return NULL;
+    }
+    Py_buffer bf = {0}, bo = {0};
+    size_t n, kept = 0, bad = 0;
+    PyObject *result = NULL;
+    if (mrpy_get_f64_buffer(func, "frames", ofr, &bf, 1, &n, 0) < 0)
+        return NULL;
+    if (mrpy_get_out_buffer(func, mrpy_state(self), NULL, &bo, 1, n, &result) < 0) {
+        PyBuffer_Release(&bf);
+        return NULL;
+    }
+    const double *in = bf.buf;
+    double *out = bo.buf;
+    mr_status st;
+    Py_BEGIN_ALLOW_THREADS
+    st = mr_track_merge_frames(in, n, eps, out, &kept, &bad);
+    Py_END_ALLOW_THREADS
+    PyBuffer_Release(&bf);
+    PyBuffer_Release(&bo);
+    if (st) {
+        Py_DECREF(result);
+        return track_raise(func, st, "frames", bad, st == MR_ERR_NONFINITE);
+    }
+    /* The kept frames are the first `kept`: drop the tail (a slice deletion, done in C). */
+    if (kept < n && PySequence_DelSlice(result, (Py_ssize_t)kept, (Py_ssize_t)n) < 0) {
+        Py_DECREF(result);
+        return NULL;
+    }
+    return result;
+}
+
 PyMethodDef mrpy_track_methods[] = {
     MRPY_FN(pose_quat_normalize, "pose_quat_normalize($module, q)\n--\n\n"
              "Flat n*4 quaternion channel values -> n*4 unit quaternions as Blender's pose "
@@ -220,6 +264,8 @@ PyMethodDef mrpy_track_methods[] = {
              "samples, compat=None)\n--\n\nThe keys plus midpoints until LINEAR curves of target "
              "('QUATERNION' or an Euler order), stored in float32, follow slerp between the keys "
              "within tolerance (rad). Returns (frames, quats, max_error, unmet)."),
+    MRPY_FN(merge_frames, "merge_frames($module, frames, eps)\n--\n\n"
+            "The frames sorted, each kept when it lies at least eps after the last kept one."),
     {NULL, NULL, 0, NULL}
 };
 

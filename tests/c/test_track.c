@@ -188,6 +188,27 @@ static void test_slerp_refine_inserts_keys_until_linear_follows_slerp(void)
     CHECK(bad == 1);
 }
 
+static void test_merge_frames_sorts_and_drops_frames_closer_than_eps(void)
+{
+    double f[7] = {5.0, 1.0, 3.0, 1.005, 3.0, 2.999, 10.0};
+    double out[7];
+    size_t n = 0, bad = 9;
+    CHECK_STATUS(mr_track_merge_frames(f, 7, 0.01, out, &n, NULL), MR_OK);
+    const double want[5] = {1.0, 2.999, 5.0, 10.0, 0.0};
+    CHECK(n == 4);
+    CHECK(out[0] == want[0] && out[1] == want[1] && out[2] == want[2] && out[3] == want[3]);
+    CHECK_STATUS(mr_track_merge_frames(f, 7, 0.0, out, &n, NULL), MR_OK);
+    CHECK(n == 7 && out[0] == 1.0 && out[6] == 10.0); /* eps 0: every frame, sorted */
+    CHECK_STATUS(mr_track_merge_frames(f, 7, 0.01, f, &n, NULL), MR_OK); /* in place */
+    CHECK(n == 4 && f[3] == 10.0);
+    double g[2] = {1.0, NAN};
+    CHECK_STATUS(mr_track_merge_frames(g, 2, 0.01, out, &n, &bad), MR_ERR_NONFINITE);
+    CHECK(bad == 1);
+    CHECK_STATUS(mr_track_merge_frames(g, 1, -1.0, out, &n, NULL), MR_ERR_RANGE);
+    CHECK_STATUS(mr_track_merge_frames(NULL, 0, 0.01, NULL, &n, NULL), MR_OK);
+    CHECK(n == 0);
+}
+
 int main(void)
 {
     test_zero_quaternion_reads_as_a_half_turn_about_x_as_blender();
@@ -195,5 +216,6 @@ int main(void)
     test_axis_angle_track_has_no_jumps_through_pi_and_zero();
     test_gimbal_snap_keeps_outer_angles_from_the_previous_frame();
     test_slerp_refine_inserts_keys_until_linear_follows_slerp();
+    test_merge_frames_sorts_and_drops_frames_closer_than_eps();
     return CHECK_SUMMARY();
 }
