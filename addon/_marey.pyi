@@ -209,6 +209,33 @@ def euler_track_to_quat(angles: Buffer, order: str = "XYZ",
 def quat_track_to_euler(q: Buffer, order: str = "XYZ", out: Optional[Buffer] = None,
                         compat: Optional[Sequence[float]] = None) -> Buffer: ...
 
+# --- Tracks as Blender stores and evaluates them (csrc/track.h; the add-on's bone_rotation.py) ---
+# Inputs are flat float64 buffers (n rows); results new array('d'). Errors name the row.
+# n*4 quaternion channel values (any length) -> unit quaternions as Blender's pose evaluation
+# reads them: a row that is zero in float32 is (0, 1, 0, 0), a half turn about X (normalize_qt).
+def pose_quat_normalize(q: Buffer) -> Buffer: ...
+# n*4 Blender axis-angle rows (angle, x, y, z) -> unit quaternions; an axis of float squared
+# length <= 1e-35 is the identity (axis_angle_to_mat3).
+def axis_angle_track_to_quat(aa: Buffer) -> Buffer: ...
+# n*4 unit quaternions -> n*4 axis-angle rows without jumps: each row the representative
+# ((t, a), (-t, -a), (t + 2 pi k, a)) closest to the previous row, the first to seed if given.
+def quat_track_to_axis_angle(q: Buffer, seed: Optional[Sequence[float]] = None) -> Buffer: ...
+# n*4 unit quaternions -> n*3 compatible Euler triples (by axis, as quat_track_to_euler); a
+# Tait-Bryan frame within TRACK_GIMBAL_SNAP rad of gimbal lock is set exactly into it, its outer
+# angles split from the previous frame's.
+def quat_track_to_euler_snap(q: Buffer, order: str,
+                             compat: Optional[Sequence[float]] = None) -> Buffer: ...
+# Keys (frames strictly increasing, unit quaternions) plus midpoints until LINEAR curves of target
+# ('QUATERNION' or an Euler order), rounded to float32, follow slerp between the keys within
+# tolerance rad at `samples` interior points per segment; segments of 2 * min_segment frames or
+# less are not split. Returns (frames, quats, max_error, unmet segments).
+def slerp_refine(frames: Buffer, quats: Buffer, target: str, tolerance: float,
+                 min_segment: float, samples: int,
+                 compat: Optional[Sequence[float]] = None) -> Tuple[Buffer, Buffer, float, int]: ...
+# n frames -> sorted, each kept when at least eps (>= 0) after the last kept one.
+def merge_frames(frames: Buffer, eps: float) -> Buffer: ...
+TRACK_GIMBAL_SNAP: float  # 5e-7 rad
+
 # =========================================================================================
 # Skeletons, FK and IK (issue #3). Blender's conventions throughout.
 # =========================================================================================
