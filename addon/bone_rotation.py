@@ -15,8 +15,8 @@ import math
 from array import array
 
 from . import _marey
-from .fcurves import (FRAME_EPS, _check_finite, _fname, _frames_and_range, _is_sorted, _read_co,
-                      _replace_validated, bone_path, channel_fcurves)
+from .fcurves import (FRAME_EPS, _check_finite, _flat_values, _fname, _frames_and_range, _is_sorted,
+                      _read_co, _replace_validated, bone_path, channel_fcurves)
 
 __all__ = (
     "EULER_ORDERS", "ROTATION_MODES", "UNIT_EPS", "rotation_prop", "euler_track_to_quats",
@@ -201,14 +201,8 @@ def write_bone_rotation(obj, bone_name, frames, quats, frame_range=None, mode=No
         raise ValueError(_fname(func) + "unknown rotation mode %r (expected one of %s)"
                          % (mode, ", ".join(ROTATION_MODES)))
     frames, lo, hi = _frames_and_range(func, frames, frame_range)
-    try:
-        q = array("d", quats)
-    except TypeError:
-        raise TypeError(_fname(func) + "quats must be a flat sequence of floats")
+    q = _flat_values(func, "quats", quats, len(frames), 4)
     n = len(frames)
-    if len(q) != 4 * n:
-        raise ValueError(_fname(func) + "quats has %d entries, expected 4 x %d frames" % (len(q), n))
-    _check_finite(func, "quats", q)
     _check_unit(func, q)
 
     prop, count = rotation_prop(mode)

@@ -191,6 +191,20 @@ def _frames_and_range(func, frames, frame_range):
     return frames, lo, hi
 
 
+def _flat_values(func, name, values, n, count):
+    """values as an array('d') of n rows of count finite floats (else TypeError / ValueError
+    whose message starts with func's name)."""
+    try:
+        values = array("d", values)
+    except TypeError:
+        raise TypeError(_fname(func) + "%s must be a flat sequence of floats" % name) from None
+    if len(values) != n * count:
+        raise ValueError(_fname(func) + "%s has %d entries, expected %d frames x %d = %d"
+                         % (name, len(values), n, count, n * count))
+    _check_finite(func, name, values)
+    return values
+
+
 def _enum_values(prop_name):
     items = bpy.types.Keyframe.bl_rna.properties[prop_name].enum_items
     return {i.identifier: i.value for i in items}
@@ -386,15 +400,7 @@ def replace_keys(fcurves, frames, values, count, frame_range=None, interpolation
         raise ValueError(_fname(func) + "need %d F-curves (none missing), got %d"
                          % (count, len(fcurves)))
     frames, lo, hi = _frames_and_range(func, frames, frame_range)
-    try:
-        values = array("d", values)
-    except TypeError:
-        raise TypeError(_fname(func) + "values must be a flat sequence of floats")
-    n = len(frames)
-    if len(values) != n * count:
-        raise ValueError(_fname(func) + "values has %d entries, expected %d frames x %d = %d"
-                         % (len(values), n, count, n * count))
-    _check_finite(func, "values", values)
+    values = _flat_values(func, "values", values, len(frames), count)
     _replace_validated(fcurves, frames, values, count, lo, hi, interpolation)
 
 

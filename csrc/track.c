@@ -45,17 +45,45 @@ static int rows_fit(size_t n, size_t width)
     return n <= SIZE_MAX / (width * sizeof(double));
 }
 
+/* The common checks of a batch over n rows of `width` numbers: pointers, a size that fits, every
+ * number finite (the first bad row in *bad_index). */
+static mr_status check_rows(const double *in, size_t n, size_t width, const double *out,
+                            size_t *bad_index)
+{
+    if (n > 0 && (in == NULL || out == NULL))
+        return MR_ERR_ARG;
+    if (!rows_fit(n, width))
+        return MR_ERR_ARG;
+    for (size_t i = 0; i < n; i++)
+        if (!finite_n(in + width * i, width))
+            return fail_at(MR_ERR_NONFINITE, i, bad_index);
+    return MR_OK;
+}
+
+/* The checks of a batch over n unit quaternions (a seed row of seed_n numbers may be NULL):
+ * pointers, size, a finite seed, every quaternion unit (rotation.h's test). */
+static mr_status check_unit_rows(const double *q, size_t n, const double *seed, size_t seed_n,
+                                 const double *out, size_t *bad_index)
+{
+    if ((n > 0 && (q == NULL || out == NULL)) || !rows_fit(n, 4))
+        return MR_ERR_ARG;
+    if (seed != NULL && !finite_n(seed, seed_n))
+        return MR_ERR_NONFINITE;
+    for (size_t i = 0; i < n; i++) {
+        mr_status st = mr_quat_check_unit(q + 4 * i);
+        if (st)
+            return fail_at(st, i, bad_index);
+    }
+    return MR_OK;
+}
+
 /* ------------------------------------------------------------------------------------------ */
 
 mr_status mr_track_pose_quat_n(const double *q, size_t n, double *out, size_t *bad_index)
 {
-    if (n > 0 && (q == NULL || out == NULL))
-        return MR_ERR_ARG;
-    if (!rows_fit(n, 4))
-        return MR_ERR_ARG;
-    for (size_t i = 0; i < n; i++)
-        if (!finite_n(q + 4 * i, 4))
-            return fail_at(MR_ERR_NONFINITE, i, bad_index);
+    mr_status st = check_rows(q, n, 4, out, bad_index);
+    if (st)
+        return st;
     for (size_t i = 0; i < n; i++) {
         const double *a = q + 4 * i;
         double *o = out + 4 * i;
@@ -81,13 +109,9 @@ mr_status mr_track_pose_quat_n(const double *q, size_t n, double *out, size_t *b
 mr_status mr_track_axis_angle_to_quat_n(const double *aa, size_t n, double *out,
                                         size_t *bad_index)
 {
-    if (n > 0 && (aa == NULL || out == NULL))
-        return MR_ERR_ARG;
-    if (!rows_fit(n, 4))
-        return MR_ERR_ARG;
-    for (size_t i = 0; i < n; i++)
-        if (!finite_n(aa + 4 * i, 4))
-            return fail_at(MR_ERR_NONFINITE, i, bad_index);
+    mr_status st = check_rows(aa, n, 4, out, bad_index);
+    if (st)
+        return st;
     for (size_t i = 0; i < n; i++) {
         const double *a = aa + 4 * i;
         double *o = out + 4 * i;
@@ -115,17 +139,9 @@ static double sq4(const double a[4], const double b[4])
 mr_status mr_track_quat_to_axis_angle_n(const double *q, size_t n, const double seed[4],
                                         double *out, size_t *bad_index)
 {
-    if (n > 0 && (q == NULL || out == NULL))
-        return MR_ERR_ARG;
-    if (!rows_fit(n, 4))
-        return MR_ERR_ARG;
-    if (seed != NULL && !finite_n(seed, 4))
-        return MR_ERR_NONFINITE;
-    for (size_t i = 0; i < n; i++) {
-        mr_status st = mr_quat_check_unit(q + 4 * i);
-        if (st)
-            return fail_at(st, i, bad_index);
-    }
+    mr_status st = check_unit_rows(q, n, seed, 4, out, bad_index);
+    if (st)
+        return st;
     const double two_pi = 2.0 * M_PI;
     const double *prev = seed;
     for (size_t i = 0; i < n; i++) {
@@ -194,20 +210,14 @@ mr_status mr_track_quat_to_euler_snap_n(const double *q, mr_euler_order order,
                                         const double compat[3], size_t n, double *out,
                                         size_t *bad_index)
 {
-    if (n > 0 && (q == NULL || out == NULL))
+    if ((int)order < 0 || order >= MR_EULER_COUNT)
         return MR_ERR_ARG;
-    if ((int)order < 0 || order >= MR_EULER_COUNT || !rows_fit(n, 4))
-        return MR_ERR_ARG;
-    if (compat != NULL && !finite_n(compat, 3))
-        return MR_ERR_NONFINITE;
-    for (size_t i = 0; i < n; i++) {
-        mr_status st = mr_quat_check_unit(q + 4 * i);
-        if (st)
-            return fail_at(st, i, bad_index);
-    }
+    mr_status st = check_unit_rows(q, n, compat, 3, out, bad_index);
+    if (st)
+        return st;
     const double *prev = compat;
     for (size_t i = 0; i < n; i++) {
-        mr_status st = euler_snap_one(q + 4 * i, order, prev, out + 3 * i);
+        st = euler_snap_one(q + 4 * i, order, prev, out + 3 * i);
         if (st)
             return fail_at(st, i, bad_index);
         prev = out + 3 * i;

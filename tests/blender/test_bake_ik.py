@@ -4,7 +4,7 @@
 After a bake with the IK constraints muted, Blender's own evaluation of the baked curves
 (frame_set, pose_bone.tail) puts every tip on its reachable target to <= 1e-5 of the chain's
 length; the baked quaternion curves are sign-continuous; every other curve, and every key outside
-the baked range, is exactly as before (curves.snapshot); re-baking a range replaces exactly that
+the baked range, is exactly as before (fcurve_snapshot); re-baking a range replaces exactly that
 range; Euler bones switch to quaternion with their old curves kept, or keep their mode if asked.
 """
 import json
@@ -14,6 +14,7 @@ import bpy
 import pytest
 from mathutils import Vector
 
+from fcurve_snapshot import snapshot
 from rigs import marey_modules, add_empty, add_ik, chain_rig, edit_bones, key_location, new_armature
 from tolerances import TIP_REL_TOL
 
@@ -111,7 +112,7 @@ def test_baked_quaternion_curves_are_sign_continuous_and_grouped_by_bone(clean_s
 
 def test_bake_leaves_other_curves_and_keys_outside_the_range_identical(clean_scene, marey_addon):
     obj, target, con = _chain_scene(3, 30)
-    curves = marey_modules(marey_addon).curves
+    anim = marey_modules(marey_addon).anim
     pb0, pb1 = obj.pose.bones["b00"], obj.pose.bones["b01"]
     for f in (1, 12, 30):  # a location channel of a chain bone, across the whole range
         pb0.location = (0.01 * f, 0.0, 0.0)
@@ -121,9 +122,9 @@ def test_bake_leaves_other_curves_and_keys_outside_the_range_identical(clean_sce
         pb1.keyframe_insert("rotation_quaternion", frame=f, group="b01")
     obj["custom"] = 1.0
     obj.keyframe_insert('["custom"]', frame=7)
-    before = curves.snapshot(obj.animation_data.action)
+    before = snapshot(anim.fcurves(obj))
     bpy.ops.marey.bake_ik(frame_start=5, frame_end=20)
-    after = curves.snapshot(obj.animation_data.action)
+    after = snapshot(anim.fcurves(obj))
     rotation_paths = {'pose.bones["%s"].rotation_quaternion' % b for b in ("b00", "b01", "b02")}
     for key, entry in before.items():
         assert key in after, "curve %s disappeared" % (key,)
@@ -168,9 +169,9 @@ def test_bake_switches_euler_bones_to_quaternion_and_keeps_their_old_curves(clea
         pb.rotation_mode = 'ZXY'
         pb.rotation_euler = (0.1, 0.2, 0.0)
         pb.keyframe_insert("rotation_euler", frame=1, group=pb.name)
-    before = marey_modules(marey_addon).curves.snapshot(obj.animation_data.action)
+    before = snapshot(marey_modules(marey_addon).anim.fcurves(obj))
     bpy.ops.marey.bake_ik(frame_start=1, frame_end=10)
-    after = marey_modules(marey_addon).curves.snapshot(obj.animation_data.action)
+    after = snapshot(marey_modules(marey_addon).anim.fcurves(obj))
     for key, entry in before.items():
         assert after[key] == entry
     assert all(pb.rotation_mode == 'QUATERNION' for pb in obj.pose.bones)
