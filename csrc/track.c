@@ -92,14 +92,9 @@ mr_status mr_track_pose_quat_n(const double *q, size_t n, double *out, size_t *b
          * float squares underflow) is zero here too. */
         float fw = (float)a[0], fx = (float)a[1], fy = (float)a[2], fz = (float)a[3];
         float d = fw * fw + fx * fx + fy * fy + fz * fz;
-        if (d == 0.0f) {
-            o[0] = 0.0; o[1] = 1.0; o[2] = 0.0; o[3] = 0.0;
-            continue;
-        }
-        double in[4] = {a[0], a[1], a[2], a[3]};
-        if (mr_quat_normalize(in, o) != MR_OK) {
-            /* Below MR_NORM_TINY in double yet not zero in float: cannot happen (float values
-             * that square to non-zero are >= ~1e-23), kept as Blender's answer all the same. */
+        double in[4] = {a[0], a[1], a[2], a[3]}; /* a copy: out may be q (in place) */
+        /* (mr_quat_normalize refuses only norms below MR_NORM_TINY, which are zero in float.) */
+        if (d == 0.0f || mr_quat_normalize(in, o) != MR_OK) {
             o[0] = 0.0; o[1] = 1.0; o[2] = 0.0; o[3] = 0.0;
         }
     }
