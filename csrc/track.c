@@ -11,11 +11,6 @@
 #include <stdlib.h>
 #include <string.h>
 
-/* TODO: the core's one pi (mr_math.h) once branch core lands it; the same guard as rotation.c. */
-#ifndef M_PI
-#define M_PI 3.14159265358979323846
-#endif
-
 /* The storage slot of a Tait-Bryan order's middle angle: Euler triples are stored by axis
  * (x, y, z) whatever the order (marey.h), so it is the axis of the middle letter. */
 static size_t euler_mid_slot(mr_euler_order order)
@@ -87,16 +82,16 @@ mr_status mr_track_pose_quat_n(const double *q, size_t n, double *out, size_t *b
     for (size_t i = 0; i < n; i++) {
         const double *a = q + 4 * i;
         double *o = out + 4 * i;
-        /* Blender's normalize_qt: len = sqrtf(dot) in float; len == 0 -> (0, 1, 0, 0). The
-         * float32 dot product is the test, so a row Blender sees as zero (components whose
-         * float squares underflow) is zero here too. */
+        /* Blender's normalize_qt: len = sqrtf(dot) computed in float; len == 0 -> (0, 1, 0, 0).
+         * The float32 dot product is the zero test, so a row Blender sees as zero (components
+         * whose float squares underflow) is zero here too; the rest is mr_math.h's twin of
+         * normalize_qt_qt (which gives the same half turn for an exact zero). */
         float fw = (float)a[0], fx = (float)a[1], fy = (float)a[2], fz = (float)a[3];
         float d = fw * fw + fx * fx + fy * fy + fz * fz;
         double in[4] = {a[0], a[1], a[2], a[3]}; /* a copy: out may be q (in place) */
-        /* (mr_quat_normalize refuses only norms below MR_NORM_TINY, which are zero in float.) */
-        if (d == 0.0f || mr_quat_normalize(in, o) != MR_OK) {
-            o[0] = 0.0; o[1] = 1.0; o[2] = 0.0; o[3] = 0.0;
-        }
+        if (d == 0.0f)
+            in[0] = in[1] = in[2] = in[3] = 0.0;
+        mr_quat_normalize_unchecked(in, o);
     }
     return MR_OK;
 }
@@ -137,7 +132,6 @@ mr_status mr_track_quat_to_axis_angle_n(const double *q, size_t n, const double 
     mr_status st = check_unit_rows(q, n, seed, 4, out, bad_index);
     if (st)
         return st;
-    const double two_pi = 2.0 * M_PI;
     const double *prev = seed;
     for (size_t i = 0; i < n; i++) {
         const double *a = q + 4 * i;
@@ -154,7 +148,7 @@ mr_status mr_track_quat_to_axis_angle_n(const double *q, size_t n, const double 
             double bd = INFINITY;
             for (int s = 1; s >= -1; s -= 2) {
                 double a0 = s * angle;
-                double c[4] = {a0 + two_pi * nearbyint((prev[0] - a0) / two_pi),
+                double c[4] = {a0 + MR_TWO_PI * nearbyint((prev[0] - a0) / MR_TWO_PI),
                                s * axis[0], s * axis[1], s * axis[2]};
                 double dd = sq4(c, prev);
                 if (dd < bd) {
@@ -174,7 +168,7 @@ mr_status mr_track_quat_to_axis_angle_n(const double *q, size_t n, const double 
 /* The gimbal-lock value pi/2 + m pi nearest to b. */
 static double snap_to_lock(double b)
 {
-    return M_PI / 2.0 + M_PI * nearbyint((b - M_PI / 2.0) / M_PI);
+    return MR_PI / 2.0 + MR_PI * nearbyint((b - MR_PI / 2.0) / MR_PI);
 }
 
 /* One frame of the snapped track: q -> e compatible with prev (NULL: plain). */
@@ -307,9 +301,9 @@ static double segment_error(int target, const double *va, const double *vb, cons
                            ? mr_quat_normalize(comp, q)
                            : mr_euler_to_quat(comp, (mr_euler_order)target, q);
         if (st)
-            return M_PI; /* a zero interpolated quaternion: the largest error there is */
+            return MR_PI; /* a zero interpolated quaternion: the largest error there is */
         if (sample_quat(kq, k, ua + (ub - ua) * w, ref) || mr_quat_angle(q, ref, &angle))
-            return M_PI;
+            return MR_PI;
         if (angle > worst)
             worst = angle;
     }

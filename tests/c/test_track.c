@@ -9,10 +9,6 @@
 #include "check.h"
 #include "track.h"
 
-#ifndef M_PI
-#define M_PI 3.14159265358979323846
-#endif
-
 /* The angle between two rotations given as quaternions of any sign. */
 static double rot_angle(const double a[4], const double b[4])
 {
@@ -47,12 +43,12 @@ static void test_zero_quaternion_reads_as_a_half_turn_about_x_as_blender(void)
 
 static void test_axis_angle_rows_zero_axis_is_identity_and_axis_is_normalized(void)
 {
-    double aa[12] = {M_PI, 0, 0, 2,      /* a half turn about z, axis not unit */
+    double aa[12] = {MR_PI, 0, 0, 2,      /* a half turn about z, axis not unit */
                      1.0, 0, 0, 0,       /* zero axis: no rotation */
                      1.0, 1e-18, 0, 0};  /* squared 1e-36 <= 1e-35: zero to Blender */
     double out[12];
     CHECK_STATUS(mr_track_axis_angle_to_quat_n(aa, 3, out, NULL), MR_OK);
-    const double half_z[4] = {cos(M_PI / 2), 0, 0, 1}, id[4] = {1, 0, 0, 0};
+    const double half_z[4] = {cos(MR_PI / 2), 0, 0, 1}, id[4] = {1, 0, 0, 0};
     CHECK(check_quat_diff(out, half_z) < 1e-15);
     CHECK(check_quat_diff(out + 4, id) == 0.0);
     CHECK(check_quat_diff(out + 8, id) == 0.0);
@@ -70,7 +66,7 @@ static void test_axis_angle_track_has_no_jumps_through_pi_and_zero(void)
     enum { N = 61 };
     double q[4 * N], out[4 * N];
     for (int i = 0; i < N; i++) {
-        double t = 6.0 * M_PI * i / (N - 1);
+        double t = 6.0 * MR_PI * i / (N - 1);
         double qi[4] = {cos(t / 2), 0, 0, sin(t / 2)};
         memcpy(q + 4 * i, qi, sizeof qi);
     }
@@ -78,7 +74,7 @@ static void test_axis_angle_track_has_no_jumps_through_pi_and_zero(void)
     CHECK_STATUS(mr_track_quat_to_axis_angle_n(q, N, seed, out, NULL), MR_OK);
     int steady = 1;
     for (int i = 0; i < N; i++) {
-        double t = 6.0 * M_PI * i / (N - 1);
+        double t = 6.0 * MR_PI * i / (N - 1);
         if (fabs(out[4 * i] - t) > 1e-9 || fabs(out[4 * i + 3] - 1.0) > 1e-12)
             steady = 0;
         /* and every row is still the same rotation */
@@ -92,7 +88,7 @@ static void test_axis_angle_track_has_no_jumps_through_pi_and_zero(void)
     double q1[4] = {cos(2.0), 0, sin(2.0), 0}; /* 4 rad about y = 2pi - 4 about -y */
     double o1[4];
     CHECK_STATUS(mr_track_quat_to_axis_angle_n(q1, 1, NULL, o1, NULL), MR_OK);
-    CHECK_NEAR(o1[0], 2.0 * M_PI - 4.0, 1e-12);
+    CHECK_NEAR(o1[0], 2.0 * MR_PI - 4.0, 1e-12);
     CHECK_NEAR(o1[2], -1.0, 1e-12);
     double notunit[4] = {2, 0, 0, 0};
     CHECK_STATUS(mr_track_quat_to_axis_angle_n(notunit, 1, NULL, o1, NULL), MR_ERR_NOT_UNIT);
@@ -105,13 +101,13 @@ static void test_gimbal_snap_keeps_outer_angles_from_the_previous_frame(void)
      * frame's, so x stays near the previous x. */
     mr_euler_order xyz = MR_EULER_XYZ;
     double e0[3] = {0.3, 1.2, -0.2};          /* letters = axes for XYZ */
-    double e1[3] = {0.31, M_PI / 2 - 2e-7, -0.21};
+    double e1[3] = {0.31, MR_PI / 2 - 2e-7, -0.21};
     double q[8];
     CHECK_STATUS(mr_euler_to_quat(e0, xyz, q), MR_OK);
     CHECK_STATUS(mr_euler_to_quat(e1, xyz, q + 4), MR_OK);
     double out[6];
     CHECK_STATUS(mr_track_quat_to_euler_snap_n(q, xyz, NULL, 2, out, NULL), MR_OK);
-    CHECK(fabs(out[4] - M_PI / 2) < 1e-12); /* exactly in lock */
+    CHECK(fabs(out[4] - MR_PI / 2) < 1e-12); /* exactly in lock */
     CHECK(fabs(out[3] - 0.3) < 0.05 && fabs(out[5] + 0.2) < 0.05);
     double back[4];
     CHECK_STATUS(mr_euler_to_quat(out + 3, xyz, back), MR_OK);
@@ -123,11 +119,11 @@ static void test_gimbal_snap_keeps_outer_angles_from_the_previous_frame(void)
     CHECK_STATUS(mr_track_quat_to_euler_snap_n(q, (mr_euler_order)99, NULL, 2, out, NULL),
                  MR_ERR_ARG);
     /* ZXY stores by axis (x, y, z): the middle letter X is slot 0, snapped there. */
-    double z0[3] = {1.2, 0.3, -0.2}, z1[3] = {M_PI / 2 - 2e-7, 0.31, -0.21};
+    double z0[3] = {1.2, 0.3, -0.2}, z1[3] = {MR_PI / 2 - 2e-7, 0.31, -0.21};
     CHECK_STATUS(mr_euler_to_quat(z0, MR_EULER_ZXY, q), MR_OK);
     CHECK_STATUS(mr_euler_to_quat(z1, MR_EULER_ZXY, q + 4), MR_OK);
     CHECK_STATUS(mr_track_quat_to_euler_snap_n(q, MR_EULER_ZXY, NULL, 2, out, NULL), MR_OK);
-    CHECK(fabs(out[3] - M_PI / 2) < 1e-12);
+    CHECK(fabs(out[3] - MR_PI / 2) < 1e-12);
     CHECK_STATUS(mr_euler_to_quat(out + 3, MR_EULER_ZXY, back), MR_OK);
     CHECK(rot_angle(back, q + 4) < 1e-6);
 }
@@ -137,9 +133,9 @@ static void test_slerp_refine_inserts_keys_until_linear_follows_slerp(void)
     /* Two keys 170 degrees apart about a tilted axis: linear quaternion curves between them
      * deviate from slerp by far more than 0.1 degree, so keys are inserted; the keys stay. */
     double kf[2] = {1.0, 21.0};
-    double h = 0.5 * 170.0 * M_PI / 180.0, ax[3] = {0.6, 0.0, 0.8};
+    double h = 0.5 * 170.0 * MR_PI / 180.0, ax[3] = {0.6, 0.0, 0.8};
     double kq[8] = {1, 0, 0, 0, cos(h), sin(h) * ax[0], sin(h) * ax[1], sin(h) * ax[2]};
-    double tol = 0.1 * M_PI / 180.0;
+    double tol = 0.1 * MR_PI / 180.0;
     mr_track_refine r;
     CHECK_STATUS(mr_track_slerp_refine(kf, kq, 2, MR_TRACK_TARGET_QUAT, NULL, tol, 1.0 / 256, 16,
                                        &r, NULL), MR_OK);
