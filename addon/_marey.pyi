@@ -247,8 +247,8 @@ TRACK_GIMBAL_SNAP: float  # 5e-7 rad
 
 POSE_STRIDE: int      # 10
 TARGET_STRIDE: int    # 10: position (3), orientation quaternion (4), pole position (3)
-STATS_STRIDE: int     # 5: converged (0/1), iterations, position error, orientation error (rad),
-                      # the frame's solve time (seconds, monotonic clock)
+STATS_STRIDE: int     # 5: per frame of IK.solve_frames: converged (0/1), iterations, position
+                      # error, orientation error (rad), the frame's solve time (seconds, monotonic)
 
 SOLVERS: Tuple[str, ...]   # ('pinv', 'dls', 'sdls', 'transpose', 'ccd')
 INHERIT_SCALE: Tuple[str, ...]  # ('FULL', 'FIX_SHEAR', 'ALIGNED', 'AVERAGE', 'NONE', 'NONE_LEGACY')
@@ -452,4 +452,4 @@ class FramesResult:
     iterations: array
     position_errors: array
     orientation_errors: array
-    seconds: array           # the frame's solve time; all zero until the core times frames
+    seconds: array           # the frame's solve time (monotonic clock)

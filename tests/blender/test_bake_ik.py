@@ -14,7 +14,7 @@ import bpy
 import pytest
 from mathutils import Vector
 
-from fcurve_snapshot import snapshot
+from fcurve_snapshot import find_fcurve, snapshot
 from rigs import marey_modules, add_empty, add_ik, chain_rig, edit_bones, key_location, new_armature
 from tolerances import TIP_REL_TOL
 
@@ -67,9 +67,8 @@ def tip_errors(obj, pairs, frames):
 
 def quat_keys(obj, bone):
     """The 4 quaternion F-curves of a bone as per-key (frame, (w, x, y, z)) lists."""
-    action = obj.animation_data.action
     path = 'pose.bones["%s"].rotation_quaternion' % bone
-    fcs = [action.fcurves.find(path, index=i) for i in range(4)]
+    fcs = [find_fcurve(obj, path, i) for i in range(4)]
     assert all(fc is not None for fc in fcs), "missing quaternion curves of %s" % bone
     n = len(fcs[0].keyframe_points)
     assert all(len(fc.keyframe_points) == n for fc in fcs)
@@ -145,8 +144,8 @@ def test_rebaking_a_range_replaces_exactly_the_keys_of_that_range(clean_scene, m
     bpy.ops.marey.bake_ik(frame_start=1, frame_end=20, mute_constraints=False)
     _, first = quat_keys(obj, "b01")
     # move the target within 8..12 only, then re-bake 8..12
-    target.animation_data.action.fcurves.find("location", index=0).keyframe_points[1].co[1] += 0.3
-    target.animation_data.action.fcurves.find("location", index=0).update()
+    find_fcurve(target, "location", 0).keyframe_points[1].co[1] += 0.3
+    find_fcurve(target, "location", 0).update()
     bpy.ops.marey.bake_ik(frame_start=8, frame_end=12, mute_constraints=False)
     _, second = quat_keys(obj, "b01")
     assert [k[0] for k in second] == [k[0] for k in first]
@@ -185,11 +184,10 @@ def test_bake_with_keep_mode_writes_each_bone_in_its_own_rotation_mode(clean_sce
         pb.rotation_mode = mode
     bpy.ops.marey.bake_ik(frame_start=1, frame_end=10, keep_mode=True)
     prop = "rotation_axis_angle" if mode == "AXIS_ANGLE" else "rotation_euler"
-    action = obj.animation_data.action
     for pb in obj.pose.bones:
         assert pb.rotation_mode == mode
-        assert action.fcurves.find('pose.bones["%s"].%s' % (pb.name, prop), index=0) is not None
-        assert action.fcurves.find('pose.bones["%s"].rotation_quaternion' % pb.name, index=0) is None
+        assert find_fcurve(obj, 'pose.bones["%s"].%s' % (pb.name, prop), 0) is not None
+        assert find_fcurve(obj, 'pose.bones["%s"].rotation_quaternion' % pb.name, 0) is None
     assert tip_errors(obj, [("b02", target, "")], range(1, 11)) <= TIP_REL_TOL * 3.0
 
 

@@ -10,6 +10,7 @@ import contextlib
 import math
 import os
 import subprocess
+import sys
 
 import bpy
 import pytest
@@ -130,8 +131,12 @@ def test_without_the_shared_data_the_bvh_tests_skip(tmp_path):
     test in a fresh Blender with the data folder pointing nowhere."""
     env = dict(os.environ, MAREY_BVH_DIR=str(tmp_path / "no-such-folder"))
     run_py = os.path.join(os.path.dirname(os.path.abspath(__file__)), "run.py")
-    proc = subprocess.run([bpy.app.binary_path, "-b", "--factory-startup", "--python", run_py, "--", "-q",
-                           "-p", "no:cacheprovider", "-k", "keeps_every_pose", os.path.abspath(__file__)],
+    # A fresh Blender: the binary with run.py, or (bpy as a Python module, no binary) the same
+    # Python running run.py, which then imports bpy itself.
+    start = ([bpy.app.binary_path, "-b", "--factory-startup", "--python", run_py] if bpy.app.binary_path
+             else [sys.executable, run_py])
+    proc = subprocess.run(start + ["--", "-q", "-p", "no:cacheprovider", "-k", "keeps_every_pose",
+                                   os.path.abspath(__file__)],
                           env=env, cwd=str(tmp_path), stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
                           text=True, timeout=120)
     assert proc.returncode == 0, proc.stdout[-2000:]
