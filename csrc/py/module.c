@@ -15,7 +15,8 @@
     X(batch)                                                                                   \
     X(skeleton)                                                                                \
     X(ik)                                                                                      \
-    X(ik_result)
+    X(ik_result)                                                                               \
+    X(track)
 
 MRPY_FAMILIES(MRPY_DECLARE_FAMILY)
 

@@ -11,27 +11,10 @@ import math
 import bpy
 import pytest
 
-from test_rig_builders import add_empty, add_ik, chain_rig, key_location
+from fcurve_snapshot import find_fcurve
+from rigs import add_empty, add_ik, chain_rig, key_location, scene_state
 
 OPERATORS = ("bake_ik", "solve_ik", "compare_ik")
-
-
-def _state(obj):
-    """Everything an IK operator could change on a rig, as plain values."""
-    scene = bpy.context.scene
-    anim = obj.animation_data
-    state = {
-        "frame": scene.frame_current,
-        "action": None if anim is None or anim.action is None else anim.action.name,
-        "actions": sorted(a.name for a in bpy.data.actions),
-        "props": sorted(obj.keys()) if obj.type == 'ARMATURE' else [],
-    }
-    if obj.type == 'ARMATURE':
-        for pb in obj.pose.bones:
-            state[pb.name] = (pb.rotation_mode, tuple(pb.rotation_quaternion), tuple(pb.rotation_euler),
-                              tuple(pb.location), tuple(pb.scale),
-                              tuple(c.mute for c in pb.constraints))
-    return state
 
 
 def _call(op, **kwargs):
@@ -40,10 +23,10 @@ def _call(op, **kwargs):
 
 
 def _expect_error(obj, op, match, **kwargs):
-    before = _state(obj)
+    before = scene_state(obj)
     with pytest.raises(RuntimeError, match=match):
         _call(op, **kwargs)
-    assert _state(obj) == before, "a cancelled %s changed the scene" % op
+    assert scene_state(obj) == before, "a cancelled %s changed the scene" % op
 
 
 def _rig_with_target(n=2):
@@ -82,7 +65,7 @@ def test_a_constraint_without_a_target_is_refused(clean_scene, marey_addon, op):
 def test_a_nan_target_is_refused(clean_scene, marey_addon, op):
     obj, target, con = _rig_with_target()
     key_location(target, [(1, (0.5, 0.3, 1.5)), (5, (0.4, 0.3, 1.4))])
-    target.animation_data.action.fcurves.find("location", index=1).keyframe_points[0].co[1] = math.nan
+    find_fcurve(target, "location", 1).keyframe_points[0].co[1] = math.nan
     target.location = (math.nan, 0.0, 0.0)  # solve_ik reads the current frame
     bpy.context.view_layer.update()
     _expect_error(obj, op, "not finite")
@@ -109,10 +92,10 @@ def test_an_explicit_goal_with_an_unknown_target_object_is_refused(clean_scene, 
 
 def test_an_empty_frame_range_is_refused(clean_scene, marey_addon):
     obj, target, con = _rig_with_target()
-    before = _state(obj)
+    before = scene_state(obj)
     with pytest.raises(RuntimeError, match="frame range is empty"):
         bpy.ops.marey.bake_ik(frame_start=10, frame_end=2)
-    assert _state(obj) == before
+    assert scene_state(obj) == before
 
 
 def test_the_rig_in_edit_mode_is_refused(clean_scene, marey_addon):
