@@ -31,6 +31,7 @@
  *   linalg.h    small dense linear algebra: SVD, solves (no allocation in hot paths)
  *   skeleton.h  bone tree, rest transforms, joint DOFs, FK, Jacobians
  *   ik.h        solvers, limits, null space, several goals, batches of frames
+ *   bvh.h       BVH motion-capture files: skeleton and motion, validated
  */
 #ifndef MAREY_H
 #define MAREY_H
@@ -52,6 +53,7 @@ typedef enum mr_status {
     MR_ERR_RANGE,     /* a value outside its domain (min > max, t outside a track, ...) */
     MR_ERR_TOPOLOGY,  /* a bone tree whose parents do not come before their children */
     MR_ERR_NOMEM,     /* an allocation failed */
+    MR_ERR_PARSE,     /* malformed input text (a BVH file): see the parser's error report */
     MR_STATUS_COUNT
 } mr_status;
 

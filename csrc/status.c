@@ -16,6 +16,7 @@ const char *mr_status_str(mr_status st)
     case MR_ERR_RANGE: return "value out of range";
     case MR_ERR_TOPOLOGY: return "parents must come before their children";
     case MR_ERR_NOMEM: return "out of memory";
+    case MR_ERR_PARSE: return "malformed file";
     case MR_STATUS_COUNT: break;
     }
     return "unknown status";

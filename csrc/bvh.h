@@ -1,0 +1,129 @@
+/* SPDX-License-Identifier: GPL-3.0-or-later */
+/*
+ * bvh.h -- the BVH motion-capture reader: a file in memory -> a skeleton and one float64 motion buffer.
+ *
+ * Contents
+ *   mr_bvh_parse         parse a whole BVH file held in memory (validated; all or nothing)
+ *   mr_bvh_free          free what mr_bvh_parse allocated (NULL-safe, idempotent)
+ *   mr_bvh_channel_name  "Xposition" ... "Zrotation" for an mr_bvh_channel
+ *
+ * What is read (the format as written by CMU, Rokoko, MotionBuilder, bvh-toolbox and Blender):
+ *
+ *   HIERARCHY
+ *   ROOT <name>                   name = the rest of the line, trimmed (may hold spaces)
+ *   {
+ *     OFFSET x y z
+ *     CHANNELS n c1 .. cn         optional (no line = 0 channels); n = 0..6 distinct kinds of
+ *                                 X/Y/Z position/rotation, in any order, at any joint
+ *     JOINT <name> { ... }        any number of children, nested to any depth (no recursion here)
+ *     End Site { OFFSET x y z }   any number; anything after "End Site" on its line is ignored
+ *   }
+ *   ROOT ...                      more roots are allowed (each gets parent -1)
+ *   MOTION
+ *   Frames: F                     a whole number, 0 allowed
+ *   Frame Time: t                 finite, > 0
+ *   F lines of C numbers          C = the sum of all joints' channel counts, one frame per line
+ *
+ * Lexical rules: tokens are separated by any whitespace (space, tab, CR, LF, VT, FF), and newlines
+ * matter only where stated (names, and one frame per line); a line ends at LF, CR LF or a lone CR;
+ * keywords and channel names are case-insensitive (as in Blender's importer); a UTF-8 byte order
+ * mark is skipped; "{" may close a ROOT/JOINT/End Site line. Numbers are decimal
+ * ([+-] digits [. digits] [(e|E) [+-] digits], "5." and ".5" too), converted correctly rounded
+ * (as Python's float()), independent of the C locale. Blank lines between frames are skipped.
+ *
+ * Decisions:
+ *   - End Sites are not joints (they have no channels and no name): they are listed apart, each
+ *     with the joint it belongs to and its offset, in file order.
+ *   - Joint names must be unique (every consumer keys bones by name), valid UTF-8 and free of
+ *     control characters; Blender's importer instead joins multi-word names with '_' and lets a
+ *     duplicate silently replace the first joint.
+ *   - The declared frame count is exact: fewer lines is "truncated motion", more is an error too
+ *     (either one means the header or the data is wrong). Blender's importer ignores "Frames:".
+ *   - NaN and infinity are refused, whatever their spelling (nan, inf, 1.#IND, 1.#INF, or an
+ *     exponent that overflows), in offsets, the frame time and the motion.
+ *
+ * Sizes: at most MR_BVH_MAX_JOINTS joints (so every int count and product below is far from
+ * INT_MAX); the motion buffer is allocated only after checking that frames x channels neither
+ * overflows size_t nor exceeds what the rest of the file can possibly hold (every value takes at
+ * least 2 bytes: a digit and a separator), so a lying "Frames:" line cannot make the reader
+ * allocate more than 4 bytes per byte of input.
+ *
+ * Errors: the status (MR_ERR_PARSE for anything malformed: a keyword, brace, name, channel or
+ * number that is not what the format expects there, truncated motion, a channel count mismatch on
+ * a frame line, unexpected end of file; MR_ERR_NONFINITE for NaN/inf; MR_ERR_RANGE for a frame time
+ * <= 0 or a file too large for the limits; MR_ERR_NOMEM; MR_ERR_ARG for a NULL argument) plus an
+ * mr_bvh_error: the 1-based line of the problem (always a line of the file: an error at the end
+ * of the file names its last line) and an English sentence saying what was expected and what was
+ * found. Messages are printable ASCII (other bytes are written \xNN), so they can go anywhere.
+ * On any error *out is left zeroed: never a partial result.
+ */
+#ifndef MAREY_BVH_H
+#define MAREY_BVH_H
+
+#include <stddef.h>
+
+#include "marey.h"
+
+#ifdef __cplusplus
+extern "C" {
+#endif
+
+/* At most this many joints (ROOT + JOINT entries) in one file: ten thousand times a full-body
+ * skeleton with fingers, and small enough that 6 * MR_BVH_MAX_JOINTS + 1 fits an int. */
+#define MR_BVH_MAX_JOINTS 1000000
+
+/* The six channel kinds, in the order of the first three then last three letters of their names. */
+typedef enum mr_bvh_channel {
+    MR_BVH_XPOSITION = 0,
+    MR_BVH_YPOSITION,
+    MR_BVH_ZPOSITION,
+    MR_BVH_XROTATION,
+    MR_BVH_YROTATION,
+    MR_BVH_ZROTATION,
+    MR_BVH_CHANNEL_KINDS
+} mr_bvh_channel;
+
+/* A parsed file. Every array is owned by the struct (mr_bvh_free releases them). */
+typedef struct mr_bvh {
+    int joint_count;             /* >= 1 after a successful parse */
+    const char **names;          /* joint_count NUL-terminated UTF-8 names, unique */
+    int *parents;                /* joint_count; -1 for a root, else parents[j] < j */
+    double *offsets;             /* joint_count x 3: OFFSET, in the parent's frame, file units */
+    int *channel_start;          /* joint_count + 1: joint j's channels are columns
+                                  * channel_start[j] .. channel_start[j+1]-1 of each frame */
+    unsigned char *channels;     /* channel_count mr_bvh_channel values, each joint's in file order */
+    int channel_count;           /* channel_start[joint_count] */
+    int end_site_count;
+    int *end_site_parents;       /* end_site_count joint indices */
+    double *end_site_offsets;    /* end_site_count x 3 */
+    size_t frame_count;          /* "Frames:" */
+    double frame_time;           /* "Frame Time:", seconds, finite and > 0 */
+    double *motion;              /* frame_count x channel_count values as in the file (rotations in
+                                  * degrees); NULL when that product is 0 */
+    char *name_pool_;            /* private: the storage of names[] */
+} mr_bvh;
+
+/* What went wrong, for messages: line is 1-based (0 only for a NULL-argument error). */
+typedef struct mr_bvh_error {
+    mr_status status;
+    long line;
+    char message[200];
+} mr_bvh_error;
+
+/* Parses `len` bytes at `text` (need not be NUL-terminated; a NUL byte is an error like any other
+ * stray byte). On MR_OK fills *out (free it with mr_bvh_free) and, if err is not NULL, sets
+ * err->status = MR_OK, line 0, message "". On failure *out is zeroed and *err (when not NULL)
+ * says why. text may be NULL only when len is 0. */
+mr_status mr_bvh_parse(const char *text, size_t len, mr_bvh *out, mr_bvh_error *err);
+
+/* Frees every array of *bvh and zeroes it; NULL or an already freed/zeroed struct is fine. */
+void mr_bvh_free(mr_bvh *bvh);
+
+/* The canonical name ("Xposition", ..., "Zrotation") of a channel kind; NULL if out of range. */
+const char *mr_bvh_channel_name(int kind);
+
+#ifdef __cplusplus
+}
+#endif
+
+#endif /* MAREY_BVH_H */
