@@ -419,3 +419,36 @@ class FramesResult:
     position_errors: array
     orientation_errors: array
     seconds: array           # the frame's solve time; all zero until the core times frames
+
+
+# --- BVH motion-capture files (csrc/bvh.h, csrc/py/bvh.c) -------------------------------------
+# read_bvh(path_or_bytes): a str or os.PathLike is a path; a bytes-like object (bytes, bytearray,
+# memoryview) is the file's content (a bytes path must be given as os.fsdecode(p) or a PathLike).
+# Parsed in C without the GIL. Read: any whitespace, LF / CR LF / CR line ends, case-insensitive
+# keywords, exponents, 0..6 distinct channels in any order at any joint, several roots,
+# "Frames: 0"; names are the rest of the ROOT/JOINT line (may hold spaces), unique, UTF-8.
+# Errors: ValueError "read_bvh(): line N: expected ..., found ..." (N also as `.lineno`) for any
+# malformed file (nesting, unknown or repeated channel, a frame line with the wrong number of
+# values, truncated or extra motion, NaN/inf in any spelling, frame time <= 0, sizes beyond
+# memory); MemoryError when out of memory; OSError from opening a path; TypeError for other
+# argument types. Never a partial result.
+import os  # noqa: E402 (for the path type below; kept in this section)
+
+
+class BVH:  # a types.SimpleNamespace with these attributes
+    names: Tuple[str, ...]               # joints (ROOT/JOINT) in file order
+    parents: Tuple[int, ...]             # -1 for a root; parents[j] < j
+    offsets: array                       # array('d') joints*3: OFFSET in the parent's frame
+    channels: Tuple[Tuple[str, ...], ...]  # per joint, 'Xposition'..'Zrotation' in file order
+    channel_count: int                   # sum of the joints' channel counts (one frame's values)
+    end_sites: Tuple[Tuple[int, Vec3], ...]  # (joint index, OFFSET) per End Site, in file order;
+                                         # End Sites are not joints
+    frame_time: float                    # seconds, > 0
+    frames: int
+    motion: array                        # array('d') frames*channel_count, values as in the file
+                                         # (positions in file units, rotations in degrees);
+                                         # frame f, column c at f*channel_count + c; joint j's
+                                         # columns follow the joints' channel counts in order
+
+def read_bvh(path_or_bytes: Union[str, "os.PathLike[str]", "os.PathLike[bytes]", bytes,
+                                  bytearray, memoryview]) -> BVH: ...

@@ -1,0 +1,236 @@
+/* SPDX-License-Identifier: GPL-3.0-or-later */
+/*
+ * bvh.c (binding) -- the family `bvh`: _marey.read_bvh(path_or_bytes), over csrc/bvh.h.
+ *
+ * A str or os.PathLike is a path (read whole, in binary, by Python's io.open, so a missing file is
+ * the usual OSError naming it); any other object exporting a contiguous buffer (bytes, bytearray,
+ * memoryview, mmap) is the file's content. A bytes object is content, never a path: a path given
+ * as bytes is ambiguous with a tiny file, so it must come as os.fsdecode(p) or a PathLike.
+ * The parse runs without the GIL. The result is a types.SimpleNamespace (see _marey.pyi): no
+ * per-frame Python object, the motion is one array('d').
+ * A malformed file: ValueError "read_bvh(): line N: <what was expected, what was found>", with
+ * the line also as the exception's `lineno` attribute; out of memory: MemoryError.
+ */
+#include "common.h"
+
+#include <string.h>
+
+#include "bvh.h"
+
+#define FUNC "read_bvh"
+
+/* The whole file at a path (str or os.PathLike) as a new bytes object, or NULL. */
+static PyObject *read_path(PyObject *path)
+{
+    PyObject *io = PyImport_ImportModule("io");
+    if (io == NULL)
+        return NULL;
+    PyObject *f = PyObject_CallMethod(io, "open", "Os", path, "rb");
+    Py_DECREF(io);
+    if (f == NULL)
+        return NULL;
+    PyObject *data = PyObject_CallMethod(f, "read", NULL);
+    PyObject *closed = PyObject_CallMethod(f, "close", NULL);
+    Py_DECREF(f);
+    if (closed == NULL) {
+        Py_XDECREF(data);
+        return NULL;
+    }
+    Py_DECREF(closed);
+    return data;
+}
+
+/* ValueError (MemoryError for MR_ERR_NOMEM) "read_bvh(): line N: message", with .lineno = N. */
+static PyObject *raise_parse_error(const mr_bvh_error *e)
+{
+    PyObject *type = e->status == MR_ERR_NOMEM ? PyExc_MemoryError : PyExc_ValueError;
+    PyObject *exc = PyObject_CallFunction(type, "N",
+                                          PyUnicode_FromFormat("%s(): line %ld: %s", FUNC,
+                                                               e->line, e->message));
+    if (exc == NULL)
+        return NULL;
+    PyObject *line = PyLong_FromLong(e->line);
+    if (line == NULL || PyObject_SetAttrString(exc, "lineno", line) < 0) {
+        Py_XDECREF(line);
+        Py_DECREF(exc);
+        return NULL;
+    }
+    Py_DECREF(line);
+    PyErr_SetObject(type, exc);
+    Py_DECREF(exc);
+    return NULL;
+}
+
+/* A new array('d') holding v[0..n). */
+static PyObject *f64_array(mrpy_module_state *st, const double *v, size_t n)
+{
+    PyObject *arr = mrpy_new_f64_array(st, (Py_ssize_t)n);
+    if (arr == NULL || n == 0)
+        return arr;
+    Py_buffer view;
+    size_t got;
+    if (mrpy_get_f64_buffer(FUNC, "motion", arr, &view, 1, &got, 1) < 0) {
+        Py_DECREF(arr);
+        return NULL;
+    }
+    memcpy(view.buf, v, n * sizeof *v);
+    PyBuffer_Release(&view);
+    return arr;
+}
+
+/* The items of the result namespace, set into `kw`; 0 or -1. */
+static int fill_result(PyObject *module, const mr_bvh *b, PyObject *kw)
+{
+    mrpy_module_state *st = mrpy_state(module);
+    const Py_ssize_t n = b->joint_count;
+    PyObject *kinds[MR_BVH_CHANNEL_KINDS] = {NULL};
+    PyObject *names = PyTuple_New(n), *parents = PyTuple_New(n), *channels = PyTuple_New(n);
+    PyObject *ends = PyTuple_New(b->end_site_count);
+    PyObject *offsets = f64_array(st, b->offsets, 3 * (size_t)n);
+    PyObject *motion = f64_array(st, b->motion, b->frame_count * (size_t)b->channel_count);
+    int rc = -1;
+    if (!names || !parents || !channels || !ends || !offsets || !motion)
+        goto done;
+    for (int k = 0; k < MR_BVH_CHANNEL_KINDS; k++)
+        if ((kinds[k] = PyUnicode_FromString(mr_bvh_channel_name(k))) == NULL)
+            goto done;
+    for (Py_ssize_t j = 0; j < n; j++) {
+        const char *name = b->names[j];
+        /* names are valid UTF-8 (the reader checks): "strict" cannot fail on them */
+        PyObject *s = PyUnicode_DecodeUTF8(name, (Py_ssize_t)strlen(name), "strict");
+        if (s == NULL || PyTuple_SetItem(names, j, s) < 0)
+            goto done;
+        PyObject *p = PyLong_FromLong(b->parents[j]);
+        if (p == NULL || PyTuple_SetItem(parents, j, p) < 0)
+            goto done;
+        int c0 = b->channel_start[j], c1 = b->channel_start[j + 1];
+        PyObject *cj = PyTuple_New(c1 - c0);
+        if (cj == NULL || PyTuple_SetItem(channels, j, cj) < 0)
+            goto done;
+        for (int c = c0; c < c1; c++) {
+            Py_INCREF(kinds[b->channels[c]]);
+            if (PyTuple_SetItem(cj, c - c0, kinds[b->channels[c]]) < 0)
+                goto done;
+        }
+    }
+    for (Py_ssize_t e = 0; e < b->end_site_count; e++) {
+        const double *o = b->end_site_offsets + 3 * e;
+        PyObject *item = Py_BuildValue("(i(ddd))", b->end_site_parents[e], o[0], o[1], o[2]);
+        if (item == NULL || PyTuple_SetItem(ends, e, item) < 0)
+            goto done;
+    }
+    PyObject *frames = PyLong_FromSize_t(b->frame_count);
+    PyObject *dt = PyFloat_FromDouble(b->frame_time);
+    PyObject *nc = PyLong_FromLong(b->channel_count);
+    if (frames && dt && nc && PyDict_SetItemString(kw, "names", names) == 0 &&
+        PyDict_SetItemString(kw, "parents", parents) == 0 &&
+        PyDict_SetItemString(kw, "offsets", offsets) == 0 &&
+        PyDict_SetItemString(kw, "channels", channels) == 0 &&
+        PyDict_SetItemString(kw, "channel_count", nc) == 0 &&
+        PyDict_SetItemString(kw, "end_sites", ends) == 0 &&
+        PyDict_SetItemString(kw, "frame_time", dt) == 0 &&
+        PyDict_SetItemString(kw, "frames", frames) == 0 &&
+        PyDict_SetItemString(kw, "motion", motion) == 0)
+        rc = 0;
+    Py_XDECREF(frames);
+    Py_XDECREF(dt);
+    Py_XDECREF(nc);
+done:
+    for (int k = 0; k < MR_BVH_CHANNEL_KINDS; k++)
+        Py_XDECREF(kinds[k]);
+    Py_XDECREF(names);
+    Py_XDECREF(parents);
+    Py_XDECREF(channels);
+    Py_XDECREF(ends);
+    Py_XDECREF(offsets);
+    Py_XDECREF(motion);
+    return rc;
+}
+
+/* types.SimpleNamespace(**kw), or NULL. */
+static PyObject *namespace_of(PyObject *kw)
+{
+    PyObject *types = PyImport_ImportModule("types");
+    if (types == NULL)
+        return NULL;
+    PyObject *ns_type = PyObject_GetAttrString(types, "SimpleNamespace");
+    Py_DECREF(types);
+    if (ns_type == NULL)
+        return NULL;
+    PyObject *empty = PyTuple_New(0);
+    PyObject *ns = empty ? PyObject_Call(ns_type, empty, kw) : NULL;
+    Py_XDECREF(empty);
+    Py_DECREF(ns_type);
+    return ns;
+}
+
+static PyObject *py_read_bvh(PyObject *module, PyObject *args, PyObject *kwargs)
+{
+    static char *kwlist[] = {"path_or_bytes", NULL};
+    PyObject *src;
+    if (!mrpy_parse_args(FUNC, args, kwargs, "O", kwlist, &src))
+        return NULL;
+    PyObject *owned = NULL; /* the file's bytes when src is a path */
+    PyObject *holder = src;
+    int is_path = PyUnicode_Check(src);
+    if (!is_path && !PyObject_CheckBuffer(src)) {
+        PyObject *fspath = PyObject_GetAttrString(src, "__fspath__");
+        if (fspath == NULL)
+            PyErr_Clear();
+        is_path = fspath != NULL;
+        Py_XDECREF(fspath);
+        if (!is_path) {
+            mrpy_type_error(FUNC, src, "path_or_bytes must be a path (str or os.PathLike) or "
+                                       "the file's content (a bytes-like object)");
+            return NULL;
+        }
+    }
+    if (is_path) {
+        owned = read_path(src);
+        if (owned == NULL)
+            return NULL;
+        holder = owned;
+    }
+    Py_buffer view;
+    if (PyObject_GetBuffer(holder, &view, PyBUF_SIMPLE) < 0) {
+        Py_XDECREF(owned);
+        if (!PyErr_ExceptionMatches(PyExc_BufferError))
+            return NULL;
+        PyErr_Clear();
+        mrpy_type_error(FUNC, src, "path_or_bytes must be a contiguous bytes-like object");
+        return NULL;
+    }
+    mr_bvh b;
+    mr_bvh_error e;
+    mr_status st;
+    Py_BEGIN_ALLOW_THREADS
+    st = mr_bvh_parse((const char *)view.buf, (size_t)view.len, &b, &e);
+    Py_END_ALLOW_THREADS
+    PyBuffer_Release(&view);
+    Py_XDECREF(owned);
+    if (st != MR_OK)
+        return raise_parse_error(&e);
+    PyObject *kw = PyDict_New();
+    PyObject *result = NULL;
+    if (kw != NULL && fill_result(module, &b, kw) == 0)
+        result = namespace_of(kw);
+    Py_XDECREF(kw);
+    mr_bvh_free(&b);
+    return result;
+}
+
+PyMethodDef mrpy_bvh_methods[] = {
+    MRPY_FN(read_bvh,
+            "read_bvh(path_or_bytes) -> namespace\n\n"
+            "Parse a BVH motion-capture file (a path, or the file's bytes) into its skeleton and\n"
+            "one float64 motion buffer: names, parents, offsets, channels, channel_count,\n"
+            "end_sites, frame_time, frames, motion (see _marey.pyi). ValueError naming the line\n"
+            "for a malformed file."),
+    {NULL, NULL, 0, NULL}
+};
+
+int mrpy_bvh_exec(PyObject *module)
+{
+    (void)module;
+    return 0;
+}
