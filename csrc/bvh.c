@@ -70,6 +70,7 @@ typedef struct parser {
     size_t pool_len, pool_cap;
     int *stack;                /* indices of the open joints, innermost last */
     size_t depth, stack_cap;
+    const unsigned char **tok; /* token bounds of one frame line (the fast path) */
 } parser;
 
 static void parser_free(parser *ps)
@@ -79,6 +80,7 @@ static void parser_free(parser *ps)
     free(ps->kinds);
     free(ps->pool);
     free(ps->stack);
+    free((void *)ps->tok);
 }
 
 /* Room for `need` elements of `size` bytes at *data (capacity *cap): doubles the capacity, checks
@@ -364,8 +366,9 @@ static int slow_number(const unsigned char *s, const unsigned char *e, double *o
 }
 
 /* Scans the number at *pp (no leading whitespace) up to whitespace or the end. On NUM_OK *pp is
- * past it and *out holds it; on failure *pp is unchanged. */
-static int scan_number(const unsigned char **pp, const unsigned char *end, double *out)
+ * past it and *out holds it; on failure *pp is unchanged. Every case: long significands,
+ * leading zeros, exponents out of the fast range, NaN/inf spellings, syntax errors. */
+static int scan_number_careful(const unsigned char **pp, const unsigned char *end, double *out)
 {
     const unsigned char *s = *pp, *p = s;
     int neg = 0;
@@ -460,6 +463,128 @@ static int scan_number(const unsigned char **pp, const unsigned char *end, doubl
     *pp = p;
     return NUM_OK;
 }
+
+/* The common case, fast: [+-] digits [. digits] [e [+-] digits] with at most 19 digits in all (so
+ * the significand m accumulates exactly in a uint64: 10^19 < 2^64), m <= 2^53 and a decimal
+ * exponent within +-22, followed by whitespace or the end: one branch-light pass, one IEEE
+ * operation (correctly rounded, as in scan_number_careful). Anything else -- including every
+ * error -- goes to scan_number_careful, which gives the same value where both apply. */
+static inline int scan_number_scalar(const unsigned char **pp, const unsigned char *end,
+                                     double *out)
+{
+    const unsigned char *p = *pp;
+    int neg = 0;
+    if (p < end && (*p == '-' || *p == '+'))
+        neg = (*p++ == '-');
+    const unsigned char *d0 = p;
+    uint64_t m = 0; /* wraps harmlessly (unsigned) past 19 digits; such numbers are refused below */
+    while (p < end && (unsigned)(*p - '0') < 10u)
+        m = m * 10 + (unsigned)(*p++ - '0');
+    ptrdiff_t digits = p - d0, frac = 0;
+    if (p < end && *p == '.') {
+        const unsigned char *f0 = ++p;
+        while (p < end && (unsigned)(*p - '0') < 10u)
+            m = m * 10 + (unsigned)(*p++ - '0');
+        frac = p - f0;
+        digits += frac;
+    }
+    ptrdiff_t e10 = -frac;
+    if (p < end && (*p == 'e' || *p == 'E')) {
+        const unsigned char *q = p + 1;
+        int eneg = 0;
+        if (q < end && (*q == '-' || *q == '+'))
+            eneg = (*q++ == '-');
+        const unsigned char *x0 = q;
+        int x = 0;
+        while (q < end && (unsigned)(*q - '0') < 10u && q - x0 < 4)
+            x = x * 10 + (*q++ - '0');
+        if (q == x0 || (q < end && (unsigned)(*q - '0') < 10u))
+            return scan_number_careful(pp, end, out);
+        e10 += eneg ? -x : x;
+        p = q;
+    }
+    if (digits == 0 || digits > 19 || (p < end && !is_space(*p)) || m > (UINT64_C(1) << 53) ||
+        e10 < -22 || e10 > 22)
+        return scan_number_careful(pp, end, out);
+    double v = (double)m;
+    v = (e10 < 0) ? v / pow10_exact[-e10] : v * pow10_exact[e10];
+    *out = neg ? -v : v;
+    *pp = p;
+    return NUM_OK;
+}
+
+#if defined(__BYTE_ORDER__) && defined(__ORDER_LITTLE_ENDIAN__) && \
+    __BYTE_ORDER__ == __ORDER_LITTLE_ENDIAN__ && (defined(__GNUC__) || defined(__clang__))
+/* Eight digits at a time (SWAR: one 64-bit word; little-endian, so the first byte is the lowest).
+ * A number's digits otherwise cost a loop whose exit, at a length that varies from number to
+ * number, the processor mispredicts: this is what makes the reader several times faster.
+ *
+ * The leading digits of the 8 bytes at p: their count k (0..8) in *k, their value returned.
+ * Byte b is a digit iff its high nibble is 3 and b + 6 keeps it 3 (b <= '9'). Adding 6 to every
+ * byte at once can carry out of a byte >= 0xFA into the next one: only into bytes after a
+ * non-digit, which do not count. */
+static inline uint64_t swar_digits(const unsigned char *p, int *k)
+{
+    const uint64_t hi = 0xF0F0F0F0F0F0F0F0u, threes = 0x3030303030303030u;
+    uint64_t v;
+    memcpy(&v, p, 8);
+    uint64_t nondigit = ((v & hi) ^ threes) | (((v + 0x0606060606060606u) & hi) ^ threes);
+    int n = nondigit ? __builtin_ctzll(nondigit) / 8 : 8;
+    *k = n;
+    if (n == 0)
+        return 0;
+    /* digit values in the first n bytes (no borrow there: they are >= '0'), moved to the top so
+     * that the bytes below are leading zeros: the 8-digit number then is the n-digit one. */
+    uint64_t d = (v - threes) << (8 * (8 - n));
+    /* bytes b0..b7 (b0 the first digit): byte 2i becomes 10 b(2i) + b(2i+1) <= 99 (no carry) */
+    d = d * 10 + (d >> 8);
+    /* pairs P0, P2 at bytes 0, 4 and P1, P3 at bytes 2, 6: the high 32 bits of the two products
+     * are 10^6 P0 + 10^2 P2 and 10^4 P1 + P3 (< 10^8 < 2^32; the low halves, 100 P0 and P1,
+     * cannot carry into them) */
+    const uint64_t pairs = 0x000000FF000000FFu;
+    return (((d & pairs) * (100 + (UINT64_C(1000000) << 32))) +
+            (((d >> 16) & pairs) * (1 + (UINT64_C(10000) << 32)))) >> 32;
+}
+
+static const uint64_t pow10_u64[8] = {1, 10, 100, 1000, 10000, 100000, 1000000, 10000000};
+#define scan_number_swar_available 1
+
+/* scan_number for "[+-]ddd[.ddd]" + whitespace with fewer than 8 digits on each side of the
+ * point and 16 bytes left (every number of the motion of typical files); others go on. */
+static inline int scan_number(const unsigned char **pp, const unsigned char *end, double *out)
+{
+    const unsigned char *p = *pp;
+    if (end - p < 17) /* the reads below reach p[16] at most */
+        return scan_number_scalar(pp, end, out);
+    int neg = (*p == '-');
+    p += neg | (*p == '+');
+    int k, kf = 0;
+    uint64_t m = swar_digits(p, &k);
+    p += k;
+    if (k == 8)
+        return scan_number_scalar(pp, end, out);
+    if (*p == '.') {
+        uint64_t f = swar_digits(p + 1, &kf);
+        m = m * pow10_u64[kf & 7] + f;
+        if (kf == 8)
+            return scan_number_scalar(pp, end, out);
+        p += 1 + kf;
+    }
+    if (k + kf == 0 || !is_space(*p))
+        return scan_number_scalar(pp, end, out); /* long, exponent, junk or end: all of it */
+    double v = (double)m / pow10_exact[kf]; /* m < 10^14 < 2^53: exact; then one division */
+    /* the sign by flipping the sign bit, not a branch: signs alternate unpredictably in motion
+     * data, and a mispredicted branch here costs as much as the rest of the number */
+    uint64_t bits;
+    memcpy(&bits, &v, sizeof bits);
+    bits ^= (uint64_t)neg << 63;
+    memcpy(out, &bits, sizeof bits);
+    *pp = p;
+    return NUM_OK;
+}
+#else
+#define scan_number scan_number_scalar
+#endif
 
 /* A whole number (digits only) at the cursor after whitespace, at most `max`. */
 static int scan_count(parser *ps, size_t max, size_t *out)
@@ -815,7 +940,108 @@ static size_t words_left_on_line(const parser *ps)
     return n;
 }
 
-static mr_status motion(parser *ps, mr_bvh *b)
+#if defined(__SSE2__) && defined(scan_number_swar_available)
+#include <emmintrin.h>
+#define FAST_LINES 1
+
+/* One number of a frame line whose bounds are known, [t, t + len), at least 9 readable bytes at
+ * t: "[+-]" then at most 8 bytes of digits and at most one point ("-161.6986", "0.0000", "5.",
+ * ".5", "42"). Returns 0 and *out, or -1 for anything else (the caller then reparses the line
+ * with the general path). One 64-bit word holds the number: the point is found and squeezed out
+ * by masks, the digits are checked and converted at once; nothing depends on the previous
+ * number, so the processor overlaps consecutive ones. */
+static inline int token_number(const unsigned char *t, size_t len, double *out)
+{
+    const uint64_t ones = 0x0101010101010101u, highs = 0x8080808080808080u;
+    const uint64_t hi = 0xF0F0F0F0F0F0F0F0u, threes = 0x3030303030303030u;
+    int neg = (t[0] == '-');
+    size_t sign = (size_t)(neg | (t[0] == '+')), n = len - sign;
+    if (n == 0 || n > 8)
+        return -1;
+    uint64_t w;
+    memcpy(&w, t + sign, 8);
+    uint64_t keep = (n == 8) ? ~UINT64_C(0) : (UINT64_C(1) << (8 * n)) - 1; /* the token's bytes */
+    /* the first '.': the lowest zero byte of w ^ '.'s (the classic test's false positives lie
+     * only above a true zero byte) */
+    uint64_t x = w ^ 0x2E2E2E2E2E2E2E2Eu;
+    uint64_t z = (x - ones) & ~x & highs & keep;
+    uint64_t digits = w & keep;
+    size_t nd = n, kf = 0;
+    if (z) {
+        size_t k = (size_t)__builtin_ctzll(z) / 8; /* bytes before the point */
+        uint64_t below = (UINT64_C(1) << (8 * k)) - 1;
+        digits = (w & below) | ((w >> 8) & ~below & (keep >> 8));
+        nd = n - 1;
+        kf = nd - k;
+    }
+    if (nd == 0)
+        return -1;
+    uint64_t dkeep = (nd == 8) ? ~UINT64_C(0) : (UINT64_C(1) << (8 * nd)) - 1;
+    /* every byte a digit (as in swar_digits): a second point, a letter, a sign all fail here */
+    if (((((digits & hi) ^ threes) | (((digits + 0x0606060606060606u) & hi) ^ threes)) & dkeep))
+        return -1;
+    uint64_t d = (digits - threes) << (8 * (8 - nd));
+    d = d * 10 + (d >> 8);
+    const uint64_t pairs = 0x000000FF000000FFu;
+    uint64_t m = (((d & pairs) * (100 + (UINT64_C(1000000) << 32))) +
+                  (((d >> 16) & pairs) * (1 + (UINT64_C(10000) << 32)))) >> 32;
+    double v = (double)m / pow10_exact[kf]; /* m < 10^8: exact; one correctly rounded division */
+    uint64_t bits;
+    memcpy(&bits, &v, sizeof bits);
+    bits ^= (uint64_t)neg << 63;
+    memcpy(out, &bits, sizeof bits);
+    return 0;
+}
+
+/* The frame line [s, e) (s at its first number, e at its LF; the file has no CR; 16 bytes
+ * readable past e) holding exactly nc numbers of token_number's form into out[0..nc): 0, or -1
+ * for anything else (then the general path reparses the line and reports exactly what is
+ * wrong). Whitespace is found 16 bytes at a time (SSE2), a bit per byte; token starts and ends
+ * come from shifts of that mask, so no branch depends on where a number ends. tok holds nc
+ * starts then nc ends. */
+static int frame_line_fast(const unsigned char *s, const unsigned char *e, size_t nc,
+                           double *out, const unsigned char **tok)
+{
+    const __m128i space = _mm_set1_epi8(' '), bias = _mm_set1_epi8(0x77),
+                  limit = _mm_set1_epi8(-123);
+    const unsigned char **starts_at = tok, **ends_at = tok + nc;
+    size_t ns = 0, ne = 0;
+    unsigned prev_ws = 1; /* s follows whitespace */
+    for (const unsigned char *blk = s; blk < e; blk += 16) {
+        __m128i v = _mm_loadu_si128((const __m128i *)(const void *)blk);
+        /* whitespace: ' ', or 9..13 (tab, VT, FF; no LF or CR inside [s, e)): b + 0x77 maps
+         * 9..13 to -128..-124 as signed bytes, and nothing else below -123 */
+        __m128i ws = _mm_or_si128(_mm_cmpeq_epi8(v, space),
+                                  _mm_cmplt_epi8(_mm_add_epi8(v, bias), limit));
+        unsigned wsm = (unsigned)_mm_movemask_epi8(ws);
+        if (e - blk < 16)
+            wsm |= 0xFFFFu << (e - blk); /* past the line: whitespace */
+        unsigned before = (wsm << 1 | prev_ws) & 0xFFFFu; /* bit i: byte i-1 is whitespace */
+        unsigned starts = ~wsm & before & 0xFFFFu, ends = wsm & ~before & 0xFFFFu;
+        prev_ws = (wsm >> 15) & 1u;
+        for (; starts; starts &= starts - 1, ns++)
+            if (ns < nc)
+                starts_at[ns] = blk + __builtin_ctz(starts);
+        for (; ends; ends &= ends - 1, ne++)
+            if (ne < nc)
+                ends_at[ne] = blk + __builtin_ctz(ends);
+    }
+    if (!prev_ws) { /* the last number runs to e (exactly at a block's end) */
+        if (ne < nc)
+            ends_at[ne] = e;
+        ne++;
+    }
+    if (ns != nc || ne != nc)
+        return -1;
+    int bad = 0;
+    for (size_t c = 0; c < nc; c++)
+        bad |= token_number(starts_at[c], (size_t)(ends_at[c] - starts_at[c]), &out[c]);
+    return bad ? -1 : 0;
+}
+#endif
+
+/* MOTION (consumed), "Frames:", "Frame Time:" into b, with the size checks. */
+static mr_status motion_header(parser *ps, mr_bvh *b)
 {
     skip_space(ps);
     if (!at_prefix(ps, "frames:"))
@@ -849,25 +1075,39 @@ static mr_status motion(parser *ps, mr_bvh *b)
     b->frame_count = frames;
 
     size_t nc = (size_t)b->channel_count;
-    /* k values need at least 2k - 1 bytes (a digit each, a separator between): a count beyond
-     * that is certainly truncated, and is refused when the buffer would be allocated, not after
-     * scanning (the scan would still find the true line, but a lying "Frames:" must not make
-     * us allocate terabytes first). */
+    if (nc && frames && (frames > SIZE_MAX / nc || frames * nc > SIZE_MAX / sizeof(double)))
+        return fail(ps, MR_ERR_RANGE, here(ps), "expected a frame count that fits in "
+                    "memory, found %zu frames x %zu channels", frames, nc);
+    return MR_OK;
+}
+
+/* k values need at least 2k - 1 bytes (a digit each, a separator between): the most values
+ * the rest of the file can hold. A larger "Frames:" is certainly truncated, and is found so
+ * without allocating what it claims (the scan still reports the true line). */
+static size_t motion_bound(const parser *ps)
+{
+    return (size_t)(ps->end - ps->p) / 2 + 1;
+}
+
+/* The frame lines (after "Frame Time:") into out, which holds cap values: the declared
+ * frames x channels, or fewer when that exceeds motion_bound (then the scan fails before cap
+ * is reached). */
+static mr_status motion_values(parser *ps, const mr_bvh *b, double *out, size_t cap)
+{
+    size_t nc = (size_t)b->channel_count, frames = b->frame_count;
     size_t left = (size_t)(ps->end - ps->p);
-    size_t cap = left / 2 + 1;
-    if (nc && frames) {
-        if (frames > SIZE_MAX / nc || frames * nc > SIZE_MAX / sizeof(double))
-            return fail(ps, MR_ERR_RANGE, here(ps), "expected a frame count that fits in "
-                        "memory, found %zu frames x %zu channels", frames, nc);
-        size_t total = frames * nc;
-        if (total < cap)
-            cap = total;
-        b->motion = malloc(cap * sizeof *b->motion);
-        if (b->motion == NULL)
-            return nomem(ps);
-    }
-    double *out = b->motion;
     size_t stored = 0;
+#ifdef FAST_LINES
+    /* Lines of nc plain numbers go through frame_line_fast (LF-only files: a line is found with
+     * memchr); any other line, or any line it does not accept, through the general loop below,
+     * which gives the same values and every error message. */
+    int fast = nc && frames && memchr(ps->p, '\r', left) == NULL;
+    size_t fast_misses = 0;
+    if (fast) {
+        ps->tok = malloc((2 * nc + 2) * sizeof *ps->tok);
+        fast = ps->tok != NULL;
+    }
+#endif
     for (size_t f = 0; nc && f < frames; f++) {
         skip_space(ps); /* blank lines between frames are fine */
         if (ps->p >= ps->end)
@@ -875,6 +1115,22 @@ static mr_status motion(parser *ps, mr_bvh *b)
                         "('Frames: %zu'), found %zu before the end of the file",
                         frames, frames, f);
         long line = ps->line;
+#ifdef FAST_LINES
+        if (fast && cap - stored >= nc) {
+            const unsigned char *e = memchr(ps->p, '\n', (size_t)(ps->end - ps->p));
+            if (e == NULL)
+                e = ps->end;
+            if (ps->end - e >= 16 && frame_line_fast(ps->p, e, nc, out + stored, ps->tok) == 0) {
+                stored += nc;
+                ps->p = e;
+                continue;
+            }
+            /* a file written in another style (exponents, long fractions) would pay for both
+             * paths on every line: after a few misses more than hits, stop trying */
+            if (++fast_misses > 4 && fast_misses > f / 2)
+                fast = 0;
+        }
+#endif
         for (size_t c = 0; c < nc; c++) {
             if (ps->p >= ps->end || *ps->p == '\n' || *ps->p == '\r')
                 return fail(ps, MR_ERR_PARSE, line, "channel count mismatch: expected %zu "
@@ -930,41 +1186,96 @@ void mr_bvh_free(mr_bvh *b)
     memset(b, 0, sizeof *b);
 }
 
+/* The shared start of the entry points: arguments checked, err set up, a parser over the text. */
+static mr_status begin(const char *text, size_t len, const void *out, mr_bvh_error **err,
+                       mr_bvh_error *local, parser *ps)
+{
+    if (*err == NULL)
+        *err = local;
+    (*err)->status = MR_OK;
+    (*err)->line = 0;
+    (*err)->message[0] = '\0';
+    if (out == NULL || (text == NULL && len > 0)) {
+        (*err)->status = MR_ERR_ARG;
+        snprintf((*err)->message, sizeof (*err)->message, "%s is NULL", out ? "text" : "out");
+        return MR_ERR_ARG;
+    }
+    const unsigned char *t = text ? (const unsigned char *)text : (const unsigned char *)"";
+    memset(ps, 0, sizeof *ps);
+    ps->begin = ps->p = t;
+    ps->end = t + len;
+    ps->line = 1;
+    ps->err = *err;
+    return MR_OK;
+}
+
+/* Hierarchy and motion header into *b (zeroed on failure); `full` also reads the motion. */
+static mr_status parse(parser *ps, mr_bvh *b, int full)
+{
+    memset(b, 0, sizeof *b);
+    mr_status st = hierarchy(ps);
+    if (!st)
+        st = unique_names(ps);
+    if (!st)
+        st = build_skeleton(ps, b);
+    if (!st)
+        st = motion_header(ps, b);
+    size_t total = b->frame_count * (size_t)b->channel_count, bound = motion_bound(ps);
+    if (!st && (full || total > bound) && total) {
+        size_t cap = total < bound ? total : bound;
+        b->motion = malloc(cap * sizeof *b->motion);
+        st = b->motion ? motion_values(ps, b, b->motion, cap) : nomem(ps);
+    } else if (!st && (full || total == 0)) {
+        st = motion_values(ps, b, NULL, 0);
+    }
+    if (!st && !full) {
+        b->motion_at_ = (size_t)(ps->p - ps->begin);
+        b->motion_line_ = ps->line;
+    }
+    parser_free(ps);
+    if (st)
+        mr_bvh_free(b);
+    return st;
+}
+
 mr_status mr_bvh_parse(const char *text, size_t len, mr_bvh *out, mr_bvh_error *err)
 {
     mr_bvh_error local;
-    if (err == NULL)
-        err = &local;
-    err->status = MR_OK;
-    err->line = 0;
-    err->message[0] = '\0';
-    if (out == NULL || (text == NULL && len > 0)) {
+    parser ps;
+    mr_status st = begin(text, len, out, &err, &local, &ps);
+    if (st)
+        return st;
+    return parse(&ps, out, 1);
+}
+
+mr_status mr_bvh_parse_header(const char *text, size_t len, mr_bvh *out, mr_bvh_error *err)
+{
+    mr_bvh_error local;
+    parser ps;
+    mr_status st = begin(text, len, out, &err, &local, &ps);
+    if (st)
+        return st;
+    return parse(&ps, out, 0);
+}
+
+mr_status mr_bvh_parse_motion(const char *text, size_t len, const mr_bvh *bvh, double *motion,
+                              mr_bvh_error *err)
+{
+    mr_bvh_error local;
+    parser ps;
+    mr_status st = begin(text, len, bvh, &err, &local, &ps);
+    if (st)
+        return st;
+    size_t total = bvh->frame_count * (size_t)bvh->channel_count;
+    if ((total && motion == NULL) || bvh->motion_at_ > len || bvh->motion_line_ < 1) {
         err->status = MR_ERR_ARG;
-        snprintf(err->message, sizeof err->message, "%s is NULL", out ? "text" : "out");
+        snprintf(err->message, sizeof err->message, "%s", motion ? "bvh is not from "
+                 "mr_bvh_parse_header of this text" : "motion is NULL");
         return MR_ERR_ARG;
     }
-    memset(out, 0, sizeof *out);
-    const unsigned char *t = text ? (const unsigned char *)text : (const unsigned char *)"";
-    parser ps;
-    memset(&ps, 0, sizeof ps);
-    ps.begin = ps.p = t;
-    ps.end = t + len;
-    ps.line = 1;
-    ps.err = err;
-    mr_bvh b;
-    memset(&b, 0, sizeof b);
-    mr_status st = hierarchy(&ps);
-    if (!st)
-        st = unique_names(&ps);
-    if (!st)
-        st = build_skeleton(&ps, &b);
-    if (!st)
-        st = motion(&ps, &b);
+    ps.p = ps.begin + bvh->motion_at_;
+    ps.line = bvh->motion_line_;
+    st = motion_values(&ps, bvh, motion, total);
     parser_free(&ps);
-    if (st) {
-        mr_bvh_free(&b);
-        return st;
-    }
-    *out = b;
-    return MR_OK;
+    return st;
 }

@@ -4,6 +4,8 @@
  *
  * Contents
  *   mr_bvh_parse         parse a whole BVH file held in memory (validated; all or nothing)
+ *   mr_bvh_parse_header  the same up to "Frame Time:", motion left NULL (for a caller that
+ *   mr_bvh_parse_motion  owns the motion buffer: then the frame lines, into that buffer)
  *   mr_bvh_free          free what mr_bvh_parse allocated (NULL-safe, idempotent)
  *   mr_bvh_channel_name  "Xposition" ... "Zrotation" for an mr_bvh_channel
  *
@@ -101,6 +103,8 @@ typedef struct mr_bvh {
     double *motion;              /* frame_count x channel_count values as in the file (rotations in
                                   * degrees); NULL when that product is 0 */
     char *name_pool_;            /* private: the storage of names[] */
+    size_t motion_at_;           /* private (mr_bvh_parse_header): where the frame lines start */
+    long motion_line_;           /* private: and their first line */
 } mr_bvh;
 
 /* What went wrong, for messages: line is 1-based (0 only for a NULL-argument error). */
@@ -115,6 +119,18 @@ typedef struct mr_bvh_error {
  * err->status = MR_OK, line 0, message "". On failure *out is zeroed and *err (when not NULL)
  * says why. text may be NULL only when len is 0. */
 mr_status mr_bvh_parse(const char *text, size_t len, mr_bvh *out, mr_bvh_error *err);
+
+/* Two steps for a caller that owns the motion buffer (the binding writes straight into the
+ * array it returns: one buffer of frames x channels instead of two). mr_bvh_parse_header reads
+ * and checks everything up to "Frame Time:" like mr_bvh_parse, leaving motion NULL; it also
+ * fails, exactly as mr_bvh_parse would, when "Frames:" claims more values than the rest of the
+ * file can hold (so the caller never allocates for a lying count). mr_bvh_parse_motion then
+ * reads the frame lines of the same text into motion (frame_count x channel_count doubles; may
+ * be NULL when that is 0); on failure *err says why, as mr_bvh_parse would, and motion holds
+ * garbage: discard it (and free *bvh as always). */
+mr_status mr_bvh_parse_header(const char *text, size_t len, mr_bvh *out, mr_bvh_error *err);
+mr_status mr_bvh_parse_motion(const char *text, size_t len, const mr_bvh *bvh, double *motion,
+                              mr_bvh_error *err);
 
 /* Frees every array of *bvh and zeroes it; NULL or an already freed/zeroed struct is fine. */
 void mr_bvh_free(mr_bvh *bvh);

@@ -2,8 +2,8 @@
 /*
  * bvh.c (binding) -- the family `bvh`: _marey.read_bvh(path_or_bytes), over csrc/bvh.h.
  *
- * A str or os.PathLike is a path (read whole, in binary, by Python's io.open, so a missing file is
- * the usual OSError naming it); any other object exporting a contiguous buffer (bytes, bytearray,
+ * A str or os.PathLike is a path (opened by Python's io.open, so a missing file is the usual
+ * OSError naming it, then mapped read-only, or read where it cannot be mapped); any other object exporting a contiguous buffer (bytes, bytearray,
  * memoryview, mmap) is the file's content. A bytes object is content, never a path: a path given
  * as bytes is ambiguous with a tiny file, so it must come as os.fsdecode(p) or a PathLike.
  * The parse runs without the GIL. The result is a types.SimpleNamespace (see _marey.pyi): no
@@ -19,7 +19,9 @@
 
 #define FUNC "read_bvh"
 
-/* The whole file at a path (str or os.PathLike) as a new bytes object, or NULL. */
+/* The whole file at a path (str or os.PathLike): a read-only mmap of it (no copy: the page cache
+ * is parsed in place, which saves a fresh buffer's page faults, a third of the time of a large
+ * file), or its bytes where it cannot be mapped (an empty file, a pipe). NULL on error. */
 static PyObject *read_path(PyObject *path)
 {
     PyObject *io = PyImport_ImportModule("io");
@@ -29,7 +31,25 @@ static PyObject *read_path(PyObject *path)
     Py_DECREF(io);
     if (f == NULL)
         return NULL;
-    PyObject *data = PyObject_CallMethod(f, "read", NULL);
+    PyObject *data = NULL, *mmap = PyImport_ImportModule("mmap");
+    PyObject *fd = mmap ? PyObject_CallMethod(f, "fileno", NULL) : NULL;
+    PyObject *access = mmap ? PyObject_GetAttrString(mmap, "ACCESS_READ") : NULL;
+    if (fd && access) {
+        PyObject *mm_type = PyObject_GetAttrString(mmap, "mmap");
+        PyObject *args = mm_type ? Py_BuildValue("(Oi)", fd, 0) : NULL;
+        PyObject *kw = args ? Py_BuildValue("{sO}", "access", access) : NULL;
+        data = kw ? PyObject_Call(mm_type, args, kw) : NULL;
+        Py_XDECREF(kw);
+        Py_XDECREF(args);
+        Py_XDECREF(mm_type);
+    }
+    Py_XDECREF(fd);
+    Py_XDECREF(access);
+    Py_XDECREF(mmap);
+    if (data == NULL) {
+        PyErr_Clear(); /* not mappable: read it */
+        data = PyObject_CallMethod(f, "read", NULL);
+    }
     PyObject *closed = PyObject_CallMethod(f, "close", NULL);
     Py_DECREF(f);
     if (closed == NULL) {
@@ -61,25 +81,26 @@ static PyObject *raise_parse_error(const mr_bvh_error *e)
     return NULL;
 }
 
-/* A new array('d') holding v[0..n). */
+/* A new array('d') holding v[0..n): array('d').frombytes(memoryview of v), one copy. */
 static PyObject *f64_array(mrpy_module_state *st, const double *v, size_t n)
 {
-    PyObject *arr = mrpy_new_f64_array(st, (Py_ssize_t)n);
+    PyObject *arr = PyObject_CallFunction(st->array_type, "s", "d");
     if (arr == NULL || n == 0)
         return arr;
-    Py_buffer view;
-    size_t got;
-    if (mrpy_get_f64_buffer(FUNC, "motion", arr, &view, 1, &got, 1) < 0) {
+    /* n * 8 fits: the core allocated that many bytes */
+    PyObject *mv = PyMemoryView_FromMemory((char *)v, (Py_ssize_t)(n * sizeof *v), PyBUF_READ);
+    PyObject *r = mv ? PyObject_CallMethod(arr, "frombytes", "O", mv) : NULL;
+    Py_XDECREF(mv);
+    if (r == NULL) {
         Py_DECREF(arr);
         return NULL;
     }
-    memcpy(view.buf, v, n * sizeof *v);
-    PyBuffer_Release(&view);
+    Py_DECREF(r);
     return arr;
 }
 
 /* The items of the result namespace, set into `kw`; 0 or -1. */
-static int fill_result(PyObject *module, const mr_bvh *b, PyObject *kw)
+static int fill_result(PyObject *module, const mr_bvh *b, PyObject *motion, PyObject *kw)
 {
     mrpy_module_state *st = mrpy_state(module);
     const Py_ssize_t n = b->joint_count;
@@ -87,7 +108,6 @@ static int fill_result(PyObject *module, const mr_bvh *b, PyObject *kw)
     PyObject *names = PyTuple_New(n), *parents = PyTuple_New(n), *channels = PyTuple_New(n);
     PyObject *ends = PyTuple_New(b->end_site_count);
     PyObject *offsets = f64_array(st, b->offsets, 3 * (size_t)n);
-    PyObject *motion = f64_array(st, b->motion, b->frame_count * (size_t)b->channel_count);
     int rc = -1;
     if (!names || !parents || !channels || !ends || !offsets || !motion)
         goto done;
@@ -143,7 +163,6 @@ done:
     Py_XDECREF(channels);
     Py_XDECREF(ends);
     Py_XDECREF(offsets);
-    Py_XDECREF(motion);
     return rc;
 }
 
@@ -200,20 +219,44 @@ static PyObject *py_read_bvh(PyObject *module, PyObject *args, PyObject *kwargs)
         mrpy_type_error(FUNC, src, "path_or_bytes must be a contiguous bytes-like object");
         return NULL;
     }
+    /* Two steps, so that the frames are written straight into the array returned (one buffer
+     * of frames x channels, not a copy of another): the header, the array, the frames. */
     mr_bvh b;
     mr_bvh_error e;
     mr_status st;
+    const char *text = (const char *)view.buf;
+    size_t len = (size_t)view.len;
     Py_BEGIN_ALLOW_THREADS
-    st = mr_bvh_parse((const char *)view.buf, (size_t)view.len, &b, &e);
+    st = mr_bvh_parse_header(text, len, &b, &e);
     Py_END_ALLOW_THREADS
+    PyObject *motion = NULL, *kw = NULL, *result = NULL;
+    if (st != MR_OK) {
+        raise_parse_error(&e);
+        goto done;
+    }
+    size_t total = b.frame_count * (size_t)b.channel_count; /* fits: checked by the reader */
+    motion = mrpy_new_f64_array(mrpy_state(module), (Py_ssize_t)total);
+    if (motion == NULL)
+        goto done;
+    Py_buffer out;
+    size_t got;
+    if (mrpy_get_f64_buffer(FUNC, "motion", motion, &out, 1, &got, 1) < 0)
+        goto done;
+    Py_BEGIN_ALLOW_THREADS
+    st = mr_bvh_parse_motion(text, len, &b, total ? (double *)out.buf : NULL, &e);
+    Py_END_ALLOW_THREADS
+    PyBuffer_Release(&out);
+    if (st != MR_OK) {
+        raise_parse_error(&e);
+        goto done;
+    }
+    kw = PyDict_New();
+    if (kw != NULL && fill_result(module, &b, motion, kw) == 0)
+        result = namespace_of(kw);
+done:
     PyBuffer_Release(&view);
     Py_XDECREF(owned);
-    if (st != MR_OK)
-        return raise_parse_error(&e);
-    PyObject *kw = PyDict_New();
-    PyObject *result = NULL;
-    if (kw != NULL && fill_result(module, &b, kw) == 0)
-        result = namespace_of(kw);
+    Py_XDECREF(motion);
     Py_XDECREF(kw);
     mr_bvh_free(&b);
     return result;

@@ -126,6 +126,27 @@ static mr_status parse(const char *text, mr_bvh *b, mr_bvh_error *e)
     return mr_bvh_parse(text, strlen(text), b, e);
 }
 
+/* mr_bvh_parse_header then mr_bvh_parse_motion into a buffer of our own (b->motion set to it on
+ * success, so that mr_bvh_free frees it; freed on failure). */
+static mr_status two_step(const char *text, size_t len, mr_bvh *b, mr_bvh_error *e)
+{
+    mr_status st = mr_bvh_parse_header(text, len, b, e);
+    if (st)
+        return st;
+    size_t total = b->frame_count * (size_t)b->channel_count;
+    double *m = total ? malloc(total * sizeof *m) : NULL;
+    if (total && !m)
+        return MR_ERR_NOMEM;
+    st = mr_bvh_parse_motion(text, len, b, m, e);
+    if (st) {
+        free(m);
+        mr_bvh_free(b);
+        return st;
+    }
+    b->motion = m;
+    return MR_OK;
+}
+
 /* Expects text to fail with `st` on `line`, the message containing `part`. */
 #define CHECK_FAILS(text, st, line, part) check_fails(__LINE__, text, st, line, part)
 static void check_fails(int at, const char *text, mr_status want, long line, const char *part)
@@ -139,6 +160,13 @@ static void check_fails(int at, const char *text, mr_status want, long line, con
               at, (int)st, e.line, e.message, (int)want, line, part);
     if (st == MR_OK)
         mr_bvh_free(&b);
+    /* the two-step reading (header, then the frames into the caller's buffer) fails the same */
+    mr_bvh_error e2;
+    mr_status st2 = two_step(text, strlen(text), &b, &e2);
+    CHECK_MSG(st2 == st && e2.line == e.line && strcmp(e2.message, e.message) == 0,
+              "case at line %d, two steps: status %d line %ld \"%s\"", at, (int)st2, e2.line,
+              e2.message);
+    mr_bvh_free(&b);
 }
 
 /* ---------------------------------------------------------------------------------------------
@@ -355,6 +383,47 @@ static void test_numbers_match_strtod(void)
     }
     CHECK_MSG(bad == 0, "%ld of %d numbers differ from strtod", bad, FRAMES * COLS);
     mr_bvh_free(&b);
+    /* the shapes motion data is written in ("-161.6986", "0.0000", "5.", ".5", "+42"), which
+     * the reader converts on its fastest path: same value as strtod, CR LF (the general path)
+     * or LF */
+    for (int crlf = 0; crlf < 2; crlf++) {
+        k = (size_t)snprintf(text, sizeof text, "HIERARCHY\nROOT r\n{\nOFFSET 0 0 0\nCHANNELS 6 "
+                             "Xposition Yposition Zposition Xrotation Yrotation Zrotation\n}\n"
+                             "MOTION\nFrames: %d\nFrame Time: 1\n", FRAMES);
+        for (int i = 0; i < FRAMES * COLS; i++) {
+            char *s = nums[i];
+            size_t n = 0;
+            unsigned sign = rnd_below(4);
+            if (sign)
+                s[n++] = sign == 3 ? '+' : '-';
+            unsigned in = rnd_below(5), fr = rnd_below(9), point = rnd_below(8) > 0;
+            if (in + fr == 0)
+                in = 1;
+            for (unsigned d = 0; d < in; d++)
+                s[n++] = (char)('0' + rnd_below(10));
+            if (point || fr) {
+                s[n++] = '.';
+                for (unsigned d = 0; d < fr; d++)
+                    s[n++] = (char)('0' + rnd_below(10));
+            }
+            s[n] = '\0';
+            const char *sep = (i % COLS == COLS - 1) ? (crlf ? "\r\n" : "\n") : (i % 3 ? " " : "\t ");
+            k += (size_t)sprintf(text + k, "%s%s", s, sep);
+        }
+        st = mr_bvh_parse(text, k, &b, &e);
+        CHECK_MSG(st == MR_OK, "%s (line %ld)", e.message, e.line);
+        if (st)
+            return;
+        bad = 0;
+        for (int i = 0; i < FRAMES * COLS; i++) {
+            double want = strtod(nums[i], NULL);
+            if (memcmp(&want, &b.motion[i], sizeof want) != 0 && bad++ < 5)
+                fprintf(stderr, "number '%s': got %.17g, strtod %.17g\n", nums[i], b.motion[i], want);
+        }
+        CHECK_MSG(bad == 0, "%ld of %d short numbers differ from strtod (crlf %d)", bad,
+                  FRAMES * COLS, crlf);
+        mr_bvh_free(&b);
+    }
     /* the edges of the fast path, and beyond */
     const char *const edge[] = {"9007199254740993", "9007199254740992e-22", "1e22", "1e23",
                                 "123456789012345678901234567890", "0.1000000000000000055511151231257827",
@@ -677,6 +746,13 @@ static void fuzz_file(const char *dir, const char *name)
                       b.frame_time);
     }
     size_t frames = b.frame_count;
+    mr_bvh b2;
+    st = two_step(data, n, &b2, &e);
+    CHECK_MSG(st == MR_OK && b2.frame_count == frames && b2.channel_count == b.channel_count &&
+                  memcmp(b2.motion, b.motion, frames * (size_t)b.channel_count * sizeof(double)) == 0,
+              "%s: the two-step reading differs (%s)", name, e.message);
+    if (st == MR_OK)
+        mr_bvh_free(&b2);
     mr_bvh_free(&b);
 
     /* where the header parts and the motion lines are */

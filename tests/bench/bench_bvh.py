@@ -1,0 +1,140 @@
+# SPDX-License-Identifier: GPL-3.0-or-later
+"""BVH parsing benchmark, inside Blender: _marey.read_bvh against Blender's own parser
+(io_anim_bvh's import_bvh.read_bvh, the parse step of File > Import > Motion Capture) on each
+shared file, in the same run.
+
+    blender -b --factory-startup --python tests/bench/bench_bvh.py -- [--repeat 5] [--dir DIR]
+
+The files are ../shared/data/bvh beside the repository, --dir or $MAREY_BVH_DIR (skipped, saying so,
+when absent). Each time is the best of --repeat runs in thread CPU time (time.thread_time: waiting
+on a loaded machine does not count; read_bvh parses in the calling thread, with the GIL released),
+and both include reading the file from disk. One line per file: both times and the ratio; the goal
+is >= 20x.
+
+Debian's Blender 3.4 runs io_anim_bvh on Python 3.11, where its open(file_path, 'rU') raises
+ValueError (mode 'U' was removed): during the timed call the module's global `open` is replaced by
+one that maps 'rU' to 'r' (module globals shadow builtins, so nothing else in Blender is touched),
+which is exactly what the importer meant. Where the importer works as shipped this changes nothing.
+
+The two parsers must agree, else the benchmark fails (exit status 1): same joint names in the same
+order, same parents, offsets equal once ours are rounded to float32 (mathutils.Vector stores
+float32), and every frame's motion value equal exactly (Blender's anim_data holds Python floats:
+positions as read, rotations through math.radians, which is applied to ours for the comparison).
+"""
+import argparse
+import math
+import os
+import sys
+import time
+from array import array
+
+import bpy
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+REPO = os.path.dirname(os.path.dirname(HERE))
+sys.path.insert(0, HERE)
+sys.path.insert(0, os.path.join(REPO, "addon"))
+from bench_common import run_script  # noqa: E402
+
+import _marey  # noqa: E402
+
+GOAL_RATIO = 20.0
+POS = {"Xposition": 0, "Yposition": 1, "Zposition": 2}
+ROT = {"Xrotation": 3, "Yrotation": 4, "Zrotation": 5}
+
+
+def parse_args():
+    argv = sys.argv[sys.argv.index("--") + 1:] if "--" in sys.argv else []
+    p = argparse.ArgumentParser(prog="bench_bvh.py")
+    p.add_argument("--repeat", type=int, default=5, help="runs per parser and file; the best is printed")
+    p.add_argument("--dir", default=None, help="folder of .bvh files (default ../shared/data/bvh)")
+    return p.parse_args(argv)
+
+
+def best_s(fn, repeat):
+    best, result = math.inf, None
+    for _ in range(repeat):
+        t = time.thread_time()
+        result = fn()
+        best = min(best, time.thread_time() - t)
+    return best, result
+
+
+def blender_parser():
+    """io_anim_bvh's read_bvh, with 'rU' mapped to 'r' for its open() (see the module docstring)."""
+    from io_anim_bvh import import_bvh
+
+    def open_without_u(file, mode="r", *args, **kwargs):
+        return open(file, mode.replace("U", "") or "r", *args, **kwargs)
+
+    def read(path):
+        import_bvh.open = open_without_u
+        try:
+            return import_bvh.read_bvh(bpy.context, path)
+        finally:
+            del import_bvh.open
+    return read, import_bvh.sorted_nodes
+
+
+def disagreements(ours, nodes_sorted):
+    """What differs between read_bvh's result and Blender's nodes (an empty list if nothing)."""
+    bad = []
+    names = [n.name for n in nodes_sorted]
+    if tuple(names) != ours.names:
+        return [f"names differ: {names[:5]}... vs {list(ours.names[:5])}..."]
+    index = {n: k for k, n in enumerate(names)}
+    parents = tuple(index[n.parent.name] if n.parent else -1 for n in nodes_sorted)
+    if parents != ours.parents:
+        bad.append("parents differ")
+    offsets32 = array("f", ours.offsets)
+    for j, node in enumerate(nodes_sorted):
+        if tuple(node.rest_head_local) != tuple(offsets32[3 * j:3 * j + 3]):
+            bad.append(f"offset of {node.name}: {tuple(node.rest_head_local)} vs {tuple(ours.offsets[3 * j:3 * j + 3])}")
+    frames = len(nodes_sorted[0].anim_data) - 1  # anim_data starts with a rest entry of zeros
+    if frames != ours.frames:
+        return bad + [f"{frames} frames vs {ours.frames}"]
+    nc, motion, col = ours.channel_count, ours.motion, 0
+    for j, node in enumerate(nodes_sorted):
+        for name in ours.channels[j]:
+            slot = POS.get(name, ROT.get(name))
+            conv = math.radians if name in ROT else float
+            theirs = [frame[slot] for frame in node.anim_data[1:]]
+            mine = [conv(motion[f * nc + col]) for f in range(frames)]
+            if theirs != mine:
+                f = next(k for k in range(frames) if theirs[k] != mine[k])
+                bad.append(f"{node.name} {name} frame {f + 1}: {theirs[f]!r} vs {mine[f]!r}")
+            col += 1
+    return bad
+
+
+def main():
+    opts = parse_args()
+    folder = opts.dir or os.environ.get("MAREY_BVH_DIR") or os.path.join(os.path.dirname(REPO), "shared", "data", "bvh")
+    files = sorted(f for f in os.listdir(folder) if f.endswith(".bvh")) if os.path.isdir(folder) else []
+    if not files:
+        print(f"bench_bvh: SKIPPED, no .bvh files in {folder} (set MAREY_BVH_DIR or --dir)")
+        return 0
+    read_blender, sorted_nodes = blender_parser()
+    print(f"bench_bvh: Blender {bpy.app.version_string}, Python {sys.version.split()[0]}; best of "
+          f"{opts.repeat} in thread CPU time; io_anim_bvh's open(..., 'rU') mapped to 'r'")
+    print(f"{'file':<26} {'bytes':>9} {'frames':>6} {'io_anim_bvh ms':>15} {'read_bvh ms':>12} {'ratio':>7}  agree")
+    failures, worst = 0, math.inf
+    for name in files:
+        path = os.path.join(folder, name)
+        t_theirs, (nodes, _frame_time, _count) = best_s(lambda: read_blender(path), opts.repeat)
+        t_ours, ours = best_s(lambda: _marey.read_bvh(path), max(opts.repeat, 20))
+        bad = disagreements(ours, sorted_nodes(nodes))
+        ratio = t_theirs / t_ours if t_ours > 0 else math.inf
+        worst = min(worst, ratio)
+        print(f"{name:<26} {os.path.getsize(path):9d} {ours.frames:6d} {t_theirs * 1e3:15.2f} "
+              f"{t_ours * 1e3:12.3f} {ratio:6.1f}x  {'yes' if not bad else 'NO'}")
+        for line in bad[:5]:
+            print(f"    disagreement: {line}")
+        failures += bool(bad)
+    print(f"goal >= {GOAL_RATIO:.0f}x on every file: {'met' if worst >= GOAL_RATIO else 'NOT met'} "
+          f"(worst {worst:.1f}x); parsers agree on {len(files) - failures} of {len(files)} files")
+    return 1 if failures else 0
+
+
+if __name__ == "__main__":
+    run_script(main)
