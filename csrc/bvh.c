@@ -5,22 +5,17 @@
  * One pass over the bytes with a cursor, no recursion (an explicit stack of open joints), no
  * copy of the input. The hierarchy goes into growing scratch arrays (parser); once it is
  * complete they become the result's arrays, and the motion buffer is allocated once, at its
- * exact size, when "Frames:" is known. Every failure takes the same path: mr_bvh_parse frees the
+ * exact size (or the caller's: mr_bvh_parse_header + mr_bvh_parse_motion), when "Frames:" is
+ * known. Every failure takes the same path: mr_bvh_parse frees the
  * scratch arrays and everything of the result, so *out is either complete or zeroed.
- *
- * Numbers: the syntax is checked here, and a number whose significand has at most 19 digits,
- * fits 2^53 and has a decimal exponent within +-22 (every number of every BVH file seen so far)
- * is exactly m * 10^e or m / 10^e in one IEEE operation on two exact doubles: correctly rounded
- * (Clinger's fast path). Any other number goes to strtod (correctly rounded in glibc and the
- * Microsoft CRT) on a copy whose '.' is the C locale's decimal point, so the result never
- * depends on setlocale().
+ * Numbers and frame lines are scanned by bvh_scan_internal.h (how, and why it is exact, there);
+ * a frame line the fast path does not take goes through the general loop of motion_values,
+ * which also writes every error message.
  */
 #include "bvh.h"
+#include "bvh_scan_internal.h"
 
-#include <locale.h>
-#include <math.h>
 #include <stdarg.h>
-#include <stdint.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -134,16 +129,6 @@ static void put_escaped(char *dst, size_t cap, const unsigned char *s, size_t n,
     dst[len] = '\0';
 }
 
-static inline int is_hspace(unsigned c)
-{
-    return c == ' ' || c == '\t' || c == '\v' || c == '\f';
-}
-
-static inline int is_space(unsigned c)
-{
-    return is_hspace(c) || c == '\n' || c == '\r';
-}
-
 /* The line of the cursor for a message: at the end of the file, the last line of the file (not
  * the empty "line" after a final newline). */
 static long here(const parser *ps)
@@ -240,11 +225,6 @@ static void skip_hspace(parser *ps)
         ps->p++;
 }
 
-static inline unsigned lower(unsigned c)
-{
-    return (c >= 'A' && c <= 'Z') ? c + ('a' - 'A') : c;
-}
-
 /* Whether the bytes at the cursor start with kw[0..n) (lower case), case-insensitively. */
 static int at_prefix_n(const parser *ps, const char *kw, size_t n)
 {
@@ -328,263 +308,6 @@ static int utf8_valid(const unsigned char *s, size_t n)
     }
     return 1;
 }
-
-/* Outcome of scanning one number. */
-enum { NUM_OK = 0, NUM_SYNTAX, NUM_NONFINITE };
-
-/* Exact powers of ten as doubles (10^22 is the largest exact one: 5^22 < 2^53). */
-static const double pow10_exact[23] = {
-    1e0, 1e1, 1e2, 1e3, 1e4, 1e5, 1e6, 1e7, 1e8, 1e9, 1e10, 1e11,
-    1e12, 1e13, 1e14, 1e15, 1e16, 1e17, 1e18, 1e19, 1e20, 1e21, 1e22,
-};
-
-/* The slow path: strtod on a NUL-terminated copy of [s, e) with '.' replaced by the current C
- * locale's decimal point (the syntax was checked by the caller). */
-static int slow_number(const unsigned char *s, const unsigned char *e, double *out)
-{
-    char small[128], *buf = small;
-    size_t n = (size_t)(e - s);
-    if (n + 1 > sizeof small) {
-        buf = malloc(n + 1);
-        if (buf == NULL)
-            return -1;
-    }
-    const char *dp = localeconv()->decimal_point;
-    char point = (dp != NULL && dp[0] != '\0' && dp[1] == '\0') ? dp[0] : '.';
-    for (size_t i = 0; i < n; i++)
-        buf[i] = (s[i] == '.') ? point : (char)s[i];
-    buf[n] = '\0';
-    char *stop = NULL;
-    double v = strtod(buf, &stop);
-    int whole = (stop == buf + n);
-    if (buf != small)
-        free(buf);
-    if (!whole)
-        return -1;
-    *out = v;
-    return 0;
-}
-
-/* Scans the number at *pp (no leading whitespace) up to whitespace or the end. On NUM_OK *pp is
- * past it and *out holds it; on failure *pp is unchanged. Every case: long significands,
- * leading zeros, exponents out of the fast range, NaN/inf spellings, syntax errors. */
-static int scan_number_careful(const unsigned char **pp, const unsigned char *end, double *out)
-{
-    const unsigned char *s = *pp, *p = s;
-    int neg = 0;
-    if (p < end && (*p == '+' || *p == '-'))
-        neg = (*p++ == '-');
-    uint64_t m = 0;
-    int sig = 0;          /* significant digits in m (leading zeros are not) */
-    int inexact = 0;      /* a non-zero digit beyond the 19th was dropped */
-    int any = 0;
-    int64_t e10 = 0;      /* value = m * 10^e10 (before the exponent part) */
-    const int64_t e_cap = 1000000; /* far beyond any double's range: saturate, never overflow */
-    while (p < end && *p >= '0' && *p <= '9') {
-        unsigned d = *p++ - '0';
-        any = 1;
-        if (sig < 19) {
-            if (m || d) {
-                m = m * 10 + d;
-                sig++;
-            }
-        } else {
-            inexact |= (d != 0);
-            if (e10 < e_cap)
-                e10++;
-        }
-    }
-    if (p < end && *p == '.') {
-        p++;
-        while (p < end && *p >= '0' && *p <= '9') {
-            unsigned d = *p++ - '0';
-            any = 1;
-            if (sig < 19) {
-                if (m || d) {
-                    m = m * 10 + d;
-                    sig++;
-                }
-                if (e10 > -e_cap)
-                    e10--;
-            } else {
-                inexact |= (d != 0);
-            }
-        }
-    }
-    if (!any) {
-        /* nan, inf, infinity (any case, signed): refused as non-finite, not as junk. */
-        size_t n = 0;
-        while (p + n < end && !is_space(p[n]))
-            n++;
-        static const char *const words[] = {"nan", "inf", "infinity"};
-        for (size_t w = 0; w < 3; w++) {
-            size_t wl = strlen(words[w]);
-            if (n == wl) {
-                size_t i = 0;
-                while (i < wl && lower(p[i]) == (unsigned char)words[w][i])
-                    i++;
-                if (i == wl)
-                    return NUM_NONFINITE;
-            }
-        }
-        return NUM_SYNTAX;
-    }
-    if (p < end && (*p == 'e' || *p == 'E')) {
-        p++;
-        int eneg = 0;
-        if (p < end && (*p == '+' || *p == '-'))
-            eneg = (*p++ == '-');
-        if (!(p < end && *p >= '0' && *p <= '9'))
-            return NUM_SYNTAX;
-        int64_t x = 0;
-        while (p < end && *p >= '0' && *p <= '9') {
-            if (x < e_cap)
-                x = x * 10 + (*p - '0');
-            p++;
-        }
-        e10 += eneg ? -x : x;
-    }
-    if (p < end && !is_space(*p))
-        return (*p == '#') ? NUM_NONFINITE : NUM_SYNTAX; /* 1.#IND, -1.#INF00, 1.#QNAN (MSVC) */
-    double v;
-    if (m == 0) {
-        v = 0.0;
-    } else if (!inexact && m <= (UINT64_C(1) << 53) && e10 >= -22 && e10 <= 22) {
-        v = (double)m;
-        v = (e10 < 0) ? v / pow10_exact[-e10] : v * pow10_exact[e10];
-    } else {
-        if (slow_number(s, p, &v) != 0)
-            return NUM_SYNTAX;
-        v = fabs(v);
-    }
-    if (!isfinite(v))
-        return NUM_NONFINITE; /* overflowed to infinity */
-    *out = neg ? -v : v;
-    *pp = p;
-    return NUM_OK;
-}
-
-/* The common case, fast: [+-] digits [. digits] [e [+-] digits] with at most 19 digits in all (so
- * the significand m accumulates exactly in a uint64: 10^19 < 2^64), m <= 2^53 and a decimal
- * exponent within +-22, followed by whitespace or the end: one branch-light pass, one IEEE
- * operation (correctly rounded, as in scan_number_careful). Anything else -- including every
- * error -- goes to scan_number_careful, which gives the same value where both apply. */
-static inline int scan_number_scalar(const unsigned char **pp, const unsigned char *end,
-                                     double *out)
-{
-    const unsigned char *p = *pp;
-    int neg = 0;
-    if (p < end && (*p == '-' || *p == '+'))
-        neg = (*p++ == '-');
-    const unsigned char *d0 = p;
-    uint64_t m = 0; /* wraps harmlessly (unsigned) past 19 digits; such numbers are refused below */
-    while (p < end && (unsigned)(*p - '0') < 10u)
-        m = m * 10 + (unsigned)(*p++ - '0');
-    ptrdiff_t digits = p - d0, frac = 0;
-    if (p < end && *p == '.') {
-        const unsigned char *f0 = ++p;
-        while (p < end && (unsigned)(*p - '0') < 10u)
-            m = m * 10 + (unsigned)(*p++ - '0');
-        frac = p - f0;
-        digits += frac;
-    }
-    ptrdiff_t e10 = -frac;
-    if (p < end && (*p == 'e' || *p == 'E')) {
-        const unsigned char *q = p + 1;
-        int eneg = 0;
-        if (q < end && (*q == '-' || *q == '+'))
-            eneg = (*q++ == '-');
-        const unsigned char *x0 = q;
-        int x = 0;
-        while (q < end && (unsigned)(*q - '0') < 10u && q - x0 < 4)
-            x = x * 10 + (*q++ - '0');
-        if (q == x0 || (q < end && (unsigned)(*q - '0') < 10u))
-            return scan_number_careful(pp, end, out);
-        e10 += eneg ? -x : x;
-        p = q;
-    }
-    if (digits == 0 || digits > 19 || (p < end && !is_space(*p)) || m > (UINT64_C(1) << 53) ||
-        e10 < -22 || e10 > 22)
-        return scan_number_careful(pp, end, out);
-    double v = (double)m;
-    v = (e10 < 0) ? v / pow10_exact[-e10] : v * pow10_exact[e10];
-    *out = neg ? -v : v;
-    *pp = p;
-    return NUM_OK;
-}
-
-#if defined(__BYTE_ORDER__) && defined(__ORDER_LITTLE_ENDIAN__) && \
-    __BYTE_ORDER__ == __ORDER_LITTLE_ENDIAN__ && (defined(__GNUC__) || defined(__clang__))
-/* Eight digits at a time (SWAR: one 64-bit word; little-endian, so the first byte is the lowest).
- * A number's digits otherwise cost a loop whose exit, at a length that varies from number to
- * number, the processor mispredicts: this is what makes the reader several times faster.
- *
- * The leading digits of the 8 bytes at p: their count k (0..8) in *k, their value returned.
- * Byte b is a digit iff its high nibble is 3 and b + 6 keeps it 3 (b <= '9'). Adding 6 to every
- * byte at once can carry out of a byte >= 0xFA into the next one: only into bytes after a
- * non-digit, which do not count. */
-static inline uint64_t swar_digits(const unsigned char *p, int *k)
-{
-    const uint64_t hi = 0xF0F0F0F0F0F0F0F0u, threes = 0x3030303030303030u;
-    uint64_t v;
-    memcpy(&v, p, 8);
-    uint64_t nondigit = ((v & hi) ^ threes) | (((v + 0x0606060606060606u) & hi) ^ threes);
-    int n = nondigit ? __builtin_ctzll(nondigit) / 8 : 8;
-    *k = n;
-    if (n == 0)
-        return 0;
-    /* digit values in the first n bytes (no borrow there: they are >= '0'), moved to the top so
-     * that the bytes below are leading zeros: the 8-digit number then is the n-digit one. */
-    uint64_t d = (v - threes) << (8 * (8 - n));
-    /* bytes b0..b7 (b0 the first digit): byte 2i becomes 10 b(2i) + b(2i+1) <= 99 (no carry) */
-    d = d * 10 + (d >> 8);
-    /* pairs P0, P2 at bytes 0, 4 and P1, P3 at bytes 2, 6: the high 32 bits of the two products
-     * are 10^6 P0 + 10^2 P2 and 10^4 P1 + P3 (< 10^8 < 2^32; the low halves, 100 P0 and P1,
-     * cannot carry into them) */
-    const uint64_t pairs = 0x000000FF000000FFu;
-    return (((d & pairs) * (100 + (UINT64_C(1000000) << 32))) +
-            (((d >> 16) & pairs) * (1 + (UINT64_C(10000) << 32)))) >> 32;
-}
-
-static const uint64_t pow10_u64[8] = {1, 10, 100, 1000, 10000, 100000, 1000000, 10000000};
-#define scan_number_swar_available 1
-
-/* scan_number for "[+-]ddd[.ddd]" + whitespace with fewer than 8 digits on each side of the
- * point and 16 bytes left (every number of the motion of typical files); others go on. */
-static inline int scan_number(const unsigned char **pp, const unsigned char *end, double *out)
-{
-    const unsigned char *p = *pp;
-    if (end - p < 17) /* the reads below reach p[16] at most */
-        return scan_number_scalar(pp, end, out);
-    int neg = (*p == '-');
-    p += neg | (*p == '+');
-    int k, kf = 0;
-    uint64_t m = swar_digits(p, &k);
-    p += k;
-    if (k == 8)
-        return scan_number_scalar(pp, end, out);
-    if (*p == '.') {
-        uint64_t f = swar_digits(p + 1, &kf);
-        m = m * pow10_u64[kf & 7] + f;
-        if (kf == 8)
-            return scan_number_scalar(pp, end, out);
-        p += 1 + kf;
-    }
-    if (k + kf == 0 || !is_space(*p))
-        return scan_number_scalar(pp, end, out); /* long, exponent, junk or end: all of it */
-    double v = (double)m / pow10_exact[kf]; /* m < 10^14 < 2^53: exact; then one division */
-    /* the sign by flipping the sign bit, not a branch: signs alternate unpredictably in motion
-     * data, and a mispredicted branch here costs as much as the rest of the number */
-    uint64_t bits;
-    memcpy(&bits, &v, sizeof bits);
-    bits ^= (uint64_t)neg << 63;
-    memcpy(out, &bits, sizeof bits);
-    *pp = p;
-    return NUM_OK;
-}
-#else
-#define scan_number scan_number_scalar
-#endif
 
 /* A whole number (digits only) at the cursor after whitespace, at most `max`. */
 static int scan_count(parser *ps, size_t max, size_t *out)
@@ -940,106 +663,6 @@ static size_t words_left_on_line(const parser *ps)
     return n;
 }
 
-#if defined(__SSE2__) && defined(scan_number_swar_available)
-#include <emmintrin.h>
-#define FAST_LINES 1
-
-/* One number of a frame line whose bounds are known, [t, t + len), at least 9 readable bytes at
- * t: "[+-]" then at most 8 bytes of digits and at most one point ("-161.6986", "0.0000", "5.",
- * ".5", "42"). Returns 0 and *out, or -1 for anything else (the caller then reparses the line
- * with the general path). One 64-bit word holds the number: the point is found and squeezed out
- * by masks, the digits are checked and converted at once; nothing depends on the previous
- * number, so the processor overlaps consecutive ones. */
-static inline int token_number(const unsigned char *t, size_t len, double *out)
-{
-    const uint64_t ones = 0x0101010101010101u, highs = 0x8080808080808080u;
-    const uint64_t hi = 0xF0F0F0F0F0F0F0F0u, threes = 0x3030303030303030u;
-    int neg = (t[0] == '-');
-    size_t sign = (size_t)(neg | (t[0] == '+')), n = len - sign;
-    if (n == 0 || n > 8)
-        return -1;
-    uint64_t w;
-    memcpy(&w, t + sign, 8);
-    uint64_t keep = (n == 8) ? ~UINT64_C(0) : (UINT64_C(1) << (8 * n)) - 1; /* the token's bytes */
-    /* the first '.': the lowest zero byte of w ^ '.'s (the classic test's false positives lie
-     * only above a true zero byte) */
-    uint64_t x = w ^ 0x2E2E2E2E2E2E2E2Eu;
-    uint64_t z = (x - ones) & ~x & highs & keep;
-    uint64_t digits = w & keep;
-    size_t nd = n, kf = 0;
-    if (z) {
-        size_t k = (size_t)__builtin_ctzll(z) / 8; /* bytes before the point */
-        uint64_t below = (UINT64_C(1) << (8 * k)) - 1;
-        digits = (w & below) | ((w >> 8) & ~below & (keep >> 8));
-        nd = n - 1;
-        kf = nd - k;
-    }
-    if (nd == 0)
-        return -1;
-    uint64_t dkeep = (nd == 8) ? ~UINT64_C(0) : (UINT64_C(1) << (8 * nd)) - 1;
-    /* every byte a digit (as in swar_digits): a second point, a letter, a sign all fail here */
-    if (((((digits & hi) ^ threes) | (((digits + 0x0606060606060606u) & hi) ^ threes)) & dkeep))
-        return -1;
-    uint64_t d = (digits - threes) << (8 * (8 - nd));
-    d = d * 10 + (d >> 8);
-    const uint64_t pairs = 0x000000FF000000FFu;
-    uint64_t m = (((d & pairs) * (100 + (UINT64_C(1000000) << 32))) +
-                  (((d >> 16) & pairs) * (1 + (UINT64_C(10000) << 32)))) >> 32;
-    double v = (double)m / pow10_exact[kf]; /* m < 10^8: exact; one correctly rounded division */
-    uint64_t bits;
-    memcpy(&bits, &v, sizeof bits);
-    bits ^= (uint64_t)neg << 63;
-    memcpy(out, &bits, sizeof bits);
-    return 0;
-}
-
-/* The frame line [s, e) (s at its first number, e at its LF; the file has no CR; 16 bytes
- * readable past e) holding exactly nc numbers of token_number's form into out[0..nc): 0, or -1
- * for anything else (then the general path reparses the line and reports exactly what is
- * wrong). Whitespace is found 16 bytes at a time (SSE2), a bit per byte; token starts and ends
- * come from shifts of that mask, so no branch depends on where a number ends. tok holds nc
- * starts then nc ends. */
-static int frame_line_fast(const unsigned char *s, const unsigned char *e, size_t nc,
-                           double *out, const unsigned char **tok)
-{
-    const __m128i space = _mm_set1_epi8(' '), bias = _mm_set1_epi8(0x77),
-                  limit = _mm_set1_epi8(-123);
-    const unsigned char **starts_at = tok, **ends_at = tok + nc;
-    size_t ns = 0, ne = 0;
-    unsigned prev_ws = 1; /* s follows whitespace */
-    for (const unsigned char *blk = s; blk < e; blk += 16) {
-        __m128i v = _mm_loadu_si128((const __m128i *)(const void *)blk);
-        /* whitespace: ' ', or 9..13 (tab, VT, FF; no LF or CR inside [s, e)): b + 0x77 maps
-         * 9..13 to -128..-124 as signed bytes, and nothing else below -123 */
-        __m128i ws = _mm_or_si128(_mm_cmpeq_epi8(v, space),
-                                  _mm_cmplt_epi8(_mm_add_epi8(v, bias), limit));
-        unsigned wsm = (unsigned)_mm_movemask_epi8(ws);
-        if (e - blk < 16)
-            wsm |= 0xFFFFu << (e - blk); /* past the line: whitespace */
-        unsigned before = (wsm << 1 | prev_ws) & 0xFFFFu; /* bit i: byte i-1 is whitespace */
-        unsigned starts = ~wsm & before & 0xFFFFu, ends = wsm & ~before & 0xFFFFu;
-        prev_ws = (wsm >> 15) & 1u;
-        for (; starts; starts &= starts - 1, ns++)
-            if (ns < nc)
-                starts_at[ns] = blk + __builtin_ctz(starts);
-        for (; ends; ends &= ends - 1, ne++)
-            if (ne < nc)
-                ends_at[ne] = blk + __builtin_ctz(ends);
-    }
-    if (!prev_ws) { /* the last number runs to e (exactly at a block's end) */
-        if (ne < nc)
-            ends_at[ne] = e;
-        ne++;
-    }
-    if (ns != nc || ne != nc)
-        return -1;
-    int bad = 0;
-    for (size_t c = 0; c < nc; c++)
-        bad |= token_number(starts_at[c], (size_t)(ends_at[c] - starts_at[c]), &out[c]);
-    return bad ? -1 : 0;
-}
-#endif
-
 /* MOTION (consumed), "Frames:", "Frame Time:" into b, with the size checks. */
 static mr_status motion_header(parser *ps, mr_bvh *b)
 {
@@ -1238,24 +861,23 @@ static mr_status parse(parser *ps, mr_bvh *b, int full)
     return st;
 }
 
-mr_status mr_bvh_parse(const char *text, size_t len, mr_bvh *out, mr_bvh_error *err)
+static mr_status parse_entry(const char *text, size_t len, mr_bvh *out, mr_bvh_error *err,
+                             int full)
 {
     mr_bvh_error local;
     parser ps;
     mr_status st = begin(text, len, out, &err, &local, &ps);
-    if (st)
-        return st;
-    return parse(&ps, out, 1);
+    return st ? st : parse(&ps, out, full);
+}
+
+mr_status mr_bvh_parse(const char *text, size_t len, mr_bvh *out, mr_bvh_error *err)
+{
+    return parse_entry(text, len, out, err, 1);
 }
 
 mr_status mr_bvh_parse_header(const char *text, size_t len, mr_bvh *out, mr_bvh_error *err)
 {
-    mr_bvh_error local;
-    parser ps;
-    mr_status st = begin(text, len, out, &err, &local, &ps);
-    if (st)
-        return st;
-    return parse(&ps, out, 0);
+    return parse_entry(text, len, out, err, 0);
 }
 
 mr_status mr_bvh_parse_motion(const char *text, size_t len, const mr_bvh *bvh, double *motion,

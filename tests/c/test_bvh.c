@@ -334,96 +334,95 @@ static void test_frame_counts(void)
                 MR_ERR_PARSE, 9, "no joint has channels");
 }
 
-/* Numbers: the reader's value is strtod's (correctly rounded) for random decimal strings of
- * every shape: up to 25 digits, any point position, exponents near 0 and near the limits. */
-static void test_numbers_match_strtod(void)
+/* Numbers: the reader's value is strtod's (correctly rounded; an oracle not written here). */
+enum { NUM_FRAMES = 400, NUM_COLS = 6, NUM_LEN = 48 };
+
+/* Any shape: up to 25 digits, any point position, exponents near 0 and near the limits. */
+static void long_number(char *s)
 {
-    enum { FRAMES = 400, COLS = 6 };
-    static char text[FRAMES * COLS * 48 + 512];
-    static char nums[FRAMES * COLS][48];
+    size_t n = 0;
+    unsigned sign = rnd_below(3);
+    if (sign)
+        s[n++] = sign == 1 ? '-' : '+';
+    unsigned digits = 1 + rnd_below(25), point = rnd_below(digits + 2);
+    for (unsigned d = 0; d < digits; d++) {
+        if (d == point)
+            s[n++] = '.';
+        s[n++] = (char)('0' + rnd_below(10));
+    }
+    if (point == digits)
+        s[n++] = '.';
+    unsigned ek = rnd_below(4);
+    if (ek == 1)
+        n += (size_t)sprintf(s + n, "e%d", (int)rnd_below(61) - 30);
+    else if (ek == 2)
+        n += (size_t)sprintf(s + n, "E%+d", (int)rnd_below(40) + (rnd_below(2) ? 280 : -330));
+    s[n] = '\0';
+    if (!isfinite(strtod(s, NULL)))
+        strcpy(s, "1e308");
+}
+
+/* The shapes motion data is written in ("-161.6986", "0.0000", "5.", ".5", "+42"): the
+ * reader's fastest path. */
+static void short_number(char *s)
+{
+    size_t n = 0;
+    unsigned sign = rnd_below(4);
+    if (sign)
+        s[n++] = sign == 3 ? '+' : '-';
+    unsigned in = rnd_below(5), fr = rnd_below(9), point = rnd_below(8) > 0;
+    if (in + fr == 0)
+        in = 1;
+    for (unsigned d = 0; d < in; d++)
+        s[n++] = (char)('0' + rnd_below(10));
+    if (point || fr) {
+        s[n++] = '.';
+        for (unsigned d = 0; d < fr; d++)
+            s[n++] = (char)('0' + rnd_below(10));
+    }
+    s[n] = '\0';
+}
+
+/* A file of NUM_FRAMES lines of NUM_COLS numbers made by `make` (lines ended by eol: LF takes the
+ * fast frame lines, CR LF the general path), parsed and compared with strtod value by value. */
+static void check_numbers(void (*make)(char *), const char *eol, const char *what)
+{
+    static char text[NUM_FRAMES * NUM_COLS * (NUM_LEN + 2) + 512];
+    static char nums[NUM_FRAMES * NUM_COLS][NUM_LEN];
     size_t k = (size_t)snprintf(text, sizeof text,
                                 "HIERARCHY\nROOT r\n{\nOFFSET 0 0 0\nCHANNELS 6 Xposition "
                                 "Yposition Zposition Xrotation Yrotation Zrotation\n}\n"
-                                "MOTION\nFrames: %d\nFrame Time: 1\n", FRAMES);
-    for (int i = 0; i < FRAMES * COLS; i++) {
-        char *s = nums[i];
-        size_t n = 0;
-        unsigned sign = rnd_below(3);
-        if (sign)
-            s[n++] = sign == 1 ? '-' : '+';
-        unsigned digits = 1 + rnd_below(25), point = rnd_below(digits + 2);
-        for (unsigned d = 0; d < digits; d++) {
-            if (d == point)
-                s[n++] = '.';
-            s[n++] = (char)('0' + rnd_below(10));
-        }
-        if (point == digits)
-            s[n++] = '.';
-        unsigned ek = rnd_below(4);
-        if (ek == 1)
-            n += (size_t)sprintf(s + n, "e%d", (int)rnd_below(61) - 30);
-        else if (ek == 2)
-            n += (size_t)sprintf(s + n, "E%+d", (int)rnd_below(40) + (rnd_below(2) ? 280 : -330));
-        s[n] = '\0';
-        if (!isfinite(strtod(s, NULL)))
-            strcpy(s, "1e308");
-        k += (size_t)sprintf(text + k, "%s%c", s, (i % COLS == COLS - 1) ? '\n' : ' ');
+                                "MOTION\nFrames: %d\nFrame Time: 1\n", NUM_FRAMES);
+    for (int i = 0; i < NUM_FRAMES * NUM_COLS; i++) {
+        make(nums[i]);
+        const char *sep = (i % NUM_COLS == NUM_COLS - 1) ? eol : (i % 3 ? " " : "\t ");
+        k += (size_t)sprintf(text + k, "%s%s", nums[i], sep);
     }
     mr_bvh b;
     mr_bvh_error e;
     mr_status st = mr_bvh_parse(text, k, &b, &e);
-    CHECK_MSG(st == MR_OK, "%s (line %ld)", e.message, e.line);
+    CHECK_MSG(st == MR_OK, "%s: %s (line %ld)", what, e.message, e.line);
     if (st)
         return;
     long bad = 0;
-    for (int i = 0; i < FRAMES * COLS; i++) {
+    for (int i = 0; i < NUM_FRAMES * NUM_COLS; i++) {
         double want = strtod(nums[i], NULL);
         if (memcmp(&want, &b.motion[i], sizeof want) != 0 && bad++ < 5)
             fprintf(stderr, "number '%s': got %.17g, strtod %.17g\n", nums[i], b.motion[i], want);
     }
-    CHECK_MSG(bad == 0, "%ld of %d numbers differ from strtod", bad, FRAMES * COLS);
+    CHECK_MSG(bad == 0, "%s: %ld of %d numbers differ from strtod", what, bad,
+              NUM_FRAMES * NUM_COLS);
     mr_bvh_free(&b);
-    /* the shapes motion data is written in ("-161.6986", "0.0000", "5.", ".5", "+42"), which
-     * the reader converts on its fastest path: same value as strtod, CR LF (the general path)
-     * or LF */
-    for (int crlf = 0; crlf < 2; crlf++) {
-        k = (size_t)snprintf(text, sizeof text, "HIERARCHY\nROOT r\n{\nOFFSET 0 0 0\nCHANNELS 6 "
-                             "Xposition Yposition Zposition Xrotation Yrotation Zrotation\n}\n"
-                             "MOTION\nFrames: %d\nFrame Time: 1\n", FRAMES);
-        for (int i = 0; i < FRAMES * COLS; i++) {
-            char *s = nums[i];
-            size_t n = 0;
-            unsigned sign = rnd_below(4);
-            if (sign)
-                s[n++] = sign == 3 ? '+' : '-';
-            unsigned in = rnd_below(5), fr = rnd_below(9), point = rnd_below(8) > 0;
-            if (in + fr == 0)
-                in = 1;
-            for (unsigned d = 0; d < in; d++)
-                s[n++] = (char)('0' + rnd_below(10));
-            if (point || fr) {
-                s[n++] = '.';
-                for (unsigned d = 0; d < fr; d++)
-                    s[n++] = (char)('0' + rnd_below(10));
-            }
-            s[n] = '\0';
-            const char *sep = (i % COLS == COLS - 1) ? (crlf ? "\r\n" : "\n") : (i % 3 ? " " : "\t ");
-            k += (size_t)sprintf(text + k, "%s%s", s, sep);
-        }
-        st = mr_bvh_parse(text, k, &b, &e);
-        CHECK_MSG(st == MR_OK, "%s (line %ld)", e.message, e.line);
-        if (st)
-            return;
-        bad = 0;
-        for (int i = 0; i < FRAMES * COLS; i++) {
-            double want = strtod(nums[i], NULL);
-            if (memcmp(&want, &b.motion[i], sizeof want) != 0 && bad++ < 5)
-                fprintf(stderr, "number '%s': got %.17g, strtod %.17g\n", nums[i], b.motion[i], want);
-        }
-        CHECK_MSG(bad == 0, "%ld of %d short numbers differ from strtod (crlf %d)", bad,
-                  FRAMES * COLS, crlf);
-        mr_bvh_free(&b);
-    }
+}
+
+static void test_numbers_match_strtod(void)
+{
+    check_numbers(long_number, "\n", "long numbers, LF");
+    check_numbers(short_number, "\n", "short numbers, LF");
+    check_numbers(short_number, "\r\n", "short numbers, CR LF");
+    mr_bvh b;
+    mr_bvh_error e;
+    mr_status st;
     /* the edges of the fast path, and beyond */
     const char *const edge[] = {"9007199254740993", "9007199254740992e-22", "1e22", "1e23",
                                 "123456789012345678901234567890", "0.1000000000000000055511151231257827",
