@@ -317,8 +317,8 @@ static inline int scan_number(const unsigned char **pp, const unsigned char *end
 
 /* One number of a frame line whose bounds are known, [t, t + len), at least 9 readable bytes at
  * t: "[+-]" then at most 8 bytes of digits and at most one point ("-161.6986", "0.0000", "5.",
- * ".5", "42"). Returns 0 and *out, or -1 for anything else (the caller then reparses the line
- * with the general path). One 64-bit word holds the number: the point is found and squeezed out
+ * ".5", "42"). Returns 0 and *out, or -1 for anything else (the caller then tries the digit
+ * loop on it, then the general path on the whole line). One 64-bit word holds the number: the point is found and squeezed out
  * by masks, the digits are checked and converted at once; nothing depends on the previous
  * number, so the processor overlaps consecutive ones. */
 static inline int token_number(const unsigned char *t, size_t len, double *out)
@@ -399,10 +399,17 @@ static int frame_line_fast(const unsigned char *s, const unsigned char *e, size_
     }
     if (ns != nc || ne != nc)
         return -1;
-    int bad = 0;
-    for (size_t c = 0; c < nc; c++)
-        bad |= token_number(starts_at[c], (size_t)(ends_at[c] - starts_at[c]), &out[c]);
-    return bad ? -1 : 0;
+    for (size_t c = 0; c < nc; c++) {
+        const unsigned char *t = starts_at[c], *q = t;
+        size_t len = (size_t)(ends_at[c] - t);
+        if (token_number(t, len, &out[c]) == 0)
+            continue;
+        /* exponents, long fractions ("-9.23872e-007", "0.000186352"): the digit loop, which
+         * must stop exactly at the token's end */
+        if (scan_number_scalar(&q, e, &out[c]) != NUM_OK || q != t + len)
+            return -1;
+    }
+    return 0;
 }
 #endif
 

@@ -19,9 +19,13 @@
 
 #define FUNC "read_bvh"
 
-/* The whole file at a path (str or os.PathLike): a read-only mmap of it (no copy: the page cache
- * is parsed in place, which saves a fresh buffer's page faults, a third of the time of a large
- * file), or its bytes where it cannot be mapped (an empty file, a pipe). NULL on error. */
+/* Files from this size on are mapped instead of read (measured on the shared files: mapping a
+ * 57 kB file costs more than reading it, mapping a 1.4 MB one saves a third of the call). */
+#define MMAP_MIN_BYTES (256 * 1024)
+
+/* The whole file at a path (str or os.PathLike): a read-only mmap of it when it is large (no
+ * copy: the page cache is parsed in place, which saves a fresh buffer's page faults), else, or
+ * where it cannot be mapped (a pipe), its bytes. NULL on error. */
 static PyObject *read_path(PyObject *path)
 {
     PyObject *io = PyImport_ImportModule("io");
@@ -31,7 +35,14 @@ static PyObject *read_path(PyObject *path)
     Py_DECREF(io);
     if (f == NULL)
         return NULL;
-    PyObject *data = NULL, *mmap = PyImport_ImportModule("mmap");
+    /* the size: mapping pays only for large files (a small one is read faster than mapped) */
+    PyObject *size = PyObject_CallMethod(f, "seek", "ii", 0, 2);
+    long long bytes = size ? PyLong_AsLongLong(size) : -1;
+    Py_XDECREF(size);
+    PyObject *back = PyObject_CallMethod(f, "seek", "i", 0);
+    Py_XDECREF(back);
+    PyErr_Clear(); /* an unseekable file is read below */
+    PyObject *data = NULL, *mmap = bytes >= MMAP_MIN_BYTES ? PyImport_ImportModule("mmap") : NULL;
     PyObject *fd = mmap ? PyObject_CallMethod(f, "fileno", NULL) : NULL;
     PyObject *access = mmap ? PyObject_GetAttrString(mmap, "ACCESS_READ") : NULL;
     if (fd && access) {
