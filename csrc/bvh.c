@@ -718,13 +718,12 @@ static size_t motion_bound(const parser *ps)
 static mr_status motion_values(parser *ps, const mr_bvh *b, double *out, size_t cap)
 {
     size_t nc = (size_t)b->channel_count, frames = b->frame_count;
-    size_t left = (size_t)(ps->end - ps->p);
     size_t stored = 0;
 #ifdef FAST_LINES
     /* Lines of nc plain numbers go through frame_line_fast (LF-only files: a line is found with
      * memchr); any other line, or any line it does not accept, through the general loop below,
      * which gives the same values and every error message. */
-    int fast = nc && frames && memchr(ps->p, '\r', left) == NULL;
+    int fast = nc && frames && memchr(ps->p, '\r', (size_t)(ps->end - ps->p)) == NULL;
     size_t fast_misses = 0;
     if (fast) {
         ps->tok = malloc((2 * nc + 2) * sizeof *ps->tok);

@@ -227,8 +227,11 @@ static inline int scan_number_scalar(const unsigned char **pp, const unsigned ch
     return NUM_OK;
 }
 
+/* MAREY_BVH_PORTABLE (a test build) keeps only the portable paths, as on a big-endian machine or
+ * with a compiler other than GCC/clang, so that they are tested too. */
 #if defined(__BYTE_ORDER__) && defined(__ORDER_LITTLE_ENDIAN__) && \
-    __BYTE_ORDER__ == __ORDER_LITTLE_ENDIAN__ && (defined(__GNUC__) || defined(__clang__))
+    __BYTE_ORDER__ == __ORDER_LITTLE_ENDIAN__ && (defined(__GNUC__) || defined(__clang__)) && \
+    !defined(MAREY_BVH_PORTABLE)
 /* Eight digits at a time (SWAR: one 64-bit word; little-endian, so the first byte is the lowest).
  * A number's digits otherwise cost a loop whose exit, at a length that varies from number to
  * number, the processor mispredicts. */
