@@ -65,7 +65,6 @@ typedef struct parser {
     size_t pool_len, pool_cap;
     int *stack;                /* indices of the open joints, innermost last */
     size_t depth, stack_cap;
-    const unsigned char **tok; /* token bounds of one frame line (the fast path) */
 } parser;
 
 static void parser_free(parser *ps)
@@ -75,7 +74,6 @@ static void parser_free(parser *ps)
     free(ps->kinds);
     free(ps->pool);
     free(ps->stack);
-    free((void *)ps->tok);
 }
 
 /* Room for `need` elements of `size` bytes at *data (capacity *cap): doubles the capacity, checks
@@ -725,10 +723,6 @@ static mr_status motion_values(parser *ps, const mr_bvh *b, double *out, size_t 
      * which gives the same values and every error message. */
     int fast = nc && frames && memchr(ps->p, '\r', (size_t)(ps->end - ps->p)) == NULL;
     size_t fast_misses = 0;
-    if (fast) {
-        ps->tok = malloc((2 * nc + 2) * sizeof *ps->tok);
-        fast = ps->tok != NULL;
-    }
 #endif
     for (size_t f = 0; nc && f < frames; f++) {
         skip_space(ps); /* blank lines between frames are fine */
@@ -742,7 +736,7 @@ static mr_status motion_values(parser *ps, const mr_bvh *b, double *out, size_t 
             const unsigned char *e = memchr(ps->p, '\n', (size_t)(ps->end - ps->p));
             if (e == NULL)
                 e = ps->end;
-            if (ps->end - e >= 16 && frame_line_fast(ps->p, e, nc, out + stored, ps->tok) == 0) {
+            if (ps->end - e >= 32 && frame_line_fast(ps->p, e, nc, out + stored) == 0) {
                 stored += nc;
                 ps->p = e;
                 continue;

@@ -362,57 +362,55 @@ static inline int token_number(const unsigned char *t, size_t len, double *out)
     return 0;
 }
 
-/* The frame line [s, e) (s at its first number, e at its LF; the file has no CR; 16 bytes
- * readable past e) holding exactly nc numbers of token_number's form into out[0..nc): 0, or -1
- * for anything else (then the general path reparses the line and reports exactly what is
- * wrong). Whitespace is found 16 bytes at a time (SSE2), a bit per byte; token starts and ends
- * come from shifts of that mask, so no branch depends on where a number ends. tok holds nc
- * starts then nc ends. */
-static int frame_line_fast(const unsigned char *s, const unsigned char *e, size_t nc,
-                           double *out, const unsigned char **tok)
+/* Bit i set where byte blk[i] is whitespace, or lies at or past the line's end e: ' ', or 9..13
+ * (tab, VT, FF; no LF or CR inside a line): b + 0x77 maps 9..13 to -128..-124 as signed bytes,
+ * and nothing else below -123. Reads blk[0..16). */
+static inline unsigned ws_mask(const unsigned char *blk, const unsigned char *e)
 {
-    const __m128i space = _mm_set1_epi8(' '), bias = _mm_set1_epi8(0x77),
-                  limit = _mm_set1_epi8(-123);
-    const unsigned char **starts_at = tok, **ends_at = tok + nc;
-    size_t ns = 0, ne = 0;
+    if (blk >= e)
+        return 0xFFFFu;
+    __m128i v = _mm_loadu_si128((const __m128i *)(const void *)blk);
+    __m128i ws = _mm_or_si128(_mm_cmpeq_epi8(v, _mm_set1_epi8(' ')),
+                              _mm_cmplt_epi8(_mm_add_epi8(v, _mm_set1_epi8(0x77)),
+                                             _mm_set1_epi8(-123)));
+    unsigned m = (unsigned)_mm_movemask_epi8(ws);
+    if (e - blk < 16)
+        m |= 0xFFFFu << (e - blk);
+    return m;
+}
+
+/* The frame line [s, e) (s at its first number, e at its LF; the file has no CR; 32 bytes
+ * readable past e) holding exactly nc numbers into out[0..nc): 0, or -1 for anything else (then
+ * the general path reparses the line and reports exactly what is wrong). Whitespace is found 16
+ * bytes at a time (SSE2), a bit per byte: a number starts at a non-space after a space, and ends
+ * at the next space bit of this block and the next, so no branch depends on where a number ends
+ * and no number waits for the one before it. */
+static int frame_line_fast(const unsigned char *s, const unsigned char *e, size_t nc,
+                           double *out)
+{
+    size_t c = 0;
     unsigned prev_ws = 1; /* s follows whitespace */
+    unsigned cur = ws_mask(s, e);
     for (const unsigned char *blk = s; blk < e; blk += 16) {
-        __m128i v = _mm_loadu_si128((const __m128i *)(const void *)blk);
-        /* whitespace: ' ', or 9..13 (tab, VT, FF; no LF or CR inside [s, e)): b + 0x77 maps
-         * 9..13 to -128..-124 as signed bytes, and nothing else below -123 */
-        __m128i ws = _mm_or_si128(_mm_cmpeq_epi8(v, space),
-                                  _mm_cmplt_epi8(_mm_add_epi8(v, bias), limit));
-        unsigned wsm = (unsigned)_mm_movemask_epi8(ws);
-        if (e - blk < 16)
-            wsm |= 0xFFFFu << (e - blk); /* past the line: whitespace */
-        unsigned before = (wsm << 1 | prev_ws) & 0xFFFFu; /* bit i: byte i-1 is whitespace */
-        unsigned starts = ~wsm & before & 0xFFFFu, ends = wsm & ~before & 0xFFFFu;
-        prev_ws = (wsm >> 15) & 1u;
-        for (; starts; starts &= starts - 1, ns++)
-            if (ns < nc)
-                starts_at[ns] = blk + __builtin_ctz(starts);
-        for (; ends; ends &= ends - 1, ne++)
-            if (ne < nc)
-                ends_at[ne] = blk + __builtin_ctz(ends);
+        unsigned next = ws_mask(blk + 16, e);
+        uint32_t both = cur | ((uint32_t)next << 16);
+        unsigned starts = ~cur & (cur << 1 | prev_ws) & 0xFFFFu;
+        for (; starts; starts &= starts - 1) {
+            int i = __builtin_ctz(starts);
+            uint32_t after = both >> i;       /* bit 0: the number's first byte (not space) */
+            if (after == 0 || c >= nc)
+                return -1;                    /* longer than 16 + bytes, or too many numbers */
+            const unsigned char *t = blk + i, *q = t;
+            size_t len = (size_t)__builtin_ctz(after);
+            if (token_number(t, len, &out[c]) != 0 &&
+                (scan_number_scalar(&q, e, &out[c]) != NUM_OK || q != t + len))
+                return -1; /* exponents, long fractions: the digit loop, to the number's end */
+            c++;
+        }
+        prev_ws = (cur >> 15) & 1u;
+        cur = next;
     }
-    if (!prev_ws) { /* the last number runs to e (exactly at a block's end) */
-        if (ne < nc)
-            ends_at[ne] = e;
-        ne++;
-    }
-    if (ns != nc || ne != nc)
-        return -1;
-    for (size_t c = 0; c < nc; c++) {
-        const unsigned char *t = starts_at[c], *q = t;
-        size_t len = (size_t)(ends_at[c] - t);
-        if (token_number(t, len, &out[c]) == 0)
-            continue;
-        /* exponents, long fractions ("-9.23872e-007", "0.000186352"): the digit loop, which
-         * must stop exactly at the token's end */
-        if (scan_number_scalar(&q, e, &out[c]) != NUM_OK || q != t + len)
-            return -1;
-    }
-    return 0;
+    return c == nc ? 0 : -1;
 }
 #endif
 
