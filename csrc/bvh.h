@@ -45,10 +45,16 @@
  *     exponent that overflows), in offsets, the frame time and the motion.
  *
  * Sizes: at most MR_BVH_MAX_JOINTS joints (so every int count and product below is far from
- * INT_MAX); the motion buffer is allocated only after checking that frames x channels neither
- * overflows size_t nor exceeds what the rest of the file can possibly hold (every value takes at
- * least 2 bytes: a digit and a separator), so a lying "Frames:" line cannot make the reader
- * allocate more than 4 bytes per byte of input.
+ * INT_MAX); frames x channels x 8 must fit size_t (else MR_ERR_RANGE), and the motion buffer
+ * never holds more values than the rest of the file can (k values take at least 2k - 1 bytes:
+ * a digit each, a separator between), so a lying "Frames:" line cannot make the reader allocate
+ * more than about 4 bytes per byte of input: such a file fails as truncated motion, on its last
+ * line.
+ *
+ * Speed: one pass; frame lines of plain numbers ("-161.6986") go through SWAR/SSE2 fast paths
+ * (bvh_scan_internal.h) that give the same values and defer every error to the general path;
+ * on the shared 2-core machine this was written on, about 17 ns per value (the 1.4 MB shared
+ * file in 3 ms), 16 to 21 times Blender's own io_anim_bvh parser (tests/bench/bench_bvh.py).
  *
  * Errors: the status (MR_ERR_PARSE for anything malformed: a keyword, brace, name, channel or
  * number that is not what the format expects there, truncated motion, a channel count mismatch on
