@@ -20,7 +20,7 @@
  *   mr_ik_goal_default, mr_ik_opts_default        parameter bundles with sane defaults
  *   mr_ik_create, mr_ik_destroy                   the workspace
  *   mr_ik_goal_count, mr_ik_active_dof_count, mr_ik_active_dofs, mr_ik_chain_root
- *   mr_ik_check_targets                           validation of one frame of targets
+ *   mr_ik_check_opts, mr_ik_check_targets         validation of options, of one frame of targets
  *   mr_ik_solve                                   one frame, pose in/out
  *   mr_ik_solve_frames                            N frames, warm-started, sign-continuous output
  *   mr_ik_null_space_term                         test hook: the secondary-task term alone
@@ -40,7 +40,8 @@ extern "C" {
 #endif
 
 #define MR_IK_TARGET_STRIDE 10 /* position 3, orientation quaternion 4, pole position 3 */
-#define MR_IK_STATS_STRIDE 4   /* converged (0/1), iterations, position error, orientation error */
+#define MR_IK_STATS_STRIDE 5   /* converged (0/1), iterations, position error, orientation error,
+                                  seconds (see mr_ik_solve_frames) */
 
 enum mr_ik_method { MR_IK_PINV, MR_IK_DLS, MR_IK_SDLS, MR_IK_TRANSPOSE, MR_IK_CCD, MR_IK_METHOD_COUNT };
 
@@ -142,6 +143,11 @@ const size_t *mr_ik_active_dofs(const mr_ik *ik);   /* skeleton DOF indices, asc
 /* The topmost bone of goal g's chain (Blender's chain root: the bone the pole turns). */
 int mr_ik_chain_root(const mr_ik *ik, size_t g);
 
+/* Options as mr_ik_solve and mr_ik_solve_frames check them (MR_ERR_ARG for a value out of its
+ * range, or the status of a bad opts->prefer_pose), so a caller can validate once, or find which
+ * option is at fault by checking them one at a time. */
+mr_status mr_ik_check_opts(const mr_ik *ik, const mr_ik_opts *opts);
+
 /* One frame of targets (G x 10): finite (MR_ERR_NONFINITE), orientation quaternions of goals with
  * use_rotation unit within MR_UNIT_EPS (MR_ERR_NOT_UNIT). bad_goal (may be NULL) names the goal. */
 mr_status mr_ik_check_targets(const mr_ik *ik, const double *targets, size_t *bad_goal);
@@ -162,7 +168,10 @@ mr_status mr_ik_solve(mr_ik *ik, const double *targets, double *pose, const mr_i
  * keep it; the chains start from it at frame 0 and from the previous frame's solution after).
  * out_quats (n_frames x n_bones x 4): every bone's basis quaternion, sign-continuous in time per
  * bone (q_k . q_{k-1} >= 0). out_pose (optional, n_frames x n_bones x 10), stats (optional,
- * n_frames x 4: converged, iterations, position error, orientation error), summary (optional).
+ * n_frames x MR_IK_STATS_STRIDE (5): converged, iterations, position error, orientation error,
+ * and the frame's time in seconds on a monotonic clock: everything done for that frame (warm
+ * start, poles, restarts, iterations, its outputs), the up-front validation of all frames not
+ * included, so the column sums to a little less than the call), summary (optional).
  * With opts->prefer == MR_IK_PREFER_PREVIOUS the secondary task pulls to the previous frame's
  * solution. Pure C, no allocation; all targets and bases are validated before any frame is solved
  * (bad_frame, may be NULL, names the first bad frame). */

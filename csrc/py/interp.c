@@ -12,42 +12,6 @@
 #include "interp.h"
 #include "rotation.h"
 
-/* A PyMem buffer of n doubles (the caller frees it with PyMem_Free), or NULL with MemoryError. */
-static double *alloc_doubles(size_t n)
-{
-    double *buf = PyMem_Malloc(n * sizeof(double));
-    if (buf == NULL)
-        PyErr_NoMemory();
-    return buf;
-}
-
-/* A sequence of any length n >= 1 of finite numbers into a PyMem buffer (*out, freed by the
- * caller with PyMem_Free; NULL on failure). Used where the length is the caller's choice. */
-static int parse_vec_alloc(const char *func, const char *name, PyObject *obj, double **out,
-                           Py_ssize_t *n)
-{
-    *out = NULL;
-    if (!PySequence_Check(obj) || PyUnicode_Check(obj) || PyBytes_Check(obj))
-        return mrpy_type_error(func, obj, "%s must be a sequence of numbers", name);
-    Py_ssize_t len = PySequence_Size(obj);
-    if (len < 0)
-        return -1;
-    if (len == 0) {
-        PyErr_Format(PyExc_ValueError, "%s(): %s must not be empty", func, name);
-        return -1;
-    }
-    double *buf = alloc_doubles((size_t)len);
-    if (buf == NULL)
-        return -1;
-    if (mrpy_parse_vec(func, name, obj, buf, len) < 0) {
-        PyMem_Free(buf);
-        return -1;
-    }
-    *out = buf;
-    *n = len;
-    return 0;
-}
-
 static PyObject *py_lerp(PyObject *self, PyObject *args, PyObject *kwargs)
 {
     (void)self;
@@ -58,8 +22,8 @@ static PyObject *py_lerp(PyObject *self, PyObject *args, PyObject *kwargs)
     Py_ssize_t na, nb;
     if (!mrpy_parse_args(func, args, kwargs, "OOO", kwlist, &oa, &ob, &ot))
         return NULL;
-    if (parse_vec_alloc(func, "a", oa, &a, &na) < 0 ||
-        parse_vec_alloc(func, "b", ob, &b, &nb) < 0 ||
+    if (mrpy_parse_vec_alloc(func, "a", oa, &a, &na) < 0 ||
+        mrpy_parse_vec_alloc(func, "b", ob, &b, &nb) < 0 ||
         mrpy_parse_double(func, "t", ot, &t) < 0)
         goto error;
     if (na != nb) {
@@ -67,7 +31,7 @@ static PyObject *py_lerp(PyObject *self, PyObject *args, PyObject *kwargs)
                      func, na, nb);
         goto error;
     }
-    out = alloc_doubles((size_t)na);
+    out = mrpy_alloc_doubles(func, "the result", (size_t)na);
     if (out == NULL)
         goto error;
     mr_status st = mr_lerp(a, b, (size_t)na, t, out);
@@ -213,7 +177,9 @@ static PyObject *py_hermite_to_bezier(PyObject *self, PyObject *args, PyObject *
         PyErr_Format(PyExc_ValueError, "%s(): t1 must be greater than t0", func);
         return NULL;
     }
-    mr_hermite_to_bezier(x[0], x[1], x[2], x[3], x[4], x[5], b);
+    mr_status st = mr_hermite_to_bezier(x[0], x[1], x[2], x[3], x[4], x[5], b);
+    if (st != MR_OK)
+        return mrpy_raise_status(func, st, NULL);
     return Py_BuildValue("((dd)(dd)(dd)(dd))", b[0], b[1], b[2], b[3], b[4], b[5], b[6], b[7]);
 }
 
@@ -225,39 +191,31 @@ static PyObject *py_cubic_from_constraints(PyObject *self, PyObject *args, PyObj
     PyObject *oc;
     if (!mrpy_parse_args(func, args, kwargs, "O", kwlist, &oc))
         return NULL;
-    if (!PySequence_Check(oc) || PyUnicode_Check(oc)) {
-        mrpy_type_error(func, oc, "constraints must be a sequence of 4 (u, derivative, value)");
+    /* Four (u, derivative order, value) triples: a 4 x 3 "matrix" of numbers. */
+    PyObject *items = mrpy_get_seq(func, "constraints", oc, 4, NULL);
+    if (items == NULL)
         return NULL;
-    }
-    Py_ssize_t n = PySequence_Size(oc);
-    if (n < 0)
-        return NULL;
-    if (n != 4) {
-        PyErr_Format(PyExc_ValueError, "%s(): constraints must have 4 items, not %zd", func, n);
-        return NULL;
-    }
     mr_cubic_constraint c[4];
     for (Py_ssize_t i = 0; i < 4; i++) {
-        PyObject *item = PySequence_GetItem(oc, i);
-        if (item == NULL)
-            return NULL;
         char name[48];
         snprintf(name, sizeof name, "constraints[%zd]", i);
         double v[3];
-        int rc = mrpy_parse_vec(func, name, item, v, 3);
-        Py_DECREF(item);
-        if (rc < 0)
+        if (mrpy_parse_vec(func, name, PyTuple_GetItem(items, i), v, 3) < 0) {
+            Py_DECREF(items);
             return NULL;
+        }
         /* The derivative order must be an integer 0..3 (given as an int or an integral float). */
         if (v[1] != floor(v[1]) || v[1] < 0 || v[1] > 3) {
             PyErr_Format(PyExc_ValueError,
                          "%s(): %s: the derivative order must be 0, 1, 2 or 3", func, name);
+            Py_DECREF(items);
             return NULL;
         }
         c[i].u = v[0];
         c[i].deriv = (int)v[1];
         c[i].value = v[2];
     }
+    Py_DECREF(items);
     double a[4];
     mr_status st = mr_cubic_from_constraints(c, a);
     if (st != MR_OK)
@@ -305,8 +263,8 @@ static PyObject *py_tangents(PyObject *self, PyObject *args, PyObject *kwargs)
     mr_tangent_kind kind;
     if (!mrpy_parse_args(func, args, kwargs, "OO|OO", kwlist, &ot, &ov, &ok, &oten))
         return NULL;
-    if (parse_vec_alloc(func, "times", ot, &times, &nt) < 0 ||
-        parse_vec_alloc(func, "values", ov, &values, &nv) < 0 ||
+    if (mrpy_parse_vec_alloc(func, "times", ot, &times, &nt) < 0 ||
+        mrpy_parse_vec_alloc(func, "values", ov, &values, &nv) < 0 ||
         parse_tangent_kind(func, ok, &kind) < 0 ||
         (oten != NULL && mrpy_parse_double(func, "tension", oten, &tension) < 0))
         goto error;
@@ -316,7 +274,7 @@ static PyObject *py_tangents(PyObject *self, PyObject *args, PyObject *kwargs)
                      nv);
         goto error;
     }
-    m = alloc_doubles((size_t)nt);
+    m = mrpy_alloc_doubles(func, "the result", (size_t)nt);
     if (m == NULL)
         goto error;
     mr_status st = mr_tangents(times, values, (size_t)nt, kind, tension, m);
