@@ -333,7 +333,7 @@ static inline int token_number(const unsigned char *t, size_t len, double *out)
         return -1;
     uint64_t w;
     memcpy(&w, t + sign, 8);
-    uint64_t keep = (n == 8) ? ~UINT64_C(0) : (UINT64_C(1) << (8 * n)) - 1; /* the token's bytes */
+    uint64_t keep = ~UINT64_C(0) >> (8 * (8 - n)); /* the token's bytes (n >= 1: shift <= 56) */
     /* the first '.': the lowest zero byte of w ^ '.'s (the classic test's false positives lie
      * only above a true zero byte) */
     uint64_t x = w ^ 0x2E2E2E2E2E2E2E2Eu;
@@ -349,7 +349,7 @@ static inline int token_number(const unsigned char *t, size_t len, double *out)
     }
     if (nd == 0)
         return -1;
-    uint64_t dkeep = (nd == 8) ? ~UINT64_C(0) : (UINT64_C(1) << (8 * nd)) - 1;
+    uint64_t dkeep = ~UINT64_C(0) >> (8 * (8 - nd)); /* nd >= 1 */
     /* every byte a digit: a second point, a letter, a sign all fail here */
     if (nondigit_bytes(digits) & dkeep)
         return -1;
