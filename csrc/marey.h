@@ -40,6 +40,7 @@
  *               (fk.c), Jacobians (jacobian.c)
  *   ik.h        solvers (ik.c: create, driver, solve, solve_frames; ik_step.c: pinv / dls / sdls /
  *               transpose; ik_limits.c; ik_pole.c; ik_ccd.c), several goals, batches of frames
+ *   bvh.h       BVH motion-capture files: skeleton and motion, validated (bvh.c)
  * Private: rotation_internal.h, skeleton_internal.h, ik_internal.h hold the structs, the functions
  * shared inside a part and the test hooks (mr_skel_jacobian_general, mr_ik_null_space_term); the C
  * tests see them through -I, nothing else includes them.
@@ -64,6 +65,7 @@ typedef enum mr_status {
     MR_ERR_RANGE,     /* a value outside its domain (min > max, t outside a track, ...) */
     MR_ERR_TOPOLOGY,  /* a bone tree whose parents do not come before their children */
     MR_ERR_NOMEM,     /* an allocation failed */
+    MR_ERR_PARSE,     /* malformed input text (a BVH file): see the parser's error report */
     MR_STATUS_COUNT
 } mr_status;
 

@@ -16,7 +16,8 @@
     X(skeleton)                                                                                \
     X(ik)                                                                                      \
     X(ik_result)                                                                               \
-    X(track)
+    X(track)                                                                                   \
+    X(bvh)
 
 MRPY_FAMILIES(MRPY_DECLARE_FAMILY)
 
