@@ -1,0 +1,458 @@
+# SPDX-License-Identifier: GPL-3.0-or-later
+"""Why marey's bakes miss on Rigify's limbs (issue #9 step 1): measured, cause by cause.
+
+    blender -b --factory-startup --python tests/tools/rigify_diagnose.py [-- --quick]
+
+Build the module first (``/usr/bin/python3 setup.py build_ext --inplace``). The script generates
+Rigify's human rig (tests/blender/rigify_rigs.py), keys the four limb IK controls (hand_ik.L/R,
+foot_ik.L/R) over 20 frames at seeded random offsets from rest (armature space: x, y in
+[-A, A], z in [-2A/3, A]; A = 0.12 as in the issue, and 0.03 where every target is in reach),
+runs ``marey.bake_ik`` with the rig's own IK constraints as goals, and measures Blender's
+evaluation of the baked curves with the IK muted (constraints and the drivers on their `mute`)
+against the targets and against Blender's own IK. Then each suspected cause is isolated by an
+experiment that fixes it by hand: the numbers before and after are printed as ``RESULT`` lines
+(the text in tests/tools/RIGIFY_NOTES.md quotes them).
+
+All lengths are fractions of the limb's chain length (sum of the two IK bones' rest lengths).
+"""
+import json
+import math
+import os
+import random
+import shutil
+import sys
+import tempfile
+import time
+
+import bpy
+import addon_utils
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+REPO = os.path.dirname(os.path.dirname(HERE))
+sys.path.insert(0, os.path.join(REPO, "tests", "blender"))
+import rigify_rigs  # noqa: E402
+
+SEED = 20261218
+FRAMES = list(range(1, 21))
+CONTROLS = ("hand_ik.L", "hand_ik.R", "foot_ik.L", "foot_ik.R")
+
+
+def result(key, value):
+    print("RESULT %-44s %s" % (key, value), flush=True)
+
+
+# --- the add-on, enabled as tests/blender/conftest.py does it ---------------------------------
+def enable_marey():
+    scripts = tempfile.mkdtemp(prefix="marey_diag_")
+    os.mkdir(os.path.join(scripts, "addons"))
+    link = os.path.join(scripts, "addons", "marey")
+    try:
+        os.symlink(os.path.join(REPO, "addon"), link, target_is_directory=True)
+    except OSError:
+        shutil.copytree(os.path.join(REPO, "addon"), link)
+    prefs = bpy.context.preferences
+    prefs.use_preferences_save = False
+    prefs.filepaths.script_directory = scripts
+    bpy.utils.refresh_script_paths()
+    if os.path.join(scripts, "addons") not in sys.path:
+        sys.path.insert(0, os.path.join(scripts, "addons"))
+    errors = []
+    mod = addon_utils.enable("marey", default_set=True, handle_error=errors.append)
+    if mod is None or errors:
+        raise SystemExit("rigify_diagnose: enabling marey failed: %r" % (errors,))
+    return sys.modules["marey"]
+
+
+# --- the limbs: IK constraints, chains, switches -----------------------------------------------
+class Limb:
+    def __init__(self, rig, ik_bone):
+        pb = rig.pose.bones[ik_bone]
+        self.ik_bone = ik_bone
+        self.cons = [c.name for c in pb.constraints if c.type == 'IK']
+        con = pb.constraints[self.cons[0]]
+        self.count = con.chain_count
+        chain, b = [], pb
+        while b is not None and len(chain) < self.count:
+            chain.append(b.name)
+            b = b.parent
+        self.chain = chain                 # tip first
+        self.root_parent = b.name if b is not None else None
+        self.target = con.subtarget
+        self.length = sum(rig.data.bones[n].length for n in chain)
+        self.settings = rigify_rigs.limb_settings_bone(rig, ik_bone).name
+        poles = [pb.constraints[c].pole_subtarget for c in self.cons if pb.constraints[c].pole_target]
+        self.pole = poles[0] if poles else None
+
+
+def limbs_of(rig):
+    return [Limb(rig, name) for name in sorted({pb.name for pb, _ in rigify_rigs.limb_ik_constraints(rig)})]
+
+
+def mute_drivers(rig, limbs, mute):
+    """Mute (or unmute) the drivers on the limbs' IK constraints' `mute` flags; returns their count."""
+    count = 0
+    for fc in rig.animation_data.drivers:
+        for lb in limbs:
+            if fc.data_path.startswith('pose.bones["%s"].constraints[' % lb.ik_bone) and fc.data_path.endswith(".mute"):
+                fc.mute = mute
+                count += 1
+    return count
+
+
+def set_ik_muted(rig, limbs, muted):
+    """muted True: every limb IK constraint and its mute driver off (the "IK muted" evaluation)."""
+    mute_drivers(rig, limbs, muted)
+    if muted:
+        for lb in limbs:
+            for c in lb.cons:
+                rig.pose.bones[lb.ik_bone].constraints[c].mute = True
+
+
+def set_switch(rig, limbs, prop, value):
+    for lb in limbs:
+        rig.pose.bones[lb.settings][prop] = value
+
+
+# --- animation --------------------------------------------------------------------------------
+def animate(rig, amplitude, seed=SEED):
+    """Key the four IK controls at seeded random armature-space offsets from rest."""
+    rng = random.Random(seed)
+    from mathutils import Vector
+    for name in CONTROLS:
+        pb = rig.pose.bones[name]
+        to_local = pb.bone.matrix_local.to_3x3().inverted()
+        for f in FRAMES:
+            off = Vector((rng.uniform(-amplitude, amplitude), rng.uniform(-amplitude, amplitude),
+                          rng.uniform(-2.0 * amplitude / 3.0, amplitude)))
+            pb.location = to_local @ off
+            pb.keyframe_insert("location", frame=f)
+
+
+# --- measuring Blender's evaluation ------------------------------------------------------------
+def evaluate(rig, limbs):
+    """Per frame and limb: (tip, target, elbow, root) in armature space, as Blender evaluates now."""
+    scene = bpy.context.scene
+    out = []
+    for f in FRAMES:
+        scene.frame_set(f)
+        row = []
+        for lb in limbs:
+            tip = rig.pose.bones[lb.chain[0]].tail.copy()
+            tgt = rig.pose.bones[lb.target].head.copy()
+            elbow = rig.pose.bones[lb.chain[0]].head.copy()
+            root = rig.pose.bones[lb.chain[-1]].head.copy()
+            pole = rig.pose.bones[lb.pole].head.copy() if lb.pole else None
+            row.append((tip, tgt, elbow, root, pole))
+        out.append(row)
+    return out
+
+
+def tip_errors(ev, limbs):
+    return [[(t - g).length / lb.length for (t, g, _, _, _), lb in zip(row, limbs)] for row in ev]
+
+
+def reach_flags(ev, limbs):
+    """Per frame and limb: whether the target is within the unstretched chain's reach."""
+    out = []
+    for row in ev:
+        out.append([(g - r).length <= lb.length for (_, g, _, r, _), lb in zip(row, limbs)])
+    return out
+
+
+def elbow_errors(ev, ref, limbs):
+    return [[(a[2] - b[2]).length / lb.length for a, b, lb in zip(r1, r2, limbs)] for r1, r2 in zip(ev, ref)]
+
+
+def pole_plane_angles(ev):
+    """Per frame and limb: degrees between the elbow and the pole, both seen along the root->tip
+    line (0: the elbow is in the plane of the chain's line and the pole, on the pole's side)."""
+    out = []
+    for row in ev:
+        r_out = []
+        for tip, _, elbow, root, pole in row:
+            if pole is None:
+                r_out.append(float("nan"))
+                continue
+            axis = (tip - root).normalized()
+            e = (elbow - root) - axis * (elbow - root).dot(axis)
+            p = (pole - root) - axis * (pole - root).dot(axis)
+            r_out.append(math.degrees(e.angle(p)) if e.length > 0 and p.length > 0 else float("nan"))
+        out.append(r_out)
+    return out
+
+
+def masked(rows, mask):
+    return [[v for v, m in zip(r, mr) if m] or [0.0] for r, mr in zip(rows, mask)]
+
+
+def worst(rows):
+    return max(max(r) for r in rows)
+
+
+def summary(rows):
+    flat = sorted(v for r in rows for v in r)
+    return "max %.3g median %.3g min %.3g" % (flat[-1], flat[len(flat) // 2], flat[0])
+
+
+# --- one experiment: fresh rig, animation, optional hand fixes, bake, measure ------------------
+def fresh_rig(amplitude, pole, ik_stretch=1.0, chain_stretch=None):
+    bpy.ops.wm.read_homefile(use_empty=True, use_factory_startup=True)
+    rig = rigify_rigs.generated_rig("human")
+    limbs = limbs_of(rig)
+    set_switch(rig, limbs, "pole_vector", bool(pole))
+    set_switch(rig, limbs, "IK_Stretch", float(ik_stretch))
+    if chain_stretch is not None:
+        for lb in limbs:
+            for n in lb.chain:
+                rig.pose.bones[n].ik_stretch = chain_stretch
+    animate(rig, amplitude)
+    bpy.context.scene.frame_start, bpy.context.scene.frame_end = FRAMES[0], FRAMES[-1]
+    bpy.context.scene.frame_set(FRAMES[0])
+    return rig, limbs
+
+
+def blender_reference(rig, limbs):
+    """Blender's own IK (drivers live): per-frame tips/elbows."""
+    return evaluate(rig, limbs)
+
+
+def visual_basis_patch(marey, which):
+    """Replace marey.goals.sample with one that, after sampling, overwrites the base pose of the
+    chains' ancestors with what Blender evaluated (pose-space matrix -> the LOCAL-space transform
+    that reproduces it through Blender's parenting: Object.convert_space). which='ancestors': every
+    non-chain bone the solve reads; 'swing': only each chain root's parent."""
+    G = marey.goals
+    original = G.sample
+
+    def sample(scene, rig, goals, frames, **kw):
+        targets, base = original(scene, rig, goals, frames, **kw)
+        chain = set(G.chain_bones(goals))
+        if which == "swing":
+            bones = sorted({rig.parents[g.bones[-1]] for g in goals} - {-1})
+        else:
+            bones = [i for i in G.pose_bones_needed(rig, goals) if i not in chain]
+        n = rig.n
+        obj = rig.obj
+        for k, f in enumerate(frames):
+            scene.frame_set(int(f))
+            for i in bones:
+                pb = obj.pose.bones[rig.names[i]]
+                m = obj.convert_space(pose_bone=pb, matrix=pb.matrix, from_space='POSE', to_space='LOCAL')
+                loc, q, s = m.decompose()
+                o = (k * n + i) * 10
+                base[o:o + 10] = type(base)('d', (loc[0], loc[1], loc[2], q[0], q[1], q[2], q[3], s[0], s[1], s[2]))
+        return targets, base
+
+    G.sample = sample
+    return lambda: setattr(G, "sample", original)
+
+
+def bake(rig, **kw):
+    bpy.context.view_layer.objects.active = rig
+    t0 = time.perf_counter()
+    r = bpy.ops.marey.bake_ik(frame_start=FRAMES[0], frame_end=FRAMES[-1], **kw)
+    dt = time.perf_counter() - t0
+    info = json.loads(bpy.context.scene.get("marey_bake_last", "{}"))
+    return r, info, dt
+
+
+def run(marey, label, amplitude=0.12, pole=False, patch=None, ik_stretch=1.0, chain_stretch=None,
+        drivers_live_after=False, **bake_kw):
+    rig, limbs = fresh_rig(amplitude, pole, ik_stretch, chain_stretch)
+    ref = blender_reference(rig, limbs)
+    undo = visual_basis_patch(marey, patch) if patch else None
+    try:
+        r, info, dt = bake(rig, **bake_kw)
+    finally:
+        if undo:
+            undo()
+    if not drivers_live_after:
+        set_ik_muted(rig, limbs, True)
+    ev = evaluate(rig, limbs)
+    errs = tip_errors(ev, limbs)
+    blender = tip_errors(ref, limbs)
+    good = [[b <= 1e-4 for b in row] for row in blender]
+    on_good = [max([e for e, ok in zip(er, gr) if ok] or [0.0]) for er, gr in zip(errs, good)]
+    res = {
+        "op": sorted(r), "converged": "%s/%s" % (info.get("converged_frames"), info.get("frames")),
+        "marey_max_err": info.get("max_position_error", float("nan")) / max(lb.length for lb in limbs),
+        "baked_tip": summary(errs), "blender_ik_tip": summary(blender),
+        "baked_tip_where_blender_reaches": max(on_good),
+        "blender_reaches": sum(map(sum, good)), "in_reach": sum(map(sum, reach_flags(ref, limbs))),
+        "elbow_vs_blender": summary(elbow_errors(ev, ref, limbs)),
+        "elbow_vs_blender_in_reach": summary(masked(elbow_errors(ev, ref, limbs), reach_flags(ref, limbs))),
+        "elbow_vs_blender_out_of_reach": summary(masked(elbow_errors(ev, ref, limbs),
+                                                        [[not x for x in r] for r in reach_flags(ref, limbs)])),
+        "sampling": info.get("sampling"), "bones": info.get("bones"), "seconds": round(dt, 3),
+    }
+    if pole:
+        res["pole_plane_deg_blender"] = summary(pole_plane_angles(ref))
+        res["pole_plane_deg_baked"] = summary(pole_plane_angles(ev))
+    for k, v in res.items():
+        result("%s: %s" % (label, k), v)
+    return rig, limbs, res
+
+
+# --- the experiments ---------------------------------------------------------------------------
+def experiment_sampling(marey):
+    """What sampling mutes, and whether the drivers switch it back on while it samples."""
+    rig, limbs = fresh_rig(0.12, False)
+    R, G = marey.rig, marey.goals
+    r = R.Rig(rig)
+    goals = G.constraint_goals(r)
+    cons, reason = G.sampling_plan(r, goals)
+    kinds = {}
+    for c in cons:
+        kinds[c.type] = kinds.get(c.type, 0) + 1
+    result("sampling_plan: goals", len(goals))
+    result("sampling_plan: muted constraints by type", kinds)
+    result("sampling_plan: reason", reason)
+    # the dependency the plan found: Armature-constraint parents (Rigify's parent switch) list
+    # bones the IK moves as zero-weight targets
+    moved = {r.names[i] for i in G.chain_bones(goals)}
+    for b in rig.data.bones:
+        if any(p.name in moved for p in b.parent_recursive):
+            moved.add(b.name)
+    for pb in rig.pose.bones:
+        for c in pb.constraints:
+            if c.type == 'ARMATURE':
+                hit = [(t.subtarget, round(t.weight, 3)) for t in c.targets if t.subtarget in moved]
+                if hit:
+                    result("sampling_plan: Armature %s on %s reads moved bones" % (c.name, pb.name), hit)
+            elif getattr(c, "subtarget", "") in moved and pb.name not in moved:
+                result("sampling_plan: %s on %s reads moved bone" % (c.type, pb.name),
+                       (c.subtarget, round(c.influence, 3)))
+    scene = bpy.context.scene
+    with G.muted(cons):
+        before = [rig.pose.bones[lb.ik_bone].constraints[lb.cons[0]].mute for lb in limbs]
+        scene.frame_set(3)
+        after = [rig.pose.bones[lb.ik_bone].constraints[lb.cons[0]].mute for lb in limbs]
+    result("sampling: IK.mute set by muted()", before)
+    result("sampling: IK.mute after one frame_set", after)
+    # the sampled numbers with the rig's IK live vs muted for good (drivers muted too)
+    t_live, b_live = G.sample(scene, r, goals, [float(f) for f in FRAMES], mute=False)
+    set_ik_muted(rig, limbs, True)
+    t_mute, b_mute = G.sample(scene, r, goals, [float(f) for f in FRAMES], mute=False)
+    result("sampling: max |targets(IK live) - targets(IK muted)|", max(abs(a - b) for a, b in zip(t_live, t_mute)))
+    result("sampling: max |base(IK live) - base(IK muted)|", max(abs(a - b) for a, b in zip(b_live, b_mute)))
+    # which constraints the solved chains' ancestors carry (the core's FK ignores all of them)
+    ancestors = set()
+    for g in goals:
+        for i in G.pose_bones_needed(r, [g]):
+            if i not in g.bones:
+                ancestors.add(r.names[i])
+    cons_on = {}
+    for name in sorted(ancestors):
+        for c in rig.pose.bones[name].constraints:
+            cons_on.setdefault(c.type, []).append(name)
+    result("ancestors of the chains", len(ancestors))
+    result("constraints on the ancestors", {k: len(v) for k, v in cons_on.items()})
+    result("damped-track ancestors", cons_on.get("DAMPED_TRACK"))
+    return rig, limbs, r, goals
+
+
+def experiment_fk_vs_blender(marey, rig, limbs, r, goals):
+    """The core's FK of each chain root's parent from the sampled basis vs Blender's evaluation."""
+    G = marey.goals
+    from array import array
+    scene = bpy.context.scene
+    set_ik_muted(rig, limbs, True)
+    targets, base = G.sample(scene, r, goals, [float(f) for f in FRAMES])
+    skel = r.skeleton()
+    n = r.n
+    worst_pos, worst_ang = 0.0, 0.0
+    per_bone = {}
+    for k, f in enumerate(FRAMES):
+        pose = base[k * n * 10:(k + 1) * n * 10]
+        mats = array('d', bytes(8 * 16 * n))
+        skel.fk(pose, mats)
+        scene.frame_set(f)
+        for g in goals:
+            i = r.parents[g.bones[-1]]
+            name = r.names[i]
+            m = [mats[16 * i + c] for c in range(16)]
+            pb = rig.pose.bones[name]
+            bm = pb.matrix
+            from mathutils import Matrix
+            mm = Matrix([m[0:4], m[4:8], m[8:12], m[12:16]])
+            ang = math.degrees(mm.to_quaternion().rotation_difference(bm.to_quaternion()).angle)
+            dp = (mm.to_translation() - bm.to_translation()).length
+            per_bone[name] = max(per_bone.get(name, 0.0), ang)
+            worst_ang, worst_pos = max(worst_ang, ang), max(worst_pos, dp)
+    result("core FK vs Blender, chain root parents: max angle deg", round(worst_ang, 3))
+    result("core FK vs Blender, chain root parents: max position", "%.3g" % worst_pos)
+    result("core FK vs Blender, per parent (deg)", {k: round(v, 2) for k, v in per_bone.items()})
+
+
+def experiment_baked_bones(rig, limbs):
+    """After a bake (IK muted), do the ORG/DEF bones follow the baked MCH chain exactly?"""
+    scene = bpy.context.scene
+    worst = 0.0
+    for f in FRAMES:
+        scene.frame_set(f)
+        for lb in limbs:
+            org = "ORG-" + lb.chain[0].replace("MCH-", "").replace("_ik", "")
+            if org not in rig.pose.bones:
+                continue
+            worst = max(worst, (rig.pose.bones[org].tail - rig.pose.bones[lb.chain[0]].tail).length / lb.length)
+    result("ORG tail vs baked MCH chain tail (max, of chain)", "%.3g" % worst)
+
+
+def experiment_drivers(marey):
+    """After a bake with mute_constraints: does the IK stay muted once Blender re-evaluates?"""
+    rig, limbs = fresh_rig(0.03, False)
+    bake(rig, mute_constraints=True)
+    names = [(lb.ik_bone, lb.cons[0]) for lb in limbs]
+    right_after = [rig.pose.bones[b].constraints[c].mute for b, c in names]
+    bpy.context.scene.frame_set(5)
+    after_eval = [rig.pose.bones[b].constraints[c].mute for b, c in names]
+    result("drivers: IK mute right after bake", right_after)
+    result("drivers: IK mute after frame_set", after_eval)
+    ev = evaluate(rig, limbs)
+    result("drivers: tip vs target with drivers live (Blender's IK shows)", summary(tip_errors(ev, limbs)))
+
+
+def main():
+    quick = "--quick" in sys.argv
+    marey = enable_marey()
+    result("blender", bpy.app.version_string)
+    t0 = time.perf_counter()
+    bpy.ops.wm.read_homefile(use_empty=True, use_factory_startup=True)
+    rigify_rigs.generated_rig("human")
+    result("rigify generation seconds", round(time.perf_counter() - t0, 2))
+
+    # 0. the issue's numbers
+    run(marey, "A=0.12 pole off")
+    run(marey, "A=0.12 pole on", pole=True)
+    rig, limbs, _ = run(marey, "A=0.03 pole on", amplitude=0.03, pole=True)
+    experiment_baked_bones(rig, limbs)
+    run(marey, "A=0.03 pole off", amplitude=0.03)
+
+    # 1. sampling: what is muted, is it re-enabled by drivers, does it change sampled numbers
+    rig, limbs, r, goals = experiment_sampling(marey)
+    # 2. ancestors evaluated by the core's FK vs by Blender (the damped-track swing bones)
+    experiment_fk_vs_blender(marey, rig, limbs, r, goals)
+    run(marey, "A=0.03 pole off, fix: visual swing basis", amplitude=0.03, patch="swing")
+    run(marey, "A=0.03 pole off, fix: visual ancestors", amplitude=0.03, patch="ancestors")
+    run(marey, "A=0.03 pole on, fix: visual ancestors", amplitude=0.03, pole=True, patch="ancestors")
+    # 3. Euler controls: keep the ZXY mode vs switch to quaternion
+    run(marey, "A=0.03 pole off, fix: ancestors, keep_mode", amplitude=0.03, patch="ancestors", keep_mode=True)
+    if not quick:
+        # 4. stretch: out of reach targets, Rigify's IK_Stretch off, chain ik_stretch off
+        run(marey, "A=0.12 pole off, fix: visual ancestors", patch="ancestors")
+        run(marey, "A=0.12 pole off, fix: ancestors, IK_Stretch=0", patch="ancestors", ik_stretch=0.0)
+        run(marey, "A=0.12 pole off, fix: ancestors, ik_stretch=0", patch="ancestors", chain_stretch=0.0)
+        run(marey, "A=0.12 pole on, fix: visual ancestors", pole=True, patch="ancestors")
+    # 5. drivers re-enabling the muted IK after the bake
+    experiment_drivers(marey)
+
+
+if __name__ == "__main__":
+    try:
+        main()
+    except SystemExit:
+        raise
+    except Exception:
+        import traceback
+        traceback.print_exc()
+        sys.exit(1)
