@@ -1,7 +1,7 @@
 # SPDX-License-Identifier: GPL-3.0-or-later
 """Why marey's bakes miss on Rigify's limbs (issue #9 step 1): measured, cause by cause.
 
-    blender -b --factory-startup --python tests/tools/rigify_diagnose.py [-- --quick]
+    blender -b --factory-startup --python tests/tools/rigify_diagnose.py [-- --quick | --other KIND...]
 
 Build the module first (``/usr/bin/python3 setup.py build_ext --inplace``). The script generates
 Rigify's human rig (tests/blender/rigify_rigs.py), keys the four limb IK controls (hand_ik.L/R,
@@ -79,7 +79,8 @@ class Limb:
         self.root_parent = b.name if b is not None else None
         self.target = con.subtarget
         self.length = sum(rig.data.bones[n].length for n in chain)
-        self.settings = rigify_rigs.limb_settings_bone(rig, ik_bone).name
+        settings = rigify_rigs.limb_settings_bone(rig, ik_bone)  # None: no switch drives this IK
+        self.settings = settings.name if settings is not None else None
         poles = [pb.constraints[c].pole_subtarget for c in self.cons if pb.constraints[c].pole_target]
         self.pole = poles[0] if poles else None
 
@@ -110,7 +111,8 @@ def set_ik_muted(rig, limbs, muted):
 
 def set_switch(rig, limbs, prop, value):
     for lb in limbs:
-        rig.pose.bones[lb.settings][prop] = value
+        if lb.settings is not None:
+            rig.pose.bones[lb.settings][prop] = value
 
 
 # --- animation --------------------------------------------------------------------------------
@@ -412,9 +414,206 @@ def experiment_drivers(marey):
     result("drivers: tip vs target with drivers live (Blender's IK shows)", summary(tip_errors(ev, limbs)))
 
 
+def experiment_stretch_in_reach(rig, limbs):
+    """Blender's IK with use_stretch and ik_stretch 0.1 scales the chain bones even for targets in
+    reach (its damped least squares spreads every step over the stretch DOFs too): the bones'
+    pose-space length over their rest length, on frames whose target is in reach."""
+    scene = bpy.context.scene
+    ref = evaluate(rig, limbs)
+    reach = reach_flags(ref, limbs)
+    lo, hi = float("inf"), 0.0
+    for k, f in enumerate(FRAMES):
+        scene.frame_set(f)
+        for lb, ok in zip(limbs, reach[k]):
+            if not ok:
+                continue
+            for n in lb.chain:
+                pb = rig.pose.bones[n]
+                factor = (pb.tail - pb.head).length / rig.data.bones[n].length
+                lo, hi = min(lo, factor), max(hi, factor)
+    result("Blender IK stretch factor of chain bones, targets in reach", "min %.5f max %.5f" % (lo, hi))
+
+
+# --- the closed form (csrc/ik_twobone.c) against Blender's IK on the Rigify limbs ---------------
+def twobone_lib():
+    """Build csrc/ik_twobone.c (+ rotation.c, status.c) as a shared library for ctypes; None if no
+    C compiler."""
+    import ctypes
+    import subprocess
+    out = os.path.join(tempfile.mkdtemp(prefix="marey_tb_"), "libtwobone.so")
+    src = [os.path.join(REPO, "csrc", f) for f in ("ik_twobone.c", "rotation.c", "status.c")]
+    try:
+        subprocess.run(["cc", "-std=c11", "-O2", "-fPIC", "-shared", "-ffp-contract=off",
+                        "-I" + os.path.join(REPO, "csrc"), "-o", out] + src + ["-lm"], check=True)
+    except (OSError, subprocess.CalledProcessError) as err:
+        result("closed form: no library", err)
+        return None
+    lib = ctypes.CDLL(out)
+    D3, D4 = ctypes.c_double * 3, ctypes.c_double * 4
+
+    class Chain(ctypes.Structure):
+        _fields_ = [("root", D3), ("q1", D4), ("q2", D4), ("len1", ctypes.c_double),
+                    ("len2", ctypes.c_double), ("hinge", ctypes.c_int), ("hinge_axis", D3),
+                    ("use_limit", ctypes.c_int), ("limit_min", ctypes.c_double),
+                    ("limit_max", ctypes.c_double), ("stretch_max", ctypes.c_double)]
+
+    class Goal(ctypes.Structure):
+        _fields_ = [("target", D3), ("use_pole", ctypes.c_int), ("pole", D3),
+                    ("pole_angle", ctypes.c_double), ("use_prev", ctypes.c_int), ("prev_normal", D3)]
+
+    class Result(ctypes.Structure):
+        _fields_ = [("q1", D4), ("q2", D4), ("elbow", D3), ("tip", D3), ("normal", D3),
+                    ("theta", ctypes.c_double), ("stretch", ctypes.c_double), ("flags", ctypes.c_uint)]
+
+    lib.mr_twobone_solve.restype = ctypes.c_int
+    lib.mr_twobone_solve.argtypes = [ctypes.POINTER(Chain), ctypes.POINTER(Goal), ctypes.POINTER(Result)]
+    return lib, Chain, Goal, Result
+
+
+def experiment_closed_form(built, amplitude, pole):
+    """Per frame and limb: the start pose (IK muted: the chain bones' evaluated pose matrices),
+    the closed form from it, and Blender's IK (live) on the same frame; ik_stretch 0 on the chain
+    so Blender does not stretch (the closed form's stretch is the uniform one, see the notes)."""
+    lib, Chain, Goal, Result = built
+    import ctypes
+    rig, limbs = fresh_rig(amplitude, pole, chain_stretch=0.0)
+    scene = bpy.context.scene
+    blender = evaluate(rig, limbs)
+    set_ik_muted(rig, limbs, True)
+    worst_tip, worst_elbow, worst_tip_reached, count, far = 0.0, 0.0, 0.0, 0, 0
+    worst_elbow_far = 0.0
+    for k, f in enumerate(FRAMES):
+        scene.frame_set(f)
+        for j, lb in enumerate(limbs):
+            b1, b2 = rig.pose.bones[lb.chain[1]], rig.pose.bones[lb.chain[0]]
+            c = Chain()
+            c.root[:] = tuple(b1.head)
+            c.q1[:] = tuple(b1.matrix.to_quaternion().normalized())
+            c.q2[:] = tuple(b2.matrix.to_quaternion().normalized())
+            c.len1, c.len2 = rig.data.bones[b1.name].length, rig.data.bones[b2.name].length
+            locks = (b2.lock_ik_x, b2.lock_ik_y, b2.lock_ik_z)
+            c.hinge = int(locks == (False, True, True))
+            c.hinge_axis[:] = (1.0, 0.0, 0.0)
+            g = Goal()
+            g.target[:] = tuple(rig.pose.bones[lb.target].head)
+            con = b2.constraints[lb.cons[1] if pole else lb.cons[0]]
+            if pole and con.pole_target is not None:
+                g.use_pole = 1
+                g.pole[:] = tuple(rig.pose.bones[con.pole_subtarget].head)
+                g.pole_angle = con.pole_angle
+            r = Result()
+            st = lib.mr_twobone_solve(ctypes.byref(c), ctypes.byref(g), ctypes.byref(r))
+            if st != 0:
+                result("closed form: status", st)
+                continue
+            tip_b, _, elbow_b, _, _ = blender[k][j]
+            from mathutils import Vector
+            et = (Vector(tuple(r.tip)) - tip_b).length / lb.length
+            ee = (Vector(tuple(r.elbow)) - elbow_b).length / lb.length
+            worst_tip = max(worst_tip, et)
+            if r.flags & 2:
+                far += 1
+                worst_elbow_far = max(worst_elbow_far, ee)
+            else:
+                worst_elbow = max(worst_elbow, ee)
+                worst_tip_reached = max(worst_tip_reached, (Vector(tuple(r.tip)) - Vector(tuple(g.target))).length / lb.length)
+            count += 1
+    label = "closed form vs Blender IK (ik_stretch 0), A=%g pole %s" % (amplitude, "on" if pole else "off")
+    result(label + ": limb-frames", "%d (%d out of reach)" % (count, far))
+    result(label + ": tip vs Blender's tip, max", "%.3g" % worst_tip)
+    result(label + ": elbow vs Blender's elbow, max (reachable / out of reach)",
+           "%.3g / %.3g" % (worst_elbow, worst_elbow_far))
+    result(label + ": tip vs target where reachable, max", "%.3g" % worst_tip_reached)
+
+
+def experiment_pole_flip(marey):
+    """Frames where the baked elbow is on the far side of the pole (> 90 degrees about the
+    root->tip line) while Blender's is not: ik.c's post-solve pole turn (not in Blender 3.4)."""
+    rig, limbs = fresh_rig(0.12, True)
+    ref = evaluate(rig, limbs)
+    undo = visual_basis_patch(marey, "ancestors")
+    try:
+        bake(rig)
+    finally:
+        undo()
+    set_ik_muted(rig, limbs, True)
+    ev = evaluate(rig, limbs)
+    a_ref, a_ev = pole_plane_angles(ref), pole_plane_angles(ev)
+    reach = reach_flags(ref, limbs)
+    flips = [(FRAMES[k], limbs[j].ik_bone, round(a_ev[k][j], 1), round(a_ref[k][j], 1))
+             for k in range(len(FRAMES)) for j in range(len(limbs))
+             if reach[k][j] and a_ev[k][j] > 90.0 and a_ref[k][j] < 90.0]
+    result("pole flips (in reach; frame, bone, baked deg, Blender deg)", flips)
+
+
+def experiment_other_rigs(marey, kinds):
+    """The same bake on other metarigs (their own IK controls), with and without the hand fix."""
+    for kind in kinds:
+        for patch in (None, "ancestors"):
+            bpy.ops.wm.read_homefile(use_empty=True, use_factory_startup=True)
+            rig = rigify_rigs.generated_rig(kind)
+            limbs = limbs_of(rig)
+            controls = [c for c in rigify_rigs.ik_controls(rig)]
+            global CONTROLS
+            saved, CONTROLS = CONTROLS, tuple(controls)
+            try:
+                animate(rig, 0.03)
+            finally:
+                CONTROLS = saved
+            bpy.context.scene.frame_set(FRAMES[0])
+            ref = evaluate(rig, limbs)
+            undo = visual_basis_patch(marey, patch) if patch else None
+            try:
+                _, info, _ = bake(rig)
+            finally:
+                if undo:
+                    undo()
+            set_ik_muted(rig, limbs, True)
+            ev = evaluate(rig, limbs)
+            errs, blender = tip_errors(ev, limbs), tip_errors(ref, limbs)
+            good = [[b <= 1e-4 for b in row] for row in blender]
+            on_good = max(max([e for e, ok in zip(er, gr) if ok] or [0.0]) for er, gr in zip(errs, good))
+            label = "%s A=0.03 pole off%s" % (kind, ", fix: visual ancestors" if patch else "")
+            result(label + ": limbs / controls", "%d / %s" % (len(limbs), controls))
+            result(label + ": IK chains (bone: chain_count)", {lb.ik_bone: lb.count for lb in limbs})
+            result(label + ": converged", "%s/%s" % (info.get("converged_frames"), info.get("frames")))
+            result(label + ": baked tip where Blender reaches 1e-4", "%.3g (%d limb-frames)" % (on_good, sum(map(sum, good))))
+            result(label + ": baked tip", summary(errs))
+
+
+def experiment_mute_reverts(rig, limbs):
+    """The mechanism behind goals.muted() with Rigify: a constraint muted by Python is unmuted by
+    its driver at the next frame_set; muting the driver F-curve too makes it stick. Also what it
+    costs: seconds per frame_set with the IK live vs muted for good."""
+    scene = bpy.context.scene
+    con = rig.pose.bones[limbs[0].ik_bone].constraints[limbs[0].cons[0]]
+    mute_drivers(rig, limbs, False)
+    con.mute = True
+    scene.frame_set(4)
+    result("constraint.mute = True, after frame_set (driver live)", con.mute)
+    mute_drivers(rig, limbs, True)
+    con.mute = True
+    scene.frame_set(5)
+    result("constraint.mute = True, after frame_set (driver muted)", con.mute)
+    timings = {}
+    for label, muted in (("IK live", False), ("IK muted", True)):
+        mute_drivers(rig, limbs, muted)
+        for lb in limbs:
+            for c in lb.cons:
+                rig.pose.bones[lb.ik_bone].constraints[c].mute = muted if muted else c != lb.cons[0]
+        t0 = time.perf_counter()
+        for f in FRAMES * 3:
+            scene.frame_set(f)
+        timings[label] = (time.perf_counter() - t0) / (3 * len(FRAMES))
+    result("frame_set seconds, IK live vs muted", {k: round(v * 1e3, 3) for k, v in timings.items()})
+
+
 def main():
     quick = "--quick" in sys.argv
     marey = enable_marey()
+    if "--other" in sys.argv:  # only the other metarigs: --other KIND [KIND ...]
+        experiment_other_rigs(marey, sys.argv[sys.argv.index("--other") + 1:])
+        return
     result("blender", bpy.app.version_string)
     t0 = time.perf_counter()
     bpy.ops.wm.read_homefile(use_empty=True, use_factory_startup=True)
@@ -445,6 +644,18 @@ def main():
         run(marey, "A=0.12 pole on, fix: visual ancestors", pole=True, patch="ancestors")
     # 5. drivers re-enabling the muted IK after the bake
     experiment_drivers(marey)
+    rig, limbs = fresh_rig(0.03, False)
+    experiment_mute_reverts(rig, limbs)
+    # 6. stretch inside reach, pole flips, the closed form against Blender's IK
+    rig, limbs = fresh_rig(0.03, True)
+    experiment_stretch_in_reach(rig, limbs)
+    experiment_pole_flip(marey)
+    built = twobone_lib()
+    if built:
+        for amp, pole in ((0.03, True), (0.12, True), (0.03, False)):
+            experiment_closed_form(built, amp, pole)
+    if not quick:
+        experiment_other_rigs(marey, ("basic_human", "bird", "basic_quadruped"))
 
 
 if __name__ == "__main__":
