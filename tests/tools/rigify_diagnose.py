@@ -60,6 +60,8 @@ def enable_marey():
     mod = addon_utils.enable("marey", default_set=True, handle_error=errors.append)
     if mod is None or errors:
         raise SystemExit("rigify_diagnose: enabling marey failed: %r" % (errors,))
+    import marey.goals  # noqa: F401  (the operators import them lazily; the experiments use them)
+    import marey.rig  # noqa: F401
     return sys.modules["marey"]
 
 
@@ -608,6 +610,78 @@ def experiment_mute_reverts(rig, limbs):
     result("frame_set seconds, IK live vs muted", {k: round(v * 1e3, 3) for k, v in timings.items()})
 
 
+def experiment_fk_of_written(marey, amplitude=0.12):
+    """Does Blender evaluate what marey wrote as marey's FK says? After a bake (ancestors fixed by
+    hand), the chain bones' written basis (rotation and, where stretched, scale) is sampled back
+    and run through the core's FK; its tips against Blender's evaluated tips, split by frames
+    whose written scale differs from 1."""
+    from array import array
+    R, G = marey.rig, marey.goals
+    rig, limbs = fresh_rig(amplitude, False)
+    undo = visual_basis_patch(marey, "ancestors")
+    try:
+        bake(rig)
+    finally:
+        undo()
+    set_ik_muted(rig, limbs, True)
+    # muted, the IK constraints are still goals: marey recorded them (goals.MUTED_PROP)
+    r = R.Rig(rig)
+    goals = G.constraint_goals(r)
+    frames = [float(f) for f in FRAMES]
+    undo = visual_basis_patch(marey, "ancestors")
+    try:
+        _, base = G.sample(bpy.context.scene, r, goals, frames, mute=False)
+    finally:
+        undo()
+    skel = r.skeleton()
+    n = r.n
+    scene = bpy.context.scene
+    worst = {"scaled": 0.0, "unscaled": 0.0}
+    scaled_count = 0
+    for k, f in enumerate(FRAMES):
+        pose = base[k * n * 10:(k + 1) * n * 10]
+        tails = skel.tails(pose)
+        scene.frame_set(f)
+        for lb in limbs:
+            i = r.index[lb.chain[0]]
+            mt = [tails[3 * i + c] for c in range(3)]
+            bt = rig.pose.bones[lb.chain[0]].tail
+            err = math.dist(mt, tuple(bt)) / lb.length
+            scaled = any(abs(pose[10 * r.index[b] + 7 + c] - 1.0) > 1e-6 for b in lb.chain for c in range(3))
+            scaled_count += scaled
+            key = "scaled" if scaled else "unscaled"
+            worst[key] = max(worst[key], err)
+    result("FK of written curves vs Blender, A=%g: limb-frames with scale != 1" % amplitude, scaled_count)
+    result("FK of written curves vs Blender, A=%g: max tip diff (scaled / unscaled)" % amplitude,
+           "%.3g / %.3g" % (worst["scaled"], worst["unscaled"]))
+    curves = [fc.data_path for fc in rig.animation_data.action.fcurves if fc.data_path.endswith(".scale")]
+    result("scale curves written", sorted({c.split('"')[1] for c in curves}))
+
+
+def experiment_mute_persists(marey):
+    """Item 2 by hand: after a bake (ancestors fixed), mute the IK constraints AND the driver
+    F-curves on their `mute`; then re-evaluate, save, reload: the baked pose must stay."""
+    rig, limbs = fresh_rig(0.03, False)
+    undo = visual_basis_patch(marey, "ancestors")
+    try:
+        bake(rig)
+    finally:
+        undo()
+    result("persist: IK live after the bake's own frame_set (drivers live)",
+           [not rig.pose.bones[lb.ik_bone].constraints[lb.cons[0]].mute for lb in limbs])
+    set_ik_muted(rig, limbs, True)
+    before = tip_errors(evaluate(rig, limbs), limbs)
+    path = os.path.join(tempfile.mkdtemp(prefix="marey_diag_"), "baked.blend")
+    name = rig.name
+    bpy.ops.wm.save_as_mainfile(filepath=path, copy=True)
+    bpy.ops.wm.open_mainfile(filepath=path)
+    rig = bpy.data.objects[name]
+    limbs = limbs_of(rig)
+    after = tip_errors(evaluate(rig, limbs), limbs)
+    result("persist: IK muted after reload", [rig.pose.bones[lb.ik_bone].constraints[lb.cons[0]].mute for lb in limbs])
+    result("persist: baked tip before save / after reload", "%s / %s" % (summary(before), summary(after)))
+
+
 def main():
     quick = "--quick" in sys.argv
     marey = enable_marey()
@@ -654,6 +728,14 @@ def main():
     if built:
         for amp, pole in ((0.03, True), (0.12, True), (0.03, False)):
             experiment_closed_form(built, amp, pole)
+    # 7. what Blender evaluates of the written curves; stretch needs iterations
+    experiment_fk_of_written(marey)
+    run(marey, "A=0.12 pole off, fix: ancestors, max_iterations 2000", patch="ancestors", max_iterations=2000)
+    run(marey, "A=0.12 pole off, fix: ancestors, solver pinv", patch="ancestors", solver="pinv")
+    run(marey, "A=0.12 pole off, fix: ancestors, solver dls", patch="ancestors", solver="dls")
+    # 8. muted for good: drivers muted too, across save and reload
+    experiment_mute_persists(marey)
+    enable_marey()  # open_mainfile keeps the preferences, but be sure for what follows
     if not quick:
         experiment_other_rigs(marey, ("basic_human", "bird", "basic_quadruped"))
 
