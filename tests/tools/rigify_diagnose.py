@@ -355,6 +355,123 @@ def experiment_sampling(marey):
     return rig, limbs, r, goals
 
 
+def _is_bone_property(var):
+    """A driver variable reading a custom property of a pose bone (Rigify's switches)."""
+    t = var.targets[0]
+    return var.type == 'SINGLE_PROP' and t.data_path.startswith('pose.bones["') and '"][' in t.data_path
+
+
+def experiment_plan_fixed(marey, rig, limbs):
+    """Why sampling_plan mutes nothing on Rigify, by experiment. goals._driver_refs makes every
+    SINGLE_PROP variable "the whole pose" (id, None), and goals._object_refs gives every bone of
+    the rig all of the rig's drivers. Rigify's 106 drivers read custom properties on pose bones
+    (pose.bones["upper_arm_parent.L"]["IK_FK"]), which no constraint changes. Patched by hand:
+    (1) such a property reads nothing the IK moves (on Rigify nothing animates or drives them;
+    in general the F-curve or driver writing that path would be followed), (2) a bone reads only
+    the drivers writing into it or its parent chain. Prints the dependency path the walk takes
+    from the first goal's target, as is and with each patch, and the plan with both."""
+    R, G = marey.rig, marey.goals
+    r = R.Rig(rig)
+    goals = G.constraint_goals(r)
+    props = sum(1 for fc in rig.animation_data.drivers for v in fc.driver.variables if _is_bone_property(v))
+    result("plan: rig driver variables reading pose-bone custom properties", props)
+    original_drivers, original_obj = G._driver_refs, G._object_refs
+
+    def driver_refs(ids):
+        refs = []
+        for idb in ids:
+            anim = getattr(idb, "animation_data", None)
+            for fc in (anim.drivers if anim else ()):
+                if fc.mute:
+                    continue
+                for var in fc.driver.variables:
+                    for t in var.targets:
+                        if t.id is None or _is_bone_property(var):
+                            continue
+                        refs.append((t.id, None) if var.type == 'SINGLE_PROP'
+                                    else (t.id, getattr(t, "bone_target", "") or ""))
+        return refs
+
+    def object_refs(obj, sub):
+        if obj != rig or not sub:
+            return original_obj(obj, sub)
+        chain, bone = [], rig.pose.bones.get(sub)
+        while bone is not None:
+            chain.append('pose.bones["%s"]' % bone.name)
+            bone = bone.parent
+        saved = G._driver_refs
+        G._driver_refs = lambda ids: []  # added below, only the drivers writing into the chain
+        try:
+            refs = original_obj(obj, sub)
+        finally:
+            G._driver_refs = saved
+        anim = rig.animation_data
+        mine = [fc for fc in (anim.drivers if anim else ())
+                if not fc.data_path.startswith("pose.bones[") or fc.data_path.startswith(tuple(chain))]
+
+        class _Only:  # _driver_refs reads .animation_data.drivers
+            class animation_data:
+                drivers = mine
+        return refs + G._driver_refs([_Only])
+
+    moved = {r.names[i] for i in G.chain_bones(goals)}
+    for b in rig.data.bones:
+        if any(p.name in moved for p in b.parent_recursive):
+            moved.add(b.name)
+
+    def walk(idb, sub, seen, path, depth=0):
+        key = (idb.as_pointer(), sub)
+        if key in seen or depth > 14:
+            return False
+        seen.add(key)
+        if idb == rig and sub is None:
+            path.append("the whole pose")
+            return True
+        if idb == rig and sub:
+            bone = rig.pose.bones.get(sub)
+            while bone is not None:
+                if bone.name in moved:
+                    path.append("%s (moved)" % sub)
+                    return True
+                bone = bone.parent
+        for t, s2 in G._object_refs(idb, sub):
+            if walk(t, s2, seen, path, depth + 1):
+                path.append("%s" % (sub if idb == rig else idb.name))
+                return True
+        return False
+
+    g0 = goals[0]
+    for label, patch in (("as is", ()), ("(1)", (("_driver_refs", driver_refs),)),
+                         ("(1)+(2)", (("_driver_refs", driver_refs), ("_object_refs", object_refs)))):
+        for name, fn in patch:
+            setattr(G, name, fn)
+        try:
+            path = []
+            walk(g0.target, g0.subtarget, set(), path)
+            cons, reason = G.sampling_plan(r, goals)
+        finally:
+            G._driver_refs, G._object_refs = original_drivers, original_obj
+        result("plan %s: path from %s" % (label, g0.subtarget), " -> ".join(reversed(path)) or "none")
+        result("plan %s: mutes" % label, "%d %s; reason: %s" % (len(cons), sorted({c.type for c in cons}), reason))
+    # (3) the plan's last check vetoes muting when ANY driver of the rig reads a moved bone;
+    # only the drivers writing into a sampled bone (chains and their ancestors) matter
+    needed = tuple('pose.bones["%s"]' % r.names[i] for i in G.pose_bones_needed(r, goals))
+    G._driver_refs, G._object_refs = driver_refs, object_refs
+    try:
+        solved = G._Dependencies(r, lambda name: name in moved)
+        readers = []
+        for fc in rig.animation_data.drivers:
+            class _One:
+                class animation_data:
+                    drivers = [fc]
+            if any(solved.reads(t, s2) for t, s2 in driver_refs([_One])):
+                readers.append(fc.data_path)
+    finally:
+        G._driver_refs, G._object_refs = original_drivers, original_obj
+    result("plan (1)+(2): drivers reading moved bones", "%d, e.g. %s" % (len(readers), readers[:2]))
+    result("plan (1)+(2): ... writing into a sampled bone", [p for p in readers if p.startswith(needed)])
+
+
 def experiment_fk_vs_blender(marey, rig, limbs, r, goals):
     """The core's FK of each chain root's parent from the sampled basis vs Blender's evaluation."""
     G = marey.goals
@@ -705,6 +822,7 @@ def main():
     rig, limbs, r, goals = experiment_sampling(marey)
     # 2. ancestors evaluated by the core's FK vs by Blender (the damped-track swing bones)
     experiment_fk_vs_blender(marey, rig, limbs, r, goals)
+    experiment_plan_fixed(marey, rig, limbs)
     run(marey, "A=0.03 pole off, fix: visual swing basis", amplitude=0.03, patch="swing")
     run(marey, "A=0.03 pole off, fix: visual ancestors", amplitude=0.03, patch="ancestors")
     run(marey, "A=0.03 pole on, fix: visual ancestors", amplitude=0.03, pole=True, patch="ancestors")
