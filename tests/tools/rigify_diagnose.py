@@ -361,7 +361,7 @@ def _is_bone_property(var):
     return var.type == 'SINGLE_PROP' and t.data_path.startswith('pose.bones["') and '"][' in t.data_path
 
 
-def experiment_plan_fixed(marey, rig, limbs):
+def experiment_plan_fixed(marey):
     """Why sampling_plan mutes nothing on Rigify, by experiment. goals._driver_refs makes every
     SINGLE_PROP variable "the whole pose" (id, None), and goals._object_refs gives every bone of
     the rig all of the rig's drivers. Rigify's 106 drivers read custom properties on pose bones
@@ -371,6 +371,7 @@ def experiment_plan_fixed(marey, rig, limbs):
     the drivers writing into it or its parent chain. Prints the dependency path the walk takes
     from the first goal's target, as is and with each patch, and the plan with both."""
     R, G = marey.rig, marey.goals
+    rig, limbs = fresh_rig(0.03, False)
     r = R.Rig(rig)
     goals = G.constraint_goals(r)
     props = sum(1 for fc in rig.animation_data.drivers for v in fc.driver.variables if _is_bone_property(v))
@@ -822,7 +823,7 @@ def main():
     rig, limbs, r, goals = experiment_sampling(marey)
     # 2. ancestors evaluated by the core's FK vs by Blender (the damped-track swing bones)
     experiment_fk_vs_blender(marey, rig, limbs, r, goals)
-    experiment_plan_fixed(marey, rig, limbs)
+    experiment_plan_fixed(marey)
     run(marey, "A=0.03 pole off, fix: visual swing basis", amplitude=0.03, patch="swing")
     run(marey, "A=0.03 pole off, fix: visual ancestors", amplitude=0.03, patch="ancestors")
     run(marey, "A=0.03 pole on, fix: visual ancestors", amplitude=0.03, pole=True, patch="ancestors")
