@@ -327,12 +327,6 @@ def experiment_sampling(marey):
                 result("sampling_plan: %s on %s reads moved bone" % (c.type, pb.name),
                        (c.subtarget, round(c.influence, 3)))
     scene = bpy.context.scene
-    with G.muted(cons):
-        before = [rig.pose.bones[lb.ik_bone].constraints[lb.cons[0]].mute for lb in limbs]
-        scene.frame_set(3)
-        after = [rig.pose.bones[lb.ik_bone].constraints[lb.cons[0]].mute for lb in limbs]
-    result("sampling: IK.mute set by muted()", before)
-    result("sampling: IK.mute after one frame_set", after)
     # the sampled numbers with the rig's IK live vs muted for good (drivers muted too)
     t_live, b_live = G.sample(scene, r, goals, [float(f) for f in FRAMES], mute=False)
     set_ik_muted(rig, limbs, True)
@@ -725,7 +719,7 @@ def experiment_mute_reverts(rig, limbs):
         for f in FRAMES * 3:
             scene.frame_set(f)
         timings[label] = (time.perf_counter() - t0) / (3 * len(FRAMES))
-    result("frame_set seconds, IK live vs muted", {k: round(v * 1e3, 3) for k, v in timings.items()})
+    result("frame_set ms, IK live vs muted", {k: round(v * 1e3, 3) for k, v in timings.items()})
 
 
 def experiment_fk_of_written(marey, amplitude=0.12):
