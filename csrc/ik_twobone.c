@@ -88,6 +88,8 @@
  * below that. So below it the rotation is built from a half turn instead (see quat_between). */
 #define TB_OPPOSITE_EPS 1e-6
 
+/* Small vector helpers rotation.h does not have. TODO: take them (and the pi below) from
+ * mr_math.h once branch core adds it (ARCHITECTURE.md: one math base). */
 static void v3_sub(const double a[3], const double b[3], double o[3])
 {
     o[0] = a[0] - b[0], o[1] = a[1] - b[1], o[2] = a[2] - b[2];

@@ -25,6 +25,7 @@
 #include "ik_twobone.h"
 #include "rotation.h"
 #include "skeleton.h"
+#include "../c/twobone_fixtures.h"
 
 #define N 20000
 
@@ -77,11 +78,7 @@ int main(void)
     }
 
     /* closed form */
-    mr_twobone c;
-    memset(&c, 0, sizeof c);
-    c.q1[0] = 1.0;
-    c.q2[0] = cos(0.5 * bend0), c.q2[1] = sin(0.5 * bend0);
-    c.len1 = l1, c.len2 = l2, c.hinge = 1, c.hinge_axis[0] = 1.0;
+    mr_twobone c = tb_limb(l1, l2, bend0);
     mr_twobone_goal g;
     memset(&g, 0, sizeof g);
     g.use_pole = 1;
@@ -101,22 +98,9 @@ int main(void)
     double t_cf = (now_s() - t0) / N;
 
     /* pinv */
-    double rest[32] = {0};
-    rest[0] = rest[5] = rest[10] = rest[15] = 1.0;
-    double *M = rest + 16;
-    M[0] = M[15] = 1.0;
-    M[5] = cos(bend0), M[6] = -sin(bend0), M[9] = sin(bend0), M[10] = cos(bend0), M[7] = l1;
-    int parents[2] = {-1, 0};
-    double len[2] = {l1, l2};
-    unsigned flags[2] = {0, MR_BONE_CONNECTED};
-    mr_skel_def def = {2, parents, rest, len, flags, NULL};
-    mr_skel *s = NULL;
-    if (mr_skel_create(&def, &s, NULL) != MR_OK)
+    mr_skel *s = tb_limb_skel(l1, l2, bend0);
+    if (!s)
         return 1;
-    mr_joint_def j = mr_joint_def_default();
-    mr_skel_set_joint(s, 0, &j);
-    j.lock[1] = j.lock[2] = 1;
-    mr_skel_set_joint(s, 1, &j);
     mr_ik_goal goal = mr_ik_goal_default();
     goal.bone = 1;
     goal.chain_count = 2;

@@ -16,6 +16,7 @@
 #include "ik_twobone.h"
 #include "rotation.h"
 #include "skeleton.h"
+#include "twobone_fixtures.h"
 
 /* Reach on reachable targets: the closed form is a handful of products and one acos, so its
  * rounding is a few ulps of the chain's size; 1e-12 of the chain leaves room for ~1e4 ulps. */
@@ -239,31 +240,6 @@ static void test_pole_plane(void)
     CHECK(flags_ok);
 }
 
-/* A 2-bone mr_skel in the same layout: bone 0 at the origin along +Y (rest identity), bone 1
- * connected, its rest turned about X by bend0; bone 0 a free spherical joint, bone 1 a hinge
- * (spherical with Y and Z locked, as Rigify's MCH-forearm_ik). */
-static mr_skel *skel_chain(double l1, double l2, double bend0)
-{
-    double rest[32] = {0};
-    rest[0] = rest[5] = rest[10] = rest[15] = 1.0;
-    double *M = rest + 16;
-    M[0] = M[15] = 1.0;
-    M[5] = cos(bend0), M[6] = -sin(bend0), M[9] = sin(bend0), M[10] = cos(bend0);
-    M[7] = l1;
-    int parents[2] = {-1, 0};
-    double len[2] = {l1, l2};
-    unsigned flags[2] = {0, MR_BONE_CONNECTED};
-    mr_skel_def def = {2, parents, rest, len, flags, NULL};
-    mr_skel *s = NULL;
-    if (mr_skel_create(&def, &s, NULL) != MR_OK)
-        return NULL;
-    mr_joint_def j = mr_joint_def_default();
-    mr_skel_set_joint(s, 0, &j);
-    j.lock[1] = j.lock[2] = 1;
-    mr_skel_set_joint(s, 1, &j);
-    return s;
-}
-
 /* Blender's pre-solve pole rotation, written here from IK_QJacobianSolver::ConstrainPoleVector's
  * description as an oracle independent of ik_twobone.c: the rotation taking the look-at frame of
  * (root->tip, up) onto that of (root->target, root->pole). Returns it as a quaternion. */
@@ -312,16 +288,12 @@ static void test_agree_iterative(void)
     double worst_a = 0.0, worst_b = 0.0;
     for (int t = 0; t < trials; t++) {
         double l1 = urange(0.5, 1.5), l2 = urange(0.5, 1.5), bend0 = urange(0.2, 1.2), L = l1 + l2;
-        mr_skel *s = skel_chain(l1, l2, bend0);
+        mr_skel *s = tb_limb_skel(l1, l2, bend0);
         if (!s) {
             CHECK_MSG(0, "agree: skeleton");
             return;
         }
-        mr_twobone c;
-        memset(&c, 0, sizeof c);
-        c.q1[0] = 1.0;
-        quat_x(bend0, c.q2);
-        c.len1 = l1, c.len2 = l2, c.hinge = 1, c.hinge_axis[0] = 1.0;
+        mr_twobone c = tb_limb(l1, l2, bend0);
         mr_twobone_goal g;
         memset(&g, 0, sizeof g);
         reachable_target(&c, 0.05, g.target);
@@ -401,19 +373,9 @@ static void test_agree_iterative(void)
     CHECK_MSG(neither_b == 0, "agree: %d pole solves match neither closed-form solution", neither_b);
 }
 
-static mr_twobone straight_y_chain(double l1, double l2, double bend0)
-{
-    mr_twobone c;
-    memset(&c, 0, sizeof c);
-    c.q1[0] = 1.0;
-    quat_x(bend0, c.q2);
-    c.len1 = l1, c.len2 = l2, c.hinge = 1, c.hinge_axis[0] = 1.0;
-    return c;
-}
-
 static void test_degenerate(void)
 {
-    mr_twobone c = straight_y_chain(1.0, 0.8, 0.5);
+    mr_twobone c = tb_limb(1.0, 0.8, 0.5);
     mr_twobone_goal g;
     mr_twobone_result r;
     double L = 1.8, e[3], tip[3];
@@ -484,7 +446,7 @@ static void test_degenerate(void)
     CHECK_NEAR(dist3(r.tip, g.target), 0.0, REACH_TOL * L);
 
     /* target on the root (equal bones): any direction; folded onto the root exactly */
-    mr_twobone c2 = straight_y_chain(1.0, 1.0, 0.7);
+    mr_twobone c2 = tb_limb(1.0, 1.0, 0.7);
     memset(&g, 0, sizeof g);
     CHECK_STATUS(mr_twobone_solve(&c2, &g, &r), MR_OK);
     CHECK(r.flags & MR_TWOBONE_RANGE);
@@ -525,7 +487,7 @@ static void test_degenerate(void)
 
 static void test_bad_input(void)
 {
-    mr_twobone c = straight_y_chain(1.0, 1.0, 0.3), b;
+    mr_twobone c = tb_limb(1.0, 1.0, 0.3), b;
     mr_twobone_goal g, gb;
     memset(&g, 0, sizeof g);
     g.target[1] = 1.5;

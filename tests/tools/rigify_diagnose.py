@@ -260,16 +260,21 @@ def bake(rig, **kw):
     return r, info, dt
 
 
+def bake_patched(marey, rig, patch, **kw):
+    """bake() with goals.sample patched by visual_basis_patch(patch) (None: unpatched)."""
+    undo = visual_basis_patch(marey, patch) if patch else None
+    try:
+        return bake(rig, **kw)
+    finally:
+        if undo:
+            undo()
+
+
 def run(marey, label, amplitude=0.12, pole=False, patch=None, ik_stretch=1.0, chain_stretch=None,
         drivers_live_after=False, **bake_kw):
     rig, limbs = fresh_rig(amplitude, pole, ik_stretch, chain_stretch)
     ref = blender_reference(rig, limbs)
-    undo = visual_basis_patch(marey, patch) if patch else None
-    try:
-        r, info, dt = bake(rig, **bake_kw)
-    finally:
-        if undo:
-            undo()
+    r, info, dt = bake_patched(marey, rig, patch, **bake_kw)
     if not drivers_live_after:
         set_ik_muted(rig, limbs, True)
     ev = evaluate(rig, limbs)
@@ -365,7 +370,7 @@ def experiment_plan_fixed(marey):
     the drivers writing into it or its parent chain. Prints the dependency path the walk takes
     from the first goal's target, as is and with each patch, and the plan with both."""
     R, G = marey.rig, marey.goals
-    rig, limbs = fresh_rig(0.03, False)
+    rig, _ = fresh_rig(0.03, False)
     r = R.Rig(rig)
     goals = G.constraint_goals(r)
     props = sum(1 for fc in rig.animation_data.drivers for v in fc.driver.variables if _is_bone_property(v))
@@ -473,7 +478,7 @@ def experiment_fk_vs_blender(marey, rig, limbs, r, goals):
     from array import array
     scene = bpy.context.scene
     set_ik_muted(rig, limbs, True)
-    targets, base = G.sample(scene, r, goals, [float(f) for f in FRAMES])
+    _, base = G.sample(scene, r, goals, [float(f) for f in FRAMES])
     skel = r.skeleton()
     n = r.n
     worst_pos, worst_ang = 0.0, 0.0
@@ -630,7 +635,8 @@ def experiment_closed_form(built, amplitude, pole):
                 worst_elbow_far = max(worst_elbow_far, ee)
             else:
                 worst_elbow = max(worst_elbow, ee)
-                worst_tip_reached = max(worst_tip_reached, (Vector(tuple(r.tip)) - Vector(tuple(g.target))).length / lb.length)
+                miss = (Vector(tuple(r.tip)) - Vector(tuple(g.target))).length / lb.length
+                worst_tip_reached = max(worst_tip_reached, miss)
             count += 1
     label = "closed form vs Blender IK (ik_stretch 0), A=%g pole %s" % (amplitude, "on" if pole else "off")
     result(label + ": limb-frames", "%d (%d out of reach)" % (count, far))
@@ -645,11 +651,7 @@ def experiment_pole_flip(marey):
     root->tip line) while Blender's is not: ik.c's post-solve pole turn (not in Blender 3.4)."""
     rig, limbs = fresh_rig(0.12, True)
     ref = evaluate(rig, limbs)
-    undo = visual_basis_patch(marey, "ancestors")
-    try:
-        bake(rig)
-    finally:
-        undo()
+    bake_patched(marey, rig, "ancestors")
     set_ik_muted(rig, limbs, True)
     ev = evaluate(rig, limbs)
     a_ref, a_ev = pole_plane_angles(ref), pole_plane_angles(ev)
@@ -676,12 +678,7 @@ def experiment_other_rigs(marey, kinds):
                 CONTROLS = saved
             bpy.context.scene.frame_set(FRAMES[0])
             ref = evaluate(rig, limbs)
-            undo = visual_basis_patch(marey, patch) if patch else None
-            try:
-                _, info, _ = bake(rig)
-            finally:
-                if undo:
-                    undo()
+            _, info, _ = bake_patched(marey, rig, patch)
             set_ik_muted(rig, limbs, True)
             ev = evaluate(rig, limbs)
             errs, blender = tip_errors(ev, limbs), tip_errors(ref, limbs)
@@ -691,7 +688,8 @@ def experiment_other_rigs(marey, kinds):
             result(label + ": limbs / controls", "%d / %s" % (len(limbs), controls))
             result(label + ": IK chains (bone: chain_count)", {lb.ik_bone: lb.count for lb in limbs})
             result(label + ": converged", "%s/%s" % (info.get("converged_frames"), info.get("frames")))
-            result(label + ": baked tip where Blender reaches 1e-4", "%.3g (%d limb-frames)" % (on_good, sum(map(sum, good))))
+            result(label + ": baked tip where Blender reaches 1e-4",
+                   "%.3g (%d limb-frames)" % (on_good, sum(map(sum, good))))
             result(label + ": baked tip", summary(errs))
 
 
@@ -727,14 +725,9 @@ def experiment_fk_of_written(marey, amplitude=0.12):
     hand), the chain bones' written basis (rotation and, where stretched, scale) is sampled back
     and run through the core's FK; its tips against Blender's evaluated tips, split by frames
     whose written scale differs from 1."""
-    from array import array
     R, G = marey.rig, marey.goals
     rig, limbs = fresh_rig(amplitude, False)
-    undo = visual_basis_patch(marey, "ancestors")
-    try:
-        bake(rig)
-    finally:
-        undo()
+    bake_patched(marey, rig, "ancestors")
     set_ik_muted(rig, limbs, True)
     # muted, the IK constraints are still goals: marey recorded them (goals.MUTED_PROP)
     r = R.Rig(rig)
@@ -774,11 +767,7 @@ def experiment_mute_persists(marey):
     """Item 2 by hand: after a bake (ancestors fixed), mute the IK constraints AND the driver
     F-curves on their `mute`; then re-evaluate, save, reload: the baked pose must stay."""
     rig, limbs = fresh_rig(0.03, False)
-    undo = visual_basis_patch(marey, "ancestors")
-    try:
-        bake(rig)
-    finally:
-        undo()
+    bake_patched(marey, rig, "ancestors")
     result("persist: IK live after the bake's own frame_set (drivers live)",
            [not rig.pose.bones[lb.ik_bone].constraints[lb.cons[0]].mute for lb in limbs])
     set_ik_muted(rig, limbs, True)
