@@ -284,7 +284,7 @@ static void blender_pole_rotation(const double o[3], const double tip[3], const 
  *      turn of the root that flips the elbow to the other side. */
 static void test_agree_iterative(void)
 {
-    int trials = 300, failed_a = 0, failed_b = 0, other_b = 0, neither_b = 0;
+    int trials = 600, failed_a = 0, failed_b = 0, other_b = 0, neither_b = 0;
     double worst_a = 0.0, worst_b = 0.0;
     for (int t = 0; t < trials; t++) {
         double l1 = urange(0.5, 1.5), l2 = urange(0.5, 1.5), bend0 = urange(0.2, 1.2), L = l1 + l2;
@@ -299,7 +299,10 @@ static void test_agree_iterative(void)
         reachable_target(&c, 0.05, g.target);
         pole_off_line(&c, g.target, g.pole);
         g.use_pole = 1;
-        g.pole_angle = t % 2 ? 1.5707963267948966 : -1.5707963267948966;
+        /* first half: Rigify's +-90 degrees (up in the bend plane); second half: any angle, where
+         * only (a) applies (ik.c's post-solve turn then puts up, not the bend, into the pole plane) */
+        int any_angle = t >= trials / 2;
+        g.pole_angle = any_angle ? urange(-3.14, 3.14) : (t % 2 ? 1.5707963267948966 : -1.5707963267948966);
         mr_twobone_result r;
         CHECK_STATUS(mr_twobone_solve(&c, &g, &r), MR_OK);
         double mirror[3], u[3], dd = mr_vec3_norm(g.target), eu;
@@ -309,7 +312,7 @@ static void test_agree_iterative(void)
         for (int k = 0; k < 3; k++)
             mirror[k] = 2.0 * eu * u[k] - r.elbow[k];
 
-        for (int variant = 0; variant < 2; variant++) {
+        for (int variant = 0; variant < 2 - any_angle; variant++) {
             mr_ik_goal goal = mr_ik_goal_default();
             goal.bone = 1;
             goal.chain_count = 2;
@@ -365,10 +368,10 @@ static void test_agree_iterative(void)
     }
     printf("  agree (a) Blender's pre-solve pole + pinv: %d/%d solved, worst tip/elbow %.3g of the chain\n",
            trials - failed_a, trials, worst_a);
-    printf("  agree (b) mr_ik_solve's own pole: %d/%d solved, worst %.3g of the chain from one of the two "
-           "solutions; the other bend in %d\n", trials - failed_b, trials, worst_b, other_b);
+    printf("  agree (b) mr_ik_solve's own pole (+-90 degrees): %d/%d solved, worst %.3g of the chain from one of "
+           "the two solutions; the other bend in %d\n", trials / 2 - failed_b, trials / 2, worst_b, other_b);
     CHECK_MSG(failed_a <= trials / 100, "agree: pinv failed on %d of %d", failed_a, trials);
-    CHECK_MSG(failed_b <= trials / 100, "agree: pinv (pole) failed on %d of %d", failed_b, trials);
+    CHECK_MSG(failed_b <= trials / 200, "agree: pinv (pole) failed on %d of %d", failed_b, trials);
     CHECK_MSG(worst_a <= AGREE_TOL, "agree: %.3g of the chain from Blender's pre-rotation + pinv", worst_a);
     CHECK_MSG(neither_b == 0, "agree: %d pole solves match neither closed-form solution", neither_b);
 }
