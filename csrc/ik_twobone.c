@@ -20,12 +20,17 @@
  *    line onto the root->target line, and the part of bone 1's `up` axis across that line onto the
  *    part of (P - o) across it. So after S0 the chain's tip lies on the line towards the target
  *    and `up` lies in the plane of o, g and P, on the pole's side. Then Blender iterates (damped
- *    least squares). For a planar limb -- the middle joint's axis h perpendicular to both bones,
- *    as on Rigify's limbs -- the error (along u) and every Jacobian column of the rotations about
- *    h lie in the chain's plane, and the problem is symmetric under the reflection through that
- *    plane, so the minimum-norm steps never leave it: Blender's answer is the in-plane solution
- *    reached from the pre-rotated start without changing the bend's side. That is what is
- *    computed below, exactly, instead of iterated. The same construction without a pole (S0 =
+ *    least squares). For a planar limb whose middle joint is a hinge -- its axis h perpendicular
+ *    to both bones, as on Rigify's limbs -- the error (along u) and the hinge's Jacobian column lie
+ *    in the chain's plane and the problem is symmetric under the reflection through that plane,
+ *    so the steps never leave it: Blender's answer is the in-plane solution reached from the
+ *    pre-rotated start without changing the bend's side. That is what is computed below, exactly,
+ *    instead of iterated (tests/tools/rigify_diagnose.py measures it against Blender 3.4's IK:
+ *    within 1.4e-4 of the chain, Blender's own convergence, on 100 random hinge limbs with any
+ *    pole angle). A free (3-DOF) middle joint is solved the same way here -- the smallest turn, in
+ *    the start's plane -- but Blender's iteration does not keep that plane for it (its elbow left
+ *    it by up to 0.4 of the chain in the same measurement): for free middle joints this is a
+ *    closed form, not Blender's answer. The same construction without a pole (S0 =
  *    the shortest rotation taking dir onto u) keeps the start's plane, i.e. the rest bend turned
  *    as little as possible; with use_prev the plane is then turned about u onto the previous
  *    frame's (continuity across frames, no flips). Degenerate look-at frames (dir parallel to up,

@@ -44,8 +44,9 @@ typedef struct mr_twobone {
     double q1[4], q2[4];  /* start orientations of bone 1 and bone 2 (unit, chain space) */
     double len1, len2;    /* bone lengths, > 0; bone 2's head is bone 1's tail (connected) */
     int hinge;            /* 1: the middle joint turns only about hinge_axis (Blender: lock_ik_y and
-                             lock_ik_z -> the X axis); 0: free, it turns about the normal of the
-                             chain's plane */
+                             lock_ik_z -> the X axis): then the result is Blender's IK's; 0: free,
+                             it turns about the normal of the chain's plane (the smallest turn;
+                             Blender's iteration ends elsewhere for a free joint, see the .c) */
     double hinge_axis[3]; /* unit, bone 2's local frame (hinge only) */
     int use_limit;        /* limit on the middle joint's turn theta, the change from the start */
     double limit_min, limit_max; /* radians, min <= max (absolute limits: subtract the start angle) */

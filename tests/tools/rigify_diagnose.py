@@ -646,6 +646,105 @@ def experiment_closed_form(built, amplitude, pole):
     result(label + ": tip vs target where reachable, max", "%.3g" % worst_tip_reached)
 
 
+def experiment_closed_form_plain(built, cases=200, seed=SEED):
+    """The closed form against Blender's IK on plain two-bone armatures (no Rigify), for Blender's
+    pole semantics in general: random bone lengths, directions and rolls, a rest bend about bone
+    1's X axis (bone 2's roll keeps its X on it), random start poses (bone 1 any rotation; bone 2
+    about X for a hinge (lock_ik_y/z), any rotation for a free joint), random reachable targets,
+    random poles and pole angles in (-pi, pi). Blender's IK (500 iterations, no stretch) is the
+    oracle; the closed form starts from Blender's evaluation with the IK muted."""
+    import ctypes
+    from mathutils import Euler, Quaternion, Vector
+    lib, Chain, Goal, Result = built
+    rng = random.Random(seed)
+    bpy.ops.wm.read_homefile(use_empty=True, use_factory_startup=True)
+    arm = bpy.data.armatures.new("plain")
+    obj = bpy.data.objects.new("plain", arm)
+    bpy.context.scene.collection.objects.link(obj)
+    bpy.context.view_layer.objects.active = obj
+    worst = {True: [0.0, 0.0, 0, 0.0], False: [0.0, 0.0, 0, 0.0]}  # hinge -> [tip, elbow, count, off plane]
+    for case in range(cases):
+        hinge = case % 2 == 0
+        bpy.ops.object.mode_set(mode='EDIT')
+        for eb in list(arm.edit_bones):
+            arm.edit_bones.remove(eb)
+        l1, l2 = rng.uniform(0.4, 1.2), rng.uniform(0.4, 1.2)
+        d1 = Vector((rng.gauss(0, 1), rng.gauss(0, 1), rng.gauss(0, 1))).normalized()
+        up = arm.edit_bones.new("upper")
+        up.head = (rng.uniform(-1, 1), rng.uniform(-1, 1), rng.uniform(-1, 1))
+        up.tail = up.head + d1 * l1
+        up.roll = rng.uniform(-3.1, 3.1)
+        xu = up.x_axis.copy()
+        d2 = (Quaternion(xu, rng.uniform(0.2, 1.4)) @ d1).normalized()
+        lo = arm.edit_bones.new("lower")
+        lo.head = up.tail
+        lo.tail = up.tail + d2 * l2
+        lo.parent, lo.use_connect = up, True
+        lo.align_roll(xu.cross(d2))  # Z = X x Y with X = bone 1's X: the bend axis is both bones' X
+        for name in ("target", "pole"):
+            eb = arm.edit_bones.new(name)
+            eb.head = (0, 0, 0)
+            eb.tail = (0, 0.1, 0)  # along +Y, roll 0: the rest is the identity, location = position
+        bpy.ops.object.mode_set(mode='POSE')
+        pu, pl = obj.pose.bones["upper"], obj.pose.bones["lower"]
+        pu.rotation_mode = pl.rotation_mode = 'QUATERNION'
+        pu.rotation_quaternion = Euler([rng.uniform(-0.6, 0.6) for _ in range(3)]).to_quaternion()
+        if hinge:
+            pl.rotation_quaternion = Quaternion((1, 0, 0), rng.uniform(-0.3, 0.3))
+            pl.lock_ik_y = pl.lock_ik_z = True
+        else:
+            pl.rotation_quaternion = Euler([rng.uniform(-0.3, 0.3) for _ in range(3)]).to_quaternion()
+        root = Vector(arm.bones["upper"].head_local)
+        u = Vector((rng.gauss(0, 1), rng.gauss(0, 1), rng.gauss(0, 1))).normalized()
+        L = l1 + l2
+        dist = rng.uniform(abs(l1 - l2) + 0.05 * L, 0.95 * L)
+        obj.pose.bones["target"].location = root + u * dist  # rest at the origin, identity
+        while True:
+            w = Vector((rng.gauss(0, 1), rng.gauss(0, 1), rng.gauss(0, 1))).normalized()
+            if abs(w.dot(u)) < 0.8:
+                break
+        obj.pose.bones["pole"].location = root + w * rng.uniform(0.5, 2.0)
+        con = pl.constraints.new('IK')
+        con.target, con.subtarget = obj, "target"
+        con.pole_target, con.pole_subtarget = obj, "pole"
+        con.pole_angle = rng.uniform(-3.1, 3.1)
+        con.chain_count = 2
+        con.use_stretch = False
+        bpy.context.view_layer.update()
+        tip_b, elbow_b = pl.tail.copy(), pl.head.copy()
+        con.mute = True
+        bpy.context.view_layer.update()
+        c = Chain()
+        c.root[:] = tuple(pu.head)
+        c.q1[:] = tuple(pu.matrix.to_quaternion().normalized())
+        c.q2[:] = tuple(pl.matrix.to_quaternion().normalized())
+        c.len1, c.len2 = l1, l2
+        c.hinge, c.hinge_axis[:] = int(hinge), (1.0, 0.0, 0.0)
+        g = Goal()
+        g.target[:] = tuple(obj.pose.bones["target"].head)
+        g.use_pole, g.pole[:], g.pole_angle = 1, tuple(obj.pose.bones["pole"].head), con.pole_angle
+        r = Result()
+        if lib.mr_twobone_solve(ctypes.byref(c), ctypes.byref(g), ctypes.byref(r)) != 0:
+            result("closed form (plain): status error in case", case)
+            continue
+        if os.environ.get("MAREY_DIAG_VERBOSE"):
+            n = Vector(tuple(r.normal))
+            print("case %d hinge %d: blender tip miss %.2g, elbow diff %.3g, blender elbow off plane %.3g, flags %d"
+                  % (case, hinge, (tip_b - Vector(tuple(g.target))).length / L,
+                     (Vector(tuple(r.elbow)) - elbow_b).length / L, abs((elbow_b - root).dot(n)) / L, r.flags))
+        wk = worst[hinge]
+        wk[0] = max(wk[0], (Vector(tuple(r.tip)) - tip_b).length / L)
+        wk[1] = max(wk[1], (Vector(tuple(r.elbow)) - elbow_b).length / L)
+        wk[2] += 1
+        wk[3] = max(wk[3], abs((elbow_b - root).dot(Vector(tuple(r.normal)))) / L)
+    bpy.ops.object.mode_set(mode='OBJECT')
+    for hinge, (wt, we, n, off) in worst.items():
+        result("closed form vs Blender IK, plain 2-bone, %s middle joint, any pole angle"
+               % ("hinge" if hinge else "free"),
+               "%d cases: tip max %.3g, elbow max %.3g, Blender's elbow off the closed form's plane "
+               "max %.3g (of the chain)" % (n, wt, we, off))
+
+
 def experiment_pole_flip(marey):
     """Frames where the baked elbow is on the far side of the pole (> 90 degrees about the
     root->tip line) while Blender's is not: ik.c's post-solve pole turn (not in Blender 3.4)."""
@@ -830,6 +929,7 @@ def main():
     if built:
         for amp, pole in ((0.03, True), (0.12, True), (0.03, False)):
             experiment_closed_form(built, amp, pole)
+        experiment_closed_form_plain(built)
     # 7. what Blender evaluates of the written curves; stretch needs iterations
     experiment_fk_of_written(marey)
     run(marey, "A=0.12 pole off, fix: ancestors, max_iterations 2000", patch="ancestors", max_iterations=2000)
