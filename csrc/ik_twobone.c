@@ -49,10 +49,13 @@
  *    and theta - phi is pi minus the elbow's inner angle. Reaching distance d needs
  *        cos(theta - phi) = (d^2 - C) / K = c:
  *      - |c| <= 1: two solutions theta = phi +- acos(c) (bend either way). The one with the
- *        smaller |theta| (closer to the start, wrapped to (-pi, pi]) keeps the bend's side;
- *        a hinge limit on theta may exclude it, then the other is taken; if both are excluded each
- *        is clamped to its nearest bound and the clamp whose distance is closer to d is kept
- *        (MR_TWOBONE_LIMIT, the tip then misses). On a tie (a straight start) the positive turn.
+ *        smaller |theta| (closer to the start, wrapped to (-pi, pi]) keeps the bend's side; on a
+ *        tie (a straight start) the positive turn. A hinge limit that excludes it clamps it to
+ *        the bound on its side (MR_TWOBONE_LIMIT, the tip then misses), even where the other bend
+ *        would be inside the limit and reach: Blender's iteration walks from the start towards
+ *        the near bend, stops at the bound and never crosses over to the other one (measured by
+ *        tests/tools/rigify_diagnose.py: taking the other bend there put the elbow up to 0.33 of
+ *        the chain from Blender's; with this rule clamped and free cases agree with Blender).
  *      - c > 1: out of reach. Rigid: theta = phi (the longest chain, straight for a planar limb).
  *        With stretch_max >= 1, both bones scale by s = d / sqrt(C + K) (the longest chain then
  *        reaches exactly), capped at stretch_max (then it falls short).
@@ -403,19 +406,9 @@ mr_status mr_twobone_solve(const mr_twobone *c, const mr_twobone_goal *g, mr_two
             double tmp = t1;
             t1 = t2, t2 = tmp; /* t1: the preferred bend (the smaller turn; on a tie the positive) */
         }
-        int ok1 = t1 >= lo && t1 <= hi, ok2 = t2 >= lo && t2 <= hi;
-        if (ok1) {
-            theta = t1;
-        } else if (ok2) {
-            theta = t2;
-        } else {
-            /* both bends excluded: the clamp whose reach is closer to d */
-            double c1 = clampd(t1, lo, hi), c2 = clampd(t2, lo, hi);
-            double e1 = fabs(sqrt(fmax(C + K * cos(c1 - phi), 0.0)) - d);
-            double e2 = fabs(sqrt(fmax(C + K * cos(c2 - phi), 0.0)) - d);
-            theta = e1 <= e2 ? c1 : c2;
-            flags |= MR_TWOBONE_LIMIT;
-        }
+        theta = t1;
+        if (theta < lo || theta > hi)
+            theta = clampd(theta, lo, hi), flags |= MR_TWOBONE_LIMIT; /* never the other bend */
     }
 
     /* --- step 3: the root --------------------------------------------------------------------- */

@@ -13,7 +13,8 @@
  * The three cases of the seed (issue #9 item 6), each reported in mr_twobone_result.flags:
  *   two solutions   the middle joint bends either way (theta = phi +- delta below); the one closer
  *                   to the start (the rest bend, turned into the pole's plane when there is a pole)
- *                   is taken, unless the hinge limit excludes it (MR_TWOBONE_LIMIT).
+ *                   is taken; a hinge limit excluding it clamps it at the bound (MR_TWOBONE_LIMIT),
+ *                   as Blender's IK does, rather than switching to the other bend.
  *   a range         the plane is undefined (pole on the root-target line, a target on the root, a
  *                   straight free chain): the previous frame's plane is kept when given, else the
  *                   start's (MR_TWOBONE_RANGE).
@@ -36,7 +37,7 @@ extern "C" {
 #define MR_TWOBONE_FAR 2u     /* target beyond reach: straight towards it, tip short of it */
 #define MR_TWOBONE_NEAR 4u    /* target inside the inner radius: folded towards it */
 #define MR_TWOBONE_STRETCH 8u /* reached by stretching both bones by `stretch` */
-#define MR_TWOBONE_LIMIT 16u  /* the hinge limit excluded both exact bends: clamped, tip off target */
+#define MR_TWOBONE_LIMIT 16u  /* the hinge limit clamped the middle joint: the tip is off target */
 #define MR_TWOBONE_POLE 32u   /* the pole defined the plane (Blender's pre-solve pole rotation) */
 
 typedef struct mr_twobone {

@@ -455,24 +455,40 @@ static void test_degenerate(void)
     CHECK(r.flags & MR_TWOBONE_RANGE);
     CHECK_NEAR(dist3(r.tip, c2.root), 0.0, REACH_TOL * 2.0);
 
-    /* two solutions: the other bend, forced by a limit, reaches too, mirrored about the line */
+    /* two solutions: the start's bend picks one; the mirrored start gets the other, which reaches
+     * too, its elbow mirrored about the root-target line */
     memset(&g, 0, sizeof g);
     g.target[1] = 1.2, g.target[2] = 0.5;
     mr_twobone_result r1, r2;
     CHECK_STATUS(mr_twobone_solve(&c, &g, &r1), MR_OK);
+    mr_twobone cm = tb_limb(1.0, 0.8, -0.5);
+    CHECK_STATUS(mr_twobone_solve(&cm, &g, &r2), MR_OK);
+    CHECK_NEAR(dist3(r1.tip, g.target), 0.0, REACH_TOL * L);
+    CHECK_NEAR(dist3(r2.tip, g.target), 0.0, REACH_TOL * L);
+    {
+        double u[3], m[3], dd = mr_vec3_norm(g.target);
+        for (int k = 0; k < 3; k++)
+            u[k] = g.target[k] / dd;
+        double eu = mr_vec3_dot(r1.elbow, u);
+        for (int k = 0; k < 3; k++)
+            m[k] = 2.0 * eu * u[k] - r1.elbow[k];
+        CHECK_NEAR(dist3(r2.elbow, m), 0.0, REACH_TOL * L);
+    }
+    CHECK(dist3(r1.elbow, r2.elbow) > 0.1); /* a genuinely different elbow */
+    CHECK_NEAR(dist3(r1.elbow, c.root), 1.0, REACH_TOL);
+    /* a limit excluding the picked bend clamps it at the bound on its side, as Blender's IK does;
+     * it does not switch to the other bend (which the limit would allow here) */
     mr_twobone cl = c;
     cl.use_limit = 1;
+    double bound = r1.theta > 0 ? r1.theta - 0.2 : r1.theta + 0.2;
     if (r1.theta > 0)
-        cl.limit_min = -10.0, cl.limit_max = r1.theta - 1e-3;
+        cl.limit_min = -10.0, cl.limit_max = bound;
     else
-        cl.limit_min = r1.theta + 1e-3, cl.limit_max = 10.0;
+        cl.limit_min = bound, cl.limit_max = 10.0;
     CHECK_STATUS(mr_twobone_solve(&cl, &g, &r2), MR_OK);
-    CHECK(!(r2.flags & MR_TWOBONE_LIMIT));
-    CHECK_NEAR(dist3(r2.tip, g.target), 0.0, REACH_TOL * L);
-    CHECK(dist3(r1.elbow, r2.elbow) > 0.1); /* a genuinely different elbow */
-    CHECK(fabs(r1.theta) <= fabs(r2.theta)); /* the start's bend side (smaller turn) is preferred */
-    CHECK_NEAR(dist3(r1.elbow, c.root), 1.0, REACH_TOL);
-    CHECK_NEAR(dist3(r2.elbow, c.root), 1.0, REACH_TOL);
+    CHECK(r2.flags & MR_TWOBONE_LIMIT);
+    CHECK_NEAR(r2.theta, bound, 0.0);
+    CHECK(dist3(r2.tip, g.target) > 1e-3);
     /* both bends excluded: clamped within the limit, flagged, off target */
     cl.limit_min = -1e-3, cl.limit_max = 1e-3;
     CHECK_STATUS(mr_twobone_solve(&cl, &g, &r2), MR_OK);

@@ -646,7 +646,7 @@ def experiment_closed_form(built, amplitude, pole):
     result(label + ": tip vs target where reachable, max", "%.3g" % worst_tip_reached)
 
 
-def experiment_closed_form_plain(built, cases=200, seed=SEED):
+def experiment_closed_form_plain(built, cases=200, seed=SEED, limits=False):
     """The closed form against Blender's IK on plain two-bone armatures (no Rigify), for Blender's
     pole semantics in general: random bone lengths, directions and rolls, a rest bend about bone
     1's X axis (bone 2's roll keeps its X on it), random start poses (bone 1 any rotation; bone 2
@@ -663,8 +663,9 @@ def experiment_closed_form_plain(built, cases=200, seed=SEED):
     bpy.context.scene.collection.objects.link(obj)
     bpy.context.view_layer.objects.active = obj
     worst = {True: [0.0, 0.0, 0, 0.0], False: [0.0, 0.0, 0, 0.0]}  # hinge -> [tip, elbow, count, off plane]
+    limited = 0
     for case in range(cases):
-        hinge = case % 2 == 0
+        hinge = case % 2 == 0 or limits
         bpy.ops.object.mode_set(mode='EDIT')
         for eb in list(arm.edit_bones):
             arm.edit_bones.remove(eb)
@@ -689,9 +690,13 @@ def experiment_closed_form_plain(built, cases=200, seed=SEED):
         pu, pl = obj.pose.bones["upper"], obj.pose.bones["lower"]
         pu.rotation_mode = pl.rotation_mode = 'QUATERNION'
         pu.rotation_quaternion = Euler([rng.uniform(-0.6, 0.6) for _ in range(3)]).to_quaternion()
+        start_angle = rng.uniform(-0.3, 0.3)
         if hinge:
-            pl.rotation_quaternion = Quaternion((1, 0, 0), rng.uniform(-0.3, 0.3))
+            pl.rotation_quaternion = Quaternion((1, 0, 0), start_angle)
             pl.lock_ik_y = pl.lock_ik_z = True
+        if limits:  # Blender's limits are on the basis angle (from rest); the closed form's on the turn
+            pl.use_ik_limit_x = True
+            pl.ik_min_x, pl.ik_max_x = rng.uniform(-1.2, 0.0), rng.uniform(0.0, 1.2)
         else:
             pl.rotation_quaternion = Euler([rng.uniform(-0.3, 0.3) for _ in range(3)]).to_quaternion()
         root = Vector(arm.bones["upper"].head_local)
@@ -712,6 +717,12 @@ def experiment_closed_form_plain(built, cases=200, seed=SEED):
         con.use_stretch = False
         bpy.context.view_layer.update()
         tip_b, elbow_b = pl.tail.copy(), pl.head.copy()
+        if os.environ.get("MAREY_DIAG_VERBOSE") and limits:
+            rel_rest = arm.bones["upper"].matrix_local.inverted() @ arm.bones["lower"].matrix_local
+            basis = rel_rest.inverted() @ pu.matrix.inverted() @ pl.matrix
+            q = basis.to_quaternion()
+            print("  blender final basis angle about X %.4f (limits %.3f..%.3f, start %.3f)"
+                  % (2.0 * math.atan2(q.x, q.w), pl.ik_min_x, pl.ik_max_x, start_angle))
         con.mute = True
         bpy.context.view_layer.update()
         c = Chain()
@@ -720,6 +731,9 @@ def experiment_closed_form_plain(built, cases=200, seed=SEED):
         c.q2[:] = tuple(pl.matrix.to_quaternion().normalized())
         c.len1, c.len2 = l1, l2
         c.hinge, c.hinge_axis[:] = int(hinge), (1.0, 0.0, 0.0)
+        if limits:
+            c.use_limit = 1
+            c.limit_min, c.limit_max = pl.ik_min_x - start_angle, pl.ik_max_x - start_angle
         g = Goal()
         g.target[:] = tuple(obj.pose.bones["target"].head)
         g.use_pole, g.pole[:], g.pole_angle = 1, tuple(obj.pose.bones["pole"].head), con.pole_angle
@@ -729,18 +743,23 @@ def experiment_closed_form_plain(built, cases=200, seed=SEED):
             continue
         if os.environ.get("MAREY_DIAG_VERBOSE"):
             n = Vector(tuple(r.normal))
-            print("case %d hinge %d: blender tip miss %.2g, elbow diff %.3g, blender elbow off plane %.3g, flags %d"
+            print("case %d hinge %d: blender tip miss %.2g, elbow diff %.3g, blender elbow off plane %.3g, flags %d,"
+                  " closed form final angle %.4f"
                   % (case, hinge, (tip_b - Vector(tuple(g.target))).length / L,
-                     (Vector(tuple(r.elbow)) - elbow_b).length / L, abs((elbow_b - root).dot(n)) / L, r.flags))
+                     (Vector(tuple(r.elbow)) - elbow_b).length / L, abs((elbow_b - root).dot(n)) / L, r.flags,
+                     start_angle + r.theta))
         wk = worst[hinge]
         wk[0] = max(wk[0], (Vector(tuple(r.tip)) - tip_b).length / L)
         wk[1] = max(wk[1], (Vector(tuple(r.elbow)) - elbow_b).length / L)
         wk[2] += 1
+        limited += bool(r.flags & 16)
         wk[3] = max(wk[3], abs((elbow_b - root).dot(Vector(tuple(r.normal)))) / L)
     bpy.ops.object.mode_set(mode='OBJECT')
     for hinge, (wt, we, n, off) in worst.items():
-        result("closed form vs Blender IK, plain 2-bone, %s middle joint, any pole angle"
-               % ("hinge" if hinge else "free"),
+        if n == 0:
+            continue
+        result("closed form vs Blender IK, plain 2-bone, %s middle joint%s, any pole angle"
+               % ("hinge" if hinge else "free", " with ik limits (%d clamped)" % limited if limits else ""),
                "%d cases: tip max %.3g, elbow max %.3g, Blender's elbow off the closed form's plane "
                "max %.3g (of the chain)" % (n, wt, we, off))
 
@@ -930,6 +949,7 @@ def main():
         for amp, pole in ((0.03, True), (0.12, True), (0.03, False)):
             experiment_closed_form(built, amp, pole)
         experiment_closed_form_plain(built)
+        experiment_closed_form_plain(built, cases=100, limits=True)
     # 7. what Blender evaluates of the written curves; stretch needs iterations
     experiment_fk_of_written(marey)
     run(marey, "A=0.12 pole off, fix: ancestors, max_iterations 2000", patch="ancestors", max_iterations=2000)
