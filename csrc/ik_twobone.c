@@ -29,7 +29,7 @@
  *    within 1.4e-4 of the chain, Blender's own convergence, on 100 random hinge limbs with any
  *    pole angle). A free (3-DOF) middle joint is solved the same way here -- the smallest turn, in
  *    the start's plane -- but Blender's iteration does not keep that plane for it (its elbow left
- *    it by up to 0.4 of the chain in the same measurement): for free middle joints this is a
+ *    it by up to 0.44 of the chain in the same measurement): for free middle joints this is a
  *    closed form, not Blender's answer. The same construction without a pole (S0 =
  *    the shortest rotation taking dir onto u) keeps the start's plane, i.e. the rest bend turned
  *    as little as possible; with use_prev the plane is then turned about u onto the previous

@@ -663,7 +663,7 @@ def experiment_closed_form_plain(built, cases=200, seed=SEED, limits=False):
     bpy.context.scene.collection.objects.link(obj)
     bpy.context.view_layer.objects.active = obj
     worst = {True: [0.0, 0.0, 0, 0.0], False: [0.0, 0.0, 0, 0.0]}  # hinge -> [tip, elbow, count, off plane]
-    limited = 0
+    limited, planar_off = 0, 0.0
     for case in range(cases):
         hinge = case % 2 == 0 or limits
         bpy.ops.object.mode_set(mode='EDIT')
@@ -681,7 +681,12 @@ def experiment_closed_form_plain(built, cases=200, seed=SEED, limits=False):
         lo.head = up.tail
         lo.tail = up.tail + d2 * l2
         lo.parent, lo.use_connect = up, True
-        lo.align_roll(xu.cross(d2))  # Z = X x Y with X = bone 1's X: the bend axis is both bones' X
+        # bone 2's axes: X = bone 1's X (the bend axis of both), Y = d2 (EditBone.matrix keeps the
+        # length)
+        from mathutils import Matrix
+        z2 = xu.cross(d2)
+        lo.matrix = Matrix(((xu.x, d2.x, z2.x, lo.head.x), (xu.y, d2.y, z2.y, lo.head.y),
+                            (xu.z, d2.z, z2.z, lo.head.z), (0, 0, 0, 1)))
         for name in ("target", "pole"):
             eb = arm.edit_bones.new(name)
             eb.head = (0, 0, 0)
@@ -694,11 +699,11 @@ def experiment_closed_form_plain(built, cases=200, seed=SEED, limits=False):
         if hinge:
             pl.rotation_quaternion = Quaternion((1, 0, 0), start_angle)
             pl.lock_ik_y = pl.lock_ik_z = True
+        else:
+            pl.rotation_quaternion = Euler([rng.uniform(-0.3, 0.3) for _ in range(3)]).to_quaternion()
         if limits:  # Blender's limits are on the basis angle (from rest); the closed form's on the turn
             pl.use_ik_limit_x = True
             pl.ik_min_x, pl.ik_max_x = rng.uniform(-1.2, 0.0), rng.uniform(0.0, 1.2)
-        else:
-            pl.rotation_quaternion = Euler([rng.uniform(-0.3, 0.3) for _ in range(3)]).to_quaternion()
         root = Vector(arm.bones["upper"].head_local)
         u = Vector((rng.gauss(0, 1), rng.gauss(0, 1), rng.gauss(0, 1))).normalized()
         L = l1 + l2
@@ -744,14 +749,21 @@ def experiment_closed_form_plain(built, cases=200, seed=SEED, limits=False):
         if os.environ.get("MAREY_DIAG_VERBOSE"):
             n = Vector(tuple(r.normal))
             print("case %d hinge %d: blender tip miss %.2g, elbow diff %.3g, blender elbow off plane %.3g, flags %d,"
-                  " closed form final angle %.4f"
+                  " closed form final angle %.4f, |bone 1 Y . bone 2 X| %.2g"
                   % (case, hinge, (tip_b - Vector(tuple(g.target))).length / L,
                      (Vector(tuple(r.elbow)) - elbow_b).length / L, abs((elbow_b - root).dot(n)) / L, r.flags,
-                     start_angle + r.theta))
+                     start_angle + r.theta,
+                     abs(arm.bones["upper"].matrix_local.col[1].xyz.dot(arm.bones["lower"].matrix_local.col[0].xyz))))
+            qa, qb = Quaternion(tuple(c.q1)), Quaternion(tuple(c.q2))
+            print("   pose: |Y1.X2| %.2g, d/L %.3f, |l1-l2|/L %.3f" % (
+                abs((qa @ Vector((0, 1, 0))).dot(qb @ Vector((1, 0, 0)))),
+                (Vector(tuple(g.target)) - Vector(tuple(c.root))).length / L, abs(l1 - l2) / L))
         wk = worst[hinge]
         wk[0] = max(wk[0], (Vector(tuple(r.tip)) - tip_b).length / L)
         wk[1] = max(wk[1], (Vector(tuple(r.elbow)) - elbow_b).length / L)
         wk[2] += 1
+        planar_off = max(planar_off, abs(arm.bones["upper"].matrix_local.col[1].xyz.dot(
+            arm.bones["lower"].matrix_local.col[0].xyz)))
         limited += bool(r.flags & 16)
         wk[3] = max(wk[3], abs((elbow_b - root).dot(Vector(tuple(r.normal)))) / L)
     bpy.ops.object.mode_set(mode='OBJECT')
@@ -762,6 +774,7 @@ def experiment_closed_form_plain(built, cases=200, seed=SEED, limits=False):
                % ("hinge" if hinge else "free", " with ik limits (%d clamped)" % limited if limits else ""),
                "%d cases: tip max %.3g, elbow max %.3g, Blender's elbow off the closed form's plane "
                "max %.3g (of the chain)" % (n, wt, we, off))
+    result("closed form vs Blender IK, plain 2-bone: max |bone 1 Y . bone 2 X| (0: planar limbs)", "%.2g" % planar_off)
 
 
 def experiment_pole_flip(marey):
