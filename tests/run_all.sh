@@ -1,30 +1,55 @@
 #!/usr/bin/env bash
 # SPDX-License-Identifier: GPL-3.0-or-later
 #
-# marey's whole test suite, the README's test command: the three layers in order.
+# marey's whole test suite, the README's test command: the three layers in order, the blender
+# layer once per Blender of the matrix (.ci/blenders.txt).
 #
-#   bash tests/run_all.sh
+#   bash tests/run_all.sh [--blenders LIST]
 #
 #   1. C      make -C tests/c check          (the core alone, under ASan and UBSan)
 #   2. core   /usr/bin/python3 -m pytest -q tests/core   (_marey in plain Python)
-#   3. blender  blender -b --factory-startup --python tests/blender/run.py -- -q tests/blender
+#   3. blender, per Blender:
+#        blender-X.Y.Z  blender -b --factory-startup --python tests/blender/run.py -- -q tests/blender
+#                       (Debian's binary)
+#        bpy-X.Y.Z      <venv>/bin/python tests/blender/run.py -q tests/blender
+#                       (PyPI's bpy module in ${MAREY_CACHE:-~/.cache/marey}/venvs/X.Y.Z, made by .ci/setup)
+#
+# --blenders LIST (or MAREY_BLENDERS=LIST) runs the blender layer in a subset only: a
+# comma-separated list of names, versions or version prefixes from .ci/blenders.txt
+# ("debian,5.3", "3.4,4.5.18", "5"); see .ci/blenders.sh. Default: every line.
 #
 # Every layer runs even when an earlier one fails; each prints its own closing line, then one
 # line per layer and a last line "N passed, N failed" summed over the layers (CI reads it). The
 # C layer counts checks (each test program prints "N passed, N failed" of its CHECKs), the
 # pytest layers count tests.
-# Exit status 1 if any layer failed: a non-zero exit, a failed test, or no closing line at all.
+# Exit status 1 if any layer failed: a non-zero exit, a failed test, or no closing line at all;
+# a Blender of the selection whose venv is missing counts as one failure.
 # pytest's "no tests collected" (exit 5) counts as a failure: an empty layer proves nothing.
+#
+# MAREY_LAYERS (default "c,core,blender") leaves layers out for quick local runs, e.g.
+# MAREY_LAYERS=blender bash tests/run_all.sh --blenders 5.3.
 #
 # Environment: PYTHON (default /usr/bin/python3: Debian's interpreter, with pytest), BLENDER
 # (default blender), MAREY_LAYER_TIMEOUT (seconds per layer, default 1800, so a hung Blender
-# cannot eat the CI budget).
+# cannot eat the CI budget), MAREY_JUNIT_DIR (if set, each blender layer also writes
+# <dir>/<layer>.xml, pytest's JUnit report: tests/tools/matrix_failures.py reads them).
 set -uo pipefail
 
 cd "$(dirname "${BASH_SOURCE[0]}")/.." || exit 2
+while [ $# -gt 0 ]; do
+    case $1 in
+        --blenders) MAREY_BLENDERS=${2:?--blenders needs a list}; shift 2 ;;
+        --blenders=*) MAREY_BLENDERS=${1#--blenders=}; shift ;;
+        *) echo "tests/run_all.sh: unknown argument '$1' (only --blenders LIST)" >&2; exit 2 ;;
+    esac
+done
+export MAREY_BLENDERS
 PYTHON=${PYTHON:-/usr/bin/python3}
 BLENDER=${BLENDER:-blender}
 LAYER_TIMEOUT=${MAREY_LAYER_TIMEOUT:-1800}
+# shellcheck source=.ci/blenders.sh
+source .ci/blenders.sh
+blenders=$(marey_blenders) || exit 2
 
 logdir=$(mktemp -d "${TMPDIR:-/tmp}/marey-tests.XXXXXX")
 trap 'rm -rf "$logdir"' EXIT
@@ -95,14 +120,51 @@ run_layer() {
     [ "$failed" -eq 0 ] || any_failed=1
     total_passed=$((total_passed + passed))
     total_failed=$((total_failed + failed))
-    summary+=("$(printf '%-8s %d passed, %d failed, %d skipped, exit %d, %d s%s' \
+    summary+=("$(printf '%-14s %d passed, %d failed, %d skipped, exit %d, %d s%s' \
         "$name" "$passed" "$failed" "$skipped" "$rc" "$((SECONDS - t0))" "$note")")
 }
 
+# missing_layer NAME REASON: a Blender of the selection that cannot run counts as one failure.
+missing_layer() {
+    echo "=== layer $1: cannot run: $2"
+    any_failed=1
+    total_failed=$((total_failed + 1))
+    summary+=("$(printf '%-14s 0 passed, 1 failed, 0 skipped, not run (%s)' "$1" "$2")")
+}
+
+# junit NAME: pytest's JUnit report option for a blender layer, when MAREY_JUNIT_DIR asks for it.
+junit() {
+    [ -z "${MAREY_JUNIT_DIR:-}" ] || { mkdir -p "$MAREY_JUNIT_DIR" && echo "--junitxml=$MAREY_JUNIT_DIR/$1.xml"; }
+}
+
 start=$SECONDS
-run_layer c sum make -C tests/c check
-run_layer core last "$PYTHON" -m pytest -q tests/core
-run_layer blender last "$BLENDER" -b --factory-startup --python tests/blender/run.py -- -q tests/blender
+LAYERS=",${MAREY_LAYERS:-c,core,blender},"
+[[ $LAYERS != *,c,* ]] || run_layer c sum make -C tests/c check
+[[ $LAYERS != *,core,* ]] || run_layer core last "$PYTHON" -m pytest -q tests/core
+[[ $LAYERS == *,blender,* ]] || blenders=""
+while read -r name bpy _; do
+    [ -n "$name" ] || continue
+    if [ "$name" = debian ]; then
+        version=$(marey_debian_version)
+        if [ -z "$version" ]; then
+            missing_layer blender "no '$BLENDER' on PATH (bash .ci/setup installs Debian's)"
+            continue
+        fi
+        layer=blender-$version
+        # shellcheck disable=SC2046
+        run_layer "$layer" last "$BLENDER" -b --factory-startup --python tests/blender/run.py -- \
+            -q tests/blender $(junit "$layer")
+    else
+        layer=bpy-$bpy
+        venv=$(marey_venv "$bpy")
+        if [ ! -f "$venv/.marey-pins" ] || [ ! -x "$venv/bin/python" ]; then
+            missing_layer "$layer" "no venv at $venv: bash .ci/setup makes it"
+            continue
+        fi
+        # shellcheck disable=SC2046
+        run_layer "$layer" last "$venv/bin/python" tests/blender/run.py -q tests/blender $(junit "$layer")
+    fi
+done <<< "$blenders"
 
 echo "=== summary ($((SECONDS - start)) s)"
 printf '%s\n' "${summary[@]}"
