@@ -7,6 +7,7 @@ One ``_marey.abi3.so`` (Py_LIMITED_API 3.11) loads in every Blender whose Python
 and in plain Python 3 with ``addon/`` on ``sys.path``.
 """
 import os
+import platform
 import sys
 
 from setuptools import Extension, setup
@@ -31,6 +32,11 @@ else:
     # choice of instructions; the tests compare against oracles at tight tolerances.
     extra_compile_args = ["-std=c11", "-O2", "-Wall", "-Wextra", "-ffp-contract=off",
                           "-fvisibility=hidden"]
+
+# Linux x86-64: bind libm's symbols to versions glibc 2.28 has, so the module loads where
+# Blender's own builds do (manylinux_2_28); see csrc/platform/glibc_2_28.h.
+if sys.platform.startswith("linux") and platform.machine() in ("x86_64", "AMD64"):
+    extra_compile_args += ["-include", os.path.join(HERE, "csrc", "platform", "glibc_2_28.h")]
 
 marey = Extension(
     "addon._marey",
