@@ -71,25 +71,6 @@ def _marey_scripts_dir(tmp_path_factory):
     return scripts
 
 
-def _has_script_directory(path):
-    """Whether `path` is one of the preferences' script folders (TODO: anim.py's, on merge)."""
-    fp = bpy.context.preferences.filepaths
-    dirs = getattr(fp, "script_directories", None)  # 3.6+: a collection; before: one path
-    if dirs is None:
-        return fp.script_directory == path
-    return any(d.directory == path for d in dirs)
-
-
-def _add_script_directory(path):
-    fp = bpy.context.preferences.filepaths
-    dirs = getattr(fp, "script_directories", None)
-    if dirs is None:
-        fp.script_directory = path
-    else:
-        entry = dirs.new()
-        entry.name, entry.directory = ADDON_MODULE, path
-
-
 @pytest.fixture
 def marey_addon(_marey_scripts_dir):
     """The add-on enabled as ``marey``; returns its module.
@@ -101,8 +82,8 @@ def marey_addon(_marey_scripts_dir):
 
     prefs = bpy.context.preferences
     prefs.use_preferences_save = False
-    if not _has_script_directory(str(_marey_scripts_dir)):
-        _add_script_directory(str(_marey_scripts_dir))
+    if prefs.filepaths.script_directory != str(_marey_scripts_dir):
+        prefs.filepaths.script_directory = str(_marey_scripts_dir)
         bpy.utils.refresh_script_paths()
     addons = str(_marey_scripts_dir / "addons")
     if addons not in sys.path:  # refresh_script_paths adds it; keep the fixture independent of that
