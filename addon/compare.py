@@ -11,6 +11,7 @@ import operator
 import os
 import time
 from array import array
+from itertools import repeat
 
 from . import _marey
 from . import goals as G
@@ -34,22 +35,24 @@ def check_csv_path(path):
 MAREY_TIPS_FROM = ("marey's FK (Skeleton.fk_batch) of marey's solution; FK exactness against "
                    "Blender's pose_bone.matrix is tested in tests/blender/test_rig_fk.py")
 
-# marey_ms: that frame's own solve (a one-frame solve_frames call, warm-started as the batch
-# does); marey_batch_ms: the one batch call's time / N, the same in every row.
+# marey_ms: that frame's own solve time inside the one solve_frames call (the per-frame stats'
+# seconds column); marey_batch_ms: that call's wall time / N, the same in every row.
 CSV_COLUMNS = ("frame", "blender_ms", "blender_ms_without_ik", "marey_ms", "marey_batch_ms",
                "blender_tip_error", "marey_tip_error", "angle_deg")
 
+# The per-frame stats of solve_frames: converged, iterations, position error, orientation error,
+# and (5th column, once the core times frames) the frame's solve seconds.
+STATS_STRIDE = getattr(_marey, "STATS_STRIDE", 4)
+_SECONDS_COLUMN = 4
 
-def _rotation_of(m16, k):
-    """The rotation (unit quaternion) of the k-th row-major 4x4 in a buffer, scale removed."""
-    o = 16 * k
-    cols = []
-    for c in range(3):
-        v = (m16[o + c], m16[o + 4 + c], m16[o + 8 + c])
-        norm = math.sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2])
-        cols.append(tuple(x / norm for x in v))
-    rows = [[cols[c][r] for c in range(3)] for r in range(3)]
-    return _marey.matrix_to_quat(rows)
+
+def _scaled(values, factor):
+    """values * factor, element-wise, in C (map over operator.mul)."""
+    return list(map(operator.mul, values, repeat(factor, len(values))))
+
+
+def _mean(values):
+    return math.fsum(values) / len(values)
 
 
 def compare_run(scene, rig, goal_list, skel, moving, frames, solver_kwargs, prefer, chain_length,
@@ -58,12 +61,13 @@ def compare_run(scene, rig, goal_list, skel, moving, frames, solver_kwargs, pref
 
     1. marey: sample the goals with the IK constraints muted when nothing sampled depends on them
        (sampling.sampling_plan; the frame_set times of this pass are then Blender's cost without
-       IK), one solve_frames call over all frames (the batch: its results are the ones compared,
-       its total time is reported), then every frame again in its own timed one-frame call
-       (_per_frame_solves: marey's time per frame, measured as Blender's is), whose solutions
-       are checked to equal the batch's; the tips from marey's FK of the batch's solution.
-    2. Blender: the goals' constraints live, frame_set per frame (timed), tips and chain-bone
-       rotations read from the pose bones.
+       IK), one solve_frames call over all frames (its per-frame stats time each frame's solve,
+       as Blender's frames are timed), FK of its solution (Skeleton.fk_batch).
+    2. Blender: the goals' constraints live, frame_set per frame (timed), every pose bone's matrix
+       read in one foreach_get per frame.
+    3. One _marey.compare_frames call: per frame, both tip errors and the largest angle between
+       the two solutions' chain-bone rotations.
+    progress(value) is called after each frame of both passes (1 .. 2N).
     Returns {"summary": {...}, "per_frame": {column: [values]}}."""
     N, n, NG = len(frames), rig.n, len(goal_list)
     step = progress if progress is not None else (lambda value: None)
@@ -73,64 +77,54 @@ def compare_run(scene, rig, goal_list, skel, moving, frames, solver_kwargs, pref
                              info=sampling, progress=lambda k: step(k + 1))
     out = array('d', bytes(8 * N * n * 4))
     out_pose = array('d', bytes(8 * N * n * POSE_STRIDE))
-    stats = array('d', bytes(8 * N * 4))
-    t0 = time.perf_counter()
+    stats = array('d', bytes(8 * N * STATS_STRIDE))
     goal_dicts = [g.as_dict() for g in goal_list]
+    t0 = time.perf_counter()
     skel.solve_frames(goal_dicts, targets, base, out, out_pose=out_pose,
                       stats=stats, prefer=prefer, **solver_kwargs)
     marey_s = time.perf_counter() - t0
     fk = skel.fk_batch(out_pose)
-    t0 = time.perf_counter()
-    frame_s, frame_out = _per_frame_solves(skel, rig, goal_list, goal_dicts, targets, base, N,
-                                           prefer, solver_kwargs)
-    per_frame_wall_s = time.perf_counter() - t0
-    # The per-frame calls repeat the batch's arithmetic exactly (same start, preference and
-    # sign continuity), so their rotations equal the batch's bit for bit; a difference would
-    # mean the per-frame times are of different solves, and is reported.
-    per_frame_max_diff = max(map(abs, map(operator.sub, frame_out, out)), default=0.0)
+    if STATS_STRIDE > _SECONDS_COLUMN:
+        frame_s = stats[_SECONDS_COLUMN::STATS_STRIDE]
+    else:  # TODO(core): the 5th stats column; until then each frame is solved again, timed alone
+        frame_s, _ = _per_frame_solves(skel, rig, goal_list, goal_dicts, targets, base, N,
+                                       prefer, solver_kwargs)
 
-    blender_times, blender_tips, blender_rots = [], [], []
+    # Blender: foreach_get copies each bone's matrix as Blender stores it, column-major
+    # (float[4][4] indexed [column][row]); compare_frames is told so (layout_b).
     obj = rig.obj
+    pose_bones = obj.pose.bones
+    frame_matrices = array('d', bytes(8 * 16 * len(pose_bones)))
+    blender_matrices = array('d')
+    blender_times = []
 
     def read_blender(k):
-        blender_tips.append([tuple(obj.pose.bones[rig.names[g.tip]].tail) for g in goal_list])
-        blender_rots.append([tuple(obj.pose.bones[rig.names[i]].matrix.to_quaternion())
-                             for i in moving])
+        pose_bones.foreach_get("matrix", frame_matrices)
+        blender_matrices.extend(frame_matrices)
 
     with S.unmuted([g.constraint for g in goal_list]):
         S.frame_loop(scene, frames, read_blender, times=blender_times,
                      progress=lambda k: step(N + k + 1))
 
-    per = {c: [] for c in CSV_COLUMNS}
-    for k, f in enumerate(frames):
-        err_b = err_m = 0.0
-        for j, g in enumerate(goal_list):
-            o = (k * NG + j) * G.TARGET_STRIDE
-            target = targets[o:o + 3]
-            b = g.tip
-            m = (k * n + b) * 16
-            L = rig.lengths[b]
-            tip_m = (fk[m + 3] + L * fk[m + 1], fk[m + 7] + L * fk[m + 5], fk[m + 11] + L * fk[m + 9])
-            err_m = max(err_m, math.dist(tip_m, target))
-            err_b = max(err_b, math.dist(blender_tips[k][j], target))
-        angle = 0.0
-        for j, i in enumerate(moving):
-            angle = max(angle, _marey.quat_angle(blender_rots[k][j], _rotation_of(fk, k * n + i)))
-        per["frame"].append(f)
-        per["blender_ms"].append(blender_times[k] * 1e3)
-        per["blender_ms_without_ik"].append(muted_times[k] * 1e3)
-        per["marey_ms"].append(frame_s[k] * 1e3)
-        per["marey_batch_ms"].append(marey_s / N * 1e3)
-        per["blender_tip_error"].append(err_b)
-        per["marey_tip_error"].append(err_m)
-        per["angle_deg"].append(math.degrees(angle))
+    in_blender = {pb.name: k for k, pb in enumerate(pose_bones)}
+    tips = [g.tip for g in goal_list]
+    err_m, err_b, angles = _marey.compare_frames(
+        N, fk, blender_matrices, targets, tips, [in_blender[rig.names[i]] for i in tips],
+        [rig.lengths[i] for i in tips], moving, [in_blender[rig.names[i]] for i in moving],
+        layout_a="row", layout_b="column", target_stride=G.TARGET_STRIDE)
 
-    def mean(xs):
-        return sum(xs) / len(xs)
-
-    blender_ms = mean(per["blender_ms"])
-    without_ms = mean(per["blender_ms_without_ik"])
-    marey_ms = mean(per["marey_ms"])
+    per = {
+        "frame": list(frames),
+        "blender_ms": _scaled(blender_times, 1e3),
+        "blender_ms_without_ik": _scaled(muted_times, 1e3),
+        "marey_ms": _scaled(frame_s, 1e3),
+        "marey_batch_ms": [marey_s / N * 1e3] * N,
+        "blender_tip_error": list(err_b),
+        "marey_tip_error": list(err_m),
+        "angle_deg": _scaled(angles, 180.0 / math.pi),
+    }
+    blender_ms = _mean(per["blender_ms"])
+    without_ms = _mean(per["blender_ms_without_ik"])
     summary = {
         "armature": rig.obj.name, "frames": N, "frame_start": frames[0], "frame_end": frames[-1],
         "goals": NG, "bones": len(moving), "chain_length": chain_length,
@@ -140,23 +134,17 @@ def compare_run(scene, rig, goal_list, skel, moving, frames, solver_kwargs, pref
         "blender": {
             "ms_per_frame": blender_ms, "ms_per_frame_without_ik": without_ms,
             "ik_ms_per_frame": blender_ms - without_ms,
-            "max_tip_error": max(per["blender_tip_error"]),
-            "mean_tip_error": mean(per["blender_tip_error"]),
+            "max_tip_error": max(err_b), "mean_tip_error": _mean(err_b),
         },
         "marey": {
-            # mean of the per-frame calls' times (each frame solved and timed on its own)
-            "ms_per_frame": marey_ms, "max_ms_per_frame": max(per["marey_ms"]),
+            # each frame's solve inside the batch (the stats' seconds)
+            "ms_per_frame": _mean(per["marey_ms"]), "max_ms_per_frame": max(per["marey_ms"]),
             # the one solve_frames call over all frames, whose solutions are compared
             "batch_seconds": marey_s, "batch_ms_per_frame": marey_s / N * 1e3,
-            # wall time around the per-frame calls (their sum is at most this)
-            "per_frame_pass_seconds": per_frame_wall_s,
-            "per_frame_equals_batch": per_frame_max_diff == 0.0,
-            "per_frame_max_difference": per_frame_max_diff,
-            "max_tip_error": max(per["marey_tip_error"]),
-            "mean_tip_error": mean(per["marey_tip_error"]),
-            "converged_frames": sum(1 for k in range(N) if stats[4 * k] != 0.0),
+            "max_tip_error": max(err_m), "mean_tip_error": _mean(err_m),
+            "converged_frames": int(math.fsum(stats[0::STATS_STRIDE])),
         },
-        "max_angle_deg": max(per["angle_deg"]), "mean_angle_deg": mean(per["angle_deg"]),
+        "max_angle_deg": max(per["angle_deg"]), "mean_angle_deg": _mean(per["angle_deg"]),
     }
     return {"summary": summary, "per_frame": per}
 

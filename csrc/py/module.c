@@ -14,7 +14,8 @@
     X(interp)                                                                                  \
     X(batch)                                                                                   \
     X(skeleton)                                                                                \
-    X(ik)
+    X(ik)                                                                                      \
+    X(compare)
 
 MRPY_FAMILIES(MRPY_DECLARE_FAMILY)
 
