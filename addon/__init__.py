@@ -35,8 +35,18 @@ if "bpy" in locals():  # a second import of this package: reload what changed on
 import bpy  # noqa: E402
 
 # Imported first and unconditionally: enabling the add-on proves that the compiled core loads in
-# this Blender (a missing or incompatible binary fails here, with Python's own message).
-from . import _marey  # noqa: F401,E402
+# this Blender. Where it cannot (Python older than 3.11: official Blender 3.x-4.0 builds; a
+# platform the binary was not built for), enabling fails HERE with what is wrong and what works,
+# never with a traceback later.
+try:
+    from . import _marey  # noqa: F401,E402
+except ImportError as _error:
+    import sys as _sys
+    raise ImportError(
+        "marey cannot load its compiled core (_marey) in Blender %s (Python %d.%d, %s): %s. It needs "
+        "Python 3.11+ (Blender 4.2+, or Debian's blender 3.4+) and a binary built for this platform "
+        "(the zip's platforms; other platforms: build from source, see the README)"
+        % (bpy.app.version_string, _sys.version_info[0], _sys.version_info[1], _sys.platform, _error)) from None
 from . import operators, panels, props, rebake  # noqa: E402
 
 _register_classes, _unregister_classes = bpy.utils.register_classes_factory(

@@ -29,12 +29,22 @@ TIMEOUT = 300  # building the C core and starting Blender: ~10-30 s here; this m
 
 INSTALL_AND_RUN = r'''
 import bpy, addon_utils, json, math, os, sys
-zip_path = sys.argv[sys.argv.index("--") + 1]
+zip_path, how = sys.argv[sys.argv.index("--") + 1:][:2]
 res = {}
-res["install"] = sorted(bpy.ops.preferences.addon_install(filepath=zip_path, overwrite=True))
 errors = []
-mod = addon_utils.enable("marey", default_set=True, handle_error=lambda e: errors.append(repr(e)))
+if how == "legacy":  # Preferences > Add-ons > Install, then enable "marey"
+    res["install"] = sorted(bpy.ops.preferences.addon_install(filepath=zip_path, overwrite=True))
+    name = "marey"
+    mod = addon_utils.enable(name, default_set=True, handle_error=lambda e: errors.append(repr(e)))
+else:  # Blender 4.2+: Install from Disk into the user repository, enabled on install
+    res["install"] = sorted(bpy.ops.extensions.package_install_files(
+        filepath=zip_path, repo="user_default", enable_on_install=True))
+    name = "bl_ext.user_default.marey"
+    mod = sys.modules.get(name)
+    if not addon_utils.check(name)[1]:
+        errors.append("not enabled after install")
 res["enable_errors"] = errors
+res["module_name"] = getattr(mod, "__name__", None)
 res["module_file"] = getattr(mod, "__file__", None)
 res["scripts_dir"] = bpy.utils.user_resource("SCRIPTS")
 
@@ -118,14 +128,22 @@ def test_package_zip_holds_the_addon_folder_and_nothing_else(zip_path, tmp_path)
         assert f1.read() == f2.read()
 
 
-def test_package_installs_in_a_clean_blender_and_bakes(zip_path, tmp_path):
-    path = zip_path
+def user_env(tmp_path):
+    """A child Blender's environment whose user folders (scripts, config, extensions) are
+    temporary: the user's real Blender is never touched."""
     env = dict(os.environ)
-    env["BLENDER_USER_SCRIPTS"] = str(tmp_path / "user_scripts")
-    env["BLENDER_USER_CONFIG"] = str(tmp_path / "user_config")
-    env["BLENDER_USER_DATAFILES"] = str(tmp_path / "user_datafiles")
+    for var, folder in (("BLENDER_USER_RESOURCES", "user"), ("BLENDER_USER_SCRIPTS", "user_scripts"),
+                        ("BLENDER_USER_CONFIG", "user_config"), ("BLENDER_USER_DATAFILES", "user_datafiles"),
+                        ("BLENDER_USER_EXTENSIONS", "user_extensions")):
+        env[var] = str(tmp_path / folder)
+    return env
+
+
+def install_and_run(path, how, tmp_path):
+    """Install the zip `how` ("legacy" or "extension") in a clean child Blender and use it
+    there; returns the script's result dict."""
     proc = subprocess.run([bpy.app.binary_path, "-b", "--factory-startup", "--python-expr", INSTALL_AND_RUN,
-                           "--", path], cwd=str(tmp_path), env=env, stdout=subprocess.PIPE,
+                           "--", path, how], cwd=str(tmp_path), env=user_env(tmp_path), stdout=subprocess.PIPE,
                           stderr=subprocess.PIPE, text=True, timeout=TIMEOUT)
     res = None
     for line in proc.stdout.splitlines():
@@ -134,16 +152,25 @@ def test_package_installs_in_a_clean_blender_and_bakes(zip_path, tmp_path):
     assert res is not None, proc.stdout[-2000:] + proc.stderr[-2000:]
     assert res["install"] == ["FINISHED"]
     assert res["enable_errors"] == []
-    installed = os.path.join(str(tmp_path / "user_scripts"), "addons", "marey", "__init__.py")
-    assert res["module_file"] == installed  # the installed copy, not the source tree
-    assert os.path.isfile(os.path.join(os.path.dirname(installed), "_marey.abi3.so")) or \
-        [p for p in os.listdir(os.path.dirname(installed)) if p.startswith("_marey") and p.endswith((".so", ".pyd"))]
     # rebake: keys z = 3 and z = -3 (the same as 2pi - 3): Blender's Euler interpolation spins
     # through 0; the quaternion curves take the short way through pi.
-    assert res["rebake"] == ["FINISHED"] and res["rebake_mode"] == "QUATERNION"
+    assert res["rebake"] == ["FINISHED"] and res["rebake_mode"] == "QUATERNION", res["rebake"]
     assert abs(abs(res["rebake_mid_angle_z"]) - math.pi) <= F32_ANGLE_TOL, res["rebake_mid_angle_z"]
     assert res["bake"] == ["FINISHED"], res["bake"]
     assert res["bake_tip_error"] <= TIP_REL_TOL * res["bake_chain_length"], res
+    return res
+
+
+def test_package_installs_in_a_clean_blender_and_bakes(zip_path, tmp_path):
+    """package.py's zip as a legacy add-on (Preferences > Add-ons > Install): how Blender 3.4-4.1
+    install it, and still accepted by 4.2+."""
+    path = zip_path
+    res = install_and_run(path, "legacy", tmp_path)
+    installed = os.path.join(str(tmp_path / "user_scripts"), "addons", "marey", "__init__.py")
+    assert res["module_name"] == "marey"
+    assert res["module_file"] == installed  # the installed copy, not the source tree
+    assert [p for p in os.listdir(os.path.dirname(installed)) if p.startswith("_marey") and p.endswith((".so", ".pyd"))]
+    env = user_env(tmp_path)
 
     # The installed cli.py runs too, and uses the installed add-on (not the source tree).
     blend = str(tmp_path / "rig.blend")
@@ -168,6 +195,137 @@ def test_package_installs_in_a_clean_blender_and_bakes(zip_path, tmp_path):
     summary = json.loads([l for l in proc.stdout.splitlines() if l.strip()][-1])
     assert summary["ok"] and summary["addon"] == os.path.dirname(installed)
     assert os.path.isfile(str(tmp_path / "rig.marey.blend"))
+
+
+ENABLE_ONLY = r'''
+import bpy, addon_utils, json, sys
+zip_path = sys.argv[sys.argv.index("--") + 1]
+bpy.ops.preferences.addon_install(filepath=zip_path, overwrite=True)
+errors = []
+mod = addon_utils.enable("marey", default_set=True, handle_error=lambda e: errors.append(str(e)))
+print("ENABLE_RESULT " + json.dumps({"module": mod is not None, "errors": errors}))
+'''
+
+
+def test_a_binary_that_cannot_load_is_refused_clearly_at_enable(zip_path, tmp_path):
+    """Where the compiled core cannot load (another platform's or Python's binary; here: the
+    same zip with the module's ELF header saying AArch64, as an arm64 build would), enabling
+    fails at once with marey's message saying what it needs, and nothing is registered."""
+    bad = str(tmp_path / "marey-broken.zip")
+    with zipfile.ZipFile(zip_path) as src, zipfile.ZipFile(bad, "w") as dst:
+        for info in src.infolist():
+            data = src.read(info)
+            if info.filename.endswith(".so"):  # e_machine (offset 18) = 183, AArch64
+                data = data[:18] + (183).to_bytes(2, "little") + data[20:]
+            dst.writestr(info, data)
+    proc = subprocess.run([bpy.app.binary_path, "-b", "--factory-startup", "--python-expr", ENABLE_ONLY,
+                           "--", bad], cwd=str(tmp_path), env=user_env(tmp_path), stdout=subprocess.PIPE,
+                          stderr=subprocess.PIPE, text=True, timeout=TIMEOUT)
+    line = [l for l in proc.stdout.splitlines() if l.startswith("ENABLE_RESULT ")]
+    assert line, proc.stdout[-2000:] + proc.stderr[-2000:]
+    res = json.loads(line[0][len("ENABLE_RESULT "):])
+    assert not res["module"] and len(res["errors"]) == 1, res
+    assert res["errors"][0].startswith("marey cannot load its compiled core (_marey) in Blender "
+                                       + bpy.app.version_string), res
+    assert "Python 3.11+" in res["errors"][0]
+
+
+# --------------------------------------------------------------------------------------------
+# The extension (Blender 4.2+), checked and built by Blender's own tools (tests/tools/extension.py)
+# --------------------------------------------------------------------------------------------
+
+EXTENSION_TOOL = os.path.join(REPO, "tests", "tools", "extension.py")
+# Blender's extension platform (the manifest's `platforms`) and first version with extensions.
+EXTENSIONS_SINCE = (4, 2, 0)
+needs_extensions = pytest.mark.skipif(bpy.app.version < EXTENSIONS_SINCE,
+                                      reason="Blender %s has no extensions (4.2+)" % bpy.app.version_string)
+
+
+def extension_tool(*args):
+    """tests/tools/extension.py run against THIS Blender (the binary, or bpy_host's launcher)."""
+    return subprocess.run([PYTHON, EXTENSION_TOOL] + list(args) + ["--blender", bpy.app.binary_path],
+                          cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, timeout=TIMEOUT)
+
+
+@pytest.fixture(scope="module")
+def extension_zip(tmp_path_factory):
+    out = tmp_path_factory.mktemp("extension")
+    proc = extension_tool("build", "--out", str(out))
+    assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
+    path = proc.stdout.strip().splitlines()[-1]
+    assert os.path.isfile(path) and os.path.dirname(path) == str(out), proc.stdout
+    return path
+
+
+def manifest_range():
+    import tomllib
+    with open(os.path.join(REPO, "blender_manifest.toml"), "rb") as fh:
+        m = tomllib.load(fh)
+    version = lambda text: tuple(int(x) for x in text.split("."))  # noqa: E731
+    return version(m["blender_version_min"]), version(m["blender_version_max"])
+
+
+@needs_extensions
+def test_extension_validates_and_builds_with_blenders_own_tool(extension_zip, zip_path):
+    with zipfile.ZipFile(extension_zip) as zf:
+        names = set(zf.namelist())
+        manifest = zf.read("blender_manifest.toml")
+    with zipfile.ZipFile(zip_path) as zf:
+        legacy = {n.split("/", 1)[1] for n in zf.namelist()}
+    # the same files as package.py's zip (Blender's build puts them at the archive's root)
+    assert names == legacy, names ^ legacy
+    with open(os.path.join(REPO, "blender_manifest.toml"), "rb") as fh:
+        assert manifest == fh.read()  # the root's manifest, the one source
+
+
+@needs_extensions
+def test_extension_validation_can_fail(tmp_path):
+    """Blender's validator is really consulted: a staged folder whose manifest lacks a required
+    field is refused."""
+    folder = str(tmp_path / "marey")
+    proc = subprocess.run([PYTHON, EXTENSION_TOOL, "stage", folder], cwd=REPO, stdout=subprocess.PIPE,
+                          stderr=subprocess.PIPE, text=True, timeout=TIMEOUT)
+    assert proc.returncode == 0, proc.stderr
+    path = os.path.join(folder, "blender_manifest.toml")
+    with open(path) as fh:
+        text = fh.read()
+    assert 'tagline = "' in text
+    with open(path, "w") as fh:
+        fh.write("\n".join(l for l in text.splitlines() if not l.startswith("tagline")) + "\n")
+    proc = subprocess.run([bpy.app.binary_path, "-b", "--factory-startup", "--command", "extension", "validate",
+                           folder], stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, timeout=TIMEOUT)
+    assert proc.returncode != 0 and "tagline" in proc.stdout, proc.stdout[-2000:]
+
+
+@needs_extensions
+def test_extension_installs_as_bl_ext_and_bakes(extension_zip, tmp_path):
+    res = install_and_run(extension_zip, "extension", tmp_path)
+    assert res["module_name"] == "bl_ext.user_default.marey"
+    folder = os.path.join(str(tmp_path / "user_extensions"), "user_default", "marey")
+    assert res["module_file"] == os.path.join(folder, "__init__.py")  # the installed copy
+    assert [p for p in os.listdir(folder) if p.startswith("_marey") and p.endswith(".so")]
+
+
+@pytest.mark.skipif(bpy.app.version >= EXTENSIONS_SINCE, reason="this Blender has extensions")
+def test_before_4_2_the_extension_tool_says_there_is_no_extension_command():
+    proc = extension_tool("validate")
+    assert proc.returncode == 1 and "has no extension command" in proc.stderr, proc.stderr
+    assert "Traceback" not in proc.stderr
+
+
+def test_manifest_range_holds_this_blender_and_every_pinned_one():
+    """The manifest says which Blenders work: every bpy of the matrix is inside
+    [blender_version_min, blender_version_max) (max is exclusive in Blender's manifest), and so
+    is this one when it has extensions."""
+    low, high = manifest_range()
+    assert low == EXTENSIONS_SINCE
+    if bpy.app.version >= EXTENSIONS_SINCE:
+        assert low <= bpy.app.version < high, (bpy.app.version, low, high)
+    with open(os.path.join(REPO, ".ci", "blenders.txt")) as fh:
+        pins = [l.split()[1] for l in fh if l.strip() and not l.startswith("#") and l.split()[1] != "-"]
+    assert pins
+    for pin in pins:
+        assert low <= tuple(int(x) for x in pin.split(".")) < high, pin
 
 
 def elf_platform(data):
