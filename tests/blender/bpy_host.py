@@ -23,8 +23,8 @@ What each option does, as Blender does it (checked against the Debian 3.4 binary
 - ``--python SCRIPT`` runs it as ``__main__`` (``__file__`` set), ``--python-expr`` runs the
   text; ``sys.argv`` is the whole command line, the binary first, as in Blender, so scripts read
   their arguments after ``--``. A ``SystemExit`` ends the process with its code; any other
-  exception prints its traceback and the next option goes on (Blender's behaviour), the exit
-  status then being ``--python-exit-code``'s value, 0 without it.
+  exception prints its traceback and the next option goes on, exit status 0 (Blender's
+  behaviour), unless an earlier ``--python-exit-code N`` asked to exit at once with N.
 - ``--command NAME ARGS...`` (Blender 4.2+): the command registered by Blender's own add-on
   (``extension`` is bl_pkg's ``cli_extension``, the same function ``blender --command extension``
   calls); its return value is the exit status.
@@ -103,7 +103,7 @@ def main(args):
     own = args[:cut]
     bpy = start(factory_startup="--factory-startup" in own)
     argv = [bpy.app.binary_path] + list(args)
-    exit_code_on_error, failed = 0, False
+    exit_code_on_error = 0
     i = 0
     while i < cut:
         a = args[i]
@@ -115,8 +115,8 @@ def main(args):
                 return 1
             if a == "--python-exit-code":
                 exit_code_on_error = int(args[i + 1])
-            else:
-                failed = _run_python(a, args[i + 1], argv) or failed
+            elif _run_python(a, args[i + 1], argv) and exit_code_on_error:
+                return exit_code_on_error  # Blender exits at once, the later options unread
             i += 2
         elif a == "--command":
             if i + 1 >= cut or args[i + 1] not in COMMANDS:
@@ -131,7 +131,7 @@ def main(args):
         else:
             print("bpy_host: option %r is not emulated over the bpy module" % a, file=sys.stderr)
             return 1
-    return exit_code_on_error if failed else 0
+    return 0
 
 
 if __name__ == "__main__":
