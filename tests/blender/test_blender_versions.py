@@ -36,7 +36,9 @@ def test_binary_path_is_a_blender_command_line_of_this_version():
     assert bpy.app.binary_path and os.access(bpy.app.binary_path, os.X_OK)
     proc = child("--version")
     assert proc.returncode == 0
-    assert proc.stdout.splitlines()[0].split()[:2] == ["Blender", bpy.app.version_string.split()[0]]
+    # the first "Blender X.Y.Z" line (5.x's module may log a color-management line before it)
+    line = next(l for l in proc.stdout.splitlines() if l.startswith("Blender "))
+    assert line.split()[:2] == ["Blender", bpy.app.version_string.split()[0]]
 
 
 def test_factory_startup_and_arguments_after_the_double_dash():
