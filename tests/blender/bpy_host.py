@@ -31,7 +31,6 @@ What each option does, as Blender does it (checked against the Debian 3.4 binary
 - ``--version``: ``Blender X.Y.Z``, the first line Blender prints.
 Anything else is refused with a message (exit 1) rather than silently ignored.
 """
-import atexit
 import os
 import shutil
 import sys
@@ -44,13 +43,30 @@ LAUNCHER_ENV = "MAREY_BPY_LAUNCHER"
 COMMANDS = {"extension": ("bl_pkg", "cli_extension")}
 
 
+_CLEANUP = []
+
+
+def exit_now(code):
+    """End the process with `code` without the interpreter's teardown: the bpy module can crash
+    while Python finalizes it after a script opened files with an add-on registered (seen with
+    bpy 4.2: a CLI run that printed its result, then SIGSEGV, exit -11), which would replace
+    the script's exit status. Blender's binary exits through its own window-manager exit."""
+    try:
+        sys.stdout.flush()
+        sys.stderr.flush()
+    finally:
+        for fn in _CLEANUP:
+            fn()
+        os._exit(code)
+
+
 def _launcher():
     """The path of an executable that runs this file with this interpreter."""
     path = os.environ.get(LAUNCHER_ENV)
     if path and os.access(path, os.X_OK):
         return path
     folder = tempfile.mkdtemp(prefix="marey-bpy-")
-    atexit.register(shutil.rmtree, folder, True)
+    _CLEANUP.append(lambda: shutil.rmtree(folder, True))
     path = os.path.join(folder, "blender")
     with open(path, "w") as fh:
         fh.write('#!/bin/sh\nexec "%s" "%s" "$@"\n' % (sys.executable, os.path.abspath(__file__)))
@@ -134,8 +150,19 @@ def main(args):
     return 0
 
 
+def exit_code(e):
+    """The process exit status of a SystemExit, as Python computes it."""
+    if e.code is None:
+        return 0
+    if isinstance(e.code, int):
+        return e.code
+    print(e.code, file=sys.stderr)
+    return 1
+
+
 if __name__ == "__main__":
-    code = main(sys.argv[1:])
-    sys.stdout.flush()
-    sys.stderr.flush()
-    sys.exit(code)
+    try:
+        status = main(sys.argv[1:])
+    except SystemExit as e:
+        status = exit_code(e)
+    exit_now(status)

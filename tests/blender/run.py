@@ -61,8 +61,7 @@ def host():
     return True
 
 
-def main():
-    module = host()
+def main(module):
     for path in (ADDON, REPO):
         if path not in sys.path:
             sys.path.insert(0, path)
@@ -83,7 +82,11 @@ def main():
 
 
 if __name__ == "__main__":
-    code = main()
+    started_here = host()
+    code = main(started_here)
+    if started_here:  # bpy as a module: exit without its teardown (see bpy_host.exit_now)
+        import bpy_host
+        bpy_host.exit_now(code)
     sys.stdout.flush()
     sys.stderr.flush()
     sys.exit(code)
