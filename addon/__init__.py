@@ -2,9 +2,10 @@
 """marey: exact, stable and fast kinematic animation for Blender (IK solve, bake, compare, rebake).
 
 This file only registers. The work lives in rig.py / goals.py (bpy -> arrays), dependencies.py /
-sampling.py (what to evaluate per frame), _marey (the C core), curves.py (arrays -> F-curves),
-compare.py, and the thin operators (operators.py, rebake.py). Imports are relative so the add-on
-works under any folder name (as an extension it is installed as bl_ext.<repo>.marey).
+sampling.py (what to evaluate per frame), _marey (the C core), fcurves.py / bone_rotation.py /
+transaction.py (arrays -> F-curves; anim.py the one Blender-version layer), compare.py, and the
+thin operators (operators.py, rebake.py). Imports are relative so the add-on works under any
+folder name (as an extension it is installed as bl_ext.<repo>.marey).
 """
 
 bl_info = {
@@ -21,8 +22,9 @@ bl_info = {
 # reloads each one that is loaded, in this order, so no module keeps a stale reference to an
 # edited one. Complete by test (tests/blender/test_addon_register.py). _marey is not reloaded:
 # an extension module cannot be reloaded in place.
-_SUBMODULES = ("errors", "rig", "curves", "goals", "dependencies", "sampling", "compare",
-               "props", "operators", "panels", "rebake", "cli")
+_SUBMODULES = ("errors", "anim", "fcurves", "bone_rotation", "transaction", "rig", "goals",
+               "dependencies", "sampling", "compare", "props", "operators", "panels", "rebake",
+               "cli")
 
 if "bpy" in locals():  # a second import of this package: reload what changed on disk
     import importlib

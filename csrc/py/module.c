@@ -15,7 +15,8 @@
     X(batch)                                                                                   \
     X(skeleton)                                                                                \
     X(ik)                                                                                      \
-    X(compare)
+    X(compare)                                                                                 \
+    X(track)
 
 MRPY_FAMILIES(MRPY_DECLARE_FAMILY)
 
