@@ -13,6 +13,8 @@
 #                       (Debian's binary)
 #        bpy-X.Y.Z      <venv>/bin/python tests/blender/run.py -q tests/blender
 #                       (PyPI's bpy module in ${MAREY_CACHE:-~/.cache/marey}/venvs/X.Y.Z, made by .ci/setup)
+#      and demo-<that name>: the headless demo (addon/demo.py) once in that Blender, passed when
+#      it exits 0 (into a temporary --out folder)
 #
 # --blenders LIST (or MAREY_BLENDERS=LIST) runs the blender layer in a subset only: a
 # comma-separated list of names, versions or version prefixes from .ci/blenders.txt
@@ -96,9 +98,13 @@ run_layer() {
     echo "=== layer $name: $*"
     timeout --kill-after=30 "$LAYER_TIMEOUT" "$@" < /dev/null 2>&1 | tee "$log"
     rc=${PIPESTATUS[0]}
-    passed=$(count passed "$log" "$mode")
-    failed=$(count failed "$log" "$mode")
-    skipped=$(count skipped "$log" "$mode")
+    if [ "$mode" = exit ]; then  # a program, not a test runner: its exit status is the result
+        passed=$((rc == 0 ? 1 : 0)) failed=0 skipped=0
+    else
+        passed=$(count passed "$log" "$mode")
+        failed=$(count failed "$log" "$mode")
+        skipped=$(count skipped "$log" "$mode")
+    fi
     if [ "$rc" -eq 124 ] || [ "$rc" -eq 137 ]; then
         note=" (timed out after ${LAYER_TIMEOUT}s)"
     elif [ "$rc" -eq 5 ] && [ "$mode" = last ]; then
@@ -120,7 +126,7 @@ run_layer() {
     [ "$failed" -eq 0 ] || any_failed=1
     total_passed=$((total_passed + passed))
     total_failed=$((total_failed + failed))
-    summary+=("$(printf '%-14s %d passed, %d failed, %d skipped, exit %d, %d s%s' \
+    summary+=("$(printf '%-20s %d passed, %d failed, %d skipped, exit %d, %d s%s' \
         "$name" "$passed" "$failed" "$skipped" "$rc" "$((SECONDS - t0))" "$note")")
 }
 
@@ -129,7 +135,7 @@ missing_layer() {
     echo "=== layer $1: cannot run: $2"
     any_failed=1
     total_failed=$((total_failed + 1))
-    summary+=("$(printf '%-14s 0 passed, 1 failed, 0 skipped, not run (%s)' "$1" "$2")")
+    summary+=("$(printf '%-20s 0 passed, 1 failed, 0 skipped, not run (%s)' "$1" "$2")")
 }
 
 # junit NAME: pytest's JUnit report option for a blender layer, when MAREY_JUNIT_DIR asks for it.
@@ -151,6 +157,7 @@ while read -r name bpy _; do
             continue
         fi
         layer=blender-$version
+        host=("$BLENDER" -b --factory-startup)
         # shellcheck disable=SC2046
         run_layer "$layer" last "$BLENDER" -b --factory-startup --python tests/blender/run.py -- \
             -q tests/blender $(junit "$layer")
@@ -161,9 +168,12 @@ while read -r name bpy _; do
             missing_layer "$layer" "no venv at $venv: bash .ci/setup makes it"
             continue
         fi
+        host=("$venv/bin/python" tests/blender/bpy_host.py -b --factory-startup)
         # shellcheck disable=SC2046
         run_layer "$layer" last "$venv/bin/python" tests/blender/run.py -q tests/blender $(junit "$layer")
     fi
+    # the main job's demo, once in this Blender (it exits non-zero when a section fails)
+    run_layer "demo-$layer" exit "${host[@]}" --python addon/demo.py -- --out "$logdir/demo-$layer"
 done <<< "$blenders"
 
 echo "=== summary ($((SECONDS - start)) s)"
