@@ -30,7 +30,9 @@ from mathutils import Vector
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 from bench_common import add_empty, fresh, load_addon, new_armature, run_script  # noqa: E402
 
-# Frame counts whose nla.bake is run only with --full (each takes more than ~60 s here).
+# Frame counts whose nla.bake is run only with --full: Debian's 3.4 takes more than ~60 s there
+# (its nla.bake grows faster than linearly: 3.6 s at 500 frames, 21 s at 1000); 4.2+ take ~1.5 s
+# at 1000 (tests/bench/run_matrix.sh), but one rule for every version keeps the lines comparable.
 SLOW_BLENDER_FRAMES = 2000
 # From this many frames each side is timed once (nla.bake takes 10 s to minutes there, and
 # repeating it --repeat times would make the run too long); below, both sides are the best of
@@ -257,8 +259,8 @@ def main():
         marey = run_marey(chain_scene, frames, runs)
         if frames >= SLOW_BLENDER_FRAMES and not args.full:
             line("chain12", frames, marey, None, marey[2], runs,
-                 "not run, NO same-run baseline for this line (nla.bake takes over 60 s at %d "
-                 "frames here; run with --full for it)" % frames)
+                 "not run, NO same-run baseline for this line (skipped from %d frames: over 60 s "
+                 "in Blender 3.4; run with --full for it)" % frames)
             continue
         blender = run_blender(chain_scene, frames, runs)
         line("chain12", frames, marey, blender, marey[2], runs)
