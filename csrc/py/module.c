@@ -16,6 +16,7 @@
     X(skeleton)                                                                                \
     X(ik)                                                                                      \
     X(ik_result)                                                                               \
+    X(compare)                                                                                 \
     X(track)                                                                                   \
     X(bvh)
 
