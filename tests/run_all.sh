@@ -28,7 +28,7 @@
 # a Blender of the selection whose venv is missing counts as one failure.
 # pytest's "no tests collected" (exit 5) counts as a failure: an empty layer proves nothing.
 #
-# MAREY_LAYERS (default "c,core,blender") leaves layers out for quick local runs, e.g.
+# MAREY_LAYERS (default "c,core,fuzz,blender") leaves layers out for quick local runs, e.g.
 # MAREY_LAYERS=blender bash tests/run_all.sh --blenders 5.3.
 #
 # Environment: PYTHON (default /usr/bin/python3: Debian's interpreter, with pytest), BLENDER
