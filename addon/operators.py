@@ -263,10 +263,9 @@ class MAREY_OT_bake_ik(_RangeOp, bpy.types.Operator):
                                      progress=lambda k: progress.update(k + 1))
             t1 = time.perf_counter()
             out = array('d', bytes(8 * N * n * 4))
-            stats = array('d', bytes(8 * N * 4))
             out_pose = array('d', bytes(8 * N * n * POSE_STRIDE)) if stretched else None
             info = skel.solve_frames([g.as_dict() for g in goal_list], targets, base, out,
-                                     out_pose=out_pose, stats=stats, prefer=_PREFER[self.prefer],
+                                     out_pose=out_pose, prefer=_PREFER[self.prefer],
                                      **self._solver_kwargs(length))
             t2 = time.perf_counter()
             frame_range = (float(self.frame_start), float(self.frame_end))
@@ -289,7 +288,7 @@ class MAREY_OT_bake_ik(_RangeOp, bpy.types.Operator):
                     _mute_goal_constraints(rig.obj, goal_list)
             t3 = time.perf_counter()
         scene.frame_set(scene.frame_current)
-        converged = sum(1 for f in range(N) if stats[4 * f] != 0.0)
+        converged = int(info["converged"])  # the number of converged frames
         summary = {
             "armature": rig.obj.name, "frames": N, "frame_start": self.frame_start,
             "frame_end": self.frame_end, "step": self.step, "bones": [rig.names[i] for i in moving],

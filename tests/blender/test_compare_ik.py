@@ -209,11 +209,10 @@ def _stretch_scene():
 
 @pytest.mark.parametrize("scene_kind", ["pole", "stretch"])
 @pytest.mark.parametrize("prefer", ["PREVIOUS", "REST", "NONE"])
-def test_marey_is_timed_frame_by_frame_on_the_batchs_own_solutions(clean_scene, marey_addon, scene_kind,
-                                                                    prefer):
-    """marey_ms is each frame's own solve (not the batch time / N): positive, finite, summing to
-    no more than the wall time around those calls, itself inside the operator's wall time; and
-    the frame-by-frame solves are the batch's solves (same rotations, exactly)."""
+def test_marey_is_timed_frame_by_frame_inside_the_batch(clean_scene, marey_addon, scene_kind, prefer):
+    """marey_ms is each frame's own solve time inside the one solve_frames call (the stats'
+    seconds column, not the batch time / N): positive, finite, not all equal, summing to no more
+    than the batch call's wall time, itself inside the operator's wall time."""
     import time
     if scene_kind == "pole":
         arm_scene()
@@ -229,33 +228,44 @@ def test_marey_is_timed_frame_by_frame_on_the_batchs_own_solutions(clean_scene, 
     times = per["marey_ms"]
     assert len(times) == end
     assert all(math.isfinite(t) and t > 0.0 for t in times)
-    assert sum(times) / 1e3 <= m["per_frame_pass_seconds"] <= wall
+    assert sum(times) / 1e3 <= m["batch_seconds"] <= wall
     assert len(set(times)) > 1, "per-frame times all equal: not measured frame by frame"
     assert per["marey_batch_ms"] == [m["batch_ms_per_frame"]] * end
-    assert m["batch_seconds"] > 0.0 and m["ms_per_frame"] == pytest.approx(sum(times) / end)
-    assert m["per_frame_equals_batch"], m["per_frame_max_difference"]
+    assert m["ms_per_frame"] == pytest.approx(sum(times) / end)
 
 
-def test_per_frame_solves_differ_from_the_batch_without_its_warm_start(clean_scene, marey_addon, monkeypatch):
-    """The control of the equality above: solving each frame from its base pose instead (no warm
-    start) gives other rotations on the stretch scene, and compare_ik reports the mismatch."""
-    import importlib
-    ops = importlib.import_module(marey_addon.__name__ + ".compare")
-    _stretch_scene()
-    real = ops._per_frame_solves
+# The angle column against mathutils: marey's solution as Blender evaluates its baked curves
+# (float32 keys: ~1e-7 relative) against Blender's own IK, both from float32 pose matrices
+# (~1e-7 rad each); measured at most 8.2e-5 deg (Blender 3.4.1). 1e-3 deg leaves 12x room; the
+# control below needs degrees.
+ANGLE_ORACLE_TOL_DEG = 1e-3
 
-    def cold(skel, rig, goal_list, goal_dicts, targets, base, N, prefer, solver_kwargs):
-        from array import array
-        n10 = rig.n * 10
-        out_all, seconds = array('d'), []
-        for k in range(N):
-            s, o = real(skel, rig, goal_list, goal_dicts, targets[k * len(targets) // N:(k + 1) * len(targets) // N],
-                        base[k * n10:(k + 1) * n10] if len(base) == N * n10 else base, 1, prefer, solver_kwargs)
-            out_all.extend(o)
-            seconds += s
-        return seconds, out_all
 
-    monkeypatch.setattr(ops, "_per_frame_solves", cold)
-    assert bpy.ops.marey.compare_ik(frame_start=1, frame_end=9, prefer="NONE") == {'FINISHED'}
-    m = json.loads(bpy.context.scene["marey_compare_last"])["summary"]["marey"]
-    assert not m["per_frame_equals_batch"] and m["per_frame_max_difference"] > 1e-6
+def test_the_angle_column_is_the_angle_between_blender_and_marey_as_mathutils_measures_it(
+        clean_scene, marey_addon):
+    obj = new_armature("Chain")
+    edit_bones(obj, [
+        {"name": "b0", "head": (0, 0, 0), "tail": (0.1, 0, 1.0)},
+        {"name": "b1", "head": (0.1, 0, 1.0), "tail": (-0.1, 0, 2.0), "parent": "b0", "connect": True},
+        {"name": "b2", "head": (-0.1, 0, 2.0), "tail": (0.0, 0.1, 3.0), "parent": "b1", "connect": True},
+    ])
+    target = add_empty("Target")
+    key_location(target, [(1, (1.0, 0.5, 2.0)), (8, (-1.2, 0.8, 1.6))])
+    con = add_ik(obj, "b2", target, 3)
+    bpy.context.view_layer.objects.active = obj
+    assert bpy.ops.marey.compare_ik(frame_start=1, frame_end=8) == {'FINISHED'}
+    per = json.loads(bpy.context.scene["marey_compare_last"])["per_frame"]
+    scene = bpy.context.scene
+    names = ("b0", "b1", "b2")
+    theirs = []  # Blender's IK solves from the pose it finds: read before marey's bake
+    for f in range(1, 9):
+        scene.frame_set(f)
+        theirs.append([obj.pose.bones[b].matrix.to_quaternion() for b in names])
+    assert bpy.ops.marey.bake_ik(frame_start=1, frame_end=8, mute_constraints=True) == {'FINISHED'}
+    assert con.mute
+    for k, f in enumerate(range(1, 9)):
+        scene.frame_set(f)
+        ours = [obj.pose.bones[b].matrix.to_quaternion() for b in names]
+        want = max(math.degrees(q.rotation_difference(p).angle) for q, p in zip(ours, theirs[k]))
+        assert abs(per["angle_deg"][k] - want) <= ANGLE_ORACLE_TOL_DEG, (f, per["angle_deg"][k], want)
+    assert max(per["angle_deg"]) > 1.0  # the two IKs really differ here (redundant chain, no pole)
