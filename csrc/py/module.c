@@ -15,6 +15,7 @@
     X(batch)                                                                                   \
     X(skeleton)                                                                                \
     X(ik)                                                                                      \
+    X(track)                                                                                   \
     X(compare)
 
 MRPY_FAMILIES(MRPY_DECLARE_FAMILY)
