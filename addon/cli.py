@@ -227,6 +227,14 @@ def _addon_folder():
     return os.path.dirname(os.path.realpath(mod.__file__)) if mod is not None else None
 
 
+def _addon_module(name):
+    """A module of the add-on whose operators are registered (this file runs as a script, not
+    as a module of that package: `marey`, or bl_ext.<repo>.marey as an extension)."""
+    import importlib
+    package = bpy.types.MAREY_OT_rebake_rotation.__module__.rpartition(".")[0]
+    return importlib.import_module(package + "." + name)
+
+
 def _source_tree_loader():
     """addon/dev_loader.py beside this file when run from marey's source tree (imported by its
     path: sys.path is left alone), or None in an installed add-on (the loader does not ship)."""
@@ -279,7 +287,8 @@ def _armatures(args, need_ik):
         if not objs:
             raise CliError("no armature with IK constraints (scene %r)" % scene.name)
     else:
-        objs = [o for o in objs if o.animation_data and o.animation_data.action]
+        anim = _addon_module("anim")  # the one layer over Blender versions (slotted actions)
+        objs = [o for o in objs if anim.fcurves(o)]
         if not objs:
             raise CliError("no animated armature (scene %r)" % scene.name)
     return objs

@@ -40,10 +40,10 @@ import bpy  # noqa: E402
 
 import dev_loader  # noqa: E402
 
-# The add-on from this source tree, as the package `marey`, registered (for bpy.ops.marey), and
-# its core.
+# The add-on from this source tree, as the package `marey`, registered (for bpy.ops.marey), its
+# core, and its layer over Blender versions.
 marey = dev_loader.load()
-_marey = marey._marey
+from marey import _marey, anim  # noqa: E402
 
 DEG = math.pi / 180.0
 SUBSTEPS = 10  # samples per frame when measuring what Blender's curve interpolation produces
@@ -69,30 +69,24 @@ def say(section, text):
 def key_channels(obj, data_path, frames, values, width, group):
     """Key `width` channels of obj.data_path at `frames` from flat `values` (len(frames) * width)
     in bulk: keyframe_points.add + foreach_set (new points get Blender's default Bezier
-    interpolation with auto-clamped handles, recomputed by fcurve.update())."""
-    action = obj.animation_data.action if obj.animation_data and obj.animation_data.action else None
-    if action is None:
-        obj.animation_data_create()
-        action = bpy.data.actions.new(f"{obj.name}Action")
-        obj.animation_data.action = action
+    interpolation with auto-clamped handles, recomputed by fcurve.update()). The curves come
+    from anim.py, the add-on's one layer over Blender versions (slotted actions from 4.4)."""
+    channels = anim.ensure_channels(obj)
     n = len(frames)
     for index in range(width):
-        fc = action.fcurves.find(data_path, index=index)
-        if fc is None:
-            fc = action.fcurves.new(data_path, index=index, action_group=group)
+        fc = channels.ensure(data_path, index, group)
         fc.keyframe_points.add(n)
         co = array("f", [0.0] * (2 * n))
         co[0::2] = array("f", frames)
         co[1::2] = array("f", values[index::width])
         fc.keyframe_points.foreach_set("co", co)
         fc.update()
-    return action
 
 
 def sample_channels(obj, data_path, width, frame_start, frame_end, substeps):
     """Evaluate the channels' F-curves (Blender's own interpolation) every 1/substeps frame."""
-    action = obj.animation_data.action
-    curves = [action.fcurves.find(data_path, index=i) for i in range(width)]
+    channels = anim.channels(obj)
+    curves = [channels.find(data_path, i) for i in range(width)]
     count = (frame_end - frame_start) * substeps + 1
     out = array("d", bytes(8 * width * count))
     for s in range(count):

@@ -288,9 +288,9 @@ def quat_in_mode(q, mode, pb=None):
         return "rotation_quaternion", tuple(q)
     if mode in EULER_ORDERS:
         compat = tuple(pb.rotation_euler) if pb is not None else None
-        return "rotation_euler", tuple(quats_to_euler_track(q, mode, compat=compat))
+        return "rotation_euler", tuple(quats_to_euler_track(array('d', q), mode, compat=compat))
     if mode == "AXIS_ANGLE":
-        return "rotation_axis_angle", tuple(quats_to_axis_angle(q))
+        return "rotation_axis_angle", tuple(quats_to_axis_angle(array('d', q)))
     raise RigError("unknown rotation mode %r" % (mode,))
 
 

@@ -16,10 +16,29 @@ INHERIT_SCALE_MODES = ('FULL', 'FIX_SHEAR', 'ALIGNED', 'AVERAGE', 'NONE', 'NONE_
 ROTATION_MODES = ('QUATERNION', 'XYZ', 'XZY', 'YXZ', 'YZX', 'ZXY', 'ZYX', 'AXIS_ANGLE')
 
 
+def anim():
+    """The add-on's anim module: the one layer over Blender versions (slotted actions from 4.4),
+    which tests use for every F-curve access (loaded with the add-on, as `marey.anim`)."""
+    import dev_loader
+    return importlib.import_module(dev_loader.load().__name__ + ".anim")
+
+
+def fcurve(obj, data_path, index=0):
+    """The F-curve animating obj's data_path[index] (its action's, or its slot's channelbag's
+    from 4.4 on), or None."""
+    channels = anim().channels(obj)
+    return channels.find(data_path, index) if channels is not None else None
+
+
+def fcurves_of(obj):
+    """Every F-curve animating obj (a list; empty when nothing does)."""
+    return anim().fcurves(obj)
+
+
 def marey_modules(marey):
     """The enabled add-on package with its submodules imported (most are imported lazily by the
     add-on itself), so tests can reach marey.rig, marey.sampling etc."""
-    for name in ("rig", "goals", "dependencies", "sampling", "curves", "compare", "operators"):
+    for name in marey._SUBMODULES:  # every module of the add-on (its reload list)
         importlib.import_module(marey.__name__ + "." + name)
     return marey
 

@@ -11,7 +11,7 @@ import math
 import bpy
 import pytest
 
-from rigs import add_empty, add_ik, chain_rig, key_location, scene_state
+from rigs import add_empty, add_ik, chain_rig, fcurve, key_location, scene_state
 
 OPERATORS = ("bake_ik", "solve_ik", "compare_ik")
 
@@ -64,7 +64,7 @@ def test_a_constraint_without_a_target_is_refused(clean_scene, marey_addon, op):
 def test_a_nan_target_is_refused(clean_scene, marey_addon, op):
     obj, target, con = _rig_with_target()
     key_location(target, [(1, (0.5, 0.3, 1.5)), (5, (0.4, 0.3, 1.4))])
-    target.animation_data.action.fcurves.find("location", index=1).keyframe_points[0].co[1] = math.nan
+    fcurve(target, "location", 1).keyframe_points[0].co[1] = math.nan
     target.location = (math.nan, 0.0, 0.0)  # solve_ik reads the current frame
     bpy.context.view_layer.update()
     _expect_error(obj, op, "not finite")

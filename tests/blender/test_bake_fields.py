@@ -11,8 +11,8 @@ import bpy
 import pytest
 from mathutils import Quaternion, Vector
 
-from rigs import (add_empty, add_ik, angle_deg, arm_scene, chain_rig,
-                  edit_bones, key_location, new_armature, plane_normal, scene_state)
+from rigs import (add_empty, add_ik, angle_deg, arm_scene, chain_rig, edit_bones, fcurve,
+                  fcurves_of, key_location, new_armature, plane_normal, scene_state)
 from tolerances import PLANE_TOL_DEG, TIP_REL_TOL
 
 # Orientation goals: the solver's tolerance is 1e-7 of the chain (in radians for orientations);
@@ -42,10 +42,7 @@ def _tail_error(obj, bone, target):
 
 
 def _rotation_paths(obj):
-    action = obj.animation_data.action if obj.animation_data else None
-    if action is None:
-        return set()
-    return {fc.data_path.split('"')[1] for fc in action.fcurves if fc.data_path.endswith("rotation_quaternion")}
+    return {fc.data_path.split('"')[1] for fc in fcurves_of(obj) if fc.data_path.endswith("rotation_quaternion")}
 
 
 def _solve(**kwargs):
@@ -277,15 +274,14 @@ def _stretch_scene(use_stretch):
 def test_use_stretch_with_ik_stretch_reaches_beyond_the_chain_by_scaling(clean_scene, marey_addon):
     obj, target = _stretch_scene(True)
     assert _tail_error(obj, "b01", target) <= TIP_REL_TOL * 2.6
-    action = obj.animation_data.action
-    assert action.fcurves.find('pose.bones["b01"].scale', index=1) is not None
+    assert fcurve(obj, 'pose.bones["b01"].scale', 1) is not None
     assert max(obj.pose.bones[b].scale[1] for b in ("b00", "b01")) > 1.05
 
 
 def test_without_use_stretch_the_chain_keeps_its_length(clean_scene, marey_addon):
     obj, target = _stretch_scene(False)
     assert _tail_error(obj, "b01", target) > 0.5
-    assert obj.animation_data.action.fcurves.find('pose.bones["b01"].scale', index=1) is None
+    assert fcurve(obj, 'pose.bones["b01"].scale', 1) is None
 
 
 def _hinge_bend(limit):

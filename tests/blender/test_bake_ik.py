@@ -4,7 +4,7 @@
 After a bake with the IK constraints muted, Blender's own evaluation of the baked curves
 (frame_set, pose_bone.tail) puts every tip on its reachable target to <= 1e-5 of the chain's
 length; the baked quaternion curves are sign-continuous; every other curve, and every key outside
-the baked range, is exactly as before (curves.snapshot); re-baking a range replaces exactly that
+the baked range, is exactly as before (fcurve_snapshot.snapshot); re-baking a range replaces exactly that
 range; Euler bones switch to quaternion with their old curves kept, or keep their mode if asked.
 """
 import json
@@ -14,7 +14,9 @@ import bpy
 import pytest
 from mathutils import Vector
 
-from rigs import marey_modules, add_empty, add_ik, chain_rig, edit_bones, key_location, new_armature
+from rigs import (add_empty, add_ik, chain_rig, edit_bones, fcurve, fcurves_of, key_location,
+                  marey_modules, new_armature)
+from fcurve_snapshot import snapshot
 from tolerances import TIP_REL_TOL
 
 # Quaternion keys are stored in float32: two consecutive unit keys of a sign-continuous track
@@ -66,9 +68,8 @@ def tip_errors(obj, pairs, frames):
 
 def quat_keys(obj, bone):
     """The 4 quaternion F-curves of a bone as per-key (frame, (w, x, y, z)) lists."""
-    action = obj.animation_data.action
     path = 'pose.bones["%s"].rotation_quaternion' % bone
-    fcs = [action.fcurves.find(path, index=i) for i in range(4)]
+    fcs = [fcurve(obj, path, i) for i in range(4)]
     assert all(fc is not None for fc in fcs), "missing quaternion curves of %s" % bone
     n = len(fcs[0].keyframe_points)
     assert all(len(fc.keyframe_points) == n for fc in fcs)
@@ -111,7 +112,6 @@ def test_baked_quaternion_curves_are_sign_continuous_and_grouped_by_bone(clean_s
 
 def test_bake_leaves_other_curves_and_keys_outside_the_range_identical(clean_scene, marey_addon):
     obj, target, con = _chain_scene(3, 30)
-    curves = marey_modules(marey_addon).curves
     pb0, pb1 = obj.pose.bones["b00"], obj.pose.bones["b01"]
     for f in (1, 12, 30):  # a location channel of a chain bone, across the whole range
         pb0.location = (0.01 * f, 0.0, 0.0)
@@ -121,9 +121,9 @@ def test_bake_leaves_other_curves_and_keys_outside_the_range_identical(clean_sce
         pb1.keyframe_insert("rotation_quaternion", frame=f, group="b01")
     obj["custom"] = 1.0
     obj.keyframe_insert('["custom"]', frame=7)
-    before = curves.snapshot(obj.animation_data.action)
+    before = snapshot(fcurves_of(obj))
     bpy.ops.marey.bake_ik(frame_start=5, frame_end=20)
-    after = curves.snapshot(obj.animation_data.action)
+    after = snapshot(fcurves_of(obj))
     rotation_paths = {'pose.bones["%s"].rotation_quaternion' % b for b in ("b00", "b01", "b02")}
     for key, entry in before.items():
         assert key in after, "curve %s disappeared" % (key,)
@@ -144,8 +144,8 @@ def test_rebaking_a_range_replaces_exactly_the_keys_of_that_range(clean_scene, m
     bpy.ops.marey.bake_ik(frame_start=1, frame_end=20, mute_constraints=False)
     _, first = quat_keys(obj, "b01")
     # move the target within 8..12 only, then re-bake 8..12
-    target.animation_data.action.fcurves.find("location", index=0).keyframe_points[1].co[1] += 0.3
-    target.animation_data.action.fcurves.find("location", index=0).update()
+    fcurve(target, "location", 0).keyframe_points[1].co[1] += 0.3
+    fcurve(target, "location", 0).update()
     bpy.ops.marey.bake_ik(frame_start=8, frame_end=12, mute_constraints=False)
     _, second = quat_keys(obj, "b01")
     assert [k[0] for k in second] == [k[0] for k in first]
@@ -168,9 +168,9 @@ def test_bake_switches_euler_bones_to_quaternion_and_keeps_their_old_curves(clea
         pb.rotation_mode = 'ZXY'
         pb.rotation_euler = (0.1, 0.2, 0.0)
         pb.keyframe_insert("rotation_euler", frame=1, group=pb.name)
-    before = marey_modules(marey_addon).curves.snapshot(obj.animation_data.action)
+    before = snapshot(fcurves_of(obj))
     bpy.ops.marey.bake_ik(frame_start=1, frame_end=10)
-    after = marey_modules(marey_addon).curves.snapshot(obj.animation_data.action)
+    after = snapshot(fcurves_of(obj))
     for key, entry in before.items():
         assert after[key] == entry
     assert all(pb.rotation_mode == 'QUATERNION' for pb in obj.pose.bones)
@@ -184,11 +184,10 @@ def test_bake_with_keep_mode_writes_each_bone_in_its_own_rotation_mode(clean_sce
         pb.rotation_mode = mode
     bpy.ops.marey.bake_ik(frame_start=1, frame_end=10, keep_mode=True)
     prop = "rotation_axis_angle" if mode == "AXIS_ANGLE" else "rotation_euler"
-    action = obj.animation_data.action
     for pb in obj.pose.bones:
         assert pb.rotation_mode == mode
-        assert action.fcurves.find('pose.bones["%s"].%s' % (pb.name, prop), index=0) is not None
-        assert action.fcurves.find('pose.bones["%s"].rotation_quaternion' % pb.name, index=0) is None
+        assert fcurve(obj, 'pose.bones["%s"].%s' % (pb.name, prop)) is not None
+        assert fcurve(obj, 'pose.bones["%s"].rotation_quaternion' % pb.name) is None
     assert tip_errors(obj, [("b02", target, "")], range(1, 11)) <= TIP_REL_TOL * 3.0
 
 

@@ -12,7 +12,7 @@ import subprocess
 
 import bpy
 
-from rigs import edit_bones, new_armature
+from rigs import edit_bones, fcurve, new_armature
 
 REPO = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 CLI = os.path.join(REPO, "addon", "cli.py")
@@ -74,10 +74,9 @@ def test_cli_bake_writes_a_result_blender_evaluates_on_target(tmp_path, clean_sc
     bpy.ops.wm.open_mainfile(filepath=f["output"], load_ui=False)
     obj, tgt = bpy.data.objects["Arm"], bpy.data.objects["Target"]
     assert obj.pose.bones["lower"].constraints[0].mute  # --mute
-    act = obj.animation_data.action
     for bone in ("upper", "lower"):
         for i in range(4):
-            fc = act.fcurves.find('pose.bones["%s"].rotation_quaternion' % bone, index=i)
+            fc = fcurve(obj, 'pose.bones["%s"].rotation_quaternion' % bone, i)
             assert fc is not None and len(fc.keyframe_points) == FRAMES[1] - FRAMES[0] + 1
     chain = 0.0
     for b in obj.data.bones:

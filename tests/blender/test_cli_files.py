@@ -18,7 +18,7 @@ import bpy
 import pytest
 from mathutils import Euler, Quaternion
 from quat_oracle import slerp_deviation
-from rigs import one_bone_rig
+from rigs import fcurve, fcurves_of, one_bone_rig
 from tolerances import SLERP_F32_SLACK
 
 REPO = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
@@ -67,11 +67,10 @@ def inspect(paths):
         for o in dst.objects:
             if o is None or o.type != "ARMATURE":
                 continue
-            act = o.animation_data.action if o.animation_data else None
             info[o.name.split(".")[0]] = {
                 "modes": {pb.name: pb.rotation_mode for pb in o.pose.bones},
                 "curves": sorted([fc.data_path, fc.array_index, len(fc.keyframe_points)]
-                                 for fc in act.fcurves) if act else [],
+                                 for fc in fcurves_of(o)),
             }
             bpy.data.objects.remove(o)
         out[path] = info
@@ -87,10 +86,9 @@ def played_slerp_deviation(path, source_order):
         dst.objects = ["Rig"]
     obj = dst.objects[0]
     try:
-        act = obj.animation_data.action
-        euler = [act.fcurves.find('pose.bones["bone"].rotation_euler', index=i) for i in range(3)]
-        quat = [act.fcurves.find('pose.bones["bone"].rotation_quaternion', index=i) for i in range(4)]
-        assert None not in euler and None not in quat, [fc.data_path for fc in act.fcurves]
+        euler = [fcurve(obj, 'pose.bones["bone"].rotation_euler', i) for i in range(3)]
+        quat = [fcurve(obj, 'pose.bones["bone"].rotation_quaternion', i) for i in range(4)]
+        assert None not in euler and None not in quat, [fc.data_path for fc in fcurves_of(obj)]
         frames = [kp.co[0] for kp in euler[0].keyframe_points]
         keys = [Euler([fc.evaluate(fr) for fc in euler], source_order).to_quaternion() for fr in frames]
         return slerp_deviation(quat, frames, keys)

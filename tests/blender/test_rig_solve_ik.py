@@ -5,7 +5,7 @@ each bone keeps its rotation mode unless asked otherwise."""
 import bpy
 import pytest
 
-from rigs import add_empty, add_ik, chain_rig
+from rigs import add_empty, add_ik, chain_rig, fcurves_of
 from tolerances import TIP_REL_TOL
 
 
@@ -42,8 +42,7 @@ def test_solve_ik_sets_rotations_that_put_the_tip_on_the_target(clean_scene, mar
 def test_solve_ik_keys_the_current_frame_only_when_asked(clean_scene, marey_addon):
     obj, target, con = _scene()
     bpy.ops.marey.solve_ik(insert_keys=True)
-    action = obj.animation_data.action
-    fcs = [fc for fc in action.fcurves if fc.data_path.endswith("rotation_quaternion")]
+    fcs = [fc for fc in fcurves_of(obj) if fc.data_path.endswith("rotation_quaternion")]
     assert len(fcs) == 12  # 3 bones x (w, x, y, z)
     assert all([k.co[0] for k in fc.keyframe_points] == [4.0] for fc in fcs)
 
