@@ -32,7 +32,7 @@ import bpy
 
 __all__ = (
     "Channels", "channels", "ensure_channels", "fcurves", "action_of", "assignment",
-    "same", "bone_selected", "select_bone", "add_script_directory",
+    "same", "bone_selected", "select_bone", "add_script_directory", "new_group_socket",
 )
 
 # Slotted actions (4.4+): AnimData.action_slot exists.
@@ -324,3 +324,19 @@ def add_script_directory(path, name="marey"):
     def undo():
         fp.script_directory = old
     return undo
+
+
+# --------------------------------------------------------------------------------------------
+# Node-group interface (geometry nodes)
+# --------------------------------------------------------------------------------------------
+
+def new_group_socket(tree, name, socket_type, in_out="INPUT"):
+    """A new input (or output, in_out='OUTPUT') socket of a node group's interface, e.g.
+    socket_type 'NodeSocketObject' (tree.interface.new_socket from 4.0, tree.inputs / tree.outputs
+    before). Its `.identifier` names the matching input of a geometry-nodes modifier
+    (modifier[identifier])."""
+    interface = getattr(tree, "interface", None)
+    if interface is not None:
+        return interface.new_socket(name, in_out=in_out, socket_type=socket_type)
+    sockets = tree.inputs if in_out == "INPUT" else tree.outputs
+    return sockets.new(socket_type, name)

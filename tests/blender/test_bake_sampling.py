@@ -13,7 +13,7 @@ import bpy
 import pytest
 from mathutils import Vector
 
-from rigs import (add_empty, add_ik, chain_rig, edit_bones, key_location,
+from rigs import (add_empty, add_ik, anim, chain_rig, edit_bones, key_location,
                   marey_modules, random_pose, random_rig, set_rotation)
 
 FRAMES = [1.0, 4.0, 7.0, 10.0]
@@ -394,10 +394,11 @@ def _geometry_nodes_plate(via, follower):
     plate = bpy.context.active_object
     plate.name = "Plate"
     ng = bpy.data.node_groups.new("Follow", 'GeometryNodeTree')
-    ng.inputs.new('NodeSocketGeometry', "Geometry")
-    obj_in = ng.inputs.new('NodeSocketObject', "Follow")
-    coll_in = ng.inputs.new('NodeSocketCollection', "Crowd")
-    ng.outputs.new('NodeSocketGeometry', "Geometry")
+    new_socket = anim().new_group_socket  # the node-group interface differs from Blender 4.0 on
+    new_socket(ng, "Geometry", 'NodeSocketGeometry')
+    obj_in = new_socket(ng, "Follow", 'NodeSocketObject')
+    coll_in = new_socket(ng, "Crowd", 'NodeSocketCollection')
+    new_socket(ng, "Geometry", 'NodeSocketGeometry', in_out='OUTPUT')
     gi, go = ng.nodes.new('NodeGroupInput'), ng.nodes.new('NodeGroupOutput')
     info, setp = ng.nodes.new('GeometryNodeObjectInfo'), ng.nodes.new('GeometryNodeSetPosition')
     ng.links.new(gi.outputs["Geometry"], setp.inputs["Geometry"])
