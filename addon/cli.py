@@ -136,11 +136,18 @@ def build_parser():
     return parser
 
 
+def _bpy_module():
+    """True when bpy is PyPI's Blender-as-a-module in a plain Python (no Blender binary: this
+    script is run as `python cli.py ...` and its children the same way)."""
+    return bpy is not None and not bpy.app.binary_path
+
+
 def script_args(argv):
-    """The arguments meant for us: after Blender's `--` (or all, in plain Python)."""
+    """The arguments meant for us: after Blender's `--` (or all, in plain Python, with or without
+    the bpy module)."""
     if "--" in argv:
         return argv[argv.index("--") + 1:]
-    return argv[1:] if bpy is None else []
+    return argv[1:] if bpy is None or _bpy_module() else []
 
 
 def operator_kwargs(args):
@@ -417,11 +424,29 @@ def process_file(args, path, out, loaded=False):
 # --------------------------------------------------------------------------------------------
 
 def blender_binary(args):
+    """What runs a child: --blender, this Blender, this Python when it has the bpy module, or
+    $MAREY_BLENDER / `blender` on PATH."""
     if args.blender:
         return args.blender
-    if bpy is not None and bpy.app.binary_path:
-        return bpy.app.binary_path
+    if bpy is not None:
+        return bpy.app.binary_path or sys.executable
     return os.environ.get("MAREY_BLENDER") or shutil.which("blender")
+
+
+def child_command(args, path, out, binary):
+    """The command line of a --single child for one file: `blender -b FILE --python cli.py --
+    ...`, or `python cli.py ...` when binary is this Python with the bpy module (the child then
+    opens the file itself)."""
+    opts = [args.command, "--single"] + child_options(args)
+    if out is not None:
+        opts += ["--output", out]
+    opts.append(os.path.abspath(path))
+    if _bpy_module() and binary == sys.executable:
+        return [binary, os.path.abspath(__file__)] + opts
+    cmd = [binary, "-b"]
+    if args.factory_startup:
+        cmd.append("--factory-startup")
+    return cmd + [os.path.abspath(path), "--python", os.path.abspath(__file__), "--"] + opts
 
 
 def run_child(args, path, out, binary):
@@ -432,14 +457,7 @@ def run_child(args, path, out, binary):
     if not os.path.isfile(path):
         entry["error"] = "no such file: %s" % path
         return entry
-    cmd = [binary, "-b"]
-    if args.factory_startup:
-        cmd.append("--factory-startup")
-    cmd += [os.path.abspath(path), "--python", os.path.abspath(__file__), "--",
-            args.command, "--single"] + child_options(args)
-    if out is not None:
-        cmd += ["--output", out]
-    cmd.append(os.path.abspath(path))
+    cmd = child_command(args, path, out, binary)
     try:
         proc = subprocess.run(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                               timeout=args.timeout)
@@ -525,7 +543,11 @@ def main(argv=None):
             return EXIT_USAGE
         try:
             folder = ensure_addon()
-            entry = process_file(args, args.files[0], args.output, loaded=True)
+            # loaded by `blender -b FILE`; a bpy-module child (or a file Blender could not open)
+            # opens it here
+            loaded = bool(bpy.data.filepath) and \
+                os.path.realpath(bpy.data.filepath) == os.path.realpath(args.files[0])
+            entry = process_file(args, args.files[0], args.output, loaded=loaded)
             entry["addon"] = folder
         except Exception as e:  # CliError, or a bug: either way one line in the parent's summary
             msg = str(e) if isinstance(e, CliError) else "internal error: %s: %s" % (type(e).__name__, _message(e))

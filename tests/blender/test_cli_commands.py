@@ -7,15 +7,12 @@ evaluating where the chain's tip is, against the target's evaluated position.
 import csv
 import hashlib
 import json
-import os
-import subprocess
 
 import bpy
+import cli_runner
 
 from rigs import edit_bones, fcurve, new_armature
 
-REPO = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
-CLI = os.path.join(REPO, "addon", "cli.py")
 TIMEOUT = 120  # a run here takes a few seconds; this means "hung"
 FRAMES = (1, 12)
 # The tip must reach the (reachable) target: 1e-4 of the chain length pins "the bake happened and
@@ -25,8 +22,7 @@ TIP_TOL = 1e-4
 
 
 def run_cli(args, cwd):
-    proc = subprocess.run([bpy.app.binary_path, "-b", "--factory-startup", "--python", CLI, "--"] + args,
-                          cwd=cwd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, timeout=TIMEOUT)
+    proc = cli_runner.run(args, cwd, TIMEOUT)
     lines = [l for l in proc.stdout.splitlines() if l.strip()]
     return proc.returncode, json.loads(lines[-1]), proc.stderr
 

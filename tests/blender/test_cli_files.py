@@ -15,6 +15,7 @@ import subprocess
 import time
 
 import bpy
+import cli_runner
 import pytest
 from mathutils import Euler, Quaternion
 from quat_oracle import slerp_deviation
@@ -23,7 +24,7 @@ from tolerances import SLERP_F32_SLACK
 
 REPO = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 CLI = os.path.join(REPO, "addon", "cli.py")
-BLENDER = bpy.app.binary_path
+BLENDER = cli_runner.BLENDER
 # A plain Python 3 without bpy, for the CLI's parent-only mode (Debian's, as the project uses).
 PYTHON = os.environ.get("MAREY_PYTHON", "/usr/bin/python3")
 # A CLI run over a few small files takes ~1-3 s here; 120 s means "hung", not "slow".
@@ -34,9 +35,11 @@ TIMEOUT = 120
 def run_cli(args, cwd, python=False):
     """Run the CLI in a new process; returns (exit code, summary dict or None, stdout, stderr)."""
     if python:
+        if not BLENDER:
+            pytest.skip("the plain-Python parent spawns Blender binaries; this is the bpy module")
         cmd = [PYTHON, CLI] + args + ["--blender", BLENDER, "--factory-startup"]
     else:
-        cmd = [BLENDER, "-b", "--factory-startup", "--python", CLI, "--"] + args
+        cmd = cli_runner.cli_command(args)
     proc = subprocess.run(cmd, cwd=cwd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                           timeout=TIMEOUT)
     lines = [l for l in proc.stdout.splitlines() if l.strip()]
