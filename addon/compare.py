@@ -40,12 +40,6 @@ MAREY_TIPS_FROM = ("marey's FK (Skeleton.fk_batch) of marey's solution; FK exact
 CSV_COLUMNS = ("frame", "blender_ms", "blender_ms_without_ik", "marey_ms", "marey_batch_ms",
                "blender_tip_error", "marey_tip_error", "angle_deg")
 
-# The per-frame stats of solve_frames: converged, iterations, position error, orientation error,
-# the frame's solve seconds (timed by the core inside the one call, as Blender's frames are).
-STATS_STRIDE = _marey.STATS_STRIDE
-SECONDS_COLUMN = 4
-
-
 def _scaled(values, factor):
     """values * factor, element-wise, in C (map over operator.mul)."""
     return list(map(operator.mul, values, repeat(factor, len(values))))
@@ -61,8 +55,8 @@ def compare_run(scene, rig, goal_list, skel, moving, frames, solver_kwargs, pref
 
     1. marey: sample the goals with the IK constraints muted when nothing sampled depends on them
        (sampling.sampling_plan; the frame_set times of this pass are then Blender's cost without
-       IK), one solve_frames call over all frames (its per-frame stats time each frame's solve,
-       as Blender's frames are timed), FK of its solution (Skeleton.fk_batch).
+       IK), one IK.solve_frames call over all frames (its FramesResult.seconds time each
+       frame's solve, as Blender's frames are timed), FK of its solution (Skeleton.fk_batch).
     2. Blender: the goals' constraints live, frame_set per frame (timed), every pose bone's matrix
        read in one foreach_get per frame.
     3. One _marey.compare_frames call: per frame, both tip errors and the largest angle between
@@ -77,14 +71,12 @@ def compare_run(scene, rig, goal_list, skel, moving, frames, solver_kwargs, pref
                              info=sampling, progress=lambda k: step(k + 1))
     out = array('d', bytes(8 * N * n * 4))
     out_pose = array('d', bytes(8 * N * n * POSE_STRIDE))
-    stats = array('d', bytes(8 * N * STATS_STRIDE))
-    goal_dicts = [g.as_dict() for g in goal_list]
     t0 = time.perf_counter()
-    skel.solve_frames(goal_dicts, targets, base, out, out_pose=out_pose,
-                      stats=stats, prefer=prefer, **solver_kwargs)
+    ik = skel.ik([g.as_dict() for g in goal_list], **solver_kwargs)
+    solved = ik.solve_frames(targets, base, out, out_pose=out_pose, prefer=prefer)
     marey_s = time.perf_counter() - t0
     fk = skel.fk_batch(out_pose)
-    frame_s = stats[SECONDS_COLUMN::STATS_STRIDE]
+    frame_s = solved.seconds  # each frame's solve inside the call, timed by the core
 
     # Blender: foreach_get copies each bone's matrix as Blender stores it, column-major
     # (float[4][4] indexed [column][row]); compare_frames is told so (layout_b).
@@ -133,12 +125,12 @@ def compare_run(scene, rig, goal_list, skel, moving, frames, solver_kwargs, pref
             "max_tip_error": max(err_b), "mean_tip_error": _mean(err_b),
         },
         "marey": {
-            # each frame's solve inside the batch (the stats' seconds)
+            # each frame's solve inside the batch (FramesResult.seconds)
             "ms_per_frame": _mean(per["marey_ms"]), "max_ms_per_frame": max(per["marey_ms"]),
             # the one solve_frames call over all frames, whose solutions are compared
             "batch_seconds": marey_s, "batch_ms_per_frame": marey_s / N * 1e3,
             "max_tip_error": max(err_m), "mean_tip_error": _mean(err_m),
-            "converged_frames": int(math.fsum(stats[0::STATS_STRIDE])),
+            "converged_frames": solved.converged_frames,
         },
         "max_angle_deg": max(per["angle_deg"]), "mean_angle_deg": _mean(per["angle_deg"]),
     }

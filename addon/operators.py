@@ -12,7 +12,6 @@ A setting not given explicitly to an operator comes from the scene's settings (s
 props.py), so the panel, the redo panel and scripts agree.
 """
 import json
-import math
 import time
 from array import array
 
@@ -126,6 +125,11 @@ class _MareyIK(ReportingOperator):
         return {"method": self.solver, "tol": self.tolerance * chain_length,
                 "max_iter": self.max_iterations}
 
+    def _ik(self, skel, goal_list, chain_length):
+        """The core's IK workspace for these goals and this operator's solver settings (built
+        once: Skeleton.ik)."""
+        return skel.ik([g.as_dict() for g in goal_list], **self._solver_kwargs(chain_length))
+
 
 class MAREY_OT_solve_ik(_MareyIK, bpy.types.Operator):
     """Solve the active armature's IK goals at the current frame and set the chain bones' rotations"""
@@ -158,8 +162,7 @@ class MAREY_OT_solve_ik(_MareyIK, bpy.types.Operator):
         if prefer == "previous":
             prefer = base  # one frame: "previous" is the pose the user had
         t0 = time.perf_counter()
-        result = skel.solve([g.as_dict() for g in goal_list], targets, base, prefer=prefer,
-                            **self._solver_kwargs(length))
+        result = self._ik(skel, goal_list, length).solve(targets, base, prefer=prefer)
         dt = time.perf_counter() - t0
         frame = context.scene.frame_current if self.insert_keys else None
         R.write_pose(rig, result.pose, moving, keep_mode=self.keep_mode, key_frame=frame,
@@ -264,9 +267,8 @@ class MAREY_OT_bake_ik(_RangeOp, bpy.types.Operator):
             t1 = time.perf_counter()
             out = array('d', bytes(8 * N * n * 4))
             out_pose = array('d', bytes(8 * N * n * POSE_STRIDE)) if stretched else None
-            info = skel.solve_frames([g.as_dict() for g in goal_list], targets, base, out,
-                                     out_pose=out_pose, prefer=_PREFER[self.prefer],
-                                     **self._solver_kwargs(length))
+            result = self._ik(skel, goal_list, length).solve_frames(
+                targets, base, out, out_pose=out_pose, prefer=_PREFER[self.prefer])
             t2 = time.perf_counter()
             frame_range = (float(self.frame_start), float(self.frame_end))
             modes = {}
@@ -288,15 +290,15 @@ class MAREY_OT_bake_ik(_RangeOp, bpy.types.Operator):
                     _mute_goal_constraints(rig.obj, goal_list)
             t3 = time.perf_counter()
         scene.frame_set(scene.frame_current)
-        converged = int(info["converged"])  # the number of converged frames
+        converged = result.converged_frames
         summary = {
             "armature": rig.obj.name, "frames": N, "frame_start": self.frame_start,
             "frame_end": self.frame_end, "step": self.step, "bones": [rig.names[i] for i in moving],
             "goals": len(goal_list), "solver": self.solver, "chain_length": length,
             "converged_frames": converged,
-            "max_position_error": float(info.get("max_position_error", math.nan)),
-            "max_orientation_error": float(info.get("max_orientation_error", math.nan)),
-            "mean_iterations": float(info.get("mean_iterations", math.nan)),
+            "max_position_error": result.max_position_error,
+            "max_orientation_error": result.max_orientation_error,
+            "mean_iterations": result.mean_iterations,
             "seconds": {"sample": t1 - t0, "solve": t2 - t1, "write": t3 - t2, "total": t3 - t0},
             # how many of the rig's constraints sampling muted, or why its IK stayed live
             "sampling": sampling,

@@ -18,7 +18,7 @@ from contextlib import contextmanager, nullcontext
 import bpy
 
 from . import dependencies as D
-from .goals import TARGET_STRIDE, chain_bones, check_finite, ik_constraints, pose_bones_needed
+from .goals import chain_bones, check_finite, ik_constraints, pose_bones_needed
 from .rig import PoseReader
 
 

@@ -15,7 +15,7 @@ import pytest
 from mathutils import Vector
 
 from rigs import (add_empty, add_ik, chain_rig, edit_bones, fcurve, fcurves_of, key_location,
-                  marey_modules, new_armature)
+                  new_armature)
 from fcurve_snapshot import snapshot
 from tolerances import TIP_REL_TOL
 
