@@ -33,6 +33,7 @@ import bpy
 __all__ = (
     "Channels", "channels", "ensure_channels", "fcurves", "action_of", "assignment",
     "same", "bone_selected", "select_bone", "add_script_directory", "new_group_socket",
+    "modifier_input_values", "set_modifier_input",
 )
 
 # Slotted actions (4.4+): AnimData.action_slot exists.
@@ -340,3 +341,33 @@ def new_group_socket(tree, name, socket_type, in_out="INPUT"):
         return interface.new_socket(name, in_out=in_out, socket_type=socket_type)
     sockets = tree.inputs if in_out == "INPUT" else tree.outputs
     return sockets.new(socket_type, name)
+
+
+def _modifier_inputs(mod):
+    """A geometry-nodes modifier's input values as RNA (mod.properties.inputs, whose items hold
+    `.value`: Blender 5.1+), or None where they are ID properties of the modifier (before)."""
+    props = getattr(mod, "properties", None)
+    return getattr(props, "inputs", None) if props is not None else None
+
+
+def modifier_input_values(mod):
+    """The values a geometry-nodes modifier gives its node group's inputs (objects,
+    collections, numbers...), in no particular order: mod.properties.inputs.<identifier>.value
+    from 5.1, the modifier's ID properties (mod[identifier], with their _use_attribute /
+    _attribute_name companions) before."""
+    inputs = _modifier_inputs(mod)
+    if inputs is None:
+        return [mod[key] for key in mod.keys()]
+    items = [getattr(inputs, p.identifier) for p in inputs.bl_rna.properties
+             if p.identifier not in ("rna_type", "name")]
+    return [item.value for item in items if hasattr(item, "value")]  # a Geometry input has none
+
+
+def set_modifier_input(mod, identifier, value):
+    """Set the value of a geometry-nodes modifier's input `identifier` (the interface socket's
+    .identifier; see modifier_input_values for where it lives)."""
+    inputs = _modifier_inputs(mod)
+    if inputs is None:
+        mod[identifier] = value
+    else:
+        getattr(inputs, identifier).value = value

@@ -18,6 +18,8 @@ to mute and what to leave out.
 """
 import bpy
 
+from . import anim
+
 # Constraint pointers whose bone is named by a sibling string property.
 _SUBTARGET_OF = {"target": "subtarget", "pole_target": "pole_subtarget",
                  "space_object": "space_subtarget"}
@@ -62,12 +64,12 @@ def _node_tree_refs(tree, seen):
 
 def _modifier_refs(mod):
     """References a modifier reads, whole: its Object pointers and, for a geometry-nodes
-    modifier, the objects and collections its inputs hold (ID properties of the modifier,
-    modifier["Input_2"], which RNA pointers do not show) and its node tree names."""
+    modifier, the objects and collections its inputs hold (anim.modifier_input_values: where
+    they live depends on the Blender) and its node tree names."""
     refs = [(o, None) for _, o in _object_pointers(mod)]
     if mod.type == 'NODES':
-        for key in mod.keys():
-            refs += _id_refs(mod[key])
+        for value in anim.modifier_input_values(mod):
+            refs += _id_refs(value)
         refs += _node_tree_refs(mod.node_group, set())
     return refs
 

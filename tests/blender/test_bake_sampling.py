@@ -388,7 +388,7 @@ def test_a_target_on_a_mesh_the_rig_deforms_depends_on_the_solve(clean_scene, ma
 def _geometry_nodes_plate(via, follower):
     """A plane with a geometry-nodes modifier moving its vertices by an object's location (Object
     Info -> Set Position offset). via: where the object is named: 'input' (the modifier's input,
-    an ID property modifier["Input_N"]), 'node' (the Object Info node's own socket),
+    set through anim.set_modifier_input), 'node' (the Object Info node's own socket),
     'collection' (a collection input holding it), 'none' (the input left empty)."""
     bpy.ops.mesh.primitive_plane_add(size=0.4, location=(2.0, 0.0, 0.0))
     plate = bpy.context.active_object
@@ -409,13 +409,13 @@ def _geometry_nodes_plate(via, follower):
     mod = plate.modifiers.new("GN", 'NODES')
     mod.node_group = ng
     if via == 'input':
-        mod[obj_in.identifier] = follower
+        anim().set_modifier_input(mod, obj_in.identifier, follower)
     elif via == 'node':
         info.inputs["Object"].default_value = follower
     elif via == 'collection':
         coll = bpy.data.collections.new("Followers")
         coll.objects.link(follower)
-        mod[coll_in.identifier] = coll
+        anim().set_modifier_input(mod, coll_in.identifier, coll)
     return plate
 
 
@@ -425,7 +425,7 @@ def test_a_target_on_a_geometry_nodes_mesh_reading_a_chain_bone_depends_on_the_s
     """The target sits on a vertex of a plane whose geometry-nodes modifier reads an empty
     parented to a chain bone: what the IK does moves the target (Blender's evaluation shows it),
     so the IK stays live while sampling, whether the empty is the modifier's input (an ID
-    property), a node's own value or in an input collection. With the input empty, nothing
+    property before Blender 5.1, mod.properties.inputs after), a node's own value or in an input collection. With the input empty, nothing
     depends on the solve and the rig's constraints are muted."""
     R, G, S, D = _modules(marey_addon)
     obj, target, ik, extra = _rig_with_extras()
