@@ -254,3 +254,33 @@ def test_bake_has_the_undo_flag_and_undo_restores_the_action(clean_scene, marey_
     obj = bpy.data.objects["Chain"]  # undo reloads the data: old references are stale
     assert obj.animation_data is None or obj.animation_data.action is None
     assert not obj.pose.bones["b02"].constraints[0].mute
+
+
+def test_marey_and_blenders_own_nla_bake_of_the_same_ik_reach_the_same_targets(clean_scene, marey_addon):
+    """The oracle is Blender's own bake (nla.bake with visual keying, the keywords the demo and
+    bench_bake use, in every Blender of the matrix): on a reachable target both baked chains put
+    the tip on the target, marey within TIP_REL_TOL of the chain, Blender within its IK's own
+    tolerance (its iterations stop at ~1e-3 of the chain: BLENDER_IK_REL_TOL)."""
+    BLENDER_IK_REL_TOL = 1e-2
+    ours, our_target, _ = _chain_scene(3, 10, world=False)
+    theirs = chain_rig(3, name="Theirs", location=(3.0, 0.0, 0.0))
+    their_target = add_empty("TheirTarget")
+    their_target.parent = our_target  # the same path, shifted with the rig
+    their_target.location = (3.0, 0.0, 0.0)
+    add_ik(theirs, "b02", their_target, 3)
+    bpy.context.view_layer.objects.active = ours
+    assert bpy.ops.marey.bake_ik(frame_start=1, frame_end=10, mute_constraints=True) == {'FINISHED'}
+    for o in bpy.context.scene.objects:
+        o.select_set(o == theirs)
+    bpy.context.view_layer.objects.active = theirs
+    bpy.ops.object.mode_set(mode='POSE')
+    bpy.ops.pose.select_all(action='SELECT')
+    assert bpy.ops.nla.bake(frame_start=1, frame_end=10, only_selected=True, visual_keying=True,
+                            clear_constraints=False, bake_types={'POSE'}) == {'FINISHED'}
+    bpy.ops.object.mode_set(mode='OBJECT')
+    for pb in theirs.pose.bones:
+        for c in pb.constraints:
+            c.mute = True
+    length = sum(b.length for b in ours.data.bones)
+    assert tip_errors(ours, [("b02", our_target, "")], range(1, 11)) <= TIP_REL_TOL * length
+    assert tip_errors(theirs, [("b02", their_target, "")], range(1, 11)) <= BLENDER_IK_REL_TOL * length

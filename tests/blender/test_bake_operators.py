@@ -130,12 +130,19 @@ class _Layout:
 
     def prop(self, data, name, **k):
         self.log.append(("prop", name))
+        self._icon(k)
 
     def operator(self, idname, **k):
         self.log.append(("operator", idname))
+        self._icon(k)
 
     def label(self, **k):
         self.log.append(("label", k.get("text")))
+        self._icon(k)
+
+    def _icon(self, k):
+        if "icon" in k:
+            self.log.append(("icon", k["icon"]))
 
     def separator(self, **k):
         pass
@@ -153,6 +160,19 @@ def test_the_sidebar_panel_shows_the_operators_and_the_settings(clean_scene, mar
     props = {name for kind, name in log if kind == "prop"}
     assert {"frame_start", "frame_end", "step", "solver", "tolerance", "max_iterations", "prefer",
             "mute_constraints", "keep_mode", "csv_path"} <= props
+
+
+def test_every_icon_the_panels_use_exists_in_this_blender(clean_scene, marey_addon):
+    """Icon names change between Blender versions (an unknown one is an error in draw()): each
+    icon marey's panels ask for is in this Blender's icon enum."""
+    icons = {i.identifier for i in bpy.types.UILayout.bl_rna.functions["operator"].parameters["icon"].enum_items}
+    _scene()
+    log = []
+    fake = type("P", (), {"layout": _Layout(log)})()
+    for panel in (bpy.types.MAREY_PT_ik, bpy.types.MAREY_PT_rebake):
+        panel.draw(fake, bpy.context)
+    used = {name for kind, name in log if kind == "icon"}
+    assert len(used) >= 5 and used <= icons, used - icons
 
 
 def test_the_settings_have_sensible_defaults(clean_scene, marey_addon):
