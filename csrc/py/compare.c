@@ -13,10 +13,33 @@
 
 static const char *const LAYOUTS[] = {"row", "column", NULL};
 
-/* n (or any number when n < 0, written to *len) non-negative ints from a sequence into a new
- * PyMem array (*out; NULL for an empty sequence). 0, or -1 with an exception set. */
-static int parse_indices(const char *func, const char *name, PyObject *obj, Py_ssize_t n,
-                         size_t **out, Py_ssize_t *len)
+/* One item of a sequence into out[i]; 0, or -1 with an exception set. */
+typedef int (*item_parser)(const char *func, const char *name, PyObject *item, Py_ssize_t i,
+                           void *out);
+
+static int index_item(const char *func, const char *name, PyObject *item, Py_ssize_t i, void *out)
+{
+    long v;
+    if (mrpy_parse_index(func, name, item, &v) < 0)
+        return -1;
+    if (v < 0) {
+        PyErr_Format(PyExc_ValueError, "%s(): %s[%zd] is negative (%ld)", func, name, i, v);
+        return -1;
+    }
+    ((size_t *)out)[i] = (size_t)v;
+    return 0;
+}
+
+static int double_item(const char *func, const char *name, PyObject *item, Py_ssize_t i, void *out)
+{
+    return mrpy_parse_double(func, name, item, &((double *)out)[i]);
+}
+
+/* n items (any number when n < 0; the count goes to *len when len is not NULL) of `elem` bytes
+ * each from a sequence into a new PyMem array *out (NULL when empty), each by `parse`. 0, or -1
+ * with an exception set and nothing held. */
+static int parse_items(const char *func, const char *name, PyObject *obj, Py_ssize_t n,
+                       size_t elem, item_parser parse, void **out, Py_ssize_t *len)
 {
     Py_ssize_t got;
     PyObject *seq = mrpy_get_seq(func, name, obj, -1, &got);
@@ -28,22 +51,16 @@ static int parse_indices(const char *func, const char *name, PyObject *obj, Py_s
                      func, name, n, got);
         goto error;
     }
-    if (got > 0 && (*out = PyMem_Calloc((size_t)got, sizeof **out)) == NULL) {
+    if (got > 0 && (*out = PyMem_Calloc((size_t)got, elem)) == NULL) {
         PyErr_NoMemory();
         goto error;
     }
     for (Py_ssize_t i = 0; i < got; i++) {
-        long v;
         PyObject *item = PySequence_GetItem(seq, i);
-        int rc = item == NULL ? -1 : mrpy_parse_index(func, name, item, &v);
+        int rc = item == NULL ? -1 : parse(func, name, item, i, *out);
         Py_XDECREF(item);
         if (rc < 0)
             goto error;
-        if (v < 0) {
-            PyErr_Format(PyExc_ValueError, "%s(): %s[%zd] is negative (%ld)", func, name, i, v);
-            goto error;
-        }
-        (*out)[i] = (size_t)v;
     }
     if (len != NULL)
         *len = got;
@@ -56,38 +73,22 @@ error:
     return -1;
 }
 
-/* n finite floats from a sequence into a new PyMem array (NULL for n == 0). */
+static int parse_indices(const char *func, const char *name, PyObject *obj, Py_ssize_t n,
+                         size_t **out, Py_ssize_t *len)
+{
+    void *items; /* not (void **)out: a size_t * is not written through a void * lvalue */
+    int rc = parse_items(func, name, obj, n, sizeof **out, index_item, &items, len);
+    *out = items;
+    return rc;
+}
+
 static int parse_doubles(const char *func, const char *name, PyObject *obj, Py_ssize_t n,
                          double **out)
 {
-    Py_ssize_t got;
-    PyObject *seq = mrpy_get_seq(func, name, obj, -1, &got);
-    *out = NULL;
-    if (seq == NULL)
-        return -1;
-    if (got != n) {
-        PyErr_Format(PyExc_ValueError, "%s(): %s must have %zd items (one per goal), not %zd",
-                     func, name, n, got);
-        goto error;
-    }
-    if (n > 0 && (*out = PyMem_Calloc((size_t)n, sizeof **out)) == NULL) {
-        PyErr_NoMemory();
-        goto error;
-    }
-    for (Py_ssize_t i = 0; i < n; i++) {
-        PyObject *item = PySequence_GetItem(seq, i);
-        int rc = item == NULL ? -1 : mrpy_parse_double(func, name, item, &(*out)[i]);
-        Py_XDECREF(item);
-        if (rc < 0)
-            goto error;
-    }
-    Py_DECREF(seq);
-    return 0;
-error:
-    PyMem_Free(*out);
-    *out = NULL;
-    Py_DECREF(seq);
-    return -1;
+    void *items;
+    int rc = parse_items(func, name, obj, n, sizeof **out, double_item, &items, NULL);
+    *out = items;
+    return rc;
 }
 
 /* The number of bone matrices per frame in a pose buffer of `count` matrices. */
