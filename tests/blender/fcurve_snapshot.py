@@ -1,11 +1,33 @@
 # SPDX-License-Identifier: GPL-3.0-or-later
-"""Test helper: a snapshot of F-curves, to assert "nothing else changed" ("nothing lost").
+"""Test helper: a snapshot of F-curves, to assert "nothing else changed" ("nothing lost"), and
+the curves of an object, for tests that have no add-on module at hand.
 
     before = snapshot(anim.fcurves(obj)); ...; assert snapshot(anim.fcurves(obj)) == before
+    fc = find_fcurve(obj, 'pose.bones["b01"].scale', 1); for fc in fcurves_of(obj): ...
 
 The curves come from the add-on's anim.py (the one Blender-version layer), so the same test
 sees an object's action curves before Blender 4.4 and its slot's channelbag from 4.4 on.
 """
+import importlib
+
+# The package name the tests load the add-on under (conftest.py / addon/dev_loader.py).
+ADDON_PACKAGE = "marey"
+
+
+def _anim():
+    return importlib.import_module(ADDON_PACKAGE + ".anim")
+
+
+def fcurves_of(obj):
+    """The F-curves animating obj (anim.fcurves)."""
+    return _anim().fcurves(obj)
+
+
+def find_fcurve(obj, data_path, index=0):
+    """obj's F-curve of (data_path, index), or None."""
+    ch = _anim().channels(obj)
+    return ch.find(data_path, index) if ch is not None else None
+
 
 # Keyframe attributes copied: everything a user can set on a key.
 KEY_ATTRS = ("co", "handle_left", "handle_right", "handle_left_type", "handle_right_type",

@@ -6,6 +6,7 @@ the bones the IK moves.
 The oracle for "changes no sampled number" is Blender itself: the same frames evaluated with every
 constraint live, the targets read from Blender's matrices and the basis from the pose bones.
 """
+import importlib
 import math
 from array import array
 
@@ -13,7 +14,8 @@ import bpy
 import pytest
 from mathutils import Vector
 
-from rigs import (add_empty, add_ik, anim, chain_rig, edit_bones, key_location,
+from fcurve_snapshot import ADDON_PACKAGE
+from rigs import (add_empty, add_ik, chain_rig, edit_bones, key_location,
                   marey_modules, random_pose, random_rig, set_rotation)
 
 FRAMES = [1.0, 4.0, 7.0, 10.0]
@@ -394,7 +396,8 @@ def _geometry_nodes_plate(via, follower):
     plate = bpy.context.active_object
     plate.name = "Plate"
     ng = bpy.data.node_groups.new("Follow", 'GeometryNodeTree')
-    new_socket = anim().new_group_socket  # the node-group interface differs from Blender 4.0 on
+    anim = importlib.import_module(ADDON_PACKAGE + ".anim")
+    new_socket = anim.new_group_socket  # the node-group interface differs from Blender 4.0 on
     new_socket(ng, "Geometry", 'NodeSocketGeometry')
     obj_in = new_socket(ng, "Follow", 'NodeSocketObject')
     coll_in = new_socket(ng, "Crowd", 'NodeSocketCollection')
@@ -409,13 +412,13 @@ def _geometry_nodes_plate(via, follower):
     mod = plate.modifiers.new("GN", 'NODES')
     mod.node_group = ng
     if via == 'input':
-        anim().set_modifier_input(mod, obj_in.identifier, follower)
+        anim.set_modifier_input(mod, obj_in.identifier, follower)
     elif via == 'node':
         info.inputs["Object"].default_value = follower
     elif via == 'collection':
         coll = bpy.data.collections.new("Followers")
         coll.objects.link(follower)
-        anim().set_modifier_input(mod, coll_in.identifier, coll)
+        anim.set_modifier_input(mod, coll_in.identifier, coll)
     return plate
 
 

@@ -11,7 +11,8 @@ import json
 import bpy
 import cli_runner
 
-from rigs import edit_bones, fcurve, new_armature
+from fcurve_snapshot import find_fcurve
+from rigs import edit_bones, new_armature
 
 TIMEOUT = 120  # a run here takes a few seconds; this means "hung"
 FRAMES = (1, 12)
@@ -72,7 +73,7 @@ def test_cli_bake_writes_a_result_blender_evaluates_on_target(tmp_path, clean_sc
     assert obj.pose.bones["lower"].constraints[0].mute  # --mute
     for bone in ("upper", "lower"):
         for i in range(4):
-            fc = fcurve(obj, 'pose.bones["%s"].rotation_quaternion' % bone, i)
+            fc = find_fcurve(obj, 'pose.bones["%s"].rotation_quaternion' % bone, i)
             assert fc is not None and len(fc.keyframe_points) == FRAMES[1] - FRAMES[0] + 1
     chain = 0.0
     for b in obj.data.bones:

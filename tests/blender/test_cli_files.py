@@ -19,7 +19,8 @@ import cli_runner
 import pytest
 from mathutils import Euler, Quaternion
 from quat_oracle import slerp_deviation
-from rigs import fcurve, fcurves_of, one_bone_rig
+from fcurve_snapshot import fcurves_of, find_fcurve
+from rigs import one_bone_rig
 from tolerances import SLERP_F32_SLACK
 
 REPO = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
@@ -89,8 +90,8 @@ def played_slerp_deviation(path, source_order):
         dst.objects = ["Rig"]
     obj = dst.objects[0]
     try:
-        euler = [fcurve(obj, 'pose.bones["bone"].rotation_euler', i) for i in range(3)]
-        quat = [fcurve(obj, 'pose.bones["bone"].rotation_quaternion', i) for i in range(4)]
+        euler = [find_fcurve(obj, 'pose.bones["bone"].rotation_euler', i) for i in range(3)]
+        quat = [find_fcurve(obj, 'pose.bones["bone"].rotation_quaternion', i) for i in range(4)]
         assert None not in euler and None not in quat, [fc.data_path for fc in fcurves_of(obj)]
         frames = [kp.co[0] for kp in euler[0].keyframe_points]
         keys = [Euler([fc.evaluate(fr) for fc in euler], source_order).to_quaternion() for fr in frames]
