@@ -209,25 +209,6 @@ def euler_track_to_quat(angles: Buffer, order: str = "XYZ",
 def quat_track_to_euler(q: Buffer, order: str = "XYZ", out: Optional[Buffer] = None,
                         compat: Optional[Sequence[float]] = None) -> Buffer: ...
 
-# --- comparing two IK solutions (compare_ik) ---------------------------------------------
-# Per frame, in one call: the largest tip error of solution a and of solution b against the
-# targets, and the largest angle (rad) between a's and b's rotations of the same bones.
-# pose_a, pose_b: frames * bones_a (bones_b) 4x4 bone matrices in armature space, 16 float64
-# each, row-major (layout 'row', marey's fk_batch) or column-major ('column': Blender's memory
-# order, what pose.bones.foreach_get("matrix", buf) copies). targets: frames * G *
-# target_stride float64, the position first (a solve's targets: stride 10). tips_a / tips_b
-# (G ints): the bone of each goal in each pose; tip_lengths (G): its length (the tip is the
-# matrix applied to (0, length, 0)). rotations_a / rotations_b (R ints): bone pairs whose
-# rotations (3x3 part, columns normalized) are compared. Returns (tip_error_a, tip_error_b,
-# angle), three array('d') of `frames`. ValueError for an index beyond its pose's bones, a
-# negative length, a NaN/inf in a used matrix or target, a zero or sheared matrix (naming the
-# frame), buffer sizes that do not fit the counts.
-def compare_frames(frames: int, pose_a: Buffer, pose_b: Buffer, targets: Buffer,
-                   tips_a: Sequence[int], tips_b: Sequence[int], tip_lengths: Sequence[float],
-                   rotations_a: Sequence[int] = (), rotations_b: Sequence[int] = (), *,
-                   layout_a: str = "row", layout_b: str = "row",
-                   target_stride: int = 10) -> Tuple[array, array, array]: ...
-
 # --- Tracks as Blender stores and evaluates them (csrc/track.h; the add-on's bone_rotation.py) ---
 # Inputs are flat float64 buffers (n rows); results new array('d'). Errors name the row.
 # n*4 quaternion channel values (any length) -> unit quaternions as Blender's pose evaluation
@@ -472,3 +453,23 @@ class FramesResult:
     position_errors: array
     orientation_errors: array
     seconds: array           # the frame's solve time (monotonic clock)
+
+
+# --- comparing two IK solutions (compare_ik) ---------------------------------------------
+# Per frame, in one call: the largest tip error of solution a and of solution b against the
+# targets, and the largest angle (rad) between a's and b's rotations of the same bones.
+# pose_a, pose_b: frames * bones_a (bones_b) 4x4 bone matrices in armature space, 16 float64
+# each, row-major (layout 'row', marey's fk_batch) or column-major ('column': Blender's memory
+# order, what pose.bones.foreach_get("matrix", buf) copies). targets: frames * G *
+# target_stride float64, the position first (a solve's targets: stride 10). tips_a / tips_b
+# (G ints): the bone of each goal in each pose; tip_lengths (G): its length (the tip is the
+# matrix applied to (0, length, 0)). rotations_a / rotations_b (R ints): bone pairs whose
+# rotations (3x3 part, columns normalized) are compared. Returns (tip_error_a, tip_error_b,
+# angle), three array('d') of `frames`. ValueError for an index beyond its pose's bones, a
+# negative length, a NaN/inf in a used matrix or target, a zero or sheared matrix (naming the
+# frame), buffer sizes that do not fit the counts.
+def compare_frames(frames: int, pose_a: Buffer, pose_b: Buffer, targets: Buffer,
+                   tips_a: Sequence[int], tips_b: Sequence[int], tip_lengths: Sequence[float],
+                   rotations_a: Sequence[int] = (), rotations_b: Sequence[int] = (), *,
+                   layout_a: str = "row", layout_b: str = "row",
+                   target_stride: int = 10) -> Tuple[array, array, array]: ...
