@@ -12,6 +12,7 @@ manager would (register()). Calling it again is cheap and re-registers only what
 unregistered. A development tool, like demo.py and package.py: package.py leaves it out of the
 zip (an installed add-on is loaded by Blender).
 """
+import atexit
 import importlib.util
 import os
 import sys
@@ -73,4 +74,17 @@ def load(register=True):
                           "disable that add-on first" % owner)
     if register and owner is None:
         module.register()
+        import bpy
+        if not bpy.app.binary_path:
+            # PyPI's bpy module (no Blender binary): unregister before the interpreter ends, or
+            # bpy 4.2 crashes in its own teardown with an add-on still registered (exit status
+            # -11 after a run that succeeded). Re-registering the same function is a no-op.
+            atexit.unregister(_unregister_at_exit)
+            atexit.register(_unregister_at_exit)
     return module
+
+
+def _unregister_at_exit():
+    module = sys.modules.get(PACKAGE)
+    if module is not None and registered_package() == PACKAGE:
+        module.unregister()

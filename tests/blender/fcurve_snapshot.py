@@ -15,7 +15,9 @@ ADDON_PACKAGE = "marey"
 
 
 def _anim():
-    return importlib.import_module(ADDON_PACKAGE + ".anim")
+    """marey.anim, loading the add-on first (addon/dev_loader.py) when no fixture has yet."""
+    import dev_loader
+    return importlib.import_module(dev_loader.load().__name__ + ".anim")
 
 
 def fcurves_of(obj):
