@@ -2,11 +2,11 @@
 """marey's IK operators: marey.solve_ik, marey.bake_ik, marey.compare_ik.
 
 Thin: they read the rig (rig.py) and the goals (goals.py), sample them (sampling.py), call the
-core (_marey) once, and write through bone_rotation.py / fcurves.py; compare_ik's measurement is
-compare.py's. Every failure is reported (errors.ReportingOperator: a MareyError as itself, anything else as an
-internal error) and CANCELLED with nothing changed: all checks and all sampling happen before the
-first write, and a failure during the write puts back everything written so far
-(transaction.Transaction).
+core (_marey, through one IK workspace: Skeleton.ik) once, and write through bone_rotation.py /
+fcurves.py; compare_ik's measurement is compare.py's. Every failure is reported
+(errors.ReportingOperator: a MareyError as itself, anything else as an internal error) and
+CANCELLED with nothing changed: all checks and all sampling happen before the first write, and a
+failure during the write puts back everything written so far (transaction.Transaction).
 
 A setting not given explicitly to an operator comes from the scene's settings (scene.marey,
 props.py), so the panel, the redo panel and scripts agree.
