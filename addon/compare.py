@@ -40,12 +40,6 @@ MAREY_TIPS_FROM = ("marey's FK (Skeleton.fk_batch) of marey's solution; FK exact
 CSV_COLUMNS = ("frame", "blender_ms", "blender_ms_without_ik", "marey_ms", "marey_batch_ms",
                "blender_tip_error", "marey_tip_error", "angle_deg")
 
-# The per-frame stats of solve_frames: converged, iterations, position error, orientation error,
-# and (5th column, once the core times frames) the frame's solve seconds.
-STATS_STRIDE = getattr(_marey, "STATS_STRIDE", 4)
-_SECONDS_COLUMN = 4
-
-
 def _scaled(values, factor):
     """values * factor, element-wise, in C (map over operator.mul)."""
     return list(map(operator.mul, values, repeat(factor, len(values))))
@@ -61,8 +55,8 @@ def compare_run(scene, rig, goal_list, skel, moving, frames, solver_kwargs, pref
 
     1. marey: sample the goals with the IK constraints muted when nothing sampled depends on them
        (sampling.sampling_plan; the frame_set times of this pass are then Blender's cost without
-       IK), one solve_frames call over all frames (its per-frame stats time each frame's solve,
-       as Blender's frames are timed), FK of its solution (Skeleton.fk_batch).
+       IK), one IK.solve_frames call over all frames (its FramesResult.seconds time each
+       frame's solve, as Blender's frames are timed), FK of its solution (Skeleton.fk_batch).
     2. Blender: the goals' constraints live, frame_set per frame (timed), every pose bone's matrix
        read in one foreach_get per frame.
     3. One _marey.compare_frames call: per frame, both tip errors and the largest angle between
@@ -77,18 +71,12 @@ def compare_run(scene, rig, goal_list, skel, moving, frames, solver_kwargs, pref
                              info=sampling, progress=lambda k: step(k + 1))
     out = array('d', bytes(8 * N * n * 4))
     out_pose = array('d', bytes(8 * N * n * POSE_STRIDE))
-    stats = array('d', bytes(8 * N * STATS_STRIDE))
-    goal_dicts = [g.as_dict() for g in goal_list]
     t0 = time.perf_counter()
-    skel.solve_frames(goal_dicts, targets, base, out, out_pose=out_pose,
-                      stats=stats, prefer=prefer, **solver_kwargs)
+    ik = skel.ik([g.as_dict() for g in goal_list], **solver_kwargs)
+    solved = ik.solve_frames(targets, base, out, out_pose=out_pose, prefer=prefer)
     marey_s = time.perf_counter() - t0
     fk = skel.fk_batch(out_pose)
-    if STATS_STRIDE > _SECONDS_COLUMN:
-        frame_s = stats[_SECONDS_COLUMN::STATS_STRIDE]
-    else:  # TODO(core): the 5th stats column; until then each frame is solved again, timed alone
-        frame_s, _ = _per_frame_solves(skel, rig, goal_list, goal_dicts, targets, base, N,
-                                       prefer, solver_kwargs)
+    frame_s = solved.seconds  # each frame's solve inside the call, timed by the core
 
     # Blender: foreach_get copies each bone's matrix as Blender stores it, column-major
     # (float[4][4] indexed [column][row]); compare_frames is told so (layout_b).
@@ -137,71 +125,16 @@ def compare_run(scene, rig, goal_list, skel, moving, frames, solver_kwargs, pref
             "max_tip_error": max(err_b), "mean_tip_error": _mean(err_b),
         },
         "marey": {
-            # each frame's solve inside the batch (the stats' seconds)
+            # each frame's solve inside the batch (FramesResult.seconds)
             "ms_per_frame": _mean(per["marey_ms"]), "max_ms_per_frame": max(per["marey_ms"]),
             # the one solve_frames call over all frames, whose solutions are compared
             "batch_seconds": marey_s, "batch_ms_per_frame": marey_s / N * 1e3,
             "max_tip_error": max(err_m), "mean_tip_error": _mean(err_m),
-            "converged_frames": int(math.fsum(stats[0::STATS_STRIDE])),
+            "converged_frames": solved.converged_frames,
         },
         "max_angle_deg": max(per["angle_deg"]), "mean_angle_deg": _mean(per["angle_deg"]),
     }
     return {"summary": summary, "per_frame": per}
-
-
-def _per_frame_solves(skel, rig, goal_list, goal_dicts, targets, base, N, prefer, solver_kwargs):
-    """Each frame solved in its own one-frame solve_frames call, timed alone.
-
-    Frame k's call starts where the batch's frame k starts (mr_ik_solve_frames): its base pose
-    with the chain bones from frame k-1's solution, children of stretched chain bones keeping the
-    batch's compensation ratio, and (prefer 'previous') frame k-1's whole solution as the
-    preferred pose; its quaternions are made sign-continuous with frame k-1's as the batch makes
-    them. Returns (seconds per frame, N*n*4 rotations as the batch's `out` lays them out).
-    A goal with influence < 1 blends its target from the call's base pose, which here holds the
-    previous solution on the chain: those frames may then differ from the batch (reported by the
-    caller's comparison)."""
-    S = POSE_STRIDE
-    n, NG = rig.n, len(goal_list)
-    n10, G10 = n * S, NG * G.TARGET_STRIDE
-    chain = set(G.chain_bones(goal_list))
-    dofs = skel.dofs()
-    active = sorted({d[0] for d in dofs if d[0] in chain})
-    stretched = {d[0] for d in dofs if d[1] == "stretch" and d[0] in chain}
-    stretch_children = [b for b in range(n) if rig.parents[b] in stretched and b not in active]
-    per_base = len(base) == N * n10
-    out_all = array('d', bytes(8 * N * n * 4))
-    out = array('d', bytes(8 * n * 4))
-    pose = array('d', bytes(8 * n10))
-    seconds = []
-    prev = None
-    for k in range(N):
-        bk = base[k * n10:(k + 1) * n10] if per_base else base
-        start = array('d', bk)
-        pref = prefer
-        if k > 0:
-            bprev = base[(k - 1) * n10:k * n10] if per_base else base
-            for b in active:
-                start[b * S:(b + 1) * S] = prev[b * S:(b + 1) * S]
-            for b in stretch_children:
-                for a in range(7, 10):
-                    den = bprev[b * S + a]
-                    if den != 0.0:
-                        start[b * S + a] *= prev[b * S + a] / den
-            if prefer == "previous":
-                pref = prev
-        tk = time.perf_counter()
-        skel.solve_frames(goal_dicts, targets[k * G10:(k + 1) * G10], start, out, out_pose=pose,
-                          prefer=pref, **solver_kwargs)
-        seconds.append(time.perf_counter() - tk)
-        if k > 0:  # the batch's sign continuity, applied to the pose it carries on too
-            for b in range(n):
-                o = (k - 1) * n * 4 + b * 4
-                if sum(map(operator.mul, out[4 * b:4 * b + 4], out_all[o:o + 4])) < 0.0:
-                    out[4 * b:4 * b + 4] = array('d', (-x for x in out[4 * b:4 * b + 4]))
-                    pose[b * S + 3:b * S + 7] = out[4 * b:4 * b + 4]
-        out_all[k * n * 4:(k + 1) * n * 4] = out
-        prev = array('d', pose)
-    return seconds, out_all
 
 
 def write_csv(path, result):
@@ -218,7 +151,7 @@ def summary_line(s):
     """compare_run's summary as the operator's one-line report."""
     b, m = s["blender"], s["marey"]
     return ("Compared %d frame(s): Blender %.3f ms/frame (IK %.3f), tip error max %.3g; marey "
-            "%.4f ms/frame solved one by one (batch of all frames %.4f ms/frame), tip error max "
+            "%.4f ms/frame solving (batch of all frames %.4f ms/frame, call included), tip error max "
             "%.3g; solutions differ by at most %.3g deg"
             % (s["frames"], b["ms_per_frame"], b["ik_ms_per_frame"], b["max_tip_error"],
                m["ms_per_frame"], m["batch_ms_per_frame"], m["max_tip_error"], s["max_angle_deg"]))

@@ -2,17 +2,16 @@
 """marey's IK operators: marey.solve_ik, marey.bake_ik, marey.compare_ik.
 
 Thin: they read the rig (rig.py) and the goals (goals.py), sample them (sampling.py), call the
-core (_marey) once, and write through bone_rotation.py / fcurves.py; compare_ik's measurement is
-compare.py's. Every failure is reported (errors.ReportingOperator: a MareyError as itself, anything else as an
-internal error) and CANCELLED with nothing changed: all checks and all sampling happen before the
-first write, and a failure during the write puts back everything written so far
-(transaction.Transaction).
+core (_marey, through one IK workspace: Skeleton.ik) once, and write through bone_rotation.py /
+fcurves.py; compare_ik's measurement is compare.py's. Every failure is reported
+(errors.ReportingOperator: a MareyError as itself, anything else as an internal error) and
+CANCELLED with nothing changed: all checks and all sampling happen before the first write, and a
+failure during the write puts back everything written so far (transaction.Transaction).
 
 A setting not given explicitly to an operator comes from the scene's settings (scene.marey,
 props.py), so the panel, the redo panel and scripts agree.
 """
 import json
-import math
 import time
 from array import array
 
@@ -126,6 +125,11 @@ class _MareyIK(ReportingOperator):
         return {"method": self.solver, "tol": self.tolerance * chain_length,
                 "max_iter": self.max_iterations}
 
+    def _ik(self, skel, goal_list, chain_length):
+        """The core's IK workspace for these goals and this operator's solver settings (built
+        once: Skeleton.ik)."""
+        return skel.ik([g.as_dict() for g in goal_list], **self._solver_kwargs(chain_length))
+
 
 class MAREY_OT_solve_ik(_MareyIK, bpy.types.Operator):
     """Solve the active armature's IK goals at the current frame and set the chain bones' rotations"""
@@ -158,8 +162,7 @@ class MAREY_OT_solve_ik(_MareyIK, bpy.types.Operator):
         if prefer == "previous":
             prefer = base  # one frame: "previous" is the pose the user had
         t0 = time.perf_counter()
-        result = skel.solve([g.as_dict() for g in goal_list], targets, base, prefer=prefer,
-                            **self._solver_kwargs(length))
+        result = self._ik(skel, goal_list, length).solve(targets, base, prefer=prefer)
         dt = time.perf_counter() - t0
         frame = context.scene.frame_current if self.insert_keys else None
         R.write_pose(rig, result.pose, moving, keep_mode=self.keep_mode, key_frame=frame,
@@ -252,7 +255,6 @@ class MAREY_OT_bake_ik(_RangeOp, bpy.types.Operator):
         from . import goals as G
         from . import sampling as S
         from .rig import POSE_STRIDE
-        from ._marey import STATS_STRIDE
         scene = context.scene
         rig, goal_list, skel, moving, stretched, length = self._prepare(context)
         frames = self._frames()
@@ -264,11 +266,9 @@ class MAREY_OT_bake_ik(_RangeOp, bpy.types.Operator):
                                      progress=lambda k: progress.update(k + 1))
             t1 = time.perf_counter()
             out = array('d', bytes(8 * N * n * 4))
-            stats = array('d', bytes(8 * N * STATS_STRIDE))
             out_pose = array('d', bytes(8 * N * n * POSE_STRIDE)) if stretched else None
-            info = skel.solve_frames([g.as_dict() for g in goal_list], targets, base, out,
-                                     out_pose=out_pose, stats=stats, prefer=_PREFER[self.prefer],
-                                     **self._solver_kwargs(length))
+            result = self._ik(skel, goal_list, length).solve_frames(
+                targets, base, out, out_pose=out_pose, prefer=_PREFER[self.prefer])
             t2 = time.perf_counter()
             frame_range = (float(self.frame_start), float(self.frame_end))
             modes = {}
@@ -290,15 +290,15 @@ class MAREY_OT_bake_ik(_RangeOp, bpy.types.Operator):
                     _mute_goal_constraints(rig.obj, goal_list)
             t3 = time.perf_counter()
         scene.frame_set(scene.frame_current)
-        converged = sum(1 for f in range(N) if stats[STATS_STRIDE * f] != 0.0)
+        converged = result.converged_frames
         summary = {
             "armature": rig.obj.name, "frames": N, "frame_start": self.frame_start,
             "frame_end": self.frame_end, "step": self.step, "bones": [rig.names[i] for i in moving],
             "goals": len(goal_list), "solver": self.solver, "chain_length": length,
             "converged_frames": converged,
-            "max_position_error": float(info.get("max_position_error", math.nan)),
-            "max_orientation_error": float(info.get("max_orientation_error", math.nan)),
-            "mean_iterations": float(info.get("mean_iterations", math.nan)),
+            "max_position_error": result.max_position_error,
+            "max_orientation_error": result.max_orientation_error,
+            "mean_iterations": result.mean_iterations,
             "seconds": {"sample": t1 - t0, "solve": t2 - t1, "write": t3 - t2, "total": t3 - t0},
             # how many of the rig's constraints sampling muted, or why its IK stayed live
             "sampling": sampling,

@@ -11,6 +11,7 @@
 #include <math.h>
 #include <stdint.h>
 
+#include "mr_math.h"
 #include "rotation.h"
 
 /* a*b into *out unless it overflows size_t (then 0). */
@@ -44,20 +45,24 @@ static void tip_of(const double *m, mr_compare_layout layout, double length, dou
 }
 
 /* The rotation of a bone matrix: its 3x3 part with each column normalized (a bone's scale
- * multiplies its columns: R S with S diagonal for an unsheared matrix), as a unit quaternion.
- * MR_ERR_ZERO for a zero column, MR_ERR_NOT_ROTATION when the normalized part is not a
- * rotation (shear, reflection). */
+ * multiplies its columns: R S with S diagonal for an unsheared matrix; mr_mat4_rotation), as a
+ * unit quaternion. MR_ERR_ZERO for a zero column, MR_ERR_NOT_ROTATION when the normalized part is
+ * not a rotation (shear, reflection) or a column's length overflows. */
 static mr_status rotation_of(const double *m, mr_compare_layout layout, double q[4])
 {
-    double r3[9];
+    double rm[16], r3[9];
+    for (int r = 0; r < 4; r++)
+        for (int c = 0; c < 4; c++)
+            rm[4 * r + c] = at(m, layout, r, c);
+    mr_mat4_to_mat3(rm, r3);
     for (int c = 0; c < 3; c++) {
-        const double col[3] = {at(m, layout, 0, c), at(m, layout, 1, c), at(m, layout, 2, c)};
-        double norm = mr_vec3_norm(col);
-        if (!(norm > 0.0) || !isfinite(norm))
-            return norm > 0.0 ? MR_ERR_NOT_ROTATION : MR_ERR_ZERO; /* inf: overflowed squares */
-        for (int r = 0; r < 3; r++)
-            r3[3 * r + c] = col[r] / norm;
+        double len = mr_mat3_col_len(r3, c);
+        if (!(len > 0.0))
+            return MR_ERR_ZERO;
+        if (!isfinite(len))
+            return MR_ERR_NOT_ROTATION; /* finite entries whose squares overflow */
     }
+    mr_mat4_rotation(rm, r3);
     return mr_mat3_to_quat(r3, q);
 }
 

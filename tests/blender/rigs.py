@@ -19,8 +19,7 @@ ROTATION_MODES = ('QUATERNION', 'XYZ', 'XZY', 'YXZ', 'YZX', 'ZXY', 'ZYX', 'AXIS_
 def marey_modules(marey):
     """The enabled add-on package with its submodules imported (most are imported lazily by the
     add-on itself), so tests can reach marey.rig, marey.sampling etc."""
-    for name in ("anim", "fcurves", "bone_rotation", "transaction", "rig", "goals", "dependencies",
-                 "sampling", "compare", "operators"):
+    for name in marey._SUBMODULES:  # every module of the add-on (its reload list)
         importlib.import_module(marey.__name__ + "." + name)
     return marey
 

@@ -6,6 +6,7 @@ the bones the IK moves.
 The oracle for "changes no sampled number" is Blender itself: the same frames evaluated with every
 constraint live, the targets read from Blender's matrices and the basis from the pose bones.
 """
+import importlib
 import math
 from array import array
 
@@ -13,6 +14,7 @@ import bpy
 import pytest
 from mathutils import Vector
 
+from fcurve_snapshot import ADDON_PACKAGE
 from rigs import (add_empty, add_ik, chain_rig, edit_bones, key_location,
                   marey_modules, random_pose, random_rig, set_rotation)
 
@@ -388,16 +390,18 @@ def test_a_target_on_a_mesh_the_rig_deforms_depends_on_the_solve(clean_scene, ma
 def _geometry_nodes_plate(via, follower):
     """A plane with a geometry-nodes modifier moving its vertices by an object's location (Object
     Info -> Set Position offset). via: where the object is named: 'input' (the modifier's input,
-    an ID property modifier["Input_N"]), 'node' (the Object Info node's own socket),
+    set through anim.set_modifier_input), 'node' (the Object Info node's own socket),
     'collection' (a collection input holding it), 'none' (the input left empty)."""
     bpy.ops.mesh.primitive_plane_add(size=0.4, location=(2.0, 0.0, 0.0))
     plate = bpy.context.active_object
     plate.name = "Plate"
     ng = bpy.data.node_groups.new("Follow", 'GeometryNodeTree')
-    ng.inputs.new('NodeSocketGeometry', "Geometry")
-    obj_in = ng.inputs.new('NodeSocketObject', "Follow")
-    coll_in = ng.inputs.new('NodeSocketCollection', "Crowd")
-    ng.outputs.new('NodeSocketGeometry', "Geometry")
+    anim = importlib.import_module(ADDON_PACKAGE + ".anim")
+    new_socket = anim.new_group_socket  # the node-group interface differs from Blender 4.0 on
+    new_socket(ng, "Geometry", 'NodeSocketGeometry')
+    obj_in = new_socket(ng, "Follow", 'NodeSocketObject')
+    coll_in = new_socket(ng, "Crowd", 'NodeSocketCollection')
+    new_socket(ng, "Geometry", 'NodeSocketGeometry', in_out='OUTPUT')
     gi, go = ng.nodes.new('NodeGroupInput'), ng.nodes.new('NodeGroupOutput')
     info, setp = ng.nodes.new('GeometryNodeObjectInfo'), ng.nodes.new('GeometryNodeSetPosition')
     ng.links.new(gi.outputs["Geometry"], setp.inputs["Geometry"])
@@ -408,13 +412,13 @@ def _geometry_nodes_plate(via, follower):
     mod = plate.modifiers.new("GN", 'NODES')
     mod.node_group = ng
     if via == 'input':
-        mod[obj_in.identifier] = follower
+        anim.set_modifier_input(mod, obj_in.identifier, follower)
     elif via == 'node':
         info.inputs["Object"].default_value = follower
     elif via == 'collection':
         coll = bpy.data.collections.new("Followers")
         coll.objects.link(follower)
-        mod[coll_in.identifier] = coll
+        anim.set_modifier_input(mod, coll_in.identifier, coll)
     return plate
 
 
@@ -424,7 +428,7 @@ def test_a_target_on_a_geometry_nodes_mesh_reading_a_chain_bone_depends_on_the_s
     """The target sits on a vertex of a plane whose geometry-nodes modifier reads an empty
     parented to a chain bone: what the IK does moves the target (Blender's evaluation shows it),
     so the IK stays live while sampling, whether the empty is the modifier's input (an ID
-    property), a node's own value or in an input collection. With the input empty, nothing
+    property before Blender 5.1, mod.properties.inputs after), a node's own value or in an input collection. With the input empty, nothing
     depends on the solve and the rig's constraints are muted."""
     R, G, S, D = _modules(marey_addon)
     obj, target, ik, extra = _rig_with_extras()

@@ -7,15 +7,13 @@ evaluating where the chain's tip is, against the target's evaluated position.
 import csv
 import hashlib
 import json
-import os
-import subprocess
 
 import bpy
+import cli_runner
 
+from fcurve_snapshot import find_fcurve
 from rigs import edit_bones, new_armature
 
-REPO = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
-CLI = os.path.join(REPO, "addon", "cli.py")
 TIMEOUT = 120  # a run here takes a few seconds; this means "hung"
 FRAMES = (1, 12)
 # The tip must reach the (reachable) target: 1e-4 of the chain length pins "the bake happened and
@@ -25,8 +23,7 @@ TIP_TOL = 1e-4
 
 
 def run_cli(args, cwd):
-    proc = subprocess.run([bpy.app.binary_path, "-b", "--factory-startup", "--python", CLI, "--"] + args,
-                          cwd=cwd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, timeout=TIMEOUT)
+    proc = cli_runner.run(args, cwd, TIMEOUT)
     lines = [l for l in proc.stdout.splitlines() if l.strip()]
     return proc.returncode, json.loads(lines[-1]), proc.stderr
 
@@ -74,10 +71,9 @@ def test_cli_bake_writes_a_result_blender_evaluates_on_target(tmp_path, clean_sc
     bpy.ops.wm.open_mainfile(filepath=f["output"], load_ui=False)
     obj, tgt = bpy.data.objects["Arm"], bpy.data.objects["Target"]
     assert obj.pose.bones["lower"].constraints[0].mute  # --mute
-    act = obj.animation_data.action
     for bone in ("upper", "lower"):
         for i in range(4):
-            fc = act.fcurves.find('pose.bones["%s"].rotation_quaternion' % bone, index=i)
+            fc = find_fcurve(obj, 'pose.bones["%s"].rotation_quaternion' % bone, i)
             assert fc is not None and len(fc.keyframe_points) == FRAMES[1] - FRAMES[0] + 1
     chain = 0.0
     for b in obj.data.bones:

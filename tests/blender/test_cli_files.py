@@ -15,15 +15,17 @@ import subprocess
 import time
 
 import bpy
+import cli_runner
 import pytest
 from mathutils import Euler, Quaternion
 from quat_oracle import slerp_deviation
+from fcurve_snapshot import fcurves_of, find_fcurve
 from rigs import one_bone_rig
 from tolerances import SLERP_F32_SLACK
 
 REPO = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 CLI = os.path.join(REPO, "addon", "cli.py")
-BLENDER = bpy.app.binary_path
+BLENDER = cli_runner.BLENDER
 # A plain Python 3 without bpy, for the CLI's parent-only mode (Debian's, as the project uses).
 PYTHON = os.environ.get("MAREY_PYTHON", "/usr/bin/python3")
 # A CLI run over a few small files takes ~1-3 s here; 120 s means "hung", not "slow".
@@ -34,9 +36,11 @@ TIMEOUT = 120
 def run_cli(args, cwd, python=False):
     """Run the CLI in a new process; returns (exit code, summary dict or None, stdout, stderr)."""
     if python:
+        if not BLENDER:
+            pytest.skip("the plain-Python parent spawns Blender binaries; this is the bpy module")
         cmd = [PYTHON, CLI] + args + ["--blender", BLENDER, "--factory-startup"]
     else:
-        cmd = [BLENDER, "-b", "--factory-startup", "--python", CLI, "--"] + args
+        cmd = cli_runner.cli_command(args)
     proc = subprocess.run(cmd, cwd=cwd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                           timeout=TIMEOUT)
     lines = [l for l in proc.stdout.splitlines() if l.strip()]
@@ -67,11 +71,10 @@ def inspect(paths):
         for o in dst.objects:
             if o is None or o.type != "ARMATURE":
                 continue
-            act = o.animation_data.action if o.animation_data else None
             info[o.name.split(".")[0]] = {
                 "modes": {pb.name: pb.rotation_mode for pb in o.pose.bones},
                 "curves": sorted([fc.data_path, fc.array_index, len(fc.keyframe_points)]
-                                 for fc in act.fcurves) if act else [],
+                                 for fc in fcurves_of(o)),
             }
             bpy.data.objects.remove(o)
         out[path] = info
@@ -87,10 +90,9 @@ def played_slerp_deviation(path, source_order):
         dst.objects = ["Rig"]
     obj = dst.objects[0]
     try:
-        act = obj.animation_data.action
-        euler = [act.fcurves.find('pose.bones["bone"].rotation_euler', index=i) for i in range(3)]
-        quat = [act.fcurves.find('pose.bones["bone"].rotation_quaternion', index=i) for i in range(4)]
-        assert None not in euler and None not in quat, [fc.data_path for fc in act.fcurves]
+        euler = [find_fcurve(obj, 'pose.bones["bone"].rotation_euler', i) for i in range(3)]
+        quat = [find_fcurve(obj, 'pose.bones["bone"].rotation_quaternion', i) for i in range(4)]
+        assert None not in euler and None not in quat, [fc.data_path for fc in fcurves_of(obj)]
         frames = [kp.co[0] for kp in euler[0].keyframe_points]
         keys = [Euler([fc.evaluate(fr) for fc in euler], source_order).to_quaternion() for fr in frames]
         return slerp_deviation(quat, frames, keys)
