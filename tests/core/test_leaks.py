@@ -82,7 +82,10 @@ def _measure(calls):
     refs1 = [sys.getrefcount(a) for a in watched]
     tracemalloc.start()  # slows every allocation down: fewer rounds, still >> BYTES_SLACK / 16
     try:
-        _run(calls, 20)
+        # Warm up again under tracing: some first-use growth (read_bvh's, ~200 kB) only settles
+        # after ~2000 traced calls and then stays flat (measured: +96 bytes over the next 2000
+        # rounds), so the measured window starts after as many rounds as it spans.
+        _run(calls, TRACED_ITERATIONS)
         gc.collect()
         mem0 = tracemalloc.get_traced_memory()[0]
         _run(calls, TRACED_ITERATIONS)
