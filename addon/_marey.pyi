@@ -355,18 +355,6 @@ class Skeleton:
     # with no free DOF (ValueError), a goal that is not a dict (TypeError).
     def ik(self, goals: Sequence[dict], **options: Any) -> "IK": ...
 
-    # Deprecated (kept until the add-on has migrated; the lead removes them): a one-shot
-    # self.ik(goals) then IK.solve / IK.solve_frames with the same options (no cache: the
-    # workspace is built every call). Skeleton.solve_frames keeps its old defaults and result:
-    # prefer defaults to 'previous'; it returns a dict {'frames', 'converged' (the NUMBER of
-    # converged frames), 'max_position_error', 'max_orientation_error', 'mean_iterations', 'out'};
-    # stats may hold N*STATS_STRIDE numbers, or N*4 (the first four columns).
-    def solve(self, goals: Sequence[dict], targets: Buffer, pose: Optional[Buffer] = None,
-              **options: Any) -> "SolveResult": ...
-    def solve_frames(self, goals: Sequence[dict], targets: Buffer, base: Buffer,
-                     out: Optional[Buffer] = None, *, out_pose: Optional[Buffer] = None,
-                     stats: Optional[Buffer] = None, **options: Any) -> dict: ...
-
 
 # The keyword options of Skeleton.ik(), IK.solve() and IK.solve_frames(), and what the C core
 # (mr_ik_opts, csrc/ik.h) accepts. An option not given keeps the IK's value, which is the C

@@ -57,7 +57,7 @@ class Goal:
         self.bones = [new_index[i] for i in self.bones]
 
     def as_dict(self):
-        """The goal as _marey.Skeleton.solve/solve_frames take it."""
+        """The goal as _marey.Skeleton.ik takes it."""
         return {
             "bone": self.tip, "tail": self.tail, "chain": self.chain_count,
             "weight": self.weight, "rotation": self.rotation, "orient_weight": self.orient_weight,

@@ -1,8 +1,7 @@
 /* SPDX-License-Identifier: GPL-3.0-or-later */
 /*
  * ik.c -- the IK type: the workspace (mr_ik) of one Skeleton and one goal set, built once by
- * Skeleton.ik(goals, **options) and solved many times by IK.solve() and IK.solve_frames();
- * and the deprecated Skeleton.solve() / Skeleton.solve_frames(), one-shot IKs on top of it.
+ * Skeleton.ik(goals, **options) and solved many times by IK.solve() and IK.solve_frames().
  *
  * Options: an IK starts from the C defaults (mr_ik_opts_default()) with the options given to
  * Skeleton.ik() on top; each call may override any of them for itself. A keyword not given
@@ -61,7 +60,7 @@ static void ik_leave(IKObject *self)
 }
 
 /* A new IK on skel (whose method is running: mrpy_skel_enter done) for goals_o, with the
- * options of `a` (may be NULL) on top of the C defaults. */
+ * options of `a` on top of the C defaults. */
 static IKObject *ik_new(const char *func, SkeletonObject *skel, PyObject *goals_o,
                         const mrpy_ik_options *a)
 {
@@ -81,24 +80,22 @@ static IKObject *ik_new(const char *func, SkeletonObject *skel, PyObject *goals_
         PyErr_NoMemory();
         goto error;
     }
-    if (a != NULL) {
-        mrpy_prefer_hold hold = {.have = 0};
-        int rc = mrpy_ik_options_apply(func, skel, self->ik, a, &self->opts, &hold);
-        if (rc == 0 && self->opts.prefer == MR_IK_PREFER_POSE) {
-            /* Kept as a copy: the caller's buffer may change or go after this call. */
-            self->prefer_pose = mrpy_alloc_doubles(func, "prefer", skel->n_bones * MR_POSE_STRIDE);
-            if (self->prefer_pose == NULL)
-                rc = -1;
-            else
-                memcpy(self->prefer_pose, self->opts.prefer_pose,
-                       skel->n_bones * MR_POSE_STRIDE * sizeof(double));
-            self->opts.prefer_pose = self->prefer_pose;
-        }
-        if (hold.have)
-            PyBuffer_Release(&hold.view);
-        if (rc < 0)
-            goto error;
+    mrpy_prefer_hold hold = {.have = 0};
+    int rc = mrpy_ik_options_apply(func, skel, self->ik, a, &self->opts, &hold);
+    if (rc == 0 && self->opts.prefer == MR_IK_PREFER_POSE) {
+        /* Kept as a copy: the caller's buffer may change or go after this call. */
+        self->prefer_pose = mrpy_alloc_doubles(func, "prefer", skel->n_bones * MR_POSE_STRIDE);
+        if (self->prefer_pose == NULL)
+            rc = -1;
+        else
+            memcpy(self->prefer_pose, self->opts.prefer_pose,
+                   skel->n_bones * MR_POSE_STRIDE * sizeof(double));
+        self->opts.prefer_pose = self->prefer_pose;
     }
+    if (hold.have)
+        PyBuffer_Release(&hold.view);
+    if (rc < 0)
+        goto error;
     return self;
 error:
     Py_DECREF(self);
@@ -440,7 +437,7 @@ static PyType_Spec IK_spec = {
     IK_slots
 };
 
-/* --- Skeleton.ik() and the deprecated one-shot solves --------------------------------------- */
+/* --- Skeleton.ik() ----------------------------------------------------------------------------- */
 
 PyObject *mrpy_skeleton_ik(SkeletonObject *self, PyObject *args, PyObject *kwds)
 {
@@ -455,115 +452,6 @@ PyObject *mrpy_skeleton_ik(SkeletonObject *self, PyObject *args, PyObject *kwds)
         result = (PyObject *)ik_new(func, self, goals_o, &a);
         mrpy_skel_leave(self);
     }
-    mrpy_ik_options_clear(&a);
-    return result;
-}
-
-PyObject *mrpy_skeleton_solve(SkeletonObject *self, PyObject *args, PyObject *kwds)
-{
-    static const char *func = "Skeleton.solve";
-    static char *kwlist[] = {"goals", "targets", "pose", NULL};
-    PyObject *goals_o, *targets_o, *pose_o = NULL, *result = NULL;
-    mrpy_ik_options a;
-    if (mrpy_ik_options_split(func, kwds, kwlist, &a) < 0)
-        return NULL;
-    if (mrpy_parse_args(func, args, a.rest, "OO|O", kwlist, &goals_o, &targets_o, &pose_o) &&
-        mrpy_skel_enter(func, self) == 0) {
-        IKObject *ik = ik_new(func, self, goals_o, NULL);
-        if (ik != NULL && ik_enter(func, ik) == 0) {
-            result = ik_solve(func, ik, targets_o, pose_o, &a);
-            ik_leave(ik);
-        }
-        Py_XDECREF((PyObject *)ik);
-        mrpy_skel_leave(self);
-    }
-    mrpy_ik_options_clear(&a);
-    return result;
-}
-
-/* The deprecated solve_frames' stats= : N*STATS_STRIDE numbers, or N*4 (its layout before the
- * seconds column), filled from the result's stats. */
-static int copy_legacy_stats(const char *func, PyObject *stats_o, PyObject *fr)
-{
-    PyObject *src = PyObject_GetAttrString(fr, "stats");
-    if (src == NULL)
-        return -1;
-    Py_buffer s, d;
-    size_t frames, count;
-    int rc = -1;
-    if (mrpy_get_f64_buffer(func, "stats", src, &s, MR_IK_STATS_STRIDE, &frames, 0) < 0)
-        goto done;
-    if (mrpy_get_f64_buffer(func, "stats", stats_o, &d, 1, &count, 1) == 0) {
-        const size_t cols = count == frames * MR_IK_STATS_STRIDE ? MR_IK_STATS_STRIDE : 4;
-        if (count != frames * cols) {
-            PyErr_Format(PyExc_ValueError, "%s(): stats must hold frames x %d = %zu numbers, "
-                         "not %zu", func, MR_IK_STATS_STRIDE, frames * MR_IK_STATS_STRIDE, count);
-        } else {
-            for (size_t k = 0; k < frames; k++)
-                memcpy((double *)d.buf + k * cols,
-                       (const double *)s.buf + k * MR_IK_STATS_STRIDE, cols * sizeof(double));
-            rc = 0;
-        }
-        PyBuffer_Release(&d);
-    }
-    PyBuffer_Release(&s);
-done:
-    Py_DECREF(src);
-    return rc;
-}
-
-/* The deprecated result: {'frames', 'converged' (a count), 'max_position_error',
- * 'max_orientation_error', 'mean_iterations', 'out'}. */
-static PyObject *legacy_frames_dict(PyObject *fr)
-{
-    static const char *const keys[6][2] = {
-        {"frames", "frames"}, {"converged", "converged_frames"},
-        {"max_position_error", "max_position_error"},
-        {"max_orientation_error", "max_orientation_error"},
-        {"mean_iterations", "mean_iterations"}, {"out", "out"}};
-    PyObject *d = PyDict_New();
-    for (int i = 0; d != NULL && i < 6; i++) {
-        PyObject *v = PyObject_GetAttrString(fr, keys[i][1]);
-        if (v == NULL || PyDict_SetItemString(d, keys[i][0], v) < 0)
-            Py_CLEAR(d);
-        Py_XDECREF(v);
-    }
-    return d;
-}
-
-PyObject *mrpy_skeleton_solve_frames(SkeletonObject *self, PyObject *args, PyObject *kwds)
-{
-    static const char *func = "Skeleton.solve_frames";
-    static char *kwlist[] = {"goals", "targets", "base", "out", "out_pose", "stats", NULL};
-    PyObject *goals_o, *targets_o, *base_o, *out_o = NULL, *out_pose_o = NULL, *stats_o = NULL;
-    PyObject *result = NULL, *fr = NULL;
-    mrpy_ik_options a;
-    if (mrpy_ik_options_split(func, kwds, kwlist, &a) < 0)
-        return NULL;
-    if (!mrpy_parse_args(func, args, a.rest, "OOO|O$OO", kwlist, &goals_o, &targets_o, &base_o,
-                         &out_o, &out_pose_o, &stats_o) ||
-        mrpy_skel_enter(func, self) < 0)
-        goto done;
-    /* Its old default: temporal coherence. */
-    PyObject *previous = NULL;
-    if (a.value[MRPY_IK_OPT_PREFER] == NULL) {
-        previous = PyUnicode_FromString("previous");
-        a.value[MRPY_IK_OPT_PREFER] = previous;
-    }
-    IKObject *ik = a.value[MRPY_IK_OPT_PREFER] ? ik_new(func, self, goals_o, NULL) : NULL;
-    if (ik != NULL && ik_enter(func, ik) == 0) {
-        fr = ik_solve_frames(func, ik, targets_o, base_o, out_o, out_pose_o, NULL, &a);
-        ik_leave(ik);
-    }
-    Py_XDECREF((PyObject *)ik);
-    if (fr != NULL && (stats_o == NULL || stats_o == Py_None ||
-                       copy_legacy_stats(func, stats_o, fr) == 0))
-        result = legacy_frames_dict(fr);
-    Py_XDECREF(fr);
-    a.value[MRPY_IK_OPT_PREFER] = previous ? NULL : a.value[MRPY_IK_OPT_PREFER];
-    Py_XDECREF(previous);
-    mrpy_skel_leave(self);
-done:
     mrpy_ik_options_clear(&a);
     return result;
 }

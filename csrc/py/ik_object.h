@@ -2,8 +2,7 @@
 /*
  * ik_object.h -- private to the binding: what the IK files share.
  *
- *   ik.c         the IK type (a workspace built once per goal set), Skeleton.ik() and the
- *                deprecated Skeleton.solve() / Skeleton.solve_frames()
+ *   ik.c         the IK type (a workspace built once per goal set) and Skeleton.ik()
  *   ik_args.c    goal dicts and keyword options -> mr_ik_goal / mr_ik_opts, and the messages
  *                for what the core refuses
  *   ik_result.c  the read-only result types SolveResult and FramesResult

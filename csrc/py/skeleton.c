@@ -1,7 +1,7 @@
 /* SPDX-License-Identifier: GPL-3.0-or-later */
 /*
  * skeleton.c -- the Skeleton type: construction from arrays, joints, FK, heads/tails, fk_batch,
- * Jacobians. The IK methods (solve, solve_frames) live in ik.c; the object's layout and the
+ * Jacobians. Skeleton.ik() and the IK type live in ik.c; the object's layout and the
  * helpers both files use are in skeleton_object.h.
  *
  * A heap type made with PyType_FromModuleAndSpec, so methods reach the module state through
@@ -737,12 +737,6 @@ static PyMethodDef Skeleton_methods[] = {
                      "rows x n_dofs"),
     {"ik", (PyCFunction)(void (*)(void))mrpy_skeleton_ik, METH_VARARGS | METH_KEYWORDS,
      "ik(goals, **options) -> IK: the workspace of one goal set, built once"},
-    {"solve", (PyCFunction)(void (*)(void))mrpy_skeleton_solve, METH_VARARGS | METH_KEYWORDS,
-     "solve(goals, targets, pose=None, **options) -> SolveResult (deprecated: use ik())"},
-    {"solve_frames", (PyCFunction)(void (*)(void))mrpy_skeleton_solve_frames,
-     METH_VARARGS | METH_KEYWORDS,
-     "solve_frames(goals, targets, base, out=None, *, out_pose, stats, **options) -> dict "
-     "(deprecated: use ik())"},
     {NULL, NULL, 0, NULL}
 };
 

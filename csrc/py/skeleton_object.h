@@ -46,9 +46,7 @@ int mrpy_skel_pose_buffer(const char *func, const char *name, SkeletonObject *se
 /* A new array('d') holding the rest pose of the skeleton (n_bones x 10). */
 PyObject *mrpy_skel_rest_pose(const char *func, SkeletonObject *self);
 
-/* ik.c: Skeleton.ik(), and the deprecated Skeleton.solve() / Skeleton.solve_frames(). */
+/* ik.c: Skeleton.ik(). */
 PyObject *mrpy_skeleton_ik(SkeletonObject *self, PyObject *args, PyObject *kwds);
-PyObject *mrpy_skeleton_solve(SkeletonObject *self, PyObject *args, PyObject *kwds);
-PyObject *mrpy_skeleton_solve_frames(SkeletonObject *self, PyObject *args, PyObject *kwds);
 
 #endif /* MAREY_PY_SKELETON_OBJECT_H */

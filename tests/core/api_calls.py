@@ -117,8 +117,6 @@ def skeleton_calls(sk):
         "tails": ((pose,), {}), "fk_batch": ((f64(pose, 3),), {}),
         "jacobian": ((pose, (n - 1, 1)), {"orientation": True}),
         "ik": ((goals,), {"tol": 1e-5, "max_iter": 50}),
-        "solve": ((goals, target(n)), {"max_iter": 50}),
-        "solve_frames": ((goals, f64(target(n), 3), pose), {"max_iter": 20}),
     }
 
 

@@ -337,7 +337,6 @@ def test_an_int_too_large_for_a_double_is_a_value_error_naming_the_function(case
     (lambda sk: sk.ik([{"bone": 3}]).solve(target(), restarts=2**64), "IK.solve"),
     (lambda sk: sk.ik([{"bone": 3}]).solve_frames(target(), sk.rest_pose(), max_iter=2**31),
      "IK.solve_frames"),
-    (lambda sk: sk.solve([{"bone": 3}], target(), restarts=2**40), "Skeleton.solve"),
     (lambda sk: sk.ik([{"bone": 2**64}]), "Skeleton.ik"),
     (lambda sk: sk.ik([{"bone": 3, "chain": 2**31}]), "Skeleton.ik"),
     (lambda sk: sk.ik([{"bone": 3, "weight": HUGE_INT}]), "Skeleton.ik"),

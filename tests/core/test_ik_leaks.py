@@ -38,8 +38,6 @@ def exercise(sk, rounds):
         r = ik.solve(t)
         assert r.pose is not None
         ik.solve_frames(frames, sk.rest_pose(), out)
-        sk.solve(g, t)                                 # the deprecated one-shot wrappers
-        sk.solve_frames(g, frames, sk.rest_pose(), out)
         sk.fk_batch(np.tile(sk.rest_pose(), 3))
         sk.jacobian(sk.rest_pose(), [n - 1], orientation=True)
 

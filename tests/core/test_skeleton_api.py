@@ -231,24 +231,6 @@ def test_a_frame_that_does_not_converge_makes_the_batch_not_converged(sk):
     assert s.converged == sk.ik([{"bone": 3}]).solve(far).converged
 
 
-def test_deprecated_skeleton_solve_and_solve_frames_are_the_ik_ones(sk):
-    t = targets_for(sk)
-    r = sk.solve([{"bone": 3}], t, method="dls")
-    assert np.array_equal(r.pose, sk.ik([{"bone": 3}]).solve(t, method="dls").pose)
-    # solve_frames keeps its old default (prefer='previous'), its dict and a stats of N x 4.
-    frames = np.tile(t, (3, 1))
-    out, new_out = np.zeros(3 * N * 4), np.zeros(3 * N * 4)
-    stats4 = np.zeros(3 * 4)
-    d = sk.solve_frames([{"bone": 3}], frames, sk.rest_pose(), out, stats=stats4)
-    new = sk.ik([{"bone": 3}], prefer="previous").solve_frames(frames, sk.rest_pose(), new_out)
-    assert d == {"frames": 3, "converged": 3, "max_position_error": new.max_position_error,
-                 "max_orientation_error": new.max_orientation_error,
-                 "mean_iterations": new.mean_iterations, "out": out}
-    assert np.array_equal(out, new_out)
-    assert np.array_equal(stats4.reshape(3, 4),
-                          np.asarray(new.stats).reshape(3, _marey.STATS_STRIDE)[:, :4])
-
-
 def test_goal_keys_are_all_accepted(sk):
     g = {"bone": 3, "tail": True, "chain": 2, "weight": 1.0, "rotation": False,
          "orient_weight": 1.0, "pole": False, "pole_angle": 0.0, "stretch": True,

@@ -67,7 +67,6 @@ def required_args(sk):
     return {
         "set_joint": (1,), "dofs": (), "rest_pose": (), "fk": (pose,), "tails": (pose,),
         "heads": (pose,), "fk_batch": (pose,), "jacobian": (pose, [N - 1]),
-        "solve": ([{"bone": N - 1}], t), "solve_frames": ([{"bone": N - 1}], t, pose),
         "ik": ([{"bone": N - 1}],),
     }
 
