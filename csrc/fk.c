@@ -267,7 +267,7 @@ static inline void v2_store(double *p, mr_v2 x) { p[0] = x.a; p[1] = x.b; }
 /* The exact check of one bone's pose values (mr_skel_check_pose's rules); MR_OK when they pass. */
 static mr_status check_bone(const double *v)
 {
-    if (!mr_sk_finite_n(v, MR_POSE_STRIDE)) return MR_ERR_NONFINITE;
+    if (!mr_finite_n(v, MR_POSE_STRIDE)) return MR_ERR_NONFINITE;
     double qn = sqrt(v[3] * v[3] + v[4] * v[4] + v[5] * v[5] + v[6] * v[6]);
     if (qn == 0.0) return MR_ERR_ZERO;
     if (fabs(qn - 1.0) > MR_UNIT_EPS) return MR_ERR_NOT_UNIT;

@@ -727,7 +727,7 @@ static void randomize_active(mr_ik *ik, double *pose)
             for (int a = 0; a < 3; a++) {
                 double lo = -MR_PI, hi = MR_PI;
                 if (j->use_limit[a])
-                    lo = mr_ik_clampd(j->limit_min[a], -MR_PI, MR_PI), hi = mr_ik_clampd(j->limit_max[a], -MR_PI, MR_PI);
+                    lo = mr_clamp(j->limit_min[a], -MR_PI, MR_PI), hi = mr_clamp(j->limit_max[a], -MR_PI, MR_PI);
                 v[a] = j->lock[a] ? 0.0 : rng_uniform(&ik->rng, lo, hi);
             }
             mr_rotvec_to_quat_unchecked(v, bp + 3);

@@ -72,7 +72,7 @@ void mr_ik_attempt_ccd(mr_ik *ik, const mr_ik_opts *o, double tol_o, attempt_out
                 if (Sn == 0.0 && Cs == 0.0)
                     continue;
                 /* the exact optimum can be a half turn: clamp like every other method's step */
-                d = mr_ik_clampd(atan2(Sn, Cs), -o->max_step, o->max_step) * ik->col_w[ci];
+                d = mr_clamp(atan2(Sn, Cs), -o->max_step, o->max_step) * ik->col_w[ci];
             } else {
                 /* prismatic / stretch: linear least squares along the column */
                 mr_skel_jacobian(ik->s, pose, ik->mats, ik->G, ik->eff_bone, ik->eff_local,
@@ -89,7 +89,7 @@ void mr_ik_attempt_ccd(mr_ik *ik, const mr_ik_opts *o, double tol_o, attempt_out
                 d = num / den * ik->col_w[ci];
                 double lim = kind == MR_DOF_STRETCH ? MR_IK_MAX_STRETCH_STEP
                                                     : o->max_step * (ik->reach > 0 ? ik->reach : 1.0);
-                d = mr_ik_clampd(d, -lim, lim);
+                d = mr_clamp(d, -lim, lim);
             }
             mr_skel_apply_step(ik->s, pose, 1, &ik->cols[ci], &d);
             mr_ik_clamp_bone(mr_skel_joint(ik->s, b), pose + b * MR_POSE_STRIDE);

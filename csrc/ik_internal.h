@@ -130,11 +130,6 @@ typedef struct attempt_out {
     double e2;
 } attempt_out;
 
-static inline double mr_ik_clampd(double x, double lo, double hi)
-{
-    return x < lo ? lo : (x > hi ? hi : x);
-}
-
 /* Shared between the IK files (definitions beside their concept). */
 void mr_ik_apply_poles(mr_ik *ik, double *pose, int pre);
 void mr_ik_attempt_ccd(mr_ik *ik, const mr_ik_opts *o, double tol_o, attempt_out *ao);

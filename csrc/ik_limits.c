@@ -40,7 +40,7 @@ unsigned mr_ik_clamp_bone(const mr_joint_def *j, double *bp)
             mr_quat_to_rotvec_unchecked(q, v);
             for (int i = 0; i < 3; i++)
                 if (j->use_limit[i]) {
-                    double c = mr_ik_clampd(v[i], j->limit_min[i], j->limit_max[i]);
+                    double c = mr_clamp(v[i], j->limit_min[i], j->limit_max[i]);
                     if (c != v[i]) {
                         v[i] = c;
                         mask |= 1u << i;
@@ -61,22 +61,22 @@ unsigned mr_ik_clamp_bone(const mr_joint_def *j, double *bp)
             sw[0] = -sw[0], sw[1] = -sw[1], sw[2] = -sw[2], sw[3] = -sw[3];
         double sx = sw[1], sz = sw[3];
         if (j->use_limit[1]) {
-            double c = mr_ik_clampd(tau, mr_ik_clampd(j->limit_min[1], -MR_PI, MR_PI),
-                              mr_ik_clampd(j->limit_max[1], -MR_PI, MR_PI));
+            double c = mr_clamp(tau, mr_clamp(j->limit_min[1], -MR_PI, MR_PI),
+                              mr_clamp(j->limit_max[1], -MR_PI, MR_PI));
             if (c != tau) {
                 tau = c;
                 mask |= 2u;
             }
         }
-        double xlo = sin(0.5 * mr_ik_clampd(j->limit_min[0], -MR_PI, MR_PI));
-        double xhi = sin(0.5 * mr_ik_clampd(j->limit_max[0], -MR_PI, MR_PI));
-        double zlo = sin(0.5 * mr_ik_clampd(j->limit_min[2], -MR_PI, MR_PI));
-        double zhi = sin(0.5 * mr_ik_clampd(j->limit_max[2], -MR_PI, MR_PI));
+        double xlo = sin(0.5 * mr_clamp(j->limit_min[0], -MR_PI, MR_PI));
+        double xhi = sin(0.5 * mr_clamp(j->limit_max[0], -MR_PI, MR_PI));
+        double zlo = sin(0.5 * mr_clamp(j->limit_min[2], -MR_PI, MR_PI));
+        double zhi = sin(0.5 * mr_clamp(j->limit_max[2], -MR_PI, MR_PI));
         int swing_clamped = 0;
         if (j->use_limit[0] && j->use_limit[2]) {
             double xl = sx >= 0.0 ? xhi : -xlo, zl = sz >= 0.0 ? zhi : -zlo;
             if (xl <= MR_IK_ELLIPSE_EPS || zl <= MR_IK_ELLIPSE_EPS) {
-                double cx = mr_ik_clampd(sx, xlo, xhi), cz = mr_ik_clampd(sz, zlo, zhi);
+                double cx = mr_clamp(sx, xlo, xhi), cz = mr_clamp(sz, zlo, zhi);
                 swing_clamped = cx != sx || cz != sz;
                 sx = cx, sz = cz;
             } else {
@@ -88,11 +88,11 @@ unsigned mr_ik_clamp_bone(const mr_joint_def *j, double *bp)
                 }
             }
         } else if (j->use_limit[0]) {
-            double cx = mr_ik_clampd(sx, xlo, xhi);
+            double cx = mr_clamp(sx, xlo, xhi);
             swing_clamped = cx != sx;
             sx = cx;
         } else if (j->use_limit[2]) {
-            double cz = mr_ik_clampd(sz, zlo, zhi);
+            double cz = mr_clamp(sz, zlo, zhi);
             swing_clamped = cz != sz;
             sz = cz;
         }
@@ -114,7 +114,7 @@ unsigned mr_ik_clamp_bone(const mr_joint_def *j, double *bp)
             return 0;
         mr_quat_normalize_unchecked(q, q);
         double tau = twist_angle(q, j->axis);
-        double c = mr_ik_clampd(tau, j->limit_min[0], j->limit_max[0]);
+        double c = mr_clamp(tau, j->limit_min[0], j->limit_max[0]);
         if (c == tau)
             return 0;
         double tq[4], tc[4], sw[4];
@@ -130,7 +130,7 @@ unsigned mr_ik_clamp_bone(const mr_joint_def *j, double *bp)
         if (!j->use_limit[0])
             return 0;
         double v = mr_vec3_dot(bp, j->axis);
-        double c = mr_ik_clampd(v, j->limit_min[0], j->limit_max[0]);
+        double c = mr_clamp(v, j->limit_min[0], j->limit_max[0]);
         if (c == v)
             return 0;
         for (int i = 0; i < 3; i++)

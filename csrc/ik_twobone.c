@@ -77,6 +77,7 @@
 #include <math.h>
 #include <string.h>
 
+#include "mr_math.h"
 #include "rotation.h"
 
 /* Sines (|x cross y| of unit vectors) below this mean "parallel": no plane. A direction obtained
@@ -84,8 +85,6 @@
  * at s = 1e-12 that is ~1e-4, the most a plane can be off and still count as defined. Below it
  * the pole (or the start) is treated as lying on the line: the range case. */
 #define TB_PARALLEL_EPS 1e-12
-
-#define TB_PI 3.14159265358979323846 /* C11 has no TB_PI */
 
 /* A target closer to the root than this fraction of the chain has no direction: the range case
  * (the root->tip direction of the start is kept). Relative to the chain so it is scale-free. */
@@ -96,46 +95,6 @@
  * below that. So below it the rotation is built from a half turn instead (see quat_between). */
 #define TB_OPPOSITE_EPS 1e-6
 
-/* Small vector helpers rotation.h does not have. TODO: take them (and the pi below) from
- * mr_math.h once branch core adds it (ARCHITECTURE.md: one math base). */
-static void v3_sub(const double a[3], const double b[3], double o[3])
-{
-    o[0] = a[0] - b[0], o[1] = a[1] - b[1], o[2] = a[2] - b[2];
-}
-
-static void v3_add(const double a[3], const double b[3], double o[3])
-{
-    o[0] = a[0] + b[0], o[1] = a[1] + b[1], o[2] = a[2] + b[2];
-}
-
-static void v3_scale(const double a[3], double s, double o[3])
-{
-    o[0] = a[0] * s, o[1] = a[1] * s, o[2] = a[2] * s;
-}
-
-/* Normalize a into o; returns the length (o untouched when it is 0). */
-static double v3_normalize(const double a[3], double o[3])
-{
-    double n = mr_vec3_norm(a);
-    if (n > 0.0)
-        v3_scale(a, 1.0 / n, o);
-    return n;
-}
-
-static int finite_n(const double *x, int n)
-{
-    for (int i = 0; i < n; i++)
-        if (!isfinite(x[i]))
-            return 0;
-    return 1;
-}
-
-static void quat_axis_angle(const double axis[3], double angle, double q[4])
-{
-    double s = sin(0.5 * angle);
-    q[0] = cos(0.5 * angle), q[1] = axis[0] * s, q[2] = axis[1] * s, q[3] = axis[2] * s;
-}
-
 /* Any unit vector perpendicular to unit v. */
 static void v3_any_perp(const double v[3], double o[3])
 {
@@ -145,7 +104,7 @@ static void v3_any_perp(const double v[3], double o[3])
     ax[k] = 1.0;
     double c[3];
     mr_vec3_cross(v, ax, c);
-    v3_normalize(c, o);
+    mr_vec3_normalize_min(c, 0.0, o);
 }
 
 /* The shortest rotation taking unit x onto unit y. Near-opposite vectors (1 + x.y below
@@ -164,7 +123,7 @@ static void quat_between(const double x[3], const double y[3], const double *fal
         else
             v3_any_perp(x, ax);
         half[0] = 0.0, half[1] = ax[0], half[2] = ax[1], half[3] = ax[2];
-        v3_scale(x, -1.0, mx);
+        mr_vec3_scale(x, -1.0, mx);
         quat_between(mx, y, NULL, small); /* 1 + (-x).y > 2 - TB_OPPOSITE_EPS: the regular branch */
         mr_quat_mul(small, half, q);
         return;
@@ -179,7 +138,7 @@ static int lookat(const double dir[3], const double up[3], double m[9])
 {
     double x[3], y[3];
     mr_vec3_cross(dir, up, x);
-    if (v3_normalize(x, x) < TB_PARALLEL_EPS)
+    if (mr_vec3_normalize_min(x, 0.0, x) < TB_PARALLEL_EPS)
         return 0;
     mr_vec3_cross(x, dir, y);
     m[0] = x[0], m[1] = x[1], m[2] = x[2];
@@ -190,33 +149,28 @@ static int lookat(const double dir[3], const double up[3], double m[9])
 
 static double wrap_pi(double a)
 {
-    a = fmod(a, 2.0 * TB_PI);
-    if (a > TB_PI)
-        a -= 2.0 * TB_PI;
-    else if (a <= -TB_PI)
-        a += 2.0 * TB_PI;
+    a = fmod(a, MR_TWO_PI);
+    if (a > MR_PI)
+        a -= MR_TWO_PI;
+    else if (a <= -MR_PI)
+        a += MR_TWO_PI;
     return a;
-}
-
-static double clampd(double x, double lo, double hi)
-{
-    return x < lo ? lo : (x > hi ? hi : x);
 }
 
 static mr_status check_input(const mr_twobone *c, const mr_twobone_goal *g)
 {
     if (!c || !g)
         return MR_ERR_ARG;
-    if (!finite_n(c->root, 3) || !finite_n(c->q1, 4) || !finite_n(c->q2, 4) || !isfinite(c->len1) ||
-        !isfinite(c->len2) || !isfinite(c->stretch_max) || !finite_n(g->target, 3))
+    if (!mr_finite_n(c->root, 3) || !mr_finite_n(c->q1, 4) || !mr_finite_n(c->q2, 4) || !isfinite(c->len1) ||
+        !isfinite(c->len2) || !isfinite(c->stretch_max) || !mr_finite_n(g->target, 3))
         return MR_ERR_NONFINITE;
-    if (c->hinge && !finite_n(c->hinge_axis, 3))
+    if (c->hinge && !mr_finite_n(c->hinge_axis, 3))
         return MR_ERR_NONFINITE;
     if (c->use_limit && (!isfinite(c->limit_min) || !isfinite(c->limit_max)))
         return MR_ERR_NONFINITE;
-    if (g->use_pole && (!finite_n(g->pole, 3) || !isfinite(g->pole_angle)))
+    if (g->use_pole && (!mr_finite_n(g->pole, 3) || !isfinite(g->pole_angle)))
         return MR_ERR_NONFINITE;
-    if (g->use_prev && !finite_n(g->prev_normal, 3))
+    if (g->use_prev && !mr_finite_n(g->prev_normal, 3))
         return MR_ERR_NONFINITE;
     if (c->use_limit && c->limit_min > c->limit_max)
         return MR_ERR_ARG;
@@ -241,11 +195,12 @@ static mr_status check_input(const mr_twobone *c, const mr_twobone_goal *g)
 static int twist_onto(const double u[3], const double n_cur[3], const double want[3], double q[4])
 {
     double a[3], b[3], t[3];
-    v3_scale(u, mr_vec3_dot(n_cur, u), t);
-    v3_sub(n_cur, t, a);
-    v3_scale(u, mr_vec3_dot(want, u), t);
-    v3_sub(want, t, b);
-    if (v3_normalize(a, a) < TB_PARALLEL_EPS || v3_normalize(b, b) < TB_PARALLEL_EPS)
+    mr_vec3_scale(u, mr_vec3_dot(n_cur, u), t);
+    mr_vec3_sub(n_cur, t, a);
+    mr_vec3_scale(u, mr_vec3_dot(want, u), t);
+    mr_vec3_sub(want, t, b);
+    if (mr_vec3_normalize_min(a, 0.0, a) < TB_PARALLEL_EPS ||
+        mr_vec3_normalize_min(b, 0.0, b) < TB_PARALLEL_EPS)
         return 0;
     quat_between(a, b, u, q);
     return 1;
@@ -267,22 +222,22 @@ mr_status mr_twobone_solve(const mr_twobone *c, const mr_twobone_goal *g, mr_two
     mr_quat_normalize(q1, q1);
     mr_quat_normalize(q2, q2);
     mr_quat_rotate_unchecked(q1, Y, t);
-    v3_scale(t, c->len1, a);
+    mr_vec3_scale(t, c->len1, a);
     mr_quat_rotate_unchecked(q2, Y, t);
-    v3_scale(t, c->len2, b);
+    mr_vec3_scale(t, c->len2, b);
     double full = c->len1 + c->len2;
 
     double D[3], u[3], dir[3], ab[3];
-    v3_sub(g->target, c->root, D);
+    mr_vec3_sub(g->target, c->root, D);
     double d = mr_vec3_norm(D);
-    v3_add(a, b, ab);
-    if (v3_normalize(ab, dir) <= TB_AT_ROOT_EPS * full) /* folded exactly onto the root */
-        v3_normalize(a, dir);
+    mr_vec3_add(a, b, ab);
+    if (mr_vec3_normalize_min(ab, 0.0, dir) <= TB_AT_ROOT_EPS * full) /* folded exactly onto the root */
+        mr_vec3_normalize_min(a, 0.0, dir);
     if (d <= TB_AT_ROOT_EPS * full) {
         memcpy(u, dir, sizeof u); /* a target on the root: any direction reaches as well */
         flags |= MR_TWOBONE_RANGE;
     } else {
-        v3_scale(D, 1.0 / d, u);
+        mr_vec3_scale(D, 1.0 / d, u);
     }
 
     /* --- step 1: the plane ------------------------------------------------------------------ */
@@ -295,8 +250,8 @@ mr_status mr_twobone_solve(const mr_twobone *c, const mr_twobone_goal *g, mr_two
         double ca = cos(g->pole_angle), sa = sin(g->pole_angle);
         for (int k = 0; k < 3; k++)
             up[k] = ax[k] * ca + az[k] * sa;
-        v3_sub(g->pole, c->root, pu);
-        if (v3_normalize(pu, pu) > 0.0 && lookat(dir, up, M) && lookat(u, pu, PM)) {
+        mr_vec3_sub(g->pole, c->root, pu);
+        if (mr_vec3_normalize_min(pu, 0.0, pu) > 0.0 && lookat(dir, up, M) && lookat(u, pu, PM)) {
             double PMt[9], R[9];
             mr_mat3_transpose(PM, PMt);
             mr_mat3_mul(PMt, M, R);
@@ -312,17 +267,17 @@ mr_status mr_twobone_solve(const mr_twobone *c, const mr_twobone_goal *g, mr_two
         /* shortest turn of the start's root->tip line onto u, the plane then onto the previous */
         double n0[3], perp[3];
         mr_vec3_cross(a, b, n0);
-        int bent = v3_normalize(n0, n0) >= TB_PARALLEL_EPS * c->len1 * c->len2;
+        int bent = mr_vec3_normalize_min(n0, 0.0, n0) >= TB_PARALLEL_EPS * c->len1 * c->len2;
         const double *fb = NULL;
         if (bent) {
             mr_vec3_cross(n0, dir, perp); /* opposite dir/u: a half turn about a line in the plane */
-            if (v3_normalize(perp, perp) > 0.0)
+            if (mr_vec3_normalize_min(perp, 0.0, perp) > 0.0)
                 fb = perp;
         }
         quat_between(dir, u, fb, S0);
         double n_cur[3], want[3], tw[4], tmp[4];
         if (g->use_prev) {
-            v3_normalize(g->prev_normal, want);
+            mr_vec3_normalize_min(g->prev_normal, 0.0, want);
             if (c->hinge) {
                 double qb[4];
                 mr_quat_mul(S0, q2, qb);
@@ -348,23 +303,23 @@ mr_status mr_twobone_solve(const mr_twobone *c, const mr_twobone_goal *g, mr_two
     double h[3];
     if (c->hinge) {
         double hl[3];
-        v3_normalize(c->hinge_axis, hl);
+        mr_vec3_normalize_min(c->hinge_axis, 0.0, hl);
         mr_quat_rotate_unchecked(B1, hl, h);
     } else {
         mr_vec3_cross(a, b, h);
-        if (v3_normalize(h, h) < TB_PARALLEL_EPS * c->len1 * c->len2) {
+        if (mr_vec3_normalize_min(h, 0.0, h) < TB_PARALLEL_EPS * c->len1 * c->len2) {
             /* straight (or folded) free chain: the plane is the previous one, else across bone 1's
              * X axis (the axis Blender bones bend about by convention) */
             double cand[3];
             if (g->use_prev)
-                v3_normalize(g->prev_normal, cand);
+                mr_vec3_normalize_min(g->prev_normal, 0.0, cand);
             else
                 mr_quat_rotate_unchecked(A1, X, cand);
             double an[3];
-            v3_normalize(a, an);
-            v3_scale(an, mr_vec3_dot(cand, an), t);
-            v3_sub(cand, t, h);
-            if (v3_normalize(h, h) < TB_PARALLEL_EPS)
+            mr_vec3_normalize_min(a, 0.0, an);
+            mr_vec3_scale(an, mr_vec3_dot(cand, an), t);
+            mr_vec3_sub(cand, t, h);
+            if (mr_vec3_normalize_min(h, 0.0, h) < TB_PARALLEL_EPS)
                 v3_any_perp(an, h);
             flags |= MR_TWOBONE_RANGE;
         }
@@ -372,8 +327,8 @@ mr_status mr_twobone_solve(const mr_twobone *c, const mr_twobone_goal *g, mr_two
 
     /* --- step 2: theta ---------------------------------------------------------------------- */
     double bpar[3], bperp[3], bx[3];
-    v3_scale(h, mr_vec3_dot(b, h), bpar);
-    v3_sub(b, bpar, bperp);
+    mr_vec3_scale(h, mr_vec3_dot(b, h), bpar);
+    mr_vec3_sub(b, bpar, bperp);
     mr_vec3_cross(h, bperp, bx);
     double C = mr_vec3_dot(a, a) + mr_vec3_dot(b, b) + 2.0 * mr_vec3_dot(a, bpar);
     double P = 2.0 * mr_vec3_dot(a, bperp), Q = 2.0 * mr_vec3_dot(a, bx);
@@ -393,12 +348,12 @@ mr_status mr_twobone_solve(const mr_twobone *c, const mr_twobone_goal *g, mr_two
             flags |= MR_TWOBONE_FAR;
         }
         if (theta < lo || theta > hi)
-            theta = clampd(theta, lo, hi), flags |= MR_TWOBONE_LIMIT;
+            theta = mr_clamp(theta, lo, hi), flags |= MR_TWOBONE_LIMIT;
     } else if (cc < -1.0) {
-        theta = wrap_pi(phi + TB_PI);
+        theta = wrap_pi(phi + MR_PI);
         flags |= MR_TWOBONE_NEAR;
         if (theta < lo || theta > hi)
-            theta = clampd(theta, lo, hi), flags |= MR_TWOBONE_LIMIT;
+            theta = mr_clamp(theta, lo, hi), flags |= MR_TWOBONE_LIMIT;
     } else {
         double delta = acos(cc);
         double t1 = wrap_pi(phi + delta), t2 = wrap_pi(phi - delta);
@@ -408,22 +363,22 @@ mr_status mr_twobone_solve(const mr_twobone *c, const mr_twobone_goal *g, mr_two
         }
         theta = t1;
         if (theta < lo || theta > hi)
-            theta = clampd(theta, lo, hi), flags |= MR_TWOBONE_LIMIT; /* never the other bend */
+            theta = mr_clamp(theta, lo, hi), flags |= MR_TWOBONE_LIMIT; /* never the other bend */
     }
 
     /* --- step 3: the root --------------------------------------------------------------------- */
     double Rh[4], Rb[3], v[3], vn[3], S1[4];
-    quat_axis_angle(h, theta, Rh);
+    mr_quat_from_unit_axis_angle_unchecked(h, theta, Rh);
     mr_quat_rotate_unchecked(Rh, b, Rb);
-    v3_add(a, Rb, v);
-    v3_scale(v, s, v);
-    if (v3_normalize(v, vn) > 0.0) {
+    mr_vec3_add(a, Rb, v);
+    mr_vec3_scale(v, s, v);
+    if (mr_vec3_normalize_min(v, 0.0, vn) > 0.0) {
         /* opposite v and u: a half turn about h's part across v (h itself for a planar limb)
          * keeps the plane */
         double hp[3];
-        v3_scale(vn, mr_vec3_dot(h, vn), t);
-        v3_sub(h, t, hp);
-        int have_hp = v3_normalize(hp, hp) >= TB_PARALLEL_EPS;
+        mr_vec3_scale(vn, mr_vec3_dot(h, vn), t);
+        mr_vec3_sub(h, t, hp);
+        int have_hp = mr_vec3_normalize_min(hp, 0.0, hp) >= TB_PARALLEL_EPS;
         quat_between(vn, u, have_hp ? hp : NULL, S1);
     } else {
         S1[0] = 1.0, S1[1] = S1[2] = S1[3] = 0.0; /* a chain folded onto its root points nowhere */
@@ -436,19 +391,19 @@ mr_status mr_twobone_solve(const mr_twobone *c, const mr_twobone_goal *g, mr_two
     mr_quat_normalize(Q1, Q1);
     mr_quat_normalize(Q2, Q2);
     if (Q1[0] < 0.0)
-        v3_scale(Q1 + 1, -1.0, Q1 + 1), Q1[0] = -Q1[0]; /* w >= 0: one of the two signs, fixed */
+        mr_vec3_scale(Q1 + 1, -1.0, Q1 + 1), Q1[0] = -Q1[0]; /* w >= 0: one of the two signs, fixed */
     if (Q2[0] < 0.0)
-        v3_scale(Q2 + 1, -1.0, Q2 + 1), Q2[0] = -Q2[0];
+        mr_vec3_scale(Q2 + 1, -1.0, Q2 + 1), Q2[0] = -Q2[0];
 
     double e[3], tp[3], dy[3], n_out[3];
     mr_quat_rotate_unchecked(Q1, Y, dy);
-    v3_scale(dy, s * c->len1, e);
-    v3_add(c->root, e, e);
+    mr_vec3_scale(dy, s * c->len1, e);
+    mr_vec3_add(c->root, e, e);
     mr_quat_rotate_unchecked(Q2, Y, dy);
-    v3_scale(dy, s * c->len2, tp);
-    v3_add(e, tp, tp);
+    mr_vec3_scale(dy, s * c->len2, tp);
+    mr_vec3_add(e, tp, tp);
     mr_quat_rotate_unchecked(S1, h, n_out);
-    v3_normalize(n_out, n_out);
+    mr_vec3_normalize_min(n_out, 0.0, n_out);
 
     memcpy(out->q1, Q1, sizeof Q1);
     memcpy(out->q2, Q2, sizeof Q2);

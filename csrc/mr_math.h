@@ -12,7 +12,9 @@
  * Table of contents
  *   constants   MR_PI, MR_TWO_PI, MR_NORM_TINY, MR_ORTHO_EPS, MR_GIMBAL_EPS, MR_SLERP_EPS,
  *               MR_SMALL_ANGLE, MR_NORMALIZE_TINY_SQ
- *   vec3        mr_vec3_dot, mr_vec3_cross, mr_vec3_norm, mr_vec3_normalize_min
+ *   scalars     mr_clamp, mr_finite_n
+ *   vec3        mr_vec3_add, mr_vec3_sub, mr_vec3_scale, mr_vec3_dot, mr_vec3_cross, mr_vec3_norm,
+ *               mr_vec3_normalize_min
  *   mat3 / mat4 mr_mat3_identity, mr_mat3_mul, mr_mat3_transpose, mr_mat3_mul_vec3, mr_mat3_det,
  *               mr_mat3_inverse_unchecked, mr_mat3_col_get, mr_mat3_col_set, mr_mat3_col_len,
  *               mr_mat3_col_scale, mr_mat4_to_mat3, mr_mat4_rotation
@@ -20,13 +22,14 @@
  *               mr_quat_align, mr_quat_normalize_unchecked, mr_quat_rotate_unchecked,
  *               mr_quat_to_mat3_unchecked, mr_mat3_to_quat_unchecked (Shepperd),
  *               mr_mat4_to_quat_unchecked, mr_rotvec_to_quat_unchecked,
- *               mr_quat_to_rotvec_unchecked
+ *               mr_quat_to_rotvec_unchecked, mr_quat_from_unit_axis_angle_unchecked
  *   slerp       mr_slerp_weights (rotation.h's mr_slerp is the one slerp)
  */
 #ifndef MAREY_MR_MATH_H
 #define MAREY_MR_MATH_H
 
 #include <math.h>
+#include <stddef.h>
 
 #include "marey.h"
 
@@ -73,8 +76,41 @@
 #define MR_NORMALIZE_TINY_SQ 1e-35
 
 /* ---------------------------------------------------------------------------------------------
+ * scalars
+ * ------------------------------------------------------------------------------------------- */
+
+static inline double mr_clamp(double x, double lo, double hi)
+{
+    return x < lo ? lo : (x > hi ? hi : x);
+}
+
+/* 1 when the n values are all finite. */
+static inline int mr_finite_n(const double *v, size_t n)
+{
+    for (size_t i = 0; i < n; i++)
+        if (!isfinite(v[i]))
+            return 0;
+    return 1;
+}
+
+/* ---------------------------------------------------------------------------------------------
  * vec3
  * ------------------------------------------------------------------------------------------- */
+
+static inline void mr_vec3_add(const double a[3], const double b[3], double out[3])
+{
+    out[0] = a[0] + b[0]; out[1] = a[1] + b[1]; out[2] = a[2] + b[2];
+}
+
+static inline void mr_vec3_sub(const double a[3], const double b[3], double out[3])
+{
+    out[0] = a[0] - b[0]; out[1] = a[1] - b[1]; out[2] = a[2] - b[2];
+}
+
+static inline void mr_vec3_scale(const double a[3], double s, double out[3])
+{
+    out[0] = a[0] * s; out[1] = a[1] * s; out[2] = a[2] * s;
+}
 
 static inline double mr_vec3_dot(const double a[3], const double b[3])
 {
@@ -374,6 +410,14 @@ static inline void mr_rotvec_to_quat_unchecked(const double v[3], double q[4])
     double w = cos(h);
     q[1] = f * v[0]; q[2] = f * v[1]; q[3] = f * v[2];
     q[0] = w;
+}
+
+/* [cos(angle/2), sin(angle/2) n] for a unit axis n (rotation.h's mr_axis_angle_to_quat checks
+ * and normalizes the axis first). */
+static inline void mr_quat_from_unit_axis_angle_unchecked(const double n[3], double angle, double q[4])
+{
+    double s = sin(0.5 * angle);
+    q[0] = cos(0.5 * angle); q[1] = s * n[0]; q[2] = s * n[1]; q[3] = s * n[2];
 }
 
 /* Unit q (any sign) -> theta n with theta in [0, pi] (the hemisphere w >= 0). theta / sin(theta/2)

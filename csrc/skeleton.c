@@ -134,7 +134,7 @@ mr_status mr_skel_create(const mr_skel_def *def, mr_skel **out, size_t *bad_bone
             mr_sk_set_bad(bad_bone, i);
             return MR_ERR_TOPOLOGY;
         }
-        if (!mr_sk_finite_n(def->rest + 16 * i, 16) || !isfinite(def->lengths[i])) {
+        if (!mr_finite_n(def->rest + 16 * i, 16) || !isfinite(def->lengths[i])) {
             mr_sk_set_bad(bad_bone, i);
             return MR_ERR_NONFINITE;
         }
@@ -296,8 +296,8 @@ mr_status mr_skel_set_joint(mr_skel *s, size_t bone, const mr_joint_def *j)
     if (!s || !j || bone >= s->n) return MR_ERR_ARG;
     if (j->kind < 0 || j->kind >= MR_JOINT_KIND_COUNT) return MR_ERR_ARG;
     if (j->limit_model < 0 || j->limit_model >= MR_LIMIT_MODEL_COUNT) return MR_ERR_ARG;
-    if (!mr_sk_finite_n(j->axis, 3) || !mr_sk_finite_n(j->limit_min, 3) || !mr_sk_finite_n(j->limit_max, 3) ||
-        !mr_sk_finite_n(j->stiffness, 3) || !isfinite(j->stretch))
+    if (!mr_finite_n(j->axis, 3) || !mr_finite_n(j->limit_min, 3) || !mr_finite_n(j->limit_max, 3) ||
+        !mr_finite_n(j->stiffness, 3) || !isfinite(j->stretch))
         return MR_ERR_NONFINITE;
     mr_joint_def c = *j;
     if (c.kind == MR_JOINT_REVOLUTE || c.kind == MR_JOINT_PRISMATIC) {

@@ -77,12 +77,6 @@ struct mr_skel {
     size_t n_dofs;
 };
 
-static inline int mr_sk_finite_n(const double *v, size_t n)
-{
-    for (size_t i = 0; i < n; i++)
-        if (!isfinite(v[i])) return 0;
-    return 1;
-}
 
 static inline void mr_sk_set_bad(size_t *bad, size_t i)
 {

@@ -11,19 +11,13 @@
 #include <stdlib.h>
 #include <string.h>
 
+#include "mr_math.h"
+
 /* The storage slot of a Tait-Bryan order's middle angle: Euler triples are stored by axis
  * (x, y, z) whatever the order (marey.h), so it is the axis of the middle letter. */
 static size_t euler_mid_slot(mr_euler_order order)
 {
     return (size_t)(mr_euler_order_name(order)[1] - 'X');
-}
-
-static int finite_n(const double *v, size_t n)
-{
-    for (size_t i = 0; i < n; i++)
-        if (!isfinite(v[i]))
-            return 0;
-    return 1;
 }
 
 static mr_status fail_at(mr_status st, size_t i, size_t *bad_index)
@@ -50,7 +44,7 @@ static mr_status check_rows(const double *in, size_t n, size_t width, const doub
     if (!rows_fit(n, width))
         return MR_ERR_ARG;
     for (size_t i = 0; i < n; i++)
-        if (!finite_n(in + width * i, width))
+        if (!mr_finite_n(in + width * i, width))
             return fail_at(MR_ERR_NONFINITE, i, bad_index);
     return MR_OK;
 }
@@ -62,7 +56,7 @@ static mr_status check_unit_rows(const double *q, size_t n, const double *seed, 
 {
     if ((n > 0 && (q == NULL || out == NULL)) || !rows_fit(n, 4))
         return MR_ERR_ARG;
-    if (seed != NULL && !finite_n(seed, seed_n))
+    if (seed != NULL && !mr_finite_n(seed, seed_n))
         return MR_ERR_NONFINITE;
     for (size_t i = 0; i < n; i++) {
         mr_status st = mr_quat_check_unit(q + 4 * i);
@@ -323,7 +317,7 @@ mr_status mr_track_slerp_refine(const double *key_frames, const double *key_quat
     if (!(tolerance > 0.0) || !isfinite(tolerance) || !(min_segment > 0.0) ||
         !isfinite(min_segment) || samples_n < 1 || !rows_fit(n_keys, 4))
         return MR_ERR_RANGE;
-    if (compat != NULL && !finite_n(compat, 3))
+    if (compat != NULL && !mr_finite_n(compat, 3))
         return MR_ERR_NONFINITE;
     for (size_t j = 0; j < n_keys; j++) {
         if (!isfinite(key_frames[j]))

@@ -63,6 +63,7 @@ $(BIN)/test_skeleton $(BIN)/vg/test_skeleton: skeleton_blender_cases.h
 
 # --- SOLVE (IK solvers and linear algebra): test sources and the IK benchmark (-O2, no sanitizers).
 $(BIN)/test_ik $(BIN)/vg/test_ik: ik_fixtures.h
+$(BIN)/test_ik_twobone $(BIN)/vg/test_ik_twobone: twobone_fixtures.h
 
 bench:: $(BIN)/bench/bench_ik_core
 	./$(BIN)/bench/bench_ik_core
