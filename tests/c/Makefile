@@ -59,7 +59,13 @@ bench:: $(BIN)/bench/bench_fk
 $(BIN)/bench/bench_fk: $(ROOT)/tests/bench/bench_fk.c $(ROOT)/tests/bench/iiwa.h $(CORE_ALL) $(CORE_H)
 	mkdir -p $(@D)
 	$(CC) $(BENCH_CFLAGS) -o $@ $< $(CORE_ALL) $(LDLIBS)
-$(BIN)/test_skeleton $(BIN)/vg/test_skeleton: skeleton_blender_cases.h
+# The test-only helpers a concept's programs share (one header per concept, no copies).
+SKELETON_TESTS := test_skeleton test_fk test_jacobian
+IK_TESTS := test_ik test_ik_limits test_ik_goals
+ROTATION_TESTS := test_rotation test_euler test_slerp
+$(foreach t,$(SKELETON_TESTS),$(BIN)/$(t) $(BIN)/vg/$(t)): skeleton_oracle.h skeleton_blender_cases.h
+$(foreach t,$(IK_TESTS),$(BIN)/$(t) $(BIN)/vg/$(t)): ik_oracle.h
+$(foreach t,$(ROTATION_TESTS),$(BIN)/$(t) $(BIN)/vg/$(t)): rotation_oracle.h
 
 # --- SOLVE (IK solvers and linear algebra): test sources and the IK benchmark (-O2, no sanitizers).
 $(BIN)/test_ik $(BIN)/vg/test_ik: ik_fixtures.h

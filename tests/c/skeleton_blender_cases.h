@@ -12,7 +12,7 @@
  *   (location 3, quaternion 4 -- Euler and axis-angle converted with mathutils' to_quaternion /
  *   Quaternion(axis, angle) --, scale 3), pose_bone.matrix (16, row-major).
  * Values are Blender's float32 printed with 9 significant digits (exact for float32).
- * test_skeleton.c builds each rig with mr_skel_create and requires mr_skel_fk to match
+ * test_fk.c builds each rig with mr_skel_create and requires mr_skel_fk to match
  * pose_bone.matrix within 1e-5 of the rig's size (issue #4's exactness requirement).
  *
  * Generator (Python inside Blender; the rows are printed with "%.9g"):
