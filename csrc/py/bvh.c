@@ -33,8 +33,21 @@ static PyObject *read_path(PyObject *path)
         return NULL;
     PyObject *f = PyObject_CallMethod(io, "open", "Os", path, "rb");
     Py_DECREF(io);
-    if (f == NULL)
+    if (f == NULL) {
+        /* a name no file can have (a lone surrogate, a NUL byte): CPython's UnicodeEncodeError
+         * or ValueError does not name this function, so say it as every other error does */
+        if (PyErr_ExceptionMatches(PyExc_UnicodeError) || PyErr_ExceptionMatches(PyExc_ValueError)) {
+            PyObject *type, *value, *tb;
+            PyErr_Fetch(&type, &value, &tb);
+            PyErr_NormalizeException(&type, &value, &tb);
+            PyErr_Format(PyExc_ValueError, "%s(): path is not a valid file name: %S", FUNC,
+                         value ? value : Py_None);
+            Py_XDECREF(type);
+            Py_XDECREF(value);
+            Py_XDECREF(tb);
+        }
         return NULL;
+    }
     /* the size: mapping pays only for large files (a small one is read faster than mapped) */
     PyObject *size = PyObject_CallMethod(f, "seek", "ii", 0, 2);
     long long bytes = size ? PyLong_AsLongLong(size) : -1;

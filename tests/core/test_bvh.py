@@ -297,6 +297,14 @@ def test_argument_errors():
         _marey.read_bvh(os.fsencode(os.path.join(ROOT, "README.md")))
 
 
+@pytest.mark.parametrize("name", ["\ud800.bvh", "a\0b.bvh"])
+def test_a_name_no_file_can_have_is_a_value_error_naming_the_function(name):
+    # CPython's own UnicodeEncodeError / "embedded null byte" name no function (found by the
+    # fuzz layer's sweep)
+    with pytest.raises(ValueError, match=r"^read_bvh\(\): path is not a valid file name"):
+        _marey.read_bvh(name)
+
+
 def test_path_like_and_bytes_path_via_pathlike(tmp_path):
     p = tmp_path / "small.bvh"
     p.write_bytes(SMALL.encode())
