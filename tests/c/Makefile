@@ -5,8 +5,8 @@
 #   make -C tests/c check      build and run all; fails on any failure
 #   make -C tests/c valgrind   build without sanitizers (bin/vg/) and run all under valgrind
 #
-# Every test and benchmark links every core source (csrc/*.c but the binding: module.c and
-# csrc/py/), so a new test or a new core file builds at once.
+# Every test and benchmark links every core source (csrc/*.c; the binding, csrc/py/, is not
+# there), so a new test or a new core file builds at once.
 CC ?= cc
 ROOT := ../..
 CSRC := $(ROOT)/csrc
@@ -18,6 +18,11 @@ LDLIBS := -lm
 
 CORE_ALL := $(filter-out $(CSRC)/module.c,$(wildcard $(CSRC)/*.c))
 CORE_H := $(wildcard $(CSRC)/*.h)
+# Each core source is compiled once per flavour (sanitized, plain for valgrind) and every test
+# links the objects: compiling all of csrc/ again for each test program made the C layer
+# compile-bound (minutes under ASan).
+CORE_OBJS := $(patsubst $(CSRC)/%.c,$(BIN)/obj/%.o,$(CORE_ALL))
+VG_OBJS := $(patsubst $(CSRC)/%.c,$(BIN)/vg/obj/%.o,$(CORE_ALL))
 
 TESTS := $(patsubst %.c,%,$(wildcard test_*.c))
 PROGS := $(addprefix $(BIN)/,$(TESTS))
@@ -27,13 +32,19 @@ VGPROGS := $(addprefix $(BIN)/vg/,$(TESTS))
 all: $(PROGS)
 
 .SECONDEXPANSION:
-$(BIN)/%: %.c check.h $(CORE_ALL) $(CORE_H) | $(BIN)
-	$(CC) $(CFLAGS_COMMON) $(SANITIZE) -o $@ $< $(CORE_ALL) $(LDLIBS)
+$(BIN)/obj/%.o: $(CSRC)/%.c $(CORE_H) | $(BIN)/obj
+	$(CC) $(CFLAGS_COMMON) $(SANITIZE) -c -o $@ $<
 
-$(BIN)/vg/%: %.c check.h $(CORE_ALL) $(CORE_H) | $(BIN)/vg
-	$(CC) $(CFLAGS_COMMON) -o $@ $< $(CORE_ALL) $(LDLIBS)
+$(BIN)/vg/obj/%.o: $(CSRC)/%.c $(CORE_H) | $(BIN)/vg/obj
+	$(CC) $(CFLAGS_COMMON) -c -o $@ $<
 
-$(BIN) $(BIN)/vg:
+$(BIN)/%: %.c check.h $(CORE_OBJS) $(CORE_H) | $(BIN)
+	$(CC) $(CFLAGS_COMMON) $(SANITIZE) -o $@ $< $(CORE_OBJS) $(LDLIBS)
+
+$(BIN)/vg/%: %.c check.h $(VG_OBJS) $(CORE_H) | $(BIN)/vg
+	$(CC) $(CFLAGS_COMMON) -o $@ $< $(VG_OBJS) $(LDLIBS)
+
+$(BIN) $(BIN)/vg $(BIN)/obj $(BIN)/vg/obj:
 	mkdir -p $@
 
 # Runs every test even after a failure, then fails if any did.
