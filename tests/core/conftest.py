@@ -18,7 +18,9 @@ import pytest
 from hypothesis import HealthCheck, settings
 
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
-ADDON = os.path.join(ROOT, "addon")
+# tests/fuzz/run.sh also runs the hostile-input tests against its ASan + UBSan build: then that
+# build, not addon/'s module, is the one to import.
+ADDON = os.environ.get("MAREY_FUZZ_BUILD") or os.path.join(ROOT, "addon")
 if ADDON not in sys.path:
     sys.path.insert(0, ADDON)
 

@@ -2,7 +2,8 @@
 # SPDX-License-Identifier: GPL-3.0-or-later
 #
 # The fuzz layer of tests/run_all.sh: builds the sanitized module (build.sh) into a temporary
-# directory and runs the Hypothesis harness (test_fuzz.py) on it under ASan and UBSan.
+# directory and runs the Hypothesis harness (test_fuzz.py) and the hostile-input tests of tests/core
+# (test_hostile.py) on it under ASan and UBSan.
 #
 #   bash tests/fuzz/run.sh [pytest arguments]
 #
@@ -24,4 +25,4 @@ LD_PRELOAD=$asan \
 PYTHONMALLOC=malloc \
 ASAN_OPTIONS=detect_leaks=0:abort_on_error=1:halt_on_error=1:allocator_may_return_null=1 \
 UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 \
-    "$PYTHON" -m pytest -q -p no:cacheprovider --capture=sys tests/fuzz "$@"
+    "$PYTHON" -m pytest -q -p no:cacheprovider --capture=sys tests/fuzz tests/core/test_hostile.py "$@"
