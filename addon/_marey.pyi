@@ -331,6 +331,20 @@ class Skeleton:
     # computed: on a bad pose ValueError names it (poses[k], the bone) and `out` is untouched.
     def fk_batch(self, poses: Buffer, out: Optional[Buffer] = None) -> Buffer: ...
 
+    # Inverse FK, in place: for each frame of base (N x n_bones x 10, written), the listed bones'
+    # (strictly increasing skeleton indices) basis becomes the one FK maps to their given pose
+    # matrix, each given its parent's pose as FK computes it from the frame's (already converted)
+    # base. matrices: N x rows x 16, float32 ('f', Blender's storage) or float64; layout 'row'
+    # (marey) or 'column' (Blender's memory order: pose.bones.foreach_get("matrix", buf)); rows:
+    # the row of each listed bone in a frame (None: the bone index, rows = n_bones). Returns the
+    # largest |entry| of FK(result) - matrices (3x4, over listed bones and frames): ~0 unless a
+    # matrix is one no basis makes (shear; a connected bone's head moved). ValueError naming the
+    # frame and bone for NaN/inf, a singular or non-affine matrix, a bad base pose; nothing
+    # written then. GIL released.
+    def basis_from_matrices(self, matrices: Buffer, bones: Sequence[int], base: Buffer, *,
+                            rows: Optional[Sequence[int]] = None,
+                            layout: str = "row") -> float: ...
+
     # Analytic Jacobian of the effectors (bone indices; the tail if tail else the head) with
     # respect to every DOF, rows 3 per effector (positions) or 6 (position then orientation,
     # angular velocity in armature space) if orientation; returned row-major, rows x n_dofs.

@@ -464,3 +464,189 @@ void mr_skel_point(const double *mats, size_t bone, const double local[3], doubl
     out[1] = y;
     out[2] = z;
 }
+
+/* ---- inverse FK: pose matrices -> basis (mr_skel_basis_from_matrices) ----------------------------
+ * One FK step (mr_sk_bone_frame) is pose.3x3 = A R S diag(post), pose.t = h + L loc, where A, post,
+ * L, h depend only on the parent's pose and the bone's flags. Given the pose matrix M of the bone
+ * and its parent's pose (FK of the already converted basis, so the child's FK uses exactly the
+ * parent marey computes), the basis FK maps to M is:
+ *   X   = A^-1 M.3x3 diag(post)^-1      (= R S)
+ *   s_c = |X column c|, all three negated when det X < 0 (Blender's mat3_to_rot_size convention:
+ *         a mirror is a negative uniform sign, the rotation stays proper)
+ *   R   = X diag(s)^-1,  q = the quaternion of R (Shepperd, normalized)
+ *   loc = L^-1 (M.t - h)                (a connected bone's loc is ignored by FK: kept as given)
+ * Exact whenever X is a rotation times a diagonal (no shear) and a connected bone's head is where
+ * FK puts it; the residual reported measures anything else. */
+
+/* The last row of an affine matrix is (0, 0, 0, 1); Blender stores it exactly. This tolerates
+ * float32 rounding of a matrix computed elsewhere and still rejects a projective matrix. */
+#define MR_AFFINE_EPS 1e-6
+/* A 3x3 whose |det| is below this fraction of the product of its column lengths is treated as
+ * singular: its inverse FK would amplify float32 noise beyond any use (a column within ~1e-12 rad
+ * of the plane of the others). */
+#define MR_BASIS_DET_REL_MIN 1e-12
+
+/* Element (r, c) of matrix k of the input, whichever its type and layout. */
+static inline double basis_in(const float *mf, const double *md, int column_major, size_t k,
+                              int r, int c)
+{
+    size_t i = 16 * k + (size_t)(column_major ? 4 * c + r : 4 * r + c);
+    return mf ? (double)mf[i] : md[i];
+}
+
+/* The input matrix k as row-major doubles; MR_OK, or why it cannot be inverted. */
+static mr_status basis_read(const float *mf, const double *md, int column_major, size_t k,
+                            double M[16])
+{
+    for (int r = 0; r < 4; r++)
+        for (int c = 0; c < 4; c++) M[4 * r + c] = basis_in(mf, md, column_major, k, r, c);
+    if (!mr_finite_n(M, 16)) return MR_ERR_NONFINITE;
+    if (fabs(M[12]) > MR_AFFINE_EPS || fabs(M[13]) > MR_AFFINE_EPS || fabs(M[14]) > MR_AFFINE_EPS ||
+        fabs(M[15] - 1.0) > MR_AFFINE_EPS)
+        return MR_ERR_SINGULAR;
+    double M3[9];
+    mr_mat4_to_mat3(M, M3);
+    double vol = mr_mat3_col_len(M3, 0) * mr_mat3_col_len(M3, 1) * mr_mat3_col_len(M3, 2);
+    if (!(vol > 0.0) || !(fabs(mr_mat3_det(M3)) > MR_BASIS_DET_REL_MIN * vol)) return MR_ERR_SINGULAR;
+    return MR_OK;
+}
+
+/* FK of one bone, as fk_pose() does it. */
+static inline void fk_one(const mr_skel *s, size_t b, const double *v, double *mats)
+{
+    double *M = mats + 16 * b;
+    if (s->fast[b]) {
+        int p = s->parent[b];
+        fk_bone_fast(s->offs + 12 * b, p >= 0 ? mats + 16 * (size_t)p : NULL, v,
+                     !(s->flags[b] & MR_BONE_CONNECTED), M);
+    } else {
+        fk_bone_general(s, b, v, mats, M);
+    }
+}
+
+/* The basis of bone b that FK maps to M (the derivation above); mats holds its ancestors' poses. */
+static mr_status basis_of(const mr_skel *s, size_t b, const double *mats, const double M[16],
+                          double *v)
+{
+    double A[9], post[3], L[9], h[3], Ai[9], M3[9], X[9], R[9], q[4];
+    mr_sk_bone_frame(s, b, mats, A, post, L, h);
+    if (!mr_mat3_inverse_unchecked(A, Ai)) return MR_ERR_SINGULAR;
+    mr_mat4_to_mat3(M, M3);
+    for (int c = 0; c < 3; c++) {
+        if (!(fabs(post[c]) >= MR_SCALE_MIN)) return MR_ERR_SINGULAR;
+        mr_mat3_col_scale(M3, c, 1.0 / post[c]);
+    }
+    mr_mat3_mul(Ai, M3, X);
+    double sgn = mr_mat3_det(X) < 0.0 ? -1.0 : 1.0, sc[3];
+    memcpy(R, X, sizeof X);
+    for (int c = 0; c < 3; c++) {
+        sc[c] = sgn * mr_mat3_col_len(X, c);
+        if (!(fabs(sc[c]) >= MR_SCALE_MIN) || !isfinite(sc[c])) return MR_ERR_SINGULAR;
+        mr_mat3_col_scale(R, c, 1.0 / sc[c]);
+    }
+    mr_mat3_to_quat_unchecked(R, q);
+    mr_quat_normalize_unchecked(q, q);
+    if (!(s->flags[b] & MR_BONE_CONNECTED)) {
+        double Li[9], d[3] = {M[3] - h[0], M[7] - h[1], M[11] - h[2]};
+        if (!mr_mat3_inverse_unchecked(L, Li)) return MR_ERR_SINGULAR;
+        mr_mat3_mul_vec3(Li, d, v);
+    }
+    memcpy(v + 3, q, sizeof q);
+    memcpy(v + 7, sc, sizeof sc);
+    return mr_finite_n(v, MR_POSE_STRIDE) ? MR_OK : MR_ERR_SINGULAR;
+}
+
+mr_status mr_skel_basis_from_matrices(const mr_skel *s, size_t n_frames, const float *mats_f,
+                                      const double *mats_d, int column_major,
+                                      size_t rows_per_frame, size_t n_list, const size_t *bones,
+                                      const size_t *rows, double *base, double *max_residual,
+                                      size_t *bad_frame, size_t *bad_bone)
+{
+    mr_sk_set_bad(bad_frame, (size_t)-1);
+    mr_sk_set_bad(bad_bone, (size_t)-1);
+    if (max_residual) *max_residual = 0.0;
+    if (!s || (!mats_f) == (!mats_d) || (n_list && !bones) || (n_frames && !base))
+        return MR_ERR_ARG;
+    const size_t n = s->n;
+    if (!rows && n_list && rows_per_frame < n) return MR_ERR_ARG;
+    for (size_t j = 0; j < n_list; j++) {
+        size_t row = rows ? rows[j] : bones[j];
+        if (bones[j] >= n || (j && bones[j] <= bones[j - 1]) || row >= rows_per_frame) {
+            mr_sk_set_bad(bad_bone, j);
+            return MR_ERR_ARG;
+        }
+    }
+    if (n_frames == 0 || n_list == 0) return MR_OK;
+    if (n_frames > (size_t)-1 / (n * MR_POSE_STRIDE * sizeof(double)) ||
+        n_frames > (size_t)-1 / (rows_per_frame * 16))
+        return MR_ERR_ARG; /* sizes no buffer can have */
+    /* Everything checked before anything is written: the base poses, then the listed matrices. */
+    for (size_t i = 0; i < n_frames * n; i++) {
+        const double *v = base + MR_POSE_STRIDE * i;
+        if (bone_surely_ok(v)) continue;
+        mr_status st = check_bone(v);
+        if (st) {
+            mr_sk_set_bad(bad_frame, i / n);
+            mr_sk_set_bad(bad_bone, i % n);
+            return st;
+        }
+    }
+    double M[16];
+    for (size_t k = 0; k < n_frames; k++)
+        for (size_t j = 0; j < n_list; j++) {
+            mr_status st = basis_read(mats_f, mats_d, column_major,
+                                      k * rows_per_frame + (rows ? rows[j] : bones[j]), M);
+            if (st) {
+                mr_sk_set_bad(bad_frame, k);
+                mr_sk_set_bad(bad_bone, bones[j]);
+                return st;
+            }
+        }
+    /* Converted into a copy: a failure half way (a parent whose converted pose makes its child's
+     * frame singular) leaves base untouched. */
+    double *work = malloc(n_frames * n * MR_POSE_STRIDE * sizeof *work);
+    double *mats = malloc(n * 16 * sizeof *mats);
+    if (!work || !mats) {
+        free(work);
+        free(mats);
+        return MR_ERR_NOMEM;
+    }
+    memcpy(work, base, n_frames * n * MR_POSE_STRIDE * sizeof *work);
+    double worst = 0.0;
+    mr_status st = MR_OK;
+    for (size_t k = 0; k < n_frames && !st; k++) {
+        double *pose = work + k * n * MR_POSE_STRIDE;
+        size_t j = 0;
+        /* Bones after the last listed one cannot change a listed bone's parent: stop there. */
+        for (size_t b = 0; b <= bones[n_list - 1]; b++) {
+            double *v = pose + MR_POSE_STRIDE * b;
+            int listed = j < n_list && bones[j] == b;
+            if (listed) {
+                basis_read(mats_f, mats_d, column_major,
+                           k * rows_per_frame + (rows ? rows[j] : bones[j]), M);
+                st = basis_of(s, b, mats, M, v);
+                if (st) {
+                    mr_sk_set_bad(bad_frame, k);
+                    mr_sk_set_bad(bad_bone, b);
+                    break;
+                }
+                j++;
+            }
+            fk_one(s, b, v, mats);
+            if (listed) {
+                const double *F = mats + 16 * b;
+                for (int e = 0; e < 12; e++) {
+                    double d = fabs(F[e] - M[e]);
+                    if (d > worst) worst = d;
+                }
+            }
+        }
+    }
+    if (!st) {
+        memcpy(base, work, n_frames * n * MR_POSE_STRIDE * sizeof *work);
+        if (max_residual) *max_residual = worst;
+    }
+    free(work);
+    free(mats);
+    return st;
+}

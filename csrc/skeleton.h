@@ -13,6 +13,7 @@
  *   _bone_dof_count, _flags, _inherit_scale  read-only accessors
  *   mr_skel_check_pose                        validate a pose buffer
  *   mr_skel_fk / _fk_unchecked / _fk_batch    pose matrices (Blender's pose_bone.matrix)
+ *   mr_skel_basis_from_matrices               inverse FK: pose matrices -> the basis FK reproduces
  *   mr_skel_point                             a bone-local point in armature space
  *   mr_skel_apply_step                        move a pose along DOFs (the solvers' update)
  *   mr_skel_jacobian                          d(effectors)/d(DOFs), analytic
@@ -198,6 +199,34 @@ void mr_skel_fk_unchecked(const mr_skel *s, const double *pose, double *mats);
  * bone (in pose order, then bone order). */
 mr_status mr_skel_fk_batch(const mr_skel *s, size_t n_poses, const double *poses, double *mats,
                            size_t *bad_pose, size_t *bad_bone);
+
+/* Inverse FK, in batch: for each of n_frames frames, turn the given pose matrices (Blender's
+ * evaluated pose_bone.matrix, constraints and all) of the listed bones into the basis (loc, quat,
+ * scale) that mr_skel_fk reproduces, given each bone's parent pose as FK computes it from the
+ * (already converted) basis of that frame: the inverse of one FK step (fk.c, "inverse FK").
+ *   base      n_frames x n_bones x MR_POSE_STRIDE, in/out: the other bones' basis is read (the
+ *             parents' poses come from it), the listed bones' basis is replaced.
+ *   mats      n_frames x rows_per_frame 4x4 matrices, float32 (mats_f, Blender's storage) or
+ *             float64 (mats_d; exactly one of the two non-NULL); column_major: Blender's memory
+ *             order (what pose.bones.foreach_get("matrix") copies), else marey's row-major.
+ *   bones     n_list skeleton indices, strictly increasing (so parents are converted first);
+ *   rows      n_list rows of mats (< rows_per_frame) holding each listed bone's matrix, or NULL:
+ *             row = the bone index (then rows_per_frame must be >= n_bones).
+ * A connected bone's location is kept (FK ignores it). Exact (to rounding) whenever the matrix is
+ * one FK can make: pose.3x3 = A R S diag(post) with S diagonal, and for a connected bone a head
+ * on the parent's tail; otherwise (shear, a constraint moving a connected bone's head) the
+ * nearest basis, and *max_residual (if not NULL) says how far: the largest |entry| of the 3x4
+ * difference between the FK of the result and the given matrix, over every listed bone and frame.
+ * Checks everything first, writes base only on MR_OK: MR_ERR_ARG (NULL, bad index or order, no
+ * or two matrix buffers), MR_ERR_NONFINITE / MR_ERR_ZERO / MR_ERR_NOT_UNIT (a bad base pose, as
+ * mr_skel_check_pose), MR_ERR_NONFINITE (a NaN/inf in a listed matrix), MR_ERR_SINGULAR (a listed
+ * matrix whose 3x3 is singular, or not affine), MR_ERR_NOMEM; *bad_frame / *bad_bone (if not
+ * NULL; (size_t)-1 when no frame or bone is to blame) name the first culprit. */
+mr_status mr_skel_basis_from_matrices(const mr_skel *s, size_t n_frames, const float *mats_f,
+                                      const double *mats_d, int column_major,
+                                      size_t rows_per_frame, size_t n_list, const size_t *bones,
+                                      const size_t *rows, double *base, double *max_residual,
+                                      size_t *bad_frame, size_t *bad_bone);
 
 /* A point given in a bone's local coordinates (e.g. the tail (0, length, 0)) in armature space. */
 void mr_skel_point(const double *mats, size_t bone, const double local[3], double out[3]);

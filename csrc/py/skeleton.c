@@ -684,6 +684,176 @@ done:
 }
 GUARDED(jacobian, "Skeleton.jacobian")
 
+/* --- inverse FK (basis_from_matrices) -------------------------------------------------------- */
+
+static const char *const MATRIX_LAYOUTS[] = {"row", "column", NULL};
+
+/* A C-contiguous float32 or float64 buffer of matrices (Blender's pose matrices are float32):
+ * *is_f32 says which, *count the number of values. 0, or -1 with an exception set and nothing
+ * held. */
+static int get_matrix_buffer(const char *func, const char *name, PyObject *obj, Py_buffer *view,
+                             int *is_f32, size_t *count)
+{
+    if (PyObject_GetBuffer(obj, view, PyBUF_RECORDS_RO) < 0) {
+        view->obj = NULL;
+        PyErr_Clear();
+        return mrpy_type_error(func, obj, "%s must be a C-contiguous float32 or float64 buffer "
+                               "(array('f'), array('d'), memoryview, numpy)", name);
+    }
+    const char *fmt = view->format ? view->format : "B";
+    const union { unsigned short u; unsigned char c[2]; } probe = {1};
+    const char native = probe.c[0] ? '<' : '>';
+    if (fmt[0] == '@' || fmt[0] == '=' || fmt[0] == native)
+        fmt++;
+    if (fmt[0] == 'f' && fmt[1] == '\0' && view->itemsize == 4) {
+        *is_f32 = 1;
+    } else if (fmt[0] == 'd' && fmt[1] == '\0' && view->itemsize == 8) {
+        *is_f32 = 0;
+    } else {
+        PyErr_Format(PyExc_TypeError, "%s(): %s must hold float32 ('f') or float64 ('d'), not "
+                     "format '%s' with itemsize %zd", func, name, fmt, view->itemsize);
+        PyBuffer_Release(view);
+        return -1;
+    }
+    if (!PyBuffer_IsContiguous(view, 'C')) {
+        PyErr_Format(PyExc_ValueError, "%s(): %s must be C-contiguous", func, name);
+        PyBuffer_Release(view);
+        return -1;
+    }
+    *count = (size_t)view->len / (size_t)view->itemsize;
+    return 0;
+}
+
+/* A sequence of n skeleton bone indices (or matrix rows) < limit into a new PyMem array. */
+static int parse_indices(const char *func, const char *name, PyObject *obj, size_t limit,
+                         const char *limit_what, size_t **out, Py_ssize_t *len)
+{
+    Py_ssize_t got;
+    PyObject *seq = mrpy_get_seq(func, name, obj, -1, &got);
+    *out = NULL;
+    if (seq == NULL)
+        return -1;
+    if ((*out = PyMem_Calloc((size_t)got + 1, sizeof **out)) == NULL) {
+        Py_DECREF(seq);
+        PyErr_NoMemory();
+        return -1;
+    }
+    for (Py_ssize_t i = 0; i < got; i++) {
+        char nm[48];
+        long b;
+        snprintf(nm, sizeof nm, "%s[%zd]", name, i);
+        if (mrpy_parse_index(func, nm, PyTuple_GetItem(seq, i), &b) < 0)
+            goto error;
+        if (b < 0 || (size_t)b >= limit) {
+            PyErr_Format(PyExc_ValueError, "%s(): %s = %ld out of range (%s %zu)", func, nm, b,
+                         limit_what, limit);
+            goto error;
+        }
+        (*out)[i] = (size_t)b;
+    }
+    Py_DECREF(seq);
+    *len = got;
+    return 0;
+error:
+    Py_DECREF(seq);
+    PyMem_Free(*out);
+    *out = NULL;
+    return -1;
+}
+
+static PyObject *basis_from_matrices_impl(SkeletonObject *self, PyObject *args, PyObject *kwds)
+{
+    static const char *func = "Skeleton.basis_from_matrices";
+    static char *kwlist[] = {"matrices", "bones", "base", "rows", "layout", NULL};
+    PyObject *mats_o, *bones_o, *base_o, *rows_o = Py_None, *layout_o = NULL;
+    if (!mrpy_parse_args(func, args, kwds, "OOO|$OO", kwlist, &mats_o, &bones_o, &base_o,
+                         &rows_o, &layout_o))
+        return NULL;
+    int column = 0;
+    if (layout_o != NULL && mrpy_parse_choice(func, "layout", layout_o, MATRIX_LAYOUTS, &column) < 0)
+        return NULL;
+    const size_t n = self->n_bones;
+    size_t *bones = NULL, *rows = NULL;
+    Py_ssize_t nb = 0, nr = 0;
+    PyObject *res = NULL;
+    if (parse_indices(func, "bones", bones_o, n, "the skeleton has bones:", &bones, &nb) < 0)
+        return NULL;
+    for (Py_ssize_t j = 1; j < nb; j++)
+        if (bones[j] <= bones[j - 1]) {
+            PyErr_Format(PyExc_ValueError, "%s(): bones must be strictly increasing (parents "
+                         "first), but bones[%zd] = %zu follows %zu", func, j, bones[j],
+                         bones[j - 1]);
+            PyMem_Free(bones);
+            return NULL;
+        }
+    Py_buffer bv, mv;
+    size_t n_frames, n_values;
+    int is_f32 = 0;
+    /* base is written: acquired (and its size checked) before the matrices are read. */
+    if (mrpy_get_f64_buffer(func, "base", base_o, &bv, n * MR_POSE_STRIDE, &n_frames, 1) < 0) {
+        PyMem_Free(bones);
+        return NULL;
+    }
+    if (get_matrix_buffer(func, "matrices", mats_o, &mv, &is_f32, &n_values) < 0) {
+        PyBuffer_Release(&bv);
+        PyMem_Free(bones);
+        return NULL;
+    }
+    size_t rows_per_frame = n;
+    if (mrpy_buffers_overlap(&bv, &mv)) {
+        PyErr_Format(PyExc_ValueError, "%s(): base must not overlap matrices", func);
+        goto done;
+    }
+    if (n_frames == 0 ? n_values != 0 : n_values % (16 * n_frames) != 0) {
+        PyErr_Format(PyExc_ValueError, "%s(): matrices must hold frames x rows x 16 numbers for "
+                     "the %zu frames of base, not %zu", func, n_frames, n_values);
+        goto done;
+    }
+    if (n_frames)
+        rows_per_frame = n_values / (16 * n_frames);
+    if (rows_o != Py_None) {
+        if (parse_indices(func, "rows", rows_o, rows_per_frame ? rows_per_frame : 1,
+                          "matrices has rows a frame:", &rows, &nr) < 0)
+            goto done;
+        if (nr != nb) {
+            PyErr_Format(PyExc_ValueError, "%s(): rows must have one item per bone (%zd), not "
+                         "%zd", func, nb, nr);
+            goto done;
+        }
+    } else if (n_frames && rows_per_frame != n) {
+        PyErr_Format(PyExc_ValueError, "%s(): without rows, matrices must hold frames x n_bones "
+                     "x 16 = %zu numbers, not %zu", func, n_frames * n * 16, n_values);
+        goto done;
+    }
+    double residual = 0.0;
+    size_t bad_frame = 0, bad_bone = 0;
+    mr_status st;
+    Py_BEGIN_ALLOW_THREADS
+    st = mr_skel_basis_from_matrices(self->skel, n_frames, is_f32 ? (const float *)mv.buf : NULL,
+                                     is_f32 ? NULL : (const double *)mv.buf, column,
+                                     rows_per_frame, (size_t)nb, bones, rows, (double *)bv.buf,
+                                     &residual, &bad_frame, &bad_bone);
+    Py_END_ALLOW_THREADS
+    if (st != MR_OK) {
+        char lbl[160], detail[256];
+        if (bad_bone != (size_t)-1 && bad_bone < n)
+            snprintf(detail, sizeof detail, "frame %zu, %s", bad_frame,
+                     mrpy_bone_label(self, bad_bone, lbl, sizeof lbl));
+        else
+            snprintf(detail, sizeof detail, "frame %zu", bad_frame);
+        mrpy_raise_status(func, st, detail);
+        goto done;
+    }
+    res = PyFloat_FromDouble(residual);
+done:
+    PyBuffer_Release(&mv);
+    PyBuffer_Release(&bv);
+    PyMem_Free(bones);
+    PyMem_Free(rows);
+    return res;
+}
+GUARDED(basis_from_matrices, "Skeleton.basis_from_matrices")
+
 /* --- attributes and type specs ------------------------------------------------------------ */
 
 static PyObject *Skeleton_get_n_bones(SkeletonObject *self, void *Py_UNUSED(c))
@@ -733,6 +903,8 @@ static PyMethodDef Skeleton_methods[] = {
     METHOD(heads, "heads(pose, out=None) -> n_bones x 3"),
     METHOD(tails, "tails(pose, out=None) -> n_bones x 3"),
     METHOD(fk_batch, "fk_batch(poses, out=None) -> N x n_bones x 16 (GIL released)"),
+    METHOD(basis_from_matrices, "basis_from_matrices(matrices, bones, base, *, rows=None, "
+                                "layout='row') -> max residual: inverse FK into base (in place)"),
     METHOD(jacobian, "jacobian(pose, effectors, *, tail=True, orientation=False, out=None) -> "
                      "rows x n_dofs"),
     {"ik", (PyCFunction)(void (*)(void))mrpy_skeleton_ik, METH_VARARGS | METH_KEYWORDS,

@@ -72,7 +72,7 @@ $(BIN)/bench/bench_fk: $(ROOT)/tests/bench/bench_fk.c $(ROOT)/tests/bench/iiwa.h
 	$(CC) $(BENCH_CFLAGS) -o $@ $< $(CORE_ALL) $(LDLIBS)
 
 # The test-only helpers a concept's programs share (one header per concept, no copies).
-SKELETON_TESTS := test_skeleton test_fk test_jacobian
+SKELETON_TESTS := test_skeleton test_fk test_jacobian test_basis
 IK_TESTS := test_ik test_ik_limits test_ik_goals
 ROTATION_TESTS := test_rotation test_euler test_slerp
 $(foreach t,$(SKELETON_TESTS),$(BIN)/$(t) $(BIN)/vg/$(t)): skeleton_oracle.h skeleton_blender_cases.h

@@ -68,6 +68,7 @@ def required_args(sk):
         "set_joint": (1,), "dofs": (), "rest_pose": (), "fk": (pose,), "tails": (pose,),
         "heads": (pose,), "fk_batch": (pose,), "jacobian": (pose, [N - 1]),
         "ik": ([{"bone": N - 1}],),
+        "basis_from_matrices": (np.asarray(sk.fk(pose)), [0], pose.copy()),
     }
 
 
