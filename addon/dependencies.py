@@ -92,25 +92,89 @@ def _constraint_refs(constraints):
     return refs
 
 
+# A SINGLE_PROP driver variable whose path is a custom property or a basis channel of a pose bone
+# (Rigify's switches: pose.bones["upper_arm_parent.L"]["IK_FK"]) reads an RNA value that no
+# constraint changes: only what writes that value (its own driver; an F-curve reads nothing) can
+# make it depend on the pose. Any other path (pose_bone.matrix, head, tail, ...) counts as the
+# whole ID.
+_BASIS_CHANNELS = ("location", "rotation_quaternion", "rotation_euler", "rotation_axis_angle",
+                   "scale")
+# How many drivers deep a property read is followed through the drivers writing it (a driver
+# chain on switches is a few long); deeper counts as the whole ID (conservative).
+_PROP_DEPTH = 8
+
+
+def _pose_value_path(path):
+    """True for 'pose.bones["X"]["prop"]' and 'pose.bones["X"].<basis channel>' (an index or a
+    component allowed): values set by the user, animation or drivers, never by constraints."""
+    if not path.startswith('pose.bones["'):
+        return False
+    end = path.find('"]', len('pose.bones["'))
+    if end < 0:
+        return False
+    rest = path[end + 2:]
+    if rest.startswith('["'):
+        return True
+    if rest.startswith("."):
+        name = rest[1:].split("[", 1)[0]
+        return name in _BASIS_CHANNELS and "." not in rest[1:]
+    return False
+
+
+def _live_drivers(idb):
+    anim = getattr(idb, "animation_data", None)
+    if anim is None:
+        return []
+    return [fc for fc in anim.drivers if not fc.mute]
+
+
+def _variable_refs(fcurves, depth=0):
+    """References the variables of the driver F-curves `fcurves` read."""
+    refs = []
+    for fc in fcurves:
+        for var in fc.driver.variables:
+            for t in var.targets:
+                if t.id is None:
+                    continue
+                if var.type == 'SINGLE_PROP':
+                    path = getattr(t, "data_path", "") or ""
+                    if _pose_value_path(path) and depth < _PROP_DEPTH:
+                        # the value's own drivers ('...location[1]' is the F-curve of
+                        # data_path '...location', any index: conservative)
+                        writers = [w for w in _live_drivers(t.id)
+                                   if w.data_path == path
+                                   or (path.startswith(w.data_path + "[")
+                                       and path[len(w.data_path) + 1:-1].isdigit())]
+                        refs += _variable_refs(writers, depth + 1)
+                    else:
+                        refs.append((t.id, None))
+                else:
+                    refs.append((t.id, getattr(t, "bone_target", "") or ""))
+    return refs
+
+
 def driver_refs(ids):
-    """References that the drivers of `ids` read (a property path counts as the whole ID)."""
+    """References that the drivers of `ids` read (a property path counts as the whole ID, except
+    a pose bone's custom property or basis channel: _pose_value_path)."""
     refs = []
     for idb in ids:
-        anim = getattr(idb, "animation_data", None)
-        if anim is None:
-            continue
-        for fc in anim.drivers:
-            if fc.mute:
-                continue
-            for var in fc.driver.variables:
-                for t in var.targets:
-                    if t.id is None:
-                        continue
-                    if var.type == 'SINGLE_PROP':
-                        refs.append((t.id, None))
-                    else:
-                        refs.append((t.id, getattr(t, "bone_target", "") or ""))
+        refs += _variable_refs(_live_drivers(idb))
     return refs
+
+
+def bone_paths(names):
+    """The data_path prefixes that write into the pose bones `names` (their channels, custom
+    properties and constraints)."""
+    return tuple('pose.bones["%s"]' % n for n in names)
+
+
+def drivers_writing(obj, names):
+    """The live drivers of armature object `obj` that can change what the pose bones `names` are:
+    those writing into one of them, and every driver not writing into a pose bone (object-level
+    values: counted, conservative)."""
+    prefixes = bone_paths(names)
+    return [fc for fc in _live_drivers(obj)
+            if not fc.data_path.startswith("pose.bones[") or fc.data_path.startswith(prefixes)]
 
 
 def _object_refs(obj, sub):
@@ -125,12 +189,22 @@ def _object_refs(obj, sub):
         else:
             refs.append((obj.parent, None))  # vertices, a curve's path: the parent's geometry
     refs += _constraint_refs(obj.constraints)
-    ids = [obj]
+    ids = [] if obj.type == 'ARMATURE' and sub is not None else [obj]
     if obj.data is not None:
         ids.append(obj.data)
         if getattr(obj.data, "shape_keys", None) is not None:
             ids.append(obj.data.shape_keys)
     refs += driver_refs(ids)
+    if obj.type == 'ARMATURE' and sub is not None:
+        # A bone (or the object's matrix, sub "") reads only the drivers writing into it and its
+        # parents, and the object-level ones (drivers_writing); a finger's driver reading the
+        # hand changes nothing of the arm.
+        chain = []
+        bone = obj.pose.bones.get(sub) if sub else None
+        while bone is not None:
+            chain.append(bone.name)
+            bone = bone.parent
+        refs += _variable_refs(drivers_writing(obj, chain))
     if sub is None:
         refs += [r for mod in obj.modifiers for r in _modifier_refs(mod)]
         if obj.type == 'ARMATURE' and obj.pose is not None:
@@ -209,3 +283,21 @@ def objects_needed(rig, goals):
     return needed
 
 
+
+
+def constraint_drivers(obj, constraints):
+    """The drivers of `obj` writing the `mute` or `influence` of any of `constraints` (Rigify's
+    pole switch: mute = pole_vector on one IK, 1 - pole_vector on the other), live or muted.
+    A muted constraint with such a driver live is switched back on at the next evaluation."""
+    anim = getattr(obj, "animation_data", None)
+    if anim is None or not constraints:
+        return []
+    paths = set()
+    for con in constraints:
+        try:
+            base = con.path_from_id()
+        except (AttributeError, ValueError, TypeError):
+            continue
+        paths.add(base + ".mute")
+        paths.add(base + ".influence")
+    return [fc for fc in anim.drivers if fc.data_path in paths]

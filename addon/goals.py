@@ -19,6 +19,10 @@ TARGET_STRIDE = 10  # position 3, orientation quaternion 4, pole position 3
 # Custom property on the armature object listing the IK constraints marey muted after a bake
 # ("bone\tconstraint" strings): they stay goals of later bakes, unlike constraints the user muted.
 MUTED_PROP = "marey_muted_ik"
+# ... and the drivers writing those constraints' mute/influence that marey muted with them
+# ("data_path\tarray_index" strings): a live one switches the constraint back on at the next
+# evaluation (Rigify's pole switch), so the baked pose would not show.
+MUTED_DRIVERS_PROP = "marey_muted_drivers"
 
 
 class GoalError(MareyError):
@@ -88,6 +92,31 @@ def _tip_of(rig, owner_index, use_tail, label):
 
 def constraint_key(bone_name, con):
     return "%s\t%s" % (bone_name, con.name)
+
+
+def driver_key(fc):
+    return "%s\t%d" % (fc.data_path, fc.array_index)
+
+
+def muted_drivers_note(obj, goals):
+    """The sentence for the reports when drivers on the goals' mute/influence are muted by marey
+    (None when none is)."""
+    ours = set(obj.get(MUTED_DRIVERS_PROP, ()))
+    anim = getattr(obj, "animation_data", None)
+    if not ours or anim is None:
+        return None
+    cons = [g.constraint for g in goals if g.constraint is not None]
+    paths = set()
+    for con in cons:
+        base = con.path_from_id()
+        paths.update((base + ".mute", base + ".influence"))
+    mine = [fc for fc in anim.drivers
+            if fc.mute and fc.data_path in paths and driver_key(fc) in ours]
+    if not mine:
+        return None
+    return ("%d driver(s) switching the IK constraints on and off (mute/influence, e.g. a pole "
+            "switch) are muted with them so the baked pose stays: the switch no longer acts "
+            "while they are muted" % len(mine))
 
 
 def ik_constraints(obj, include_muted_by_marey=True):
@@ -165,6 +194,9 @@ def goal_notes(rig, goals, max_iterations):
     operator's Max Iterations) and the iTaSC solver's own settings (marey solves every constraint
     as the Standard solver defines it)."""
     notes = []
+    driven = muted_drivers_note(rig.obj, goals)
+    if driven:
+        notes.append(driven)
     solver = getattr(rig.obj.pose, "ik_solver", "LEGACY")
     if solver != 'LEGACY' and any(g.constraint is not None for g in goals):
         notes.append("armature '%s' uses Blender's %s IK solver: marey solves its constraints as "

@@ -183,15 +183,27 @@ def _notes_text(notes):
 
 
 def _mute_goal_constraints(obj, goal_list):
-    """Mute the goals' IK constraints so the written pose shows; remember which ones marey muted
-    (goals.MUTED_PROP) so later bakes still use them as goals."""
+    """Mute the goals' IK constraints so the written pose shows, and the drivers writing their
+    `mute` or `influence` (Rigify's pole switch), which would switch them back on at the next
+    evaluation; remember which constraints and drivers marey muted (goals.MUTED_PROP,
+    goals.MUTED_DRIVERS_PROP) so later bakes still use them as goals and the reports say the
+    switch no longer acts (goals.goal_notes)."""
+    from . import dependencies as D
     from . import goals as G
     keys = set(obj.get(G.MUTED_PROP, ()))
+    driver_keys = set(obj.get(G.MUTED_DRIVERS_PROP, ()))
+    cons = [g.constraint for g in goal_list if g.constraint is not None]
+    for fc in D.constraint_drivers(obj, cons):
+        if not fc.mute:
+            fc.mute = True
+            driver_keys.add(G.driver_key(fc))
     for g in goal_list:
         if g.constraint is not None and not g.constraint.mute:
             g.constraint.mute = True
             keys.add(G.constraint_key(g.owner, g.constraint))
     obj[G.MUTED_PROP] = sorted(keys)
+    if driver_keys:
+        obj[G.MUTED_DRIVERS_PROP] = sorted(driver_keys)
 
 
 class _Progress:
@@ -317,7 +329,9 @@ class MAREY_OT_bake_ik(_RangeOp, bpy.types.Operator):
 def _write_transaction(rig, goal_list, moving, modes, stretched):
     """A transaction.Transaction holding what bake_ik's write may change: each moving bone's channels
     of the mode it is written in, its rotation mode and values, a stretched bone's scale curves,
-    every constraint's mute flag and the muted-constraints record (goals.MUTED_PROP)."""
+    every constraint's mute flag, the mute flags of the drivers on the goals' mute/influence, and
+    the muted-constraints and muted-drivers records (goals.MUTED_PROP, MUTED_DRIVERS_PROP)."""
+    from . import dependencies as D
     from . import goals as G
     from .fcurves import bone_path
     from .transaction import Transaction
@@ -330,7 +344,11 @@ def _write_transaction(rig, goal_list, moving, modes, stretched):
             txn.channel(bone_path(pb.name, "scale"), 3)
     txn.constraints(list(obj.constraints) + [c for pb in obj.pose.bones for c in pb.constraints]
                     + [g.constraint for g in goal_list if g.constraint is not None])
+    # the drivers on the goals' mute/influence that _mute_goal_constraints mutes
+    txn.drivers(D.constraint_drivers(obj, [g.constraint for g in goal_list
+                                           if g.constraint is not None]))
     txn.id_property(obj, G.MUTED_PROP)
+    txn.id_property(obj, G.MUTED_DRIVERS_PROP)
     return txn
 
 

@@ -85,7 +85,7 @@ def keep_mode_prop():
     return BoolProperty(name="Keep Rotation Mode",
                         description="Write each bone's rotation in its own mode (Euler, axis-angle) "
                                     "instead of switching it to quaternion",
-                        default=False)
+                        default=True)
 
 
 class MareySettings(bpy.types.PropertyGroup):

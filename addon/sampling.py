@@ -18,31 +18,47 @@ from contextlib import contextmanager, nullcontext
 import bpy
 
 from . import dependencies as D
-from .goals import chain_bones, check_finite, ik_constraints, pose_bones_needed
+from .goals import GoalError, chain_bones, check_finite, ik_constraints, pose_bones_needed
 from .rig import PoseReader
 
 
 @contextmanager
-def mute_flags(constraints, mute):
+def mute_flags(constraints, mute, drivers=()):
     """Set every constraint's mute flag to `mute` while the block runs (muted: True, unmuted:
-    False); restore every flag after, whatever happens."""
+    False), and every driver F-curve in `drivers` to the same; restore every flag after,
+    whatever happens."""
     saved = [(con, con.mute) for con in constraints]
+    saved_drivers = [(fc, fc.mute) for fc in drivers]
     try:
+        for fc, _ in saved_drivers:
+            fc.mute = mute
         for con, _ in saved:
             con.mute = mute
         yield
     finally:
         for con, was in saved:
             con.mute = was
+        for fc, was in saved_drivers:
+            fc.mute = was
 
 
 def muted(constraints):
-    """Mute `constraints` while the block runs (mute_flags)."""
-    return mute_flags(constraints, True)
+    """Mute `constraints` while the block runs (mute_flags), and the drivers writing their `mute`
+    or `influence` (dependencies.constraint_drivers): a live one would switch the constraint back
+    on at the next frame_set (Rigify's pole switch)."""
+    constraints = list(constraints)
+    drivers = []
+    by_owner = {}
+    for con in constraints:
+        by_owner.setdefault(con.id_data.as_pointer(), (con.id_data, []))[1].append(con)
+    for obj, cons in by_owner.values():
+        drivers += D.constraint_drivers(obj, cons)
+    return mute_flags(constraints, True, drivers)
 
 
 def unmuted(constraints):
-    """The opposite of muted(): let Blender solve them while the block runs."""
+    """The opposite of muted(): let Blender solve them while the block runs (their drivers are
+    left as they are: a live switch still decides, as in the rig)."""
     return mute_flags(constraints, False)
 
 
@@ -104,13 +120,36 @@ def sample_targets(rig, goals, out):
 
 
 
-def sampling_plan(rig, goals):
+def constrained_ancestors(rig, goals):
+    """Skeleton indices of the chains' non-solved ancestors whose evaluated pose can differ from
+    the FK of their basis: those with a live constraint on themselves or on one of their own
+    ancestors (Rigify's swing bones: a Damped Track turning the whole limb). Sorted, parents
+    first. Their pose is sampled from Blender's evaluation (pose_bone.matrix) and turned into the
+    basis the core's FK reproduces (Skeleton.basis_from_matrices); the others keep their
+    channels (exact in double, no float32 round trip)."""
+    solved = set(chain_bones(goals))
+    out = []
+    constrained = set()
+    for i in pose_bones_needed(rig, goals):  # parents first
+        p = rig.parents[i]
+        if p in constrained or any(not c.mute for c in rig.pose_bone(i).constraints):
+            constrained.add(i)
+        if i in constrained and i not in solved:
+            out.append(i)
+    return out
+
+
+def sampling_plan(rig, goals, evaluated=()):
     """Which constraints of the rig the sampling pass may mute, and why not more.
 
     Returns (constraints to mute, reason or None): every live constraint of the rig's pose bones
     when nothing sampled reads the rig's pose; else its live IK constraints when nothing sampled
     reads a bone they move (chain bones and their descendants); else nothing (the reason says
-    which goal depends on the solve), and Blender's own evaluation gives the targets."""
+    which goal depends on the solve), and Blender's own evaluation gives the targets.
+    `evaluated`: the skeleton indices whose evaluated pose matrix is sampled
+    (constrained_ancestors): their constraints must stay live, and they must not depend on the
+    bones the IK moves. Only the drivers writing into a sampled bone (the chains and their
+    ancestors) count: a finger's driver reading the hand changes nothing sampled."""
     obj = rig.obj
     moved = set()
     for i in chain_bones(goals):
@@ -118,7 +157,10 @@ def sampling_plan(rig, goals):
     for b in obj.data.bones:  # descendants of moved bones move with them
         if any(p.name in moved for p in b.parent_recursive):
             moved.add(b.name)
-    refs = D.goal_refs(goals) + D.driver_refs((obj, obj.data))
+    needed = [rig.names[i] for i in pose_bones_needed(rig, goals)]
+    sampled_drivers = (D._variable_refs(D.drivers_writing(obj, needed))
+                       + D.driver_refs((obj.data,)))
+    refs = D.goal_refs(goals) + sampled_drivers + [(obj, rig.names[i]) for i in evaluated]
     live = [c for pb in obj.pose.bones for c in pb.constraints if not c.mute]
     ik = [c for _, c in ik_constraints(obj, include_muted_by_marey=False)]
     ik += [g.constraint for g in goals if g.constraint is not None and g.constraint not in ik]
@@ -131,11 +173,42 @@ def sampling_plan(rig, goals):
                            ("pole target", g.pole_target, g.pole_subtarget)):
             if t is not None and solved.reads(t, s):
                 return [], ("%s: its %s depends on the bones the IK moves" % (g.label, what))
-    if any(solved.reads(t, s) for t, s in D.driver_refs((obj, obj.data))):
-        return [], "a driver on armature '%s' reads the bones the IK moves" % obj.name
+    for i in evaluated:
+        if solved.reads(obj, rig.names[i]):
+            return [], ("bone '%s' (an ancestor of a chain) depends on the bones the IK moves"
+                        % rig.names[i])
+    if any(solved.reads(t, s) for t, s in sampled_drivers):
+        return [], ("a driver writing into a bone the solve reads on armature '%s' reads the "
+                    "bones the IK moves" % obj.name)
     return ik, None
 
 
+class MatrixReader:
+    """Blender's evaluated pose matrices of every pose bone, one foreach_get per frame (float32,
+    Blender's column-major storage), and their conversion into the base poses of the bones
+    given (Skeleton.basis_from_matrices)."""
+
+    def __init__(self, rig):
+        self.rig = rig
+        self._frame = array('f', bytes(4 * 16 * rig.n_pose))
+        self._all = array('f')
+
+    def sample(self):
+        self.rig.obj.pose.bones.foreach_get("matrix", self._frame)
+        self._all.extend(self._frame)
+
+    def into(self, skel, bones, base):
+        """Replace the basis of `bones` (skeleton indices, sorted) in base (N*n*10) by the one
+        the core's FK maps to Blender's evaluated matrix; returns the largest residual."""
+        if not bones:
+            return 0.0
+        try:
+            return skel.basis_from_matrices(self._all, bones, base,
+                                            rows=[self.rig.pose_index[i] for i in bones],
+                                            layout="column")
+        except ValueError as err:  # a NaN or singular evaluated matrix: said, not a traceback
+            raise GoalError("armature '%s': Blender's evaluated pose of a chain's ancestor "
+                            "cannot be used (%s)" % (self.rig.obj.name, err)) from None
 
 
 def frame_loop(scene, frames, each, times=None, progress=None):
@@ -171,7 +244,19 @@ def sample(scene, rig, goals, frames, progress=None, mute=True, times=None, info
     stayed live) and 'left_out' (how many objects were not evaluated)."""
     targets = array('d')
     reader = PoseReader(rig, pose_bones_needed(rig, goals))
-    cons, reason = sampling_plan(rig, goals) if mute else ([], None)
+    evaluated = constrained_ancestors(rig, goals)
+    cons, reason = sampling_plan(rig, goals, evaluated) if mute else ([], None)
+    # An ancestor that depends on the solved bones cannot be sampled from Blender's evaluation
+    # (the IK is about to change it): those keep their basis channels.
+    solved = None
+    if evaluated:
+        moved = {rig.names[i] for i in chain_bones(goals)}
+        for b in rig.obj.data.bones:
+            if any(p.name in moved for p in b.parent_recursive):
+                moved.add(b.name)
+        solved = D.Dependencies(rig, lambda name: name in moved)
+        evaluated = [i for i in evaluated if not solved.reads(rig.obj, rig.names[i])]
+    matrices = MatrixReader(rig) if evaluated else None
     # compare_ik's mute='ik' times Blender's whole scene without IK: nothing is left out there
     keep = D.objects_needed(rig, goals) if mute is True else None
     if mute == 'ik' and cons:
@@ -182,8 +267,11 @@ def sample(scene, rig, goals, frames, progress=None, mute=True, times=None, info
     if info is not None:
         info["muted"] = len(cons)
         info["unmuted_because"] = reason
+        info["evaluated_ancestors"] = len(evaluated)
     def each(k):
         reader.sample()
+        if matrices is not None:
+            matrices.sample()
         sample_targets(rig, goals, targets)
 
     view_layer = bpy.context.view_layer
@@ -192,17 +280,27 @@ def sample(scene, rig, goals, frames, progress=None, mute=True, times=None, info
             info["left_out"] = n_out
         frame_loop(scene, frames, each, times=times, progress=progress)
     check_finite(goals, frames, targets)
-    return targets, reader.poses()
+    base = reader.poses()
+    if matrices is not None:
+        residual = matrices.into(rig.skeleton(), evaluated, base)
+        if info is not None:
+            info["ancestor_residual"] = residual
+    return targets, base
 
 
 def sample_current(rig, goals):
-    """Targets and base pose at the current frame, without changing it (solve_ik)."""
+    """Targets and base pose at the current frame, without changing it (solve_ik); the chains'
+    constrained ancestors as Blender evaluates them (as sample())."""
     targets = array('d')
     sample_targets(rig, goals, targets)
     check_finite(goals, [rig.obj.users_scene[0].frame_current if rig.obj.users_scene else 0],
                  targets)
     reader = PoseReader(rig)
     reader.sample()
-    return targets, reader.poses()
-
-
+    base = reader.poses()
+    evaluated = constrained_ancestors(rig, goals)
+    if evaluated:
+        matrices = MatrixReader(rig)
+        matrices.sample()
+        matrices.into(rig.skeleton(), evaluated, base)
+    return targets, base

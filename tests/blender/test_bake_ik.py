@@ -169,7 +169,8 @@ def test_bake_switches_euler_bones_to_quaternion_and_keeps_their_old_curves(clea
         pb.rotation_euler = (0.1, 0.2, 0.0)
         pb.keyframe_insert("rotation_euler", frame=1, group=pb.name)
     before = snapshot(marey_modules(marey_addon).anim.fcurves(obj))
-    bpy.ops.marey.bake_ik(frame_start=1, frame_end=10)
+    # keep_mode is on by default (Rigify's Euler IK controls keep their mode): off asks to switch
+    bpy.ops.marey.bake_ik(frame_start=1, frame_end=10, keep_mode=False)
     after = snapshot(marey_modules(marey_addon).anim.fcurves(obj))
     for key, entry in before.items():
         assert after[key] == entry

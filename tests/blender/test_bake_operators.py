@@ -181,7 +181,8 @@ def test_the_settings_have_sensible_defaults(clean_scene, marey_addon):
     assert s.solver == "sdls" and s.prefer == "PREVIOUS"
     # the position tolerance, relative to the chain: a decade below the 1e-6 accuracy goal
     assert s.tolerance == pytest.approx(1e-7)
-    assert s.mute_constraints and not s.keep_mode and not s.insert_keys
+    # keep_mode on: Rigify's Euler IK controls (upper_arm_ik.L is ZXY) keep their mode
+    assert s.mute_constraints and s.keep_mode and not s.insert_keys
 
 
 def test_the_scene_settings_drive_the_operators(clean_scene, marey_addon):
