@@ -91,7 +91,8 @@ def test_sampling_mutes_every_constraint_of_the_rig_and_restores_each_flag(clean
 
     info = {}
     S.sample(bpy.context.scene, rig, goals, FRAMES, progress=progress, info=info)
-    assert info == {"muted": 3, "unmuted_because": None, "left_out": 0}
+    assert info == {"muted": 3, "unmuted_because": None, "left_out": 0,
+                    "evaluated_ancestors": 0}
     assert len(seen) == len(FRAMES) and all(all(s.values()) for s in seen), \
         "some constraint of the rig was live while sampling: %r" % seen[0]
     assert _mutes(obj) == before
@@ -229,7 +230,8 @@ def test_bake_reports_what_sampling_muted(clean_scene, marey_addon):
     before = _mutes(obj)
     assert bpy.ops.marey.bake_ik(frame_start=1, frame_end=10, mute_constraints=False) == {'FINISHED'}
     summary = json.loads(bpy.context.scene["marey_bake_last"])
-    assert summary["sampling"] == {"muted": 3, "unmuted_because": None, "left_out": 0}
+    assert summary["sampling"] == {"muted": 3, "unmuted_because": None, "left_out": 0,
+                    "evaluated_ancestors": 0}
     assert _mutes(obj) == before
 
 
