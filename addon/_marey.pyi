@@ -376,6 +376,8 @@ class Skeleton:
 #   restarts: int      random restarts within the limits while not converged, >= 0
 #   seed: int          in [0, 2**64): the restarts' PRNG seed (deterministic)
 #   time_cap: float    seconds per solve, >= 0 (0: none); results then depend on timing
+#   analytic: bool     two-bone goals (IK.analytic_goals) in closed form, Blender's pole
+#                      semantics, from each frame's base pose (default True), else iterative
 IK_OPTIONS: Tuple[str, ...]   # the names above, in this order
 
 
@@ -391,6 +393,7 @@ class IK:
     skeleton: Skeleton
     n_goals: int
     active_dofs: Tuple[int, ...]   # the skeleton DOFs (indices into Skeleton.dofs()) that move
+    analytic_goals: Tuple[int, ...]  # goals solved in closed form (() when analytic is off)
     options: dict                  # this IK's options (C defaults + those given to ik());
                                    # prefer is None, 'none', 'rest', 'previous' or 'pose'
 

@@ -166,6 +166,7 @@ mr_ik_opts mr_ik_opts_default(void)
     o.restarts = 0;
     o.seed = 0;
     o.time_cap = 0.0;
+    o.analytic = 1;
     return o;
 }
 
@@ -195,6 +196,7 @@ void mr_ik_destroy(mr_ik *ik)
 {
     if (!ik)
         return;
+    mr_ik_analytic_destroy(ik);
     void *ptrs[] = {ik->goals, ik->eff_bone, ik->eff_local, ik->orient, ik->chain_root,
                     ik->pole_ok, ik->goal_len, ik->goal_reach, ik->goal_slides, ik->moves, ik->cols, ik->col_bone, ik->col_kind,
                     ik->col_axis, ik->col_w, ik->col_lim, ik->row_w, ik->act_bone, ik->bone_active,
@@ -424,6 +426,8 @@ mr_status mr_ik_create(const mr_skel *s, size_t n_goals, const mr_ik_goal *goals
             }
         }
     }
+    if (!st)
+        st = mr_ik_analytic_create(ik, in_chain); /* the closed-form goals (ik_analytic.c) */
     free(in_chain);
     free(want_dof);
     if (st) {
@@ -792,6 +796,8 @@ static void blend_targets(mr_ik *ik, const double *targets, const double *from)
 static void solve_core(mr_ik *ik, double *pose, const mr_ik_opts *o, const double *pref,
                        mr_ik_result *res)
 {
+    if (mr_ik_solve_analytic(ik, pose, o, res))
+        return; /* the two-bone goals in closed form, the others by the inner workspace */
     size_t n10 = ik->n * MR_POSE_STRIDE;
     double tol_o = o->tol_orient > 0.0 ? o->tol_orient : o->tol;
     double t0 = o->time_cap > 0.0 ? now_seconds() : 0.0;
@@ -975,6 +981,7 @@ mr_status mr_ik_solve_frames(mr_ik *ik, size_t n_frames, const double *targets, 
         else
             pref = pref_pose(ik, opts, NULL);
         mr_ik_result r;
+        ik->an_base = bk, ik->an_frame = k; /* closed form: starts from the base, Blender's way */
         solve_core(ik, fp, opts, pref, &r);
         /* sign continuity per bone, then remember the solution */
         for (size_t b = 0; b < n; b++) {
@@ -1001,6 +1008,7 @@ mr_status mr_ik_solve_frames(mr_ik *ik, size_t n_frames, const double *targets, 
             sum.max_orient_err = r.orient_err;
         iter_total += r.iterations;
     }
+    ik->an_base = NULL;
     sum.frames = n_frames;
     sum.mean_iterations = iter_total / (double)n_frames;
     if (summary)

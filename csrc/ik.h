@@ -102,6 +102,9 @@ typedef struct mr_ik_opts {
                                running attempt stops (clock read every 16 iterations), keeping the
                                best pose so far. Makes results timing-dependent: leave 0 where
                                reproducibility matters (batches). */
+    int analytic;           /* 1 (default): goals eligible for the closed form (two-bone chains,
+                               see mr_ik_analytic_goals) are solved by it (ik_twobone.h), the
+                               others iteratively; 0: every goal iteratively */
 } mr_ik_opts;
 
 typedef struct mr_ik_result {
@@ -142,6 +145,13 @@ size_t mr_ik_active_dof_count(const mr_ik *ik);
 const size_t *mr_ik_active_dofs(const mr_ik *ik);   /* skeleton DOF indices, ascending */
 /* The topmost bone of goal g's chain (Blender's chain root: the bone the pole turns). */
 int mr_ik_chain_root(const mr_ik *ik, size_t g);
+
+/* The goals solved in closed form when opts.analytic is set (ik_analytic.c has the rule: a tail
+ * goal without use_rotation on a chain of exactly two connected bones, a free unlimited root, a
+ * hinge or free unlimited middle joint, stretch on both bones or neither, sharing no bone with
+ * another goal's chain and below no iteratively solved chain). Writes their indices, ascending,
+ * to out (may be NULL; room for mr_ik_goal_count()) and returns how many. */
+size_t mr_ik_analytic_goals(const mr_ik *ik, size_t *out);
 
 /* Options as mr_ik_solve and mr_ik_solve_frames check them (MR_ERR_ARG for a value out of its
  * range, or the status of a bad opts->prefer_pose), so a caller can validate once, or find which

@@ -123,6 +123,17 @@ struct mr_ik {
                                (reset per attempt, so results do not depend on earlier solves) */
     uint64_t rng;
     double deadline;        /* now_seconds() limit of this solve (time_cap), 0 = none */
+    /* closed form (ik_analytic.c) */
+    unsigned char *an_goal; /* G: goal solved by mr_twobone_solve when opts.analytic */
+    size_t n_an;
+    size_t *an_order;       /* n_an analytic goals, parents' chains first (by chain root) */
+    double *an_normal;      /* G*3: the plane normal of the previous frame's result */
+    unsigned char *an_prev; /* G: an_normal holds one */
+    mr_ik *an_inner;        /* workspace of the other goals (NULL when every goal is analytic) */
+    size_t *an_inner_goal;  /* its goal i is goal an_inner_goal[i] here */
+    double *an_tgt;         /* its targets */
+    const double *an_base;  /* solve_frames: the frame's base pose; NULL: the solve's start pose */
+    size_t an_frame;        /* solve_frames: the frame being solved */
 };
 
 typedef struct attempt_out {
@@ -148,6 +159,15 @@ int mr_ik_out_of_time(const mr_ik *ik, int it);
 void mr_ik_secondary_vector(const mr_ik *ik, const double *pose, const double *pref, double w,
                              double *C);
 double mr_ik_step_scale(mr_ik *ik, const double *hs, double max_step);
+
+/* The closed form (ik_analytic.c). create: classify the goals, build the inner workspace (after
+ * everything else of mr_ik_create; in_chain is its G x n chain membership). solve: with
+ * opts.analytic and analytic goals, solve them from the frame's base pose, the other goals with
+ * the inner workspace, fill ik->gerr and res, return 1; else (or when the closed form cannot be
+ * written into this pose exactly: the pose is left as it came) return 0 and solve_core goes on. */
+mr_status mr_ik_analytic_create(mr_ik *ik, const unsigned char *in_chain);
+void mr_ik_analytic_destroy(mr_ik *ik);
+int mr_ik_solve_analytic(mr_ik *ik, double *pose, const mr_ik_opts *o, mr_ik_result *res);
 
 /* Test hook: the secondary-task term alone, h_null = W (J+ J - I) C with C = weight * (Theta -
  * Theta_pref) at `pose` for `targets`, exactly as a pinv/dls/sdls iteration adds it (no limits, no

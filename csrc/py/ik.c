@@ -391,6 +391,30 @@ static PyObject *IK_get_active_dofs(IKObject *self, void *Py_UNUSED(c))
     return t;
 }
 
+/* The goals the closed form solves (ik_analytic.c): none when the option `analytic` is off. */
+static PyObject *IK_get_analytic_goals(IKObject *self, void *Py_UNUSED(c))
+{
+    size_t n = self->opts.analytic ? mr_ik_analytic_goals(self->ik, NULL) : 0;
+    PyObject *t = PyTuple_New((Py_ssize_t)n);
+    if (t == NULL || n == 0)
+        return t;
+    size_t *idx = PyMem_Malloc(n * sizeof *idx);
+    if (idx == NULL) {
+        Py_DECREF(t);
+        return PyErr_NoMemory();
+    }
+    mr_ik_analytic_goals(self->ik, idx);
+    for (size_t i = 0; t != NULL && i < n; i++) {
+        PyObject *v = PyLong_FromSize_t(idx[i]);
+        if (v == NULL)
+            Py_CLEAR(t);
+        else
+            PyTuple_SetItem(t, (Py_ssize_t)i, v);
+    }
+    PyMem_Free(idx);
+    return t;
+}
+
 static PyObject *IK_get_options(IKObject *self, void *Py_UNUSED(c))
 {
     return mrpy_ik_options_dict(&self->opts);
@@ -409,6 +433,8 @@ static PyGetSetDef IK_getset[] = {
     {"n_goals", (getter)IK_get_n_goals, NULL, "number of goals", NULL},
     {"active_dofs", (getter)IK_get_active_dofs, NULL,
      "the skeleton DOFs (indices into Skeleton.dofs()) that the goals' chains move", NULL},
+    {"analytic_goals", (getter)IK_get_analytic_goals, NULL,
+     "indices of the goals solved in closed form (two-bone chains; the option analytic)", NULL},
     {"options", (getter)IK_get_options, NULL,
      "this IK's options: the C defaults and those given to Skeleton.ik()", NULL},
     {NULL, NULL, NULL, NULL, NULL}

@@ -22,7 +22,7 @@ enum { OPT_METHOD, OPT_DOUBLE, OPT_INT, OPT_BOOL, OPT_SEED, OPT_PREFER };
 
 const char *const mrpy_ik_option_names[MRPY_IK_N_OPTIONS + 1] = {
     "method", "tol", "tol_orient", "max_iter", "max_step", "prefer", "prefer_weight", "damping",
-    "gamma_max", "line_search", "restarts", "seed", "time_cap", NULL};
+    "gamma_max", "line_search", "restarts", "seed", "time_cap", "analytic", NULL};
 
 /* Per option, in mrpy_ik_option_names order: its kind, its field of mr_ik_opts, and the rule of
  * ik.h that the core applies (for messages only). */
@@ -45,6 +45,7 @@ static const struct {
     {OPT_INT, FIELD(restarts), ">= 0"},
     {OPT_SEED, FIELD(seed), "an int in [0, 2**64)"},
     {OPT_DOUBLE, FIELD(time_cap), "finite and >= 0"},
+    {OPT_BOOL, FIELD(analytic), "a truth value"},
 #undef FIELD
 };
 
@@ -246,13 +247,14 @@ PyObject *mrpy_ik_options_dict(const mr_ik_opts *o)
                          : o->prefer == MR_IK_PREFER_REST ? "rest"
                          : o->prefer == MR_IK_PREFER_PREVIOUS ? "previous" : "none";
     const char *method = mr_ik_method_name(o->method);
-    return Py_BuildValue("{s:s,s:d,s:d,s:i,s:d,s:s,s:d,s:d,s:d,s:O,s:i,s:K,s:d}",
+    return Py_BuildValue("{s:s,s:d,s:d,s:i,s:d,s:s,s:d,s:d,s:d,s:O,s:i,s:K,s:d,s:O}",
                          "method", method ? method : "?", "tol", o->tol, "tol_orient",
                          o->tol_orient, "max_iter", o->max_iter, "max_step", o->max_step,
                          "prefer", prefer, "prefer_weight", o->prefer_weight, "damping",
                          o->lambda, "gamma_max", o->gamma_max, "line_search",
                          o->line_search ? Py_True : Py_False, "restarts", o->restarts, "seed",
-                         (unsigned long long)o->seed, "time_cap", o->time_cap);
+                         (unsigned long long)o->seed, "time_cap", o->time_cap, "analytic",
+                         o->analytic ? Py_True : Py_False);
 }
 
 /* --- goals ----------------------------------------------------------------------------------- */

@@ -22,7 +22,7 @@
 /* --- options (ik_args.c) ------------------------------------------------------------------- */
 
 /* The keyword options of Skeleton.ik(), IK.solve(), IK.solve_frames(), in IK_OPTIONS order. */
-#define MRPY_IK_N_OPTIONS 13
+#define MRPY_IK_N_OPTIONS 14
 extern const char *const mrpy_ik_option_names[MRPY_IK_N_OPTIONS + 1];
 enum { MRPY_IK_OPT_PREFER = 5 }; /* the index of "prefer" */
 

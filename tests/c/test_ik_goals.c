@@ -29,6 +29,7 @@ static void test_pole_puts_the_root_x_axis_in_the_pole_plane(void)
         mr_ik *ik = NULL;
         mr_ik_create(s, 1, &goal, &ik, NULL);
         mr_ik_opts o = mr_ik_opts_default();
+        o.analytic = 0; /* the iterative pole path (ik_pole.c) is what this tests */
         double worst = 0.0;
         int conv = 0;
         for (int t = 0; t < 10; t++) {

@@ -340,6 +340,7 @@ static void test_agree_iterative(void)
             }
             mr_ik_opts o = mr_ik_opts_default();
             o.method = MR_IK_PINV;
+            o.analytic = 0; /* the iterative solver is the oracle here */
             o.tol = 1e-13 * L;
             o.max_iter = 300;
             mr_ik_result ir;

@@ -32,7 +32,7 @@ def test_module_constants_match_the_stub():
     assert _marey.STATS_STRIDE == 5
     assert _marey.IK_OPTIONS == ("method", "tol", "tol_orient", "max_iter", "max_step", "prefer",
                                  "prefer_weight", "damping", "gamma_max", "line_search",
-                                 "restarts", "seed", "time_cap")
+                                 "restarts", "seed", "time_cap", "analytic")
     assert _marey.SOLVERS == ("pinv", "dls", "sdls", "transpose", "ccd")
     assert _marey.INHERIT_SCALE == ("FULL", "FIX_SHEAR", "ALIGNED", "AVERAGE", "NONE",
                                     "NONE_LEGACY")
