@@ -787,7 +787,7 @@ static PyObject *basis_from_matrices_impl(SkeletonObject *self, PyObject *args, 
             return NULL;
         }
     Py_buffer bv, mv;
-    size_t n_frames, n_values;
+    size_t n_frames = 0, n_values = 0;
     int is_f32 = 0;
     /* base is written: acquired (and its size checked) before the matrices are read. */
     if (mrpy_get_f64_buffer(func, "base", base_o, &bv, n * MR_POSE_STRIDE, &n_frames, 1) < 0) {
