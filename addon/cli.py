@@ -10,6 +10,8 @@ Commands (each runs the add-on's operator of the same job, with the options mirr
   rebake   marey.rebake_rotation on every animated armature (or --armature NAME)
   compare  marey.compare_ik on every armature with IK constraints; --csv PATH ({stem} = the
            input's name) for the per-frame table. Compare saves no .blend.
+More commands come from add-on modules through the table COMMANDS (Command: a module with
+cli_arguments(parser) and cli_run(args)); `--help` lists them all.
 
 Files: the result of bake / rebake is saved beside the input as NAME.marey.blend, or in
 --out-dir; an input is never overwritten unless --in-place. A missing or broken file is reported
@@ -56,6 +58,34 @@ RESULT_PROPS = {"bake": "marey_bake_last", "compare": "marey_compare_last", "reb
 
 class CliError(Exception):
     """A failure of one file (reported in the summary; the run goes on)."""
+
+
+# --------------------------------------------------------------------------------------------
+# Subcommands: the dispatch table
+# --------------------------------------------------------------------------------------------
+
+class Command:
+    """One subcommand. module None: a batch command of this file over .blend files (OPTIONS[name],
+    process_file). Otherwise the name of the add-on module that owns the command; it provides
+
+        cli_arguments(parser)   add its options to an argparse.ArgumentParser
+        cli_run(args) -> int    run it (inside Blender, the add-on loaded); the exit code
+
+    and is imported only when its command is run (cli.py itself needs no bpy to list commands).
+    In plain Python such a command is re-run as a whole in one Blender (`blender -b --python
+    cli.py -- <the same arguments>`); its parser always has --blender and --factory-startup for that.
+    emit_summary() prints a JSON summary the way the batch commands do."""
+
+    def __init__(self, help, module=None):
+        self.help, self.module = help, module
+
+
+# Add a command with one line here (and its module's two functions).
+COMMANDS = {
+    "bake": Command("bake IK to rotation curves (marey.bake_ik)"),
+    "rebake": Command("rebake rotation curves flip-free (marey.rebake_rotation)"),
+    "compare": Command("compare Blender's IK with marey's (marey.compare_ik)"),
+}
 
 
 # --------------------------------------------------------------------------------------------
@@ -119,11 +149,11 @@ def build_parser():
         epilog="Exit code 0: all files succeeded; 1: some failed; 2: usage error.")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     sub.required = True
-    helps = {"bake": "bake IK to rotation curves (marey.bake_ik)",
-             "rebake": "rebake rotation curves flip-free (marey.rebake_rotation)",
-             "compare": "compare Blender's IK with marey's (marey.compare_ik)"}
-    for cmd in ("bake", "rebake", "compare"):
-        p = sub.add_parser(cmd, help=helps[cmd], description=helps[cmd])
+    for cmd, command in COMMANDS.items():
+        if command.module is not None:  # listed only; main() hands it to its module
+            sub.add_parser(cmd, help=command.help, add_help=False)
+            continue
+        p = sub.add_parser(cmd, help=command.help, description=command.help)
         for flag, dest, kw in OPTIONS[cmd]:
             if "action" not in kw and "choices" not in kw:
                 kw = dict(kw, metavar=dest.upper())
@@ -521,11 +551,85 @@ def _progress(entry):
           file=sys.stderr)
 
 
+def emit_summary(summary, path=None):
+    """A run's JSON summary: stdout's last line, and the file `path` when given."""
+    text = json.dumps(summary)
+    if path:
+        with open(path, "w") as fh:
+            fh.write(text + "\n")
+    print(text)
+
+
+def _command_word(words):
+    """The subcommand named in the arguments (the first one not an option), or None."""
+    for w in words:
+        if not w.startswith("-"):
+            return w
+    return None
+
+
+def _launch_arguments(parser):
+    """The options of a module command that matter only when plain Python starts Blender."""
+    parser.add_argument("--blender", type=str, help="Blender binary when run from plain Python "
+                                                    "(default: $MAREY_BLENDER, or blender on PATH)")
+    parser.add_argument("--factory-startup", action="store_true",
+                        help="start that Blender with --factory-startup")
+
+
+def run_module_command(name, words):
+    """A command whose module is an add-on module (Command.module): its own parser and run
+    function, inside Blender; from plain Python, the same arguments in one Blender process."""
+    command = COMMANDS[name]
+    rest = words[words.index(name) + 1:]
+    if bpy is None:
+        pre = argparse.ArgumentParser(add_help=False)
+        _launch_arguments(pre)
+        launch, _ = pre.parse_known_args(rest)
+        binary = launch.blender or os.environ.get("MAREY_BLENDER") or shutil.which("blender")
+        if not binary:
+            print("cli.py: %s runs inside Blender: give --blender or set MAREY_BLENDER" % name,
+                  file=sys.stderr)
+            return EXIT_USAGE
+        cmd = [binary, "-b"] + (["--factory-startup"] if launch.factory_startup else [])
+        try:
+            return subprocess.call(cmd + ["--python", os.path.abspath(__file__), "--"] + words)
+        except OSError as e:
+            print("cli.py: cannot start Blender (%s): %s" % (binary, e), file=sys.stderr)
+            return EXIT_USAGE
+    try:
+        ensure_addon()
+        module = _addon_module(command.module)
+    except Exception as e:  # CliError, or the module's import error: a message, no traceback
+        print("cli.py: %s: %s" % (name, e if isinstance(e, CliError) else
+                                  "cannot load %s: %s: %s" % (command.module, type(e).__name__, _message(e))),
+              file=sys.stderr)
+        return EXIT_USAGE
+    parser = argparse.ArgumentParser(prog="blender -b --python cli.py -- " + name,
+                                     description=command.help)
+    _launch_arguments(parser)
+    module.cli_arguments(parser)
+    try:
+        args = parser.parse_args(rest)
+    except SystemExit as e:
+        return EXIT_OK if e.code == 0 else EXIT_USAGE
+    args.command = name
+    try:
+        return int(module.cli_run(args))
+    except Exception as e:  # a bug in the command: a message and a usage-level exit
+        print("cli.py: %s: internal error: %s: %s" % (name, type(e).__name__, _message(e)),
+              file=sys.stderr)
+        return EXIT_USAGE
+
+
 def main(argv=None):
     argv = sys.argv if argv is None else argv
+    words = script_args(argv)
+    name = _command_word(words)
+    if name in COMMANDS and COMMANDS[name].module is not None:
+        return run_module_command(name, words)
     parser = build_parser()
     try:
-        args = parser.parse_args(script_args(argv))
+        args = parser.parse_args(words)
     except SystemExit as e:  # --help (0) or a usage error (2): argparse has printed why
         return EXIT_OK if e.code == 0 else EXIT_USAGE
     if args.jobs < 1:
@@ -578,11 +682,7 @@ def main(argv=None):
     }
     if results is None:
         summary["error"] = "set-up failed (see stderr)"
-    text = json.dumps(summary)
-    if args.summary:
-        with open(args.summary, "w") as fh:
-            fh.write(text + "\n")
-    print(text)
+    emit_summary(summary, args.summary)
     if results is None:
         return EXIT_USAGE
     return EXIT_OK if summary["ok"] else EXIT_FAILED
