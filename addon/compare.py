@@ -11,7 +11,7 @@ import operator
 import os
 import time
 from array import array
-from itertools import repeat
+from itertools import compress, islice, repeat
 
 from . import _marey
 from . import goals as G
@@ -37,6 +37,11 @@ MAREY_TIPS_FROM = ("marey's FK (Skeleton.fk_batch) of marey's solution; FK exact
 
 # marey_ms: that frame's own solve time inside the one solve_frames call (the per-frame stats'
 # seconds column); marey_batch_ms: that call's wall time / N, the same in every row.
+# How many frames that did not converge a result keeps (scene property, CLI summary: bake and
+# compare alike) and the one-line report names: enough to find them, short enough to read.
+FAILED_FRAMES_KEPT = 20
+FAILED_FRAMES_REPORTED = 5
+
 CSV_COLUMNS = ("frame", "blender_ms", "blender_ms_without_ik", "marey_ms", "marey_batch_ms",
                "blender_tip_error", "marey_tip_error", "angle_deg")
 
@@ -131,7 +136,10 @@ def compare_run(scene, rig, goal_list, skel, moving, frames, solver_kwargs, pref
             "batch_seconds": marey_s, "batch_ms_per_frame": marey_s / N * 1e3,
             "max_tip_error": max(err_m), "mean_tip_error": _mean(err_m),
             "converged_frames": solved.converged_frames,
+            # the first FAILED_FRAMES_KEPT frames marey did not converge on
+            "failed_frames": failed_frames(frames, solved.frame_converged),
         },
+        "restarts": solver_kwargs.get("restarts"), "time_cap": solver_kwargs.get("time_cap"),
         "max_angle_deg": max(per["angle_deg"]), "mean_angle_deg": _mean(per["angle_deg"]),
     }
     return {"summary": summary, "per_frame": per}
@@ -147,13 +155,68 @@ def write_csv(path, result):
             w.writerow([repr(per[c][k]) for c in CSV_COLUMNS])
 
 
+def failed_frames(frames, frame_converged, limit=FAILED_FRAMES_KEPT):
+    """The first `limit` frame numbers whose solve did not converge (FramesResult.frame_converged:
+    1.0 or 0.0 per frame), picked in C (compress over not_), no per-frame Python."""
+    return list(islice(compress(frames, map(operator.not_, frame_converged)), limit))
+
+
+def failed_text(n_failed, failed):
+    """'; 3 frame(s) not converged: 4, 9, 17' (the first FAILED_FRAMES_REPORTED, then '...'),
+    or '' when every frame converged."""
+    if not n_failed:
+        return ""
+    shown = ", ".join("%g" % f for f in failed[:FAILED_FRAMES_REPORTED])
+    return "; %d frame(s) not converged: %s%s" % (n_failed, shown,
+                                                 ", ..." if n_failed > FAILED_FRAMES_REPORTED else "")
+
+
 def summary_line(s):
     """compare_run's summary as the operator's one-line report."""
     b, m = s["blender"], s["marey"]
     return ("Compared %d frame(s): Blender %.3f ms/frame (IK %.3f), tip error max %.3g; marey "
             "%.4f ms/frame solving (batch of all frames %.4f ms/frame, call included), tip error max "
-            "%.3g; solutions differ by at most %.3g deg"
+            "%.3g, converged %d/%d; solutions differ by at most %.3g deg%s"
             % (s["frames"], b["ms_per_frame"], b["ik_ms_per_frame"], b["max_tip_error"],
-               m["ms_per_frame"], m["batch_ms_per_frame"], m["max_tip_error"], s["max_angle_deg"]))
+               m["ms_per_frame"], m["batch_ms_per_frame"], m["max_tip_error"],
+               m["converged_frames"], s["frames"], s["max_angle_deg"],
+               failed_text(s["frames"] - m["converged_frames"], m.get("failed_frames", []))))
+
+
+# compare_ik's per-frame results as animated custom properties of the scene (one F-curve each,
+# keyed at the compared frames), to be looked at in the Graph Editor: (property, per-frame
+# column). Tip errors are in armature units, the angle in degrees, times in milliseconds.
+CURVE_PROPS = (
+    ("marey_compare_blender_tip_error", "blender_tip_error"),
+    ("marey_compare_marey_tip_error", "marey_tip_error"),
+    ("marey_compare_angle_deg", "angle_deg"),
+    ("marey_compare_blender_ms", "blender_ms"),
+    ("marey_compare_marey_ms", "marey_ms"),
+)
+CURVE_GROUP = "marey compare"
+
+
+def write_curves(scene, result):
+    """CURVE_PROPS as F-curves on the scene (anim.py: its action, a slot from Blender 4.4), keyed
+    in bulk (fcurves.replace_keys: keyframe_points.add + foreach_set) over the compared frames;
+    keys of these curves outside the compared range are kept, the rest of the scene's animation
+    is untouched. Everything written is put back if a write fails (transaction.Transaction)."""
+    from . import anim
+    from .fcurves import replace_keys
+    from .transaction import Transaction
+    per = result["per_frame"]
+    frames = per["frame"]
+    frame_range = (float(frames[0]), float(frames[-1]))
+    txn = Transaction(scene)
+    for prop, _column in CURVE_PROPS:
+        txn.channel('["%s"]' % prop, 1)
+        txn.id_property(scene, prop)
+    with txn:
+        for prop, column in CURVE_PROPS:
+            if prop not in scene:
+                scene[prop] = 0.0  # the property the curve animates must exist (a float)
+            channels = anim.ensure_channels(scene)
+            fc = channels.ensure('["%s"]' % prop, 0, CURVE_GROUP)
+            replace_keys([fc], frames, array('d', per[column]), 1, frame_range=frame_range)
 
 

@@ -28,7 +28,6 @@ COMPARE_RESULT_PROP = "marey_compare_last"
 
 _PREFER = {"PREVIOUS": "previous", "REST": "rest", "NONE": None}
 
-
 def _armature_problem(context):
     """None if the context has an armature to work on, else why not (for poll and execute)."""
     obj = context.active_object
@@ -80,15 +79,17 @@ class _MareyIK(ReportingOperator):
         settings = getattr(context.scene, "marey", None)
         if settings is None:
             return
+        # Read before any is set: setting a property makes is_property_set() true.
+        given = {name for name in self._scene_settings if self.properties.is_property_set(name)}
         for name in self._scene_settings:
-            if not self.properties.is_property_set(name):
+            if name not in given:
                 setattr(self, name, getattr(settings, name))
-        if "frame_start" in self._scene_settings and settings.use_scene_range:
-            scene = context.scene
-            if not self.properties.is_property_set("frame_start"):
-                self.frame_start = scene.frame_start
-            if not self.properties.is_property_set("frame_end"):
-                self.frame_end = scene.frame_end
+        if "frame_start" in self._scene_settings:
+            start, end = props.frame_range(context.scene, settings)  # what the panel shows
+            if "frame_start" not in given:
+                self.frame_start = start
+            if "frame_end" not in given:
+                self.frame_end = end
 
     # --- the shared front half: rig, goals, skeleton ---------------------------------------
     def _prepare(self, context):
@@ -123,7 +124,8 @@ class _MareyIK(ReportingOperator):
 
     def _solver_kwargs(self, chain_length):
         return {"method": self.solver, "tol": self.tolerance * chain_length,
-                "max_iter": self.max_iterations}
+                "max_iter": self.max_iterations, "restarts": self.restarts,
+                "time_cap": self.time_cap}
 
     def _ik(self, skel, goal_list, chain_length):
         """The core's IK workspace for these goals and this operator's solver settings (built
@@ -138,12 +140,14 @@ class MAREY_OT_solve_ik(_MareyIK, bpy.types.Operator):
 
     # keep_mode is not taken from the scene: solving one frame keeps each bone's own mode unless
     # the caller asks (the panel's Keep Rotation Mode is the bake's).
-    _scene_settings = ("solver", "tolerance", "max_iterations", "prefer", "insert_keys",
-                       "mute_constraints")
+    _scene_settings = ("solver", "tolerance", "max_iterations", "restarts", "time_cap", "prefer",
+                       "insert_keys", "mute_constraints")
 
     solver: props.solver_prop()
     tolerance: props.tolerance_prop()
     max_iterations: props.max_iterations_prop()
+    restarts: props.restarts_prop()
+    time_cap: props.time_cap_prop()
     prefer: props.prefer_prop()
     keep_mode: BoolProperty(name="Keep Rotation Mode", default=True,
                             description="Write each bone's rotation in its own mode")
@@ -170,9 +174,12 @@ class MAREY_OT_solve_ik(_MareyIK, bpy.types.Operator):
         if self.mute_constraints:
             _mute_goal_constraints(rig.obj, goal_list)
         context.view_layer.update()
-        self.report({'INFO'}, "Solved %d bone(s) in %.3f ms: %s, error %.3g (%.2g of the chain)%s"
+        attempts = getattr(result, "attempts", 1)
+        self.report({'INFO'} if result.converged else {'WARNING'},
+                    "Solved %d bone(s) in %.3f ms: %s, error %.3g (%.2g of the chain)%s%s"
                     % (len(moving), dt * 1e3, "converged" if result.converged else "NOT converged",
                        result.position_error, result.position_error / length,
+                       ", %d restart(s)" % (attempts - 1) if attempts > 1 else "",
                        _notes_text(G.goal_notes(rig, goal_list, self.max_iterations))))
         return {'FINISHED'}
 
@@ -237,7 +244,7 @@ class MAREY_OT_bake_ik(_RangeOp, bpy.types.Operator):
     bl_label = "Bake IK"
 
     _scene_settings = ("frame_start", "frame_end", "step", "solver", "tolerance", "max_iterations",
-                       "prefer", "mute_constraints", "keep_mode")
+                       "restarts", "time_cap", "prefer", "mute_constraints", "keep_mode")
 
     frame_start: props.frame_start_prop()
     frame_end: props.frame_end_prop()
@@ -245,6 +252,8 @@ class MAREY_OT_bake_ik(_RangeOp, bpy.types.Operator):
     solver: props.solver_prop()
     tolerance: props.tolerance_prop()
     max_iterations: props.max_iterations_prop()
+    restarts: props.restarts_prop()
+    time_cap: props.time_cap_prop()
     prefer: props.prefer_prop()
     mute_constraints: props.mute_constraints_prop()
     keep_mode: props.keep_mode_prop()
@@ -290,12 +299,17 @@ class MAREY_OT_bake_ik(_RangeOp, bpy.types.Operator):
                     _mute_goal_constraints(rig.obj, goal_list)
             t3 = time.perf_counter()
         scene.frame_set(scene.frame_current)
+        from .compare import failed_frames, failed_text
         converged = result.converged_frames
+        failed = failed_frames(frames, result.frame_converged)
         summary = {
             "armature": rig.obj.name, "frames": N, "frame_start": self.frame_start,
             "frame_end": self.frame_end, "step": self.step, "bones": [rig.names[i] for i in moving],
             "goals": len(goal_list), "solver": self.solver, "chain_length": length,
             "converged_frames": converged,
+            # the first compare.FAILED_FRAMES_KEPT frames that did not converge
+            "failed_frames": failed,
+            "restarts": self.restarts, "time_cap": self.time_cap,
             "max_position_error": result.max_position_error,
             "max_orientation_error": result.max_orientation_error,
             "mean_iterations": result.mean_iterations,
@@ -307,10 +321,10 @@ class MAREY_OT_bake_ik(_RangeOp, bpy.types.Operator):
         scene[BAKE_RESULT_PROP] = json.dumps(summary)
         self.report({'INFO'} if converged == N else {'WARNING'},
                     "Baked %d frame(s) of %d bone(s) in %.3f s (sample %.3f, solve %.3f, write %.3f); "
-                    "converged %d/%d, max error %.3g (%.2g of the chain)%s"
+                    "converged %d/%d, max error %.3g (%.2g of the chain)%s%s"
                     % (N, len(moving), t3 - t0, t1 - t0, t2 - t1, t3 - t2, converged, N,
                        summary["max_position_error"], summary["max_position_error"] / length,
-                       _notes_text(summary["notes"])))
+                       failed_text(N - converged, failed), _notes_text(summary["notes"])))
         return {'FINISHED'}
 
 
@@ -353,7 +367,7 @@ class MAREY_OT_compare_ik(_RangeOp, bpy.types.Operator):
     bl_label = "Compare IK"
 
     _scene_settings = ("frame_start", "frame_end", "step", "solver", "tolerance", "max_iterations",
-                       "prefer", "csv_path")
+                       "restarts", "time_cap", "prefer", "csv_path")
 
     frame_start: props.frame_start_prop()
     frame_end: props.frame_end_prop()
@@ -361,9 +375,15 @@ class MAREY_OT_compare_ik(_RangeOp, bpy.types.Operator):
     solver: props.solver_prop()
     tolerance: props.tolerance_prop()
     max_iterations: props.max_iterations_prop()
+    restarts: props.restarts_prop()
+    time_cap: props.time_cap_prop()
     prefer: props.prefer_prop()
     csv_path: StringProperty(name="CSV", description="Write per-frame results to this file "
                              "(empty: none)", subtype='FILE_PATH', default="")
+    write_curves: BoolProperty(name="Write Curves", default=True,
+                               description="Key the per-frame results (tip errors, angle, times) as "
+                                           "F-curves of the scene's custom properties marey_compare_*, "
+                                           "for the Graph Editor")
     __annotations__.update(goal_props())
 
     def _run(self, context):
@@ -385,6 +405,9 @@ class MAREY_OT_compare_ik(_RangeOp, bpy.types.Operator):
             compare.write_csv(path, result)
             result["summary"]["csv"] = path
         result["summary"]["notes"] = G.goal_notes(rig, goal_list, self.max_iterations)
+        if self.write_curves:
+            compare.write_curves(context.scene, result)
+            result["summary"]["curves"] = [prop for prop, _ in compare.CURVE_PROPS]
         context.scene[COMPARE_RESULT_PROP] = json.dumps(result)
         self.report({'INFO'}, compare.summary_line(result["summary"])
                     + _notes_text(result["summary"]["notes"]))

@@ -5,6 +5,8 @@ The operators take the same settings as their own properties; a property not giv
 to an operator is taken from here (operators.py, _apply_scene_defaults), so the panel, the redo
 panel and a script calling bpy.ops.marey.bake_ik(frame_start=..., ...) all behave the same.
 """
+from array import array
+
 import bpy
 from bpy.props import BoolProperty, EnumProperty, FloatProperty, IntProperty, StringProperty
 
@@ -39,6 +41,37 @@ PREFER_ITEMS = (
 # bake's accuracy goal (1e-6 of the chain length) so that the float32 F-curve storage, not the
 # solver, limits what Blender finally evaluates.
 DEFAULT_TOLERANCE = 1e-7
+TOLERANCE_MIN, TOLERANCE_MAX = 1e-12, 0.1
+
+# Restarts and time cap: the core's own defaults (mr_ik_opts_default(), read from IK.options of
+# a one-bone IK), so the add-on never disagrees with the solver about what "default" means. The
+# fallbacks are the values of a core without these options in IK.options (an older build).
+_FALLBACK_RESTARTS, _FALLBACK_TIME_CAP = 0, 0.0
+
+
+def core_default_options():
+    """The C core's default IK options (a dict, IK.options of a one-bone chain)."""
+    rest = array('d', (1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0))
+    skel = _marey.Skeleton([-1], rest, [1.0])
+    skel.set_joint(0, "spherical")
+    return dict(skel.ik([{"bone": 0}]).options)
+
+
+def _core_defaults():
+    try:
+        opts = core_default_options()
+    except Exception:  # a core too old for the calls above: the add-on still loads
+        opts = {}
+    return (int(opts.get("restarts", _FALLBACK_RESTARTS)),
+            float(opts.get("time_cap", _FALLBACK_TIME_CAP)))
+
+
+DEFAULT_RESTARTS, DEFAULT_TIME_CAP = _core_defaults()
+# Largest values offered in the UI (a script may not exceed them either): restarts beyond a few
+# hundred only cost time on a goal that is out of reach, and a cap above a minute per frame is a
+# mistake for a bake of many frames.
+MAX_RESTARTS = 1000
+MAX_TIME_CAP = 60.0
 
 # Keyword arguments shared by the scene settings and the operators' properties (one source of
 # the names, ranges and defaults).
@@ -62,7 +95,25 @@ def solver_prop():
 def tolerance_prop():
     return FloatProperty(name="Tolerance",
                          description="Position tolerance, as a fraction of the longest goal chain's length",
-                         default=DEFAULT_TOLERANCE, min=1e-12, max=0.1, precision=9, step=1)
+                         default=DEFAULT_TOLERANCE, min=TOLERANCE_MIN, max=TOLERANCE_MAX,
+                         precision=9, step=1)
+
+
+def restarts_prop():
+    return IntProperty(name="Restarts",
+                       description="When a frame does not converge from the previous frame's pose: "
+                                   "retries from the rest pose and from seeded random poses within the "
+                                   "limits, at most this many (0: none); the converged solution closest "
+                                   "to the previous frame is kept",
+                       default=DEFAULT_RESTARTS, min=0, max=MAX_RESTARTS)
+
+
+def time_cap_prop():
+    return FloatProperty(name="Time Cap",
+                         description="Seconds of solving per frame at most, restarts included "
+                                     "(0: no cap). With a cap, results may depend on the machine's speed",
+                         default=DEFAULT_TIME_CAP, min=0.0, max=MAX_TIME_CAP, precision=3, step=1,
+                         unit='TIME_ABSOLUTE')
 
 
 def max_iterations_prop():
@@ -88,6 +139,29 @@ def keep_mode_prop():
                         default=False)
 
 
+def _tolerance_text_get(self):
+    return "%.3g" % self.tolerance
+
+
+def _tolerance_text_set(self, text):
+    """Typed tolerance: any float Python reads ("1e-7", "0.0000001"), clamped to the range of
+    `tolerance`; text that is not a number leaves the value as it is (the field then shows it)."""
+    try:
+        value = float(text)
+    except ValueError:
+        return
+    if value == value:  # not NaN
+        self.tolerance = min(max(value, TOLERANCE_MIN), TOLERANCE_MAX)
+
+
+def frame_range(scene, settings):
+    """The (start, end) frames a bake or compare with these settings uses: the scene's range
+    when use_scene_range, else the settings' own (the operators and the panel both ask here)."""
+    if settings.use_scene_range:
+        return scene.frame_start, scene.frame_end
+    return settings.frame_start, settings.frame_end
+
+
 class MareySettings(bpy.types.PropertyGroup):
     use_scene_range: BoolProperty(name="Scene Range",
                                   description="Bake and compare over the scene's frame range",
@@ -97,7 +171,16 @@ class MareySettings(bpy.types.PropertyGroup):
     step: step_prop()
     solver: solver_prop()
     tolerance: tolerance_prop()
+    # The tolerance as the sidebar shows it: Blender's float fields show at most 6 decimals, so
+    # the default 1e-7 would read 0.000000; this text field reads and writes `tolerance` in
+    # scientific notation (the value itself stays in `tolerance`).
+    tolerance_text: StringProperty(name="Tolerance",
+                                   description="Position tolerance, as a fraction of the longest goal "
+                                               "chain's length (e.g. 1e-7)",
+                                   get=_tolerance_text_get, set=_tolerance_text_set)
     max_iterations: max_iterations_prop()
+    restarts: restarts_prop()
+    time_cap: time_cap_prop()
     prefer: prefer_prop()
     mute_constraints: mute_constraints_prop()
     keep_mode: keep_mode_prop()

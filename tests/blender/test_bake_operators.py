@@ -158,8 +158,8 @@ def test_the_sidebar_panel_shows_the_operators_and_the_settings(clean_scene, mar
     ops = {name for kind, name in log if kind == "operator"}
     assert {"marey.solve_ik", "marey.bake_ik", "marey.compare_ik"} <= ops
     props = {name for kind, name in log if kind == "prop"}
-    assert {"frame_start", "frame_end", "step", "solver", "tolerance", "max_iterations", "prefer",
-            "mute_constraints", "keep_mode", "csv_path"} <= props
+    assert {"frame_start", "frame_end", "step", "solver", "tolerance_text", "max_iterations",
+            "restarts", "time_cap", "prefer", "mute_constraints", "keep_mode", "csv_path"} <= props
 
 
 def test_every_icon_the_panels_use_exists_in_this_blender(clean_scene, marey_addon):
