@@ -52,6 +52,9 @@ RESULT_MARK = "MAREY_CLI_RESULT "
 
 EXIT_OK, EXIT_FAILED, EXIT_USAGE = 0, 1, 2
 
+# Frames not converged that a progress line names (the summary keeps the results' own list).
+FRAMES_SHOWN = 5
+
 # Scene custom properties where the operators leave their last results as JSON.
 RESULT_PROPS = {"bake": "marey_bake_last", "compare": "marey_compare_last", "rebake": "marey_rebake_last"}
 
@@ -101,6 +104,10 @@ _BAKE_LIKE = [
     ("--solver", "solver", {"type": str}),
     ("--tolerance", "tolerance", {"type": float, "help": "position tolerance, a fraction of the chain length"}),
     ("--max-iterations", "max_iterations", {"type": int}),
+    ("--restarts", "restarts", {"type": int, "help": "random restarts per frame that does not converge "
+                                                    "(default: the core's)"}),
+    ("--time-cap", "time_cap", {"type": float, "help": "seconds of solving per frame at most, 0: "
+                                                      "no cap (default: the core's)"}),
     ("--prefer", "prefer", {"type": str.upper, "choices": ["PREVIOUS", "REST", "NONE"]}),
 ]
 OPTIONS = {
@@ -312,23 +319,40 @@ def ensure_addon():
 
 
 def _armatures(args, need_ik):
+    """The armatures to run on, and the ones skipped [(name, why)]. With need_ik, an armature
+    without an IK goal (no IK constraint, or only ones the user muted or set to influence 0:
+    goals.ik_constraints' rule) is skipped, not a failure; the file fails only when no armature
+    has a goal. --armature NAME is run whatever it has (the operator then says what is wrong)."""
     scene = bpy.context.scene
     objs = [o for o in bpy.context.view_layer.objects if o.type == "ARMATURE"]
     if args.armature:
         objs = [o for o in objs if o.name == args.armature]
         if not objs:
             raise CliError("no armature named %r in the view layer" % args.armature)
-        return objs
+        return objs, []
+    skipped = []
     if need_ik:
-        objs = [o for o in objs if any(c.type == "IK" for pb in o.pose.bones for c in pb.constraints)]
+        goals = _addon_module("goals")
+        with_goals = []
+        for o in objs:
+            n_ik = sum(1 for pb in o.pose.bones for c in pb.constraints if c.type == "IK")
+            if goals.ik_constraints(o):
+                with_goals.append(o)
+            elif n_ik:
+                skipped.append((o.name, "no IK goal: its %d IK constraint(s) are muted or at "
+                                        "influence 0" % n_ik))
+            else:
+                skipped.append((o.name, "no IK constraint"))
+        objs = with_goals
         if not objs:
-            raise CliError("no armature with IK constraints (scene %r)" % scene.name)
+            raise CliError("no armature with IK constraints (scene %r)%s"
+                           % (scene.name, "".join("; skipped %s: %s" % s for s in skipped)))
     else:
         anim = _addon_module("anim")  # the one layer over Blender versions (slotted actions)
         objs = [o for o in objs if anim.fcurves(o)]
         if not objs:
             raise CliError("no animated armature (scene %r)" % scene.name)
-    return objs
+    return objs, skipped
 
 
 def _activate(obj):
@@ -427,7 +451,9 @@ def process_file(args, path, out, loaded=False):
                 raise CliError("cannot open %s: %s" % (path, _message(e)))
         kw = operator_kwargs(args)
         failures = []
-        for obj in _armatures(args, need_ik=args.command != "rebake"):
+        objs, skipped = _armatures(args, need_ik=args.command != "rebake")
+        entry["skipped"] = [{"armature": name, "reason": why} for name, why in skipped]
+        for obj in objs:
             try:
                 entry["armatures"].append(_run_operator(args.command, obj, kw, args, path))
             except CliError as e:
@@ -544,11 +570,43 @@ def run(args):
     return results
 
 
+def _not_converged(details):
+    """The frames an armature's bake or compare did not converge on: (how many, the first few)."""
+    details = details.get("summary", details)  # compare: {"summary": {..., "marey": {...}}}
+    inner = details.get("marey", details)
+    frames, converged = details.get("frames"), inner.get("converged_frames")
+    if not isinstance(frames, int) or not isinstance(converged, int):
+        return 0, []
+    return frames - converged, list(inner.get("failed_frames") or [])
+
+
+def armature_lines(entry):
+    """One line per armature of a file's entry: frames converged, the first that did not, or why
+    it was skipped."""
+    lines = []
+    for d in entry.get("armatures", []):
+        s = d.get("summary", d)
+        if "converged_frames" not in s.get("marey", s):
+            continue  # rebake: nothing solved
+        n_failed, failed = _not_converged(d)
+        text = "  %s: converged %d/%d frame(s)" % (s.get("armature", d.get("armature", "?")),
+                                                  s["frames"] - n_failed, s["frames"])
+        if n_failed:
+            text += "; not converged: %s%s" % (", ".join("%g" % f for f in failed[:FRAMES_SHOWN]),
+                                               ", ..." if n_failed > FRAMES_SHOWN else "")
+        lines.append(text)
+    for s in entry.get("skipped", []):
+        lines.append("  %s: skipped (%s)" % (s["armature"], s["reason"]))
+    return lines
+
+
 def _progress(entry):
     print("marey %s: %s (%.2f s)%s" % (entry["status"], entry["input"],
                                        entry.get("process_seconds", entry["seconds"]),
                                        ": " + entry["error"] if entry.get("error") else ""),
           file=sys.stderr)
+    for line in armature_lines(entry):
+        print(line, file=sys.stderr)
 
 
 def emit_summary(summary, path=None):
@@ -670,10 +728,14 @@ def main(argv=None):
         if args.debug:
             traceback.print_exc()
         results = None
+    per_armature = [_not_converged(d) for r in results or [] for d in r.get("armatures", [])]
     summary = {
         "command": args.command,
         "ok": bool(results) and all(r["status"] == "ok" for r in results),
         "failed": sum(1 for r in results if r["status"] != "ok") if results else len(args.files),
+        # frames not converged over every armature of every file, and the armatures skipped
+        "not_converged_frames": sum(n for n, _ in per_armature),
+        "skipped_armatures": sum(len(r.get("skipped", [])) for r in results or []),
         "files": results or [],
         "jobs": args.jobs,
         "seconds": time.perf_counter() - t0,
