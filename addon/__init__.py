@@ -22,7 +22,7 @@ bl_info = {
 # reloads each one that is loaded, in this order, so no module keeps a stale reference to an
 # edited one. Complete by test (tests/blender/test_addon_register.py). _marey is not reloaded:
 # an extension module cannot be reloaded in place.
-_SUBMODULES = ("errors", "anim", "fcurves", "bone_rotation", "transaction", "rig", "goals",
+_SUBMODULES = ("errors", "bvh_clip", "anim", "fcurves", "bone_rotation", "transaction", "rig", "goals",
                "dependencies", "sampling", "compare", "props", "operators", "panels", "rebake",
                "cli")
 

@@ -494,3 +494,16 @@ class BVH:  # a types.SimpleNamespace with these attributes
 
 def read_bvh(path_or_bytes: Union[str, "os.PathLike[str]", "os.PathLike[bytes]", bytes,
                                   bytearray, memoryview]) -> BVH: ...
+
+# A parsed motion as the basis of pose bones (addon/bvh_clip.py builds the armature): channels,
+# offsets, motion, frames as read_bvh gives them; rest: joints*4 unit quaternions, each bone's
+# armature-space rest rotation (heads at the joints). Returns frames*joints*10 (location,
+# quaternion w x y z, scale 1): per joint R = the product of its rotation channels in file order
+# (degrees; BVH's intrinsic order, 'Zrotation Xrotation Yrotation' = Rz Rx Ry), basis rotation
+# rest^-1 R rest, sign-continuous over the frames (each on the previous frame's side); location
+# rest^-1 (scale * (position - offset)), 0 without position channels (csrc/bvh_pose.c derives
+# it). GIL released. ValueError for a count that does not fit (offsets/rest per joint, motion
+# frames x channels), an unknown channel name, scale <= 0, a non-unit rest quaternion (naming the
+# joint), NaN/inf (naming the frame of motion).
+def bvh_basis(channels: Sequence[Sequence[str]], offsets: Buffer, motion: Buffer, frames: int,
+              rest: Buffer, scale: float = 1.0, out: Optional[Buffer] = None) -> Buffer: ...

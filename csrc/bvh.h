@@ -8,6 +8,8 @@
  *   mr_bvh_parse_motion  owns the motion buffer: then the frame lines, into that buffer)
  *   mr_bvh_free          free what mr_bvh_parse allocated (NULL-safe, idempotent)
  *   mr_bvh_channel_name  "Xposition" ... "Zrotation" for an mr_bvh_channel
+ *   mr_bvh_basis         the motion as the basis of pose bones of given rest rotations
+ *                        (bvh_pose.c)
  *
  * What is read (the format as written by CMU, Rokoko, MotionBuilder, bvh-toolbox and Blender):
  *
@@ -143,6 +145,23 @@ void mr_bvh_free(mr_bvh *bvh);
 
 /* The canonical name ("Xposition", ..., "Zrotation") of a channel kind; NULL if out of range. */
 const char *mr_bvh_channel_name(int kind);
+
+/* The motion as the basis of pose bones (10 numbers per bone and frame: location, quaternion
+ * w x y z, scale 1 1 1), for bones whose armature-space rest rotation is rest_q[j] (unit, w x y
+ * z) and whose heads sit at the joints (bvh_pose.c derives it): per frame f and joint j,
+ * R = the product of j's rotation channels in file order (degrees), B = rest_q^-1 R rest_q,
+ * sign-continuous over the frames (each frame's quaternion on the previous one's side);
+ * location rest_q^-1 (scale * (position - offset)), position = the offset with the position
+ * channels written over it (so 0 for a joint without them). The layout is mr_bvh's: joint j's
+ * channels[channel_start[j] .. channel_start[j+1]-1] are the columns of motion's rows
+ * (frame_count rows of channel_start[joint_count] values); out holds frame_count x joint_count
+ * x 10 doubles. Errors, nothing written: MR_ERR_ARG (NULL, a bad layout), MR_ERR_RANGE (scale
+ * not finite and > 0), MR_ERR_NONFINITE (offsets, or frame *bad_index of motion),
+ * MR_ERR_NOT_UNIT / MR_ERR_NONFINITE (rest_q of joint *bad_index: offsets then rest then
+ * motion are checked, in that order). */
+mr_status mr_bvh_basis(int joint_count, const int *channel_start, const unsigned char *channels,
+                       const double *offsets, const double *rest_q, double scale,
+                       size_t frame_count, const double *motion, double *out, size_t *bad_index);
 
 #ifdef __cplusplus
 }

@@ -10,6 +10,9 @@
  * per-frame Python object, the motion is one array('d').
  * A malformed file: ValueError "read_bvh(): line N: <what was expected, what was found>", with
  * the line also as the exception's `lineno` attribute; out of memory: MemoryError.
+ *
+ * bvh_basis(channels, offsets, motion, frames, rest, scale=1.0, out=None): a parsed file's
+ * motion as the basis of pose bones of given rest rotations (mr_bvh_basis), GIL released.
  */
 #include "common.h"
 
@@ -286,7 +289,165 @@ done:
     return result;
 }
 
+/* channels (per joint a sequence of 'Xposition' ... 'Zrotation', as read_bvh gives them) ->
+ * channel_start (joints + 1) and kinds, PyMem buffers the caller frees. 0, or -1 with an
+ * exception set (and nothing to free). */
+static int parse_channels(const char *func, PyObject *obj, int *joints, int **start,
+                          unsigned char **kinds)
+{
+    Py_ssize_t n = 0;
+    PyObject *seq = mrpy_get_seq(func, "channels", obj, -1, &n);
+    if (seq == NULL)
+        return -1;
+    *start = NULL;
+    *kinds = NULL;
+    if (n > MR_BVH_MAX_JOINTS) {
+        PyErr_Format(PyExc_ValueError, "%s(): more than %d joints", func, MR_BVH_MAX_JOINTS);
+        goto error;
+    }
+    *start = PyMem_Malloc(sizeof(int) * (size_t)(n + 1));
+    *kinds = PyMem_Malloc((size_t)(MR_BVH_CHANNEL_KINDS * n + 1));
+    if (*start == NULL || *kinds == NULL) {
+        PyErr_NoMemory();
+        goto error;
+    }
+    int at = 0;
+    for (Py_ssize_t j = 0; j < n; j++) {
+        (*start)[j] = at;
+        Py_ssize_t m = 0;
+        PyObject *names = mrpy_get_seq(func, "channels", PyTuple_GetItem(seq, j), -1, &m);
+        if (names == NULL)
+            goto error;
+        if (m > MR_BVH_CHANNEL_KINDS) {
+            PyErr_Format(PyExc_ValueError, "%s(): channels[%zd] has %zd channels, at most %d",
+                         func, j, m, MR_BVH_CHANNEL_KINDS);
+            Py_DECREF(names);
+            goto error;
+        }
+        for (Py_ssize_t c = 0; c < m; c++) {
+            PyObject *item = PyTuple_GetItem(names, c);
+            const char *name = PyUnicode_Check(item) ? PyUnicode_AsUTF8AndSize(item, NULL) : NULL;
+            int kind = -1;
+            for (int k = 0; name && k < MR_BVH_CHANNEL_KINDS; k++)
+                if (strcmp(name, mr_bvh_channel_name(k)) == 0)
+                    kind = k;
+            if (kind < 0) {
+                PyErr_Clear();
+                PyErr_Format(PyExc_ValueError, "%s(): channels[%zd][%zd] must be one of "
+                             "'Xposition' ... 'Zrotation', not %R", func, j, c, item);
+                Py_DECREF(names);
+                goto error;
+            }
+            (*kinds)[at++] = (unsigned char)kind;
+        }
+        Py_DECREF(names);
+    }
+    (*start)[n] = at;
+    *joints = (int)n;
+    Py_DECREF(seq);
+    return 0;
+error:
+    PyMem_Free(*start);
+    PyMem_Free(*kinds);
+    *start = NULL;
+    *kinds = NULL;
+    Py_DECREF(seq);
+    return -1;
+}
+
+static PyObject *py_bvh_basis(PyObject *module, PyObject *args, PyObject *kwargs)
+{
+    static char *kwlist[] = {"channels", "offsets", "motion", "frames", "rest", "scale", "out",
+                             NULL};
+    const char *func = "bvh_basis";
+    PyObject *och, *ooff, *omot, *oframes, *orest, *oscale = NULL, *oout = NULL, *result = NULL;
+    Py_buffer boff = {0}, bmot = {0}, brest = {0}, bo = {0};
+    int joints = 0, *start = NULL;
+    unsigned char *kinds = NULL;
+    long frames = 0;
+    double scale = 1.0;
+    size_t n_off, n_mot, n_rest, bad = 0;
+    if (!mrpy_parse_args(func, args, kwargs, "OOOOO|OO", kwlist, &och, &ooff, &omot, &oframes,
+                         &orest, &oscale, &oout))
+        return NULL;
+    if (mrpy_parse_index(func, "frames", oframes, &frames) < 0 ||
+        (oscale != NULL && mrpy_parse_double(func, "scale", oscale, &scale) < 0))
+        return NULL;
+    if (frames < 0) {
+        PyErr_Format(PyExc_ValueError, "%s(): frames must be >= 0, not %ld", func, frames);
+        return NULL;
+    }
+    if (parse_channels(func, och, &joints, &start, &kinds) < 0)
+        return NULL;
+    size_t width = (size_t)start[joints];
+    if (mrpy_get_f64_buffer(func, "offsets", ooff, &boff, 3, &n_off, 0) < 0 ||
+        mrpy_get_f64_buffer(func, "motion", omot, &bmot, 1, &n_mot, 0) < 0 ||
+        mrpy_get_f64_buffer(func, "rest", orest, &brest, 4, &n_rest, 0) < 0)
+        goto error;
+    if (n_off != (size_t)joints || n_rest != (size_t)joints) {
+        PyErr_Format(PyExc_ValueError, "%s(): offsets and rest must hold one element per joint "
+                     "(%d*3, %d*4 numbers), not %zu and %zu", func, joints, joints, n_off, n_rest);
+        goto error;
+    }
+    if (n_mot != (size_t)frames * width) {
+        PyErr_Format(PyExc_ValueError, "%s(): motion must hold frames x channels = %ld x %zu "
+                     "numbers, not %zu", func, frames, width, n_mot);
+        goto error;
+    }
+    if ((size_t)frames > PY_SSIZE_T_MAX / 80 / ((size_t)joints + 1)) {
+        PyErr_Format(PyExc_MemoryError, "%s(): %ld frames x %d joints is too large", func,
+                     frames, joints);
+        goto error;
+    }
+    if (mrpy_get_out_buffer(func, mrpy_state(module), oout, &bo, 10 * (size_t)joints,
+                            (size_t)frames, &result) < 0)
+        goto error;
+    if (mrpy_check_alias(func, &bo, &boff, "offsets", 0) < 0 ||
+        mrpy_check_alias(func, &bo, &bmot, "motion", 0) < 0 ||
+        mrpy_check_alias(func, &bo, &brest, "rest", 0) < 0)
+        goto error;
+    mr_status st;
+    Py_BEGIN_ALLOW_THREADS
+    st = mr_bvh_basis(joints, start, kinds, boff.buf, brest.buf, scale, (size_t)frames,
+                      bmot.buf, bo.buf, &bad);
+    Py_END_ALLOW_THREADS
+    if (st == MR_ERR_RANGE) {
+        PyErr_Format(PyExc_ValueError, "%s(): scale must be > 0", func);
+        goto error;
+    }
+    if (st == MR_ERR_NONFINITE && !mr_finite_n(boff.buf, 3 * (size_t)joints)) {
+        mrpy_raise_status(func, st, "in offsets");
+        goto error;
+    }
+    if (st == MR_ERR_NOT_UNIT || (st == MR_ERR_NONFINITE &&
+                                  !mr_finite_n((const double *)brest.buf + 4 * bad, 4))) {
+        mrpy_raise_status_at(func, st, "rest", bad);
+        goto error;
+    }
+    if (st != MR_OK) {
+        mrpy_raise_status_at(func, st, "motion (frame)", bad);
+        goto error;
+    }
+    goto done;
+error:
+    Py_CLEAR(result);
+done:
+    PyBuffer_Release(&boff);
+    PyBuffer_Release(&bmot);
+    PyBuffer_Release(&brest);
+    PyBuffer_Release(&bo);
+    PyMem_Free(start);
+    PyMem_Free(kinds);
+    return result;
+}
+
 PyMethodDef mrpy_bvh_methods[] = {
+    MRPY_FN(bvh_basis,
+            "bvh_basis(channels, offsets, motion, frames, rest, scale=1.0, out=None) -> array\n\n"
+            "A parsed BVH motion (read_bvh's channels, offsets, motion, frames) as the basis of\n"
+            "pose bones (frames x joints x 10: location, quaternion w x y z, scale) whose\n"
+            "armature-space rest rotations are `rest` (joints x 4 unit quaternions) and whose\n"
+            "heads sit at the joints; sign-continuous in time (see _marey.pyi)."),
     MRPY_FN(read_bvh,
             "read_bvh(path_or_bytes) -> namespace\n\n"
             "Parse a BVH motion-capture file (a path, or the file's bytes) into its skeleton and\n"
