@@ -78,11 +78,15 @@ def _norm(a):
 
 
 def _mat_vec(m, v):
-    return tuple(m[r][0] * v[0] + m[r][1] * v[1] + m[r][2] * v[2] for r in range(3))
+    (a, b, c), (d, e, f), (g, h, i) = m
+    return (a * v[0] + b * v[1] + c * v[2], d * v[0] + e * v[1] + f * v[2],
+            g * v[0] + h * v[1] + i * v[2])
 
 
 def _mat_mul(a, b):
-    return tuple(tuple(sum(a[r][k] * b[k][c] for k in range(3)) for c in range(3)) for r in range(3))
+    """a b for 3x3 matrices given as rows."""
+    bt = tuple(zip(*b))
+    return tuple(tuple(r[0] * c[0] + r[1] * c[1] + r[2] * c[2] for c in bt) for r in a)
 
 
 def axis_conversion(forward="-Z", up="Y"):
@@ -122,12 +126,13 @@ def bone_matrix(nor, roll=0.0):
 
 
 def _roll_of(m, nor):
-    """The roll of a bone of rotation m (3 rows) pointing along nor: the angle about nor from the
-    zero-roll matrix to m (Blender's mat3_vec_to_roll)."""
+    """The roll of a bone of rotation m (3 rows) pointing along nor (its Y column): the angle r
+    about nor from the zero-roll matrix B to m (Blender's mat3_vec_to_roll). Turning about Y by
+    r takes X to cos r X - sin r Z, so m's X column is cos r Bx - sin r Bz."""
     b = bone_matrix(nor)
-    bt = tuple(zip(*b))
-    q = _marey.matrix_to_quat(_mat_mul(m, bt))
-    return 2.0 * math.atan2(q[1] * nor[0] + q[2] * nor[1] + q[3] * nor[2], q[0])
+    mx = (m[0][0], m[1][0], m[2][0])
+    return math.atan2(-(mx[0] * b[0][2] + mx[1] * b[1][2] + mx[2] * b[2][2]),
+                      mx[0] * b[0][0] + mx[1] * b[1][0] + mx[2] * b[2][0])
 
 
 def _euler_order(channels):

@@ -85,6 +85,7 @@ COMMANDS = {
     "bake": Command("bake IK to rotation curves (marey.bake_ik)"),
     "rebake": Command("rebake rotation curves flip-free (marey.rebake_rotation)"),
     "compare": Command("compare Blender's IK with marey's (marey.compare_ik)"),
+    "import-bvh": Command("import BVH clips, one .blend each (marey.import_bvh)", module="bvh_import"),
 }
 
 

@@ -30,7 +30,8 @@ import bpy
 
 from . import _marey, anim
 
-__all__ = ("FRAME_EPS", "bone_path", "channel_fcurves", "replace_keys", "read_keys", "key_frames")
+__all__ = ("FRAME_EPS", "bone_path", "channel_fcurves", "replace_keys", "fill_keys", "read_keys",
+           "key_frames")
 
 # Two keys closer than this (in frames) are "at the same frame". Blender uses the same threshold
 # (BEZT_BINARYSEARCH_THRESH, 0.01) when it decides whether an inserted key replaces an existing
@@ -416,3 +417,39 @@ def _replace_validated(fcurves, frames, values, count, lo, hi, interpolation, co
     for i, fc in enumerate(fcurves):
         _replace_one(fc, frames, values[i::count], lo, hi, ipo_value,
                      cos[i] if cos is not None else None)
+
+
+def fill_keys(fcurve, co, interpolation="LINEAR"):
+    """The keys of a new, empty F-curve in bulk: co is flat (frame, value) pairs (array('d') or
+    any float sequence), frames strictly increasing (not checked again: the importer's frames
+    are). What replace_keys does for a curve without keys, minus its bookkeeping (what an import
+    of thousands of curves pays per curve): keyframe_points.add, one foreach_set of co and one of
+    the interpolation, fc.update() for the auto-clamped handles. ValueError for a curve that has
+    keys, an odd length, NaN or infinity."""
+    func = "fill_keys"
+    kp = fcurve.keyframe_points
+    if len(kp):
+        raise ValueError(_fname(func) + "the F-curve %s[%d] already has keys"
+                         % (fcurve.data_path, fcurve.array_index))
+    if len(co) % 2:
+        raise ValueError(_fname(func) + "co must hold (frame, value) pairs, got %d numbers" % len(co))
+    # The sum is NaN or infinite when any value is (one C pass, ~20 times cheaper than testing
+    # each); only then, or when finite values overflow the sum, is each value tested.
+    if not math.isfinite(sum(co)):
+        _check_finite(func, "co", co)
+    n = len(co) // 2
+    if not n:
+        return
+    kp.add(n)
+    kp.foreach_set("co", co)
+    value = _interpolation_value(interpolation)
+    if value != _key_defaults()[1]["interpolation"]:
+        kp.foreach_set("interpolation", array("i", [value]) * n)
+    fcurve.update()
+
+
+@functools.lru_cache(maxsize=None)
+def _interpolation_value(name):
+    """_enum_value("interpolation", name), looked up once per name (RNA's enum items do not
+    change while Blender runs)."""
+    return _enum_value("interpolation", name)
