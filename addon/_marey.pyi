@@ -200,6 +200,13 @@ def quat_track_eval(times: Buffer, quats: Buffer, at: Buffer,
 # n*4 finite nonzero quaternions made sign-continuous: out_0 = q_0, out_i = -q_i whenever
 # q_i . out_{i-1} < 0. out may be q itself (in place).
 def quat_make_continuous(q: Buffer, out: Optional[Buffer] = None) -> Buffer: ...
+# n*4 products a_i b_i (b first, then a, as quat_mul), a_i / b_i conjugated first when asked;
+# a or b may be one quaternion (4 numbers), used for every element (a constant against a track).
+# Any finite quaternions. The retarget's inverse FK (addon/retarget_solve.py).
+def quat_mul_batch(a: Buffer, b: Buffer, out: Optional[Buffer] = None, conjugate_a: bool = False,
+                   conjugate_b: bool = False) -> Buffer: ...
+# n*3 vectors q_i v_i q_i^-1, q unit; either q or v may be one element, used for every element.
+def quat_rotate_batch(q: Buffer, v: Buffer, out: Optional[Buffer] = None) -> Buffer: ...
 # Euler track (n*3) -> n*4 sign-continuous quaternions (euler_to_quat_batch, then
 # quat_make_continuous).
 def euler_track_to_quat(angles: Buffer, order: str = "XYZ",

@@ -10,6 +10,7 @@
 #include <stdio.h>
 
 #include "rotation.h"
+#include "mr_math.h"
 
 static PyObject *py_slerp_batch(PyObject *self, PyObject *args, PyObject *kwargs)
 {
@@ -159,7 +160,148 @@ BATCH(quat_make_continuous, B_MAKE_CONTINUOUS)
 BATCH(euler_track_to_quat, B_EULER_TRACK_TO_QUAT)
 BATCH(quat_track_to_euler, B_QUAT_TRACK_TO_EULER)
 
+/* quat_mul_batch(a, b, out=None, conjugate_a=False, conjugate_b=False): out_i = a_i b_i (a
+ * applied after b as rotations), with a_i (b_i) conjugated first when asked. a and b are n*4 each,
+ * or one of them a single quaternion (4 numbers) used for every element (a constant rest or
+ * alignment rotation against a per-frame track: the retarget's inverse FK). Any finite
+ * quaternions (unit not required). out may not overlap an input. */
+static PyObject *py_quat_mul_batch(PyObject *self, PyObject *args, PyObject *kwargs)
+{
+    static char *kwlist[] = {"a", "b", "out", "conjugate_a", "conjugate_b", NULL};
+    const char *func = "quat_mul_batch";
+    PyObject *oa, *ob, *oout = NULL, *result = NULL;
+    int conj_a = 0, conj_b = 0;
+    Py_buffer ba = {0}, bb = {0}, bo = {0};
+    size_t na, nb, n, bad = 0;
+    int nonfinite = 0;
+    if (!mrpy_parse_args(func, args, kwargs, "OO|Opp", kwlist, &oa, &ob, &oout, &conj_a, &conj_b))
+        return NULL;
+    if (mrpy_get_f64_buffer(func, "a", oa, &ba, 4, &na, 0) < 0 ||
+        mrpy_get_f64_buffer(func, "b", ob, &bb, 4, &nb, 0) < 0)
+        goto error;
+    if (na != nb && na != 1 && nb != 1) {
+        PyErr_Format(PyExc_ValueError,
+                     "%s(): a and b must hold the same number of quaternions (or one of them "
+                     "exactly one), not %zu and %zu", func, na, nb);
+        goto error;
+    }
+    n = (na == 1) ? nb : na;
+    if (mrpy_get_out_buffer(func, mrpy_state(self), oout, &bo, 4, n, &result) < 0)
+        goto error;
+    if (mrpy_check_alias(func, &bo, &ba, "a", 0) < 0 || mrpy_check_alias(func, &bo, &bb, "b", 0) < 0)
+        goto error;
+    {
+        const double *a = ba.buf, *b = bb.buf;
+        double *out = bo.buf;
+        const size_t sa = (na == 1) ? 0 : 4, sb = (nb == 1) ? 0 : 4;
+        Py_BEGIN_ALLOW_THREADS
+        /* Validate everything first: on error out stays untouched. */
+        for (size_t i = 0; i < n && !nonfinite; i++)
+            for (int c = 0; c < 4; c++)
+                if (!isfinite(a[i * sa + c]) || !isfinite(b[i * sb + c])) {
+                    nonfinite = 1;
+                    bad = i;
+                    break;
+                }
+        if (!nonfinite)
+            for (size_t i = 0; i < n; i++) {
+                double qa[4], qb[4];
+                for (int c = 0; c < 4; c++) {
+                    qa[c] = a[i * sa + c];
+                    qb[c] = b[i * sb + c];
+                }
+                if (conj_a)
+                    qa[1] = -qa[1], qa[2] = -qa[2], qa[3] = -qa[3];
+                if (conj_b)
+                    qb[1] = -qb[1], qb[2] = -qb[2], qb[3] = -qb[3];
+                mr_quat_mul(qa, qb, out + 4 * i);
+            }
+        Py_END_ALLOW_THREADS
+    }
+    if (nonfinite) {
+        mrpy_raise_status_at(func, MR_ERR_NONFINITE, "a, b", bad);
+        goto error;
+    }
+    goto done;
+error:
+    Py_CLEAR(result);
+done:
+    PyBuffer_Release(&ba);
+    PyBuffer_Release(&bb);
+    PyBuffer_Release(&bo);
+    return result;
+}
+
+/* quat_rotate_batch(q, v, out=None): out_i = q_i v_i q_i^-1. q n*4 unit (within MR_UNIT_EPS) and v
+ * n*3, or either one element used for all. out may not overlap an input. */
+static PyObject *py_quat_rotate_batch(PyObject *self, PyObject *args, PyObject *kwargs)
+{
+    static char *kwlist[] = {"q", "v", "out", NULL};
+    const char *func = "quat_rotate_batch";
+    PyObject *oq, *ov, *oout = NULL, *result = NULL;
+    Py_buffer bq = {0}, bv = {0}, bo = {0};
+    size_t nq, nv, n, bad = 0;
+    mr_status st = MR_OK;
+    if (!mrpy_parse_args(func, args, kwargs, "OO|O", kwlist, &oq, &ov, &oout))
+        return NULL;
+    if (mrpy_get_f64_buffer(func, "q", oq, &bq, 4, &nq, 0) < 0 ||
+        mrpy_get_f64_buffer(func, "v", ov, &bv, 3, &nv, 0) < 0)
+        goto error;
+    if (nq != nv && nq != 1 && nv != 1) {
+        PyErr_Format(PyExc_ValueError,
+                     "%s(): q and v must hold the same number of elements (or one of them "
+                     "exactly one), not %zu and %zu", func, nq, nv);
+        goto error;
+    }
+    n = (nq == 1) ? nv : nq;
+    if (mrpy_get_out_buffer(func, mrpy_state(self), oout, &bo, 3, n, &result) < 0)
+        goto error;
+    if (mrpy_check_alias(func, &bo, &bq, "q", 0) < 0 || mrpy_check_alias(func, &bo, &bv, "v", 0) < 0)
+        goto error;
+    {
+        const double *q = bq.buf, *v = bv.buf;
+        double *out = bo.buf;
+        const size_t sq = (nq == 1) ? 0 : 4, sv = (nv == 1) ? 0 : 3;
+        Py_BEGIN_ALLOW_THREADS
+        for (size_t i = 0; i < n && st == MR_OK; i++) {
+            const double *qi = q + i * sq, *vi = v + i * sv;
+            int c;
+            for (c = 0; c < 4; c++)
+                if (!isfinite(qi[c]) || (c < 3 && !isfinite(vi[c])))
+                    break;
+            if (c < 4) {
+                st = MR_ERR_NONFINITE, bad = i;
+                break;
+            }
+            double nn = qi[0] * qi[0] + qi[1] * qi[1] + qi[2] * qi[2] + qi[3] * qi[3];
+            if (fabs(sqrt(nn) - 1.0) > MR_UNIT_EPS)
+                st = MR_ERR_NOT_UNIT, bad = i;
+        }
+        if (st == MR_OK)
+            for (size_t i = 0; i < n; i++)
+                mr_quat_rotate_unchecked(q + i * sq, v + i * sv, out + 3 * i);
+        Py_END_ALLOW_THREADS
+    }
+    if (st != MR_OK) {
+        mrpy_raise_status_at(func, st, "q, v", bad);
+        goto error;
+    }
+    goto done;
+error:
+    Py_CLEAR(result);
+done:
+    PyBuffer_Release(&bq);
+    PyBuffer_Release(&bv);
+    PyBuffer_Release(&bo);
+    return result;
+}
+
 PyMethodDef mrpy_batch_methods[] = {
+    MRPY_FN(quat_mul_batch, "quat_mul_batch($module, a, b, out=None, conjugate_a=False, "
+                            "conjugate_b=False)\n--\n\n"
+               "Return n*4 products a_i b_i (either may be one quaternion, broadcast)."),
+    MRPY_FN(quat_rotate_batch, "quat_rotate_batch($module, q, v, out=None)\n--\n\n"
+               "Return n*3 vectors q_i v_i q_i^-1 (either may be one element, broadcast)."),
     MRPY_FN(slerp_batch, "slerp_batch($module, q0, q1, t, out=None)\n--\n\n"
                "Return n*4 slerps of buffers q0 (n*4), q1 (n*4), t (n)."),
     MRPY_FN(euler_to_quat_batch,
