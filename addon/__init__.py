@@ -22,9 +22,9 @@ bl_info = {
 # reloads each one that is loaded, in this order, so no module keeps a stale reference to an
 # edited one. Complete by test (tests/blender/test_addon_register.py). _marey is not reloaded:
 # an extension module cannot be reloaded in place.
-_SUBMODULES = ("errors", "anim", "fcurves", "bone_rotation", "transaction", "rig", "goals",
+_SUBMODULES = ("errors", "bvh_clip", "anim", "fcurves", "bone_rotation", "transaction", "rig", "goals",
                "dependencies", "sampling", "compare", "props", "operators", "panels", "rebake",
-               "retarget_maps", "retarget_solve", "retarget", "cli")
+               "bvh_import", "retarget_maps", "retarget_solve", "retarget", "cli")
 
 if "bpy" in locals():  # a second import of this package: reload what changed on disk
     import importlib
@@ -49,17 +49,20 @@ except ImportError as _error:
         "Python 3.11+ (Blender 4.2+, or Debian's blender 3.4+) and a binary built for this platform "
         "(the zip's platforms; other platforms: build from source, see the README)"
         % (bpy.app.version_string, _sys.version_info[0], _sys.version_info[1], _sys.platform, _error)) from None
-from . import operators, panels, props, rebake, retarget  # noqa: E402
+from . import bvh_import, operators, panels, props, rebake, retarget  # noqa: E402
 
 _register_classes, _unregister_classes = bpy.utils.register_classes_factory(
-    props.classes + operators.classes + rebake.classes + retarget.classes + panels.classes)
+    props.classes + operators.classes + rebake.classes + bvh_import.classes + retarget.classes
+    + panels.classes)
 
 
 def register():
     _register_classes()
     bpy.types.Scene.marey = bpy.props.PointerProperty(type=props.MareySettings)
+    bvh_import.register_menu()
 
 
 def unregister():
+    bvh_import.unregister_menu()
     del bpy.types.Scene.marey
     _unregister_classes()
