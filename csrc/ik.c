@@ -75,12 +75,14 @@
  * X and Z axes in armature space); the look-at frame of (dir, up) is turned into the look-at frame
  * of ((g - o)/|g - o|, (P - o)/|P - o|) by a rotation about o applied to the root bone's basis.
  * So the chain points at the goal and the root's X axis (turned by pole_angle about the root->tip
- * line) lies in the plane of the goal and the pole, towards the pole. After the solve a second turn,
- * about the root->tip line only (the tip does not move), makes that condition exact (Blender's
- * comment on ConstrainPoleVector says it is meant to be called after solving too); it is skipped
- * for goals with use_rotation, whose orientation it would undo. Blender disables poles in a
- * tree with two or more position tasks; we honour a pole when its goal's chain shares no bone
- * with another goal's chain.
+ * line) lies in the plane of the goal and the pole, towards the pole; the iteration then starts
+ * from there. As in Blender 3.4 (IK_QJacobianSolver::Solve calls ConstrainPoleVector before its
+ * loop only; its "in post" branch is never reached) nothing turns the chain after the solve: where
+ * the iteration leaves that plane (a free middle joint) the answer is the iteration's, like
+ * Blender's. (An earlier post-solve turn about the root->tip line put the root's axis exactly at
+ * the pole but flipped the elbow by 180 degrees after a large root turn: RIGIFY_NOTES.md, cause 5.)
+ * Blender disables poles in a tree with two or more position tasks; we honour a pole when its
+ * goal's chain shares no bone with another goal's chain.
  *
  * Influence: the target is blended from where the effector is in the pose the solve starts from
  * (solve) or in the frame's base pose (solve_frames): position lerped, orientation slerped.
@@ -163,9 +165,17 @@ mr_ik_opts mr_ik_opts_default(void)
     o.lambda = MR_IK_DLS_LAMBDA0;
     o.gamma_max = MR_PI / 4.0;
     o.line_search = 1;
-    o.restarts = 0;
+    /* Restarts run only when the warm start fails (a converged first attempt ends the solve), so
+     * smooth animation pays nothing for them. 50: the KUKA iiwa layout (7 revolute joints, twist
+     * +-170 / bend +-120 degrees) with unrelated random reachable 6-D goals, solved as a batch
+     * (each frame warm-started from the previous one): sdls converges on 80.5 % of the frames with
+     * 0 restarts, 99.55 % with 5, 99.8 % with 20, 99.95 % with 50 and 99.99 % with 100 (10000
+     * frames; tests/c/test_ik_restarts.c asserts >= 99.9 % on 2000). A frame whose only misses are
+     * out of their chain's reach runs none (solve_core). No time cap by default: the count bounds
+     * the cost (at most 51 attempts) and results do not depend on the machine's load. */
+    o.restarts = MR_IK_DEFAULT_RESTARTS;
     o.seed = 0;
-    o.time_cap = 0.0;
+    o.time_cap = MR_IK_DEFAULT_TIME_CAP;
     return o;
 }
 
@@ -593,6 +603,10 @@ static void attempt_jacobian(mr_ik *ik, const mr_ik_opts *o, const double *pref,
     for (; it < o->max_iter; it++) {
         if (mr_ik_converged(ik, ik->gerr, o->tol, tol_o) || mr_ik_out_of_time(ik, it))
             break;
+        /* a target beyond the stretched reach: the stretch DOFs first (see ik_step.c); slack:
+         * a tenth of tol, so rounding does not make it act on every iteration */
+        if (mr_ik_stretch_to_reach(ik, pose, ik->mats, 0.1 * o->tol))
+            e2 = mr_ik_eval_error(ik, pose, ik->mats, ik->E, ik->gerr);
         weighted_jacobian(ik, pose, ik->mats, ik->J);
         double *C = NULL;
         if (pref && o->method != MR_IK_TRANSPOSE) {
@@ -745,6 +759,55 @@ static void randomize_active(mr_ik *ik, double *pose)
     }
 }
 
+/* The rest orientation of the active bones (the first restart): identity rotations; locations
+ * and scales (stretch) stay as in the start pose. Returns 0 when the pose already had it (the
+ * restart would repeat the first attempt). */
+static int rest_active(mr_ik *ik, double *pose)
+{
+    int changed = 0;
+    for (size_t i = 0; i < ik->n_act_bone; i++) {
+        double *q = pose + ik->act_bone[i] * MR_POSE_STRIDE + 3;
+        changed |= q[0] != 1.0 || q[1] != 0.0 || q[2] != 0.0 || q[3] != 0.0;
+        q[0] = 1.0, q[1] = q[2] = q[3] = 0.0;
+    }
+    return changed;
+}
+
+/* Squared joint-space distance between two poses over the active DOFs (radians for rotations;
+ * prismatic DOFs in units of the chains' reach, stretch as the relative scale change): which of
+ * several solutions is closest to the start pose (restarts). */
+static double pose_distance2(const mr_ik *ik, const double *a, const double *b)
+{
+    double d2 = 0.0, len = ik->reach > 0.0 ? ik->reach : 1.0;
+    for (size_t c = 0; c < ik->nA; c++) {
+        double d = mr_ik_dof_diff(ik, c, a, b);
+        if (ik->col_kind[c] == MR_JOINT_PRISMATIC)
+            d /= len;
+        d2 += d * d;
+    }
+    return d2;
+}
+
+/* 1 when every goal that misses its tolerance (gerr) is a position goal out of its chain's rigid
+ * reach (goal_reach, an upper bound on the root-to-effector distance; infinite for chains that
+ * stretch or slide): no start pose can do better, so restarts would only burn time. The chain
+ * root's head does not move in a solve (an active DOF above it makes the reach infinite), so
+ * ik->mats, the FK of any pose of this solve, gives it. */
+static int misses_only_out_of_reach(const mr_ik *ik, const double *gerr, double tol, double tol_o)
+{
+    for (size_t g = 0; g < ik->G; g++) {
+        if (gerr[2 * g] <= tol && gerr[2 * g + 1] <= tol_o)
+            continue;
+        if (!isfinite(ik->goal_reach[g]) || gerr[2 * g + 1] > tol_o)
+            return 0;
+        const double *M = ik->mats + 16 * (size_t)ik->chain_root[g], *t = ik->tgt + g * MR_IK_TARGET_STRIDE;
+        double d[3] = {t[0] - M[3], t[1] - M[7], t[2] - M[11]};
+        if (!(sqrt(mr_vec3_dot(d, d)) > ik->goal_reach[g] + tol))
+            return 0;
+    }
+    return 1;
+}
+
 static mr_status check_opts(const mr_ik *ik, const mr_ik_opts *o)
 {
     if (o->method < 0 || o->method >= MR_IK_METHOD_COUNT || !isfinite(o->tol) || !(o->tol > 0.0) ||
@@ -803,24 +866,31 @@ static void solve_core(mr_ik *ik, double *pose, const mr_ik_opts *o, const doubl
          * turn (apply_poles) sets it by turning the chain root. The preferred pose knows nothing
          * of this frame's pole: pulled towards it, the null-space term would undo that turn in
          * the directions the goal leaves free -- the root's twist about its own Y above all,
-         * which moves no effector but carries the root's X axis -- and the final pole turn about
-         * the root->tip line would then put the chain in another plane (the plane is the pole's
-         * answer only for the twist the pre-turn left). So the preferred pose gets the same
+         * which moves no effector but carries the root's X axis -- and swing the chain out of
+         * the plane the pre-turn chose. So the preferred pose gets the same
          * pre-solve pole turn: the pull keeps what the pole decides and acts on the rest (the
          * bends, the other bones, temporal coherence of a PREVIOUS pose). */
         memcpy(ik->pose_pref_pole, pref, sizeof(double) * n10);
-        mr_ik_apply_poles(ik, ik->pose_pref_pole, 1);
+        mr_ik_apply_poles(ik, ik->pose_pref_pole);
         pref = ik->pose_pref_pole;
     }
     mr_skel_fk_unchecked(ik->s, pose, ik->mats);
     mr_ik_compute_reach(ik, ik->mats);
     int total_it = 0, attempts = 0, best_conv = 0;
     double best_e2 = INFINITY;
+    /* Attempts (see ik.h, restarts): 0 from the start pose; when it does not converge, 1 from
+     * the rest orientation, then seeded random poses within the limits. Once a restart has
+     * converged, at most MR_IK_RESTART_CHOICES - 1 more attempts run and the converged pose
+     * closest to the start pose (joint space) is kept: a restart lands anywhere on the solution
+     * set of a redundant chain, and the nearest of a few is the least jump from the previous
+     * frame. A converged warm start ends the solve at once (smooth animation pays nothing). */
+    int first_conv = -1;
+    double best_d2 = INFINITY;
     for (int r = 0; r <= o->restarts; r++) {
         memcpy(ik->pose_w, ik->pose_start, sizeof(double) * n10);
-        if (r > 0)
+        if (r > 1 || (r == 1 && !rest_active(ik, ik->pose_w)))
             randomize_active(ik, ik->pose_w);
-        mr_ik_apply_poles(ik, ik->pose_w, 1);
+        mr_ik_apply_poles(ik, ik->pose_w);
         unsigned clamped = mr_ik_clamp_active(ik, ik->pose_w);
         /* ik->mats still holds the FK of the starting pose (compute_reach's) when this attempt
          * starts from it unchanged: the attempt's first error needs no second FK */
@@ -832,24 +902,32 @@ static void solve_core(mr_ik *ik, double *pose, const mr_ik_opts *o, const doubl
             attempt_jacobian(ik, o, pref, tol_o, &ao);
         attempts++;
         total_it += ao.iterations;
-        int conv = mr_ik_converged(ik, ik->gerr, o->tol, tol_o);
-        if ((conv && !best_conv) || (conv == best_conv && ao.e2 < best_e2) || r == 0) {
-            best_conv = conv;
+        int conv = mr_ik_converged(ik, ik->gerr, o->tol, tol_o), take;
+        if (conv) {
+            double d2 = r == 0 ? 0.0 : pose_distance2(ik, ik->pose_w, ik->pose_start);
+            take = !best_conv || d2 < best_d2;
+            if (take)
+                best_d2 = d2;
+            if (first_conv < 0)
+                first_conv = r;
+        } else {
+            take = r == 0 || (!best_conv && ao.e2 < best_e2);
+        }
+        if (take) {
+            best_conv = best_conv || conv;
             best_e2 = ao.e2;
             memcpy(ik->pose_best, ik->pose_w, sizeof(double) * n10);
             memcpy(ik->gerr_best, ik->gerr, sizeof(double) * 2 * ik->G);
         }
-        if (best_conv)
+        if (first_conv == 0 || (first_conv > 0 && r - first_conv + 1 >= MR_IK_RESTART_CHOICES))
+            break;
+        if (!best_conv && misses_only_out_of_reach(ik, ik->gerr_best, o->tol, tol_o))
             break;
         if (o->time_cap > 0.0 && now_seconds() - t0 > o->time_cap)
             break;
     }
-    if (ik->any_pole) {
-        mr_ik_apply_poles(ik, ik->pose_best, 0);
-        mr_ik_clamp_active(ik, ik->pose_best);
-        mr_ik_eval_error(ik, ik->pose_best, ik->mats, ik->E, ik->gerr_best);
-        best_conv = mr_ik_converged(ik, ik->gerr_best, o->tol, tol_o);
-    }
+    /* No pole turn after the solve: Blender 3.4 turns the chain only before iterating (see
+     * apply_poles). */
     memcpy(pose, ik->pose_best, sizeof(double) * n10);
     memcpy(ik->gerr, ik->gerr_best, sizeof(double) * 2 * ik->G);
     if (res) {

@@ -68,9 +68,12 @@ typedef struct mr_ik_goal {
     double weight;        /* position weight, > 0 (Blender's weight) */
     int use_rotation;     /* also match the orientation target */
     double orient_weight; /* weight of the orientation rows (Blender's orient_weight) */
-    int use_pole;         /* pole target (Blender's meaning; see ik.c): the chain root's X axis,
-                             turned by pole_angle about the root->tip line, points at the pole
-                             (exactly, after the solve, for goals without use_rotation). Honoured
+    int use_pole;         /* pole target (Blender 3.4's meaning; see ik.c): before iterating,
+                             the chain root is turned so the chain points at the target and the
+                             root's X axis, turned by pole_angle about the root->tip line, points
+                             at the pole; the iteration then goes on from there and nothing turns
+                             the chain after it (a hinge middle joint stays in the pole's plane on
+                             the pole's side; a free one may leave it, as in Blender). Honoured
                              when the goal's chain shares no bone with another goal's chain
                              (Blender disables poles in trees with several position goals). */
     double pole_angle;    /* radians */
@@ -96,12 +99,19 @@ typedef struct mr_ik_opts {
     double lambda;          /* dls: starting damping (armature units), default MR_IK_DLS_LAMBDA0 */
     double gamma_max;       /* sdls: largest joint change per singular direction, default pi/4 */
     int line_search;        /* pinv/dls/sdls: halve a step that increases the error (default 1) */
-    int restarts;           /* random restarts within the limits while not converged (default 0) */
+    int restarts;           /* further attempts when the first (from the given / warm-started
+                               pose) does not converge (default MR_IK_DEFAULT_RESTARTS): the first
+                               restart from the rest orientation of the active bones, the others
+                               from seeded random poses within the limits. Once one converges, at
+                               most two more run and the converged pose closest to the start pose
+                               (joint space) is kept (no flips away from the previous frame). None
+                               run when every goal that misses is out of its rigid chain's reach
+                               (no start pose can reach it). */
     uint64_t seed;          /* restart PRNG seed (splitmix64); deterministic */
-    double time_cap;        /* seconds per solve; 0 = none. After it no restart begins and the
-                               running attempt stops (clock read every 16 iterations), keeping the
-                               best pose so far. Makes results timing-dependent: leave 0 where
-                               reproducibility matters (batches). */
+    double time_cap;        /* seconds per solve (default MR_IK_DEFAULT_TIME_CAP, 0 = none). After
+                               it no restart begins and the running attempt stops (clock read
+                               every 16 iterations), keeping the best pose so far. Makes results
+                               timing-dependent: leave 0 where reproducibility matters. */
 } mr_ik_opts;
 
 typedef struct mr_ik_result {
@@ -153,9 +163,10 @@ mr_status mr_ik_check_opts(const mr_ik *ik, const mr_ik_opts *opts);
 mr_status mr_ik_check_targets(const mr_ik *ik, const double *targets, size_t *bad_goal);
 
 /* Solve one frame: pose (n_bones x 10) is the starting guess on entry and the solution on exit
- * (the best of 1 + opts.restarts attempts; the first starts from pose, the others from seeded
- * random poses within the limits; each attempt applies the poles first, projects the start into
- * the limits, then iterates; see ik.c for the methods). Limits are never violated on exit.
+ * (the first attempt starts from pose; when it does not converge, up to opts.restarts more: see
+ * mr_ik_opts.restarts; the converged pose closest to pose, else the attempt with the smallest
+ * error; each attempt applies the poles first, projects the start into the limits, then
+ * iterates; see ik.c for the methods). Limits are never violated on exit.
  * (only the active DOFs' bones change; a pole also turns its chain root). goal_err (G x 2, may be
  * NULL) receives each goal's (position error, orientation error). res may be NULL.
  * Status: MR_ERR_ARG (NULL, bad opts), MR_ERR_NONFINITE / MR_ERR_NOT_UNIT (targets, pose),
@@ -190,6 +201,8 @@ int mr_ik_method_from_name(const char *name);        /* -1 when unknown */
 #define MR_IK_MAX_STEP 0.5        /* rad per DOF per iteration: a linearisation stays useful over
                                      about half a radian; larger Newton steps overshoot. */
 #define MR_IK_DLS_LAMBDA0 0.01    /* starting damping, relative to the chain's reach (ik.c) */
+#define MR_IK_DEFAULT_RESTARTS 50 /* see mr_ik_opts_default (ik.c) for the measurement */
+#define MR_IK_DEFAULT_TIME_CAP 0.0 /* none: the restart count bounds the cost, deterministic */
 
 #ifdef __cplusplus
 }

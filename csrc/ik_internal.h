@@ -75,6 +75,11 @@
  * large against rounding. */
 #define MR_IK_KICK 1e-2
 #define MR_IK_KICKS 2
+/* Restarts (solve_core): once a restart converges, this many attempts in all (that one included)
+ * are compared and the converged pose closest to the start pose is kept. Each further attempt
+ * costs as much as the first; 3 solutions of a redundant chain give a choice (measured on the
+ * iiwa with random goals: tests/c/test_ik_restarts.c) at a bounded price. */
+#define MR_IK_RESTART_CHOICES 3
 
 struct mr_ik {
     const mr_skel *s;
@@ -131,7 +136,7 @@ typedef struct attempt_out {
 } attempt_out;
 
 /* Shared between the IK files (definitions beside their concept). */
-void mr_ik_apply_poles(mr_ik *ik, double *pose, int pre);
+void mr_ik_apply_poles(mr_ik *ik, double *pose);
 void mr_ik_attempt_ccd(mr_ik *ik, const mr_ik_opts *o, double tol_o, attempt_out *ao);
 void mr_ik_axis_q(const double a[3], double ang, double q[4]);
 unsigned mr_ik_clamp_active(const mr_ik *ik, double *pose);
@@ -148,6 +153,7 @@ int mr_ik_out_of_time(const mr_ik *ik, int it);
 void mr_ik_secondary_vector(const mr_ik *ik, const double *pose, const double *pref, double w,
                              double *C);
 double mr_ik_step_scale(mr_ik *ik, const double *hs, double max_step);
+int mr_ik_stretch_to_reach(mr_ik *ik, double *pose, const double *mats, double slack);
 
 /* Test hook: the secondary-task term alone, h_null = W (J+ J - I) C with C = weight * (Theta -
  * Theta_pref) at `pose` for `targets`, exactly as a pinv/dls/sdls iteration adds it (no limits, no

@@ -20,15 +20,18 @@ static void lookat_rows(const double dir[3], const double up[3], double m[9])
     m[6] = -dir[0], m[7] = -dir[1], m[8] = -dir[2];
 }
 
-/* pre == 1: before solving (turn the chain towards the goal and the pole, as Blender); pre == 0:
- * after solving, turn only about the root->tip line (the tip stays where it is) so the pole
- * condition holds exactly; skipped for goals with use_rotation (it would undo the orientation). */
-void mr_ik_apply_poles(mr_ik *ik, double *pose, int pre)
+/* Before an attempt (Blender's IK_QJacobianSolver::Solve calls ConstrainPoleVector once, before
+ * it iterates, and never after): turn each pole goal's chain root so the chain points at the goal
+ * and the root's up axis lies in the plane of the goal and the pole, towards the pole. The solve
+ * then starts in the pole's plane and keeps the side of the pole its iteration finds from there;
+ * no turn follows the solve (a turn about the root->tip line after a large root rotation would put
+ * the up axis, not the bend, on the pole's side and flip the elbow: RIGIFY_NOTES.md, cause 5). */
+void mr_ik_apply_poles(mr_ik *ik, double *pose)
 {
     if (!ik->any_pole)
         return;
     for (size_t g = 0; g < ik->G; g++) {
-        if (!ik->pole_ok[g] || (!pre && ik->orient[g]))
+        if (!ik->pole_ok[g])
             continue;
         mr_skel_fk_unchecked(ik->s, pose, ik->mats);
         size_t r = (size_t)ik->chain_root[g];
@@ -41,8 +44,6 @@ void mr_ik_apply_poles(mr_ik *ik, double *pose, int pre)
         double dir[3] = {p[0] - o[0], p[1] - o[1], p[2] - o[2]};
         double up[3] = {rot[0] * ca + rot[2] * sa, rot[3] * ca + rot[5] * sa, rot[6] * ca + rot[8] * sa};
         double pdir[3] = {t[0] - o[0], t[1] - o[1], t[2] - o[2]};
-        if (!pre)
-            memcpy(pdir, dir, sizeof pdir);
         double pup[3] = {t[7] - o[0], t[8] - o[1], t[9] - o[2]};
         const double tiny = MR_IK_DIR_EPS * MR_IK_DIR_EPS;
         if (mr_vec3_normalize_min(dir, tiny, dir) == 0.0 || mr_vec3_normalize_min(pdir, tiny, pdir) == 0.0 ||

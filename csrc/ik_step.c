@@ -27,13 +27,26 @@ static const double *column_limits(mr_ik *ik, double max_step)
     return ik->col_lim;
 }
 
-/* max over columns of |hs_c| / (its per-iteration bound): the step fits when <= 1 */
-static double step_ratio(mr_ik *ik, const double *hs, double max_step)
+/* The bounds are on the real motion of a DOF, hs_c = w_c h_c (w_c = 1 - stiffness), while the
+ * steps below are solved for h in the weighted coordinates (J W h = e, see ik.c). They test h
+ * against lim_c / w_c, the same bound in h's coordinates. Bounding h itself instead would cap a
+ * stiff DOF's real motion at w_c lim_c: Rigify's stretch (stiffness 1 - 0.1^2 = 0.99) then moves
+ * ~0.5 % per iteration and an out-of-reach target needs thousands of iterations
+ * (RIGIFY_NOTES.md, cause 2). Stiffness keeps its meaning (the least-norm step in the weighted
+ * coordinates moves a stiff DOF only where the others cannot do the job). A DOF of weight 0 has
+ * a zero column and never moves: no bound. */
+static double weighted_limit(const mr_ik *ik, const double *lim, size_t c)
+{
+    return ik->col_w[c] > 0.0 ? lim[c] / ik->col_w[c] : INFINITY;
+}
+
+/* max over columns of |w_c h_c| / (its per-iteration bound): the weighted step h fits when <= 1 */
+static double step_ratio(mr_ik *ik, const double *h, double max_step)
 {
     const double *lim = column_limits(ik, max_step);
     double f = 0.0;
     for (size_t c = 0; c < ik->nA; c++)
-        f = fmax(f, fabs(hs[c]) / lim[c]);
+        f = fmax(f, fabs(h[c]) / weighted_limit(ik, lim, c));
     return f;
 }
 
@@ -48,6 +61,12 @@ double mr_ik_step_scale(mr_ik *ik, const double *hs, double max_step)
             f = lim[c] / a;
     }
     return f;
+}
+
+/* step_ratio <= 1, for the trust-region tests of the weighted step h */
+static int weighted_step_fits(mr_ik *ik, const double *h, double max_step)
+{
+    return step_ratio(ik, h, max_step) <= 1.0;
 }
 
 /* ---------------------------------------------------------------------------------------------
@@ -87,13 +106,13 @@ static void damped_from_alpha(size_t n, size_t k, const double *S, const double 
     }
 }
 
-/* the smallest per-iteration bound step_scale applies to an active column */
+/* the smallest per-iteration bound of an active column, in the weighted coordinates of h */
 static double min_step_limit(mr_ik *ik, double max_step)
 {
     const double *lim = column_limits(ik, max_step);
     double m = INFINITY;
     for (size_t c = 0; c < ik->nA; c++)
-        m = fmin(m, lim[c]);
+        m = fmin(m, weighted_limit(ik, lim, c));
     return m;
 }
 
@@ -258,7 +277,7 @@ int mr_ik_compute_step(mr_ik *ik, int method, const double *Jl, const double *e,
             lambda = sqrt(l2);
             mr_lin_damped_apply(m, nA, k, U, S, V, lambda, e, h);
             /* the singular-region term only where it has something to bound (see the rule) */
-            if (smin < eps && mr_ik_step_scale(ik, h, max_step) < 1.0) {
+            if (smin < eps && !weighted_step_fits(ik, h, max_step)) {
                 l2 += eps * eps - smin * smin;
                 lambda = sqrt(l2);
                 mr_lin_damped_apply(m, nA, k, U, S, V, lambda, e, h);
@@ -267,7 +286,7 @@ int mr_ik_compute_step(mr_ik *ik, int method, const double *Jl, const double *e,
         /* Trust region: a step longer than max_step is replaced by the damped step whose damping
          * makes it just fit (bisection on log lambda), not by the uniformly shrunk one: near a
          * singular pose the latter spends the whole step on the near-singular direction. */
-        if (S[0] > 0.0 && mr_ik_step_scale(ik, h, max_step) < 1.0) {
+        if (S[0] > 0.0 && !weighted_step_fits(ik, h, max_step)) {
             /* the projections u_i . e once; each trial damping then costs k x nA */
             double *alpha = ik->tmp;
             for (size_t i = 0; i < k; i++) {
@@ -280,7 +299,7 @@ int mr_ik_compute_step(mr_ik *ik, int method, const double *Jl, const double *e,
             for (int it = 0; it < MR_IK_TR_BISECT && hi > lo * (1.0 + MR_IK_TR_REL); it++) {
                 double mid = sqrt(lo * hi);
                 damped_from_alpha(nA, k, S, V, alpha, mid, h);
-                if (mr_ik_step_scale(ik, h, max_step) < 1.0)
+                if (!weighted_step_fits(ik, h, max_step))
                     lo = mid;
                 else
                     hi = mid;
@@ -315,10 +334,10 @@ int mr_ik_compute_step(mr_ik *ik, int method, const double *Jl, const double *e,
                 M += fabs(V[k * c + i]) * rho[c];
             M /= S[i];
             double gamma = gamma_max * (M > N ? N / M : 1.0);
+            /* gamma bounds the real joint change w_c h_c (see weighted_limit) */
             double f = alpha / S[i], mx = 0.0;
             for (size_t c = 0; c < nA; c++)
-                if (fabs(f * V[k * c + i]) > mx)
-                    mx = fabs(f * V[k * c + i]);
+                mx = fmax(mx, fabs(f * V[k * c + i]) * ik->col_w[c]);
             if (mx > gamma)
                 f *= gamma / mx;
             for (size_t c = 0; c < nA; c++)
@@ -326,8 +345,7 @@ int mr_ik_compute_step(mr_ik *ik, int method, const double *Jl, const double *e,
         }
         double mx = 0.0;
         for (size_t c = 0; c < nA; c++)
-            if (fabs(h[c]) > mx)
-                mx = fabs(h[c]);
+            mx = fmax(mx, fabs(h[c]) * ik->col_w[c]);
         if (mx > gamma_max)
             for (size_t c = 0; c < nA; c++)
                 h[c] *= gamma_max / mx;
@@ -442,4 +460,97 @@ void mr_ik_compute_reach(mr_ik *ik, const double *mats)
         }
         ik->goal_reach[g] = R;
     }
+}
+
+/* ---- stretch to the reach (RIGIFY_NOTES.md, cause 2) ---- */
+
+/* A stiff stretch DOF (Rigify: stiffness 0.99) is the only way to a target beyond the chain's
+ * reach, and the step cannot take it there quickly: as the chain straightens, its rotations'
+ * extension column shrinks towards the stretch column's 1 % size, the least-norm step asks those
+ * near-singular rotations for large turns, the trust region damps the step to fit them, and the
+ * damping (lambda well above the stretch column's singular value) all but cancels the stretch
+ * part: the chain crept ~0.05 % of its length per iteration. What the stretch must at least do is
+ * known in closed form: the stretched chain reaches no farther than R, the sum of its segments
+ * (chain root's head -> each next chain bone's head -> the effector, at the current scales), and a
+ * bone scaled by f = 1 + delta lengthens its segment l by exactly delta l (its children keep
+ * their size: the skeleton divides f out of them). So while the target is beyond R the stretch
+ * DOFs are moved, before the iteration's step, by the least-norm split of the missing length
+ * D = d - R that the weighted step itself would make along a straight chain: delta_i =
+ * w_i^2 l_i D / sum_j w_j^2 l_j^2 (sum_i delta_i l_i = D, stiffer bones stretch less), each
+ * clamped to MR_IK_MAX_STRETCH_STEP. Afterwards R = d: no pose with less stretch (in that split)
+ * reaches the target, and the rotations then only have to point the chain at it, which the step
+ * does in a few iterations. In reach (d <= R) nothing is changed: the stiffness alone decides.
+ * Only for goals whose chain root's head cannot move (no active DOF above it), whose chain has no
+ * prismatic DOF and whose stretch bones move no other goal's effector (there the split would be
+ * this goal's alone to decide). Returns 1 when it changed pose (the caller re-evaluates). */
+int mr_ik_stretch_to_reach(mr_ik *ik, double *pose, const double *mats, double slack)
+{
+    int changed = 0;
+    const mr_skel *s = ik->s;
+    for (size_t g = 0; g < ik->G; g++) {
+        if (!ik->goal_slides[g])
+            continue;
+        int root = ik->chain_root[g];
+        int ok = 1;
+        for (int a = mr_skel_parent(s, (size_t)root); a >= 0 && ok; a = mr_skel_parent(s, (size_t)a))
+            ok = !ik->bone_active[a];
+        if (!ok)
+            continue;
+        const double *t = ik->tgt + g * MR_IK_TARGET_STRIDE;
+        const double *Mr = mats + 16 * (size_t)root;
+        double dv[3] = {t[0] - Mr[3], t[1] - Mr[7], t[2] - Mr[11]};
+        double d = sqrt(mr_vec3_dot(dv, dv));
+        /* R, and the weighted sums of the split, walking the chain from the effector up */
+        double p[3], R = 0.0, den = 0.0;
+        mr_skel_point(mats, ik->eff_bone[g], ik->eff_local + 3 * g, p);
+        int first = (ik->goals[g].use_tail || ik->goals[g].use_point) ? (int)ik->eff_bone[g]
+                                                                      : mr_skel_parent(s, ik->eff_bone[g]);
+        int any = 0;
+        for (int a = first; a >= 0 && ok; a = mr_skel_parent(s, (size_t)a)) {
+            const double *M = mats + 16 * (size_t)a;
+            double e[3] = {p[0] - M[3], p[1] - M[7], p[2] - M[11]};
+            double l = sqrt(mr_vec3_dot(e, e));
+            R += l;
+            for (size_t c = 0; c < ik->nA; c++) {
+                if (ik->col_bone[c] != a)
+                    continue;
+                if (ik->col_kind[c] == MR_JOINT_PRISMATIC)
+                    ok = 0;
+                if (ik->col_kind[c] != MR_DOF_STRETCH)
+                    continue;
+                for (size_t h = 0; h < ik->G && ok; h++)
+                    if (h != g && ik->moves[h * ik->n + (size_t)a])
+                        ok = 0;
+                den += ik->col_w[c] * ik->col_w[c] * l * l;
+                any = 1;
+            }
+            p[0] = M[3], p[1] = M[7], p[2] = M[11];
+            if (a == root)
+                break;
+        }
+        double D = d - R;
+        if (!ok || !any || !(den > 0.0) || !(D > slack))
+            continue;
+        /* second walk: apply the split (mats still describe the pose before any change) */
+        mr_skel_point(mats, ik->eff_bone[g], ik->eff_local + 3 * g, p);
+        for (int a = first; a >= 0; a = mr_skel_parent(s, (size_t)a)) {
+            const double *M = mats + 16 * (size_t)a;
+            double e[3] = {p[0] - M[3], p[1] - M[7], p[2] - M[11]};
+            double l = sqrt(mr_vec3_dot(e, e));
+            for (size_t c = 0; c < ik->nA; c++) {
+                if (ik->col_bone[c] != a || ik->col_kind[c] != MR_DOF_STRETCH)
+                    continue;
+                double delta = ik->col_w[c] * ik->col_w[c] * l * D / den;
+                delta = fmin(delta, MR_IK_MAX_STRETCH_STEP);
+                if (delta > 0.0) {
+                    mr_skel_apply_step(s, pose, 1, ik->cols + c, &delta);
+                    changed = 1;
+                }
+            }
+            p[0] = M[3], p[1] = M[7], p[2] = M[11];
+            if (a == root)
+                break;
+        }
+    }
+    return changed;
 }

@@ -201,4 +201,50 @@ static inline int reached(const mr_skel *s, const double *pose, size_t G, const 
     return w <= tol;
 }
 
+/* A Rigify-like limb of n (2 or 3) bones of lengths len[], bone 0 at the origin along +Y, each
+ * next bone bent by `bend` about X (the rest bend the IK needs to know which way to fold). Joint 0
+ * spherical; the others spherical (hinge == 0) or hinges about X (hinge == 1, Rigify's forearm and
+ * shin: lock_ik_y + lock_ik_z). Every bone has ik_stretch `stretch` (0: none). NULL on failure. */
+static inline mr_skel *limb_skel(size_t n, const double *len, double bend, int hinge, double stretch)
+{
+    double rest[3 * 16], head[3] = {0, 0, 0}, ang = 0.0;
+    int parents[3] = {-1, 0, 1};
+    unsigned flags[3] = {0, MR_BONE_CONNECTED, MR_BONE_CONNECTED};
+    for (size_t i = 0; i < n; i++) {
+        double *M = rest + 16 * i;
+        memset(M, 0, 16 * sizeof(double));
+        ang += i ? bend : 0.0;
+        double c = cos(ang), sn = sin(ang);
+        M[0] = 1.0, M[5] = c, M[6] = -sn, M[9] = sn, M[10] = c, M[15] = 1.0;
+        M[3] = head[0], M[7] = head[1], M[11] = head[2];
+        head[1] += c * len[i], head[2] += sn * len[i];
+    }
+    mr_skel_def def = {n, parents, rest, len, flags, NULL};
+    mr_skel *s = NULL;
+    if (mr_skel_create(&def, &s, NULL) != MR_OK)
+        return NULL;
+    for (size_t i = 0; i < n; i++) {
+        mr_joint_def j = mr_joint_def_default();
+        j.kind = (hinge && i > 0) ? MR_JOINT_REVOLUTE : MR_JOINT_SPHERICAL;
+        j.axis[0] = 1.0, j.axis[1] = j.axis[2] = 0.0;
+        j.stretch = stretch;
+        if (mr_skel_set_joint(s, i, &j) != MR_OK) {
+            mr_skel_destroy(s);
+            return NULL;
+        }
+    }
+    return s;
+}
+
+/* random unit vector */
+static inline void random_dir(double d[3])
+{
+    double n;
+    do {
+        d[0] = srand1(), d[1] = srand1(), d[2] = srand1();
+        n = sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2]);
+    } while (n < 0.1 || n > 1.0);
+    d[0] /= n, d[1] /= n, d[2] /= n;
+}
+
 #endif /* MAREY_TESTS_IK_ORACLE_H */

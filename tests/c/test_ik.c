@@ -250,6 +250,7 @@ static void test_singular_straight_chain_stays_finite_without_jumps(void)
         double tg2[10] = {0, 1.5, 0, 1, 0, 0, 0, 0, 0, 0};
         rest_pose(3, pose);
         o.max_iter = 1;
+        o.restarts = 0; /* one iteration of one attempt (a restart would start elsewhere) */
         mr_ik_solve(ik, tg2, pose, &o, &r, NULL);
         double jump = 0.0;
         for (int b = 0; b < 3; b++) {

@@ -17,71 +17,6 @@
 
 /* ---- poles, stretch, stiffness, influence ----------------------------------------------- */
 
-static void test_pole_puts_the_root_x_axis_in_the_pole_plane(void)
-{
-    mr_skel *s = build_chain(2, NULL);
-    double angles[3] = {0.0, 0.7, -1.9};
-    for (int ai = 0; ai < 3; ai++) {
-        mr_ik_goal goal = mr_ik_goal_default();
-        goal.bone = 1;
-        goal.use_pole = 1;
-        goal.pole_angle = angles[ai];
-        mr_ik *ik = NULL;
-        mr_ik_create(s, 1, &goal, &ik, NULL);
-        mr_ik_opts o = mr_ik_opts_default();
-        double worst = 0.0;
-        int conv = 0;
-        for (int t = 0; t < 10; t++) {
-            double truth[20], pose[20], tg[10];
-            random_pose(2, truth, 1.0);
-            targets_from_pose(s, truth, 1, &goal, tg);
-            for (int i = 0; i < 3; i++)
-                tg[7 + i] = srand1() * 3.0;
-            rest_pose(2, pose);
-            mr_ik_result r;
-            mr_ik_solve(ik, tg, pose, &o, &r, NULL);
-            conv += reached(s, pose, 1, &goal, tg, REACH_TOL, NULL);
-            double mats[32];
-            mr_skel_fk(s, pose, mats); /* the root's axes are normalized: rest is rigid, scale 1 */
-            const double *M = mats;
-            double oo[3] = {M[3], M[7], M[11]}, x[3], z[3];
-            for (int i = 0; i < 3; i++) {
-                x[i] = M[4 * i], z[i] = M[4 * i + 2];
-            }
-            double u[3], dir[3], pv[3], tip[3];
-            tail_of(s, pose, 1, tip);
-            for (int i = 0; i < 3; i++) {
-                u[i] = x[i] * cos(angles[ai]) + z[i] * sin(angles[ai]);
-                dir[i] = tip[i] - oo[i];
-                pv[i] = tg[7 + i] - oo[i];
-            }
-            double nd = sqrt(dir[0] * dir[0] + dir[1] * dir[1] + dir[2] * dir[2]);
-            for (int i = 0; i < 3; i++)
-                dir[i] /= nd;
-            double ud = u[0] * dir[0] + u[1] * dir[1] + u[2] * dir[2];
-            double pd = pv[0] * dir[0] + pv[1] * dir[1] + pv[2] * dir[2];
-            double up[3], pp[3];
-            for (int i = 0; i < 3; i++) {
-                up[i] = u[i] - ud * dir[i];
-                pp[i] = pv[i] - pd * dir[i];
-            }
-            /* atan2(|a x b|, a.b): acos of a cosine near 1 cannot resolve below ~2e-8 */
-            double cr[3] = {up[1] * pp[2] - up[2] * pp[1], up[2] * pp[0] - up[0] * pp[2],
-                            up[0] * pp[1] - up[1] * pp[0]};
-            double a = atan2(sqrt(cr[0] * cr[0] + cr[1] * cr[1] + cr[2] * cr[2]),
-                             up[0] * pp[0] + up[1] * pp[1] + up[2] * pp[2]);
-            worst = fmax(worst, a);
-        }
-        printf("  pole angle %+.1f: worst angle between turned root X and the pole %.2e rad\n",
-               angles[ai], worst);
-        CHECK_MSG(conv == 10, "pole: %d/10 converged", conv);
-        /* the final turn about the root->tip line makes it exact: rounding only */
-        CHECK_MSG(worst < 1e-9, "pole angle %g: X axis off the pole plane by %g rad", angles[ai], worst);
-        mr_ik_destroy(ik);
-    }
-    mr_skel_destroy(s);
-}
-
 /* The chain plane (root head, second bone's head, tip) normal of a 2-bone chain. */
 static void chain_plane(const mr_skel *s, const double *pose, double n[3])
 {
@@ -98,11 +33,10 @@ static void chain_plane(const mr_skel *s, const double *pose, double n[3])
 
 /* Regression (tests/blender/test_compare_ik.py, prefer PREVIOUS): a 2-bone arm with a moving pole,
  * baked with the secondary task pulling to the previous frame (or to rest), must bend in the
- * plane the pole gives, i.e. the plane it bends in without a secondary task. Before the fix the
- * pull undid the pre-solve pole turn in the null space (the root's twist about its own Y moves no
- * effector but carries the X axis the pole is about), and the final pole turn then swung the
- * chain into a plane ~30 degrees off (Blender's own IK agrees with the NONE plane within a few
- * degrees). The arm is Blender's: the rest matrices of upper (0,0,0)->(0,1,0.05), roll 0.3, and
+ * plane the pole gives, i.e. the plane the same bake bends in without a secondary task. Before
+ * the fix the pull undid the pre-solve pole turn in the null space (the root's twist about its own
+ * Y moves no effector but carries the X axis the pole is about) and swung the chain into a plane
+ * 70-80 degrees off (measured with the fix taken out: the pull's pose not pre-turned). The arm is Blender's: the rest matrices of upper (0,0,0)->(0,1,0.05), roll 0.3, and
  * lower ->(0,2,0), roll -0.2, connected, as Blender computes them (float32). */
 static void test_pole_and_secondary_task_agree_on_the_chain_plane(void)
 {
@@ -160,30 +94,26 @@ static void test_pole_and_secondary_task_agree_on_the_chain_plane(void)
                   "arm bake");
         CHECK_MSG(sum.converged == N, "prefer %d: %zu/%d frames converged", prefs[pi], sum.converged, N);
     }
-    /* the oracle of REST: every frame solved alone from the rest pose, no secondary task (what
-     * Blender's IK does: it starts each frame from the rest pose) */
-    double alone[N * 20];
-    for (int k = 0; k < N; k++) {
-        mr_ik_opts o = mr_ik_opts_default();
-        rest_pose(2, alone + 20 * k);
-        mr_ik_solve(ik, tg + 10 * k, alone + 20 * k, &o, NULL, NULL);
-    }
+    /* The oracle of both is the bake without a secondary task (prefer NONE), warm-started the
+     * same way. (Not every frame solved alone from rest: the pole only turns the chain before the
+     * iteration, as in Blender, so a spherical elbow's plane depends on the pose the iteration
+     * starts from; warm-started and from rest differ by 5 degrees here with or without a pull.) */
     for (int pi = 1; pi < 3; pi++) {
         double worst = 0.0;
         for (int k = 0; k < N; k++) {
             double a[3], b[3];
-            chain_plane(s, pi == 1 ? outp[0] + 20 * k : alone + 20 * k, a);
+            chain_plane(s, outp[0] + 20 * k, a);
             chain_plane(s, outp[pi] + 20 * k, b);
             double c = a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
             worst = fmax(worst, acos(c > 1.0 ? 1.0 : c) * 180.0 / MR_PI);
         }
-        printf("  pole + prefer %s: worst chain-plane angle to %s %.3f deg\n",
-               pi == 1 ? "previous" : "rest", pi == 1 ? "prefer none" : "solving alone from rest", worst);
-        /* The pole fixes the root's X axis; the spherical elbow's bend direction about it is
-         * still free, so a warm-started bake and a solve from rest may tilt the plane by a
-         * little (REST pulls the warm start towards rest but not all the way: ~1 degree here).
-         * The bug was 40 (previous) and 140 (rest) degrees; 0.5 and 2 degrees bound what the
-         * pull may legitimately change, below the 3 degrees the Blender comparison allows. */
+        printf("  pole + prefer %s: worst chain-plane angle to prefer none %.3f deg\n",
+               pi == 1 ? "previous" : "rest", worst);
+        /* The pole sets the root's X axis before the iteration; the spherical elbow's bend
+         * direction about it is still free, so a pull may tilt the plane by a little (REST pulls
+         * towards rest: ~0.7 degree here). The bug was 70 (previous) and 81 (rest) degrees; 0.5
+         * and 2 degrees bound what the pull may legitimately change, below the 3 degrees the
+         * Blender comparison allows. */
         double allow = pi == 1 ? 0.5 : 2.0;
         CHECK_MSG(worst < allow, "pole + prefer %d: chain plane %.2f deg off the pole's", prefs[pi], worst);
     }
@@ -332,7 +262,6 @@ static void test_point_effector_equals_the_tail_effector(void)
 
 int main(void)
 {
-    test_pole_puts_the_root_x_axis_in_the_pole_plane();
     test_pole_and_secondary_task_agree_on_the_chain_plane();
     test_stretch_reaches_beyond_the_rest_length();
     test_stiff_dof_moves_less();
