@@ -373,9 +373,12 @@ class Skeleton:
 #   damping: float     dls: the starting damping (mr_ik_opts.lambda), > 0
 #   gamma_max: float   sdls: largest joint change per singular direction, rad, > 0
 #   line_search: bool  pinv/dls/sdls: halve a step that increases the error
-#   restarts: int      random restarts within the limits while not converged, >= 0
+#   restarts: int      further attempts when the first does not converge, >= 0 (default 50): the
+#                      first from the rest orientation, then random poses within the limits; the
+#                      converged pose closest to the start is kept; none where every missed goal is
+#                      out of its rigid chain's reach
 #   seed: int          in [0, 2**64): the restarts' PRNG seed (deterministic)
-#   time_cap: float    seconds per solve, >= 0 (0: none); results then depend on timing
+#   time_cap: float    seconds per solve, >= 0 (default 0: none); results then depend on timing
 IK_OPTIONS: Tuple[str, ...]   # the names above, in this order
 
 

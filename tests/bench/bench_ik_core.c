@@ -20,6 +20,8 @@
  *    median microseconds per frame, max final error over the frames, tolerance 1e-6 x chain length.
  *    Anchor: Blender's own IK on a 12-bone chain, ~100 us per frame and 2.7e-3 error (issue #3).
  *    The solve_frames() time for the whole run is printed too (it must match the loop).
+ * 3. The iiwa baked over unrelated random 6-D goals with the default options (restarts on) and
+ *    with restarts = 0: solved %, time per frame (issue #9 item 4).
  */
 #define _POSIX_C_SOURCE 199309L
 #include <stdio.h>
@@ -211,11 +213,82 @@ static void bench_chains(void)
     }
 }
 
+/* 3. Issue #9 item 4: the iiwa baked over FRAMES_RANDOM frames of unrelated random reachable 6-D
+ * goals with mr_solve_frames and the default options (each frame warm-started from the previous
+ * one's answer, which is no help here: the restarts are what solves), against the same with
+ * restarts = 0. Solved = FK of the answer within tol (checked here). */
+#define FRAMES_RANDOM 2000
+static void bench_iiwa_random_frames(void)
+{
+    mr_skel *s = NULL;
+    if (iiwa_create(&s) != MR_OK)
+        return;
+    mr_ik_goal goal = mr_ik_goal_default();
+    goal.bone = IIWA_FLANGE_BONE;
+    goal.use_point = 1;
+    memcpy(goal.point, IIWA_FLANGE_LOCAL, sizeof goal.point);
+    goal.use_rotation = 1;
+    mr_ik *ik = NULL;
+    if (mr_ik_create(s, 1, &goal, &ik, NULL) != MR_OK)
+        return;
+    double *tg = calloc(FRAMES_RANDOM * 10, sizeof(double));
+    double *outq = malloc(sizeof(double) * FRAMES_RANDOM * IIWA_N * 4);
+    double *outp = malloc(sizeof(double) * FRAMES_RANDOM * IIWA_N * 10);
+    double *stats = malloc(sizeof(double) * FRAMES_RANDOM * MR_IK_STATS_STRIDE);
+    double *times = malloc(sizeof(double) * FRAMES_RANDOM);
+    uint64_t state = 20261222;
+    for (int k = 0; k < FRAMES_RANDOM; k++) {
+        double t[IIWA_N], pose[IIWA_N * 10], mats[IIWA_N * 16];
+        iiwa_random_angles(&state, t);
+        iiwa_pose_from_angles(t, pose);
+        mr_skel_fk_unchecked(s, pose, mats);
+        mr_skel_point(mats, IIWA_FLANGE_BONE, IIWA_FLANGE_LOCAL, tg + 10 * k);
+        mr_mat4_to_quat_unchecked(mats + 16 * IIWA_FLANGE_BONE, tg + 10 * k + 3);
+    }
+    double zero[IIWA_N] = {0}, base[IIWA_N * 10];
+    iiwa_pose_from_angles(zero, base);
+    printf("3. KUKA iiwa 14 baked (solve_frames) over %d unrelated random 6-D goals, default options "
+           "(issue #9: >= 99.9 %% with the defaults; the add-on solved 77 %% without restarts)\n", FRAMES_RANDOM);
+    for (int variant = 0; variant < 2; variant++) {
+        mr_ik_opts o = mr_ik_opts_default();
+        if (variant)
+            o.restarts = 0;
+        double t0 = now_s();
+        mr_ik_solve_frames(ik, FRAMES_RANDOM, tg, 1, base, outq, outp, stats, &o, NULL, NULL);
+        double dt = now_s() - t0;
+        int solved = 0;
+        double attempts = 0.0;
+        for (int k = 0; k < FRAMES_RANDOM; k++) {
+            double mats[IIWA_N * 16], p[3], q[4];
+            mr_skel_fk(s, outp + (size_t)k * IIWA_N * 10, mats);
+            mr_skel_point(mats, IIWA_FLANGE_BONE, IIWA_FLANGE_LOCAL, p);
+            mr_mat4_to_quat_unchecked(mats + 16 * IIWA_FLANGE_BONE, q);
+            const double *g = tg + 10 * k;
+            double dp = sqrt((p[0] - g[0]) * (p[0] - g[0]) + (p[1] - g[1]) * (p[1] - g[1]) + (p[2] - g[2]) * (p[2] - g[2]));
+            double d = fabs(q[0] * g[3] + q[1] * g[4] + q[2] * g[5] + q[3] * g[6]);
+            solved += dp <= o.tol && 2.0 * acos(d > 1.0 ? 1.0 : d) <= o.tol;
+            times[k] = stats[k * MR_IK_STATS_STRIDE + 4];
+            attempts += stats[k * MR_IK_STATS_STRIDE + 1];
+        }
+        qsort(times, FRAMES_RANDOM, sizeof(double), cmp_double);
+        printf("   iiwa14 random frames %-4s restarts %2d: solved %6.2f %%  mean %7.1f us/frame  median %7.1f  "
+               "p95 %7.1f  max %8.1f  (%.1f iterations/frame)\n",
+               mr_ik_method_name(o.method), o.restarts, 100.0 * solved / FRAMES_RANDOM, 1e6 * dt / FRAMES_RANDOM,
+               1e6 * times[FRAMES_RANDOM / 2], 1e6 * times[(size_t)(0.95 * FRAMES_RANDOM)],
+               1e6 * times[FRAMES_RANDOM - 1], attempts / FRAMES_RANDOM);
+        fflush(stdout);
+    }
+    free(tg), free(outq), free(outp), free(stats), free(times);
+    mr_ik_destroy(ik);
+    mr_skel_destroy(s);
+}
+
 int main(void)
 {
     double t0 = now_s();
     bench_iiwa();
     bench_chains();
+    bench_iiwa_random_frames();
     printf("bench_ik_core: %.1f s\n", now_s() - t0);
     return 0;
 }

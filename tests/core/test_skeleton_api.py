@@ -128,7 +128,7 @@ def test_ik_keeps_its_skeleton_goals_and_the_c_defaults(sk):
     assert set(o) == set(_marey.IK_OPTIONS)
     # mr_ik_opts_default() (csrc/ik.c), as the stub documents them.
     assert (o["method"], o["tol"], o["max_iter"], o["prefer"], o["prefer_weight"],
-            o["restarts"], o["seed"], o["time_cap"]) == ("sdls", SOLVE_TOL, 100, "none", 0.1, 0,
+            o["restarts"], o["seed"], o["time_cap"]) == ("sdls", SOLVE_TOL, 100, "none", 0.1, 50,
                                                          0, 0.0)
     with pytest.raises(TypeError):
         type(ik)()
