@@ -108,7 +108,7 @@ static uint64_t splitmix64(uint64_t *state)
     return z ^ (z >> 31);
 }
 
-static double rng_uniform(uint64_t *state, double lo, double hi)
+double mr_ik_rng_uniform(uint64_t *state, double lo, double hi)
 {
     double u = (double)(splitmix64(state) >> 11) * (1.0 / 9007199254740992.0);
     return lo + (hi - lo) * u;
@@ -578,7 +578,7 @@ int mr_ik_kick(mr_ik *ik, const mr_ik_opts *o, int *kicks, double *kick_e2, doub
     (*kicks)++;
     for (size_t c = 0; c < ik->nA; c++) {
         double scale = ik->col_kind[c] == MR_JOINT_PRISMATIC ? (ik->reach > 0.0 ? ik->reach : 1.0) : 1.0;
-        ik->hs[c] = rng_uniform(&ik->rng, -MR_IK_KICK, MR_IK_KICK) * scale;
+        ik->hs[c] = mr_ik_rng_uniform(&ik->rng, -MR_IK_KICK, MR_IK_KICK) * scale;
     }
     mr_skel_apply_step(ik->s, ik->pose_w, ik->nA, ik->cols, ik->hs);
     mr_ik_clamp_active(ik, ik->pose_w);
@@ -729,85 +729,6 @@ static void attempt_jacobian(mr_ik *ik, const mr_ik_opts *o, const double *pref,
     ao->e2 = e2;
 }
 
-/* random pose of the active bones within their limits (restarts) */
-static void randomize_active(mr_ik *ik, double *pose)
-{
-    for (size_t i = 0; i < ik->n_act_bone; i++) {
-        size_t b = ik->act_bone[i];
-        const mr_joint_def *j = mr_skel_joint(ik->s, b);
-        double *bp = pose + b * MR_POSE_STRIDE;
-        if (j->kind == MR_JOINT_SPHERICAL) {
-            double v[3];
-            for (int a = 0; a < 3; a++) {
-                double lo = -MR_PI, hi = MR_PI;
-                if (j->use_limit[a])
-                    lo = mr_clamp(j->limit_min[a], -MR_PI, MR_PI), hi = mr_clamp(j->limit_max[a], -MR_PI, MR_PI);
-                v[a] = j->lock[a] ? 0.0 : rng_uniform(&ik->rng, lo, hi);
-            }
-            mr_rotvec_to_quat_unchecked(v, bp + 3);
-        } else if (j->kind == MR_JOINT_REVOLUTE) {
-            double lo = -MR_PI, hi = MR_PI;
-            if (j->use_limit[0])
-                lo = j->limit_min[0], hi = j->limit_max[0];
-            mr_ik_axis_q(j->axis, rng_uniform(&ik->rng, lo, hi), bp + 3);
-        } else if (j->kind == MR_JOINT_PRISMATIC && j->use_limit[0]) {
-            double v = mr_vec3_dot(bp, j->axis), nv = rng_uniform(&ik->rng, j->limit_min[0], j->limit_max[0]);
-            for (int a = 0; a < 3; a++)
-                bp[a] += j->axis[a] * (nv - v);
-        }
-        mr_ik_clamp_bone(j, bp);
-    }
-}
-
-/* The rest orientation of the active bones (the first restart): identity rotations; locations
- * and scales (stretch) stay as in the start pose. Returns 0 when the pose already had it (the
- * restart would repeat the first attempt). */
-static int rest_active(mr_ik *ik, double *pose)
-{
-    int changed = 0;
-    for (size_t i = 0; i < ik->n_act_bone; i++) {
-        double *q = pose + ik->act_bone[i] * MR_POSE_STRIDE + 3;
-        changed |= q[0] != 1.0 || q[1] != 0.0 || q[2] != 0.0 || q[3] != 0.0;
-        q[0] = 1.0, q[1] = q[2] = q[3] = 0.0;
-    }
-    return changed;
-}
-
-/* Squared joint-space distance between two poses over the active DOFs (radians for rotations;
- * prismatic DOFs in units of the chains' reach, stretch as the relative scale change): which of
- * several solutions is closest to the start pose (restarts). */
-static double pose_distance2(const mr_ik *ik, const double *a, const double *b)
-{
-    double d2 = 0.0, len = ik->reach > 0.0 ? ik->reach : 1.0;
-    for (size_t c = 0; c < ik->nA; c++) {
-        double d = mr_ik_dof_diff(ik, c, a, b);
-        if (ik->col_kind[c] == MR_JOINT_PRISMATIC)
-            d /= len;
-        d2 += d * d;
-    }
-    return d2;
-}
-
-/* 1 when every goal that misses its tolerance (gerr) is a position goal out of its chain's rigid
- * reach (goal_reach, an upper bound on the root-to-effector distance; infinite for chains that
- * stretch or slide): no start pose can do better, so restarts would only burn time. The chain
- * root's head does not move in a solve (an active DOF above it makes the reach infinite), so
- * ik->mats, the FK of any pose of this solve, gives it. */
-static int misses_only_out_of_reach(const mr_ik *ik, const double *gerr, double tol, double tol_o)
-{
-    for (size_t g = 0; g < ik->G; g++) {
-        if (gerr[2 * g] <= tol && gerr[2 * g + 1] <= tol_o)
-            continue;
-        if (!isfinite(ik->goal_reach[g]) || gerr[2 * g + 1] > tol_o)
-            return 0;
-        const double *M = ik->mats + 16 * (size_t)ik->chain_root[g], *t = ik->tgt + g * MR_IK_TARGET_STRIDE;
-        double d[3] = {t[0] - M[3], t[1] - M[7], t[2] - M[11]};
-        if (!(sqrt(mr_vec3_dot(d, d)) > ik->goal_reach[g] + tol))
-            return 0;
-    }
-    return 1;
-}
-
 static mr_status check_opts(const mr_ik *ik, const mr_ik_opts *o)
 {
     if (o->method < 0 || o->method >= MR_IK_METHOD_COUNT || !isfinite(o->tol) || !(o->tol > 0.0) ||
@@ -888,8 +809,8 @@ static void solve_core(mr_ik *ik, double *pose, const mr_ik_opts *o, const doubl
     double best_d2 = INFINITY;
     for (int r = 0; r <= o->restarts; r++) {
         memcpy(ik->pose_w, ik->pose_start, sizeof(double) * n10);
-        if (r > 1 || (r == 1 && !rest_active(ik, ik->pose_w)))
-            randomize_active(ik, ik->pose_w);
+        if (r > 1 || (r == 1 && !mr_ik_rest_active(ik, ik->pose_w)))
+            mr_ik_random_active(ik, ik->pose_w);
         mr_ik_apply_poles(ik, ik->pose_w);
         unsigned clamped = mr_ik_clamp_active(ik, ik->pose_w);
         /* ik->mats still holds the FK of the starting pose (compute_reach's) when this attempt
@@ -904,7 +825,7 @@ static void solve_core(mr_ik *ik, double *pose, const mr_ik_opts *o, const doubl
         total_it += ao.iterations;
         int conv = mr_ik_converged(ik, ik->gerr, o->tol, tol_o), take;
         if (conv) {
-            double d2 = r == 0 ? 0.0 : pose_distance2(ik, ik->pose_w, ik->pose_start);
+            double d2 = r == 0 ? 0.0 : mr_ik_pose_distance2(ik, ik->pose_w, ik->pose_start);
             take = !best_conv || d2 < best_d2;
             if (take)
                 best_d2 = d2;
@@ -921,7 +842,7 @@ static void solve_core(mr_ik *ik, double *pose, const mr_ik_opts *o, const doubl
         }
         if (first_conv == 0 || (first_conv > 0 && r - first_conv + 1 >= MR_IK_RESTART_CHOICES))
             break;
-        if (!best_conv && misses_only_out_of_reach(ik, ik->gerr_best, o->tol, tol_o))
+        if (!best_conv && mr_ik_only_out_of_reach(ik, ik->gerr_best, o->tol, tol_o))
             break;
         if (o->time_cap > 0.0 && now_seconds() - t0 > o->time_cap)
             break;

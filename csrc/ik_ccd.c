@@ -26,6 +26,10 @@ void mr_ik_attempt_ccd(mr_ik *ik, const mr_ik_opts *o, double tol_o, attempt_out
     for (; it < o->max_iter; it++) {
         if (mr_ik_converged(ik, ik->gerr, o->tol, tol_o) || mr_ik_out_of_time(ik, it))
             break;
+        /* a target beyond the stretched reach: the stretch DOFs first (ik_step.c; mats is the
+         * FK of pose here) */
+        if (mr_ik_stretch_to_reach(ik, pose, ik->mats, 0.1 * o->tol))
+            e2 = mr_ik_eval_error(ik, pose, ik->mats, ik->E, ik->gerr);
         for (size_t ci = ik->nA; ci-- > 0;) {
             size_t b = (size_t)ik->col_bone[ci];
             int kind = ik->col_kind[ci];

@@ -154,6 +154,13 @@ void mr_ik_secondary_vector(const mr_ik *ik, const double *pose, const double *p
                              double *C);
 double mr_ik_step_scale(mr_ik *ik, const double *hs, double max_step);
 int mr_ik_stretch_to_reach(mr_ik *ik, double *pose, const double *mats, double slack);
+/* restarts (solve_core): the seeded PRNG, the start poses, the choice among converged attempts,
+ * and when no restart can help */
+double mr_ik_rng_uniform(uint64_t *state, double lo, double hi);
+void mr_ik_random_active(mr_ik *ik, double *pose);
+int mr_ik_rest_active(mr_ik *ik, double *pose);
+double mr_ik_pose_distance2(const mr_ik *ik, const double *a, const double *b);
+int mr_ik_only_out_of_reach(const mr_ik *ik, const double *gerr, double tol, double tol_o);
 
 /* Test hook: the secondary-task term alone, h_null = W (J+ J - I) C with C = weight * (Theta -
  * Theta_pref) at `pose` for `targets`, exactly as a pinv/dls/sdls iteration adds it (no limits, no

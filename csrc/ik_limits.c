@@ -1,7 +1,7 @@
 /* SPDX-License-Identifier: GPL-3.0-or-later */
 /*
  * ik_limits.c -- joint values and limits of the IK solvers: twist angles, clamping a bone into its
- * limits, DOF differences (see ik.c for the method).
+ * limits, DOF differences, the start poses of restarts (see ik.c for the method).
  */
 #include "ik_internal.h"
 
@@ -181,4 +181,67 @@ double mr_ik_dof_diff(const mr_ik *ik, size_t c, const double *a, const double *
     default:
         return 0.0;
     }
+}
+
+/* ---------------------------------------------------------------------------------------------
+ * restart poses (solve_core)
+ * ------------------------------------------------------------------------------------------- */
+
+/* random pose of the active bones within their limits (restarts) */
+void mr_ik_random_active(mr_ik *ik, double *pose)
+{
+    for (size_t i = 0; i < ik->n_act_bone; i++) {
+        size_t b = ik->act_bone[i];
+        const mr_joint_def *j = mr_skel_joint(ik->s, b);
+        double *bp = pose + b * MR_POSE_STRIDE;
+        if (j->kind == MR_JOINT_SPHERICAL) {
+            double v[3];
+            for (int a = 0; a < 3; a++) {
+                double lo = -MR_PI, hi = MR_PI;
+                if (j->use_limit[a])
+                    lo = mr_clamp(j->limit_min[a], -MR_PI, MR_PI), hi = mr_clamp(j->limit_max[a], -MR_PI, MR_PI);
+                v[a] = j->lock[a] ? 0.0 : mr_ik_rng_uniform(&ik->rng, lo, hi);
+            }
+            mr_rotvec_to_quat_unchecked(v, bp + 3);
+        } else if (j->kind == MR_JOINT_REVOLUTE) {
+            double lo = -MR_PI, hi = MR_PI;
+            if (j->use_limit[0])
+                lo = j->limit_min[0], hi = j->limit_max[0];
+            mr_ik_axis_q(j->axis, mr_ik_rng_uniform(&ik->rng, lo, hi), bp + 3);
+        } else if (j->kind == MR_JOINT_PRISMATIC && j->use_limit[0]) {
+            double v = mr_vec3_dot(bp, j->axis), nv = mr_ik_rng_uniform(&ik->rng, j->limit_min[0], j->limit_max[0]);
+            for (int a = 0; a < 3; a++)
+                bp[a] += j->axis[a] * (nv - v);
+        }
+        mr_ik_clamp_bone(j, bp);
+    }
+}
+
+/* The rest orientation of the active bones (the first restart): identity rotations; locations
+ * and scales (stretch) stay as in the start pose. Returns 0 when the pose already had it (the
+ * restart would repeat the first attempt). */
+int mr_ik_rest_active(mr_ik *ik, double *pose)
+{
+    int changed = 0;
+    for (size_t i = 0; i < ik->n_act_bone; i++) {
+        double *q = pose + ik->act_bone[i] * MR_POSE_STRIDE + 3;
+        changed |= q[0] != 1.0 || q[1] != 0.0 || q[2] != 0.0 || q[3] != 0.0;
+        q[0] = 1.0, q[1] = q[2] = q[3] = 0.0;
+    }
+    return changed;
+}
+
+/* Squared joint-space distance between two poses over the active DOFs (radians for rotations;
+ * prismatic DOFs in units of the chains' reach, stretch as the relative scale change): which of
+ * several solutions is closest to the start pose (restarts). */
+double mr_ik_pose_distance2(const mr_ik *ik, const double *a, const double *b)
+{
+    double d2 = 0.0, len = ik->reach > 0.0 ? ik->reach : 1.0;
+    for (size_t c = 0; c < ik->nA; c++) {
+        double d = mr_ik_dof_diff(ik, c, a, b);
+        if (ik->col_kind[c] == MR_JOINT_PRISMATIC)
+            d /= len;
+        d2 += d * d;
+    }
+    return d2;
 }

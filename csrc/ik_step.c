@@ -554,3 +554,23 @@ int mr_ik_stretch_to_reach(mr_ik *ik, double *pose, const double *mats, double s
     }
     return changed;
 }
+
+/* 1 when every goal that misses its tolerance (gerr) is a position goal out of its chain's rigid
+ * reach (goal_reach, an upper bound on the root-to-effector distance; infinite for chains that
+ * stretch or slide): no start pose can do better, so restarts would only burn time. The chain
+ * root's head does not move in a solve (an active DOF above it makes the reach infinite), so
+ * ik->mats, the FK of any pose of this solve, gives it. */
+int mr_ik_only_out_of_reach(const mr_ik *ik, const double *gerr, double tol, double tol_o)
+{
+    for (size_t g = 0; g < ik->G; g++) {
+        if (gerr[2 * g] <= tol && gerr[2 * g + 1] <= tol_o)
+            continue;
+        if (!isfinite(ik->goal_reach[g]) || gerr[2 * g + 1] > tol_o)
+            return 0;
+        const double *M = ik->mats + 16 * (size_t)ik->chain_root[g], *t = ik->tgt + g * MR_IK_TARGET_STRIDE;
+        double d[3] = {t[0] - M[3], t[1] - M[7], t[2] - M[11]};
+        if (!(sqrt(mr_vec3_dot(d, d)) > ik->goal_reach[g] + tol))
+            return 0;
+    }
+    return 1;
+}

@@ -20,7 +20,8 @@
 /* Out-of-reach targets, 5-40 % beyond the rigid reach (the sum of the bone lengths: the chain
  * root's head is fixed), every direction: pinv, dls and sdls with the default options and no
  * restarts (the convergence of one attempt is what is measured) must reach every one within
- * tol. The stretch the answer uses must be at least what the distance needs. */
+ * tol. (CCD gets the same stretch before each sweep but, first-order, ends 1.5e-3 .. 4e-3 of the
+ * chain short of these targets after its default 100 sweeps: not asserted.) The stretch the answer uses must be at least what the distance needs. */
 static void test_stiff_stretch_reaches_beyond_the_rigid_reach(void)
 {
     static const int methods[3] = {MR_IK_PINV, MR_IK_DLS, MR_IK_SDLS};
