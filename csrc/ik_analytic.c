@@ -30,9 +30,10 @@
  *          between frames, the warm start is the iterative solver's), and the scale of their
  *          children from it too (the stretch compensation is then applied afresh);
  *   chain  chain space = armature space: root = b1's head, q1/q2 = the bones' armature-space
- *          orientations, lengths = rest length x the pose matrix's Y-column length (the current
- *          scale); orientations are the frame (Y, X orthogonalized, Z = X x Y) of the pose matrix,
- *          so that root + len1 q1 Y is b1's FK tail exactly;
+ *          orientations, lengths from the FK (b1: head to b2's head; b2: rest length x its pose
+ *          matrix's Y-column length, the current scale); orientations are the frame (Y along the
+ *          bone, the pose matrix's X orthogonalized, Z = X x Y), so that the model's elbow and
+ *          tip are the FK's exactly;
  *   pole   the goal's pole and pole_angle (when ik.c honours it: pole_ok); the previous frame's
  *          plane normal for the range case (pole on the root-target line);
  *   hinge  axis = the revolute axis (or X); the closed form limits theta, the change from the start,
@@ -47,8 +48,9 @@
  *          stretch DOFs write it; b2's own scale nets to 1 x, its length grows through b1's);
  *   passes Float-stored rigs have rest matrices orthonormal only within ~1e-7, so L is a
  *          similarity only within that and one write lands within ~1e-7 x (the turn) of the
- *          closed form. Solving again from the written pose (a closed form of an already nearly
- *          solved chain: the turns are ~1e-7, their write error ~1e-14) converges quadratically:
+ *          closed form. Solving again from the written pose, without the pole but keeping the
+ *          first pass's plane (a closed form of an already nearly solved chain: the turns are
+ *          ~1e-7, their write error ~1e-14) converges quadratically:
  *          up to MR_IK_AN_PASSES passes until the FK's elbow and tip are within MR_IK_AN_EXACT
  *          of the closed form's. Beyond MR_IK_AN_ACCEPT after the last pass (an ancestor with
  *          non-uniform scale: L is not a similarity at all) the frame is solved iteratively
@@ -222,13 +224,13 @@ size_t mr_ik_analytic_goals(const mr_ik *ik, size_t *out)
     return k;
 }
 
-/* The bone's armature-space orientation: the frame of its pose matrix M with Y exact (Y column
- * normalized, X orthogonalized against it, Z = X x Y); returns the Y column's length (the bone's
- * scale along its length), 0 for a degenerate matrix. */
-static double bone_frame(const double *M, double q[4])
+/* A bone's armature-space orientation: the frame with Y along `y` (the bone's direction, any
+ * length), X the pose matrix M's X column orthogonalized against it, Z = X x Y. Returns |y|, 0 for
+ * a degenerate matrix. */
+static double bone_frame(const double *M, const double y_in[3], double q[4])
 {
-    double x[3] = {M[0], M[4], M[8]}, y[3] = {M[1], M[5], M[9]}, z[3], t[3], R[9];
-    double ly = mr_vec3_normalize_min(y, 0.0, y);
+    double x[3] = {M[0], M[4], M[8]}, y[3], z[3], t[3], R[9];
+    double ly = mr_vec3_normalize_min(y_in, 0.0, y);
     if (!(ly > 0.0))
         return 0.0;
     mr_vec3_scale(y, mr_vec3_dot(x, y), t);
@@ -251,21 +253,29 @@ static double twist_angle(const double q[4], const double a[3])
     return 2.0 * atan2(p, w);
 }
 
-/* One closed-form pass of goal g from `pose` (written in place). Returns the miss of the FK's
+/* One closed-form pass of goal g from `pose` (written in place); prev: the plane normal to keep
+ * where the pole leaves it free (pass 0: the previous frame's, or NULL), or to keep (later
+ * passes: pass 0's). Returns the miss of the FK's
  * elbow and tip from the closed form's as a fraction of the chain, or a negative number when the
  * closed form refused its input (r receives the result). */
-static double solve_pass(mr_ik *ik, size_t g, double *pose, int use_prev, mr_twobone_result *r)
+static double solve_pass(mr_ik *ik, size_t g, double *pose, int pass, const double prev[3],
+                         mr_twobone_result *r)
 {
     const mr_skel *s = ik->s;
     double *mats = ik->mats_t;
     size_t b2 = (size_t)ik->goals[g].bone, b1 = (size_t)mr_skel_parent(s, b2);
     mr_skel_fk_unchecked(s, pose, mats);
-    const double *M1 = mats + 16 * b1, *M2;
+    const double *M1 = mats + 16 * b1, *M2 = mats + 16 * b2;
     mr_twobone c;
     memset(&c, 0, sizeof c);
     c.root[0] = M1[3], c.root[1] = M1[7], c.root[2] = M1[11];
-    double sy1 = bone_frame(M1, c.q1), sy2 = bone_frame(mats + 16 * b2, c.q2);
-    c.len1 = mr_skel_length(s, b1) * sy1, c.len2 = mr_skel_length(s, b2) * sy2;
+    /* bone 1 from its head to bone 2's head (FK puts that head at bone 1's tail only within the
+     * rest matrices' precision), bone 2 along its Y column to its tail: the model's elbow and tip
+     * are then the FK's exactly */
+    double a[3], y2[3] = {M2[1], M2[5], M2[9]}, e0[3] = {M2[3], M2[7], M2[11]};
+    mr_vec3_sub(e0, c.root, a);
+    c.len1 = bone_frame(M1, a, c.q1);
+    c.len2 = mr_skel_length(s, b2) * bone_frame(M2, y2, c.q2);
     if (!(c.len1 > 0.0) || !(c.len2 > 0.0))
         return -1.0;
     const mr_joint_def *j2 = mr_skel_joint(s, b2);
@@ -286,11 +296,15 @@ static double solve_pass(mr_ik *ik, size_t g, double *pose, int use_prev, mr_two
     memset(&q, 0, sizeof q);
     const double *t = ik->tgt + g * MR_IK_TARGET_STRIDE;
     memcpy(q.target, t, sizeof q.target);
-    q.use_pole = ik->pole_ok[g];
+    /* pass 0: the pole (the previous frame's plane for its range case); later passes correct the
+     * write and keep pass 0's plane (the pole's pre-rotation is no projection: from the solved
+     * pose it would turn the chain again) */
+    q.use_pole = pass == 0 && ik->pole_ok[g];
     memcpy(q.pole, t + 7, sizeof q.pole);
     q.pole_angle = ik->goals[g].pole_angle;
-    q.use_prev = use_prev && q.use_pole;
-    memcpy(q.prev_normal, ik->an_normal + 3 * g, sizeof q.prev_normal);
+    q.use_prev = prev != NULL && (pass > 0 || q.use_pole);
+    if (prev)
+        memcpy(q.prev_normal, prev, sizeof q.prev_normal);
     if (mr_twobone_solve(&c, &q, r) != MR_OK)
         return -1.0;
     /* write: the bases turn on the right by conj(q) Q (see the file comment) */
@@ -312,7 +326,6 @@ static double solve_pass(mr_ik *ik, size_t g, double *pose, int use_prev, mr_two
     }
     mr_ik_clamp_bone(j2, bp2); /* within the limits already: only rounding can be clamped here */
     mr_skel_fk_unchecked(s, pose, mats);
-    M2 = mats + 16 * b2;
     double e[3] = {M2[3], M2[7], M2[11]}, tip[3], loc[3] = {0.0, mr_skel_length(s, b2), 0.0};
     mr_skel_point(mats, b2, loc, tip);
     double de[3], dt[3];
@@ -350,10 +363,13 @@ int mr_ik_solve_analytic(mr_ik *ik, double *pose, const mr_ik_opts *o, mr_ik_res
         size_t g = ik->an_order[i];
         mr_twobone_result r;
         double miss = -1.0;
+        double plane[3];
         for (int pass = 0; pass < MR_IK_AN_PASSES; pass++) {
-            miss = solve_pass(ik, g, pose, !first && ik->an_prev[g], &r);
+            const double *prev = pass > 0 ? plane : (!first && ik->an_prev[g]) ? ik->an_normal + 3 * g : NULL;
+            miss = solve_pass(ik, g, pose, pass, prev, &r);
             if (miss < 0.0 || miss <= MR_IK_AN_EXACT)
                 break;
+            memcpy(plane, r.normal, sizeof plane);
         }
         if (!(miss >= 0.0 && miss <= MR_IK_AN_ACCEPT)) {
             memcpy(pose, ik->pose_t, sizeof(double) * n10);

@@ -73,7 +73,7 @@ $(BIN)/bench/bench_fk: $(ROOT)/tests/bench/bench_fk.c $(ROOT)/tests/bench/iiwa.h
 
 # The test-only helpers a concept's programs share (one header per concept, no copies).
 SKELETON_TESTS := test_skeleton test_fk test_jacobian
-IK_TESTS := test_ik test_ik_limits test_ik_goals
+IK_TESTS := test_ik test_ik_limits test_ik_goals test_ik_analytic
 ROTATION_TESTS := test_rotation test_euler test_slerp
 $(foreach t,$(SKELETON_TESTS),$(BIN)/$(t) $(BIN)/vg/$(t)): skeleton_oracle.h skeleton_blender_cases.h
 $(foreach t,$(IK_TESTS),$(BIN)/$(t) $(BIN)/vg/$(t)): ik_oracle.h
