@@ -3,10 +3,13 @@
  * bench_twobone.c -- the two-bone closed form (csrc/ik_twobone.c) against the iterative solver
  * (mr_ik_solve, pinv) on the same limb: nanoseconds per solve, and the worst tip error of each.
  *
- * Build and run (from the repository root; -O2 without sanitizers, the module's flags):
- *   cc -std=c11 -O2 -Wall -Wextra -Werror -ffp-contract=off -Icsrc -o /tmp/bench_twobone \
- *      tests/bench/bench_twobone.c csrc/ik_twobone.c csrc/ik.c csrc/skeleton.c csrc/linalg.c \
- *      csrc/rotation.c csrc/status.c -lm && /tmp/bench_twobone
+ * Build and run (-O2 without sanitizers, the module's flags): make -C tests/c bench_twobone
+ *
+ * Three parts. (1) mr_twobone_solve alone. (2) mr_ik_solve with analytic off (the iterative pinv).
+ * (3) Per frame through mr_ik_solve_frames, the way a bake calls the core: N frames of the same
+ * targets and poles, one base pose (the rest), the workspace's closed form (analytic on, what a
+ * two-bone goal gets by default) against pinv (analytic off), same options otherwise, one line
+ * each, both from this run. The frames' timing is the stats column (each frame's own time).
  *
  * The limb: a Rigify-style arm (bone 1 along +Y, bone 2 bent 0.6 rad about X, lengths 0.3 and
  * 0.27), the middle joint a hinge about X, a pole with pole_angle -90 degrees. N random reachable
@@ -113,6 +116,7 @@ int main(void)
     o.method = MR_IK_PINV;
     o.tol = 1e-9 * L;
     o.max_iter = 100;
+    o.analytic = 0; /* the iterative solver (the default would take the closed form) */
     int converged = 0;
     double worst_pinv = 0.0, iters = 0.0;
     t0 = now_s();
@@ -136,6 +140,30 @@ int main(void)
     printf("  pinv (core)   %8.0f ns/solve  worst tip error %.2g of the chain, converged %d/%d, "
            "mean %.1f iterations  (%.0fx the closed form)\n",
            1e9 * t_pinv, worst_pinv / L, converged, N, iters / N, t_pinv / t_cf);
+
+    /* (3) per frame through solve_frames: analytic on vs off */
+    static double tgs[N * 10], quats[N * 8], stats[N * MR_IK_STATS_STRIDE];
+    for (int i = 0; i < N; i++) {
+        memset(tgs + 10 * i, 0, 10 * sizeof(double));
+        memcpy(tgs + 10 * i, targets[i], 3 * sizeof(double));
+        tgs[10 * i + 3] = 1.0;
+        memcpy(tgs + 10 * i + 7, poles[i], 3 * sizeof(double));
+    }
+    double base[20] = {0};
+    for (int b = 0; b < 2; b++)
+        base[10 * b + 3] = 1.0, base[10 * b + 7] = base[10 * b + 8] = base[10 * b + 9] = 1.0;
+    printf("twobone analytic vs pinv, %d frames (mr_ik_solve_frames, one rest base, pole):\n", N);
+    for (int an = 1; an >= 0; an--) {
+        o.analytic = an;
+        mr_ik_summary sum;
+        t0 = now_s();
+        if (mr_ik_solve_frames(ik, N, tgs, 1, base, quats, NULL, stats, &o, &sum, NULL) != MR_OK)
+            return 1;
+        double wall = (now_s() - t0) / N;
+        printf("  %-9s %8.0f ns/frame  worst tip error %.2g of the chain, converged %zu/%d, mean %.1f "
+               "iterations\n", an ? "analytic" : "pinv", 1e9 * wall, sum.max_pos_err / L, sum.converged, N,
+               sum.mean_iterations);
+    }
     mr_ik_destroy(ik);
     mr_skel_destroy(s);
     return sink == 12345.678; /* keep the closed-form loop from being optimized away */

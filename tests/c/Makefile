@@ -83,6 +83,17 @@ $(foreach t,$(ROTATION_TESTS),$(BIN)/$(t) $(BIN)/vg/$(t)): rotation_oracle.h
 $(BIN)/test_ik $(BIN)/vg/test_ik: ik_fixtures.h
 $(BIN)/test_ik_twobone $(BIN)/vg/test_ik_twobone: twobone_fixtures.h
 
+# The two-bone closed form against pinv (tests/bench/bench_twobone.c): `make bench_twobone`.
+.PHONY: bench_twobone
+bench_twobone: $(BIN)/bench/bench_twobone
+	./$(BIN)/bench/bench_twobone
+
+bench:: bench_twobone
+
+$(BIN)/bench/bench_twobone: $(ROOT)/tests/bench/bench_twobone.c twobone_fixtures.h $(CORE_ALL) $(CORE_H)
+	mkdir -p $(@D)
+	$(CC) $(BENCH_CFLAGS) -o $@ $< $(CORE_ALL) $(LDLIBS)
+
 bench:: $(BIN)/bench/bench_ik_core
 	./$(BIN)/bench/bench_ik_core
 
