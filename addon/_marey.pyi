@@ -407,7 +407,8 @@ class IK:
     # N frames in one call, GIL released, nothing allocated per frame. targets N*n_goals*10.
     # base: n*10 or N*n*10: the pose of every bone at each frame (bones outside the chains keep
     # it; chain bones use it as the first frame's starting guess). Frame k starts from frame
-    # k-1's solution (warm start). out: N*n*4 local rotation quaternions (basis, sign-continuous
+    # k-1's solution (warm start), except the closed-form goals (analytic_goals): every frame
+    # from its own base, as Blender's IK (which keeps no state between frames). out: N*n*4 local rotation quaternions (basis, sign-continuous
     # in time); out_pose: optional N*n*10 full poses (locations and scales included, for
     # prismatic and stretch DOFs); stats: optional N*STATS_STRIDE buffer for the per-frame stats
     # (a new array otherwise). No output may overlap an input or another output (ValueError).
