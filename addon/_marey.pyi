@@ -379,6 +379,8 @@ class Skeleton:
 #                      out of its rigid chain's reach
 #   seed: int          in [0, 2**64): the restarts' PRNG seed (deterministic)
 #   time_cap: float    seconds per solve, >= 0 (default 0: none); results then depend on timing
+#   analytic: bool     two-bone goals (IK.analytic_goals) in closed form, Blender's pole
+#                      semantics, from each frame's base pose (default True), else iterative
 IK_OPTIONS: Tuple[str, ...]   # the names above, in this order
 
 
@@ -394,6 +396,7 @@ class IK:
     skeleton: Skeleton
     n_goals: int
     active_dofs: Tuple[int, ...]   # the skeleton DOFs (indices into Skeleton.dofs()) that move
+    analytic_goals: Tuple[int, ...]  # goals solved in closed form (() when analytic is off)
     options: dict                  # this IK's options (C defaults + those given to ik());
                                    # prefer is None, 'none', 'rest', 'previous' or 'pose'
 
@@ -407,7 +410,8 @@ class IK:
     # N frames in one call, GIL released, nothing allocated per frame. targets N*n_goals*10.
     # base: n*10 or N*n*10: the pose of every bone at each frame (bones outside the chains keep
     # it; chain bones use it as the first frame's starting guess). Frame k starts from frame
-    # k-1's solution (warm start). out: N*n*4 local rotation quaternions (basis, sign-continuous
+    # k-1's solution (warm start), except the closed-form goals (analytic_goals): every frame
+    # from its own base, as Blender's IK (which keeps no state between frames). out: N*n*4 local rotation quaternions (basis, sign-continuous
     # in time); out_pose: optional N*n*10 full poses (locations and scales included, for
     # prismatic and stretch DOFs); stats: optional N*STATS_STRIDE buffer for the per-frame stats
     # (a new array otherwise). No output may overlap an input or another output (ValueError).

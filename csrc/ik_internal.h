@@ -128,6 +128,17 @@ struct mr_ik {
                                (reset per attempt, so results do not depend on earlier solves) */
     uint64_t rng;
     double deadline;        /* now_seconds() limit of this solve (time_cap), 0 = none */
+    /* closed form (ik_analytic.c) */
+    unsigned char *an_goal; /* G: goal solved by mr_twobone_solve when opts.analytic */
+    size_t n_an;
+    size_t *an_order;       /* n_an analytic goals, parents' chains first (by chain root) */
+    double *an_normal;      /* G*3: the plane normal of the previous frame's result */
+    unsigned char *an_prev; /* G: an_normal holds one */
+    mr_ik *an_inner;        /* workspace of the other goals (NULL when every goal is analytic) */
+    size_t *an_inner_goal;  /* its goal i is goal an_inner_goal[i] here */
+    double *an_tgt;         /* its targets */
+    const double *an_base;  /* solve_frames: the frame's base pose; NULL: the solve's start pose */
+    size_t an_frame;        /* solve_frames: the frame being solved */
 };
 
 typedef struct attempt_out {
@@ -161,6 +172,15 @@ void mr_ik_random_active(mr_ik *ik, double *pose);
 int mr_ik_rest_active(mr_ik *ik, double *pose);
 double mr_ik_pose_distance2(const mr_ik *ik, const double *a, const double *b);
 int mr_ik_only_out_of_reach(const mr_ik *ik, const double *gerr, double tol, double tol_o);
+
+/* The closed form (ik_analytic.c). create: classify the goals, build the inner workspace (after
+ * everything else of mr_ik_create; in_chain is its G x n chain membership). solve: with
+ * opts.analytic and analytic goals, solve them from the frame's base pose, the other goals with
+ * the inner workspace, fill ik->gerr and res, return 1; else (or when the closed form cannot be
+ * written into this pose exactly: the pose is left as it came) return 0 and solve_core goes on. */
+mr_status mr_ik_analytic_create(mr_ik *ik, const unsigned char *in_chain);
+void mr_ik_analytic_destroy(mr_ik *ik);
+int mr_ik_solve_analytic(mr_ik *ik, double *pose, const mr_ik_opts *o, mr_ik_result *res);
 
 /* Test hook: the secondary-task term alone, h_null = W (J+ J - I) C with C = weight * (Theta -
  * Theta_pref) at `pose` for `targets`, exactly as a pinv/dls/sdls iteration adds it (no limits, no

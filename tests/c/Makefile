@@ -73,7 +73,7 @@ $(BIN)/bench/bench_fk: $(ROOT)/tests/bench/bench_fk.c $(ROOT)/tests/bench/iiwa.h
 
 # The test-only helpers a concept's programs share (one header per concept, no copies).
 SKELETON_TESTS := test_skeleton test_fk test_jacobian
-IK_TESTS := test_ik test_ik_limits test_ik_goals test_ik_pole test_ik_stretch test_ik_restarts
+IK_TESTS := test_ik test_ik_limits test_ik_goals test_ik_pole test_ik_stretch test_ik_restarts test_ik_analytic
 ROTATION_TESTS := test_rotation test_euler test_slerp
 $(foreach t,$(SKELETON_TESTS),$(BIN)/$(t) $(BIN)/vg/$(t)): skeleton_oracle.h skeleton_blender_cases.h
 $(foreach t,$(IK_TESTS),$(BIN)/$(t) $(BIN)/vg/$(t)): ik_oracle.h
@@ -82,6 +82,17 @@ $(foreach t,$(ROTATION_TESTS),$(BIN)/$(t) $(BIN)/vg/$(t)): rotation_oracle.h
 # --- SOLVE (IK solvers and linear algebra): test sources and the IK benchmark (-O2, no sanitizers).
 $(BIN)/test_ik $(BIN)/vg/test_ik: ik_fixtures.h
 $(BIN)/test_ik_twobone $(BIN)/vg/test_ik_twobone: twobone_fixtures.h
+
+# The two-bone closed form against pinv (tests/bench/bench_twobone.c): `make bench_twobone`.
+.PHONY: bench_twobone
+bench_twobone: $(BIN)/bench/bench_twobone
+	./$(BIN)/bench/bench_twobone
+
+bench:: bench_twobone
+
+$(BIN)/bench/bench_twobone: $(ROOT)/tests/bench/bench_twobone.c twobone_fixtures.h $(CORE_ALL) $(CORE_H)
+	mkdir -p $(@D)
+	$(CC) $(BENCH_CFLAGS) -o $@ $< $(CORE_ALL) $(LDLIBS)
 
 bench:: $(BIN)/bench/bench_ik_core
 	./$(BIN)/bench/bench_ik_core

@@ -115,6 +115,7 @@ static void test_pole_turns_the_chain_before_the_solve_only(void)
         CHECK_STATUS(mr_ik_create(s, 1, &goal, &ik, NULL), MR_OK);
         CHECK_STATUS(mr_ik_create(s, 1, &free_goal, &ik_free, NULL), MR_OK);
         mr_ik_opts o = mr_ik_opts_default();
+        o.analytic = 0; /* the iterative solvers' pole (ik_pole.c) is what this tests */
         o.restarts = 0; /* one attempt: the pole's turn of that attempt is what is looked at */
         double worst_pre = 0.0, worst_same = 0.0, moved = 0.0;
         int conv = 0;
@@ -203,6 +204,7 @@ static void test_pole_hinge_elbow_on_the_pole_side(void)
             double pose[20];
             rest_pose(2, pose);
             mr_ik_opts o = mr_ik_opts_default();
+            o.analytic = 0; /* the iterative solvers' pole (ik_pole.c) is what this tests */
             o.method = methods[mi];
             o.restarts = 0;
             mr_ik_result r;

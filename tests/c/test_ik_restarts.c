@@ -180,6 +180,7 @@ static void test_no_restarts_where_none_can_help(void)
     double dist = sqrt(0.25 + 4.0 + 0.49);
     rest_pose(2, pose);
     mr_ik_opts o = mr_ik_opts_default();
+    o.analytic = 0; /* the restarts of the iterative path (a two-bone chain would take the closed form) */
     mr_ik_result r;
     CHECK_STATUS(mr_ik_solve(ik, tg, pose, &o, &r, NULL), MR_OK);
     printf("  out of rigid reach: %d attempt(s), error %.6f (closest possible %.6f)\n", r.attempts, r.pos_err,

@@ -50,6 +50,7 @@ static void test_stiff_stretch_reaches_beyond_the_rigid_reach(void)
                     tg[3] = 1.0;
                     rest_pose(n, pose);
                     mr_ik_opts o = mr_ik_opts_default();
+                    o.analytic = 0; /* the iterative step (not the closed form) */
                     o.method = methods[mi];
                     o.restarts = 0;
                     mr_ik_result r;
@@ -110,6 +111,7 @@ static void test_stiff_stretch_stays_stiff_in_reach(void)
         tg[3] = 1.0;
         rest_pose(2, pose);
         mr_ik_opts o = mr_ik_opts_default();
+        o.analytic = 0; /* the iterative step is what this tests */
         mr_ik_result r;
         mr_ik_solve(ik, tg, pose, &o, &r, NULL);
         conv += reached(s, pose, 1, &goal, tg, REACH_TOL, NULL);
