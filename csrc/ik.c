@@ -356,7 +356,7 @@ mr_status mr_ik_create(const mr_skel *s, size_t n_goals, const mr_ik_goal *goals
         ik->col_kind = xcalloc(nA, sizeof(int), &fail);
         ik->col_axis = xcalloc(nA, sizeof(int), &fail);
         ik->col_w = xcalloc(nA, sizeof(double), &fail);
-        ik->col_lim = xcalloc(nA, sizeof(double), &fail);
+        ik->col_lim = xcalloc(2 * nA, sizeof(double), &fail); /* bounds, then w / bound (ik_step.c) */
         ik->col_lim_for = NAN; /* never equal: the first use fills col_lim */
         ik->row_w = xcalloc(m, sizeof(double), &fail);
         ik->act_bone = xcalloc(n, sizeof(size_t), &fail);

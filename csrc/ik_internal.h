@@ -99,7 +99,8 @@ struct mr_ik {
     size_t *cols;           /* nA skeleton DOF indices, ascending */
     int *col_bone, *col_kind, *col_axis;
     double *col_w;          /* 1 - stiffness */
-    double *col_lim;        /* per-iteration step bounds (column_limits), made for col_lim_for */
+    double *col_lim;        /* 2 nA: per-iteration step bounds lim_c (column_limits), then
+                               w_c / lim_c (the bounds of the weighted step), made for col_lim_for */
     double col_lim_for;
     double *row_w;          /* m */
     size_t *act_bone;       /* bones with active DOFs */

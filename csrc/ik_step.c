@@ -21,6 +21,7 @@ static const double *column_limits(mr_ik *ik, double max_step)
             else if (ik->col_kind[c] == MR_DOF_STRETCH)
                 lim = MR_IK_MAX_STRETCH_STEP;
             ik->col_lim[c] = lim;
+            ik->col_lim[ik->nA + c] = ik->col_w[c] / lim; /* weighted_limit's inverse */
         }
         ik->col_lim_for = max_step;
     }
@@ -40,13 +41,17 @@ static double weighted_limit(const mr_ik *ik, const double *lim, size_t c)
     return ik->col_w[c] > 0.0 ? lim[c] / ik->col_w[c] : INFINITY;
 }
 
-/* max over columns of |w_c h_c| / (its per-iteration bound): the weighted step h fits when <= 1 */
+/* max over columns of |w_c h_c| / (its per-iteration bound): the weighted step h fits when <= 1
+ * (a product with the cached w_c / lim_c: this runs several times per iteration) */
 static double step_ratio(mr_ik *ik, const double *h, double max_step)
 {
-    const double *lim = column_limits(ik, max_step);
+    const double *inv = column_limits(ik, max_step) + ik->nA;
     double f = 0.0;
-    for (size_t c = 0; c < ik->nA; c++)
-        f = fmax(f, fabs(h[c]) / weighted_limit(ik, lim, c));
+    for (size_t c = 0; c < ik->nA; c++) {
+        double v = fabs(h[c]) * inv[c];
+        if (v > f) /* not fmax: a libm call here, in the hot loop */
+            f = v;
+    }
     return f;
 }
 
@@ -336,16 +341,22 @@ int mr_ik_compute_step(mr_ik *ik, int method, const double *Jl, const double *e,
             double gamma = gamma_max * (M > N ? N / M : 1.0);
             /* gamma bounds the real joint change w_c h_c (see weighted_limit) */
             double f = alpha / S[i], mx = 0.0;
-            for (size_t c = 0; c < nA; c++)
-                mx = fmax(mx, fabs(f * V[k * c + i]) * ik->col_w[c]);
+            for (size_t c = 0; c < nA; c++) {
+                double v = fabs(f * V[k * c + i]) * ik->col_w[c];
+                if (v > mx)
+                    mx = v;
+            }
             if (mx > gamma)
                 f *= gamma / mx;
             for (size_t c = 0; c < nA; c++)
                 h[c] += f * V[k * c + i];
         }
         double mx = 0.0;
-        for (size_t c = 0; c < nA; c++)
-            mx = fmax(mx, fabs(h[c]) * ik->col_w[c]);
+        for (size_t c = 0; c < nA; c++) {
+            double v = fabs(h[c]) * ik->col_w[c];
+            if (v > mx)
+                mx = v;
+        }
         if (mx > gamma_max)
             for (size_t c = 0; c < nA; c++)
                 h[c] *= gamma_max / mx;

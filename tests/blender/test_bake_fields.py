@@ -213,8 +213,10 @@ def _pole_miss_deg_at(obj, pole, root, tip, pole_angle):
     return math.degrees(up.angle(p))
 
 
-# marey's pole condition is exact after its solve: the root's up meets the pole to float32
-# storage (measured 0.000 deg; the bound is far below Blender's own 3-10 deg miss).
+# Blender 3.4 turns the chain to the pole before it iterates only (IK_QJacobianSolver::Solve), so
+# its root's up misses the pole by 3-10 deg here; marey does the same (no post-solve turn, issue
+# #9 cause 5) and must miss it by Blender's own miss: measured within 0.005 deg (float32 keys);
+# the bound is far below the misses themselves.
 POLE_EXACT_DEG = 0.05
 
 
@@ -222,7 +224,7 @@ POLE_EXACT_DEG = 0.05
 def test_pole_angle_gives_the_same_chain_plane_as_blenders_ik(clean_scene, marey_addon, pole_angle):
     """As test_compare_ik's pole test, with a pole angle: per frame, marey's chain plane is within
     PLANE_TOL_DEG of Blender's, plus Blender's own miss of its (angled) pole at that frame; and
-    marey's root meets the pole exactly."""
+    marey's root misses the pole as Blender's does (both turn to the pole before solving only)."""
     obj, target, pole, con = arm_scene()
     con.pole_angle = pole_angle
     frames = range(1, 13)
@@ -239,7 +241,7 @@ def test_pole_angle_gives_the_same_chain_plane_as_blenders_ik(clean_scene, marey
     excess = []
     for f, b, s in zip(frames, blender, slack):
         scene.frame_set(f)
-        assert _pole_miss_deg_at(obj, pole, "upper", "lower", pole_angle) <= POLE_EXACT_DEG, f
+        assert abs(_pole_miss_deg_at(obj, pole, "upper", "lower", pole_angle) - s) <= POLE_EXACT_DEG, f
         a = angle_deg(b, plane_normal(obj, "upper", "lower", "lower"))
         excess.append((a - s, f, a, s))
     worst = max(excess)

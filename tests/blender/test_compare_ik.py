@@ -76,8 +76,8 @@ def _pole_miss_deg(obj, pole, root, tip):
 @pytest.mark.parametrize("prefer", ["NONE", "PREVIOUS"])
 def test_a_pole_target_gives_the_same_chain_plane_as_blenders_ik(clean_scene, marey_addon, prefer):
     """Per frame, marey's chain plane is within PLANE_TOL_DEG of Blender's, plus Blender's own
-    miss of its pole at that frame (Blender aligns the pole before iterating, so its final root
-    axis misses the pole by a few degrees; marey's meets it exactly)."""
+    miss of its pole at that frame (Blender aligns the pole before iterating only, so its final
+    root axis misses the pole by a few degrees; marey does the same: no post-solve turn)."""
     obj, target, pole, con = arm_scene()
     frames = range(1, 13)
     scene = bpy.context.scene
