@@ -375,8 +375,8 @@ class Skeleton:
 #   line_search: bool  pinv/dls/sdls: halve a step that increases the error
 #   restarts: int      further attempts when the first does not converge, >= 0 (default 50): the
 #                      first from the rest orientation, then random poses within the limits; the
-#                      converged pose closest to the start is kept; none where every missed goal is
-#                      out of its rigid chain's reach
+#                      converged pose closest to the start is kept; none where a goal is out of its
+#                      rigid chain's reach (no pose converges)
 #   seed: int          in [0, 2**64): the restarts' PRNG seed (deterministic)
 #   time_cap: float    seconds per solve, >= 0 (default 0: none); results then depend on timing
 #   analytic: bool     two-bone goals (IK.analytic_goals) in closed form, Blender's pole

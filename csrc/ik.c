@@ -170,8 +170,8 @@ mr_ik_opts mr_ik_opts_default(void)
      * +-170 / bend +-120 degrees) with unrelated random reachable 6-D goals, solved as a batch
      * (each frame warm-started from the previous one): sdls converges on 80.5 % of the frames with
      * 0 restarts, 99.55 % with 5, 99.8 % with 20, 99.95 % with 50 and 99.99 % with 100 (10000
-     * frames; tests/c/test_ik_restarts.c asserts >= 99.9 % on 2000). A frame whose only misses are
-     * out of their chain's reach runs none (solve_core). No time cap by default: the count bounds
+     * frames; tests/c/test_ik_restarts.c asserts >= 99.9 % on 2000). A frame with a goal out of
+     * its rigid chain's reach runs none (it cannot converge: mr_ik_unreachable). No time cap by default: the count bounds
      * the cost (at most 51 attempts) and results do not depend on the machine's load. */
     o.restarts = MR_IK_DEFAULT_RESTARTS;
     o.seed = 0;
@@ -848,7 +848,7 @@ static void solve_core(mr_ik *ik, double *pose, const mr_ik_opts *o, const doubl
         }
         if (first_conv == 0 || (first_conv > 0 && r - first_conv + 1 >= MR_IK_RESTART_CHOICES))
             break;
-        if (!best_conv && mr_ik_only_out_of_reach(ik, ik->gerr_best, o->tol, tol_o))
+        if (!best_conv && mr_ik_unreachable(ik, o->tol))
             break;
         if (o->time_cap > 0.0 && now_seconds() - t0 > o->time_cap)
             break;

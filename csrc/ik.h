@@ -105,8 +105,8 @@ typedef struct mr_ik_opts {
                                from seeded random poses within the limits. Once one converges, at
                                most two more run and the converged pose closest to the start pose
                                (joint space) is kept (no flips away from the previous frame). None
-                               run when every goal that misses is out of its rigid chain's reach
-                               (no start pose can reach it). */
+                               run when a goal is out of its rigid chain's reach (no pose can
+                               converge then). */
     uint64_t seed;          /* restart PRNG seed (splitmix64); deterministic */
     double time_cap;        /* seconds per solve (default MR_IK_DEFAULT_TIME_CAP, 0 = none). After
                                it no restart begins and the running attempt stops (clock read

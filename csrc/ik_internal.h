@@ -172,7 +172,7 @@ double mr_ik_rng_uniform(uint64_t *state, double lo, double hi);
 void mr_ik_random_active(mr_ik *ik, double *pose);
 int mr_ik_rest_active(mr_ik *ik, double *pose);
 double mr_ik_pose_distance2(const mr_ik *ik, const double *a, const double *b);
-int mr_ik_only_out_of_reach(const mr_ik *ik, const double *gerr, double tol, double tol_o);
+int mr_ik_unreachable(const mr_ik *ik, double tol);
 
 /* The closed form (ik_analytic.c). create: classify the goals, build the inner workspace (after
  * everything else of mr_ik_create; in_chain is its G x n chain membership). solve: with

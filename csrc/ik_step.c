@@ -566,22 +566,20 @@ int mr_ik_stretch_to_reach(mr_ik *ik, double *pose, const double *mats, double s
     return changed;
 }
 
-/* 1 when every goal that misses its tolerance (gerr) is a position goal out of its chain's rigid
- * reach (goal_reach, an upper bound on the root-to-effector distance; infinite for chains that
- * stretch or slide): no start pose can do better, so restarts would only burn time. The chain
- * root's head does not move in a solve (an active DOF above it makes the reach infinite), so
- * ik->mats, the FK of any pose of this solve, gives it. */
-int mr_ik_only_out_of_reach(const mr_ik *ik, const double *gerr, double tol, double tol_o)
+/* 1 when some goal's target is out of its chain's rigid reach by more than tol (goal_reach, an
+ * upper bound on the root-to-effector distance; infinite for chains that stretch or slide): no
+ * pose converges then, whatever the start, so restarts (which exist to find a converging start)
+ * would only burn time. The chain root's head does not move in a solve (an active DOF above it
+ * makes the reach infinite), so ik->mats, the FK of any pose of this solve, gives it. */
+int mr_ik_unreachable(const mr_ik *ik, double tol)
 {
     for (size_t g = 0; g < ik->G; g++) {
-        if (gerr[2 * g] <= tol && gerr[2 * g + 1] <= tol_o)
+        if (!isfinite(ik->goal_reach[g]))
             continue;
-        if (!isfinite(ik->goal_reach[g]) || gerr[2 * g + 1] > tol_o)
-            return 0;
         const double *M = ik->mats + 16 * (size_t)ik->chain_root[g], *t = ik->tgt + g * MR_IK_TARGET_STRIDE;
         double d[3] = {t[0] - M[3], t[1] - M[7], t[2] - M[11]};
-        if (!(sqrt(mr_vec3_dot(d, d)) > ik->goal_reach[g] + tol))
-            return 0;
+        if (sqrt(mr_vec3_dot(d, d)) > ik->goal_reach[g] + tol)
+            return 1;
     }
-    return 1;
+    return 0;
 }

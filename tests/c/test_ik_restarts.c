@@ -166,7 +166,7 @@ static void test_restarts_keep_the_closest_converged_pose(void)
 
 /* A rigid chain (no stretch, no limits) with its target beyond the sum of its bone lengths: no
  * start pose can reach it, so no restart runs (attempts == 1 with the defaults) and the answer is
- * the straight chain pointing at the target. The same chain with its middle joint limited so
+ * the straight chain pointing at the target; so too with an orientation goal on top. The same chain with its middle joint limited so
  * that a target inside the reach cannot be reached: restarts run (none can tell it apart). */
 static void test_no_restarts_where_none_can_help(void)
 {
@@ -188,6 +188,16 @@ static void test_no_restarts_where_none_can_help(void)
     CHECK_MSG(r.attempts == 1 && !r.converged, "out of reach: %d attempts", r.attempts);
     CHECK_NEAR(r.pos_err, dist - 1.8, 1e-6);
     mr_ik_destroy(ik);
+    /* the same with an orientation goal too: the position alone makes convergence impossible */
+    goal.use_rotation = 1;
+    CHECK_STATUS(mr_ik_create(s, 1, &goal, &ik, NULL), MR_OK);
+    double tgo[10] = {0.5, 2.0, 0.7, 0.8, 0.6, 0, 0, 0, 0, 0};
+    rest_pose(2, pose);
+    CHECK_STATUS(mr_ik_solve(ik, tgo, pose, &o, &r, NULL), MR_OK);
+    printf("  out of rigid reach, with orientation: %d attempt(s)\n", r.attempts);
+    CHECK_MSG(r.attempts == 1 && !r.converged, "out of reach + orientation: %d attempts", r.attempts);
+    mr_ik_destroy(ik);
+    goal.use_rotation = 0;
     /* the hinge limited to [-0.1, 0.1] rad around its rest bend: the chain cannot fold, so a
      * target at half the reach is out of its workspace although inside the reach sphere */
     mr_joint_def j = mr_joint_def_default();
