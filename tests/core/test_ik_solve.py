@@ -377,6 +377,32 @@ def test_stretch_reaches_beyond_the_rest_length():
     assert not no.converged and no.position_error >= 1.5 - 1e-9
 
 
+@pytest.mark.parametrize("method", ["pinv", "dls", "sdls"])
+@pytest.mark.parametrize("n", [2, 3])
+def test_rigify_stiff_stretch_reaches_out_of_reach_targets_in_the_default_iterations(method, n):
+    """Issue #9 cause 2: Rigify's ik_stretch 0.1 on every chain bone (a stretch DOF of stiffness
+    1 - 0.1^2 = 0.99) reached 12 of 20 out-of-reach Rigify frames in 100 iterations. Targets 5-40 %
+    beyond the rigid reach in random directions, from a bent start, the default options (100
+    iterations, no restarts, the iterative path): every one reached, judged by the numpy FK."""
+    rng = np.random.default_rng(9 + n)
+    parents, rest, lengths = O.chain(n)
+    sk = _marey.Skeleton(parents, rest.ravel(), lengths)
+    for b in range(n):
+        sk.set_joint(b, "spherical", stretch=0.1)
+    ik = sk.ik([{"bone": n - 1, "stretch": True}])
+    for _ in range(20):
+        d = rng.normal(size=3)
+        d /= np.linalg.norm(d)
+        target = target_row(d * n * rng.uniform(1.05, 1.4))
+        start = O.identity_pose(n)
+        for b in range(1, n):  # a bend: the straight rest chain is the singular pose
+            start[b, 3:7] = O.rotvec_to_quat(np.array([rng.uniform(0.2, 0.8), 0.0, 0.0]))
+        r = ik.solve(target, start.ravel(), method=method, restarts=0, analytic=False)
+        pose = np.asarray(r.pose).reshape(n, 10)
+        err = np.linalg.norm(tip(parents, rest, lengths, pose, n - 1) - target[:3])
+        assert r.converged and err <= TOL * (1 + 1e-4), (r, err)
+
+
 def test_restarts_are_deterministic_for_a_seed():
     n = 6
     parents, rest, lengths = O.chain(n)
