@@ -394,9 +394,12 @@ class Skeleton:
 #   damping: float     dls: the starting damping (mr_ik_opts.lambda), > 0
 #   gamma_max: float   sdls: largest joint change per singular direction, rad, > 0
 #   line_search: bool  pinv/dls/sdls: halve a step that increases the error
-#   restarts: int      random restarts within the limits while not converged, >= 0
+#   restarts: int      further attempts when the first does not converge, >= 0 (default 50): the
+#                      first from the rest orientation, then random poses within the limits; the
+#                      converged pose closest to the start is kept; none where a goal is out of its
+#                      rigid chain's reach (no pose converges)
 #   seed: int          in [0, 2**64): the restarts' PRNG seed (deterministic)
-#   time_cap: float    seconds per solve, >= 0 (0: none); results then depend on timing
+#   time_cap: float    seconds per solve, >= 0 (default 0: none); results then depend on timing
 #   analytic: bool     two-bone goals (IK.analytic_goals) in closed form, Blender's pole
 #                      semantics, from each frame's base pose (default True), else iterative
 IK_OPTIONS: Tuple[str, ...]   # the names above, in this order
@@ -428,7 +431,8 @@ class IK:
     # N frames in one call, GIL released, nothing allocated per frame. targets N*n_goals*10.
     # base: n*10 or N*n*10: the pose of every bone at each frame (bones outside the chains keep
     # it; chain bones use it as the first frame's starting guess). Frame k starts from frame
-    # k-1's solution (warm start). out: N*n*4 local rotation quaternions (basis, sign-continuous
+    # k-1's solution (warm start), except the closed-form goals (analytic_goals): every frame
+    # from its own base, as Blender's IK (which keeps no state between frames). out: N*n*4 local rotation quaternions (basis, sign-continuous
     # in time); out_pose: optional N*n*10 full poses (locations and scales included, for
     # prismatic and stretch DOFs); stats: optional N*STATS_STRIDE buffer for the per-frame stats
     # (a new array otherwise). No output may overlap an input or another output (ValueError).
