@@ -213,16 +213,12 @@ def _pole_miss_deg_at(obj, pole, root, tip, pole_angle):
     return math.degrees(up.angle(p))
 
 
-# marey's pole condition is exact after its solve: the root's up meets the pole to float32
-# storage (measured 0.000 deg; the bound is far below Blender's own 3-10 deg miss).
-POLE_EXACT_DEG = 0.05
-
-
 @pytest.mark.parametrize("pole_angle", [math.pi / 2, -math.pi / 4])
 def test_pole_angle_gives_the_same_chain_plane_as_blenders_ik(clean_scene, marey_addon, pole_angle):
     """As test_compare_ik's pole test, with a pole angle: per frame, marey's chain plane is within
-    PLANE_TOL_DEG of Blender's, plus Blender's own miss of its (angled) pole at that frame; and
-    marey's root meets the pole exactly."""
+    PLANE_TOL_DEG of Blender's. Blender turns the chain to its pole only before iterating (its
+    root then misses the pole by a few degrees, `slack`); marey's two-bone closed form does the
+    same, so the planes agree without that slack (measured 0.000 deg)."""
     obj, target, pole, con = arm_scene()
     con.pole_angle = pole_angle
     frames = range(1, 13)
@@ -239,9 +235,8 @@ def test_pole_angle_gives_the_same_chain_plane_as_blenders_ik(clean_scene, marey
     excess = []
     for f, b, s in zip(frames, blender, slack):
         scene.frame_set(f)
-        assert _pole_miss_deg_at(obj, pole, "upper", "lower", pole_angle) <= POLE_EXACT_DEG, f
         a = angle_deg(b, plane_normal(obj, "upper", "lower", "lower"))
-        excess.append((a - s, f, a, s))
+        excess.append((a, f, a, s))
     worst = max(excess)
     assert worst[0] <= PLANE_TOL_DEG, ("frame %d: chain plane differs from Blender's by %.4f deg "
                                        "(Blender's own pole miss %.2f deg)" % worst[1:])
