@@ -14,12 +14,20 @@ with the IK muted:
     float32 storage (see below);
   - the bake reports every frame converged in 0 iterations: the closed form solved it.
 The control: with the constraint muted and no bake, the elbow and tip are far from Blender's.
+
+Rigify's generated human (tests/blender/rigify_rigs.py), at the core level: the add-on's sampling of
+Rigify's chains is branch `sample`'s (RIGIFY_NOTES causes 1, 3, 4), so here the core gets Blender's
+own start of each limb (the chain bones' evaluated matrices with the IK muted, drivers on its mute
+too) and the IK constraint's target, pole and pole angle, and its closed form is compared with
+Blender's live IK (pole on, ik_stretch 0 on the chains: Blender's in-reach stretch is its
+iteration's, cause 6) where the target is within reach and Blender's tip within 1e-4.
 """
 import json
 import math
 import random
 
 import bpy
+import pytest
 from mathutils import Euler, Vector
 
 from rigs import add_empty, add_ik, edit_bones, key_location, new_armature
@@ -128,3 +136,103 @@ def test_baked_hinge_limbs_match_blenders_ik(clean_scene, marey_addon):
           "own tip miss <= %.2g; unbaked control >= %.2g" % (worst_tip, worst_elbow_ratio,
                                                              worst_blender_miss, worst_control))
     assert worst_control > 1e-2, "the control cannot fail: the muted rest pose is already there"
+
+
+RIGIFY_FRAMES = range(1, 9)
+RIGIFY_CONTROLS = ("hand_ik.L", "hand_ik.R", "foot_ik.L", "foot_ik.R")
+# Blender's IK counts as having reached where its tip is this close (issue #9's criterion).
+BLENDER_REACHED = 1e-4
+
+
+def _ik_mute_drivers(rig, bone_names, mute):
+    for fc in rig.animation_data.drivers:
+        if any(fc.data_path.startswith('pose.bones["%s"].constraints[' % n) for n in bone_names) \
+                and fc.data_path.endswith(".mute"):
+            fc.mute = mute
+
+
+def _rigid(m):
+    """A pose matrix's rotation (columns normalized) with its translation: a rest for the core."""
+    r = m.to_3x3()
+    for c in range(3):
+        r.col[c] = r.col[c].normalized()
+    out = r.to_4x4()
+    out.translation = m.translation
+    return out
+
+
+def test_rigify_limbs_closed_form_matches_blenders_ik(clean_scene, marey_addon):
+    import _marey
+    from array import array
+    rigify_rigs = pytest.importorskip("rigify_rigs")
+    ok, why = rigify_rigs.rigify_available()
+    if not ok:
+        pytest.skip(why)
+    rig = rigify_rigs.generated_rig("human")
+    scene = bpy.context.scene
+    limbs = []
+    for pb, con in rigify_rigs.limb_ik_constraints(rig):
+        if con.pole_target is None:
+            continue
+        settings = rigify_rigs.limb_settings_bone(rig, pb.name)
+        settings["pole_vector"] = True
+        limbs.append((pb.name, pb.parent.name, con))
+        pb.ik_stretch = pb.parent.ik_stretch = 0.0
+    assert len(limbs) == 4
+    rng = random.Random(20261222)
+    for name in RIGIFY_CONTROLS:
+        pb = rig.pose.bones[name]
+        to_local = pb.bone.matrix_local.to_3x3().inverted()
+        for f in RIGIFY_FRAMES:
+            pb.location = to_local @ Vector([rng.uniform(-0.03, 0.03) for _ in range(3)])
+            pb.keyframe_insert("location", frame=f)
+    pbs = rig.pose.bones
+    blender = {}
+    for f in RIGIFY_FRAMES:
+        scene.frame_set(f)
+        for lower, upper, con in limbs:
+            assert not con.mute, "the pole IK is not live"
+            blender[f, lower] = (pbs[lower].head.copy(), pbs[lower].tail.copy(),
+                                 pbs[con.subtarget].head.copy(), pbs[con.pole_subtarget].head.copy())
+    _ik_mute_drivers(rig, [lw for lw, _, _ in limbs], True)
+    for pb, con in rigify_rigs.limb_ik_constraints(rig):
+        con.mute = True
+    worst_tip, worst_ratio, compared, skipped = 0.0, 0.0, 0, 0
+    for f in RIGIFY_FRAMES:
+        scene.frame_set(f)
+        for lower, upper, con in limbs:
+            be, bt, g, p = blender[f, lower]
+            m1, m2 = pbs[upper].matrix, pbs[lower].matrix
+            rest = [x for m in (_rigid(m1), _rigid(m2)) for row in m for x in row]
+            lengths = [rig.data.bones[upper].length * m1.col[1].to_3d().length,
+                       rig.data.bones[lower].length * m2.col[1].to_3d().length]
+            L = sum(lengths)
+            sk = _marey.Skeleton([-1, 0], array('d', rest), lengths, connected=[False, True])
+            sk.set_joint(0, "spherical")
+            sk.set_joint(1, "spherical", lock=(pbs[lower].lock_ik_x, pbs[lower].lock_ik_y,
+                                                pbs[lower].lock_ik_z))
+            ik = sk.ik([{"bone": 1, "chain": 2, "pole": True, "pole_angle": con.pole_angle}])
+            assert ik.analytic_goals == (0,)
+            r = ik.solve(array('d', list(g) + [1.0, 0.0, 0.0, 0.0] + list(p)))
+            mats = sk.fk(r.pose)
+            # in Python floats (double): mathutils computes in float32
+            e = [mats[16 + 4 * k + 3] for k in range(3)]
+            tip = [mats[16 + 4 * k + 3] + lengths[1] * mats[16 + 4 * k + 1] for k in range(3)]
+            miss = (bt - g).length / L
+            reachable = (g - m1.translation).length < L * (1.0 - 1e-3)
+            if not (reachable and miss <= BLENDER_REACHED):
+                skipped += 1
+                continue
+            compared += 1
+            assert r.iterations == 0 and r.converged
+            worst_tip = max(worst_tip, math.dist(tip, g) / L)
+            elbow = math.dist(e, be) / L
+            allowed = ELBOW_PER_MISS * miss + ELBOW_FLOOR
+            worst_ratio = max(worst_ratio, elbow / allowed)
+            assert elbow <= allowed, ("frame %d %s: elbow %.3g of the chain from Blender's (its tip "
+                                      "misses by %.3g)" % (f, lower, elbow, miss))
+    print("Rigify human limbs: %d limb-frames compared (%d out of reach or Blender short), closed-form "
+          "tip <= %.2g of the chain, elbow <= %.2f of its allowance" % (compared, skipped, worst_tip,
+                                                                     worst_ratio))
+    assert compared >= len(limbs) * len(RIGIFY_FRAMES) // 3
+    assert worst_tip <= 1e-12
