@@ -711,6 +711,69 @@ static void test_frames(void)
     CHECK_MSG(bad_stats == 0, "frames: %d stats rows not (converged, 0 iterations)", bad_stats);
 }
 
+/* Nested limbs (Rigify's quadruped legs): chain B's root hangs under chain A's root. Given in the
+ * order [B, A], the workspace solves A first and B from A's result (Blender's tree order), so both
+ * tips reach, and B's pose is what a solve of B alone from A's solved pose gives. */
+static void test_nested_chains(void)
+{
+    const int parents[4] = {-1, 0, 0, 2};
+    double rest[64], len[4] = {0.8, 0.7, 0.5, 0.6};
+    const double I[4] = {1, 0, 0, 0}, X[3] = {1, 0, 0};
+    double q1[4], q3[4];
+    axis_q(X, 0.4, q1);
+    axis_q(X, 0.5, q3);
+    /* bone 1 bent about X at bone 0's tail; bone 2 from bone 0's middle (not connected) along +Y,
+     * bone 3 bent about X at its tail */
+    const double h0[3] = {0, 0, 0}, h1[3] = {0, 0.8, 0}, h2[3] = {0, 0.4, 0}, h3[3] = {0, 0.9, 0};
+    set_rest(rest, I, h0), set_rest(rest + 16, q1, h1), set_rest(rest + 32, I, h2), set_rest(rest + 48, q3, h3);
+    unsigned flags[4] = {0, MR_BONE_CONNECTED, 0, MR_BONE_CONNECTED};
+    mr_skel_def def = {4, parents, rest, len, flags, NULL};
+    mr_skel *s = NULL;
+    CHECK_STATUS(mr_skel_create(&def, &s, NULL), MR_OK);
+    mr_joint_def j = mr_joint_def_default();
+    mr_skel_set_joint(s, 0, &j), mr_skel_set_joint(s, 2, &j);
+    j.lock[1] = j.lock[2] = 1;
+    mr_skel_set_joint(s, 1, &j), mr_skel_set_joint(s, 3, &j);
+    mr_ik_goal goals[2] = {tip_goal(3, 2), tip_goal(1, 2)};
+    mr_ik *ik = NULL, *ia = NULL, *ib = NULL;
+    CHECK_STATUS(mr_ik_create(s, 2, goals, &ik, NULL), MR_OK);
+    CHECK_STATUS(mr_ik_create(s, 1, goals + 1, &ia, NULL), MR_OK);
+    CHECK_STATUS(mr_ik_create(s, 1, goals, &ib, NULL), MR_OK);
+    CHECK(mr_ik_analytic_goals(ik, NULL) == 2);
+    int trials = 100, bad = 0;
+    double worst = 0.0;
+    for (int t = 0; t < trials && ik && ia && ib; t++) {
+        double pose[40], seq[40], tg[20] = {0}, dir[3];
+        rest_pose(4, pose);
+        random_quat(pose + 3, 1.0);
+        const double o[3] = {0, 0, 0};
+        rand_unit(dir);
+        at(o, dir, 0.3 + urand() * 1.0, tg + 10); /* A's target */
+        tg[13] = 1.0;
+        /* B's target: reachable from where A's solve puts bone 2 (below: A first) */
+        memcpy(seq, pose, sizeof pose);
+        mr_ik_opts oo = tight_pinv(1.0, 1);
+        mr_ik_solve(ia, tg + 10, seq, &oo, NULL, NULL);
+        double mats[64], b0[3];
+        mr_skel_fk(s, seq, mats);
+        b0[0] = mats[32 + 3], b0[1] = mats[32 + 7], b0[2] = mats[32 + 11];
+        rand_unit(dir);
+        at(b0, dir, 0.2 + urand() * 0.8, tg);
+        tg[3] = 1.0;
+        mr_ik_solve(ib, tg, seq, &oo, NULL, NULL);
+        mr_ik_result r;
+        mr_ik_solve(ik, tg, pose, &oo, &r, NULL);
+        bad += !r.converged || r.iterations != 0;
+        for (int i = 0; i < 40; i++)
+            worst = fmax(worst, fabs(pose[i] - seq[i]));
+    }
+    printf("  nested chains: parents first, = A then B solved alone within %.2e (pose values)\n", worst);
+    CHECK_MSG(bad == 0, "nested: %d not converged in closed form", bad);
+    CHECK_MSG(worst <= EXACT_TOL * 100, "nested: %.3g from the sequential solve", worst);
+    mr_ik_destroy(ik), mr_ik_destroy(ia), mr_ik_destroy(ib);
+    mr_skel_destroy(s);
+}
+
 /* A float-stored rig: the passes make the closed form's write exact (0 iterations, the tip on the
  * target to rounding, not to float precision), poles and hinge kinds at random. */
 static void test_float_rig(void)
@@ -792,6 +855,7 @@ int main(void)
     test_out_of_reach();
     test_classify_and_mixed();
     test_frames();
+    test_nested_chains();
     test_float_rig();
     test_fallback();
     return CHECK_SUMMARY();
