@@ -350,12 +350,13 @@ int mr_ik_solve_analytic(mr_ik *ik, double *pose, const mr_ik_opts *o, mr_ik_res
          * a chain's stretch compensates the scale of the chain root below it) */
         for (size_t i = 0; i < ik->n_an; i++) {
             size_t b2 = (size_t)ik->goals[ik->an_order[i]].bone, b1 = (size_t)mr_skel_parent(s, b2);
-            memcpy(pose + b1 * MR_POSE_STRIDE, ik->an_base + b1 * MR_POSE_STRIDE, sizeof(double) * MR_POSE_STRIDE);
-            memcpy(pose + b2 * MR_POSE_STRIDE, ik->an_base + b2 * MR_POSE_STRIDE, sizeof(double) * MR_POSE_STRIDE);
+            const size_t S = MR_POSE_STRIDE;
+            memcpy(pose + b1 * S, ik->an_base + b1 * S, sizeof(double) * S);
+            memcpy(pose + b2 * S, ik->an_base + b2 * S, sizeof(double) * S);
             for (size_t c = 0; c < ik->n; c++) {
                 int p = mr_skel_parent(s, c);
                 if (c != b2 && (p == (int)b1 || p == (int)b2))
-                    memcpy(pose + c * MR_POSE_STRIDE + 7, ik->an_base + c * MR_POSE_STRIDE + 7, sizeof(double) * 3);
+                    memcpy(pose + c * S + 7, ik->an_base + c * S + 7, sizeof(double) * 3);
             }
         }
     }

@@ -444,9 +444,10 @@ static void test_out_of_reach(void)
         fk_points(lb.s, p, o1, e1, t1);
         if (!stretch) {
             double want[3];
+            double want_e[3];
             at(o1, dir, lb.L, want);
-            worst_straight = fmax(worst_straight, fmax(dist3(t1, want), fabs(dist3(o1, e1) - lb.l1) +
-                                                                            dist3(e1, (double[3]){o1[0] + lb.l1 * dir[0], o1[1] + lb.l1 * dir[1], o1[2] + lb.l1 * dir[2]})) / lb.L);
+            at(o1, dir, lb.l1, want_e);
+            worst_straight = fmax(worst_straight, fmax(dist3(t1, want), dist3(e1, want_e)) / lb.L);
             double tq[3];
             tail_of(lb.s, q, 1, tq);
             iter_gain = fmax(iter_gain, (dist3(t1, tg) - dist3(tq, tg)) / lb.L);
