@@ -223,8 +223,9 @@ POLE_EXACT_DEG = 0.05
 @pytest.mark.parametrize("pole_angle", [math.pi / 2, -math.pi / 4])
 def test_pole_angle_gives_the_same_chain_plane_as_blenders_ik(clean_scene, marey_addon, pole_angle):
     """As test_compare_ik's pole test, with a pole angle: per frame, marey's chain plane is within
-    PLANE_TOL_DEG of Blender's, plus Blender's own miss of its (angled) pole at that frame; and
-    marey's root misses the pole as Blender's does (both turn to the pole before solving only)."""
+    PLANE_TOL_DEG of Blender's, without any slack for Blender's own miss of its (angled) pole (the
+    two-bone closed form turns to the pole before solving only, as Blender does: measured 0.000
+    deg); and marey's root misses the pole as Blender's does."""
     obj, target, pole, con = arm_scene()
     con.pole_angle = pole_angle
     frames = range(1, 13)
@@ -243,7 +244,7 @@ def test_pole_angle_gives_the_same_chain_plane_as_blenders_ik(clean_scene, marey
         scene.frame_set(f)
         assert abs(_pole_miss_deg_at(obj, pole, "upper", "lower", pole_angle) - s) <= POLE_EXACT_DEG, f
         a = angle_deg(b, plane_normal(obj, "upper", "lower", "lower"))
-        excess.append((a - s, f, a, s))
+        excess.append((a, f, a, s))
     worst = max(excess)
     assert worst[0] <= PLANE_TOL_DEG, ("frame %d: chain plane differs from Blender's by %.4f deg "
                                        "(Blender's own pole miss %.2f deg)" % worst[1:])
