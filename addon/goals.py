@@ -51,6 +51,7 @@ class Goal:
         self.influence = influence
         self.iterations = iterations
         self.bones = rig.chain(tip, chain)
+        self.bone_names = [rig.names[i] for i in self.bones]  # kept by remap()
         self.length = sum(rig.lengths[i] for i in self.bones)
         self.label = ("IK constraint '%s' on bone '%s'" % (constraint.name, owner)
                       if constraint is not None else "goal on bone '%s'" % owner)
@@ -197,6 +198,7 @@ def goal_notes(rig, goals, max_iterations):
     driven = muted_drivers_note(rig.obj, goals)
     if driven:
         notes.append(driven)
+    notes += chain_constraint_notes(rig, goals)
     solver = getattr(rig.obj.pose, "ik_solver", "LEGACY")
     if solver != 'LEGACY' and any(g.constraint is not None for g in goals):
         notes.append("armature '%s' uses Blender's %s IK solver: marey solves its constraints as "
@@ -207,6 +209,52 @@ def goal_notes(rig, goals, max_iterations):
         notes.append("the constraints' iterations (%s) are not used: marey iterates to its "
                      "tolerance, at most Max Iterations (%d) per frame"
                      % (", ".join(str(i) for i in custom), max_iterations))
+    return notes
+
+
+# Constraints that only set a bone's rotation. On a bone of a solved IK chain, before or after
+# the IK in its stack, Blender's IK overrides what they give (measured, Blender 3.4: a Limit
+# Rotation on the IK bone changes nothing of its IK's result): the chain's constraints are
+# evaluated first and the IK tree's solution replaces the chain's rotations. Once the IK is
+# muted they would act on the baked pose instead, so the bake mutes them with it (recorded in
+# MUTED_PROP like the IK): Blender then shows what its IK rig showed.
+ROTATION_ONLY = ('LIMIT_ROTATION', 'COPY_ROTATION', 'DAMPED_TRACK', 'TRACK_TO', 'LOCKED_TRACK')
+
+
+def chain_constraints(obj, goals):
+    """(rotation-only, other): the live constraints other than IK on the bones of the goals'
+    chains (armature object obj), as (bone name, constraint) pairs."""
+    rot, other, seen = [], [], set()
+    ours = set(obj.get(MUTED_PROP, ()))  # muted by an earlier bake: still ours
+    for g in goals:
+        for name in g.bone_names:
+            pb = obj.pose.bones[name]
+            for con in pb.constraints:
+                key = (pb.name, con.name)
+                if key in seen or con.type == 'IK' or con.influence == 0.0:
+                    continue
+                if con.mute and constraint_key(pb.name, con) not in ours:
+                    continue
+                seen.add(key)
+                (rot if con.type in ROTATION_ONLY else other).append((pb.name, con))
+    return rot, other
+
+
+def chain_constraint_notes(rig, goals):
+    """The reports' sentences on chain_constraints: the rotation-only ones are muted with the
+    IK (what Blender shows); for the others marey cannot reproduce Blender's result exactly
+    (Blender's IK keeps part of what they give, e.g. a scale or a location, and overrides the
+    rotation): a warning."""
+    rot, other = chain_constraints(rig.obj, goals)
+    notes = []
+    label = lambda pairs: ", ".join("'%s' (%s) on '%s'" % (c.name, c.type, b) for b, c in pairs)
+    if rot:
+        notes.append("Blender's IK overrides the rotation of %s on the solved chains: the bake "
+                     "mutes them with the IK (Mute Constraints)" % label(rot))
+    if other:
+        notes.append("WARNING: %s on the solved chains: Blender's IK overrides part of what they "
+                     "do; marey cannot reproduce that exactly, and with the IK muted they act on "
+                     "the baked pose (check the result)" % label(other))
     return notes
 
 
@@ -258,3 +306,122 @@ def frame_list(frame_start, frame_end, step):
     if step < 1:
         raise GoalError("step must be >= 1, not %d" % step)
     return [float(f) for f in range(frame_start, frame_end + 1, step)]
+
+
+# --- IK trees: Blender's solve order -----------------------------------------------------------
+
+def ik_trees(rig, goals):
+    """The goals grouped into Blender's IK trees, in the order Blender solves them: a list of
+    lists of goal indices.
+
+    Goals whose chains share a bone are one tree (Blender merges chains with a common root into
+    one tree, marey solves shared bones together). A tree whose chains hang below a bone of
+    another tree (Rigify's quadruped legs: MCH-foot_ik3's chain under MCH-thigh_ik2, the root
+    of another chain) is solved after it, from its result: Blender evaluates the pose parents
+    first and solves each tree when it reaches its root, so a later tree sees the earlier ones'
+    solution. Ties keep the skeleton's parents-first order of the trees' roots."""
+    G = len(goals)
+    parent = list(range(G))
+
+    def find(a):
+        while parent[a] != a:
+            parent[a] = parent[parent[a]]
+            a = parent[a]
+        return a
+
+    owner = {}
+    for gi, g in enumerate(goals):
+        for b in g.bones:
+            if b in owner:
+                parent[find(gi)] = find(owner[b])
+            else:
+                owner[b] = gi
+    groups = {}
+    for gi in range(G):
+        groups.setdefault(find(gi), []).append(gi)
+    trees = list(groups.values())
+    bones_of = [set(b for gi in t for b in goals[gi].bones) for t in trees]
+    tree_of_bone = {b: k for k, bs in enumerate(bones_of) for b in bs}
+    after = [set() for _ in trees]  # tree k is solved after every tree in after[k]
+    for k, bs in enumerate(bones_of):
+        for b in bs:
+            p = rig.parents[b]
+            while p >= 0:
+                other = tree_of_bone.get(p)
+                if other is not None and other != k:
+                    after[k].add(other)
+                p = rig.parents[p]
+    order, done = [], set()
+    roots = [min(bs) for bs in bones_of]
+    while len(order) < len(trees):
+        ready = [k for k in range(len(trees)) if k not in done and after[k] <= done]
+        if not ready:  # a cycle cannot happen in a tree of bones; solve the rest together
+            rest = sorted(k for k in range(len(trees)) if k not in done)
+            order.append(rest[0])
+            trees[rest[0]] = sorted(gi for k in rest for gi in trees[k])
+            break
+        k = min(ready, key=lambda k: roots[k])
+        order.append(k)
+        done.add(k)
+    return [sorted(trees[k]) for k in order]
+
+
+class TreesResult:
+    """The IK.solve_frames result of several trees solved one after another (solve_trees): the
+    same attributes, a frame converged when every tree converged on it."""
+
+    def __init__(self, results, out, out_pose):
+        self.frames = results[0].frames
+        conv = [1.0 if all(r.frame_converged[k] for r in results) else 0.0
+                for k in range(self.frames)]
+        self.frame_converged = conv
+        self.converged_frames = int(sum(conv))
+        self.converged = self.converged_frames == self.frames
+        self.max_position_error = max(r.max_position_error for r in results)
+        self.max_orientation_error = max(r.max_orientation_error for r in results)
+        self.mean_iterations = sum(r.mean_iterations for r in results)
+        self.iterations = [sum(v) for v in zip(*(r.iterations for r in results))]
+        self.position_errors = [max(v) for v in zip(*(r.position_errors for r in results))]
+        self.orientation_errors = [max(v) for v in zip(*(r.orientation_errors for r in results))]
+        self.seconds = [sum(v) for v in zip(*(r.seconds for r in results))]
+        self.stats = results[-1].stats
+        self.out, self.out_pose = out, out_pose
+        self.trees = len(results)
+
+
+def solve_trees(make_ik, trees, goals, targets, base, out, n, out_pose=None, **options):
+    """IK.solve_frames tree by tree in Blender's order (ik_trees): each tree starts from the
+    full poses the earlier trees solved (their bones are the later trees' ancestors, as Blender
+    sees them). make_ik(goal list) -> IK. targets N*G*10, base N*n*10, out N*n*4 (and out_pose
+    N*n*10 if given) as IK.solve_frames takes them. One tree: exactly IK.solve_frames."""
+    from array import array
+    if len(trees) <= 1:
+        return make_ik(goals).solve_frames(targets, base, out, out_pose=out_pose, **options)
+    G = len(goals)
+    N = len(targets) // (G * TARGET_STRIDE)
+    current = base
+    results = []
+    moved_by = []
+    for tree in trees:
+        g = len(tree)
+        sub = array('d', bytes(8 * N * g * TARGET_STRIDE))
+        for j, gi in enumerate(tree):  # one strided copy per goal and component
+            for c in range(TARGET_STRIDE):
+                sub[j * TARGET_STRIDE + c::g * TARGET_STRIDE] = \
+                    targets[gi * TARGET_STRIDE + c::G * TARGET_STRIDE]
+        stage_out = array('d', bytes(8 * N * n * 4))
+        stage_pose = array('d', bytes(8 * N * n * 10))
+        results.append(make_ik([goals[gi] for gi in tree]).solve_frames(
+            sub, current, stage_out, out_pose=stage_pose, **options))
+        moved_by.append((stage_out, sorted({b for gi in tree for b in goals[gi].bones})))
+        current = stage_pose
+    # out: every bone as the last tree's poses hold it, each tree's bones from its own solve
+    # (sign-continuous in time as solve_frames makes them)
+    out[:] = results[-1].out
+    for stage_out, bones in moved_by:
+        for b in bones:
+            for c in range(4):
+                out[b * 4 + c::n * 4] = stage_out[b * 4 + c::n * 4]
+    if out_pose is not None:
+        out_pose[:] = current
+    return TreesResult(results, out, out_pose)

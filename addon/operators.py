@@ -201,6 +201,10 @@ def _mute_goal_constraints(obj, goal_list):
         if g.constraint is not None and not g.constraint.mute:
             g.constraint.mute = True
             keys.add(G.constraint_key(g.owner, g.constraint))
+    # rotation-only constraints on the chains: Blender's IK overrides them (goals.ROTATION_ONLY)
+    for bone, con in G.chain_constraints(obj, goal_list)[0]:
+        con.mute = True
+        keys.add(G.constraint_key(bone, con))
     obj[G.MUTED_PROP] = sorted(keys)
     if driver_keys:
         obj[G.MUTED_DRIVERS_PROP] = sorted(driver_keys)
@@ -279,8 +283,10 @@ class MAREY_OT_bake_ik(_RangeOp, bpy.types.Operator):
             t1 = time.perf_counter()
             out = array('d', bytes(8 * N * n * 4))
             out_pose = array('d', bytes(8 * N * n * POSE_STRIDE)) if stretched else None
-            result = self._ik(skel, goal_list, length).solve_frames(
-                targets, base, out, out_pose=out_pose, prefer=_PREFER[self.prefer])
+            # Blender's IK trees one after another (quadruped legs: chains under chains)
+            result = G.solve_trees(lambda goals: self._ik(skel, goals, length),
+                                   G.ik_trees(rig, goal_list), goal_list, targets, base, out, n,
+                                   out_pose=out_pose, prefer=_PREFER[self.prefer])
             t2 = time.perf_counter()
             frame_range = (float(self.frame_start), float(self.frame_end))
             modes = {}

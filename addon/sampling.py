@@ -18,7 +18,8 @@ from contextlib import contextmanager, nullcontext
 import bpy
 
 from . import dependencies as D
-from .goals import GoalError, chain_bones, check_finite, ik_constraints, pose_bones_needed
+from .goals import GoalError, chain_bones, check_finite, ik_constraints, ik_trees, \
+    pose_bones_needed
 from .rig import PoseReader
 
 
@@ -139,6 +140,40 @@ def constrained_ancestors(rig, goals):
     return out
 
 
+def _moved_names(rig, bones):
+    """Names of `bones` (skeleton indices) and of every bone below them."""
+    moved = {rig.names[i] for i in bones}
+    for b in rig.obj.data.bones:
+        if any(p.name in moved for p in b.parent_recursive):
+            moved.add(b.name)
+    return moved
+
+
+def usable_ancestors(rig, goals, ancestors):
+    """The `ancestors` (constrained_ancestors) whose evaluated pose can be sampled: not those
+    that depend on the bones moved by an IK tree they are an ancestor of (a cycle: that IK is
+    about to change them), which keep their basis channels. An ancestor depending on another
+    tree's bones (Rigify's quadruped: the thigh's swing bone tracks a target that follows the
+    foot, solved by a tree below) is sampled with that IK live (sampling_plan then mutes no IK),
+    so Blender's own solution of that tree feeds it, as in Blender."""
+    if not ancestors:
+        return []
+    trees = ik_trees(rig, goals)
+    tree_bones = [sorted({b for gi in t for b in goals[gi].bones}) for t in trees]
+    walks = [D.Dependencies(rig, (lambda moved: lambda name: name in moved)(_moved_names(rig, bs)))
+             for bs in tree_bones]
+    above = [set() for _ in trees]  # per tree: its chains' ancestors (skeleton indices)
+    for k, bs in enumerate(tree_bones):
+        for b in bs:
+            p = rig.parents[b]
+            while p >= 0 and p not in above[k]:
+                above[k].add(p)
+                p = rig.parents[p]
+    return [i for i in ancestors
+            if not any(i in above[k] and walks[k].reads(rig.obj, rig.names[i])
+                       for k in range(len(trees)))]
+
+
 def sampling_plan(rig, goals, evaluated=()):
     """Which constraints of the rig the sampling pass may mute, and why not more.
 
@@ -246,16 +281,7 @@ def sample(scene, rig, goals, frames, progress=None, mute=True, times=None, info
     reader = PoseReader(rig, pose_bones_needed(rig, goals))
     evaluated = constrained_ancestors(rig, goals)
     cons, reason = sampling_plan(rig, goals, evaluated) if mute else ([], None)
-    # An ancestor that depends on the solved bones cannot be sampled from Blender's evaluation
-    # (the IK is about to change it): those keep their basis channels.
-    solved = None
-    if evaluated:
-        moved = {rig.names[i] for i in chain_bones(goals)}
-        for b in rig.obj.data.bones:
-            if any(p.name in moved for p in b.parent_recursive):
-                moved.add(b.name)
-        solved = D.Dependencies(rig, lambda name: name in moved)
-        evaluated = [i for i in evaluated if not solved.reads(rig.obj, rig.names[i])]
+    evaluated = usable_ancestors(rig, goals, evaluated)
     matrices = MatrixReader(rig) if evaluated else None
     # compare_ik's mute='ik' times Blender's whole scene without IK: nothing is left out there
     keep = D.objects_needed(rig, goals) if mute is True else None
@@ -298,7 +324,7 @@ def sample_current(rig, goals):
     reader = PoseReader(rig)
     reader.sample()
     base = reader.poses()
-    evaluated = constrained_ancestors(rig, goals)
+    evaluated = usable_ancestors(rig, goals, constrained_ancestors(rig, goals))
     if evaluated:
         matrices = MatrixReader(rig)
         matrices.sample()

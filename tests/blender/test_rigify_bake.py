@@ -43,6 +43,10 @@ BLENDER_REACH = 1e-4
 TIP_REL = 1e-5
 PLANE_DEG = 0.05
 KINDS = ("human", "basic_human", "bird")
+# the quadruped legs: three stacked 2-bone IK chains a leg, solved tree by tree (goals.ik_trees)
+TIP_KINDS = KINDS + (pytest.param("basic_quadruped", marks=pytest.mark.xfail(
+    strict=False, reason="the thigh chain's target follows the foot, which the leg's lowest chain "
+    "moves: sampled from Blender's own solution of that chain, not marey's (RIGIFY_NOTES.md)")),)
 
 
 @pytest.fixture
@@ -176,12 +180,17 @@ def reached(ref, limbs):
 
 
 @pytest.mark.parametrize("pole", [False, True], ids=["pole_off", "pole_on"])
-@pytest.mark.parametrize("kind", KINDS)
+@pytest.mark.parametrize("kind", TIP_KINDS)
 def test_rigify_bake_tips_on_target_where_blender_reaches(rigify, kind, pole):
     rig, limbs, ref, summary, before = bake_rigify(kind, pole, rigify)
-    # cause 4: sampling mutes the IK (the dependency walk finds no real dependency on Rigify)
-    assert summary["sampling"]["unmuted_because"] is None
-    assert summary["sampling"]["muted"] >= len(limbs)
+    if kind in KINDS:
+        # cause 4: sampling mutes the IK (the dependency walk finds no real dependency)
+        assert summary["sampling"]["unmuted_because"] is None
+        assert summary["sampling"]["muted"] >= len(limbs)
+    else:
+        # the quadruped's thigh chain reaches a target under the foot, which the leg's lowest
+        # chain moves: a real dependency, the IK stays live while sampling
+        assert "depends on the bones the IK moves" in summary["sampling"]["unmuted_because"]
     # cause 1: the chains' constrained ancestors (swing bones...) sampled from Blender's evaluation
     assert summary["sampling"]["evaluated_ancestors"] > 0
     mute_all_ik(rig, limbs)
@@ -337,3 +346,61 @@ def test_rigify_real_dependency_keeps_the_ik_live(rigify, how):
     goals = m.goals.constraint_goals(r)
     cons, reason = m.sampling.sampling_plan(r, goals, m.sampling.constrained_ancestors(r, goals))
     assert cons == [] and "depends on the bones the IK moves" in reason
+
+
+@pytest.mark.parametrize("where", ["after", "before", "scale"])
+def test_constraints_on_the_chain_as_blender_does_or_a_warning(clean_scene, marey_addon, where):
+    # A Limit Rotation on the IK bone, after or before the IK in its stack: Blender's IK
+    # overrides it (its IK result is the same with it muted: checked below), so the bake mutes it
+    # with the IK and Blender's evaluation of the bake is its own IK rig's. A Copy Scale (Blender's
+    # IK keeps part of it): the bake warns that marey cannot reproduce it exactly.
+    from rigs import add_empty, add_ik, chain_rig, key_location
+    obj = chain_rig(3)
+    target = add_empty("target", (0.6, 0.2, 2.2))
+    key_location(target, [(1, (0.6, 0.2, 2.2)), (10, (-0.5, 0.4, 2.0))])
+    # a pole and a hinge middle joint: one solution, so marey's IK is Blender's
+    pole = add_empty("pole", (2.0, 0.0, 1.6))
+    con = add_ik(obj, "b02", target, 2, pole_target=pole)
+    obj.pose.bones["b02"].lock_ik_y = obj.pose.bones["b02"].lock_ik_z = True
+    if where == "scale":
+        other = obj.pose.bones["b01"].constraints.new('COPY_SCALE')
+        other.target, other.subtarget = obj, "b00"
+    else:
+        other = obj.pose.bones["b02"].constraints.new('LIMIT_ROTATION')
+        other.use_limit_x, other.min_x, other.max_x = True, -0.2, 0.2
+        other.owner_space = 'LOCAL'
+        if where == "before":
+            obj.pose.bones["b02"].constraints.move(1, 0)
+    scene = bpy.context.scene
+    frames = range(1, 11)
+    length = sum(obj.data.bones[n].length for n in ("b01", "b02"))
+
+    def tips():
+        out = []
+        for f in frames:
+            scene.frame_set(f)
+            out.append(obj.pose.bones["b02"].tail.copy())
+        return out
+
+    goals = []
+    for f in frames:
+        scene.frame_set(f)
+        goals.append(obj.matrix_world.inverted() @ target.matrix_world.translation)
+    ref = tips()
+    if where != "scale":
+        other.mute = True   # the claim: Blender's IK result does not depend on it
+        assert max((a - b).length for a, b in zip(tips(), ref)) <= 1e-6 * length
+        other.mute = False
+    bpy.context.view_layer.objects.active = obj
+    assert bpy.ops.marey.bake_ik(frame_start=1, frame_end=10) == {'FINISHED'}
+    notes = json.loads(scene["marey_bake_last"])["notes"]
+    if where == "scale":
+        assert any(n.startswith("WARNING") and "COPY_SCALE" in n for n in notes)
+        assert not other.mute
+        return
+    assert any("overrides the rotation" in n and "LIMIT_ROTATION" in n for n in notes)
+    assert con.mute and other.mute
+    where = [k for k, (r, g) in enumerate(zip(ref, goals)) if (r - g).length <= BLENDER_REACH * length]
+    assert where
+    baked = tips()
+    assert max((baked[k] - goals[k]).length / length for k in where) <= TIP_REL
