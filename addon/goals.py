@@ -310,7 +310,7 @@ def frame_list(frame_start, frame_end, step):
 
 # --- IK trees: Blender's solve order -----------------------------------------------------------
 
-def ik_trees(rig, goals):
+def ik_trees(rig, goals, depends=None):
     """The goals grouped into Blender's IK trees, in the order Blender solves them: a list of
     lists of goal indices.
 
@@ -319,7 +319,10 @@ def ik_trees(rig, goals):
     another tree (Rigify's quadruped legs: MCH-foot_ik3's chain under MCH-thigh_ik2, the root
     of another chain) is solved after it, from its result: Blender evaluates the pose parents
     first and solves each tree when it reaches its root, so a later tree sees the earlier ones'
-    solution. Ties keep the skeleton's parents-first order of the trees' roots."""
+    solution. Ties keep the skeleton's parents-first order of the trees' roots. depends(a, b)
+    (goal index lists; optional): whether tree a's sampled inputs (targets, poles, evaluated
+    ancestors) read bones tree b moves; such a tree is solved after b too (Rigify's quadruped:
+    the thigh chain's target follows the foot the lowest chain moves)."""
     G = len(goals)
     parent = list(range(G))
 
@@ -351,6 +354,11 @@ def ik_trees(rig, goals):
                 if other is not None and other != k:
                     after[k].add(other)
                 p = rig.parents[p]
+    if depends is not None:
+        for k in range(len(trees)):
+            for j in range(len(trees)):
+                if j != k and depends(trees[k], trees[j]):
+                    after[k].add(j)
     order, done = [], set()
     roots = [min(bs) for bs in bones_of]
     while len(order) < len(trees):
@@ -389,11 +397,14 @@ class TreesResult:
         self.trees = len(results)
 
 
-def solve_trees(make_ik, trees, goals, targets, base, out, n, out_pose=None, **options):
+def solve_trees(make_ik, trees, goals, targets, base, out, n, out_pose=None, resample=None,
+                **options):
     """IK.solve_frames tree by tree in Blender's order (ik_trees): each tree starts from the
     full poses the earlier trees solved (their bones are the later trees' ancestors, as Blender
     sees them). make_ik(goal list) -> IK. targets N*G*10, base N*n*10, out N*n*4 (and out_pose
-    N*n*10 if given) as IK.solve_frames takes them. One tree: exactly IK.solve_frames."""
+    N*n*10 if given) as IK.solve_frames takes them. One tree: exactly IK.solve_frames.
+    resample(tree, poses, solved bones) (optional) -> None, or (the tree's targets N*g*10, base
+    N*n*10) sampled again with the earlier trees' solution shown (sampling.TreeResampler)."""
     from array import array
     if len(trees) <= 1:
         return make_ik(goals).solve_frames(targets, base, out, out_pose=out_pose, **options)
@@ -402,18 +413,24 @@ def solve_trees(make_ik, trees, goals, targets, base, out, n, out_pose=None, **o
     current = base
     results = []
     moved_by = []
+    solved = []
     for tree in trees:
         g = len(tree)
-        sub = array('d', bytes(8 * N * g * TARGET_STRIDE))
-        for j, gi in enumerate(tree):  # one strided copy per goal and component
-            for c in range(TARGET_STRIDE):
-                sub[j * TARGET_STRIDE + c::g * TARGET_STRIDE] = \
-                    targets[gi * TARGET_STRIDE + c::G * TARGET_STRIDE]
+        again = resample(tree, current, solved) if resample is not None and solved else None
+        if again is not None:
+            sub, current = again
+        else:
+            sub = array('d', bytes(8 * N * g * TARGET_STRIDE))
+            for j, gi in enumerate(tree):  # one strided copy per goal and component
+                for c in range(TARGET_STRIDE):
+                    sub[j * TARGET_STRIDE + c::g * TARGET_STRIDE] = \
+                        targets[gi * TARGET_STRIDE + c::G * TARGET_STRIDE]
         stage_out = array('d', bytes(8 * N * n * 4))
         stage_pose = array('d', bytes(8 * N * n * 10))
         results.append(make_ik([goals[gi] for gi in tree]).solve_frames(
             sub, current, stage_out, out_pose=stage_pose, **options))
         moved_by.append((stage_out, sorted({b for gi in tree for b in goals[gi].bones})))
+        solved = sorted(set(solved) | set(moved_by[-1][1]))
         current = stage_pose
     # out: every bone as the last tree's poses hold it, each tree's bones from its own solve
     # (sign-continuous in time as solve_frames makes them)

@@ -283,10 +283,12 @@ class MAREY_OT_bake_ik(_RangeOp, bpy.types.Operator):
             t1 = time.perf_counter()
             out = array('d', bytes(8 * N * n * 4))
             out_pose = array('d', bytes(8 * N * n * POSE_STRIDE)) if stretched else None
-            # Blender's IK trees one after another (quadruped legs: chains under chains)
-            result = G.solve_trees(lambda goals: self._ik(skel, goals, length),
-                                   G.ik_trees(rig, goal_list), goal_list, targets, base, out, n,
-                                   out_pose=out_pose, prefer=_PREFER[self.prefer])
+            # Blender's IK trees one after another (quadruped legs: chains under chains, a
+            # chain's target following another's foot: sampled again with marey's solution)
+            trees, resample = S.tree_plan(scene, rig, goal_list, frames)
+            result = G.solve_trees(lambda goals: self._ik(skel, goals, length), trees,
+                                   goal_list, targets, base, out, n, out_pose=out_pose,
+                                   resample=resample, prefer=_PREFER[self.prefer])
             t2 = time.perf_counter()
             frame_range = (float(self.frame_start), float(self.frame_end))
             modes = {}

@@ -246,6 +246,114 @@ class MatrixReader:
                             "cannot be used (%s)" % (self.rig.obj.name, err)) from None
 
 
+def _tree_walks(rig, goals):
+    """depends(a, b) for goals.ik_trees: whether tree a's sampled inputs (its targets and poles,
+    its chains' evaluated ancestors) read a bone tree b moves (b's chain bones and what hangs
+    below them), by the dependency walk."""
+    evaluated = set(usable_ancestors(rig, goals, constrained_ancestors(rig, goals)))
+    walks = {}
+
+    def walk(tree):
+        key = tuple(tree)
+        if key not in walks:
+            moved = _moved_names(rig, {b for gi in tree for b in goals[gi].bones})
+            walks[key] = D.Dependencies(rig, lambda name: name in moved)
+        return walks[key]
+
+    def ancestors(tree):
+        out = set()
+        for gi in tree:
+            p = rig.parents[goals[gi].bones[-1]]
+            while p >= 0:
+                out.add(p)
+                p = rig.parents[p]
+        return sorted(out & evaluated)
+
+    def depends(a, b):
+        w = walk(b)
+        for gi in a:
+            g = goals[gi]
+            for t, s in ((g.target, g.subtarget), (g.pole_target, g.pole_subtarget)):
+                if t is not None and w.reads(t, s):
+                    return True
+        return any(w.reads(rig.obj, rig.names[i]) for i in ancestors(a))
+
+    return depends, ancestors
+
+
+class TreeResampler:
+    """Sampling again, for an IK tree whose inputs follow bones an earlier tree solves, with
+    marey's own solution of those bones shown (goals.solve_trees' resample): per frame,
+    frame_set, the solved bones' basis set from marey's poses (IK constraints and their drivers
+    muted, so Blender shows them), view_layer.update(), then the tree's targets and its chains'
+    evaluated ancestors are read. Everything set is put back afterwards. Without it such a tree
+    would see Blender's own solution of the earlier trees, which differs from marey's wherever
+    the solution is not unique (Blender's IK stretches in reach: RIGIFY_NOTES cause 6)."""
+
+    def __init__(self, scene, rig, goals, frames, depends, ancestors):
+        self.scene, self.rig, self.goals, self.frames = scene, rig, goals, frames
+        self.depends, self.ancestors = depends, ancestors
+        self.passes = 0
+
+    def __call__(self, tree, poses, solved):
+        from .rig import write_pose
+        rig, goals = self.rig, self.goals
+        solved_goals = [gi for gi in range(len(goals))
+                        if set(goals[gi].bones) <= set(solved) and gi not in tree]
+        if not any(self.depends(tree, [gi]) for gi in solved_goals):
+            return None
+        sub_goals = [goals[gi] for gi in tree]
+        n = rig.n
+        targets = array('d')
+        matrices = MatrixReader(rig)
+        evaluated = self.ancestors(tree)
+        obj = rig.obj
+        cons = [c for _, c in ik_constraints(obj)]
+        cons += [g.constraint for g in goals if g.constraint is not None and g.constraint not in cons]
+        saved = []
+        for i in solved:
+            pb = rig.pose_bone(i)
+            saved.append((pb, pb.rotation_mode, tuple(pb.rotation_quaternion),
+                          tuple(pb.rotation_euler), tuple(pb.rotation_axis_angle), tuple(pb.scale)))
+        view_layer = bpy.context.view_layer
+
+        def each(k):
+            write_pose(rig, poses[k * n * 10:(k + 1) * n * 10], solved, keep_mode=True,
+                       write_scale=solved)
+            view_layer.update()
+            matrices.sample()
+            sample_targets(rig, sub_goals, targets)
+
+        try:
+            with muted(cons):
+                frame_loop(self.scene, self.frames, each)
+        finally:
+            for pb, mode, q, e, aa, sc in saved:
+                pb.rotation_mode = mode
+                pb.rotation_quaternion, pb.rotation_euler, pb.rotation_axis_angle = q, e, aa
+                pb.scale = sc
+        check_finite(sub_goals, self.frames, targets)
+        base = array('d', poses)
+        matrices.into(rig.skeleton(), evaluated, base)
+        self.passes += 1
+        return targets, base
+
+
+def tree_plan(scene, rig, goals, frames):
+    """(trees in solve order, resample or None) for goals.solve_trees: Blender's IK trees
+    ordered by hierarchy and by what their inputs read; a TreeResampler when some tree's inputs
+    read another tree's bones."""
+    if len(goals) < 2:
+        return [list(range(len(goals)))], None
+    depends, ancestors = _tree_walks(rig, goals)
+    trees = ik_trees(rig, goals, depends)
+    if len(trees) < 2:
+        return trees, None
+    if not any(depends(a, b) for a in trees for b in trees if a is not b):
+        return trees, None
+    return trees, TreeResampler(scene, rig, goals, frames, depends, ancestors)
+
+
 def frame_loop(scene, frames, each, times=None, progress=None):
     """The one frame_set loop: for every frame (fractional frames as subframes), frame_set, then
     each(k); `times` (a list) receives each frame_set's seconds, progress(k) is called after each

@@ -44,9 +44,7 @@ TIP_REL = 1e-5
 PLANE_DEG = 0.05
 KINDS = ("human", "basic_human", "bird")
 # the quadruped legs: three stacked 2-bone IK chains a leg, solved tree by tree (goals.ik_trees)
-TIP_KINDS = KINDS + (pytest.param("basic_quadruped", marks=pytest.mark.xfail(
-    strict=False, reason="the thigh chain's target follows the foot, which the leg's lowest chain "
-    "moves: sampled from Blender's own solution of that chain, not marey's (RIGIFY_NOTES.md)")),)
+TIP_KINDS = KINDS
 
 
 @pytest.fixture
@@ -183,14 +181,9 @@ def reached(ref, limbs):
 @pytest.mark.parametrize("kind", TIP_KINDS)
 def test_rigify_bake_tips_on_target_where_blender_reaches(rigify, kind, pole):
     rig, limbs, ref, summary, before = bake_rigify(kind, pole, rigify)
-    if kind in KINDS:
-        # cause 4: sampling mutes the IK (the dependency walk finds no real dependency)
-        assert summary["sampling"]["unmuted_because"] is None
-        assert summary["sampling"]["muted"] >= len(limbs)
-    else:
-        # the quadruped's thigh chain reaches a target under the foot, which the leg's lowest
-        # chain moves: a real dependency, the IK stays live while sampling
-        assert "depends on the bones the IK moves" in summary["sampling"]["unmuted_because"]
+    # cause 4: sampling mutes the IK (the dependency walk finds no real dependency)
+    assert summary["sampling"]["unmuted_because"] is None
+    assert summary["sampling"]["muted"] >= len(limbs)
     # cause 1: the chains' constrained ancestors (swing bones...) sampled from Blender's evaluation
     assert summary["sampling"]["evaluated_ancestors"] > 0
     mute_all_ik(rig, limbs)
@@ -404,3 +397,33 @@ def test_constraints_on_the_chain_as_blender_does_or_a_warning(clean_scene, mare
     assert where
     baked = tips()
     assert max((baked[k] - goals[k]).length / length for k in where) <= TIP_REL
+
+
+@pytest.mark.parametrize("pole", [False, True], ids=["pole_off", "pole_on"])
+def test_rigify_quadruped_legs_tree_by_tree(rigify, pole):
+    # basic_quadruped: per leg three 2-bone IK chains (thigh_ik2+shin_ik2 under the thigh control,
+    # shin_ik3+foot_ik3 under thigh_ik2, thigh_ik+shin_ik whose target follows the foot that the
+    # lowest chain moves). Blender solves them one after another; the bake does too (goals.ik_trees,
+    # sampling.TreeResampler: the thigh chain's target read again with marey's own solution of the
+    # chains it follows). The chains whose bones carry a constraint marey cannot reproduce (Rigify's
+    # Copy Scale on MCH-shin_ik3, which cancels the stretch inherited from MCH-thigh_ik2) are
+    # named by the report's WARNING; every other chain must be on target where Blender reaches.
+    rig, limbs, ref, summary, before = bake_rigify("basic_quadruped", pole, rigify)
+    # a real dependency (a target under a bone another chain moves): the IK stays live
+    assert "depends on the bones the IK moves" in summary["sampling"]["unmuted_because"]
+    warning = " ".join(n for n in summary["notes"] if n.startswith("WARNING"))
+    mute_all_ik(rig, limbs)
+    ev = evaluate(rig, limbs)
+    checked = 0
+    for j, lb in enumerate(limbs):
+        where = [k for k, j2 in reached(ref, limbs) if j2 == j]
+        if not where:
+            continue
+        worst = max((ev[k][j][0] - ev[k][j][1]).length / lb.length for k in where)
+        warned = any("'%s'" % b in warning for b in lb.chain)
+        print("%s: %d limb-frames, baked tip max %.3g of the chain%s"
+              % (lb.ik_bone, len(where), worst, " (warned)" if warned else ""))
+        if not warned:
+            assert worst <= TIP_REL, lb.ik_bone
+            checked += 1
+    assert checked >= 6   # the thigh chains and the thigh_ik2 chains of all four legs
