@@ -16,8 +16,9 @@ from .errors import MareyError
 
 TARGET_STRIDE = 10  # position 3, orientation quaternion 4, pole position 3
 
-# Custom property on the armature object listing the IK constraints marey muted after a bake
-# ("bone\tconstraint" strings): they stay goals of later bakes, unlike constraints the user muted.
+# Custom property on the armature object listing the constraints marey muted after a bake
+# ("bone\tconstraint" strings): the IK ones stay goals of later bakes, unlike constraints the
+# user muted; the others are the chains' rotation-only constraints (ROTATION_ONLY).
 MUTED_PROP = "marey_muted_ik"
 # ... and the drivers writing those constraints' mute/influence that marey muted with them
 # ("data_path\tarray_index" strings): a live one switches the constraint back on at the next

@@ -309,7 +309,8 @@ class TreeResampler:
         evaluated = self.ancestors(tree)
         obj = rig.obj
         cons = [c for _, c in ik_constraints(obj)]
-        cons += [g.constraint for g in goals if g.constraint is not None and g.constraint not in cons]
+        cons += [g.constraint for g in goals
+                 if g.constraint is not None and g.constraint not in cons]
         saved = []
         for i in solved:
             pb = rig.pose_bone(i)

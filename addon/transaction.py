@@ -48,7 +48,8 @@ class Transaction:
 
     Record with channel() (an F-curve channel group that may be replaced or created), bone()
     (a pose bone's rotation_mode and rotation values: setting rotation_mode converts them),
-    constraints() (mute flags), drivers() (driver F-curves' mute flags) and id_property() (a custom property of an ID). The object's
+    constraints() (mute flags), drivers() (driver F-curves' mute flags) and id_property() (a
+    custom property of an ID). The object's
     animation data and action assignment are recorded at construction: restore() removes an
     action or animation data the write created. Then run the write inside `with transaction:`
     (entering completes the record; an exception in the block restores everything and is

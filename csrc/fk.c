@@ -465,7 +465,7 @@ void mr_skel_point(const double *mats, size_t bone, const double local[3], doubl
     out[2] = z;
 }
 
-/* ---- inverse FK: pose matrices -> basis (mr_skel_basis_from_matrices) ----------------------------
+/* ---- inverse FK: pose matrices -> basis (mr_skel_basis_from_matrices) -------------------------
  * One FK step (mr_sk_bone_frame) is pose.3x3 = A R S diag(post), pose.t = h + L loc, where A, post,
  * L, h depend only on the parent's pose and the bone's flags. Given the pose matrix M of the bone
  * and its parent's pose (FK of the already converted basis, so the child's FK uses exactly the
@@ -507,7 +507,8 @@ static mr_status basis_read(const float *mf, const double *md, int column_major,
     double M3[9];
     mr_mat4_to_mat3(M, M3);
     double vol = mr_mat3_col_len(M3, 0) * mr_mat3_col_len(M3, 1) * mr_mat3_col_len(M3, 2);
-    if (!(vol > 0.0) || !(fabs(mr_mat3_det(M3)) > MR_BASIS_DET_REL_MIN * vol)) return MR_ERR_SINGULAR;
+    if (!(vol > 0.0) || !(fabs(mr_mat3_det(M3)) > MR_BASIS_DET_REL_MIN * vol))
+        return MR_ERR_SINGULAR;
     return MR_OK;
 }
 

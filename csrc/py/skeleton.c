@@ -770,7 +770,8 @@ static PyObject *basis_from_matrices_impl(SkeletonObject *self, PyObject *args, 
                          &rows_o, &layout_o))
         return NULL;
     int column = 0;
-    if (layout_o != NULL && mrpy_parse_choice(func, "layout", layout_o, MATRIX_LAYOUTS, &column) < 0)
+    if (layout_o != NULL &&
+        mrpy_parse_choice(func, "layout", layout_o, MATRIX_LAYOUTS, &column) < 0)
         return NULL;
     const size_t n = self->n_bones;
     size_t *bones = NULL, *rows = NULL;
