@@ -430,3 +430,53 @@ def test_rigify_quadruped_legs_tree_by_tree(rigify, pole):
             assert worst <= TIP_REL, lb.ik_bone
             checked += 1
     assert checked >= 6   # the thigh chains and the thigh_ik2 chains of all four legs
+
+
+def _driver(obj, path, index, var_type, target_bone="", prop_path=""):
+    fc = obj.driver_add(path, index) if index is not None else obj.driver_add(path)
+    var = fc.driver.variables.new()
+    var.type = var_type
+    var.targets[0].id = obj
+    if var_type == 'SINGLE_PROP':
+        var.targets[0].data_path = prop_path
+    else:
+        var.targets[0].bone_target = target_bone
+        var.targets[0].transform_type = 'ROT_X'
+    fc.driver.expression = "0.0 * " + var.name
+    return fc
+
+
+@pytest.mark.parametrize("case,mutes", [
+    ("prop_switch", True),          # a driver reading a pose bone's custom property (Rigify's)
+    ("finger_reads_chain", True),   # a driver on a bone nothing samples reading the chain
+    ("sampled_reads_chain", False),  # a driver on a sampled ancestor reading the chain
+    ("prop_driven_by_chain", False),  # the switch property itself driven from the chain
+])
+def test_dependency_walk_judges_drivers_as_rigify_needs(clean_scene, marey_addon, case, mutes):
+    # Cause 4's three over-approximations on a plain rig: b00-b02 chain (IK on b02, 2 bones,
+    # target bone 'ctrl'), 'finger' under b02 (moved, not sampled), b00 a sampled ancestor.
+    from rigs import add_ik, chain_rig, edit_bones
+    m = marey_modules(marey_addon)
+    obj = chain_rig(3)
+    edit_bones(obj, [{"name": "ctrl", "head": (0.8, 0.0, 2.0), "tail": (0.8, 0.0, 2.3)},
+                     {"name": "finger", "head": (0.3, 0.0, 3.0), "tail": (0.3, 0.0, 3.3),
+                      "parent": "b02"}])
+    add_ik(obj, "b02", obj, 2, subtarget="ctrl")
+    obj.pose.bones["b00"]["switch"] = 1.0
+    switch = 'pose.bones["b00"]["switch"]'
+    if case == "prop_switch":
+        _driver(obj, 'pose.bones["ctrl"].location', 0, 'SINGLE_PROP', prop_path=switch)
+    elif case == "finger_reads_chain":
+        _driver(obj, 'pose.bones["finger"].rotation_euler', 0, 'TRANSFORMS', "b02")
+    elif case == "sampled_reads_chain":
+        _driver(obj, 'pose.bones["b00"].location', 0, 'TRANSFORMS', "b02")
+    else:
+        _driver(obj, switch, None, 'TRANSFORMS', "b02")
+        _driver(obj, 'pose.bones["ctrl"].location', 0, 'SINGLE_PROP', prop_path=switch)
+    r = m.rig.Rig(obj)
+    goals = m.goals.constraint_goals(r)
+    cons, reason = m.sampling.sampling_plan(r, goals, m.sampling.constrained_ancestors(r, goals))
+    if mutes:
+        assert reason is None and any(c.type == 'IK' for c in cons)
+    else:
+        assert cons == [] and "the bones the IK moves" in reason
