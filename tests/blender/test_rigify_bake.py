@@ -480,3 +480,26 @@ def test_dependency_walk_judges_drivers_as_rigify_needs(clean_scene, marey_addon
         assert reason is None and any(c.type == 'IK' for c in cons)
     else:
         assert cons == [] and "the bones the IK moves" in reason
+
+
+def test_rigify_bake_undo_restores_the_drivers_and_constraints(rigify):
+    # Blender's undo (the operator's UNDO step) puts back the drivers' and constraints' mute
+    # flags marey changed, and both records.
+    rig = rigify_rigs.generated_rig("human")
+    limbs = limbs_of(rig)
+    animate(rig)
+    name = rig.name
+    flags = {(fc.data_path, fc.array_index): fc.mute for fc in ik_drivers(rig, limbs)}
+    cons = {(lb.ik_bone, c): rig.pose.bones[lb.ik_bone].constraints[c].mute
+            for lb in limbs for c in lb.cons}
+    bpy.ops.ed.undo_push(message="before the bake")
+    assert bpy.ops.marey.bake_ik('EXEC_DEFAULT', True, frame_start=FRAMES[0],
+                                 frame_end=FRAMES[-1]) == {'FINISHED'}
+    rig = bpy.data.objects[name]
+    assert {(fc.data_path, fc.array_index): fc.mute for fc in ik_drivers(rig, limbs)} != flags
+    bpy.ops.ed.undo()
+    rig = bpy.data.objects[name]
+    assert {(fc.data_path, fc.array_index): fc.mute for fc in ik_drivers(rig, limbs)} == flags
+    assert {(lb.ik_bone, c): rig.pose.bones[lb.ik_bone].constraints[c].mute
+            for lb in limbs for c in lb.cons} == cons
+    assert "marey_muted_drivers" not in rig and "marey_muted_ik" not in rig
