@@ -51,8 +51,12 @@ TIP_KINDS = KINDS
 @pytest.fixture
 def rigify(clean_scene, marey_addon):
     ok, why = rigify_rigs.rigify_available()
-    if not ok:
+    if not ok:  # e.g. a Blender where Rigify moved to the extensions platform
         pytest.skip(why)
+    try:
+        rigify_rigs.enable_rigify()
+    except RuntimeError as err:
+        pytest.skip(str(err))
     return marey_addon
 
 
