@@ -12,12 +12,13 @@ the chain, and the elbows/knees in the plane Blender's pole gives them (PLANE_DE
 Blender's own angle). Nothing else of the rig's animation may change, and the baked pose must
 survive a frame_set, a save and a reload.
 
-What depends on other branches (issue #9's causes, RIGIFY_NOTES.md): the pole planes on frames
-where the chain's root turns far need ik.c without the post-solve pole turn (cause 5, branch
-core): test_rigify_bake_pole_planes_as_blenders is marked xfail until then (strict=False: it
-passes once core lands). The tips where Blender reaches depend on nothing else (cause 1 is this
-branch's evaluated ancestors; Blender only reaches within 1e-4 where no stretch is needed).
-The quadruped legs need the IK trees solved one after another (item 4).
+What depends on other branches (issue #9's causes, RIGIFY_NOTES.md): the pole planes need ik.c
+without the post-solve pole turn (cause 5, branch core: measured 180 deg -> 1.08 deg on the human
+with core merged) and the closed form on the Rigify limbs (branch twobone) for 0.05 deg:
+test_rigify_bake_pole_planes_as_blenders is xfail until then (strict=False: it passes once they
+land). The tips where Blender reaches depend on nothing else (cause 1 is this branch's evaluated
+ancestors; Blender only reaches within 1e-4 where no stretch is needed). The quadruped legs are
+solved tree by tree (test_rigify_quadruped_legs_tree_by_tree).
 """
 import json
 import math
@@ -43,13 +44,19 @@ BLENDER_REACH = 1e-4
 TIP_REL = 1e-5
 PLANE_DEG = 0.05
 KINDS = ("human", "basic_human", "bird")
+# the quadruped legs: three stacked 2-bone IK chains a leg, solved tree by tree (goals.ik_trees)
+TIP_KINDS = KINDS
 
 
 @pytest.fixture
 def rigify(clean_scene, marey_addon):
     ok, why = rigify_rigs.rigify_available()
-    if not ok:
+    if not ok:  # e.g. a Blender where Rigify moved to the extensions platform
         pytest.skip(why)
+    try:
+        rigify_rigs.enable_rigify()
+    except RuntimeError as err:
+        pytest.skip(str(err))
     return marey_addon
 
 
@@ -176,10 +183,10 @@ def reached(ref, limbs):
 
 
 @pytest.mark.parametrize("pole", [False, True], ids=["pole_off", "pole_on"])
-@pytest.mark.parametrize("kind", KINDS)
+@pytest.mark.parametrize("kind", TIP_KINDS)
 def test_rigify_bake_tips_on_target_where_blender_reaches(rigify, kind, pole):
     rig, limbs, ref, summary, before = bake_rigify(kind, pole, rigify)
-    # cause 4: sampling mutes the IK (the dependency walk finds no real dependency on Rigify)
+    # cause 4: sampling mutes the IK (the dependency walk finds no real dependency)
     assert summary["sampling"]["unmuted_because"] is None
     assert summary["sampling"]["muted"] >= len(limbs)
     # cause 1: the chains' constrained ancestors (swing bones...) sampled from Blender's evaluation
@@ -201,8 +208,10 @@ def test_rigify_bake_tips_on_target_where_blender_reaches(rigify, kind, pole):
     assert ('["marey_test_prop"]', 0) in after
 
 
-@pytest.mark.xfail(strict=False, reason="cause 5: ik.c's post-solve pole turn flips the elbow where "
-                   "the root turns far (fixed in C by branch core)")
+@pytest.mark.xfail(strict=False, reason="needs the C solver: cause 5 (ik.c's post-solve pole turn "
+                   "flips the elbow: 180 deg today, 1.08 deg with branch core) and the two-bone "
+                   "closed form on Rigify's limbs (branch twobone) to put the elbow in Blender's "
+                   "pole plane within 0.05 deg")
 @pytest.mark.parametrize("kind", KINDS)
 def test_rigify_bake_pole_planes_as_blenders(rigify, kind):
     rig, limbs, ref, summary, _ = bake_rigify(kind, True, rigify)
@@ -337,3 +346,164 @@ def test_rigify_real_dependency_keeps_the_ik_live(rigify, how):
     goals = m.goals.constraint_goals(r)
     cons, reason = m.sampling.sampling_plan(r, goals, m.sampling.constrained_ancestors(r, goals))
     assert cons == [] and "depends on the bones the IK moves" in reason
+
+
+@pytest.mark.parametrize("where", ["after", "before", "scale"])
+def test_constraints_on_the_chain_as_blender_does_or_a_warning(clean_scene, marey_addon, where):
+    # A Limit Rotation on the IK bone, after or before the IK in its stack: Blender's IK
+    # overrides it (its IK result is the same with it muted: checked below), so the bake mutes it
+    # with the IK and Blender's evaluation of the bake is its own IK rig's. A Copy Scale (Blender's
+    # IK keeps part of it): the bake warns that marey cannot reproduce it exactly.
+    from rigs import add_empty, add_ik, chain_rig, key_location
+    obj = chain_rig(3)
+    target = add_empty("target", (0.6, 0.2, 2.2))
+    key_location(target, [(1, (0.6, 0.2, 2.2)), (10, (-0.5, 0.4, 2.0))])
+    # a pole and a hinge middle joint: one solution, so marey's IK is Blender's
+    pole = add_empty("pole", (2.0, 0.0, 1.6))
+    con = add_ik(obj, "b02", target, 2, pole_target=pole)
+    obj.pose.bones["b02"].lock_ik_y = obj.pose.bones["b02"].lock_ik_z = True
+    if where == "scale":
+        other = obj.pose.bones["b01"].constraints.new('COPY_SCALE')
+        other.target, other.subtarget = obj, "b00"
+    else:
+        other = obj.pose.bones["b02"].constraints.new('LIMIT_ROTATION')
+        other.use_limit_x, other.min_x, other.max_x = True, -0.2, 0.2
+        other.owner_space = 'LOCAL'
+        if where == "before":
+            obj.pose.bones["b02"].constraints.move(1, 0)
+    scene = bpy.context.scene
+    frames = range(1, 11)
+    length = sum(obj.data.bones[n].length for n in ("b01", "b02"))
+
+    def tips():
+        out = []
+        for f in frames:
+            scene.frame_set(f)
+            out.append(obj.pose.bones["b02"].tail.copy())
+        return out
+
+    goals = []
+    for f in frames:
+        scene.frame_set(f)
+        goals.append(obj.matrix_world.inverted() @ target.matrix_world.translation)
+    ref = tips()
+    if where != "scale":
+        other.mute = True   # the claim: Blender's IK result does not depend on it
+        assert max((a - b).length for a, b in zip(tips(), ref)) <= 1e-6 * length
+        other.mute = False
+    bpy.context.view_layer.objects.active = obj
+    assert bpy.ops.marey.bake_ik(frame_start=1, frame_end=10) == {'FINISHED'}
+    notes = json.loads(scene["marey_bake_last"])["notes"]
+    if where == "scale":
+        assert any(n.startswith("WARNING") and "COPY_SCALE" in n for n in notes)
+        assert not other.mute
+        return
+    assert any("overrides the rotation" in n and "LIMIT_ROTATION" in n for n in notes)
+    assert con.mute and other.mute
+    where = [k for k, (r, g) in enumerate(zip(ref, goals)) if (r - g).length <= BLENDER_REACH * length]
+    assert where
+    baked = tips()
+    assert max((baked[k] - goals[k]).length / length for k in where) <= TIP_REL
+
+
+@pytest.mark.parametrize("pole", [False, True], ids=["pole_off", "pole_on"])
+def test_rigify_quadruped_legs_tree_by_tree(rigify, pole):
+    # basic_quadruped: per leg three 2-bone IK chains (thigh_ik2+shin_ik2 under the thigh control,
+    # shin_ik3+foot_ik3 under thigh_ik2, thigh_ik+shin_ik whose target follows the foot that the
+    # lowest chain moves). Blender solves them one after another; the bake does too (goals.ik_trees,
+    # sampling.TreeResampler: the thigh chain's target read again with marey's own solution of the
+    # chains it follows). The chains whose bones carry a constraint marey cannot reproduce (Rigify's
+    # Copy Scale on MCH-shin_ik3, which cancels the stretch inherited from MCH-thigh_ik2) are
+    # named by the report's WARNING; every other chain must be on target where Blender reaches.
+    rig, limbs, ref, summary, before = bake_rigify("basic_quadruped", pole, rigify)
+    # a real dependency (a target under a bone another chain moves): the IK stays live
+    assert "depends on the bones the IK moves" in summary["sampling"]["unmuted_because"]
+    warning = " ".join(n for n in summary["notes"] if n.startswith("WARNING"))
+    mute_all_ik(rig, limbs)
+    ev = evaluate(rig, limbs)
+    checked = 0
+    for j, lb in enumerate(limbs):
+        where = [k for k, j2 in reached(ref, limbs) if j2 == j]
+        if not where:
+            continue
+        worst = max((ev[k][j][0] - ev[k][j][1]).length / lb.length for k in where)
+        warned = any("'%s'" % b in warning for b in lb.chain)
+        print("%s: %d limb-frames, baked tip max %.3g of the chain%s"
+              % (lb.ik_bone, len(where), worst, " (warned)" if warned else ""))
+        if not warned:
+            assert worst <= TIP_REL, lb.ik_bone
+            checked += 1
+    assert checked >= 6   # the thigh chains and the thigh_ik2 chains of all four legs
+
+
+def _driver(obj, path, index, var_type, target_bone="", prop_path=""):
+    fc = obj.driver_add(path, index) if index is not None else obj.driver_add(path)
+    var = fc.driver.variables.new()
+    var.type = var_type
+    var.targets[0].id = obj
+    if var_type == 'SINGLE_PROP':
+        var.targets[0].data_path = prop_path
+    else:
+        var.targets[0].bone_target = target_bone
+        var.targets[0].transform_type = 'ROT_X'
+    fc.driver.expression = "0.0 * " + var.name
+    return fc
+
+
+@pytest.mark.parametrize("case,mutes", [
+    ("prop_switch", True),          # a driver reading a pose bone's custom property (Rigify's)
+    ("finger_reads_chain", True),   # a driver on a bone nothing samples reading the chain
+    ("sampled_reads_chain", False),  # a driver on a sampled ancestor reading the chain
+    ("prop_driven_by_chain", False),  # the switch property itself driven from the chain
+])
+def test_dependency_walk_judges_drivers_as_rigify_needs(clean_scene, marey_addon, case, mutes):
+    # Cause 4's three over-approximations on a plain rig: b00-b02 chain (IK on b02, 2 bones,
+    # target bone 'ctrl'), 'finger' under b02 (moved, not sampled), b00 a sampled ancestor.
+    from rigs import add_ik, chain_rig, edit_bones
+    m = marey_modules(marey_addon)
+    obj = chain_rig(3)
+    edit_bones(obj, [{"name": "ctrl", "head": (0.8, 0.0, 2.0), "tail": (0.8, 0.0, 2.3)},
+                     {"name": "finger", "head": (0.3, 0.0, 3.0), "tail": (0.3, 0.0, 3.3),
+                      "parent": "b02"}])
+    add_ik(obj, "b02", obj, 2, subtarget="ctrl")
+    obj.pose.bones["b00"]["switch"] = 1.0
+    switch = 'pose.bones["b00"]["switch"]'
+    if case == "prop_switch":
+        _driver(obj, 'pose.bones["ctrl"].location', 0, 'SINGLE_PROP', prop_path=switch)
+    elif case == "finger_reads_chain":
+        _driver(obj, 'pose.bones["finger"].rotation_euler', 0, 'TRANSFORMS', "b02")
+    elif case == "sampled_reads_chain":
+        _driver(obj, 'pose.bones["b00"].location', 0, 'TRANSFORMS', "b02")
+    else:
+        _driver(obj, switch, None, 'TRANSFORMS', "b02")
+        _driver(obj, 'pose.bones["ctrl"].location', 0, 'SINGLE_PROP', prop_path=switch)
+    r = m.rig.Rig(obj)
+    goals = m.goals.constraint_goals(r)
+    cons, reason = m.sampling.sampling_plan(r, goals, m.sampling.constrained_ancestors(r, goals))
+    if mutes:
+        assert reason is None and any(c.type == 'IK' for c in cons)
+    else:
+        assert cons == [] and "the bones the IK moves" in reason
+
+
+def test_rigify_bake_undo_restores_the_drivers_and_constraints(rigify):
+    # Blender's undo (the operator's UNDO step) puts back the drivers' and constraints' mute
+    # flags marey changed, and both records.
+    rig = rigify_rigs.generated_rig("human")
+    limbs = limbs_of(rig)
+    animate(rig)
+    name = rig.name
+    flags = {(fc.data_path, fc.array_index): fc.mute for fc in ik_drivers(rig, limbs)}
+    cons = {(lb.ik_bone, c): rig.pose.bones[lb.ik_bone].constraints[c].mute
+            for lb in limbs for c in lb.cons}
+    bpy.ops.ed.undo_push(message="before the bake")
+    assert bpy.ops.marey.bake_ik('EXEC_DEFAULT', True, frame_start=FRAMES[0],
+                                 frame_end=FRAMES[-1]) == {'FINISHED'}
+    rig = bpy.data.objects[name]
+    assert {(fc.data_path, fc.array_index): fc.mute for fc in ik_drivers(rig, limbs)} != flags
+    bpy.ops.ed.undo()
+    rig = bpy.data.objects[name]
+    assert {(fc.data_path, fc.array_index): fc.mute for fc in ik_drivers(rig, limbs)} == flags
+    assert {(lb.ik_bone, c): rig.pose.bones[lb.ik_bone].constraints[c].mute
+            for lb in limbs for c in lb.cons} == cons
+    assert "marey_muted_drivers" not in rig and "marey_muted_ik" not in rig
