@@ -8,14 +8,19 @@ props.frame_range (the operators' own rule), the tolerance is shown in scientifi
 Drawing never raises: a result that cannot be read is shown as such.
 """
 import json
+import textwrap
 
 import bpy
 
 from . import props
 from .operators import BAKE_RESULT_PROP, COMPARE_RESULT_PROP
 
-# Frames listed per line of "Not converged" (a sidebar line holds about this many numbers).
-FRAMES_PER_LINE = 8
+# Wrapping labels to the sidebar's width: the average width of a character of Blender's UI font
+# at UI scale 1 (pixels; measured on the 3.4 screenshots: ~30 characters in the default
+# 230-pixel sidebar), and the fewest characters a line is given however narrow the region.
+CHAR_PIXELS = 7.0
+MIN_LINE_CHARS = 16
+ICON_CHARS = 3
 
 # prop -> (the JSON text last parsed, its value): draw() runs at every redraw, and a compare's
 # JSON holds its whole per-frame table; parse each new text once.
@@ -84,7 +89,11 @@ class MAREY_PT_ik(bpy.types.Panel):
 
         col = layout.column()
         col.prop(settings, "solver")
-        col.prop(settings, "tolerance_text")
+        # label and field side by side as the number fields show theirs (a text field's own label
+        # would take half the row and cut "Tolerance" short)
+        row = col.row(align=True)
+        row.label(text="Tolerance")
+        row.prop(settings, "tolerance_text", text="")
         col.prop(settings, "max_iterations")
         col.prop(settings, "restarts")
         col.prop(settings, "time_cap")
@@ -102,17 +111,37 @@ class MAREY_PT_ik(bpy.types.Panel):
         box.operator("marey.compare_ik", icon='SORTTIME')
 
 
-def _frames_lines(layout, label, frames, n_failed):
-    """'Not converged: 3, 7, ...' over as many lines as needed (the kept frames, then '+ k more')."""
+def line_chars(context):
+    """How many characters of a label fit the current region (for textwrap)."""
+    region = getattr(context, "region", None)
+    width = region.width if region is not None else 0
+    scale = context.preferences.view.ui_scale if context.preferences is not None else 1.0
+    # icons, margins and the box's border take about four characters
+    return max(MIN_LINE_CHARS, int(width / (CHAR_PIXELS * max(scale, 0.1))) - 4)
+
+
+def wrapped(layout, text, chars, icon='NONE'):
+    """`text` as labels of at most `chars` characters (the icon on the first), so that nothing is
+    cut off with '...' in a narrow sidebar."""
+    # an icon takes the room of about ICON_CHARS characters on every line (a blank one after the first)
+    lines = textwrap.wrap(text, chars - (ICON_CHARS if icon != 'NONE' else 0)) or [""]
+    col = layout.column(align=True)
+    col.label(text=lines[0], icon=icon)
+    for line in lines[1:]:
+        col.label(text=line, icon='BLANK1' if icon != 'NONE' else 'NONE')
+    return col
+
+
+def _frames_lines(layout, label, frames, n_failed, chars):
+    """'Not converged: 3 frame(s): 3, 7, ...' wrapped (the kept frames, then '+ k more')."""
     if not n_failed:
         return
     col = layout.column(align=True)
     col.alert = True
-    col.label(text="%s: %d frame(s)" % (label, n_failed), icon='ERROR')
-    for i in range(0, len(frames), FRAMES_PER_LINE):
-        col.label(text="  " + ", ".join("%g" % f for f in frames[i:i + FRAMES_PER_LINE]))
+    text = "%s: %d frame(s): %s" % (label, n_failed, ", ".join("%g" % f for f in frames))
     if n_failed > len(frames):
-        col.label(text="  + %d more" % (n_failed - len(frames)))
+        text += " + %d more" % (n_failed - len(frames))
+    wrapped(col, text, chars, icon='ERROR')
 
 
 def _number(d, *keys):
@@ -124,13 +153,19 @@ def _number(d, *keys):
     return float(d) if isinstance(d, (int, float)) and not isinstance(d, bool) else None
 
 
+def _range_text(r):
+    """'1-12' from a result's frame_start and frame_end (ints or floats)."""
+    start, end = _number(r, "frame_start"), _number(r, "frame_end")
+    return "?" if start is None or end is None else "%g-%g" % (start, end)
+
+
 def _sampling_text(sampling):
     """What sampling did (sampling.sample's info): muted constraints, left-out objects, or why
     the IK stayed live."""
     if not isinstance(sampling, dict) or not sampling:
         return None
     if sampling.get("unmuted_because"):
-        return "IK live while sampling: %s" % sampling["unmuted_because"]
+        return "Sampled with the IK live: %s" % sampling["unmuted_because"]
     parts = []
     if "muted" in sampling:
         parts.append("%s constraint(s) muted" % sampling["muted"])
@@ -139,41 +174,41 @@ def _sampling_text(sampling):
     others = [k for k in sampling if k not in ("muted", "left_out", "unmuted_because")]
     parts += ["%s %s" % (k.replace("_", " "), sampling[k]) for k in others
               if isinstance(sampling[k], (int, float, str))]
-    return "Sampling: " + ", ".join(parts) if parts else None
+    return "Sampled with " + ", ".join(parts) if parts else None
 
 
-def draw_bake_result(layout, r):
+def draw_bake_result(layout, r, chars):
     box = layout.box()
     if "unreadable" in r:
-        box.label(text="Last bake: unreadable result (%s)" % r["unreadable"], icon='ERROR')
+        wrapped(box, "Last bake: unreadable result (%s)" % r["unreadable"], chars, icon='ERROR')
         return
     frames = int(_number(r, "frames") or 0)
     converged = int(_number(r, "converged_frames") or 0)
-    box.label(text="Bake: %s, frames %s-%s" % (r.get("armature", "?"), r.get("frame_start", "?"),
-                                                r.get("frame_end", "?")), icon='ACTION')
+    wrapped(box, "Bake of %s, frames %s" % (r.get("armature", "?"), _range_text(r)), chars,
+            icon='ACTION')
     col = box.column(align=True)
     col.label(text="Converged %d/%d frame(s)" % (converged, frames),
               icon='CHECKMARK' if converged == frames else 'ERROR')
     err, length = _number(r, "max_position_error"), _number(r, "chain_length")
     if err is not None and length:
-        col.label(text="Worst error %.2g of the chain (%.2g)" % (err / length, err))
+        wrapped(col, "Worst error %.2g of the chain" % (err / length), chars)
     total = _number(r, "seconds", "total")
     if total is not None:
-        col.label(text="Time %.3f s: sample %.3f, solve %.3f, write %.3f"
-                  % (total, _number(r, "seconds", "sample") or 0.0,
-                     _number(r, "seconds", "solve") or 0.0, _number(r, "seconds", "write") or 0.0))
+        wrapped(col, "Time %.3f s (sample %.3f, solve %.3f, write %.3f)"
+                % (total, _number(r, "seconds", "sample") or 0.0,
+                   _number(r, "seconds", "solve") or 0.0, _number(r, "seconds", "write") or 0.0), chars)
     text = _sampling_text(r.get("sampling"))
     if text:
-        col.label(text=text)
+        wrapped(col, text, chars)
     if "restarts" in r:
         cap = _number(r, "time_cap")
-        col.label(text="Restarts %s, time cap %s" % (r["restarts"], "%g s" % cap if cap else "none"))
-    _frames_lines(box, "Not converged", r.get("failed_frames") or [], frames - converged)
+        wrapped(col, "Restarts %s, time cap %s" % (r["restarts"], "%g s" % cap if cap else "none"), chars)
+    _frames_lines(box, "Not converged", r.get("failed_frames") or [], frames - converged, chars)
     for note in r.get("notes") or ():
-        box.label(text="Note: %s" % note, icon='INFO')
+        wrapped(box, "Note: %s" % note, chars, icon='INFO')
 
 
-def draw_compare_result(layout, r):
+def draw_compare_result(layout, r, chars):
     box = layout.box()
     s = r.get("summary", r)
     if "unreadable" in r or not isinstance(s, dict):
@@ -182,26 +217,28 @@ def draw_compare_result(layout, r):
     frames = int(_number(s, "frames") or 0)
     converged = int(_number(s, "marey", "converged_frames") or 0)
     length = _number(s, "chain_length") or 0.0
-    box.label(text="Compare: %s, frames %s-%s" % (s.get("armature", "?"), s.get("frame_start", "?"),
-                                                   s.get("frame_end", "?")), icon='SORTTIME')
+    wrapped(box, "Compare on %s, frames %s" % (s.get("armature", "?"), _range_text(s)), chars,
+            icon='SORTTIME')
     col = box.column(align=True)
-    for who, key in (("Blender", "blender"), ("marey", "marey")):
-        err = _number(s, key, "max_tip_error")
-        ms = _number(s, key, "ms_per_frame")
-        if err is not None and length:
-            col.label(text="%s: tip error max %.2g of the chain, %.3f ms/frame"
-                      % (who, err / length, ms or 0.0))
-    col.label(text="marey converged %d/%d frame(s)" % (converged, frames),
-              icon='CHECKMARK' if converged == frames else 'ERROR')
+    errors = [_number(s, key, "max_tip_error") for key in ("blender", "marey")]
+    if None not in errors and length:
+        wrapped(col, "Worst tip error, of the chain: Blender %.2g, marey %.2g"
+                % (errors[0] / length, errors[1] / length), chars)
+    times = [_number(s, key, "ms_per_frame") for key in ("blender", "marey")]
+    if None not in times:
+        wrapped(col, "Per frame: Blender %.3f ms, marey %.3f ms" % tuple(times), chars)
     angle = _number(s, "max_angle_deg")
     if angle is not None:
-        col.label(text="Solutions differ by at most %.3g deg" % angle)
-    _frames_lines(box, "marey did not converge", (s.get("marey") or {}).get("failed_frames") or [],
-                  frames - converged)
+        wrapped(col, "Solutions differ by %.3g deg at most" % angle, chars)
+    col.label(text="marey converged %d/%d" % (converged, frames),
+              icon='CHECKMARK' if converged == frames else 'ERROR')
+    _frames_lines(box, "marey not converged", (s.get("marey") or {}).get("failed_frames") or [],
+                  frames - converged, chars)
     if s.get("curves"):
-        box.label(text="Per frame: scene's marey_compare_* curves", icon='GRAPH')
+        wrapped(box, "Per frame in the Graph Editor: the scene's marey_compare_* properties", chars,
+                icon='GRAPH')
     if s.get("csv"):
-        box.label(text="CSV: %s" % s["csv"], icon='FILE')
+        wrapped(box, "CSV: %s" % s["csv"], chars, icon='FILE')
 
 
 class MAREY_PT_result(bpy.types.Panel):
@@ -217,12 +254,13 @@ class MAREY_PT_result(bpy.types.Panel):
         layout = self.layout
         bake = last_result(context.scene, BAKE_RESULT_PROP)
         compare = last_result(context.scene, COMPARE_RESULT_PROP)
+        chars = line_chars(context)
         if bake is None and compare is None:
             layout.label(text="No bake or compare yet")
         if bake is not None:
-            draw_bake_result(layout, bake)
+            draw_bake_result(layout, bake, chars)
         if compare is not None:
-            draw_compare_result(layout, compare)
+            draw_compare_result(layout, compare, chars)
 
 
 class MAREY_PT_rebake(bpy.types.Panel):
