@@ -40,6 +40,15 @@ SLOW_BLENDER_FRAMES = 2000
 SINGLE_RUN_FRAMES = 1000
 
 
+# The cases, in the order they run (--only picks some).
+CASES = ("chain12", "metarig4limb", "rigify", "arm7")
+# The 7-joint arm's "restarts on" bake when the core's default has none (a restart costs one
+# attempt only on a frame the warm start did not solve).
+ARM_RESTARTS = 10
+# Seed of the 7-joint arm's random goals and of the Rigify controls' offsets (reproducible lines).
+SEED = 20261222
+
+
 class RigifyUnavailable(Exception):
     """Rigify's metarig cannot be made in this Blender: the four-limb case is not run."""
 
@@ -52,6 +61,14 @@ def parse_args():
     p.add_argument("--frames", type=int, nargs="*", default=[250, 500, 1000, 2000],
                    help="frame counts of the 12-bone chain case")
     p.add_argument("--limb-frames", type=int, default=1000, help="frames of the four-limb case (0: skip)")
+    p.add_argument("--rigify-frames", type=int, default=1000,
+                   help="frames of the generated Rigify human case (0: skip)")
+    p.add_argument("--arm-frames", type=int, default=300,
+                   help="frames of the limited 7-joint arm with random goals (0: skip)")
+    p.add_argument("--arm-restarts", type=int, default=ARM_RESTARTS,
+                   help="restarts of the 7-joint arm's 'restarts on' bake (default %d)" % ARM_RESTARTS)
+    p.add_argument("--only", nargs="*", choices=CASES, default=list(CASES),
+                   help="run only these cases")
     p.add_argument("--repeat", type=int, default=3,
                    help="bakes per case and side (marey and Blender), each on a fresh scene; the "
                         "fastest is printed (the machine is shared: the best run is the least "
@@ -248,13 +265,209 @@ def line(case, frames, marey, blender, length, runs, skipped_note=""):
     print(" ".join(parts), flush=True)
 
 
+# --- Rigify's generated human: the rig's own IK on its four limbs -----------------------------
+
+def rigify_scene(frames):
+    """Rigify's generated human (tests/blender/rigify_rigs.py) with its four limb IK controls
+    (hand_ik.L/R, foot_ik.L/R) keyed every 10 frames at seeded random offsets of up to 0.03 (x, y)
+    and -0.02..+0.03 (z) from rest (the reach RIGIFY_NOTES.md calls 'well within'). Returns
+    (obj, [(control names)])."""
+    import random
+    blender_tests = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "blender")
+    if blender_tests not in sys.path:
+        sys.path.insert(0, blender_tests)
+    import rigify_rigs
+    ok, why = rigify_rigs.rigify_available()
+    if not ok:
+        raise RigifyUnavailable(why)
+    rig = rigify_rigs.generated_rig("human")
+    rng = random.Random(SEED)
+    controls = rigify_rigs.ik_controls(rig)
+    keys = list(range(1, frames + 1, 10)) + [frames]
+    for name in controls:
+        pb = rig.pose.bones[name]
+        for f in keys:
+            pb.location = (rng.uniform(-0.03, 0.03), rng.uniform(-0.03, 0.03), rng.uniform(-0.02, 0.03))
+            pb.keyframe_insert("location", frame=f)
+    scene = bpy.context.scene
+    scene.frame_start, scene.frame_end = 1, frames
+    return rig, controls
+
+
+def _live_ik(rig):
+    """(tip bone, target bone, chain length) of each IK constraint Blender evaluates now (not
+    muted, influence > 0: the drivers of Rigify's pole switch decide), the goals marey bakes."""
+    out = []
+    for pb in rig.pose.bones:
+        for c in pb.constraints:
+            if c.type == 'IK' and not c.mute and c.influence > 0.0 and c.target == rig:
+                bones, b = [], pb.bone
+                while b is not None and len(bones) < (c.chain_count or 10 ** 6):
+                    bones.append(b)
+                    b = b.parent
+                out.append((pb.name, c.subtarget, sum(x.length for x in bones)))
+    return out
+
+
+def rigify_tip_errors(rig, goals, frames):
+    """Largest |tip - target| / chain over the frames and limbs, as Blender evaluates the baked
+    curves with every IK constraint muted AND the drivers on IK constraints' mute/influence
+    muted (Rigify's pole switch drives them: a driver would switch a muted IK back on)."""
+    ad = rig.animation_data
+    if ad is not None:
+        for fc in ad.drivers:
+            if ".constraints[" in fc.data_path and fc.data_path.endswith(("mute", "influence")):
+                fc.mute = True
+    for pb in rig.pose.bones:
+        for c in pb.constraints:
+            if c.type == 'IK':
+                c.mute = True
+    scene = bpy.context.scene
+    worst = 0.0
+    for f in range(1, frames + 1):
+        scene.frame_set(f)
+        for tip, target, length in goals:
+            err = (rig.pose.bones[tip].tail - rig.pose.bones[target].head).length
+            worst = max(worst, err / length)
+    return worst
+
+
+def bench_rigify(frames):
+    """marey.bake_ik against nla.bake(visual_keying=True) of the same bones (those marey's bake
+    wrote), each on a fresh copy of the same animated rig, one run each (nla.bake takes tens of
+    seconds at 1000 frames)."""
+    try:
+        fresh()
+        rig, controls = rigify_scene(frames)
+    except RigifyUnavailable as err:
+        print("rigify_human: not run: %s" % err, flush=True)
+        return
+    goals = _live_ik(rig)
+    bpy.context.view_layer.objects.active = rig
+    t0 = time.perf_counter()
+    result = bpy.ops.marey.bake_ik(frame_start=1, frame_end=frames, mute_constraints=True)
+    m_dt = time.perf_counter() - t0
+    if result != {'FINISHED'}:
+        raise RuntimeError("marey.bake_ik returned %s" % result)
+    summary = json.loads(bpy.context.scene["marey_bake_last"])
+    m_err = rigify_tip_errors(rig, goals, frames)
+
+    fresh()
+    rig, _ = rigify_scene(frames)
+    bpy.context.view_layer.objects.active = rig
+    bpy.ops.object.mode_set(mode='POSE')
+    from marey import anim
+    baked = set(summary["bones"])
+    for pb in rig.pose.bones:
+        anim.select_bone(pb, pb.name in baked)
+    t0 = time.perf_counter()
+    bpy.ops.nla.bake(frame_start=1, frame_end=frames, only_selected=True, visual_keying=True,
+                     clear_constraints=False, bake_types={'POSE'})
+    b_dt = time.perf_counter() - t0
+    bpy.ops.object.mode_set(mode='OBJECT')
+    b_err = rigify_tip_errors(rig, goals, frames)
+    s = summary["seconds"]
+    print("rigify_human %5d frames (one run each side, %d limbs, %d bones: %s): marey %.3f s "
+          "(sample %.3f, solve %.4f, write %.3f; converged %d/%d) | blender %.3f s | ratio %.1fx "
+          "| tip error (of chain, IK and its drivers muted) blender %.1e, marey %.1e"
+          % (frames, len(goals), len(baked), ", ".join(controls), m_dt, s["sample"], s["solve"],
+             s["write"], summary["converged_frames"], frames, b_dt, b_dt / m_dt, b_err, m_err),
+          flush=True)
+
+
+# --- a limited 7-joint arm (the KUKA iiwa's layout) with random unrelated 6-D goals --------------
+
+# Bone lengths (the iiwa 14's link offsets, m) and joints: even bones twist about their own axis
+# (Y) within +-170 deg (the last +-175), odd bones bend about X within +-120 deg.
+ARM_LENGTHS = (0.36, 0.2045, 0.2155, 0.1845, 0.2155, 0.081, 0.126)
+ARM_LIMITS_DEG = (170, 120, 170, 120, 170, 120, 175)
+
+
+def arm7_scene(frames, rng):
+    """The arm along +Z, its tip (tail of the last bone) reaching for a target with position and
+    rotation (IK use_rotation), keyed once per frame (constant) at the tip's pose for seeded random
+    joint angles within the limits: every goal is reachable, no two frames related."""
+    from mathutils import Matrix
+    obj = new_armature("Arm7")
+    bpy.ops.object.mode_set(mode='EDIT')
+    prev, z = None, 0.0
+    for i, length in enumerate(ARM_LENGTHS):
+        eb = obj.data.edit_bones.new("j%d" % (i + 1))
+        eb.head, eb.tail = (0.0, 0.0, z), (0.0, 0.0, z + length)
+        z += length
+        if prev is not None:
+            eb.parent, eb.use_connect = prev, True
+        prev = eb
+    bpy.ops.object.mode_set(mode='OBJECT')
+    for i, pb in enumerate(obj.pose.bones):
+        lim = math.radians(ARM_LIMITS_DEG[i])
+        pb.rotation_mode = 'XYZ'
+        if i % 2 == 0:  # twist about Y
+            pb.lock_ik_x = pb.lock_ik_z = True
+            pb.use_ik_limit_y, pb.ik_min_y, pb.ik_max_y = True, -lim, lim
+        else:           # bend about X
+            pb.lock_ik_y = pb.lock_ik_z = True
+            pb.use_ik_limit_x, pb.ik_min_x, pb.ik_max_x = True, -lim, lim
+    target = add_empty("Arm7Target")
+    target.rotation_mode = 'QUATERNION'
+    tip = obj.pose.bones[-1]
+    layer = bpy.context.view_layer
+    for f in range(1, frames + 1):
+        for i, pb in enumerate(obj.pose.bones):
+            a = rng.uniform(-1.0, 1.0) * math.radians(ARM_LIMITS_DEG[i])
+            pb.rotation_euler = (0.0, a, 0.0) if i % 2 == 0 else (a, 0.0, 0.0)
+        layer.update()
+        m = obj.matrix_world @ tip.matrix
+        target.matrix_world = Matrix.Translation(obj.matrix_world @ tip.tail) @ m.to_quaternion().to_matrix().to_4x4()
+        target.keyframe_insert("location", frame=f)
+        target.keyframe_insert("rotation_quaternion", frame=f)
+    for fc in anim.fcurves(target):
+        for k in fc.keyframe_points:
+            k.interpolation = 'CONSTANT'
+    for pb in obj.pose.bones:
+        pb.rotation_euler = (0.0, 0.0, 0.0)
+    con = tip.constraints.new('IK')
+    con.target, con.chain_count, con.use_rotation = target, len(ARM_LENGTHS), True
+    scene = bpy.context.scene
+    scene.frame_start, scene.frame_end = 1, frames
+    bpy.context.view_layer.objects.active = obj
+    return obj
+
+
+def bench_arm7(frames, restarts):
+    """The same random goals baked with restarts off and on: frames converged and solve time per
+    frame (the bake's own solve timing, FramesResult: sampling and writing are the same work)."""
+    import random
+    global anim
+    from marey import anim
+    cases = []
+    for label, r in (("off", 0), ("on", restarts)):
+        fresh()
+        arm7_scene(frames, random.Random(SEED))
+        t0 = time.perf_counter()
+        result = bpy.ops.marey.bake_ik(frame_start=1, frame_end=frames, restarts=r, mute_constraints=True)
+        dt = time.perf_counter() - t0
+        if result != {'FINISHED'}:
+            raise RuntimeError("marey.bake_ik returned %s" % result)
+        s = json.loads(bpy.context.scene["marey_bake_last"])
+        cases.append((label, r, s, dt))
+    parts = []
+    for label, r, s, dt in cases:
+        parts.append("restarts %s (%d): solved %.1f%% (%d/%d), solve %.1f us/frame (bake %.3f s), "
+                     "max error %.1e of chain"
+                     % (label, r, 100.0 * s["converged_frames"] / frames, s["converged_frames"], frames,
+                        s["seconds"]["solve"] / frames * 1e6, dt, s["max_position_error"] / s["chain_length"]))
+    print("arm7_limited %4d frames (random 6-D goals, limits +-170/+-120 deg): %s" % (frames, " | ".join(parts)),
+          flush=True)
+
+
 def main():
     args = parse_args()
     load_addon()
     print("bench_bake: Blender %s, nla.bake(visual_keying=True) of Blender's IK vs marey.bake_ik "
           "(both sides: best of %d runs below %d frames, one run from %d frames)"
           % (bpy.app.version_string, args.repeat, SINGLE_RUN_FRAMES, SINGLE_RUN_FRAMES), flush=True)
-    for frames in args.frames:
+    for frames in args.frames if "chain12" in args.only else ():
         runs = runs_for(frames, args.repeat)
         marey = run_marey(chain_scene, frames, runs)
         if frames >= SLOW_BLENDER_FRAMES and not args.full:
@@ -264,7 +477,7 @@ def main():
             continue
         blender = run_blender(chain_scene, frames, runs)
         line("chain12", frames, marey, blender, marey[2], runs)
-    if args.limb_frames:
+    if args.limb_frames and "metarig4limb" in args.only:
         runs = runs_for(args.limb_frames, args.repeat)
         try:
             ensure_rigify()
@@ -274,7 +487,11 @@ def main():
             marey = run_marey(limbs_scene, args.limb_frames, runs)
             blender = run_blender(limbs_scene, args.limb_frames, runs)
             line("metarig4limb", args.limb_frames, marey, blender, marey[2], runs)
-    if not args.full and any(f >= SLOW_BLENDER_FRAMES for f in args.frames):
+    if args.rigify_frames and "rigify" in args.only:
+        bench_rigify(args.rigify_frames)
+    if args.arm_frames and "arm7" in args.only:
+        bench_arm7(args.arm_frames, args.arm_restarts)
+    if not args.full and "chain12" in args.only and any(f >= SLOW_BLENDER_FRAMES for f in args.frames):
         print("note: lines of %d+ frames have no Blender baseline in this run; the figures to "
               "quote come from --full" % SLOW_BLENDER_FRAMES, flush=True)
     return 0
