@@ -68,6 +68,21 @@ class _MareyIK(ReportingOperator):
             return False
         return True
 
+    def draw(self, context):
+        """The redo panel (Adjust Last Operation, F9): every property as Blender draws it, but the
+        tolerance, whose default 1e-7 is below the six decimals a float field shows, is labelled
+        with its value in scientific notation."""
+        layout = self.layout
+        layout.use_property_split = True
+        for prop in self.properties.bl_rna.properties:
+            name = prop.identifier
+            if name == "rna_type" or prop.is_hidden:
+                continue
+            if name == "tolerance":
+                layout.prop(self, name, text="Tolerance %.3g" % self.tolerance)
+            else:
+                layout.prop(self, name)
+
     def run(self, context):
         problem = _armature_problem(context)
         if problem is not None:

@@ -3,13 +3,26 @@
 marey.bake_ik, on the same rig and the same goals, each on a fresh copy of the scene.
 
     blender -b --factory-startup --python tests/bench/bench_bake.py -- [--full] [--frames 250 500]
+        [--only chain12 metarig4limb rigify arm7] [--rigify-frames 1000] [--arm-frames 300]
+        [--arm-restarts 10]
 
-Cases: a 12-bone chain (12 units long) whose tip follows a moving target at 250, 500, 1000 and
-2000 frames, and Rigify's human metarig with IK on its four limbs (two 2-bone arms, two 2-bone
-legs, each with a moving target and a pole) at 1000 frames. Each line prints both times (whole
-operator, sampling included), their ratio, and both final tip errors: the largest distance over
-all frames and goals between the tip and its target, as Blender evaluates the baked curves with
-the IK constraints muted, absolute and relative to the chain length.
+Cases (--only picks some):
+- chain12: a 12-bone chain (12 units long) whose tip follows a moving target at 250, 500, 1000
+  and 2000 frames;
+- metarig4limb: Rigify's human metarig with IK added on its four limbs (two 2-bone arms, two
+  2-bone legs, each with a moving target and a pole) at 1000 frames;
+- rigify: Rigify's GENERATED human rig (tests/blender/rigify_rigs.py), its four limb IK controls
+  keyed, 1000 frames: marey.bake_ik with the rig's own IK constraints as goals against
+  nla.bake(visual_keying=True) of the same bones (those marey wrote), one run each side; tip
+  errors as Blender evaluates the baked curves with the IK constraints and the drivers on their
+  mute/influence muted, relative to each limb's chain;
+- arm7: a limited 7-joint arm (the KUKA iiwa's layout: twist +-170 deg, bend +-120 deg
+  alternating) with seeded random reachable 6-D goals (position + rotation), unrelated from frame
+  to frame, baked with restarts off and on: solved % and the solve's time per frame.
+Each chain12 / metarig4limb line prints both times (whole operator, sampling included), their
+ratio, and both final tip errors: the largest distance over all frames and goals between the tip
+and its target, as Blender evaluates the baked curves with the IK constraints muted, absolute
+and relative to the chain length.
 
 Both sides are timed the same way: the best of --repeat runs (each on a fresh scene) below
 1000 frames, a single run each from 1000 frames (nla.bake takes 10 s to minutes there); every
@@ -309,14 +322,29 @@ def _live_ik(rig):
     return out
 
 
+def rigify_live_tip_error(rig, goals, frames):
+    """The same measure with the rig as it is (Blender's own IK live): what the baked curves should
+    reproduce, and the check that the measure's tips and targets are the IK's."""
+    scene = bpy.context.scene
+    worst = 0.0
+    for f in range(1, frames + 1):
+        scene.frame_set(f)
+        for tip, target, length in goals:
+            worst = max(worst, (rig.pose.bones[tip].tail - rig.pose.bones[target].head).length / length)
+    return worst
+
+
 def rigify_tip_errors(rig, goals, frames):
     """Largest |tip - target| / chain over the frames and limbs, as Blender evaluates the baked
     curves with every IK constraint muted AND the drivers on IK constraints' mute/influence
     muted (Rigify's pole switch drives them: a driver would switch a muted IK back on)."""
+    ik_paths = {'pose.bones["%s"].constraints["%s"].%s' % (pb.name, c.name, attr)
+                for pb in rig.pose.bones for c in pb.constraints if c.type == 'IK'
+                for attr in ("mute", "influence")}
     ad = rig.animation_data
     if ad is not None:
-        for fc in ad.drivers:
-            if ".constraints[" in fc.data_path and fc.data_path.endswith(("mute", "influence")):
+        for fc in ad.drivers:  # only the IK's: Rigify drives other constraints' influence too
+            if fc.data_path in ik_paths:
                 fc.mute = True
     for pb in rig.pose.bones:
         for c in pb.constraints:
@@ -354,6 +382,7 @@ def bench_rigify(frames):
 
     fresh()
     rig, _ = rigify_scene(frames)
+    live_err = rigify_live_tip_error(rig, goals, frames)
     bpy.context.view_layer.objects.active = rig
     bpy.ops.object.mode_set(mode='POSE')
     from marey import anim
@@ -369,9 +398,11 @@ def bench_rigify(frames):
     s = summary["seconds"]
     print("rigify_human %5d frames (one run each side, %d limbs, %d bones: %s): marey %.3f s "
           "(sample %.3f, solve %.4f, write %.3f; converged %d/%d) | blender %.3f s | ratio %.1fx "
-          "| tip error (of chain, IK and its drivers muted) blender %.1e, marey %.1e"
+          "| tip error (of chain, baked curves, IK and its drivers muted) blender %.1e, marey %.1e "
+          "(Blender's live IK: %.1e)"
           % (frames, len(goals), len(baked), ", ".join(controls), m_dt, s["sample"], s["solve"],
-             s["write"], summary["converged_frames"], frames, b_dt, b_dt / m_dt, b_err, m_err),
+             s["write"], summary["converged_frames"], frames, b_dt, b_dt / m_dt, b_err, m_err,
+             live_err),
           flush=True)
 
 

@@ -27,6 +27,8 @@ class _Layout:
 
     def prop(self, data, name, **k):
         self.log.append(("prop", data, name, k.get("icon")))
+        if "text" in k:
+            self.log.append(("prop_text", data, k["text"], None))
 
     def operator(self, idname, **k):
         self.log.append(("operator", None, idname, k.get("icon")))
@@ -124,3 +126,19 @@ def test_an_unreadable_result_is_said_not_raised(clean_scene, marey_addon):
     clean_scene["marey_compare_last"] = "[1, 2]"
     text = _text(_draw(bpy.types.MAREY_PT_result))
     assert "unreadable" in text
+
+
+def test_the_redo_panel_labels_the_tolerance_readably(clean_scene, marey_addon):
+    """The operators' draw() (Adjust Last Operation): every visible property, the tolerance with
+    its value in scientific notation beside the six-decimal field."""
+    for name in ("solve_ik", "bake_ik", "compare_ik"):
+        rna = getattr(bpy.ops.marey, name).get_rna_type()
+        cls = getattr(bpy.types, "MAREY_OT_" + name)
+        log = []
+        fake = type("Op", (), {"layout": _Layout(log), "tolerance": 1e-7,
+                               "properties": type("Props", (), {"bl_rna": rna})()})()
+        cls.draw(fake, bpy.context)
+        shown = {p for kind, _, p, _ in log if kind == "prop"}
+        assert {"tolerance", "restarts", "time_cap", "solver", "max_iterations"} <= shown, name
+        assert "rna_type" not in shown
+        assert ("prop_text", fake, "Tolerance 1e-07", None) in log, name
