@@ -31,7 +31,7 @@ def _marey_types():
 
 def test_unregister_removes_every_class_and_register_puts_them_back(marey_addon):
     registered = _marey_types()
-    assert registered == sorted(["MAREY_OT_" + op for op in OPERATORS] + ["MAREY_PT_ik", "MAREY_PT_rebake"])
+    assert registered == sorted(["MAREY_OT_" + op for op in OPERATORS] + ["MAREY_PT_ik", "MAREY_PT_result", "MAREY_PT_rebake"])
     settings = marey_addon.props.MareySettings
     assert settings.is_registered
     marey_addon.unregister()
