@@ -5,7 +5,7 @@ not converge named in the bake's and compare's reports and results.
 
 Oracles: the core's own defaults (IK.options of an IK built here, not by the add-on), geometry
 (a target farther from the chain's root than the chain is long cannot be reached by a chain that
-does not stretch) and the core's per-attempt count (SolveResult.attempts, through solve_ik).
+does not stretch) and the core's per-frame convergence with restarts off and on.
 """
 import json
 from array import array
@@ -13,6 +13,7 @@ from array import array
 import bpy
 import pytest
 
+from fcurve_snapshot import fcurves_of
 from rigs import add_empty, add_ik, chain_rig, key_location, marey_modules
 
 FRAMES = 8
@@ -111,22 +112,71 @@ def test_compare_reports_the_frames_marey_did_not_converge(clean_scene, marey_ad
     assert "converged 6/8" in message and "2 frame(s) not converged: 3, 7" in message
 
 
-def test_restarts_reach_the_core(clean_scene, marey_addon, capfd):
-    """An unreachable goal never converges, so the core spends every restart it is given: its
-    attempt count (SolveResult.attempts) shows in solve_ik's report."""
-    m = marey_modules(marey_addon)
-    obj = chain_rig(3)
-    target = add_empty("Target", (0.0, 2.0 * REACH, 1.0))
-    add_ik(obj, "b02", target, 3)
+# A limited 7-joint arm (the KUKA iiwa's layout: twist +-170 deg about the bone, bend +-120 deg
+# about X, alternating) and its joint limits, for goals a warm start often misses.
+ARM_LENGTHS = (0.36, 0.2045, 0.2155, 0.1845, 0.2155, 0.081, 0.126)
+ARM_LIMITS_DEG = (170, 120, 170, 120, 170, 120, 175)
+ARM_FRAMES = 40
+ARM_RESTARTS = 50
+
+
+def _limited_arm(rng):
+    """The arm with an IK constraint (position and rotation) on a target keyed (constant) on every
+    frame at the tip's pose for random joint angles within the limits: every goal reachable, no
+    two frames related (bench_bake.py's arm7 case, smaller)."""
+    import math
+    from mathutils import Matrix
+    from rigs import edit_bones, new_armature
+    specs, z = [], 0.0
+    for i, length in enumerate(ARM_LENGTHS):
+        specs.append({"name": "j%d" % i, "head": (0.0, 0.0, z), "tail": (0.0, 0.0, z + length),
+                      "parent": "j%d" % (i - 1) if i else None, "connect": i > 0})
+        z += length
+    obj = edit_bones(new_armature("Arm7"), specs)
+    for i, pb in enumerate(obj.pose.bones):
+        lim = math.radians(ARM_LIMITS_DEG[i])
+        pb.rotation_mode = 'XYZ'
+        if i % 2 == 0:
+            pb.lock_ik_x = pb.lock_ik_z = True
+            pb.use_ik_limit_y, pb.ik_min_y, pb.ik_max_y = True, -lim, lim
+        else:
+            pb.lock_ik_y = pb.lock_ik_z = True
+            pb.use_ik_limit_x, pb.ik_min_x, pb.ik_max_x = True, -lim, lim
+    target = add_empty("ArmTarget")
+    target.rotation_mode = 'QUATERNION'
+    tip = obj.pose.bones[-1]
+    for f in range(1, ARM_FRAMES + 1):
+        for i, pb in enumerate(obj.pose.bones):
+            a = rng.uniform(-1.0, 1.0) * math.radians(ARM_LIMITS_DEG[i])
+            pb.rotation_euler = (0.0, a, 0.0) if i % 2 == 0 else (a, 0.0, 0.0)
+        bpy.context.view_layer.update()
+        rot = (obj.matrix_world @ tip.matrix).to_quaternion().to_matrix().to_4x4()
+        target.matrix_world = Matrix.Translation(obj.matrix_world @ tip.tail) @ rot
+        target.keyframe_insert("location", frame=f)
+        target.keyframe_insert("rotation_quaternion", frame=f)
+    for fc in fcurves_of(target):
+        for k in fc.keyframe_points:
+            k.interpolation = 'CONSTANT'
+    for pb in obj.pose.bones:
+        pb.rotation_euler = (0.0, 0.0, 0.0)
+    add_ik(obj, tip.name, target, len(ARM_LENGTHS), use_rotation=True)
     bpy.context.view_layer.objects.active = obj
-    _reports(capfd)
-    assert bpy.ops.marey.solve_ik(restarts=3, max_iterations=5) == {'FINISHED'}
-    assert bpy.ops.marey.solve_ik(restarts=0, max_iterations=5) == {'FINISHED'}
-    log = _reports(capfd)
-    (kind3, msg3), (kind0, msg0) = log
-    assert kind3 == kind0 == 'WARNING'
-    assert "NOT converged" in msg3 and "3 restart(s)" in msg3
-    assert "restart" not in msg0
+    return obj
+
+
+def test_restarts_reach_the_core(clean_scene, marey_addon, rng):
+    """Random unrelated goals of a limited arm: the warm start misses some frames; with restarts
+    the core solves more of them (its own per-frame convergence, FramesResult)."""
+    _limited_arm(rng)
+    converged = {}
+    for r in (0, ARM_RESTARTS):
+        assert bpy.ops.marey.bake_ik(frame_start=1, frame_end=ARM_FRAMES, restarts=r,
+                                     mute_constraints=False) == {'FINISHED'}
+        summary = json.loads(bpy.context.scene["marey_bake_last"])
+        assert summary["restarts"] == r
+        converged[r] = summary["converged_frames"]
+    assert converged[0] < ARM_FRAMES  # the case needs restarts at all
+    assert converged[ARM_RESTARTS] > converged[0], converged
 
 
 def test_the_scene_settings_give_restarts_and_time_cap_to_the_bake(clean_scene, marey_addon):
