@@ -56,7 +56,7 @@ SINGLE_RUN_FRAMES = 1000
 # The cases, in the order they run (--only picks some).
 CASES = ("chain12", "metarig4limb", "rigify", "arm7")
 # The 7-joint arm's "restarts on" bake when the core's default has none (a restart costs one
-# attempt only on a frame the warm start did not solve).
+# attempt only on a frame the warm start did not solve); otherwise "on" is the default settings.
 ARM_RESTARTS = 10
 # Seed of the 7-joint arm's random goals and of the Rigify controls' offsets (reproducible lines).
 SEED = 20261222
@@ -78,8 +78,9 @@ def parse_args():
                    help="frames of the generated Rigify human case (0: skip)")
     p.add_argument("--arm-frames", type=int, default=300,
                    help="frames of the limited 7-joint arm with random goals (0: skip)")
-    p.add_argument("--arm-restarts", type=int, default=ARM_RESTARTS,
-                   help="restarts of the 7-joint arm's 'restarts on' bake (default %d)" % ARM_RESTARTS)
+    p.add_argument("--arm-restarts", type=int, default=None,
+                   help="restarts of the 7-joint arm's 'restarts on' bake (default: the add-on's "
+                        "default settings, which are the core's, or %d if those have none)" % ARM_RESTARTS)
     p.add_argument("--only", nargs="*", choices=CASES, default=list(CASES),
                    help="run only these cases")
     p.add_argument("--repeat", type=int, default=3,
@@ -470,9 +471,13 @@ def bench_arm7(frames, restarts):
     frame (the bake's own solve timing, FramesResult: sampling and writing are the same work)."""
     import random
     global anim
-    from marey import anim
+    from marey import anim, props
+    if restarts is None:
+        on = ("default", props.DEFAULT_RESTARTS) if props.DEFAULT_RESTARTS > 0 else ("on", ARM_RESTARTS)
+    else:
+        on = ("on", restarts)
     cases = []
-    for label, r in (("off", 0), ("on", restarts)):
+    for label, r in (("off", 0), on):
         fresh()
         arm7_scene(frames, random.Random(SEED))
         t0 = time.perf_counter()
@@ -484,9 +489,10 @@ def bench_arm7(frames, restarts):
         cases.append((label, r, s, dt))
     parts = []
     for label, r, s, dt in cases:
-        parts.append("restarts %s (%d): solved %.1f%% (%d/%d), solve %.1f us/frame (bake %.3f s), "
-                     "max error %.1e of chain"
-                     % (label, r, 100.0 * s["converged_frames"] / frames, s["converged_frames"], frames,
+        parts.append("restarts %s (%d, time cap %g s): solved %.1f%% (%d/%d), solve %.1f us/frame "
+                     "(bake %.3f s), max error %.1e of chain"
+                     % (label, r, s["time_cap"], 100.0 * s["converged_frames"] / frames,
+                        s["converged_frames"], frames,
                         s["seconds"]["solve"] / frames * 1e6, dt, s["max_position_error"] / s["chain_length"]))
     print("arm7_limited %4d frames (random 6-D goals, limits +-170/+-120 deg): %s" % (frames, " | ".join(parts)),
           flush=True)
