@@ -172,8 +172,9 @@ def _sampling_text(sampling):
     if sampling.get("left_out"):
         parts.append("%s object(s) left out" % sampling["left_out"])
     others = [k for k in sampling if k not in ("muted", "left_out", "unmuted_because")]
-    parts += ["%s %s" % (k.replace("_", " "), sampling[k]) for k in others
-              if isinstance(sampling[k], (int, float, str))]
+    parts += ["%s %s" % (k.replace("_", " "), "%.2g" % v if isinstance(v, float) else v)
+              for k, v in ((k, sampling[k]) for k in others)
+              if isinstance(v, (int, float, str)) and not isinstance(v, bool)]
     return "Sampled with " + ", ".join(parts) if parts else None
 
 
@@ -187,8 +188,8 @@ def draw_bake_result(layout, r, chars):
     wrapped(box, "Bake of %s, frames %s" % (r.get("armature", "?"), _range_text(r)), chars,
             icon='ACTION')
     col = box.column(align=True)
-    col.label(text="Converged %d/%d frame(s)" % (converged, frames),
-              icon='CHECKMARK' if converged == frames else 'ERROR')
+    wrapped(col, "Converged %d/%d frame(s)" % (converged, frames), chars,
+            icon='CHECKMARK' if converged == frames else 'ERROR')
     err, length = _number(r, "max_position_error"), _number(r, "chain_length")
     if err is not None and length:
         wrapped(col, "Worst error %.2g of the chain" % (err / length), chars)
@@ -230,8 +231,8 @@ def draw_compare_result(layout, r, chars):
     angle = _number(s, "max_angle_deg")
     if angle is not None:
         wrapped(col, "Solutions differ by %.3g deg at most" % angle, chars)
-    col.label(text="marey converged %d/%d" % (converged, frames),
-              icon='CHECKMARK' if converged == frames else 'ERROR')
+    wrapped(col, "marey converged %d/%d" % (converged, frames), chars,
+            icon='CHECKMARK' if converged == frames else 'ERROR')
     _frames_lines(box, "marey not converged", (s.get("marey") or {}).get("failed_frames") or [],
                   frames - converged, chars)
     if s.get("curves"):

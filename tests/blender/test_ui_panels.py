@@ -142,3 +142,15 @@ def test_the_redo_panel_labels_the_tolerance_readably(clean_scene, marey_addon):
         assert {"tolerance", "restarts", "time_cap", "solver", "max_iterations"} <= shown, name
         assert "rna_type" not in shown
         assert ("prop_text", fake, "Tolerance 1e-07", None) in log, name
+
+
+def test_sampling_details_are_shown_short(clean_scene, marey_addon):
+    """Sampling keys the panel does not know (a newer sampling.py's) are listed, floats short."""
+    import json
+    clean_scene["marey_bake_last"] = json.dumps({
+        "armature": "Rig", "frames": 2, "frame_start": 1, "frame_end": 2, "converged_frames": 2,
+        "failed_frames": [], "max_position_error": 1e-7, "chain_length": 1.0,
+        "sampling": {"muted": 4, "evaluated_ancestors": 24, "ancestor_residual": 1.0617077350616455e-07}})
+    text = _text(_draw(bpy.types.MAREY_PT_result))
+    assert "4 constraint(s) muted" in text and "evaluated ancestors 24" in text
+    assert "ancestor residual 1.1e-07" in text and "1.0617" not in text
