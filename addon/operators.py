@@ -28,6 +28,7 @@ COMPARE_RESULT_PROP = "marey_compare_last"
 
 _PREFER = {"PREVIOUS": "previous", "REST": "rest", "NONE": None}
 
+
 def _armature_problem(context):
     """None if the context has an armature to work on, else why not (for poll and execute)."""
     obj = context.active_object

@@ -450,7 +450,8 @@ def arm7_scene(frames, rng):
             pb.rotation_euler = (0.0, a, 0.0) if i % 2 == 0 else (a, 0.0, 0.0)
         layer.update()
         m = obj.matrix_world @ tip.matrix
-        target.matrix_world = Matrix.Translation(obj.matrix_world @ tip.tail) @ m.to_quaternion().to_matrix().to_4x4()
+        rot = m.to_quaternion().to_matrix().to_4x4()
+        target.matrix_world = Matrix.Translation(obj.matrix_world @ tip.tail) @ rot
         target.keyframe_insert("location", frame=f)
         target.keyframe_insert("rotation_quaternion", frame=f)
     for fc in anim.fcurves(target):
@@ -493,9 +494,10 @@ def bench_arm7(frames, restarts):
                      "(bake %.3f s), max error %.1e of chain"
                      % (label, r, s["time_cap"], 100.0 * s["converged_frames"] / frames,
                         s["converged_frames"], frames,
-                        s["seconds"]["solve"] / frames * 1e6, dt, s["max_position_error"] / s["chain_length"]))
-    print("arm7_limited %4d frames (random 6-D goals, limits +-170/+-120 deg): %s" % (frames, " | ".join(parts)),
-          flush=True)
+                        s["seconds"]["solve"] / frames * 1e6, dt,
+                        s["max_position_error"] / s["chain_length"]))
+    print("arm7_limited %4d frames (random 6-D goals, limits +-170/+-120 deg): %s"
+          % (frames, " | ".join(parts)), flush=True)
 
 
 def main():

@@ -75,7 +75,8 @@ def test_a_second_compare_replaces_its_keys_inside_its_range_only(clean_scene, m
 
 def test_compare_without_curves_writes_none(clean_scene, marey_addon):
     _rig()
-    assert bpy.ops.marey.compare_ik(frame_start=FRAMES[0], frame_end=FRAMES[1], write_curves=False) == {'FINISHED'}
+    assert bpy.ops.marey.compare_ik(frame_start=FRAMES[0], frame_end=FRAMES[1],
+                                    write_curves=False) == {'FINISHED'}
     assert not any(p.startswith('["marey_compare') for p in _scene_curves(clean_scene))
 
 
