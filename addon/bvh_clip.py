@@ -12,7 +12,8 @@ per-frame basis of its pose bones that reproduces the motion. No bpy: usable fro
 The armature is the one io_anim_bvh (Blender's File > Import > Motion Capture, import_bvh.py)
 builds, quirks included, so that a clip imported by marey and one imported by Blender pose
 alike: a bone per joint (ROOT/JOINT) with its head at the joint; its tail at the End Site, at
-its only child's head, or at the mean of its children's heads; roll 0 in the file's axes; then
+its only child's head, or at the mean of its children's heads (io_anim_bvh of Blender 4.5+;
+legacy_tails=True: as it was until 4.2); roll 0 in the file's axes; then
 the whole armature turned by the axis conversion (forward -Z, up Y by default: the file's Y up
 becomes Blender's Z up). Zero-length bones get Blender's fixes (see _tails and _armature).
 
@@ -152,8 +153,9 @@ class Clip:
                  '_'); joint_names: the names in the file
     parents      n ints, -1 for a root; parents[j] < j
     channels     per joint its channel names in file order; has_location / has_rotation: n bools
-    euler_orders per joint the mathutils order of its rotation channels (rotate_mode 'NATIVE')
-    rotation_modes per bone the rotation mode load()'s rotate_mode gives it
+    euler_orders per joint the mathutils order of its rotation channels (their meaning)
+    rotation_modes per bone the rotation mode load()'s rotate_mode gives it ('NATIVE': the
+                 channels' letters in file order, as io_anim_bvh sets them)
     heads, tails n*3 array('d'), armature space (after the axis conversion); rolls: n floats
     rest         n*16 array('d'): each bone's rest matrix in armature space (bone.matrix_local)
     lengths      n floats; connected: n bools (Blender's use_connect, as its importer sets it)
@@ -215,11 +217,13 @@ class Clip:
         return _marey.quat_track_to_euler(q, mode, compat=(0.0, 0.0, 0.0))
 
 
-def _tails(bvh, heads_local, heads_world, children, scale):
+def _tails(bvh, heads_local, heads_world, children, scale, legacy):
     """io_anim_bvh's read_bvh: each joint's tail, (world, 'local') as that parser keeps them.
-    Its 'local' tail is the joint's offset plus the End Site's or its only child's offset, but for
-    several children the mean of the children's offsets (without the joint's own): quirks kept,
-    because the zero-length test and the connection test below read them."""
+    Its 'local' tail is the joint's offset plus the End Site's or its only child's offset (kept
+    so: the zero-length test and the connection test below read it), and for several children
+    the joint's offset plus the mean of the children's; `legacy`: the mean alone, without the
+    joint's own offset, as io_anim_bvh computed it until Blender 4.2 (fixed by 4.5), which
+    changes which bones count as zero-length and so their tails."""
     n = len(heads_world)
     tails_world = [None] * n
     tails_local = [None] * n
@@ -242,6 +246,8 @@ def _tails(bvh, heads_local, heads_world, children, scale):
                     sw, sl = _add(sw, heads_world[c]), _add(sl, heads_local[c])
                 tails_world[j] = (sw[0] * k, sw[1] * k, sw[2] * k)
                 tails_local[j] = (sl[0] * k, sl[1] * k, sl[2] * k)
+                if not legacy:
+                    tails_local[j] = _add(heads_local[j], tails_local[j])
         if _norm(_sub(tails_local[j], heads_local[j])) <= ZERO_TAIL * scale:
             tails_local[j] = _add(tails_local[j], (0.0, scale * ZERO_TAIL_FIX, 0.0))
             tails_world[j] = _add(tails_world[j], (0.0, scale * ZERO_TAIL_FIX, 0.0))
@@ -274,12 +280,16 @@ def _armature(bvh, heads_local, heads_world, tails_world, tails_local, has_loc):
     return tails, connected
 
 
-def load(path_or_bytes, *, scale=1.0, rotate_mode="QUATERNION", axis_forward="-Z", axis_up="Y"):
+def load(path_or_bytes, *, scale=1.0, rotate_mode="QUATERNION", axis_forward="-Z", axis_up="Y",
+         legacy_tails=False):
     """Read a BVH file (a path or its bytes) into a Clip (see the module docstring).
 
     scale: multiplies offsets and positions (io_anim_bvh's global_scale); rotate_mode: one of
     ROTATE_MODES, the rotation mode of every bone (rotation_modes, rotations()); axis_forward /
-    axis_up: the file's axes (Blender's importer's defaults, -Z and Y).
+    axis_up: the file's axes (Blender's importer's defaults, -Z and Y); legacy_tails: the tails
+    of joints with several children as io_anim_bvh built them until Blender 4.2 (see _tails;
+    the default is the importer of Blender 4.5 and later). Only tails differ: the pose of every
+    joint (the heads) is the same.
     Errors: ValueError with read_bvh's message for a malformed file ("read_bvh(): line N: ..."),
     ValueError naming the option for a bad option, OSError for a file that cannot be read.
     """
@@ -306,7 +316,7 @@ def load(path_or_bytes, *, scale=1.0, rotate_mode="QUATERNION", axis_forward="-Z
             children[p].append(j)
     has_loc = [any(c.endswith("position") for c in chans) for chans in bvh.channels]
     has_rot = [any(c.endswith("rotation") for c in chans) for chans in bvh.channels]
-    tails_world, tails_local = _tails(bvh, heads_local, heads_world, children, scale)
+    tails_world, tails_local = _tails(bvh, heads_local, heads_world, children, scale, legacy_tails)
     tails_world, connected = _armature(bvh, heads_local, heads_world, tails_world, tails_local, has_loc)
 
     # Rest matrices: roll 0 in the file's axes (the edit bones as created), then the armature
@@ -342,7 +352,10 @@ def load(path_or_bytes, *, scale=1.0, rotate_mode="QUATERNION", axis_forward="-Z
     clip.has_rotation = tuple(has_rot)
     clip.euler_orders = tuple(_euler_order(c) for c in bvh.channels)
     if rotate_mode == "NATIVE":
-        clip.rotation_modes = clip.euler_orders
+        # As io_anim_bvh's NATIVE: the rotation mode named by the channels' letters in file
+        # order (not euler_orders, the channels' own meaning): the same pose either way, since
+        # the curves hold the basis (rest-relative), not the file's angles.
+        clip.rotation_modes = tuple(o[::-1] for o in clip.euler_orders)
     else:
         clip.rotation_modes = (rotate_mode,) * n
     clip.rotate_mode = rotate_mode

@@ -146,12 +146,13 @@ def import_clip(context, clip, name, *, frame_start=1, use_fps_scale=False, prog
         raise
 
 
-def load_clip(filepath, *, scale=1.0, rotate_mode="QUATERNION", axis_forward="-Z", axis_up="Y"):
+def load_clip(filepath, *, scale=1.0, rotate_mode="QUATERNION", axis_forward="-Z", axis_up="Y",
+              legacy_tails=False):
     """bvh_clip.load with its errors as MareyError (the messages of read_bvh and of the options
     unchanged; a file that cannot be read: its path and the system's reason)."""
     try:
         return bvh_clip.load(filepath, scale=scale, rotate_mode=rotate_mode,
-                             axis_forward=axis_forward, axis_up=axis_up)
+                             axis_forward=axis_forward, axis_up=axis_up, legacy_tails=legacy_tails)
     except OSError as e:
         raise MareyError("cannot read %s: %s" % (filepath, e.strerror or e)) from None
     except ValueError as e:
@@ -160,12 +161,12 @@ def load_clip(filepath, *, scale=1.0, rotate_mode="QUATERNION", axis_forward="-Z
 
 def import_file(context, filepath, *, scale=1.0, rotate_mode="QUATERNION", axis_forward="-Z",
                 axis_up="Y", frame_start=1, use_fps_scale=False, update_scene_fps=False,
-                update_scene_range=False, progress=None):
+                update_scene_range=False, legacy_tails=False, progress=None):
     """Import one BVH file (the operator's work, callable from scripts and the CLI). The object
     and its action are named after the file. Returns (object, clip, summary dict). MareyError
     for a bad file or option; nothing is created then."""
     clip = load_clip(filepath, scale=scale, rotate_mode=rotate_mode, axis_forward=axis_forward,
-                     axis_up=axis_up)
+                     axis_up=axis_up, legacy_tails=legacy_tails)
     if clip.n_bones == 0:  # pragma: no cover (read_bvh requires a ROOT)
         raise MareyError("%s has no joints" % filepath)
     scene = context.scene
@@ -211,6 +212,9 @@ class MAREY_OT_import_bvh(ReportingOperator, bpy.types.Operator, ImportHelper):
                                      description="Extend the scene's end frame to the last key")
     axis_forward: EnumProperty(name="Forward", items=_AXIS_ITEMS, default="-Z")
     axis_up: EnumProperty(name="Up", items=_AXIS_ITEMS, default="Y")
+    legacy_tails: BoolProperty(name="Legacy Tails", default=False,
+                               description="Tails of joints with several children as Blender's "
+                                           "importer made them until 4.2 (only tails differ)")
 
     def _paths(self):
         if self.files and any(f.name for f in self.files):
@@ -233,7 +237,7 @@ class MAREY_OT_import_bvh(ReportingOperator, bpy.types.Operator, ImportHelper):
                     frame_start=self.frame_start, use_fps_scale=self.use_fps_scale,
                     update_scene_fps=self.update_scene_fps,
                     update_scene_range=self.update_scene_range,
-                    progress=lambda x, i=i: wm.progress_update(i + x))
+                    legacy_tails=self.legacy_tails, progress=lambda x, i=i: wm.progress_update(i + x))
                 done.append(summary)
         finally:
             wm.progress_end()
@@ -277,6 +281,8 @@ def cli_arguments(parser):
     parser.add_argument("--update-scene-range", action="store_true")
     parser.add_argument("--axis-forward", type=str.upper, default="-Z", choices=bvh_clip.AXES)
     parser.add_argument("--axis-up", type=str.upper, default="Y", choices=bvh_clip.AXES)
+    parser.add_argument("--legacy-tails", action="store_true",
+                        help="tails of joints with several children as Blender's importer made them until 4.2")
     parser.add_argument("--overwrite", action="store_true", help="replace an existing output .blend")
     parser.add_argument("--summary", type=str, default=None, help="also write the JSON summary here")
 
@@ -305,7 +311,7 @@ def _import_one(args, path):
             bpy.context, path, scale=args.scale, rotate_mode=args.rotate_mode,
             axis_forward=args.axis_forward, axis_up=args.axis_up, frame_start=args.frame_start,
             use_fps_scale=args.fps_scale, update_scene_fps=args.update_scene_fps,
-            update_scene_range=args.update_scene_range)
+            update_scene_range=args.update_scene_range, legacy_tails=args.legacy_tails)
         os.makedirs(folder, exist_ok=True)
         bpy.ops.wm.save_as_mainfile(filepath=out, check_existing=False, copy=True)
         if not os.path.isfile(out):
