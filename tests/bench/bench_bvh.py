@@ -1,15 +1,20 @@
 # SPDX-License-Identifier: GPL-3.0-or-later
-"""BVH parsing benchmark, inside Blender: _marey.read_bvh against Blender's own parser
-(io_anim_bvh's import_bvh.read_bvh, the parse step of File > Import > Motion Capture) on each
-shared file, in the same run.
+"""BVH benchmark, inside Blender, on each shared file, in the same run:
+- parsing: _marey.read_bvh against Blender's own parser (io_anim_bvh's import_bvh.read_bvh, the
+  parse step of File > Import > Motion Capture); the goal is >= 20x;
+- the whole import: marey.import_bvh (armature + action, its default quaternion curves) against
+  import_anim.bvh (io_anim_bvh's operator with its defaults, NATIVE Euler curves, and with
+  rotate_mode='QUATERNION', the same curves as ours), each from an empty scene; the goal is >= 3x
+  against the default.
 
     blender -b --factory-startup --python tests/bench/bench_bvh.py -- [--repeat 5] [--dir DIR]
 
 The files are ../shared/data/bvh beside the repository, --dir or $MAREY_BVH_DIR (skipped, saying so,
 when absent). Each time is the best of --repeat runs in thread CPU time (time.thread_time: waiting
 on a loaded machine does not count; read_bvh parses in the calling thread, with the GIL released),
-and both include reading the file from disk. One line per file: both times and the ratio; the goal
-is >= 20x.
+and both include reading the file from disk. One line per file and case: both times and the ratio.
+Each import run starts from an empty factory scene (not timed); both importers write LINEAR keys
+at the same frames, and the two armatures' poses agree (tests/blender/test_bvh_import.py).
 
 Debian's Blender 3.4 runs io_anim_bvh on Python 3.11, where its open(file_path, 'rU') raises
 ValueError (mode 'U' was removed): during the timed call the module's global `open` is replaced by
@@ -22,6 +27,7 @@ float32), and every frame's motion value equal exactly (Blender's anim_data hold
 positions as read, rotations through math.radians, which is applied to ours for the comparison).
 """
 import argparse
+import json
 import math
 import os
 import sys
@@ -39,6 +45,7 @@ from bench_common import run_script  # noqa: E402
 import _marey  # noqa: E402
 
 GOAL_RATIO = 20.0
+IMPORT_GOAL_RATIO = 3.0
 POS = {"Xposition": 0, "Yposition": 1, "Zposition": 2}
 ROT = {"Xrotation": 3, "Yrotation": 4, "Zrotation": 5}
 
@@ -48,6 +55,7 @@ def parse_args():
     p = argparse.ArgumentParser(prog="bench_bvh.py")
     p.add_argument("--repeat", type=int, default=5, help="runs per parser and file; the best is printed")
     p.add_argument("--dir", default=None, help="folder of .bvh files (default ../shared/data/bvh)")
+    p.add_argument("--no-import", action="store_true", help="parsing only (skip the whole-import case)")
     return p.parse_args(argv)
 
 
@@ -74,6 +82,71 @@ def blender_parser():
         finally:
             del import_bvh.open
     return read, import_bvh.sorted_nodes
+
+
+def best_import_s(fn, repeat):
+    """The best thread CPU time of fn() over `repeat` runs, each from an empty scene."""
+    from bench_common import fresh
+    best = math.inf
+    for _ in range(repeat):
+        fresh()
+        t = time.thread_time()
+        result = fn()
+        best = min(best, time.thread_time() - t)
+        if result != {"FINISHED"}:
+            raise RuntimeError("import returned %r" % (result,))
+    return best
+
+
+def blender_import():
+    """bpy.ops.import_anim.bvh(filepath, **options) with io_anim_bvh's open() mapped as for the
+    parser (see the module docstring), through quiet()."""
+    from io_anim_bvh import import_bvh
+
+    def open_without_u(file, mode="r", *args, **kwargs):
+        return open(file, mode.replace("U", "") or "r", *args, **kwargs)
+
+    def run(path, **options):
+        import_bvh.open = open_without_u
+        try:
+            return quiet(bpy.ops.import_anim.bvh, filepath=path, **options)
+        finally:
+            del import_bvh.open
+    return run
+
+
+def quiet(op, **options):
+    """op(**options) with Python's stdout discarded (io_anim_bvh prints its progress; both
+    importers are called through this, so both pay the same)."""
+    import contextlib
+    import io
+    with contextlib.redirect_stdout(io.StringIO()):
+        return op(**options)
+
+
+def import_case(folder, files, repeat):
+    """The whole import, marey.import_bvh against import_anim.bvh: one line per file. Returns
+    the worst ratio against io_anim_bvh's defaults."""
+    from bench_common import load_addon
+    load_addon()
+    theirs_import = blender_import()
+    print(f"{'whole import':<26} {'bones':>5} {'frames':>6} {'marey ms':>9} {'io_anim_bvh ms':>15} "
+          f"{'ratio':>7} {'io_anim_bvh QUAT ms':>20} {'ratio':>7}")
+    worst = math.inf
+    for name in files:
+        path = os.path.join(folder, name)
+        ours = best_import_s(lambda: quiet(bpy.ops.marey.import_bvh, filepath=path), repeat)
+        arm = bpy.context.view_layer.objects.active
+        bones, frames = len(arm.data.bones), json.loads(bpy.context.scene["marey_import_bvh_last"])[0]["frames"]
+        theirs = best_import_s(lambda: theirs_import(path), repeat)
+        theirs_q = best_import_s(lambda: theirs_import(path, rotate_mode="QUATERNION"), repeat)
+        ratio, ratio_q = theirs / ours, theirs_q / ours
+        worst = min(worst, ratio)
+        print(f"{name:<26} {bones:5d} {frames:6d} {ours * 1e3:9.2f} {theirs * 1e3:15.2f} {ratio:6.1f}x "
+              f"{theirs_q * 1e3:20.2f} {ratio_q:6.1f}x")
+    print(f"whole import goal >= {IMPORT_GOAL_RATIO:.0f}x on every file (against io_anim_bvh's defaults): "
+          f"{'met' if worst >= IMPORT_GOAL_RATIO else 'NOT met'} (worst {worst:.1f}x)")
+    return worst
 
 
 def disagreements(ours, nodes_sorted):
@@ -133,6 +206,8 @@ def main():
         failures += bool(bad)
     print(f"goal >= {GOAL_RATIO:.0f}x on every file: {'met' if worst >= GOAL_RATIO else 'NOT met'} "
           f"(worst {worst:.1f}x); parsers agree on {len(files) - failures} of {len(files)} files")
+    if not opts.no_import:
+        import_case(folder, files, opts.repeat)
     return 1 if failures else 0
 
 
