@@ -33,7 +33,7 @@ from . import anim, bvh_clip
 from .errors import MareyError, ReportingOperator
 from .fcurves import bone_path, fill_keys
 
-__all__ = ("import_clip", "import_file", "load_clip", "set_scene_fps", "MAREY_OT_import_bvh", "classes", "register_menu",
+__all__ = ("import_clip", "import_file", "load_clip", "remove_import", "set_scene_fps", "MAREY_OT_import_bvh", "classes", "register_menu",
            "unregister_menu", "cli_arguments", "cli_run")
 
 MENU_TEXT = "Motion Capture (.bvh) [marey]"
@@ -97,8 +97,8 @@ def _new_armature(context, name, clip):
 def import_clip(context, clip, name, *, frame_start=1, use_fps_scale=False, progress=None):
     """Make an armature object `name` animated by the clip (an action named `name`). Returns
     the object. progress(x), if given, is called with the fraction done (0..1) after each
-    bone's curves are written. On
-    any error everything this call created is removed before the exception goes on."""
+    bone's curves are written. On any error everything this call created is removed before the
+    exception goes on."""
     scene = context.scene
     frames = _frames(clip, scene, frame_start, use_fps_scale)
     obj = action = None
@@ -137,13 +137,22 @@ def import_clip(context, clip, name, *, frame_start=1, use_fps_scale=False, prog
                     progress((j + 1) / len(names))
         return obj
     except BaseException:
-        if action is not None:
-            bpy.data.actions.remove(action)
-        if obj is not None:
-            data = obj.data
-            bpy.data.objects.remove(obj)
-            bpy.data.armatures.remove(data)
+        remove_import(obj, action)
         raise
+
+
+def remove_import(obj, action=None):
+    """Remove an imported armature object, its armature and its action (what import_clip made;
+    None parts are skipped)."""
+    if action is None and obj is not None:
+        action = anim.action_of(obj)
+    if action is not None:
+        bpy.data.actions.remove(action)
+    if obj is not None:
+        data = obj.data
+        bpy.data.objects.remove(obj)
+        if data is not None and data.users == 0:
+            bpy.data.armatures.remove(data)
 
 
 def load_clip(filepath, *, scale=1.0, rotate_mode="QUATERNION", axis_forward="-Z", axis_up="Y",
@@ -161,21 +170,29 @@ def load_clip(filepath, *, scale=1.0, rotate_mode="QUATERNION", axis_forward="-Z
 
 def import_file(context, filepath, *, scale=1.0, rotate_mode="QUATERNION", axis_forward="-Z",
                 axis_up="Y", frame_start=1, use_fps_scale=False, update_scene_fps=False,
-                update_scene_range=False, legacy_tails=False, progress=None):
+                update_scene_range=False, legacy_tails=False, progress=None, clip=None):
     """Import one BVH file (the operator's work, callable from scripts and the CLI). The object
     and its action are named after the file. Returns (object, clip, summary dict). MareyError
-    for a bad file or option; nothing is created then."""
-    clip = load_clip(filepath, scale=scale, rotate_mode=rotate_mode, axis_forward=axis_forward,
-                     axis_up=axis_up, legacy_tails=legacy_tails)
+    for a bad file or option; nothing is created then. clip: the file already loaded (load_clip
+    with the same options), to import it without reading it again."""
+    if clip is None:
+        clip = load_clip(filepath, scale=scale, rotate_mode=rotate_mode, axis_forward=axis_forward,
+                         axis_up=axis_up, legacy_tails=legacy_tails)
     if clip.n_bones == 0:  # pragma: no cover (read_bvh requires a ROOT)
         raise MareyError("%s has no joints" % filepath)
     scene = context.scene
+    render = scene.render
+    before = (render.fps, render.fps_base)
     if update_scene_fps:
         set_scene_fps(scene, clip)
         use_fps_scale = False  # one file frame per scene frame now
     name = os.path.splitext(os.path.basename(os.fspath(filepath)))[0] or "BVH"
-    obj = import_clip(context, clip, name, frame_start=frame_start, use_fps_scale=use_fps_scale,
-                      progress=progress)
+    try:
+        obj = import_clip(context, clip, name, frame_start=frame_start, use_fps_scale=use_fps_scale,
+                          progress=progress)
+    except BaseException:
+        render.fps, render.fps_base = before  # nothing of a failed import stays
+        raise
     frames = _frames(clip, scene, frame_start, use_fps_scale)
     if update_scene_range and frames and scene.frame_end < math.ceil(frames[-1]):
         scene.frame_end = int(math.ceil(frames[-1]))
@@ -226,19 +243,26 @@ class MAREY_OT_import_bvh(ReportingOperator, bpy.types.Operator, ImportHelper):
         paths = self._paths()
         if not paths or not paths[0]:
             raise MareyError("no file given")
+        options = dict(scale=self.scale, rotate_mode=self.rotate_mode, axis_forward=self.axis_forward,
+                       axis_up=self.axis_up, legacy_tails=self.legacy_tails)
+        # Every file read (and checked) before anything is created: a bad one changes nothing.
+        clips = [load_clip(path, **options) for path in paths]
         wm = context.window_manager
-        done = []
+        done, made = [], []
         wm.progress_begin(0, len(paths))
         try:
-            for i, path in enumerate(paths):
+            for i, (path, clip) in enumerate(zip(paths, clips)):
                 obj, clip, summary = import_file(
-                    context, path, scale=self.scale, rotate_mode=self.rotate_mode,
-                    axis_forward=self.axis_forward, axis_up=self.axis_up,
-                    frame_start=self.frame_start, use_fps_scale=self.use_fps_scale,
+                    context, path, frame_start=self.frame_start, use_fps_scale=self.use_fps_scale,
                     update_scene_fps=self.update_scene_fps,
-                    update_scene_range=self.update_scene_range,
-                    legacy_tails=self.legacy_tails, progress=lambda x, i=i: wm.progress_update(i + x))
+                    update_scene_range=self.update_scene_range, clip=clip,
+                    progress=lambda x, i=i: wm.progress_update(i + x), **options)
+                made.append(obj)
                 done.append(summary)
+        except BaseException:
+            for obj in made:  # a CANCELLED operator pushes no undo step: undo it here
+                remove_import(obj)
+            raise
         finally:
             wm.progress_end()
         context.scene["marey_import_bvh_last"] = json.dumps(done)

@@ -318,3 +318,33 @@ def test_cli_output_opens_with_the_clip_animated(bvh_dir, tmp_path, clean_scene)
     arms = [o for o in bpy.data.objects if o.type == "ARMATURE"]
     assert [o.name for o in bpy.data.objects] == ["bvhtoolbox_walk01"] and len(arms) == 1
     assert arms[0].animation_data.action.name == "bvhtoolbox_walk01"
+
+
+def test_a_clip_without_frames_is_an_armature_without_action(clean_scene, marey_addon, tmp_path):
+    path = tmp_path / "still.bvh"
+    path.write_text(BAD_FILES["truncated"].replace("Frames: 3", "Frames: 0").rsplit("Frame Time: 0.04\n", 1)[0]
+                    + "Frame Time: 0.04\n")
+    assert bpy.ops.marey.import_bvh(filepath=str(path)) == {"FINISHED"}
+    obj = bpy.data.objects["still"]
+    assert [b.name for b in obj.data.bones] == ["a"]
+    assert obj.animation_data is None or obj.animation_data.action is None
+    assert len(bpy.data.actions) == 0
+
+
+def test_several_files_in_one_call(clean_scene, marey_addon, tmp_path):
+    text = BAD_FILES["truncated"].replace("Frames: 3", "Frames: 2")
+    for stem in ("one", "two"):
+        (tmp_path / (stem + ".bvh")).write_text(text)
+    assert bpy.ops.marey.import_bvh(directory=str(tmp_path), files=[{"name": "one.bvh"}, {"name": "two.bvh"}],
+                                    filepath=str(tmp_path / "one.bvh")) == {"FINISHED"}
+    assert {o.name for o in bpy.data.objects} == {"one", "two"}
+    done = json.loads(bpy.context.scene["marey_import_bvh_last"])
+    assert [d["object"] for d in done] == ["one", "two"] and all(d["frames"] == 2 for d in done)
+    # a bad file among them: an error, and nothing of that call stays (no undo step is pushed
+    # for a CANCELLED operator)
+    (tmp_path / "bad.bvh").write_text(BAD_FILES["nesting"])
+    counts = (len(bpy.data.objects), len(bpy.data.armatures), len(bpy.data.actions))
+    with pytest.raises(RuntimeError, match="read_bvh"):
+        bpy.ops.marey.import_bvh(directory=str(tmp_path), files=[{"name": "one.bvh"}, {"name": "bad.bvh"}])
+    assert {o.name for o in bpy.data.objects} == {"one", "two"}
+    assert (len(bpy.data.objects), len(bpy.data.armatures), len(bpy.data.actions)) == counts
