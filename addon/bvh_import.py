@@ -249,6 +249,8 @@ class MAREY_OT_import_bvh(ReportingOperator, bpy.types.Operator, ImportHelper):
         clips = [load_clip(path, **options) for path in paths]
         wm = context.window_manager
         done, made = [], []
+        render, scene = context.scene.render, context.scene
+        before = (render.fps, render.fps_base, scene.frame_end)
         wm.progress_begin(0, len(paths))
         try:
             for i, (path, clip) in enumerate(zip(paths, clips)):
@@ -262,6 +264,7 @@ class MAREY_OT_import_bvh(ReportingOperator, bpy.types.Operator, ImportHelper):
         except BaseException:
             for obj in made:  # a CANCELLED operator pushes no undo step: undo it here
                 remove_import(obj)
+            render.fps, render.fps_base, scene.frame_end = before
             raise
         finally:
             wm.progress_end()
