@@ -348,3 +348,31 @@ def test_several_files_in_one_call(clean_scene, marey_addon, tmp_path):
         bpy.ops.marey.import_bvh(directory=str(tmp_path), files=[{"name": "one.bvh"}, {"name": "bad.bvh"}])
     assert {o.name for o in bpy.data.objects} == {"one", "two"}
     assert (len(bpy.data.objects), len(bpy.data.armatures), len(bpy.data.actions)) == counts
+
+
+def test_fill_keys_writes_a_new_curve_as_keyframe_insert_would(clean_scene, marey_addon):
+    """fcurves.fill_keys (the importer's writer): the keys at the given frames and values
+    (float32), LINEAR, auto-clamped handles recalculated (fc.update); refuses a curve with keys,
+    NaN, an odd length."""
+    from marey import anim, fcurves
+    obj = bpy.data.objects.new("e", None)
+    clean_scene.collection.objects.link(obj)
+    ch = anim.ensure_channels(obj)
+    fc = ch.ensure("location", 0, "g")
+    co = array("d", [1.0, 0.5, 2.0, 1.5, 4.0, -1.0])
+    fcurves.fill_keys(fc, co)
+    kp = fc.keyframe_points
+    assert [tuple(k.co) for k in kp] == [(1.0, 0.5), (2.0, 1.5), (4.0, -1.0)]
+    assert {k.interpolation for k in kp} == {"LINEAR"}
+    assert {k.handle_left_type for k in kp} == {"AUTO_CLAMPED"}
+    # handles were recalculated: the middle key's handles lie between its neighbours in time
+    assert 1.0 < kp[1].handle_left[0] < 2.0 < kp[1].handle_right[0] < 4.0
+    assert abs(fc.evaluate(3.0) - 0.25) < 1e-6  # linear between (2, 1.5) and (4, -1)
+    with pytest.raises(ValueError, match=r"^fill_keys\(\): the F-curve location\[0\] already has keys"):
+        fcurves.fill_keys(fc, co)
+    other = ch.ensure("location", 1, "g")
+    with pytest.raises(ValueError, match="NaN or infinity"):
+        fcurves.fill_keys(other, array("d", [1.0, math.nan]))
+    with pytest.raises(ValueError, match="pairs"):
+        fcurves.fill_keys(other, array("d", [1.0]))
+    assert len(other.keyframe_points) == 0
