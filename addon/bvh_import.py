@@ -33,8 +33,9 @@ from . import anim, bvh_clip
 from .errors import MareyError, ReportingOperator
 from .fcurves import bone_path, fill_keys
 
-__all__ = ("import_clip", "import_file", "load_clip", "remove_import", "set_scene_fps", "MAREY_OT_import_bvh", "classes", "register_menu",
-           "unregister_menu", "cli_arguments", "cli_run")
+__all__ = ("import_clip", "import_file", "load_clip", "remove_import", "set_scene_fps",
+           "MAREY_OT_import_bvh", "classes", "register_menu", "unregister_menu", "cli_arguments",
+           "cli_run")
 
 MENU_TEXT = "Motion Capture (.bvh) [marey]"
 
