@@ -22,6 +22,7 @@ import that fails half way removes what it made; the operator is undoable (REGIS
 import json
 import math
 import os
+import sys
 import time
 from array import array
 
@@ -358,7 +359,7 @@ def cli_run(args):
     when every clip was imported, 1 when any failed."""
     from . import cli  # the add-on's copy (emit_summary)
     if args.scale <= 0 or not math.isfinite(args.scale):
-        print("cli.py: import-bvh: --scale must be > 0", file=__import__("sys").stderr)
+        print("cli.py: import-bvh: --scale must be > 0", file=sys.stderr)
         return cli.EXIT_USAGE
     entries = []
     for path in args.files:
