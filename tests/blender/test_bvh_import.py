@@ -376,3 +376,11 @@ def test_fill_keys_writes_a_new_curve_as_keyframe_insert_would(clean_scene, mare
     with pytest.raises(ValueError, match="pairs"):
         fcurves.fill_keys(other, array("d", [1.0]))
     assert len(other.keyframe_points) == 0
+
+
+def test_cli_usage_errors_exit_two(tmp_path):
+    assert cli_runner.run(["import-bvh"], cwd=str(tmp_path), timeout=120).returncode == 2  # no clip
+    bad_scale = cli_runner.run(["import-bvh", "--scale", "0", "x.bvh"], cwd=str(tmp_path), timeout=120)
+    assert bad_scale.returncode == 2 and "--scale must be > 0" in bad_scale.stderr
+    bad_mode = cli_runner.run(["import-bvh", "--rotate-mode", "XYZW", "x.bvh"], cwd=str(tmp_path), timeout=120)
+    assert bad_mode.returncode == 2
