@@ -2,9 +2,10 @@
 /*
  * bvh.c (binding) -- the family `bvh`: _marey.read_bvh(path_or_bytes), over csrc/bvh.h.
  *
- * A str or os.PathLike is a path (opened by Python's io.open, so a missing file is the usual
- * OSError naming it, then mapped read-only, or read where it cannot be mapped); any other object exporting a contiguous buffer (bytes, bytearray,
- * memoryview, mmap) is the file's content. A bytes object is content, never a path: a path given
+ * A str or os.PathLike is a path (opened, mapped read-only when large or read, without the GIL
+ * and without Python's io layers; a missing file is the OSError io.open raises, naming it); any
+ * other object exporting a contiguous buffer (bytes, bytearray, memoryview, mmap) is the file's
+ * content. A bytes object is content, never a path: a path given
  * as bytes is ambiguous with a tiny file, so it must come as os.fsdecode(p) or a PathLike.
  * The parse runs without the GIL. The result is a types.SimpleNamespace (see _marey.pyi): no
  * per-frame Python object, the motion is one array('d').
@@ -16,76 +17,187 @@
  */
 #include "common.h"
 
+#include <errno.h>
+#include <stdlib.h>
 #include <string.h>
+#ifndef _WIN32
+#include <fcntl.h>
+#include <sys/mman.h>
+#include <sys/stat.h>
+#include <unistd.h>
+#endif
 
 #include "bvh.h"
 
 #define FUNC "read_bvh"
 
-/* Files from this size on are mapped instead of read (measured on the shared files: mapping a
- * 57 kB file costs more than reading it, mapping a 1.4 MB one saves a third of the call). */
-#define MMAP_MIN_BYTES (256 * 1024)
+/* Files from this size on are mapped instead of read (measured on the shared files: mapping the
+ * 57 kB one costs 10 % more than reading it; reading the 93 kB and 225 kB ones into a fresh
+ * buffer costs 15 % and 45 % more than mapping them: its page faults, above malloc's mmap
+ * threshold). */
+#define MMAP_MIN_BYTES (64 * 1024)
 
-/* The whole file at a path (str or os.PathLike): a read-only mmap of it when it is large (no
- * copy: the page cache is parsed in place, which saves a fresh buffer's page faults), else, or
- * where it cannot be mapped (a pipe), its bytes. NULL on error. */
-static PyObject *read_path(PyObject *path)
+/* A path's name that no file can have (a lone surrogate, a NUL byte): CPython's
+ * UnicodeEncodeError or ValueError does not name this function, so say it as every other error
+ * does. Called with that exception set; returns -1. */
+static int invalid_name(void)
 {
+    if (PyErr_ExceptionMatches(PyExc_UnicodeError) || PyErr_ExceptionMatches(PyExc_ValueError)) {
+        PyObject *type, *value, *tb;
+        PyErr_Fetch(&type, &value, &tb);
+        PyErr_NormalizeException(&type, &value, &tb);
+        PyErr_Format(PyExc_ValueError, "%s(): path is not a valid file name: %S", FUNC,
+                     value ? value : Py_None);
+        Py_XDECREF(type);
+        Py_XDECREF(value);
+        Py_XDECREF(tb);
+    }
+    return -1;
+}
+
+/* The whole content of a file named by a path: `len` bytes at `buf`, held by one of `map`
+ * (munmap), `heap` (free) or `obj` + `view` (a Python object's buffer). */
+typedef struct file_bytes {
+    const char *buf;
+    size_t len;
+    void *map;
+    char *heap;
+    PyObject *obj;
+    Py_buffer view;
+} file_bytes;
+
+static void file_release(file_bytes *fb)
+{
+#ifndef _WIN32
+    if (fb->map != NULL)
+        munmap(fb->map, fb->len);
+#endif
+    free(fb->heap);
+    if (fb->obj != NULL) {
+        PyBuffer_Release(&fb->view);
+        Py_DECREF(fb->obj);
+    }
+    memset(fb, 0, sizeof *fb);
+}
+
+#ifndef _WIN32
+/* POSIX: open(2), fstat(2), then a read-only private mmap of a large regular file (no copy:
+ * the page cache is parsed in place, which saves a fresh buffer's page faults), else read(2)
+ * to the end (a small file, a pipe, a device). All of it without the GIL and without Python's
+ * io layers (a buffered file object costs more than reading a small file). Errors are the
+ * OSError io.open would raise: the errno's subclass, naming the path as given (a directory is
+ * IsADirectoryError, as io.open checks). 0, or -1 with an exception set and nothing held. */
+static int read_path(PyObject *path, file_bytes *fb)
+{
+    memset(fb, 0, sizeof *fb);
+    PyObject *encoded = NULL;
+    if (!PyUnicode_FSConverter(path, &encoded))
+        return invalid_name();
+    const char *name = PyBytes_AsString(encoded);
+    if (name == NULL) {
+        Py_DECREF(encoded);
+        return -1;
+    }
+    int err = 0, fd;
+    Py_BEGIN_ALLOW_THREADS
+    do {
+        fd = open(name, O_RDONLY | O_CLOEXEC);
+    } while (fd < 0 && errno == EINTR);
+    struct stat sb;
+    if (fd < 0) {
+        err = errno;
+    } else if (fstat(fd, &sb) != 0) {
+        err = errno;
+    } else if (S_ISDIR(sb.st_mode)) {
+        err = EISDIR;
+    } else {
+        int regular = S_ISREG(sb.st_mode);
+        size_t size = regular && sb.st_size > 0 ? (size_t)sb.st_size : 0;
+        if (regular && (off_t)size == sb.st_size && size >= MMAP_MIN_BYTES) {
+            void *m = mmap(NULL, size, PROT_READ, MAP_PRIVATE, fd, 0);
+            if (m != MAP_FAILED) {
+                fb->map = m;
+                fb->buf = m;
+                fb->len = size;
+            }
+        }
+        /* read to the end: one read of the file's size (+1, to see the end), more if it grew or
+         * has no size (a pipe, a device) */
+        size_t cap = regular ? size + 1 : 65536, len = 0;
+        char *heap = NULL;
+        while (fb->map == NULL && err == 0) {
+            if (heap == NULL || len == cap) {
+                size_t want = heap == NULL ? cap : (cap <= SIZE_MAX / 2 ? 2 * cap : 0);
+                char *grown = want ? realloc(heap, want) : NULL;
+                if (grown == NULL) {
+                    err = ENOMEM;
+                    break;
+                }
+                heap = grown;
+                cap = want;
+            }
+            ssize_t got = read(fd, heap + len, cap - len);
+            if (got < 0) {
+                if (errno != EINTR)
+                    err = errno;
+            } else if (got == 0) {
+                fb->buf = heap;
+                fb->len = len;
+                break;
+            } else {
+                len += (size_t)got;
+            }
+        }
+        fb->heap = heap;
+    }
+    if (fd >= 0)
+        close(fd);
+    Py_END_ALLOW_THREADS
+    Py_DECREF(encoded);
+    if (err != 0) {
+        file_release(fb);
+        if (err == ENOMEM) {
+            PyErr_NoMemory();
+        } else {
+            errno = err;
+            PyErr_SetFromErrnoWithFilenameObject(PyExc_OSError, path);
+        }
+        return -1;
+    }
+    return 0;
+}
+#else
+/* Elsewhere: Python's io.open(path, "rb").read() (a missing file is the usual OSError naming
+ * it). 0, or -1 with an exception set and nothing held. */
+static int read_path(PyObject *path, file_bytes *fb)
+{
+    memset(fb, 0, sizeof *fb);
     PyObject *io = PyImport_ImportModule("io");
     if (io == NULL)
-        return NULL;
+        return -1;
     PyObject *f = PyObject_CallMethod(io, "open", "Os", path, "rb");
     Py_DECREF(io);
-    if (f == NULL) {
-        /* a name no file can have (a lone surrogate, a NUL byte): CPython's UnicodeEncodeError
-         * or ValueError does not name this function, so say it as every other error does */
-        if (PyErr_ExceptionMatches(PyExc_UnicodeError) || PyErr_ExceptionMatches(PyExc_ValueError)) {
-            PyObject *type, *value, *tb;
-            PyErr_Fetch(&type, &value, &tb);
-            PyErr_NormalizeException(&type, &value, &tb);
-            PyErr_Format(PyExc_ValueError, "%s(): path is not a valid file name: %S", FUNC,
-                         value ? value : Py_None);
-            Py_XDECREF(type);
-            Py_XDECREF(value);
-            Py_XDECREF(tb);
-        }
-        return NULL;
-    }
-    /* the size: mapping pays only for large files (a small one is read faster than mapped) */
-    PyObject *size = PyObject_CallMethod(f, "seek", "ii", 0, 2);
-    long long bytes = size ? PyLong_AsLongLong(size) : -1;
-    Py_XDECREF(size);
-    PyObject *back = PyObject_CallMethod(f, "seek", "i", 0);
-    Py_XDECREF(back);
-    PyErr_Clear(); /* an unseekable file is read below */
-    PyObject *data = NULL, *mmap = bytes >= MMAP_MIN_BYTES ? PyImport_ImportModule("mmap") : NULL;
-    PyObject *fd = mmap ? PyObject_CallMethod(f, "fileno", NULL) : NULL;
-    PyObject *access = mmap ? PyObject_GetAttrString(mmap, "ACCESS_READ") : NULL;
-    if (fd && access) {
-        PyObject *mm_type = PyObject_GetAttrString(mmap, "mmap");
-        PyObject *args = mm_type ? Py_BuildValue("(Oi)", fd, 0) : NULL;
-        PyObject *kw = args ? Py_BuildValue("{sO}", "access", access) : NULL;
-        data = kw ? PyObject_Call(mm_type, args, kw) : NULL;
-        Py_XDECREF(kw);
-        Py_XDECREF(args);
-        Py_XDECREF(mm_type);
-    }
-    Py_XDECREF(fd);
-    Py_XDECREF(access);
-    Py_XDECREF(mmap);
-    if (data == NULL) {
-        PyErr_Clear(); /* not mappable: read it */
-        data = PyObject_CallMethod(f, "read", NULL);
-    }
+    if (f == NULL)
+        return invalid_name();
+    PyObject *data = PyObject_CallMethod(f, "read", NULL);
     PyObject *closed = PyObject_CallMethod(f, "close", NULL);
     Py_DECREF(f);
-    if (closed == NULL) {
+    if (closed == NULL || data == NULL) {
+        Py_XDECREF(closed);
         Py_XDECREF(data);
-        return NULL;
+        return -1;
     }
     Py_DECREF(closed);
-    return data;
+    if (PyObject_GetBuffer(data, &fb->view, PyBUF_SIMPLE) < 0) {
+        Py_DECREF(data);
+        return -1;
+    }
+    fb->obj = data;
+    fb->buf = fb->view.buf;
+    fb->len = (size_t)fb->view.len;
+    return 0;
 }
+#endif
 
 /* ValueError (MemoryError for MR_ERR_NOMEM) "read_bvh(): line N: message", with .lineno = N. */
 static PyObject *raise_parse_error(const mr_bvh_error *e)
@@ -216,8 +328,6 @@ static PyObject *py_read_bvh(PyObject *module, PyObject *args, PyObject *kwargs)
     PyObject *src;
     if (!mrpy_parse_args(FUNC, args, kwargs, "O", kwlist, &src))
         return NULL;
-    PyObject *owned = NULL; /* the file's bytes when src is a path */
-    PyObject *holder = src;
     int is_path = PyUnicode_Check(src);
     if (!is_path && !PyObject_CheckBuffer(src)) {
         PyObject *fspath = PyObject_GetAttrString(src, "__fspath__");
@@ -231,28 +341,32 @@ static PyObject *py_read_bvh(PyObject *module, PyObject *args, PyObject *kwargs)
             return NULL;
         }
     }
+    /* the bytes parsed: the file's (fb) for a path, else src's buffer (held in fb.view) */
+    file_bytes fb;
     if (is_path) {
-        owned = read_path(src);
-        if (owned == NULL)
+        if (read_path(src, &fb) < 0)
             return NULL;
-        holder = owned;
-    }
-    Py_buffer view;
-    if (PyObject_GetBuffer(holder, &view, PyBUF_SIMPLE) < 0) {
-        Py_XDECREF(owned);
-        if (!PyErr_ExceptionMatches(PyExc_BufferError))
+    } else {
+        memset(&fb, 0, sizeof fb);
+        if (PyObject_GetBuffer(src, &fb.view, PyBUF_SIMPLE) < 0) {
+            if (!PyErr_ExceptionMatches(PyExc_BufferError))
+                return NULL;
+            PyErr_Clear();
+            mrpy_type_error(FUNC, src, "path_or_bytes must be a contiguous bytes-like object");
             return NULL;
-        PyErr_Clear();
-        mrpy_type_error(FUNC, src, "path_or_bytes must be a contiguous bytes-like object");
-        return NULL;
+        }
+        Py_INCREF(src);
+        fb.obj = src;
+        fb.buf = fb.view.buf;
+        fb.len = (size_t)fb.view.len;
     }
     /* Two steps, so that the frames are written straight into the array returned (one buffer
      * of frames x channels, not a copy of another): the header, the array, the frames. */
     mr_bvh b;
     mr_bvh_error e;
     mr_status st;
-    const char *text = (const char *)view.buf;
-    size_t len = (size_t)view.len;
+    const char *text = fb.buf;
+    size_t len = fb.len;
     Py_BEGIN_ALLOW_THREADS
     st = mr_bvh_parse_header(text, len, &b, &e);
     Py_END_ALLOW_THREADS
@@ -281,8 +395,7 @@ static PyObject *py_read_bvh(PyObject *module, PyObject *args, PyObject *kwargs)
     if (kw != NULL && fill_result(module, &b, motion, kw) == 0)
         result = namespace_of(kw);
 done:
-    PyBuffer_Release(&view);
-    Py_XDECREF(owned);
+    file_release(&fb);
     Py_XDECREF(motion);
     Py_XDECREF(kw);
     mr_bvh_free(&b);

@@ -318,6 +318,44 @@ def test_path_like_and_bytes_path_via_pathlike(tmp_path):
     assert as_plain(_marey.read_bvh(BytesPath())) == want
 
 
+def test_path_read_as_mapped_as_piped_equals_bytes(tmp_path):
+    # the three ways a path is read (csrc/py/bvh.c read_path): a small file read, a large one
+    # (>= 64 kB) mapped, a FIFO (no size) read to its end; each gives what its bytes give
+    big = (HEAD + f"MOTION\nFrames: 9000\nFrame Time: 0.1\n" + "1.5 -2.25 3\n" * 9000).encode()
+    assert len(big) > 64 * 1024
+    for text in (SMALL.encode(), big):
+        p = tmp_path / "f.bvh"
+        p.write_bytes(text)
+        assert as_plain(_marey.read_bvh(str(p))) == as_plain(_marey.read_bvh(text))
+    if not hasattr(os, "mkfifo"):
+        return
+    fifo = str(tmp_path / "pipe.bvh")
+    os.mkfifo(fifo)
+    import threading
+
+    def feed():
+        with open(fifo, "wb") as f:
+            f.write(big)
+    writer = threading.Thread(target=feed)
+    writer.start()
+    try:
+        got = _marey.read_bvh(fifo)
+    finally:
+        writer.join()
+    assert as_plain(got) == as_plain(_marey.read_bvh(big))
+
+
+def test_a_directory_is_the_oserror_io_open_raises(tmp_path):
+    with pytest.raises(IsADirectoryError) as info:
+        _marey.read_bvh(str(tmp_path))
+    assert info.value.filename == str(tmp_path)
+    with pytest.raises(IsADirectoryError):
+        _marey.read_bvh(tmp_path)
+    with pytest.raises(FileNotFoundError) as info:
+        _marey.read_bvh(str(tmp_path / "missing.bvh"))
+    assert info.value.filename == str(tmp_path / "missing.bvh")
+
+
 def test_gil_is_released_while_parsing(gil_ticks):
     frame = " ".join(["-123.4567"] * 60) + "\n"
     text = ("HIERARCHY\nROOT r\n{\nOFFSET 0 0 0\n" + "".join(
