@@ -86,6 +86,7 @@ COMMANDS = {
     "rebake": Command("rebake rotation curves flip-free (marey.rebake_rotation)"),
     "compare": Command("compare Blender's IK with marey's (marey.compare_ik)"),
     "import-bvh": Command("import BVH clips, one .blend each (marey.import_bvh)", module="bvh_import"),
+    "retarget": Command("retarget BVH clips onto a rig, one .blend each (marey.retarget)", module="retarget"),
 }
 
 

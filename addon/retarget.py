@@ -20,6 +20,7 @@ The result (bone map used, quality report, timings) is printed and left as JSON 
 scene["marey_retarget_result"]; the CLI (retarget_cli.py) prints it per clip.
 """
 import json
+import sys
 import math
 import os
 import time
@@ -44,10 +45,42 @@ class RetargetError(MareyError):
 # Sources and targets as arrays
 # --------------------------------------------------------------------------------------------
 
+def auto_axes(bvh):
+    """(axis_forward, axis_up) of a parsed BVH (_marey.read_bvh): up is the file axis the legs
+    point down along (hips -> feet joints, found by the bone maps), forward any axis
+    perpendicular to it (the rest alignment turns the body to face the target's way anyway).
+    Y up (the BVH convention) when no legs are found."""
+    n = len(bvh.names)
+    pos = [(0.0, 0.0, 0.0)] * n
+    for j in range(n):
+        o = tuple(bvh.offsets[3 * j:3 * j + 3])
+        p = bvh.parents[j]
+        pos[j] = tuple(a + b for a, b in zip(pos[p], o)) if p >= 0 else o
+    preset, roles = RM.best_preset(bvh.names, exclude=("rigify_fk", "rigify_ik"))
+    if len(roles) < 8:
+        roles = RM.auto_roles(bvh.names, bvh.parents)
+    idx = {nm: k for k, nm in enumerate(bvh.names)}
+    feet = [idx[roles[r]] for r in ("foot.L", "foot.R") if roles.get(r) in idx]
+    hips = idx.get(roles.get("hips"))
+    if not feet or hips is None:
+        return "-Z", "Y"
+    d = [sum(pos[f][k] - pos[hips][k] for f in feet) for k in range(3)]
+    k = max(range(3), key=lambda a: abs(d[a]))
+    up = ("" if d[k] < 0 else "-") + "XYZ"[k]
+    forward = "-Y" if "XYZ"[k] == "Z" else "-Z"
+    return forward, up
+
+
 def load_clip(path, scale=1.0, axis_forward="-Z", axis_up="Y"):
     """A BVH file as a retarget_solve.Source (bvh_clip.load: the armature Blender's importer
-    builds). A file that does not parse raises RetargetError naming it."""
+    builds). axis_up 'AUTO': from the file's legs (auto_axes). A file that does not parse raises
+    RetargetError naming it."""
     from . import bvh_clip
+    if str(axis_up).upper() == "AUTO":
+        try:
+            axis_forward, axis_up = auto_axes(_marey.read_bvh(path))
+        except (ValueError, OSError) as e:
+            raise RetargetError("cannot read BVH %s: %s" % (path, e))
     try:
         clip = bvh_clip.load(path, scale=scale, axis_forward=axis_forward, axis_up=axis_up)
     except (ValueError, OSError) as e:
@@ -324,7 +357,8 @@ class MAREY_OT_retarget(ReportingOperator, bpy.types.Operator):
     lock_feet: bpy.props.BoolProperty(name="Lock Feet in Contacts", default=True)
     pin_hands: bpy.props.BoolProperty(name="Pin Hands", default=False)
     bvh_scale: bpy.props.FloatProperty(name="BVH Scale", default=1.0, min=1e-9)
-    axis_up: bpy.props.StringProperty(name="BVH Up Axis", default="Y")
+    axis_up: bpy.props.StringProperty(name="BVH Up Axis", default="AUTO",
+                                      description="the file's up axis, or AUTO (from its legs)")
     axis_forward: bpy.props.StringProperty(name="BVH Forward Axis", default="-Z")
 
     def run(self, context):
@@ -372,3 +406,201 @@ class MAREY_OT_retarget(ReportingOperator, bpy.types.Operator):
 
 
 classes = (MAREY_OT_retarget,)
+
+
+# --------------------------------------------------------------------------------------------
+# The CLI: blender -b --python addon/cli.py -- retarget --target RIG.blend --map NAME CLIP.bvh ...
+# --------------------------------------------------------------------------------------------
+
+CLIP_MARK = "MAREY_RETARGET_CLIP "  # a --single child's one result line
+
+
+def cli_arguments(parser):
+    parser.add_argument("files", nargs="+", metavar="CLIP.bvh", help="BVH clips to retarget")
+    parser.add_argument("--target", required=True, metavar="RIG.blend", help="the .blend holding the rig")
+    parser.add_argument("--rig", default=None, help="the rig object (default: the armature the "
+                                                    "bone maps fit best)")
+    parser.add_argument("--map", default="auto", help="source naming preset (%s), a .json bone "
+                        "map, or auto" % ", ".join(RM.preset_names()))
+    parser.add_argument("--target-map", default="auto", help="target naming preset or auto")
+    parser.add_argument("--mode", type=str.upper, default="FK", choices=["FK", "IK"],
+                        help="Rigify rigs: FK controls or IK controls with poles")
+    parser.add_argument("--jobs", type=int, default=1, help="clips in parallel Blender processes")
+    parser.add_argument("--out-dir", default=None, help="default: beside each clip")
+    parser.add_argument("--overwrite", action="store_true", help="replace an existing output (never an input)")
+    parser.add_argument("--scale", type=float, default=None, help="root motion scale (default: leg ratio)")
+    parser.add_argument("--bvh-scale", type=float, default=1.0)
+    parser.add_argument("--axis-forward", default="-Z", help="with --axis-up (default: auto)")
+    parser.add_argument("--axis-up", default="AUTO", help="the file's up axis, or AUTO (from its legs)")
+    parser.add_argument("--in-place", action="store_true")
+    parser.add_argument("--no-pin-feet", action="store_true")
+    parser.add_argument("--no-lock-feet", action="store_true")
+    parser.add_argument("--pin-hands", action="store_true")
+    parser.add_argument("--summary", default=None, help="also write the JSON summary here")
+    parser.add_argument("--timeout", type=float, default=None, help="seconds per clip with --jobs")
+    parser.add_argument("--single", action="store_true", help=argparse_suppress())
+
+
+def argparse_suppress():
+    import argparse
+    return argparse.SUPPRESS
+
+
+def _output_path(args, clip):
+    stem = os.path.splitext(os.path.basename(clip))[0]
+    folder = args.out_dir or os.path.dirname(os.path.abspath(clip))
+    return os.path.join(os.path.abspath(folder), stem + ".blend")
+
+
+def _pick_rig(name):
+    arms = [o for o in bpy.data.objects if o.type == 'ARMATURE']
+    if name:
+        obj = bpy.data.objects.get(name)
+        if obj is None or obj.type != 'ARMATURE':
+            raise RetargetError("no armature '%s' in the target file (armatures: %s)"
+                                % (name, ", ".join(o.name for o in arms) or "none"))
+        return obj
+    if not arms:
+        raise RetargetError("the target file has no armature")
+    if len(arms) == 1:
+        return arms[0]
+    scored = []
+    for o in arms:
+        names = [b.name for b in o.data.bones]
+        _, roles = RM.best_preset(names)
+        scored.append((len(roles), len(names), o.name, o))
+    scored.sort(key=lambda t: (t[0], t[1]), reverse=True)
+    return scored[0][3]
+
+
+def retarget_file(args, clip, out):
+    """One clip: open the target .blend afresh, retarget, save to out. Never raises: the entry."""
+    t0 = time.perf_counter()
+    entry = {"input": os.path.abspath(clip), "output": None, "status": "failed", "error": None,
+             "seconds": 0.0}
+    try:
+        inputs = {os.path.realpath(args.target)} | {os.path.realpath(f) for f in args.files}
+        if os.path.realpath(out) in inputs:
+            raise RetargetError("the output %s would overwrite an input" % out)
+        if os.path.exists(out) and not args.overwrite:
+            raise RetargetError("the output %s exists (give --overwrite)" % out)
+        if not os.path.isfile(clip):
+            raise RetargetError("no such file: %s" % clip)
+        source = load_clip(clip, args.bvh_scale, args.axis_forward, args.axis_up)
+        try:
+            bpy.ops.wm.open_mainfile(filepath=os.path.abspath(args.target), load_ui=False)
+        except RuntimeError as e:
+            raise RetargetError("cannot open %s: %s" % (args.target, str(e).strip()))
+        obj = _pick_rig(args.rig)
+        scene = bpy.context.scene
+        fps = source.fps
+        scene.render.fps, scene.render.fps_base = max(1, int(round(fps))), max(1, int(round(fps))) / fps
+        summary = retarget_clip(obj, source, args.map, args.target_map, scale=args.scale,
+                                in_place=args.in_place, pin_feet=not args.no_pin_feet,
+                                lock_feet=not args.no_lock_feet, pin_hands=args.pin_hands,
+                                mode=args.mode, frame_start=1, scene=scene,
+                                log=lambda text: print(text, file=sys.stderr))
+        scene.frame_start, scene.frame_end = 1, source.frames
+        os.makedirs(os.path.dirname(out), exist_ok=True)
+        bpy.ops.wm.save_as_mainfile(filepath=out, check_existing=False, copy=True)
+        entry.update(status="ok", output=out, result=summary)
+    except MareyError as e:
+        entry["error"] = str(e)
+    except Exception as e:  # one clip never stops the batch, nor shows a traceback
+        entry["error"] = "internal error: %s: %s" % (type(e).__name__, e)
+    entry["seconds"] = time.perf_counter() - t0
+    return entry
+
+
+def _child(args, clip, out):
+    import subprocess
+    here = os.path.dirname(os.path.abspath(__file__))
+    cli_path = os.path.join(here, "cli.py")
+    binary = bpy.app.binary_path or sys.executable
+    cmd = [binary, "-b", "--factory-startup", "--python", cli_path, "--", "retarget", "--single"]
+    for flag in ("target", "rig", "map", "target_map", "mode", "out_dir", "scale", "bvh_scale",
+                 "axis_forward", "axis_up"):
+        v = getattr(args, flag)
+        if v is not None:
+            cmd += ["--" + flag.replace("_", "-"), str(v)]
+    for flag in ("overwrite", "in_place", "no_pin_feet", "no_lock_feet", "pin_hands"):
+        if getattr(args, flag):
+            cmd.append("--" + flag.replace("_", "-"))
+    if bpy.app.binary_path == "" or not os.path.isfile(binary) or binary.endswith(("python", "python3")) \
+            or "python" in os.path.basename(binary):
+        cmd = [sys.executable, cli_path, "retarget", "--single"] + cmd[cmd.index("--single") + 1:]
+    cmd.append(os.path.abspath(clip))
+    t0 = time.perf_counter()
+    try:
+        proc = subprocess.run(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                              timeout=args.timeout)
+    except subprocess.TimeoutExpired:
+        return {"input": os.path.abspath(clip), "output": None, "status": "failed",
+                "error": "timed out after %g s" % args.timeout, "seconds": time.perf_counter() - t0}
+    for line in proc.stdout.splitlines():
+        if line.startswith(CLIP_MARK):
+            try:
+                entry = json.loads(line[len(CLIP_MARK):])
+                entry["process_seconds"] = time.perf_counter() - t0
+                return entry
+            except ValueError:
+                pass
+    tail = [l for l in (proc.stderr + "\n" + proc.stdout).splitlines() if l.strip()][-3:]
+    return {"input": os.path.abspath(clip), "output": None, "status": "failed",
+            "error": "Blender exited with status %d without a result: %s" % (proc.returncode, " | ".join(tail)),
+            "seconds": time.perf_counter() - t0}
+
+
+def cli_run(args):
+    """Every clip onto the rig, one .blend each; stdout's last line the JSON summary (per clip:
+    status, output, error, the retarget result with its quality report). Exit 0 when every clip
+    succeeded, 1 when any failed, 2 for a usage error."""
+    from . import cli
+    if args.jobs < 1:
+        print("cli.py: retarget: --jobs must be >= 1", file=sys.stderr)
+        return cli.EXIT_USAGE
+    if not os.path.isfile(args.target):
+        print("cli.py: retarget: no target file %s" % args.target, file=sys.stderr)
+        return cli.EXIT_USAGE
+    t0 = time.perf_counter()
+    plans = [(f, _output_path(args, f)) for f in args.files]
+    if args.single:
+        entry = retarget_file(args, *plans[0])
+        print(CLIP_MARK + json.dumps(entry))
+        return cli.EXIT_OK if entry["status"] == "ok" else cli.EXIT_FAILED
+    outs = [o for _, o in plans]
+    dup = {o for o in outs if outs.count(o) > 1}
+    entries = [None] * len(plans)
+    todo = []
+    for k, (f, o) in enumerate(plans):
+        if o in dup:
+            entries[k] = {"input": os.path.abspath(f), "output": None, "status": "failed",
+                          "error": "two clips would write %s" % o, "seconds": 0.0}
+        else:
+            todo.append(k)
+    if args.jobs == 1:
+        for k in todo:
+            entries[k] = retarget_file(args, *plans[k])
+            _progress(entries[k])
+    else:
+        from concurrent.futures import ThreadPoolExecutor
+        with ThreadPoolExecutor(max_workers=args.jobs) as pool:
+            futs = {k: pool.submit(_child, args, *plans[k]) for k in todo}
+            for k, fut in futs.items():
+                entries[k] = fut.result()
+                _progress(entries[k])
+    ok = all(e["status"] == "ok" for e in entries)
+    cli.emit_summary({"command": "retarget", "ok": ok, "failed": sum(e["status"] != "ok" for e in entries),
+                      "jobs": args.jobs, "seconds": time.perf_counter() - t0, "target": os.path.abspath(args.target),
+                      "files": entries}, args.summary)
+    return cli.EXIT_OK if ok else cli.EXIT_FAILED
+
+
+def _progress(e):
+    q = (e.get("result") or {}).get("quality", {})
+    de = q.get("direction_error_deg")
+    print("marey retarget %s: %s (%.2f s)%s%s" % (
+        e["status"], e["input"], e.get("process_seconds", e["seconds"]),
+        ": " + e["error"] if e.get("error") else "",
+        "; direction error mean %.2f, max %.2f deg" % (de["mean"], de["max"]) if de else ""),
+        file=sys.stderr)

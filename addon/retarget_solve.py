@@ -406,17 +406,34 @@ def contacts(track, fps, leg, height_threshold, speed_threshold):
     return out
 
 
-def lock_track(track, contact):
-    """The track held at its value on the first frame of each contact run."""
+# After a contact the pinned joint returns to its own path over this many frames (linearly), so
+# the release is no jump.
+RELEASE_FRAMES = 4
+
+
+def lock_track(track, contact, release=0):
+    """The track held at its value on the first frame of each contact run, easing back to the
+    track over `release` frames after it."""
     out = array('d', track)
     hold = None
+    since = None
+    frames = len(contact)
     for f, c in enumerate(contact):
         if c:
             if hold is None:
                 hold = track[3 * f:3 * f + 3]
             out[3 * f:3 * f + 3] = hold
+            since = 0
         else:
-            hold = None
+            if hold is not None and since is not None and since < release:
+                since += 1
+                w = since / float(release + 1)
+                out[3 * f:3 * f + 3] = array('d', (hold[k] + w * (track[3 * f + k] - hold[k]) for k in range(3)))
+                if since >= release:
+                    hold, since = None, None
+            else:
+                hold, since = None, None
+    del frames
     return out
 
 
@@ -490,19 +507,26 @@ def retarget(src, tgt, bone_map, options=None):
     limbs = [l for l in limbs if all(r in roles for r in l)]
     pins = {}
     if limbs and tgt.skeleton is not None:
+        fk0 = tgt.skeleton.fk_batch(poses_buffer(tgt, N, bases, (ht, root_loc)))
         goals, targets_tracks, chain_bones = [], [], []
         for end, mid, top in limbs:
             e_s, e_t = roles[end][0], roles[end][1]
             m_t, t_t = roles[mid][1], roles[top][1]
             if tgt.parents[e_t] != m_t or tgt.parents[m_t] != t_t:
                 continue  # not a plain two-bone chain above the end (e.g. a twist bone between)
-            path = mapped(position_track(src.world, src.n, e_s, N), e_s, e_t)
+            # Contacts are found on the source's path scaled into the target's units; the pinned
+            # path is where the rotation transfer puts the joint (the source's path seen through
+            # the target's proportions: reachable by construction), held during contacts.
+            src_path = mapped(position_track(src.world, src.n, e_s, N), e_s, e_t)
+            path = position_track(fk0, tgt.n, e_t, N)
             if end.startswith("foot"):
-                c = contacts(path, src.fps, leg, opts.height_threshold, opts.speed_threshold)
+                c = contacts(src_path, src.fps, leg, opts.height_threshold, opts.speed_threshold)
                 report["contacts"][end] = sum(c)
                 pins[end] = c
                 if opts.lock_feet:
-                    path = lock_track(path, c)
+                    path = lock_track(path, c, RELEASE_FRAMES)
+            else:
+                path = src_path
             local = _marey.quat_rotate_batch(_qconj(rest_quat(tgt.rest, m_t)),
                                              array('d', _sub(head(tgt.rest, e_t), head(tgt.rest, m_t))))
             # The knee / elbow keeps the plane of the rotation transfer: a pole (Blender's
@@ -589,7 +613,13 @@ def _limb_joints(tgt, skel, fk, N, mid, top, roles_end=None):
     settings_top = settings.get(top) or {}
     if _norm(axis) <= 1e-12:
         axis = (1.0, 0.0, 0.0)  # a straight limb all clip long: Blender's (and Rigify's) X hinge
-    skel.set_joint(mid, "revolute", axis=_unit(axis), limits=None)
+    # Limits: from straight (minus the rest bend: the rest may be slightly bent) to folded, the
+    # way the transfer bends it, so an out-of-reach target straightens the limb instead of
+    # bending it backwards.
+    top_dir = y_axis(tgt.rest, top)
+    mid_dir = y_axis(tgt.rest, mid)
+    rest_bend = _angle(top_dir, mid_dir)
+    skel.set_joint(mid, "revolute", axis=_unit(axis), limits=(-rest_bend, math.pi * 0.95))
     skel.set_joint(top, "spherical", lock=(False, True, False), limits=settings_top.get("limits"))
 
 
