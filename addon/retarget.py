@@ -137,7 +137,14 @@ def target_arrays(obj, bone_names):
             keep.add(i)
             i = rig.parents[i]
     sub, _ = rig.subset(sorted(keep))
-    tgt = RS.Target(sub.names, sub.parents, sub.rest, sub.lengths, sub.inherit_rotation, sub.skeleton())
+    # The skeleton marey solves and measures on: the rig's rest made exactly orthonormal
+    # (retarget_solve.orthonormal_rest: what the closed-form limb IK needs); everything else
+    # uses the rig's own rest.
+    skel = _marey.Skeleton(sub.parents, RS.orthonormal_rest(sub.rest, sub.n, sub.parents, sub.lengths, sub.connected), sub.lengths,
+                           connected=sub.connected, inherit_rotation=sub.inherit_rotation,
+                           inherit_scale=sub.inherit_scale, local_location=sub.local_location,
+                           names=sub.names)
+    tgt = RS.Target(sub.names, sub.parents, sub.rest, sub.lengths, sub.inherit_rotation, skel)
     tgt.ik_settings = _ik_settings(sub, range(sub.n))
     return rig, sub, tgt
 

@@ -60,6 +60,10 @@ class RetargetError(ValueError):
 # Small vector helpers (constants only: a few per bone, never per frame)
 # --------------------------------------------------------------------------------------------
 
+def _add3(a, b):
+    return (a[0] + b[0], a[1] + b[1], a[2] + b[2])
+
+
 def _sub(a, b):
     return (a[0] - b[0], a[1] - b[1], a[2] - b[2])
 
@@ -107,6 +111,29 @@ def _orthonormal(m):
     y = _unit(_sub(y, tuple(_dot(x, y) * c for c in x)))
     z = _cross(x, y)
     return ((x[0], y[0], z[0]), (x[1], y[1], z[1]), (x[2], y[2], z[2]))
+
+
+def orthonormal_rest(rest, n, parents=None, lengths=None, connected=None):
+    """Rest matrices (n*16) with each rotation made exactly orthonormal (Gram-Schmidt, as
+    rest_quat). Blender stores rest matrices in float32, orthonormal only within ~1e-7; marey's
+    closed-form two-bone IK needs its chain's rest offsets to be similarities within 1e-9, else
+    it falls back to the iterative solver (ik_analytic.c, MR_IK_AN_ACCEPT), which warm-starts
+    from the previous frame and drifts in the limb's swivel. Measured: the shared rokoko clip on
+    the Rigify metarig, legs 45 deg off with float32 rests, 0.0 with these."""
+    out = array('d', rest)
+    for i in range(n):
+        m = _orthonormal(rot3(rest, i))
+        for r in range(3):
+            for c in range(3):
+                out[16 * i + 4 * r + c] = m[r][c]
+        if connected is not None and connected[i] and parents[i] >= 0:
+            # a connected bone's head exactly at its parent's tail (float32 heads miss by ~1e-7,
+            # beyond the closed form's 1e-9)
+            p = parents[i]
+            y = y_axis(out, p)
+            for r in range(3):
+                out[16 * i + 4 * r + 3] = out[16 * p + 4 * r + 3] + lengths[p] * y[r]
+    return out
 
 
 def swing(frm, to):
@@ -409,6 +436,9 @@ def contacts(track, fps, leg, height_threshold, speed_threshold):
 # After a contact the pinned joint returns to its own path over this many frames (linearly), so
 # the release is no jump.
 RELEASE_FRAMES = 4
+# Knees and elbows without the rig's own IK settings are free joints solved in closed form (see
+# _limb_joints); False: the hinge model, solved iteratively.
+ANALYTIC_FREE_KNEE = True
 
 
 def lock_track(track, contact, release=0):
@@ -532,8 +562,13 @@ def retarget(src, tgt, bone_map, options=None):
             # The knee / elbow keeps the plane of the rotation transfer: a pole (Blender's
             # semantics: the chain root's X axis turns towards it) at the top bone's head plus
             # its X axis in the transferred pose, per frame (below, from one FK of all frames).
-            goals.append({"bone": m_t, "chain": 2, "point": tuple(local), "pole": True,
-                          "pole_angle": 0.0})
+            if _norm(_sub(head(tgt.rest, e_t), _add3(head(tgt.rest, m_t), tuple(
+                    tgt.lengths[m_t] * v for v in y_axis(tgt.rest, m_t))))) <= 1e-6 * leg:
+                # the end joint is the middle bone's tail: a tail goal, which marey's closed form
+                # solves from each frame's transferred pose (no state between frames)
+                goals.append({"bone": m_t, "chain": 2})
+            else:
+                goals.append({"bone": m_t, "chain": 2, "point": tuple(local)})
             targets_tracks.append((path, t_t))
             chain_bones += [m_t, t_t]
             report.setdefault("pinned", []).append(end)
@@ -550,14 +585,6 @@ def retarget(src, tgt, bone_map, options=None):
                 for c in range(3):
                     targets[10 * k + c::10 * G] = tr[c::3]
                 targets[10 * k + 3::10 * G] = array('d', [1.0]) * N
-            for k, (tr, top) in enumerate(targets_tracks):
-                top_head = position_track(fk, tgt.n, top, N)
-                x_axis = array('d', bytes(8 * 3 * N))
-                for r in range(3):
-                    x_axis[r::3] = fk[16 * top + 4 * r::16 * tgt.n]
-                pole = _add_tracks(top_head, _affine(x_axis, leg, (0.0, 0.0, 0.0)))
-                for c in range(3):
-                    targets[10 * k + 7 + c::10 * G] = pole[c::3]
             ik = skel.ik(goals, tol=opts.ik_tolerance * leg, prefer="previous")
             out = array('d', bytes(8 * N * tgt.n * 4))
             res = ik.solve_frames(targets, base, out)
@@ -619,8 +646,13 @@ def _limb_joints(tgt, skel, fk, N, mid, top, roles_end=None):
     top_dir = y_axis(tgt.rest, top)
     mid_dir = y_axis(tgt.rest, mid)
     rest_bend = _angle(top_dir, mid_dir)
-    skel.set_joint(mid, "revolute", axis=_unit(axis), limits=(-rest_bend, math.pi * 0.95))
-    skel.set_joint(top, "spherical", lock=(False, True, False), limits=settings_top.get("limits"))
+    if ANALYTIC_FREE_KNEE:
+        # marey's closed form (a tail goal on a free two-bone chain) bends the limb in the plane
+        # of the frame's transferred pose: the knee / elbow plane of the source, no swivel drift
+        skel.set_joint(mid, "spherical")
+    else:
+        skel.set_joint(mid, "revolute", axis=_unit(axis), limits=(-rest_bend, math.pi * 0.95))
+    skel.set_joint(top, "spherical")
 
 
 def _pure(v):
