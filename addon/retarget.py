@@ -45,30 +45,36 @@ class RetargetError(MareyError):
 # Sources and targets as arrays
 # --------------------------------------------------------------------------------------------
 
-def auto_axes(bvh):
-    """(axis_forward, axis_up) of a parsed BVH (_marey.read_bvh): up is the file axis the legs
-    point down along (hips -> feet joints, found by the bone maps), forward any axis
-    perpendicular to it (the rest alignment turns the body to face the target's way anyway).
-    Y up (the BVH convention) when no legs are found."""
-    n = len(bvh.names)
-    pos = [(0.0, 0.0, 0.0)] * n
-    for j in range(n):
-        o = tuple(bvh.offsets[3 * j:3 * j + 3])
-        p = bvh.parents[j]
-        pos[j] = tuple(a + b for a, b in zip(pos[p], o)) if p >= 0 else o
-    preset, roles = RM.best_preset(bvh.names, exclude=("rigify_fk", "rigify_ik"))
+# Candidate (forward, up) pairs of a file's axes for axis_up 'AUTO' (one per up axis).
+_AXIS_CANDIDATES = (("-Z", "Y"), ("-Y", "Z"), ("-Z", "X"), ("Z", "-Y"), ("Y", "-Z"), ("Z", "-X"))
+
+
+def auto_axes(clip):
+    """(axis_forward, axis_up) for a clip loaded with the default axes (-Z, Y): the pair that
+    makes its legs point down (hips -> feet, averaged over the motion, Blender's -Z) the most.
+    From the motion, not the rest: a file's rest may lie on its side (the shared Rokoko clip's
+    legs point along +X at rest; its motion stands in Y up)."""
+    from . import bvh_clip
+    preset, roles = RM.best_preset(clip.names, exclude=("rigify_fk", "rigify_ik"))
     if len(roles) < 8:
-        roles = RM.auto_roles(bvh.names, bvh.parents)
-    idx = {nm: k for k, nm in enumerate(bvh.names)}
+        roles = RM.auto_roles(clip.names, clip.parents)
+    idx = {nm: k for k, nm in enumerate(clip.names)}
     feet = [idx[roles[r]] for r in ("foot.L", "foot.R") if roles.get(r) in idx]
     hips = idx.get(roles.get("hips"))
     if not feet or hips is None:
         return "-Z", "Y"
-    d = [sum(pos[f][k] - pos[hips][k] for f in feet) for k in range(3)]
-    k = max(range(3), key=lambda a: abs(d[a]))
-    up = ("" if d[k] < 0 else "-") + "XYZ"[k]
-    forward = "-Y" if "XYZ"[k] == "Z" else "-Z"
-    return forward, up
+    world = clip.world()
+    n, N = len(clip.names), clip.n_frames
+    v = [0.0, 0.0, 0.0]
+    for f in range(0, N, max(1, N // 50)):  # ~50 samples: a direction, not a hot path
+        for j in feet:
+            for r in range(3):
+                v[r] += world[16 * (f * n + j) + 4 * r + 3] - world[16 * (f * n + hips) + 4 * r + 3]
+    c0 = bvh_clip.axis_conversion("-Z", "Y")
+    u = [sum(c0[r][k] * v[r] for r in range(3)) for k in range(3)]  # back in the file's axes
+    best = min(_AXIS_CANDIDATES, key=lambda fu: sum(bvh_clip.axis_conversion(*fu)[2][k] * u[k]
+                                                     for k in range(3)))
+    return best
 
 
 def load_clip(path, scale=1.0, axis_forward="-Z", axis_up="Y"):
@@ -76,13 +82,14 @@ def load_clip(path, scale=1.0, axis_forward="-Z", axis_up="Y"):
     builds). axis_up 'AUTO': from the file's legs (auto_axes). A file that does not parse raises
     RetargetError naming it."""
     from . import bvh_clip
-    if str(axis_up).upper() == "AUTO":
-        try:
-            axis_forward, axis_up = auto_axes(_marey.read_bvh(path))
-        except (ValueError, OSError) as e:
-            raise RetargetError("cannot read BVH %s: %s" % (path, e))
+    auto = str(axis_up).upper() == "AUTO"
     try:
-        clip = bvh_clip.load(path, scale=scale, axis_forward=axis_forward, axis_up=axis_up)
+        clip = bvh_clip.load(path, scale=scale, axis_forward="-Z" if auto else axis_forward,
+                             axis_up="Y" if auto else axis_up)
+        if auto:
+            axis_forward, axis_up = auto_axes(clip)
+            if (axis_forward, axis_up) != ("-Z", "Y"):
+                clip = bvh_clip.load(path, scale=scale, axis_forward=axis_forward, axis_up=axis_up)
     except (ValueError, OSError) as e:
         raise RetargetError("cannot read BVH %s: %s" % (path, e))
     if clip.n_frames < 1:
@@ -215,7 +222,7 @@ def _slice_frames(src, first, last):
 def _ik_controls(obj, rig, sub, tgt, res, bone_map, N):
     """Rigify IK mode: hand_ik / foot_ik placed on the FK result's hands and feet, the poles in
     the limb's bend plane, IK_FK set to IK. Returns (rotations, locations, properties set)."""
-    poses = RS.poses_buffer(tgt, N, res.bases, res.root)
+    poses = RS.poses_buffer(tgt, N, res.all_bases, res.root)
     fk = tgt.skeleton.fk_batch(poses)
     rotations, locations, props = {}, {}, []
     for role, spec in bone_map.ik.items():
@@ -255,9 +262,6 @@ def _ik_controls(obj, rig, sub, tgt, res, bone_map, N):
             p_rest = RS.rest_quat(rig.rest, p)
             locations[pole] = _marey.quat_rotate_batch(RS._qconj(p_rest),
                                                        RS._affine(pole_pos, 1.0, tuple(-v for v in p_head)))
-        sw = spec.get("switch")
-        if sw and sw[0] in obj.pose.bones:
-            props.append((sw[0], sw[1], sw[2]))
     return rotations, locations, props
 
 
@@ -297,9 +301,9 @@ def retarget_clip(obj, source, bone_map="auto", target_map="auto", scale=None, i
     rotations = {tgt.names[b]: q for b, q in res.bases.items()}
     ht, loc = res.root
     locations = {tgt.names[ht]: loc}
-    props = []
+    props = list(bm.properties)
     if mode == "IK" and bm.ik:
-        r2, l2, props = _ik_controls(obj, rig, sub, tgt, res, bm, N)
+        r2, l2, _ = _ik_controls(obj, rig, sub, tgt, res, bm, N)
         rotations.update(r2)
         locations.update(l2)
     name = action_name or (source.name + " " + obj.name if getattr(source, "from_armature", False)
@@ -307,7 +311,9 @@ def retarget_clip(obj, source, bone_map="auto", target_map="auto", scale=None, i
     action = _write(obj, name, frames, rotations, locations,
                     (frames[0], frames[-1]))
     for bone, prop, value in props:
-        obj.pose.bones[bone][prop] = value
+        obj.pose.bones[bone][prop] = value  # Rigify's IK_FK: the limbs follow what was written
+    if props:
+        log("set %s" % ", ".join("%s[%r] = %g" % p for p in props))
     t3 = time.perf_counter()
     q = res.quality
     summary = {
@@ -316,6 +322,7 @@ def retarget_clip(obj, source, bone_map="auto", target_map="auto", scale=None, i
         "bone_map": {"source": bm.source_preset, "target": bm.target_preset,
                      "pairs": [[r, s, t] for r, s, t in bm.pairs]},
         "written_bones": sorted(rotations), "scale": res.scale,
+        "properties": [list(p) for p in props],
         "quality": q,
         "seconds": {"read": t1 - t0, "solve": t2 - t1, "write": t3 - t2, "total": t3 - t0},
     }

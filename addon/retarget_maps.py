@@ -254,7 +254,8 @@ class BoneMap:
     target preset says otherwise); ik: role -> IK control description (rigify_ik);
     source_preset / target_preset: the names of what was used ('auto', a preset, a file)."""
 
-    def __init__(self, pairs, geometry=None, ik=None, source_preset="?", target_preset="?"):
+    def __init__(self, pairs, geometry=None, ik=None, source_preset="?", target_preset="?",
+                 properties=()):
         seen_t = {}
         for role, s, t in pairs:
             if role not in ROLES:
@@ -268,6 +269,9 @@ class BoneMap:
         self.geometry = dict(geometry or {})
         self.ik = dict(ik or {})
         self.source_preset, self.target_preset = source_preset, target_preset
+        # (pose bone, custom property, value) the target needs for the written controls to drive
+        # it (Rigify's IK_FK switch per limb)
+        self.properties = [tuple(p) for p in properties]
 
     @property
     def roles(self):
@@ -281,7 +285,7 @@ class BoneMap:
 
     def to_json(self):
         return {"pairs": [{"role": r, "source": s, "target": t} for r, s, t in self.pairs],
-                "geometry": self.geometry, "ik": self.ik,
+                "geometry": self.geometry, "ik": self.ik, "properties": [list(p) for p in self.properties],
                 "source_preset": self.source_preset, "target_preset": self.target_preset}
 
     def describe(self):
@@ -356,13 +360,17 @@ def build_map(src_names, tgt_names, source=None, target=None, src_parents=None,
             raise MapError("bone map: bones not in the skeletons: %s" % ", ".join(missing[:8]))
         geo = {r: g for r, g in source.get("geometry", {}).items() if g in set(tgt_names)}
         return BoneMap(pairs, geo, source.get("ik") if mode == "IK" else None,
-                       source.get("source_preset", "file"), source.get("target_preset", "file"))
+                       source.get("source_preset", "file"), source.get("target_preset", "file"),
+                       [p for p in source.get("properties", ()) if p[0] in set(tgt_names)])
     s_roles, s_name, t_roles, t_preset, t_name = _side_roles(
         source, target, src_names, tgt_names, src_parents, tgt_parents, src_heads, tgt_heads)
     pairs = [(r, s_roles[r], t_roles[r]) for r in ROLES if r in s_roles and r in t_roles]
-    geometry, ik = {}, {}
+    geometry, ik, props = {}, {}, []
+    if t_preset is not None and mode == "IK" and t_preset.get("name") == "rigify_fk":
+        t_preset = load_preset("rigify_ik")
     if t_preset is not None:
         names = set(tgt_names)
+        props = [p for p in t_preset.get("properties", ()) if p[0] in names]
         geometry = {r: g for r, g in t_preset.get("geometry", {}).items() if g in names}
         # A role the source has that the target's controls lack, but whose geometry bone exists
         # (Rigify's spine.001 / spine.002 under the torso), is not written: it follows.
@@ -374,4 +382,4 @@ def build_map(src_names, tgt_names, source=None, target=None, src_parents=None,
                        "roles: %s; target roles: %s): give a bone map (--map FILE.json)"
                        % (s_name, t_name, ", ".join(sorted(s_roles)) or "none",
                           ", ".join(sorted(t_roles)) or "none"))
-    return BoneMap(pairs, geometry, ik, s_name, t_name)
+    return BoneMap(pairs, geometry, ik, s_name, t_name, props)

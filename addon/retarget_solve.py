@@ -10,11 +10,12 @@ Rest alignment (no hand posing). Per role r, with source bone s and target bone 
 
     d_s = head(next mapped role's source bone) - head(s)     (the source joint's direction)
     d_t = the same on the target's geometry bones            (Rigify: the ORG bones)
-    C_r = the smallest rotation taking d_t onto d_s          (a swing: the bone's roll is kept)
+    F   = the rotation between the two body frames (up: hips -> first spine joint, side: right
+          -> left thigh), the hips' alignment: rests facing other ways align
+    C_r = swing(F d_t -> d_s) F                               (the smallest turn after F: the
+          bone's roll is kept)
 
-and for the hips the rotation between the two body frames (up: hips -> first spine joint,
-side: right -> left thigh), so a T-posed source and an A-posed target, or rests facing other
-ways, align. A role without a next joint (hand, head, toe) uses its bone's Y axis.
+so a T-posed source and an A-posed target align. A role without a next joint (hand, head, toe) uses its bone's Y axis.
 
 Rotation transfer. With S(f) the source bone's armature-space rotation at frame f and S0 its
 rest rotation, the world delta D(f) = S(f) S0^-1 turns the source bone from its rest; the target
@@ -342,10 +343,17 @@ def alignments(src, tgt, roles):
     ssize, tsize = _size(src.rest, src.n), _size(tgt.rest, tgt.n)
     ds = _directions(src.rest, roles, 0, ssize)
     dt = _directions(tgt.rest, roles, 2, tsize)
-    out = {role: swing(dt[role], ds[role]) for role in roles}
+    # The body first: the rotation F between the two body frames (the rests may face different
+    # ways), then per bone the swing from its F-turned direction onto the source's: C_r =
+    # swing(F d_t, d_s) F. Swings alone would leave the facing to the hips and turn every other
+    # bone by up to a half turn about its own direction.
     fs, ft = _body_frame(src.rest, roles, 0), _body_frame(tgt.rest, roles, 2)
-    if fs is not None and ft is not None:
-        out["hips"] = _qmul(fs, _qconj(ft))
+    body = _qmul(fs, _qconj(ft)) if fs is not None and ft is not None else array('d', IDENTITY)
+    out = {}
+    for role in roles:
+        turned = _marey.quat_rotate(body, dt[role])
+        out[role] = _qmul(swing(turned, ds[role]), body)
+    out["hips"] = body
     return out, ds, dt
 
 
@@ -602,6 +610,9 @@ def retarget(src, tgt, bone_map, options=None):
     result = Result()
     result.scale, result.roles, result.alignment = scale, roles, C
     result.bases = {t: bases.get(t, array('d', IDENTITY) * N) for t in written}
+    # every bone with a wanted rotation: the written ones and the geometry bones (Rigify's ORG
+    # bones, which the rig's constraints make follow the controls): the quality's FK uses them
+    result.all_bases = {b: q for b, q in bases.items()}
     result.root = (ht, root_loc)
     result.world = world
     result.pins = pins
@@ -694,33 +705,34 @@ def quality(src, tgt, result):
     """The quality report from the target's FK of the result (marey's FK: Blender's rules)."""
     N = src.frames
     roles = result.roles
-    poses = poses_buffer(tgt, N, {b: q for b, q in result.bases.items()}, result.root)
+    poses = poses_buffer(tgt, N, result.all_bases, result.root)
     tw = tgt.skeleton.fk_batch(poses) if tgt.skeleton is not None else None
     per_bone = {}
     if tw is not None:
         for role, (s, t, g) in roles.items():
             nxt = next((r for r in NEXT.get(role, ()) if r in roles), None)
             angles = []
+            # measured on the geometry bones (the joints; Rigify's ORG bones)
             sp = position_track(src.world, src.n, s, N)
-            tp = position_track(tw, tgt.n, t, N)
+            tp = position_track(tw, tgt.n, g, N)
             if nxt is not None and role != "hips":
                 sn = position_track(src.world, src.n, roles[nxt][0], N)
-                tn = position_track(tw, tgt.n, roles[nxt][1], N)
+                tn = position_track(tw, tgt.n, roles[nxt][2], N)
                 for f in range(N):
                     angles.append(_angle(_sub(sn[3 * f:3 * f + 3], sp[3 * f:3 * f + 3]),
                                          _sub(tn[3 * f:3 * f + 3], tp[3 * f:3 * f + 3])))
             else:
                 # The rotation itself: angle between source delta and target delta.
                 sq = rotation_track(src.world, src.n, s, N)
-                tq = rotation_track(tw, tgt.n, t, N)
+                tq = rotation_track(tw, tgt.n, g, N)
                 ks = _qconj(rest_quat(src.rest, s))
-                kt = _qconj(rest_quat(tgt.rest, t))
+                kt = _qconj(rest_quat(tgt.rest, g))
                 d_s = _marey.quat_mul_batch(_marey.quat_mul_batch(sq, ks), result.alignment[role])
                 d_t = _marey.quat_mul_batch(tq, kt)
                 for f in range(N):
                     angles.append(_marey.quat_angle(d_s[4 * f:4 * f + 4], d_t[4 * f:4 * f + 4]))
             if angles:
-                per_bone[tgt.names[t]] = {"role": role, "mean_deg": math.degrees(sum(angles) / N),
+                per_bone[tgt.names[t]] = {"role": role, "joint": tgt.names[g], "mean_deg": math.degrees(sum(angles) / N),
                                           "max_deg": math.degrees(max(angles))}
     slide = {}
     for end, c in result.pins.items():
