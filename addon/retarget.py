@@ -149,7 +149,9 @@ def target_arrays(obj, bone_names):
     # uses the rig's own rest.
     skel = _marey.Skeleton(sub.parents, RS.orthonormal_rest(sub.rest, sub.n, sub.parents, sub.lengths, sub.connected), sub.lengths,
                            connected=sub.connected, inherit_rotation=sub.inherit_rotation,
-                           inherit_scale=sub.inherit_scale, local_location=sub.local_location,
+                           # every pose the retarget builds has unit scale, where all inherit-scale
+                           # modes agree; FULL lets the closed form take Rigify's ALIGNED limbs
+                           inherit_scale=['FULL'] * sub.n, local_location=sub.local_location,
                            names=sub.names)
     tgt = RS.Target(sub.names, sub.parents, sub.rest, sub.lengths, sub.inherit_rotation, skel)
     tgt.ik_settings = _ik_settings(sub, range(sub.n))
@@ -286,7 +288,7 @@ def retarget_clip(obj, source, bone_map="auto", target_map="auto", scale=None, i
     except RM.MapError as e:
         raise RetargetError(str(e))
     log(bm.describe())
-    bones = [t for r, s, t in bm.pairs] + list(bm.geometry.values())
+    bones = [t for r, s, t in bm.pairs] + list(bm.geometry.values()) + [b for v in bm.also.values() for b in v]
     rig, sub, tgt = target_arrays(obj, bones)
     opts = RS.Options(scale=scale, in_place=in_place, pin_feet=pin_feet, pin_hands=pin_hands,
                       lock_feet=lock_feet, height_threshold=height_threshold,
@@ -296,6 +298,7 @@ def retarget_clip(obj, source, bone_map="auto", target_map="auto", scale=None, i
     except (RS.RetargetError, ValueError) as e:
         raise RetargetError(str(e))
     t2 = time.perf_counter()
+    res.bone_names_joint = {r: tgt.names[g] for r, (s_, t_, g) in res.roles.items()}
     N = source.frames
     frames = array('d', (float(frame_start + k) for k in range(N)))
     rotations = {tgt.names[b]: q for b, q in res.bases.items()}
@@ -322,6 +325,7 @@ def retarget_clip(obj, source, bone_map="auto", target_map="auto", scale=None, i
         "bone_map": {"source": bm.source_preset, "target": bm.target_preset,
                      "pairs": [[r, s, t] for r, s, t in bm.pairs]},
         "written_bones": sorted(rotations), "scale": res.scale,
+        "joints": {r: res.bone_names_joint[r] for r in res.bone_names_joint},
         "properties": [list(p) for p in props],
         "quality": q,
         "seconds": {"read": t1 - t0, "solve": t2 - t1, "write": t3 - t2, "total": t3 - t0},

@@ -255,7 +255,7 @@ class BoneMap:
     source_preset / target_preset: the names of what was used ('auto', a preset, a file)."""
 
     def __init__(self, pairs, geometry=None, ik=None, source_preset="?", target_preset="?",
-                 properties=()):
+                 properties=(), unwritten=(), also=None):
         seen_t = {}
         for role, s, t in pairs:
             if role not in ROLES:
@@ -272,6 +272,11 @@ class BoneMap:
         # (pose bone, custom property, value) the target needs for the written controls to drive
         # it (Rigify's IK_FK switch per limb)
         self.properties = [tuple(p) for p in properties]
+        # roles whose target bone gives the shape (alignment, quality) but gets no curves
+        self.unwritten = set(unwritten)
+        # role -> more target bones written with that role's rotation (Rigify: the pelvis FK
+        # control spine_fk besides the torso)
+        self.also = {r: list(b) for r, b in (also or {}).items()}
 
     @property
     def roles(self):
@@ -286,14 +291,18 @@ class BoneMap:
     def to_json(self):
         return {"pairs": [{"role": r, "source": s, "target": t} for r, s, t in self.pairs],
                 "geometry": self.geometry, "ik": self.ik, "properties": [list(p) for p in self.properties],
+                "unwritten": sorted(self.unwritten), "also": self.also,
                 "source_preset": self.source_preset, "target_preset": self.target_preset}
 
     def describe(self):
         lines = ["bone map (source %s -> target %s), %d bones:"
                  % (self.source_preset, self.target_preset, len(self.pairs))]
         for r, s, t in self.pairs:
+            if self.also.get(r):
+                t = t + " + " + " + ".join(self.also[r])
             geo = self.geometry.get(r)
-            lines.append("  %-12s %-24s -> %s%s" % (r, s, t, " (joint of %s)" % geo if geo and geo != t else ""))
+            lines.append("  %-12s %-24s -> %s%s%s" % (r, s, t, " (joint of %s)" % geo if geo and geo != t else "",
+                                                   " (alignment only, not written)" if r in self.unwritten else ""))
         return "\n".join(lines)
 
 
@@ -361,7 +370,9 @@ def build_map(src_names, tgt_names, source=None, target=None, src_parents=None,
         geo = {r: g for r, g in source.get("geometry", {}).items() if g in set(tgt_names)}
         return BoneMap(pairs, geo, source.get("ik") if mode == "IK" else None,
                        source.get("source_preset", "file"), source.get("target_preset", "file"),
-                       [p for p in source.get("properties", ()) if p[0] in set(tgt_names)])
+                       [p for p in source.get("properties", ()) if p[0] in set(tgt_names)],
+                       source.get("unwritten", ()),
+                       {r: [b for b in v if b in set(tgt_names)] for r, v in source.get("also", {}).items()})
     s_roles, s_name, t_roles, t_preset, t_name = _side_roles(
         source, target, src_names, tgt_names, src_parents, tgt_parents, src_heads, tgt_heads)
     pairs = [(r, s_roles[r], t_roles[r]) for r in ROLES if r in s_roles and r in t_roles]
@@ -382,4 +393,16 @@ def build_map(src_names, tgt_names, source=None, target=None, src_parents=None,
                        "roles: %s; target roles: %s): give a bone map (--map FILE.json)"
                        % (s_name, t_name, ", ".join(sorted(s_roles)) or "none",
                           ", ".join(sorted(t_roles)) or "none"))
-    return BoneMap(pairs, geometry, ik, s_name, t_name, props)
+    also = {}
+    paired = dict((p[0], 1) for p in pairs)
+    if t_preset is not None:
+        also = {r: [b for b in v if b in set(tgt_names)] for r, v in t_preset.get("also", {}).items()
+                if r in paired}
+    # A middle spine bone the target has and the source lacks turns with the one below it (in
+    # Rigify's FK spine spine_fk.002 hangs from the torso, not from spine_fk.001: left alone it
+    # would not bend with the spine).
+    for mid, below in (("spine1", "spine"),):
+        if mid not in paired and below in paired and mid in t_roles:
+            also.setdefault(below, []).append(t_roles[mid])
+    return BoneMap(pairs, geometry, ik, s_name, t_name, props,
+                   t_preset.get("unwritten", ()) if t_preset is not None else (), also)

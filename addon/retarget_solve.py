@@ -407,6 +407,17 @@ def ancestors_closure(tgt, bones):
     return out
 
 
+def ancestors_closure_of(tgt, bone, top):
+    """{bone} when `top` is an ancestor of bone through bones that are not mapped pass-throughs
+    (any depth: Rigify's foot_fk.L <- MCH-foot_fk.L <- shin_fk.L), else the empty set."""
+    b = tgt.parents[bone]
+    while b >= 0:
+        if b == top:
+            return {bone}
+        b = tgt.parents[b]
+    return set()
+
+
 def poses_buffer(tgt, frames, bases, root=None):
     """frames x n x 10 poses: every bone at rest except the given bases (and root location)."""
     n = tgt.n
@@ -499,10 +510,14 @@ def retarget(src, tgt, bone_map, options=None):
         if s not in src_rot:
             src_rot[s] = rotation_track(src.world, src.n, s, N)
         sq = _qconj(rest_quat(src.rest, s))
-        for b in {t, g}:
+        extra = [tgt.index[b] for b in getattr(bone_map, "also", {}).get(role, ()) if b in tgt.index]
+        for b in {t, g, *extra}:
             k = _qmul(_qmul(sq, C[role]), rest_quat(tgt.rest, b))
             wanted[b] = _marey.quat_mul_batch(src_rot[s], k)
-    written = [t for (s, t, g) in roles.values()]
+    unwritten = getattr(bone_map, "unwritten", set())
+    written = [t for role, (s, t, g) in roles.items() if role not in unwritten]
+    written += [tgt.index[b] for role, bs in getattr(bone_map, "also", {}).items() if role in roles
+                for b in bs if b in tgt.index]
     needed = ancestors_closure(tgt, set(wanted))
     bases, world = inverse_fk(tgt, needed, wanted, frames=N)
 
@@ -550,8 +565,8 @@ def retarget(src, tgt, bone_map, options=None):
         for end, mid, top in limbs:
             e_s, e_t = roles[end][0], roles[end][1]
             m_t, t_t = roles[mid][1], roles[top][1]
-            if tgt.parents[e_t] != m_t or tgt.parents[m_t] != t_t:
-                continue  # not a plain two-bone chain above the end (e.g. a twist bone between)
+            if tgt.parents[m_t] != t_t or e_t not in ancestors_closure_of(tgt, e_t, m_t):
+                continue  # not a two-bone chain above the end (e.g. a twist bone between)
             # Contacts are found on the source's path scaled into the target's units; the pinned
             # path is where the rotation transfer puts the joint (the source's path seen through
             # the target's proportions: reachable by construction), held during contacts.
@@ -606,6 +621,18 @@ def retarget(src, tgt, bone_map, options=None):
                 fixed[b] = q
             wanted2 = {b: w for b, w in wanted.items() if b not in fixed}
             bases, world = inverse_fk(tgt, needed, wanted2, fixed, frames=N)
+            # The geometry bones of the solved limbs (Rigify's ORG bones, which copy the
+            # controls) follow the solved controls: W_g = W_t T0^-1 G0.
+            moved = False
+            for end, mid, top in limbs:
+                for r in (mid, top):
+                    s_, t_, g_ = roles[r]
+                    if g_ != t_ and t_ in fixed:
+                        k = _qmul(_qconj(rest_quat(tgt.rest, t_)), rest_quat(tgt.rest, g_))
+                        wanted2[g_] = _marey.quat_mul_batch(world[t_], k)
+                        moved = True
+            if moved:
+                bases, world = inverse_fk(tgt, needed, wanted2, fixed, frames=N)
 
     result = Result()
     result.scale, result.roles, result.alignment = scale, roles, C
