@@ -460,21 +460,53 @@ RELEASE_FRAMES = 4
 ANALYTIC_FREE_KNEE = True
 
 
-def lock_track(track, contact, release=0):
+# A held foot is let go when the hip moves it beyond this fraction short of the leg's full reach
+# (the knee would have to straighten completely, or more): the contact ends there.
+REACH_MARGIN = 0.02
+# The end joint counts as the middle bone's tail (a closed-form tail goal) within this fraction of
+# the leg: float32 heads and tails of a real rig miss by ~1e-7 of it; the pinned joint is then
+# off by at most this.
+TAIL_JOINT_FRACTION = 1e-4
+
+
+def _end_out_of_reach(track, hip, contact, reach, near=0.0):
+    """Clear contact frames (in place) from where the position held since the contact's first
+    frame is out of `reach` of the hip; the next frame may start a new contact there. Returns how
+    frames were let go that way (a list)."""
+    hold = None
+    ended = []
+    for f in range(len(contact)):
+        if not contact[f]:
+            hold = None
+            continue
+        if hold is None:
+            hold = track[3 * f:3 * f + 3]
+        d = _norm(_sub(hold, hip[3 * f:3 * f + 3]))
+        if d > reach or d < near:
+            contact[f] = 0
+            hold = None
+            ended.append(f)
+    return ended
+
+
+def lock_track(track, contact, release=0, hard=()):
     """The track held at its value on the first frame of each contact run, easing back to the
-    track over `release` frames after it."""
+    track over `release` frames after it (not after a frame in `hard`: a hold let go because it
+    went out of reach has nothing reachable to ease from)."""
     out = array('d', track)
     hold = None
     since = None
     frames = len(contact)
     for f, c in enumerate(contact):
         if c:
-            if hold is None:
+            if hold is None or since:  # a new contact (also during an earlier one's release)
                 hold = track[3 * f:3 * f + 3]
             out[3 * f:3 * f + 3] = hold
             since = 0
         else:
-            if hold is not None and since is not None and since < release:
+            if f in hard:
+                hold, since = None, None
+            elif hold is not None and since is not None and since < release:
                 since += 1
                 w = since / float(release + 1)
                 out[3 * f:3 * f + 3] = array('d', (hold[k] + w * (track[3 * f + k] - hold[k]) for k in range(3)))
@@ -577,7 +609,13 @@ def retarget(src, tgt, bone_map, options=None):
                 report["contacts"][end] = sum(c)
                 pins[end] = c
                 if opts.lock_feet:
-                    path = lock_track(path, c, RELEASE_FRAMES)
+                    hip = position_track(fk0, tgt.n, t_t, N)
+                    l1 = _norm(_sub(head(tgt.rest, m_t), head(tgt.rest, t_t)))
+                    l2 = _norm(_sub(head(tgt.rest, e_t), head(tgt.rest, m_t)))
+                    broken = _end_out_of_reach(path, hip, c, (l1 + l2) * (1.0 - REACH_MARGIN),
+                                               abs(l1 - l2) + (l1 + l2) * REACH_MARGIN)
+                    report.setdefault("contacts_ended_out_of_reach", {})[end] = len(broken)
+                    path = lock_track(path, c, RELEASE_FRAMES, set(broken))
             else:
                 path = src_path
             local = _marey.quat_rotate_batch(_qconj(rest_quat(tgt.rest, m_t)),
@@ -586,7 +624,7 @@ def retarget(src, tgt, bone_map, options=None):
             # semantics: the chain root's X axis turns towards it) at the top bone's head plus
             # its X axis in the transferred pose, per frame (below, from one FK of all frames).
             if _norm(_sub(head(tgt.rest, e_t), _add3(head(tgt.rest, m_t), tuple(
-                    tgt.lengths[m_t] * v for v in y_axis(tgt.rest, m_t))))) <= 1e-6 * leg:
+                    tgt.lengths[m_t] * v for v in y_axis(tgt.rest, m_t))))) <= TAIL_JOINT_FRACTION * leg:
                 # the end joint is the middle bone's tail: a tail goal, which marey's closed form
                 # solves from each frame's transferred pose (no state between frames)
                 goals.append({"bone": m_t, "chain": 2})
