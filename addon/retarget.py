@@ -540,7 +540,7 @@ def _child(args, clip, out):
                  "axis_forward", "axis_up"):
         v = getattr(args, flag)
         if v is not None:
-            cmd += ["--" + flag.replace("_", "-"), str(v)]
+            cmd.append("--%s=%s" % (flag.replace("_", "-"), v))  # '=': values like -Z
     for flag in ("overwrite", "in_place", "no_pin_feet", "no_lock_feet", "pin_hands"):
         if getattr(args, flag):
             cmd.append("--" + flag.replace("_", "-"))

@@ -807,7 +807,8 @@ def quality(src, tgt, result):
         p = position_track(tw, tgt.n, t, N)
         steps = [_norm(_sub(p[3 * f:3 * f + 3], p[3 * f - 3:3 * f])) for f in range(1, N) if c[f] and c[f - 1]]
         slide[end] = {"contact_frames": sum(c), "mean": sum(steps) / len(steps) if steps else 0.0,
-                      "max": max(steps) if steps else 0.0}
+                      "max": max(steps) if steps else 0.0,
+                      "contacts": [f for f in range(N) if c[f]]}  # clip frames, 0-based
     root_err = 0.0
     rep = dict(result.report)
     rep["bones"] = per_bone

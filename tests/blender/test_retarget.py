@@ -179,3 +179,115 @@ def test_bone_map_presets_and_json_round_trip(marey_addon, tmp_path):
         bad = tmp_path / "bad.json"
         bad.write_text(json.dumps({"roles": {"elbow": "x"}}))
         RM.build_map(mix, meta, source=str(bad))
+
+
+# --------------------------------------------------------------------------------------------
+# The shared clips onto Rigify's metarig and generated rig
+# --------------------------------------------------------------------------------------------
+
+CLIPS = ("bvhtoolbox_walk01", "cmu31_jumping_jacks", "fair1_dab", "rokoko_jesse_dance")
+# Bounds of the Blender-evaluated joint direction errors (degrees). Measured (this branch,
+# Blender 3.4.1): overall means 0.00-0.80, the worst role mean 12.2 (CMU's neck: the source's
+# lowerneck -> Neck -> Head has a joint the targets lack), the worst single frame 16.5 (legs
+# pinned by IK with foot locking, which moves them off the transferred pose by design).
+MEAN_BOUND_DEG = 1.5
+ROLE_MEAN_BOUND_DEG = 15.0
+MAX_BOUND_DEG = 25.0
+# The bound on foot slide during contacts, with foot locking on: 1 % of the leg a frame.
+SLIDE_BOUND = 0.01
+# Frames of each clip checked in Blender's evaluation (evenly spaced; all contacts for slide).
+CHECK_FRAMES = 40
+
+
+def _rigify_target(kind):
+    import rigify_rigs
+    ok, why = rigify_rigs.rigify_available()
+    if not ok:
+        pytest.skip(why)
+    if kind == "generated":
+        return rigify_rigs.generated_rig("human")
+    rigify_rigs.enable_rigify()
+    bpy.ops.object.armature_human_metarig_add()
+    obj = bpy.context.active_object
+    bpy.ops.object.mode_set(mode='OBJECT')
+    return obj
+
+
+@pytest.mark.parametrize("kind", ["metarig", "generated"])
+@pytest.mark.parametrize("clip", CLIPS)
+def test_shared_clip_onto_rigify(clean_scene, marey_addon, bvh_dir, kind, clip):
+    import retarget_probe as P
+    m = _modules(marey_addon)
+    scene = clean_scene
+    obj = _rigify_target(kind)
+    src = m.retarget.load_clip(os.path.join(bvh_dir, clip + ".bvh"), axis_up="AUTO")
+    summary = m.retarget.retarget_clip(obj, src, log=lambda *a: None)
+    expect = "rigify_metarig" if kind == "metarig" else "rigify_fk"
+    assert summary["bone_map"]["target"] == expect
+    roles = {r: (s, summary["joints"][r]) for r, s, t in summary["bone_map"]["pairs"]}
+    assert len(roles) >= 18
+    step = max(1, src.frames // CHECK_FRAMES)
+    errs = P.bone_direction_errors(scene, obj, src, roles, range(0, src.frames, step))
+    overall = sum(v[0] for v in errs.values()) / len(errs)
+    worst_role = max(errs.items(), key=lambda kv: kv[1][0])
+    worst_frame = max(errs.items(), key=lambda kv: kv[1][1])
+    leg = summary["quality"]["target_leg"]
+    slides = {}
+    for end, rep in summary["quality"]["foot_slide"].items():
+        bone = summary["joints"][end]
+        slides[end] = P.foot_slide(scene, obj, bone, [1 if f in set(rep["contacts"]) else 0
+                                                      for f in range(src.frames)])
+    print("RETARGET %s -> %s: direction error mean %.3f deg (worst role %s mean %.2f, worst frame "
+          "%s %.2f); foot slide in contacts %s (leg %.3f); IK not converged on %d frames"
+          % (clip, kind, overall, worst_role[0], worst_role[1][0], worst_frame[0], worst_frame[1][1],
+             {e: "max %.2e (%d steps)" % (v[1], v[2]) for e, v in slides.items()}, leg,
+             len(summary["quality"]["ik_failed_frames"])))
+    assert overall <= MEAN_BOUND_DEG
+    assert worst_role[1][0] <= ROLE_MEAN_BOUND_DEG
+    assert worst_frame[1][1] <= MAX_BOUND_DEG
+    for end, (mean, mx, count) in slides.items():
+        assert mx <= SLIDE_BOUND * leg, (end, mx, leg)
+    # the motion is really there: the hands travel
+    h = summary["joints"]["hand.L"]
+    scene.frame_set(1)
+    a = obj.pose.bones[h].head.copy()
+    scene.frame_set(src.frames // 2)
+    assert (obj.pose.bones[h].head - a).length > 0.02 * leg
+
+
+def test_cli_batch_reports_a_corrupted_clip_and_goes_on(clean_scene, marey_addon, bvh_dir, tmp_path):
+    import shutil
+    import cli_runner
+    obj = _rigify_target("metarig")
+    target = str(tmp_path / "rig.blend")
+    bpy.ops.wm.save_as_mainfile(filepath=target, copy=True)
+    clips = []
+    for name in ("cmu31_jumping_jacks", "bvhtoolbox_walk01"):
+        dst = tmp_path / (name + ".bvh")
+        shutil.copy(os.path.join(bvh_dir, name + ".bvh"), dst)
+        clips.append(str(dst))
+    text = open(clips[0]).read()
+    bad = tmp_path / "broken.bvh"
+    bad.write_text(text[:len(text) // 2])  # truncated motion
+    out = tmp_path / "out"
+    before = open(target, "rb").read()
+    for jobs in ("1", "2"):
+        proc = cli_runner.run(["retarget", "--target", target, "--map", "auto", "--jobs", jobs,
+                               "--out-dir", str(out), "--overwrite", clips[0], str(bad), clips[1]],
+                              cwd=str(tmp_path), timeout=600)
+        summary = json.loads(proc.stdout.strip().splitlines()[-1])
+        assert proc.returncode == 1, proc.stderr[-2000:]
+        assert summary["command"] == "retarget" and summary["failed"] == 1, [(e["input"], e["error"]) for e in summary["files"]]
+        by = {os.path.basename(e["input"]): e for e in summary["files"]}
+        assert by["broken.bvh"]["status"] == "failed"
+        assert "cannot read BVH" in by["broken.bvh"]["error"] and "line" in by["broken.bvh"]["error"]
+        for c in clips:
+            e = by[os.path.basename(c)]
+            assert e["status"] == "ok", e
+            assert os.path.isfile(e["output"])
+            assert e["result"]["quality"]["direction_error_deg"]["mean"] < MEAN_BOUND_DEG
+    assert open(target, "rb").read() == before  # the input is never written
+    # the output holds the rig animated by an action named after the clip
+    bpy.ops.wm.open_mainfile(filepath=str(out / "cmu31_jumping_jacks.blend"))
+    rig = [o for o in bpy.data.objects if o.type == 'ARMATURE'][0]
+    assert rig.animation_data.action.name == "cmu31_jumping_jacks"
