@@ -134,9 +134,9 @@ def _ik_settings(rig, bones):
     return out
 
 
-def target_arrays(obj, bone_names):
+def target_arrays(obj, bone_names, rig=None):
     """(full Rig, sub Rig of the bones that matter + their ancestors, Target on the sub rig)."""
-    rig = Rig(obj)
+    rig = rig or Rig(obj)
     keep = set()
     for name in bone_names:
         i = rig.index[name]
@@ -165,9 +165,9 @@ def _rest_heads(names, rest):
     return out
 
 
-def make_map(src, obj, bone_map="auto", target_map="auto", mode="FK"):
+def make_map(src, obj, bone_map="auto", target_map="auto", mode="FK", rig=None):
     """The BoneMap of src onto armature obj (retarget_maps.build_map)."""
-    rig = Rig(obj)
+    rig = rig or Rig(obj)
     return RM.build_map(src.names, rig.names, source=bone_map or "auto", target=target_map or "auto",
                         src_parents=src.parents, tgt_parents=rig.parents,
                         src_heads=_rest_heads(src.names, src.rest), tgt_heads=_rest_heads(rig.names, rig.rest),
@@ -283,13 +283,14 @@ def retarget_clip(obj, source, bone_map="auto", target_map="auto", scale=None, i
     if frame_range is not None:
         source = _slice_frames(source, int(frame_range[0]) - 1, int(frame_range[1]) - 1)
     t1 = time.perf_counter()
+    full = Rig(obj)
     try:
-        bm = make_map(source, obj, bone_map, target_map, mode)
+        bm = make_map(source, obj, bone_map, target_map, mode, rig=full)
     except RM.MapError as e:
         raise RetargetError(str(e))
     log(bm.describe())
     bones = [t for r, s, t in bm.pairs] + list(bm.geometry.values()) + [b for v in bm.also.values() for b in v]
-    rig, sub, tgt = target_arrays(obj, bones)
+    rig, sub, tgt = target_arrays(obj, bones, rig=full)
     opts = RS.Options(scale=scale, in_place=in_place, pin_feet=pin_feet, pin_hands=pin_hands,
                       lock_feet=lock_feet, height_threshold=height_threshold,
                       speed_threshold=speed_threshold)

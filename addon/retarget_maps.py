@@ -70,12 +70,19 @@ def _check_preset(data, where):
     return data
 
 
+_PRESETS = {}  # path -> (mtime, dict): presets are read once per change of their file
+
+
 def load_preset(name):
     """The naming preset `name` (a file in addon/bonemaps) as a dict."""
     path = os.path.join(PRESET_DIR, name + ".json")
     if not os.path.isfile(path):
         raise MapError("no bone map preset %r (presets: %s)" % (name, ", ".join(preset_names())))
-    return _read_json(path)
+    mtime = os.path.getmtime(path)
+    hit = _PRESETS.get(path)
+    if hit is None or hit[0] != mtime:
+        hit = _PRESETS[path] = (mtime, _read_json(path))
+    return hit[1]
 
 
 def _read_json(path):

@@ -180,7 +180,11 @@ def rotation_track(world, n, i, frames):
     for r in range(3):
         for c in range(3):
             m9[3 * r + c::9] = world[16 * i + 4 * r + c::stride]
-    return _marey.matrix_to_quat_batch(_normalize_columns(m9, frames))
+    try:
+        return _marey.matrix_to_quat_batch(m9)
+    except ValueError:
+        # scaled or sheared beyond matrix_to_quat_batch's 1e-5 (FK through float32 rests)
+        return _marey.matrix_to_quat_batch(_normalize_columns(m9, frames))
 
 
 def _normalize_columns(m9, frames):
@@ -759,6 +763,22 @@ def _tail_track(fk, n, i, N, length):
     return out
 
 
+def _track_angles(a, b):
+    """Per element the angle between vector tracks a and b (frames*3 each), in C loops: the
+    product of the pure quaternions (0, a)(0, b) = (-a.b, a x b), then atan2(|a x b|, a.b)."""
+    ab = _marey.quat_mul_batch(_pure(a), _pure(b))
+    cross = map(math.hypot, ab[1::4], ab[2::4], ab[3::4])
+    return array('d', map(math.atan2, cross, map(float.__neg__, ab[0::4])))
+
+
+def _rotation_angles(p, q):
+    """Per element the rotation angle between unit quaternion tracks p and q: 2 acos |w| of
+    p* q (clamped to 1 against rounding)."""
+    w = _marey.quat_mul_batch(p, q, conjugate_a=True)[0::4]
+    ones = array('d', [1.0]) * len(w)
+    return array('d', map(float(2.0).__mul__, map(math.acos, map(min, map(abs, w), ones))))
+
+
 def _angle(a, b):
     na, nb = _norm(a), _norm(b)
     if na == 0.0 or nb == 0.0:
@@ -783,9 +803,7 @@ def quality(src, tgt, result):
             if nxt is not None and role != "hips":
                 sn = position_track(src.world, src.n, roles[nxt][0], N)
                 tn = position_track(tw, tgt.n, roles[nxt][2], N)
-                for f in range(N):
-                    angles.append(_angle(_sub(sn[3 * f:3 * f + 3], sp[3 * f:3 * f + 3]),
-                                         _sub(tn[3 * f:3 * f + 3], tp[3 * f:3 * f + 3])))
+                angles = _track_angles(_sub_tracks(sn, sp), _sub_tracks(tn, tp))
             else:
                 # The rotation itself: angle between source delta and target delta.
                 sq = rotation_track(src.world, src.n, s, N)
@@ -794,10 +812,9 @@ def quality(src, tgt, result):
                 kt = _qconj(rest_quat(tgt.rest, g))
                 d_s = _marey.quat_mul_batch(_marey.quat_mul_batch(sq, ks), result.alignment[role])
                 d_t = _marey.quat_mul_batch(tq, kt)
-                for f in range(N):
-                    angles.append(_marey.quat_angle(d_s[4 * f:4 * f + 4], d_t[4 * f:4 * f + 4]))
+                angles = _rotation_angles(d_s, d_t)
             if angles:
-                per_bone[tgt.names[t]] = {"role": role, "joint": tgt.names[g], "mean_deg": math.degrees(sum(angles) / N),
+                per_bone[tgt.names[t]] = {"role": role, "joint": tgt.names[g], "mean_deg": math.degrees(math.fsum(angles) / N),
                                           "max_deg": math.degrees(max(angles))}
     slide = {}
     for end, c in result.pins.items():
