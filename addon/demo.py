@@ -19,6 +19,8 @@ the same way):
 3. ik: two copies of an 8-bone chain whose tip follows a moving empty, 200 frames; one
    baked by marey.bake_ik, the other by Blender's nla.bake(visual_keying=True) of its own IK;
    prints both times and both tip errors as Blender evaluates the baked curves (IK muted).
+4. retarget: ../shared/data/bvh/cmu31_jumping_jacks.bvh onto Rigify's human metarig
+   (retarget.retarget_clip), with its quality report; skipped (and said) without ../shared.
 
 Everything it makes is saved to DIR/marey_demo.blend (default: out/ in the repository, created).
 It needs nothing outside the repository and exits 0 on success, 1 on any error.
@@ -368,10 +370,51 @@ def section_ik(scene, report):
 
 # ---------------------------------------------------------------------------------------------
 
+# The shared BVH clips beside the repository (../shared/data/bvh, or $MAREY_BVH_DIR); the retarget
+# section skips, saying so, when they are absent.
+RETARGET_CLIP = "cmu31_jumping_jacks.bvh"
+
+
+def section_retarget(scene, report):
+    """A shared mocap clip retargeted onto Rigify's human metarig (marey.retarget's work:
+    bone map, rest alignment, rotation transfer, feet locked by IK), with the quality report."""
+    folder = os.environ.get("MAREY_BVH_DIR") or os.path.join(os.path.dirname(REPO), "shared", "data", "bvh")
+    path = os.path.join(folder, RETARGET_CLIP)
+    if not os.path.isfile(path):
+        say("retarget", "skipped: no %s (put ../shared/data/bvh beside the repository or set "
+            "MAREY_BVH_DIR)" % path)
+        return
+    import addon_utils
+    if not any(m.__name__ == "rigify" for m in addon_utils.modules()):
+        say("retarget", "skipped: this Blender has no Rigify")
+        return
+    addon_utils.enable("rigify", default_set=True)
+    bpy.ops.object.armature_human_metarig_add()
+    rig = bpy.context.active_object
+    rig.location.x = 3.0
+    from marey import retarget
+    lines = []
+    t0 = time.perf_counter()
+    summary = retarget.retarget_clip(rig, path, log=lines.append, frame_start=1)
+    dt = time.perf_counter() - t0
+    q = summary["quality"]
+    slide = max((v["max"] for v in q["foot_slide"].values()), default=0.0)
+    say("retarget", "%s (%d frames, map %s -> %s, %d bones) onto Rigify's metarig in %.3f s; joint "
+        "direction error mean %.2f deg, worst %.2f deg; foot slide in contacts max %.2g of the leg a "
+        "frame; IK not converged on %d frames; action '%s'"
+        % (RETARGET_CLIP, summary["frames"], summary["bone_map"]["source"],
+           summary["bone_map"]["target"], len(summary["written_bones"]), dt,
+           q["direction_error_deg"]["mean"], q["direction_error_deg"]["max"],
+           slide / q["target_leg"], len(q["ik_failed_frames"]), summary["action"]))
+    scene.frame_end = max(scene.frame_end, summary["frames"])
+    report["retarget"] = summary
+
+
 SECTIONS = [
     ("gimbal", section_gimbal),
     ("slerp", section_slerp),
     ("ik", section_ik),
+    ("retarget", section_retarget),
 ]
 
 

@@ -197,6 +197,9 @@ def package_files(manifest=None):
         files.append(stub)
     files += compiled_modules()
     out = [(p, PACKAGE + "/" + os.path.basename(p)) for p in files]
+    # the retarget's bone map presets (retarget_maps.PRESET_DIR)
+    out += [(p, PACKAGE + "/bonemaps/" + os.path.basename(p))
+            for p in sorted(glob.glob(os.path.join(HERE, "bonemaps", "*.json")))]
     out.append((manifest_path(manifest), PACKAGE + "/blender_manifest.toml"))
     return sorted(set(out), key=lambda x: x[1])
 

@@ -279,7 +279,7 @@ def retarget_clip(obj, source, bone_map="auto", target_map="auto", scale=None, i
     if obj is None or obj.type != 'ARMATURE':
         raise RetargetError("the target must be an armature")
     if isinstance(source, str):
-        source = load_clip(source)
+        source = load_clip(source, axis_up="AUTO")
     if frame_range is not None:
         source = _slice_frames(source, int(frame_range[0]) - 1, int(frame_range[1]) - 1)
     t1 = time.perf_counter()
@@ -327,6 +327,7 @@ def retarget_clip(obj, source, bone_map="auto", target_map="auto", scale=None, i
                      "pairs": [[r, s, t] for r, s, t in bm.pairs]},
         "written_bones": sorted(rotations), "scale": res.scale,
         "joints": {r: res.bone_names_joint[r] for r in res.bone_names_joint},
+        "next_roles": res.next_roles,
         "properties": [list(p) for p in props],
         "quality": q,
         "seconds": {"read": t1 - t0, "solve": t2 - t1, "write": t3 - t2, "total": t3 - t0},
@@ -531,7 +532,8 @@ def retarget_file(args, clip, out):
     return entry
 
 
-def _child(args, clip, out):
+def _child(args, clips):
+    """A child Blender retargeting `clips` (a list) one after the other: its CLIP_MARK lines."""
     import subprocess
     here = os.path.dirname(os.path.abspath(__file__))
     cli_path = os.path.join(here, "cli.py")
@@ -548,26 +550,35 @@ def _child(args, clip, out):
     if bpy.app.binary_path == "" or not os.path.isfile(binary) or binary.endswith(("python", "python3")) \
             or "python" in os.path.basename(binary):
         cmd = [sys.executable, cli_path, "retarget", "--single"] + cmd[cmd.index("--single") + 1:]
-    cmd.append(os.path.abspath(clip))
+    cmd += [os.path.abspath(c) for c in clips]
     t0 = time.perf_counter()
+    found = {}
     try:
         proc = subprocess.run(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                              timeout=args.timeout)
-    except subprocess.TimeoutExpired:
-        return {"input": os.path.abspath(clip), "output": None, "status": "failed",
-                "error": "timed out after %g s" % args.timeout, "seconds": time.perf_counter() - t0}
-    for line in proc.stdout.splitlines():
+                              timeout=args.timeout * len(clips) if args.timeout else None)
+        out_text, err_text, code = proc.stdout, proc.stderr, proc.returncode
+    except subprocess.TimeoutExpired as e:
+        out_text = e.stdout.decode() if isinstance(e.stdout, bytes) else (e.stdout or "")
+        err_text, code = "timed out after %g s" % (args.timeout * len(clips)), None
+    for line in out_text.splitlines():
         if line.startswith(CLIP_MARK):
             try:
                 entry = json.loads(line[len(CLIP_MARK):])
-                entry["process_seconds"] = time.perf_counter() - t0
-                return entry
             except ValueError:
-                pass
-    tail = [l for l in (proc.stderr + "\n" + proc.stdout).splitlines() if l.strip()][-3:]
-    return {"input": os.path.abspath(clip), "output": None, "status": "failed",
-            "error": "Blender exited with status %d without a result: %s" % (proc.returncode, " | ".join(tail)),
-            "seconds": time.perf_counter() - t0}
+                continue
+            entry["process_seconds"] = time.perf_counter() - t0
+            found[entry["input"]] = entry
+    tail = [l for l in (err_text + "\n" + out_text).splitlines() if l.strip()][-3:]
+    entries = []
+    for c in clips:
+        e = found.get(os.path.abspath(c))
+        if e is None:
+            e = {"input": os.path.abspath(c), "output": None, "status": "failed",
+                 "error": "Blender exited (%s) without a result for this clip: %s"
+                 % ("status %d" % code if code is not None else "timeout", " | ".join(tail)),
+                 "seconds": time.perf_counter() - t0}
+        entries.append(e)
+    return entries
 
 
 def cli_run(args):
@@ -583,10 +594,13 @@ def cli_run(args):
         return cli.EXIT_USAGE
     t0 = time.perf_counter()
     plans = [(f, _output_path(args, f)) for f in args.files]
-    if args.single:
-        entry = retarget_file(args, *plans[0])
-        print(CLIP_MARK + json.dumps(entry))
-        return cli.EXIT_OK if entry["status"] == "ok" else cli.EXIT_FAILED
+    if args.single:  # a child: its clips one after the other, one result line each
+        ok = True
+        for plan in plans:
+            entry = retarget_file(args, *plan)
+            print(CLIP_MARK + json.dumps(entry), flush=True)
+            ok = ok and entry["status"] == "ok"
+        return cli.EXIT_OK if ok else cli.EXIT_FAILED
     outs = [o for _, o in plans]
     dup = {o for o in outs if outs.count(o) > 1}
     entries = [None] * len(plans)
@@ -602,12 +616,16 @@ def cli_run(args):
             entries[k] = retarget_file(args, *plans[k])
             _progress(entries[k])
     else:
+        # One child Blender per job, each given every jobs-th clip (Blender's start-up and the
+        # add-on's load are paid once per child, not per clip).
         from concurrent.futures import ThreadPoolExecutor
-        with ThreadPoolExecutor(max_workers=args.jobs) as pool:
-            futs = {k: pool.submit(_child, args, *plans[k]) for k in todo}
-            for k, fut in futs.items():
-                entries[k] = fut.result()
-                _progress(entries[k])
+        chunks = [todo[j::args.jobs] for j in range(args.jobs) if todo[j::args.jobs]]
+        with ThreadPoolExecutor(max_workers=len(chunks) or 1) as pool:
+            futs = [(chunk, pool.submit(_child, args, [plans[k][0] for k in chunk])) for chunk in chunks]
+            for chunk, fut in futs:
+                for k, entry in zip(chunk, fut.result()):
+                    entries[k] = entry
+                    _progress(entry)
     ok = all(e["status"] == "ok" for e in entries)
     cli.emit_summary({"command": "retarget", "ok": ok, "failed": sum(e["status"] != "ok" for e in entries),
                       "jobs": args.jobs, "seconds": time.perf_counter() - t0, "target": os.path.abspath(args.target),

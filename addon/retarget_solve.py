@@ -297,18 +297,35 @@ def _role_bones(src, tgt, bone_map):
     return roles
 
 
-def _directions(rest, roles, which, size):
-    """role -> rest direction (next mapped joint, or the bone's Y axis) on one side."""
+def next_roles(src, tgt, roles):
+    """role -> the next mapped role whose joint is away from this one's on both sides at rest
+    (CMU's Chest2 -> lowerneck has a zero offset: its direction is taken to the head), or None:
+    the bone's own Y axis gives the direction."""
+    ssize, tsize = _size(src.rest, src.n), _size(tgt.rest, tgt.n)
+    out = {}
+    for role, (s, t, g) in roles.items():
+        out[role] = None
+        for r in NEXT.get(role, ()):
+            if r not in roles:
+                continue
+            ds = _sub(head(src.rest, roles[r][0]), head(src.rest, s))
+            dt = _sub(head(tgt.rest, roles[r][2]), head(tgt.rest, g))
+            if _norm(ds) > DEGENERATE_FRACTION * ssize and _norm(dt) > DEGENERATE_FRACTION * tsize:
+                out[role] = r
+                break
+    return out
+
+
+def _directions(rest, roles, which, nxt):
+    """role -> rest direction (to the next role's joint, or the bone's Y axis) on one side."""
     out = {}
     for role, bones in roles.items():
         i = bones[which]
-        nxt = next((r for r in NEXT.get(role, ()) if r in roles), None)
-        d = None
-        if nxt is not None:
-            d = _sub(head(rest, roles[nxt][which]), head(rest, i))
-            if _norm(d) <= DEGENERATE_FRACTION * size:
-                d = None
-        out[role] = _unit(d if d is not None else y_axis(rest, i))
+        if nxt.get(role) is not None:
+            d = _sub(head(rest, roles[nxt[role]][which]), head(rest, i))
+        else:
+            d = y_axis(rest, i)
+        out[role] = _unit(d)
     return out
 
 
@@ -344,9 +361,9 @@ def leg_length(rest, roles, which):
 
 def alignments(src, tgt, roles):
     """role -> C_r (unit quaternion): the rest alignment (module docstring)."""
-    ssize, tsize = _size(src.rest, src.n), _size(tgt.rest, tgt.n)
-    ds = _directions(src.rest, roles, 0, ssize)
-    dt = _directions(tgt.rest, roles, 2, tsize)
+    nxt = next_roles(src, tgt, roles)
+    ds = _directions(src.rest, roles, 0, nxt)
+    dt = _directions(tgt.rest, roles, 2, nxt)
     # The body first: the rotation F between the two body frames (the rests may face different
     # ways), then per bone the swing from its F-turned direction onto the source's: C_r =
     # swing(F d_t, d_s) F. Swings alone would leave the facing to the hips and turn every other
@@ -793,9 +810,11 @@ def quality(src, tgt, result):
     poses = poses_buffer(tgt, N, result.all_bases, result.root)
     tw = tgt.skeleton.fk_batch(poses) if tgt.skeleton is not None else None
     per_bone = {}
+    following = next_roles(src, tgt, roles)
+    result.next_roles = following
     if tw is not None:
         for role, (s, t, g) in roles.items():
-            nxt = next((r for r in NEXT.get(role, ()) if r in roles), None)
+            nxt = following[role]
             angles = []
             # measured on the geometry bones (the joints; Rigify's ORG bones)
             sp = position_track(src.world, src.n, s, N)

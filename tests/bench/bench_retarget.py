@@ -65,7 +65,8 @@ def fresh_rig():
 def errors(scene, obj, src, summary, frames):
     import retarget_probe as P
     roles = {r: (s, summary["joints"][r]) for r, s, t in summary["bone_map"]["pairs"]}
-    errs = P.bone_direction_errors(scene, obj, src, roles, range(0, frames, PROBE_STEP))
+    errs = P.bone_direction_errors(scene, obj, src, roles, range(0, frames, PROBE_STEP),
+                                   next_roles=summary["next_roles"])
     return sum(v[0] for v in errs.values()) / len(errs), max(v[1] for v in errs.values())
 
 

@@ -43,15 +43,18 @@ def evaluated_heads_tails(scene, obj, frames):
     return out
 
 
-def bone_direction_errors(scene, obj, source, roles, frames, first_frame=1):
+def bone_direction_errors(scene, obj, source, roles, frames, first_frame=1, next_roles=None):
     """roles: {role: (source bone name, target joint bone name)}; source: a Source (its world
-    matrices); frames: the clip frames (0-based) to check, keyed at first_frame + k."""
+    matrices); frames: the clip frames (0-based) to check, keyed at first_frame + k; next_roles:
+    role -> the role whose joint gives its direction (None: the bone's Y axis), default NEXT's
+    first mapped role (a retarget summary's "next_roles" skips joints at the same place)."""
     index = {pb.name: i for i, pb in enumerate(obj.pose.bones)}
     n_s = source.n
     ev = evaluated_heads_tails(scene, obj, [first_frame + k for k in frames])
     result = {}
     for role, (s_name, t_name) in roles.items():
-        nxt = next((r for r in NEXT.get(role, ()) if r in roles), None)
+        nxt = (next_roles.get(role) if next_roles is not None
+               else next((r for r in NEXT.get(role, ()) if r in roles), None))
         s, t = source.index[s_name], index[t_name]
         angles = []
         for k in frames:

@@ -112,7 +112,10 @@ def test_package_zip_holds_the_addon_folder_and_nothing_else(zip_path, tmp_path)
     with zipfile.ZipFile(path) as zf:
         names = zf.namelist()
         manifest = zf.read("marey/blender_manifest.toml").decode()
-    assert all(n.startswith("marey/") and n.count("/") == 1 for n in names), names
+    presets = {"marey/bonemaps/" + p for p in os.listdir(os.path.join(REPO, "addon", "bonemaps"))
+               if p.endswith(".json")}
+    assert presets and presets <= set(names)  # the retarget's bone map presets
+    assert all(n.startswith("marey/") and n.count("/") == 1 for n in names if n not in presets), names
     py = {os.path.basename(p) for p in os.listdir(os.path.join(REPO, "addon")) if p.endswith(".py")}
     # the add-on's modules, and no development tool (they stay in addon/, beside it)
     dev_tools = {"demo.py", "dev_loader.py", "package.py"}

@@ -227,7 +227,8 @@ def test_shared_clip_onto_rigify(clean_scene, marey_addon, bvh_dir, kind, clip):
     roles = {r: (s, summary["joints"][r]) for r, s, t in summary["bone_map"]["pairs"]}
     assert len(roles) >= 18
     step = max(1, src.frames // CHECK_FRAMES)
-    errs = P.bone_direction_errors(scene, obj, src, roles, range(0, src.frames, step))
+    errs = P.bone_direction_errors(scene, obj, src, roles, range(0, src.frames, step),
+                                   next_roles=summary["next_roles"])
     overall = sum(v[0] for v in errs.values()) / len(errs)
     worst_role = max(errs.items(), key=lambda kv: kv[1][0])
     worst_frame = max(errs.items(), key=lambda kv: kv[1][1])
