@@ -20,6 +20,7 @@ The result (bone map used, quality report, timings) is printed and left as JSON 
 scene["marey_retarget_result"]; the CLI (retarget_cli.py) prints it per clip.
 """
 import json
+import sys
 import math
 import os
 import time
@@ -44,12 +45,51 @@ class RetargetError(MareyError):
 # Sources and targets as arrays
 # --------------------------------------------------------------------------------------------
 
+# Candidate (forward, up) pairs of a file's axes for axis_up 'AUTO' (one per up axis).
+_AXIS_CANDIDATES = (("-Z", "Y"), ("-Y", "Z"), ("-Z", "X"), ("Z", "-Y"), ("Y", "-Z"), ("Z", "-X"))
+
+
+def auto_axes(clip):
+    """(axis_forward, axis_up) for a clip loaded with the default axes (-Z, Y): the pair that
+    makes its legs point down (hips -> feet, averaged over the motion, Blender's -Z) the most.
+    From the motion, not the rest: a file's rest may lie on its side (the shared Rokoko clip's
+    legs point along +X at rest; its motion stands in Y up)."""
+    from . import bvh_clip
+    preset, roles = RM.best_preset(clip.names, exclude=("rigify_fk", "rigify_ik"))
+    if len(roles) < 8:
+        roles = RM.auto_roles(clip.names, clip.parents)
+    idx = {nm: k for k, nm in enumerate(clip.names)}
+    feet = [idx[roles[r]] for r in ("foot.L", "foot.R") if roles.get(r) in idx]
+    hips = idx.get(roles.get("hips"))
+    if not feet or hips is None:
+        return "-Z", "Y"
+    world = clip.world()
+    n, N = len(clip.names), clip.n_frames
+    v = [0.0, 0.0, 0.0]
+    for f in range(0, N, max(1, N // 50)):  # ~50 samples: a direction, not a hot path
+        for j in feet:
+            for r in range(3):
+                v[r] += world[16 * (f * n + j) + 4 * r + 3] - world[16 * (f * n + hips) + 4 * r + 3]
+    c0 = bvh_clip.axis_conversion("-Z", "Y")
+    u = [sum(c0[r][k] * v[r] for r in range(3)) for k in range(3)]  # back in the file's axes
+    best = min(_AXIS_CANDIDATES, key=lambda fu: sum(bvh_clip.axis_conversion(*fu)[2][k] * u[k]
+                                                     for k in range(3)))
+    return best
+
+
 def load_clip(path, scale=1.0, axis_forward="-Z", axis_up="Y"):
     """A BVH file as a retarget_solve.Source (bvh_clip.load: the armature Blender's importer
-    builds). A file that does not parse raises RetargetError naming it."""
+    builds). axis_up 'AUTO': from the file's legs (auto_axes). A file that does not parse raises
+    RetargetError naming it."""
     from . import bvh_clip
+    auto = str(axis_up).upper() == "AUTO"
     try:
-        clip = bvh_clip.load(path, scale=scale, axis_forward=axis_forward, axis_up=axis_up)
+        clip = bvh_clip.load(path, scale=scale, axis_forward="-Z" if auto else axis_forward,
+                             axis_up="Y" if auto else axis_up)
+        if auto:
+            axis_forward, axis_up = auto_axes(clip)
+            if (axis_forward, axis_up) != ("-Z", "Y"):
+                clip = bvh_clip.load(path, scale=scale, axis_forward=axis_forward, axis_up=axis_up)
     except (ValueError, OSError) as e:
         raise RetargetError("cannot read BVH %s: %s" % (path, e))
     if clip.n_frames < 1:
@@ -94,9 +134,9 @@ def _ik_settings(rig, bones):
     return out
 
 
-def target_arrays(obj, bone_names):
+def target_arrays(obj, bone_names, rig=None):
     """(full Rig, sub Rig of the bones that matter + their ancestors, Target on the sub rig)."""
-    rig = Rig(obj)
+    rig = rig or Rig(obj)
     keep = set()
     for name in bone_names:
         i = rig.index[name]
@@ -104,7 +144,16 @@ def target_arrays(obj, bone_names):
             keep.add(i)
             i = rig.parents[i]
     sub, _ = rig.subset(sorted(keep))
-    tgt = RS.Target(sub.names, sub.parents, sub.rest, sub.lengths, sub.inherit_rotation, sub.skeleton())
+    # The skeleton marey solves and measures on: the rig's rest made exactly orthonormal
+    # (retarget_solve.orthonormal_rest: what the closed-form limb IK needs); everything else
+    # uses the rig's own rest.
+    skel = _marey.Skeleton(sub.parents, RS.orthonormal_rest(sub.rest, sub.n, sub.parents, sub.lengths, sub.connected), sub.lengths,
+                           connected=sub.connected, inherit_rotation=sub.inherit_rotation,
+                           # every pose the retarget builds has unit scale, where all inherit-scale
+                           # modes agree; FULL lets the closed form take Rigify's ALIGNED limbs
+                           inherit_scale=['FULL'] * sub.n, local_location=sub.local_location,
+                           names=sub.names)
+    tgt = RS.Target(sub.names, sub.parents, sub.rest, sub.lengths, sub.inherit_rotation, skel)
     tgt.ik_settings = _ik_settings(sub, range(sub.n))
     return rig, sub, tgt
 
@@ -116,9 +165,9 @@ def _rest_heads(names, rest):
     return out
 
 
-def make_map(src, obj, bone_map="auto", target_map="auto", mode="FK"):
+def make_map(src, obj, bone_map="auto", target_map="auto", mode="FK", rig=None):
     """The BoneMap of src onto armature obj (retarget_maps.build_map)."""
-    rig = Rig(obj)
+    rig = rig or Rig(obj)
     return RM.build_map(src.names, rig.names, source=bone_map or "auto", target=target_map or "auto",
                         src_parents=src.parents, tgt_parents=rig.parents,
                         src_heads=_rest_heads(src.names, src.rest), tgt_heads=_rest_heads(rig.names, rig.rest),
@@ -175,7 +224,7 @@ def _slice_frames(src, first, last):
 def _ik_controls(obj, rig, sub, tgt, res, bone_map, N):
     """Rigify IK mode: hand_ik / foot_ik placed on the FK result's hands and feet, the poles in
     the limb's bend plane, IK_FK set to IK. Returns (rotations, locations, properties set)."""
-    poses = RS.poses_buffer(tgt, N, res.bases, res.root)
+    poses = RS.poses_buffer(tgt, N, res.all_bases, res.root)
     fk = tgt.skeleton.fk_batch(poses)
     rotations, locations, props = {}, {}, []
     for role, spec in bone_map.ik.items():
@@ -215,9 +264,6 @@ def _ik_controls(obj, rig, sub, tgt, res, bone_map, N):
             p_rest = RS.rest_quat(rig.rest, p)
             locations[pole] = _marey.quat_rotate_batch(RS._qconj(p_rest),
                                                        RS._affine(pole_pos, 1.0, tuple(-v for v in p_head)))
-        sw = spec.get("switch")
-        if sw and sw[0] in obj.pose.bones:
-            props.append((sw[0], sw[1], sw[2]))
     return rotations, locations, props
 
 
@@ -233,17 +279,18 @@ def retarget_clip(obj, source, bone_map="auto", target_map="auto", scale=None, i
     if obj is None or obj.type != 'ARMATURE':
         raise RetargetError("the target must be an armature")
     if isinstance(source, str):
-        source = load_clip(source)
+        source = load_clip(source, axis_up="AUTO")
     if frame_range is not None:
         source = _slice_frames(source, int(frame_range[0]) - 1, int(frame_range[1]) - 1)
     t1 = time.perf_counter()
+    full = Rig(obj)
     try:
-        bm = make_map(source, obj, bone_map, target_map, mode)
+        bm = make_map(source, obj, bone_map, target_map, mode, rig=full)
     except RM.MapError as e:
         raise RetargetError(str(e))
     log(bm.describe())
-    bones = [t for r, s, t in bm.pairs] + list(bm.geometry.values())
-    rig, sub, tgt = target_arrays(obj, bones)
+    bones = [t for r, s, t in bm.pairs] + list(bm.geometry.values()) + [b for v in bm.also.values() for b in v]
+    rig, sub, tgt = target_arrays(obj, bones, rig=full)
     opts = RS.Options(scale=scale, in_place=in_place, pin_feet=pin_feet, pin_hands=pin_hands,
                       lock_feet=lock_feet, height_threshold=height_threshold,
                       speed_threshold=speed_threshold)
@@ -252,14 +299,15 @@ def retarget_clip(obj, source, bone_map="auto", target_map="auto", scale=None, i
     except (RS.RetargetError, ValueError) as e:
         raise RetargetError(str(e))
     t2 = time.perf_counter()
+    res.bone_names_joint = {r: tgt.names[g] for r, (s_, t_, g) in res.roles.items()}
     N = source.frames
     frames = array('d', (float(frame_start + k) for k in range(N)))
     rotations = {tgt.names[b]: q for b, q in res.bases.items()}
     ht, loc = res.root
     locations = {tgt.names[ht]: loc}
-    props = []
+    props = list(bm.properties)
     if mode == "IK" and bm.ik:
-        r2, l2, props = _ik_controls(obj, rig, sub, tgt, res, bm, N)
+        r2, l2, _ = _ik_controls(obj, rig, sub, tgt, res, bm, N)
         rotations.update(r2)
         locations.update(l2)
     name = action_name or (source.name + " " + obj.name if getattr(source, "from_armature", False)
@@ -267,7 +315,9 @@ def retarget_clip(obj, source, bone_map="auto", target_map="auto", scale=None, i
     action = _write(obj, name, frames, rotations, locations,
                     (frames[0], frames[-1]))
     for bone, prop, value in props:
-        obj.pose.bones[bone][prop] = value
+        obj.pose.bones[bone][prop] = value  # Rigify's IK_FK: the limbs follow what was written
+    if props:
+        log("set %s" % ", ".join("%s[%r] = %g" % p for p in props))
     t3 = time.perf_counter()
     q = res.quality
     summary = {
@@ -276,6 +326,9 @@ def retarget_clip(obj, source, bone_map="auto", target_map="auto", scale=None, i
         "bone_map": {"source": bm.source_preset, "target": bm.target_preset,
                      "pairs": [[r, s, t] for r, s, t in bm.pairs]},
         "written_bones": sorted(rotations), "scale": res.scale,
+        "joints": {r: res.bone_names_joint[r] for r in res.bone_names_joint},
+        "next_roles": res.next_roles,
+        "properties": [list(p) for p in props],
         "quality": q,
         "seconds": {"read": t1 - t0, "solve": t2 - t1, "write": t3 - t2, "total": t3 - t0},
     }
@@ -324,7 +377,8 @@ class MAREY_OT_retarget(ReportingOperator, bpy.types.Operator):
     lock_feet: bpy.props.BoolProperty(name="Lock Feet in Contacts", default=True)
     pin_hands: bpy.props.BoolProperty(name="Pin Hands", default=False)
     bvh_scale: bpy.props.FloatProperty(name="BVH Scale", default=1.0, min=1e-9)
-    axis_up: bpy.props.StringProperty(name="BVH Up Axis", default="Y")
+    axis_up: bpy.props.StringProperty(name="BVH Up Axis", default="AUTO",
+                                      description="the file's up axis, or AUTO (from its legs)")
     axis_forward: bpy.props.StringProperty(name="BVH Forward Axis", default="-Z")
 
     def run(self, context):
@@ -372,3 +426,218 @@ class MAREY_OT_retarget(ReportingOperator, bpy.types.Operator):
 
 
 classes = (MAREY_OT_retarget,)
+
+
+# --------------------------------------------------------------------------------------------
+# The CLI: blender -b --python addon/cli.py -- retarget --target RIG.blend --map NAME CLIP.bvh ...
+# --------------------------------------------------------------------------------------------
+
+CLIP_MARK = "MAREY_RETARGET_CLIP "  # a --single child's one result line
+
+
+def cli_arguments(parser):
+    parser.add_argument("files", nargs="+", metavar="CLIP.bvh", help="BVH clips to retarget")
+    parser.add_argument("--target", required=True, metavar="RIG.blend", help="the .blend holding the rig")
+    parser.add_argument("--rig", default=None, help="the rig object (default: the armature the "
+                                                    "bone maps fit best)")
+    parser.add_argument("--map", default="auto", help="source naming preset (%s), a .json bone "
+                        "map, or auto" % ", ".join(RM.preset_names()))
+    parser.add_argument("--target-map", default="auto", help="target naming preset or auto")
+    parser.add_argument("--mode", type=str.upper, default="FK", choices=["FK", "IK"],
+                        help="Rigify rigs: FK controls or IK controls with poles")
+    parser.add_argument("--jobs", type=int, default=1, help="clips in parallel Blender processes")
+    parser.add_argument("--out-dir", default=None, help="default: beside each clip")
+    parser.add_argument("--overwrite", action="store_true", help="replace an existing output (never an input)")
+    parser.add_argument("--scale", type=float, default=None, help="root motion scale (default: leg ratio)")
+    parser.add_argument("--bvh-scale", type=float, default=1.0)
+    parser.add_argument("--axis-forward", default="-Z", help="with --axis-up (default: auto)")
+    parser.add_argument("--axis-up", default="AUTO", help="the file's up axis, or AUTO (from its legs)")
+    parser.add_argument("--in-place", action="store_true")
+    parser.add_argument("--no-pin-feet", action="store_true")
+    parser.add_argument("--no-lock-feet", action="store_true")
+    parser.add_argument("--pin-hands", action="store_true")
+    parser.add_argument("--summary", default=None, help="also write the JSON summary here")
+    parser.add_argument("--timeout", type=float, default=None, help="seconds per clip with --jobs")
+    parser.add_argument("--single", action="store_true", help=argparse_suppress())
+
+
+def argparse_suppress():
+    import argparse
+    return argparse.SUPPRESS
+
+
+def _output_path(args, clip):
+    stem = os.path.splitext(os.path.basename(clip))[0]
+    folder = args.out_dir or os.path.dirname(os.path.abspath(clip))
+    return os.path.join(os.path.abspath(folder), stem + ".blend")
+
+
+def _pick_rig(name):
+    arms = [o for o in bpy.data.objects if o.type == 'ARMATURE']
+    if name:
+        obj = bpy.data.objects.get(name)
+        if obj is None or obj.type != 'ARMATURE':
+            raise RetargetError("no armature '%s' in the target file (armatures: %s)"
+                                % (name, ", ".join(o.name for o in arms) or "none"))
+        return obj
+    if not arms:
+        raise RetargetError("the target file has no armature")
+    if len(arms) == 1:
+        return arms[0]
+    scored = []
+    for o in arms:
+        names = [b.name for b in o.data.bones]
+        _, roles = RM.best_preset(names)
+        scored.append((len(roles), len(names), o.name, o))
+    scored.sort(key=lambda t: (t[0], t[1]), reverse=True)
+    return scored[0][3]
+
+
+def retarget_file(args, clip, out):
+    """One clip: open the target .blend afresh, retarget, save to out. Never raises: the entry."""
+    t0 = time.perf_counter()
+    entry = {"input": os.path.abspath(clip), "output": None, "status": "failed", "error": None,
+             "seconds": 0.0}
+    try:
+        inputs = {os.path.realpath(args.target)} | {os.path.realpath(f) for f in args.files}
+        if os.path.realpath(out) in inputs:
+            raise RetargetError("the output %s would overwrite an input" % out)
+        if os.path.exists(out) and not args.overwrite:
+            raise RetargetError("the output %s exists (give --overwrite)" % out)
+        if not os.path.isfile(clip):
+            raise RetargetError("no such file: %s" % clip)
+        source = load_clip(clip, args.bvh_scale, args.axis_forward, args.axis_up)
+        try:
+            bpy.ops.wm.open_mainfile(filepath=os.path.abspath(args.target), load_ui=False)
+        except RuntimeError as e:
+            raise RetargetError("cannot open %s: %s" % (args.target, str(e).strip()))
+        obj = _pick_rig(args.rig)
+        scene = bpy.context.scene
+        fps = source.fps
+        scene.render.fps, scene.render.fps_base = max(1, int(round(fps))), max(1, int(round(fps))) / fps
+        summary = retarget_clip(obj, source, args.map, args.target_map, scale=args.scale,
+                                in_place=args.in_place, pin_feet=not args.no_pin_feet,
+                                lock_feet=not args.no_lock_feet, pin_hands=args.pin_hands,
+                                mode=args.mode, frame_start=1, scene=scene,
+                                log=lambda text: print(text, file=sys.stderr))
+        scene.frame_start, scene.frame_end = 1, source.frames
+        os.makedirs(os.path.dirname(out), exist_ok=True)
+        bpy.ops.wm.save_as_mainfile(filepath=out, check_existing=False, copy=True)
+        entry.update(status="ok", output=out, result=summary)
+    except MareyError as e:
+        entry["error"] = str(e)
+    except Exception as e:  # one clip never stops the batch, nor shows a traceback
+        entry["error"] = "internal error: %s: %s" % (type(e).__name__, e)
+    entry["seconds"] = time.perf_counter() - t0
+    return entry
+
+
+def _child(args, clips):
+    """A child Blender retargeting `clips` (a list) one after the other: its CLIP_MARK lines."""
+    import subprocess
+    here = os.path.dirname(os.path.abspath(__file__))
+    cli_path = os.path.join(here, "cli.py")
+    binary = bpy.app.binary_path or sys.executable
+    cmd = [binary, "-b", "--factory-startup", "--python", cli_path, "--", "retarget", "--single"]
+    for flag in ("target", "rig", "map", "target_map", "mode", "out_dir", "scale", "bvh_scale",
+                 "axis_forward", "axis_up"):
+        v = getattr(args, flag)
+        if v is not None:
+            cmd.append("--%s=%s" % (flag.replace("_", "-"), v))  # '=': values like -Z
+    for flag in ("overwrite", "in_place", "no_pin_feet", "no_lock_feet", "pin_hands"):
+        if getattr(args, flag):
+            cmd.append("--" + flag.replace("_", "-"))
+    if bpy.app.binary_path == "" or not os.path.isfile(binary) or binary.endswith(("python", "python3")) \
+            or "python" in os.path.basename(binary):
+        cmd = [sys.executable, cli_path, "retarget", "--single"] + cmd[cmd.index("--single") + 1:]
+    cmd += [os.path.abspath(c) for c in clips]
+    t0 = time.perf_counter()
+    found = {}
+    try:
+        proc = subprocess.run(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                              timeout=args.timeout * len(clips) if args.timeout else None)
+        out_text, err_text, code = proc.stdout, proc.stderr, proc.returncode
+    except subprocess.TimeoutExpired as e:
+        out_text = e.stdout.decode() if isinstance(e.stdout, bytes) else (e.stdout or "")
+        err_text, code = "timed out after %g s" % (args.timeout * len(clips)), None
+    for line in out_text.splitlines():
+        if line.startswith(CLIP_MARK):
+            try:
+                entry = json.loads(line[len(CLIP_MARK):])
+            except ValueError:
+                continue
+            entry["process_seconds"] = time.perf_counter() - t0
+            found[entry["input"]] = entry
+    tail = [l for l in (err_text + "\n" + out_text).splitlines() if l.strip()][-3:]
+    entries = []
+    for c in clips:
+        e = found.get(os.path.abspath(c))
+        if e is None:
+            e = {"input": os.path.abspath(c), "output": None, "status": "failed",
+                 "error": "Blender exited (%s) without a result for this clip: %s"
+                 % ("status %d" % code if code is not None else "timeout", " | ".join(tail)),
+                 "seconds": time.perf_counter() - t0}
+        entries.append(e)
+    return entries
+
+
+def cli_run(args):
+    """Every clip onto the rig, one .blend each; stdout's last line the JSON summary (per clip:
+    status, output, error, the retarget result with its quality report). Exit 0 when every clip
+    succeeded, 1 when any failed, 2 for a usage error."""
+    from . import cli
+    if args.jobs < 1:
+        print("cli.py: retarget: --jobs must be >= 1", file=sys.stderr)
+        return cli.EXIT_USAGE
+    if not os.path.isfile(args.target):
+        print("cli.py: retarget: no target file %s" % args.target, file=sys.stderr)
+        return cli.EXIT_USAGE
+    t0 = time.perf_counter()
+    plans = [(f, _output_path(args, f)) for f in args.files]
+    if args.single:  # a child: its clips one after the other, one result line each
+        ok = True
+        for plan in plans:
+            entry = retarget_file(args, *plan)
+            print(CLIP_MARK + json.dumps(entry), flush=True)
+            ok = ok and entry["status"] == "ok"
+        return cli.EXIT_OK if ok else cli.EXIT_FAILED
+    outs = [o for _, o in plans]
+    dup = {o for o in outs if outs.count(o) > 1}
+    entries = [None] * len(plans)
+    todo = []
+    for k, (f, o) in enumerate(plans):
+        if o in dup:
+            entries[k] = {"input": os.path.abspath(f), "output": None, "status": "failed",
+                          "error": "two clips would write %s" % o, "seconds": 0.0}
+        else:
+            todo.append(k)
+    if args.jobs == 1:
+        for k in todo:
+            entries[k] = retarget_file(args, *plans[k])
+            _progress(entries[k])
+    else:
+        # One child Blender per job, each given every jobs-th clip (Blender's start-up and the
+        # add-on's load are paid once per child, not per clip).
+        from concurrent.futures import ThreadPoolExecutor
+        chunks = [todo[j::args.jobs] for j in range(args.jobs) if todo[j::args.jobs]]
+        with ThreadPoolExecutor(max_workers=len(chunks) or 1) as pool:
+            futs = [(chunk, pool.submit(_child, args, [plans[k][0] for k in chunk])) for chunk in chunks]
+            for chunk, fut in futs:
+                for k, entry in zip(chunk, fut.result()):
+                    entries[k] = entry
+                    _progress(entry)
+    ok = all(e["status"] == "ok" for e in entries)
+    cli.emit_summary({"command": "retarget", "ok": ok, "failed": sum(e["status"] != "ok" for e in entries),
+                      "jobs": args.jobs, "seconds": time.perf_counter() - t0, "target": os.path.abspath(args.target),
+                      "files": entries}, args.summary)
+    return cli.EXIT_OK if ok else cli.EXIT_FAILED
+
+
+def _progress(e):
+    q = (e.get("result") or {}).get("quality", {})
+    de = q.get("direction_error_deg")
+    print("marey retarget %s: %s (%.2f s)%s%s" % (
+        e["status"], e["input"], e.get("process_seconds", e["seconds"]),
+        ": " + e["error"] if e.get("error") else "",
+        "; direction error mean %.2f, max %.2f deg" % (de["mean"], de["max"]) if de else ""),
+        file=sys.stderr)

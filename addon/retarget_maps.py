@@ -70,12 +70,19 @@ def _check_preset(data, where):
     return data
 
 
+_PRESETS = {}  # path -> (mtime, dict): presets are read once per change of their file
+
+
 def load_preset(name):
     """The naming preset `name` (a file in addon/bonemaps) as a dict."""
     path = os.path.join(PRESET_DIR, name + ".json")
     if not os.path.isfile(path):
         raise MapError("no bone map preset %r (presets: %s)" % (name, ", ".join(preset_names())))
-    return _read_json(path)
+    mtime = os.path.getmtime(path)
+    hit = _PRESETS.get(path)
+    if hit is None or hit[0] != mtime:
+        hit = _PRESETS[path] = (mtime, _read_json(path))
+    return hit[1]
 
 
 def _read_json(path):
@@ -254,7 +261,8 @@ class BoneMap:
     target preset says otherwise); ik: role -> IK control description (rigify_ik);
     source_preset / target_preset: the names of what was used ('auto', a preset, a file)."""
 
-    def __init__(self, pairs, geometry=None, ik=None, source_preset="?", target_preset="?"):
+    def __init__(self, pairs, geometry=None, ik=None, source_preset="?", target_preset="?",
+                 properties=(), unwritten=(), also=None):
         seen_t = {}
         for role, s, t in pairs:
             if role not in ROLES:
@@ -268,6 +276,14 @@ class BoneMap:
         self.geometry = dict(geometry or {})
         self.ik = dict(ik or {})
         self.source_preset, self.target_preset = source_preset, target_preset
+        # (pose bone, custom property, value) the target needs for the written controls to drive
+        # it (Rigify's IK_FK switch per limb)
+        self.properties = [tuple(p) for p in properties]
+        # roles whose target bone gives the shape (alignment, quality) but gets no curves
+        self.unwritten = set(unwritten)
+        # role -> more target bones written with that role's rotation (Rigify: the pelvis FK
+        # control spine_fk besides the torso)
+        self.also = {r: list(b) for r, b in (also or {}).items()}
 
     @property
     def roles(self):
@@ -281,15 +297,19 @@ class BoneMap:
 
     def to_json(self):
         return {"pairs": [{"role": r, "source": s, "target": t} for r, s, t in self.pairs],
-                "geometry": self.geometry, "ik": self.ik,
+                "geometry": self.geometry, "ik": self.ik, "properties": [list(p) for p in self.properties],
+                "unwritten": sorted(self.unwritten), "also": self.also,
                 "source_preset": self.source_preset, "target_preset": self.target_preset}
 
     def describe(self):
         lines = ["bone map (source %s -> target %s), %d bones:"
                  % (self.source_preset, self.target_preset, len(self.pairs))]
         for r, s, t in self.pairs:
+            if self.also.get(r):
+                t = t + " + " + " + ".join(self.also[r])
             geo = self.geometry.get(r)
-            lines.append("  %-12s %-24s -> %s%s" % (r, s, t, " (joint of %s)" % geo if geo and geo != t else ""))
+            lines.append("  %-12s %-24s -> %s%s%s" % (r, s, t, " (joint of %s)" % geo if geo and geo != t else "",
+                                                   " (alignment only, not written)" if r in self.unwritten else ""))
         return "\n".join(lines)
 
 
@@ -356,13 +376,19 @@ def build_map(src_names, tgt_names, source=None, target=None, src_parents=None,
             raise MapError("bone map: bones not in the skeletons: %s" % ", ".join(missing[:8]))
         geo = {r: g for r, g in source.get("geometry", {}).items() if g in set(tgt_names)}
         return BoneMap(pairs, geo, source.get("ik") if mode == "IK" else None,
-                       source.get("source_preset", "file"), source.get("target_preset", "file"))
+                       source.get("source_preset", "file"), source.get("target_preset", "file"),
+                       [p for p in source.get("properties", ()) if p[0] in set(tgt_names)],
+                       source.get("unwritten", ()),
+                       {r: [b for b in v if b in set(tgt_names)] for r, v in source.get("also", {}).items()})
     s_roles, s_name, t_roles, t_preset, t_name = _side_roles(
         source, target, src_names, tgt_names, src_parents, tgt_parents, src_heads, tgt_heads)
     pairs = [(r, s_roles[r], t_roles[r]) for r in ROLES if r in s_roles and r in t_roles]
-    geometry, ik = {}, {}
+    geometry, ik, props = {}, {}, []
+    if t_preset is not None and mode == "IK" and t_preset.get("name") == "rigify_fk":
+        t_preset = load_preset("rigify_ik")
     if t_preset is not None:
         names = set(tgt_names)
+        props = [p for p in t_preset.get("properties", ()) if p[0] in names]
         geometry = {r: g for r, g in t_preset.get("geometry", {}).items() if g in names}
         # A role the source has that the target's controls lack, but whose geometry bone exists
         # (Rigify's spine.001 / spine.002 under the torso), is not written: it follows.
@@ -374,4 +400,16 @@ def build_map(src_names, tgt_names, source=None, target=None, src_parents=None,
                        "roles: %s; target roles: %s): give a bone map (--map FILE.json)"
                        % (s_name, t_name, ", ".join(sorted(s_roles)) or "none",
                           ", ".join(sorted(t_roles)) or "none"))
-    return BoneMap(pairs, geometry, ik, s_name, t_name)
+    also = {}
+    paired = dict((p[0], 1) for p in pairs)
+    if t_preset is not None:
+        also = {r: [b for b in v if b in set(tgt_names)] for r, v in t_preset.get("also", {}).items()
+                if r in paired}
+    # A middle spine bone the target has and the source lacks turns with the one below it (in
+    # Rigify's FK spine spine_fk.002 hangs from the torso, not from spine_fk.001: left alone it
+    # would not bend with the spine).
+    for mid, below in (("spine1", "spine"),):
+        if mid not in paired and below in paired and mid in t_roles:
+            also.setdefault(below, []).append(t_roles[mid])
+    return BoneMap(pairs, geometry, ik, s_name, t_name, props,
+                   t_preset.get("unwritten", ()) if t_preset is not None else (), also)

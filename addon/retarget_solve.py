@@ -10,11 +10,12 @@ Rest alignment (no hand posing). Per role r, with source bone s and target bone 
 
     d_s = head(next mapped role's source bone) - head(s)     (the source joint's direction)
     d_t = the same on the target's geometry bones            (Rigify: the ORG bones)
-    C_r = the smallest rotation taking d_t onto d_s          (a swing: the bone's roll is kept)
+    F   = the rotation between the two body frames (up: hips -> first spine joint, side: right
+          -> left thigh), the hips' alignment: rests facing other ways align
+    C_r = swing(F d_t -> d_s) F                               (the smallest turn after F: the
+          bone's roll is kept)
 
-and for the hips the rotation between the two body frames (up: hips -> first spine joint,
-side: right -> left thigh), so a T-posed source and an A-posed target, or rests facing other
-ways, align. A role without a next joint (hand, head, toe) uses its bone's Y axis.
+so a T-posed source and an A-posed target align. A role without a next joint (hand, head, toe) uses its bone's Y axis.
 
 Rotation transfer. With S(f) the source bone's armature-space rotation at frame f and S0 its
 rest rotation, the world delta D(f) = S(f) S0^-1 turns the source bone from its rest; the target
@@ -59,6 +60,10 @@ class RetargetError(ValueError):
 # --------------------------------------------------------------------------------------------
 # Small vector helpers (constants only: a few per bone, never per frame)
 # --------------------------------------------------------------------------------------------
+
+def _add3(a, b):
+    return (a[0] + b[0], a[1] + b[1], a[2] + b[2])
+
 
 def _sub(a, b):
     return (a[0] - b[0], a[1] - b[1], a[2] - b[2])
@@ -109,6 +114,29 @@ def _orthonormal(m):
     return ((x[0], y[0], z[0]), (x[1], y[1], z[1]), (x[2], y[2], z[2]))
 
 
+def orthonormal_rest(rest, n, parents=None, lengths=None, connected=None):
+    """Rest matrices (n*16) with each rotation made exactly orthonormal (Gram-Schmidt, as
+    rest_quat). Blender stores rest matrices in float32, orthonormal only within ~1e-7; marey's
+    closed-form two-bone IK needs its chain's rest offsets to be similarities within 1e-9, else
+    it falls back to the iterative solver (ik_analytic.c, MR_IK_AN_ACCEPT), which warm-starts
+    from the previous frame and drifts in the limb's swivel. Measured: the shared rokoko clip on
+    the Rigify metarig, legs 45 deg off with float32 rests, 0.0 with these."""
+    out = array('d', rest)
+    for i in range(n):
+        m = _orthonormal(rot3(rest, i))
+        for r in range(3):
+            for c in range(3):
+                out[16 * i + 4 * r + c] = m[r][c]
+        if connected is not None and connected[i] and parents[i] >= 0:
+            # a connected bone's head exactly at its parent's tail (float32 heads miss by ~1e-7,
+            # beyond the closed form's 1e-9)
+            p = parents[i]
+            y = y_axis(out, p)
+            for r in range(3):
+                out[16 * i + 4 * r + 3] = out[16 * p + 4 * r + 3] + lengths[p] * y[r]
+    return out
+
+
 def swing(frm, to):
     """The smallest rotation taking direction frm onto direction to (unit quaternion)."""
     a, b = _unit(frm), _unit(to)
@@ -152,7 +180,11 @@ def rotation_track(world, n, i, frames):
     for r in range(3):
         for c in range(3):
             m9[3 * r + c::9] = world[16 * i + 4 * r + c::stride]
-    return _marey.matrix_to_quat_batch(_normalize_columns(m9, frames))
+    try:
+        return _marey.matrix_to_quat_batch(m9)
+    except ValueError:
+        # scaled or sheared beyond matrix_to_quat_batch's 1e-5 (FK through float32 rests)
+        return _marey.matrix_to_quat_batch(_normalize_columns(m9, frames))
 
 
 def _normalize_columns(m9, frames):
@@ -265,18 +297,35 @@ def _role_bones(src, tgt, bone_map):
     return roles
 
 
-def _directions(rest, roles, which, size):
-    """role -> rest direction (next mapped joint, or the bone's Y axis) on one side."""
+def next_roles(src, tgt, roles):
+    """role -> the next mapped role whose joint is away from this one's on both sides at rest
+    (CMU's Chest2 -> lowerneck has a zero offset: its direction is taken to the head), or None:
+    the bone's own Y axis gives the direction."""
+    ssize, tsize = _size(src.rest, src.n), _size(tgt.rest, tgt.n)
+    out = {}
+    for role, (s, t, g) in roles.items():
+        out[role] = None
+        for r in NEXT.get(role, ()):
+            if r not in roles:
+                continue
+            ds = _sub(head(src.rest, roles[r][0]), head(src.rest, s))
+            dt = _sub(head(tgt.rest, roles[r][2]), head(tgt.rest, g))
+            if _norm(ds) > DEGENERATE_FRACTION * ssize and _norm(dt) > DEGENERATE_FRACTION * tsize:
+                out[role] = r
+                break
+    return out
+
+
+def _directions(rest, roles, which, nxt):
+    """role -> rest direction (to the next role's joint, or the bone's Y axis) on one side."""
     out = {}
     for role, bones in roles.items():
         i = bones[which]
-        nxt = next((r for r in NEXT.get(role, ()) if r in roles), None)
-        d = None
-        if nxt is not None:
-            d = _sub(head(rest, roles[nxt][which]), head(rest, i))
-            if _norm(d) <= DEGENERATE_FRACTION * size:
-                d = None
-        out[role] = _unit(d if d is not None else y_axis(rest, i))
+        if nxt.get(role) is not None:
+            d = _sub(head(rest, roles[nxt[role]][which]), head(rest, i))
+        else:
+            d = y_axis(rest, i)
+        out[role] = _unit(d)
     return out
 
 
@@ -312,13 +361,20 @@ def leg_length(rest, roles, which):
 
 def alignments(src, tgt, roles):
     """role -> C_r (unit quaternion): the rest alignment (module docstring)."""
-    ssize, tsize = _size(src.rest, src.n), _size(tgt.rest, tgt.n)
-    ds = _directions(src.rest, roles, 0, ssize)
-    dt = _directions(tgt.rest, roles, 2, tsize)
-    out = {role: swing(dt[role], ds[role]) for role in roles}
+    nxt = next_roles(src, tgt, roles)
+    ds = _directions(src.rest, roles, 0, nxt)
+    dt = _directions(tgt.rest, roles, 2, nxt)
+    # The body first: the rotation F between the two body frames (the rests may face different
+    # ways), then per bone the swing from its F-turned direction onto the source's: C_r =
+    # swing(F d_t, d_s) F. Swings alone would leave the facing to the hips and turn every other
+    # bone by up to a half turn about its own direction.
     fs, ft = _body_frame(src.rest, roles, 0), _body_frame(tgt.rest, roles, 2)
-    if fs is not None and ft is not None:
-        out["hips"] = _qmul(fs, _qconj(ft))
+    body = _qmul(fs, _qconj(ft)) if fs is not None and ft is not None else array('d', IDENTITY)
+    out = {}
+    for role in roles:
+        turned = _marey.quat_rotate(body, dt[role])
+        out[role] = _qmul(swing(turned, ds[role]), body)
+    out["hips"] = body
     return out, ds, dt
 
 
@@ -372,6 +428,17 @@ def ancestors_closure(tgt, bones):
     return out
 
 
+def ancestors_closure_of(tgt, bone, top):
+    """{bone} when `top` is an ancestor of bone through bones that are not mapped pass-throughs
+    (any depth: Rigify's foot_fk.L <- MCH-foot_fk.L <- shin_fk.L), else the empty set."""
+    b = tgt.parents[bone]
+    while b >= 0:
+        if b == top:
+            return {bone}
+        b = tgt.parents[b]
+    return set()
+
+
 def poses_buffer(tgt, frames, bases, root=None):
     """frames x n x 10 poses: every bone at rest except the given bases (and root location)."""
     n = tgt.n
@@ -406,17 +473,69 @@ def contacts(track, fps, leg, height_threshold, speed_threshold):
     return out
 
 
-def lock_track(track, contact):
-    """The track held at its value on the first frame of each contact run."""
+# After a contact the pinned joint returns to its own path over this many frames (linearly), so
+# the release is no jump.
+RELEASE_FRAMES = 4
+# Knees and elbows without the rig's own IK settings are free joints solved in closed form (see
+# _limb_joints); False: the hinge model, solved iteratively.
+ANALYTIC_FREE_KNEE = True
+
+
+# A held foot is let go when the hip moves it beyond this fraction short of the leg's full reach
+# (the knee would have to straighten completely, or more): the contact ends there.
+REACH_MARGIN = 0.02
+# The end joint counts as the middle bone's tail (a closed-form tail goal) within this fraction of
+# the leg: float32 heads and tails of a real rig miss by ~1e-7 of it; the pinned joint is then
+# off by at most this.
+TAIL_JOINT_FRACTION = 1e-4
+
+
+def _end_out_of_reach(track, hip, contact, reach, near=0.0):
+    """Clear contact frames (in place) from where the position held since the contact's first
+    frame is out of `reach` of the hip; the next frame may start a new contact there. Returns how
+    frames were let go that way (a list)."""
+    hold = None
+    ended = []
+    for f in range(len(contact)):
+        if not contact[f]:
+            hold = None
+            continue
+        if hold is None:
+            hold = track[3 * f:3 * f + 3]
+        d = _norm(_sub(hold, hip[3 * f:3 * f + 3]))
+        if d > reach or d < near:
+            contact[f] = 0
+            hold = None
+            ended.append(f)
+    return ended
+
+
+def lock_track(track, contact, release=0, hard=()):
+    """The track held at its value on the first frame of each contact run, easing back to the
+    track over `release` frames after it (not after a frame in `hard`: a hold let go because it
+    went out of reach has nothing reachable to ease from)."""
     out = array('d', track)
     hold = None
+    since = None
+    frames = len(contact)
     for f, c in enumerate(contact):
         if c:
-            if hold is None:
+            if hold is None or since:  # a new contact (also during an earlier one's release)
                 hold = track[3 * f:3 * f + 3]
             out[3 * f:3 * f + 3] = hold
+            since = 0
         else:
-            hold = None
+            if f in hard:
+                hold, since = None, None
+            elif hold is not None and since is not None and since < release:
+                since += 1
+                w = since / float(release + 1)
+                out[3 * f:3 * f + 3] = array('d', (hold[k] + w * (track[3 * f + k] - hold[k]) for k in range(3)))
+                if since >= release:
+                    hold, since = None, None
+            else:
+                hold, since = None, None
+    del frames
     return out
 
 
@@ -444,10 +563,14 @@ def retarget(src, tgt, bone_map, options=None):
         if s not in src_rot:
             src_rot[s] = rotation_track(src.world, src.n, s, N)
         sq = _qconj(rest_quat(src.rest, s))
-        for b in {t, g}:
+        extra = [tgt.index[b] for b in getattr(bone_map, "also", {}).get(role, ()) if b in tgt.index]
+        for b in {t, g, *extra}:
             k = _qmul(_qmul(sq, C[role]), rest_quat(tgt.rest, b))
             wanted[b] = _marey.quat_mul_batch(src_rot[s], k)
-    written = [t for (s, t, g) in roles.values()]
+    unwritten = getattr(bone_map, "unwritten", set())
+    written = [t for role, (s, t, g) in roles.items() if role not in unwritten]
+    written += [tgt.index[b] for role, bs in getattr(bone_map, "also", {}).items() if role in roles
+                for b in bs if b in tgt.index]
     needed = ancestors_closure(tgt, set(wanted))
     bases, world = inverse_fk(tgt, needed, wanted, frames=N)
 
@@ -490,26 +613,44 @@ def retarget(src, tgt, bone_map, options=None):
     limbs = [l for l in limbs if all(r in roles for r in l)]
     pins = {}
     if limbs and tgt.skeleton is not None:
+        fk0 = tgt.skeleton.fk_batch(poses_buffer(tgt, N, bases, (ht, root_loc)))
         goals, targets_tracks, chain_bones = [], [], []
         for end, mid, top in limbs:
             e_s, e_t = roles[end][0], roles[end][1]
             m_t, t_t = roles[mid][1], roles[top][1]
-            if tgt.parents[e_t] != m_t or tgt.parents[m_t] != t_t:
-                continue  # not a plain two-bone chain above the end (e.g. a twist bone between)
-            path = mapped(position_track(src.world, src.n, e_s, N), e_s, e_t)
+            if tgt.parents[m_t] != t_t or e_t not in ancestors_closure_of(tgt, e_t, m_t):
+                continue  # not a two-bone chain above the end (e.g. a twist bone between)
+            # Contacts are found on the source's path scaled into the target's units; the pinned
+            # path is where the rotation transfer puts the joint (the source's path seen through
+            # the target's proportions: reachable by construction), held during contacts.
+            src_path = mapped(position_track(src.world, src.n, e_s, N), e_s, e_t)
+            path = position_track(fk0, tgt.n, e_t, N)
             if end.startswith("foot"):
-                c = contacts(path, src.fps, leg, opts.height_threshold, opts.speed_threshold)
+                c = contacts(src_path, src.fps, leg, opts.height_threshold, opts.speed_threshold)
                 report["contacts"][end] = sum(c)
                 pins[end] = c
                 if opts.lock_feet:
-                    path = lock_track(path, c)
+                    hip = position_track(fk0, tgt.n, t_t, N)
+                    l1 = _norm(_sub(head(tgt.rest, m_t), head(tgt.rest, t_t)))
+                    l2 = _norm(_sub(head(tgt.rest, e_t), head(tgt.rest, m_t)))
+                    broken = _end_out_of_reach(path, hip, c, (l1 + l2) * (1.0 - REACH_MARGIN),
+                                               abs(l1 - l2) + (l1 + l2) * REACH_MARGIN)
+                    report.setdefault("contacts_ended_out_of_reach", {})[end] = len(broken)
+                    path = lock_track(path, c, RELEASE_FRAMES, set(broken))
+            else:
+                path = src_path
             local = _marey.quat_rotate_batch(_qconj(rest_quat(tgt.rest, m_t)),
                                              array('d', _sub(head(tgt.rest, e_t), head(tgt.rest, m_t))))
             # The knee / elbow keeps the plane of the rotation transfer: a pole (Blender's
             # semantics: the chain root's X axis turns towards it) at the top bone's head plus
             # its X axis in the transferred pose, per frame (below, from one FK of all frames).
-            goals.append({"bone": m_t, "chain": 2, "point": tuple(local), "pole": True,
-                          "pole_angle": 0.0})
+            if _norm(_sub(head(tgt.rest, e_t), _add3(head(tgt.rest, m_t), tuple(
+                    tgt.lengths[m_t] * v for v in y_axis(tgt.rest, m_t))))) <= TAIL_JOINT_FRACTION * leg:
+                # the end joint is the middle bone's tail: a tail goal, which marey's closed form
+                # solves from each frame's transferred pose (no state between frames)
+                goals.append({"bone": m_t, "chain": 2})
+            else:
+                goals.append({"bone": m_t, "chain": 2, "point": tuple(local)})
             targets_tracks.append((path, t_t))
             chain_bones += [m_t, t_t]
             report.setdefault("pinned", []).append(end)
@@ -526,14 +667,6 @@ def retarget(src, tgt, bone_map, options=None):
                 for c in range(3):
                     targets[10 * k + c::10 * G] = tr[c::3]
                 targets[10 * k + 3::10 * G] = array('d', [1.0]) * N
-            for k, (tr, top) in enumerate(targets_tracks):
-                top_head = position_track(fk, tgt.n, top, N)
-                x_axis = array('d', bytes(8 * 3 * N))
-                for r in range(3):
-                    x_axis[r::3] = fk[16 * top + 4 * r::16 * tgt.n]
-                pole = _add_tracks(top_head, _affine(x_axis, leg, (0.0, 0.0, 0.0)))
-                for c in range(3):
-                    targets[10 * k + 7 + c::10 * G] = pole[c::3]
             ik = skel.ik(goals, tol=opts.ik_tolerance * leg, prefer="previous")
             out = array('d', bytes(8 * N * tgt.n * 4))
             res = ik.solve_frames(targets, base, out)
@@ -547,10 +680,25 @@ def retarget(src, tgt, bone_map, options=None):
                 fixed[b] = q
             wanted2 = {b: w for b, w in wanted.items() if b not in fixed}
             bases, world = inverse_fk(tgt, needed, wanted2, fixed, frames=N)
+            # The geometry bones of the solved limbs (Rigify's ORG bones, which copy the
+            # controls) follow the solved controls: W_g = W_t T0^-1 G0.
+            moved = False
+            for end, mid, top in limbs:
+                for r in (mid, top):
+                    s_, t_, g_ = roles[r]
+                    if g_ != t_ and t_ in fixed:
+                        k = _qmul(_qconj(rest_quat(tgt.rest, t_)), rest_quat(tgt.rest, g_))
+                        wanted2[g_] = _marey.quat_mul_batch(world[t_], k)
+                        moved = True
+            if moved:
+                bases, world = inverse_fk(tgt, needed, wanted2, fixed, frames=N)
 
     result = Result()
     result.scale, result.roles, result.alignment = scale, roles, C
     result.bases = {t: bases.get(t, array('d', IDENTITY) * N) for t in written}
+    # every bone with a wanted rotation: the written ones and the geometry bones (Rigify's ORG
+    # bones, which the rig's constraints make follow the controls): the quality's FK uses them
+    result.all_bases = {b: q for b, q in bases.items()}
     result.root = (ht, root_loc)
     result.world = world
     result.pins = pins
@@ -589,8 +737,19 @@ def _limb_joints(tgt, skel, fk, N, mid, top, roles_end=None):
     settings_top = settings.get(top) or {}
     if _norm(axis) <= 1e-12:
         axis = (1.0, 0.0, 0.0)  # a straight limb all clip long: Blender's (and Rigify's) X hinge
-    skel.set_joint(mid, "revolute", axis=_unit(axis), limits=None)
-    skel.set_joint(top, "spherical", lock=(False, True, False), limits=settings_top.get("limits"))
+    # Limits: from straight (minus the rest bend: the rest may be slightly bent) to folded, the
+    # way the transfer bends it, so an out-of-reach target straightens the limb instead of
+    # bending it backwards.
+    top_dir = y_axis(tgt.rest, top)
+    mid_dir = y_axis(tgt.rest, mid)
+    rest_bend = _angle(top_dir, mid_dir)
+    if ANALYTIC_FREE_KNEE:
+        # marey's closed form (a tail goal on a free two-bone chain) bends the limb in the plane
+        # of the frame's transferred pose: the knee / elbow plane of the source, no swivel drift
+        skel.set_joint(mid, "spherical")
+    else:
+        skel.set_joint(mid, "revolute", axis=_unit(axis), limits=(-rest_bend, math.pi * 0.95))
+    skel.set_joint(top, "spherical")
 
 
 def _pure(v):
@@ -621,6 +780,22 @@ def _tail_track(fk, n, i, N, length):
     return out
 
 
+def _track_angles(a, b):
+    """Per element the angle between vector tracks a and b (frames*3 each), in C loops: the
+    product of the pure quaternions (0, a)(0, b) = (-a.b, a x b), then atan2(|a x b|, a.b)."""
+    ab = _marey.quat_mul_batch(_pure(a), _pure(b))
+    cross = map(math.hypot, ab[1::4], ab[2::4], ab[3::4])
+    return array('d', map(math.atan2, cross, map(float.__neg__, ab[0::4])))
+
+
+def _rotation_angles(p, q):
+    """Per element the rotation angle between unit quaternion tracks p and q: 2 acos |w| of
+    p* q (clamped to 1 against rounding)."""
+    w = _marey.quat_mul_batch(p, q, conjugate_a=True)[0::4]
+    ones = array('d', [1.0]) * len(w)
+    return array('d', map(float(2.0).__mul__, map(math.acos, map(min, map(abs, w), ones))))
+
+
 def _angle(a, b):
     na, nb = _norm(a), _norm(b)
     if na == 0.0 or nb == 0.0:
@@ -632,33 +807,33 @@ def quality(src, tgt, result):
     """The quality report from the target's FK of the result (marey's FK: Blender's rules)."""
     N = src.frames
     roles = result.roles
-    poses = poses_buffer(tgt, N, {b: q for b, q in result.bases.items()}, result.root)
+    poses = poses_buffer(tgt, N, result.all_bases, result.root)
     tw = tgt.skeleton.fk_batch(poses) if tgt.skeleton is not None else None
     per_bone = {}
+    following = next_roles(src, tgt, roles)
+    result.next_roles = following
     if tw is not None:
         for role, (s, t, g) in roles.items():
-            nxt = next((r for r in NEXT.get(role, ()) if r in roles), None)
+            nxt = following[role]
             angles = []
+            # measured on the geometry bones (the joints; Rigify's ORG bones)
             sp = position_track(src.world, src.n, s, N)
-            tp = position_track(tw, tgt.n, t, N)
+            tp = position_track(tw, tgt.n, g, N)
             if nxt is not None and role != "hips":
                 sn = position_track(src.world, src.n, roles[nxt][0], N)
-                tn = position_track(tw, tgt.n, roles[nxt][1], N)
-                for f in range(N):
-                    angles.append(_angle(_sub(sn[3 * f:3 * f + 3], sp[3 * f:3 * f + 3]),
-                                         _sub(tn[3 * f:3 * f + 3], tp[3 * f:3 * f + 3])))
+                tn = position_track(tw, tgt.n, roles[nxt][2], N)
+                angles = _track_angles(_sub_tracks(sn, sp), _sub_tracks(tn, tp))
             else:
                 # The rotation itself: angle between source delta and target delta.
                 sq = rotation_track(src.world, src.n, s, N)
-                tq = rotation_track(tw, tgt.n, t, N)
+                tq = rotation_track(tw, tgt.n, g, N)
                 ks = _qconj(rest_quat(src.rest, s))
-                kt = _qconj(rest_quat(tgt.rest, t))
+                kt = _qconj(rest_quat(tgt.rest, g))
                 d_s = _marey.quat_mul_batch(_marey.quat_mul_batch(sq, ks), result.alignment[role])
                 d_t = _marey.quat_mul_batch(tq, kt)
-                for f in range(N):
-                    angles.append(_marey.quat_angle(d_s[4 * f:4 * f + 4], d_t[4 * f:4 * f + 4]))
+                angles = _rotation_angles(d_s, d_t)
             if angles:
-                per_bone[tgt.names[t]] = {"role": role, "mean_deg": math.degrees(sum(angles) / N),
+                per_bone[tgt.names[t]] = {"role": role, "joint": tgt.names[g], "mean_deg": math.degrees(math.fsum(angles) / N),
                                           "max_deg": math.degrees(max(angles))}
     slide = {}
     for end, c in result.pins.items():
@@ -668,7 +843,8 @@ def quality(src, tgt, result):
         p = position_track(tw, tgt.n, t, N)
         steps = [_norm(_sub(p[3 * f:3 * f + 3], p[3 * f - 3:3 * f])) for f in range(1, N) if c[f] and c[f - 1]]
         slide[end] = {"contact_frames": sum(c), "mean": sum(steps) / len(steps) if steps else 0.0,
-                      "max": max(steps) if steps else 0.0}
+                      "max": max(steps) if steps else 0.0,
+                      "contacts": [f for f in range(N) if c[f]]}  # clip frames, 0-based
     root_err = 0.0
     rep = dict(result.report)
     rep["bones"] = per_bone
