@@ -77,8 +77,9 @@
 #define MR_IK_KICKS 2
 /* Restarts (solve_core): once a restart converges, this many attempts in all (that one included)
  * are compared and the converged pose closest to the start pose is kept. Each further attempt
- * costs as much as the first; 3 solutions of a redundant chain give a choice (measured on the
- * iiwa with random goals: tests/c/test_ik_restarts.c) at a bounded price. */
+ * costs as much as the first; 3 give a real choice at a bounded price (the iiwa from unrelated
+ * warm starts, tests/c/test_ik_restarts.c: a later restart was closer than the first converged
+ * one in 34 of 59 solves). */
 #define MR_IK_RESTART_CHOICES 3
 
 struct mr_ik {
