@@ -223,9 +223,10 @@ POLE_EXACT_DEG = 0.05
 @pytest.mark.parametrize("pole_angle", [math.pi / 2, -math.pi / 4])
 def test_pole_angle_gives_the_same_chain_plane_as_blenders_ik(clean_scene, marey_addon, pole_angle):
     """As test_compare_ik's pole test, with a pole angle: per frame, marey's chain plane is within
-    PLANE_TOL_DEG of Blender's, without any slack for Blender's own miss of its (angled) pole (the
-    two-bone closed form turns to the pole before solving only, as Blender does: measured 0.000
-    deg); and marey's root misses the pole as Blender's does."""
+    PLANE_TOL_DEG of Blender's. Blender turns the chain to its pole only before iterating (its
+    root then misses the pole by a few degrees, `slack`); marey's two-bone closed form does the
+    same, so the planes agree without that slack (measured 0.000 deg), and marey's root misses the
+    pole by Blender's own miss (measured within 0.005 deg)."""
     obj, target, pole, con = arm_scene()
     con.pole_angle = pole_angle
     frames = range(1, 13)
