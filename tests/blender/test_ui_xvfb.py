@@ -48,14 +48,12 @@ STEP_SECONDS = 0.2
 TIMEOUT = 240
 PANELS = ("MAREY_PT_ik", "MAREY_PT_result", "MAREY_PT_rebake")
 
-# Lines Blender prints in a window under Xvfb that are not errors of ours; each is matched
-# exactly as a substring and stated here so the filter cannot hide more: the software GL's and
-# the missing audio device's notices.
+# Lines a windowed Blender may print in a container that say "Error" but are not errors of
+# marey's: the audio probes of a machine without a sound card. Each is a prefix-like substring,
+# stated here so the filter cannot hide more (none of them appeared on the test machine).
 BENIGN = (
     "ALSA lib",                       # no sound card in the container
     "AL lib:",                        # OpenAL's device probe
-    "Color management:",              # OCIO notes on a display without a profile
-    "Warning: Failed to open",        # no audio device / no user config
 )
 
 
