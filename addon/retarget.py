@@ -154,6 +154,7 @@ def target_arrays(obj, bone_names, rig=None):
                            inherit_scale=['FULL'] * sub.n, local_location=sub.local_location,
                            names=sub.names)
     tgt = RS.Target(sub.names, sub.parents, sub.rest, sub.lengths, sub.inherit_rotation, skel)
+    tgt.local_location = list(sub.local_location)
     tgt.ik_settings = _ik_settings(sub, range(sub.n))
     return rig, sub, tgt
 
@@ -248,7 +249,8 @@ def _ik_controls(obj, rig, sub, tgt, res, bone_map, N):
         delta = _marey.quat_mul_batch(e_rot, e_rest, conjugate_b=True)
         c_pos = RS._add_tracks(e_pos, _marey.quat_rotate_batch(delta, array('d', RS._sub(c_head, e_head))))
         disp = RS._affine(c_pos, 1.0, tuple(-v for v in c_head))
-        locations[ctrl] = _marey.quat_rotate_batch(RS._qconj(c_rest), disp)
+        frame = RS.location_frame(None, c, rig.rest, rig.parents, rig.local_location)
+        locations[ctrl] = _marey.quat_rotate_batch(RS._qconj(frame), disp)
         pole = spec.get("pole")
         mid = res.roles.get(role.replace("hand", "forearm").replace("foot", "shin"))
         if pole in rig.index and mid is not None:
@@ -261,7 +263,7 @@ def _ik_controls(obj, rig, sub, tgt, res, bone_map, N):
             bend = RS._sub_tracks(m_pos, mids)
             pole_pos = RS._add_tracks(m_pos, RS._affine(bend, 2.0, (0.0, 0.0, 0.0)))
             p_head = RS.head(rig.rest, p)
-            p_rest = RS.rest_quat(rig.rest, p)
+            p_rest = RS.location_frame(None, p, rig.rest, rig.parents, rig.local_location)
             locations[pole] = _marey.quat_rotate_batch(RS._qconj(p_rest),
                                                        RS._affine(pole_pos, 1.0, tuple(-v for v in p_head)))
     return rotations, locations, props

@@ -419,6 +419,17 @@ def inverse_fk(tgt, bones, wanted, fixed=None, frames=1):
     return bases, world
 
 
+def location_frame(tgt, i, rest=None, parents=None, local=None):
+    """The rotation a bone's location channels are expressed in (its ancestors at rest): its own
+    rest rotation with use_local_location (Blender's default), else its parent's (or none)."""
+    rest = tgt.rest if rest is None else rest
+    parents = tgt.parents if parents is None else parents
+    local = getattr(tgt, "local_location", None) if local is None else local
+    if local is None or local[i]:
+        return rest_quat(rest, i)
+    return rest_quat(rest, parents[i]) if parents[i] >= 0 else array('d', IDENTITY)
+
+
 def ancestors_closure(tgt, bones):
     out = set()
     for b in bones:
@@ -592,7 +603,7 @@ def retarget(src, tgt, bone_map, options=None):
         off = array('d', _sub(h_t0, h_g0))
         target_head = _add_tracks(mapped_root, _marey.quat_rotate_batch(delta, off))
     disp = _affine(target_head, 1.0, tuple(-v for v in h_t0))
-    root_loc = _marey.quat_rotate_batch(_qconj(rest_quat(tgt.rest, ht)), disp)
+    root_loc = _marey.quat_rotate_batch(_qconj(location_frame(tgt, ht)), disp)
     anc = [a for a in ancestors_closure(tgt, [tgt.parents[ht]]) if a in wanted] if tgt.parents[ht] >= 0 else []
     if anc:
         raise RetargetError("the hips bone %s has a mapped ancestor (%s): root motion needs its "
