@@ -60,7 +60,9 @@ def stage(dest):
     os.makedirs(dest, exist_ok=True)
     for src, name in package.package_files():
         # "marey/__init__.py" -> DEST/__init__.py: the folder itself is the extension's root
-        shutil.copy2(src, os.path.join(dest, name.split("/", 1)[1]))
+        out = os.path.join(dest, name.split("/", 1)[1])
+        os.makedirs(os.path.dirname(out), exist_ok=True)  # data folders (bonemaps/)
+        shutil.copy2(src, out)
     return dest
 
 
