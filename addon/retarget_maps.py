@@ -385,7 +385,7 @@ def build_map(src_names, tgt_names, source=None, target=None, src_parents=None,
     pairs = [(r, s_roles[r], t_roles[r]) for r in ROLES if r in s_roles and r in t_roles]
     geometry, ik, props = {}, {}, []
     if t_preset is not None and mode == "IK" and t_preset.get("name") == "rigify_fk":
-        t_preset = load_preset("rigify_ik")
+        t_preset, t_name = load_preset("rigify_ik"), "rigify_ik"
     if t_preset is not None:
         names = set(tgt_names)
         props = [p for p in t_preset.get("properties", ()) if p[0] in names]

@@ -292,3 +292,38 @@ def test_cli_batch_reports_a_corrupted_clip_and_goes_on(clean_scene, marey_addon
     bpy.ops.wm.open_mainfile(filepath=str(out / "cmu31_jumping_jacks.blend"))
     rig = [o for o in bpy.data.objects if o.type == 'ARMATURE'][0]
     assert rig.animation_data.action.name == "cmu31_jumping_jacks"
+
+
+# Rigify's IK controls (mode 'IK'): measured (Blender 3.4.1) overall joint direction means
+# 0.64-3.4 deg; the worst role the toes (15-17.5 deg mean: in IK mode Rigify's toe follows the foot
+# roll mechanism, which the retarget does not write), CMU's neck 12.2 as in FK mode.
+IK_MEAN_BOUND_DEG = 4.0
+IK_LIMB_MEAN_BOUND_DEG = 8.0
+
+
+@pytest.mark.parametrize("clip", CLIPS)
+def test_shared_clip_onto_rigify_ik_controls(clean_scene, marey_addon, bvh_dir, clip):
+    import retarget_probe as P
+    m = _modules(marey_addon)
+    scene = clean_scene
+    obj = _rigify_target("generated")
+    src = m.retarget.load_clip(os.path.join(bvh_dir, clip + ".bvh"), axis_up="AUTO")
+    summary = m.retarget.retarget_clip(obj, src, mode="IK", log=lambda *a: None)
+    assert summary["bone_map"]["target"] == "rigify_ik"
+    assert {"hand_ik.L", "hand_ik.R", "foot_ik.L", "foot_ik.R"} <= set(summary["written_bones"])
+    assert obj.pose.bones["upper_arm_parent.L"]["IK_FK"] == 0.0
+    roles = {r: (s, summary["joints"][r]) for r, s, t in summary["bone_map"]["pairs"]}
+    step = max(1, src.frames // CHECK_FRAMES)
+    errs = P.bone_direction_errors(scene, obj, src, roles, range(0, src.frames, step),
+                                   next_roles=summary["next_roles"])
+    overall = sum(v[0] for v in errs.values()) / len(errs)
+    limbs = {r: v for r, v in errs.items() if r.split(".")[0] in ("upper_arm", "forearm", "thigh", "shin")}
+    print("RETARGET IK %s: direction error mean %.3f deg; limbs %s; toes %s"
+          % (clip, overall, {r: round(v[0], 2) for r, v in limbs.items()},
+             {r: round(v[0], 2) for r, v in errs.items() if r.startswith("toe")}))
+    assert overall <= IK_MEAN_BOUND_DEG
+    assert max(v[0] for v in limbs.values()) <= IK_LIMB_MEAN_BOUND_DEG
+    # the hands are where the FK transfer puts them (Blender's IK reaches the written hand_ik)
+    scene.frame_set(src.frames // 2)
+    pb = obj.pose.bones
+    assert (pb["ORG-hand.L"].head - pb["hand_fk.L"].head).length < 1e-3 * summary["quality"]["target_leg"]
