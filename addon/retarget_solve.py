@@ -603,7 +603,14 @@ def retarget(src, tgt, bone_map, options=None):
         off = array('d', _sub(h_t0, h_g0))
         target_head = _add_tracks(mapped_root, _marey.quat_rotate_batch(delta, off))
     disp = _affine(target_head, 1.0, tuple(-v for v in h_t0))
-    root_loc = _marey.quat_rotate_batch(_qconj(location_frame(tgt, ht)), disp)
+    frame_q = _qconj(location_frame(tgt, ht))
+    root_loc = _marey.quat_rotate_batch(frame_q, disp)
+    if ht != hg and tgt.skeleton is not None:
+        # The hips joint hangs from more than the written hips bone (Rigify's pelvis from
+        # spine_fk.001, which the spine bends): move the root by what FK says it misses.
+        fk_r = tgt.skeleton.fk_batch(poses_buffer(tgt, N, bases, (ht, root_loc)))
+        miss = _sub_tracks(position_track(fk_r, tgt.n, hg, N), mapped_root)
+        root_loc = _marey.quat_rotate_batch(frame_q, _sub_tracks(disp, miss))
     anc = [a for a in ancestors_closure(tgt, [tgt.parents[ht]]) if a in wanted] if tgt.parents[ht] >= 0 else []
     if anc:
         raise RetargetError("the hips bone %s has a mapped ancestor (%s): root motion needs its "
@@ -711,6 +718,7 @@ def retarget(src, tgt, bone_map, options=None):
     # bones, which the rig's constraints make follow the controls): the quality's FK uses them
     result.all_bases = {b: q for b, q in bases.items()}
     result.root = (ht, root_loc)
+    result.root_path = mapped_root  # where the hips joint should be, frames*3
     result.world = world
     result.pins = pins
     result.report = report
@@ -857,6 +865,13 @@ def quality(src, tgt, result):
                       "max": max(steps) if steps else 0.0,
                       "contacts": [f for f in range(N) if c[f]]}  # clip frames, 0-based
     root_err = 0.0
+    if tw is not None:
+        # the hips joint (the geometry bone) as the target's FK places it, against the source's
+        # scaled root path
+        hg = roles["hips"][2]
+        got = position_track(tw, tgt.n, hg, N)
+        d = _sub_tracks(got, result.root_path)
+        root_err = max(map(math.hypot, d[0::3], d[1::3], d[2::3]), default=0.0)
     rep = dict(result.report)
     rep["bones"] = per_bone
     rep["foot_slide"] = slide

@@ -248,6 +248,8 @@ def test_shared_clip_onto_rigify(clean_scene, marey_addon, bvh_dir, kind, clip):
     assert worst_frame[1][1] <= MAX_BOUND_DEG
     for end, (mean, mx, count) in slides.items():
         assert mx <= SLIDE_BOUND * leg, (end, mx, leg)
+    assert sum(v[2] for v in slides.values()) > 0  # contacts were found and checked
+    assert summary["quality"]["root_path_error"] < 1e-6 * leg
     # the motion is really there: the hands travel
     h = summary["joints"]["hand.L"]
     scene.frame_set(1)
@@ -327,3 +329,29 @@ def test_shared_clip_onto_rigify_ik_controls(clean_scene, marey_addon, bvh_dir, 
     scene.frame_set(src.frames // 2)
     pb = obj.pose.bones
     assert (pb["ORG-hand.L"].head - pb["hand_fk.L"].head).length < 1e-3 * summary["quality"]["target_leg"]
+
+
+def test_auto_map_from_names_and_hierarchy(marey_addon):
+    """A naming no preset knows (Unreal's mannequin): roles from keywords, sides and the limbs'
+    hierarchy read up from hand and foot."""
+    RM = _modules(marey_addon).retarget_maps
+    names = ["root", "pelvis", "spine_01", "spine_02", "spine_03", "neck_01", "head",
+             "clavicle_l", "upperarm_l", "lowerarm_l", "hand_l", "index_01_l",
+             "clavicle_r", "upperarm_r", "lowerarm_r", "hand_r",
+             "thigh_l", "calf_l", "foot_l", "ball_l", "thigh_r", "calf_r", "foot_r", "ball_r"]
+    up = {"root": None, "pelvis": "root", "spine_01": "pelvis", "spine_02": "spine_01",
+          "spine_03": "spine_02", "neck_01": "spine_03", "head": "neck_01",
+          "clavicle_l": "spine_03", "upperarm_l": "clavicle_l", "lowerarm_l": "upperarm_l",
+          "hand_l": "lowerarm_l", "index_01_l": "hand_l", "clavicle_r": "spine_03",
+          "upperarm_r": "clavicle_r", "lowerarm_r": "upperarm_r", "hand_r": "lowerarm_r",
+          "thigh_l": "pelvis", "calf_l": "thigh_l", "foot_l": "calf_l", "ball_l": "foot_l",
+          "thigh_r": "pelvis", "calf_r": "thigh_r", "foot_r": "calf_r", "ball_r": "foot_r"}
+    parents = [names.index(up[n]) if up[n] else -1 for n in names]
+    roles = RM.auto_roles(names, parents)
+    assert roles["hips"] == "pelvis" and roles["head"] == "head" and roles["neck"] == "neck_01"
+    assert roles["spine"] == "spine_01" and roles["chest"] == "spine_03"
+    for s, x in ((".L", "_l"), (".R", "_r")):
+        assert roles["hand" + s] == "hand" + x and roles["forearm" + s] == "lowerarm" + x
+        assert roles["upper_arm" + s] == "upperarm" + x and roles["shoulder" + s] == "clavicle" + x
+        assert roles["foot" + s] == "foot" + x and roles["shin" + s] == "calf" + x
+        assert roles["thigh" + s] == "thigh" + x and roles["toe" + s] == "ball" + x
