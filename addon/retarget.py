@@ -317,7 +317,11 @@ def retarget_clip(obj, source, bone_map="auto", target_map="auto", scale=None, i
     action = _write(obj, name, frames, rotations, locations,
                     (frames[0], frames[-1]))
     for bone, prop, value in props:
-        obj.pose.bones[bone][prop] = value  # Rigify's IK_FK: the limbs follow what was written
+        # Rigify's IK_FK etc.: the limbs follow what was written. The value in the property's
+        # own type (Blender 5 keeps typed ID properties: pole_vector is a bool there, an int in 3.4).
+        pb = obj.pose.bones[bone]
+        old = pb.get(prop)
+        pb[prop] = type(old)(value) if isinstance(old, (bool, int, float)) else value
     if props:
         log("set %s" % ", ".join("%s[%r] = %g" % p for p in props))
     t3 = time.perf_counter()
