@@ -74,6 +74,8 @@ def module_calls():
                           0.5, 4), {}),
         "merge_frames": ((f64((0.0, 1.0, 1.25, 3.0)), 0.5), {}),
         "read_bvh": ((BVH,), {}),
+        "quat_mul_batch": ((qb, f64(Q1)), {"conjugate_a": True}),
+        "quat_rotate_batch": ((qb, f64(V)), {}),
         "bvh_basis": (((("Xposition", "Yposition", "Zposition", "Zrotation", "Xrotation",
                           "Yrotation"), ("Xrotation",)), f64((0.0, 1.0, 0.0, 0.0, 2.0, 0.0)),
                        f64((0.5, 1.0, 2.0, 10.0, 20.0, 30.0, -5.0), 2), 2, f64(Q, 2)),
