@@ -355,3 +355,39 @@ def test_auto_map_from_names_and_hierarchy(marey_addon):
         assert roles["upper_arm" + s] == "upperarm" + x and roles["shoulder" + s] == "clavicle" + x
         assert roles["foot" + s] == "foot" + x and roles["shin" + s] == "calf" + x
         assert roles["thigh" + s] == "thigh" + x and roles["toe" + s] == "ball" + x
+
+
+def test_operator_from_a_bvh_file_equals_from_its_imported_armature(clean_scene, marey_addon, bvh_dir):
+    """marey.retarget from the BVH file and from the armature marey.import_bvh makes of it (the
+    armature Blender's importer builds) give the same motion, as Blender evaluates both targets."""
+    scene = clean_scene
+    path = os.path.join(bvh_dir, "cmu31_jumping_jacks.bvh")
+    a = _rigify_target("metarig")
+    a.name = "A"
+    bpy.ops.object.armature_human_metarig_add()
+    b = bpy.context.active_object
+    bpy.ops.object.mode_set(mode='OBJECT')
+    b.name = "B"
+    m = _modules(marey_addon)
+    # the scene at the clip's rate: contacts are found by speed (per second)
+    src, clip, _ = m.bvh_import.import_file(bpy.context, path, update_scene_fps=True)
+    scene.frame_start, scene.frame_end = 1, clip.n_frames
+    bpy.context.view_layer.objects.active = a
+    assert bpy.ops.marey.retarget(bvh_path=path, target="A", axis_up="Y") == {'FINISHED'}
+    assert a.animation_data.action.name.startswith("cmu31_jumping_jacks")  # the import has the name
+    assert bpy.ops.marey.retarget(source=src.name, target="B") == {'FINISHED'}
+    leg = json.loads(scene["marey_retarget_result"])["quality"]["target_leg"]
+    worst = 0.0
+    for f in range(1, clip.n_frames + 1, 7):
+        scene.frame_set(f)
+        for pa in a.pose.bones:
+            worst = max(worst, (pa.tail - b.pose.bones[pa.name].tail).length)
+    # float32 curves on both paths (the imported armature's and the retargeted rig's)
+    assert worst < 1e-4 * leg, worst
+    # a frame range: only those frames are keyed
+    bpy.ops.object.armature_human_metarig_add()
+    c = bpy.context.active_object
+    bpy.ops.object.mode_set(mode='OBJECT')
+    assert bpy.ops.marey.retarget(bvh_path=path, target=c.name, frame_start=11, frame_end=30) == {'FINISHED'}
+    fc = next(fc for fc in m.anim.fcurves(c) if fc.data_path.endswith('["upper_arm.L"].rotation_quaternion'))
+    assert len(fc.keyframe_points) == 20
