@@ -286,10 +286,13 @@ def retarget_clip(obj, source, bone_map="auto", target_map="auto", scale=None, i
         source = _slice_frames(source, int(frame_range[0]) - 1, int(frame_range[1]) - 1)
     t1 = time.perf_counter()
     full = Rig(obj)
-    try:
-        bm = make_map(source, obj, bone_map, target_map, mode, rig=full)
-    except RM.MapError as e:
-        raise RetargetError(str(e))
+    if isinstance(bone_map, RM.BoneMap):
+        bm = bone_map
+    else:
+        try:
+            bm = make_map(source, obj, bone_map, target_map, mode, rig=full)
+        except RM.MapError as e:
+            raise RetargetError(str(e))
     log(bm.describe())
     bones = [t for r, s, t in bm.pairs] + list(bm.geometry.values()) + [b for v in bm.also.values() for b in v]
     rig, sub, tgt = target_arrays(obj, bones, rig=full)
@@ -305,8 +308,10 @@ def retarget_clip(obj, source, bone_map="auto", target_map="auto", scale=None, i
     N = source.frames
     frames = array('d', (float(frame_start + k) for k in range(N)))
     rotations = {tgt.names[b]: q for b, q in res.bases.items()}
-    ht, loc = res.root
-    locations = {tgt.names[ht]: loc}
+    locations = {}
+    if res.root is not None:
+        ht, loc = res.root
+        locations[tgt.names[ht]] = loc
     props = list(bm.properties)
     if mode == "IK" and bm.ik:
         r2, l2, _ = _ik_controls(obj, rig, sub, tgt, res, bm, N)
@@ -323,6 +328,9 @@ def retarget_clip(obj, source, bone_map="auto", target_map="auto", scale=None, i
         old = pb.get(prop)
         pb[prop] = type(old)(value) if isinstance(old, (bool, int, float)) else value
     if props:
+        # A custom property set from Python tags nothing: without this the rig's drivers that
+        # read it (Rigify's IK/FK switch) keep their old values through frame changes.
+        obj.update_tag()
         log("set %s" % ", ".join("%s[%r] = %g" % p for p in props))
     t3 = time.perf_counter()
     q = res.quality
@@ -647,3 +655,75 @@ def _progress(e):
         ": " + e["error"] if e.get("error") else "",
         "; direction error mean %.2f, max %.2f deg" % (de["mean"], de["max"]) if de else ""),
         file=sys.stderr)
+
+
+# --------------------------------------------------------------------------------------------
+# Rigify: an existing IK animation converted to FK keys, by the same machinery
+# --------------------------------------------------------------------------------------------
+
+def source_from_evaluated(scene, obj, frames):
+    """obj's bones as Blender evaluates them (constraints, drivers, IK: every pose matrix, one
+    foreach_get a frame in the frame_set loop) at `frames`, as a Source."""
+    rig = Rig(obj)
+    n, m = rig.n, len(obj.pose.bones)
+    per = array('f', bytes(4 * 16 * m))
+    colmajor = array('f')
+    current = scene.frame_current
+    for f in frames:
+        scene.frame_set(int(f))
+        obj.pose.bones.foreach_get("matrix", per)
+        colmajor.extend(per)
+    scene.frame_set(current)
+    N = len(frames)
+    world = array('d', bytes(8 * 16 * n * N))
+    for i in range(n):
+        p = rig.pose_index[i]
+        for r in range(4):
+            for c in range(4):
+                # Blender's memory order is column-major: element (r, c) at 4c + r
+                world[16 * i + 4 * r + c::16 * n] = array('d', colmajor[16 * p + 4 * c + r::16 * m])
+    fps = scene.render.fps / scene.render.fps_base
+    return RS.Source(rig.names, rig.parents, rig.rest, world, N, fps, obj.name)
+
+
+def rigify_ik_to_fk(obj, frame_start, frame_end, scene=None, log=print):
+    """Rigify's IK -> FK conversion of an existing animation over [frame_start, frame_end]: the
+    FK controls (limbs, spine, neck, head) keyed so that the deform bones pose as Blender
+    evaluates them now (with IK), then the limbs switched to FK. The source is the rig itself:
+    its ORG bones as evaluated (the deform bones follow them), mapped onto its FK controls (the
+    rigify_fk preset's roles; the rests are the same, so the alignment is the identity); root
+    motion at scale 1, no foot IK. Keys of those controls in the range are replaced, the rest
+    of the action (IK controls, other channels, keys outside the range) is kept."""
+    scene = scene or bpy.context.scene
+    if obj is None or obj.type != 'ARMATURE':
+        raise RetargetError("the target must be an armature")
+    if frame_end < frame_start:
+        raise RetargetError("frame range %d-%d is empty" % (frame_start, frame_end))
+    preset = RM.load_preset("rigify_fk")
+    names = set(b.name for b in obj.data.bones)
+    if not all(g in names for g in preset["geometry"].values()):
+        raise RetargetError("'%s' is not a generated Rigify rig (no ORG bones)" % obj.name)
+    source = source_from_evaluated(scene, obj, range(frame_start, frame_end + 1))
+    source.name = "%s IK to FK" % obj.name
+    # Only the limbs switch between IK and FK: their FK controls are written; the hips and the
+    # shoulders are mapped without being written (their ORG bones, as evaluated, are the
+    # limbs' parents' rotations), the root does not move.
+    limbs = [r + s for s in RM.SIDES for r in ("upper_arm", "forearm", "hand", "thigh", "shin", "foot", "toe")]
+    keep = limbs + ["hips", "shoulder.L", "shoulder.R"]
+    roles = preset["roles"]
+    aliases = preset.get("aliases", {})
+    pairs = []
+    for r in keep:
+        t = roles.get(r)
+        t = t if t in names else aliases.get(t)
+        g = preset["geometry"].get(r)
+        if t in names and g in names:
+            pairs.append((r, g, t))
+    bm = RM.BoneMap(pairs, {r: preset["geometry"][r] for r, _, _ in pairs}, None, "rigify_org",
+                    "rigify_fk", [p for p in preset.get("properties", ()) if p[1] == "IK_FK"],
+                    unwritten=("hips", "shoulder.L", "shoulder.R"))
+    action = obj.animation_data.action if obj.animation_data else None
+    summary = retarget_clip(obj, source, bone_map=bm, scale=1.0, pin_feet=False, mode="FK",
+                            frame_start=frame_start, scene=scene,
+                            action_name=action.name if action is not None else None, log=log)
+    return summary

@@ -717,7 +717,8 @@ def retarget(src, tgt, bone_map, options=None):
     # every bone with a wanted rotation: the written ones and the geometry bones (Rigify's ORG
     # bones, which the rig's constraints make follow the controls): the quality's FK uses them
     result.all_bases = {b: q for b, q in bases.items()}
-    result.root = (ht, root_loc)
+    # the hips mapped but not written (a conversion of the limbs only): no root motion
+    result.root = (ht, root_loc) if "hips" not in unwritten else None
     result.root_path = mapped_root  # where the hips joint should be, frames*3
     result.world = world
     result.pins = pins

@@ -391,3 +391,71 @@ def test_operator_from_a_bvh_file_equals_from_its_imported_armature(clean_scene,
     assert bpy.ops.marey.retarget(bvh_path=path, target=c.name, frame_start=11, frame_end=30) == {'FINISHED'}
     fc = next(fc for fc in m.anim.fcurves(c) if fc.data_path.endswith('["upper_arm.L"].rotation_quaternion'))
     assert len(fc.keyframe_points) == 20
+
+
+# The IK -> FK conversion: deform bone directions measured within 0.105 deg (the IK's stretch, see
+# the test); the bound leaves room for the other clips' frames, not for a wrong pose (a wrong
+# FK rotation turns bones by degrees).
+CONVERSION_TURN_BOUND_DEG = 0.25
+
+
+def test_rigify_ik_animation_converted_to_fk_poses_the_deform_bones_alike(clean_scene, marey_addon, bvh_dir):
+    """An IK animation of Rigify's generated rig (the retarget in IK mode), converted to FK keys
+    over a range: Blender's evaluation of the deform bones with the limbs switched to FK equals
+    what it was with IK."""
+    scene = clean_scene
+    m = _modules(marey_addon)
+    obj = _rigify_target("generated")
+    src = m.retarget.load_clip(os.path.join(bvh_dir, "cmu31_jumping_jacks.bvh"), axis_up="AUTO")
+    m.retarget.retarget_clip(obj, m.retarget._slice_frames(src, 0, 39), mode="IK", log=lambda *a: None)
+    # the IK pose differs from the FK controls' (their keys are the FK transfer's): clear them, as an
+    # IK-only animation would have
+    deform = [pb.name for pb in obj.pose.bones if pb.name.startswith("DEF-")]
+
+    def sample():
+        out = {}
+        for f in range(5, 31, 5):
+            scene.frame_set(f)
+            out[f] = {n: (obj.pose.bones[n].head.copy(), obj.pose.bones[n].tail.copy()) for n in deform}
+        return out
+
+    # The conversion writes rotations: an IK stretch (Rigify's IK_Stretch, on by default) has no
+    # FK rotation that reproduces it, so the limbs here do not stretch.
+    for limb in ("upper_arm_parent.L", "upper_arm_parent.R", "thigh_parent.L", "thigh_parent.R"):
+        obj.pose.bones[limb]["IK_Stretch"] = 0.0
+    obj.update_tag()
+    for fc in list(m.anim.fcurves(obj)):
+        if "_fk" in fc.data_path and ("upper_arm" in fc.data_path or "forearm" in fc.data_path
+                                      or "hand" in fc.data_path or "thigh" in fc.data_path
+                                      or "shin" in fc.data_path or "foot" in fc.data_path):
+            m.anim.channels(obj).remove(fc)
+    def fk_off():  # how far the FK forearm control is from the ORG forearm (the evaluated arm)
+        scene.frame_set(20)
+        pb = obj.pose.bones
+        return (pb["forearm_fk.L"].tail - pb["ORG-forearm.L"].tail).length
+
+    before = sample()
+    leg0 = json.loads(scene["marey_retarget_result"])["quality"]["target_leg"]
+    assert fk_off() > 0.05 * leg0  # the FK controls are not where the IK puts the arm
+    summary = m.retarget.rigify_ik_to_fk(obj, 1, 40, log=lambda *a: None)
+    assert fk_off() < 1e-4 * leg0  # now they are, and the arm follows them
+    for limb in ("upper_arm_parent.L", "upper_arm_parent.R", "thigh_parent.L", "thigh_parent.R"):
+        assert obj.pose.bones[limb]["IK_FK"] == 1.0
+    after = sample()
+    leg = summary["quality"]["target_leg"]
+    # Directions of every deform bone. Not positions: Blender's IK stretches a limb whose target
+    # is at or past full reach (the bones' own ik_stretch, 0.1 on Rigify's IK chains, which no
+    # switch turns off; jumping jacks keep arms and legs straight), and the conversion writes
+    # rotations, which cannot stretch: measured, hands and feet up to ~1-1.7 % of the leg off,
+    # their directions within 0.11 deg.
+    worst = max((before[f][n][k] - after[f][n][k]).length for f in before for n in deform for k in (0, 1))
+
+    def direction(h, t):
+        return (t - h).normalized()
+
+    turn = max(direction(*before[f][n]).angle(direction(*after[f][n]), 0.0)
+               for f in before for n in deform if (before[f][n][1] - before[f][n][0]).length > 1e-6)
+    print("RIGIFY IK->FK: deform bones moved by at most %.2e (%.2e of the leg); deform bone "
+          "directions turned by at most %.3g deg" % (worst, worst / leg, math.degrees(turn)))
+    assert math.degrees(turn) < CONVERSION_TURN_BOUND_DEG
+    assert worst < 0.05 * leg  # (the stretch only: a limb's worth would be a wrong pose)
