@@ -248,6 +248,8 @@ def test_shared_clip_onto_rigify(clean_scene, marey_addon, bvh_dir, kind, clip):
     assert worst_frame[1][1] <= MAX_BOUND_DEG
     for end, (mean, mx, count) in slides.items():
         assert mx <= SLIDE_BOUND * leg, (end, mx, leg)
+    assert sum(v[2] for v in slides.values()) > 0  # contacts were found and checked
+    assert summary["quality"]["root_path_error"] < 1e-6 * leg
     # the motion is really there: the hands travel
     h = summary["joints"]["hand.L"]
     scene.frame_set(1)
@@ -292,3 +294,168 @@ def test_cli_batch_reports_a_corrupted_clip_and_goes_on(clean_scene, marey_addon
     bpy.ops.wm.open_mainfile(filepath=str(out / "cmu31_jumping_jacks.blend"))
     rig = [o for o in bpy.data.objects if o.type == 'ARMATURE'][0]
     assert rig.animation_data.action.name == "cmu31_jumping_jacks"
+
+
+# Rigify's IK controls (mode 'IK'): measured (Blender 3.4.1) overall joint direction means
+# 0.64-3.4 deg; the worst role the toes (15-17.5 deg mean: in IK mode Rigify's toe follows the foot
+# roll mechanism, which the retarget does not write), CMU's neck 12.2 as in FK mode.
+IK_MEAN_BOUND_DEG = 4.0
+IK_LIMB_MEAN_BOUND_DEG = 8.0
+
+
+@pytest.mark.parametrize("clip", CLIPS)
+def test_shared_clip_onto_rigify_ik_controls(clean_scene, marey_addon, bvh_dir, clip):
+    import retarget_probe as P
+    m = _modules(marey_addon)
+    scene = clean_scene
+    obj = _rigify_target("generated")
+    src = m.retarget.load_clip(os.path.join(bvh_dir, clip + ".bvh"), axis_up="AUTO")
+    summary = m.retarget.retarget_clip(obj, src, mode="IK", log=lambda *a: None)
+    assert summary["bone_map"]["target"] == "rigify_ik"
+    assert {"hand_ik.L", "hand_ik.R", "foot_ik.L", "foot_ik.R"} <= set(summary["written_bones"])
+    assert obj.pose.bones["upper_arm_parent.L"]["IK_FK"] == 0.0
+    roles = {r: (s, summary["joints"][r]) for r, s, t in summary["bone_map"]["pairs"]}
+    step = max(1, src.frames // CHECK_FRAMES)
+    errs = P.bone_direction_errors(scene, obj, src, roles, range(0, src.frames, step),
+                                   next_roles=summary["next_roles"])
+    overall = sum(v[0] for v in errs.values()) / len(errs)
+    limbs = {r: v for r, v in errs.items() if r.split(".")[0] in ("upper_arm", "forearm", "thigh", "shin")}
+    print("RETARGET IK %s: direction error mean %.3f deg; limbs %s; toes %s"
+          % (clip, overall, {r: round(v[0], 2) for r, v in limbs.items()},
+             {r: round(v[0], 2) for r, v in errs.items() if r.startswith("toe")}))
+    assert overall <= IK_MEAN_BOUND_DEG
+    assert max(v[0] for v in limbs.values()) <= IK_LIMB_MEAN_BOUND_DEG
+    # the hands are where the FK transfer puts them (Blender's IK reaches the written hand_ik)
+    scene.frame_set(src.frames // 2)
+    pb = obj.pose.bones
+    assert (pb["ORG-hand.L"].head - pb["hand_fk.L"].head).length < 1e-3 * summary["quality"]["target_leg"]
+
+
+def test_auto_map_from_names_and_hierarchy(marey_addon):
+    """A naming no preset knows (Unreal's mannequin): roles from keywords, sides and the limbs'
+    hierarchy read up from hand and foot."""
+    RM = _modules(marey_addon).retarget_maps
+    names = ["root", "pelvis", "spine_01", "spine_02", "spine_03", "neck_01", "head",
+             "clavicle_l", "upperarm_l", "lowerarm_l", "hand_l", "index_01_l",
+             "clavicle_r", "upperarm_r", "lowerarm_r", "hand_r",
+             "thigh_l", "calf_l", "foot_l", "ball_l", "thigh_r", "calf_r", "foot_r", "ball_r"]
+    up = {"root": None, "pelvis": "root", "spine_01": "pelvis", "spine_02": "spine_01",
+          "spine_03": "spine_02", "neck_01": "spine_03", "head": "neck_01",
+          "clavicle_l": "spine_03", "upperarm_l": "clavicle_l", "lowerarm_l": "upperarm_l",
+          "hand_l": "lowerarm_l", "index_01_l": "hand_l", "clavicle_r": "spine_03",
+          "upperarm_r": "clavicle_r", "lowerarm_r": "upperarm_r", "hand_r": "lowerarm_r",
+          "thigh_l": "pelvis", "calf_l": "thigh_l", "foot_l": "calf_l", "ball_l": "foot_l",
+          "thigh_r": "pelvis", "calf_r": "thigh_r", "foot_r": "calf_r", "ball_r": "foot_r"}
+    parents = [names.index(up[n]) if up[n] else -1 for n in names]
+    roles = RM.auto_roles(names, parents)
+    assert roles["hips"] == "pelvis" and roles["head"] == "head" and roles["neck"] == "neck_01"
+    assert roles["spine"] == "spine_01" and roles["chest"] == "spine_03"
+    for s, x in ((".L", "_l"), (".R", "_r")):
+        assert roles["hand" + s] == "hand" + x and roles["forearm" + s] == "lowerarm" + x
+        assert roles["upper_arm" + s] == "upperarm" + x and roles["shoulder" + s] == "clavicle" + x
+        assert roles["foot" + s] == "foot" + x and roles["shin" + s] == "calf" + x
+        assert roles["thigh" + s] == "thigh" + x and roles["toe" + s] == "ball" + x
+
+
+def test_operator_from_a_bvh_file_equals_from_its_imported_armature(clean_scene, marey_addon, bvh_dir):
+    """marey.retarget from the BVH file and from the armature marey.import_bvh makes of it (the
+    armature Blender's importer builds) give the same motion, as Blender evaluates both targets."""
+    scene = clean_scene
+    path = os.path.join(bvh_dir, "cmu31_jumping_jacks.bvh")
+    a = _rigify_target("metarig")
+    a.name = "A"
+    bpy.ops.object.armature_human_metarig_add()
+    b = bpy.context.active_object
+    bpy.ops.object.mode_set(mode='OBJECT')
+    b.name = "B"
+    m = _modules(marey_addon)
+    # the scene at the clip's rate: contacts are found by speed (per second)
+    src, clip, _ = m.bvh_import.import_file(bpy.context, path, update_scene_fps=True)
+    scene.frame_start, scene.frame_end = 1, clip.n_frames
+    bpy.context.view_layer.objects.active = a
+    assert bpy.ops.marey.retarget(bvh_path=path, target="A", axis_up="Y") == {'FINISHED'}
+    assert a.animation_data.action.name.startswith("cmu31_jumping_jacks")  # the import has the name
+    assert bpy.ops.marey.retarget(source=src.name, target="B") == {'FINISHED'}
+    leg = json.loads(scene["marey_retarget_result"])["quality"]["target_leg"]
+    worst = 0.0
+    for f in range(1, clip.n_frames + 1, 7):
+        scene.frame_set(f)
+        for pa in a.pose.bones:
+            worst = max(worst, (pa.tail - b.pose.bones[pa.name].tail).length)
+    # float32 curves on both paths (the imported armature's and the retargeted rig's)
+    assert worst < 1e-4 * leg, worst
+    # a frame range: only those frames are keyed
+    bpy.ops.object.armature_human_metarig_add()
+    c = bpy.context.active_object
+    bpy.ops.object.mode_set(mode='OBJECT')
+    assert bpy.ops.marey.retarget(bvh_path=path, target=c.name, frame_start=11, frame_end=30) == {'FINISHED'}
+    fc = next(fc for fc in m.anim.fcurves(c) if fc.data_path.endswith('["upper_arm.L"].rotation_quaternion'))
+    assert len(fc.keyframe_points) == 20
+
+
+# The IK -> FK conversion: deform bone directions measured within 0.105 deg (the IK's stretch, see
+# the test); the bound leaves room for the other clips' frames, not for a wrong pose (a wrong
+# FK rotation turns bones by degrees).
+CONVERSION_TURN_BOUND_DEG = 0.25
+
+
+def test_rigify_ik_animation_converted_to_fk_poses_the_deform_bones_alike(clean_scene, marey_addon, bvh_dir):
+    """An IK animation of Rigify's generated rig (the retarget in IK mode), converted to FK keys
+    over a range: Blender's evaluation of the deform bones with the limbs switched to FK equals
+    what it was with IK."""
+    scene = clean_scene
+    m = _modules(marey_addon)
+    obj = _rigify_target("generated")
+    src = m.retarget.load_clip(os.path.join(bvh_dir, "cmu31_jumping_jacks.bvh"), axis_up="AUTO")
+    m.retarget.retarget_clip(obj, m.retarget._slice_frames(src, 0, 39), mode="IK", log=lambda *a: None)
+    # the IK pose differs from the FK controls' (their keys are the FK transfer's): clear them, as an
+    # IK-only animation would have
+    deform = [pb.name for pb in obj.pose.bones if pb.name.startswith("DEF-")]
+
+    def sample():
+        out = {}
+        for f in range(5, 31, 5):
+            scene.frame_set(f)
+            out[f] = {n: (obj.pose.bones[n].head.copy(), obj.pose.bones[n].tail.copy()) for n in deform}
+        return out
+
+    # The conversion writes rotations: an IK stretch (Rigify's IK_Stretch, on by default) has no
+    # FK rotation that reproduces it, so the limbs here do not stretch.
+    for limb in ("upper_arm_parent.L", "upper_arm_parent.R", "thigh_parent.L", "thigh_parent.R"):
+        obj.pose.bones[limb]["IK_Stretch"] = 0.0
+    obj.update_tag()
+    for fc in list(m.anim.fcurves(obj)):
+        if "_fk" in fc.data_path and ("upper_arm" in fc.data_path or "forearm" in fc.data_path
+                                      or "hand" in fc.data_path or "thigh" in fc.data_path
+                                      or "shin" in fc.data_path or "foot" in fc.data_path):
+            m.anim.channels(obj).remove(fc)
+    def fk_off():  # how far the FK forearm control is from the ORG forearm (the evaluated arm)
+        scene.frame_set(20)
+        pb = obj.pose.bones
+        return (pb["forearm_fk.L"].tail - pb["ORG-forearm.L"].tail).length
+
+    before = sample()
+    leg0 = json.loads(scene["marey_retarget_result"])["quality"]["target_leg"]
+    assert fk_off() > 0.05 * leg0  # the FK controls are not where the IK puts the arm
+    summary = m.retarget.rigify_ik_to_fk(obj, 1, 40, log=lambda *a: None)
+    assert fk_off() < 1e-4 * leg0  # now they are, and the arm follows them
+    for limb in ("upper_arm_parent.L", "upper_arm_parent.R", "thigh_parent.L", "thigh_parent.R"):
+        assert obj.pose.bones[limb]["IK_FK"] == 1.0
+    after = sample()
+    leg = summary["quality"]["target_leg"]
+    # Directions of every deform bone. Not positions: Blender's IK stretches a limb whose target
+    # is at or past full reach (the bones' own ik_stretch, 0.1 on Rigify's IK chains, which no
+    # switch turns off; jumping jacks keep arms and legs straight), and the conversion writes
+    # rotations, which cannot stretch: measured, hands and feet up to ~1-1.7 % of the leg off,
+    # their directions within 0.11 deg.
+    worst = max((before[f][n][k] - after[f][n][k]).length for f in before for n in deform for k in (0, 1))
+
+    def direction(h, t):
+        return (t - h).normalized()
+
+    turn = max(direction(*before[f][n]).angle(direction(*after[f][n]), 0.0)
+               for f in before for n in deform if (before[f][n][1] - before[f][n][0]).length > 1e-6)
+    print("RIGIFY IK->FK: deform bones moved by at most %.2e (%.2e of the leg); deform bone "
+          "directions turned by at most %.3g deg" % (worst, worst / leg, math.degrees(turn)))
+    assert math.degrees(turn) < CONVERSION_TURN_BOUND_DEG
+    assert worst < 0.05 * leg  # (the stretch only: a limb's worth would be a wrong pose)
