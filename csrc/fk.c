@@ -397,20 +397,24 @@ static void fk_bone_general(const mr_skel *s, size_t b, const double *v, const d
     M[15] = 1.0;
 }
 
+/* FK of one bone (v its basis), its parent's matrix already in mats. */
+static inline void fk_one(const mr_skel *s, size_t b, const double *v, double *mats)
+{
+    double *M = mats + 16 * b;
+    if (s->fast[b]) {
+        int p = s->parent[b];
+        fk_bone_fast(s->offs + 12 * b, p >= 0 ? mats + 16 * (size_t)p : NULL, v,
+                     !(s->flags[b] & MR_BONE_CONNECTED), M);
+    } else {
+        fk_bone_general(s, b, v, mats, M);
+    }
+}
+
 /* FK of one pose, unchecked. */
 static inline void fk_pose(const mr_skel *s, const double *pose, double *mats)
 {
-    for (size_t b = 0; b < s->n; b++) {
-        const double *v = pose + MR_POSE_STRIDE * b;
-        double *M = mats + 16 * b;
-        if (s->fast[b]) {
-            int p = s->parent[b];
-            fk_bone_fast(s->offs + 12 * b, p >= 0 ? mats + 16 * (size_t)p : NULL, v,
-                         !(s->flags[b] & MR_BONE_CONNECTED), M);
-        } else {
-            fk_bone_general(s, b, v, mats, M);
-        }
-    }
+    for (size_t b = 0; b < s->n; b++)
+        fk_one(s, b, pose + MR_POSE_STRIDE * b, mats);
 }
 
 void mr_skel_fk_unchecked(const mr_skel *s, const double *pose, double *mats)
@@ -512,18 +516,6 @@ static mr_status basis_read(const float *mf, const double *md, int column_major,
     return MR_OK;
 }
 
-/* FK of one bone, as fk_pose() does it. */
-static inline void fk_one(const mr_skel *s, size_t b, const double *v, double *mats)
-{
-    double *M = mats + 16 * b;
-    if (s->fast[b]) {
-        int p = s->parent[b];
-        fk_bone_fast(s->offs + 12 * b, p >= 0 ? mats + 16 * (size_t)p : NULL, v,
-                     !(s->flags[b] & MR_BONE_CONNECTED), M);
-    } else {
-        fk_bone_general(s, b, v, mats, M);
-    }
-}
 
 /* The basis of bone b that FK maps to M (the derivation above); mats holds its ancestors' poses. */
 static mr_status basis_of(const mr_skel *s, size_t b, const double *mats, const double M[16],
