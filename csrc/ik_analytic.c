@@ -8,8 +8,8 @@
  * Which goals (issue #9 item 6; Blender's IK on Rigify's limbs):
  *   - a tail goal (use_tail, no use_point) without an orientation target: the closed form places
  *     a point, it has no freedom left for an orientation;
- *   - its chain is exactly two bones, the effector bone b2 and its parent b1, b2 connected (its
- *     head at b1's tail), inheriting b1's rotation and (fully) its scale: the closed form's chain;
+ *   - its chain is exactly two bones, the effector bone b2 and its parent b1, b2's head at b1's
+ *     tail (connected, or its rest head there: head_at_tail), inheriting b1's rotation and (fully) its scale: the closed form's chain;
  *   - b1 a free spherical joint without limits (any stiffness: the answer does not depend on the
  *     DOF weights, see below), b2 a hinge (a revolute joint, or a spherical one with only its X
  *     axis free: what rig.py's set_chain_joints makes of Blender's lock_ik_y + lock_ik_z; limits on
@@ -73,6 +73,10 @@
  * closed form (a non-similar parent frame): the iterative solver takes the frame. 1e-9 is far
  * below any useful tolerance and far above what the passes leave on a similar frame (~1e-14). */
 #define MR_IK_AN_ACCEPT 1e-9
+/* An unconnected b2's rest head this close to b1's rest tail (fraction of the chain) counts as at
+ * the tail: float32 rest matrices put it ~1e-7 off; 1e-6 is ten times that, and a real offset
+ * (a bone placed apart on purpose) is orders of magnitude larger. */
+#define MR_IK_AN_HEAD_EPS 1e-6
 
 static int bone_has_stretch(const mr_skel *s, size_t b)
 {
@@ -82,6 +86,24 @@ static int bone_has_stretch(const mr_skel *s, size_t b)
         if (d[i].kind == MR_DOF_STRETCH)
             return 1 + (int)i; /* the DOF index + 1 */
     return 0;
+}
+
+/* b2's head at b1's tail: connected, or not connected but with its rest head there (Blender's IK
+ * does not look at use_connect: an unconnected chain bone keeps its head's offset from its parent's
+ * tail fixed, and that offset is zero on Rigify's limbs, whose MCH-forearm_ik/MCH-shin_ik are not
+ * connected). The rest matrices are float-stored on real rigs: within MR_IK_AN_HEAD_EPS of the
+ * chain. A location animated on the unconnected bone moves its head off the tail in a frame: the
+ * model then takes root -> b2's head as bone 1 (solve_pass), and a frame it cannot express goes
+ * to the iteration (MR_IK_AN_ACCEPT). */
+static int head_at_tail(const mr_skel *s, size_t b1, size_t b2)
+{
+    if (mr_skel_flags(s, b2) & MR_BONE_CONNECTED)
+        return 1;
+    const double *R1 = mr_skel_rest(s, b1), *R2 = mr_skel_rest(s, b2);
+    double l1 = mr_skel_length(s, b1), l2 = mr_skel_length(s, b2);
+    double d[3] = {R2[3] - (R1[3] + R1[1] * l1), R2[7] - (R1[7] + R1[5] * l1),
+                   R2[11] - (R1[11] + R1[9] * l1)};
+    return mr_vec3_norm(d) <= MR_IK_AN_HEAD_EPS * (l1 + l2);
 }
 
 /* The middle joint: 1 hinge (axis written), 0 free, -1 neither. */
@@ -119,7 +141,7 @@ static int goal_local_ok(const mr_ik *ik, size_t g, const unsigned char *in_chai
     if (count != 2 || !in_chain[g * ik->n + (size_t)b1] || !in_chain[g * ik->n + (size_t)b2])
         return 0;
     unsigned fl = mr_skel_flags(s, (size_t)b2);
-    if (!(fl & MR_BONE_CONNECTED) || (fl & MR_BONE_NO_INHERIT_ROT) ||
+    if (!head_at_tail(s, (size_t)b1, (size_t)b2) || (fl & MR_BONE_NO_INHERIT_ROT) ||
         mr_skel_inherit_scale(s, (size_t)b2) != MR_INHERIT_FULL)
         return 0;
     const mr_joint_def *j1 = mr_skel_joint(s, (size_t)b1);
@@ -307,13 +329,21 @@ static double solve_pass(mr_ik *ik, size_t g, double *pose, int pass, const doub
         memcpy(q.prev_normal, prev, sizeof q.prev_normal);
     if (mr_twobone_solve(&c, &q, r) != MR_OK)
         return -1.0;
-    /* write: the bases turn on the right by conj(q) Q (see the file comment) */
-    double cq[4], dq[4], nq[4], turn[4], q2now[4];
+    /* write: the bases turn on the right by conj(q) T q, T the armature-space turn, q the bone's
+     * own frame (see the file comment). Bone 1's model frame has Y along root -> b2's head, which
+     * is the bone's own Y only within the rest's precision (or not at all when an unconnected b2
+     * has a location): with the model's frame the write would be off by ~ (that angle) x (the
+     * turn), so the bone's frame (Y = M1's Y column) conjugates the turn. */
+    double cq[4], dq[4], nq[4], turn[4], q2now[4], qb1[4], y1[3] = {M1[1], M1[5], M1[9]};
+    if (!(bone_frame(M1, y1, qb1) > 0.0))
+        return -1.0;
     mr_quat_conjugate(c.q1, cq);
-    mr_quat_mul(cq, r->q1, dq);
+    mr_quat_mul(r->q1, cq, turn); /* bone 1's turn in armature space carries bone 2 */
+    mr_quat_conjugate(qb1, cq);
+    mr_quat_mul(cq, turn, nq);
+    mr_quat_mul(nq, qb1, dq);
     mr_quat_mul(bp1 + 3, dq, nq);
     mr_quat_normalize_unchecked(nq, bp1 + 3);
-    mr_quat_mul(r->q1, cq, turn); /* bone 1's turn in armature space carries bone 2 */
     mr_quat_mul(turn, c.q2, q2now);
     mr_quat_conjugate(q2now, cq);
     mr_quat_mul(cq, r->q2, dq);

@@ -12,11 +12,11 @@ the chain, and the elbows/knees in the plane Blender's pole gives them (PLANE_DE
 Blender's own angle). Nothing else of the rig's animation may change, and the baked pose must
 survive a frame_set, a save and a reload.
 
-What depends on other branches (issue #9's causes, RIGIFY_NOTES.md): the pole planes need ik.c
-without the post-solve pole turn (cause 5, branch core: measured 180 deg -> 1.08 deg on the human
-with core merged) and the closed form on the Rigify limbs (branch twobone) for 0.05 deg:
-test_rigify_bake_pole_planes_as_blenders is xfail until then (strict=False: it passes once they
-land). The tips where Blender reaches depend on nothing else (cause 1 is this branch's evaluated
+The pole planes: ik.c without the post-solve pole turn (cause 5, branch core) and the two-bone
+closed form on the Rigify limbs (ik_analytic.c: their MCH-forearm_ik/MCH-shin_ik are not connected,
+their heads at the upper bone's tail, which the closed form now takes as Blender's IK does) put the
+elbows and knees in Blender's pole plane (measured 0 deg beyond Blender's on all three rigs).
+The tips where Blender reaches depend on nothing else (cause 1 is this branch's evaluated
 ancestors; Blender only reaches within 1e-4 where no stretch is needed). The quadruped legs are
 solved tree by tree (test_rigify_quadruped_legs_tree_by_tree).
 """
@@ -208,13 +208,11 @@ def test_rigify_bake_tips_on_target_where_blender_reaches(rigify, kind, pole):
     assert ('["marey_test_prop"]', 0) in after
 
 
-@pytest.mark.xfail(strict=False, reason="needs the C solver: cause 5 (ik.c's post-solve pole turn "
-                   "flips the elbow: 180 deg today, 1.08 deg with branch core) and the two-bone "
-                   "closed form on Rigify's limbs (branch twobone) to put the elbow in Blender's "
-                   "pole plane within 0.05 deg")
 @pytest.mark.parametrize("kind", KINDS)
 def test_rigify_bake_pole_planes_as_blenders(rigify, kind):
     rig, limbs, ref, summary, _ = bake_rigify(kind, True, rigify)
+    # issue #9 item 6: Rigify's limbs are solved by the closed form (no iteration on any frame)
+    assert summary["mean_iterations"] == 0, summary["mean_iterations"]
     mute_all_ik(rig, limbs)
     ev = evaluate(rig, limbs)
     worst = 0.0

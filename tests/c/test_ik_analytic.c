@@ -848,6 +848,59 @@ static void test_fallback(void)
     mr_skel_destroy(s);
 }
 
+/* Rigify's MCH-forearm_ik / MCH-shin_ik are not connected, their rest heads at the upper bone's
+ * tail: Blender's IK does not look at use_connect, so the closed form takes them (and not a bone
+ * whose head is apart from the tail). The closed form's tip is then on target, in 0 iterations;
+ * with a location animated on the unconnected bone the tip is on target still (the model's bone 1
+ * runs to the moved head). */
+static void test_unconnected_middle(void)
+{
+    const int parents[3] = {-1, 0, 1};
+    double len[3] = {0.5, 1.0, 0.8};
+    const double I[4] = {1, 0, 0, 0}, h0[3] = {0, 0, 0}, h1[3] = {0, 0.5, 0};
+    for (int apart = 0; apart < 2; apart++) {
+        const double h2[3] = {0, 1.5, apart ? 0.05 : 0.0};
+        double rest[48];
+        set_rest(rest, I, h0), set_rest(rest + 16, I, h1), set_rest(rest + 32, I, h2);
+        unsigned flags[3] = {0, MR_BONE_CONNECTED, 0};
+        mr_skel_def def = {3, parents, rest, len, flags, NULL};
+        mr_skel *s = NULL;
+        CHECK_STATUS(mr_skel_create(&def, &s, NULL), MR_OK);
+        if (!s)
+            return;
+        mr_joint_def j = mr_joint_def_default();
+        mr_skel_set_joint(s, 1, &j);
+        j.lock[1] = j.lock[2] = 1;
+        mr_skel_set_joint(s, 2, &j);
+        mr_ik_goal goal = tip_goal(2, 2);
+        mr_ik *ik = NULL;
+        CHECK_STATUS(mr_ik_create(s, 1, &goal, &ik, NULL), MR_OK);
+        size_t an = mr_ik_analytic_goals(ik, NULL);
+        CHECK_MSG(an == (apart ? 0u : 1u), "unconnected middle (%s): %zu analytic goals",
+                  apart ? "head apart" : "head at tail", an);
+        for (int moved = 0; !apart && moved < 2; moved++) {
+            double pose[30], tg[10] = {0.3, 1.6, 0.6, 1, 0, 0, 0, 0, 0, 0}, tip[3];
+            rest_pose(3, pose);
+            double h[3] = {1, 0, 0};
+            axis_q(h, 0.4, pose + 23);
+            if (moved)
+                pose[20] = 0.02, pose[21] = -0.03, pose[22] = 0.01; /* bone 2's location */
+            mr_ik_opts o = mr_ik_opts_default();
+            mr_ik_result r;
+            CHECK_STATUS(mr_ik_solve(ik, tg, pose, &o, &r, NULL), MR_OK);
+            tail_of(s, pose, 2, tip);
+            double miss = dist3(tip, tg) / 1.8;
+            printf("  unconnected middle, head at tail%s: converged %d, %d iterations, tip %.2e of the chain\n",
+                   moved ? ", location animated" : "", r.converged, r.iterations, miss);
+            CHECK(r.converged && miss <= EXACT_TOL);
+            if (!moved)
+                CHECK(r.iterations == 0);
+        }
+        mr_ik_destroy(ik);
+        mr_skel_destroy(s);
+    }
+}
+
 int main(void)
 {
     (void)fx_chain; /* ik_oracle.h's fixtures: not used here */
@@ -859,5 +912,6 @@ int main(void)
     test_nested_chains();
     test_float_rig();
     test_fallback();
+    test_unconnected_middle();
     return CHECK_SUMMARY();
 }
