@@ -14,6 +14,7 @@ from array import array
 from itertools import compress, islice, repeat
 
 from . import _marey
+from . import dependencies as D
 from . import goals as G
 from . import sampling as S
 from .errors import MareyError
@@ -72,14 +73,18 @@ def compare_run(scene, rig, goal_list, skel, moving, frames, solver_kwargs, pref
     step = progress if progress is not None else (lambda value: None)
     muted_times = []
     sampling = {}
-    targets, base = S.sample(scene, rig, goal_list, frames, times=muted_times, mute='ik',
-                             info=sampling, progress=lambda k: step(k + 1))
-    out = array('d', bytes(8 * N * n * 4))
-    out_pose = array('d', bytes(8 * N * n * POSE_STRIDE))
-    t0 = time.perf_counter()
-    ik = skel.ik([g.as_dict() for g in goal_list], **solver_kwargs)
-    solved = ik.solve_frames(targets, base, out, out_pose=out_pose, prefer=prefer)
-    marey_s = time.perf_counter() - t0
+    with D.cached():  # the dependency walks read the rig's drivers once (dependencies.cached)
+        targets, base = S.sample(scene, rig, goal_list, frames, times=muted_times, mute='ik',
+                                 info=sampling, progress=lambda k: step(k + 1))
+        out = array('d', bytes(8 * N * n * 4))
+        out_pose = array('d', bytes(8 * N * n * POSE_STRIDE))
+        t0 = time.perf_counter()
+        # Blender's IK trees one after another, as the bake solves them (goals.solve_trees)
+        trees, resample = S.tree_plan(scene, rig, goal_list, frames)
+        solved = G.solve_trees(
+            lambda goals: skel.ik([g.as_dict() for g in goals], **solver_kwargs), trees,
+            goal_list, targets, base, out, n, out_pose=out_pose, resample=resample, prefer=prefer)
+        marey_s = time.perf_counter() - t0
     fk = skel.fk_batch(out_pose)
     frame_s = solved.seconds  # each frame's solve inside the call, timed by the core
 

@@ -16,6 +16,8 @@ A reference is (ID, sub): sub a bone name (that bone's pose matrix), "" (the obj
 None (everything of it: geometry, the whole pose). sampling.py decides with these answers what
 to mute and what to leave out.
 """
+from contextlib import contextmanager
+
 import bpy
 
 from . import anim
@@ -121,35 +123,95 @@ def _pose_value_path(path):
     return False
 
 
-def _live_drivers(idb):
-    anim = getattr(idb, "animation_data", None)
-    if anim is None:
-        return []
-    return [fc for fc in anim.drivers if not fc.mute]
+class _Driver:
+    """One live driver F-curve as the walk reads it: its data_path and its variables' targets,
+    (is a SINGLE_PROP, ID, data_path or bone_target), read from RNA once."""
 
+    __slots__ = ("data_path", "targets", "memo")
 
-def _variable_refs(fcurves, depth=0):
-    """References the variables of the driver F-curves `fcurves` read."""
-    refs = []
-    for fc in fcurves:
+    def __init__(self, fc):
+        self.data_path = fc.data_path
+        self.targets = []
         for var in fc.driver.variables:
+            single = var.type == 'SINGLE_PROP'
             for t in var.targets:
-                if t.id is None:
-                    continue
-                if var.type == 'SINGLE_PROP':
-                    path = getattr(t, "data_path", "") or ""
+                if t.id is not None:
+                    sub = (getattr(t, "data_path", "") if single else getattr(t, "bone_target", ""))
+                    self.targets.append((single, t.id, sub or ""))
+        self.memo = {}  # depth -> refs (_variable_refs)
+
+
+class _Drivers:
+    """An ID's live (unmuted) drivers, indexed by the data_path they write."""
+
+    def __init__(self, idb):
+        anim = getattr(idb, "animation_data", None)
+        self.live = [] if anim is None else [_Driver(fc) for fc in anim.drivers if not fc.mute]
+        self.by_path = {}
+        for d in self.live:
+            self.by_path.setdefault(d.data_path, []).append(d)
+
+    def writing(self, path):
+        """The drivers writing the value at `path`: its own F-curve, or the one of the array
+        it indexes ('...location[1]' is written by data_path '...location', any index:
+        conservative)."""
+        out = list(self.by_path.get(path, ()))
+        if path.endswith("]"):
+            i = path.rfind("[")
+            if i > 0 and path[i + 1:-1].isdigit():
+                out += self.by_path.get(path[:i], ())
+        return out
+
+
+# The walk's per-bake cache (cached()): reading the drivers and constraints from RNA is the cost
+# (Rigify's human: ~6 s a bake with ~35000 driver scans when every walk re-read them). Inside the
+# block each ID's drivers are read once and each (object, sub)'s references computed once; the
+# block assumes nothing of the rig's drivers, constraints or parenting changes meanwhile (the
+# sampling's own muting happens between walks and is put back before the next one).
+_cache = None
+
+
+@contextmanager
+def cached():
+    """Cache the walk's reads of drivers and references while the block runs (one bake)."""
+    global _cache
+    outer = _cache
+    if outer is None:
+        _cache = {"drivers": {}, "objects": {}}
+    try:
+        yield
+    finally:
+        _cache = outer
+
+
+def _drivers(idb):
+    if _cache is None:
+        return _Drivers(idb)
+    key = idb.as_pointer()
+    found = _cache["drivers"].get(key)
+    if found is None:
+        found = _cache["drivers"][key] = _Drivers(idb)
+    return found
+
+
+def _variable_refs(drivers, depth=0):
+    """References the variables of `drivers` (_Driver records) read."""
+    refs = []
+    for d in drivers:
+        memo = d.memo.get(depth)
+        if memo is None:
+            memo = []
+            for single, idb, path in d.targets:
+                if single:
                     if _pose_value_path(path) and depth < _PROP_DEPTH:
-                        # the value's own drivers ('...location[1]' is the F-curve of
-                        # data_path '...location', any index: conservative)
-                        writers = [w for w in _live_drivers(t.id)
-                                   if w.data_path == path
-                                   or (path.startswith(w.data_path + "[")
-                                       and path[len(w.data_path) + 1:-1].isdigit())]
-                        refs += _variable_refs(writers, depth + 1)
+                        memo += _variable_refs(_drivers(idb).writing(path), depth + 1)
                     else:
-                        refs.append((t.id, None))
+                        memo.append((idb, None))
                 else:
-                    refs.append((t.id, getattr(t, "bone_target", "") or ""))
+                    memo.append((idb, path))
+            if _cache is not None:
+                d.memo[depth] = memo
+        refs += memo
     return refs
 
 
@@ -158,7 +220,7 @@ def driver_refs(ids):
     a pose bone's custom property or basis channel: _pose_value_path)."""
     refs = []
     for idb in ids:
-        refs += _variable_refs(_live_drivers(idb))
+        refs += _variable_refs(_drivers(idb).live)
     return refs
 
 
@@ -173,12 +235,23 @@ def drivers_writing(obj, names):
     those writing into one of them, and every driver not writing into a pose bone (object-level
     values: counted, conservative)."""
     prefixes = bone_paths(names)
-    return [fc for fc in _live_drivers(obj)
-            if not fc.data_path.startswith("pose.bones[") or fc.data_path.startswith(prefixes)]
+    return [d for d in _drivers(obj).live
+            if not d.data_path.startswith("pose.bones[") or d.data_path.startswith(prefixes)]
 
 
 def _object_refs(obj, sub):
-    """References the state `sub` of an object reads (see the comment above)."""
+    """References the state `sub` of an object reads (see the comment above); computed once per
+    (object, sub) inside cached()."""
+    if _cache is None:
+        return _object_refs_uncached(obj, sub)
+    key = (obj.as_pointer(), sub)
+    found = _cache["objects"].get(key)
+    if found is None:
+        found = _cache["objects"][key] = _object_refs_uncached(obj, sub)
+    return found
+
+
+def _object_refs_uncached(obj, sub):
     refs = []
     if obj.parent is not None:
         kind = obj.parent_type

@@ -293,6 +293,7 @@ class MAREY_OT_bake_ik(_RangeOp, bpy.types.Operator):
 
     def _run(self, context):
         from . import bone_rotation
+        from . import dependencies as D
         from . import goals as G
         from . import sampling as S
         from .rig import POSE_STRIDE
@@ -303,17 +304,20 @@ class MAREY_OT_bake_ik(_RangeOp, bpy.types.Operator):
         with _Progress(context.window_manager, N + len(moving)) as progress:
             t0 = time.perf_counter()
             sampling = {}
-            targets, base = S.sample(scene, rig, goal_list, frames, info=sampling,
-                                     progress=lambda k: progress.update(k + 1))
-            t1 = time.perf_counter()
-            out = array('d', bytes(8 * N * n * 4))
-            out_pose = array('d', bytes(8 * N * n * POSE_STRIDE)) if stretched else None
-            # Blender's IK trees one after another (quadruped legs: chains under chains, a
-            # chain's target following another's foot: sampled again with marey's solution)
-            trees, resample = S.tree_plan(scene, rig, goal_list, frames)
-            result = G.solve_trees(lambda goals: self._ik(skel, goals, length), trees,
-                                   goal_list, targets, base, out, n, out_pose=out_pose,
-                                   resample=resample, prefer=_PREFER[self.prefer])
+            # the dependency walks (sampling plan, evaluated ancestors, IK trees) read the rig's
+            # drivers and constraints once for the whole bake
+            with D.cached():
+                targets, base = S.sample(scene, rig, goal_list, frames, info=sampling,
+                                         progress=lambda k: progress.update(k + 1))
+                t1 = time.perf_counter()
+                out = array('d', bytes(8 * N * n * 4))
+                out_pose = array('d', bytes(8 * N * n * POSE_STRIDE)) if stretched else None
+                # Blender's IK trees one after another (quadruped legs: chains under chains, a
+                # chain's target following another's foot: sampled again with marey's solution)
+                trees, resample = S.tree_plan(scene, rig, goal_list, frames)
+                result = G.solve_trees(lambda goals: self._ik(skel, goals, length), trees,
+                                       goal_list, targets, base, out, n, out_pose=out_pose,
+                                       resample=resample, prefer=_PREFER[self.prefer])
             t2 = time.perf_counter()
             frame_range = (float(self.frame_start), float(self.frame_end))
             modes = {}

@@ -221,12 +221,12 @@ def blender_reference(rig, limbs):
 
 
 def visual_basis_patch(marey, which):
-    """Replace marey.goals.sample with one that, after sampling, overwrites the base pose of the
+    """Replace marey.sampling.sample with one that, after sampling, overwrites the base pose of the
     chains' ancestors with what Blender evaluated (pose-space matrix -> the LOCAL-space transform
     that reproduces it through Blender's parenting: Object.convert_space). which='ancestors': every
     non-chain bone the solve reads; 'swing': only each chain root's parent."""
-    G = marey.goals
-    original = G.sample
+    G, S = marey.goals, marey.sampling
+    original = S.sample
 
     def sample(scene, rig, goals, frames, **kw):
         targets, base = original(scene, rig, goals, frames, **kw)
@@ -247,8 +247,8 @@ def visual_basis_patch(marey, which):
                 base[o:o + 10] = type(base)('d', (loc[0], loc[1], loc[2], q[0], q[1], q[2], q[3], s[0], s[1], s[2]))
         return targets, base
 
-    G.sample = sample
-    return lambda: setattr(G, "sample", original)
+    S.sample = sample
+    return lambda: setattr(S, "sample", original)
 
 
 def bake(rig, **kw):
@@ -261,7 +261,7 @@ def bake(rig, **kw):
 
 
 def bake_patched(marey, rig, patch, **kw):
-    """bake() with goals.sample patched by visual_basis_patch(patch) (None: unpatched)."""
+    """bake() with sampling.sample patched by visual_basis_patch(patch) (None: unpatched)."""
     undo = visual_basis_patch(marey, patch) if patch else None
     try:
         return bake(rig, **kw)
@@ -309,7 +309,7 @@ def experiment_sampling(marey):
     R, G = marey.rig, marey.goals
     r = R.Rig(rig)
     goals = G.constraint_goals(r)
-    cons, reason = G.sampling_plan(r, goals)
+    cons, reason = marey.sampling.sampling_plan(r, goals)
     kinds = {}
     for c in cons:
         kinds[c.type] = kinds.get(c.type, 0) + 1
@@ -333,9 +333,9 @@ def experiment_sampling(marey):
                        (c.subtarget, round(c.influence, 3)))
     scene = bpy.context.scene
     # the sampled numbers with the rig's IK live vs muted for good (drivers muted too)
-    t_live, b_live = G.sample(scene, r, goals, [float(f) for f in FRAMES], mute=False)
+    t_live, b_live = marey.sampling.sample(scene, r, goals, [float(f) for f in FRAMES], mute=False)
     set_ik_muted(rig, limbs, True)
-    t_mute, b_mute = G.sample(scene, r, goals, [float(f) for f in FRAMES], mute=False)
+    t_mute, b_mute = marey.sampling.sample(scene, r, goals, [float(f) for f in FRAMES], mute=False)
     result("sampling: max |targets(IK live) - targets(IK muted)|", max(abs(a - b) for a, b in zip(t_live, t_mute)))
     result("sampling: max |base(IK live) - base(IK muted)|", max(abs(a - b) for a, b in zip(b_live, b_mute)))
     # which constraints the solved chains' ancestors carry (the core's FK ignores all of them)
@@ -354,131 +354,13 @@ def experiment_sampling(marey):
     return rig, limbs, r, goals
 
 
-def _is_bone_property(var):
-    """A driver variable reading a custom property of a pose bone (Rigify's switches)."""
-    t = var.targets[0]
-    return var.type == 'SINGLE_PROP' and t.data_path.startswith('pose.bones["') and '"][' in t.data_path
-
-
-def experiment_plan_fixed(marey):
-    """Why sampling_plan mutes nothing on Rigify, by experiment. goals._driver_refs makes every
-    SINGLE_PROP variable "the whole pose" (id, None), and goals._object_refs gives every bone of
-    the rig all of the rig's drivers. Rigify's 106 drivers read custom properties on pose bones
-    (pose.bones["upper_arm_parent.L"]["IK_FK"]), which no constraint changes. Patched by hand:
-    (1) such a property reads nothing the IK moves (on Rigify nothing animates or drives them;
-    in general the F-curve or driver writing that path would be followed), (2) a bone reads only
-    the drivers writing into it or its parent chain. Prints the dependency path the walk takes
-    from the first goal's target, as is and with each patch, and the plan with both."""
-    R, G = marey.rig, marey.goals
-    rig, _ = fresh_rig(0.03, False)
-    r = R.Rig(rig)
-    goals = G.constraint_goals(r)
-    props = sum(1 for fc in rig.animation_data.drivers for v in fc.driver.variables if _is_bone_property(v))
-    result("plan: rig driver variables reading pose-bone custom properties", props)
-    original_drivers, original_obj = G._driver_refs, G._object_refs
-
-    def driver_refs(ids):
-        refs = []
-        for idb in ids:
-            anim = getattr(idb, "animation_data", None)
-            for fc in (anim.drivers if anim else ()):
-                if fc.mute:
-                    continue
-                for var in fc.driver.variables:
-                    for t in var.targets:
-                        if t.id is None or _is_bone_property(var):
-                            continue
-                        refs.append((t.id, None) if var.type == 'SINGLE_PROP'
-                                    else (t.id, getattr(t, "bone_target", "") or ""))
-        return refs
-
-    def object_refs(obj, sub):
-        if obj != rig or not sub:
-            return original_obj(obj, sub)
-        chain, bone = [], rig.pose.bones.get(sub)
-        while bone is not None:
-            chain.append('pose.bones["%s"]' % bone.name)
-            bone = bone.parent
-        saved = G._driver_refs
-        G._driver_refs = lambda ids: []  # added below, only the drivers writing into the chain
-        try:
-            refs = original_obj(obj, sub)
-        finally:
-            G._driver_refs = saved
-        anim = rig.animation_data
-        mine = [fc for fc in (anim.drivers if anim else ())
-                if not fc.data_path.startswith("pose.bones[") or fc.data_path.startswith(tuple(chain))]
-
-        class _Only:  # _driver_refs reads .animation_data.drivers
-            class animation_data:
-                drivers = mine
-        return refs + G._driver_refs([_Only])
-
-    moved = {r.names[i] for i in G.chain_bones(goals)}
-    for b in rig.data.bones:
-        if any(p.name in moved for p in b.parent_recursive):
-            moved.add(b.name)
-
-    def walk(idb, sub, seen, path, depth=0):
-        key = (idb.as_pointer(), sub)
-        if key in seen or depth > 14:
-            return False
-        seen.add(key)
-        if idb == rig and sub is None:
-            path.append("the whole pose")
-            return True
-        if idb == rig and sub:
-            bone = rig.pose.bones.get(sub)
-            while bone is not None:
-                if bone.name in moved:
-                    path.append("%s (moved)" % sub)
-                    return True
-                bone = bone.parent
-        for t, s2 in G._object_refs(idb, sub):
-            if walk(t, s2, seen, path, depth + 1):
-                path.append("%s" % (sub if idb == rig else idb.name))
-                return True
-        return False
-
-    g0 = goals[0]
-    for label, patch in (("as is", ()), ("(1)", (("_driver_refs", driver_refs),)),
-                         ("(1)+(2)", (("_driver_refs", driver_refs), ("_object_refs", object_refs)))):
-        for name, fn in patch:
-            setattr(G, name, fn)
-        try:
-            path = []
-            walk(g0.target, g0.subtarget, set(), path)
-            cons, reason = G.sampling_plan(r, goals)
-        finally:
-            G._driver_refs, G._object_refs = original_drivers, original_obj
-        result("plan %s: path from %s" % (label, g0.subtarget), " -> ".join(reversed(path)) or "none")
-        result("plan %s: mutes" % label, "%d %s; reason: %s" % (len(cons), sorted({c.type for c in cons}), reason))
-    # (3) the plan's last check vetoes muting when ANY driver of the rig reads a moved bone;
-    # only the drivers writing into a sampled bone (chains and their ancestors) matter
-    needed = tuple('pose.bones["%s"]' % r.names[i] for i in G.pose_bones_needed(r, goals))
-    G._driver_refs, G._object_refs = driver_refs, object_refs
-    try:
-        solved = G._Dependencies(r, lambda name: name in moved)
-        readers = []
-        for fc in rig.animation_data.drivers:
-            class _One:
-                class animation_data:
-                    drivers = [fc]
-            if any(solved.reads(t, s2) for t, s2 in driver_refs([_One])):
-                readers.append(fc.data_path)
-    finally:
-        G._driver_refs, G._object_refs = original_drivers, original_obj
-    result("plan (1)+(2): drivers reading moved bones", "%d, e.g. %s" % (len(readers), readers[:2]))
-    result("plan (1)+(2): ... writing into a sampled bone", [p for p in readers if p.startswith(needed)])
-
-
 def experiment_fk_vs_blender(marey, rig, limbs, r, goals):
     """The core's FK of each chain root's parent from the sampled basis vs Blender's evaluation."""
     G = marey.goals
     from array import array
     scene = bpy.context.scene
     set_ik_muted(rig, limbs, True)
-    _, base = G.sample(scene, r, goals, [float(f) for f in FRAMES])
+    _, base = marey.sampling.sample(scene, r, goals, [float(f) for f in FRAMES])
     skel = r.skeleton()
     n = r.n
     worst_pos, worst_ang = 0.0, 0.0
@@ -866,7 +748,7 @@ def experiment_fk_of_written(marey, amplitude=0.12):
     frames = [float(f) for f in FRAMES]
     undo = visual_basis_patch(marey, "ancestors")
     try:
-        _, base = G.sample(bpy.context.scene, r, goals, frames, mute=False)
+        _, base = marey.sampling.sample(bpy.context.scene, r, goals, frames, mute=False)
     finally:
         undo()
     skel = r.skeleton()
@@ -937,7 +819,8 @@ def main():
     rig, limbs, r, goals = experiment_sampling(marey)
     # 2. ancestors evaluated by the core's FK vs by Blender (the damped-track swing bones)
     experiment_fk_vs_blender(marey, rig, limbs, r, goals)
-    experiment_plan_fixed(marey)
+    # cause 4's hand-fix experiment (goals._driver_refs/_object_refs patched) was cut: those
+    # fixes are dependencies.py's now (test_dependency_walk_judges_drivers_as_rigify_needs)
     run(marey, "A=0.03 pole off, fix: visual swing basis", amplitude=0.03, patch="swing")
     run(marey, "A=0.03 pole off, fix: visual ancestors", amplitude=0.03, patch="ancestors")
     run(marey, "A=0.03 pole on, fix: visual ancestors", amplitude=0.03, pole=True, patch="ancestors")
