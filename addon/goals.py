@@ -443,3 +443,41 @@ def solve_trees(make_ik, trees, goals, targets, base, out, n, out_pose=None, res
     if out_pose is not None:
         out_pose[:] = current
     return TreesResult(results, out, out_pose)
+
+
+class TreesSolveResult:
+    """IK.solve's result of several trees solved one after another (solve_trees_once): the
+    attributes solve_ik reads; converged when every tree converged."""
+
+    def __init__(self, results, pose):
+        self.pose = pose
+        self.converged = all(r.converged for r in results)
+        self.iterations = sum(r.iterations for r in results)
+        self.attempts = max(r.attempts for r in results)
+        self.position_error = max(r.position_error for r in results)
+        self.orientation_error = max(r.orientation_error for r in results)
+        self.trees = len(results)
+
+
+def solve_trees_once(make_ik, trees, goals, targets, base, resample=None, **options):
+    """IK.solve at one frame, tree by tree in Blender's order as solve_trees does over frames:
+    each tree starts from the pose the earlier ones solved; resample as in solve_trees (one
+    frame). One tree: exactly IK.solve."""
+    from array import array
+    if len(trees) <= 1:
+        return make_ik(goals).solve(targets, base, **options)
+    current = array('d', base)
+    results, solved = [], []
+    for tree in trees:
+        again = resample(tree, current, solved) if resample is not None and solved else None
+        if again is not None:
+            sub, current = again
+        else:
+            sub = array('d')
+            for gi in tree:
+                sub.extend(targets[gi * TARGET_STRIDE:(gi + 1) * TARGET_STRIDE])
+        r = make_ik([goals[gi] for gi in tree]).solve(sub, current, **options)
+        results.append(r)
+        current = array('d', r.pose)
+        solved = sorted(set(solved) | {b for gi in tree for b in goals[gi].bones})
+    return TreesSolveResult(results, current)

@@ -176,14 +176,23 @@ class MAREY_OT_solve_ik(_MareyIK, bpy.types.Operator):
         from . import goals as G
         from . import rig as R
         from . import sampling as S
+        from . import dependencies as D
         rig, goal_list, skel, moving, stretched, length = self._prepare(context)
-        targets, base = S.sample_current(rig, goal_list)
-        prefer = _PREFER[self.prefer]
-        if prefer == "previous":
-            prefer = base  # one frame: "previous" is the pose the user had
-        t0 = time.perf_counter()
-        result = self._ik(skel, goal_list, length).solve(targets, base, prefer=prefer)
-        dt = time.perf_counter() - t0
+        scene = context.scene
+        with D.cached():
+            targets, base = S.sample_current(rig, goal_list)
+            prefer = _PREFER[self.prefer]
+            if prefer == "previous":
+                prefer = base  # one frame: "previous" is the pose the user had
+            t0 = time.perf_counter()
+            # Blender's IK trees one after another, as the bake solves them; not sampled again
+            # with marey's solution shown (TreeResampler's frame_set would put the animation
+            # back over the user's unkeyed pose): a tree reading an earlier one's bones sees
+            # Blender's own solution of it, as evaluated now
+            trees, _ = S.tree_plan(scene, rig, goal_list, [scene.frame_current])
+            result = G.solve_trees_once(lambda goals: self._ik(skel, goals, length), trees,
+                                        goal_list, targets, base, prefer=prefer)
+            dt = time.perf_counter() - t0
         frame = context.scene.frame_current if self.insert_keys else None
         R.write_pose(rig, result.pose, moving, keep_mode=self.keep_mode, key_frame=frame,
                      write_scale=stretched)

@@ -227,6 +227,41 @@ def test_rigify_bake_pole_planes_as_blenders(rigify, kind):
     assert worst <= PLANE_DEG
 
 
+def test_rigify_solve_ik_tree_by_tree_on_target_and_in_the_pole_plane(rigify):
+    # marey.solve_ik solves the IK trees one after another as the bake does
+    # (goals.solve_trees_once); on Rigify's limbs (four trees, one limb each) it is the closed
+    # form: at every frame where Blender's own IK reaches, the tip is on target and the elbow in
+    # Blender's pole plane, as Blender then evaluates the written pose with the IK muted.
+    rig = rigify_rigs.generated_rig("human")
+    limbs = limbs_of(rig)
+    set_pole(rig, limbs, True)
+    animate(rig)
+    ref = evaluate(rig, limbs)
+    bpy.context.view_layer.objects.active = rig
+    scene = bpy.context.scene
+    where = reached(ref, limbs)
+    frames = sorted({k for k, _ in where})[:6]
+    assert frames
+    worst_tip = worst_plane = 0.0
+    for k in frames:
+        scene.frame_set(FRAMES[k])
+        assert bpy.ops.marey.solve_ik() == {'FINISHED'}
+        mute_all_ik(rig, limbs)
+        bpy.context.view_layer.update()
+        pbs = rig.pose.bones
+        for j in [j for k2, j in where if k2 == k]:
+            lb = limbs[j]
+            tip, target = pbs[lb.chain[0]].tail, pbs[lb.target].head
+            worst_tip = max(worst_tip, (tip - target).length / lb.length)
+            plane = pole_angle(tip, pbs[lb.chain[0]].head, pbs[lb.chain[-1]].head,
+                               pbs[lb.pole].head)
+            worst_plane = max(worst_plane, plane - pole_angle(*[ref[k][j][i] for i in (0, 2, 3, 4)]))
+    print("solve_ik on %d frames: tip max %.3g of the chain, elbow plane beyond Blender's %.3g deg"
+          % (len(frames), worst_tip, worst_plane))
+    assert worst_tip <= TIP_REL
+    assert worst_plane <= PLANE_DEG
+
+
 def test_rigify_bake_stays_muted_after_frame_set_save_and_reload(rigify):
     rig, limbs, ref, summary, _ = bake_rigify("human", True, rigify)
     goals = summary["goals"]
