@@ -9,7 +9,8 @@
  *   - a tail goal (use_tail, no use_point) without an orientation target: the closed form places
  *     a point, it has no freedom left for an orientation;
  *   - its chain is exactly two bones, the effector bone b2 and its parent b1, b2's head at b1's
- *     tail (connected, or its rest head there: head_at_tail), inheriting b1's rotation and (fully) its scale: the closed form's chain;
+ *     tail (connected, or its rest head there: head_at_tail), inheriting b1's rotation and
+ *     (fully) its scale: the closed form's chain;
  *   - b1 a free spherical joint without limits (any stiffness: the answer does not depend on the
  *     DOF weights, see below), b2 a hinge (a revolute joint, or a spherical one with only its X
  *     axis free: what rig.py's set_chain_joints makes of Blender's lock_ik_y + lock_ik_z; limits on

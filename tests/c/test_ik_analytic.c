@@ -890,8 +890,8 @@ static void test_unconnected_middle(void)
             CHECK_STATUS(mr_ik_solve(ik, tg, pose, &o, &r, NULL), MR_OK);
             tail_of(s, pose, 2, tip);
             double miss = dist3(tip, tg) / 1.8;
-            printf("  unconnected middle, head at tail%s: converged %d, %d iterations, tip %.2e of the chain\n",
-                   moved ? ", location animated" : "", r.converged, r.iterations, miss);
+            printf("  unconnected middle, head at tail%s: converged %d, %d iterations, "
+                   "tip %.2e of the chain\n", moved ? ", location animated" : "", r.converged, r.iterations, miss);
             CHECK(r.converged && miss <= EXACT_TOL);
             if (!moved)
                 CHECK(r.iterations == 0);
