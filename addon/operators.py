@@ -176,14 +176,23 @@ class MAREY_OT_solve_ik(_MareyIK, bpy.types.Operator):
         from . import goals as G
         from . import rig as R
         from . import sampling as S
+        from . import dependencies as D
         rig, goal_list, skel, moving, stretched, length = self._prepare(context)
-        targets, base = S.sample_current(rig, goal_list)
-        prefer = _PREFER[self.prefer]
-        if prefer == "previous":
-            prefer = base  # one frame: "previous" is the pose the user had
-        t0 = time.perf_counter()
-        result = self._ik(skel, goal_list, length).solve(targets, base, prefer=prefer)
-        dt = time.perf_counter() - t0
+        scene = context.scene
+        with D.cached():
+            targets, base = S.sample_current(rig, goal_list)
+            prefer = _PREFER[self.prefer]
+            if prefer == "previous":
+                prefer = base  # one frame: "previous" is the pose the user had
+            t0 = time.perf_counter()
+            # Blender's IK trees one after another, as the bake solves them; not sampled again
+            # with marey's solution shown (TreeResampler's frame_set would put the animation
+            # back over the user's unkeyed pose): a tree reading an earlier one's bones sees
+            # Blender's own solution of it, as evaluated now
+            trees, _ = S.tree_plan(scene, rig, goal_list, [scene.frame_current])
+            result = G.solve_trees_once(lambda goals: self._ik(skel, goals, length), trees,
+                                        goal_list, targets, base, prefer=prefer)
+            dt = time.perf_counter() - t0
         frame = context.scene.frame_current if self.insert_keys else None
         R.write_pose(rig, result.pose, moving, keep_mode=self.keep_mode, key_frame=frame,
                      write_scale=stretched)
@@ -293,6 +302,7 @@ class MAREY_OT_bake_ik(_RangeOp, bpy.types.Operator):
 
     def _run(self, context):
         from . import bone_rotation
+        from . import dependencies as D
         from . import goals as G
         from . import sampling as S
         from .rig import POSE_STRIDE
@@ -303,17 +313,20 @@ class MAREY_OT_bake_ik(_RangeOp, bpy.types.Operator):
         with _Progress(context.window_manager, N + len(moving)) as progress:
             t0 = time.perf_counter()
             sampling = {}
-            targets, base = S.sample(scene, rig, goal_list, frames, info=sampling,
-                                     progress=lambda k: progress.update(k + 1))
-            t1 = time.perf_counter()
-            out = array('d', bytes(8 * N * n * 4))
-            out_pose = array('d', bytes(8 * N * n * POSE_STRIDE)) if stretched else None
-            # Blender's IK trees one after another (quadruped legs: chains under chains, a
-            # chain's target following another's foot: sampled again with marey's solution)
-            trees, resample = S.tree_plan(scene, rig, goal_list, frames)
-            result = G.solve_trees(lambda goals: self._ik(skel, goals, length), trees,
-                                   goal_list, targets, base, out, n, out_pose=out_pose,
-                                   resample=resample, prefer=_PREFER[self.prefer])
+            # the dependency walks (sampling plan, evaluated ancestors, IK trees) read the rig's
+            # drivers and constraints once for the whole bake
+            with D.cached():
+                targets, base = S.sample(scene, rig, goal_list, frames, info=sampling,
+                                         progress=lambda k: progress.update(k + 1))
+                t1 = time.perf_counter()
+                out = array('d', bytes(8 * N * n * 4))
+                out_pose = array('d', bytes(8 * N * n * POSE_STRIDE)) if stretched else None
+                # Blender's IK trees one after another (quadruped legs: chains under chains, a
+                # chain's target following another's foot: sampled again with marey's solution)
+                trees, resample = S.tree_plan(scene, rig, goal_list, frames)
+                result = G.solve_trees(lambda goals: self._ik(skel, goals, length), trees,
+                                       goal_list, targets, base, out, n, out_pose=out_pose,
+                                       resample=resample, prefer=_PREFER[self.prefer])
             t2 = time.perf_counter()
             frame_range = (float(self.frame_start), float(self.frame_end))
             modes = {}
