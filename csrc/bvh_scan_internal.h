@@ -379,35 +379,106 @@ static inline unsigned ws_mask(const unsigned char *blk, const unsigned char *e)
     return m;
 }
 
+/* The classes of the 16 bytes at blk, a bit per byte (bytes at or past the line's end e count
+ * as whitespace and nothing else): whitespace (as ws_mask), '.', '+' or '-', and any other
+ * byte that is not a digit. Digits: b + 0x50 maps '0'..'9' to -128..-119 as signed bytes, and
+ * nothing else below -118. */
+typedef struct byte_classes {
+    uint32_t ws, point, sign, other;
+} byte_classes;
+
+static inline byte_classes classes_of(const unsigned char *blk, const unsigned char *e)
+{
+    byte_classes k;
+    if (blk >= e) {
+        k.ws = 0xFFFFu;
+        k.point = k.sign = k.other = 0;
+        return k;
+    }
+    __m128i v = _mm_loadu_si128((const __m128i *)(const void *)blk);
+    __m128i ws = _mm_or_si128(_mm_cmpeq_epi8(v, _mm_set1_epi8(' ')),
+                              _mm_cmplt_epi8(_mm_add_epi8(v, _mm_set1_epi8(0x77)),
+                                             _mm_set1_epi8(-123)));
+    __m128i pt = _mm_cmpeq_epi8(v, _mm_set1_epi8('.'));
+    __m128i sg = _mm_or_si128(_mm_cmpeq_epi8(v, _mm_set1_epi8('-')),
+                              _mm_cmpeq_epi8(v, _mm_set1_epi8('+')));
+    __m128i dg = _mm_cmplt_epi8(_mm_add_epi8(v, _mm_set1_epi8(0x50)), _mm_set1_epi8(-118));
+    __m128i known = _mm_or_si128(_mm_or_si128(ws, pt), _mm_or_si128(sg, dg));
+    uint32_t past = (e - blk < 16) ? (0xFFFFu << (e - blk)) & 0xFFFFu : 0;
+    k.ws = (uint32_t)_mm_movemask_epi8(ws) | past;
+    k.point = (uint32_t)_mm_movemask_epi8(pt) & ~past;
+    k.sign = (uint32_t)_mm_movemask_epi8(sg) & ~past;
+    k.other = ~(uint32_t)_mm_movemask_epi8(known) & 0xFFFFu & ~past;
+    return k;
+}
+
+/* The number of a frame line at t, len bytes (1..31), whose bytes' classes are given (bit 0 =
+ * t[0]): "[+-]" then at most 8 bytes of digits and at most one point, known from the classes
+ * alone -- no byte of it is looked at again to check it -- then its digits converted as in
+ * token_number (the same value). Returns 0 and *out, or -1 for any other token. */
+static inline int classified_number(const unsigned char *t, size_t len, uint32_t point,
+                                    uint32_t sign, uint32_t other, double *out)
+{
+    uint32_t s = sign & 1u;
+    size_t n = len - s;
+    /* a sign after the first byte, a second point, a letter, more than 8 bytes, no digit */
+    if ((other | (sign >> 1) | (point & (point - 1))) != 0 || n - 1 >= 8 || n == (point != 0))
+        return -1;
+    int neg = (t[0] == '-');
+    uint64_t w;
+    memcpy(&w, t + s, 8);
+    size_t nd = n, kf = 0;
+    if (point) {
+        size_t k = (size_t)__builtin_ctz(point) - s; /* digits before the point */
+        uint64_t below = (UINT64_C(1) << (8 * k)) - 1;
+        w = (w & below) | ((w >> 8) & ~below);
+        nd = n - 1;
+        kf = nd - k;
+    }
+    uint64_t m = digits_value(w, (int)nd); /* nd digits at the bottom; the bytes above drop */
+    double v = (double)m / pow10_exact[kf]; /* m < 10^8: exact; one correctly rounded division */
+    uint64_t bits;
+    memcpy(&bits, &v, sizeof bits);
+    bits ^= (uint64_t)neg << 63;
+    memcpy(out, &bits, sizeof bits);
+    return 0;
+}
+
 /* The frame line [s, e) (s at its first number, e at its LF; the file has no CR; 32 bytes
  * readable past e) holding exactly nc numbers into out[0..nc): 0, or -1 for anything else (then
- * the general path reparses the line and reports exactly what is wrong). Whitespace is found 16
- * bytes at a time (SSE2), a bit per byte: a number starts at a non-space after a space, and ends
- * at the next space bit of this block and the next, so no branch depends on where a number ends
- * and no number waits for the one before it. */
+ * the general path reparses the line and reports exactly what is wrong). The bytes are
+ * classified 16 at a time (SSE2), a bit per byte and class: a number starts at a non-space
+ * after a space and ends at the next space bit of this block and the next, so no branch
+ * depends on where a number ends and no number waits for the one before it; a number of
+ * digits, one point and a leading sign is then read from its class bits without checking its
+ * bytes again (classified_number), any other through token_number and the digit loop. */
 static int frame_line_fast(const unsigned char *s, const unsigned char *e, size_t nc,
                            double *out)
 {
     size_t c = 0;
     unsigned prev_ws = 1; /* s follows whitespace */
-    unsigned cur = ws_mask(s, e);
+    byte_classes cur = classes_of(s, e);
     for (const unsigned char *blk = s; blk < e; blk += 16) {
-        unsigned next = ws_mask(blk + 16, e);
-        uint32_t both = cur | ((uint32_t)next << 16);
-        unsigned starts = ~cur & (cur << 1 | prev_ws) & 0xFFFFu;
+        byte_classes next = classes_of(blk + 16, e);
+        uint32_t ws = cur.ws | next.ws << 16, point = cur.point | next.point << 16;
+        uint32_t sign = cur.sign | next.sign << 16, other = cur.other | next.other << 16;
+        unsigned starts = ~cur.ws & (cur.ws << 1 | prev_ws) & 0xFFFFu;
         for (; starts; starts &= starts - 1) {
             int i = __builtin_ctz(starts);
-            uint32_t after = both >> i;       /* bit 0: the number's first byte (not space) */
+            uint32_t after = ws >> i;         /* bit 0: the number's first byte (not space) */
             if (after == 0 || c >= nc)
                 return -1;                    /* longer than 16 + bytes, or too many numbers */
             const unsigned char *t = blk + i, *q = t;
-            size_t len = (size_t)__builtin_ctz(after);
-            if (token_number(t, len, &out[c]) != 0 &&
+            size_t len = (size_t)__builtin_ctz(after); /* 1..31 */
+            uint32_t mine = (UINT32_C(1) << len) - 1;
+            if (classified_number(t, len, (point >> i) & mine, (sign >> i) & mine,
+                                  (other >> i) & mine, &out[c]) != 0 &&
+                token_number(t, len, &out[c]) != 0 &&
                 (scan_number_scalar(&q, e, &out[c]) != NUM_OK || q != t + len))
                 return -1; /* exponents, long fractions: the digit loop, to the number's end */
             c++;
         }
-        prev_ws = (cur >> 15) & 1u;
+        prev_ws = (cur.ws >> 15) & 1u;
         cur = next;
     }
     return c == nc ? 0 : -1;

@@ -12,7 +12,10 @@
 The files are ../shared/data/bvh beside the repository, --dir or $MAREY_BVH_DIR (skipped, saying so,
 when absent). Each time is the best of --repeat runs in thread CPU time (time.thread_time: waiting
 on a loaded machine does not count; read_bvh parses in the calling thread, with the GIL released),
-and both include reading the file from disk. One line per file and case: both times and the ratio.
+and both include reading the file from disk: both parsers get the same path. The two parsers run
+the same number of times, max(--repeat, 20), each in its own block of runs (so each is measured
+warm, as in a batch of files; interleaving them instead runs read_bvh's 0.1 ms right after
+1 to 50 ms of Python that evicted its caches, which measures that eviction). One line per file and case: both times and the ratio.
 Each import run starts from an empty factory scene (not timed); both importers write LINEAR keys
 at the same frames, and the two armatures' poses agree (tests/blender/test_bvh_import.py).
 
@@ -46,6 +49,7 @@ import _marey  # noqa: E402
 
 GOAL_RATIO = 20.0
 IMPORT_GOAL_RATIO = 3.0
+PARSE_RUNS = 20  # at least this many runs of each parser (read_bvh's 0.1 ms calls need them)
 POS = {"Xposition": 0, "Yposition": 1, "Zposition": 2}
 ROT = {"Xrotation": 3, "Yrotation": 4, "Zrotation": 5}
 
@@ -188,14 +192,16 @@ def main():
         print(f"bench_bvh: SKIPPED, no .bvh files in {folder} (set MAREY_BVH_DIR or --dir)")
         return 0
     read_blender, sorted_nodes = blender_parser()
-    print(f"bench_bvh: Blender {bpy.app.version_string}, Python {sys.version.split()[0]}; best of "
-          f"{opts.repeat} in thread CPU time; io_anim_bvh's open(..., 'rU') mapped to 'r'")
+    print(f"bench_bvh: Blender {bpy.app.version_string}, Python {sys.version.split()[0]}; parsing: "
+          f"best of {max(opts.repeat, PARSE_RUNS)} runs each, import: best of {opts.repeat}, "
+          f"in thread CPU time; io_anim_bvh's open(..., 'rU') mapped to 'r'")
     print(f"{'file':<26} {'bytes':>9} {'frames':>6} {'io_anim_bvh ms':>15} {'read_bvh ms':>12} {'ratio':>7}  agree")
     failures, worst = 0, math.inf
     for name in files:
         path = os.path.join(folder, name)
-        t_theirs, (nodes, _frame_time, _count) = best_s(lambda: read_blender(path), opts.repeat)
-        t_ours, ours = best_s(lambda: _marey.read_bvh(path), max(opts.repeat, 20))
+        runs = max(opts.repeat, PARSE_RUNS)
+        t_theirs, (nodes, _frame_time, _count) = best_s(lambda: read_blender(path), runs)
+        t_ours, ours = best_s(lambda: _marey.read_bvh(path), runs)
         bad = disagreements(ours, sorted_nodes(nodes))
         ratio = t_theirs / t_ours if t_ours > 0 else math.inf
         worst = min(worst, ratio)

@@ -442,6 +442,70 @@ static void test_numbers_match_strtod(void)
     }
 }
 
+/* Fast frame lines against the general path: random tokens over the bytes numbers are made of
+ * ("0123456789.-+eE", lengths 1 to 14: valid numbers and near misses such as "1-2", "--1",
+ * "1..2", ".", "-.", "1e", "+.e5") on LF lines, which take the fast line readers, and the same
+ * text with CR LF, which the general loop reads. Both must give the same status, line and
+ * message, and on success the same bits for every value. */
+static void hostile_token(char *s)
+{
+    static const char alphabet[] = "0123456789.-+eE";
+    size_t n = 1 + rnd_below(14);
+    for (size_t i = 0; i < n; i++) {
+        /* digits most of the time, so that many tokens are valid numbers */
+        unsigned r = rnd_below(40);
+        s[i] = r < 30 ? (char)('0' + r % 10) : alphabet[10 + (r - 30) % 5];
+    }
+    s[n] = '\0';
+}
+
+static void test_fast_lines_equal_the_general_path(void)
+{
+    enum { LINES = 30, COLS = 6, ROUNDS = 400 };
+    static char lf[LINES * COLS * 16 + 512], crlf[LINES * COLS * 17 + 1024];
+    long same_ok = 0, same_err = 0;
+    for (int round = 0; round < ROUNDS; round++) {
+        const char *head = "HIERARCHY\nROOT r\n{\nOFFSET 0 0 0\nCHANNELS 6 Xposition Yposition "
+                           "Zposition Xrotation Yrotation Zrotation\n}\nMOTION\nFrames: 30\n"
+                           "Frame Time: 1\n";
+        size_t a = (size_t)sprintf(lf, "%s", head);
+        /* one bad token per round at most, in a random place (else nearly every round fails
+         * on its first line) */
+        int bad_at = (int)rnd_below(LINES * COLS * 2);
+        for (int i = 0; i < LINES * COLS; i++) {
+            char tok[32];
+            if (i == bad_at)
+                hostile_token(tok);
+            else
+                short_number(tok);
+            a += (size_t)sprintf(lf + a, "%s%s", tok, (i % COLS == COLS - 1) ? "\n" : " ");
+        }
+        size_t b = 0;
+        for (size_t i = 0; i < a; i++) {
+            if (lf[i] == '\n')
+                crlf[b++] = '\r';
+            crlf[b++] = lf[i];
+        }
+        mr_bvh x, y;
+        mr_bvh_error ex, ey;
+        mr_status sx = mr_bvh_parse(lf, a, &x, &ex), sy = mr_bvh_parse(crlf, b, &y, &ey);
+        int same = sx == sy && ex.line == ey.line && strcmp(ex.message, ey.message) == 0;
+        if (same && sx == MR_OK)
+            same = memcmp(x.motion, y.motion, LINES * COLS * sizeof *x.motion) == 0;
+        CHECK_MSG(same, "round %d: LF %d line %ld '%s', CR LF %d line %ld '%s'", round, (int)sx,
+                  ex.line, ex.message, (int)sy, ey.line, ey.message);
+        if (same && sx == MR_OK)
+            same_ok++;
+        else if (same)
+            same_err++;
+        mr_bvh_free(&x);
+        mr_bvh_free(&y);
+    }
+    /* both kinds happened, so both were compared */
+    CHECK_MSG(same_ok > 20 && same_err > 20, "%ld rounds parsed, %ld failed alike", same_ok,
+              same_err);
+}
+
 /* ---------------------------------------------------------------------------------------------
  * Errors: one case (at least) per kind, each with its line and the words of its message
  * ------------------------------------------------------------------------------------------- */
@@ -875,6 +939,7 @@ int main(int argc, char **argv)
     test_channel_layouts();
     test_frame_counts();
     test_numbers_match_strtod();
+    test_fast_lines_equal_the_general_path();
     test_errors();
     test_too_many_joints();
     fuzz_shared_files(argv[0]);
