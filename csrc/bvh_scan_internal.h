@@ -10,8 +10,9 @@
  * (Clinger's fast path). Any other number goes to strtod (correctly rounded in glibc and the
  * Microsoft CRT) on a copy whose '.' is the C locale's decimal point, so the result never
  * depends on setlocale(). Three tiers, each falling back to the next on anything it does not
- * take, all giving the same value where they apply: token_number / scan_number (SWAR, eight
- * digits at a time, little-endian GCC/clang), scan_number_scalar (a digit loop),
+ * take, all giving the same value where they apply: classified_number (frame lines, from SSE2
+ * byte classes) / scan_number (SWAR, eight digits at a time, little-endian GCC/clang),
+ * scan_number_scalar (a digit loop),
  * scan_number_careful (every case and every error).
  */
 #ifndef MAREY_BVH_SCAN_INTERNAL_H
@@ -318,50 +319,6 @@ static inline int scan_number(const unsigned char **pp, const unsigned char *end
 #include <emmintrin.h>
 #define FAST_LINES 1
 
-/* One number of a frame line whose bounds are known, [t, t + len), at least 9 readable bytes at
- * t: "[+-]" then at most 8 bytes of digits and at most one point ("-161.6986", "0.0000", "5.",
- * ".5", "42"). Returns 0 and *out, or -1 for anything else (the caller then tries the digit
- * loop on it, then the general path on the whole line). One 64-bit word holds the number: the point is found and squeezed out
- * by masks, the digits are checked and converted at once; nothing depends on the previous
- * number, so the processor overlaps consecutive ones. */
-static inline int token_number(const unsigned char *t, size_t len, double *out)
-{
-    const uint64_t ones = 0x0101010101010101u, highs = 0x8080808080808080u;
-    int neg = (t[0] == '-');
-    size_t sign = (size_t)(neg | (t[0] == '+')), n = len - sign;
-    if (n == 0 || n > 8)
-        return -1;
-    uint64_t w;
-    memcpy(&w, t + sign, 8);
-    uint64_t keep = ~UINT64_C(0) >> (8 * (8 - n)); /* the token's bytes (n >= 1: shift <= 56) */
-    /* the first '.': the lowest zero byte of w ^ '.'s (the classic test's false positives lie
-     * only above a true zero byte) */
-    uint64_t x = w ^ 0x2E2E2E2E2E2E2E2Eu;
-    uint64_t z = (x - ones) & ~x & highs & keep;
-    uint64_t digits = w & keep;
-    size_t nd = n, kf = 0;
-    if (z) {
-        size_t k = (size_t)__builtin_ctzll(z) / 8; /* bytes before the point */
-        uint64_t below = (UINT64_C(1) << (8 * k)) - 1;
-        digits = (w & below) | ((w >> 8) & ~below & (keep >> 8));
-        nd = n - 1;
-        kf = nd - k;
-    }
-    if (nd == 0)
-        return -1;
-    uint64_t dkeep = ~UINT64_C(0) >> (8 * (8 - nd)); /* nd >= 1 */
-    /* every byte a digit: a second point, a letter, a sign all fail here */
-    if (nondigit_bytes(digits) & dkeep)
-        return -1;
-    uint64_t m = digits_value(digits, (int)nd);
-    double v = (double)m / pow10_exact[kf]; /* m < 10^8: exact; one correctly rounded division */
-    uint64_t bits;
-    memcpy(&bits, &v, sizeof bits);
-    bits ^= (uint64_t)neg << 63;
-    memcpy(out, &bits, sizeof bits);
-    return 0;
-}
-
 /* Bit i set where byte blk[i] is whitespace, or lies at or past the line's end e: ' ', or 9..13
  * (tab, VT, FF; no LF or CR inside a line): b + 0x77 maps 9..13 to -128..-124 as signed bytes,
  * and nothing else below -123. Reads blk[0..16). */
@@ -414,8 +371,12 @@ static inline byte_classes classes_of(const unsigned char *blk, const unsigned c
 
 /* The number of a frame line at t, len bytes (1..31), whose bytes' classes are given (bit 0 =
  * t[0]): "[+-]" then at most 8 bytes of digits and at most one point, known from the classes
- * alone -- no byte of it is looked at again to check it -- then its digits converted as in
- * token_number (the same value). Returns 0 and *out, or -1 for any other token. */
+ * alone -- no byte of it is looked at again to check it. One 64-bit word holds the digits:
+ * the point is squeezed out by masks and the digits converted at once (digits_value), then
+ * m / 10^k, one correctly rounded division (m < 10^8 and 10^k exact: the value
+ * scan_number_careful gives). Nothing depends on the previous number, so the processor
+ * overlaps consecutive ones. Returns 0 and *out, or -1 for any other token (the digit loop
+ * then takes it, or the general path the whole line). */
 static inline int classified_number(const unsigned char *t, size_t len, uint32_t point,
                                     uint32_t sign, uint32_t other, double *out)
 {
@@ -451,7 +412,7 @@ static inline int classified_number(const unsigned char *t, size_t len, uint32_t
  * after a space and ends at the next space bit of this block and the next, so no branch
  * depends on where a number ends and no number waits for the one before it; a number of
  * digits, one point and a leading sign is then read from its class bits without checking its
- * bytes again (classified_number), any other through token_number and the digit loop. */
+ * bytes again (classified_number), any other through the digit loop. */
 static int frame_line_fast(const unsigned char *s, const unsigned char *e, size_t nc,
                            double *out)
 {
@@ -471,11 +432,11 @@ static int frame_line_fast(const unsigned char *s, const unsigned char *e, size_
             const unsigned char *t = blk + i, *q = t;
             size_t len = (size_t)__builtin_ctz(after); /* 1..31 */
             uint32_t mine = (UINT32_C(1) << len) - 1;
+            /* what classified_number refuses (exponents, long fractions): the digit loop */
             if (classified_number(t, len, (point >> i) & mine, (sign >> i) & mine,
                                   (other >> i) & mine, &out[c]) != 0 &&
-                token_number(t, len, &out[c]) != 0 &&
                 (scan_number_scalar(&q, e, &out[c]) != NUM_OK || q != t + len))
-                return -1; /* exponents, long fractions: the digit loop, to the number's end */
+                return -1; /* not even the digit loop reads it to its end: the general path */
             c++;
         }
         prev_ws = (cur.ws >> 15) & 1u;
