@@ -55,8 +55,12 @@
  *
  * Speed: one pass; frame lines of plain numbers ("-161.6986") go through SWAR/SSE2 fast paths
  * (bvh_scan_internal.h) that give the same values and defer every error to the general path;
- * on the shared 2-core machine this was written on, about 17 ns per value (the 1.4 MB shared
- * file in 3 ms), 16 to 21 times Blender's own io_anim_bvh parser (tests/bench/bench_bvh.py).
+ * on the shared, loaded 2-core machine this was written on, about 11 ns per value (the 1.4 MB
+ * shared file in 2 ms): measured by tests/bench/bench_bvh.py with both parsers given the same
+ * number of runs, 13 to 23 times Blender 3.4's io_anim_bvh parser, 24 to 35 times 5.3's (the
+ * smallest file, 57 kB, is the worst). Where the time goes (perf, 12000-value file): about
+ * 40 % converting digits (load, squeeze, divide), 35 % classifying bytes and checking each
+ * number's classes, 25 % finding the numbers, the line ends and the hierarchy.
  *
  * Errors: the status (MR_ERR_PARSE for anything malformed: a keyword, brace, name, channel or
  * number that is not what the format expects there, truncated motion, a channel count mismatch on
