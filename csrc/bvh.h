@@ -58,9 +58,9 @@
  * on the shared, loaded 2-core machine this was written on, about 11 ns per value (the 1.4 MB
  * shared file in 2 ms): measured by tests/bench/bench_bvh.py with both parsers given the same
  * number of runs, 13 to 23 times Blender 3.4's io_anim_bvh parser, 24 to 35 times 5.3's (the
- * smallest file, 57 kB, is the worst). Where the time goes (perf, 12000-value file): about
- * 40 % converting digits (load, squeeze, divide), 35 % classifying bytes and checking each
- * number's classes, 25 % finding the numbers, the line ends and the hierarchy.
+ * smallest file, 57 kB, is the worst). Where the time goes (the 12000-value file, parts left
+ * out in turn): about 40 % converting digits (load, squeeze, divide), 30 % classifying bytes
+ * and checking each number's classes, 30 % finding the numbers, the lines and the hierarchy.
  *
  * Errors: the status (MR_ERR_PARSE for anything malformed: a keyword, brace, name, channel or
  * number that is not what the format expects there, truncated motion, a channel count mismatch on
