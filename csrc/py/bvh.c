@@ -81,6 +81,29 @@ static void file_release(file_bytes *fb)
 }
 
 #ifndef _WIN32
+/* The kind and size of an open file. On glibc, statx(2) (GLIBC_2.28) rather than fstat(2): since
+ * glibc 2.33 fstat is the symbol fstat64@GLIBC_2.33, newer than the module's glibc floor
+ * (csrc/platform/glibc_2_28.h, tests/core/test_portable_binary.py). 0 or an errno. */
+static int file_kind(int fd, int *is_dir, int *is_reg, long long *size)
+{
+#if defined(__linux__) && defined(__GLIBC__) && defined(STATX_TYPE)
+    struct statx sx;
+    if (statx(fd, "", AT_EMPTY_PATH, STATX_TYPE | STATX_SIZE, &sx) != 0)
+        return errno;
+    *is_dir = S_ISDIR(sx.stx_mode);
+    *is_reg = S_ISREG(sx.stx_mode);
+    *size = (long long)sx.stx_size;
+#else
+    struct stat sb;
+    if (fstat(fd, &sb) != 0)
+        return errno;
+    *is_dir = S_ISDIR(sb.st_mode);
+    *is_reg = S_ISREG(sb.st_mode);
+    *size = (long long)sb.st_size;
+#endif
+    return 0;
+}
+
 /* POSIX: open(2), fstat(2), then a read-only private mmap of a large regular file (no copy:
  * the page cache is parsed in place, which saves a fresh buffer's page faults), else read(2)
  * to the end (a small file, a pipe, a device). All of it without the GIL and without Python's
@@ -103,17 +126,18 @@ static int read_path(PyObject *path, file_bytes *fb)
     do {
         fd = open(name, O_RDONLY | O_CLOEXEC);
     } while (fd < 0 && errno == EINTR);
-    struct stat sb;
+    int is_dir = 0, regular = 0;
+    long long st_size = 0;
     if (fd < 0) {
         err = errno;
-    } else if (fstat(fd, &sb) != 0) {
-        err = errno;
-    } else if (S_ISDIR(sb.st_mode)) {
+    } else if ((err = file_kind(fd, &is_dir, &regular, &st_size)) != 0) {
+        /* err set */
+    } else if (is_dir) {
         err = EISDIR;
     } else {
-        int regular = S_ISREG(sb.st_mode);
-        size_t size = regular && sb.st_size > 0 ? (size_t)sb.st_size : 0;
-        if (regular && (off_t)size == sb.st_size && size >= MMAP_MIN_BYTES) {
+        size_t size = regular && st_size > 0 ? (size_t)st_size : 0;
+        if (regular && (long long)size == st_size && (off_t)size == st_size &&
+            size >= MMAP_MIN_BYTES) {
             void *m = mmap(NULL, size, PROT_READ, MAP_PRIVATE, fd, 0);
             if (m != MAP_FAILED) {
                 fb->map = m;

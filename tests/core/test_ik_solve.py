@@ -787,7 +787,10 @@ def test_batch_of_two_goals_with_orientation_equals_loop_of_single_solves(method
 def test_pole_is_honoured_on_every_frame_of_a_batch(prefer):
     # The secondary task (pull to the previous frame) acts in the null space of the position
     # goal, which for a two-bone leg is the turn about the root->target line: exactly what the
-    # pole fixes. The pole must win on every frame.
+    # pole fixes. The pole must win on every frame. This is the iterative path's interplay
+    # (analytic=False): a two-bone goal otherwise takes the closed form, which has no secondary
+    # task and puts the chain in Blender's pole plane (tests/c/test_ik_analytic.c), where the
+    # root's X axis misses the pole by Blender's own amount.
     parents, rest, lengths = O.chain(2)
     sk = spherical_skeleton(parents, rest, lengths)
     frames = 16
@@ -798,7 +801,7 @@ def test_pole_is_honoured_on_every_frame_of_a_batch(prefer):
                                pole=[2.0 * math.sin(s), 1.0, 3.0]))
     targets = np.concatenate(rows)
     out_pose = np.zeros(frames * 20)
-    res = sk.ik([{"bone": 1, "pole": True}]).solve_frames(targets, sk.rest_pose(),
+    res = sk.ik([{"bone": 1, "pole": True}], analytic=False).solve_frames(targets, sk.rest_pose(),
                                                           out_pose=out_pose, prefer=prefer)
     assert res.converged and sum(res.frame_converged) == frames
     for k in range(frames):
