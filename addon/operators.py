@@ -134,7 +134,13 @@ class _MareyIK(ReportingOperator):
         stretch = G.stretch_bones(goal_list)
         R.set_chain_joints(skel, rig, G.chain_bones(goal_list), stretch)
         moving = sorted({d[0] for d in skel.dofs()})
-        stretched = [i for i in moving if i in set(stretch) and rig.pose_bone(i).ik_stretch > 0.0]
+        stretching = {i for i in moving if i in set(stretch) and rig.pose_bone(i).ik_stretch > 0.0}
+        # Scale is written on the stretching bones and on the moving bones right below one: the
+        # core (skeleton.h, stretch DOF) divides the parent's stretch out of a child's scale, as
+        # Blender's IK compensates a chain child for its parent's stretch; a child that does not
+        # stretch itself (ik_stretch 0) still needs that compensation keyed, or Blender's
+        # evaluation of the baked curves stretches it with its parent.
+        stretched = [i for i in moving if i in stretching or rig.parents[i] in stretching]
         chain_length = max(g.length for g in goal_list)
         return rig, goal_list, skel, moving, stretched, chain_length
 

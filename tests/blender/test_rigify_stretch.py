@@ -380,3 +380,41 @@ def test_plain_two_bone_stretch_against_blenders_ik(clean_scene, marey_addon, ik
     assert worst_tip <= TIP_REL
     assert worst_uniform <= FLOAT32_LENGTH
     assert worst_kept <= FLOAT32_LENGTH
+
+
+def test_rigify_stretch_on_one_bone_of_a_limb(human):
+    # ik_stretch 0 on the left forearm only: the limb's upper bone alone stretches (no closed
+    # form: it stretches both bones or neither; the iterative solver's stretch DOF). Blender's IK
+    # keeps the forearm's size (it divides the parent's stretch out of a chain child), so the
+    # bake must key that compensation on the forearm: its own scale 1 / the upper bone's.
+    # (Without it the forearm inherited the stretch in Blender's evaluation: 0.184 of the chain.)
+    rig, limbs = human
+    arm = next(lb for lb in limbs if lb.ik_bone == "MCH-forearm_ik.L")
+    rig.pose.bones[arm.chain[0]].ik_stretch = 0.0
+    animate(rig)
+    ref = state(rig, limbs)   # Blender's own IK
+    scales_before = scale_paths(rig)
+    summary = bake(rig)
+    mute_all_ik(rig, limbs)
+    ev = state(rig, limbs)
+    new = {b for b, ix in scale_paths(rig).items() if ix - scales_before.get(b, set())}
+    j = limbs.index(arm)
+    rigid = reach(rig, arm)[1]
+    worst = max(rel_tip(row[j], arm) for row in ev)
+    beyond = [k for k, row in enumerate(ev) if (row[j]["target"] - row[j]["root"]).length > rigid]
+    size = max(abs(row[j]["ratio"][1] - 1.0) for row in ev)
+    blender_size = max(abs(row[j]["ratio"][1] - 1.0) for row in ref)
+    upper = max(ev[k][j]["ratio"][0] for k in beyond) if beyond else 1.0
+    print("one stretching bone: %d frames beyond reach (upper bone stretched up to %.4f), tip max "
+          "%.3g of the chain, converged %d/%d, mean iterations %.1f; forearm length ratio off 1 "
+          "by %.3g (Blender's IK: %.3g)"
+          % (len(beyond), upper, worst, summary["converged_frames"], len(FRAMES),
+             summary["mean_iterations"], size, blender_size))
+    assert arm.chain[0] in new and arm.chain[1] in new
+    assert len(beyond) >= 3
+    assert worst <= TIP_REL
+    assert size <= FLOAT32_LENGTH
+    # the forearm's keyed scale is the compensation, nothing where the upper bone does not stretch
+    for k, f in enumerate(FRAMES):
+        own = keyed_value(rig, arm.chain[0], 1, f)
+        assert abs(own * ev[k][j]["scale"][0][1] - 1.0) <= FLOAT32_LENGTH
