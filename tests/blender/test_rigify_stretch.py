@@ -418,3 +418,77 @@ def test_rigify_stretch_on_one_bone_of_a_limb(human):
     for k, f in enumerate(FRAMES):
         own = keyed_value(rig, arm.chain[0], 1, f)
         assert abs(own * ev[k][j]["scale"][0][1] - 1.0) <= FLOAT32_LENGTH
+
+
+@pytest.mark.parametrize("n,inherit", [(1, 'FULL'), (3, 'FULL'), (2, 'NONE'), (2, 'ALIGNED')])
+def test_plain_chain_stretch_iterative_and_inherit_modes(clean_scene, marey_addon, n, inherit):
+    # Chains the closed form does not take (one bone, three bones, a middle bone not inheriting
+    # scale fully), ik_stretch 0.5 on every bone, targets beyond reach: Blender's IK stretches
+    # them onto the target; Blender's evaluation of marey's bake must be on it too.
+    from rigs import chain_rig
+    obj = chain_rig(n, bend=0.15)
+    for pb in obj.pose.bones:
+        pb.ik_stretch = 0.5
+    if n == 2:
+        bpy.ops.object.mode_set(mode='EDIT')
+        obj.data.edit_bones["b01"].inherit_scale = inherit
+        bpy.ops.object.mode_set(mode='OBJECT')
+    L = sum(b.length for b in obj.data.bones)
+    target = add_empty("target")
+    dirs = [(0.3, 0.2, 1.0), (0.0, 1.0, 0.4), (-0.5, 0.3, 0.8), (0.2, -0.2, 1.0)]
+    key_location(target, [(f, Vector(d).normalized() * (r * L))
+                          for f, d, r in zip(range(1, 5), dirs, (1.4, 1.2, 1.05, 0.7))])
+    add_ik(obj, "b%02d" % (n - 1), target, n, use_stretch=True)
+    scene = bpy.context.scene
+
+    def tips():
+        out = []
+        for f in range(1, 5):
+            scene.frame_set(f)
+            goal = obj.matrix_world.inverted() @ target.matrix_world.translation
+            out.append((obj.pose.bones[-1].tail - goal).length / L)
+        return out
+
+    ref = tips()
+    bpy.context.view_layer.objects.active = obj
+    assert bpy.ops.marey.bake_ik(frame_start=1, frame_end=4) == {'FINISHED'}
+    summary = json.loads(scene["marey_bake_last"])
+    obj.pose.bones[-1].constraints[0].mute = True
+    ev = tips()
+    print("plain %d-bone chain (middle inherit %s): Blender's IK tip %s, marey's baked %s; "
+          "converged %d/4" % (n, inherit, " ".join("%.2g" % x for x in ref),
+                              " ".join("%.2g" % x for x in ev), summary["converged_frames"]))
+    assert max(ev) <= TIP_REL
+
+
+@pytest.mark.parametrize("op", ["bake_ik", "solve_ik"])
+def test_plain_chain_child_without_stretch_keeps_its_size(clean_scene, marey_addon, op):
+    # ik_stretch on the upper bone only: Blender's IK stretches it and divides that out of the
+    # lower bone's scale; marey's bake and solve_ik must write that compensation too.
+    from rigs import chain_rig
+    obj = chain_rig(2, bend=0.15)
+    obj.pose.bones["b00"].ik_stretch = 0.5
+    L = sum(b.length for b in obj.data.bones)
+    target = add_empty("target", Vector((0.3, 0.2, 1.0)).normalized() * (1.3 * L))
+    add_ik(obj, "b01", target, 2, use_stretch=True)
+    scene = bpy.context.scene
+    scene.frame_set(1)
+    lower = obj.pose.bones["b01"]
+    blender = ((lower.tail - lower.head).length / lower.bone.length,
+               (lower.tail - target.location).length / L)
+    bpy.context.view_layer.objects.active = obj
+    if op == "bake_ik":
+        assert bpy.ops.marey.bake_ik(frame_start=1, frame_end=1) == {'FINISHED'}
+    else:
+        assert bpy.ops.marey.solve_ik() == {'FINISHED'}
+    lower.constraints[0].mute = True
+    scene.frame_set(1)
+    ratio = (lower.tail - lower.head).length / lower.bone.length
+    tip = (lower.tail - target.location).length / L
+    upper = obj.pose.bones["b00"]
+    print("%s, stretch on the upper bone only: upper stretched %.4f, lower length ratio %.7f "
+          "(Blender's IK %.7f), tip %.3g of the chain (Blender's IK %.3g)"
+          % (op, (upper.tail - upper.head).length / upper.bone.length, ratio, blender[0], tip,
+             blender[1]))
+    assert abs(ratio - 1.0) <= FLOAT32_LENGTH
+    assert tip <= TIP_REL
