@@ -16,6 +16,17 @@ limb-frame of these rigs (their upper and lower bones are nearly equally long). 
 Stretch switch (IK_Stretch on the limb's settings bone) acts only through a Limit Distance on the
 target (influence 1 - IK_Stretch, distance 1.035 x the chain, RIGIFY_NOTES), and marey samples
 the target as Blender evaluates it, limit applied.
+
+Blender's IK scales a stretched bone uniformly and divides that factor out of its chain child
+(skeleton.h, stretch DOF); marey's core does the same, so a moving child of a stretching bone
+needs its scale keyed even when it does not stretch itself (ik_stretch 0): the bake and
+solve_ik write it (operators._prepare; before, Blender's evaluation stretched that child with its
+parent: 0.184 of the chain on Rigify's forearm, 0.302 on a plain chain).
+
+Where marey and Blender differ by design (printed, not asserted): the split of the stretch
+between the bones. The closed form stretches both bones of a limb by one factor; Blender's
+iteration adds about the same LENGTH to each (its stretch DOFs are translations of equal
+stiffness) and also stretches inside reach (RIGIFY_NOTES cause 6). Tips agree, elbows do not.
 """
 import json
 import math
@@ -347,7 +358,7 @@ def test_plain_two_bone_stretch_against_blenders_ik(clean_scene, marey_addon, ik
     obj.pose.bones["lower"].constraints[0].mute = True
     ev = plain_state(obj, target)
     lens = [b.length for b in obj.data.bones]
-    worst_tip = worst_uniform = worst_kept = worst_split = worst_elbow = 0.0
+    worst_tip = worst_uniform = worst_kept = worst_split = worst_elbow = equal = 0.0
     for f, (r, e) in enumerate(zip(ref, ev), 1):
         d = r["target"].length   # the root is at the armature's origin
         worst_tip = max(worst_tip, (e["tip"] - e["target"]).length / L)
@@ -360,6 +371,10 @@ def test_plain_two_bone_stretch_against_blenders_ik(clean_scene, marey_addon, ik
             assert min(r["ratio"]) > 1.0 and min(e["ratio"]) > 1.0
             worst_split = max(worst_split, max(abs(x - y) for x, y in zip(r["ratio"], e["ratio"])))
             worst_elbow = max(worst_elbow, (r["elbow"] - e["elbow"]).length / L)
+            # Blender's extension of each bone in length units (its stretch DOF is a translation
+            # along the bone, the same stiffness on both): equal when it has converged
+            ext = [l * (x - 1.0) for l, x in zip(lens, r["ratio"])]
+            equal = max(equal, abs(ext[0] - ext[1]) / L)
             worst_kept = max(worst_kept, max(abs(x - d / L) for x in e["ratio"]))
         else:
             # within reach marey does not stretch (Blender does, cause 6: printed)
@@ -375,8 +390,9 @@ def test_plain_two_bone_stretch_against_blenders_ik(clean_scene, marey_addon, ik
         print("    Blender's extension per bone (length units): %.4f %.4f"
               % tuple(l * (x - 1.0) for l, x in zip(lens, r["ratio"])))
     print("ik_stretch %.1f: marey tip max %.3g of the chain; beyond reach the bones' stretch "
-          "differs from Blender's by up to %.4f, elbows %.4f of the chain apart"
-          % (ik_stretch, worst_tip, worst_split, worst_elbow))
+          "differs from Blender's by up to %.4f, elbows %.4f of the chain apart; Blender's two "
+          "extensions differ by up to %.3g of the chain"
+          % (ik_stretch, worst_tip, worst_split, worst_elbow, equal))
     assert worst_tip <= TIP_REL
     assert worst_uniform <= FLOAT32_LENGTH
     assert worst_kept <= FLOAT32_LENGTH
