@@ -312,7 +312,7 @@ def test_rigify_ik_stretch_off_tips_on_the_limited_target(limited):
 
 
 def plain_two_bone(ik_stretch):
-    """Two bones of unequal length (1.0 and 0.6), bent in the rest, ik_stretch on both, an IK
+    """Two bones of unequal length (1.0 and 0.62), bent in the rest, ik_stretch on both, an IK
     with use_stretch on an empty keyed beyond reach (and two reachable frames)."""
     obj = new_armature("Plain")
     edit_bones(obj, [
