@@ -22,7 +22,7 @@ ADDON_DIR = os.path.join(os.path.dirname(os.path.dirname(os.path.dirname(os.path
                          "addon")
 # Development tools beside the add-on (not part of it: package.py leaves them out of the zip).
 DEV_TOOLS = {"demo.py", "package.py", "dev_loader.py"}
-OPERATORS = ("solve_ik", "bake_ik", "compare_ik", "rebake_rotation", "import_bvh", "retarget")
+OPERATORS = ("solve_ik", "bake_ik", "compare_ik", "rebake_rotation", "import_bvh", "retarget", "rigify_convert")
 
 
 def _marey_types():
