@@ -504,6 +504,9 @@ def cli_arguments(parser):
     parser.add_argument("--summary", default=None, help="also write the JSON summary here")
     parser.add_argument("--timeout", type=float, default=None, help="seconds per clip with --jobs")
     parser.add_argument("--single", action="store_true", help=argparse_suppress())
+    parser.add_argument("--serve", action="store_true", help=argparse_suppress())
+    # tests: the children do every clip (this process none), from the start
+    parser.add_argument("--children-only", action="store_true", help=argparse_suppress())
 
 
 def argparse_suppress():
@@ -577,13 +580,17 @@ def retarget_file(args, clip, out):
     return entry
 
 
-def _child(args, clips):
-    """A child Blender retargeting `clips` (a list) one after the other: its CLIP_MARK lines."""
-    import subprocess
+# A child Blender's start-up to its first clip (Blender 3.4.1 -b --factory-startup, the add-on
+# registered, the target .blend opened): measured 2.3 s on the 2-core CI machine.
+CHILD_STARTUP_SECONDS = 2.3
+SERVE_READY = "MAREY_RETARGET_READY"  # a --serve child is up and reads clip paths from stdin
+
+
+def _child_command(args):
     here = os.path.dirname(os.path.abspath(__file__))
     cli_path = os.path.join(here, "cli.py")
     binary = bpy.app.binary_path or sys.executable
-    cmd = [binary, "-b", "--factory-startup", "--python", cli_path, "--", "retarget", "--single"]
+    cmd = [binary, "-b", "--factory-startup", "--python", cli_path, "--", "retarget", "--single", "--serve"]
     for flag in ("target", "rig", "map", "target_map", "mode", "out_dir", "scale", "bvh_scale",
                  "axis_forward", "axis_up"):
         v = getattr(args, flag)
@@ -592,38 +599,167 @@ def _child(args, clips):
     for flag in ("overwrite", "in_place", "no_pin_feet", "no_lock_feet", "pin_hands"):
         if getattr(args, flag):
             cmd.append("--" + flag.replace("_", "-"))
-    if bpy.app.binary_path == "" or not os.path.isfile(binary) or binary.endswith(("python", "python3")) \
-            or "python" in os.path.basename(binary):
-        cmd = [sys.executable, cli_path, "retarget", "--single"] + cmd[cmd.index("--single") + 1:]
-    cmd += [os.path.abspath(c) for c in clips]
+    if bpy.app.binary_path == "" or not os.path.isfile(binary) or "python" in os.path.basename(binary):
+        cmd = [sys.executable, cli_path, "retarget", "--single", "--serve"] + cmd[cmd.index("--serve") + 1:]
+    # every input: the child checks that no output overwrites one; the clips come on stdin
+    return cmd + [os.path.abspath(c) for c in args.files]
+
+
+class _Queue:
+    """The clips not started yet (largest file first), shared by this process and its children.
+
+    This process takes from the front. A child, once up, takes from the back only when that ends
+    the batch sooner: when the clip's estimated cost is below what this process alone still has
+    to do (the rest of its current clip and every queued one). Costs are file sizes times the
+    seconds per byte this process measured on its finished clips (or, before it finished one, the
+    time its current clip has taken so far: a lower bound). Short clips so never wait for a child
+    Blender's start-up."""
+
+    def __init__(self, items, sizes):
+        import threading
+        self.items = list(items)
+        self.sizes = sizes
+        self.lock = threading.Lock()
+        self.current = None  # (clip, start time) of this process's clip
+        self.seconds = 0.0
+        self.bytes = 0
+        self.procs = {}  # child thread ident -> (Popen, holding a clip)
+        self.finished = False
+        self.children_only = False
+
+    def _rate(self, now):
+        if self.bytes:
+            return self.seconds / self.bytes
+        if self.current is not None:
+            return (now - self.current[1]) / max(1, self.sizes[self.current[0]])
+        return None
+
+    def take(self):
+        with self.lock:
+            k = self.items.pop(0) if self.items else None
+            self.current = (k, time.perf_counter()) if k is not None else None
+            return k
+
+    def done(self, k, seconds):
+        with self.lock:
+            self.seconds += seconds
+            self.bytes += max(1, self.sizes[k])
+            self.current = None
+
+    def take_child(self, me):
+        """The next clip for child `me` (marked as holding it), or None: it has nothing to do."""
+        with self.lock:
+            if not self.items or self.finished:
+                return None
+            now = time.perf_counter()
+            rate = self._rate(now)
+            k = self.items[-1]
+            if rate is not None and not self.children_only:
+                left = sum(self.sizes[j] for j in self.items) * rate
+                if self.current is not None:
+                    left += max(0.0, self.sizes[self.current[0]] * rate - (now - self.current[1]))
+                if self.sizes[k] * rate >= left:
+                    return None  # this process gets there first
+            self.procs[me][1] = True
+            return self.items.pop()
+
+
+def _serve(args, plans):
+    """A --serve child: ready line, then one clip path a line on stdin -> one CLIP_MARK line."""
+    by_input = {os.path.abspath(f): (f, o) for f, o in plans}
+    print(SERVE_READY, flush=True)
+    ok = True
+    for line in sys.stdin:
+        path = line.strip()
+        if not path:
+            break
+        plan = by_input.get(os.path.abspath(path))
+        if plan is None:
+            entry = {"input": path, "output": None, "status": "failed", "seconds": 0.0,
+                     "error": "not one of the batch's inputs"}
+        else:
+            entry = retarget_file(args, *plan)
+        print(CLIP_MARK + json.dumps(entry), flush=True)
+        ok = ok and entry["status"] == "ok"
+    return ok
+
+
+def _child(args, queue, plans, done):
+    """One child Blender fed clips from `queue` until it is empty; each result into done[k]."""
+    import subprocess
+    import threading
     t0 = time.perf_counter()
-    found = {}
+    tail = []
+
+    def drain(stream):
+        for line in stream:
+            if line.strip():
+                tail.append(line.rstrip())
+                del tail[:-3]
+
+    def failed(k, why):
+        done[k] = {"input": os.path.abspath(plans[k][0]), "output": None, "status": "failed",
+                   "error": why, "seconds": time.perf_counter() - t0}
+
     try:
-        proc = subprocess.run(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                              timeout=args.timeout * len(clips) if args.timeout else None)
-        out_text, err_text, code = proc.stdout, proc.stderr, proc.returncode
-    except subprocess.TimeoutExpired as e:
-        out_text = e.stdout.decode() if isinstance(e.stdout, bytes) else (e.stdout or "")
-        err_text, code = "timed out after %g s" % (args.timeout * len(clips)), None
-    for line in out_text.splitlines():
-        if line.startswith(CLIP_MARK):
+        proc = subprocess.Popen(_child_command(args), stdin=subprocess.PIPE, stdout=subprocess.PIPE,
+                                stderr=subprocess.PIPE, text=True, bufsize=1)
+    except OSError as e:  # this process does the clips
+        print("marey retarget: cannot start a child Blender: %s" % e, file=sys.stderr)
+        return
+    threading.Thread(target=drain, args=(proc.stderr,), daemon=True).start()
+    me = threading.get_ident()
+    with queue.lock:
+        if queue.finished:  # the batch is over before this child started
+            proc.kill()
+        queue.procs[me] = [proc, False]
+    for line in proc.stdout:  # its start-up: the clips meanwhile go to the others
+        if line.startswith(SERVE_READY):
+            break
+    try:
+        while proc.poll() is None:
+            k = queue.take_child(me)
+            if k is None:
+                break
+            timer = threading.Timer(args.timeout, proc.kill) if args.timeout else None
+            if timer:
+                timer.start()
+            t1 = time.perf_counter()
+            entry = None
             try:
-                entry = json.loads(line[len(CLIP_MARK):])
-            except ValueError:
-                continue
+                proc.stdin.write(os.path.abspath(plans[k][0]) + "\n")
+                proc.stdin.flush()
+                for line in proc.stdout:
+                    if line.startswith(CLIP_MARK):
+                        try:
+                            entry = json.loads(line[len(CLIP_MARK):])
+                        except ValueError:
+                            pass
+                        break
+            except OSError:
+                pass
+            finally:
+                if timer:
+                    timer.cancel()
+            if entry is None:
+                code = proc.poll()
+                failed(k, "Blender exited (%s) without a result for this clip: %s"
+                       % ("timeout after %g s" % args.timeout if args.timeout and time.perf_counter() - t1 >= args.timeout
+                          else "status %s" % code, " | ".join(tail)))
+                break
             entry["process_seconds"] = time.perf_counter() - t0
-            found[entry["input"]] = entry
-    tail = [l for l in (err_text + "\n" + out_text).splitlines() if l.strip()][-3:]
-    entries = []
-    for c in clips:
-        e = found.get(os.path.abspath(c))
-        if e is None:
-            e = {"input": os.path.abspath(c), "output": None, "status": "failed",
-                 "error": "Blender exited (%s) without a result for this clip: %s"
-                 % ("status %d" % code if code is not None else "timeout", " | ".join(tail)),
-                 "seconds": time.perf_counter() - t0}
-        entries.append(e)
-    return entries
+            done[k] = entry
+            queue.procs[me][1] = False
+            _progress(entry)
+    finally:
+        try:
+            proc.stdin.close()
+        except OSError:
+            pass
+        try:
+            proc.wait(timeout=60)
+        except subprocess.TimeoutExpired:
+            proc.kill()
 
 
 def cli_run(args):
@@ -639,7 +775,9 @@ def cli_run(args):
         return cli.EXIT_USAGE
     t0 = time.perf_counter()
     plans = [(f, _output_path(args, f)) for f in args.files]
-    if args.single:  # a child: its clips one after the other, one result line each
+    if args.single:  # a child: its clips (from stdin with --serve), one result line each
+        if args.serve:
+            return cli.EXIT_OK if _serve(args, plans) else cli.EXIT_FAILED
         ok = True
         for plan in plans:
             entry = retarget_file(args, *plan)
@@ -656,21 +794,70 @@ def cli_run(args):
                           "error": "two clips would write %s" % o, "seconds": 0.0}
         else:
             todo.append(k)
-    if args.jobs == 1:
-        for k in todo:
+    # --jobs N: this process is one of the N workers, N-1 child Blenders the others; all take the
+    # next clip from one queue, longest (largest file) first. A child's start-up (~2.3 s) is not
+    # lost: until it is up, this process goes on with the clips, so a batch of short clips is
+    # never slower than --jobs 1 (measured in bench_retarget.py's batch lines).
+    sizes = {k: os.path.getsize(plans[k][0]) if os.path.isfile(plans[k][0]) else 0 for k in todo}
+    todo.sort(key=lambda k: -sizes[k])
+    queue = _Queue(todo, sizes)
+    threads = []
+    import threading
+    started = threading.Lock()
+
+    def start_children():
+        # Once, and only when there is more work left than a child's start-up: a child Blender
+        # starting takes a core for ~CHILD_STARTUP_SECONDS, which on a small machine slows this
+        # process's clips (measured: 4 short clips, 0.6 s of work, 2.0 s -> 2.8 s wall with one
+        # child started at once).
+        if not started.acquire(blocking=False):
+            return
+        for _ in range(args.jobs if args.children_only else min(args.jobs - 1, len(todo) - 1)):
+            t = threading.Thread(target=_child, args=(args, queue, plans, entries), daemon=True)
+            t.start()
+            threads.append(t)
+
+    def worth_children():
+        with queue.lock:
+            rate = queue._rate(time.perf_counter())
+            left = sum(sizes[j] for j in queue.items)
+        return rate is not None and rate * left > CHILD_STARTUP_SECONDS
+
+    watch = None
+    if args.jobs > 1 and args.children_only:
+        queue.children_only = True
+        start_children()
+        for t in threads:
+            t.join()
+    elif args.jobs > 1 and len(todo) > 1:
+        # the first clip still running after a start-up's time: the clips are long
+        watch = threading.Timer(CHILD_STARTUP_SECONDS, start_children)
+        watch.daemon = True
+        watch.start()
+    while True:
+        k = queue.take()
+        if k is None:
+            break
+        t1 = time.perf_counter()
+        entries[k] = retarget_file(args, *plans[k])
+        queue.done(k, time.perf_counter() - t1)
+        _progress(entries[k])
+        if watch is not None and worth_children():
+            start_children()
+    if watch is not None:
+        watch.cancel()
+        started.acquire(blocking=False)  # no child starts after this
+    with queue.lock:  # children still starting or idle are not waited for: stopped
+        queue.finished = True
+        for proc, busy in queue.procs.values():
+            if not busy:
+                proc.kill()
+    for t in threads:
+        t.join()
+    for k in todo:  # a child that died holding no clip leaves none behind; this is a guard
+        if entries[k] is None:
             entries[k] = retarget_file(args, *plans[k])
             _progress(entries[k])
-    else:
-        # One child Blender per job, each given every jobs-th clip (Blender's start-up and the
-        # add-on's load are paid once per child, not per clip).
-        from concurrent.futures import ThreadPoolExecutor
-        chunks = [todo[j::args.jobs] for j in range(args.jobs) if todo[j::args.jobs]]
-        with ThreadPoolExecutor(max_workers=len(chunks) or 1) as pool:
-            futs = [(chunk, pool.submit(_child, args, [plans[k][0] for k in chunk])) for chunk in chunks]
-            for chunk, fut in futs:
-                for k, entry in zip(chunk, fut.result()):
-                    entries[k] = entry
-                    _progress(entry)
     ok = all(e["status"] == "ok" for e in entries)
     cli.emit_summary({"command": "retarget", "ok": ok, "failed": sum(e["status"] != "ok" for e in entries),
                       "jobs": args.jobs, "seconds": time.perf_counter() - t0, "target": os.path.abspath(args.target),

@@ -19,7 +19,8 @@ Case 1: the first --frames frames of ../shared/data/bvh/rokoko_jesse_dance.bvh (
   Both: direction error per mapped joint as Blender evaluates the rig (tests/blender/
   retarget_probe.py, every 20th frame): mean over joints and frames, and the worst frame.
 Case 2: `cli.py retarget` of the four shared clips onto a .blend of the generated rig, one
-process with --jobs 1 and with --jobs 2 (child Blenders), wall time of each.
+process with --jobs 1, 2 and 3 (this process and N-1 child Blenders taking clips from one
+queue), wall time of each. --batch-only: case 2 alone.
 
 Lines: RESULT retarget ... / RESULT batch ...
 """
@@ -48,6 +49,7 @@ def parse_args():
     p.add_argument("--frames", type=int, default=1000)
     p.add_argument("--clip", default="rokoko_jesse_dance")
     p.add_argument("--skip-batch", action="store_true")
+    p.add_argument("--batch-only", action="store_true", help="only case 2")
     return p.parse_args(argv)
 
 
@@ -141,6 +143,8 @@ def main():
         print("RESULT retarget skipped: no ../shared/data/bvh")
         return
     path = os.path.join(folder, args.clip + ".bvh")
+    if args.batch_only:
+        return run_batches(folder)
     t_m, e_m, w_m, summary, src = run_marey(marey, path, args.frames)
     t_u, e_u, w_u = run_usual(marey, path, args.frames, summary, src)
     print("RESULT retarget %d frames of %s onto Rigify's generated human (Blender %s): marey %.3f s, "
@@ -148,18 +152,22 @@ def main():
           "%.2f deg, constraints %.2f / %.2f deg"
           % (args.frames, args.clip, bpy.app.version_string, t_m, t_u, t_u / t_m, e_m, w_m, e_u, w_u))
     print("RESULT retarget marey seconds %s" % json.dumps({k: round(v, 4) for k, v in summary["seconds"].items()}))
-    if args.skip_batch:
-        return
+    if not args.skip_batch:
+        run_batches(folder)
+
+
+def run_batches(folder):
     tmp = tempfile.mkdtemp(prefix="marey_bench_retarget_")
     fresh_rig()
     target = os.path.join(tmp, "rigify.blend")
     bpy.ops.wm.save_as_mainfile(filepath=target, copy=True)
     times = {}
-    for jobs in (1, 2):
+    for jobs in (1, 2, 3):
         t, s = run_batch(folder, jobs, target, os.path.join(tmp, "out%d" % jobs))
         times[jobs] = t
         print("RESULT batch 4 clips --jobs %d: %.2f s wall, %d failed" % (jobs, t, s["failed"]))
-    print("RESULT batch --jobs 2 vs --jobs 1: %.2fx" % (times[1] / times[2]))
+    print("RESULT batch --jobs 2 vs --jobs 1: %.2fx; --jobs 3 vs --jobs 1: %.2fx (%d cores)"
+          % (times[1] / times[2], times[1] / times[3], os.cpu_count() or 0))
 
 
 if __name__ == "__main__":

@@ -274,14 +274,18 @@ def test_cli_batch_reports_a_corrupted_clip_and_goes_on(clean_scene, marey_addon
     bad.write_text(text[:len(text) // 2])  # truncated motion
     out = tmp_path / "out"
     before = open(target, "rb").read()
-    for jobs in ("1", "2"):
-        proc = cli_runner.run(["retarget", "--target", target, "--map", "auto", "--jobs", jobs,
-                               "--out-dir", str(out), "--overwrite", clips[0], str(bad), clips[1]],
+    # --jobs 2: this process and a child share the clips (short ones: this process alone, the
+    # child not started); --children-only: every clip through child Blenders fed on stdin
+    for jobs in (["1"], ["2"], ["2", "--children-only"]):
+        proc = cli_runner.run(["retarget", "--target", target, "--map", "auto", "--jobs"] + jobs +
+                              ["--out-dir", str(out), "--overwrite", clips[0], str(bad), clips[1]],
                               cwd=str(tmp_path), timeout=600)
         summary = json.loads(proc.stdout.strip().splitlines()[-1])
         assert proc.returncode == 1, proc.stderr[-2000:]
         assert summary["command"] == "retarget" and summary["failed"] == 1, [(e["input"], e["error"]) for e in summary["files"]]
         by = {os.path.basename(e["input"]): e for e in summary["files"]}
+        if "--children-only" in jobs:  # the results came from child Blenders
+            assert all("process_seconds" in e for e in summary["files"]), summary["files"]
         assert by["broken.bvh"]["status"] == "failed"
         assert "cannot read BVH" in by["broken.bvh"]["error"] and "line" in by["broken.bvh"]["error"]
         for c in clips:
