@@ -128,6 +128,58 @@ def test_known_answer_other_rest_pose_rolls_and_scale(clean_scene, marey_addon, 
     assert (tgt.pose.bones["hand.L"].head - h1).length > 0.05
 
 
+# pin_hands: the IK's tolerance (retarget_solve.Options.ik_tolerance, 1e-4 of the leg) plus the
+# float32 curves' rounding (KNOWN_ANSWER_TOL).
+PIN_TOL = 1e-4 + KNOWN_ANSWER_TOL
+
+
+def test_pin_hands_puts_the_hands_on_the_sources_scaled_hand_path(clean_scene, marey_addon, rng):
+    """Target arms longer than the (scaled) source's: the rotation transfer alone puts the hands
+    elsewhere; with pin_hands, marey's IK puts each hand joint on the source's hand path mapped
+    into the target (its rest hand plus the scaled displacement), as Blender evaluates it."""
+    scene = clean_scene
+    frames = 30
+    src = body_rig("Source")
+    animate(src, rng, frames, root_path=False)
+    scale = 0.8
+    results = {}
+    for pin in (False, True):
+        tgt = body_rig("Target%d" % pin, scale=scale)
+        bpy.context.view_layer.objects.active = tgt
+        bpy.ops.object.mode_set(mode='EDIT')
+        eb = tgt.data.edit_bones
+        for s, x in (("L", 1), ("R", -1)):
+            d = Vector((0.06 * x * scale, 0, 0))  # forearms 25 % longer
+            eb["forearm." + s].tail += d
+            eb["hand." + s].head += d
+            eb["hand." + s].tail += d
+        bpy.ops.object.mode_set(mode='OBJECT')
+        scene.frame_start, scene.frame_end = 1, frames
+        assert bpy.ops.marey.retarget(source="Source", target=tgt.name, bone_map="auto",
+                                      pin_feet=False, pin_hands=pin) == {'FINISHED'}
+        summary = json.loads(scene["marey_retarget_result"])
+        k = summary["scale"]
+        leg = summary["quality"]["target_leg"]
+        worst, checked = 0.0, 0
+        failed = set(summary["quality"]["ik_failed_frames"])
+        for f in range(1, frames + 1):
+            if f - 1 in failed:
+                continue
+            scene.frame_set(f)
+            for s in ("L", "R"):
+                want = tgt.data.bones["hand." + s].head_local + k * (
+                    src.pose.bones["hand." + s].head - src.data.bones["hand." + s].head_local)
+                worst = max(worst, (tgt.pose.bones["hand." + s].head - want).length)
+                checked += 1
+        results[pin] = (worst / leg, checked, len(failed))
+    print("PIN HANDS: hand off the scaled source path: without %.2e, with %.2e of the leg "
+          "(%d hand-frames checked, IK not converged on %d frames)"
+          % (results[False][0], results[True][0], results[True][1], results[True][2]))
+    assert results[False][0] > 0.02  # the longer forearms put the hands elsewhere
+    assert results[True][1] >= 0.9 * 2 * frames  # (almost) every frame reachable and checked
+    assert results[True][0] < PIN_TOL
+
+
 def test_only_mapped_channels_are_written_and_failure_restores(clean_scene, marey_addon, rng):
     scene = clean_scene
     src = body_rig("Source")
