@@ -14,7 +14,9 @@ everything back (transaction.py); the operator is undoable.
 The math is retarget_solve.py (plain arrays, whole tracks); the maps retarget_maps.py; the BVH is
 read by bvh_clip.py (the armature Blender's importer would build). Rigify's generated rig: FK
 controls (mode 'FK'), or, mode 'IK', the IK controls hand_ik / foot_ik and their poles placed where
-the FK result puts the hands and feet, and the limbs' IK_FK switched to IK.
+the FK result puts the hands and feet, toe_ik turned like the FK toe (through the foot roll at
+rest), and the limbs' IK_FK switched to IK. rigify_convert: an existing animation converted
+between Rigify's IK and FK controls, exact as Blender evaluates the deform bones.
 
 The result (bone map used, quality report, timings) is printed and left as JSON in
 scene["marey_retarget_result"]; the CLI (retarget_cli.py) prints it per clip.
@@ -244,6 +246,16 @@ def _ik_controls(obj, rig, sub, tgt, res, bone_map, N):
         k = RS._qmul(RS._qconj(e_rest), c_rest)
         c_rot = _marey.quat_mul_batch(e_rot, k)
         rotations[ctrl] = _marey.quat_mul_batch(c_rest, c_rot, conjugate_a=True)
+        side = role[len(role.rstrip(".LR")):] if role.endswith((".L", ".R")) else ""
+        toe_ctrl, toe = "toe_ik" + side, res.roles.get("toe" + side)
+        if role.startswith("foot") and toe_ctrl in rig.index and toe is not None:
+            # Rigify's ORG toe copies toe_ik, which hangs from foot_ik through the foot roll
+            # (MCH-toe_ik_parent copying MCH-heel.02_roll2): rigid with the roll controls at
+            # rest, toe_world = c_world c_rest^-1 toe_rest basis. So the toe's basis is
+            # toe_rest^-1 c_rest c_world^-1 (the FK toe's world rotation).
+            t_rest = RS.rest_quat(rig.rest, rig.index[toe_ctrl])
+            rel = _marey.quat_mul_batch(c_rot, RS.rotation_track(fk, tgt.n, toe[1], N), conjugate_a=True)
+            rotations[toe_ctrl] = _marey.quat_mul_batch(RS._qmul(RS._qconj(t_rest), c_rest), rel)
         c_head = RS.head(rig.rest, c)
         e_head = RS.head(tgt.rest, e)
         delta = _marey.quat_mul_batch(e_rot, e_rest, conjugate_b=True)

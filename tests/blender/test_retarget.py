@@ -353,10 +353,13 @@ def test_cli_batch_reports_a_corrupted_clip_and_goes_on(clean_scene, marey_addon
 
 
 # Rigify's IK controls (mode 'IK'): measured (Blender 3.4.1) overall joint direction means
-# 0.64-3.4 deg; the worst role the toes (15-17.5 deg mean: in IK mode Rigify's toe follows the foot
-# roll mechanism, which the retarget does not write), CMU's neck 12.2 as in FK mode.
+# 0.59-1.78 deg, limbs up to 3.2 deg (the IK chain cannot take the FK transfer's forearm / shin
+# twist; CMU's neck 12.2 as in FK mode); the toes (toe_ik written through the foot roll) 0.00
+# deg, were 15-17.5 before it.
 IK_MEAN_BOUND_DEG = 4.0
 IK_LIMB_MEAN_BOUND_DEG = 8.0
+# a toe_ik written wrong (or not at all: Rigify's toe then follows the foot) is ~15 deg off
+IK_TOE_MEAN_BOUND_DEG = 0.5
 
 
 @pytest.mark.parametrize("clip", CLIPS)
@@ -381,6 +384,7 @@ def test_shared_clip_onto_rigify_ik_controls(clean_scene, marey_addon, bvh_dir, 
              {r: round(v[0], 2) for r, v in errs.items() if r.startswith("toe")}))
     assert overall <= IK_MEAN_BOUND_DEG
     assert max(v[0] for v in limbs.values()) <= IK_LIMB_MEAN_BOUND_DEG
+    assert all(v[0] <= IK_TOE_MEAN_BOUND_DEG for r, v in errs.items() if r.startswith("toe"))
     # the hands are where the FK transfer puts them (Blender's IK reaches the written hand_ik)
     scene.frame_set(src.frames // 2)
     pb = obj.pose.bones
