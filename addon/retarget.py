@@ -492,7 +492,67 @@ classes = (MAREY_OT_retarget, MAREY_OT_rigify_convert)
 CLIP_MARK = "MAREY_RETARGET_CLIP "  # a --single child's one result line
 
 
+def _convert_arguments(parser):
+    parser.add_argument("files", nargs="+", metavar="FILE.blend", help="files with a generated Rigify rig")
+    parser.add_argument("--direction", type=str.upper, required=True, choices=["IK_TO_FK", "FK_TO_IK"])
+    parser.add_argument("--rig", default=None, help="the rig object (default: the armature with Rigify limbs)")
+    parser.add_argument("--frame-start", type=int, default=None, help="default: the scene's")
+    parser.add_argument("--frame-end", type=int, default=None, help="default: the scene's")
+    parser.add_argument("--limbs", default="", help="comma-separated, e.g. arm.L,leg.R (default: all)")
+    parser.add_argument("--out-dir", default=None, help="default: beside each file, as NAME.marey.blend")
+    parser.add_argument("--summary", default=None, help="also write the JSON summary here")
+
+
+def _convert_run(args):
+    """rigify-convert: each file's rig converted, saved as NAME.marey.blend (never over an input)."""
+    from . import cli
+    entries = []
+    inputs = {os.path.realpath(f) for f in args.files}
+    for path in args.files:
+        stem = os.path.splitext(os.path.basename(path))[0]
+        out = os.path.join(os.path.abspath(args.out_dir or os.path.dirname(os.path.abspath(path))),
+                           stem + ".marey.blend")
+        entry = {"input": os.path.abspath(path), "output": None, "status": "failed", "error": None}
+        try:
+            if os.path.realpath(out) in inputs:
+                raise RetargetError("the output %s would overwrite an input" % out)
+            if not os.path.isfile(path):
+                raise RetargetError("no such file: %s" % path)
+            try:
+                bpy.ops.wm.open_mainfile(filepath=os.path.abspath(path), load_ui=False)
+            except RuntimeError as e:
+                raise RetargetError("cannot open %s: %s" % (path, str(e).strip()))
+            if args.rig:
+                obj = _pick_rig(args.rig)
+            else:
+                rigs = [o for o in bpy.data.objects if o.type == 'ARMATURE'
+                        and any("IK_FK" in pb for pb in o.pose.bones)]
+                if not rigs:
+                    raise RetargetError("%s has no generated Rigify rig" % path)
+                obj = rigs[0]
+            scene = bpy.context.scene
+            limbs = [l.strip() for l in args.limbs.split(",") if l.strip()] or None
+            entry["result"] = rigify_convert(
+                obj, args.direction, args.frame_start if args.frame_start is not None else scene.frame_start,
+                args.frame_end if args.frame_end is not None else scene.frame_end, limbs=limbs, scene=scene,
+                log=lambda text: print(text, file=sys.stderr))
+            os.makedirs(os.path.dirname(out), exist_ok=True)
+            bpy.ops.wm.save_as_mainfile(filepath=out, check_existing=False, copy=True)
+            entry.update(status="ok", output=out)
+        except MareyError as e:
+            entry["error"] = str(e)
+        entries.append(entry)
+        print("marey rigify-convert %s: %s%s" % (entry["status"], path, ": " + entry["error"] if entry["error"] else ""),
+              file=sys.stderr)
+    ok = all(e["status"] == "ok" for e in entries)
+    cli.emit_summary({"command": "rigify-convert", "ok": ok, "failed": sum(not e["status"] == "ok" for e in entries),
+                      "files": entries}, args.summary)
+    return cli.EXIT_OK if ok else cli.EXIT_FAILED
+
+
 def cli_arguments(parser):
+    if parser.prog.split()[-1] == "rigify-convert":  # the module's second command
+        return _convert_arguments(parser)
     parser.add_argument("files", nargs="+", metavar="CLIP.bvh", help="BVH clips to retarget")
     parser.add_argument("--target", required=True, metavar="RIG.blend", help="the .blend holding the rig")
     parser.add_argument("--rig", default=None, help="the rig object (default: the armature the "
@@ -779,6 +839,8 @@ def cli_run(args):
     status, output, error, the retarget result with its quality report). Exit 0 when every clip
     succeeded, 1 when any failed, 2 for a usage error."""
     from . import cli
+    if args.command == "rigify-convert":
+        return _convert_run(args)
     if args.jobs < 1:
         print("cli.py: retarget: --jobs must be >= 1", file=sys.stderr)
         return cli.EXIT_USAGE

@@ -179,3 +179,33 @@ def test_rigify_convert_operator_and_bad_input(clean_scene, marey_addon, bvh_dir
     bpy.ops.object.armature_add()
     with pytest.raises(RuntimeError, match="not a generated Rigify rig"):
         bpy.ops.marey.rigify_convert(direction='IK_TO_FK', frame_start=1, frame_end=3)
+
+
+def test_rigify_convert_cli(clean_scene, marey_addon, bvh_dir, tmp_path):
+    """cli.py rigify-convert: the file's rig converted and saved beside it as NAME.marey.blend (the
+    input untouched), its deform bones as before; a file without a Rigify rig fails alone."""
+    import cli_runner
+    scene = clean_scene
+    m = rigs.marey_modules(marey_addon)
+    obj = _generated()
+    leg = _ik_animation(m, scene, obj, bvh_dir)
+    scene.frame_start, scene.frame_end = FRAMES
+    before = _deform_sample(scene, obj)
+    path = str(tmp_path / "anim.blend")
+    bpy.ops.wm.save_as_mainfile(filepath=path, copy=True)
+    data = open(path, "rb").read()
+    bpy.ops.wm.read_homefile(use_empty=True)
+    empty = str(tmp_path / "empty.blend")
+    bpy.ops.wm.save_as_mainfile(filepath=empty, copy=True)
+    proc = cli_runner.run(["rigify-convert", "--direction", "ik_to_fk", path, empty], cwd=str(tmp_path), timeout=600)
+    summary = json.loads(proc.stdout.strip().splitlines()[-1])
+    assert proc.returncode == 1 and summary["failed"] == 1, proc.stderr[-2000:]
+    by = {os.path.basename(e["input"]): e for e in summary["files"]}
+    assert "no generated Rigify rig" in by["empty.blend"]["error"]
+    assert by["anim.blend"]["status"] == "ok" and by["anim.blend"]["output"].endswith("anim.marey.blend")
+    assert open(path, "rb").read() == data
+    bpy.ops.wm.open_mainfile(filepath=by["anim.blend"]["output"])
+    scene = bpy.context.scene
+    obj = next(o for o in bpy.data.objects if o.type == "ARMATURE" and "thigh_parent.L" in o.pose.bones)
+    assert obj.pose.bones["thigh_parent.L"]["IK_FK"] == 1.0
+    assert _worst(before, _deform_sample(scene, obj)) < EXACT_TOL * leg
