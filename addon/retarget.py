@@ -467,6 +467,8 @@ class MAREY_OT_rigify_convert(ReportingOperator, bpy.types.Operator):
     frame_end: bpy.props.IntProperty(name="End", default=0, description="0: the scene's end")
     limbs: bpy.props.StringProperty(name="Limbs", default="",
                                     description="comma-separated, e.g. arm.L,leg.R (empty: all)")
+    use_pole: bpy.props.BoolProperty(name="Poles", default=True,
+                                     description="FK to IK: poles in the FK bend plane (else the IK chain's rotation)")
 
     def run(self, context):
         scene = context.scene
@@ -476,7 +478,7 @@ class MAREY_OT_rigify_convert(ReportingOperator, bpy.types.Operator):
         lo = self.frame_start or scene.frame_start
         hi = self.frame_end or scene.frame_end
         limbs = [l.strip() for l in self.limbs.split(",") if l.strip()] or None
-        summary = rigify_convert(obj, self.direction, lo, hi, limbs=limbs, scene=scene)
+        summary = rigify_convert(obj, self.direction, lo, hi, limbs=limbs, pole=self.use_pole, scene=scene)
         self.report({'INFO'}, "%s: %s over frames %d-%d (%s) in %.3f s" % (
             obj.name, self.direction, lo, hi, ", ".join(summary["limbs"]), summary["seconds"]["total"]))
         return {'FINISHED'}
@@ -1069,7 +1071,7 @@ def _pole_matrix(pbs, limb, pole_rest, size):
     return pm
 
 
-def rigify_convert(obj, direction, frame_start, frame_end, limbs=None, scene=None, log=print):
+def rigify_convert(obj, direction, frame_start, frame_end, limbs=None, pole=True, scene=None, log=print):
     """Rigify's IK -> FK or FK -> IK conversion of an existing animation over [frame_start,
     frame_end], exact as Blender evaluates the deform bones (they follow the ORG bones, which copy
     the FK controls or the IK chain in world space).
@@ -1080,7 +1082,9 @@ def rigify_convert(obj, direction, frame_start, frame_end, limbs=None, scene=Non
     FK_TO_IK: sampled on FK (IK_FK 1); hand_ik / foot_ik keyed where the IK goal (the bone the ORG
     hand / foot copies, below the control) must be to sit on the FK hand / foot, the IK chain's
     root and the toe's IK control on their ORG bones, the pole in the FK limb's bend plane
-    (_pole_matrix); then IK_FK = 0, pole_vector = 1.
+    (_pole_matrix); then IK_FK = 0, pole_vector = 1. pole=False: no pole (pole_vector = 0), the
+    chain's swivel is then the IK chain root's rotation, set to the FK one (Blender's IK starts
+    from it; not exact: its iteration drifts, see the report).
 
     The bases come from Blender's evaluated matrices (one foreach_get a frame in the frame_set
     loop) through Skeleton.basis_from_matrices with the rig's own inherit-scale modes; bulk F-curve
@@ -1118,11 +1122,11 @@ def rigify_convert(obj, direction, frame_start, frame_end, limbs=None, scene=Non
             second[l["ik"][0]] = l["org"][0]  # the IK chain's root: its start (and the swivel, pole off)
             if len(l["org"]) > 3 and not l["ik"][3].startswith("MCH-"):
                 second[l["ik"][3]] = l["org"][3]  # toe_ik
-            if l["pole"]:
+            if l["pole"] and pole:
                 second[l["pole"]] = ("pole", l)
         phases = [first, second]
     written = {k: v for ph in phases for k, v in ph.items()}
-    poles = set(l["pole"] for l in found if l["pole"])
+    poles = set(l["pole"] for l in found if l["pole"] and pole)
     chain_roots = set(l["ik"][0] for l in found)
     plan = {}
     txn = Transaction(obj)
@@ -1144,7 +1148,7 @@ def rigify_convert(obj, direction, frame_start, frame_end, limbs=None, scene=Non
     pole_rest = {}
     bones = obj.data.bones
     for l in found:
-        if l["pole"] and not to_fk:
+        if l["pole"] and pole and not to_fk:
             r, g = bones[l["org"][0]], bones[l["org"][2]]
             pole_rest[l["name"]] = (r.head_local.copy(), g.head_local.copy(),
                                     r.matrix_local.col[0].xyz.copy(), bones[l["pole"]].head_local.copy())
@@ -1232,7 +1236,8 @@ def rigify_convert(obj, direction, frame_start, frame_end, limbs=None, scene=Non
         raise
     after = [(l["switch"], "IK_FK", 1.0 if to_fk else 0.0) for l in found]
     if not to_fk:
-        after += [(l["switch"], "pole_vector", 1) for l in found if l["pole"] and "pole_vector" in pbs[l["switch"]]]
+        after += [(l["switch"], "pole_vector", 1 if pole else 0) for l in found
+                  if l["pole"] and "pole_vector" in pbs[l["switch"]]]
     _set_props(obj, after)
     scene.frame_set(current)
     t1 = time.perf_counter()

@@ -172,6 +172,14 @@ def test_rigify_convert_operator_and_bad_input(clean_scene, marey_addon, bvh_dir
     assert not any('["forearm_fk.R"]' in fc.data_path for fc in m.anim.fcurves(obj))
     assert obj.pose.bones["upper_arm_parent.L"]["IK_FK"] == 1.0
     assert obj.pose.bones["upper_arm_parent.R"]["IK_FK"] == 0.0
+    # back to IK without a pole: the pole control gets no keys, pole_vector off
+    _remove_curves(m, obj, ["upper_arm_ik_target.L"])
+    assert bpy.ops.marey.rigify_convert(direction='FK_TO_IK', frame_start=5, frame_end=14,
+                                        limbs="arm.L", use_pole=False) == {'FINISHED'}
+    assert obj.pose.bones["upper_arm_parent.L"]["IK_FK"] == 0.0
+    assert obj.pose.bones["upper_arm_parent.L"]["pole_vector"] == 0
+    assert not any('["upper_arm_ik_target.L"]' in fc.data_path for fc in m.anim.fcurves(obj))
+    assert any('["hand_ik.L"]' in fc.data_path for fc in m.anim.fcurves(obj))
     with pytest.raises(RuntimeError, match="empty"):
         bpy.ops.marey.rigify_convert(direction='FK_TO_IK', frame_start=9, frame_end=3)
     with pytest.raises(RuntimeError, match="no Rigify limb"):
