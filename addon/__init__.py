@@ -24,7 +24,7 @@ bl_info = {
 # an extension module cannot be reloaded in place.
 _SUBMODULES = ("errors", "bvh_clip", "anim", "fcurves", "bone_rotation", "transaction", "rig", "goals",
                "dependencies", "sampling", "compare", "props", "operators", "panels", "rebake",
-               "bvh_import", "retarget_maps", "retarget_solve", "retarget", "cli")
+               "bvh_import", "retarget_maps", "retarget_solve", "retarget", "retarget_rigify", "cli")
 
 if "bpy" in locals():  # a second import of this package: reload what changed on disk
     import importlib
@@ -49,11 +49,11 @@ except ImportError as _error:
         "Python 3.11+ (Blender 4.2+, or Debian's blender 3.4+) and a binary built for this platform "
         "(the zip's platforms; other platforms: build from source, see the README)"
         % (bpy.app.version_string, _sys.version_info[0], _sys.version_info[1], _sys.platform, _error)) from None
-from . import bvh_import, operators, panels, props, rebake, retarget  # noqa: E402
+from . import bvh_import, operators, panels, props, rebake, retarget, retarget_rigify  # noqa: E402
 
 _register_classes, _unregister_classes = bpy.utils.register_classes_factory(
     props.classes + operators.classes + rebake.classes + bvh_import.classes + retarget.classes
-    + panels.classes)
+    + retarget_rigify.classes + panels.classes)
 
 
 def register():

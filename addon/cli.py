@@ -90,7 +90,7 @@ COMMANDS = {
     "compare": Command("compare Blender's IK with marey's (marey.compare_ik)"),
     "import-bvh": Command("import BVH clips, one .blend each (marey.import_bvh)", module="bvh_import"),
     "retarget": Command("retarget BVH clips onto a rig, one .blend each (marey.retarget)", module="retarget"),
-    "rigify-convert": Command("convert Rigify IK <-> FK animation (marey.rigify_convert)", module="retarget"),
+    "rigify-convert": Command("convert Rigify IK <-> FK animation (marey.rigify_convert)", module="retarget_rigify"),
 }
 
 

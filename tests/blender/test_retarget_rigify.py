@@ -90,7 +90,7 @@ def test_rigify_ik_to_fk_is_exact(clean_scene, marey_addon, bvh_dir):
     scene.frame_set(20)
     pb = obj.pose.bones
     assert (pb["forearm_fk.L"].tail - pb["ORG-forearm.L"].tail).length > 0.05 * leg  # FK not there yet
-    summary = m.retarget.rigify_convert(obj, "IK_TO_FK", *FRAMES, log=lambda *a: None)
+    summary = m.retarget_rigify.rigify_convert(obj, "IK_TO_FK", *FRAMES, log=lambda *a: None)
     assert set(summary["limbs"]) == {"arm.L", "arm.R", "leg.L", "leg.R"}
     for limb in ("upper_arm_parent.L", "upper_arm_parent.R", "thigh_parent.L", "thigh_parent.R"):
         assert obj.pose.bones[limb]["IK_FK"] == 1.0
@@ -111,7 +111,7 @@ def test_rigify_fk_to_ik_is_exact(clean_scene, marey_addon, bvh_dir):
     m = rigs.marey_modules(marey_addon)
     obj = _generated()
     leg = _ik_animation(m, scene, obj, bvh_dir)
-    m.retarget.rigify_convert(obj, "IK_TO_FK", *FRAMES, log=lambda *a: None)
+    m.retarget_rigify.rigify_convert(obj, "IK_TO_FK", *FRAMES, log=lambda *a: None)
     fk = _deform_sample(scene, obj)  # the FK animation, as Blender evaluates it
     fk_goals = {}
     for f in CHECK:
@@ -124,7 +124,7 @@ def test_rigify_fk_to_ik_is_exact(clean_scene, marey_addon, bvh_dir):
     _remove_curves(m, obj, ik_controls)
     for name in ik_controls:
         obj.pose.bones[name].location = (0.1, 0.0, 0.0)
-    summary = m.retarget.rigify_convert(obj, "FK_TO_IK", *FRAMES, log=lambda *a: None)
+    summary = m.retarget_rigify.rigify_convert(obj, "FK_TO_IK", *FRAMES, log=lambda *a: None)
     for limb in ("upper_arm_parent.L", "upper_arm_parent.R", "thigh_parent.L", "thigh_parent.R"):
         assert obj.pose.bones[limb]["IK_FK"] == 0.0
         assert obj.pose.bones[limb]["pole_vector"] == 1
