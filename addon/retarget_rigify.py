@@ -139,7 +139,6 @@ def rigify_convert(obj, direction, frame_start, frame_end, limbs=None, pole=True
     from .bone_rotation import write_bone_rotation
     from .fcurves import bone_path, channel_fcurves, replace_keys
     from .rig import POSE_STRIDE, read_pose
-    from .sampling import MatrixReader
     from .transaction import Transaction
     scene = scene or bpy.context.scene
     if obj is None or obj.type != 'ARMATURE':
@@ -208,11 +207,15 @@ def rigify_convert(obj, direction, frame_start, frame_end, limbs=None, pole=True
 
     def phase(todo):
         computed = [(name, spec) for name, spec in todo.items() if not isinstance(spec, str)]
-        reader = MatrixReader(rig)
-        extra = array('f')
+        k = len(computed)
+        row_of = {name: m + j for j, (name, _) in enumerate(computed)}
+        # per frame: the pose bones' matrices (Blender's column-major order), then the computed ones
+        per = array('f', bytes(4 * 16 * m))
+        mats = array('f')
         for f in frames:
             scene.frame_set(f)
-            reader.sample()
+            pbs.foreach_get("matrix", per)
+            mats.extend(per)
             for name, (what, l) in computed:
                 if what == "control":
                     # the IK goal D (what the ORG hand / foot copies) hangs below the control C
@@ -220,14 +223,7 @@ def rigify_convert(obj, direction, frame_start, frame_end, limbs=None, pole=True
                     mat = pbs[l["org"][2]].matrix @ pbs[l["ik"][2]].matrix.inverted() @ pbs[name].matrix
                 else:
                     mat = _pole_matrix(pbs, l, pole_rest[l["name"]], rig.size)
-                extra.extend(_col_major(mat))
-        k = len(computed)
-        row_of = {name: m + j for j, (name, _) in enumerate(computed)}
-        mats = array('f')
-        block = 16 * m
-        for i in range(N):  # per frame: the pose bones' rows, then the computed ones
-            mats.extend(reader._all[i * block:(i + 1) * block])
-            mats.extend(extra[16 * k * i:16 * k * (i + 1)])
+                mats.extend(_col_major(mat))
         targets = {rig.index[b]: (rig.pose_index[rig.index[spec]] if isinstance(spec, str) else row_of[b])
                    for b, spec in todo.items()}
         # Listed: the written bones (their wanted matrices) and every ancestor of them not below a
