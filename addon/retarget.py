@@ -586,6 +586,18 @@ def _child_command(args):
     return cmd + [os.path.abspath(c) for c in args.files]
 
 
+def _free_cores():
+    """Cores no process is using now (the 1-minute load average, rounded): a child Blender on a
+    busy machine only takes CPU from this process (measured, 2 cores at load 2.4: 12 clips of
+    0.3 s, --jobs 1 4.9 s, --jobs 2 with a child 6.0 s)."""
+    cores = os.cpu_count() or 1
+    try:
+        load = os.getloadavg()[0]
+    except (AttributeError, OSError):  # no load average (Windows): assume one core is ours
+        return cores - 1
+    return max(0, int(cores - load + 0.5))
+
+
 class _Queue:
     """The clips not started yet (largest file first), shared by this process and its children.
 
@@ -665,7 +677,7 @@ def _serve(args, plans):
     return ok
 
 
-def _child(args, queue, plans, done):
+def _child(args, queue, plans, done, cmd):
     """One child Blender fed clips from `queue` until it is empty; each result into done[k]."""
     import subprocess
     import threading
@@ -683,7 +695,7 @@ def _child(args, queue, plans, done):
                    "error": why, "seconds": time.perf_counter() - t0}
 
     try:
-        proc = subprocess.Popen(_child_command(args), stdin=subprocess.PIPE, stdout=subprocess.PIPE,
+        proc = subprocess.Popen(cmd, stdin=subprocess.PIPE, stdout=subprocess.PIPE,
                                 stderr=subprocess.PIPE, text=True, bufsize=1)
     except OSError as e:  # this process does the clips
         print("marey retarget: cannot start a child Blender: %s" % e, file=sys.stderr)
@@ -785,6 +797,7 @@ def cli_run(args):
     threads = []
     import threading
     started = threading.Lock()
+    cmd = _child_command(args) if args.jobs > 1 else None  # (bpy read here, not in the timer's thread)
 
     def start_children():
         # Once, and only when there is more work left than a child's start-up: a child Blender
@@ -793,8 +806,9 @@ def cli_run(args):
         # child started at once).
         if not started.acquire(blocking=False):
             return
-        for _ in range(args.jobs if args.children_only else min(args.jobs - 1, len(todo) - 1)):
-            t = threading.Thread(target=_child, args=(args, queue, plans, entries), daemon=True)
+        count = args.jobs if args.children_only else min(args.jobs - 1, len(todo) - 1, _free_cores())
+        for _ in range(count):
+            t = threading.Thread(target=_child, args=(args, queue, plans, entries, cmd), daemon=True)
             t.start()
             threads.append(t)
 

@@ -21,6 +21,7 @@ Case 1: the first --frames frames of ../shared/data/bvh/rokoko_jesse_dance.bvh (
 Case 2: `cli.py retarget` of the four shared clips onto a .blend of the generated rig, one
 process with --jobs 1, 2 and 3 (this process and N-1 child Blenders taking clips from one
 queue), wall time of each. --batch-only: case 2 alone.
+Case 3 (--convert-only): the clip in IK mode converted IK -> FK and FK -> IK (rigify_convert).
 
 Lines: RESULT retarget ... / RESULT batch ...
 """
@@ -50,6 +51,7 @@ def parse_args():
     p.add_argument("--clip", default="rokoko_jesse_dance")
     p.add_argument("--skip-batch", action="store_true")
     p.add_argument("--batch-only", action="store_true", help="only case 2")
+    p.add_argument("--convert-only", action="store_true", help="only case 3")
     return p.parse_args(argv)
 
 
@@ -145,6 +147,8 @@ def main():
     path = os.path.join(folder, args.clip + ".bvh")
     if args.batch_only:
         return run_batches(folder)
+    if args.convert_only:
+        return run_convert(marey, path, args.frames)
     t_m, e_m, w_m, summary, src = run_marey(marey, path, args.frames)
     t_u, e_u, w_u = run_usual(marey, path, args.frames, summary, src)
     print("RESULT retarget %d frames of %s onto Rigify's generated human (Blender %s): marey %.3f s, "
@@ -154,6 +158,24 @@ def main():
     print("RESULT retarget marey seconds %s" % json.dumps({k: round(v, 4) for k, v in summary["seconds"].items()}))
     if not args.skip_batch:
         run_batches(folder)
+
+
+def run_convert(marey, path, frames):
+    """Case 3: the clip retargeted in IK mode, then converted IK -> FK and back FK -> IK over all
+    its frames (retarget_rigify.rigify_convert), each timed whole."""
+    import importlib
+    conv = importlib.import_module(marey.__name__ + ".retarget_rigify")
+    obj = fresh_rig()
+    src = marey.retarget._slice_frames(marey.retarget.load_clip(path, axis_up="AUTO"), 0, frames - 1)
+    marey.retarget.retarget_clip(obj, src, mode="IK", log=lambda *a: None)
+    out = []
+    for direction in ("IK_TO_FK", "FK_TO_IK"):
+        t0 = time.perf_counter()
+        conv.rigify_convert(obj, direction, 1, src.frames, log=lambda *a: None)
+        out.append(time.perf_counter() - t0)
+    print("RESULT convert %d frames on Rigify's generated human (Blender %s): IK->FK %.2f s (%.2f ms/frame), "
+          "FK->IK %.2f s (%.2f ms/frame, two sampling passes)"
+          % (src.frames, bpy.app.version_string, out[0], 1e3 * out[0] / src.frames, out[1], 1e3 * out[1] / src.frames))
 
 
 def run_batches(folder):
