@@ -14,7 +14,9 @@ everything back (transaction.py); the operator is undoable.
 The math is retarget_solve.py (plain arrays, whole tracks); the maps retarget_maps.py; the BVH is
 read by bvh_clip.py (the armature Blender's importer would build). Rigify's generated rig: FK
 controls (mode 'FK'), or, mode 'IK', the IK controls hand_ik / foot_ik and their poles placed where
-the FK result puts the hands and feet, and the limbs' IK_FK switched to IK.
+the FK result puts the hands and feet, toe_ik turned like the FK toe (through the foot roll at
+rest), and the limbs' IK_FK switched to IK. retarget_rigify.py: an existing animation converted
+between Rigify's IK and FK controls (marey.rigify_convert).
 
 The result (bone map used, quality report, timings) is printed and left as JSON in
 scene["marey_retarget_result"]; the CLI (retarget_cli.py) prints it per clip.
@@ -244,6 +246,16 @@ def _ik_controls(obj, rig, sub, tgt, res, bone_map, N):
         k = RS._qmul(RS._qconj(e_rest), c_rest)
         c_rot = _marey.quat_mul_batch(e_rot, k)
         rotations[ctrl] = _marey.quat_mul_batch(c_rest, c_rot, conjugate_a=True)
+        side = role[len(role.rstrip(".LR")):] if role.endswith((".L", ".R")) else ""
+        toe_ctrl, toe = "toe_ik" + side, res.roles.get("toe" + side)
+        if role.startswith("foot") and toe_ctrl in rig.index and toe is not None:
+            # Rigify's ORG toe copies toe_ik, which hangs from foot_ik through the foot roll
+            # (MCH-toe_ik_parent copying MCH-heel.02_roll2): rigid with the roll controls at
+            # rest, toe_world = c_world c_rest^-1 toe_rest basis. So the toe's basis is
+            # toe_rest^-1 c_rest c_world^-1 (the FK toe's world rotation).
+            t_rest = RS.rest_quat(rig.rest, rig.index[toe_ctrl])
+            rel = _marey.quat_mul_batch(c_rot, RS.rotation_track(fk, tgt.n, toe[1], N), conjugate_a=True)
+            rotations[toe_ctrl] = _marey.quat_mul_batch(RS._qmul(RS._qconj(t_rest), c_rest), rel)
         c_head = RS.head(rig.rest, c)
         e_head = RS.head(tgt.rest, e)
         delta = _marey.quat_mul_batch(e_rot, e_rest, conjugate_b=True)
@@ -473,6 +485,9 @@ def cli_arguments(parser):
     parser.add_argument("--summary", default=None, help="also write the JSON summary here")
     parser.add_argument("--timeout", type=float, default=None, help="seconds per clip with --jobs")
     parser.add_argument("--single", action="store_true", help=argparse_suppress())
+    parser.add_argument("--serve", action="store_true", help=argparse_suppress())
+    # tests: the children do every clip (this process none), from the start
+    parser.add_argument("--children-only", action="store_true", help=argparse_suppress())
 
 
 def argparse_suppress():
@@ -546,13 +561,17 @@ def retarget_file(args, clip, out):
     return entry
 
 
-def _child(args, clips):
-    """A child Blender retargeting `clips` (a list) one after the other: its CLIP_MARK lines."""
-    import subprocess
+# A child Blender's start-up to its first clip (Blender 3.4.1 -b --factory-startup, the add-on
+# registered, the target .blend opened): measured 2.3 s on the 2-core CI machine.
+CHILD_STARTUP_SECONDS = 2.3
+SERVE_READY = "MAREY_RETARGET_READY"  # a --serve child is up and reads clip paths from stdin
+
+
+def _child_command(args):
     here = os.path.dirname(os.path.abspath(__file__))
     cli_path = os.path.join(here, "cli.py")
     binary = bpy.app.binary_path or sys.executable
-    cmd = [binary, "-b", "--factory-startup", "--python", cli_path, "--", "retarget", "--single"]
+    cmd = [binary, "-b", "--factory-startup", "--python", cli_path, "--", "retarget", "--single", "--serve"]
     for flag in ("target", "rig", "map", "target_map", "mode", "out_dir", "scale", "bvh_scale",
                  "axis_forward", "axis_up"):
         v = getattr(args, flag)
@@ -561,38 +580,179 @@ def _child(args, clips):
     for flag in ("overwrite", "in_place", "no_pin_feet", "no_lock_feet", "pin_hands"):
         if getattr(args, flag):
             cmd.append("--" + flag.replace("_", "-"))
-    if bpy.app.binary_path == "" or not os.path.isfile(binary) or binary.endswith(("python", "python3")) \
-            or "python" in os.path.basename(binary):
-        cmd = [sys.executable, cli_path, "retarget", "--single"] + cmd[cmd.index("--single") + 1:]
-    cmd += [os.path.abspath(c) for c in clips]
-    t0 = time.perf_counter()
-    found = {}
+    if bpy.app.binary_path == "" or not os.path.isfile(binary) or "python" in os.path.basename(binary):
+        cmd = [sys.executable, cli_path, "retarget", "--single", "--serve"] + cmd[cmd.index("--serve") + 1:]
+    # every input: the child checks that no output overwrites one; the clips come on stdin
+    return cmd + [os.path.abspath(c) for c in args.files]
+
+
+def _free_cores():
+    """Cores no process is using now (the 1-minute load average, rounded): a child Blender on a
+    busy machine only takes CPU from this process (measured, 2 cores at load 2.4: 12 clips of
+    0.3 s, --jobs 1 4.9 s, --jobs 2 with a child 6.0 s)."""
+    cores = os.cpu_count() or 1
     try:
-        proc = subprocess.run(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                              timeout=args.timeout * len(clips) if args.timeout else None)
-        out_text, err_text, code = proc.stdout, proc.stderr, proc.returncode
-    except subprocess.TimeoutExpired as e:
-        out_text = e.stdout.decode() if isinstance(e.stdout, bytes) else (e.stdout or "")
-        err_text, code = "timed out after %g s" % (args.timeout * len(clips)), None
-    for line in out_text.splitlines():
-        if line.startswith(CLIP_MARK):
+        load = os.getloadavg()[0]
+    except (AttributeError, OSError):  # no load average (Windows): assume one core is ours
+        return cores - 1
+    return max(0, int(cores - load + 0.5))
+
+
+class _Queue:
+    """The clips not started yet (largest file first), shared by this process and its children.
+
+    This process takes from the front. A child, once up, takes from the back only when that ends
+    the batch sooner: when the clip's estimated cost is below what this process alone still has
+    to do (the rest of its current clip and every queued one). Costs are file sizes times the
+    seconds per byte this process measured on its finished clips (or, before it finished one, the
+    time its current clip has taken so far: a lower bound). Short clips so never wait for a child
+    Blender's start-up."""
+
+    def __init__(self, items, sizes):
+        import threading
+        self.items = list(items)
+        self.sizes = sizes
+        self.lock = threading.Lock()
+        self.current = None  # (clip, start time) of this process's clip
+        self.seconds = 0.0
+        self.bytes = 0
+        self.procs = {}  # child thread ident -> (Popen, holding a clip)
+        self.finished = False
+        self.children_only = False
+
+    def _rate(self, now):
+        if self.bytes:
+            return self.seconds / self.bytes
+        if self.current is not None:
+            return (now - self.current[1]) / max(1, self.sizes[self.current[0]])
+        return None
+
+    def take(self):
+        with self.lock:
+            k = self.items.pop(0) if self.items else None
+            self.current = (k, time.perf_counter()) if k is not None else None
+            return k
+
+    def done(self, k, seconds):
+        with self.lock:
+            self.seconds += seconds
+            self.bytes += max(1, self.sizes[k])
+            self.current = None
+
+    def take_child(self, me):
+        """The next clip for child `me` (marked as holding it), or None: it has nothing to do."""
+        with self.lock:
+            if not self.items or self.finished:
+                return None
+            now = time.perf_counter()
+            rate = self._rate(now)
+            k = self.items[-1]
+            if rate is not None and not self.children_only:
+                left = sum(self.sizes[j] for j in self.items) * rate
+                if self.current is not None:
+                    left += max(0.0, self.sizes[self.current[0]] * rate - (now - self.current[1]))
+                if self.sizes[k] * rate >= left:
+                    return None  # this process gets there first
+            self.procs[me][1] = True
+            return self.items.pop()
+
+
+def _serve(args, plans):
+    """A --serve child: ready line, then one clip path a line on stdin -> one CLIP_MARK line."""
+    by_input = {os.path.abspath(f): (f, o) for f, o in plans}
+    print(SERVE_READY, flush=True)
+    ok = True
+    for line in sys.stdin:
+        path = line.strip()
+        if not path:
+            break
+        plan = by_input.get(os.path.abspath(path))
+        if plan is None:
+            entry = {"input": path, "output": None, "status": "failed", "seconds": 0.0,
+                     "error": "not one of the batch's inputs"}
+        else:
+            entry = retarget_file(args, *plan)
+        print(CLIP_MARK + json.dumps(entry), flush=True)
+        ok = ok and entry["status"] == "ok"
+    return ok
+
+
+def _child(args, queue, plans, done, cmd):
+    """One child Blender fed clips from `queue` until it is empty; each result into done[k]."""
+    import subprocess
+    import threading
+    t0 = time.perf_counter()
+    tail = []
+
+    def drain(stream):
+        for line in stream:
+            if line.strip():
+                tail.append(line.rstrip())
+                del tail[:-3]
+
+    def failed(k, why):
+        done[k] = {"input": os.path.abspath(plans[k][0]), "output": None, "status": "failed",
+                   "error": why, "seconds": time.perf_counter() - t0}
+
+    try:
+        proc = subprocess.Popen(cmd, stdin=subprocess.PIPE, stdout=subprocess.PIPE,
+                                stderr=subprocess.PIPE, text=True, bufsize=1)
+    except OSError as e:  # this process does the clips
+        print("marey retarget: cannot start a child Blender: %s" % e, file=sys.stderr)
+        return
+    threading.Thread(target=drain, args=(proc.stderr,), daemon=True).start()
+    me = threading.get_ident()
+    with queue.lock:
+        if queue.finished:  # the batch is over before this child started
+            proc.kill()
+        queue.procs[me] = [proc, False]
+    for line in proc.stdout:  # its start-up: the clips meanwhile go to the others
+        if line.startswith(SERVE_READY):
+            break
+    try:
+        while proc.poll() is None:
+            k = queue.take_child(me)
+            if k is None:
+                break
+            timer = threading.Timer(args.timeout, proc.kill) if args.timeout else None
+            if timer:
+                timer.start()
+            t1 = time.perf_counter()
+            entry = None
             try:
-                entry = json.loads(line[len(CLIP_MARK):])
-            except ValueError:
-                continue
+                proc.stdin.write(os.path.abspath(plans[k][0]) + "\n")
+                proc.stdin.flush()
+                for line in proc.stdout:
+                    if line.startswith(CLIP_MARK):
+                        try:
+                            entry = json.loads(line[len(CLIP_MARK):])
+                        except ValueError:
+                            pass
+                        break
+            except OSError:
+                pass
+            finally:
+                if timer:
+                    timer.cancel()
+            if entry is None:
+                code = proc.poll()
+                failed(k, "Blender exited (%s) without a result for this clip: %s"
+                       % ("timeout after %g s" % args.timeout if args.timeout and time.perf_counter() - t1 >= args.timeout
+                          else "status %s" % code, " | ".join(tail)))
+                break
             entry["process_seconds"] = time.perf_counter() - t0
-            found[entry["input"]] = entry
-    tail = [l for l in (err_text + "\n" + out_text).splitlines() if l.strip()][-3:]
-    entries = []
-    for c in clips:
-        e = found.get(os.path.abspath(c))
-        if e is None:
-            e = {"input": os.path.abspath(c), "output": None, "status": "failed",
-                 "error": "Blender exited (%s) without a result for this clip: %s"
-                 % ("status %d" % code if code is not None else "timeout", " | ".join(tail)),
-                 "seconds": time.perf_counter() - t0}
-        entries.append(e)
-    return entries
+            done[k] = entry
+            queue.procs[me][1] = False
+            _progress(entry)
+    finally:
+        try:
+            proc.stdin.close()
+        except OSError:
+            pass
+        try:
+            proc.wait(timeout=60)
+        except subprocess.TimeoutExpired:
+            proc.kill()
 
 
 def cli_run(args):
@@ -608,7 +768,9 @@ def cli_run(args):
         return cli.EXIT_USAGE
     t0 = time.perf_counter()
     plans = [(f, _output_path(args, f)) for f in args.files]
-    if args.single:  # a child: its clips one after the other, one result line each
+    if args.single:  # a child: its clips (from stdin with --serve), one result line each
+        if args.serve:
+            return cli.EXIT_OK if _serve(args, plans) else cli.EXIT_FAILED
         ok = True
         for plan in plans:
             entry = retarget_file(args, *plan)
@@ -625,21 +787,72 @@ def cli_run(args):
                           "error": "two clips would write %s" % o, "seconds": 0.0}
         else:
             todo.append(k)
-    if args.jobs == 1:
-        for k in todo:
+    # --jobs N: this process is one of the N workers, N-1 child Blenders the others; all take the
+    # next clip from one queue, longest (largest file) first. A child's start-up (~2.3 s) is not
+    # lost: until it is up, this process goes on with the clips, so a batch of short clips is
+    # never slower than --jobs 1 (measured in bench_retarget.py's batch lines).
+    sizes = {k: os.path.getsize(plans[k][0]) if os.path.isfile(plans[k][0]) else 0 for k in todo}
+    todo.sort(key=lambda k: -sizes[k])
+    queue = _Queue(todo, sizes)
+    threads = []
+    import threading
+    started = threading.Lock()
+    cmd = _child_command(args) if args.jobs > 1 else None  # (bpy read here, not in the timer's thread)
+
+    def start_children():
+        # Once, and only when there is more work left than a child's start-up: a child Blender
+        # starting takes a core for ~CHILD_STARTUP_SECONDS, which on a small machine slows this
+        # process's clips (measured: 4 short clips, 0.6 s of work, 2.0 s -> 2.8 s wall with one
+        # child started at once).
+        if not started.acquire(blocking=False):
+            return
+        count = args.jobs if args.children_only else min(args.jobs - 1, len(todo) - 1, _free_cores())
+        for _ in range(count):
+            t = threading.Thread(target=_child, args=(args, queue, plans, entries, cmd), daemon=True)
+            t.start()
+            threads.append(t)
+
+    def worth_children():
+        with queue.lock:
+            rate = queue._rate(time.perf_counter())
+            left = sum(sizes[j] for j in queue.items)
+        return rate is not None and rate * left > CHILD_STARTUP_SECONDS
+
+    watch = None
+    if args.jobs > 1 and args.children_only:
+        queue.children_only = True
+        start_children()
+        for t in threads:
+            t.join()
+    elif args.jobs > 1 and len(todo) > 1:
+        # the first clip still running after a start-up's time: the clips are long
+        watch = threading.Timer(CHILD_STARTUP_SECONDS, start_children)
+        watch.daemon = True
+        watch.start()
+    while True:
+        k = queue.take()
+        if k is None:
+            break
+        t1 = time.perf_counter()
+        entries[k] = retarget_file(args, *plans[k])
+        queue.done(k, time.perf_counter() - t1)
+        _progress(entries[k])
+        if watch is not None and worth_children():
+            start_children()
+    if watch is not None:
+        watch.cancel()
+        started.acquire(blocking=False)  # no child starts after this
+    with queue.lock:  # children still starting or idle are not waited for: stopped
+        queue.finished = True
+        for proc, busy in queue.procs.values():
+            if not busy:
+                proc.kill()
+    for t in threads:
+        t.join()
+    for k in todo:  # a child that died holding no clip leaves none behind; this is a guard
+        if entries[k] is None:
             entries[k] = retarget_file(args, *plans[k])
             _progress(entries[k])
-    else:
-        # One child Blender per job, each given every jobs-th clip (Blender's start-up and the
-        # add-on's load are paid once per child, not per clip).
-        from concurrent.futures import ThreadPoolExecutor
-        chunks = [todo[j::args.jobs] for j in range(args.jobs) if todo[j::args.jobs]]
-        with ThreadPoolExecutor(max_workers=len(chunks) or 1) as pool:
-            futs = [(chunk, pool.submit(_child, args, [plans[k][0] for k in chunk])) for chunk in chunks]
-            for chunk, fut in futs:
-                for k, entry in zip(chunk, fut.result()):
-                    entries[k] = entry
-                    _progress(entry)
     ok = all(e["status"] == "ok" for e in entries)
     cli.emit_summary({"command": "retarget", "ok": ok, "failed": sum(e["status"] != "ok" for e in entries),
                       "jobs": args.jobs, "seconds": time.perf_counter() - t0, "target": os.path.abspath(args.target),
@@ -655,75 +868,3 @@ def _progress(e):
         ": " + e["error"] if e.get("error") else "",
         "; direction error mean %.2f, max %.2f deg" % (de["mean"], de["max"]) if de else ""),
         file=sys.stderr)
-
-
-# --------------------------------------------------------------------------------------------
-# Rigify: an existing IK animation converted to FK keys, by the same machinery
-# --------------------------------------------------------------------------------------------
-
-def source_from_evaluated(scene, obj, frames):
-    """obj's bones as Blender evaluates them (constraints, drivers, IK: every pose matrix, one
-    foreach_get a frame in the frame_set loop) at `frames`, as a Source."""
-    rig = Rig(obj)
-    n, m = rig.n, len(obj.pose.bones)
-    per = array('f', bytes(4 * 16 * m))
-    colmajor = array('f')
-    current = scene.frame_current
-    for f in frames:
-        scene.frame_set(int(f))
-        obj.pose.bones.foreach_get("matrix", per)
-        colmajor.extend(per)
-    scene.frame_set(current)
-    N = len(frames)
-    world = array('d', bytes(8 * 16 * n * N))
-    for i in range(n):
-        p = rig.pose_index[i]
-        for r in range(4):
-            for c in range(4):
-                # Blender's memory order is column-major: element (r, c) at 4c + r
-                world[16 * i + 4 * r + c::16 * n] = array('d', colmajor[16 * p + 4 * c + r::16 * m])
-    fps = scene.render.fps / scene.render.fps_base
-    return RS.Source(rig.names, rig.parents, rig.rest, world, N, fps, obj.name)
-
-
-def rigify_ik_to_fk(obj, frame_start, frame_end, scene=None, log=print):
-    """Rigify's IK -> FK conversion of an existing animation over [frame_start, frame_end]: the
-    FK controls (limbs, spine, neck, head) keyed so that the deform bones pose as Blender
-    evaluates them now (with IK), then the limbs switched to FK. The source is the rig itself:
-    its ORG bones as evaluated (the deform bones follow them), mapped onto its FK controls (the
-    rigify_fk preset's roles; the rests are the same, so the alignment is the identity); root
-    motion at scale 1, no foot IK. Keys of those controls in the range are replaced, the rest
-    of the action (IK controls, other channels, keys outside the range) is kept."""
-    scene = scene or bpy.context.scene
-    if obj is None or obj.type != 'ARMATURE':
-        raise RetargetError("the target must be an armature")
-    if frame_end < frame_start:
-        raise RetargetError("frame range %d-%d is empty" % (frame_start, frame_end))
-    preset = RM.load_preset("rigify_fk")
-    names = set(b.name for b in obj.data.bones)
-    if not all(g in names for g in preset["geometry"].values()):
-        raise RetargetError("'%s' is not a generated Rigify rig (no ORG bones)" % obj.name)
-    source = source_from_evaluated(scene, obj, range(frame_start, frame_end + 1))
-    source.name = "%s IK to FK" % obj.name
-    # Only the limbs switch between IK and FK: their FK controls are written; the hips and the
-    # shoulders are mapped without being written (their ORG bones, as evaluated, are the
-    # limbs' parents' rotations), the root does not move.
-    limbs = [r + s for s in RM.SIDES for r in ("upper_arm", "forearm", "hand", "thigh", "shin", "foot", "toe")]
-    keep = limbs + ["hips", "shoulder.L", "shoulder.R"]
-    roles = preset["roles"]
-    aliases = preset.get("aliases", {})
-    pairs = []
-    for r in keep:
-        t = roles.get(r)
-        t = t if t in names else aliases.get(t)
-        g = preset["geometry"].get(r)
-        if t in names and g in names:
-            pairs.append((r, g, t))
-    bm = RM.BoneMap(pairs, {r: preset["geometry"][r] for r, _, _ in pairs}, None, "rigify_org",
-                    "rigify_fk", [p for p in preset.get("properties", ()) if p[1] == "IK_FK"],
-                    unwritten=("hips", "shoulder.L", "shoulder.R"))
-    action = obj.animation_data.action if obj.animation_data else None
-    summary = retarget_clip(obj, source, bone_map=bm, scale=1.0, pin_feet=False, mode="FK",
-                            frame_start=frame_start, scene=scene,
-                            action_name=action.name if action is not None else None, log=log)
-    return summary

@@ -128,6 +128,58 @@ def test_known_answer_other_rest_pose_rolls_and_scale(clean_scene, marey_addon, 
     assert (tgt.pose.bones["hand.L"].head - h1).length > 0.05
 
 
+# pin_hands: the IK's tolerance (retarget_solve.Options.ik_tolerance, 1e-4 of the leg) plus the
+# float32 curves' rounding (KNOWN_ANSWER_TOL).
+PIN_TOL = 1e-4 + KNOWN_ANSWER_TOL
+
+
+def test_pin_hands_puts_the_hands_on_the_sources_scaled_hand_path(clean_scene, marey_addon, rng):
+    """Target arms longer than the (scaled) source's: the rotation transfer alone puts the hands
+    elsewhere; with pin_hands, marey's IK puts each hand joint on the source's hand path mapped
+    into the target (its rest hand plus the scaled displacement), as Blender evaluates it."""
+    scene = clean_scene
+    frames = 30
+    src = body_rig("Source")
+    animate(src, rng, frames, root_path=False)
+    scale = 0.8
+    results = {}
+    for pin in (False, True):
+        tgt = body_rig("Target%d" % pin, scale=scale)
+        bpy.context.view_layer.objects.active = tgt
+        bpy.ops.object.mode_set(mode='EDIT')
+        eb = tgt.data.edit_bones
+        for s, x in (("L", 1), ("R", -1)):
+            d = Vector((0.06 * x * scale, 0, 0))  # forearms 25 % longer
+            eb["forearm." + s].tail += d
+            eb["hand." + s].head += d
+            eb["hand." + s].tail += d
+        bpy.ops.object.mode_set(mode='OBJECT')
+        scene.frame_start, scene.frame_end = 1, frames
+        assert bpy.ops.marey.retarget(source="Source", target=tgt.name, bone_map="auto",
+                                      pin_feet=False, pin_hands=pin) == {'FINISHED'}
+        summary = json.loads(scene["marey_retarget_result"])
+        k = summary["scale"]
+        leg = summary["quality"]["target_leg"]
+        worst, checked = 0.0, 0
+        failed = set(summary["quality"]["ik_failed_frames"])
+        for f in range(1, frames + 1):
+            if f - 1 in failed:
+                continue
+            scene.frame_set(f)
+            for s in ("L", "R"):
+                want = tgt.data.bones["hand." + s].head_local + k * (
+                    src.pose.bones["hand." + s].head - src.data.bones["hand." + s].head_local)
+                worst = max(worst, (tgt.pose.bones["hand." + s].head - want).length)
+                checked += 1
+        results[pin] = (worst / leg, checked, len(failed))
+    print("PIN HANDS: hand off the scaled source path: without %.2e, with %.2e of the leg "
+          "(%d hand-frames checked, IK not converged on %d frames)"
+          % (results[False][0], results[True][0], results[True][1], results[True][2]))
+    assert results[False][0] > 0.02  # the longer forearms put the hands elsewhere
+    assert results[True][1] >= 0.9 * 2 * frames  # (almost) every frame reachable and checked
+    assert results[True][0] < PIN_TOL
+
+
 def test_only_mapped_channels_are_written_and_failure_restores(clean_scene, marey_addon, rng):
     scene = clean_scene
     src = body_rig("Source")
@@ -274,14 +326,18 @@ def test_cli_batch_reports_a_corrupted_clip_and_goes_on(clean_scene, marey_addon
     bad.write_text(text[:len(text) // 2])  # truncated motion
     out = tmp_path / "out"
     before = open(target, "rb").read()
-    for jobs in ("1", "2"):
-        proc = cli_runner.run(["retarget", "--target", target, "--map", "auto", "--jobs", jobs,
-                               "--out-dir", str(out), "--overwrite", clips[0], str(bad), clips[1]],
+    # --jobs 2: this process and a child share the clips (short ones: this process alone, the
+    # child not started); --children-only: every clip through child Blenders fed on stdin
+    for jobs in (["1"], ["2"], ["2", "--children-only"]):
+        proc = cli_runner.run(["retarget", "--target", target, "--map", "auto", "--jobs"] + jobs +
+                              ["--out-dir", str(out), "--overwrite", clips[0], str(bad), clips[1]],
                               cwd=str(tmp_path), timeout=600)
         summary = json.loads(proc.stdout.strip().splitlines()[-1])
         assert proc.returncode == 1, proc.stderr[-2000:]
         assert summary["command"] == "retarget" and summary["failed"] == 1, [(e["input"], e["error"]) for e in summary["files"]]
         by = {os.path.basename(e["input"]): e for e in summary["files"]}
+        if "--children-only" in jobs:  # the results came from child Blenders
+            assert all("process_seconds" in e for e in summary["files"]), summary["files"]
         assert by["broken.bvh"]["status"] == "failed"
         assert "cannot read BVH" in by["broken.bvh"]["error"] and "line" in by["broken.bvh"]["error"]
         for c in clips:
@@ -297,10 +353,13 @@ def test_cli_batch_reports_a_corrupted_clip_and_goes_on(clean_scene, marey_addon
 
 
 # Rigify's IK controls (mode 'IK'): measured (Blender 3.4.1) overall joint direction means
-# 0.64-3.4 deg; the worst role the toes (15-17.5 deg mean: in IK mode Rigify's toe follows the foot
-# roll mechanism, which the retarget does not write), CMU's neck 12.2 as in FK mode.
+# 0.59-1.78 deg, limbs up to 3.2 deg (the IK chain cannot take the FK transfer's forearm / shin
+# twist; CMU's neck 12.2 as in FK mode); the toes (toe_ik written through the foot roll) 0.00
+# deg, were 15-17.5 before it.
 IK_MEAN_BOUND_DEG = 4.0
 IK_LIMB_MEAN_BOUND_DEG = 8.0
+# a toe_ik written wrong (or not at all: Rigify's toe then follows the foot) is ~15 deg off
+IK_TOE_MEAN_BOUND_DEG = 0.5
 
 
 @pytest.mark.parametrize("clip", CLIPS)
@@ -325,6 +384,7 @@ def test_shared_clip_onto_rigify_ik_controls(clean_scene, marey_addon, bvh_dir, 
              {r: round(v[0], 2) for r, v in errs.items() if r.startswith("toe")}))
     assert overall <= IK_MEAN_BOUND_DEG
     assert max(v[0] for v in limbs.values()) <= IK_LIMB_MEAN_BOUND_DEG
+    assert all(v[0] <= IK_TOE_MEAN_BOUND_DEG for r, v in errs.items() if r.startswith("toe"))
     # the hands are where the FK transfer puts them (Blender's IK reaches the written hand_ik)
     scene.frame_set(src.frames // 2)
     pb = obj.pose.bones
@@ -391,71 +451,3 @@ def test_operator_from_a_bvh_file_equals_from_its_imported_armature(clean_scene,
     assert bpy.ops.marey.retarget(bvh_path=path, target=c.name, frame_start=11, frame_end=30) == {'FINISHED'}
     fc = next(fc for fc in m.anim.fcurves(c) if fc.data_path.endswith('["upper_arm.L"].rotation_quaternion'))
     assert len(fc.keyframe_points) == 20
-
-
-# The IK -> FK conversion: deform bone directions measured within 0.105 deg (the IK's stretch, see
-# the test); the bound leaves room for the other clips' frames, not for a wrong pose (a wrong
-# FK rotation turns bones by degrees).
-CONVERSION_TURN_BOUND_DEG = 0.25
-
-
-def test_rigify_ik_animation_converted_to_fk_poses_the_deform_bones_alike(clean_scene, marey_addon, bvh_dir):
-    """An IK animation of Rigify's generated rig (the retarget in IK mode), converted to FK keys
-    over a range: Blender's evaluation of the deform bones with the limbs switched to FK equals
-    what it was with IK."""
-    scene = clean_scene
-    m = _modules(marey_addon)
-    obj = _rigify_target("generated")
-    src = m.retarget.load_clip(os.path.join(bvh_dir, "cmu31_jumping_jacks.bvh"), axis_up="AUTO")
-    m.retarget.retarget_clip(obj, m.retarget._slice_frames(src, 0, 39), mode="IK", log=lambda *a: None)
-    # the IK pose differs from the FK controls' (their keys are the FK transfer's): clear them, as an
-    # IK-only animation would have
-    deform = [pb.name for pb in obj.pose.bones if pb.name.startswith("DEF-")]
-
-    def sample():
-        out = {}
-        for f in range(5, 31, 5):
-            scene.frame_set(f)
-            out[f] = {n: (obj.pose.bones[n].head.copy(), obj.pose.bones[n].tail.copy()) for n in deform}
-        return out
-
-    # The conversion writes rotations: an IK stretch (Rigify's IK_Stretch, on by default) has no
-    # FK rotation that reproduces it, so the limbs here do not stretch.
-    for limb in ("upper_arm_parent.L", "upper_arm_parent.R", "thigh_parent.L", "thigh_parent.R"):
-        obj.pose.bones[limb]["IK_Stretch"] = 0.0
-    obj.update_tag()
-    for fc in list(m.anim.fcurves(obj)):
-        if "_fk" in fc.data_path and ("upper_arm" in fc.data_path or "forearm" in fc.data_path
-                                      or "hand" in fc.data_path or "thigh" in fc.data_path
-                                      or "shin" in fc.data_path or "foot" in fc.data_path):
-            m.anim.channels(obj).remove(fc)
-    def fk_off():  # how far the FK forearm control is from the ORG forearm (the evaluated arm)
-        scene.frame_set(20)
-        pb = obj.pose.bones
-        return (pb["forearm_fk.L"].tail - pb["ORG-forearm.L"].tail).length
-
-    before = sample()
-    leg0 = json.loads(scene["marey_retarget_result"])["quality"]["target_leg"]
-    assert fk_off() > 0.05 * leg0  # the FK controls are not where the IK puts the arm
-    summary = m.retarget.rigify_ik_to_fk(obj, 1, 40, log=lambda *a: None)
-    assert fk_off() < 1e-4 * leg0  # now they are, and the arm follows them
-    for limb in ("upper_arm_parent.L", "upper_arm_parent.R", "thigh_parent.L", "thigh_parent.R"):
-        assert obj.pose.bones[limb]["IK_FK"] == 1.0
-    after = sample()
-    leg = summary["quality"]["target_leg"]
-    # Directions of every deform bone. Not positions: Blender's IK stretches a limb whose target
-    # is at or past full reach (the bones' own ik_stretch, 0.1 on Rigify's IK chains, which no
-    # switch turns off; jumping jacks keep arms and legs straight), and the conversion writes
-    # rotations, which cannot stretch: measured, hands and feet up to ~1-1.7 % of the leg off,
-    # their directions within 0.11 deg.
-    worst = max((before[f][n][k] - after[f][n][k]).length for f in before for n in deform for k in (0, 1))
-
-    def direction(h, t):
-        return (t - h).normalized()
-
-    turn = max(direction(*before[f][n]).angle(direction(*after[f][n]), 0.0)
-               for f in before for n in deform if (before[f][n][1] - before[f][n][0]).length > 1e-6)
-    print("RIGIFY IK->FK: deform bones moved by at most %.2e (%.2e of the leg); deform bone "
-          "directions turned by at most %.3g deg" % (worst, worst / leg, math.degrees(turn)))
-    assert math.degrees(turn) < CONVERSION_TURN_BOUND_DEG
-    assert worst < 0.05 * leg  # (the stretch only: a limb's worth would be a wrong pose)
