@@ -10,8 +10,9 @@
  * (Clinger's fast path). Any other number goes to strtod (correctly rounded in glibc and the
  * Microsoft CRT) on a copy whose '.' is the C locale's decimal point, so the result never
  * depends on setlocale(). Three tiers, each falling back to the next on anything it does not
- * take, all giving the same value where they apply: classified_number (frame lines, from SSE2
- * byte classes) / scan_number (SWAR, eight digits at a time, little-endian GCC/clang),
+ * take, all giving the same value where they apply: line_number (frame lines, SSE2 byte classes
+ * of each number, its digits eight at a time; token_cold for exponents and long ones) /
+ * scan_number (SWAR, eight digits at a time, little-endian GCC/clang),
  * scan_number_scalar (a digit loop),
  * scan_number_careful (every case and every error).
  */
@@ -319,130 +320,173 @@ static inline int scan_number(const unsigned char **pp, const unsigned char *end
 #include <emmintrin.h>
 #define FAST_LINES 1
 
-/* Bit i set where byte blk[i] is whitespace, or lies at or past the line's end e: ' ', or 9..13
- * (tab, VT, FF; no LF or CR inside a line): b + 0x77 maps 9..13 to -128..-124 as signed bytes,
- * and nothing else below -123. Reads blk[0..16). */
-static inline unsigned ws_mask(const unsigned char *blk, const unsigned char *e)
-{
-    if (blk >= e)
-        return 0xFFFFu;
-    __m128i v = _mm_loadu_si128((const __m128i *)(const void *)blk);
-    __m128i ws = _mm_or_si128(_mm_cmpeq_epi8(v, _mm_set1_epi8(' ')),
-                              _mm_cmplt_epi8(_mm_add_epi8(v, _mm_set1_epi8(0x77)),
-                                             _mm_set1_epi8(-123)));
-    unsigned m = (unsigned)_mm_movemask_epi8(ws);
-    if (e - blk < 16)
-        m |= 0xFFFFu << (e - blk);
-    return m;
-}
+/* 10^0 .. 10^8 as integers (a fraction of up to 8 digits). */
+static const uint64_t pow10_u64_9[9] = {1, 10, 100, 1000, 10000, 100000, 1000000, 10000000,
+                                        100000000};
 
-/* The classes of the 16 bytes at blk, a bit per byte (bytes at or past the line's end e count
- * as whitespace and nothing else): whitespace (as ws_mask), '.', '+' or '-', and any other
- * byte that is not a digit. Digits: b + 0x50 maps '0'..'9' to -128..-119 as signed bytes, and
- * nothing else below -118. */
-typedef struct byte_classes {
-    uint32_t ws, point, sign, other;
-} byte_classes;
-
-static inline byte_classes classes_of(const unsigned char *blk, const unsigned char *e)
+/* The value of the k (0..8) digits in the first bytes of the 8 bytes at p (digits_value, and
+ * 0 for k = 0, where its shift by 64 would be undefined). */
+static inline uint64_t digits_at(const unsigned char *p, unsigned k)
 {
-    byte_classes k;
-    if (blk >= e) {
-        k.ws = 0xFFFFu;
-        k.point = k.sign = k.other = 0;
-        return k;
-    }
-    __m128i v = _mm_loadu_si128((const __m128i *)(const void *)blk);
-    __m128i ws = _mm_or_si128(_mm_cmpeq_epi8(v, _mm_set1_epi8(' ')),
-                              _mm_cmplt_epi8(_mm_add_epi8(v, _mm_set1_epi8(0x77)),
-                                             _mm_set1_epi8(-123)));
-    __m128i pt = _mm_cmpeq_epi8(v, _mm_set1_epi8('.'));
-    __m128i sg = _mm_or_si128(_mm_cmpeq_epi8(v, _mm_set1_epi8('-')),
-                              _mm_cmpeq_epi8(v, _mm_set1_epi8('+')));
-    __m128i dg = _mm_cmplt_epi8(_mm_add_epi8(v, _mm_set1_epi8(0x50)), _mm_set1_epi8(-118));
-    __m128i known = _mm_or_si128(_mm_or_si128(ws, pt), _mm_or_si128(sg, dg));
-    uint32_t past = (e - blk < 16) ? (0xFFFFu << (e - blk)) & 0xFFFFu : 0;
-    k.ws = (uint32_t)_mm_movemask_epi8(ws) | past;
-    k.point = (uint32_t)_mm_movemask_epi8(pt) & ~past;
-    k.sign = (uint32_t)_mm_movemask_epi8(sg) & ~past;
-    k.other = ~(uint32_t)_mm_movemask_epi8(known) & 0xFFFFu & ~past;
-    return k;
-}
-
-/* The number of a frame line at t, len bytes (1..31), whose bytes' classes are given (bit 0 =
- * t[0]): "[+-]" then at most 8 bytes of digits and at most one point, known from the classes
- * alone -- no byte of it is looked at again to check it. One 64-bit word holds the digits:
- * the point is squeezed out by masks and the digits converted at once (digits_value), then
- * m / 10^k, one correctly rounded division (m < 10^8 and 10^k exact: the value
- * scan_number_careful gives). Nothing depends on the previous number, so the processor
- * overlaps consecutive ones. Returns 0 and *out, or -1 for any other token (the digit loop
- * then takes it, or the general path the whole line). */
-static inline int classified_number(const unsigned char *t, size_t len, uint32_t point,
-                                    uint32_t sign, uint32_t other, double *out)
-{
-    uint32_t s = sign & 1u;
-    size_t n = len - s;
-    /* a sign after the first byte, a second point, a letter, more than 8 bytes, no digit */
-    if ((other | (sign >> 1) | (point & (point - 1))) != 0 || n - 1 >= 8 || n == (point != 0))
-        return -1;
-    int neg = (t[0] == '-');
     uint64_t w;
-    memcpy(&w, t + s, 8);
-    size_t nd = n, kf = 0;
-    if (point) {
-        size_t k = (size_t)__builtin_ctz(point) - s; /* digits before the point */
+    memcpy(&w, p, 8);
+    return k ? digits_value(w, (int)k) : 0;
+}
+
+/* Bits of the 16 bytes at p, a bit per byte: digits (b + 0x50 maps '0'..'9' to -128..-119 as
+ * signed bytes, nothing else below -118), points, and whitespace (' ', or 9..13: b + 0x77 maps
+ * them to -128..-124, nothing else below -123). */
+static inline unsigned digit_bits(__m128i v)
+{
+    return (unsigned)_mm_movemask_epi8(
+        _mm_cmplt_epi8(_mm_add_epi8(v, _mm_set1_epi8(0x50)), _mm_set1_epi8(-118)));
+}
+
+static inline unsigned point_bits(__m128i v)
+{
+    return (unsigned)_mm_movemask_epi8(_mm_cmpeq_epi8(v, _mm_set1_epi8('.')));
+}
+
+static inline unsigned space_bits(__m128i v)
+{
+    return (unsigned)_mm_movemask_epi8(
+        _mm_or_si128(_mm_cmpeq_epi8(v, _mm_set1_epi8(' ')),
+                     _mm_cmplt_epi8(_mm_add_epi8(v, _mm_set1_epi8(0x77)), _mm_set1_epi8(-123))));
+}
+
+/* The token of a frame line at p (before the line's end e, whose LF is not horizontal
+ * whitespace; 32 bytes readable past e) that frame_line_fast's common case does not take:
+ * "[+-]" then 1 to 15 digits with at most one point (m <= 2^53), optionally an exponent
+ * "(e|E)[+-]" of 1 to 3 digits (|decimal exponent| <= 22), then whitespace or e. Its value
+ * into *out (m / 10^k or m * 10^e: one correctly rounded operation on exact doubles, the value
+ * scan_number_careful gives); returns the next token's start (or a position >= e at the
+ * line's end), or NULL for anything else. Out of line: the hot loop stays small. */
+__attribute__((noinline)) static const unsigned char *
+token_cold(const unsigned char *p, const unsigned char *e, double *out)
+{
+    int neg = (*p == '-');
+    const unsigned char *q = p + (neg | (*p == '+'));
+    __m128i v = _mm_loadu_si128((const __m128i *)(const void *)q);
+    unsigned pm = point_bits(v);
+    unsigned len = (unsigned)__builtin_ctz(~(digit_bits(v) | pm)); /* 0..16 */
+    unsigned pl = pm & ((1u << len) - 1), nd = len - (pl != 0);
+    if ((pl & (pl - 1)) != 0 || nd == 0 || len == 16)
+        return NULL;
+    uint64_t w0, w1;
+    memcpy(&w0, q, 8);
+    memcpy(&w1, q + 8, 8);
+    unsigned k = pl ? (unsigned)__builtin_ctz(pl) : len; /* digits before the point */
+    unsigned kf = nd - (pl ? k : nd);
+    /* the point squeezed out of the 16 bytes w0 (first) w1 */
+    if (pl && k < 8) {
         uint64_t below = (UINT64_C(1) << (8 * k)) - 1;
-        w = (w & below) | ((w >> 8) & ~below);
-        nd = n - 1;
-        kf = nd - k;
+        w0 = (w0 & below) | ((w0 >> 8) & ~below) | (w1 << 56);
+        w1 >>= 8;
+    } else if (pl) {
+        uint64_t below = (UINT64_C(1) << (8 * (k - 8))) - 1;
+        w1 = (w1 & below) | ((w1 >> 8) & ~below);
     }
-    uint64_t m = digits_value(w, (int)nd); /* nd digits at the bottom; the bytes above drop */
-    double v = (double)m / pow10_exact[kf]; /* m < 10^8: exact; one correctly rounded division */
-    uint64_t bits;
-    memcpy(&bits, &v, sizeof bits);
-    bits ^= (uint64_t)neg << 63;
-    memcpy(out, &bits, sizeof bits);
-    return 0;
+    uint64_t m = nd <= 8 ? digits_value(w0, (int)nd)
+                         : digits_value(w0, 8) * pow10_u64_9[nd - 8] +
+                               (nd > 8 ? digits_value(w1, (int)(nd - 8)) : 0);
+    if (m > (UINT64_C(1) << 53))
+        return NULL;
+    const unsigned char *t = q + len;
+    double val = (double)m;
+    if ((*t | 0x20) == 'e') {
+        const unsigned char *r = t + 1;
+        int eneg = (*r == '-');
+        r += eneg | (*r == '+');
+        unsigned x = 0, n = 0;
+        while (n < 4 && (unsigned)(*r - '0') <= 9) {
+            x = x * 10 + (unsigned)(*r++ - '0');
+            n++;
+        }
+        int e10 = (eneg ? -(int)x : (int)x) - (int)kf;
+        if (n == 0 || n == 4 || e10 < -22 || e10 > 22)
+            return NULL; /* four or more exponent digits, or out of the exact range */
+        val = (e10 < 0) ? val / pow10_exact[-e10] : val * pow10_exact[e10];
+        t = r;
+    } else {
+        val = val / pow10_exact[kf];
+    }
+    if (t < e && !is_hspace(*t))
+        return NULL; /* junk right after the number */
+    while (t < e && is_hspace(*t))
+        t++;
+    *out = neg ? -val : val;
+    return t;
+}
+
+/* One number of a frame line at *pp (before the line's end e, at its LF; 32 bytes readable
+ * past e) into *out: the 16 bytes at its first byte are classified at once; the token is a
+ * leading sign, then digits and points (its length: the first byte of neither class), and the
+ * next token starts after the run of whitespace bits behind it (two bit scans: the only work
+ * the next number waits for). The common case -- at most 8 bytes of digits and one point,
+ * then whitespace -- is one 64-bit word: the point squeezed out by masks, the digits converted
+ * at once (digits_value), then m / 10^kf, one correctly rounded division (m < 10^8 and 10^kf
+ * exact: the value scan_number_careful gives); anything else goes to token_cold. Every read
+ * stays below e + 32: a token starts before e, and at most 17 bytes from its start are read
+ * (22 by token_cold: 16 classified, then an exponent of up to 4 digits and its sign).
+ * Returns 0 (more on the line), 1 (the line ended after it) or -1 (not a number: the general
+ * path then reparses the line and reports exactly what is wrong). */
+__attribute__((always_inline)) static inline int line_number(const unsigned char **pp,
+                                                             const unsigned char *e, double *out)
+{
+    const unsigned char *p = *pp;
+    unsigned c0 = *p;
+    uint64_t neg = (uint64_t)(c0 == '-') << 63;
+    unsigned sg = (c0 == '-') | (c0 == '+');
+    __m128i v = _mm_loadu_si128((const __m128i *)(const void *)p);
+    unsigned pm = point_bits(v), ws = space_bits(v);
+    unsigned len = (unsigned)__builtin_ctz(~(digit_bits(v) | pm | sg)); /* 0..16 */
+    unsigned pl = (pm & ((1u << len) - 1)) >> sg; /* the token's points, from its digits */
+    unsigned body = len - sg, nd = body - (pl != 0);
+    unsigned after = ws >> len; /* bit 0: the byte after the token */
+    if ((pl & (pl - 1)) != 0 || nd - 1 >= 8 || body > 8 || !(after & 1u)) {
+        p = token_cold(p, e, out);
+        if (p == NULL)
+            return -1;
+    } else {
+        uint64_t w;
+        memcpy(&w, p + sg, 8);
+        unsigned kf = 0;
+        if (pl) {
+            unsigned k = (unsigned)__builtin_ctz(pl); /* digits before the point */
+            uint64_t below = (UINT64_C(1) << (8 * k)) - 1;
+            w = (w & below) | ((w >> 8) & ~below);
+            kf = nd - k;
+        }
+        /* m < 10^8: exact; one correctly rounded division */
+        double val = (double)digits_value(w, (int)nd) / pow10_exact[kf];
+        /* the sign by flipping the sign bit, not a branch: signs alternate unpredictably in
+         * motion data, and a mispredicted branch costs as much as the rest of the number */
+        uint64_t bits;
+        memcpy(&bits, &val, sizeof bits);
+        bits ^= neg;
+        memcpy(out, &bits, sizeof bits);
+        unsigned run = (unsigned)__builtin_ctz(~after); /* whitespace, up to bit 15 */
+        p += len + run;
+        if (len + run >= 16) /* the run may go on past the 16 bytes */
+            while (p < e && is_hspace(*p))
+                p++;
+    }
+    *pp = p;
+    return p >= e; /* the whitespace reached the LF at e: the line's end */
 }
 
 /* The frame line [s, e) (s at its first number, e at its LF; the file has no CR; 32 bytes
- * readable past e) holding exactly nc numbers into out[0..nc): 0, or -1 for anything else (then
- * the general path reparses the line and reports exactly what is wrong). The bytes are
- * classified 16 at a time (SSE2), a bit per byte and class: a number starts at a non-space
- * after a space and ends at the next space bit of this block and the next, so no branch
- * depends on where a number ends and no number waits for the one before it; a number of
- * digits, one point and a leading sign is then read from its class bits without checking its
- * bytes again (classified_number), any other through the digit loop. */
+ * readable past e) holding exactly nc numbers into out[0..nc): 0, or -1 for anything else. */
 static int frame_line_fast(const unsigned char *s, const unsigned char *e, size_t nc,
                            double *out)
 {
-    size_t c = 0;
-    unsigned prev_ws = 1; /* s follows whitespace */
-    byte_classes cur = classes_of(s, e);
-    for (const unsigned char *blk = s; blk < e; blk += 16) {
-        byte_classes next = classes_of(blk + 16, e);
-        uint32_t ws = cur.ws | next.ws << 16, point = cur.point | next.point << 16;
-        uint32_t sign = cur.sign | next.sign << 16, other = cur.other | next.other << 16;
-        unsigned starts = ~cur.ws & (cur.ws << 1 | prev_ws) & 0xFFFFu;
-        for (; starts; starts &= starts - 1) {
-            int i = __builtin_ctz(starts);
-            uint32_t after = ws >> i;         /* bit 0: the number's first byte (not space) */
-            if (after == 0 || c >= nc)
-                return -1;                    /* longer than 16 + bytes, or too many numbers */
-            const unsigned char *t = blk + i, *q = t;
-            size_t len = (size_t)__builtin_ctz(after); /* 1..31 */
-            uint32_t mine = (UINT32_C(1) << len) - 1;
-            /* what classified_number refuses (exponents, long fractions): the digit loop */
-            if (classified_number(t, len, (point >> i) & mine, (sign >> i) & mine,
-                                  (other >> i) & mine, &out[c]) != 0 &&
-                (scan_number_scalar(&q, e, &out[c]) != NUM_OK || q != t + len))
-                return -1; /* not even the digit loop reads it to its end: the general path */
-            c++;
-        }
-        prev_ws = (cur.ws >> 15) & 1u;
-        cur = next;
+    const unsigned char *p = s;
+    for (size_t c = 0; c < nc; c++) {
+        int r = line_number(&p, e, &out[c]);
+        if (r != 0)
+            return (r == 1 && c + 1 == nc) ? 0 : -1;
     }
-    return c == nc ? 0 : -1;
+    return -1; /* more than nc numbers */
 }
 #endif
 

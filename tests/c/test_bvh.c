@@ -383,6 +383,37 @@ static void short_number(char *s)
     s[n] = '\0';
 }
 
+/* The shapes of printf's %g and of exporters that write exponents ("-9.23872e-007",
+ * "1.61026e-005", "0.000186352", "4E+2"): 1 to 15 significant bytes, then (most of the time) an
+ * exponent of 1 to 3 digits, beyond the exactly representable range too ("1e-40"). */
+static void exponent_number(char *s)
+{
+    size_t n = 0;
+    unsigned sign = rnd_below(3);
+    if (sign)
+        s[n++] = sign == 2 ? '+' : '-';
+    unsigned in = rnd_below(4), fr = rnd_below(12);
+    if (in + fr == 0)
+        in = 1;
+    for (unsigned d = 0; d < in; d++)
+        s[n++] = (char)('0' + rnd_below(10));
+    if (fr) {
+        s[n++] = '.';
+        for (unsigned d = 0; d < fr; d++)
+            s[n++] = (char)('0' + rnd_below(10));
+    }
+    if (rnd_below(4)) {
+        s[n++] = rnd_below(2) ? 'e' : 'E';
+        unsigned es = rnd_below(3);
+        if (es)
+            s[n++] = es == 2 ? '+' : '-';
+        unsigned nd = 1 + rnd_below(3);
+        for (unsigned d = 0; d < nd; d++)
+            s[n++] = (char)('0' + (d + 1 < nd ? rnd_below(2) : rnd_below(10)));
+    }
+    s[n] = '\0';
+}
+
 /* A file of NUM_FRAMES lines of NUM_COLS numbers made by `make` (lines ended by eol: LF takes the
  * fast frame lines, CR LF the general path), parsed and compared with strtod value by value. */
 static void check_numbers(void (*make)(char *), const char *eol, const char *what)
@@ -420,6 +451,8 @@ static void test_numbers_match_strtod(void)
     check_numbers(long_number, "\n", "long numbers, LF");
     check_numbers(short_number, "\n", "short numbers, LF");
     check_numbers(short_number, "\r\n", "short numbers, CR LF");
+    check_numbers(exponent_number, "\n", "exponent numbers, LF");
+    check_numbers(exponent_number, "\r\n", "exponent numbers, CR LF");
     mr_bvh b;
     mr_bvh_error e;
     mr_status st;
@@ -444,7 +477,8 @@ static void test_numbers_match_strtod(void)
 
 /* Fast frame lines against the general path: random tokens over the bytes numbers are made of
  * ("0123456789.-+eE", lengths 1 to 14: valid numbers and near misses such as "1-2", "--1",
- * "1..2", ".", "-.", "1e", "+.e5") on LF lines, which take the fast line readers, and the same
+ * "1..2", ".", "-.", "1e", "+.e5"), among short numbers or (every other round) exponent
+ * numbers, on LF lines, which take the fast line readers, and the same
  * text with CR LF, which the general loop reads. Both must give the same status, line and
  * message, and on success the same bits for every value. */
 static void hostile_token(char *s)
@@ -462,7 +496,7 @@ static void hostile_token(char *s)
 static void test_fast_lines_equal_the_general_path(void)
 {
     enum { LINES = 30, COLS = 6, ROUNDS = 400 };
-    static char lf[LINES * COLS * 16 + 512], crlf[LINES * COLS * 17 + 1024];
+    static char lf[LINES * COLS * 24 + 512], crlf[LINES * COLS * 25 + 1024];
     long same_ok = 0, same_err = 0;
     for (int round = 0; round < ROUNDS; round++) {
         const char *head = "HIERARCHY\nROOT r\n{\nOFFSET 0 0 0\nCHANNELS 6 Xposition Yposition "
@@ -476,6 +510,8 @@ static void test_fast_lines_equal_the_general_path(void)
             char tok[32];
             if (i == bad_at)
                 hostile_token(tok);
+            else if (round & 1) /* exponents and long fractions: the fast path's slower case */
+                exponent_number(tok);
             else
                 short_number(tok);
             a += (size_t)sprintf(lf + a, "%s%s", tok, (i % COLS == COLS - 1) ? "\n" : " ");
