@@ -380,6 +380,26 @@ static mr_status offset_line(parser *ps, double v[3], long j)
     return MR_OK;
 }
 
+/* The channel kind named by the word at the cursor (case-insensitively one of channel_lower,
+ * a whole word), or -1. Its first letter is the axis and its second tells position from
+ * rotation, so one name is compared, not six (this runs for every channel of every joint). */
+static int channel_kind(const parser *ps)
+{
+    if ((size_t)(ps->end - ps->p) < CHANNEL_NAME_LEN)
+        return -1;
+    unsigned axis = lower(ps->p[0]) - 'x';
+    if (axis > 2)
+        return -1;
+    int k = (lower(ps->p[1]) == 'p' ? MR_BVH_XPOSITION : MR_BVH_XROTATION) + (int)axis;
+    const char *want = channel_lower[k];
+    for (size_t i = 1; i < CHANNEL_NAME_LEN; i++)
+        if (lower(ps->p[i]) != (unsigned char)want[i])
+            return -1;
+    if (ps->p + CHANNEL_NAME_LEN != ps->end && !is_space(ps->p[CHANNEL_NAME_LEN]))
+        return -1;
+    return k;
+}
+
 /* CHANNELS n k1 .. kn (optional) of joint j. */
 static mr_status channels_line(parser *ps, size_t j)
 {
@@ -406,11 +426,7 @@ static mr_status channels_line(parser *ps, size_t j)
     unsigned seen = 0;
     for (size_t i = 0; i < n; i++) {
         skip_space(ps);
-        int kind = -1;
-        for (int k = 0; k < MR_BVH_CHANNEL_KINDS && kind < 0; k++)
-            if (at_prefix_n(ps, channel_lower[k], CHANNEL_NAME_LEN) &&
-                (ps->p + CHANNEL_NAME_LEN == ps->end || is_space(ps->p[CHANNEL_NAME_LEN])))
-                kind = k;
+        int kind = channel_kind(ps);
         if (kind < 0) {
             char what[160];
             snprintf(what, sizeof what,
