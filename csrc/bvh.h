@@ -53,14 +53,16 @@
  * more than about 4 bytes per byte of input: such a file fails as truncated motion, on its last
  * line.
  *
- * Speed: one pass; frame lines of plain numbers ("-161.6986") go through SWAR/SSE2 fast paths
- * (bvh_scan_internal.h) that give the same values and defer every error to the general path;
- * on the shared, loaded 2-core machine this was written on, about 11 ns per value (the 1.4 MB
- * shared file in 2 ms): measured by tests/bench/bench_bvh.py with both parsers given the same
- * number of runs, 13 to 23 times Blender 3.4's io_anim_bvh parser, 24 to 35 times 5.3's (the
- * smallest file, 57 kB, is the worst). Where the time goes (the 12000-value file, parts left
- * out in turn): about 40 % converting digits (load, squeeze, divide), 30 % classifying bytes
- * and checking each number's classes, 30 % finding the numbers, the lines and the hierarchy.
+ * Speed: one pass; frame lines of plain numbers ("-161.6986", and "-9.23872e-007",
+ * "0.000186352") go through SSE2/SWAR fast paths (bvh_scan_internal.h) that give the same values
+ * and defer every error to the general path. On the quiet 2-core machine (AMD EPYC, ~3 GHz):
+ * the C parse of the 12000-value shared file in 0.12 ms (about 9.3 ns, ~115 instructions, per
+ * value: callgrind; the processor runs them at ~4 per cycle, so fewer instructions, not
+ * shorter dependency chains, is what makes it faster -- reading two lines at once measured
+ * slower). Through tests/bench/bench_bvh.py (both parsers the same number of runs, Blender
+ * 3.4.1): 15 to 26 times io_anim_bvh's parser (the 57 kB file, 0.092 ms, is the worst: about
+ * 20 us of its time is the file's open/read and the Python result, not the parse), 29 to 39
+ * times 5.3.1's.
  *
  * Errors: the status (MR_ERR_PARSE for anything malformed: a keyword, brace, name, channel or
  * number that is not what the format expects there, truncated motion, a channel count mismatch on
