@@ -179,3 +179,47 @@ def limb_settings_bone(rig, ik_bone_name):
                 if path.startswith('pose.bones["'):
                     return rig.pose.bones.get(path.split('"')[1])
     return None
+
+
+class Limb:
+    """One Rigify limb: the bone carrying its IK constraints, its chain (tip first, `count`
+    bones), the chain root's parent, the target bone, the pole bone, the bone holding its
+    switches (None: no switch drives this IK)."""
+
+    def __init__(self, rig, pb):
+        self.ik_bone = pb.name
+        cons = [c for c in pb.constraints if c.type == 'IK']
+        self.cons = [c.name for c in cons]
+        self.count = cons[0].chain_count
+        chain, b = [], pb
+        while b is not None and len(chain) < self.count:
+            chain.append(b.name)
+            b = b.parent
+        self.chain = chain
+        self.root_parent = b.name if b is not None else None
+        self.target = cons[0].subtarget
+        self.length = sum(rig.data.bones[n].length for n in chain)
+        poles = [c.pole_subtarget for c in cons if c.pole_target is not None]
+        self.pole = poles[0] if poles else None
+        settings = limb_settings_bone(rig, pb.name)
+        self.settings = settings.name if settings is not None else None
+
+
+def limbs_of(rig):
+    """The rig's limbs, one per bone carrying limb IK constraints, by bone name."""
+    names = sorted({pb.name for pb, _ in limb_ik_constraints(rig)})
+    return [Limb(rig, rig.pose.bones[n]) for n in names]
+
+
+def evaluate(rig, limbs, frames):
+    """Per frame and limb, as Blender evaluates now (armature space): (tip, target, elbow, root,
+    pole or None)."""
+    scene = bpy.context.scene
+    out = []
+    for f in frames:
+        scene.frame_set(f)
+        pbs = rig.pose.bones
+        out.append([(pbs[lb.chain[0]].tail.copy(), pbs[lb.target].head.copy(),
+                     pbs[lb.chain[0]].head.copy(), pbs[lb.chain[-1]].head.copy(),
+                     pbs[lb.pole].head.copy() if lb.pole else None) for lb in limbs])
+    return out

@@ -60,30 +60,7 @@ def rigify(clean_scene, marey_addon):
     return marey_addon
 
 
-class Limb:
-    """One Rigify limb: the bone carrying its IK constraints, its chain (tip first), the target
-    bone, the pole bone, the bone holding its switches."""
-
-    def __init__(self, rig, pb):
-        self.ik_bone = pb.name
-        cons = [c for c in pb.constraints if c.type == 'IK']
-        self.cons = [c.name for c in cons]
-        chain, b = [], pb
-        while b is not None and len(chain) < cons[0].chain_count:
-            chain.append(b.name)
-            b = b.parent
-        self.chain = chain
-        self.target = cons[0].subtarget
-        self.length = sum(rig.data.bones[n].length for n in chain)
-        poles = [c.pole_subtarget for c in cons if c.pole_target is not None]
-        self.pole = poles[0] if poles else None
-        settings = rigify_rigs.limb_settings_bone(rig, pb.name)
-        self.settings = settings.name if settings is not None else None
-
-
-def limbs_of(rig):
-    names = sorted({pb.name for pb, _ in rigify_rigs.limb_ik_constraints(rig)})
-    return [Limb(rig, rig.pose.bones[n]) for n in names]
+Limb, limbs_of = rigify_rigs.Limb, rigify_rigs.limbs_of
 
 
 def ik_drivers(rig, limbs):
@@ -137,18 +114,7 @@ def animate(rig, seed=SEED, amplitude=AMPLITUDE):
 
 def evaluate(rig, limbs):
     """Per frame and limb, as Blender evaluates now: (tip, target, elbow, root, pole)."""
-    scene = bpy.context.scene
-    out = []
-    for f in FRAMES:
-        scene.frame_set(f)
-        row = []
-        for lb in limbs:
-            pbs = rig.pose.bones
-            row.append((pbs[lb.chain[0]].tail.copy(), pbs[lb.target].head.copy(),
-                        pbs[lb.chain[0]].head.copy(), pbs[lb.chain[-1]].head.copy(),
-                        pbs[lb.pole].head.copy() if lb.pole else None))
-        out.append(row)
-    return out
+    return rigify_rigs.evaluate(rig, limbs, FRAMES)
 
 
 def pole_angle(tip, elbow, root, pole):

@@ -66,29 +66,7 @@ def enable_marey():
 
 
 # --- the limbs: IK constraints, chains, switches -----------------------------------------------
-class Limb:
-    def __init__(self, rig, ik_bone):
-        pb = rig.pose.bones[ik_bone]
-        self.ik_bone = ik_bone
-        self.cons = [c.name for c in pb.constraints if c.type == 'IK']
-        con = pb.constraints[self.cons[0]]
-        self.count = con.chain_count
-        chain, b = [], pb
-        while b is not None and len(chain) < self.count:
-            chain.append(b.name)
-            b = b.parent
-        self.chain = chain                 # tip first
-        self.root_parent = b.name if b is not None else None
-        self.target = con.subtarget
-        self.length = sum(rig.data.bones[n].length for n in chain)
-        settings = rigify_rigs.limb_settings_bone(rig, ik_bone)  # None: no switch drives this IK
-        self.settings = settings.name if settings is not None else None
-        poles = [pb.constraints[c].pole_subtarget for c in self.cons if pb.constraints[c].pole_target]
-        self.pole = poles[0] if poles else None
-
-
-def limbs_of(rig):
-    return [Limb(rig, name) for name in sorted({pb.name for pb, _ in rigify_rigs.limb_ik_constraints(rig)})]
+Limb, limbs_of = rigify_rigs.Limb, rigify_rigs.limbs_of
 
 
 def mute_drivers(rig, limbs, mute):
@@ -134,21 +112,8 @@ def animate(rig, amplitude, seed=SEED):
 
 # --- measuring Blender's evaluation ------------------------------------------------------------
 def evaluate(rig, limbs):
-    """Per frame and limb: (tip, target, elbow, root) in armature space, as Blender evaluates now."""
-    scene = bpy.context.scene
-    out = []
-    for f in FRAMES:
-        scene.frame_set(f)
-        row = []
-        for lb in limbs:
-            tip = rig.pose.bones[lb.chain[0]].tail.copy()
-            tgt = rig.pose.bones[lb.target].head.copy()
-            elbow = rig.pose.bones[lb.chain[0]].head.copy()
-            root = rig.pose.bones[lb.chain[-1]].head.copy()
-            pole = rig.pose.bones[lb.pole].head.copy() if lb.pole else None
-            row.append((tip, tgt, elbow, root, pole))
-        out.append(row)
-    return out
+    """Per frame and limb: (tip, target, elbow, root, pole) in armature space, as Blender evaluates now."""
+    return rigify_rigs.evaluate(rig, limbs, FRAMES)
 
 
 def tip_errors(ev, limbs):
