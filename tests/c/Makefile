@@ -81,7 +81,7 @@ $(foreach t,$(ROTATION_TESTS),$(BIN)/$(t) $(BIN)/vg/$(t)): rotation_oracle.h
 
 # --- SOLVE (IK solvers and linear algebra): test sources and the IK benchmark (-O2, no sanitizers).
 $(BIN)/test_ik $(BIN)/vg/test_ik: ik_fixtures.h
-$(BIN)/test_ik_twobone $(BIN)/vg/test_ik_twobone: twobone_fixtures.h
+$(BIN)/test_ik_twobone $(BIN)/vg/test_ik_twobone $(BIN)/test_ik_analytic $(BIN)/vg/test_ik_analytic: twobone_fixtures.h
 
 # The two-bone closed form against pinv (tests/bench/bench_twobone.c): `make bench_twobone`.
 .PHONY: bench_twobone

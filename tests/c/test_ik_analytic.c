@@ -7,6 +7,7 @@
  * mixed goal sets, the per-frame base start, the previous frame's plane and the fallback.
  */
 #include "ik_oracle.h"
+#include "twobone_fixtures.h"
 
 /* Reachable agreement with the iterative solver, as a fraction of the chain: the bar. */
 #define AGREE_TOL 1e-9
@@ -131,34 +132,6 @@ static void rand_unit(double v[3])
         v[0] = srand1(), v[1] = srand1(), v[2] = srand1();
     } while (mr_vec3_norm(v) < 0.2);
     mr_vec3_normalize_min(v, 0.0, v);
-}
-
-/* Blender's pre-solve pole rotation (IK_QJacobianSolver::ConstrainPoleVector), an oracle written
- * from its description, independent of ik_twobone.c and ik_pole.c: the rotation taking the
- * look-at frame of (root->tip, up) onto that of (root->target, root->pole). */
-static void blender_pole_rotation(const double o[3], const double tip[3], const double up[3],
-                                  const double g[3], const double P[3], double q[4])
-{
-    double f[2][3][3];
-    const double *dirs[2][2] = {{tip, up}, {g, P}};
-    for (int w = 0; w < 2; w++) {
-        double d[3], v[3], x[3], y[3];
-        for (int k = 0; k < 3; k++) {
-            d[k] = dirs[w][0][k] - o[k];
-            v[k] = w ? dirs[w][1][k] - o[k] : dirs[w][1][k];
-        }
-        mr_vec3_normalize_min(d, 0.0, d);
-        mr_vec3_cross(d, v, x);
-        mr_vec3_normalize_min(x, 0.0, x);
-        mr_vec3_cross(x, d, y);
-        for (int k = 0; k < 3; k++)
-            f[w][0][k] = x[k], f[w][1][k] = y[k], f[w][2][k] = -d[k];
-    }
-    double R[9];
-    for (int i = 0; i < 3; i++)
-        for (int k = 0; k < 3; k++)
-            R[3 * i + k] = f[1][0][i] * f[0][0][k] + f[1][1][i] * f[0][1][k] + f[1][2][i] * f[0][2][k];
-    mr_mat3_to_quat(R, q);
 }
 
 /* Turn the limb's root (a root bone: its armature orientation is rest * basis) by the armature-

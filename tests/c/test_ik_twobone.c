@@ -240,38 +240,6 @@ static void test_pole_plane(void)
     CHECK(flags_ok);
 }
 
-/* Blender's pre-solve pole rotation, written here from IK_QJacobianSolver::ConstrainPoleVector's
- * description as an oracle independent of ik_twobone.c: the rotation taking the look-at frame of
- * (root->tip, up) onto that of (root->target, root->pole). Returns it as a quaternion. */
-static void blender_pole_rotation(const double o[3], const double tip[3], const double up[3],
-                                  const double g[3], const double P[3], double q[4])
-{
-    double f[2][3][3];
-    const double *dirs[2][2] = {{tip, up}, {g, P}};
-    for (int w = 0; w < 2; w++) {
-        double d[3], v[3], x[3], y[3];
-        for (int k = 0; k < 3; k++) {
-            d[k] = dirs[w][0][k] - o[k];
-            v[k] = w ? dirs[w][1][k] - o[k] : dirs[w][1][k];
-        }
-        double n = mr_vec3_norm(d);
-        for (int k = 0; k < 3; k++)
-            d[k] /= n;
-        mr_vec3_cross(d, v, x);
-        n = mr_vec3_norm(x);
-        for (int k = 0; k < 3; k++)
-            x[k] /= n;
-        mr_vec3_cross(x, d, y);
-        for (int k = 0; k < 3; k++)
-            f[w][0][k] = x[k], f[w][1][k] = y[k], f[w][2][k] = -d[k];
-    }
-    double R[9];
-    for (int i = 0; i < 3; i++)
-        for (int k = 0; k < 3; k++)
-            R[3 * i + k] = f[1][0][i] * f[0][0][k] + f[1][1][i] * f[0][1][k] + f[1][2][i] * f[0][2][k];
-    mr_mat3_to_quat(R, q);
-}
-
 /* The closed form against the iterative solver on the same chain (an mr_skel).
  *  (a) Blender 3.4's algorithm with marey's pinv as the iteration: the start turned by Blender's
  *      pre-solve pole rotation (oracle above), then mr_ik_solve without a pole. The answer must be
