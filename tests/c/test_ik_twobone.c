@@ -242,14 +242,12 @@ static void test_pole_plane(void)
 
 /* The closed form against the iterative solver on the same chain (an mr_skel).
  *  (a) Blender 3.4's algorithm with marey's pinv as the iteration: the start turned by Blender's
- *      pre-solve pole rotation (oracle above), then mr_ik_solve without a pole. The answer must be
- *      the closed form's within AGREE_TOL: same plane, same bend.
+ *      pre-solve pole rotation (twobone_fixtures.h), then mr_ik_solve without a pole. The answer
+ *      must be the closed form's within AGREE_TOL: same plane, same bend.
  *  (b) mr_ik_solve with its own pole (use_pole): its answer must be one of the closed form's two
  *      solutions (the elbow mirrored about the root-target line is the other); how often it is the
- *      other one is printed. ik.c also turns the chain about the root->tip line after solving so
- *      the root's up axis points at the pole, which Blender 3.4 does not do
- *      (IK_QJacobianSolver::Solve calls ConstrainPoleVector only before iterating): after a large
- *      turn of the root that flips the elbow to the other side. */
+ *      other one is printed (0 since ik.c turns to the pole only before iterating, as Blender 3.4's
+ *      IK_QJacobianSolver::Solve does; its former post-solve turn flipped the elbow). */
 static void test_agree_iterative(void)
 {
     int trials = 600, failed_a = 0, failed_b = 0, other_b = 0, neither_b = 0;
