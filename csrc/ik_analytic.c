@@ -267,15 +267,6 @@ static double bone_frame(const double *M, const double y_in[3], double q[4])
     return ly;
 }
 
-/* twist angle of basis q about unit axis a, in (-pi, pi] (as ik_limits.c measures the hinge) */
-static double twist_angle(const double q[4], const double a[3])
-{
-    double w = q[0], p = q[1] * a[0] + q[2] * a[1] + q[3] * a[2];
-    if (w < 0.0)
-        w = -w, p = -p;
-    return 2.0 * atan2(p, w);
-}
-
 /* One closed-form pass of goal g from `pose` (written in place); prev: the plane normal to keep
  * where the pole leaves it free (pass 0: the previous frame's, or NULL), or to keep (later
  * passes: pass 0's). Returns the miss of the FK's
@@ -285,9 +276,8 @@ static double solve_pass(mr_ik *ik, size_t g, double *pose, int pass, const doub
                          mr_twobone_result *r)
 {
     const mr_skel *s = ik->s;
-    double *mats = ik->mats_t;
+    double *mats = ik->mats_t; /* the FK of pose (the caller's, or the previous pass's) */
     size_t b2 = (size_t)ik->goals[g].bone, b1 = (size_t)mr_skel_parent(s, b2);
-    mr_skel_fk_unchecked(s, pose, mats);
     const double *M1 = mats + 16 * b1, *M2 = mats + 16 * b2;
     mr_twobone c;
     memset(&c, 0, sizeof c);
@@ -309,7 +299,7 @@ static double solve_pass(mr_ik *ik, size_t g, double *pose, int pass, const doub
         if (j2->kind == MR_JOINT_SPHERICAL) /* Blender's limit model: limits within (-pi, pi] */
             lo = mr_clamp(lo, -MR_PI, MR_PI), hi = mr_clamp(hi, -MR_PI, MR_PI);
         mr_quat_normalize_unchecked(bp2 + 3, q);
-        double th0 = twist_angle(q, c.hinge_axis);
+        double th0 = mr_ik_twist_angle(q, c.hinge_axis);
         c.use_limit = 1, c.limit_min = lo - th0, c.limit_max = hi - th0;
     }
     int st1 = bone_has_stretch(s, b1), st2 = bone_has_stretch(s, b2);
@@ -391,6 +381,9 @@ int mr_ik_solve_analytic(mr_ik *ik, double *pose, const mr_ik_opts *o, mr_ik_res
             }
         }
     }
+    /* ik->mats_t: the FK of pose from here on (each pass ends with the FK of what it wrote; a
+     * refused pass writes nothing) */
+    mr_skel_fk_unchecked(s, pose, ik->mats_t);
     for (size_t i = 0; i < ik->n_an; i++) {
         size_t g = ik->an_order[i];
         mr_twobone_result r;

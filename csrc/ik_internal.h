@@ -152,6 +152,7 @@ typedef struct attempt_out {
 void mr_ik_apply_poles(mr_ik *ik, double *pose);
 void mr_ik_attempt_ccd(mr_ik *ik, const mr_ik_opts *o, double tol_o, attempt_out *ao);
 void mr_ik_axis_q(const double a[3], double ang, double q[4]);
+double mr_ik_twist_angle(const double q[4], const double a[3]);
 unsigned mr_ik_clamp_active(const mr_ik *ik, double *pose);
 unsigned mr_ik_clamp_bone(const mr_joint_def *j, double *bp);
 void mr_ik_clamp_error(const mr_ik *ik, const double *mats, int method, const double *E, double *Ec);

@@ -10,7 +10,7 @@
  * ------------------------------------------------------------------------------------------- */
 
 /* twist angle about unit axis a of q (w >= 0 representative): 2 atan2(q.a, w), in (-pi, pi] */
-static double twist_angle(const double q[4], const double a[3])
+double mr_ik_twist_angle(const double q[4], const double a[3])
 {
     double w = q[0], p = q[1] * a[0] + q[2] * a[1] + q[3] * a[2];
     if (w < 0.0)
@@ -53,7 +53,7 @@ unsigned mr_ik_clamp_bone(const mr_joint_def *j, double *bp)
         /* Blender's model: q = swing * twist, twist about local Y; swing (sx, 0, sz) = sin(half
          * angle) * axis, limited by sin(limit/2) per axis, an ellipse when X and Z both are. */
         const double Y[3] = {0.0, 1.0, 0.0};
-        double tau = twist_angle(q, Y), tq[4], tc[4], sw[4];
+        double tau = mr_ik_twist_angle(q, Y), tq[4], tc[4], sw[4];
         mr_ik_axis_q(Y, tau, tq);
         mr_quat_conjugate(tq, tc);
         mr_quat_mul(q, tc, sw);
@@ -113,7 +113,7 @@ unsigned mr_ik_clamp_bone(const mr_joint_def *j, double *bp)
         if (!j->use_limit[0])
             return 0;
         mr_quat_normalize_unchecked(q, q);
-        double tau = twist_angle(q, j->axis);
+        double tau = mr_ik_twist_angle(q, j->axis);
         double c = mr_clamp(tau, j->limit_min[0], j->limit_max[0]);
         if (c == tau)
             return 0;
@@ -170,7 +170,7 @@ double mr_ik_dof_diff(const mr_ik *ik, size_t c, const double *a, const double *
         double qc[4], qd[4];
         mr_quat_conjugate(pa + 3, qc);
         mr_quat_mul(qc, pb + 3, qd);
-        return twist_angle(qd, j->axis);
+        return mr_ik_twist_angle(qd, j->axis);
     }
     case MR_JOINT_PRISMATIC: {
         double d[3] = {pb[0] - pa[0], pb[1] - pa[1], pb[2] - pa[2]};
