@@ -106,13 +106,10 @@ def source_from_armature(scene, obj, frames):
     bases in double precision (Blender's float32 pose matrices are orthonormal only to ~3e-6).
     The source's own constraints are not evaluated (a BVH or mocap armature has none)."""
     from .rig import PoseReader
+    from .sampling import frame_loop
     rig = Rig(obj)
     reader = PoseReader(rig)
-    current = scene.frame_current
-    for f in frames:
-        scene.frame_set(int(f))
-        reader.sample()
-    scene.frame_set(current)
+    frame_loop(scene, [int(f) for f in frames], lambda k: reader.sample())
     world = rig.skeleton().fk_batch(reader.poses())
     action = obj.animation_data.action if obj.animation_data else None
     # The new action is named after the clip: here the source's action, plus the target's name

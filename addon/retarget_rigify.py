@@ -24,6 +24,7 @@ from . import retarget_solve as RS
 from .errors import MareyError, ReportingOperator
 from .retarget import RESULT_PROP, RetargetError, _pick_rig
 from .rig import Rig
+from .sampling import frame_loop
 
 
 # Rigify's limbs: the ORG bones (which the deform bones follow) copy the world transforms of the
@@ -212,8 +213,8 @@ def rigify_convert(obj, direction, frame_start, frame_end, limbs=None, pole=True
         # per frame: the pose bones' matrices (Blender's column-major order), then the computed ones
         per = array('f', bytes(4 * 16 * m))
         mats = array('f')
-        for f in frames:
-            scene.frame_set(f)
+
+        def read(_k):
             pbs.foreach_get("matrix", per)
             mats.extend(per)
             for name, (what, l) in computed:
@@ -224,6 +225,8 @@ def rigify_convert(obj, direction, frame_start, frame_end, limbs=None, pole=True
                 else:
                     mat = _pole_matrix(pbs, l, pole_rest[l["name"]], rig.size)
                 mats.extend(_col_major(mat))
+
+        frame_loop(scene, frames, read)
         targets = {rig.index[b]: (rig.pose_index[rig.index[spec]] if isinstance(spec, str) else row_of[b])
                    for b, spec in todo.items()}
         # Listed: the written bones (their wanted matrices) and every ancestor of them not below a

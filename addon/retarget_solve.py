@@ -631,7 +631,9 @@ def retarget(src, tgt, bone_map, options=None):
     limbs = [l for l in limbs if all(r in roles for r in l)]
     pins = {}
     if limbs and tgt.skeleton is not None:
-        fk0 = tgt.skeleton.fk_batch(poses_buffer(tgt, N, bases, (ht, root_loc)))
+        # the transferred pose: where the limbs' paths come from, and the IK's base pose
+        base = poses_buffer(tgt, N, bases, (ht, root_loc))
+        fk0 = tgt.skeleton.fk_batch(base)
         goals, targets_tracks, chain_bones = [], [], []
         for end, mid, top in limbs:
             e_s, e_t = roles[end][0], roles[end][1]
@@ -674,10 +676,8 @@ def retarget(src, tgt, bone_map, options=None):
             report.setdefault("pinned", []).append(end)
         if goals:
             skel = tgt.skeleton
-            base = poses_buffer(tgt, N, bases, (ht, root_loc))
-            fk = skel.fk_batch(base)
             for k in range(0, len(chain_bones), 2):
-                _limb_joints(tgt, skel, fk, N, chain_bones[k], chain_bones[k + 1],
+                _limb_joints(tgt, skel, fk0, N, chain_bones[k], chain_bones[k + 1],
                              roles_end=goals[k // 2])
             G = len(goals)
             targets = array('d', bytes(8 * N * G * 10))
