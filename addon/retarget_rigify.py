@@ -411,32 +411,3 @@ def cli_run(args):
     cli.emit_summary({"command": "rigify-convert", "ok": ok, "failed": sum(not e["status"] == "ok" for e in entries),
                       "files": entries}, args.summary)
     return cli.EXIT_OK if ok else cli.EXIT_FAILED
-
-
-# --------------------------------------------------------------------------------------------
-# Evaluated poses as a retarget source
-# --------------------------------------------------------------------------------------------
-
-def source_from_evaluated(scene, obj, frames):
-    """obj's bones as Blender evaluates them (constraints, drivers, IK: every pose matrix, one
-    foreach_get a frame in the frame_set loop) at `frames`, as a Source."""
-    rig = Rig(obj)
-    n, m = rig.n, len(obj.pose.bones)
-    per = array('f', bytes(4 * 16 * m))
-    colmajor = array('f')
-    current = scene.frame_current
-    for f in frames:
-        scene.frame_set(int(f))
-        obj.pose.bones.foreach_get("matrix", per)
-        colmajor.extend(per)
-    scene.frame_set(current)
-    N = len(frames)
-    world = array('d', bytes(8 * 16 * n * N))
-    for i in range(n):
-        p = rig.pose_index[i]
-        for r in range(4):
-            for c in range(4):
-                # Blender's memory order is column-major: element (r, c) at 4c + r
-                world[16 * i + 4 * r + c::16 * n] = array('d', colmajor[16 * p + 4 * c + r::16 * m])
-    fps = scene.render.fps / scene.render.fps_base
-    return RS.Source(rig.names, rig.parents, rig.rest, world, N, fps, obj.name)

@@ -528,7 +528,6 @@ def lock_track(track, contact, release=0, hard=()):
     out = array('d', track)
     hold = None
     since = None
-    frames = len(contact)
     for f, c in enumerate(contact):
         if c:
             if hold is None or since:  # a new contact (also during an earlier one's release)
@@ -546,7 +545,6 @@ def lock_track(track, contact, release=0, hard=()):
                     hold, since = None, None
             else:
                 hold, since = None, None
-    del frames
     return out
 
 
