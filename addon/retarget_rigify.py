@@ -20,7 +20,6 @@ from array import array
 import bpy
 
 from . import retarget_maps as RM
-from . import retarget_solve as RS
 from .errors import MareyError, ReportingOperator
 from .retarget import RESULT_PROP, RetargetError, _pick_rig
 from .rig import Rig
