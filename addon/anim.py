@@ -27,13 +27,15 @@ data, action, slot, the action's slots and layers); its `.restore()` puts that b
 what the write created. The write transaction (transaction.py) uses it.
 
 Bone selection: `bone_selected(pose_bone)`, `select_bone(pose_bone, state)` (``Bone.select``
-until 4.5, ``PoseBone.select`` from 5.0). Preferences: `add_script_directory(path)`.
+until 4.5, ``PoseBone.select`` from 5.0); `activate_only(obj, view_layer)` makes an object the
+active and only selected one (in Object mode). Preferences: `add_script_directory(path)`.
 """
 import bpy
 
 __all__ = (
     "Channels", "channels", "ensure_channels", "fcurves", "strip_channels", "slot_identifiers",
-    "action_of", "assignment", "same", "bone_selected", "select_bone", "add_script_directory",
+    "action_of", "assignment", "same", "bone_selected", "select_bone", "activate_only",
+    "add_script_directory",
     "new_group_socket", "modifier_input_values", "set_modifier_input",
 )
 
@@ -328,6 +330,17 @@ def select_bone(pose_bone, state=True):
         pose_bone.select = bool(state)
     else:
         pose_bone.bone.select = bool(state)
+
+
+def activate_only(obj, view_layer):
+    """Leave the active object's edit/pose mode (for Object mode), deselect every object of
+    `view_layer`, and make `obj` its active and only selected object."""
+    if view_layer.objects.active is not None and view_layer.objects.active.mode != "OBJECT":
+        bpy.ops.object.mode_set(mode="OBJECT")
+    for o in view_layer.objects:
+        o.select_set(False)
+    view_layer.objects.active = obj
+    obj.select_set(True)
 
 
 def add_script_directory(path, name="marey"):

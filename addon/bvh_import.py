@@ -70,13 +70,7 @@ def _new_armature(context, name, clip):
     data = bpy.data.armatures.new(name)
     obj = bpy.data.objects.new(name, data)
     context.collection.objects.link(obj)
-    vl = context.view_layer
-    if vl.objects.active is not None and vl.objects.active.mode != "OBJECT":
-        bpy.ops.object.mode_set(mode="OBJECT")
-    for o in context.selected_objects:
-        o.select_set(False)
-    vl.objects.active = obj
-    obj.select_set(True)
+    anim.activate_only(obj, context.view_layer)
     bpy.ops.object.mode_set(mode="EDIT")
     try:
         ebs = data.edit_bones

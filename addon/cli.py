@@ -358,16 +358,6 @@ def _armatures(args, need_ik):
     return objs, skipped
 
 
-def _activate(obj):
-    vl = bpy.context.view_layer
-    if vl.objects.active is not None and vl.objects.active.mode != "OBJECT":
-        bpy.ops.object.mode_set(mode="OBJECT")
-    for o in vl.objects:
-        o.select_set(False)
-    vl.objects.active = obj
-    obj.select_set(True)
-
-
 def _run_operator(cmd, obj, kw, args, path):
     scene = bpy.context.scene
     kw = dict(kw)
@@ -392,7 +382,7 @@ def _run_operator(cmd, obj, kw, args, path):
                 raise CliError("compare --csv with several files needs {stem} in the path")
             kw["csv_path"] = os.path.abspath(csv)
         op = bpy.ops.marey.compare_ik
-    _activate(obj)
+    _addon_module("anim").activate_only(obj, bpy.context.view_layer)
     prop = RESULT_PROPS[cmd]
     if prop in scene:
         del scene[prop]
