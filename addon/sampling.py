@@ -186,12 +186,7 @@ def sampling_plan(rig, goals, evaluated=()):
     bones the IK moves. Only the drivers writing into a sampled bone (the chains and their
     ancestors) count: a finger's driver reading the hand changes nothing sampled."""
     obj = rig.obj
-    moved = set()
-    for i in chain_bones(goals):
-        moved.add(rig.names[i])
-    for b in obj.data.bones:  # descendants of moved bones move with them
-        if any(p.name in moved for p in b.parent_recursive):
-            moved.add(b.name)
+    moved = _moved_names(rig, chain_bones(goals))  # and their descendants, moved with them
     needed = [rig.names[i] for i in pose_bones_needed(rig, goals)]
     sampled_drivers = (D._variable_refs(D.drivers_writing(obj, needed))
                        + D.driver_refs((obj.data,)))
