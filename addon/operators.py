@@ -134,7 +134,8 @@ class _MareyIK(ReportingOperator):
         stretch = G.stretch_bones(goal_list)
         R.set_chain_joints(skel, rig, G.chain_bones(goal_list), stretch)
         moving = sorted({d[0] for d in skel.dofs()})
-        stretching = {i for i in moving if i in set(stretch) and rig.pose_bone(i).ik_stretch > 0.0}
+        stretch_set = set(stretch)
+        stretching = {i for i in moving if i in stretch_set and rig.pose_bone(i).ik_stretch > 0.0}
         # Scale is written on the stretching bones and on the moving bones right below one: the
         # core (skeleton.h, stretch DOF) divides the parent's stretch out of a child's scale, as
         # Blender's IK compensates a chain child for its parent's stretch; a child that does not
